@@ -349,7 +349,18 @@ impl Dopri5 {
             if h <= 8.0 * f64::EPSILON * t.abs().max(1.0) {
                 return Err(Error::StepSizeUnderflow { t, h });
             }
-            self.stage(sys, t, h, y)?;
+            if let Err(e) = self.stage(sys, t, h, y) {
+                // A stage the system cannot evaluate (a trial state outside its domain, such as
+                // a negative gas mass) is a rejected step; only a failure that persists down to
+                // round-off step sizes is reported.
+                self.stats.rejected += 1;
+                last_rejected = true;
+                h *= 0.25;
+                if h <= 8.0 * f64::EPSILON * t.abs().max(1.0) {
+                    return Err(e);
+                }
+                continue;
+            }
             // Error estimate (RMS norm).
             let mut err = 0.0f64;
             for i in 0..n {

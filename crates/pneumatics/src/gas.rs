@@ -42,7 +42,9 @@ pub enum GasError {
         volume_m3: f64,
     },
     /// The gas state itself is not positive (no gas left).
-    #[error("gas state is not positive (theta = {theta:e}): no gas left in the bladder")]
+    #[error(
+        "gas state is not positive (theta = {theta:e}): the bladder has been emptied, squeezed flat while venting"
+    )]
     NoGas {
         /// The offending state.
         theta: f64,
@@ -118,8 +120,13 @@ impl Air {
             return Err(GasError::NonPositiveVolume { volume_m3: volume });
         }
         // Implicit differentiation of F(P, Vb) = P V^n - theta, V = Vb + s (P - patm).
-        let dfdp = volume.powf(n) + big_p * n * volume.powf(n - 1.0) * s;
-        let dfdv = big_p * n * volume.powf(n - 1.0);
+        let (v_n, v_n1) = if n == 1.0 {
+            (volume, 1.0)
+        } else {
+            (volume.powf(n), volume.powf(n - 1.0))
+        };
+        let dfdp = v_n + big_p * n * v_n1 * s;
+        let dfdv = big_p * n * v_n1;
         Ok(GasPressure {
             gauge_pa: big_p - patm,
             volume_m3: volume,

@@ -15,3 +15,6 @@ pub use gas::{Air, GasError};
 pub use orifice::{IsoReference, Orifice, sonic_conductance_from_geometry};
 pub use schedule::{Phase, Schedule};
 pub use valving::{Inflation, Relief, Valving};
+
+/// Pascals per millimetre of mercury (conventional, 13.5951 g/cm^3 at standard gravity).
+pub const PA_PER_MMHG: f64 = 133.322_387_415;

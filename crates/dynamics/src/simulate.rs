@@ -1,0 +1,723 @@
+//! Time integration of a [`Network`] over its schedule (MODEL.md sections 4 and 5).
+//!
+//! State per bladder k: the gas mass m_k; for a polytropic gas also theta_k = P_k V_k^n; and,
+//! where the mechanics has a rate term (tau_k > 0 or C_a,k > 0), the tissue load z_k. Writing
+//! `r = p - z - D_w C z` (D_w = diag(K_w/A)), the mechanics of MODEL.md section 5 is
+//!
+//! ```text
+//!     (T + D_a C) dz/dt = r          for the differential bladders  (T = diag tau, D_a = diag C_a/A)
+//!                     0 = r          for the algebraic ones (tau = 0, C_a = 0: the paper's case)
+//! ```
+//!
+//! The algebraic loads are found by Newton's method inside every right-hand-side evaluation (an
+//! index-1 system), warm-started from the last solution. Then `pc = z + tau dz/dt`,
+//! `dV = C z`, `y = dV / A`, and the gas law gives p from (m or theta, dV).
+//!
+//! Integration runs segment by segment between the breakpoints of all schedules, so no step
+//! straddles a valve switching; a pressure-controlled inflation ends at an event located on the
+//! dense output.
+
+use crate::network::{Network, NetworkError};
+use crate::small_dense::SmallLu;
+use cuffsim_ode::{Dopri5, End, Settings, Stats, System};
+use cuffsim_pneumatics::{GasError, Phase};
+use serde::{Deserialize, Serialize};
+
+/// A bladder whose gas volume falls below this fraction of its rest volume V0 is flat: its
+/// walls touch, which the model does not describe.
+pub const FLAT_FRACTION: f64 = 1e-3;
+
+/// Integration and output settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Solver {
+    /// Relative tolerance of the integrator (verification runs use <= 1e-9).
+    pub rtol: f64,
+    /// Spacing of the uniform output samples, s (phase boundaries and events are added).
+    pub output_interval_s: f64,
+    /// Largest integration step, s.
+    pub max_step_s: f64,
+    /// End of the simulation, s; `None` means the end of the last bladder's last cycle.
+    pub end_time_s: Option<f64>,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver {
+            rtol: 1e-8,
+            output_interval_s: 0.01,
+            max_step_s: f64::INFINITY,
+            end_time_s: None,
+        }
+    }
+}
+
+/// A failed simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The network is structurally wrong.
+    #[error(transparent)]
+    Network(#[from] NetworkError),
+    /// The gas in a bladder has no physical pressure.
+    #[error("bladder {bladder} at t = {time_s:.6} s: {source}")]
+    Gas {
+        /// Bladder number, 1-based.
+        bladder: usize,
+        /// Time, s.
+        time_s: f64,
+        /// What went wrong.
+        source: GasError,
+    },
+    /// A neighbour's load pushed the skin under a bladder so far out that the bladder is flat.
+    #[error(
+        "bladder {bladder} squeezed flat at t = {time_s:.6} s: its gas volume fell to {volume_m3:e} m^3, \
+         under {FLAT_FRACTION} of its rest volume (the neighbours' cross-talk pushes its skin outward; \
+         wall-to-wall contact is not modelled)"
+    )]
+    SqueezedFlat {
+        /// Bladder number, 1-based.
+        bladder: usize,
+        /// Time, s.
+        time_s: f64,
+        /// The remaining gas volume, m^3.
+        volume_m3: f64,
+    },
+    /// The integrator stopped.
+    #[error("integration failed: {0}")]
+    Integration(String),
+}
+
+/// What happened at an event.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EventRecord {
+    /// Bladder number, 1-based.
+    pub bladder: usize,
+    /// Event time, s.
+    pub time_s: f64,
+    /// Gauge pressure of the bladder at the event, Pa.
+    pub pressure_pa: f64,
+    /// What the event was.
+    pub kind: EventKind,
+}
+
+/// Kinds of events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A pressure-controlled inflation reached its set pressure and the inflation valve closed.
+    SetPressureReached,
+}
+
+/// Sampled results of one bladder.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BladderSeries {
+    /// Gauge pressure p, Pa.
+    pub p_pa: Vec<f64>,
+    /// Contact pressure on the skin pc, Pa.
+    pub pc_pa: Vec<f64>,
+    /// Mean inward skin displacement under the footprint y = dV / A, m.
+    pub y_m: Vec<f64>,
+    /// Gas mass, kg.
+    pub mass_kg: Vec<f64>,
+    /// Mass flow into the bladder, kg/s (the left limit at a valve switching).
+    pub flow_kg_s: Vec<f64>,
+    /// Gas volume V = V0 + dV + V_shell, m^3.
+    pub volume_m3: Vec<f64>,
+}
+
+/// Counters of one run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunStats {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps.
+    pub rejected_steps: usize,
+    /// Right-hand-side evaluations.
+    pub rhs_evaluations: usize,
+    /// Integration segments (between breakpoints and events).
+    pub segments: usize,
+}
+
+/// The result of [`simulate`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Sample times, s (uniform samples plus every breakpoint and event).
+    pub time_s: Vec<f64>,
+    /// Per-bladder series.
+    pub bladders: Vec<BladderSeries>,
+    /// Events in time order.
+    pub events: Vec<EventRecord>,
+    /// Work counters.
+    pub stats: RunStats,
+}
+
+#[derive(Debug)]
+enum ModelError {
+    Gas { bladder: usize, source: GasError },
+    Flat { bladder: usize, volume_m3: f64 },
+    Newton { residual_pa: f64 },
+}
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ModelError::Gas { bladder, source } => write!(f, "bladder {}: {source}", bladder + 1),
+            ModelError::Flat { bladder, volume_m3 } => {
+                write!(
+                    f,
+                    "bladder {} squeezed flat (gas volume {volume_m3:e} m^3)",
+                    bladder + 1
+                )
+            }
+            ModelError::Newton { residual_pa } => write!(
+                f,
+                "the algebraic tissue loads did not converge (residual {residual_pa:e} Pa)"
+            ),
+        }
+    }
+}
+impl std::error::Error for ModelError {}
+
+/// The right-hand side: the network plus the valve state of the current segment.
+struct Model<'a> {
+    net: &'a Network,
+    n: usize,
+    polytropic: bool,
+    /// Bladders whose load z is a state, and their position in the state vector.
+    differential: Vec<usize>,
+    algebraic: Vec<usize>,
+    z_offset: usize,
+    /// LU of (T + D_a C) restricted to the differential bladders.
+    rate_matrix: Option<SmallLu>,
+    /// Whether the algebraic bladders are coupled to each other through C.
+    algebraic_coupled: bool,
+    phase: Vec<Phase>,
+    supplying: Vec<bool>,
+    /// Bladders whose set-pressure event is armed in this segment.
+    armed: Vec<usize>,
+    // Work arrays, length n unless noted.
+    z: Vec<f64>,
+    dv: Vec<f64>,
+    p: Vec<f64>,
+    volume: Vec<f64>,
+    dpdv: Vec<f64>,
+    t_gas: Vec<f64>,
+    q: Vec<f64>,
+    zdot: Vec<f64>,
+    rate_rhs: Vec<f64>,
+    resid: Vec<f64>,
+    step: Vec<f64>,
+    z_old: Vec<f64>,
+    jac: Vec<f64>,
+    jac_lu: SmallLu,
+}
+
+impl<'a> Model<'a> {
+    fn new(net: &'a Network) -> Result<Self, SimError> {
+        net.validate()?;
+        let n = net.len();
+        let polytropic = net.air.polytropic_index != 1.0;
+        let (algebraic, differential): (Vec<usize>, Vec<usize>) =
+            (0..n).partition(|&k| net.is_algebraic(k));
+        let z_offset = if polytropic { 2 * n } else { n };
+        let d = differential.len();
+        let rate_matrix = if d > 0 {
+            let mut m = vec![0.0; d * d];
+            for (a, &i) in differential.iter().enumerate() {
+                let b = &net.bladders[i];
+                let da = b.wall_damping_pa_s_m / b.area_m2;
+                for (c, &j) in differential.iter().enumerate() {
+                    m[a * d + c] = da * net.compliance(i, j);
+                }
+                m[a * d + a] += net.tissue.retardation_s[i];
+            }
+            Some(SmallLu::factor(&m, d).map_err(|_| {
+                SimError::Network(NetworkError::Unsupported(
+                    "the rate matrix (tau + C_a C / A) is singular".into(),
+                ))
+            })?)
+        } else {
+            None
+        };
+        let algebraic_coupled = algebraic.iter().any(|&i| {
+            algebraic
+                .iter()
+                .any(|&j| i != j && net.compliance(i, j) != 0.0)
+        });
+        let na = algebraic.len();
+        Ok(Model {
+            net,
+            n,
+            polytropic,
+            differential,
+            algebraic,
+            z_offset,
+            rate_matrix,
+            algebraic_coupled,
+            phase: vec![Phase::Idle; n],
+            supplying: vec![true; n],
+            armed: Vec::new(),
+            z: vec![0.0; n],
+            dv: vec![0.0; n],
+            p: vec![0.0; n],
+            volume: vec![0.0; n],
+            dpdv: vec![0.0; n],
+            t_gas: vec![net.air.temperature_k; n],
+            q: vec![0.0; n],
+            zdot: vec![0.0; n],
+            rate_rhs: vec![0.0; d],
+            resid: vec![0.0; na],
+            step: vec![0.0; na],
+            z_old: vec![0.0; na],
+            jac: vec![0.0; na * na],
+            jac_lu: SmallLu::factor(&identity(na), na).expect("identity"),
+        })
+    }
+
+    fn dim(&self) -> usize {
+        self.z_offset + self.differential.len()
+    }
+
+    fn theta(&self, y: &[f64], k: usize) -> f64 {
+        if self.polytropic {
+            y[self.n + k]
+        } else {
+            self.net.air.theta_isothermal(y[k])
+        }
+    }
+
+    /// dV = C z for all bladders, then p, V, dp/dV for bladder k.
+    fn gas(&mut self, y: &[f64], k: usize) -> Result<(), ModelError> {
+        let b = &self.net.bladders[k];
+        let g = self
+            .net
+            .air
+            .pressure(
+                self.theta(y, k),
+                b.initial_volume_m3 + self.dv[k],
+                b.shell_compliance_m3_pa,
+            )
+            .map_err(|source| ModelError::Gas { bladder: k, source })?;
+        self.p[k] = g.gauge_pa;
+        self.volume[k] = g.volume_m3;
+        self.dpdv[k] = g.dp_dvolume_pa_m3;
+        Ok(())
+    }
+
+    fn update_dv(&mut self) {
+        let n = self.n;
+        for i in 0..n {
+            let row = &self.net.tissue.compliance_m3_pa[i * n..(i + 1) * n];
+            self.dv[i] = row.iter().zip(&self.z).map(|(c, z)| c * z).sum();
+        }
+    }
+
+    /// Residuals r_i = p_i - z_i - K_w,i dV_i / A_i of the algebraic bladders at the current z,
+    /// with the gas pressures and sensitivities they need.
+    fn algebraic_residuals(&mut self, y: &[f64]) -> Result<(), ModelError> {
+        self.update_dv();
+        for a in 0..self.algebraic.len() {
+            let k = self.algebraic[a];
+            self.gas(y, k)?;
+            let b = &self.net.bladders[k];
+            self.resid[a] = self.p[k] - self.z[k] - b.wall_stiffness_pa_m / b.area_m2 * self.dv[k];
+        }
+        Ok(())
+    }
+
+    /// A bladder whose base volume V0 + dV is below [`FLAT_FRACTION`] of V0 is flat.
+    fn check_flat(&self) -> Result<(), ModelError> {
+        for (k, b) in self.net.bladders.iter().enumerate() {
+            let v = b.initial_volume_m3 + self.dv[k];
+            if v < FLAT_FRACTION * b.initial_volume_m3 {
+                return Err(ModelError::Flat {
+                    bladder: k,
+                    volume_m3: v,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The Newton step for the algebraic loads (into `resid`), from the residuals in `resid`.
+    /// J_ij = (dp_i/dV_i - K_w,i/A_i) C_ij - delta_ij is -(I + D C) with D > 0, never singular.
+    fn newton_step(&mut self) -> Result<(), ModelError> {
+        let na = self.algebraic.len();
+        if !self.algebraic_coupled {
+            for a in 0..na {
+                let k = self.algebraic[a];
+                let b = &self.net.bladders[k];
+                let dr = (self.dpdv[k] - b.wall_stiffness_pa_m / b.area_m2)
+                    * self.net.compliance(k, k)
+                    - 1.0;
+                self.resid[a] = -self.resid[a] / dr;
+            }
+            return Ok(());
+        }
+        for (a, &i) in self.algebraic.iter().enumerate() {
+            let b = &self.net.bladders[i];
+            let kw_a = b.wall_stiffness_pa_m / b.area_m2;
+            for (c, &j) in self.algebraic.iter().enumerate() {
+                let delta = if a == c { 1.0 } else { 0.0 };
+                self.jac[a * na + c] = (self.dpdv[i] - kw_a) * self.net.compliance(i, j) - delta;
+            }
+        }
+        if self.jac_lu.factor_in_place(&self.jac).is_err() {
+            self.check_flat()?;
+            return Err(ModelError::Newton {
+                residual_pa: f64::INFINITY,
+            });
+        }
+        for r in self.resid.iter_mut() {
+            *r = -*r;
+        }
+        self.jac_lu.solve(&mut self.resid);
+        Ok(())
+    }
+
+    /// Fill z, dV, p, V, T_gas from the state: differential loads are read, algebraic ones
+    /// solved by Newton's method, warm-started from the last solution. A trial point where a
+    /// bladder has no physical volume halves the step (the exact solution always has one).
+    fn solve_state(&mut self, y: &[f64]) -> Result<(), ModelError> {
+        for (a, &k) in self.differential.iter().enumerate() {
+            self.z[k] = y[self.z_offset + a];
+        }
+        let na = self.algebraic.len();
+        if na > 0 {
+            let p_scale = self.net.air.p_atm_pa;
+            self.algebraic_residuals(y)?;
+            let mut converged = false;
+            for _iter in 0..60 {
+                self.newton_step()?;
+                let mut step = std::mem::take(&mut self.step);
+                let mut z_old = std::mem::take(&mut self.z_old);
+                step.copy_from_slice(&self.resid);
+                for (a, &k) in self.algebraic.iter().enumerate() {
+                    z_old[a] = self.z[k];
+                }
+                let mut lambda = 1.0;
+                loop {
+                    for (a, &k) in self.algebraic.iter().enumerate() {
+                        self.z[k] = z_old[a] + lambda * step[a];
+                    }
+                    match self.algebraic_residuals(y) {
+                        Ok(()) => break,
+                        Err(e) if lambda < 1e-12 => return Err(e),
+                        Err(_) => lambda *= 0.5,
+                    }
+                }
+                let rel = self
+                    .algebraic
+                    .iter()
+                    .enumerate()
+                    .map(|(a, &k)| (lambda * step[a]).abs() / (self.z[k].abs() + p_scale))
+                    .fold(0.0, f64::max);
+                self.step = step;
+                self.z_old = z_old;
+                // Quadratic convergence: a step of 1e-13 of the scale leaves round-off behind it.
+                if lambda == 1.0 && rel <= 1e-13 {
+                    converged = true;
+                    break;
+                }
+            }
+            if !converged {
+                self.check_flat()?;
+                let residual_pa = self.resid.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+                return Err(ModelError::Newton { residual_pa });
+            }
+        } else {
+            self.update_dv();
+        }
+        self.check_flat()?;
+        for k in 0..self.n {
+            self.gas(y, k)?;
+            self.t_gas[k] = self.net.air.gas_temperature(
+                self.net.air.p_atm_pa + self.p[k],
+                self.volume[k],
+                y[k],
+            );
+        }
+        Ok(())
+    }
+
+    /// Everything at (t, y): loads, pressures, flows and the rates of the loads.
+    fn evaluate(&mut self, y: &[f64]) -> Result<(), ModelError> {
+        self.solve_state(y)?;
+        let net = self.net;
+        for k in 0..self.n {
+            self.q[k] = net.bladders[k].valving.mass_flow(
+                self.phase[k],
+                self.supplying[k],
+                self.p[k],
+                self.t_gas[k],
+                &net.air,
+                &net.reference,
+            );
+        }
+        if let Some(lu) = &self.rate_matrix {
+            let r = &mut self.rate_rhs;
+            for (a, &k) in self.differential.iter().enumerate() {
+                let b = &net.bladders[k];
+                r[a] = self.p[k] - self.z[k] - b.wall_stiffness_pa_m / b.area_m2 * self.dv[k];
+            }
+            lu.solve(r);
+            for (a, &k) in self.differential.iter().enumerate() {
+                self.zdot[k] = r[a];
+            }
+        }
+        Ok(())
+    }
+
+    /// Contact pressure pc_k = z_k + tau_k dz_k/dt (valid after `evaluate`).
+    fn contact_pressure(&self, k: usize) -> f64 {
+        if self.net.is_algebraic(k) {
+            self.z[k]
+        } else {
+            self.z[k] + self.net.tissue.retardation_s[k] * self.zdot[k]
+        }
+    }
+}
+
+fn identity(n: usize) -> Vec<f64> {
+    let mut m = vec![0.0; n * n];
+    for i in 0..n {
+        m[i * n + i] = 1.0;
+    }
+    m
+}
+
+impl System for Model<'_> {
+    type Error = ModelError;
+
+    fn dim(&self) -> usize {
+        Model::dim(self)
+    }
+
+    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), ModelError> {
+        self.evaluate(y)?;
+        let n = self.n;
+        dy[..n].copy_from_slice(&self.q);
+        if self.polytropic {
+            for k in 0..n {
+                dy[n + k] = self
+                    .net
+                    .air
+                    .theta_rate(self.q[k], self.volume[k], self.t_gas[k]);
+            }
+        }
+        for (a, &k) in self.differential.iter().enumerate() {
+            dy[self.z_offset + a] = self.zdot[k];
+        }
+        Ok(())
+    }
+
+    fn event_count(&self) -> usize {
+        self.armed.len()
+    }
+
+    fn events(&mut self, _t: f64, y: &[f64], g: &mut [f64]) -> Result<(), ModelError> {
+        self.solve_state(y)?;
+        for (e, &k) in self.armed.iter().enumerate() {
+            let set = self.net.bladders[k]
+                .valving
+                .set_pressure_pa
+                .unwrap_or(f64::INFINITY);
+            g[e] = self.p[k] - set;
+        }
+        Ok(())
+    }
+}
+
+/// Sorted, merged breakpoints of all schedules inside [0, end].
+fn breakpoints(net: &Network, end: f64) -> Vec<f64> {
+    let mut t: Vec<f64> = net
+        .bladders
+        .iter()
+        .flat_map(|b| b.schedule.boundaries())
+        .chain([0.0, end])
+        .filter(|&t| (0.0..=end).contains(&t))
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
+    t
+}
+
+/// Simulate the network over its schedule and return the sampled trajectory.
+pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> {
+    let mut model = Model::new(net)?;
+    let n = net.len();
+    let end = solver.end_time_s.unwrap_or_else(|| {
+        net.bladders
+            .iter()
+            .map(|b| b.schedule.end_s())
+            .fold(0.0, f64::max)
+    });
+    if !(end > 0.0) {
+        return Err(SimError::Integration("the schedule has zero length".into()));
+    }
+    let dim = model.dim();
+    let mut y = vec![0.0; dim];
+    let mut atol = vec![0.0; dim];
+    // Initial state: every bladder at rest at atmospheric pressure, no load on the tissue.
+    for k in 0..n {
+        let m0 = net.rest_mass_kg(k);
+        y[k] = m0;
+        atol[k] = solver.rtol * m0;
+        if model.polytropic {
+            let th = net.air.theta(0.0, net.bladders[k].initial_volume_m3);
+            y[n + k] = th;
+            atol[n + k] = solver.rtol * th;
+        }
+    }
+    for a in 0..model.differential.len() {
+        // Loads are pressures: an absolute scale of 1 kPa.
+        atol[model.z_offset + a] = solver.rtol * 1e3;
+    }
+    let mut ig = Dopri5::new(Settings {
+        rtol: solver.rtol,
+        atol,
+        max_step: solver.max_step_s,
+        max_steps: 50_000_000,
+    });
+
+    let mut traj = Trajectory {
+        bladders: vec![BladderSeries::default(); n],
+        ..Trajectory::default()
+    };
+    let dt = solver.output_interval_s;
+    let eps = 1e-9 * dt;
+    let mut next_sample = 1u64; // sample 0 is t = 0, recorded below
+    let mut buffered: Vec<(f64, Vec<f64>)> = Vec::new();
+    let fail = |t: f64, e: cuffsim_ode::Error<ModelError>| -> SimError {
+        match e {
+            cuffsim_ode::Error::System {
+                t,
+                source: ModelError::Gas { bladder, source },
+            } => SimError::Gas {
+                bladder: bladder + 1,
+                time_s: t,
+                source,
+            },
+            cuffsim_ode::Error::System {
+                t,
+                source: ModelError::Flat { bladder, volume_m3 },
+            } => SimError::SqueezedFlat {
+                bladder: bladder + 1,
+                time_s: t,
+                volume_m3,
+            },
+            other => SimError::Integration(format!("{other} (segment starting at t = {t:.6} s)")),
+        }
+    };
+    let record =
+        |model: &mut Model<'_>, traj: &mut Trajectory, t: f64, y: &[f64]| -> Result<(), SimError> {
+            model
+                .evaluate(y)
+                .map_err(|e| fail(t, cuffsim_ode::Error::System { t, source: e }))?;
+            traj.time_s.push(t);
+            for k in 0..model.n {
+                let b = &mut traj.bladders[k];
+                b.p_pa.push(model.p[k]);
+                b.pc_pa.push(model.contact_pressure(k));
+                b.y_m.push(model.dv[k] / net.bladders[k].area_m2);
+                b.mass_kg.push(y[k]);
+                b.flow_kg_s.push(model.q[k]);
+                b.volume_m3.push(model.volume[k]);
+            }
+            Ok(())
+        };
+
+    let bps = breakpoints(net, end);
+    let mut inflation_cycle: Vec<Option<u32>> = vec![None; n];
+    for seg in bps.windows(2) {
+        let (a, b) = (seg[0], seg[1]);
+        let mid = 0.5 * (a + b);
+        for k in 0..n {
+            let (phase, cycle) = net.bladders[k].schedule.phase_at(mid);
+            model.phase[k] = phase;
+            if phase == Phase::Inflate && inflation_cycle[k] != Some(cycle) {
+                // A new inflation opens the supply again.
+                inflation_cycle[k] = Some(cycle);
+                model.supplying[k] = true;
+            }
+        }
+        if a == 0.0 {
+            record(&mut model, &mut traj, 0.0, &y)?;
+        }
+        let mut t = a;
+        loop {
+            // Arm the set-pressure events; a bladder already at its set pressure stops at once.
+            model
+                .solve_state(&y)
+                .map_err(|e| fail(t, cuffsim_ode::Error::System { t, source: e }))?;
+            model.armed.clear();
+            for k in 0..n {
+                let v = &net.bladders[k].valving;
+                if model.phase[k] == Phase::Inflate && model.supplying[k] {
+                    if let Some(set) = v.set_pressure_pa {
+                        if model.p[k] >= set {
+                            model.supplying[k] = false;
+                        } else {
+                            model.armed.push(k);
+                        }
+                    }
+                }
+            }
+            buffered.clear();
+            let end_of_call = {
+                let buffered = &mut buffered;
+                let next_sample = &mut next_sample;
+                ig.integrate(&mut model, t, b, &mut y, |step| {
+                    loop {
+                        let ts = *next_sample as f64 * dt;
+                        if ts >= step.t1 - eps {
+                            break;
+                        }
+                        let mut ys = vec![0.0; dim];
+                        step.interpolate(ts, &mut ys);
+                        buffered.push((ts, ys));
+                        *next_sample += 1;
+                    }
+                })
+                .map_err(|e| fail(t, e))?
+            };
+            traj.stats.segments += 1;
+            let t_stop = match end_of_call {
+                End::Reached => b,
+                End::Event { t, .. } => t,
+            };
+            for (ts, ys) in std::mem::take(&mut buffered) {
+                record(&mut model, &mut traj, ts, &ys)?;
+            }
+            record(&mut model, &mut traj, t_stop, &y)?;
+            while (next_sample as f64 * dt) <= t_stop + eps {
+                next_sample += 1;
+            }
+            match end_of_call {
+                End::Reached => break,
+                End::Event { index, t: te } => {
+                    let k = model.armed[index];
+                    model.supplying[k] = false;
+                    traj.events.push(EventRecord {
+                        bladder: k + 1,
+                        time_s: te,
+                        pressure_pa: *traj.bladders[k].p_pa.last().unwrap(),
+                        kind: EventKind::SetPressureReached,
+                    });
+                    t = te;
+                    if b - t <= 1e-12 * b.max(1.0) {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    let Stats {
+        steps,
+        rejected,
+        rhs_evals,
+    } = ig.stats;
+    traj.stats.steps = steps;
+    traj.stats.rejected_steps = rejected;
+    traj.stats.rhs_evaluations = rhs_evals;
+    Ok(traj)
+}

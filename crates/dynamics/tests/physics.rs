@@ -1,0 +1,453 @@
+//! Physics checks of the reduced system with lumped tissue (MODEL.md section 4): conservation,
+//! equilibria found by an independent root finder, the paper's Fig 10 trends and the valves.
+
+use cuffsim_dynamics::{
+    Bladder, Network, ShellReading, SimError, Solver, Tissue, Trajectory, simulate,
+};
+use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
+
+/// One lumped bladder's parameters, SI.
+#[derive(Clone, Copy)]
+struct Spec {
+    area: f64,
+    h0: f64,
+    ka: f64,
+    ksh: f64,
+    ks: f64,
+    ca: f64,
+    cs: f64,
+    q: f64,
+    reading: ShellReading,
+    schedule: Schedule,
+    set_pressure: Option<f64>,
+    relief: Option<Relief>,
+}
+
+const ORIFICE: Orifice = Orifice {
+    sonic_conductance_m3_s_pa: 1.2e-9,
+    critical_ratio: 0.5,
+    subsonic_index: 0.5,
+    laminar_ratio: 0.999,
+};
+
+fn paper(reading: ShellReading) -> Spec {
+    Spec {
+        area: 2.0 * std::f64::consts::PI * 0.055 * 0.2 / 6.0,
+        h0: 3e-3,
+        ka: 1.5e6,
+        ksh: 1e6,
+        ks: 5e6,
+        ca: 0.0,
+        cs: 0.0,
+        q: 7e-6,
+        reading,
+        schedule: Schedule {
+            inflate_s: 20.0,
+            hold_s: 10.0,
+            deflate_s: 8.0,
+            cycles: 1,
+            delay_s: 0.0,
+        },
+        set_pressure: None,
+        relief: None,
+    }
+}
+
+fn network(specs: &[Spec], air: Air) -> Network {
+    let bladders = specs
+        .iter()
+        .map(|s| {
+            let ws = s.reading.wall_and_shell(s.ka, s.ksh, s.area);
+            Bladder {
+                area_m2: s.area,
+                initial_volume_m3: s.area * s.h0,
+                wall_stiffness_pa_m: ws.wall_stiffness_pa_m,
+                wall_damping_pa_s_m: s.ca,
+                shell_compliance_m3_pa: ws.shell_compliance_m3_pa,
+                schedule: s.schedule,
+                valving: Valving {
+                    inflation: Inflation::Pump {
+                        mass_flow_kg_s: s.q,
+                    },
+                    set_pressure_pa: s.set_pressure,
+                    relief: s.relief,
+                    exhaust: ORIFICE,
+                    leak: None,
+                },
+            }
+        })
+        .collect();
+    let areas: Vec<f64> = specs.iter().map(|s| s.area).collect();
+    let ks: Vec<f64> = specs.iter().map(|s| s.ks).collect();
+    let cs: Vec<f64> = specs.iter().map(|s| s.cs).collect();
+    Network {
+        air,
+        reference: IsoReference::default(),
+        bladders,
+        tissue: Tissue::lumped(&areas, &ks, &cs),
+    }
+}
+
+fn solver(rtol: f64) -> Solver {
+    Solver {
+        rtol,
+        ..Solver::default()
+    }
+}
+
+fn run(spec: Spec, rtol: f64) -> (Network, Trajectory) {
+    let net = network(&[spec], Air::default());
+    let tr = simulate(&net, &solver(rtol)).unwrap();
+    (net, tr)
+}
+
+fn at(tr: &Trajectory, t: f64) -> usize {
+    tr.time_s
+        .iter()
+        .position(|&x| (x - t).abs() < 1e-9)
+        .unwrap_or_else(|| panic!("no sample at {t}"))
+}
+
+#[test]
+fn pump_inflation_adds_exactly_q_times_t() {
+    for reading in [ShellReading::Series, ShellReading::Laminated] {
+        let s = paper(reading);
+        let (net, tr) = run(s, 1e-9);
+        let m0 = net.rest_mass_kg(0);
+        let m = tr.bladders[0].mass_kg[at(&tr, 20.0)];
+        let expected = m0 + s.q * 20.0;
+        assert!((m - expected).abs() <= 1e-9 * expected, "{m} vs {expected}");
+        // And the hold keeps it (no leak).
+        let m_hold = tr.bladders[0].mass_kg[at(&tr, 30.0)];
+        assert!((m_hold - expected).abs() <= 1e-9 * expected);
+    }
+}
+
+#[test]
+fn long_deflation_returns_to_the_rest_mass() {
+    let mut s = paper(ShellReading::Series);
+    s.schedule.deflate_s = 60.0;
+    let (net, tr) = run(s, 1e-9);
+    let m0 = net.rest_mass_kg(0);
+    let m_end = *tr.bladders[0].mass_kg.last().unwrap();
+    assert!((m_end - m0).abs() <= 1e-7 * m0, "m_end {m_end} vs m0 {m0}");
+    let p_end = *tr.bladders[0].p_pa.last().unwrap();
+    assert!(p_end.abs() < 1e-2, "residual pressure {p_end} Pa");
+    assert!(tr.bladders[0].mass_kg.iter().all(|&m| m > 0.0));
+}
+
+#[test]
+fn gas_law_holds_on_every_sample() {
+    let air = Air::default();
+    for reading in [ShellReading::Series, ShellReading::Laminated] {
+        let (net, tr) = run(paper(reading), 1e-8);
+        let b = &net.bladders[0];
+        for i in 0..tr.time_s.len() {
+            let s = &tr.bladders[0];
+            let v =
+                b.initial_volume_m3 + b.area_m2 * s.y_m[i] + b.shell_compliance_m3_pa * s.p_pa[i];
+            let m = air.mass(air.p_atm_pa + s.p_pa[i], v, air.temperature_k);
+            assert!(
+                (m - s.mass_kg[i]).abs() <= 1e-9 * s.mass_kg[i],
+                "t = {}",
+                tr.time_s[i]
+            );
+        }
+    }
+}
+
+/// Gauge pressure of mass m at equilibrium, by bisection on the scalar gas law (MODEL.md
+/// section 4): (p_atm + p) A (h0 + p / (K_w + K_s) + V_shell / A) = m R T.
+fn equilibrium_pressure(air: &Air, s: &Spec, m: f64) -> f64 {
+    let ws = s.reading.wall_and_shell(s.ka, s.ksh, s.area);
+    let kw = ws.wall_stiffness_pa_m;
+    let f = |p: f64| {
+        (air.p_atm_pa + p) * (s.area * (s.h0 + p / (kw + s.ks)) + ws.shell_compliance_m3_pa * p)
+            - m * air.gas_constant_j_kg_k * air.temperature_k
+    };
+    let (mut lo, mut hi) = (0.0, 1e7);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > 0.0 { hi = mid } else { lo = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn damped_hold_settles_on_the_static_equilibrium() {
+    let air = Air::default();
+    for reading in [ShellReading::Series, ShellReading::Laminated] {
+        let mut s = paper(reading);
+        s.ca = 2e6; // Pa s/m: a wall time scale C_a / K_w near 1 s
+        s.cs = 2.5e6; // tau = C_s / K_s = 0.5 s
+        s.schedule.hold_s = 120.0;
+        let (net, tr) = run(s, 1e-11);
+        let i = at(&tr, 140.0);
+        let sb = &tr.bladders[0];
+        let p_eq = equilibrium_pressure(&air, &s, sb.mass_kg[i]);
+        let kw = net.bladders[0].wall_stiffness_pa_m;
+        assert!(
+            (sb.p_pa[i] - p_eq).abs() <= 1e-9 * p_eq,
+            "{reading:?}: p {} vs {p_eq}",
+            sb.p_pa[i]
+        );
+        let y_eq = p_eq / (kw + s.ks);
+        assert!(
+            (sb.y_m[i] - y_eq).abs() <= 1e-9 * y_eq,
+            "{reading:?}: y {} vs {y_eq}",
+            sb.y_m[i]
+        );
+        // Damping delays the rise: at the end of inflation the damped run is not yet there.
+        let j = at(&tr, 20.0);
+        let undamped = run(paper(reading), 1e-9).1;
+        assert!(sb.y_m[j] < undamped.bladders[0].y_m[j]);
+    }
+}
+
+/// Peak p, y, pc of one run.
+fn peaks(s: Spec) -> [f64; 3] {
+    let (_, tr) = run(s, 1e-7);
+    let b = &tr.bladders[0];
+    let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    [max(&b.p_pa), max(&b.y_m), max(&b.pc_pa)]
+}
+
+/// Check the sign of d(peak)/d(parameter) over a sweep: +1 rising, -1 falling, for p, y, pc.
+fn trend(name: &str, base: Spec, values: &[f64], set: impl Fn(&mut Spec, f64), signs: [i32; 3]) {
+    let series: Vec<[f64; 3]> = values
+        .iter()
+        .map(|&v| {
+            let mut s = base;
+            set(&mut s, v);
+            peaks(s)
+        })
+        .collect();
+    for w in series.windows(2) {
+        for (q, &sign) in ["p", "y", "pc"].iter().zip(&signs) {
+            let i = ["p", "y", "pc"].iter().position(|x| x == q).unwrap();
+            let d = w[1][i] - w[0][i];
+            assert!(
+                d * f64::from(sign) > 0.0,
+                "{name}: peak {q} should {} but went {:e} -> {:e}",
+                if sign > 0 { "rise" } else { "fall" },
+                w[0][i],
+                w[1][i]
+            );
+        }
+    }
+}
+
+#[test]
+fn fig10_trends_laminated_reading() {
+    let b = paper(ShellReading::Laminated);
+    let stiff = [1e5, 1e6, 3e6, 1e7];
+    trend("laminated K_a", b, &stiff, |s, v| s.ka = v, [1, -1, -1]);
+    trend("laminated K_sh", b, &stiff, |s, v| s.ksh = v, [1, -1, -1]);
+    trend("laminated K_s", b, &stiff, |s, v| s.ks = v, [1, -1, 1]);
+    trend(
+        "laminated A",
+        b,
+        &[0.005, 0.01, 0.02, 0.04],
+        |s, v| s.area = v,
+        [-1, -1, -1],
+    );
+    trend(
+        "laminated h0",
+        b,
+        &[1e-3, 2e-3, 4e-3, 8e-3],
+        |s, v| s.h0 = v,
+        [-1, -1, -1],
+    );
+    trend(
+        "laminated Q",
+        b,
+        &[2e-6, 4e-6, 7e-6, 1e-5],
+        |s, v| s.q = v,
+        [1, 1, 1],
+    );
+}
+
+#[test]
+fn fig10_trends_series_reading() {
+    let b = paper(ShellReading::Series);
+    let stiff = [1e5, 1e6, 3e6, 1e7];
+    trend("series K_a", b, &stiff, |s, v| s.ka = v, [1, -1, -1]);
+    trend("series K_sh", b, &stiff, |s, v| s.ksh = v, [1, 1, 1]);
+    trend("series K_s", b, &stiff, |s, v| s.ks = v, [1, -1, 1]);
+    trend(
+        "series A",
+        b,
+        &[0.005, 0.01, 0.02, 0.04],
+        |s, v| s.area = v,
+        [-1, -1, -1],
+    );
+    trend(
+        "series h0",
+        b,
+        &[1e-3, 2e-3, 4e-3, 8e-3],
+        |s, v| s.h0 = v,
+        [-1, -1, -1],
+    );
+    trend(
+        "series Q",
+        b,
+        &[2e-6, 4e-6, 7e-6, 1e-5],
+        |s, v| s.q = v,
+        [1, 1, 1],
+    );
+}
+
+#[test]
+fn pressure_controlled_inflation_stops_at_the_set_pressure() {
+    for (cs, ca) in [(0.0, 0.0), (2.5e6, 0.0), (0.0, 1e6)] {
+        let mut s = paper(ShellReading::Laminated);
+        s.set_pressure = Some(30e3);
+        s.cs = cs;
+        s.ca = ca;
+        let (_, tr) = run(s, 1e-9);
+        assert_eq!(tr.events.len(), 1, "{:?}", tr.events);
+        let e = tr.events[0];
+        assert!(
+            (e.pressure_pa - 30e3).abs() <= 1e-6 * 30e3,
+            "event at {} Pa",
+            e.pressure_pa
+        );
+        assert!(e.time_s > 0.0 && e.time_s < 20.0);
+        let peak = tr.bladders[0].p_pa.iter().copied().fold(0.0, f64::max);
+        assert!(
+            peak <= 30e3 * (1.0 + 1e-6),
+            "peak {peak} above the set pressure"
+        );
+        // The valve closed: no flow after the event until deflation.
+        let i = at(&tr, e.time_s);
+        let j = at(&tr, 30.0);
+        assert!(tr.bladders[0].flow_kg_s[i + 1..j].iter().all(|&q| q == 0.0));
+    }
+}
+
+#[test]
+fn relief_valve_caps_the_pressure() {
+    let mut s = paper(ShellReading::Laminated);
+    let g = 1e-8;
+    s.relief = Some(Relief {
+        pressure_pa: 25e3,
+        conductance_kg_s_pa: g,
+    });
+    let (_, tr) = run(s, 1e-9);
+    let peak = tr.bladders[0].p_pa.iter().copied().fold(0.0, f64::max);
+    // At steady venting the relief carries the whole pump flow: p = p_relief + Q / g.
+    let cap = 25e3 + s.q / g;
+    assert!(
+        peak <= cap * (1.0 + 1e-6) && peak > 25e3,
+        "peak {peak}, cap {cap}"
+    );
+    let i = at(&tr, 20.0);
+    assert!(
+        (tr.bladders[0].p_pa[i] - cap).abs() < 1e-3 * cap,
+        "{}",
+        tr.bladders[0].p_pa[i]
+    );
+}
+
+#[test]
+fn sequential_delays_shift_each_bladder() {
+    let specs: Vec<Spec> = (0..3)
+        .map(|k| {
+            let mut s = paper(ShellReading::Series);
+            s.schedule.delay_s = 2.0 * k as f64;
+            s
+        })
+        .collect();
+    let net = network(&specs, Air::default());
+    let tr = simulate(&net, &solver(1e-9)).unwrap();
+    for k in 0..3 {
+        let delay = 2.0 * k as f64;
+        let b = &tr.bladders[k];
+        for (i, &t) in tr.time_s.iter().enumerate() {
+            if t <= delay {
+                assert_eq!(
+                    b.p_pa[i], 0.0,
+                    "bladder {k} pressurised before its delay at t = {t}"
+                );
+            }
+        }
+        // Uncoupled identical bladders: bladder k at t + delay equals bladder 0 at t.
+        let i0 = at(&tr, 10.0);
+        let ik = at(&tr, 10.0 + delay);
+        assert!((b.p_pa[ik] - tr.bladders[0].p_pa[i0]).abs() <= 1e-6 * tr.bladders[0].p_pa[i0]);
+    }
+}
+
+#[test]
+fn adiabatic_rigid_bladder_matches_energy_balance() {
+    // Rigid chamber (tissue and wall practically rigid), n = gamma: dP/dt = gamma R T_in Q / V.
+    let air = Air {
+        polytropic_index: 1.4,
+        ..Air::default()
+    };
+    let mut s = paper(ShellReading::Laminated);
+    // y = p / (K_w + K_s) = 2e-14 m: a relative volume change of 1e-11.
+    s.ks = 1e19;
+    s.ka = 1e19;
+    let net = network(&[s], air);
+    let tr = simulate(&net, &solver(1e-10)).unwrap();
+    let v = s.area * s.h0;
+    let i = at(&tr, 20.0);
+    let expected = 1.4 * air.gas_constant_j_kg_k * air.temperature_k * s.q * 20.0 / v;
+    let p = tr.bladders[0].p_pa[i];
+    assert!((p - expected).abs() <= 1e-8 * expected, "{p} vs {expected}");
+    // The gas heats: T = P V / (m R) above the supply temperature.
+    let m = tr.bladders[0].mass_kg[i];
+    let t_gas = (air.p_atm_pa + p) * v / (m * air.gas_constant_j_kg_k);
+    assert!(t_gas > air.temperature_k + 10.0);
+}
+
+#[test]
+fn supply_inflation_settles_at_the_supply_pressure() {
+    let mut net = network(&[paper(ShellReading::Series)], Air::default());
+    net.bladders[0].valving.inflation = Inflation::Supply {
+        pressure_pa: 20e3,
+        orifice: ORIFICE,
+    };
+    let tr = simulate(&net, &solver(1e-9)).unwrap();
+    let p = tr.bladders[0].p_pa[at(&tr, 20.0)];
+    assert!((p - 20e3).abs() < 1.0, "p at end of inflation {p}");
+}
+
+#[test]
+fn a_bladder_squeezed_flat_by_its_neighbour_is_an_error() {
+    // Two bladders with strong negative cross-talk; bladder 2 vents from the start, so its gas
+    // cannot resist when bladder 1 pushes its skin outward.
+    let mut a = paper(ShellReading::Laminated);
+    a.schedule.hold_s = 0.0;
+    let mut b = a;
+    b.h0 = 1e-4;
+    b.schedule = Schedule {
+        inflate_s: 0.0,
+        hold_s: 0.0,
+        deflate_s: 28.0,
+        cycles: 1,
+        delay_s: 0.0,
+    };
+    let mut net = network(&[a, b], Air::default());
+    let c11 = net.tissue.compliance_m3_pa[0];
+    net.tissue.compliance_m3_pa[1] = -0.5 * c11;
+    net.tissue.compliance_m3_pa[2] = -0.5 * c11;
+    let err = simulate(&net, &solver(1e-8)).unwrap_err();
+    assert!(
+        matches!(err, SimError::SqueezedFlat { bladder: 2, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("squeezed flat"), "{err}");
+}
+
+#[test]
+fn paper_scale_is_reproduced() {
+    // The bundled paper study's values: peak p about 45 kPa and y about 6 mm (paper Fig 10f).
+    let (_, tr) = run(paper(ShellReading::Laminated), 1e-8);
+    let b = &tr.bladders[0];
+    let p = b.p_pa.iter().copied().fold(0.0, f64::max);
+    let y = b.y_m.iter().copied().fold(0.0, f64::max);
+    assert!((40e3..50e3).contains(&p), "peak p {p}");
+    assert!((5e-3..7e-3).contains(&y), "peak y {y}");
+}
