@@ -38,6 +38,8 @@ pub struct Solver {
     pub max_step_s: f64,
     /// End of the simulation, s; `None` means the end of the last bladder's last cycle.
     pub end_time_s: Option<f64>,
+    /// Largest number of attempted steps over the whole run (a guard against runaway runs).
+    pub max_steps: usize,
 }
 
 impl Default for Solver {
@@ -47,6 +49,7 @@ impl Default for Solver {
             output_interval_s: 0.01,
             max_step_s: f64::INFINITY,
             end_time_s: None,
+            max_steps: 10_000_000,
         }
     }
 }
@@ -576,7 +579,7 @@ pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> 
         rtol: solver.rtol,
         atol,
         max_step: solver.max_step_s,
-        max_steps: 50_000_000,
+        max_steps: solver.max_steps,
     });
 
     let mut traj = Trajectory {
@@ -652,17 +655,20 @@ pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> 
             model.armed.clear();
             for k in 0..n {
                 let v = &net.bladders[k].valving;
-                if model.phase[k] == Phase::Inflate && model.supplying[k] {
-                    if let Some(set) = v.set_pressure_pa {
-                        if model.p[k] >= set {
-                            model.supplying[k] = false;
-                        } else {
-                            model.armed.push(k);
-                        }
+                if model.phase[k] == Phase::Inflate
+                    && model.supplying[k]
+                    && let Some(set) = v.set_pressure_pa
+                {
+                    if model.p[k] >= set {
+                        model.supplying[k] = false;
+                    } else {
+                        model.armed.push(k);
                     }
                 }
             }
             buffered.clear();
+            let used = ig.stats.steps + ig.stats.rejected;
+            ig.set_max_steps(solver.max_steps.saturating_sub(used).max(1));
             let end_of_call = {
                 let buffered = &mut buffered;
                 let next_sample = &mut next_sample;

@@ -247,6 +247,11 @@ impl Dopri5 {
         &self.settings
     }
 
+    /// Change the limit on attempted steps of the next calls (for a budget shared by calls).
+    pub fn set_max_steps(&mut self, max_steps: usize) {
+        self.settings.max_steps = max_steps;
+    }
+
     fn scale(&self, i: usize, a: f64, b: f64) -> f64 {
         self.settings.atol[i] + self.settings.rtol * a.abs().max(b.abs())
     }

@@ -1,0 +1,154 @@
+//! Output folders that appear whole or not at all, and the files written into them.
+//!
+//! Results are written into a hidden staging folder beside the target; only when every file is
+//! complete is it renamed into place. A failed run leaves no folder behind and never touches a
+//! previous good result.
+
+use cuffsim_dynamics::{BladderFigures, EventRecord, RunStats, Trajectory};
+use serde::Serialize;
+use std::fs;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// A folder being written; dropped without [`Staging::commit`] it is removed.
+pub struct Staging {
+    dir: PathBuf,
+    target: PathBuf,
+    committed: bool,
+}
+
+impl Staging {
+    /// Start writing the results that will end up in `target`.
+    pub fn new(target: &Path) -> io::Result<Staging> {
+        let parent = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        fs::create_dir_all(parent)?;
+        let name = target
+            .file_name()
+            .ok_or_else(|| {
+                io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    "output path has no folder name",
+                )
+            })?
+            .to_string_lossy()
+            .to_string();
+        let dir = parent.join(format!(".{name}.partial-{}", std::process::id()));
+        if dir.exists() {
+            fs::remove_dir_all(&dir)?;
+        }
+        fs::create_dir(&dir)?;
+        Ok(Staging {
+            dir,
+            target: target.to_path_buf(),
+            committed: false,
+        })
+    }
+
+    /// Path of a file inside the staging folder.
+    pub fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// Move the finished folder into place, replacing a previous result only now.
+    pub fn commit(mut self) -> io::Result<PathBuf> {
+        if self.target.exists() {
+            let old = self.dir.with_extension("old");
+            fs::rename(&self.target, &old)?;
+            if let Err(e) = fs::rename(&self.dir, &self.target) {
+                // Put the previous result back before reporting.
+                let _ = fs::rename(&old, &self.target);
+                return Err(e);
+            }
+            fs::remove_dir_all(&old)?;
+        } else {
+            fs::rename(&self.dir, &self.target)?;
+        }
+        self.committed = true;
+        Ok(self.target.clone())
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Write a value as pretty JSON.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> io::Result<()> {
+    let mut w = BufWriter::new(fs::File::create(path)?);
+    serde_json::to_writer_pretty(&mut w, value).map_err(io::Error::other)?;
+    w.write_all(b"\n")?;
+    w.flush()
+}
+
+/// The header of `timeseries.csv`: `time_s`, then per bladder k = 1..n `p{k}_pa`, `pc{k}_pa`,
+/// `y{k}_m`, `mass{k}_kg`, `flow{k}_kg_s`.
+pub fn timeseries_header(n: usize) -> Vec<String> {
+    let mut h = vec!["time_s".to_string()];
+    for k in 1..=n {
+        for c in ["p", "pc", "y", "mass", "flow"] {
+            let unit = match c {
+                "p" | "pc" => "pa",
+                "y" => "m",
+                "mass" => "kg",
+                _ => "kg_s",
+            };
+            h.push(format!("{c}{k}_{unit}"));
+        }
+    }
+    h
+}
+
+/// Write `timeseries.csv`. Numbers are written in the shortest form that reads back to the
+/// same f64, so files rebuild the run's values exactly.
+pub fn write_timeseries(path: &Path, traj: &Trajectory) -> io::Result<()> {
+    let mut w = BufWriter::new(fs::File::create(path)?);
+    writeln!(w, "{}", timeseries_header(traj.bladders.len()).join(","))?;
+    for (i, t) in traj.time_s.iter().enumerate() {
+        write!(w, "{t}")?;
+        for b in &traj.bladders {
+            write!(
+                w,
+                ",{},{},{},{},{}",
+                b.p_pa[i], b.pc_pa[i], b.y_m[i], b.mass_kg[i], b.flow_kg_s[i]
+            )?;
+        }
+        writeln!(w)?;
+    }
+    w.flush()
+}
+
+/// Facts about the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunFacts {
+    /// Integrator counters.
+    #[serde(flatten)]
+    pub stats: RunStats,
+    /// Output samples written.
+    pub samples: usize,
+    /// Wall time of the simulation, s.
+    pub wall_time_s: f64,
+    /// cuffsim version.
+    pub version: &'static str,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Study name.
+    pub study: String,
+    /// Per-bladder figures.
+    pub bladders: Vec<BladderFigures>,
+    /// Events (set pressure reached).
+    pub events: Vec<EventRecord>,
+    /// Warnings about the physics (lift-off, ...).
+    pub warnings: Vec<String>,
+    /// Run facts.
+    pub run: RunFacts,
+}

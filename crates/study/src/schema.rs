@@ -1,0 +1,260 @@
+//! The study file as written (TOML), before resolution to SI and validation.
+//!
+//! Every table rejects unknown keys. Values keep their spans so that validation errors point at
+//! the line and column of the offending value. Per-bladder values are one value for all bladders
+//! or a list with one value per bladder.
+
+use crate::units::*;
+use serde::Deserialize;
+use serde::de::value::{F64Deserializer, I64Deserializer, StrDeserializer, U64Deserializer};
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use std::fmt;
+use std::marker::PhantomData;
+use toml::Spanned;
+
+/// One value for every bladder, or one per bladder.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PerBladder<T> {
+    /// The same value for all bladders.
+    All(T),
+    /// A value for each bladder, in order 1..n.
+    Each(Vec<T>),
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for PerBladder<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T>(PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+            type Value = PerBladder<T>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(
+                    f,
+                    "one value for all bladders, or a list with one value per bladder"
+                )
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Self::Value, E> {
+                T::deserialize(F64Deserializer::<E>::new(v)).map(PerBladder::All)
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Self::Value, E> {
+                T::deserialize(I64Deserializer::<E>::new(v)).map(PerBladder::All)
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Self::Value, E> {
+                T::deserialize(U64Deserializer::<E>::new(v)).map(PerBladder::All)
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                T::deserialize(StrDeserializer::<E>::new(v)).map(PerBladder::All)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut out = Vec::new();
+                while let Some(v) = seq.next_element::<T>()? {
+                    out.push(v);
+                }
+                Ok(PerBladder::Each(out))
+            }
+        }
+        d.deserialize_any(V(PhantomData))
+    }
+}
+
+/// A located value.
+pub type Sp<T> = Spanned<T>;
+/// A located per-bladder quantity.
+pub type PerQ<D> = Sp<PerBladder<Quantity<D>>>;
+/// A located scalar quantity.
+pub type SpQ<D> = Sp<Quantity<D>>;
+
+/// The whole study file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFile {
+    /// `[study]`: name and kind.
+    pub study: StudySection,
+    /// `[air]`: gas and ambient (all optional).
+    #[serde(default)]
+    pub air: AirSection,
+    /// `[limb]`: limb geometry.
+    pub limb: LimbSection,
+    /// `[bladders]`: the sleeve's bladders.
+    pub bladders: BladdersSection,
+    /// `[tissue]`: the tissue model.
+    pub tissue: TissueSection,
+    /// `[orifice]`: the valve orifice (exhaust, and supply in supply mode).
+    pub orifice: OrificeSection,
+    /// `[schedule]`: phases and inflation.
+    pub schedule: ScheduleSection,
+    /// `[solver]`: tolerances and output sampling (all optional).
+    #[serde(default)]
+    pub solver: SolverSection,
+}
+
+/// What a study does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StudyKind {
+    /// Simulate the schedule once.
+    #[default]
+    Simulate,
+}
+
+/// `[study]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudySection {
+    /// Name; the default output folder is `out/<name>/`.
+    pub name: Sp<String>,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// What the study does (default `simulate`).
+    #[serde(default)]
+    pub kind: Option<Sp<StudyKind>>,
+}
+
+/// `[air]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirSection {
+    /// Absolute ambient pressure (default 101325 Pa).
+    pub atmospheric_pressure: Option<SpQ<Pressure>>,
+    /// Specific gas constant (default 287.05 J/(kg K)).
+    pub gas_constant: Option<SpQ<GasConstant>>,
+    /// Supply and gas temperature (default 293.15 K).
+    pub temperature: Option<SpQ<Temperature>>,
+    /// Polytropic index, 1 to 1.4 (default 1, isothermal).
+    pub polytropic_index: Option<SpQ<Dimensionless>>,
+    /// ISO 6358 reference density rho0 (default 1.185 kg/m^3, ISO 8778 ANR).
+    pub reference_density: Option<SpQ<Density>>,
+}
+
+/// `[limb]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimbSection {
+    /// Limb radius.
+    pub radius: SpQ<Length>,
+    /// Limb length.
+    pub length: SpQ<Length>,
+}
+
+/// `[bladders]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BladdersSection {
+    /// Number of bladders.
+    pub count: Sp<i64>,
+    /// Band width along the limb (default: limb length / count).
+    pub width: Option<PerQ<Length>>,
+    /// Footprint area (default: 2 pi radius width).
+    pub area: Option<PerQ<Area>>,
+    /// Initial (uninflated) thickness h0.
+    pub initial_thickness: PerQ<Length>,
+    /// Tubing and fitting volume (default 0).
+    pub dead_volume: Option<PerQ<Volume>>,
+    /// Bladder wall stiffness K_a per area.
+    pub wall_stiffness: PerQ<StiffnessPerArea>,
+    /// Shell stiffness K_sh per area.
+    pub shell_stiffness: PerQ<StiffnessPerArea>,
+    /// How the shell enters: `series` (default) or `laminated` (the paper's reading).
+    pub shell_reading: Option<Sp<cuffsim_dynamics::ShellReading>>,
+    /// Bladder wall damping C_a per area (default 0).
+    pub wall_damping: Option<PerQ<DampingPerArea>>,
+}
+
+/// Tissue models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TissueModel {
+    /// A spring (and dashpot) per bladder: MODEL.md section 4.
+    Lumped,
+}
+
+/// `[tissue]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TissueSection {
+    /// Which model.
+    pub model: Sp<TissueModel>,
+    /// Tissue stiffness K_s per area, per bladder.
+    pub stiffness: PerQ<StiffnessPerArea>,
+    /// Tissue damping C_s per area (default 0).
+    pub damping: Option<PerQ<DampingPerArea>>,
+}
+
+/// `[orifice]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrificeSection {
+    /// Bore diameter (for the geometry estimate of C).
+    pub diameter: Option<SpQ<Length>>,
+    /// Bore length (for the geometry estimate of C).
+    pub length: Option<SpQ<Length>>,
+    /// Sonic conductance C; overrides the geometry estimate.
+    pub sonic_conductance: Option<SpQ<Conductance>>,
+    /// Critical ratio b (default: the geometry estimate).
+    pub critical_ratio: Option<SpQ<Dimensionless>>,
+    /// Subsonic index m (default 0.5, the fixed exponent of ISO 6358:1989).
+    pub subsonic_index: Option<SpQ<Dimensionless>>,
+    /// Laminar ratio r_lam (default 0.999).
+    pub laminar_ratio: Option<SpQ<Dimensionless>>,
+    /// Discharge coefficient of the geometry estimate (default 0.82).
+    pub discharge_coefficient: Option<SpQ<Dimensionless>>,
+    /// Friction factor of the geometry estimate (default 0.032).
+    pub friction_factor: Option<SpQ<Dimensionless>>,
+}
+
+/// How bladders are inflated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InflationKind {
+    /// Constant mass flow (the paper).
+    #[default]
+    Pump,
+    /// A pressure supply through the orifice.
+    Supply,
+}
+
+/// `[schedule]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleSection {
+    /// Inflation duration.
+    pub inflate: PerQ<Time>,
+    /// Hold duration.
+    pub hold: PerQ<Time>,
+    /// Deflation duration.
+    pub deflate: PerQ<Time>,
+    /// Number of cycles (default 1).
+    pub cycles: Option<Sp<i64>>,
+    /// Start delay per bladder (default 0).
+    pub delay: Option<PerQ<Time>>,
+    /// `pump` (default) or `supply`.
+    pub inflation: Option<Sp<InflationKind>>,
+    /// Pump mass flow Q per bladder (pump mode).
+    pub mass_flow: Option<Sp<PerBladder<Flow>>>,
+    /// Supply gauge pressure (supply mode).
+    pub supply_pressure: Option<PerQ<Pressure>>,
+    /// Pressure control: inflation stops at this gauge pressure.
+    pub set_pressure: Option<PerQ<Pressure>>,
+    /// Relief valve cracking gauge pressure.
+    pub relief_pressure: Option<PerQ<Pressure>>,
+    /// Relief valve slope (default: 1 % overshoot at the full inflation flow).
+    pub relief_conductance: Option<PerQ<FlowPerPressure>>,
+    /// Sonic conductance of a leak to atmosphere while valves are closed (default none).
+    pub leak_conductance: Option<PerQ<Conductance>>,
+}
+
+/// `[solver]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSection {
+    /// Relative tolerance (default 1e-8).
+    pub rtol: Option<SpQ<Dimensionless>>,
+    /// Output sample spacing (default 10 ms).
+    pub output_interval: Option<SpQ<Time>>,
+    /// Largest step (default unlimited).
+    pub max_step: Option<SpQ<Time>>,
+    /// End time (default: end of the last cycle).
+    pub end_time: Option<SpQ<Time>>,
+    /// Largest number of integration steps over the run (default 1e7).
+    pub max_steps: Option<Sp<i64>>,
+}

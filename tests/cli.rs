@@ -1,0 +1,437 @@
+//! The `cuffsim` binary end to end: the bundled paper study, its output files checked against
+//! the gas law and mass conservation from the files alone, and every class of bad input.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn cuffsim(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cuffsim"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run cuffsim")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn paper_study() -> String {
+    std::fs::read_to_string(repo().join("studies/paper-phantom-lumped.toml")).unwrap()
+}
+
+/// Replace the first line starting with `key =` inside `[table]` by `key = value`.
+fn set(study: &str, table: &str, key: &str, value: &str) -> String {
+    let mut out = Vec::new();
+    let mut in_table = false;
+    let mut done = false;
+    for line in study.lines() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            if in_table && !done {
+                out.push(format!("{key} = {value}"));
+                done = true;
+            }
+            in_table = t == format!("[{table}]");
+        }
+        if in_table && !done && t.split('=').next().map(str::trim) == Some(key) {
+            out.push(format!("{key} = {value}"));
+            done = true;
+            continue;
+        }
+        out.push(line.to_string());
+    }
+    if in_table && !done {
+        out.push(format!("{key} = {value}"));
+    }
+    out.join("\n") + "\n"
+}
+
+fn remove(study: &str, table: &str, key: &str) -> String {
+    let mut in_table = false;
+    study
+        .lines()
+        .filter(|line| {
+            let t = line.trim();
+            if t.starts_with('[') {
+                in_table = t == format!("[{table}]");
+            }
+            !(in_table && t.split('=').next().map(str::trim) == Some(key))
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n"
+}
+
+struct Columns {
+    header: Vec<String>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Columns {
+    fn read(path: &Path) -> Columns {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let header = lines.next().unwrap().split(',').map(String::from).collect();
+        let rows = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        Columns { header, rows }
+    }
+    fn col(&self, name: &str) -> Vec<f64> {
+        let i = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name}"));
+        self.rows.iter().map(|r| r[i]).collect()
+    }
+}
+
+fn run_study(text: &str) -> (tempfile::TempDir, Output) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("study.toml"), text).unwrap();
+    let out = cuffsim(&["run", "study.toml", "--out", "res"], dir.path());
+    (dir, out)
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn paper_study_runs_and_its_files_obey_the_gas_law() {
+    let (dir, out) = run_study(&paper_study());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let res = dir.path().join("res");
+    let ts = Columns::read(&res.join("timeseries.csv"));
+    let resolved = json(&res.join("resolved.json"));
+    let summary = json(&res.join("summary.json"));
+    // The contract: time_s then p, pc, y, mass, flow per bladder.
+    let mut expected = vec!["time_s".to_string()];
+    for k in 1..=6 {
+        for c in [
+            "p{k}_pa",
+            "pc{k}_pa",
+            "y{k}_m",
+            "mass{k}_kg",
+            "flow{k}_kg_s",
+        ] {
+            expected.push(c.replace("{k}", &k.to_string()));
+        }
+    }
+    assert_eq!(ts.header, expected);
+    let net = &resolved["network"];
+    let air = &net["air"];
+    let (patm, r, t) = (
+        air["p_atm_pa"].as_f64().unwrap(),
+        air["gas_constant_j_kg_k"].as_f64().unwrap(),
+        air["temperature_k"].as_f64().unwrap(),
+    );
+    let time = ts.col("time_s");
+    for k in 1..=6 {
+        let b = &net["bladders"][k - 1];
+        let (v0, a, s) = (
+            b["initial_volume_m3"].as_f64().unwrap(),
+            b["area_m2"].as_f64().unwrap(),
+            b["shell_compliance_m3_pa"].as_f64().unwrap(),
+        );
+        let (p, y, m) = (
+            ts.col(&format!("p{k}_pa")),
+            ts.col(&format!("y{k}_m")),
+            ts.col(&format!("mass{k}_kg")),
+        );
+        // (p_atm + p) V / (R T) rebuilt from the columns equals the mass column.
+        for i in 0..time.len() {
+            let rebuilt = (patm + p[i]) * (v0 + a * y[i] + s * p[i]) / (r * t);
+            assert!(
+                (rebuilt - m[i]).abs() <= 1e-9 * m[i],
+                "bladder {k} t = {}: {rebuilt} vs {}",
+                time[i],
+                m[i]
+            );
+        }
+        // Pump inflation: m(20 s) = m0 + Q t_inflate.
+        let q = b["valving"]["inflation"]["mass_flow_kg_s"]
+            .as_f64()
+            .unwrap();
+        let m0 = patm * v0 / (r * t);
+        assert!((m[0] - m0).abs() <= 1e-12 * m0);
+        let i20 = time.iter().position(|&x| (x - 20.0).abs() < 1e-9).unwrap();
+        assert!((m[i20] - (m0 + q * 20.0)).abs() <= 1e-9 * m[i20]);
+        // The paper's scale.
+        let fig = &summary["bladders"][k - 1];
+        let peak_p = fig["peak_p_pa"].as_f64().unwrap();
+        let peak_y = fig["peak_y_m"].as_f64().unwrap();
+        assert!((40e3..50e3).contains(&peak_p), "peak p {peak_p}");
+        assert!((5.5e-3..6.5e-3).contains(&peak_y), "peak y {peak_y}");
+        assert_eq!(fig["cycles"].as_array().unwrap().len(), 1);
+    }
+    assert!(summary["run"]["steps"].as_u64().unwrap() > 0);
+    assert!(
+        summary["warnings"].as_array().unwrap().is_empty(),
+        "{}",
+        summary["warnings"]
+    );
+}
+
+#[test]
+fn long_deflation_returns_every_bladder_to_its_rest_mass() {
+    let study = set(
+        &set(&paper_study(), "schedule", "deflate", "\"60 s\""),
+        "schedule",
+        "cycles",
+        "2",
+    );
+    let (dir, out) = run_study(&study);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ts = Columns::read(&dir.path().join("res/timeseries.csv"));
+    let summary = json(&dir.path().join("res/summary.json"));
+    let m = ts.col("mass3_kg");
+    let (m0, m_end) = (m[0], *m.last().unwrap());
+    assert!((m_end - m0).abs() <= 1e-7 * m0, "{m_end} vs {m0}");
+    // Two cycles, and the second repeats the first (the bladder is empty in between).
+    let cycles = summary["bladders"][2]["cycles"].as_array().unwrap();
+    assert_eq!(cycles.len(), 2);
+    let (a, b) = (
+        cycles[0]["peak_p_pa"].as_f64().unwrap(),
+        cycles[1]["peak_p_pa"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() <= 1e-6 * a, "{a} vs {b}");
+    let residual = summary["bladders"][2]["residual_p_end_deflation_pa"]
+        .as_array()
+        .unwrap();
+    assert_eq!(residual.len(), 2);
+    assert!(residual.iter().all(|r| r.as_f64().unwrap().abs() < 1.0));
+}
+
+#[test]
+fn check_prints_resolved_si_values() {
+    let out = cuffsim(&["check", "studies/paper-phantom-lumped.toml"], &repo());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let b = &v["bladder_inputs"][0];
+    assert!((b["initial_thickness_m"].as_f64().unwrap() - 3e-3).abs() < 1e-15);
+    assert!((v["limb_radius_m"].as_f64().unwrap() - 0.055).abs() < 1e-15);
+    assert_eq!(
+        v["orifice"]["sonic_conductance_source"],
+        "geometry estimate"
+    );
+    // mg/s converted to kg/s.
+    let q = v["network"]["bladders"][0]["valving"]["inflation"]["mass_flow_kg_s"]
+        .as_f64()
+        .unwrap();
+    assert!((q - 7e-6).abs() < 1e-18);
+}
+
+/// Run a broken study: exit code 2, and the message names file, line, column and key.
+fn rejected(study: &str, key: &str, words: &[&str]) {
+    let (dir, out) = run_study(study);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "expected exit 2 for {key}: {err}"
+    );
+    assert!(err.contains("study.toml:"), "no file in: {err}");
+    assert!(
+        err.contains(&format!("key `{key}`")),
+        "no key `{key}` in: {err}"
+    );
+    let loc = err.split("study.toml:").nth(1).unwrap();
+    let mut parts = loc.split(':');
+    let line: usize = parts
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap_or_else(|_| panic!("no line in: {err}"));
+    let col: usize = parts
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap_or_else(|_| panic!("no column in: {err}"));
+    assert!(line >= 1 && col >= 1);
+    for w in words {
+        assert!(err.contains(w), "`{w}` missing in: {err}");
+    }
+    assert!(
+        !dir.path().join("res").exists(),
+        "an output folder was written for bad input"
+    );
+}
+
+#[test]
+fn unknown_keys_wrong_types_and_missing_values_are_located() {
+    let s = paper_study();
+    rejected(
+        &set(&s, "bladders", "wall_stifness", "1.0"),
+        "bladders.wall_stifness",
+        &["unknown field"],
+    );
+    rejected(
+        &set(&s, "bladders", "count", "\"six\""),
+        "bladders.count",
+        &["invalid type"],
+    );
+    rejected(
+        &set(&s, "bladders", "initial_thickness", "\"3 kPa\""),
+        "bladders.initial_thickness",
+        &["unknown unit", "length"],
+    );
+    rejected(
+        &remove(&s, "bladders", "initial_thickness"),
+        "bladders.initial_thickness",
+        &["missing field"],
+    );
+    rejected(
+        &set(&s, "bladders", "shell_reading", "\"glued\""),
+        "bladders.shell_reading",
+        &["unknown variant", "series", "laminated"],
+    );
+    rejected(
+        &set(&s, "bladders", "wall_stiffness", "[1e6, 1e6]"),
+        "bladders.wall_stiffness",
+        &["list of 6"],
+    );
+}
+
+#[test]
+fn non_physical_values_name_the_key_and_the_range() {
+    let s = paper_study();
+    let cases: &[(&str, &str, &str, &str)] = &[
+        ("bladders", "initial_thickness", "\"-1 mm\"", "> 0 m"),
+        ("bladders", "initial_thickness", "0", "> 0 m"),
+        ("orifice", "critical_ratio", "1.2", "in (0, 1)"),
+        ("orifice", "critical_ratio", "0", "in (0, 1)"),
+        ("orifice", "subsonic_index", "1.5", "in (0, 1]"),
+        ("orifice", "subsonic_index", "0", "in (0, 1]"),
+        ("bladders", "wall_stiffness", "\"-1e5 Pa/m\"", ">= 0 Pa/m"),
+        ("tissue", "stiffness", "-5e6", "> 0 Pa/m"),
+        ("schedule", "mass_flow", "\"-7 mg/s\"", ">= 0 kg/s"),
+        ("schedule", "hold", "\"-10 s\"", ">= 0 s"),
+        ("air", "polytropic_index", "1.6", "in [1, 1.4]"),
+        ("solver", "rtol", "0.5", "in [0.0000000000001, 0.001]"),
+    ];
+    for (table, key, value, range) in cases {
+        rejected(
+            &set(&s, table, key, value),
+            &format!("{table}.{key}"),
+            &["must be", range],
+        );
+    }
+}
+
+#[test]
+fn a_failed_run_exits_1_and_keeps_the_previous_result() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("study.toml"), paper_study()).unwrap();
+    let ok = cuffsim(
+        &["run", "study.toml", "--out", "res", "--quiet"],
+        dir.path(),
+    );
+    assert!(ok.status.success());
+    let before = std::fs::read(dir.path().join("res/timeseries.csv")).unwrap();
+    // A valid study whose integration cannot finish within its step budget.
+    let failing = set(&paper_study(), "solver", "max_steps", "20");
+    std::fs::write(dir.path().join("study.toml"), failing).unwrap();
+    let bad = cuffsim(&["run", "study.toml", "--out", "res"], dir.path());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(1), "{err}");
+    assert!(err.contains("more than") && err.contains("steps"), "{err}");
+    // The previous good result is untouched and no partial folder is left.
+    assert_eq!(
+        std::fs::read(dir.path().join("res/timeseries.csv")).unwrap(),
+        before
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains("partial"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn fit_orifice_from_the_binary() {
+    let out = cuffsim(
+        &[
+            "fit-orifice",
+            "tests/data/orifice-discharge-300kpa.csv",
+            "--volume",
+            "0.25 L",
+        ],
+        &repo(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("b    =      0.42"), "{text}");
+    // Without C and without choked points: a clear input error.
+    let out = cuffsim(
+        &[
+            "fit-orifice",
+            "tests/data/orifice-discharge-45kpa.csv",
+            "--volume",
+            "0.25 L",
+        ],
+        &repo(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no choked points"));
+    // With C given it works, and writes fit.json when asked.
+    let dir = tempfile::tempdir().unwrap();
+    let data = repo().join("tests/data/orifice-discharge-45kpa-noisy.csv");
+    let out = cuffsim(
+        &[
+            "fit-orifice",
+            data.to_str().unwrap(),
+            "--volume",
+            "250 mL",
+            "--sonic-conductance",
+            "0.12 dm^3/(s bar)",
+            "--out",
+            "fit",
+        ],
+        dir.path(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&dir.path().join("fit/fit.json"));
+    let b = v["fit"]["output_error"]["critical_ratio"]["value"]
+        .as_f64()
+        .unwrap();
+    assert!((b - 0.42).abs() < 0.02, "{b}");
+    // A missing column is an input error naming the columns.
+    let out = cuffsim(
+        &[
+            "fit-orifice",
+            data.to_str().unwrap(),
+            "--volume",
+            "1 L",
+            "--chamber-column",
+            "p_pa",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no column `p_pa`"));
+}
