@@ -250,10 +250,10 @@ pub fn resolve_file(file: &Path) -> Result<ResolvedStudy, InputError> {
 }
 
 fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
-    let count = *raw.bladders.count.get_ref();
+    let count = raw.bladders.count.as_ref().map_or(6, |c| *c.get_ref());
     if !(1..=64).contains(&count) {
         return Err(src.error_at(
-            raw.bladders.count.span(),
+            raw.bladders.count.as_ref().map_or(0..0, |c| c.span()),
             "bladders.count",
             format!("must be an integer in [1, 64], found {count}"),
         ));
@@ -381,9 +381,14 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
 
     // Schedule and valves.
     let s = &raw.schedule;
-    let inflate = cx.per_q(&s.inflate, "schedule.inflate", Bound::NonNegative)?;
-    let hold = cx.per_q(&s.hold, "schedule.hold", Bound::NonNegative)?;
-    let deflate = cx.per_q(&s.deflate, "schedule.deflate", Bound::NonNegative)?;
+    // The paper's 20-10-8 s cycle unless the study says otherwise.
+    let phase = |v: &Option<PerQ<crate::units::Time>>, key: &str, default: f64| {
+        cx.opt_per_q(v, key, Bound::NonNegative)
+            .map(|v| v.unwrap_or_else(|| vec![default; n]))
+    };
+    let inflate = phase(&s.inflate, "schedule.inflate", 20.0)?;
+    let hold = phase(&s.hold, "schedule.hold", 10.0)?;
+    let deflate = phase(&s.deflate, "schedule.deflate", 8.0)?;
     let cycles = match &s.cycles {
         None => 1,
         Some(c) if (1..=10_000).contains(c.get_ref()) => *c.get_ref() as u32,
@@ -401,7 +406,7 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     for k in 0..n {
         if inflate[k] + hold[k] + deflate[k] <= 0.0 {
             return Err(cx.err(
-                s.inflate.span(),
+                s.inflate.as_ref().map_or(0..0, |v| v.span()),
                 "schedule.inflate",
                 format!("bladder {}: inflate + hold + deflate must be > 0 s", k + 1),
             ));

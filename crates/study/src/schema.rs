@@ -140,8 +140,8 @@ pub struct LimbSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BladdersSection {
-    /// Number of bladders.
-    pub count: Sp<i64>,
+    /// Number of bladders (default 6).
+    pub count: Option<Sp<i64>>,
     /// Band width along the limb (default: limb length / count).
     pub width: Option<PerQ<Length>>,
     /// Footprint area (default: 2 pi radius width).
@@ -217,12 +217,12 @@ pub enum InflationKind {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduleSection {
-    /// Inflation duration.
-    pub inflate: PerQ<Time>,
-    /// Hold duration.
-    pub hold: PerQ<Time>,
-    /// Deflation duration.
-    pub deflate: PerQ<Time>,
+    /// Inflation duration (default 20 s, the paper's cycle).
+    pub inflate: Option<PerQ<Time>>,
+    /// Hold duration (default 10 s).
+    pub hold: Option<PerQ<Time>>,
+    /// Deflation duration (default 8 s).
+    pub deflate: Option<PerQ<Time>>,
     /// Number of cycles (default 1).
     pub cycles: Option<Sp<i64>>,
     /// Start delay per bladder (default 0).
