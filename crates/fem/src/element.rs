@@ -1,0 +1,242 @@
+//! The 10-node tetrahedron of small-strain isotropic elasticity: stiffness, strain, stress.
+
+use crate::quadrature::{Rule, tet_collapsed, tet4};
+use cuffsim_mesh::p2;
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+/// An isotropic linear-elastic material.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// Young's modulus E, Pa.
+    pub youngs_modulus_pa: f64,
+    /// Poisson's ratio nu, in (-1, 0.5).
+    pub poisson_ratio: f64,
+}
+
+impl Material {
+    /// Lame's first parameter lambda, Pa.
+    pub fn lambda(&self) -> f64 {
+        let (e, nu) = (self.youngs_modulus_pa, self.poisson_ratio);
+        e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    }
+
+    /// Shear modulus mu, Pa.
+    pub fn mu(&self) -> f64 {
+        self.youngs_modulus_pa / (2.0 * (1.0 + self.poisson_ratio))
+    }
+
+    /// Stress (Voigt: xx, yy, zz, yz, xz, xy) of a strain (engineering shears), Pa.
+    pub fn stress(&self, eps: &[f64; 6]) -> [f64; 6] {
+        let (l, m) = (self.lambda(), self.mu());
+        let tr = eps[0] + eps[1] + eps[2];
+        [
+            l * tr + 2.0 * m * eps[0],
+            l * tr + 2.0 * m * eps[1],
+            l * tr + 2.0 * m * eps[2],
+            m * eps[3],
+            m * eps[4],
+            m * eps[5],
+        ]
+    }
+}
+
+fn straight_rule() -> &'static Rule<3> {
+    static R: OnceLock<Rule<3>> = OnceLock::new();
+    R.get_or_init(tet4)
+}
+
+fn curved_rule() -> &'static Rule<3> {
+    static R: OnceLock<Rule<3>> = OnceLock::new();
+    R.get_or_init(|| tet_collapsed(3))
+}
+
+/// True when every mid-side node is the midpoint of its edge (an affine element).
+pub fn is_straight(x: &[[f64; 3]; 10]) -> bool {
+    cuffsim_mesh::TET_EDGES
+        .iter()
+        .enumerate()
+        .all(|(e, (a, b))| {
+            let h2: f64 = (0..3).map(|i| (x[*a][i] - x[*b][i]).powi(2)).sum();
+            let d2: f64 = (0..3)
+                .map(|i| (x[4 + e][i] - 0.5 * (x[*a][i] + x[*b][i])).powi(2))
+                .sum();
+            d2 <= 1e-24 * h2
+        })
+}
+
+/// The quadrature used for an element: the degree-2 rule (exact) for straight ones, a
+/// 27-point collapsed Gauss rule for curved ones.
+pub fn rule_for(x: &[[f64; 3]; 10]) -> &'static Rule<3> {
+    if is_straight(x) {
+        straight_rule()
+    } else {
+        curved_rule()
+    }
+}
+
+/// Physical gradients of the 10 shape functions at a local point, and det J.
+pub fn gradients(x: &[[f64; 3]; 10], xi: [f64; 3]) -> ([[f64; 3]; 10], f64) {
+    let (j, det) = p2::jacobian(x, xi);
+    let inv = p2::inv3(&j, det);
+    let d = p2::shape_derivatives(xi);
+    let mut g = [[0.0; 3]; 10];
+    for n in 0..10 {
+        for i in 0..3 {
+            // dN/dx_i = sum_k dN/dxi_k dxi_k/dx_i
+            g[n][i] = (0..3).map(|k| d[n][k] * inv[k][i]).sum();
+        }
+    }
+    (g, det)
+}
+
+/// Element stiffness (30 x 30, row-major, dof 3 n + i), from the bilinear form
+/// `a(u, v) = int lambda div u div v + 2 mu eps(u) : eps(v)`, whose node-pair blocks are
+/// `K_ab[i][j] = int lambda dN_a/dx_i dN_b/dx_j + mu dN_b/dx_i dN_a/dx_j + mu delta_ij grad N_a . grad N_b`.
+pub fn stiffness(x: &[[f64; 3]; 10], m: &Material) -> [f64; 900] {
+    let (lam, mu) = (m.lambda(), m.mu());
+    let mut k = [0.0; 900];
+    let rule = rule_for(x);
+    for (p, w) in rule.points.iter().zip(&rule.weights) {
+        let (g, det) = gradients(x, *p);
+        let f = w * det;
+        for a in 0..10 {
+            for b in 0..10 {
+                let dot = g[a][0] * g[b][0] + g[a][1] * g[b][1] + g[a][2] * g[b][2];
+                for i in 0..3 {
+                    let row = (3 * a + i) * 30 + 3 * b;
+                    for j in 0..3 {
+                        let mut v = lam * g[a][i] * g[b][j] + mu * g[b][i] * g[a][j];
+                        if i == j {
+                            v += mu * dot;
+                        }
+                        k[row + j] += f * v;
+                    }
+                }
+            }
+        }
+    }
+    k
+}
+
+/// Strain (Voigt, engineering shears) at a local point of an element with nodal
+/// displacements `u`.
+pub fn strain(x: &[[f64; 3]; 10], u: &[[f64; 3]; 10], xi: [f64; 3]) -> [f64; 6] {
+    let (g, _) = gradients(x, xi);
+    let mut du = [[0.0; 3]; 3]; // du[i][j] = d u_i / d x_j
+    for n in 0..10 {
+        for i in 0..3 {
+            for j in 0..3 {
+                du[i][j] += u[n][i] * g[n][j];
+            }
+        }
+    }
+    [
+        du[0][0],
+        du[1][1],
+        du[2][2],
+        du[1][2] + du[2][1],
+        du[0][2] + du[2][0],
+        du[0][1] + du[1][0],
+    ]
+}
+
+/// Strain energy of an element, J, by quadrature of `1/2 sigma : eps` (an implementation
+/// independent of [`stiffness`], for checking it).
+pub fn strain_energy(x: &[[f64; 3]; 10], u: &[[f64; 3]; 10], m: &Material) -> f64 {
+    let rule = rule_for(x);
+    rule.points
+        .iter()
+        .zip(&rule.weights)
+        .map(|(p, w)| {
+            let eps = strain(x, u, *p);
+            let sig = m.stress(&eps);
+            let det = p2::jacobian(x, *p).1;
+            0.5 * w * det * (0..6).map(|i| sig[i] * eps[i]).sum::<f64>()
+        })
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curved_element() -> [[f64; 3]; 10] {
+        let c = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.1, 0.0],
+            [0.2, 0.9, 0.1],
+            [0.1, 0.2, 1.1],
+        ];
+        let mut x = [[0.0; 3]; 10];
+        x[..4].copy_from_slice(&c);
+        for (e, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
+            for i in 0..3 {
+                x[4 + e][i] = 0.5 * (c[*a][i] + c[*b][i]);
+            }
+        }
+        // Bow two edges outward.
+        x[5][0] += 0.05;
+        x[5][1] += 0.04;
+        x[8][2] += 0.03;
+        x
+    }
+
+    #[test]
+    fn stiffness_is_the_hessian_of_the_strain_energy() {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: 0.45,
+        };
+        let x = curved_element();
+        let k = stiffness(&x, &m);
+        let energy = |v: &[f64; 30]| {
+            let u: [[f64; 3]; 10] = std::array::from_fn(|n| [v[3 * n], v[3 * n + 1], v[3 * n + 2]]);
+            strain_energy(&x, &u, &m)
+        };
+        let h = 1e-3;
+        let base = [0.0; 30];
+        let scale = k.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..30 {
+            for j in 0..30 {
+                let mut pp = base;
+                let mut pm = base;
+                let mut mp = base;
+                let mut mm = base;
+                pp[i] += h;
+                pp[j] += h;
+                pm[i] += h;
+                pm[j] -= h;
+                mp[i] -= h;
+                mp[j] += h;
+                mm[i] -= h;
+                mm[j] -= h;
+                let fd = (energy(&pp) - energy(&pm) - energy(&mp) + energy(&mm)) / (4.0 * h * h);
+                assert!(
+                    (fd - k[i * 30 + j]).abs() < 1e-9 * scale,
+                    "K[{i}][{j}] = {} vs {fd}",
+                    k[i * 30 + j]
+                );
+            }
+        }
+        // Symmetric, and rigid motions cost nothing.
+        for i in 0..30 {
+            for j in 0..30 {
+                assert!((k[i * 30 + j] - k[j * 30 + i]).abs() < 1e-12 * scale);
+            }
+        }
+        for rigid in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+            let u: Vec<f64> = (0..10).flat_map(|_| rigid).collect();
+            for i in 0..30 {
+                let f: f64 = (0..30).map(|j| k[i * 30 + j] * u[j]).sum();
+                assert!(f.abs() < 1e-10 * scale);
+            }
+        }
+        // A small rotation about z: u = (-y, x, 0).
+        let u: Vec<f64> = x.iter().flat_map(|p| [-p[1], p[0], 0.0]).collect();
+        for i in 0..30 {
+            let f: f64 = (0..30).map(|j| k[i * 30 + j] * u[j]).sum();
+            assert!(f.abs() < 1e-10 * scale);
+        }
+    }
+}

@@ -1,0 +1,415 @@
+//! The 3D tissue problem on a [`TetMesh`]: supports, assembly, footprint loads, one sparse
+//! Cholesky factorisation, and the compliance matrix of the footprints (MODEL.md section 5).
+
+use crate::FemError;
+use crate::element::{self, Material};
+use crate::quadrature::tri_collapsed;
+use cuffsim_mesh::{FaceKind, TetMesh};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Conj, Mat, Par, Side};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// How an end face of the limb is held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EndCondition {
+    /// Nothing holds it.
+    Free,
+    /// u_z = 0: the end slides in its plane (with a bone and both ends sliding: plane strain).
+    #[default]
+    Sliding,
+    /// u = 0.
+    Clamped,
+}
+
+/// Supports of the tissue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Supports {
+    /// The bone surface is fixed (only meaningful when the mesh has a bone).
+    pub bone_fixed: bool,
+    /// The end at z = 0.
+    pub bottom: EndCondition,
+    /// The end at z = L.
+    pub top: EndCondition,
+}
+
+/// The fill-reducing ordering of the Cholesky factorisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Ordering {
+    /// faer's approximate minimum degree.
+    #[default]
+    Amd,
+}
+
+/// The numbering of the unknowns: `map[3 n + i]` is the free index of node n's component i,
+/// or `None` where a support holds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dofs {
+    /// Free index per nodal component.
+    pub map: Vec<Option<usize>>,
+    /// Number of free unknowns.
+    pub free: usize,
+}
+
+/// Number the free unknowns, or say which constraint is missing.
+pub fn number_dofs(mesh: &TetMesh, supports: &Supports) -> Result<Dofs, FemError> {
+    let has_bone = mesh.faces.iter().any(|f| f.kind == FaceKind::Bone);
+    let bone_holds = has_bone && supports.bone_fixed;
+    if !bone_holds
+        && supports.bottom != EndCondition::Clamped
+        && supports.top != EndCondition::Clamped
+    {
+        return Err(FemError::Unconstrained(
+            "without a fixed bone, free or sliding ends leave rigid-body motions of the limb unconstrained: \
+             add a bone, or clamp an end"
+                .into(),
+        ));
+    }
+    let mut fixed = vec![false; 3 * mesh.nodes.len()];
+    for f in &mesh.faces {
+        let comps: &[usize] = match (f.kind, supports.bottom, supports.top) {
+            (FaceKind::Bone, ..) if bone_holds => &[0, 1, 2],
+            (FaceKind::EndBottom, EndCondition::Sliding, _)
+            | (FaceKind::EndTop, _, EndCondition::Sliding) => &[2],
+            (FaceKind::EndBottom, EndCondition::Clamped, _)
+            | (FaceKind::EndTop, _, EndCondition::Clamped) => &[0, 1, 2],
+            _ => &[],
+        };
+        for &n in &f.nodes {
+            for &c in comps {
+                fixed[3 * n + c] = true;
+            }
+        }
+    }
+    let mut free = 0;
+    let map = fixed
+        .iter()
+        .map(|&x| {
+            if x {
+                None
+            } else {
+                free += 1;
+                Some(free - 1)
+            }
+        })
+        .collect();
+    Ok(Dofs { map, free })
+}
+
+/// Assemble the lower triangle of the stiffness matrix over the free unknowns, elements in
+/// parallel. `materials[r]` is the material of region r.
+pub fn assemble(
+    mesh: &TetMesh,
+    materials: &[Material],
+    dofs: &Dofs,
+) -> Result<SparseColMat<usize, f64>, FemError> {
+    let triplets: Vec<Triplet<usize, usize, f64>> = (0..mesh.tets.len())
+        .into_par_iter()
+        .flat_map_iter(|e| {
+            let t = &mesh.tets[e];
+            let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+            let k = element::stiffness(&x, &materials[mesh.regions[e] as usize]);
+            let idx: [Option<usize>; 30] = std::array::from_fn(|d| dofs.map[3 * t[d / 3] + d % 3]);
+            let mut out = Vec::with_capacity(465);
+            for a in 0..30 {
+                let Some(r) = idx[a] else { continue };
+                for b in 0..30 {
+                    if let Some(c) = idx[b]
+                        && r >= c
+                    {
+                        out.push(Triplet::new(r, c, k[a * 30 + b]));
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    SparseColMat::try_new_from_triplets(dofs.free, dofs.free, &triplets)
+        .map_err(|e| FemError::Solver(format!("assembling the stiffness matrix: {e:?}")))
+}
+
+/// Shape functions of the 6-node triangle at (xi, eta) and their derivatives.
+fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
+    let l = [1.0 - xi - eta, xi, eta];
+    let dl = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
+    let mut n = [0.0; 6];
+    let mut d = [[0.0; 2]; 6];
+    for c in 0..3 {
+        n[c] = l[c] * (2.0 * l[c] - 1.0);
+        for k in 0..2 {
+            d[c][k] = (4.0 * l[c] - 1.0) * dl[c][k];
+        }
+    }
+    for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+        n[3 + e] = 4.0 * l[a] * l[b];
+        for k in 0..2 {
+            d[3 + e][k] = 4.0 * (l[a] * dl[b][k] + l[b] * dl[a][k]);
+        }
+    }
+    (n, d)
+}
+
+/// `int N_a n dS` over one curved 6-node face (outward normal), per face node, m^2.
+pub fn face_normal_integrals(x: &[[f64; 3]; 6]) -> [[f64; 3]; 6] {
+    let rule = tri_collapsed(3);
+    let mut out = [[0.0; 3]; 6];
+    for (p, w) in rule.points.iter().zip(&rule.weights) {
+        let (n, d) = tri6(p[0], p[1]);
+        let mut t = [[0.0; 3]; 2];
+        for a in 0..6 {
+            for k in 0..2 {
+                for i in 0..3 {
+                    t[k][i] += x[a][i] * d[a][k];
+                }
+            }
+        }
+        let c = [
+            t[0][1] * t[1][2] - t[0][2] * t[1][1],
+            t[0][2] * t[1][0] - t[0][0] * t[1][2],
+            t[0][0] * t[1][1] - t[0][1] * t[1][0],
+        ];
+        for a in 0..6 {
+            for i in 0..3 {
+                out[a][i] += w * n[a] * c[i];
+            }
+        }
+    }
+    out
+}
+
+/// The vectors b_j = int over footprint j of N^T n dS, full length 3 x nodes (MODEL.md
+/// section 5: a unit pressure on footprint j is the load -b_j).
+pub fn footprint_vectors(mesh: &TetMesh) -> Vec<Vec<f64>> {
+    let mut b = vec![vec![0.0; 3 * mesh.nodes.len()]; mesh.footprints];
+    for f in &mesh.faces {
+        if let FaceKind::Skin { footprint: Some(j) } = f.kind {
+            let x: [[f64; 3]; 6] = std::array::from_fn(|a| mesh.nodes[f.nodes[a]]);
+            let v = face_normal_integrals(&x);
+            for a in 0..6 {
+                for i in 0..3 {
+                    b[j][3 * f.nodes[a] + i] += v[a][i];
+                }
+            }
+        }
+    }
+    b
+}
+
+/// A Cholesky factorisation of the stiffness matrix.
+pub struct Factorization {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    /// Parallelism used.
+    pub par: Par,
+    /// Stored values of the factor L.
+    pub factor_values: usize,
+    /// "supernodal" or "simplicial".
+    pub kind: &'static str,
+    /// Symbolic analysis time, s.
+    pub symbolic_s: f64,
+    /// Numeric factorisation time, s.
+    pub numeric_s: f64,
+}
+
+/// Factorise the lower-triangle matrix `k` (symmetric positive definite).
+pub fn factorize(
+    k: &SparseColMat<usize, f64>,
+    ordering: Ordering,
+    par: Par,
+) -> Result<Factorization, FemError> {
+    let t0 = Instant::now();
+    let ord = match ordering {
+        Ordering::Amd => SymmetricOrdering::Amd,
+    };
+    let symbolic = factorize_symbolic_cholesky(k.symbolic(), Side::Lower, ord, Default::default())
+        .map_err(|e| FemError::Solver(format!("symbolic factorisation: {e:?}")))?;
+    let symbolic_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let mut values = vec![0.0; symbolic.len_val()];
+    let mut mem =
+        MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+            .map_err(|_| FemError::Solver("out of memory for the factorisation".into()))?;
+    symbolic
+        .factorize_numeric_llt(
+            &mut values,
+            k.as_ref(),
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map_err(|e| {
+            FemError::NotPositiveDefinite(format!(
+                "the stiffness matrix is not positive definite ({e:?}): a rigid-body motion is unconstrained \
+                 or a material is not physical"
+            ))
+        })?;
+    let numeric_s = t1.elapsed().as_secs_f64();
+    let kind = match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
+        SymbolicCholeskyRaw::Supernodal(_) => "supernodal",
+    };
+    Ok(Factorization {
+        factor_values: values.len(),
+        symbolic,
+        values,
+        par,
+        kind,
+        symbolic_s,
+        numeric_s,
+    })
+}
+
+impl Factorization {
+    /// Solve K X = B in place for all columns of `rhs`.
+    pub fn solve_in_place(&self, rhs: &mut Mat<f64>) {
+        let llt = LltRef::new(&self.symbolic, &self.values);
+        let mut mem = MemBuffer::new(
+            self.symbolic
+                .solve_in_place_scratch::<f64>(rhs.ncols(), self.par),
+        );
+        llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), self.par, MemStack::new(&mut mem));
+    }
+}
+
+/// Sizes and timings of a compliance computation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SolveStats {
+    /// Nodes of the mesh.
+    pub nodes: usize,
+    /// Elements of the mesh.
+    pub elements: usize,
+    /// Unknowns before supports (3 per node).
+    pub dofs: usize,
+    /// Free unknowns.
+    pub free_dofs: usize,
+    /// Stored nonzeros of K (lower triangle).
+    pub nnz_k_lower: usize,
+    /// Stored values of the factor L.
+    pub factor_values: usize,
+    /// The ordering.
+    pub ordering: Ordering,
+    /// "supernodal" or "simplicial".
+    pub factor_kind: &'static str,
+    /// Assembly, s.
+    pub assemble_s: f64,
+    /// Symbolic factorisation, s.
+    pub symbolic_s: f64,
+    /// Numeric factorisation, s.
+    pub numeric_s: f64,
+    /// Solves for all footprints, s.
+    pub solve_s: f64,
+}
+
+/// The reduced tissue: compliance matrix and unit-load displacement fields.
+pub struct TissueCompliance {
+    /// C, row-major n x n, m^3/Pa.
+    pub c_m3_pa: Vec<f64>,
+    /// phi_j: displacement (3 x nodes, full length, zeros at supports) under unit pressure on
+    /// footprint j, m/Pa.
+    pub phi: Vec<Vec<f64>>,
+    /// Sizes and timings.
+    pub stats: SolveStats,
+}
+
+/// Options of a compliance computation.
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    /// Fill-reducing ordering.
+    pub ordering: Ordering,
+    /// Parallelism of the factorisation and solves.
+    pub par: Par,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            ordering: Ordering::Amd,
+            par: Par::rayon(0),
+        }
+    }
+}
+
+/// Everything from the mesh to C: assemble, factorise once, solve all footprints together,
+/// `C_ij = -b_i . phi_j` with `K phi_j = -b_j`.
+pub fn compliance(
+    mesh: &TetMesh,
+    materials: &[Material],
+    supports: &Supports,
+    options: &Options,
+) -> Result<TissueCompliance, FemError> {
+    for (r, m) in materials.iter().enumerate() {
+        if !(m.youngs_modulus_pa > 0.0 && m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+            return Err(FemError::Material(format!(
+                "region {r}: E = {} Pa, nu = {}: need E > 0 and -1 < nu < 0.5",
+                m.youngs_modulus_pa, m.poisson_ratio
+            )));
+        }
+    }
+    if let Some(r) = mesh
+        .regions
+        .iter()
+        .find(|&&r| r as usize >= materials.len())
+    {
+        return Err(FemError::Material(format!("region {r} has no material")));
+    }
+    let dofs = number_dofs(mesh, supports)?;
+    let t0 = Instant::now();
+    let k = assemble(mesh, materials, &dofs)?;
+    let assemble_s = t0.elapsed().as_secs_f64();
+    let fact = factorize(&k, options.ordering, options.par)?;
+    let b = footprint_vectors(mesh);
+    let n = b.len();
+    let t1 = Instant::now();
+    let mut rhs = Mat::<f64>::zeros(dofs.free, n);
+    for (j, bj) in b.iter().enumerate() {
+        for (g, f) in dofs.map.iter().enumerate() {
+            if let Some(f) = f {
+                rhs[(*f, j)] = -bj[g];
+            }
+        }
+    }
+    fact.solve_in_place(&mut rhs);
+    let solve_s = t1.elapsed().as_secs_f64();
+    let phi: Vec<Vec<f64>> = (0..n)
+        .map(|j| {
+            dofs.map
+                .iter()
+                .map(|f| f.map_or(0.0, |f| rhs[(f, j)]))
+                .collect()
+        })
+        .collect();
+    let mut c = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
+        }
+    }
+    Ok(TissueCompliance {
+        c_m3_pa: c,
+        phi,
+        stats: SolveStats {
+            nodes: mesh.nodes.len(),
+            elements: mesh.tets.len(),
+            dofs: 3 * mesh.nodes.len(),
+            free_dofs: dofs.free,
+            nnz_k_lower: k.compute_nnz(),
+            factor_values: fact.factor_values,
+            ordering: options.ordering,
+            factor_kind: fact.kind,
+            assemble_s,
+            symbolic_s: fact.symbolic_s,
+            numeric_s: fact.numeric_s,
+            solve_s,
+        },
+    })
+}

@@ -1,0 +1,58 @@
+//! The analytic check of MODEL.md section 5: a hollow cylinder on a fixed bone (a = 15 mm,
+//! b = 55 mm), sliding ends (plane strain), uniform pressure on the whole skin. The inward skin
+//! displacement is y = p / K_lame, K_lame = 2 [(lambda + mu) b^2 + mu a^2] / (b (b^2 - a^2)).
+
+use cuffsim_fem::{EndCondition, Material, Options, Supports, compliance};
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use std::f64::consts::PI;
+
+const A: f64 = 0.015;
+const B: f64 = 0.055;
+
+fn k_lame(m: &Material) -> f64 {
+    let (l, mu) = (m.lambda(), m.mu());
+    2.0 * ((l + mu) * B * B + mu * A * A) / (B * (B * B - A * A))
+}
+
+/// Mean inward skin displacement per pascal, m/Pa, from the one-footprint compliance.
+fn fe_displacement(m: Material, length: f64, h: f64) -> (f64, usize) {
+    let g = LimbGeometry::cylinder(
+        B,
+        length,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    let fp = [Footprint {
+        z_center_m: length / 2.0,
+        width_m: length,
+        sector: None,
+    }];
+    let mesh = mesh_limb(&g, &fp, h).unwrap();
+    let s = Supports {
+        bone_fixed: true,
+        bottom: EndCondition::Sliding,
+        top: EndCondition::Sliding,
+    };
+    let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
+    (c.c_m3_pa[0] / (2.0 * PI * B * length), c.stats.free_dofs)
+}
+
+#[test]
+fn lame_cylinder_matches_the_analytic_stiffness_at_the_default_preset() {
+    for nu in [0.3, 0.45] {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: nu,
+        };
+        let h = Preset::Default.element_size_m(B);
+        let (y, dofs) = fe_displacement(m, 0.05, h);
+        let exact = 1.0 / k_lame(&m);
+        let err = (y - exact).abs() / exact;
+        println!(
+            "nu = {nu}: y/p = {y:e} m/Pa, Lame {exact:e}, relative error {err:e}, {dofs} unknowns"
+        );
+        assert!(err < 5e-3, "nu = {nu}: relative error {err}");
+    }
+}

@@ -1,0 +1,561 @@
+//! The structured 3D limb mesher: cross-section, z-layers, prisms split into tetrahedra.
+
+use crate::geometry::{Footprint, LimbGeometry};
+use crate::{BoundaryFace, FaceKind, MeshError, TET_EDGES, TetMesh};
+use std::collections::HashMap;
+use std::f64::consts::PI;
+
+/// A node of the cross-section: angle about the limb axis and radial parameter t in [0, 1]
+/// (0 at the axis or the bone, 1 on the skin).
+#[derive(Debug, Clone, Copy)]
+struct SectionNode {
+    theta: f64,
+    t: f64,
+}
+
+struct Section {
+    nodes: Vec<SectionNode>,
+    tris: Vec<[usize; 3]>,
+}
+
+/// Band edges, taper knots and the ends, with layers of at most `h` between them.
+fn z_layers(g: &LimbGeometry, footprints: &[Footprint], h: f64) -> Vec<f64> {
+    let l = g.length_m;
+    let mut breaks = vec![0.0, l];
+    for f in footprints {
+        breaks.push(f.z_center_m - 0.5 * f.width_m);
+        breaks.push(f.z_center_m + 0.5 * f.width_m);
+    }
+    breaks.extend(
+        g.radius_profile_m
+            .iter()
+            .map(|p| p[0])
+            .filter(|&z| z > 0.0 && z < l),
+    );
+    breaks.iter_mut().for_each(|z| *z = z.clamp(0.0, l));
+    breaks.sort_by(f64::total_cmp);
+    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * l);
+    let mut z = vec![0.0];
+    for w in breaks.windows(2) {
+        let n = ((w[1] - w[0]) / h - 1e-9).ceil().max(1.0) as usize;
+        for i in 1..=n {
+            z.push(if i == n {
+                w[1]
+            } else {
+                w[0] + (w[1] - w[0]) * i as f64 / n as f64
+            });
+        }
+    }
+    z
+}
+
+/// Every sector edge angle in [0, 2 pi).
+fn sector_edges(footprints: &[Footprint]) -> Vec<f64> {
+    let mut e: Vec<f64> = footprints
+        .iter()
+        .filter_map(|f| f.sector)
+        .flat_map(|s| {
+            [
+                s.center_rad - s.half_angle_rad,
+                s.center_rad + s.half_angle_rad,
+            ]
+        })
+        .map(|a| a.rem_euclid(2.0 * PI))
+        .collect();
+    e.sort_by(f64::total_cmp);
+    e.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+    e
+}
+
+/// Move the nearest angle of an increasing periodic list onto each sector edge.
+fn snap_angles(thetas: &mut [f64], edges: &[f64]) -> Result<(), MeshError> {
+    let n = thetas.len();
+    let mut taken = vec![false; n];
+    for &e in edges {
+        let i = (0..n)
+            .min_by(|&a, &b| {
+                crate::geometry::angle_diff(thetas[a], e)
+                    .abs()
+                    .total_cmp(&crate::geometry::angle_diff(thetas[b], e).abs())
+            })
+            .unwrap();
+        if taken[i] {
+            return Err(MeshError::Geometry(format!(
+                "two sector edges fall on one node at {:.1} degrees: refine the mesh or widen the sectors",
+                e.to_degrees()
+            )));
+        }
+        taken[i] = true;
+        // Keep the list increasing: the edge value in the node's own turn of the circle.
+        thetas[i] += crate::geometry::angle_diff(e, thetas[i]);
+    }
+    Ok(())
+}
+
+fn signed_area(s: &Section, t: &[usize; 3]) -> f64 {
+    let p = |i: usize| {
+        let n = s.nodes[i];
+        (n.t * n.theta.cos() + 0.0, n.t * n.theta.sin())
+    };
+    let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+    (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)
+}
+
+/// Triangulate the strip between two concentric rings (each starting at angle 0, increasing).
+fn zipper(s: &mut Section, inner: &[usize], outer: &[usize]) {
+    let (mi, mo) = (inner.len(), outer.len());
+    let theta = |s: &Section, ring: &[usize], k: usize| {
+        let m = ring.len();
+        s.nodes[ring[k % m]].theta + if k >= m { 2.0 * PI } else { 0.0 }
+    };
+    if mi == 1 {
+        for o in 0..mo {
+            s.tris.push([inner[0], outer[o], outer[(o + 1) % mo]]);
+        }
+        return;
+    }
+    let (mut i, mut o) = (0, 0);
+    while i < mi || o < mo {
+        let ti = theta(s, inner, i + 1);
+        let to = theta(s, outer, o + 1);
+        if o < mo && (i >= mi || to <= ti) {
+            s.tris
+                .push([inner[i % mi], outer[o % mo], outer[(o + 1) % mo]]);
+            o += 1;
+        } else {
+            s.tris
+                .push([inner[i % mi], outer[o % mo], inner[(i + 1) % mi]]);
+            i += 1;
+        }
+    }
+}
+
+/// Concentric rings around a proper core: ring j has 6 j nodes at t = j / n.
+fn core_section(n: usize, edges: &[f64]) -> Result<Section, MeshError> {
+    let mut s = Section {
+        nodes: vec![SectionNode { theta: 0.0, t: 0.0 }],
+        tris: Vec::new(),
+    };
+    let mut prev = vec![0usize];
+    for j in 1..=n {
+        let m = 6 * j;
+        let mut thetas: Vec<f64> = (0..m).map(|i| 2.0 * PI * i as f64 / m as f64).collect();
+        if j == n {
+            snap_angles(&mut thetas, edges)?;
+        }
+        let ring: Vec<usize> = thetas
+            .iter()
+            .map(|&theta| {
+                s.nodes.push(SectionNode {
+                    theta,
+                    t: j as f64 / n as f64,
+                });
+                s.nodes.len() - 1
+            })
+            .collect();
+        zipper(&mut s, &prev, &ring);
+        prev = ring;
+    }
+    Ok(s)
+}
+
+/// An O-grid from the bone (t = 0) to the skin (t = 1): `nr` layers of `nt` nodes.
+fn annulus_section(nr: usize, nt: usize, edges: &[f64]) -> Result<Section, MeshError> {
+    let mut thetas: Vec<f64> = (0..nt).map(|i| 2.0 * PI * i as f64 / nt as f64).collect();
+    snap_angles(&mut thetas, edges)?;
+    let mut s = Section {
+        nodes: Vec::new(),
+        tris: Vec::new(),
+    };
+    for ir in 0..=nr {
+        for &theta in &thetas {
+            s.nodes.push(SectionNode {
+                theta,
+                t: ir as f64 / nr as f64,
+            });
+        }
+    }
+    let id = |ir: usize, it: usize| ir * nt + it % nt;
+    for ir in 0..nr {
+        for it in 0..nt {
+            let (a, b, c, d) = (
+                id(ir, it),
+                id(ir, it + 1),
+                id(ir + 1, it + 1),
+                id(ir + 1, it),
+            );
+            s.tris.push([a, b, c]);
+            s.tris.push([a, c, d]);
+        }
+    }
+    Ok(s)
+}
+
+/// Split the prism (bottom v0 v1 v2, top v3 v4 v5 above them) into three tetrahedra whose quad
+/// faces are cut by the diagonal through each face's smallest vertex index (Dompierre et al.,
+/// "How to subdivide pyramids, prisms and hexahedra into tetrahedra", 1999).
+fn split_prism(v: [usize; 6]) -> [[usize; 4]; 3] {
+    let m = (0..6).min_by_key(|&i| v[i]).unwrap();
+    // Relabel so the smallest vertex is w0: flip top and bottom if needed, then rotate.
+    let flip = if m >= 3 { 3 } else { 0 };
+    let s = m % 3;
+    let w: [usize; 6] = std::array::from_fn(|i| {
+        let level = (i / 3) * 3;
+        let pos = (i % 3 + s) % 3;
+        v[(level + flip) % 6 + pos]
+    });
+    let top = [w[0], w[3], w[4], w[5]];
+    let min_quad = *[w[1], w[2], w[4], w[5]].iter().min().unwrap();
+    if min_quad == w[1] || min_quad == w[5] {
+        [top, [w[0], w[1], w[2], w[5]], [w[0], w[1], w[5], w[4]]]
+    } else {
+        [top, [w[0], w[1], w[2], w[4]], [w[0], w[2], w[5], w[4]]]
+    }
+}
+
+fn volume6(x: &[[f64; 3]], t: &[usize; 4]) -> f64 {
+    let d = |i: usize| {
+        let (a, b) = (x[t[i]], x[t[0]]);
+        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    };
+    let (a, b, c) = (d(1), d(2), d(3));
+    a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+        + a[2] * (b[0] * c[1] - b[1] * c[0])
+}
+
+/// Mesh a limb with 10-node tetrahedra of size about `element_size_m`, conforming to every
+/// footprint edge. See the crate documentation for the construction.
+pub fn mesh_limb(
+    g: &LimbGeometry,
+    footprints: &[Footprint],
+    element_size_m: f64,
+) -> Result<TetMesh, MeshError> {
+    g.validate()?;
+    for (i, f) in footprints.iter().enumerate() {
+        f.validate(i, g)?;
+    }
+    let h = element_size_m;
+    if !(h > 0.0 && h < g.length_m.max(g.max_radius()) * 2.0) {
+        return Err(MeshError::Geometry(format!(
+            "element size {h} m is not usable"
+        )));
+    }
+    let zs = z_layers(g, footprints, h);
+    let edges = sector_edges(footprints);
+    let r_max = g.max_radius();
+    let section = match &g.bone {
+        None => core_section(((r_max / h).ceil() as usize).max(2), &edges)?,
+        Some(b) => {
+            let thickness = g.min_radius() - b.radius_m - b.offset_m[0].hypot(b.offset_m[1]);
+            let nr = ((r_max - b.radius_m) / h)
+                .ceil()
+                .max(((thickness / h).ceil()).max(1.0)) as usize;
+            let nt = ((2.0 * PI * r_max / h).ceil() as usize).max(12);
+            annulus_section(nr, nt, &edges)?
+        }
+    };
+    let mut section = section;
+    // Counter-clockwise triangles (prisms then split with positive volumes mostly; checked below).
+    let tris: Vec<[usize; 3]> = section
+        .tris
+        .iter()
+        .map(|t| {
+            if signed_area(&section, t) < 0.0 {
+                [t[0], t[2], t[1]]
+            } else {
+                *t
+            }
+        })
+        .collect();
+    section.tris = tris;
+
+    // Vertices: layer by layer.
+    let n2 = section.nodes.len();
+    let nl = zs.len();
+    let mut nodes: Vec<[f64; 3]> = Vec::with_capacity(n2 * nl);
+    for &z in &zs {
+        let r = g.radius_at(z);
+        for sn in &section.nodes {
+            let (c, s) = (sn.theta.cos(), sn.theta.sin());
+            let xy = match &g.bone {
+                None => [sn.t * r * c, sn.t * r * s],
+                Some(b) => {
+                    let inner = [
+                        b.offset_m[0] + b.radius_m * c,
+                        b.offset_m[1] + b.radius_m * s,
+                    ];
+                    [
+                        inner[0] + sn.t * (r * c - inner[0]),
+                        inner[1] + sn.t * (r * s - inner[1]),
+                    ]
+                }
+            };
+            nodes.push([xy[0], xy[1], z]);
+        }
+    }
+    let vertices = nodes.len();
+    let is_skin = |v: usize| section.nodes[v % n2].t == 1.0;
+    let is_bone = |v: usize| g.bone.is_some() && section.nodes[v % n2].t == 0.0;
+
+    // Tetrahedra.
+    let mut corners: Vec<[usize; 4]> = Vec::with_capacity(3 * section.tris.len() * (nl - 1));
+    for k in 0..nl - 1 {
+        for t in &section.tris {
+            let v = [
+                t[0] + k * n2,
+                t[1] + k * n2,
+                t[2] + k * n2,
+                t[0] + (k + 1) * n2,
+                t[1] + (k + 1) * n2,
+                t[2] + (k + 1) * n2,
+            ];
+            for mut tet in split_prism(v) {
+                if volume6(&nodes, &tet) < 0.0 {
+                    tet.swap(1, 2);
+                }
+                corners.push(tet);
+            }
+        }
+    }
+
+    // Mid-side nodes, one per edge.
+    let mut edge_node: HashMap<(usize, usize), usize> = HashMap::with_capacity(corners.len() * 2);
+    let mut tets = Vec::with_capacity(corners.len());
+    for c in &corners {
+        let mut t = [0usize; 10];
+        t[..4].copy_from_slice(c);
+        for (e, (a, b)) in TET_EDGES.iter().enumerate() {
+            let key = (c[*a].min(c[*b]), c[*a].max(c[*b]));
+            let id = *edge_node.entry(key).or_insert_with(|| {
+                let (p, q) = (nodes[key.0], nodes[key.1]);
+                nodes.push([
+                    (p[0] + q[0]) / 2.0,
+                    (p[1] + q[1]) / 2.0,
+                    (p[2] + q[2]) / 2.0,
+                ]);
+                nodes.len() - 1
+            });
+            t[4 + e] = id;
+        }
+        tets.push(t);
+    }
+
+    // Boundary faces: faces of exactly one element, oriented outward.
+    const FACES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];
+    let mut count: HashMap<[usize; 3], (u8, [usize; 3])> =
+        HashMap::with_capacity(corners.len() * 2);
+    for c in &corners {
+        for f in FACES {
+            let face = [c[f[0]], c[f[1]], c[f[2]]];
+            let mut key = face;
+            key.sort_unstable();
+            count
+                .entry(key)
+                .and_modify(|e| e.0 += 1)
+                .or_insert((1, face));
+        }
+    }
+    let mut boundary: Vec<[usize; 3]> = count
+        .into_values()
+        .filter(|(n, _)| *n == 1)
+        .map(|(_, f)| f)
+        .collect();
+    boundary.sort_unstable(); // deterministic order
+    let z_last = nl - 1;
+    let mut faces = Vec::with_capacity(boundary.len());
+    for f in boundary {
+        let all = |p: &dyn Fn(usize) -> bool| f.iter().all(|&v| p(v));
+        let kind = if all(&|v| v / n2 == 0) {
+            FaceKind::EndBottom
+        } else if all(&|v| v / n2 == z_last) {
+            FaceKind::EndTop
+        } else if all(&is_skin) {
+            let c: [f64; 3] =
+                std::array::from_fn(|i| f.iter().map(|&v| nodes[v][i]).sum::<f64>() / 3.0);
+            let theta = c[1].atan2(c[0]);
+            FaceKind::Skin {
+                footprint: footprints.iter().position(|fp| fp.contains(c[2], theta)),
+            }
+        } else if all(&is_bone) {
+            FaceKind::Bone
+        } else {
+            return Err(MeshError::Geometry(format!(
+                "boundary face {f:?} is on no known surface"
+            )));
+        };
+        let mid = |a: usize, b: usize| edge_node[&(a.min(b), a.max(b))];
+        faces.push(BoundaryFace {
+            nodes: [
+                f[0],
+                f[1],
+                f[2],
+                mid(f[0], f[1]),
+                mid(f[1], f[2]),
+                mid(f[2], f[0]),
+            ],
+            kind,
+        });
+    }
+
+    // Curved boundaries: mid-side nodes of skin and bone edges onto the exact surfaces.
+    for f in &faces {
+        for &m in &f.nodes[3..] {
+            let p = nodes[m];
+            match f.kind {
+                FaceKind::Skin { .. } => {
+                    let r = p[0].hypot(p[1]);
+                    let s = g.radius_at(p[2]) / r;
+                    nodes[m] = [p[0] * s, p[1] * s, p[2]];
+                }
+                FaceKind::Bone => {
+                    let b = g.bone.as_ref().unwrap();
+                    let (dx, dy) = (p[0] - b.offset_m[0], p[1] - b.offset_m[1]);
+                    let s = b.radius_m / dx.hypot(dy);
+                    nodes[m] = [b.offset_m[0] + dx * s, b.offset_m[1] + dy * s, p[2]];
+                }
+                _ => {}
+            }
+        }
+    }
+
+    let mesh = TetMesh {
+        regions: vec![0; tets.len()],
+        nodes,
+        tets,
+        faces,
+        footprints: footprints.len(),
+        vertices,
+    };
+    crate::quality::check(&mesh)?;
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Bone, Sector};
+
+    fn total_volume(m: &TetMesh) -> f64 {
+        m.tets
+            .iter()
+            .map(|t| volume6(&m.nodes, &[t[0], t[1], t[2], t[3]]) / 6.0)
+            .sum()
+    }
+
+    #[test]
+    fn prism_split_conforms_and_fills_the_prism() {
+        // Every permutation of indices: three tets whose volumes add to the prism's.
+        let x = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 1.0],
+            [0.0, 1.0, 1.0],
+        ];
+        let perms = [
+            [0, 1, 2, 3, 4, 5],
+            [5, 4, 3, 2, 1, 0],
+            [3, 0, 4, 1, 5, 2],
+            [2, 5, 0, 4, 1, 3],
+        ];
+        for p in perms {
+            // Node i of the prism gets index p[i]: positions permuted accordingly.
+            let mut xs = vec![[0.0; 3]; 6];
+            for i in 0..6 {
+                xs[p[i]] = x[i];
+            }
+            let tets = split_prism(p);
+            let v: f64 = tets.iter().map(|t| volume6(&xs, t).abs() / 6.0).sum();
+            assert!((v - 0.5).abs() < 1e-14, "{p:?}: {v}");
+            for t in tets {
+                assert!(
+                    volume6(&xs, &t).abs() > 1e-12,
+                    "degenerate tet {t:?} for {p:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn footprints_tile_the_skin_and_faces_close_the_body() {
+        let g = LimbGeometry::cylinder(
+            0.055,
+            0.2,
+            Some(Bone {
+                radius_m: 0.015,
+                offset_m: [0.0, 0.0],
+            }),
+        );
+        let fps: Vec<Footprint> = (0..6)
+            .map(|k| Footprint {
+                z_center_m: 0.2 / 6.0 * (k as f64 + 0.5),
+                width_m: 0.2 / 6.0,
+                sector: None,
+            })
+            .collect();
+        let m = mesh_limb(&g, &fps, 0.012).unwrap();
+        // Every skin face lies under exactly one of the tiling bands.
+        for f in &m.faces {
+            if let FaceKind::Skin { footprint } = f.kind {
+                assert!(footprint.is_some());
+            }
+        }
+        // The closed surface has zero net area vector: sum of face normals (flat) vanishes.
+        let mut s = [0.0; 3];
+        for f in &m.faces {
+            let (a, b, c) = (
+                m.nodes[f.nodes[0]],
+                m.nodes[f.nodes[1]],
+                m.nodes[f.nodes[2]],
+            );
+            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+            s[0] += u[1] * v[2] - u[2] * v[1];
+            s[1] += u[2] * v[0] - u[0] * v[2];
+            s[2] += u[0] * v[1] - u[1] * v[0];
+        }
+        assert!(s.iter().all(|c| c.abs() < 1e-12), "{s:?}");
+        // Volume of the straight-sided mesh approaches the annulus volume from below.
+        let exact = PI * (0.055f64.powi(2) - 0.015f64.powi(2)) * 0.2;
+        let v = total_volume(&m);
+        assert!(v < exact && v > 0.98 * exact, "{v} vs {exact}");
+    }
+
+    #[test]
+    fn sectors_conform_and_a_core_mesh_has_no_axis_degeneracy() {
+        let g = LimbGeometry::cylinder(0.05, 0.1, None);
+        let fp = [Footprint {
+            z_center_m: 0.05,
+            width_m: 0.03,
+            sector: Some(Sector {
+                center_rad: 0.3,
+                half_angle_rad: 0.7,
+            }),
+        }];
+        let m = mesh_limb(&g, &fp, 0.01).unwrap();
+        // The footprint's flat area approximates the sector band area w * 2 alpha R from below.
+        let area: f64 = m
+            .faces
+            .iter()
+            .filter(|f| f.kind == FaceKind::Skin { footprint: Some(0) })
+            .map(|f| {
+                let (a, b, c) = (
+                    m.nodes[f.nodes[0]],
+                    m.nodes[f.nodes[1]],
+                    m.nodes[f.nodes[2]],
+                );
+                let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+                0.5 * ((u[1] * v[2] - u[2] * v[1]).powi(2)
+                    + (u[2] * v[0] - u[0] * v[2]).powi(2)
+                    + (u[0] * v[1] - u[1] * v[0]).powi(2))
+                .sqrt()
+            })
+            .sum();
+        let exact = 0.03 * 1.4 * 0.05;
+        assert!(area < exact && area > 0.99 * exact, "{area} vs {exact}");
+        let q = crate::quality(&m);
+        assert!(q.min_dihedral_deg > 10.0, "{q:?}");
+    }
+}

@@ -1,0 +1,110 @@
+//! VTK XML unstructured grids (`.vtu`) of quadratic tetrahedra, and `.pvd` collections, for
+//! ParaView. ASCII, so files can be read and diffed; the numbers are round-trip exact.
+
+use crate::{FaceKind, TetMesh};
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::path::Path;
+
+/// VTK cell type of the 10-node tetrahedron.
+pub const VTK_QUADRATIC_TETRA: u8 = 24;
+
+/// A field on the nodes: a name and one vector (3 components) or scalar per node.
+pub enum PointField<'a> {
+    /// One 3-vector per node.
+    Vector(&'a str, &'a [[f64; 3]]),
+    /// One value per node.
+    Scalar(&'a str, &'a [f64]),
+}
+
+/// Per-node footprint tag: k + 1 for nodes on footprint k, 0 elsewhere.
+pub fn footprint_tags(m: &TetMesh) -> Vec<f64> {
+    let mut tag = vec![0.0; m.nodes.len()];
+    for f in &m.faces {
+        if let FaceKind::Skin { footprint: Some(k) } = f.kind {
+            for &n in &f.nodes {
+                tag[n] = (k + 1) as f64;
+            }
+        }
+    }
+    tag
+}
+
+/// Write the mesh with its region tags, footprint tags and the given point fields.
+pub fn write_vtu(path: &Path, m: &TetMesh, fields: &[PointField<'_>]) -> io::Result<()> {
+    let mut s = String::with_capacity(64 * m.nodes.len() + 64 * m.tets.len());
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        m.nodes.len(),
+        m.tets.len()
+    );
+    s.push_str(
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+    );
+    for p in &m.nodes {
+        let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
+    }
+    s.push_str("</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for t in &m.tets {
+        let line: Vec<String> = t.iter().map(|v| v.to_string()).collect();
+        let _ = writeln!(s, "{}", line.join(" "));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for i in 0..m.tets.len() {
+        let _ = writeln!(s, "{}", 10 * (i + 1));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    for _ in &m.tets {
+        let _ = writeln!(s, "{VTK_QUADRATIC_TETRA}");
+    }
+    s.push_str("</DataArray>\n</Cells>\n<CellData Scalars=\"region\">\n<DataArray type=\"Int32\" Name=\"region\" format=\"ascii\">\n");
+    for r in &m.regions {
+        let _ = writeln!(s, "{r}");
+    }
+    s.push_str("</DataArray>\n</CellData>\n<PointData>\n");
+    let tags = footprint_tags(m);
+    let mut all: Vec<&PointField<'_>> = fields.iter().collect();
+    let tag_field = PointField::Scalar("footprint", &tags);
+    all.push(&tag_field);
+    for f in all {
+        match f {
+            PointField::Vector(name, v) => {
+                let _ = writeln!(
+                    s,
+                    "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
+                );
+                for p in v.iter() {
+                    let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
+                }
+            }
+            PointField::Scalar(name, v) => {
+                let _ = writeln!(
+                    s,
+                    "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">"
+                );
+                for p in v.iter() {
+                    let _ = writeln!(s, "{p}");
+                }
+            }
+        }
+        s.push_str("</DataArray>\n");
+    }
+    s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    let mut f = io::BufWriter::new(std::fs::File::create(path)?);
+    f.write_all(s.as_bytes())?;
+    f.flush()
+}
+
+/// Write a `.pvd` collection of (time, file name) frames.
+pub fn write_pvd(path: &Path, frames: &[(f64, String)]) -> io::Result<()> {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",
+    );
+    for (t, file) in frames {
+        let _ = writeln!(s, "<DataSet timestep=\"{t}\" part=\"0\" file=\"{file}\"/>");
+    }
+    s.push_str("</Collection>\n</VTKFile>\n");
+    std::fs::write(path, s)
+}
