@@ -136,6 +136,23 @@ pub fn assemble(
         .map_err(|e| FemError::Solver(format!("assembling the stiffness matrix: {e:?}")))
 }
 
+/// Internal nodal forces K u (full length, 3 x nodes) of a full-length displacement `u`, by an
+/// element loop: at supported unknowns these are the reactions.
+pub fn internal_forces(mesh: &TetMesh, materials: &[Material], u: &[f64]) -> Vec<f64> {
+    let mut f = vec![0.0; u.len()];
+    for (e, t) in mesh.tets.iter().enumerate() {
+        let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+        let k = element::stiffness(&x, &materials[mesh.regions[e] as usize]);
+        for a in 0..30 {
+            let ga = 3 * t[a / 3] + a % 3;
+            f[ga] += (0..30)
+                .map(|b| k[a * 30 + b] * u[3 * t[b / 3] + b % 3])
+                .sum::<f64>();
+        }
+    }
+    f
+}
+
 /// Shape functions of the 6-node triangle at (xi, eta) and their derivatives.
 fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
     let l = [1.0 - xi - eta, xi, eta];
