@@ -6,6 +6,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod axisym;
 pub mod element;
 pub mod quadrature;
 pub mod solid;

@@ -168,8 +168,9 @@ fn displacement_converges_at_third_order_under_refinement() {
     let m = material(0.3);
     let exact = lame_field(&m);
     let mut errors = Vec::new();
-    // Element sizes that double the angular and radial divisions each time (16, 32, 64 around).
-    for nt in [16.0, 32.0, 64.0] {
+    // Element sizes that double the angular and radial divisions each time (24, 48, 96 around;
+    // the radial grading towards the skin keeps the coarse rings among the fine ones).
+    for nt in [24.0, 48.0, 96.0] {
         let h = 2.0 * PI * B / nt;
         let mesh = bone_cylinder(
             0.01,

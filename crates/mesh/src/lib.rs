@@ -13,6 +13,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod axisym;
 pub mod geometry;
 mod limb3d;
 pub mod p2;

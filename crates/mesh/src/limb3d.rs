@@ -19,7 +19,7 @@ struct Section {
 }
 
 /// Band edges, taper knots and the ends, with layers of at most `h` between them.
-fn z_layers(g: &LimbGeometry, footprints: &[Footprint], h: f64) -> Vec<f64> {
+pub(crate) fn z_layers_for(g: &LimbGeometry, footprints: &[Footprint], h: f64) -> Vec<f64> {
     let l = g.length_m;
     let mut breaks = vec![0.0, l];
     for f in footprints {
@@ -42,12 +42,27 @@ fn z_layers(g: &LimbGeometry, footprints: &[Footprint], h: f64) -> Vec<f64> {
             z.push(if i == n {
                 w[1]
             } else {
-                w[0] + (w[1] - w[0]) * i as f64 / n as f64
+                w[0] + (w[1] - w[0]) * edge_graded(i as f64 / n as f64)
             });
         }
     }
     z
 }
+
+/// Spacing graded towards both ends of an interval (Chebyshev-Lobatto points): a pressure
+/// that jumps at a band edge makes the displacement singular there, and the finer layers at
+/// the edges are what makes the band compliance and its cross-talk converge.
+pub(crate) fn edge_graded(s: f64) -> f64 {
+    0.5 * (1.0 - (std::f64::consts::PI * s).cos())
+}
+
+/// Radial parameter of ring i of n, graded towards the skin for the same reason.
+pub(crate) fn skin_graded(i: usize, n: usize) -> f64 {
+    1.0 - (1.0 - i as f64 / n as f64).powf(SKIN_GRADING)
+}
+
+/// Exponent of the radial grading towards the skin (1 = uniform).
+pub(crate) const SKIN_GRADING: f64 = 1.6;
 
 /// Every sector edge angle in [0, 2 pi).
 fn sector_edges(footprints: &[Footprint]) -> Vec<f64> {
@@ -171,7 +186,7 @@ fn annulus_section(nr: usize, nt: usize, edges: &[f64]) -> Result<Section, MeshE
         for &theta in &thetas {
             s.nodes.push(SectionNode {
                 theta,
-                t: ir as f64 / nr as f64,
+                t: skin_graded(ir, nr),
             });
         }
     }
@@ -240,7 +255,7 @@ pub fn mesh_limb(
             "element size {h} m is not usable"
         )));
     }
-    let zs = z_layers(g, footprints, h);
+    let zs = z_layers_for(g, footprints, h);
     let edges = sector_edges(footprints);
     let r_max = g.max_radius();
     let section = match &g.bone {

@@ -1,0 +1,242 @@
+//! Axisymmetric elasticity on 6-node triangles in (r, z): the exact and cheap model of
+//! circumferential bands on a cylinder or taper, the independent reference for the 3D
+//! compliance, and a fast path a study can choose. Same outputs as the 3D path.
+//!
+//! Unknowns (u_r, u_z) per node; strains (e_rr, e_zz, e_tt, g_rz) =
+//! (du_r/dr, du_z/dz, u_r/r, du_r/dz + du_z/dr); integrals carry the 2 pi r of the revolution.
+
+use crate::FemError;
+use crate::element::Material;
+use crate::quadrature::tri_collapsed;
+use crate::solid::{EndCondition, Factorization, Options, Supports, factorize};
+use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
+use faer::Mat;
+use faer::sparse::{SparseColMat, Triplet};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+use std::time::Instant;
+
+/// Shape functions of the 6-node triangle and their local derivatives.
+pub fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
+    let l = [1.0 - xi - eta, xi, eta];
+    let dl = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
+    let mut n = [0.0; 6];
+    let mut d = [[0.0; 2]; 6];
+    for c in 0..3 {
+        n[c] = l[c] * (2.0 * l[c] - 1.0);
+        for k in 0..2 {
+            d[c][k] = (4.0 * l[c] - 1.0) * dl[c][k];
+        }
+    }
+    for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+        n[3 + e] = 4.0 * l[a] * l[b];
+        for k in 0..2 {
+            d[3 + e][k] = 4.0 * (l[a] * dl[b][k] + l[b] * dl[a][k]);
+        }
+    }
+    (n, d)
+}
+
+/// Element stiffness, 12 x 12 row-major (dof 2 n + i, i = 0 for r, 1 for z).
+pub fn stiffness(x: &[[f64; 2]; 6], m: &Material) -> [f64; 144] {
+    let (lam, mu) = (m.lambda(), m.mu());
+    let d = [
+        [lam + 2.0 * mu, lam, lam, 0.0],
+        [lam, lam + 2.0 * mu, lam, 0.0],
+        [lam, lam, lam + 2.0 * mu, 0.0],
+        [0.0, 0.0, 0.0, mu],
+    ];
+    let rule = tri_collapsed(4);
+    let mut k = [0.0; 144];
+    for (p, w) in rule.points.iter().zip(&rule.weights) {
+        let (n, dn) = tri6(p[0], p[1]);
+        let mut j = [[0.0; 2]; 2]; // j[i][k] = d x_i / d xi_k
+        let mut r = 0.0;
+        for a in 0..6 {
+            r += n[a] * x[a][0];
+            for i in 0..2 {
+                for kk in 0..2 {
+                    j[i][kk] += x[a][i] * dn[a][kk];
+                }
+            }
+        }
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        let inv = [
+            [j[1][1] / det, -j[0][1] / det],
+            [-j[1][0] / det, j[0][0] / det],
+        ];
+        // B (4 x 12).
+        let mut bm = [[0.0; 12]; 4];
+        for a in 0..6 {
+            let dr = dn[a][0] * inv[0][0] + dn[a][1] * inv[1][0];
+            let dz = dn[a][0] * inv[0][1] + dn[a][1] * inv[1][1];
+            bm[0][2 * a] = dr;
+            bm[1][2 * a + 1] = dz;
+            bm[2][2 * a] = n[a] / r;
+            bm[3][2 * a] = dz;
+            bm[3][2 * a + 1] = dr;
+        }
+        let f = w * det * 2.0 * PI * r;
+        for s in 0..12 {
+            let db: [f64; 4] = std::array::from_fn(|i| (0..4).map(|q| d[i][q] * bm[q][s]).sum());
+            for t in 0..12 {
+                k[t * 12 + s] += f * (0..4).map(|i| bm[i][t] * db[i]).sum::<f64>();
+            }
+        }
+    }
+    k
+}
+
+/// The b_j = int over footprint j of N^T n 2 pi r ds (2 x nodes, full length).
+pub fn footprint_vectors(mesh: &AxisymMesh) -> Vec<Vec<f64>> {
+    let mut b = vec![vec![0.0; 2 * mesh.nodes.len()]; mesh.footprints];
+    let (gx, gw) = crate::quadrature::gauss_legendre_01(4);
+    for e in &mesh.edges {
+        let EdgeKind::Skin { footprint: Some(j) } = e.kind else {
+            continue;
+        };
+        let x = [
+            mesh.nodes[e.nodes[0]],
+            mesh.nodes[e.nodes[1]],
+            mesh.nodes[e.nodes[2]],
+        ];
+        for (s, w) in gx.iter().zip(&gw) {
+            // Quadratic line: N0 = (1 - s)(1 - 2 s), N1 = s (2 s - 1), N2 = 4 s (1 - s).
+            let n = [
+                (1.0 - s) * (1.0 - 2.0 * s),
+                s * (2.0 * s - 1.0),
+                4.0 * s * (1.0 - s),
+            ];
+            let dn = [4.0 * s - 3.0, 4.0 * s - 1.0, 4.0 - 8.0 * s];
+            let (mut r, mut t) = (0.0, [0.0; 2]);
+            for a in 0..3 {
+                r += n[a] * x[a][0];
+                for i in 0..2 {
+                    t[i] += dn[a] * x[a][i];
+                }
+            }
+            // Counter-clockwise boundary: outward normal = tangent turned clockwise.
+            let nds = [t[1], -t[0]];
+            for a in 0..3 {
+                for i in 0..2 {
+                    b[j][2 * e.nodes[a] + i] += w * n[a] * nds[i] * 2.0 * PI * r;
+                }
+            }
+        }
+    }
+    b
+}
+
+/// Result of an axisymmetric compliance computation.
+pub struct AxisymCompliance {
+    /// C, row-major n x n, m^3/Pa.
+    pub c_m3_pa: Vec<f64>,
+    /// (u_r, u_z) per node under unit pressure on each footprint, m/Pa.
+    pub phi: Vec<Vec<f64>>,
+    /// Free unknowns.
+    pub free_dofs: usize,
+    /// The factorisation's figures (symbolic and numeric time in it).
+    pub factorization_s: f64,
+}
+
+/// C of the footprints from the half-section: same definition as the 3D path.
+pub fn compliance(
+    mesh: &AxisymMesh,
+    m: &Material,
+    supports: &Supports,
+    options: &Options,
+) -> Result<AxisymCompliance, FemError> {
+    let has_bone = mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone);
+    let bone_holds = has_bone && supports.bone_fixed;
+    if !bone_holds
+        && supports.bottom != EndCondition::Clamped
+        && supports.top != EndCondition::Clamped
+    {
+        return Err(FemError::Unconstrained(
+            "without a fixed bone, free or sliding ends leave the limb free to slide along its axis: \
+             add a bone, or clamp an end"
+                .into(),
+        ));
+    }
+    let mut fixed = vec![false; 2 * mesh.nodes.len()];
+    for e in &mesh.edges {
+        let comps: &[usize] = match (e.kind, supports.bottom, supports.top) {
+            (EdgeKind::Bone, ..) if bone_holds => &[0, 1],
+            (EdgeKind::Axis, ..) => &[0],
+            (EdgeKind::EndBottom, EndCondition::Sliding, _)
+            | (EdgeKind::EndTop, _, EndCondition::Sliding) => &[1],
+            (EdgeKind::EndBottom, EndCondition::Clamped, _)
+            | (EdgeKind::EndTop, _, EndCondition::Clamped) => &[0, 1],
+            _ => &[],
+        };
+        for &n in &e.nodes {
+            for &c in comps {
+                fixed[2 * n + c] = true;
+            }
+        }
+    }
+    let mut free = 0;
+    let map: Vec<Option<usize>> = fixed
+        .iter()
+        .map(|&f| {
+            if f {
+                None
+            } else {
+                free += 1;
+                Some(free - 1)
+            }
+        })
+        .collect();
+    let triplets: Vec<Triplet<usize, usize, f64>> = mesh
+        .tris
+        .par_iter()
+        .flat_map_iter(|t| {
+            let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+            let k = stiffness(&x, m);
+            let idx: [Option<usize>; 12] = std::array::from_fn(|d| map[2 * t[d / 2] + d % 2]);
+            let mut out = Vec::with_capacity(78);
+            for a in 0..12 {
+                let Some(r) = idx[a] else { continue };
+                for b in 0..12 {
+                    if let Some(c) = idx[b]
+                        && r >= c
+                    {
+                        out.push(Triplet::new(r, c, k[a * 12 + b]));
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    let k = SparseColMat::try_new_from_triplets(free, free, &triplets)
+        .map_err(|e| FemError::Solver(format!("assembling: {e:?}")))?;
+    let t0 = Instant::now();
+    let fact: Factorization = factorize(&k, options.ordering, options.par)?;
+    let factorization_s = t0.elapsed().as_secs_f64();
+    let b = footprint_vectors(mesh);
+    let n = b.len();
+    let mut rhs = Mat::<f64>::zeros(free, n);
+    for (j, bj) in b.iter().enumerate() {
+        for (g, f) in map.iter().enumerate() {
+            if let Some(f) = f {
+                rhs[(*f, j)] = -bj[g];
+            }
+        }
+    }
+    fact.solve_in_place(&mut rhs);
+    let phi: Vec<Vec<f64>> = (0..n)
+        .map(|j| map.iter().map(|f| f.map_or(0.0, |f| rhs[(f, j)])).collect())
+        .collect();
+    let mut c = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
+        }
+    }
+    Ok(AxisymCompliance {
+        c_m3_pa: c,
+        phi,
+        free_dofs: free,
+        factorization_s,
+    })
+}

@@ -1,0 +1,110 @@
+//! The axisymmetric solver: the Lame cylinder, and the 3D solver against it on the six-band
+//! phantom (R = 55 mm, L = 200 mm, bone 15 mm, sliding ends).
+
+use cuffsim_fem::axisym;
+use cuffsim_fem::{EndCondition, Material, Options, Supports, compliance};
+use cuffsim_mesh::axisym::mesh_axisym;
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use std::f64::consts::PI;
+
+const A: f64 = 0.015;
+const B: f64 = 0.055;
+const L: f64 = 0.2;
+
+fn supports() -> Supports {
+    Supports {
+        bone_fixed: true,
+        bottom: EndCondition::Sliding,
+        top: EndCondition::Sliding,
+    }
+}
+
+fn geometry(length: f64) -> LimbGeometry {
+    LimbGeometry::cylinder(
+        B,
+        length,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    )
+}
+
+fn six_bands() -> Vec<Footprint> {
+    (0..6)
+        .map(|k| Footprint {
+            z_center_m: L / 6.0 * (k as f64 + 0.5),
+            width_m: L / 6.0,
+            sector: None,
+        })
+        .collect()
+}
+
+#[test]
+fn axisymmetric_lame_cylinder() {
+    for nu in [0.3, 0.45, 0.499] {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: nu,
+        };
+        let k_lame = 2.0 * ((m.lambda() + m.mu()) * B * B + m.mu() * A * A) / (B * (B * B - A * A));
+        let fp = [Footprint {
+            z_center_m: 0.025,
+            width_m: 0.05,
+            sector: None,
+        }];
+        let mesh = mesh_axisym(&geometry(0.05), &fp, Preset::Default.element_size_m(B)).unwrap();
+        let c = axisym::compliance(&mesh, &m, &supports(), &Options::default()).unwrap();
+        let y = c.c_m3_pa[0] / (2.0 * PI * B * 0.05);
+        let err = (y * k_lame - 1.0).abs();
+        assert!(err < 5e-3, "nu = {nu}: relative error {err}");
+    }
+}
+
+fn axi_c(m: &Material, h: f64) -> Vec<f64> {
+    let mesh = mesh_axisym(&geometry(L), &six_bands(), h).unwrap();
+    axisym::compliance(&mesh, m, &supports(), &Options::default())
+        .unwrap()
+        .c_m3_pa
+}
+
+#[test]
+fn three_d_matches_axisymmetric_band_compliance() {
+    for nu in [0.45, 0.49, 0.499] {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: nu,
+        };
+        let h = Preset::Default.element_size_m(B);
+        let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
+        let c3 = compliance(&mesh, &[m], &supports(), &Options::default()).unwrap();
+        let c_axi = axi_c(&m, h);
+        let c_ref = axi_c(&m, h / 4.0);
+        let n = 6;
+        // What holds at the default preset: the diagonal within 1 % of the axisymmetric solver
+        // at nu = 0.45, and the neighbours' skin moving outward (C_k,k+1 < 0) in both models.
+        // Cross-talk entries and nu >= 0.49 are printed, not asserted: see the README.
+        for k in 0..n {
+            if nu == 0.45 {
+                let (a, x) = (c3.c_m3_pa[k * n + k], c_axi[k * n + k]);
+                assert!(
+                    (a - x).abs() <= 0.01 * x,
+                    "nu {nu}: C[{k}][{k}] 3D {a:e} vs axi {x:e}"
+                );
+            }
+            if k + 1 < n {
+                assert!(c3.c_m3_pa[k * n + k + 1] < 0.0 && c_axi[k * n + k + 1] < 0.0);
+            }
+        }
+        for (i, j) in [(0, 0), (2, 2), (2, 3), (0, 1)] {
+            let (a, x, r) = (c3.c_m3_pa[i * n + j], c_axi[i * n + j], c_ref[i * n + j]);
+            let scale = r.abs().max(c_ref[i * n + i] * 1e-3);
+            println!(
+                "nu {nu} C[{i}][{j}]: 3D {a:e}, axi {x:e}, axi ref {r:e}; 3D vs axi {:.4} %, 3D vs ref {:.4} % ({} unknowns)",
+                100.0 * (a - x) / scale,
+                100.0 * (a - r) / scale,
+                c3.stats.free_dofs
+            );
+        }
+    }
+}
