@@ -8,7 +8,7 @@
 use crate::FemError;
 use crate::element::Material;
 use crate::quadrature::tri_collapsed;
-use crate::solid::{EndCondition, Factorization, Options, Supports, factorize};
+use crate::solid::{Dofs, EndCondition, Factorization, Fill, Options, Ordering, Supports, factorize, metis_order};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use faer::Mat;
 use faer::sparse::{SparseColMat, Triplet};
@@ -211,7 +211,15 @@ pub fn compliance(
     let k = SparseColMat::try_new_from_triplets(free, free, &triplets)
         .map_err(|e| FemError::Solver(format!("assembling: {e:?}")))?;
     let t0 = Instant::now();
-    let fact: Factorization = factorize(&k, options.ordering, options.par)?;
+    let fill = match options.ordering {
+        Ordering::Amd => Fill::Amd,
+        Ordering::Metis => {
+            let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
+            let dofs = Dofs { map: map.clone(), free };
+            Fill::Permutation(metis_order(&elements, mesh.nodes.len(), 2, &dofs)?)
+        }
+    };
+    let fact: Factorization = factorize(&k, &fill, options.par)?;
     let factorization_s = t0.elapsed().as_secs_f64();
     let b = footprint_vectors(mesh);
     let n = b.len();

@@ -45,8 +45,50 @@ pub struct Supports {
 #[serde(rename_all = "snake_case")]
 pub enum Ordering {
     /// faer's approximate minimum degree.
-    #[default]
     Amd,
+    /// METIS nested dissection of the node graph (the default: far less fill on 3D meshes).
+    #[default]
+    Metis,
+}
+
+/// The ordering as the factorisation takes it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Fill {
+    /// faer's AMD.
+    Amd,
+    /// A given permutation of the unknowns, `perm[new] = old`.
+    Permutation(Vec<usize>),
+}
+
+/// METIS nested dissection of the free unknowns of a mesh: the node graph (nodes sharing an
+/// element) is ordered, and each node's free unknowns follow together.
+pub fn metis_order(elements: &[Vec<usize>], nodes: usize, per_node: usize, dofs: &Dofs) -> Result<Vec<usize>, FemError> {
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for e in elements {
+        for &a in e {
+            for &b in e {
+                if a != b {
+                    pairs.push((a as u32, b as u32));
+                }
+            }
+        }
+    }
+    pairs.par_sort_unstable();
+    pairs.dedup();
+    let mut xadj = vec![0usize; nodes + 1];
+    for &(a, _) in &pairs {
+        xadj[a as usize + 1] += 1;
+    }
+    for i in 0..nodes {
+        xadj[i + 1] += xadj[i];
+    }
+    let adjncy: Vec<usize> = pairs.iter().map(|&(_, b)| b as usize).collect();
+    let node_perm = cuffsim_ordering::nested_dissection(&xadj, &adjncy)
+        .map_err(|e| FemError::Solver(format!("ordering: {e}")))?;
+    Ok(node_perm
+        .iter()
+        .flat_map(|&n| (0..per_node).filter_map(move |c| dofs.map[per_node * n + c]))
+        .collect())
 }
 
 /// The numbering of the unknowns: `map[3 n + i]` is the free index of node n's component i,
@@ -237,14 +279,20 @@ pub struct Factorization {
 }
 
 /// Factorise the lower-triangle matrix `k` (symmetric positive definite).
-pub fn factorize(
-    k: &SparseColMat<usize, f64>,
-    ordering: Ordering,
-    par: Par,
-) -> Result<Factorization, FemError> {
+pub fn factorize(k: &SparseColMat<usize, f64>, fill: &Fill, par: Par) -> Result<Factorization, FemError> {
     let t0 = Instant::now();
-    let ord = match ordering {
-        Ordering::Amd => SymmetricOrdering::Amd,
+    let n = k.nrows();
+    let inverse: Vec<usize>;
+    let ord = match fill {
+        Fill::Amd => SymmetricOrdering::Amd,
+        Fill::Permutation(p) => {
+            let mut inv = vec![0usize; n];
+            for (new, &old) in p.iter().enumerate() {
+                inv[old] = new;
+            }
+            inverse = inv;
+            SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(p, &inverse, n))
+        }
     };
     let symbolic = factorize_symbolic_cholesky(k.symbolic(), Side::Lower, ord, Default::default())
         .map_err(|e| FemError::Solver(format!("symbolic factorisation: {e:?}")))?;
@@ -319,7 +367,9 @@ pub struct SolveStats {
     pub factor_kind: &'static str,
     /// Assembly, s.
     pub assemble_s: f64,
-    /// Symbolic factorisation, s.
+    /// Computing the ordering (METIS), s.
+    pub ordering_s: f64,
+    /// Symbolic factorisation (with AMD: including the ordering), s.
     pub symbolic_s: f64,
     /// Numeric factorisation, s.
     pub numeric_s: f64,
@@ -350,7 +400,7 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            ordering: Ordering::Amd,
+            ordering: Ordering::Metis,
             par: Par::rayon(0),
         }
     }
@@ -383,7 +433,16 @@ pub fn compliance(
     let t0 = Instant::now();
     let k = assemble(mesh, materials, &dofs)?;
     let assemble_s = t0.elapsed().as_secs_f64();
-    let fact = factorize(&k, options.ordering, options.par)?;
+    let t_ord = Instant::now();
+    let fill = match options.ordering {
+        Ordering::Amd => Fill::Amd,
+        Ordering::Metis => {
+            let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
+            Fill::Permutation(metis_order(&elements, mesh.nodes.len(), 3, &dofs)?)
+        }
+    };
+    let ordering_s = t_ord.elapsed().as_secs_f64();
+    let fact = factorize(&k, &fill, options.par)?;
     let b = footprint_vectors(mesh);
     let n = b.len();
     let t1 = Instant::now();
@@ -424,6 +483,7 @@ pub fn compliance(
             ordering: options.ordering,
             factor_kind: fact.kind,
             assemble_s,
+            ordering_s,
             symbolic_s: fact.symbolic_s,
             numeric_s: fact.numeric_s,
             solve_s,

@@ -4,7 +4,7 @@
 
 use cuffsim_fem::element::Material;
 use cuffsim_fem::quadrature::tet_collapsed;
-use cuffsim_fem::solid::{Dofs, assemble, factorize, footprint_vectors, internal_forces};
+use cuffsim_fem::solid::{Dofs, Fill, assemble, factorize, footprint_vectors, internal_forces};
 use cuffsim_fem::{EndCondition, Options, Ordering, Supports, compliance};
 use cuffsim_mesh::{
     Bone, FaceKind, Footprint, LimbGeometry, Sector, TET_EDGES, TetMesh, mesh_limb, p2,
@@ -110,7 +110,7 @@ fn patch_test_reproduces_a_linear_field_on_a_distorted_mesh() {
     // Load on the free unknowns: -K_fc u_c.
     let f = internal_forces(&mesh, &m, &u);
     let k = assemble(&mesh, &m, &dofs).unwrap();
-    let fact = factorize(&k, Ordering::Amd, Par::Seq).unwrap();
+    let fact = factorize(&k, &Fill::Amd, Par::Seq).unwrap();
     let mut rhs = Mat::<f64>::zeros(free, 1);
     for (g, d) in dofs.map.iter().enumerate() {
         if let Some(d) = d {

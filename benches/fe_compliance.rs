@@ -1,0 +1,88 @@
+//! From geometry to the compliance matrix of the six-band phantom (R = 55 mm, L = 200 mm, bone
+//! 15 mm, sliding ends, E = 50 kPa, nu = 0.45) at the three mesh presets, with AMD and METIS
+//! orderings. Prints unknowns, nonzeros of K and L, and the time of every stage.
+//!
+//! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd]`.
+
+use cuffsim_fem::{EndCondition, Material, Options, Ordering, Supports, compliance};
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use std::time::Instant;
+
+fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<f64>().ok()))
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let orderings = if std::env::args().any(|a| a == "--amd") {
+        vec![Ordering::Amd, Ordering::Metis]
+    } else {
+        vec![Ordering::Metis]
+    };
+    let presets: Vec<Preset> = if args.is_empty() {
+        vec![Preset::Coarse, Preset::Default, Preset::Fine]
+    } else {
+        args.iter()
+            .map(|a| match a.as_str() {
+                "coarse" => Preset::Coarse,
+                "default" => Preset::Default,
+                "fine" => Preset::Fine,
+                other => panic!("unknown preset {other}"),
+            })
+            .collect()
+    };
+    let (r, l) = (0.055, 0.2);
+    let g = LimbGeometry::cylinder(r, l, Some(Bone { radius_m: 0.015, offset_m: [0.0, 0.0] }));
+    let bands: Vec<Footprint> = (0..6)
+        .map(|k| Footprint {
+            z_center_m: l / 6.0 * (k as f64 + 0.5),
+            width_m: l / 6.0,
+            sector: None,
+        })
+        .collect();
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.45,
+    };
+    let s = Supports {
+        bone_fixed: true,
+        bottom: EndCondition::Sliding,
+        top: EndCondition::Sliding,
+    };
+    println!(
+        "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "preset", "order", "unknowns", "nnz K low", "factor vals", "mesh s", "asm s", "order s", "symb s", "num s", "solve s", "total s", "peak MB"
+    );
+    for p in presets {
+        for &ordering in &orderings {
+            let t0 = Instant::now();
+            let mesh = mesh_limb(&g, &bands, p.element_size_m(r)).unwrap();
+            let mesh_s = t0.elapsed().as_secs_f64();
+            let c = compliance(&mesh, &[m], &s, &Options { ordering, ..Options::default() }).unwrap();
+            let st = c.stats;
+            println!(
+                "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
+                format!("{p:?}").to_lowercase(),
+                format!("{ordering:?}").to_lowercase(),
+                st.free_dofs,
+                st.nnz_k_lower,
+                st.factor_values,
+                mesh_s,
+                st.assemble_s,
+                st.ordering_s,
+                st.symbolic_s,
+                st.numeric_s,
+                st.solve_s,
+                t0.elapsed().as_secs_f64(),
+                peak_rss_mb()
+            );
+        }
+    }
+}
