@@ -12,15 +12,20 @@ fn peak_rss_mb() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<f64>().ok()))
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
         })
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
     let orderings = if std::env::args().any(|a| a == "--amd") {
         vec![Ordering::Amd, Ordering::Metis]
     } else {
@@ -39,7 +44,14 @@ fn main() {
             .collect()
     };
     let (r, l) = (0.055, 0.2);
-    let g = LimbGeometry::cylinder(r, l, Some(Bone { radius_m: 0.015, offset_m: [0.0, 0.0] }));
+    let g = LimbGeometry::cylinder(
+        r,
+        l,
+        Some(Bone {
+            radius_m: 0.015,
+            offset_m: [0.0, 0.0],
+        }),
+    );
     let bands: Vec<Footprint> = (0..6)
         .map(|k| Footprint {
             z_center_m: l / 6.0 * (k as f64 + 0.5),
@@ -58,14 +70,35 @@ fn main() {
     };
     println!(
         "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
-        "preset", "order", "unknowns", "nnz K low", "factor vals", "mesh s", "asm s", "order s", "symb s", "num s", "solve s", "total s", "peak MB"
+        "preset",
+        "order",
+        "unknowns",
+        "nnz K low",
+        "factor vals",
+        "mesh s",
+        "asm s",
+        "order s",
+        "symb s",
+        "num s",
+        "solve s",
+        "total s",
+        "peak MB"
     );
     for p in presets {
         for &ordering in &orderings {
             let t0 = Instant::now();
             let mesh = mesh_limb(&g, &bands, p.element_size_m(r)).unwrap();
             let mesh_s = t0.elapsed().as_secs_f64();
-            let c = compliance(&mesh, &[m], &s, &Options { ordering, ..Options::default() }).unwrap();
+            let c = compliance(
+                &mesh,
+                &[m],
+                &s,
+                &Options {
+                    ordering,
+                    ..Options::default()
+                },
+            )
+            .unwrap();
             let st = c.stats;
             println!(
                 "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",

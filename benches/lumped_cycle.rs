@@ -12,6 +12,10 @@ fn study() -> cuffsim_study::ResolvedStudy {
     cuffsim_study::resolve_file(&path).expect("bundled study")
 }
 
+fn network(s: &cuffsim_study::ResolvedStudy) -> cuffsim_dynamics::Network {
+    s.network(s.lumped_tissue().expect("a lumped study"))
+}
+
 fn boundaries_only(s: &Solver) -> Solver {
     Solver {
         output_interval_s: 1e9,
@@ -25,10 +29,10 @@ fn main() {
         ("boundary output", boundaries_only(&s.solver)),
         ("10 ms output", s.solver),
     ] {
-        let tr = simulate(&s.network, &solver).expect("simulate");
+        let tr = simulate(&network(&s), &solver).expect("simulate");
         println!(
             "{label}: {} bladders, rtol {:e}: {} steps, {} rejected, {} rhs evaluations, {} samples",
-            s.network.len(),
+            s.bladders.len(),
             solver.rtol,
             tr.stats.steps,
             tr.stats.rejected_steps,
@@ -42,14 +46,16 @@ fn main() {
 #[divan::bench]
 fn cycle_boundary_output(b: divan::Bencher) {
     let s = study();
+    let net = network(&s);
     let solver = boundaries_only(&s.solver);
-    b.bench(|| simulate(divan::black_box(&s.network), &solver).unwrap());
+    b.bench(|| simulate(divan::black_box(&net), &solver).unwrap());
 }
 
 #[divan::bench]
 fn cycle_10ms_output(b: divan::Bencher) {
     let s = study();
-    b.bench(|| simulate(divan::black_box(&s.network), &s.solver).unwrap());
+    let net = network(&s);
+    b.bench(|| simulate(divan::black_box(&net), &s.solver).unwrap());
 }
 
 #[divan::bench]

@@ -34,6 +34,18 @@ enum Command {
         /// The study file (TOML).
         study: PathBuf,
     },
+    /// Reduce a study's finite-element tissue to the compliance matrix of its bladders;
+    /// writes compliance.csv, mesh.json, tissue.vtu (and veins.csv) to out/<name>-compliance/.
+    Compliance {
+        /// The study file (TOML) with `tissue.model = "fe"` or `"axisymmetric"`.
+        study: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also write the stiffness matrix (free unknowns) in Matrix Market form here.
+        #[arg(long, value_name = "K.mtx")]
+        export_matrix: Option<PathBuf>,
+    },
     /// Identify an orifice's C, b and m from a charge or discharge record (CSV).
     FitOrifice(Box<fit_orifice::Args>),
 }
@@ -51,6 +63,11 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run { study, out, quiet } => run(&study, out.as_deref(), quiet),
         Command::Check { study } => check(&study),
+        Command::Compliance {
+            study,
+            out,
+            export_matrix,
+        } => compliance(&study, out.as_deref(), export_matrix.as_deref()),
         Command::FitOrifice(args) => fit_orifice::main(&args),
     };
     match result {
@@ -70,12 +87,77 @@ fn check(study: &Path) -> Result<(), Failure> {
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
     let json = serde_json::to_string_pretty(&resolved).map_err(|e| Failure::Run(e.to_string()))?;
     println!("{json}");
+    let tissue = match &resolved.tissue {
+        cuffsim_study::ResolvedTissue::Lumped { .. } => "lumped",
+        cuffsim_study::ResolvedTissue::Fe(fe) => cuffsim_study::fe::model_name(fe),
+    };
     eprintln!(
-        "{}: valid; {} bladders, lumped tissue, {:?} shell reading",
+        "{}: valid; {} bladders, {tissue} tissue, {:?} shell reading",
         study.display(),
-        resolved.network.len(),
+        resolved.bladders.len(),
         resolved.shell_reading
     );
+    Ok(())
+}
+
+/// A failed run: geometry and vein placement are the user's input; the rest is a failure.
+fn run_failure(e: cuffsim_study::RunError) -> Failure {
+    use cuffsim_study::fe::TissueError;
+    match &e {
+        cuffsim_study::RunError::Tissue(TissueError::Mesh(_) | TissueError::VeinOutside(..)) => {
+            Failure::Input(e.to_string())
+        }
+        _ => Failure::Run(e.to_string()),
+    }
+}
+
+fn compliance(study: &Path, out: Option<&Path>, matrix: Option<&Path>) -> Result<(), Failure> {
+    let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
+    if !matches!(resolved.tissue, cuffsim_study::ResolvedTissue::Fe(_)) {
+        return Err(Failure::Input(format!(
+            "{}: key `tissue.model`: `compliance` needs model = \"fe\" or \"axisymmetric\" (a lumped tissue's compliance is diag(A / K_s))",
+            study.display()
+        )));
+    }
+    let out_dir = out.map_or_else(
+        || Path::new("out").join(format!("{}-compliance", resolved.name)),
+        Path::to_path_buf,
+    );
+    let report = cuffsim_study::compliance(&resolved, &out_dir, matrix).map_err(run_failure)?;
+    let c = &report.reduction.compliance;
+    let st = &c.stats;
+    let n = c.phi.len();
+    println!(
+        "{} unknowns ({} free), {} elements; nnz(K) {} (lower), factor values {} ({}, {:?})",
+        st.dofs,
+        st.free_dofs,
+        st.elements,
+        st.nnz_k_lower,
+        st.factor_values,
+        st.factor_kind,
+        st.ordering
+    );
+    println!(
+        "mesh {:.3} s, assemble {:.3} s, ordering {:.3} s, symbolic {:.3} s, numeric {:.3} s, solve {:.3} s",
+        report.reduction.mesh_s,
+        st.assemble_s,
+        st.ordering_s,
+        st.symbolic_s,
+        st.numeric_s,
+        st.solve_s
+    );
+    println!("compliance C (m^3/Pa), and the effective K_s = A_k / C_kk:");
+    for i in 0..n {
+        let row: Vec<String> = (0..n)
+            .map(|j| format!("{:>11.4e}", c.c_m3_pa[i * n + j]))
+            .collect();
+        let ks = resolved.bladders[i].area_m2 / c.c_m3_pa[i * n + i];
+        println!("  {:>2}: {}   K_s = {:.4e} Pa/m", i + 1, row.join(" "), ks);
+    }
+    println!("results in {}", report.out_dir.display());
+    if let Some(m) = matrix {
+        println!("stiffness matrix in {}", m.display());
+    }
     Ok(())
 }
 

@@ -231,7 +231,7 @@ fn check_prints_resolved_si_values() {
         "geometry estimate"
     );
     // mg/s converted to kg/s.
-    let q = v["network"]["bladders"][0]["valving"]["inflation"]["mass_flow_kg_s"]
+    let q = v["bladders"][0]["valving"]["inflation"]["mass_flow_kg_s"]
         .as_f64()
         .unwrap();
     assert!((q - 7e-6).abs() < 1e-18);

@@ -8,7 +8,10 @@
 use crate::FemError;
 use crate::element::Material;
 use crate::quadrature::tri_collapsed;
-use crate::solid::{Dofs, EndCondition, Factorization, Fill, Options, Ordering, Supports, factorize, metis_order};
+use crate::solid::{
+    Dofs, EndCondition, Factorization, Fill, Options, Ordering, SolveStats, Supports,
+    TissueCompliance, factorize, metis_order,
+};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use faer::Mat;
 use faer::sparse::{SparseColMat, Triplet};
@@ -127,25 +130,20 @@ pub fn footprint_vectors(mesh: &AxisymMesh) -> Vec<Vec<f64>> {
     b
 }
 
-/// Result of an axisymmetric compliance computation.
-pub struct AxisymCompliance {
-    /// C, row-major n x n, m^3/Pa.
-    pub c_m3_pa: Vec<f64>,
-    /// (u_r, u_z) per node under unit pressure on each footprint, m/Pa.
-    pub phi: Vec<Vec<f64>>,
-    /// Free unknowns.
-    pub free_dofs: usize,
-    /// The factorisation's figures (symbolic and numeric time in it).
-    pub factorization_s: f64,
-}
-
 /// C of the footprints from the half-section: same definition as the 3D path.
 pub fn compliance(
     mesh: &AxisymMesh,
     m: &Material,
     supports: &Supports,
     options: &Options,
-) -> Result<AxisymCompliance, FemError> {
+) -> Result<TissueCompliance, FemError> {
+    if !(m.youngs_modulus_pa > 0.0 && m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+        return Err(FemError::Material(format!(
+            "E = {} Pa, nu = {}: need E > 0 and -1 < nu < 0.5",
+            m.youngs_modulus_pa, m.poisson_ratio
+        )));
+    }
+    let t_asm = Instant::now();
     let has_bone = mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone);
     let bone_holds = has_bone && supports.bone_fixed;
     if !bone_holds
@@ -210,17 +208,22 @@ pub fn compliance(
         .collect();
     let k = SparseColMat::try_new_from_triplets(free, free, &triplets)
         .map_err(|e| FemError::Solver(format!("assembling: {e:?}")))?;
+    let assemble_s = t_asm.elapsed().as_secs_f64();
     let t0 = Instant::now();
     let fill = match options.ordering {
         Ordering::Amd => Fill::Amd,
         Ordering::Metis => {
             let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
-            let dofs = Dofs { map: map.clone(), free };
+            let dofs = Dofs {
+                map: map.clone(),
+                free,
+            };
             Fill::Permutation(metis_order(&elements, mesh.nodes.len(), 2, &dofs)?)
         }
     };
+    let ordering_s = t0.elapsed().as_secs_f64();
     let fact: Factorization = factorize(&k, &fill, options.par)?;
-    let factorization_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
     let b = footprint_vectors(mesh);
     let n = b.len();
     let mut rhs = Mat::<f64>::zeros(free, n);
@@ -232,6 +235,7 @@ pub fn compliance(
         }
     }
     fact.solve_in_place(&mut rhs);
+    let solve_s = t1.elapsed().as_secs_f64();
     let phi: Vec<Vec<f64>> = (0..n)
         .map(|j| map.iter().map(|f| f.map_or(0.0, |f| rhs[(f, j)])).collect())
         .collect();
@@ -241,10 +245,25 @@ pub fn compliance(
             c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
         }
     }
-    Ok(AxisymCompliance {
+    let nnz_k_lower = k.compute_nnz();
+    Ok(TissueCompliance {
         c_m3_pa: c,
         phi,
-        free_dofs: free,
-        factorization_s,
+        matrix: options.keep_matrix.then_some(k),
+        stats: SolveStats {
+            nodes: mesh.nodes.len(),
+            elements: mesh.tris.len(),
+            dofs: 2 * mesh.nodes.len(),
+            free_dofs: free,
+            nnz_k_lower,
+            factor_values: fact.factor_values,
+            ordering: options.ordering,
+            factor_kind: fact.kind,
+            assemble_s,
+            ordering_s,
+            symbolic_s: fact.symbolic_s,
+            numeric_s: fact.numeric_s,
+            solve_s,
+        },
     })
 }

@@ -9,6 +9,7 @@
 pub mod axisym;
 pub mod element;
 pub mod quadrature;
+pub mod sample;
 pub mod solid;
 
 pub use element::Material;

@@ -62,7 +62,12 @@ pub enum Fill {
 
 /// METIS nested dissection of the free unknowns of a mesh: the node graph (nodes sharing an
 /// element) is ordered, and each node's free unknowns follow together.
-pub fn metis_order(elements: &[Vec<usize>], nodes: usize, per_node: usize, dofs: &Dofs) -> Result<Vec<usize>, FemError> {
+pub fn metis_order(
+    elements: &[Vec<usize>],
+    nodes: usize,
+    per_node: usize,
+    dofs: &Dofs,
+) -> Result<Vec<usize>, FemError> {
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     for e in elements {
         for &a in e {
@@ -279,7 +284,11 @@ pub struct Factorization {
 }
 
 /// Factorise the lower-triangle matrix `k` (symmetric positive definite).
-pub fn factorize(k: &SparseColMat<usize, f64>, fill: &Fill, par: Par) -> Result<Factorization, FemError> {
+pub fn factorize(
+    k: &SparseColMat<usize, f64>,
+    fill: &Fill,
+    par: Par,
+) -> Result<Factorization, FemError> {
     let t0 = Instant::now();
     let n = k.nrows();
     let inverse: Vec<usize>;
@@ -351,7 +360,7 @@ impl Factorization {
 pub struct SolveStats {
     /// Nodes of the mesh.
     pub nodes: usize,
-    /// Elements of the mesh.
+    /// Elements (tetrahedra, or triangles of the axisymmetric model).
     pub elements: usize,
     /// Unknowns before supports (3 per node).
     pub dofs: usize,
@@ -381,11 +390,13 @@ pub struct SolveStats {
 pub struct TissueCompliance {
     /// C, row-major n x n, m^3/Pa.
     pub c_m3_pa: Vec<f64>,
-    /// phi_j: displacement (3 x nodes, full length, zeros at supports) under unit pressure on
-    /// footprint j, m/Pa.
+    /// phi_j: displacement (per nodal component: 3 per node in 3D, (u_r, u_z) axisymmetric;
+    /// zeros at supports) under unit pressure on footprint j, m/Pa.
     pub phi: Vec<Vec<f64>>,
     /// Sizes and timings.
     pub stats: SolveStats,
+    /// The stiffness matrix over the free unknowns (lower triangle), if asked for.
+    pub matrix: Option<SparseColMat<usize, f64>>,
 }
 
 /// Options of a compliance computation.
@@ -395,6 +406,8 @@ pub struct Options {
     pub ordering: Ordering,
     /// Parallelism of the factorisation and solves.
     pub par: Par,
+    /// Keep the stiffness matrix in the result (for export).
+    pub keep_matrix: bool,
 }
 
 impl Default for Options {
@@ -402,6 +415,7 @@ impl Default for Options {
         Options {
             ordering: Ordering::Metis,
             par: Par::rayon(0),
+            keep_matrix: false,
         }
     }
 }
@@ -470,15 +484,17 @@ pub fn compliance(
             c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
         }
     }
+    let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {
         c_m3_pa: c,
         phi,
+        matrix: options.keep_matrix.then_some(k),
         stats: SolveStats {
             nodes: mesh.nodes.len(),
             elements: mesh.tets.len(),
             dofs: 3 * mesh.nodes.len(),
             free_dofs: dofs.free,
-            nnz_k_lower: k.compute_nnz(),
+            nnz_k_lower,
             factor_values: fact.factor_values,
             ordering: options.ordering,
             factor_kind: fact.kind,

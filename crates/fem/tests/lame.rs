@@ -56,3 +56,56 @@ fn lame_cylinder_matches_the_analytic_stiffness_at_the_default_preset() {
         assert!(err < 5e-3, "nu = {nu}: relative error {err}");
     }
 }
+
+#[test]
+fn stress_at_a_sample_point_matches_lame() {
+    // Radial and hoop stress of the Lame solution at r = 35 mm under unit pressure.
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.45,
+    };
+    let length = 0.05;
+    let g = LimbGeometry::cylinder(
+        B,
+        length,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    let fp = [Footprint {
+        z_center_m: length / 2.0,
+        width_m: length,
+        sector: None,
+    }];
+    let mesh = mesh_limb(&g, &fp, 0.008).unwrap();
+    let s = Supports {
+        bone_fixed: true,
+        bottom: EndCondition::Sliding,
+        top: EndCondition::Sliding,
+    };
+    let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
+    let (l, mu) = (m.lambda(), m.mu());
+    let alpha = -1.0 / (2.0 * (l + mu) + 2.0 * mu * A * A / (B * B));
+    let beta = -alpha * A * A;
+    let r = 0.035;
+    let srr = 2.0 * (l + mu) * alpha - 2.0 * mu * beta / (r * r);
+    let stt = 2.0 * (l + mu) * alpha + 2.0 * mu * beta / (r * r);
+    let szz = 2.0 * l * alpha;
+    let at = cuffsim_fem::sample::locate(&mesh, [r, 0.0, 0.02]).expect("inside");
+    let sig = cuffsim_fem::sample::stresses(&mesh, &[m], &c.phi, &at)[0];
+    // On the x axis: xx is radial, yy is hoop.
+    for (got, want) in [(sig[0], srr), (sig[1], stt), (sig[2], szz)] {
+        assert!(
+            (got - want).abs() < 5e-3,
+            "{got} vs {want} (stress per unit pressure)"
+        );
+    }
+    let p_mean = cuffsim_fem::sample::mean_pressure(&sig);
+    assert!((p_mean + (srr + stt + szz) / 3.0).abs() < 5e-3);
+    assert!(cuffsim_fem::sample::locate(&mesh, [0.06, 0.0, 0.02]).is_none());
+    assert!(
+        cuffsim_fem::sample::locate(&mesh, [0.01, 0.0, 0.02]).is_none(),
+        "a point in the bone"
+    );
+}

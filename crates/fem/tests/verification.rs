@@ -220,8 +220,9 @@ fn compliance_is_symmetric_positive_definite_and_independent_of_threads() {
                     &m,
                     &plane_strain(),
                     &Options {
-                        ordering: Ordering::Amd,
+                        ordering: Ordering::Metis,
                         par,
+                        keep_matrix: false,
                     },
                 )
                 .unwrap()

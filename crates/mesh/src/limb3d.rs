@@ -34,7 +34,9 @@ pub(crate) fn z_layers_for(g: &LimbGeometry, footprints: &[Footprint], h: f64) -
     );
     breaks.iter_mut().for_each(|z| *z = z.clamp(0.0, l));
     breaks.sort_by(f64::total_cmp);
-    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * l);
+    // Edges closer than a micrometre per metre of limb are one edge (a band width written
+    // with six digits must not leave a sliver layer).
+    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-6 * l);
     let mut z = vec![0.0];
     for w in breaks.windows(2) {
         let n = ((w[1] - w[0]) / h - 1e-9).ceil().max(1.0) as usize;

@@ -108,3 +108,55 @@ pub fn write_pvd(path: &Path, frames: &[(f64, String)]) -> io::Result<()> {
     s.push_str("</Collection>\n</VTKFile>\n");
     std::fs::write(path, s)
 }
+
+/// VTK cell type of the 6-node triangle.
+pub const VTK_QUADRATIC_TRIANGLE: u8 = 22;
+
+/// Write an axisymmetric (r, z) mesh as quadratic triangles in the x-z plane (x = r), with
+/// point vectors given as (u_r, u_z) pairs per node, written as (u_r, 0, u_z).
+pub fn write_vtu_axisym(
+    path: &Path,
+    m: &crate::axisym::AxisymMesh,
+    fields: &[(&str, &[f64])],
+) -> io::Result<()> {
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        m.nodes.len(),
+        m.tris.len()
+    );
+    s.push_str(
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+    );
+    for p in &m.nodes {
+        let _ = writeln!(s, "{} 0 {}", p[0], p[1]);
+    }
+    s.push_str("</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for t in &m.tris {
+        let line: Vec<String> = t.iter().map(|v| v.to_string()).collect();
+        let _ = writeln!(s, "{}", line.join(" "));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for i in 0..m.tris.len() {
+        let _ = writeln!(s, "{}", 6 * (i + 1));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    for _ in &m.tris {
+        let _ = writeln!(s, "{VTK_QUADRATIC_TRIANGLE}");
+    }
+    s.push_str("</DataArray>\n</Cells>\n<PointData>\n");
+    for (name, v) in fields {
+        let _ = writeln!(
+            s,
+            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
+        );
+        for n in 0..m.nodes.len() {
+            let _ = writeln!(s, "{} 0 {}", v[2 * n], v[2 * n + 1]);
+        }
+        s.push_str("</DataArray>\n");
+    }
+    s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    std::fs::write(path, s)
+}

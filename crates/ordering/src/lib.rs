@@ -21,15 +21,22 @@ pub enum OrderingError {
 /// n + 1, neighbours `adjncy[xadj[i]..xadj[i+1]]`, symmetric, without self loops). Returns
 /// `perm` with `perm[new] = old`.
 pub fn nested_dissection(xadj: &[usize], adjncy: &[usize]) -> Result<Vec<usize>, OrderingError> {
-    let n = xadj.len().checked_sub(1).ok_or_else(|| OrderingError::Graph("xadj is empty".into()))?;
+    let n = xadj
+        .len()
+        .checked_sub(1)
+        .ok_or_else(|| OrderingError::Graph("xadj is empty".into()))?;
     if n == 0 {
         return Ok(Vec::new());
     }
     if xadj[0] != 0 || xadj[n] != adjncy.len() || xadj.windows(2).any(|w| w[1] < w[0]) {
-        return Err(OrderingError::Graph("xadj is not a valid offset array".into()));
+        return Err(OrderingError::Graph(
+            "xadj is not a valid offset array".into(),
+        ));
     }
     if let Some(v) = adjncy.iter().find(|&&v| v >= n) {
-        return Err(OrderingError::Graph(format!("neighbour {v} out of range (n = {n})")));
+        return Err(OrderingError::Graph(format!(
+            "neighbour {v} out of range (n = {n})"
+        )));
     }
     for i in 0..n {
         if adjncy[xadj[i]..xadj[i + 1]].contains(&i) {
@@ -37,11 +44,15 @@ pub fn nested_dissection(xadj: &[usize], adjncy: &[usize]) -> Result<Vec<usize>,
         }
     }
     let to_idx = |v: usize| -> Result<metis_sys::idx_t, OrderingError> {
-        metis_sys::idx_t::try_from(v).map_err(|_| OrderingError::Graph(format!("{v} does not fit METIS' 32-bit index")))
+        metis_sys::idx_t::try_from(v)
+            .map_err(|_| OrderingError::Graph(format!("{v} does not fit METIS' 32-bit index")))
     };
     let mut nv = to_idx(n)?;
     let mut x: Vec<metis_sys::idx_t> = xadj.iter().map(|&v| to_idx(v)).collect::<Result<_, _>>()?;
-    let mut a: Vec<metis_sys::idx_t> = adjncy.iter().map(|&v| to_idx(v)).collect::<Result<_, _>>()?;
+    let mut a: Vec<metis_sys::idx_t> = adjncy
+        .iter()
+        .map(|&v| to_idx(v))
+        .collect::<Result<_, _>>()?;
     let mut options = [0 as metis_sys::idx_t; metis_sys::METIS_NOPTIONS as usize];
     let mut perm = vec![0 as metis_sys::idx_t; n];
     let mut iperm = vec![0 as metis_sys::idx_t; n];

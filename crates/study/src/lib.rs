@@ -4,16 +4,18 @@
 #![forbid(unsafe_code)]
 
 pub mod error;
+pub mod fe;
 pub mod output;
 pub mod resolve;
 pub mod schema;
 pub mod units;
 
 pub use error::InputError;
-pub use resolve::{ResolvedStudy, resolve_file, resolve_str};
+pub use resolve::{ResolvedStudy, ResolvedTissue, resolve_file, resolve_str};
 
-use cuffsim_dynamics::{SimError, simulate, summarise};
+use cuffsim_dynamics::{Network, SimError, simulate, summarise};
 use output::{RunFacts, Staging, Summary};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -23,6 +25,9 @@ pub enum RunError {
     /// The simulation failed.
     #[error("simulation failed: {0}")]
     Simulation(#[from] SimError),
+    /// The tissue could not be reduced.
+    #[error("{0}")]
+    Tissue(#[from] fe::TissueError),
     /// Writing the output failed.
     #[error("cannot write the results to {path}: {source}")]
     Io {
@@ -58,16 +63,28 @@ fn warnings(summary: &[cuffsim_dynamics::BladderFigures]) -> Vec<String> {
         .collect()
 }
 
-/// Simulate a resolved study and write its output folder `out_dir` (atomically).
+/// `resolved.json` of a run: the study as resolved, and the reduced network it integrated.
+#[derive(Serialize)]
+struct RunRecord<'a> {
+    #[serde(flatten)]
+    study: &'a ResolvedStudy,
+    network: &'a Network,
+}
+
+/// Simulate a resolved study and write its output folder `out_dir` (atomically). An FE tissue
+/// is reduced first, and its `compliance.csv`, `mesh.json`, `tissue.vtu` (and `veins.csv`) are
+/// written beside the results.
 pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError> {
     let io_err = |source| RunError::Io {
         path: out_dir.to_path_buf(),
         source,
     };
+    let (tissue, fe_result) = fe::reduced_tissue(study, false)?;
+    let network = study.network(tissue);
     let started = Instant::now();
-    let traj = simulate(&study.network, &study.solver)?;
+    let traj = simulate(&network, &study.solver)?;
     let wall = started.elapsed().as_secs_f64();
-    let figures = summarise(&study.network, &traj);
+    let figures = summarise(&network, &traj);
     let summary = Summary {
         study: study.name.clone(),
         warnings: warnings(&figures),
@@ -81,9 +98,54 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
         },
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
-    output::write_json(&staging.path("resolved.json"), study).map_err(io_err)?;
+    let record = RunRecord {
+        study,
+        network: &network,
+    };
+    output::write_json(&staging.path("resolved.json"), &record).map_err(io_err)?;
     output::write_timeseries(&staging.path("timeseries.csv"), &traj).map_err(io_err)?;
     output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
+    if let (Some(r), ResolvedTissue::Fe(fe_t)) = (&fe_result, &study.tissue) {
+        fe::write_outputs(&|f| staging.path(f), fe_t, r, None).map_err(io_err)?;
+    }
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(RunReport { out_dir, summary })
+}
+
+/// What `cuffsim compliance` reports.
+pub struct ComplianceReport {
+    /// Where the files are.
+    pub out_dir: PathBuf,
+    /// The reduction.
+    pub reduction: fe::FeReduction,
+}
+
+/// Reduce the FE tissue of a study and write `compliance.csv`, `mesh.json`, `tissue.vtu`,
+/// `veins.csv` into `out_dir` (atomically), and the stiffness matrix to `matrix` if given.
+pub fn compliance(
+    study: &ResolvedStudy,
+    out_dir: &Path,
+    matrix: Option<&Path>,
+) -> Result<ComplianceReport, RunError> {
+    let io_err = |source| RunError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    };
+    let ResolvedTissue::Fe(fe_t) = &study.tissue else {
+        return Err(RunError::Tissue(fe::TissueError::Fem(cuffsim_fem::FemError::Solver(
+            "the study's tissue is lumped: its compliance is diag(A / K_s), there is nothing to solve".into(),
+        ))));
+    };
+    let reduction = fe::reduce(fe_t, matrix.is_some())?;
+    let staging = Staging::new(out_dir).map_err(io_err)?;
+    output::write_json(&staging.path("resolved.json"), study).map_err(io_err)?;
+    // The matrix goes where the user asked, written last so a failure leaves no stray file.
+    fe::write_outputs(&|f| staging.path(f), fe_t, &reduction, None).map_err(io_err)?;
+    if let (Some(path), Some(k)) = (matrix, &reduction.compliance.matrix) {
+        let tmp = path.with_extension("mtx.partial");
+        fe::write_matrix_market(&tmp, k).map_err(io_err)?;
+        std::fs::rename(&tmp, path).map_err(io_err)?;
+    }
+    let out_dir = staging.commit().map_err(io_err)?;
+    Ok(ComplianceReport { out_dir, reduction })
 }

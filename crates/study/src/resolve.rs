@@ -4,6 +4,8 @@ use crate::error::{InputError, Source};
 use crate::schema::*;
 use crate::units::{Dimension, Quantity};
 use cuffsim_dynamics::{Bladder, Network, ShellReading, Solver, Tissue};
+use cuffsim_fem::{EndCondition, Material, Supports};
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
 use cuffsim_pneumatics::orifice::{GeometryEstimate, GeometryModel};
 use cuffsim_pneumatics::{
     Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving,
@@ -34,10 +36,50 @@ pub struct BladderInput {
     pub shell_stiffness_pa_m: f64,
     /// Wall damping C_a, Pa s/m.
     pub wall_damping_pa_s_m: f64,
-    /// Tissue stiffness K_s, Pa/m.
-    pub tissue_stiffness_pa_m: f64,
-    /// Tissue damping C_s, Pa s/m.
-    pub tissue_damping_pa_s_m: f64,
+    /// Tissue stiffness K_s, Pa/m (lumped tissue).
+    pub tissue_stiffness_pa_m: Option<f64>,
+    /// Tissue damping C_s, Pa s/m (lumped tissue).
+    pub tissue_damping_pa_s_m: Option<f64>,
+    /// Angular sector of the footprint: centre and half-angle, rad (None: all round).
+    pub sector_rad: Option<[f64; 2]>,
+}
+
+/// The finite-element tissue as resolved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FeTissue {
+    /// True for the axisymmetric (r, z) model, false for 3D.
+    pub axisymmetric: bool,
+    /// The limb.
+    pub geometry: LimbGeometry,
+    /// The bladders' footprints, in bladder order.
+    pub footprints: Vec<Footprint>,
+    /// The tissue material.
+    pub material: Material,
+    /// Kelvin-Voigt retardation time tau, s.
+    pub retardation_s: f64,
+    /// Element size, m.
+    pub element_size_m: f64,
+    /// The preset it came from, if any.
+    pub preset: Option<Preset>,
+    /// Supports.
+    pub supports: Supports,
+    /// Named sample points (veins), m.
+    pub veins: Vec<(String, [f64; 3])>,
+}
+
+/// The tissue model of a study.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "model")]
+pub enum ResolvedTissue {
+    /// A spring and dashpot per bladder.
+    Lumped {
+        /// K_s per bladder, Pa/m.
+        stiffness_pa_m: Vec<f64>,
+        /// C_s per bladder, Pa s/m.
+        damping_pa_s_m: Vec<f64>,
+    },
+    /// Finite elements.
+    Fe(FeTissue),
 }
 
 /// How the orifice was obtained.
@@ -76,8 +118,14 @@ pub struct ResolvedStudy {
     pub bladder_inputs: Vec<BladderInput>,
     /// The orifice.
     pub orifice: OrificeInput,
-    /// The reduced system that is integrated.
-    pub network: Network,
+    /// Air and ambient.
+    pub air: Air,
+    /// ISO 6358 reference conditions.
+    pub reference: IsoReference,
+    /// The bladders as the reduced system sees them.
+    pub bladders: Vec<Bladder>,
+    /// The tissue model.
+    pub tissue: ResolvedTissue,
     /// Integration and output settings.
     pub solver: Solver,
     /// cuffsim version that resolved it.
@@ -331,12 +379,34 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             c
         })
         .collect();
+    let sector_c = cx.opt_per_q(
+        &b.sector_center,
+        "bladders.sector_center",
+        Bound::Closed(-10.0, 10.0),
+    )?;
+    let sector_a = cx.opt_per_q(
+        &b.sector_half_angle,
+        "bladders.sector_half_angle",
+        Bound::Open(0.0, std::f64::consts::PI),
+    )?;
+    let sectors: Vec<Option<[f64; 2]>> = match (&sector_c, &sector_a) {
+        (None, None) => vec![None; n],
+        (Some(c), Some(a)) => (0..n).map(|k| Some([c[k], a[k]])).collect(),
+        _ => {
+            return Err(src.error(
+                "bladders.sector_half_angle",
+                "give both `sector_center` and `sector_half_angle` for sector footprints, or neither",
+            ));
+        }
+    };
+    // A = 2 alpha r w for a sector of half-angle alpha (pi for a full band), paper: A = 2 pi r L.
     let areas = cx
         .opt_per_q(&b.area, "bladders.area", Bound::Positive)?
         .unwrap_or_else(|| {
-            widths
-                .iter()
-                .map(|w| 2.0 * std::f64::consts::PI * radius * w)
+            (0..n)
+                .map(|k| {
+                    2.0 * sectors[k].map_or(std::f64::consts::PI, |s| s[1]) * radius * widths[k]
+                })
                 .collect()
         });
     let h0 = cx.per_q(
@@ -368,12 +438,22 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         .unwrap_or_else(|| vec![0.0; n]);
 
     // Tissue.
-    let t = &raw.tissue;
-    let TissueModel::Lumped = *t.model.get_ref();
-    let ks = cx.per_q(&t.stiffness, "tissue.stiffness", Bound::Positive)?;
-    let cs = cx
-        .opt_per_q(&t.damping, "tissue.damping", Bound::NonNegative)?
-        .unwrap_or_else(|| vec![0.0; n]);
+    let tissue = resolve_tissue(
+        &cx,
+        &raw.tissue,
+        radius,
+        length,
+        &widths,
+        &centres,
+        &sectors,
+    )?;
+    let (ks, cs) = match &tissue {
+        ResolvedTissue::Lumped {
+            stiffness_pa_m,
+            damping_pa_s_m,
+        } => (Some(stiffness_pa_m.clone()), Some(damping_pa_s_m.clone())),
+        ResolvedTissue::Fe(_) => (None, None),
+    };
 
     // Orifice.
     let orifice_input = resolve_orifice(&cx, &raw.orifice, &air, &reference)?;
@@ -575,22 +655,28 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             wall_stiffness_pa_m: ka[k],
             shell_stiffness_pa_m: ksh[k],
             wall_damping_pa_s_m: ca[k],
-            tissue_stiffness_pa_m: ks[k],
-            tissue_damping_pa_s_m: cs[k],
+            tissue_stiffness_pa_m: ks.as_ref().map(|v| v[k]),
+            tissue_damping_pa_s_m: cs.as_ref().map(|v| v[k]),
+            sector_rad: sectors[k],
         });
     }
-    let network = Network {
-        air,
-        reference,
-        tissue: Tissue::lumped(&areas, &ks, &cs),
-        bladders,
-    };
-    network
-        .validate()
-        .map_err(|e| src.error("tissue", e.to_string()))?;
-    let end = solver.end_time_s.unwrap_or_else(|| {
+    if let ResolvedTissue::Lumped {
+        stiffness_pa_m,
+        damping_pa_s_m,
+    } = &tissue
+    {
+        let network = Network {
+            air,
+            reference,
+            tissue: Tissue::lumped(&areas, stiffness_pa_m, damping_pa_s_m),
+            bladders: bladders.clone(),
+        };
         network
-            .bladders
+            .validate()
+            .map_err(|e| src.error("tissue", e.to_string()))?;
+    }
+    let end = solver.end_time_s.unwrap_or_else(|| {
+        bladders
             .iter()
             .map(|b| b.schedule.end_s())
             .fold(0.0, f64::max)
@@ -616,10 +702,242 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         shell_reading: reading,
         bladder_inputs: inputs,
         orifice: orifice_input,
-        network,
+        air,
+        reference,
+        bladders,
+        tissue,
         solver,
         cuffsim_version: env!("CARGO_PKG_VERSION"),
     })
+}
+
+impl ResolvedStudy {
+    /// The reduced system on a given tissue.
+    pub fn network(&self, tissue: Tissue) -> Network {
+        Network {
+            air: self.air,
+            reference: self.reference,
+            bladders: self.bladders.clone(),
+            tissue,
+        }
+    }
+
+    /// The lumped tissue's reduced form, if the study has a lumped tissue.
+    pub fn lumped_tissue(&self) -> Option<Tissue> {
+        match &self.tissue {
+            ResolvedTissue::Lumped {
+                stiffness_pa_m,
+                damping_pa_s_m,
+            } => {
+                let areas: Vec<f64> = self.bladders.iter().map(|b| b.area_m2).collect();
+                Some(Tissue::lumped(&areas, stiffness_pa_m, damping_pa_s_m))
+            }
+            ResolvedTissue::Fe(_) => None,
+        }
+    }
+}
+
+fn end_support(v: &Option<Sp<EndSupport>>) -> EndCondition {
+    match v.as_ref().map(|v| *v.get_ref()) {
+        None | Some(EndSupport::Sliding) => EndCondition::Sliding,
+        Some(EndSupport::Free) => EndCondition::Free,
+        Some(EndSupport::Clamped) => EndCondition::Clamped,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn resolve_tissue(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    radius: f64,
+    length: f64,
+    widths: &[f64],
+    centres: &[f64],
+    sectors: &[Option<[f64; 2]>],
+) -> Result<ResolvedTissue, InputError> {
+    let model = *t.model.get_ref();
+    let lumped_only: [(&str, bool); 2] = [
+        ("stiffness", t.stiffness.is_some()),
+        ("damping", t.damping.is_some()),
+    ];
+    let fe_only: [(&str, bool); 9] = [
+        ("youngs_modulus", t.youngs_modulus.is_some()),
+        ("poisson_ratio", t.poisson_ratio.is_some()),
+        ("retardation_time", t.retardation_time.is_some()),
+        ("mesh", t.mesh.is_some()),
+        ("element_size", t.element_size.is_some()),
+        ("bone_radius", t.bone_radius.is_some()),
+        ("bone_offset", t.bone_offset.is_some()),
+        ("bottom_end", t.bottom_end.is_some()),
+        ("top_end", t.top_end.is_some()),
+    ];
+    let misplaced = |keys: &[(&str, bool)], what: &str| -> Result<(), InputError> {
+        if let Some((k, _)) = keys.iter().find(|(_, given)| *given) {
+            return Err(cx.err(
+                t.model.span(),
+                &format!("tissue.{k}"),
+                format!("belongs to {what} tissue, not to model = \"{model:?}\"").to_lowercase(),
+            ));
+        }
+        Ok(())
+    };
+    if model == TissueModel::Lumped {
+        misplaced(&fe_only, "a finite-element")?;
+        if !t.veins.is_empty() {
+            return Err(cx.err(
+                t.model.span(),
+                "tissue.veins",
+                "vein sample points need a finite-element tissue",
+            ));
+        }
+        let Some(stiffness) = &t.stiffness else {
+            return Err(cx.err(
+                t.model.span(),
+                "tissue.stiffness",
+                "missing: the lumped tissue needs its stiffness K_s",
+            ));
+        };
+        return Ok(ResolvedTissue::Lumped {
+            stiffness_pa_m: cx.per_q(stiffness, "tissue.stiffness", Bound::Positive)?,
+            damping_pa_s_m: cx
+                .opt_per_q(&t.damping, "tissue.damping", Bound::NonNegative)?
+                .unwrap_or_else(|| vec![0.0; cx.n]),
+        });
+    }
+    misplaced(&lumped_only, "a lumped")?;
+    let required = |v: &Option<SpQ<crate::units::Pressure>>| v.clone();
+    let Some(e) = required(&t.youngs_modulus) else {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.youngs_modulus",
+            "missing: the finite-element tissue needs E",
+        ));
+    };
+    let Some(nu) = &t.poisson_ratio else {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.poisson_ratio",
+            "missing: the finite-element tissue needs nu",
+        ));
+    };
+    let material = Material {
+        youngs_modulus_pa: cx.check(&e, "tissue.youngs_modulus", Bound::Positive)?,
+        poisson_ratio: cx.check(nu, "tissue.poisson_ratio", Bound::Open(-1.0, 0.5))?,
+    };
+    let retardation_s = cx.opt(
+        &t.retardation_time,
+        "tissue.retardation_time",
+        Bound::NonNegative,
+        0.0,
+    )?;
+    let preset = match t.mesh.as_ref().map(|m| *m.get_ref()) {
+        Some(MeshPreset::Coarse) => Preset::Coarse,
+        Some(MeshPreset::Fine) => Preset::Fine,
+        None | Some(MeshPreset::Default) => Preset::Default,
+    };
+    let element_size_m = cx.opt(
+        &t.element_size,
+        "tissue.element_size",
+        Bound::Positive,
+        preset.element_size_m(radius),
+    )?;
+    let pair =
+        |v: &Sp<Vec<crate::units::Quantity<crate::units::Length>>>, key: &str, len: usize| {
+            if v.get_ref().len() == len {
+                Ok(v.get_ref().iter().map(|q| q.si).collect::<Vec<f64>>())
+            } else {
+                Err(cx.err(
+                    v.span(),
+                    key,
+                    format!("expected {len} lengths, found {}", v.get_ref().len()),
+                ))
+            }
+        };
+    let bone = match &t.bone_radius {
+        None => {
+            if let Some(o) = &t.bone_offset {
+                return Err(cx.err(
+                    o.span(),
+                    "tissue.bone_offset",
+                    "given without `bone_radius`",
+                ));
+            }
+            None
+        }
+        Some(r) => {
+            let offset = t
+                .bone_offset
+                .as_ref()
+                .map(|o| pair(o, "tissue.bone_offset", 2))
+                .transpose()?
+                .unwrap_or(vec![0.0, 0.0]);
+            Some(Bone {
+                radius_m: cx.check(r, "tissue.bone_radius", Bound::Positive)?,
+                offset_m: [offset[0], offset[1]],
+            })
+        }
+    };
+    let geometry = LimbGeometry::cylinder(radius, length, bone);
+    geometry
+        .validate()
+        .map_err(|e| cx.err(t.model.span(), "tissue.bone_radius", e.to_string()))?;
+    let supports = Supports {
+        bone_fixed: true,
+        bottom: end_support(&t.bottom_end),
+        top: end_support(&t.top_end),
+    };
+    if bone.is_none()
+        && supports.bottom != EndCondition::Clamped
+        && supports.top != EndCondition::Clamped
+    {
+        let span = t.bottom_end.as_ref().map_or(t.model.span(), |v| v.span());
+        return Err(cx.err(
+            span,
+            "tissue.bottom_end",
+            "without a bone, free or sliding ends leave the limb free to move as a rigid body: \
+             add `bone_radius`, or clamp an end (`bottom_end = \"clamped\"`)",
+        ));
+    }
+    let axisymmetric = model == TissueModel::Axisymmetric;
+    if axisymmetric
+        && (sectors.iter().any(Option::is_some) || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
+    {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.model",
+            "the axisymmetric model needs full bands and a centred bone: use model = \"fe\"",
+        ));
+    }
+    let footprints = (0..cx.n)
+        .map(|k| Footprint {
+            z_center_m: centres[k],
+            width_m: widths[k],
+            sector: sectors[k].map(|s| Sector {
+                center_rad: s[0],
+                half_angle_rad: s[1],
+            }),
+        })
+        .collect();
+    let mut veins = Vec::new();
+    for v in &t.veins {
+        let p = pair(&v.position, "tissue.veins.position", 3)?;
+        veins.push((v.name.get_ref().clone(), [p[0], p[1], p[2]]));
+    }
+    Ok(ResolvedTissue::Fe(FeTissue {
+        axisymmetric,
+        geometry,
+        footprints,
+        material,
+        retardation_s,
+        element_size_m,
+        preset: if t.element_size.is_some() {
+            None
+        } else {
+            Some(preset)
+        },
+        supports,
+        veins,
+    }))
 }
 
 fn resolve_orifice(

@@ -158,6 +158,10 @@ pub struct BladdersSection {
     pub shell_reading: Option<Sp<cuffsim_dynamics::ShellReading>>,
     /// Bladder wall damping C_a per area (default 0).
     pub wall_damping: Option<PerQ<DampingPerArea>>,
+    /// Centre angle of an angular-sector footprint (FE tissue; default: full circumference).
+    pub sector_center: Option<PerQ<Angle>>,
+    /// Half-angle of an angular-sector footprint, in (0, 180) degrees.
+    pub sector_half_angle: Option<PerQ<Angle>>,
 }
 
 /// Tissue models.
@@ -166,6 +170,44 @@ pub struct BladdersSection {
 pub enum TissueModel {
     /// A spring (and dashpot) per bladder: MODEL.md section 4.
     Lumped,
+    /// 3D finite elements (quadratic tetrahedra): MODEL.md section 5.
+    Fe,
+    /// Axisymmetric finite elements (quadratic triangles in r, z): circumferential bands only.
+    Axisymmetric,
+}
+
+/// A named mesh resolution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshPreset {
+    /// Quick looks.
+    Coarse,
+    /// The default.
+    Default,
+    /// For convergence checks.
+    Fine,
+}
+
+/// How an end face is held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndSupport {
+    /// Not held.
+    Free,
+    /// u_z = 0.
+    Sliding,
+    /// u = 0.
+    Clamped,
+}
+
+/// A point where the tissue stress is reported (a vein).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VeinPoint {
+    /// Name, used in output columns.
+    pub name: Sp<String>,
+    /// Position (x, y, z) in the limb frame (z along the axis from the distal end).
+    pub position: Sp<Vec<Quantity<Length>>>,
 }
 
 /// `[tissue]`.
@@ -174,10 +216,31 @@ pub enum TissueModel {
 pub struct TissueSection {
     /// Which model.
     pub model: Sp<TissueModel>,
-    /// Tissue stiffness K_s per area, per bladder.
-    pub stiffness: PerQ<StiffnessPerArea>,
-    /// Tissue damping C_s per area (default 0).
+    /// Lumped: tissue stiffness K_s per area, per bladder.
+    pub stiffness: Option<PerQ<StiffnessPerArea>>,
+    /// Lumped: tissue damping C_s per area (default 0).
     pub damping: Option<PerQ<DampingPerArea>>,
+    /// FE: Young's modulus of the tissue.
+    pub youngs_modulus: Option<SpQ<Pressure>>,
+    /// FE: Poisson's ratio, in (-1, 0.5).
+    pub poisson_ratio: Option<SpQ<Dimensionless>>,
+    /// FE: Kelvin-Voigt retardation time tau (default 0).
+    pub retardation_time: Option<SpQ<Time>>,
+    /// FE: mesh resolution (default `default`).
+    pub mesh: Option<Sp<MeshPreset>>,
+    /// FE: element size, overriding the preset.
+    pub element_size: Option<SpQ<Length>>,
+    /// FE: radius of a rigid, fixed bone (default: no bone).
+    pub bone_radius: Option<SpQ<Length>>,
+    /// FE: offset (x, y) of the bone axis from the limb axis (default centred).
+    pub bone_offset: Option<Sp<Vec<Quantity<Length>>>>,
+    /// FE: support of the end at z = 0 (default `sliding`).
+    pub bottom_end: Option<Sp<EndSupport>>,
+    /// FE: support of the end at z = L (default `sliding`).
+    pub top_end: Option<Sp<EndSupport>>,
+    /// FE: points where the stress is reported.
+    #[serde(default)]
+    pub veins: Vec<VeinPoint>,
 }
 
 /// `[orifice]`.

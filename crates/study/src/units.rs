@@ -96,6 +96,11 @@ dimension!(
     [("J/(kg K)", 1.0)]
 );
 dimension!(
+    /// Angle, rad.
+    Angle, "angle", "rad",
+    [("rad", 1.0), ("deg", std::f64::consts::PI / 180.0)]
+);
+dimension!(
     /// A pure number.
     Dimensionless, "number", "",
     []

@@ -33,9 +33,9 @@ mass_flow = "0.3 L/min"
 #[test]
 fn a_minimal_study_gets_the_documented_defaults() {
     let s = resolve_str(Path::new("minimal.toml"), MINIMAL).unwrap();
-    assert_eq!(s.network.len(), 6);
+    assert_eq!(s.bladders.len(), 6);
     assert_eq!(s.shell_reading, ShellReading::Series);
-    for b in &s.network.bladders {
+    for b in &s.bladders {
         assert_eq!(
             (
                 b.schedule.inflate_s,
@@ -57,8 +57,8 @@ fn a_minimal_study_gets_the_documented_defaults() {
         assert_eq!(b.valving.exhaust.subsonic_index, 0.5);
         assert_eq!(b.valving.exhaust.laminar_ratio, 0.999);
     }
-    assert_eq!(s.network.air.p_atm_pa, 101_325.0);
-    assert_eq!(s.network.reference.density_kg_m3, 1.185);
+    assert_eq!(s.air.p_atm_pa, 101_325.0);
+    assert_eq!(s.reference.density_kg_m3, 1.185);
     // Bands tile the limb: widths 200/6 mm, centres from 16.7 mm to 183.3 mm, A = 2 pi r w.
     let w = 0.2 / 6.0;
     for (k, b) in s.bladder_inputs.iter().enumerate() {
@@ -74,7 +74,7 @@ fn per_bladder_lists_and_clinical_units() {
         .replace("[schedule]\n", "[schedule]\ndelay = [\"0 s\", \"1 s\", \"2 s\", \"3 s\", \"4 s\", \"5 s\"]\nset_pressure = \"45 mmHg\"\n")
         .replace("initial_thickness = \"3 mm\"", "initial_thickness = [1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 6e-3]");
     let s = resolve_str(Path::new("x.toml"), &text).unwrap();
-    for (k, b) in s.network.bladders.iter().enumerate() {
+    for (k, b) in s.bladders.iter().enumerate() {
         assert_eq!(b.schedule.delay_s, k as f64);
         assert!((b.initial_volume_m3 - b.area_m2 * (k + 1) as f64 * 1e-3).abs() < 1e-18);
         assert!((b.valving.set_pressure_pa.unwrap() - 45.0 * 133.322387415).abs() < 1e-9);
