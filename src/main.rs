@@ -164,8 +164,7 @@ fn compliance(study: &Path, out: Option<&Path>, matrix: Option<&Path>) -> Result
 fn run(study: &Path, out: Option<&Path>, quiet: bool) -> Result<(), Failure> {
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
     let out_dir = out.map_or_else(|| Path::new("out").join(&resolved.name), Path::to_path_buf);
-    let report =
-        cuffsim_study::run(&resolved, &out_dir).map_err(|e| Failure::Run(e.to_string()))?;
+    let report = cuffsim_study::run(&resolved, &out_dir).map_err(run_failure)?;
     for w in &report.summary.warnings {
         eprintln!("warning: {w}");
     }

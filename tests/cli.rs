@@ -435,3 +435,169 @@ fn fit_orifice_from_the_binary() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no column `p_pa`"));
 }
+
+fn fe_study() -> String {
+    let s = std::fs::read_to_string(repo().join("studies/paper-phantom.toml")).unwrap();
+    set(&s, "tissue", "mesh", "\"coarse\"")
+}
+
+#[test]
+fn compliance_writes_a_symmetric_matrix_mesh_report_vtu_and_matrix_market() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("study.toml"), fe_study()).unwrap();
+    let out = cuffsim(
+        &[
+            "compliance",
+            "study.toml",
+            "--out",
+            "c",
+            "--export-matrix",
+            "K.mtx",
+        ],
+        dir.path(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c = Columns::read(&dir.path().join("c/compliance.csv"));
+    let expected: Vec<String> = std::iter::once("bladder".to_string())
+        .chain((1..=6).map(|k| format!("c{k}_m3_pa")))
+        .collect();
+    assert_eq!(c.header, expected);
+    assert_eq!(c.rows.len(), 6);
+    for i in 0..6 {
+        assert_eq!(c.rows[i][0], (i + 1) as f64);
+        assert!(c.rows[i][i + 1] > 0.0);
+        for j in 0..6 {
+            let (a, b) = (c.rows[i][j + 1], c.rows[j][i + 1]);
+            assert!(
+                (a - b).abs() <= 1e-10 * c.rows[i][i + 1],
+                "C not symmetric at {i},{j}"
+            );
+        }
+    }
+    let mesh = json(&dir.path().join("c/mesh.json"));
+    let free = mesh["solve"]["free_dofs"].as_u64().unwrap();
+    assert!(mesh["quality"]["min_dihedral_deg"].as_f64().unwrap() > 2.0);
+    assert_eq!(mesh["solve"]["ordering"], "metis");
+    for key in [
+        "assemble_s",
+        "ordering_s",
+        "symbolic_s",
+        "numeric_s",
+        "solve_s",
+    ] {
+        assert!(mesh["solve"][key].as_f64().unwrap() >= 0.0, "{key}");
+    }
+    let mtx = std::fs::read_to_string(dir.path().join("K.mtx")).unwrap();
+    let mut lines = mtx.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "%%MatrixMarket matrix coordinate real symmetric"
+    );
+    let size: Vec<u64> = lines
+        .find(|l| !l.starts_with('%'))
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!((size[0], size[1]), (free, free));
+    assert_eq!(size[2], mesh["solve"]["nnz_k_lower"].as_u64().unwrap());
+    let vtu = std::fs::read_to_string(dir.path().join("c/tissue.vtu")).unwrap();
+    assert!(vtu.contains(&format!("NumberOfCells=\"{}\"", mesh["elements"])));
+    assert!(vtu.contains("displacement_per_pa_bladder6"));
+    let veins_text = std::fs::read_to_string(dir.path().join("c/veins.csv")).unwrap();
+    assert_eq!(veins_text.lines().count(), 1 + 2 * 6);
+}
+
+#[test]
+fn compliance_of_a_lumped_study_and_bad_fe_inputs_are_input_errors() {
+    let out = cuffsim(
+        &["compliance", "studies/paper-phantom-lumped.toml"],
+        &repo(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("tissue.model"));
+    let s = fe_study();
+    rejected(
+        &set(&s, "tissue", "poisson_ratio", "0.5"),
+        "tissue.poisson_ratio",
+        &["in (-1, 0.5)"],
+    );
+    rejected(
+        &set(&s, "tissue", "youngs_modulus", "\"-5 kPa\""),
+        "tissue.youngs_modulus",
+        &["> 0 Pa"],
+    );
+    rejected(
+        &set(&s, "tissue", "bottom_end", "\"sliding\""),
+        "tissue.bottom_end",
+        &["clamp an end"],
+    );
+    rejected(
+        &set(&s, "tissue", "stiffness", "5e6"),
+        "tissue.stiffness",
+        &["lumped tissue"],
+    );
+    rejected(
+        &set(&s, "tissue", "bone_offset", "[\"1 mm\", \"0 mm\"]"),
+        "tissue.bone_offset",
+        &["without `bone_radius`"],
+    );
+    // A vein outside the limb is found when meshing: still an input error.
+    let outside = s.replace(
+        "position = [\"45 mm\", \"0 mm\", \"100 mm\"]",
+        "position = [\"70 mm\", \"0 mm\", \"100 mm\"]",
+    );
+    let (dir, out) = run_study(&outside);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("vein `superficial`"));
+    assert!(!dir.path().join("res").exists());
+}
+
+#[test]
+fn fe_run_writes_the_lumped_columns_and_the_tissue_files() {
+    let (dir, out) = run_study(&fe_study());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let res = dir.path().join("res");
+    for f in [
+        "timeseries.csv",
+        "summary.json",
+        "resolved.json",
+        "compliance.csv",
+        "mesh.json",
+        "tissue.vtu",
+    ] {
+        assert!(res.join(f).exists(), "{f}");
+    }
+    let ts = Columns::read(&res.join("timeseries.csv"));
+    let resolved = json(&res.join("resolved.json"));
+    // The integrated network carries the FE compliance, not a diagonal.
+    let c = resolved["network"]["tissue"]["compliance_m3_pa"]
+        .as_array()
+        .unwrap();
+    assert_eq!(c.len(), 36);
+    assert!(c[1].as_f64().unwrap() != 0.0);
+    // Mass bookkeeping holds for the FE tissue too.
+    let net = &resolved["network"];
+    let (patm, r, t) = (101_325.0, 287.05, 293.15);
+    let b = &net["bladders"][2];
+    let v0 = b["initial_volume_m3"].as_f64().unwrap();
+    let a = b["area_m2"].as_f64().unwrap();
+    let (p, y, m) = (ts.col("p3_pa"), ts.col("y3_m"), ts.col("mass3_kg"));
+    for i in 0..p.len() {
+        let rebuilt = (patm + p[i]) * (v0 + a * y[i]) / (r * t);
+        assert!((rebuilt - m[i]).abs() <= 1e-9 * m[i]);
+    }
+}
