@@ -85,13 +85,14 @@ pub fn mesh_axisym_sized(
         }
     };
     let zs = crate::limb3d::z_layers_for(g, footprints, h_z);
-    let nr = ((g.max_radius() - a) / h_r).ceil().max(2.0) as usize;
+    let ts = crate::limb3d::graded(g.min_radius() - a, h_r, (false, true));
+    let nr = ts.len() - 1;
     let id = |i: usize, k: usize| k * (nr + 1) + i;
     let mut nodes = Vec::with_capacity((nr + 1) * zs.len());
     for &z in &zs {
         let r_out = g.radius_at(z);
         for i in 0..=nr {
-            nodes.push([a + (r_out - a) * crate::limb3d::skin_graded(i, nr), z]);
+            nodes.push([a + (r_out - a) * ts[i], z]);
         }
     }
     let mut corners = Vec::new();

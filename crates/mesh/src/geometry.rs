@@ -52,10 +52,10 @@ pub struct Footprint {
 pub enum Preset {
     /// h = R / 3.5 (quick looks, tests).
     Coarse,
-    /// h = R / 5.5: the six-band phantom on a bone gets about 81 000 unknowns.
+    /// h = R / 5.5: the six-band phantom on a bone gets about 127 000 unknowns.
     #[default]
     Default,
-    /// h = R / 8.5: about 330 000 unknowns on the phantom.
+    /// h = R / 8.5: about 380 000 unknowns on the phantom.
     Fine,
 }
 

@@ -39,32 +39,53 @@ pub(crate) fn z_layers_for(g: &LimbGeometry, footprints: &[Footprint], h: f64) -
     breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-6 * l);
     let mut z = vec![0.0];
     for w in breaks.windows(2) {
-        let n = ((w[1] - w[0]) / h - 1e-9).ceil().max(1.0) as usize;
-        for i in 1..=n {
-            z.push(if i == n {
+        let f = graded(w[1] - w[0], h, (true, true));
+        z.extend(f[1..].iter().enumerate().map(|(i, t)| {
+            if i + 2 == f.len() {
                 w[1]
             } else {
-                w[0] + (w[1] - w[0]) * edge_graded(i as f64 / n as f64)
-            });
-        }
+                w[0] + (w[1] - w[0]) * t
+            }
+        }));
     }
     z
 }
 
-/// Spacing graded towards both ends of an interval (Chebyshev-Lobatto points): a pressure
-/// that jumps at a band edge makes the displacement singular there, and the finer layers at
-/// the edges are what makes the band compliance and its cross-talk converge.
-pub(crate) fn edge_graded(s: f64) -> f64 {
-    0.5 * (1.0 - (std::f64::consts::PI * s).cos())
+/// Layer boundaries (fractions of an interval of length `len`, from 0 to 1) for element size
+/// `h`, refined towards the ends marked in `refine` = (start, end): layers of h/2 there growing
+/// by 1.5 up to h. A pressure that jumps at a band edge makes the displacement singular along
+/// the edge's circle on the skin, and the finer layers at the edges and under the skin are what
+/// makes the band compliance and its cross-talk converge. The smallest layer stays a fixed
+/// fraction of h, so refinement never makes slivers.
+pub(crate) fn graded(len: f64, h: f64, refine: (bool, bool)) -> Vec<f64> {
+    const FIRST: f64 = 0.5;
+    const GROWTH: f64 = 1.5;
+    let (mut head, mut tail) = (Vec::new(), Vec::new());
+    let mut remaining = len;
+    let mut s = FIRST * h;
+    let sides = usize::from(refine.0) + usize::from(refine.1);
+    while sides > 0 && s < h && remaining > sides as f64 * s + h {
+        if refine.0 {
+            head.push(s);
+        }
+        if refine.1 {
+            tail.push(s);
+        }
+        remaining -= sides as f64 * s;
+        s = (s * GROWTH).min(h);
+    }
+    let n_mid = (remaining / h - 1e-9).ceil().max(1.0) as usize;
+    let mut sizes = head;
+    sizes.extend(std::iter::repeat_n(remaining / n_mid as f64, n_mid));
+    sizes.extend(tail.into_iter().rev());
+    let mut x = 0.0;
+    let mut out = vec![0.0];
+    for (i, d) in sizes.iter().enumerate() {
+        x += d;
+        out.push(if i + 1 == sizes.len() { 1.0 } else { x / len });
+    }
+    out
 }
-
-/// Radial parameter of ring i of n, graded towards the skin for the same reason.
-pub(crate) fn skin_graded(i: usize, n: usize) -> f64 {
-    1.0 - (1.0 - i as f64 / n as f64).powf(SKIN_GRADING)
-}
-
-/// Exponent of the radial grading towards the skin (1 = uniform).
-pub(crate) const SKIN_GRADING: f64 = 1.6;
 
 /// Every sector edge angle in [0, 2 pi).
 fn sector_edges(footprints: &[Footprint]) -> Vec<f64> {
@@ -176,8 +197,10 @@ fn core_section(n: usize, edges: &[f64]) -> Result<Section, MeshError> {
     Ok(s)
 }
 
-/// An O-grid from the bone (t = 0) to the skin (t = 1): `nr` layers of `nt` nodes.
-fn annulus_section(nr: usize, nt: usize, edges: &[f64]) -> Result<Section, MeshError> {
+/// An O-grid from the bone (t = 0) to the skin (t = 1): rings at the radial fractions `ts`,
+/// `nt` nodes each.
+fn annulus_section(ts: &[f64], nt: usize, edges: &[f64]) -> Result<Section, MeshError> {
+    let nr = ts.len() - 1;
     let mut thetas: Vec<f64> = (0..nt).map(|i| 2.0 * PI * i as f64 / nt as f64).collect();
     snap_angles(&mut thetas, edges)?;
     let mut s = Section {
@@ -186,10 +209,7 @@ fn annulus_section(nr: usize, nt: usize, edges: &[f64]) -> Result<Section, MeshE
     };
     for ir in 0..=nr {
         for &theta in &thetas {
-            s.nodes.push(SectionNode {
-                theta,
-                t: skin_graded(ir, nr),
-            });
+            s.nodes.push(SectionNode { theta, t: ts[ir] });
         }
     }
     let id = |ir: usize, it: usize| ir * nt + it % nt;
@@ -263,12 +283,14 @@ pub fn mesh_limb(
     let section = match &g.bone {
         None => core_section(((r_max / h).ceil() as usize).max(2), &edges)?,
         Some(b) => {
-            let thickness = g.min_radius() - b.radius_m - b.offset_m[0].hypot(b.offset_m[1]);
-            let nr = ((r_max - b.radius_m) / h)
-                .ceil()
-                .max(((thickness / h).ceil()).max(1.0)) as usize;
+            // Radial layers graded towards the skin, sized on the thinnest wall so that no
+            // element there is flatter than the grading intends.
+            let off = b.offset_m[0].hypot(b.offset_m[1]);
+            let thin = g.min_radius() - b.radius_m - off;
+            let thick = r_max - b.radius_m + off;
+            let ts = graded(thin, h * thin / thick, (false, true));
             let nt = ((2.0 * PI * r_max / h).ceil() as usize).max(12);
-            annulus_section(nr, nt, &edges)?
+            annulus_section(&ts, nt, &edges)?
         }
     };
     let mut section = section;
@@ -574,5 +596,43 @@ mod tests {
         assert!(area < exact && area > 0.99 * exact, "{area} vs {exact}");
         let q = crate::quality(&m);
         assert!(q.min_dihedral_deg > 10.0, "{q:?}");
+    }
+
+    #[test]
+    fn tapered_limb_and_offset_bone_mesh_to_the_right_volume() {
+        // A calf-like taper 40 -> 55 -> 45 mm over 300 mm, bone offset 8 mm towards +y.
+        let g = LimbGeometry {
+            length_m: 0.3,
+            radius_profile_m: vec![[0.0, 0.04], [0.18, 0.055], [0.3, 0.045]],
+            bone: Some(Bone {
+                radius_m: 0.012,
+                offset_m: [0.0, 0.008],
+            }),
+        };
+        let m = mesh_limb(&g, &[], 0.006).unwrap();
+        // Frusta minus the bone cylinder; the straight-sided volume approaches it from below.
+        let frustum = |h: f64, r1: f64, r2: f64| PI * h * (r1 * r1 + r1 * r2 + r2 * r2) / 3.0;
+        let exact =
+            frustum(0.18, 0.04, 0.055) + frustum(0.12, 0.055, 0.045) - PI * 0.012f64.powi(2) * 0.3;
+        let v = total_volume(&m);
+        assert!(v < exact && v > 0.99 * exact, "{v} vs {exact}");
+        // Skin nodes lie on the taper, bone nodes on the offset bone circle.
+        for f in &m.faces {
+            for &n in &f.nodes {
+                let p = m.nodes[n];
+                match f.kind {
+                    FaceKind::Skin { .. } => {
+                        assert!((p[0].hypot(p[1]) - g.radius_at(p[2])).abs() < 1e-12)
+                    }
+                    FaceKind::Bone => assert!((p[0].hypot(p[1] - 0.008) - 0.012).abs() < 1e-12),
+                    _ => {}
+                }
+            }
+        }
+        let q = crate::quality(&m);
+        assert!(
+            q.min_dihedral_deg > 5.0 && q.min_jacobian_ratio > 0.5,
+            "{q:?}"
+        );
     }
 }
