@@ -1,0 +1,170 @@
+//! The FE tissue against the lumped model, through the one integrator they share
+//! (MODEL.md section 5: the lumped model is the reduced system with C = diag(A_k / K_s,k)).
+
+use cuffsim_dynamics::{Network, Solver, Tissue, Trajectory, simulate};
+use cuffsim_fem::{EndCondition, Material, Options, Supports, compliance};
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use cuffsim_study::resolve_str;
+use std::path::Path;
+
+const A: f64 = 0.015;
+const B: f64 = 0.055;
+
+fn paper_text() -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies/paper-phantom-lumped.toml");
+    std::fs::read_to_string(p).unwrap()
+}
+
+fn solver() -> Solver {
+    Solver {
+        rtol: 1e-10,
+        ..Solver::default()
+    }
+}
+
+/// Largest difference of p, pc and y over the run, each relative to its own peak.
+fn max_rel_diff(a: &Trajectory, b: &Trajectory) -> [f64; 3] {
+    assert_eq!(a.time_s, b.time_s);
+    let mut out = [0.0f64; 3];
+    for (sa, sb) in a.bladders.iter().zip(&b.bladders) {
+        for (q, (x, y)) in [
+            (&sa.p_pa, &sb.p_pa),
+            (&sa.pc_pa, &sb.pc_pa),
+            (&sa.y_m, &sb.y_m),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let d = x
+                .iter()
+                .zip(y)
+                .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+            out[q] = out[q].max(d / peak);
+        }
+    }
+    out
+}
+
+#[test]
+fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
+    // One band over the whole 50 mm slice of the phantom on a 15 mm bone, sliding ends.
+    let length = 0.05;
+    let text = paper_text()
+        .replace("count = 6 ", "count = 1 ")
+        .replace("length = \"200 mm\"", "length = \"50 mm\"")
+        .replace("width = \"33.333333 mm\"", "width = \"50 mm\"");
+    let study = resolve_str(Path::new("one-band.toml"), &text).unwrap();
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.45,
+    };
+    let k_lame = 2.0 * ((m.lambda() + m.mu()) * B * B + m.mu() * A * A) / (B * (B * B - A * A));
+    let g = LimbGeometry::cylinder(
+        B,
+        length,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    let fp = [Footprint {
+        z_center_m: length / 2.0,
+        width_m: length,
+        sector: None,
+    }];
+    let mesh = mesh_limb(&g, &fp, Preset::Default.element_size_m(B)).unwrap();
+    let s = Supports {
+        bone_fixed: true,
+        bottom: EndCondition::Sliding,
+        top: EndCondition::Sliding,
+    };
+    let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
+    let fe: Network = study.network(Tissue {
+        compliance_m3_pa: c.c_m3_pa.clone(),
+        retardation_s: vec![0.0],
+    });
+    let area = study.bladders[0].area_m2;
+    let lumped = study.network(Tissue::lumped(&[area], &[k_lame], &[0.0]));
+    let d = max_rel_diff(
+        &simulate(&fe, &solver()).unwrap(),
+        &simulate(&lumped, &solver()).unwrap(),
+    );
+    println!(
+        "FE vs lumped (K_s = K_lame): max relative difference p {:e}, pc {:e}, y {:e}",
+        d[0], d[1], d[2]
+    );
+    assert!(d.iter().all(|&x| x < 5e-3), "{d:?}");
+}
+
+#[test]
+fn six_bands_with_c_forced_diagonal_equal_the_calibrated_lumped_model() {
+    let study = resolve_str(Path::new("paper.toml"), &paper_text()).unwrap();
+    let l = 0.2;
+    let g = LimbGeometry::cylinder(
+        B,
+        l,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    let fps: Vec<Footprint> = (0..6)
+        .map(|k| Footprint {
+            z_center_m: l / 6.0 * (k as f64 + 0.5),
+            width_m: l / 6.0,
+            sector: None,
+        })
+        .collect();
+    let mesh = mesh_limb(&g, &fps, Preset::Coarse.element_size_m(B)).unwrap();
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.45,
+    };
+    let s = Supports {
+        bone_fixed: true,
+        bottom: EndCondition::Sliding,
+        top: EndCondition::Sliding,
+    };
+    let c = compliance(&mesh, &[m], &s, &Options::default())
+        .unwrap()
+        .c_m3_pa;
+    let n = 6;
+    let diag: Vec<f64> = (0..n * n)
+        .map(|i| if i % (n + 1) == 0 { c[i] } else { 0.0 })
+        .collect();
+    let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
+    let ks: Vec<f64> = (0..n).map(|k| areas[k] / c[k * n + k]).collect();
+    let forced = study.network(Tissue {
+        compliance_m3_pa: diag,
+        retardation_s: vec![0.0; n],
+    });
+    let lumped = study.network(Tissue::lumped(&areas, &ks, &[0.0; 6]));
+    let full = study.network(Tissue {
+        compliance_m3_pa: c,
+        retardation_s: vec![0.0; n],
+    });
+    // C_kk and A_k / (A_k / C_kk) differ in the last bit, which can change an adaptive step
+    // decision: integrate tightly enough that such differences stay below the 1e-9 asked.
+    let tight = Solver {
+        rtol: 1e-12,
+        ..Solver::default()
+    };
+    let (tf, tl, tc) = (
+        simulate(&forced, &tight).unwrap(),
+        simulate(&lumped, &tight).unwrap(),
+        simulate(&full, &tight).unwrap(),
+    );
+    let d = max_rel_diff(&tf, &tl);
+    assert!(
+        d.iter().all(|&x| x < 1e-9),
+        "diagonal FE vs calibrated lumped: {d:?}"
+    );
+    // What the cross-talk changes (reported, and it must be more than round-off).
+    let x = max_rel_diff(&tc, &tl);
+    println!(
+        "cross-talk: max relative change of p {:.3e}, pc {:.3e}, y {:.3e}",
+        x[0], x[1], x[2]
+    );
+    assert!(x.iter().all(|&v| v > 1e-4));
+}
