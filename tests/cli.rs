@@ -548,8 +548,8 @@ fn compliance_of_a_lumped_study_and_bad_fe_inputs_are_input_errors() {
     );
     // A vein outside the limb is found when meshing: still an input error.
     let outside = s.replace(
-        "position = [\"45 mm\", \"0 mm\", \"100 mm\"]",
-        "position = [\"70 mm\", \"0 mm\", \"100 mm\"]",
+        "position = [\"45 mm\", \"0 mm\", \"116.7 mm\"]",
+        "position = [\"70 mm\", \"0 mm\", \"116.7 mm\"]",
     );
     let (dir, out) = run_study(&outside);
     assert_eq!(
@@ -583,6 +583,35 @@ fn fe_run_writes_the_lumped_columns_and_the_tissue_files() {
     }
     let ts = Columns::read(&res.join("timeseries.csv"));
     let resolved = json(&res.join("resolved.json"));
+    let summary = json(&res.join("summary.json"));
+    let t = &summary["tissue"];
+    assert_eq!(t["effective_stiffness_pa_m"].as_array().unwrap().len(), 6);
+    assert_eq!(t["crosstalk"].as_array().unwrap().len(), 10);
+    assert_eq!(t["veins"][1]["name"], "deep");
+    assert_eq!(t["veins"][1]["bladder_above"], 4);
+    assert!(t["max_strain"].as_f64().unwrap() > 0.0);
+    // Vein stresses over time: the mean tissue pressure is sum_j pc_j(t) times the unit-load
+    // mean pressures of veins.csv.
+    let vs = Columns::read(&res.join("veins_timeseries.csv"));
+    let unit: Vec<f64> = std::fs::read_to_string(res.join("veins.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with("deep,"))
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(unit.len(), 6);
+    let deep = vs.col("deep_mean_tissue_pressure_pa");
+    for i in (0..deep.len()).step_by(97) {
+        let want: f64 = (0..6)
+            .map(|j| unit[j] * ts.col(&format!("pc{}_pa", j + 1))[i])
+            .sum();
+        assert!(
+            (deep[i] - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{} vs {want}",
+            deep[i]
+        );
+    }
     // The integrated network carries the FE compliance, not a diagonal.
     let c = resolved["network"]["tissue"]["compliance_m3_pa"]
         .as_array()

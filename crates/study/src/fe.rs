@@ -302,3 +302,255 @@ pub fn write_outputs(
     }
     Ok(())
 }
+
+/// Cross-talk between two bladders: C_ij / C_ii.
+#[derive(Debug, Clone, Serialize)]
+pub struct CrossTalk {
+    /// Loaded bladder j (1-based).
+    pub loaded: usize,
+    /// Responding bladder i (1-based).
+    pub responding: usize,
+    /// C_ij / C_jj: inward volume under i per inward volume under j (negative: i's skin moves
+    /// outward).
+    pub ratio: f64,
+}
+
+/// The pressure that reaches a vein point over the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct VeinFigures {
+    /// Name.
+    pub name: String,
+    /// Largest mean tissue pressure -tr(sigma)/3 at the point over the run, Pa (a tissue stress,
+    /// not a transmural venous pressure: no vein compliance is modelled).
+    pub peak_mean_tissue_pressure_pa: f64,
+    /// The bladder whose band covers the point's height (1-based), if any.
+    pub bladder_above: Option<usize>,
+    /// Transmission ratio: mean tissue pressure at the point per pascal of contact pressure on
+    /// the bladder above it (from the unit-load solution).
+    pub transmission_ratio: Option<f64>,
+}
+
+/// What `summary.json` says about an FE tissue.
+#[derive(Debug, Clone, Serialize)]
+pub struct TissueSummary {
+    /// "fe" or "axisymmetric".
+    pub model: &'static str,
+    /// Effective lumped stiffness of each bladder's footprint, A_k / C_kk, Pa/m.
+    pub effective_stiffness_pa_m: Vec<f64>,
+    /// Neighbours' cross-talk ratios.
+    pub crosstalk: Vec<CrossTalk>,
+    /// Vein points.
+    pub veins: Vec<VeinFigures>,
+    /// Largest principal strain magnitude in the tissue over the sampled times (element
+    /// centroids), dimensionless; the model is small-strain and warns above 0.1.
+    pub max_strain: Option<f64>,
+}
+
+/// Eigenvalues of a symmetric 3 x 3 tensor given in Voigt form with engineering shears.
+fn principal_strains(e: &[f64; 6]) -> [f64; 3] {
+    let (a, b, c) = (e[0], e[1], e[2]);
+    let (d, f, g) = (0.5 * e[3], 0.5 * e[4], 0.5 * e[5]); // tensor yz, xz, xy
+    let p1 = d * d + f * f + g * g;
+    let q = (a + b + c) / 3.0;
+    if p1 <= 1e-30 * (a * a + b * b + c * c).max(f64::MIN_POSITIVE) {
+        return [a, b, c];
+    }
+    let p2 = (a - q).powi(2) + (b - q).powi(2) + (c - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    // B = (A - q I) / p, r = det(B) / 2.
+    let (ba, bb, bc) = ((a - q) / p, (b - q) / p, (c - q) / p);
+    let (bd, bf, bg) = (d / p, f / p, g / p);
+    let det = ba * (bb * bc - bd * bd) - bg * (bg * bc - bd * bf) + bf * (bg * bd - bb * bf);
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    let l1 = q + 2.0 * p * phi.cos();
+    let l3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+    [l1, 3.0 * q - l1 - l3, l3]
+}
+
+/// Strain at each element's centroid under each unit footprint load (3D meshes).
+pub fn centroid_strains(mesh: &TetMesh, phi: &[Vec<f64>]) -> Vec<Vec<[f64; 6]>> {
+    mesh.tets
+        .iter()
+        .map(|t| {
+            let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+            phi.iter()
+                .map(|u| {
+                    let ue: [[f64; 3]; 10] =
+                        std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]);
+                    cuffsim_fem::element::strain(&x, &ue, [0.25; 3])
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The elastic loads z(t) = C^-1 dV(t) at each sample (dV_k = A_k y_k).
+pub fn elastic_loads(
+    c: &[f64],
+    areas: &[f64],
+    traj: &cuffsim_dynamics::Trajectory,
+) -> Vec<Vec<f64>> {
+    let n = areas.len();
+    let cm = faer::Mat::from_fn(n, n, |i, j| c[i * n + j]);
+    let lu = cm.partial_piv_lu();
+    use faer::linalg::solvers::Solve;
+    (0..traj.time_s.len())
+        .map(|i| {
+            let dv = faer::Mat::from_fn(n, 1, |k, _| areas[k] * traj.bladders[k].y_m[i]);
+            let z = lu.solve(&dv);
+            (0..n).map(|k| z[(k, 0)]).collect()
+        })
+        .collect()
+}
+
+/// Summary figures of an FE tissue over a run, and the vein stresses over time (total stress
+/// sum_j pc_j sigma_j, MODEL.md section 5). Strains are checked at up to 200 sample times.
+pub fn tissue_summary(
+    fe: &FeTissue,
+    r: &FeReduction,
+    areas: &[f64],
+    traj: &cuffsim_dynamics::Trajectory,
+) -> (TissueSummary, Vec<Vec<[f64; 6]>>) {
+    let c = &r.compliance.c_m3_pa;
+    let n = areas.len();
+    let crosstalk = (0..n)
+        .flat_map(|j| {
+            [j.wrapping_sub(1), j + 1]
+                .into_iter()
+                .filter(move |&i| i < n)
+                .map(move |i| CrossTalk {
+                    loaded: j + 1,
+                    responding: i + 1,
+                    ratio: c[i * n + j] / c[j * n + j],
+                })
+        })
+        .collect();
+    // Vein stress over time: sigma(t) = sum_j pc_j(t) sigma_j.
+    let vein_series: Vec<Vec<[f64; 6]>> = r
+        .veins
+        .iter()
+        .map(|v| {
+            (0..traj.time_s.len())
+                .map(|i| {
+                    let mut s = [0.0; 6];
+                    for (j, sj) in v.stress_per_pa.iter().enumerate() {
+                        for q in 0..6 {
+                            s[q] += traj.bladders[j].pc_pa[i] * sj[q];
+                        }
+                    }
+                    s
+                })
+                .collect()
+        })
+        .collect();
+    let veins =
+        r.veins
+            .iter()
+            .zip(&vein_series)
+            .map(|(v, series)| {
+                let above = fe.footprints.iter().position(|f| {
+                    f.contains(v.position_m[2], v.position_m[1].atan2(v.position_m[0]))
+                });
+                VeinFigures {
+                    name: v.name.clone(),
+                    peak_mean_tissue_pressure_pa: series
+                        .iter()
+                        .map(cuffsim_fem::sample::mean_pressure)
+                        .fold(f64::NEG_INFINITY, f64::max),
+                    bladder_above: above.map(|k| k + 1),
+                    transmission_ratio: above.map(|k| v.mean_pressure_per_pa[k]),
+                }
+            })
+            .collect();
+    let max_strain = match &r.mesh {
+        FeMesh::Tet(mesh) => {
+            let eps = centroid_strains(mesh, &r.compliance.phi);
+            let z = elastic_loads(c, areas, traj);
+            let step = (traj.time_s.len() / 200).max(1);
+            let mut worst = 0.0f64;
+            for zi in z.iter().step_by(step) {
+                for e in &eps {
+                    let mut s = [0.0; 6];
+                    for (j, ej) in e.iter().enumerate() {
+                        for q in 0..6 {
+                            s[q] += zi[j] * ej[q];
+                        }
+                    }
+                    worst = principal_strains(&s)
+                        .iter()
+                        .fold(worst, |m, v| m.max(v.abs()));
+                }
+            }
+            Some(worst)
+        }
+        FeMesh::Axisym(_) => None,
+    };
+    (
+        TissueSummary {
+            model: model_name(fe),
+            effective_stiffness_pa_m: (0..n).map(|k| areas[k] / c[k * n + k]).collect(),
+            crosstalk,
+            veins,
+            max_strain,
+        },
+        vein_series,
+    )
+}
+
+/// `veins_timeseries.csv`: time, then per vein the six stress components and the mean tissue
+/// pressure, Pa.
+pub fn write_vein_series(
+    path: &Path,
+    traj: &cuffsim_dynamics::Trajectory,
+    veins: &[VeinStress],
+    series: &[Vec<[f64; 6]>],
+) -> io::Result<()> {
+    let mut w = BufWriter::new(std::fs::File::create(path)?);
+    let mut header = vec!["time_s".to_string()];
+    for v in veins {
+        for c in ["sxx", "syy", "szz", "syz", "sxz", "sxy"] {
+            header.push(format!("{}_{c}_pa", v.name));
+        }
+        header.push(format!("{}_mean_tissue_pressure_pa", v.name));
+    }
+    writeln!(w, "{}", header.join(","))?;
+    for (i, t) in traj.time_s.iter().enumerate() {
+        write!(w, "{t}")?;
+        for s in series {
+            let v = s[i];
+            write!(
+                w,
+                ",{},{},{},{},{},{},{}",
+                v[0],
+                v[1],
+                v[2],
+                v[3],
+                v[4],
+                v[5],
+                cuffsim_fem::sample::mean_pressure(&v)
+            )?;
+        }
+        writeln!(w)?;
+    }
+    w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn principal_strains_of_a_rotated_diagonal_tensor() {
+        // diag(3, 1, -2) rotated about z by 30 degrees.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let (l1, l2) = (3.0, 1.0);
+        let xx = l1 * c * c + l2 * s * s;
+        let yy = l1 * s * s + l2 * c * c;
+        let xy = (l1 - l2) * c * s;
+        let mut p = principal_strains(&[xx, yy, -2.0, 0.0, 0.0, 2.0 * xy]);
+        p.sort_by(f64::total_cmp);
+        for (a, b) in p.iter().zip([-2.0, 1.0, 3.0]) {
+            assert!((a - b).abs() < 1e-12, "{p:?}");
+        }
+    }
+}

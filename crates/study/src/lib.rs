@@ -85,9 +85,25 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
     let traj = simulate(&network, &study.solver)?;
     let wall = started.elapsed().as_secs_f64();
     let figures = summarise(&network, &traj);
+    let mut warns = warnings(&figures);
+    let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
+    let tissue_figures = match (&fe_result, &study.tissue) {
+        (Some(r), ResolvedTissue::Fe(fe_t)) => Some(fe::tissue_summary(fe_t, r, &areas, &traj)),
+        _ => None,
+    };
+    if let Some((t, _)) = &tissue_figures
+        && let Some(e) = t.max_strain
+        && e > 0.1
+    {
+        warns.push(format!(
+            "the largest tissue strain is {:.1} %: beyond the 10 % where small-strain elasticity is trustworthy",
+            100.0 * e
+        ));
+    }
     let summary = Summary {
         study: study.name.clone(),
-        warnings: warnings(&figures),
+        warnings: warns,
+        tissue: tissue_figures.as_ref().map(|(t, _)| t.clone()),
         bladders: figures,
         events: traj.events.clone(),
         run: RunFacts {
@@ -107,6 +123,17 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
     output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
     if let (Some(r), ResolvedTissue::Fe(fe_t)) = (&fe_result, &study.tissue) {
         fe::write_outputs(&|f| staging.path(f), fe_t, r, None).map_err(io_err)?;
+        if let Some((_, series)) = &tissue_figures
+            && !r.veins.is_empty()
+        {
+            fe::write_vein_series(
+                &staging.path("veins_timeseries.csv"),
+                &traj,
+                &r.veins,
+                series,
+            )
+            .map_err(io_err)?;
+        }
     }
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(RunReport { out_dir, summary })

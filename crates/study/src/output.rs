@@ -151,4 +151,7 @@ pub struct Summary {
     pub warnings: Vec<String>,
     /// Run facts.
     pub run: RunFacts,
+    /// What the finite-element tissue adds (absent for a lumped tissue).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tissue: Option<crate::fe::TissueSummary>,
 }
