@@ -612,6 +612,11 @@ fn fe_run_writes_the_lumped_columns_and_the_tissue_files() {
             deep[i]
         );
     }
+    // Skin frames every second (the default) of the 43 s sequential run, listed in skin.pvd.
+    let pvd = std::fs::read_to_string(res.join("skin.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 44);
+    let frame = std::fs::read_to_string(res.join("frames/skin_0020.vtu")).unwrap();
+    assert!(frame.contains("Name=\"displacement_m\"") && frame.contains("Name=\"footprint\""));
     // The integrated network carries the FE compliance, not a diagonal.
     let c = resolved["network"]["tissue"]["compliance_m3_pa"]
         .as_array()

@@ -160,3 +160,80 @@ pub fn write_vtu_axisym(
     s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     std::fs::write(path, s)
 }
+
+/// The skin of a 3D mesh as a surface of 6-node triangles, renumbered: (node coordinates,
+/// triangles, the original node index of each surface node, the footprint tag of each triangle
+/// (k + 1, or 0 off the footprints)).
+pub type Skin = (Vec<[f64; 3]>, Vec<[usize; 6]>, Vec<usize>, Vec<f64>);
+
+/// Extract the skin surface of a mesh.
+pub fn skin_surface(m: &TetMesh) -> Skin {
+    let mut local = vec![usize::MAX; m.nodes.len()];
+    let (mut pts, mut tris, mut orig, mut tags) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for f in &m.faces {
+        let FaceKind::Skin { footprint } = f.kind else {
+            continue;
+        };
+        let t: [usize; 6] = std::array::from_fn(|a| {
+            let n = f.nodes[a];
+            if local[n] == usize::MAX {
+                local[n] = pts.len();
+                pts.push(m.nodes[n]);
+                orig.push(n);
+            }
+            local[n]
+        });
+        tris.push(t);
+        tags.push(footprint.map_or(0.0, |k| (k + 1) as f64));
+    }
+    (pts, tris, orig, tags)
+}
+
+/// Write a surface of 6-node triangles with one displacement vector per node and a tag per
+/// triangle.
+pub fn write_vtu_surface(
+    path: &Path,
+    pts: &[[f64; 3]],
+    tris: &[[usize; 6]],
+    tags: &[f64],
+    displacement: &[[f64; 3]],
+) -> io::Result<()> {
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        pts.len(),
+        tris.len()
+    );
+    s.push_str(
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+    );
+    for p in pts {
+        let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
+    }
+    s.push_str("</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for t in tris {
+        let line: Vec<String> = t.iter().map(|v| v.to_string()).collect();
+        let _ = writeln!(s, "{}", line.join(" "));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for i in 0..tris.len() {
+        let _ = writeln!(s, "{}", 6 * (i + 1));
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
+    for _ in tris {
+        let _ = writeln!(s, "{VTK_QUADRATIC_TRIANGLE}");
+    }
+    s.push_str("</DataArray>\n</Cells>\n<CellData Scalars=\"footprint\">\n<DataArray type=\"Float64\" Name=\"footprint\" format=\"ascii\">\n");
+    for t in tags {
+        let _ = writeln!(s, "{t}");
+    }
+    s.push_str("</DataArray>\n</CellData>\n<PointData Vectors=\"displacement_m\">\n");
+    s.push_str("<DataArray type=\"Float64\" Name=\"displacement_m\" NumberOfComponents=\"3\" format=\"ascii\">\n");
+    for u in displacement {
+        let _ = writeln!(s, "{} {} {}", u[0], u[1], u[2]);
+    }
+    s.push_str("</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    std::fs::write(path, s)
+}

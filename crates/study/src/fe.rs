@@ -535,6 +535,58 @@ pub fn write_vein_series(
     w.flush()
 }
 
+/// Skin displacement frames at every `interval_s` of the run (nearest output sample), as
+/// `frames/skin_NNNN.vtu` plus `skin.pvd`, from u(t) = sum_j z_j(t) phi_j with the elastic
+/// loads z = C^-1 dV. Names are relative to the output folder.
+pub fn write_frames(
+    path: &dyn Fn(&str) -> std::path::PathBuf,
+    r: &FeReduction,
+    areas: &[f64],
+    traj: &cuffsim_dynamics::Trajectory,
+    interval_s: f64,
+) -> io::Result<usize> {
+    let FeMesh::Tet(mesh) = &r.mesh else {
+        return Ok(0);
+    };
+    let (pts, tris, orig, tags) = cuffsim_mesh::vtk::skin_surface(mesh);
+    let z = elastic_loads(&r.compliance.c_m3_pa, areas, traj);
+    let t = &traj.time_s;
+    let end = *t.last().unwrap_or(&0.0);
+    std::fs::create_dir_all(path("frames"))?;
+    let mut frames = Vec::new();
+    let mut k = 0usize;
+    loop {
+        let target = k as f64 * interval_s;
+        if target > end + 1e-9 {
+            break;
+        }
+        let i = t.partition_point(|&x| x < target).min(t.len() - 1);
+        let i = if i > 0 && (t[i] - target).abs() > (target - t[i - 1]).abs() {
+            i - 1
+        } else {
+            i
+        };
+        let u: Vec<[f64; 3]> = orig
+            .iter()
+            .map(|&n| {
+                let mut v = [0.0; 3];
+                for (j, phi) in r.compliance.phi.iter().enumerate() {
+                    for c in 0..3 {
+                        v[c] += z[i][j] * phi[3 * n + c];
+                    }
+                }
+                v
+            })
+            .collect();
+        let name = format!("frames/skin_{k:04}.vtu");
+        cuffsim_mesh::vtk::write_vtu_surface(&path(&name), &pts, &tris, &tags, &u)?;
+        frames.push((t[i], name));
+        k += 1;
+    }
+    cuffsim_mesh::vtk::write_pvd(&path("skin.pvd"), &frames)?;
+    Ok(frames.len())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -134,6 +134,9 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
             )
             .map_err(io_err)?;
         }
+        if let Some(dt) = study.frame_interval_s {
+            fe::write_frames(&|f| staging.path(f), r, &areas, &traj, dt).map_err(io_err)?;
+        }
     }
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(RunReport { out_dir, summary })

@@ -128,6 +128,8 @@ pub struct ResolvedStudy {
     pub tissue: ResolvedTissue,
     /// Integration and output settings.
     pub solver: Solver,
+    /// FE tissue: interval of the skin `.vtu` frames, s (None: no frames).
+    pub frame_interval_s: Option<f64>,
     /// cuffsim version that resolved it.
     pub cuffsim_version: &'static str,
 }
@@ -660,6 +662,21 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             sector_rad: sectors[k],
         });
     }
+    let frame_interval_s = match (&raw.output.frame_interval, &tissue) {
+        (Some(v), ResolvedTissue::Lumped { .. }) => {
+            return Err(cx.err(
+                v.span(),
+                "output.frame_interval",
+                "frames show a finite-element tissue: this tissue is lumped",
+            ));
+        }
+        (Some(v), ResolvedTissue::Fe(_)) => {
+            let f = cx.check(v, "output.frame_interval", Bound::NonNegative)?;
+            (f > 0.0).then_some(f)
+        }
+        (None, ResolvedTissue::Fe(_)) => Some(1.0),
+        (None, ResolvedTissue::Lumped { .. }) => None,
+    };
     if let ResolvedTissue::Lumped {
         stiffness_pa_m,
         damping_pa_s_m,
@@ -705,6 +722,7 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         air,
         reference,
         bladders,
+        frame_interval_s,
         tissue,
         solver,
         cuffsim_version: env!("CARGO_PKG_VERSION"),

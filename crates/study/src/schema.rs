@@ -85,6 +85,18 @@ pub struct StudyFile {
     /// `[solver]`: tolerances and output sampling (all optional).
     #[serde(default)]
     pub solver: SolverSection,
+    /// `[output]`: what is written besides the tables (all optional).
+    #[serde(default)]
+    pub output: OutputSection,
+}
+
+/// `[output]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSection {
+    /// FE tissue: interval of the `.vtu` frames of the skin displacement (default 1 s; 0 for
+    /// none).
+    pub frame_interval: Option<SpQ<Time>>,
 }
 
 /// What a study does.
