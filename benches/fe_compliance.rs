@@ -4,7 +4,7 @@
 //!
 //! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd]`.
 
-use cuffsim_fem::{EndCondition, Material, Options, Ordering, Supports, compliance};
+use cuffsim_fem::{Material, Options, Ordering, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::time::Instant;
 
@@ -52,22 +52,12 @@ fn main() {
             offset_m: [0.0, 0.0],
         }),
     );
-    let bands: Vec<Footprint> = (0..6)
-        .map(|k| Footprint {
-            z_center_m: l / 6.0 * (k as f64 + 0.5),
-            width_m: l / 6.0,
-            sector: None,
-        })
-        .collect();
+    let bands: Vec<Footprint> = Footprint::tile(l, 6);
     let m = Material {
         youngs_modulus_pa: 50e3,
         poisson_ratio: 0.45,
     };
-    let s = Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    };
+    let s = Supports::plane_strain();
     println!(
         "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "preset",

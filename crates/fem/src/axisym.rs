@@ -19,26 +19,7 @@ use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Shape functions of the 6-node triangle and their local derivatives.
-pub fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
-    let l = [1.0 - xi - eta, xi, eta];
-    let dl = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
-    let mut n = [0.0; 6];
-    let mut d = [[0.0; 2]; 6];
-    for c in 0..3 {
-        n[c] = l[c] * (2.0 * l[c] - 1.0);
-        for k in 0..2 {
-            d[c][k] = (4.0 * l[c] - 1.0) * dl[c][k];
-        }
-    }
-    for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
-        n[3 + e] = 4.0 * l[a] * l[b];
-        for k in 0..2 {
-            d[3 + e][k] = 4.0 * (l[a] * dl[b][k] + l[b] * dl[a][k]);
-        }
-    }
-    (n, d)
-}
+use cuffsim_mesh::p2::tri6;
 
 /// Element stiffness, 12 x 12 row-major (dof 2 n + i, i = 0 for r, 1 for z).
 pub fn stiffness(x: &[[f64; 2]; 6], m: &Material) -> [f64; 144] {
@@ -144,18 +125,7 @@ pub fn compliance(
         )));
     }
     let t_asm = Instant::now();
-    let has_bone = mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone);
-    let bone_holds = has_bone && supports.bone_fixed;
-    if !bone_holds
-        && supports.bottom != EndCondition::Clamped
-        && supports.top != EndCondition::Clamped
-    {
-        return Err(FemError::Unconstrained(
-            "without a fixed bone, free or sliding ends leave the limb free to slide along its axis: \
-             add a bone, or clamp an end"
-                .into(),
-        ));
-    }
+    let bone_holds = supports.check(mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone))?;
     let mut fixed = vec![false; 2 * mesh.nodes.len()];
     for e in &mesh.edges {
         let comps: &[usize] = match (e.kind, supports.bottom, supports.top) {
@@ -173,18 +143,8 @@ pub fn compliance(
             }
         }
     }
-    let mut free = 0;
-    let map: Vec<Option<usize>> = fixed
-        .iter()
-        .map(|&f| {
-            if f {
-                None
-            } else {
-                free += 1;
-                Some(free - 1)
-            }
-        })
-        .collect();
+    let dofs = Dofs::from_fixed(&fixed);
+    let (map, free) = (&dofs.map, dofs.free);
     let triplets: Vec<Triplet<usize, usize, f64>> = mesh
         .tris
         .par_iter()

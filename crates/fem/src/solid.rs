@@ -106,20 +106,54 @@ pub struct Dofs {
     pub free: usize,
 }
 
+impl Supports {
+    /// The bone fixed, both ends sliding: plane strain on a cylinder.
+    pub fn plane_strain() -> Supports {
+        Supports {
+            bone_fixed: true,
+            bottom: EndCondition::Sliding,
+            top: EndCondition::Sliding,
+        }
+    }
+
+    /// Whether the fixed bone holds the limb (given whether the mesh has one), or the error
+    /// naming the missing constraint when nothing stops a rigid-body motion.
+    pub fn check(&self, mesh_has_bone: bool) -> Result<bool, FemError> {
+        let bone_holds = mesh_has_bone && self.bone_fixed;
+        if !bone_holds && self.bottom != EndCondition::Clamped && self.top != EndCondition::Clamped
+        {
+            return Err(FemError::Unconstrained(
+                "without a fixed bone, free or sliding ends leave rigid-body motions of the limb unconstrained: \
+                 add a bone, or clamp an end"
+                    .into(),
+            ));
+        }
+        Ok(bone_holds)
+    }
+}
+
+impl Dofs {
+    /// Number the unknowns not marked fixed, in order.
+    pub fn from_fixed(fixed: &[bool]) -> Dofs {
+        let mut free = 0;
+        let map = fixed
+            .iter()
+            .map(|&x| {
+                if x {
+                    None
+                } else {
+                    free += 1;
+                    Some(free - 1)
+                }
+            })
+            .collect();
+        Dofs { map, free }
+    }
+}
+
 /// Number the free unknowns, or say which constraint is missing.
 pub fn number_dofs(mesh: &TetMesh, supports: &Supports) -> Result<Dofs, FemError> {
-    let has_bone = mesh.faces.iter().any(|f| f.kind == FaceKind::Bone);
-    let bone_holds = has_bone && supports.bone_fixed;
-    if !bone_holds
-        && supports.bottom != EndCondition::Clamped
-        && supports.top != EndCondition::Clamped
-    {
-        return Err(FemError::Unconstrained(
-            "without a fixed bone, free or sliding ends leave rigid-body motions of the limb unconstrained: \
-             add a bone, or clamp an end"
-                .into(),
-        ));
-    }
+    let bone_holds = supports.check(mesh.faces.iter().any(|f| f.kind == FaceKind::Bone))?;
     let mut fixed = vec![false; 3 * mesh.nodes.len()];
     for f in &mesh.faces {
         let comps: &[usize] = match (f.kind, supports.bottom, supports.top) {
@@ -136,19 +170,7 @@ pub fn number_dofs(mesh: &TetMesh, supports: &Supports) -> Result<Dofs, FemError
             }
         }
     }
-    let mut free = 0;
-    let map = fixed
-        .iter()
-        .map(|&x| {
-            if x {
-                None
-            } else {
-                free += 1;
-                Some(free - 1)
-            }
-        })
-        .collect();
-    Ok(Dofs { map, free })
+    Ok(Dofs::from_fixed(&fixed))
 }
 
 /// Assemble the lower triangle of the stiffness matrix over the free unknowns, elements in
@@ -200,33 +222,12 @@ pub fn internal_forces(mesh: &TetMesh, materials: &[Material], u: &[f64]) -> Vec
     f
 }
 
-/// Shape functions of the 6-node triangle at (xi, eta) and their derivatives.
-fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
-    let l = [1.0 - xi - eta, xi, eta];
-    let dl = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
-    let mut n = [0.0; 6];
-    let mut d = [[0.0; 2]; 6];
-    for c in 0..3 {
-        n[c] = l[c] * (2.0 * l[c] - 1.0);
-        for k in 0..2 {
-            d[c][k] = (4.0 * l[c] - 1.0) * dl[c][k];
-        }
-    }
-    for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
-        n[3 + e] = 4.0 * l[a] * l[b];
-        for k in 0..2 {
-            d[3 + e][k] = 4.0 * (l[a] * dl[b][k] + l[b] * dl[a][k]);
-        }
-    }
-    (n, d)
-}
-
 /// `int N_a n dS` over one curved 6-node face (outward normal), per face node, m^2.
 pub fn face_normal_integrals(x: &[[f64; 3]; 6]) -> [[f64; 3]; 6] {
     let rule = tri_collapsed(3);
     let mut out = [[0.0; 3]; 6];
     for (p, w) in rule.points.iter().zip(&rule.weights) {
-        let (n, d) = tri6(p[0], p[1]);
+        let (n, d) = cuffsim_mesh::p2::tri6(p[0], p[1]);
         let mut t = [[0.0; 3]; 2];
         for a in 0..6 {
             for k in 0..2 {

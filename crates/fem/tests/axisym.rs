@@ -2,7 +2,7 @@
 //! phantom (R = 55 mm, L = 200 mm, bone 15 mm, sliding ends).
 
 use cuffsim_fem::axisym;
-use cuffsim_fem::{EndCondition, Material, Options, Supports, compliance};
+use cuffsim_fem::{Material, Options, Supports, compliance};
 use cuffsim_mesh::axisym::mesh_axisym;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::f64::consts::PI;
@@ -12,11 +12,7 @@ const B: f64 = 0.055;
 const L: f64 = 0.2;
 
 fn supports() -> Supports {
-    Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    }
+    Supports::plane_strain()
 }
 
 fn geometry(length: f64) -> LimbGeometry {
@@ -31,13 +27,7 @@ fn geometry(length: f64) -> LimbGeometry {
 }
 
 fn six_bands() -> Vec<Footprint> {
-    (0..6)
-        .map(|k| Footprint {
-            z_center_m: L / 6.0 * (k as f64 + 0.5),
-            width_m: L / 6.0,
-            sector: None,
-        })
-        .collect()
+    Footprint::tile(L, 6)
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! b = 55 mm), sliding ends (plane strain), uniform pressure on the whole skin. The inward skin
 //! displacement is y = p / K_lame, K_lame = 2 [(lambda + mu) b^2 + mu a^2] / (b (b^2 - a^2)).
 
-use cuffsim_fem::{EndCondition, Material, Options, Supports, compliance};
+use cuffsim_fem::{Material, Options, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::f64::consts::PI;
 
@@ -30,11 +30,7 @@ fn fe_displacement(m: Material, length: f64, h: f64) -> (f64, usize) {
         sector: None,
     }];
     let mesh = mesh_limb(&g, &fp, h).unwrap();
-    let s = Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    };
+    let s = Supports::plane_strain();
     let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
     (c.c_m3_pa[0] / (2.0 * PI * B * length), c.stats.free_dofs)
 }
@@ -79,11 +75,7 @@ fn stress_at_a_sample_point_matches_lame() {
         sector: None,
     }];
     let mesh = mesh_limb(&g, &fp, 0.008).unwrap();
-    let s = Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    };
+    let s = Supports::plane_strain();
     let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
     let (l, mu) = (m.lambda(), m.mu());
     let alpha = -1.0 / (2.0 * (l + mu) + 2.0 * mu * A * A / (B * B));

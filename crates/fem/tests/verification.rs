@@ -5,7 +5,7 @@
 use cuffsim_fem::element::Material;
 use cuffsim_fem::quadrature::tet_collapsed;
 use cuffsim_fem::solid::{Dofs, Fill, assemble, factorize, footprint_vectors, internal_forces};
-use cuffsim_fem::{EndCondition, Options, Ordering, Supports, compliance};
+use cuffsim_fem::{Options, Ordering, Supports, compliance};
 use cuffsim_mesh::{
     Bone, FaceKind, Footprint, LimbGeometry, Sector, TET_EDGES, TetMesh, mesh_limb, p2,
 };
@@ -35,11 +35,7 @@ fn bone_cylinder(length: f64, footprints: &[Footprint], h: f64) -> TetMesh {
 }
 
 fn plane_strain() -> Supports {
-    Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    }
+    Supports::plane_strain()
 }
 
 #[test]
@@ -196,13 +192,7 @@ fn displacement_converges_at_third_order_under_refinement() {
 }
 
 fn six_bands(length: f64) -> Vec<Footprint> {
-    (0..6)
-        .map(|k| Footprint {
-            z_center_m: length / 6.0 * (k as f64 + 0.5),
-            width_m: length / 6.0,
-            sector: None,
-        })
-        .collect()
+    Footprint::tile(length, 6)
 }
 
 #[test]

@@ -151,6 +151,17 @@ impl LimbGeometry {
 }
 
 impl Footprint {
+    /// `n` full bands of equal width tiling a limb of length `length_m`, distal first.
+    pub fn tile(length_m: f64, n: usize) -> Vec<Footprint> {
+        (0..n)
+            .map(|k| Footprint {
+                z_center_m: length_m / n as f64 * (k as f64 + 0.5),
+                width_m: length_m / n as f64,
+                sector: None,
+            })
+            .collect()
+    }
+
     /// True when a skin point at height z and angle theta lies on this footprint.
     pub fn contains(&self, z: f64, theta: f64) -> bool {
         let (lo, hi) = (

@@ -474,6 +474,22 @@ mod tests {
     use super::*;
     use crate::geometry::{Bone, Sector};
 
+    /// Twice the area vector of a face's straight corner triangle.
+    fn flat_normal(m: &TetMesh, f: &crate::BoundaryFace) -> [f64; 3] {
+        let (a, b, c) = (
+            m.nodes[f.nodes[0]],
+            m.nodes[f.nodes[1]],
+            m.nodes[f.nodes[2]],
+        );
+        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ]
+    }
+
     fn total_volume(m: &TetMesh) -> f64 {
         m.tets
             .iter()
@@ -543,16 +559,10 @@ mod tests {
         // The closed surface has zero net area vector: sum of face normals (flat) vanishes.
         let mut s = [0.0; 3];
         for f in &m.faces {
-            let (a, b, c) = (
-                m.nodes[f.nodes[0]],
-                m.nodes[f.nodes[1]],
-                m.nodes[f.nodes[2]],
-            );
-            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-            let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-            s[0] += u[1] * v[2] - u[2] * v[1];
-            s[1] += u[2] * v[0] - u[0] * v[2];
-            s[2] += u[0] * v[1] - u[1] * v[0];
+            let n = flat_normal(&m, f);
+            for i in 0..3 {
+                s[i] += n[i];
+            }
         }
         assert!(s.iter().all(|c| c.abs() < 1e-12), "{s:?}");
         // Volume of the straight-sided mesh approaches the annulus volume from below.
@@ -579,17 +589,8 @@ mod tests {
             .iter()
             .filter(|f| f.kind == FaceKind::Skin { footprint: Some(0) })
             .map(|f| {
-                let (a, b, c) = (
-                    m.nodes[f.nodes[0]],
-                    m.nodes[f.nodes[1]],
-                    m.nodes[f.nodes[2]],
-                );
-                let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-                let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-                0.5 * ((u[1] * v[2] - u[2] * v[1]).powi(2)
-                    + (u[2] * v[0] - u[0] * v[2]).powi(2)
-                    + (u[0] * v[1] - u[1] * v[0]).powi(2))
-                .sqrt()
+                let n = flat_normal(&m, f);
+                0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
             })
             .sum();
         let exact = 0.03 * 1.4 * 0.05;

@@ -96,6 +96,28 @@ pub fn inv3(j: &[[f64; 3]; 3], det: f64) -> [[f64; 3]; 3] {
     r
 }
 
+/// Shape functions of the 6-node triangle at (xi, eta) and their derivatives
+/// (corners, then mid-sides of (0,1), (1,2), (2,0)).
+pub fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
+    let l = [1.0 - xi - eta, xi, eta];
+    let dl = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
+    let mut n = [0.0; 6];
+    let mut d = [[0.0; 2]; 6];
+    for c in 0..3 {
+        n[c] = l[c] * (2.0 * l[c] - 1.0);
+        for k in 0..2 {
+            d[c][k] = (4.0 * l[c] - 1.0) * dl[c][k];
+        }
+    }
+    for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+        n[3 + e] = 4.0 * l[a] * l[b];
+        for k in 0..2 {
+            d[3 + e][k] = 4.0 * (l[a] * dl[b][k] + l[b] * dl[a][k]);
+        }
+    }
+    (n, d)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

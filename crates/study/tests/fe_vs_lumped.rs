@@ -2,7 +2,7 @@
 //! (MODEL.md section 5: the lumped model is the reduced system with C = diag(A_k / K_s,k)).
 
 use cuffsim_dynamics::{Network, Solver, Tissue, Trajectory, simulate};
-use cuffsim_fem::{EndCondition, Material, Options, Supports, compliance};
+use cuffsim_fem::{Material, Options, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use cuffsim_study::resolve_str;
 use std::path::Path;
@@ -74,11 +74,7 @@ fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
         sector: None,
     }];
     let mesh = mesh_limb(&g, &fp, Preset::Default.element_size_m(B)).unwrap();
-    let s = Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    };
+    let s = Supports::plane_strain();
     let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
     let fe: Network = study.network(Tissue {
         compliance_m3_pa: c.c_m3_pa.clone(),
@@ -109,23 +105,13 @@ fn six_bands_with_c_forced_diagonal_equal_the_calibrated_lumped_model() {
             offset_m: [0.0, 0.0],
         }),
     );
-    let fps: Vec<Footprint> = (0..6)
-        .map(|k| Footprint {
-            z_center_m: l / 6.0 * (k as f64 + 0.5),
-            width_m: l / 6.0,
-            sector: None,
-        })
-        .collect();
+    let fps: Vec<Footprint> = Footprint::tile(l, 6);
     let mesh = mesh_limb(&g, &fps, Preset::Coarse.element_size_m(B)).unwrap();
     let m = Material {
         youngs_modulus_pa: 50e3,
         poisson_ratio: 0.45,
     };
-    let s = Supports {
-        bone_fixed: true,
-        bottom: EndCondition::Sliding,
-        top: EndCondition::Sliding,
-    };
+    let s = Supports::plane_strain();
     let c = compliance(&mesh, &[m], &s, &Options::default())
         .unwrap()
         .c_m3_pa;
