@@ -10,10 +10,9 @@ use crate::element::Material;
 use crate::quadrature::tri_collapsed;
 use crate::solid::{
     Dofs, EndCondition, Factorization, Fill, Options, Ordering, SolveStats, Supports,
-    TissueCompliance, factorize, metis_order,
+    TissueCompliance, factorize, footprint_compliance, lower_triplets, metis_order,
 };
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
-use faer::Mat;
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -152,18 +151,7 @@ pub fn compliance(
             let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
             let k = stiffness(&x, m);
             let idx: [Option<usize>; 12] = std::array::from_fn(|d| map[2 * t[d / 2] + d % 2]);
-            let mut out = Vec::with_capacity(78);
-            for a in 0..12 {
-                let Some(r) = idx[a] else { continue };
-                for b in 0..12 {
-                    if let Some(c) = idx[b]
-                        && r >= c
-                    {
-                        out.push(Triplet::new(r, c, k[a * 12 + b]));
-                    }
-                }
-            }
-            out
+            lower_triplets(&idx, &k)
         })
         .collect();
     let k = SparseColMat::try_new_from_triplets(free, free, &triplets)
@@ -174,10 +162,6 @@ pub fn compliance(
         Ordering::Amd => Fill::Amd,
         Ordering::Metis => {
             let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
-            let dofs = Dofs {
-                map: map.clone(),
-                free,
-            };
             Fill::Permutation(metis_order(&elements, mesh.nodes.len(), 2, &dofs)?)
         }
     };
@@ -185,26 +169,8 @@ pub fn compliance(
     let fact: Factorization = factorize(&k, &fill, options.par)?;
     let t1 = Instant::now();
     let b = footprint_vectors(mesh);
-    let n = b.len();
-    let mut rhs = Mat::<f64>::zeros(free, n);
-    for (j, bj) in b.iter().enumerate() {
-        for (g, f) in map.iter().enumerate() {
-            if let Some(f) = f {
-                rhs[(*f, j)] = -bj[g];
-            }
-        }
-    }
-    fact.solve_in_place(&mut rhs);
+    let (c, phi) = footprint_compliance(&fact, &dofs, &b);
     let solve_s = t1.elapsed().as_secs_f64();
-    let phi: Vec<Vec<f64>> = (0..n)
-        .map(|j| map.iter().map(|f| f.map_or(0.0, |f| rhs[(f, j)])).collect())
-        .collect();
-    let mut c = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
-        }
-    }
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {
         c_m3_pa: c,

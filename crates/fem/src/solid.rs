@@ -187,22 +187,63 @@ pub fn assemble(
             let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
             let k = element::stiffness(&x, &materials[mesh.regions[e] as usize]);
             let idx: [Option<usize>; 30] = std::array::from_fn(|d| dofs.map[3 * t[d / 3] + d % 3]);
-            let mut out = Vec::with_capacity(465);
-            for a in 0..30 {
-                let Some(r) = idx[a] else { continue };
-                for b in 0..30 {
-                    if let Some(c) = idx[b]
-                        && r >= c
-                    {
-                        out.push(Triplet::new(r, c, k[a * 30 + b]));
-                    }
-                }
-            }
-            out
+            lower_triplets(&idx, &k)
         })
         .collect();
     SparseColMat::try_new_from_triplets(dofs.free, dofs.free, &triplets)
         .map_err(|e| FemError::Solver(format!("assembling the stiffness matrix: {e:?}")))
+}
+
+/// The lower-triangle entries of an element matrix (row-major, square of `idx.len()`) at the
+/// free unknowns `idx` (`None`: held by a support).
+pub(crate) fn lower_triplets(idx: &[Option<usize>], k: &[f64]) -> Vec<Triplet<usize, usize, f64>> {
+    let n = idx.len();
+    let mut out = Vec::with_capacity(n * (n + 1) / 2);
+    for a in 0..n {
+        let Some(r) = idx[a] else { continue };
+        for b in 0..n {
+            if let Some(c) = idx[b]
+                && r >= c
+            {
+                out.push(Triplet::new(r, c, k[a * n + b]));
+            }
+        }
+    }
+    out
+}
+
+/// Solve `K phi_j = -b_j` for every footprint vector at once and form `C_ij = -b_i . phi_j`
+/// (MODEL.md section 5); phi is returned full length, zero at supports.
+pub(crate) fn footprint_compliance(
+    fact: &Factorization,
+    dofs: &Dofs,
+    b: &[Vec<f64>],
+) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = b.len();
+    let mut rhs = Mat::<f64>::zeros(dofs.free, n);
+    for (j, bj) in b.iter().enumerate() {
+        for (g, f) in dofs.map.iter().enumerate() {
+            if let Some(f) = f {
+                rhs[(*f, j)] = -bj[g];
+            }
+        }
+    }
+    fact.solve_in_place(&mut rhs);
+    let phi: Vec<Vec<f64>> = (0..n)
+        .map(|j| {
+            dofs.map
+                .iter()
+                .map(|f| f.map_or(0.0, |f| rhs[(f, j)]))
+                .collect()
+        })
+        .collect();
+    let mut c = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
+        }
+    }
+    (c, phi)
 }
 
 /// Internal nodal forces K u (full length, 3 x nodes) of a full-length displacement `u`, by an
@@ -459,32 +500,9 @@ pub fn compliance(
     let ordering_s = t_ord.elapsed().as_secs_f64();
     let fact = factorize(&k, &fill, options.par)?;
     let b = footprint_vectors(mesh);
-    let n = b.len();
     let t1 = Instant::now();
-    let mut rhs = Mat::<f64>::zeros(dofs.free, n);
-    for (j, bj) in b.iter().enumerate() {
-        for (g, f) in dofs.map.iter().enumerate() {
-            if let Some(f) = f {
-                rhs[(*f, j)] = -bj[g];
-            }
-        }
-    }
-    fact.solve_in_place(&mut rhs);
+    let (c, phi) = footprint_compliance(&fact, &dofs, &b);
     let solve_s = t1.elapsed().as_secs_f64();
-    let phi: Vec<Vec<f64>> = (0..n)
-        .map(|j| {
-            dofs.map
-                .iter()
-                .map(|f| f.map_or(0.0, |f| rhs[(f, j)]))
-                .collect()
-        })
-        .collect();
-    let mut c = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
-        }
-    }
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {
         c_m3_pa: c,
