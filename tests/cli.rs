@@ -531,8 +531,9 @@ fn compliance_of_a_lumped_study_and_bad_fe_inputs_are_input_errors() {
         "tissue.youngs_modulus",
         &["> 0 Pa"],
     );
+    // Without the bone, sliding ends leave rigid-body motions free.
     rejected(
-        &set(&s, "tissue", "bottom_end", "\"sliding\""),
+        &remove(&s, "tissue", "bone_radius"),
         "tissue.bottom_end",
         &["clamp an end"],
     );
@@ -542,7 +543,12 @@ fn compliance_of_a_lumped_study_and_bad_fe_inputs_are_input_errors() {
         &["lumped tissue"],
     );
     rejected(
-        &set(&s, "tissue", "bone_offset", "[\"1 mm\", \"0 mm\"]"),
+        &set(
+            &remove(&s, "tissue", "bone_radius"),
+            "tissue",
+            "bone_offset",
+            "[\"1 mm\", \"0 mm\"]",
+        ),
         "tissue.bone_offset",
         &["without `bone_radius`"],
     );

@@ -1,7 +1,7 @@
 //! The FE tissue against the lumped model, through the one integrator they share
 //! (MODEL.md section 5: the lumped model is the reduced system with C = diag(A_k / K_s,k)).
 
-use cuffsim_dynamics::{Network, Solver, Tissue, Trajectory, simulate};
+use cuffsim_dynamics::{Solver, Tissue, Trajectory, simulate};
 use cuffsim_fem::{Material, Options, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use cuffsim_study::resolve_str;
@@ -46,44 +46,30 @@ fn max_rel_diff(a: &Trajectory, b: &Trajectory) -> [f64; 3] {
     out
 }
 
+fn bundled(name: &str) -> (std::path::PathBuf, String) {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../studies")
+        .join(name);
+    let text = std::fs::read_to_string(&p).unwrap();
+    (p, text)
+}
+
 #[test]
 fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
-    // One band over the whole 50 mm slice of the phantom on a 15 mm bone, sliding ends.
-    let length = 0.05;
-    let text = paper_text()
-        .replace("count = 6 ", "count = 1 ")
-        .replace("length = \"200 mm\"", "length = \"50 mm\"")
-        .replace("width = \"33.333333 mm\"", "width = \"50 mm\"");
-    let study = resolve_str(Path::new("one-band.toml"), &text).unwrap();
-    let m = Material {
-        youngs_modulus_pa: 50e3,
-        poisson_ratio: 0.45,
+    // The bundled regression study: one band over a 50 mm slice on a 15 mm bone, sliding ends.
+    let (path, text) = bundled("lumped-vs-fe.toml");
+    let study = cuffsim_study::resolve_str(&path, &text).unwrap();
+    let cuffsim_study::ResolvedTissue::Fe(fe) = &study.tissue else {
+        panic!("an FE study")
     };
+    let m = fe.material;
     let k_lame = 2.0 * ((m.lambda() + m.mu()) * B * B + m.mu() * A * A) / (B * (B * B - A * A));
-    let g = LimbGeometry::cylinder(
-        B,
-        length,
-        Some(Bone {
-            radius_m: A,
-            offset_m: [0.0, 0.0],
-        }),
-    );
-    let fp = [Footprint {
-        z_center_m: length / 2.0,
-        width_m: length,
-        sector: None,
-    }];
-    let mesh = mesh_limb(&g, &fp, Preset::Default.element_size_m(B)).unwrap();
-    let s = Supports::plane_strain();
-    let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
-    let fe: Network = study.network(Tissue {
-        compliance_m3_pa: c.c_m3_pa.clone(),
-        retardation_s: vec![0.0],
-    });
+    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
     let area = study.bladders[0].area_m2;
     let lumped = study.network(Tissue::lumped(&[area], &[k_lame], &[0.0]));
+    let fe_net = study.network(tissue);
     let d = max_rel_diff(
-        &simulate(&fe, &solver()).unwrap(),
+        &simulate(&fe_net, &solver()).unwrap(),
         &simulate(&lumped, &solver()).unwrap(),
     );
     println!(
@@ -91,6 +77,57 @@ fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
         d[0], d[1], d[2]
     );
     assert!(d.iter().all(|&x| x < 5e-3), "{d:?}");
+}
+
+#[test]
+fn damped_fe_tissue_settles_on_its_static_equilibrium() {
+    // Kelvin-Voigt tissue (tau = 0.5 s) and a long hold: at the end the tissue has caught up,
+    // z = pc, so the swept volumes obey dV = C pc (during creep dV = C z differs).
+    let (path, text) = bundled("paper-phantom.toml");
+    let text = text
+        .replace("mesh = \"default\"", "mesh = \"coarse\"")
+        .replace("retardation_time = \"0 s\"", "retardation_time = \"0.5 s\"")
+        .replace("hold = \"10 s\"", "hold = \"60 s\"");
+    let study = cuffsim_study::resolve_str(&path, &text).unwrap();
+    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let c = tissue.compliance_m3_pa.clone();
+    let net = study.network(tissue);
+    let tr = simulate(
+        &net,
+        &Solver {
+            rtol: 1e-11,
+            ..Solver::default()
+        },
+    )
+    .unwrap();
+    let n = 6;
+    // Bladder k holds over [k + 20, k + 80] s: at 80 s all hold, 55 s after the last inflation.
+    let i = tr
+        .time_s
+        .iter()
+        .position(|&t| (t - 80.0).abs() < 1e-9)
+        .unwrap();
+    let j = tr
+        .time_s
+        .iter()
+        .position(|&t| (t - 25.0).abs() < 1e-9)
+        .unwrap();
+    let residual = |i: usize| -> f64 {
+        (0..n)
+            .map(|k| {
+                let dv = net.bladders[k].area_m2 * tr.bladders[k].y_m[i];
+                let cpc: f64 = (0..n).map(|l| c[k * n + l] * tr.bladders[l].pc_pa[i]).sum();
+                (dv - cpc).abs() / dv.abs()
+            })
+            .fold(0.0, f64::max)
+    };
+    assert!(residual(i) < 1e-9, "equilibrium residual {:e}", residual(i));
+    // And it is a real check: at the end of inflation the tissue still creeps.
+    assert!(
+        residual(j) > 1e-3,
+        "no creep at the end of inflation: {:e}",
+        residual(j)
+    );
 }
 
 #[test]
