@@ -2,9 +2,10 @@
 //! 15 mm, sliding ends, E = 50 kPa, nu = 0.45) at the three mesh presets, with AMD and METIS
 //! orderings. Prints unknowns, nonzeros of K and L, and the time of every stage.
 //!
-//! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd]`.
+//! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd] [-- --mixed]`
+//! (`--mixed`: also the Taylor-Hood mixed form, LDL^T).
 
-use cuffsim_fem::{Material, Options, Ordering, Supports, compliance};
+use cuffsim_fem::{Formulation, Material, Options, Ordering, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::time::Instant;
 
@@ -30,6 +31,11 @@ fn main() {
         vec![Ordering::Amd, Ordering::Metis]
     } else {
         vec![Ordering::Metis]
+    };
+    let formulations = if std::env::args().any(|a| a == "--mixed") {
+        vec![Formulation::Displacement, Formulation::Mixed]
+    } else {
+        vec![Formulation::Displacement]
     };
     let presets: Vec<Preset> = if args.is_empty() {
         vec![Preset::Coarse, Preset::Default, Preset::Fine]
@@ -59,7 +65,7 @@ fn main() {
     };
     let s = Supports::plane_strain();
     println!(
-        "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "{:>8} {:>13} {:>9} {:>11} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "preset",
         "order",
         "unknowns",
@@ -75,7 +81,10 @@ fn main() {
         "peak MB"
     );
     for p in presets {
-        for &ordering in &orderings {
+        for (&ordering, &formulation) in orderings
+            .iter()
+            .flat_map(|o| formulations.iter().map(move |f| (o, f)))
+        {
             let t0 = Instant::now();
             let mesh = mesh_limb(&g, &bands, p.element_size_m(r)).unwrap();
             let mesh_s = t0.elapsed().as_secs_f64();
@@ -85,15 +94,18 @@ fn main() {
                 &s,
                 &Options {
                     ordering,
+                    formulation,
                     ..Options::default()
                 },
             )
             .unwrap();
             let st = c.stats;
             println!(
-                "{:>8} {:>6} {:>9} {:>11} {:>12} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
+                "{:>8} {:>13} {:>9} {:>11} {:>12} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
                 format!("{p:?}").to_lowercase(),
-                format!("{ordering:?}").to_lowercase(),
+                format!("{ordering:?}/{formulation:?}")
+                    .to_lowercase()
+                    .replace("displacement", "disp"),
                 st.free_dofs,
                 st.nnz_k_lower,
                 st.factor_values,

@@ -176,6 +176,7 @@ pub fn compliance(
         c_m3_pa: c,
         phi,
         matrix: options.keep_matrix.then_some(k),
+        pressure: None,
         stats: SolveStats {
             nodes: mesh.nodes.len(),
             elements: mesh.tris.len(),
@@ -184,6 +185,7 @@ pub fn compliance(
             nnz_k_lower,
             factor_values: fact.factor_values,
             ordering: options.ordering,
+            formulation: crate::solid::Formulation::Displacement,
             factor_kind: fact.kind,
             assemble_s,
             ordering_s,

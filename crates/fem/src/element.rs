@@ -94,7 +94,12 @@ pub fn gradients(x: &[[f64; 3]; 10], xi: [f64; 3]) -> ([[f64; 3]; 10], f64) {
 /// `a(u, v) = int lambda div u div v + 2 mu eps(u) : eps(v)`, whose node-pair blocks are
 /// `K_ab[i][j] = int lambda dN_a/dx_i dN_b/dx_j + mu dN_b/dx_i dN_a/dx_j + mu delta_ij grad N_a . grad N_b`.
 pub fn stiffness(x: &[[f64; 3]; 10], m: &Material) -> [f64; 900] {
-    let (lam, mu) = (m.lambda(), m.mu());
+    stiffness_lame(x, m.lambda(), m.mu())
+}
+
+/// [`stiffness`] with Lame's parameters given (lambda = 0: the deviatoric-plus-shear part the
+/// mixed formulation keeps in displacement).
+pub fn stiffness_lame(x: &[[f64; 3]; 10], lam: f64, mu: f64) -> [f64; 900] {
     let mut k = [0.0; 900];
     let rule = rule_for(x);
     for (p, w) in rule.points.iter().zip(&rule.weights) {
@@ -117,6 +122,32 @@ pub fn stiffness(x: &[[f64; 3]; 10], m: &Material) -> [f64; 900] {
         }
     }
     k
+}
+
+/// The blocks of the Taylor-Hood (P2 displacement, P1 pressure) element with the pressure
+/// p = lambda div u (MODEL.md section 5: nearly incompressible tissue): the coupling
+/// `B[c][3 a + j] = int L_c dN_a/dx_j` (4 x 30) and `M[c][d] = int L_c L_d / lambda` (4 x 4),
+/// L_c the linear (corner) shape functions. The element system is
+/// `[[K(lambda = 0), B^T], [B, -M]]`; eliminating p gives back the displacement element.
+pub fn mixed_blocks(x: &[[f64; 3]; 10], lam: f64) -> ([f64; 120], [f64; 16]) {
+    let (mut b, mut m) = ([0.0; 120], [0.0; 16]);
+    let rule = rule_for(x);
+    for (p, w) in rule.points.iter().zip(&rule.weights) {
+        let (g, det) = gradients(x, *p);
+        let l = p2::barycentric(*p);
+        let f = w * det;
+        for c in 0..4 {
+            for a in 0..10 {
+                for j in 0..3 {
+                    b[c * 30 + 3 * a + j] += f * l[c] * g[a][j];
+                }
+            }
+            for d in 0..4 {
+                m[c * 4 + d] += f * l[c] * l[d] / lam;
+            }
+        }
+    }
+    (b, m)
 }
 
 /// Strain (Voigt, engineering shears) at a local point of an element with nodal

@@ -8,12 +8,15 @@
 
 pub mod axisym;
 pub mod element;
+pub mod mixed;
 pub mod quadrature;
 pub mod sample;
 pub mod solid;
 
 pub use element::Material;
-pub use solid::{EndCondition, Options, Ordering, Supports, TissueCompliance, compliance};
+pub use solid::{
+    EndCondition, Formulation, Options, Ordering, Supports, TissueCompliance, compliance,
+};
 
 /// Why a tissue problem could not be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

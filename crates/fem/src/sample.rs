@@ -68,21 +68,41 @@ pub fn locate(mesh: &TetMesh, p: [f64; 3]) -> Option<Location> {
 }
 
 /// Stress (Voigt: xx, yy, zz, yz, xz, xy; Pa per Pa of footprint pressure) at a located point
-/// for each unit-load field `phi[j]` (3 x nodes).
+/// for each unit-load field `phi[j]` (3 x nodes). With the mixed formulation's vertex pressures
+/// the volumetric part is taken from them (`sigma = 2 mu eps + p I`), not from lambda div u,
+/// which is what the mixed form leaves inaccurate near nu = 0.5.
 pub fn stresses(
     mesh: &TetMesh,
     materials: &[Material],
     phi: &[Vec<f64>],
+    pressure: Option<&[Vec<f64>]>,
     at: &Location,
 ) -> Vec<[f64; 6]> {
     let t = &mesh.tets[at.element];
     let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
     let m = &materials[mesh.regions[at.element] as usize];
+    let l = cuffsim_mesh::p2::barycentric(at.local);
     phi.iter()
-        .map(|u| {
+        .enumerate()
+        .map(|(j, u)| {
             let ue: [[f64; 3]; 10] =
                 std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]);
-            m.stress(&element::strain(&x, &ue, at.local))
+            let eps = element::strain(&x, &ue, at.local);
+            match pressure {
+                None => m.stress(&eps),
+                Some(p) => {
+                    let pv: f64 = (0..4).map(|c| l[c] * p[j][t[c]]).sum();
+                    let mu = m.mu();
+                    [
+                        2.0 * mu * eps[0] + pv,
+                        2.0 * mu * eps[1] + pv,
+                        2.0 * mu * eps[2] + pv,
+                        mu * eps[3],
+                        mu * eps[4],
+                        mu * eps[5],
+                    ]
+                }
+            }
         })
         .collect()
 }

@@ -6,9 +6,11 @@ use crate::element::{self, Material};
 use crate::quadrature::tri_collapsed;
 use cuffsim_mesh::{FaceKind, TetMesh};
 use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
+    LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
@@ -60,14 +62,9 @@ pub enum Fill {
     Permutation(Vec<usize>),
 }
 
-/// METIS nested dissection of the free unknowns of a mesh: the node graph (nodes sharing an
-/// element) is ordered, and each node's free unknowns follow together.
-pub fn metis_order(
-    elements: &[Vec<usize>],
-    nodes: usize,
-    per_node: usize,
-    dofs: &Dofs,
-) -> Result<Vec<usize>, FemError> {
+/// METIS nested dissection of the node graph of a mesh (nodes sharing an element): `perm[new]
+/// = old` over the nodes.
+pub fn node_order(elements: &[Vec<usize>], nodes: usize) -> Result<Vec<usize>, FemError> {
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     for e in elements {
         for &a in e {
@@ -88,9 +85,19 @@ pub fn metis_order(
         xadj[i + 1] += xadj[i];
     }
     let adjncy: Vec<usize> = pairs.iter().map(|&(_, b)| b as usize).collect();
-    let node_perm = cuffsim_ordering::nested_dissection(&xadj, &adjncy)
-        .map_err(|e| FemError::Solver(format!("ordering: {e}")))?;
-    Ok(node_perm
+    cuffsim_ordering::nested_dissection(&xadj, &adjncy)
+        .map_err(|e| FemError::Solver(format!("ordering: {e}")))
+}
+
+/// METIS nested dissection of the free unknowns of a mesh: the node graph (nodes sharing an
+/// element) is ordered, and each node's free unknowns follow together.
+pub fn metis_order(
+    elements: &[Vec<usize>],
+    nodes: usize,
+    per_node: usize,
+    dofs: &Dofs,
+) -> Result<Vec<usize>, FemError> {
+    Ok(node_order(elements, nodes)?
         .iter()
         .flat_map(|&n| (0..per_node).filter_map(move |c| dofs.map[per_node * n + c]))
         .collect())
@@ -313,6 +320,8 @@ pub fn footprint_vectors(mesh: &TetMesh) -> Vec<Vec<f64>> {
 pub struct Factorization {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
+    /// LL^T (positive definite) or LDL^T (quasi-definite: the mixed formulation).
+    pub method: Method,
     /// Parallelism used.
     pub par: Par,
     /// Stored values of the factor L.
@@ -325,11 +334,31 @@ pub struct Factorization {
     pub numeric_s: f64,
 }
 
-/// Factorise the lower-triangle matrix `k` (symmetric positive definite).
+/// The kind of Cholesky factorisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// L L^T of a symmetric positive definite matrix.
+    Llt,
+    /// L D L^T of a symmetric quasi-definite matrix (positive block, negative block).
+    Ldlt,
+}
+
+/// Factorise the lower-triangle matrix `k` (symmetric positive definite) as L L^T.
 pub fn factorize(
     k: &SparseColMat<usize, f64>,
     fill: &Fill,
     par: Par,
+) -> Result<Factorization, FemError> {
+    factorize_with(k, fill, par, Method::Llt)
+}
+
+/// Factorise the lower-triangle matrix `k` with the given method.
+pub fn factorize_with(
+    k: &SparseColMat<usize, f64>,
+    fill: &Fill,
+    par: Par,
+    method: Method,
 ) -> Result<Factorization, FemError> {
     let t0 = Instant::now();
     let n = k.nrows();
@@ -350,25 +379,53 @@ pub fn factorize(
     let symbolic_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let mut values = vec![0.0; symbolic.len_val()];
-    let mut mem =
-        MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
-            .map_err(|_| FemError::Solver("out of memory for the factorisation".into()))?;
-    symbolic
-        .factorize_numeric_llt(
-            &mut values,
-            k.as_ref(),
-            Side::Lower,
-            LltRegularization::default(),
-            par,
-            MemStack::new(&mut mem),
-            Default::default(),
-        )
-        .map_err(|e| {
-            FemError::NotPositiveDefinite(format!(
-                "the stiffness matrix is not positive definite ({e:?}): a rigid-body motion is unconstrained \
-                 or a material is not physical"
-            ))
-        })?;
+    let oom = |_| FemError::Solver("out of memory for the factorisation".into());
+    match method {
+        Method::Llt => {
+            let mut mem = MemBuffer::try_new(
+                symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            )
+            .map_err(oom)?;
+            symbolic
+                .factorize_numeric_llt(
+                    &mut values,
+                    k.as_ref(),
+                    Side::Lower,
+                    LltRegularization::default(),
+                    par,
+                    MemStack::new(&mut mem),
+                    Default::default(),
+                )
+                .map_err(|e| {
+                    FemError::NotPositiveDefinite(format!(
+                        "the stiffness matrix is not positive definite ({e:?}): a rigid-body motion is unconstrained \
+                         or a material is not physical"
+                    ))
+                })?;
+        }
+        Method::Ldlt => {
+            let mut mem = MemBuffer::try_new(
+                symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+            )
+            .map_err(oom)?;
+            symbolic
+                .factorize_numeric_ldlt(
+                    &mut values,
+                    k.as_ref(),
+                    Side::Lower,
+                    LdltRegularization::default(),
+                    par,
+                    MemStack::new(&mut mem),
+                    Default::default(),
+                )
+                .map_err(|e| {
+                    FemError::NotPositiveDefinite(format!(
+                        "the mixed stiffness matrix could not be factorised ({e:?}): a rigid-body motion is unconstrained \
+                         or a material is not physical"
+                    ))
+                })?;
+        }
+    }
     let numeric_s = t1.elapsed().as_secs_f64();
     let kind = match symbolic.raw() {
         SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
@@ -376,6 +433,7 @@ pub fn factorize(
     };
     Ok(Factorization {
         factor_values: values.len(),
+        method,
         symbolic,
         values,
         par,
@@ -388,12 +446,25 @@ pub fn factorize(
 impl Factorization {
     /// Solve K X = B in place for all columns of `rhs`.
     pub fn solve_in_place(&self, rhs: &mut Mat<f64>) {
-        let llt = LltRef::new(&self.symbolic, &self.values);
         let mut mem = MemBuffer::new(
             self.symbolic
                 .solve_in_place_scratch::<f64>(rhs.ncols(), self.par),
         );
-        llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), self.par, MemStack::new(&mut mem));
+        let stack = MemStack::new(&mut mem);
+        match self.method {
+            Method::Llt => LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+                Conj::No,
+                rhs.as_mut(),
+                self.par,
+                stack,
+            ),
+            Method::Ldlt => LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+                Conj::No,
+                rhs.as_mut(),
+                self.par,
+                stack,
+            ),
+        }
     }
 }
 
@@ -414,6 +485,8 @@ pub struct SolveStats {
     pub factor_values: usize,
     /// The ordering.
     pub ordering: Ordering,
+    /// The formulation used (never `auto`).
+    pub formulation: Formulation,
     /// "supernodal" or "simplicial".
     pub factor_kind: &'static str,
     /// Assembly, s.
@@ -439,6 +512,22 @@ pub struct TissueCompliance {
     pub stats: SolveStats,
     /// The stiffness matrix over the free unknowns (lower triangle), if asked for.
     pub matrix: Option<SparseColMat<usize, f64>>,
+    /// Mixed formulation: the pressure p = lambda div u at each vertex under unit pressure on
+    /// each footprint, Pa/Pa (None for the displacement form).
+    pub pressure: Option<Vec<Vec<f64>>>,
+}
+
+/// Which finite-element formulation of the tissue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// Mixed when any region's nu is at least [`crate::mixed::MIXED_FROM_NU`], else displacement.
+    #[default]
+    Auto,
+    /// Pure displacement, 10-node tetrahedra (L L^T).
+    Displacement,
+    /// Taylor-Hood P2-P1 displacement-pressure (L D L^T): no locking near nu = 0.5.
+    Mixed,
 }
 
 /// Options of a compliance computation.
@@ -446,6 +535,8 @@ pub struct TissueCompliance {
 pub struct Options {
     /// Fill-reducing ordering.
     pub ordering: Ordering,
+    /// The formulation.
+    pub formulation: Formulation,
     /// Parallelism of the factorisation and solves.
     pub par: Par,
     /// Keep the stiffness matrix in the result (for export).
@@ -456,6 +547,7 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             ordering: Ordering::Metis,
+            formulation: Formulation::Auto,
             par: Par::rayon(0),
             keep_matrix: false,
         }
@@ -485,6 +577,16 @@ pub fn compliance(
     {
         return Err(FemError::Material(format!("region {r} has no material")));
     }
+    let mixed = match options.formulation {
+        Formulation::Mixed => true,
+        Formulation::Displacement => false,
+        Formulation::Auto => materials
+            .iter()
+            .any(|m| m.poisson_ratio >= crate::mixed::MIXED_FROM_NU),
+    };
+    if mixed {
+        return crate::mixed::compliance(mesh, materials, supports, options);
+    }
     let dofs = number_dofs(mesh, supports)?;
     let t0 = Instant::now();
     let k = assemble(mesh, materials, &dofs)?;
@@ -508,6 +610,7 @@ pub fn compliance(
         c_m3_pa: c,
         phi,
         matrix: options.keep_matrix.then_some(k),
+        pressure: None,
         stats: SolveStats {
             nodes: mesh.nodes.len(),
             elements: mesh.tets.len(),
@@ -516,6 +619,7 @@ pub fn compliance(
             nnz_k_lower,
             factor_values: fact.factor_values,
             ordering: options.ordering,
+            formulation: Formulation::Displacement,
             factor_kind: fact.kind,
             assemble_s,
             ordering_s,

@@ -2,7 +2,7 @@
 //! phantom (R = 55 mm, L = 200 mm, bone 15 mm, sliding ends).
 
 use cuffsim_fem::axisym;
-use cuffsim_fem::{Material, Options, Supports, compliance};
+use cuffsim_fem::{Formulation, Material, Options, Supports, compliance};
 use cuffsim_mesh::axisym::mesh_axisym;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::f64::consts::PI;
@@ -59,42 +59,75 @@ fn axi_c(m: &Material, h: f64) -> Vec<f64> {
 }
 
 #[test]
-fn three_d_matches_axisymmetric_band_compliance() {
-    for nu in [0.45, 0.49, 0.499] {
+fn three_d_displacement_form_matches_axisymmetric_band_compliance() {
+    let nu = 0.45;
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: nu,
+    };
+    let h = Preset::Default.element_size_m(B);
+    let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
+    let options = Options {
+        formulation: Formulation::Displacement,
+        ..Options::default()
+    };
+    let c3 = compliance(&mesh, &[m], &supports(), &options).unwrap();
+    let c_axi = axi_c(&m, h);
+    let c_ref = axi_c(&m, h / 4.0);
+    let n = 6;
+    // What the displacement form achieves at the default preset: the diagonal within 1 % of
+    // the axisymmetric solver at the same resolution, and neighbours' skin moving outward
+    // (C_k,k+1 < 0) in both models. Its cross-talk entries are several per cent off; the mixed
+    // form (next test) is the accurate one.
+    for k in 0..n {
+        let (a, x) = (c3.c_m3_pa[k * n + k], c_axi[k * n + k]);
+        assert!(
+            (a - x).abs() <= 0.01 * x,
+            "C[{k}][{k}] 3D {a:e} vs axi {x:e}"
+        );
+        if k + 1 < n {
+            assert!(c3.c_m3_pa[k * n + k + 1] < 0.0 && c_axi[k * n + k + 1] < 0.0);
+        }
+    }
+    for (i, j) in [(0, 0), (2, 2), (2, 3), (0, 1)] {
+        let (a, r) = (c3.c_m3_pa[i * n + j], c_ref[i * n + j]);
+        println!(
+            "displacement nu {nu} C[{i}][{j}]: 3D {a:e} vs axi ref {r:e}: {:.4} % ({} unknowns)",
+            100.0 * (a - r) / r.abs(),
+            c3.stats.free_dofs
+        );
+    }
+}
+
+#[test]
+fn mixed_form_removes_locking_and_resolves_the_cross_talk() {
+    // The locking check: at nu = 0.49 and 0.499 the default 3D mesh (the mixed form,
+    // chosen automatically) within 2 % of the refined axisymmetric reference, for the band
+    // compliance and the neighbours' cross-talk alike.
+    for nu in [0.49, 0.499] {
         let m = Material {
             youngs_modulus_pa: 50e3,
             poisson_ratio: nu,
         };
         let h = Preset::Default.element_size_m(B);
         let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
-        let c3 = compliance(&mesh, &[m], &supports(), &Options::default()).unwrap();
-        let c_axi = axi_c(&m, h);
+        let cm = compliance(&mesh, &[m], &supports(), &Options::default()).unwrap();
+        assert_eq!(cm.stats.formulation, Formulation::Mixed);
         let c_ref = axi_c(&m, h / 4.0);
         let n = 6;
-        // What holds at the default preset: the diagonal within 1 % of the axisymmetric solver
-        // at nu = 0.45, and the neighbours' skin moving outward (C_k,k+1 < 0) in both models.
-        // Cross-talk entries and nu >= 0.49 are printed, not asserted: see the README.
-        for k in 0..n {
-            if nu == 0.45 {
-                let (a, x) = (c3.c_m3_pa[k * n + k], c_axi[k * n + k]);
-                assert!(
-                    (a - x).abs() <= 0.01 * x,
-                    "nu {nu}: C[{k}][{k}] 3D {a:e} vs axi {x:e}"
+        for i in 0..n {
+            for j in [i, i + 1] {
+                if j >= n {
+                    continue;
+                }
+                let (a, r) = (cm.c_m3_pa[i * n + j], c_ref[i * n + j]);
+                let err = (a - r) / r.abs();
+                println!(
+                    "mixed nu {nu} C[{i}][{j}]: {a:e} vs ref {r:e}: {:.4} %",
+                    100.0 * err
                 );
+                assert!(err.abs() < 0.02, "nu {nu} C[{i}][{j}]: {a:e} vs {r:e}");
             }
-            if k + 1 < n {
-                assert!(c3.c_m3_pa[k * n + k + 1] < 0.0 && c_axi[k * n + k + 1] < 0.0);
-            }
-        }
-        for (i, j) in [(0, 0), (2, 2), (2, 3), (0, 1)] {
-            let (a, x, r) = (c3.c_m3_pa[i * n + j], c_axi[i * n + j], c_ref[i * n + j]);
-            let scale = r.abs().max(c_ref[i * n + i] * 1e-3);
-            println!(
-                "nu {nu} C[{i}][{j}]: 3D {a:e}, axi {x:e}, axi ref {r:e}; 3D vs axi {:.4} %, 3D vs ref {:.4} % ({} unknowns)",
-                100.0 * (a - x) / scale,
-                100.0 * (a - r) / scale,
-                c3.stats.free_dofs
-            );
         }
     }
 }

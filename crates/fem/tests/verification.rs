@@ -5,7 +5,7 @@
 use cuffsim_fem::element::Material;
 use cuffsim_fem::quadrature::tet_collapsed;
 use cuffsim_fem::solid::{Dofs, Fill, assemble, factorize, footprint_vectors, internal_forces};
-use cuffsim_fem::{Options, Ordering, Supports, compliance};
+use cuffsim_fem::{Formulation, Options, Ordering, Supports, compliance};
 use cuffsim_mesh::{
     Bone, FaceKind, Footprint, LimbGeometry, Sector, TET_EDGES, TetMesh, mesh_limb, p2,
 };
@@ -212,7 +212,7 @@ fn compliance_is_symmetric_positive_definite_and_independent_of_threads() {
                     &Options {
                         ordering: Ordering::Metis,
                         par,
-                        keep_matrix: false,
+                        ..Options::default()
                     },
                 )
                 .unwrap()
@@ -251,6 +251,12 @@ fn compliance_is_symmetric_positive_definite_and_independent_of_threads() {
 
 #[test]
 fn sector_load_is_balanced_by_the_bone_reaction() {
+    for formulation in [Formulation::Displacement, Formulation::Mixed] {
+        sector_balance(formulation);
+    }
+}
+
+fn sector_balance(formulation: Formulation) {
     let (w, alpha) = (0.03, 0.6);
     let fp = [Footprint {
         z_center_m: 0.05,
@@ -262,10 +268,17 @@ fn sector_load_is_balanced_by_the_bone_reaction() {
     }];
     let mesh = bone_cylinder(0.1, &fp, 0.01);
     let m = [material(0.45)];
-    let c = compliance(&mesh, &m, &plane_strain(), &Options::default()).unwrap();
+    let options = Options {
+        formulation,
+        ..Options::default()
+    };
+    let c = compliance(&mesh, &m, &plane_strain(), &options).unwrap();
     // Applied nodal forces of unit pressure: -b; reactions: K u at the supported unknowns.
     let b = &footprint_vectors(&mesh)[0];
-    let f = internal_forces(&mesh, &m, &c.phi[0]);
+    let f = match &c.pressure {
+        None => internal_forces(&mesh, &m, &c.phi[0]),
+        Some(p) => cuffsim_fem::mixed::internal_forces(&mesh, &m, &c.phi[0], &p[0]),
+    };
     let mut bone = vec![false; mesh.nodes.len()];
     for face in &mesh.faces {
         if face.kind == FaceKind::Bone {

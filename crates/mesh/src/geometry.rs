@@ -52,10 +52,10 @@ pub struct Footprint {
 pub enum Preset {
     /// h = R / 3.5 (quick looks, tests).
     Coarse,
-    /// h = R / 5.5: the six-band phantom on a bone gets about 127 000 unknowns.
+    /// h = R / 5.5: the six-band phantom on a bone gets about 133 000 unknowns (mixed form).
     #[default]
     Default,
-    /// h = R / 8.5: about 380 000 unknowns on the phantom.
+    /// h = R / 8: about 340 000 unknowns on the phantom.
     Fine,
 }
 
@@ -66,7 +66,7 @@ impl Preset {
             / match self {
                 Preset::Coarse => 3.5,
                 Preset::Default => 5.5,
-                Preset::Fine => 8.5,
+                Preset::Fine => 8.0,
             }
     }
 }

@@ -65,6 +65,7 @@ pub struct FeReduction {
 pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueError> {
     let options = Options {
         keep_matrix,
+        formulation: fe.formulation,
         ..Options::default()
     };
     let t0 = Instant::now();
@@ -90,7 +91,13 @@ pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueErr
     for (name, p) in &fe.veins {
         let at = cuffsim_fem::sample::locate(&mesh, *p)
             .ok_or_else(|| TissueError::VeinOutside(name.clone(), p[0], p[1], p[2]))?;
-        let stress = cuffsim_fem::sample::stresses(&mesh, &materials, &compliance.phi, &at);
+        let stress = cuffsim_fem::sample::stresses(
+            &mesh,
+            &materials,
+            &compliance.phi,
+            compliance.pressure.as_deref(),
+            &at,
+        );
         veins.push(VeinStress {
             name: name.clone(),
             position_m: *p,

@@ -59,6 +59,8 @@ pub struct FeTissue {
     pub retardation_s: f64,
     /// Element size, m.
     pub element_size_m: f64,
+    /// The finite-element formulation (3D).
+    pub formulation: cuffsim_fem::Formulation,
     /// The preset it came from, if any.
     pub preset: Option<Preset>,
     /// Supports.
@@ -778,11 +780,12 @@ fn resolve_tissue(
         ("stiffness", t.stiffness.is_some()),
         ("damping", t.damping.is_some()),
     ];
-    let fe_only: [(&str, bool); 9] = [
+    let fe_only: [(&str, bool); 10] = [
         ("youngs_modulus", t.youngs_modulus.is_some()),
         ("poisson_ratio", t.poisson_ratio.is_some()),
         ("retardation_time", t.retardation_time.is_some()),
         ("mesh", t.mesh.is_some()),
+        ("formulation", t.formulation.is_some()),
         ("element_size", t.element_size.is_some()),
         ("bone_radius", t.bone_radius.is_some()),
         ("bone_offset", t.bone_offset.is_some()),
@@ -917,6 +920,16 @@ fn resolve_tissue(
         ));
     }
     let axisymmetric = model == TissueModel::Axisymmetric;
+    if let Some(f) = &t.formulation
+        && axisymmetric
+        && *f.get_ref() == cuffsim_fem::Formulation::Mixed
+    {
+        return Err(cx.err(
+            f.span(),
+            "tissue.formulation",
+            "the axisymmetric model has the displacement form only",
+        ));
+    }
     if axisymmetric
         && (sectors.iter().any(Option::is_some) || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
     {
@@ -948,6 +961,10 @@ fn resolve_tissue(
         material,
         retardation_s,
         element_size_m,
+        formulation: t
+            .formulation
+            .as_ref()
+            .map_or(cuffsim_fem::Formulation::Auto, |f| *f.get_ref()),
         preset: if t.element_size.is_some() {
             None
         } else {

@@ -240,6 +240,8 @@ pub struct TissueSection {
     pub retardation_time: Option<SpQ<Time>>,
     /// FE: mesh resolution (default `default`).
     pub mesh: Option<Sp<MeshPreset>>,
+    /// FE: `auto` (default: mixed from nu = 0.4), `displacement` or `mixed`.
+    pub formulation: Option<Sp<cuffsim_fem::Formulation>>,
     /// FE: element size, overriding the preset.
     pub element_size: Option<SpQ<Length>>,
     /// FE: radius of a rigid, fixed bone (default: no bone).
