@@ -641,3 +641,37 @@ fn fe_run_writes_the_lumped_columns_and_the_tissue_files() {
         assert!((rebuilt - m[i]).abs() <= 1e-9 * m[i]);
     }
 }
+
+#[test]
+fn a_tapered_limb_meshes_and_its_band_areas_are_the_frusta() {
+    let s = fe_study().replace(
+        "radius = \"55 mm\"                     # paper: diameter 110 mm",
+        "radius_profile = [[\"0 mm\", \"45 mm\"], [\"120 mm\", \"55 mm\"], [\"200 mm\", \"50 mm\"]]",
+    );
+    assert!(
+        s.contains("radius_profile"),
+        "the study text changed: update this test"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("study.toml"), &s).unwrap();
+    let out = cuffsim(&["compliance", "study.toml", "--out", "c"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let resolved = json(&dir.path().join("c/resolved.json"));
+    // Band 1 spans z in [0, 33.3] mm where r goes 45 -> 47.78 mm: a frustum.
+    let b1 = &resolved["bladder_inputs"][0];
+    let (zc, w) = (b1["z_center_m"].as_f64().unwrap(), b1["width_m"].as_f64().unwrap());
+    let r = |z: f64| 0.045 + 0.010 * z / 0.12;
+    let (r0, r1) = (r(zc - w / 2.0), r(zc + w / 2.0));
+    let frustum = std::f64::consts::PI * (r0 + r1) * (w * w + (r1 - r0).powi(2)).sqrt();
+    let a = resolved["bladder_inputs"][0]["area_m2"].as_f64().unwrap();
+    assert!((a - frustum).abs() < 1e-12, "{a} vs {frustum}");
+    let mesh = json(&dir.path().join("c/mesh.json"));
+    assert!(mesh["quality"]["min_dihedral_deg"].as_f64().unwrap() > 5.0);
+    // Both radius and profile is an error naming the key.
+    let both = s.replace("[limb]\n", "[limb]\nradius = \"50 mm\"\n");
+    rejected(&both, "limb.radius_profile", &["not both"]);
+}

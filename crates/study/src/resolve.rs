@@ -110,8 +110,10 @@ pub struct ResolvedStudy {
     pub description: String,
     /// The study file it came from.
     pub source_file: String,
-    /// Limb radius, m.
+    /// Largest limb radius, m.
     pub limb_radius_m: f64,
+    /// Radius profile as (z, r) pairs, m (one pair: a cylinder).
+    pub radius_profile_m: Vec<[f64; 2]>,
     /// Limb length, m.
     pub limb_length_m: f64,
     /// The shell reading.
@@ -355,8 +357,50 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     };
 
     // Limb and bands.
-    let radius = cx.check(&raw.limb.radius, "limb.radius", Bound::Positive)?;
     let length = cx.check(&raw.limb.length, "limb.length", Bound::Positive)?;
+    let profile: Vec<[f64; 2]> = match (&raw.limb.radius, &raw.limb.radius_profile) {
+        (Some(r), None) => vec![[0.0, cx.check(r, "limb.radius", Bound::Positive)?]],
+        (None, Some(p)) => {
+            let pts: Vec<[f64; 2]> = p
+                .get_ref()
+                .iter()
+                .map(|pair| match pair.as_slice() {
+                    [z, r] => Ok([z.si, r.si]),
+                    _ => Err(cx.err(p.span(), "limb.radius_profile", "expected [z, r] pairs, e.g. [[\"0 mm\", \"40 mm\"], [\"200 mm\", \"55 mm\"]]")),
+                })
+                .collect::<Result<_, _>>()?;
+            let ok = !pts.is_empty()
+                && pts.iter().all(|q| q[1] > 0.0 && q[0].is_finite())
+                && pts.windows(2).all(|w| w[1][0] > w[0][0]);
+            if !ok {
+                return Err(cx.err(
+                    p.span(),
+                    "limb.radius_profile",
+                    "needs z increasing and every radius > 0",
+                ));
+            }
+            pts
+        }
+        (Some(_), Some(p)) => {
+            return Err(cx.err(
+                p.span(),
+                "limb.radius_profile",
+                "give `radius` (a cylinder) or `radius_profile`, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(src.error(
+                "limb.radius",
+                "missing: give the limb's `radius`, or a `radius_profile`",
+            ));
+        }
+    };
+    let shape = LimbGeometry {
+        length_m: length,
+        radius_profile_m: profile.clone(),
+        bone: None,
+    };
+    let radius = shape.max_radius();
     let b = &raw.bladders;
     let widths = cx
         .opt_per_q(&b.width, "bladders.width", Bound::Positive)?
@@ -403,13 +447,19 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             ));
         }
     };
-    // A = 2 alpha r w for a sector of half-angle alpha (pi for a full band), paper: A = 2 pi r L.
+    // The skin area of each band (the paper's A = 2 pi r L on a cylinder; on a taper the
+    // conical strips' lateral areas), times alpha / pi for a sector of half-angle alpha.
     let areas = cx
         .opt_per_q(&b.area, "bladders.area", Bound::Positive)?
         .unwrap_or_else(|| {
             (0..n)
                 .map(|k| {
-                    2.0 * sectors[k].map_or(std::f64::consts::PI, |s| s[1]) * radius * widths[k]
+                    let full = band_area(
+                        &shape,
+                        centres[k] - widths[k] / 2.0,
+                        centres[k] + widths[k] / 2.0,
+                    );
+                    full * sectors[k].map_or(1.0, |s| s[1] / std::f64::consts::PI)
                 })
                 .collect()
         });
@@ -442,15 +492,7 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         .unwrap_or_else(|| vec![0.0; n]);
 
     // Tissue.
-    let tissue = resolve_tissue(
-        &cx,
-        &raw.tissue,
-        radius,
-        length,
-        &widths,
-        &centres,
-        &sectors,
-    )?;
+    let tissue = resolve_tissue(&cx, &raw.tissue, &shape, &widths, &centres, &sectors)?;
     let (ks, cs) = match &tissue {
         ResolvedTissue::Lumped {
             stiffness_pa_m,
@@ -717,6 +759,7 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         description: raw.study.description.clone().unwrap_or_default(),
         source_file: src.file.display().to_string(),
         limb_radius_m: radius,
+        radius_profile_m: profile,
         limb_length_m: length,
         shell_reading: reading,
         bladder_inputs: inputs,
@@ -757,6 +800,25 @@ impl ResolvedStudy {
     }
 }
 
+/// Lateral skin area between heights z0 and z1 of a limb (exact for its piecewise-linear radius).
+fn band_area(g: &LimbGeometry, z0: f64, z1: f64) -> f64 {
+    let mut knots: Vec<f64> = vec![z0, z1];
+    knots.extend(
+        g.radius_profile_m
+            .iter()
+            .map(|p| p[0])
+            .filter(|&z| z > z0 && z < z1),
+    );
+    knots.sort_by(f64::total_cmp);
+    knots
+        .windows(2)
+        .map(|w| {
+            let (ra, rb) = (g.radius_at(w[0]), g.radius_at(w[1]));
+            std::f64::consts::PI * (ra + rb) * ((w[1] - w[0]).powi(2) + (rb - ra).powi(2)).sqrt()
+        })
+        .sum()
+}
+
 fn end_support(v: &Option<Sp<EndSupport>>) -> EndCondition {
     match v.as_ref().map(|v| *v.get_ref()) {
         None | Some(EndSupport::Sliding) => EndCondition::Sliding,
@@ -769,8 +831,7 @@ fn end_support(v: &Option<Sp<EndSupport>>) -> EndCondition {
 fn resolve_tissue(
     cx: &Ctx<'_>,
     t: &TissueSection,
-    radius: f64,
-    length: f64,
+    shape: &LimbGeometry,
     widths: &[f64],
     centres: &[f64],
     sectors: &[Option<[f64; 2]>],
@@ -860,7 +921,7 @@ fn resolve_tissue(
         &t.element_size,
         "tissue.element_size",
         Bound::Positive,
-        preset.element_size_m(radius),
+        preset.element_size_m(shape.max_radius()),
     )?;
     let pair =
         |v: &Sp<Vec<crate::units::Quantity<crate::units::Length>>>, key: &str, len: usize| {
@@ -898,7 +959,10 @@ fn resolve_tissue(
             })
         }
     };
-    let geometry = LimbGeometry::cylinder(radius, length, bone);
+    let geometry = LimbGeometry {
+        bone,
+        ..shape.clone()
+    };
     geometry
         .validate()
         .map_err(|e| cx.err(t.model.span(), "tissue.bone_radius", e.to_string()))?;

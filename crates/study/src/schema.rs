@@ -142,10 +142,12 @@ pub struct AirSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LimbSection {
-    /// Limb radius.
-    pub radius: SpQ<Length>,
+    /// Limb radius (a cylinder); or give `radius_profile`.
+    pub radius: Option<SpQ<Length>>,
     /// Limb length.
     pub length: SpQ<Length>,
+    /// A taper: [z, r] pairs, z increasing from the distal end, linear in between.
+    pub radius_profile: Option<Sp<Vec<Vec<Quantity<Length>>>>>,
 }
 
 /// `[bladders]`.
