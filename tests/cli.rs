@@ -663,7 +663,10 @@ fn a_tapered_limb_meshes_and_its_band_areas_are_the_frusta() {
     let resolved = json(&dir.path().join("c/resolved.json"));
     // Band 1 spans z in [0, 33.3] mm where r goes 45 -> 47.78 mm: a frustum.
     let b1 = &resolved["bladder_inputs"][0];
-    let (zc, w) = (b1["z_center_m"].as_f64().unwrap(), b1["width_m"].as_f64().unwrap());
+    let (zc, w) = (
+        b1["z_center_m"].as_f64().unwrap(),
+        b1["width_m"].as_f64().unwrap(),
+    );
     let r = |z: f64| 0.045 + 0.010 * z / 0.12;
     let (r0, r1) = (r(zc - w / 2.0), r(zc + w / 2.0));
     let frustum = std::f64::consts::PI * (r0 + r1) * (w * w + (r1 - r0).powi(2)).sqrt();

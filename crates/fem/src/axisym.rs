@@ -10,8 +10,9 @@ use crate::element::Material;
 use crate::quadrature::tri_collapsed;
 use crate::solid::{
     Dofs, EndCondition, Factorization, Fill, Options, Ordering, SolveStats, Supports,
-    TissueCompliance, factorize, footprint_compliance, lower_triplets, metis_order,
+    TissueCompliance, footprint_compliance, lower_triplets,
 };
+use crate::solid::{Formulation, Method, factorize_with, node_order};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
@@ -22,7 +23,61 @@ use cuffsim_mesh::p2::tri6;
 
 /// Element stiffness, 12 x 12 row-major (dof 2 n + i, i = 0 for r, 1 for z).
 pub fn stiffness(x: &[[f64; 2]; 6], m: &Material) -> [f64; 144] {
-    let (lam, mu) = (m.lambda(), m.mu());
+    stiffness_lame(x, m.lambda(), m.mu())
+}
+
+/// Radius, det J and the (r, z) gradients of the 6 shape functions at a local point.
+fn geometry_at(x: &[[f64; 2]; 6], p: [f64; 2]) -> ([f64; 6], [[f64; 2]; 6], f64, f64) {
+    let (n, dn) = tri6(p[0], p[1]);
+    let mut j = [[0.0; 2]; 2];
+    let mut r = 0.0;
+    for a in 0..6 {
+        r += n[a] * x[a][0];
+        for i in 0..2 {
+            for k in 0..2 {
+                j[i][k] += x[a][i] * dn[a][k];
+            }
+        }
+    }
+    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    let inv = [
+        [j[1][1] / det, -j[0][1] / det],
+        [-j[1][0] / det, j[0][0] / det],
+    ];
+    let g: [[f64; 2]; 6] = std::array::from_fn(|a| {
+        [
+            dn[a][0] * inv[0][0] + dn[a][1] * inv[1][0],
+            dn[a][0] * inv[0][1] + dn[a][1] * inv[1][1],
+        ]
+    });
+    (n, g, r, det)
+}
+
+/// The Taylor-Hood blocks in (r, z), as [`crate::element::mixed_blocks`] in 3D: the coupling
+/// `B[c][2 a + i] = int L_c div(N_a e_i) 2 pi r dA` (div u = du_r/dr + u_r/r + du_z/dz) and
+/// `M[c][d] = int L_c L_d / lambda 2 pi r dA`.
+pub fn mixed_blocks(x: &[[f64; 2]; 6], lam: f64) -> ([f64; 36], [f64; 9]) {
+    let (mut b, mut m) = ([0.0; 36], [0.0; 9]);
+    let rule = tri_collapsed(4);
+    for (p, w) in rule.points.iter().zip(&rule.weights) {
+        let (n, g, r, det) = geometry_at(x, *p);
+        let l = [1.0 - p[0] - p[1], p[0], p[1]];
+        let f = w * det * 2.0 * PI * r;
+        for c in 0..3 {
+            for a in 0..6 {
+                b[c * 12 + 2 * a] += f * l[c] * (g[a][0] + n[a] / r);
+                b[c * 12 + 2 * a + 1] += f * l[c] * g[a][1];
+            }
+            for d in 0..3 {
+                m[c * 3 + d] += f * l[c] * l[d] / lam;
+            }
+        }
+    }
+    (b, m)
+}
+
+/// [`stiffness`] with Lame's parameters given.
+pub fn stiffness_lame(x: &[[f64; 2]; 6], lam: f64, mu: f64) -> [f64; 144] {
     let d = [
         [lam + 2.0 * mu, lam, lam, 0.0],
         [lam, lam + 2.0 * mu, lam, 0.0],
@@ -32,27 +87,11 @@ pub fn stiffness(x: &[[f64; 2]; 6], m: &Material) -> [f64; 144] {
     let rule = tri_collapsed(4);
     let mut k = [0.0; 144];
     for (p, w) in rule.points.iter().zip(&rule.weights) {
-        let (n, dn) = tri6(p[0], p[1]);
-        let mut j = [[0.0; 2]; 2]; // j[i][k] = d x_i / d xi_k
-        let mut r = 0.0;
-        for a in 0..6 {
-            r += n[a] * x[a][0];
-            for i in 0..2 {
-                for kk in 0..2 {
-                    j[i][kk] += x[a][i] * dn[a][kk];
-                }
-            }
-        }
-        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-        let inv = [
-            [j[1][1] / det, -j[0][1] / det],
-            [-j[1][0] / det, j[0][0] / det],
-        ];
+        let (n, g, r, det) = geometry_at(x, *p);
         // B (4 x 12).
         let mut bm = [[0.0; 12]; 4];
         for a in 0..6 {
-            let dr = dn[a][0] * inv[0][0] + dn[a][1] * inv[1][0];
-            let dz = dn[a][0] * inv[0][1] + dn[a][1] * inv[1][1];
+            let (dr, dz) = (g[a][0], g[a][1]);
             bm[0][2 * a] = dr;
             bm[1][2 * a + 1] = dz;
             bm[2][2 * a] = n[a] / r;
@@ -144,17 +183,58 @@ pub fn compliance(
     }
     let dofs = Dofs::from_fixed(&fixed);
     let (map, free) = (&dofs.map, dofs.free);
+    let mixed = match options.formulation {
+        Formulation::Mixed => true,
+        Formulation::Displacement => false,
+        Formulation::Auto => m.poisson_ratio >= crate::mixed::MIXED_FROM_NU,
+    };
+    // Corner nodes carry the pressure of the mixed form; the mesher numbers them first.
+    let nv = if mixed {
+        mesh.tris
+            .iter()
+            .flat_map(|t| t[..3].iter().copied())
+            .max()
+            .map_or(0, |v| v + 1)
+    } else {
+        0
+    };
+    let total = free + nv;
     let triplets: Vec<Triplet<usize, usize, f64>> = mesh
         .tris
         .par_iter()
         .flat_map_iter(|t| {
             let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-            let k = stiffness(&x, m);
-            let idx: [Option<usize>; 12] = std::array::from_fn(|d| map[2 * t[d / 2] + d % 2]);
+            if !mixed {
+                let k = stiffness(&x, m);
+                let idx: [Option<usize>; 12] = std::array::from_fn(|d| map[2 * t[d / 2] + d % 2]);
+                return lower_triplets(&idx, &k);
+            }
+            let a = stiffness_lame(&x, 0.0, m.mu());
+            let (b, mm) = mixed_blocks(&x, m.lambda());
+            let mut k = [0.0; 15 * 15];
+            for r in 0..12 {
+                k[r * 15..r * 15 + 12].copy_from_slice(&a[r * 12..r * 12 + 12]);
+            }
+            for c in 0..3 {
+                for d in 0..12 {
+                    k[(12 + c) * 15 + d] = b[c * 12 + d];
+                    k[d * 15 + 12 + c] = b[c * 12 + d];
+                }
+                for q in 0..3 {
+                    k[(12 + c) * 15 + 12 + q] = -mm[c * 3 + q];
+                }
+            }
+            let idx: [Option<usize>; 15] = std::array::from_fn(|d| {
+                if d < 12 {
+                    map[2 * t[d / 2] + d % 2]
+                } else {
+                    Some(free + t[d - 12])
+                }
+            });
             lower_triplets(&idx, &k)
         })
         .collect();
-    let k = SparseColMat::try_new_from_triplets(free, free, &triplets)
+    let k = SparseColMat::try_new_from_triplets(total, total, &triplets)
         .map_err(|e| FemError::Solver(format!("assembling: {e:?}")))?;
     let assemble_s = t_asm.elapsed().as_secs_f64();
     let t0 = Instant::now();
@@ -162,30 +242,60 @@ pub fn compliance(
         Ordering::Amd => Fill::Amd,
         Ordering::Metis => {
             let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
-            Fill::Permutation(metis_order(&elements, mesh.nodes.len(), 2, &dofs)?)
+            Fill::Permutation(
+                node_order(&elements, mesh.nodes.len())?
+                    .into_iter()
+                    .flat_map(|n| {
+                        (0..2)
+                            .filter_map(move |c| map[2 * n + c])
+                            .chain((n < nv).then_some(free + n))
+                    })
+                    .collect(),
+            )
         }
     };
     let ordering_s = t0.elapsed().as_secs_f64();
-    let fact: Factorization = factorize(&k, &fill, options.par)?;
+    let method = if mixed { Method::Ldlt } else { Method::Llt };
+    let fact: Factorization = factorize_with(&k, &fill, options.par, method)?;
     let t1 = Instant::now();
-    let b = footprint_vectors(mesh);
-    let (c, phi) = footprint_compliance(&fact, &dofs, &b);
+    let mut ext = map.clone();
+    ext.extend((0..nv).map(|v| Some(free + v)));
+    let extended = Dofs {
+        map: ext,
+        free: total,
+    };
+    let b: Vec<Vec<f64>> = footprint_vectors(mesh)
+        .into_iter()
+        .map(|mut v| {
+            v.resize(v.len() + nv, 0.0);
+            v
+        })
+        .collect();
+    let (c, mut phi) = footprint_compliance(&fact, &extended, &b);
+    let pressure: Vec<Vec<f64>> = phi
+        .iter_mut()
+        .map(|p| p.split_off(2 * mesh.nodes.len()))
+        .collect();
     let solve_s = t1.elapsed().as_secs_f64();
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {
         c_m3_pa: c,
         phi,
         matrix: options.keep_matrix.then_some(k),
-        pressure: None,
+        pressure: mixed.then_some(pressure),
         stats: SolveStats {
             nodes: mesh.nodes.len(),
             elements: mesh.tris.len(),
-            dofs: 2 * mesh.nodes.len(),
-            free_dofs: free,
+            dofs: 2 * mesh.nodes.len() + nv,
+            free_dofs: total,
             nnz_k_lower,
             factor_values: fact.factor_values,
             ordering: options.ordering,
-            formulation: crate::solid::Formulation::Displacement,
+            formulation: if mixed {
+                Formulation::Mixed
+            } else {
+                Formulation::Displacement
+            },
             factor_kind: fact.kind,
             assemble_s,
             ordering_s,

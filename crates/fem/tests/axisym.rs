@@ -51,11 +51,76 @@ fn axisymmetric_lame_cylinder() {
     }
 }
 
-fn axi_c(m: &Material, h: f64) -> Vec<f64> {
+fn axi_c_with(m: &Material, h: f64, formulation: Formulation) -> Vec<f64> {
     let mesh = mesh_axisym(&geometry(L), &six_bands(), h).unwrap();
-    axisym::compliance(&mesh, m, &supports(), &Options::default())
+    let options = Options {
+        formulation,
+        ..Options::default()
+    };
+    axisym::compliance(&mesh, m, &supports(), &options)
         .unwrap()
         .c_m3_pa
+}
+
+fn axi_c(m: &Material, h: f64) -> Vec<f64> {
+    axi_c_with(m, h, Formulation::Auto)
+}
+
+/// Aitken's extrapolation of a sequence at h, h/2, h/4 (the limit of c(h) = c + k h^p).
+fn aitken(c1: f64, c2: f64, c4: f64) -> f64 {
+    let (d1, d2) = (c2 - c1, c4 - c2);
+    if (d1 - d2).abs() <= 1e-14 * c4.abs() {
+        c4
+    } else {
+        c4 - d2 * d2 / (d2 - d1)
+    }
+}
+
+#[test]
+fn band_compliance_against_richardson_and_the_axisymmetric_solver() {
+    // The product's output at the default preset (nu = 0.45: the mixed form), against the
+    // Aitken-Richardson extrapolation of three axisymmetric refinements h, h/2, h/4 (2 %) for
+    // every C_kk and C_k,k+1, and against the axisymmetric model on the same (r, z) layers:
+    // the diagonal within 1 %. (The neighbours' entries are 0.2 to 1.7 % apart there: the 3D
+    // mesh's 35 facets around the circumference, on entries 25 times smaller than C_kk.)
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.45,
+    };
+    let h = Preset::Default.element_size_m(B);
+    let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
+    let c3 = compliance(&mesh, &[m], &supports(), &Options::default()).unwrap();
+    let (a1, a2, a4) = (axi_c(&m, h), axi_c(&m, h / 2.0), axi_c(&m, h / 4.0));
+    let n = 6;
+    for i in 0..n {
+        for j in [i, i + 1].into_iter().filter(|&j| j < n) {
+            let q = i * n + j;
+            let limit = aitken(a1[q], a2[q], a4[q]);
+            let (vs_axi, vs_limit) = (
+                (c3.c_m3_pa[q] - a1[q]) / a1[q].abs(),
+                (c3.c_m3_pa[q] - limit) / limit.abs(),
+            );
+            println!(
+                "C[{i}][{j}]: 3D {:e}, axi {:e}, extrapolated {limit:e}: {:.3} % vs axi, {:.3} % vs limit",
+                c3.c_m3_pa[q],
+                a1[q],
+                100.0 * vs_axi,
+                100.0 * vs_limit
+            );
+            if i == j {
+                assert!(
+                    vs_axi.abs() < 0.01,
+                    "C[{i}][{j}] 3D vs axisymmetric {:.3} %",
+                    100.0 * vs_axi
+                );
+            }
+            assert!(
+                vs_limit.abs() < 0.02,
+                "C[{i}][{j}] 3D vs extrapolation {:.3} %",
+                100.0 * vs_limit
+            );
+        }
+    }
 }
 
 #[test]
@@ -72,7 +137,7 @@ fn three_d_displacement_form_matches_axisymmetric_band_compliance() {
         ..Options::default()
     };
     let c3 = compliance(&mesh, &[m], &supports(), &options).unwrap();
-    let c_axi = axi_c(&m, h);
+    let c_axi = axi_c_with(&m, h, Formulation::Displacement);
     let c_ref = axi_c(&m, h / 4.0);
     let n = 6;
     // What the displacement form achieves at the default preset: the diagonal within 1 % of
