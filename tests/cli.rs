@@ -678,3 +678,56 @@ fn a_tapered_limb_meshes_and_its_band_areas_are_the_frusta() {
     let both = s.replace("[limb]\n", "[limb]\nradius = \"50 mm\"\n");
     rejected(&both, "limb.radius_profile", &["not both"]);
 }
+
+#[test]
+fn the_axisymmetric_model_gives_the_same_outputs_and_agrees_with_3d() {
+    let s = set(&fe_study(), "tissue", "model", "\"axisymmetric\"");
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("study.toml"), &s).unwrap();
+    let out = cuffsim(&["compliance", "study.toml", "--out", "axi"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::write(dir.path().join("study3.toml"), fe_study()).unwrap();
+    let out = cuffsim(&["compliance", "study3.toml", "--out", "3d"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["compliance.csv", "mesh.json", "tissue.vtu", "veins.csv"] {
+        assert!(dir.path().join("axi").join(f).exists(), "{f}");
+    }
+    assert_eq!(
+        json(&dir.path().join("axi/mesh.json"))["model"],
+        "axisymmetric"
+    );
+    // The diagonal of C at the coarse preset: the two models within 1 %.
+    let (a, b) = (
+        Columns::read(&dir.path().join("axi/compliance.csv")),
+        Columns::read(&dir.path().join("3d/compliance.csv")),
+    );
+    for k in 0..6 {
+        let (x, y) = (a.rows[k][k + 1], b.rows[k][k + 1]);
+        assert!(
+            (x - y).abs() < 0.01 * x,
+            "C[{k}][{k}] axisymmetric {x:e} vs 3D {y:e}"
+        );
+    }
+    // Vein stresses of both: the deep vein's mean pressure under bladder 4 within 5 %.
+    let mean = |dir: &Path| -> f64 {
+        std::fs::read_to_string(dir.join("veins.csv"))
+            .unwrap()
+            .lines()
+            .find(|l| l.starts_with("deep,") && l.split(',').nth(4) == Some("4"))
+            .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+            .unwrap()
+    };
+    let (ma, m3) = (mean(&dir.path().join("axi")), mean(&dir.path().join("3d")));
+    assert!(
+        (ma - m3).abs() < 0.05 * ma.abs(),
+        "deep vein: axisymmetric {ma} vs 3D {m3}"
+    );
+}

@@ -305,3 +305,66 @@ pub fn compliance(
         },
     })
 }
+
+/// Stress (Voigt, Cartesian: xx, yy, zz, yz, xz, xy; Pa per Pa of footprint pressure) at the
+/// point `p` = (x, y, z) for each unit-load solution, or `None` if the point is outside the
+/// half-section. The (r, z) stresses of the triangle holding (r, z) are turned to the point's
+/// angle; with the mixed form's corner pressures the volumetric part comes from them.
+pub fn stresses_at(
+    mesh: &AxisymMesh,
+    m: &Material,
+    phi: &[Vec<f64>],
+    pressure: Option<&[Vec<f64>]>,
+    p: [f64; 3],
+) -> Option<Vec<[f64; 6]>> {
+    let (r0, z0) = (p[0].hypot(p[1]), p[2]);
+    let theta = p[1].atan2(p[0]);
+    let (c, s) = (theta.cos(), theta.sin());
+    for t in &mesh.tris {
+        let [a, b, d] = [mesh.nodes[t[0]], mesh.nodes[t[1]], mesh.nodes[t[2]]];
+        let det = (b[0] - a[0]) * (d[1] - a[1]) - (d[0] - a[0]) * (b[1] - a[1]);
+        let xi = ((r0 - a[0]) * (d[1] - a[1]) - (d[0] - a[0]) * (z0 - a[1])) / det;
+        let eta = ((b[0] - a[0]) * (z0 - a[1]) - (r0 - a[0]) * (b[1] - a[1])) / det;
+        if xi < -1e-12 || eta < -1e-12 || xi + eta > 1.0 + 1e-12 {
+            continue;
+        }
+        let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+        let (n, g, r, _) = geometry_at(&x, [xi, eta]);
+        let l = [1.0 - xi - eta, xi, eta];
+        let (lam, mu) = (m.lambda(), m.mu());
+        return Some(
+            phi.iter()
+                .enumerate()
+                .map(|(j, u)| {
+                    let (mut err, mut ezz, mut ett, mut grz) = (0.0, 0.0, 0.0, 0.0);
+                    for k in 0..6 {
+                        let (ur, uz) = (u[2 * t[k]], u[2 * t[k] + 1]);
+                        err += g[k][0] * ur;
+                        ezz += g[k][1] * uz;
+                        ett += n[k] * ur / r;
+                        grz += g[k][1] * ur + g[k][0] * uz;
+                    }
+                    let vol = match pressure {
+                        Some(pr) => (0..3).map(|q| l[q] * pr[j][t[q]]).sum(),
+                        None => lam * (err + ezz + ett),
+                    };
+                    let (srr, szz, stt, srz) = (
+                        vol + 2.0 * mu * err,
+                        vol + 2.0 * mu * ezz,
+                        vol + 2.0 * mu * ett,
+                        mu * grz,
+                    );
+                    [
+                        srr * c * c + stt * s * s,
+                        srr * s * s + stt * c * c,
+                        szz,
+                        srz * s,
+                        srz * c,
+                        (srr - stt) * s * c,
+                    ]
+                })
+                .collect(),
+        );
+    }
+    None
+}

@@ -196,3 +196,56 @@ fn mixed_form_removes_locking_and_resolves_the_cross_talk() {
         }
     }
 }
+
+#[test]
+fn axisymmetric_stress_at_a_point_matches_lame_in_cartesian_components() {
+    for nu in [0.3, 0.499] {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: nu,
+        };
+        let fp = [Footprint {
+            z_center_m: 0.025,
+            width_m: 0.05,
+            sector: None,
+        }];
+        let mesh = mesh_axisym(&geometry(0.05), &fp, 0.004).unwrap();
+        let c = axisym::compliance(&mesh, &m, &supports(), &Options::default()).unwrap();
+        let (l, mu) = (m.lambda(), m.mu());
+        let alpha = -1.0 / (2.0 * (l + mu) + 2.0 * mu * A * A / (B * B));
+        let beta = -alpha * A * A;
+        let r = 0.035;
+        let srr = 2.0 * (l + mu) * alpha - 2.0 * mu * beta / (r * r);
+        let stt = 2.0 * (l + mu) * alpha + 2.0 * mu * beta / (r * r);
+        // A point at 30 degrees: x-y components mix radial and hoop stress.
+        let th = 30f64.to_radians();
+        let sig = axisym::stresses_at(
+            &mesh,
+            &m,
+            &c.phi,
+            c.pressure.as_deref(),
+            [r * th.cos(), r * th.sin(), 0.02],
+        )
+        .expect("inside")[0];
+        let want = [
+            srr * th.cos().powi(2) + stt * th.sin().powi(2),
+            srr * th.sin().powi(2) + stt * th.cos().powi(2),
+            2.0 * l * alpha,
+            0.0,
+            0.0,
+            (srr - stt) * th.sin() * th.cos(),
+        ];
+        for q in 0..6 {
+            assert!(
+                (sig[q] - want[q]).abs() < 5e-3,
+                "nu {nu} component {q}: {} vs {}",
+                sig[q],
+                want[q]
+            );
+        }
+        assert!(
+            axisym::stresses_at(&mesh, &m, &c.phi, None, [0.01, 0.0, 0.02]).is_none(),
+            "in the bone"
+        );
+    }
+}

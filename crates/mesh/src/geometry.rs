@@ -55,7 +55,7 @@ pub enum Preset {
     /// h = R / 5.5: the six-band phantom on a bone gets about 133 000 unknowns (mixed form).
     #[default]
     Default,
-    /// h = R / 7.5: about 300 000 unknowns on the phantom.
+    /// h = R / 7: about 240 000 unknowns on the phantom (mixed form).
     Fine,
 }
 
@@ -66,7 +66,7 @@ impl Preset {
             / match self {
                 Preset::Coarse => 3.5,
                 Preset::Default => 5.5,
-                Preset::Fine => 7.5,
+                Preset::Fine => 7.0,
             }
     }
 }

@@ -57,7 +57,7 @@ pub struct FeReduction {
     pub mesh_s: f64,
     /// Quality of the 3D mesh.
     pub quality: Option<Quality>,
-    /// Vein samples (3D only).
+    /// Vein samples.
     pub veins: Vec<VeinStress>,
 }
 
@@ -74,12 +74,32 @@ pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueErr
         let mesh_s = t0.elapsed().as_secs_f64();
         let compliance =
             cuffsim_fem::axisym::compliance(&mesh, &fe.material, &fe.supports, &options)?;
+        let mut veins = Vec::new();
+        for (name, p) in &fe.veins {
+            let stress = cuffsim_fem::axisym::stresses_at(
+                &mesh,
+                &fe.material,
+                &compliance.phi,
+                compliance.pressure.as_deref(),
+                *p,
+            )
+            .ok_or_else(|| TissueError::VeinOutside(name.clone(), p[0], p[1], p[2]))?;
+            veins.push(VeinStress {
+                name: name.clone(),
+                position_m: *p,
+                mean_pressure_per_pa: stress
+                    .iter()
+                    .map(cuffsim_fem::sample::mean_pressure)
+                    .collect(),
+                stress_per_pa: stress,
+            });
+        }
         return Ok(FeReduction {
             mesh: FeMesh::Axisym(mesh),
             compliance,
             mesh_s,
             quality: None,
-            veins: Vec::new(),
+            veins,
         });
     }
     let mesh = mesh_limb(&fe.geometry, &fe.footprints, fe.element_size_m)?;
