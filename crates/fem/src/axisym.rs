@@ -10,7 +10,7 @@ use crate::element::Material;
 use crate::quadrature::tri_collapsed;
 use crate::solid::{
     Dofs, EndCondition, Factorization, Fill, Options, Ordering, SolveStats, Supports,
-    TissueCompliance, footprint_compliance, lower_triplets,
+    TissueCompliance, lower_triplets,
 };
 use crate::solid::{Formulation, Method, factorize_with, node_order};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
@@ -211,19 +211,7 @@ pub fn compliance(
             }
             let a = stiffness_lame(&x, 0.0, m.mu());
             let (b, mm) = mixed_blocks(&x, m.lambda());
-            let mut k = [0.0; 15 * 15];
-            for r in 0..12 {
-                k[r * 15..r * 15 + 12].copy_from_slice(&a[r * 12..r * 12 + 12]);
-            }
-            for c in 0..3 {
-                for d in 0..12 {
-                    k[(12 + c) * 15 + d] = b[c * 12 + d];
-                    k[d * 15 + 12 + c] = b[c * 12 + d];
-                }
-                for q in 0..3 {
-                    k[(12 + c) * 15 + 12 + q] = -mm[c * 3 + q];
-                }
-            }
+            let k = crate::mixed::saddle_element(&a, &b, &mm, 12, 3);
             let idx: [Option<usize>; 15] = std::array::from_fn(|d| {
                 if d < 12 {
                     map[2 * t[d / 2] + d % 2]
@@ -258,24 +246,8 @@ pub fn compliance(
     let method = if mixed { Method::Ldlt } else { Method::Llt };
     let fact: Factorization = factorize_with(&k, &fill, options.par, method)?;
     let t1 = Instant::now();
-    let mut ext = map.clone();
-    ext.extend((0..nv).map(|v| Some(free + v)));
-    let extended = Dofs {
-        map: ext,
-        free: total,
-    };
-    let b: Vec<Vec<f64>> = footprint_vectors(mesh)
-        .into_iter()
-        .map(|mut v| {
-            v.resize(v.len() + nv, 0.0);
-            v
-        })
-        .collect();
-    let (c, mut phi) = footprint_compliance(&fact, &extended, &b);
-    let pressure: Vec<Vec<f64>> = phi
-        .iter_mut()
-        .map(|p| p.split_off(2 * mesh.nodes.len()))
-        .collect();
+    let (c, phi, pressure) =
+        crate::mixed::mixed_footprint_compliance(&fact, &dofs, nv, &footprint_vectors(mesh));
     let solve_s = t1.elapsed().as_secs_f64();
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {

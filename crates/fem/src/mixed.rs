@@ -23,6 +23,55 @@ use std::time::Instant;
 /// 1 %, for 25 % more factorisation time.
 pub const MIXED_FROM_NU: f64 = 0.4;
 
+/// The element system `[[A, B^T], [B, -M]]` (row-major, nu + np square) of a displacement block
+/// `a` (nu x nu), coupling `b` (np x nu) and pressure block `m` (np x np).
+pub(crate) fn saddle_element(a: &[f64], b: &[f64], m: &[f64], nu: usize, np: usize) -> Vec<f64> {
+    let n = nu + np;
+    let mut k = vec![0.0; n * n];
+    for r in 0..nu {
+        k[r * n..r * n + nu].copy_from_slice(&a[r * nu..r * nu + nu]);
+    }
+    for c in 0..np {
+        for d in 0..nu {
+            k[(nu + c) * n + d] = b[c * nu + d];
+            k[d * n + nu + c] = b[c * nu + d];
+        }
+        for q in 0..np {
+            k[(nu + c) * n + nu + q] = -m[c * np + q];
+        }
+    }
+    k
+}
+
+/// Solve for every footprint with `nv` pressure unknowns appended after the free
+/// displacements (they carry no load), and split the solution: (C, displacement phi with
+/// `comps` entries per node, vertex pressures).
+pub(crate) fn mixed_footprint_compliance(
+    fact: &Factorization,
+    dofs: &Dofs,
+    nv: usize,
+    b: &[Vec<f64>],
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let mut map = dofs.map.clone();
+    let n_disp = map.len();
+    map.extend((0..nv).map(|v| Some(dofs.free + v)));
+    let extended = Dofs {
+        map,
+        free: dofs.free + nv,
+    };
+    let b_ext: Vec<Vec<f64>> = b
+        .iter()
+        .map(|bj| {
+            let mut v = bj.clone();
+            v.resize(bj.len() + nv, 0.0);
+            v
+        })
+        .collect();
+    let (c, mut phi) = footprint_compliance(fact, &extended, &b_ext);
+    let pressure = phi.iter_mut().map(|p| p.split_off(n_disp)).collect();
+    (c, phi, pressure)
+}
+
 /// C of the footprints by the mixed formulation.
 pub fn compliance(
     mesh: &TetMesh,
@@ -43,19 +92,7 @@ pub fn compliance(
             let a = element::stiffness_lame(&x, 0.0, m.mu());
             let (b, mm) = element::mixed_blocks(&x, m.lambda());
             // The 34 x 34 element system: displacements (30) then corner pressures (4).
-            let mut k = [0.0; 34 * 34];
-            for r in 0..30 {
-                k[r * 34..r * 34 + 30].copy_from_slice(&a[r * 30..r * 30 + 30]);
-            }
-            for c in 0..4 {
-                for d in 0..30 {
-                    k[(30 + c) * 34 + d] = b[c * 30 + d];
-                    k[d * 34 + 30 + c] = b[c * 30 + d];
-                }
-                for q in 0..4 {
-                    k[(30 + c) * 34 + 30 + q] = -mm[c * 4 + q];
-                }
-            }
+            let k = saddle_element(&a, &b, &mm, 30, 4);
             let idx: [Option<usize>; 34] = std::array::from_fn(|d| {
                 if d < 30 {
                     dofs.map[3 * t[d / 3] + d % 3]
@@ -83,24 +120,7 @@ pub fn compliance(
     let fact: Factorization =
         factorize_with(&k, &Fill::Permutation(perm), options.par, Method::Ldlt)?;
     let t1 = Instant::now();
-    let b = footprint_vectors(mesh);
-    // Extend the numbering with the pressures (no load on them) and keep only u in phi.
-    let mut map = dofs.map.clone();
-    map.extend((0..nv).map(|v| Some(dofs.free + v)));
-    let extended = Dofs { map, free: total };
-    let b_ext: Vec<Vec<f64>> = b
-        .iter()
-        .map(|bj| {
-            let mut v = bj.clone();
-            v.resize(bj.len() + nv, 0.0);
-            v
-        })
-        .collect();
-    let (c, mut phi) = footprint_compliance(&fact, &extended, &b_ext);
-    let pressure: Vec<Vec<f64>> = phi
-        .iter_mut()
-        .map(|p| p.split_off(3 * mesh.nodes.len()))
-        .collect();
+    let (c, phi, pressure) = mixed_footprint_compliance(&fact, &dofs, nv, &footprint_vectors(mesh));
     let solve_s = t1.elapsed().as_secs_f64();
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {

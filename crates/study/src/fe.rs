@@ -61,6 +61,29 @@ pub struct FeReduction {
     pub veins: Vec<VeinStress>,
 }
 
+/// The vein points' stresses from `stress_at` (None: the point is outside the tissue).
+fn sample_veins(
+    fe: &FeTissue,
+    stress_at: impl Fn([f64; 3]) -> Option<Vec<[f64; 6]>>,
+) -> Result<Vec<VeinStress>, TissueError> {
+    fe.veins
+        .iter()
+        .map(|(name, p)| {
+            let stress = stress_at(*p)
+                .ok_or_else(|| TissueError::VeinOutside(name.clone(), p[0], p[1], p[2]))?;
+            Ok(VeinStress {
+                name: name.clone(),
+                position_m: *p,
+                mean_pressure_per_pa: stress
+                    .iter()
+                    .map(cuffsim_fem::sample::mean_pressure)
+                    .collect(),
+                stress_per_pa: stress,
+            })
+        })
+        .collect()
+}
+
 /// Mesh and reduce an FE tissue.
 pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueError> {
     let options = Options {
@@ -74,26 +97,15 @@ pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueErr
         let mesh_s = t0.elapsed().as_secs_f64();
         let compliance =
             cuffsim_fem::axisym::compliance(&mesh, &fe.material, &fe.supports, &options)?;
-        let mut veins = Vec::new();
-        for (name, p) in &fe.veins {
-            let stress = cuffsim_fem::axisym::stresses_at(
+        let veins = sample_veins(fe, |p| {
+            cuffsim_fem::axisym::stresses_at(
                 &mesh,
                 &fe.material,
                 &compliance.phi,
                 compliance.pressure.as_deref(),
-                *p,
+                p,
             )
-            .ok_or_else(|| TissueError::VeinOutside(name.clone(), p[0], p[1], p[2]))?;
-            veins.push(VeinStress {
-                name: name.clone(),
-                position_m: *p,
-                mean_pressure_per_pa: stress
-                    .iter()
-                    .map(cuffsim_fem::sample::mean_pressure)
-                    .collect(),
-                stress_per_pa: stress,
-            });
-        }
+        })?;
         return Ok(FeReduction {
             mesh: FeMesh::Axisym(mesh),
             compliance,
@@ -107,27 +119,16 @@ pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueErr
     let quality = cuffsim_mesh::quality(&mesh);
     let materials = [fe.material];
     let compliance = cuffsim_fem::compliance(&mesh, &materials, &fe.supports, &options)?;
-    let mut veins = Vec::new();
-    for (name, p) in &fe.veins {
-        let at = cuffsim_fem::sample::locate(&mesh, *p)
-            .ok_or_else(|| TissueError::VeinOutside(name.clone(), p[0], p[1], p[2]))?;
-        let stress = cuffsim_fem::sample::stresses(
+    let veins = sample_veins(fe, |p| {
+        let at = cuffsim_fem::sample::locate(&mesh, p)?;
+        Some(cuffsim_fem::sample::stresses(
             &mesh,
             &materials,
             &compliance.phi,
             compliance.pressure.as_deref(),
             &at,
-        );
-        veins.push(VeinStress {
-            name: name.clone(),
-            position_m: *p,
-            mean_pressure_per_pa: stress
-                .iter()
-                .map(cuffsim_fem::sample::mean_pressure)
-                .collect(),
-            stress_per_pa: stress,
-        });
-    }
+        ))
+    })?;
     Ok(FeReduction {
         mesh: FeMesh::Tet(mesh),
         compliance,
