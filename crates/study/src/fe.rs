@@ -84,6 +84,15 @@ fn sample_veins(
         .collect()
 }
 
+/// A stage message on standard error, only when a person is watching (a terminal): the 3D
+/// reduction takes seconds to a minute.
+fn progress(msg: std::fmt::Arguments<'_>) {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        eprintln!("cuffsim: {msg}");
+    }
+}
+
 /// Mesh and reduce an FE tissue.
 pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueError> {
     let options = Options {
@@ -114,11 +123,24 @@ pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueErr
             veins,
         });
     }
+    progress(format_args!(
+        "meshing the limb (element size {:.1} mm)",
+        fe.element_size_m * 1e3
+    ));
     let mesh = mesh_limb(&fe.geometry, &fe.footprints, fe.element_size_m)?;
     let mesh_s = t0.elapsed().as_secs_f64();
     let quality = cuffsim_mesh::quality(&mesh);
     let materials = [fe.material];
+    progress(format_args!(
+        "assembling and factorising the tissue: {} elements, {} nodes",
+        mesh.tets.len(),
+        mesh.nodes.len()
+    ));
     let compliance = cuffsim_fem::compliance(&mesh, &materials, &fe.supports, &options)?;
+    progress(format_args!(
+        "tissue reduced: {} unknowns, {:?} form, numeric factorisation {:.1} s",
+        compliance.stats.free_dofs, compliance.stats.formulation, compliance.stats.numeric_s
+    ));
     let veins = sample_veins(fe, |p| {
         let at = cuffsim_fem::sample::locate(&mesh, p)?;
         Some(cuffsim_fem::sample::stresses(
