@@ -887,8 +887,7 @@ fn resolve_tissue(
         });
     }
     misplaced(&lumped_only, "a lumped")?;
-    let required = |v: &Option<SpQ<crate::units::Pressure>>| v.clone();
-    let Some(e) = required(&t.youngs_modulus) else {
+    let Some(e) = &t.youngs_modulus else {
         return Err(cx.err(
             t.model.span(),
             "tissue.youngs_modulus",
@@ -903,7 +902,7 @@ fn resolve_tissue(
         ));
     };
     let material = Material {
-        youngs_modulus_pa: cx.check(&e, "tissue.youngs_modulus", Bound::Positive)?,
+        youngs_modulus_pa: cx.check(e, "tissue.youngs_modulus", Bound::Positive)?,
         poisson_ratio: cx.check(nu, "tissue.poisson_ratio", Bound::Open(-1.0, 0.5))?,
     };
     let retardation_s = cx.opt(
