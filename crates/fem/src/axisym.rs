@@ -9,10 +9,10 @@ use crate::FemError;
 use crate::element::Material;
 use crate::quadrature::tri_collapsed;
 use crate::solid::{
-    Dofs, EndCondition, Factorization, Fill, Options, Ordering, SolveStats, Supports,
-    TissueCompliance, lower_triplets,
+    Dofs, EndCondition, Factorization, Options, SolveStats, Supports, TissueCompliance,
+    lower_triplets,
 };
-use crate::solid::{Formulation, Method, factorize_with, node_order};
+use crate::solid::{Formulation, Method, factorize_with, fill_for};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
@@ -226,22 +226,12 @@ pub fn compliance(
         .map_err(|e| FemError::Solver(format!("assembling: {e:?}")))?;
     let assemble_s = t_asm.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let fill = match options.ordering {
-        Ordering::Amd => Fill::Amd,
-        Ordering::Metis => {
-            let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
-            Fill::Permutation(
-                node_order(&elements, mesh.nodes.len())?
-                    .into_iter()
-                    .flat_map(|n| {
-                        (0..2)
-                            .filter_map(move |c| map[2 * n + c])
-                            .chain((n < nv).then_some(free + n))
-                    })
-                    .collect(),
-            )
-        }
-    };
+    let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
+    let fill = fill_for(options.ordering, &elements, mesh.nodes.len(), |n| {
+        (0..2)
+            .filter_map(move |c| map[2 * n + c])
+            .chain((n < nv).then_some(free + n))
+    })?;
     let ordering_s = t0.elapsed().as_secs_f64();
     let method = if mixed { Method::Ldlt } else { Method::Llt };
     let fact: Factorization = factorize_with(&k, &fill, options.par, method)?;

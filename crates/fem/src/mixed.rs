@@ -8,9 +8,8 @@
 use crate::FemError;
 use crate::element::{self, Material};
 use crate::solid::{
-    Dofs, Factorization, Fill, Method, Options, SolveStats, Supports, TissueCompliance,
-    factorize_with, footprint_compliance, footprint_vectors, lower_triplets, node_order,
-    number_dofs,
+    Dofs, Factorization, Method, Options, SolveStats, Supports, TissueCompliance, factorize_with,
+    fill_for, footprint_compliance, footprint_vectors, lower_triplets, number_dofs,
 };
 use cuffsim_mesh::TetMesh;
 use faer::sparse::{SparseColMat, Triplet};
@@ -109,16 +108,15 @@ pub fn compliance(
     let t_ord = Instant::now();
     let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
     let map = &dofs.map;
-    let perm: Vec<usize> = node_order(&elements, mesh.nodes.len())?
-        .into_iter()
-        .flat_map(|n| {
-            let u = (0..3).filter_map(move |c| map[3 * n + c]);
-            u.chain((n < nv).then_some(dofs.free + n))
-        })
-        .collect();
+    let free = dofs.free;
+    // Each vertex's pressure right after its displacements.
+    let fill = fill_for(options.ordering, &elements, mesh.nodes.len(), |n| {
+        (0..3)
+            .filter_map(move |c| map[3 * n + c])
+            .chain((n < nv).then_some(free + n))
+    })?;
     let ordering_s = t_ord.elapsed().as_secs_f64();
-    let fact: Factorization =
-        factorize_with(&k, &Fill::Permutation(perm), options.par, Method::Ldlt)?;
+    let fact: Factorization = factorize_with(&k, &fill, options.par, Method::Ldlt)?;
     let t1 = Instant::now();
     let (c, phi, pressure) = mixed_footprint_compliance(&fact, &dofs, nv, &footprint_vectors(mesh));
     let solve_s = t1.elapsed().as_secs_f64();

@@ -89,18 +89,23 @@ pub fn node_order(elements: &[Vec<usize>], nodes: usize) -> Result<Vec<usize>, F
         .map_err(|e| FemError::Solver(format!("ordering: {e}")))
 }
 
-/// METIS nested dissection of the free unknowns of a mesh: the node graph (nodes sharing an
-/// element) is ordered, and each node's free unknowns follow together.
-pub fn metis_order(
+/// The fill-reducing ordering of unknowns numbered per node: with METIS the node graph is
+/// ordered and each node's unknowns (`unknowns(n)`, free ones only) follow together.
+pub fn fill_for<I: Iterator<Item = usize>>(
+    ordering: Ordering,
     elements: &[Vec<usize>],
     nodes: usize,
-    per_node: usize,
-    dofs: &Dofs,
-) -> Result<Vec<usize>, FemError> {
-    Ok(node_order(elements, nodes)?
-        .iter()
-        .flat_map(|&n| (0..per_node).filter_map(move |c| dofs.map[per_node * n + c]))
-        .collect())
+    unknowns: impl Fn(usize) -> I,
+) -> Result<Fill, FemError> {
+    Ok(match ordering {
+        Ordering::Amd => Fill::Amd,
+        Ordering::Metis => Fill::Permutation(
+            node_order(elements, nodes)?
+                .into_iter()
+                .flat_map(unknowns)
+                .collect(),
+        ),
+    })
 }
 
 /// The numbering of the unknowns: `map[3 n + i]` is the free index of node n's component i,
@@ -592,13 +597,11 @@ pub fn compliance(
     let k = assemble(mesh, materials, &dofs)?;
     let assemble_s = t0.elapsed().as_secs_f64();
     let t_ord = Instant::now();
-    let fill = match options.ordering {
-        Ordering::Amd => Fill::Amd,
-        Ordering::Metis => {
-            let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
-            Fill::Permutation(metis_order(&elements, mesh.nodes.len(), 3, &dofs)?)
-        }
-    };
+    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
+    let map = &dofs.map;
+    let fill = fill_for(options.ordering, &elements, mesh.nodes.len(), |n| {
+        (0..3).filter_map(move |c| map[3 * n + c])
+    })?;
     let ordering_s = t_ord.elapsed().as_secs_f64();
     let fact = factorize(&k, &fill, options.par)?;
     let b = footprint_vectors(mesh);

@@ -252,11 +252,13 @@ fn compliance_is_symmetric_positive_definite_and_independent_of_threads() {
 #[test]
 fn sector_load_is_balanced_by_the_bone_reaction() {
     for formulation in [Formulation::Displacement, Formulation::Mixed] {
-        sector_balance(formulation);
+        for ordering in [Ordering::Metis, Ordering::Amd] {
+            sector_balance(formulation, ordering);
+        }
     }
 }
 
-fn sector_balance(formulation: Formulation) {
+fn sector_balance(formulation: Formulation, ordering: Ordering) {
     let (w, alpha) = (0.03, 0.6);
     let fp = [Footprint {
         z_center_m: 0.05,
@@ -270,9 +272,11 @@ fn sector_balance(formulation: Formulation) {
     let m = [material(0.45)];
     let options = Options {
         formulation,
+        ordering,
         ..Options::default()
     };
     let c = compliance(&mesh, &m, &plane_strain(), &options).unwrap();
+    assert_eq!(c.stats.ordering, ordering);
     // Applied nodal forces of unit pressure: -b; reactions: K u at the supported unknowns.
     let b = &footprint_vectors(&mesh)[0];
     let f = match &c.pressure {
