@@ -156,12 +156,7 @@ pub fn compliance(
     supports: &Supports,
     options: &Options,
 ) -> Result<TissueCompliance, FemError> {
-    if !(m.youngs_modulus_pa > 0.0 && m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
-        return Err(FemError::Material(format!(
-            "E = {} Pa, nu = {}: need E > 0 and -1 < nu < 0.5",
-            m.youngs_modulus_pa, m.poisson_ratio
-        )));
-    }
+    m.check()?;
     let t_asm = Instant::now();
     let bone_holds = supports.check(mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone))?;
     let mut fixed = vec![false; 2 * mesh.nodes.len()];
@@ -183,11 +178,7 @@ pub fn compliance(
     }
     let dofs = Dofs::from_fixed(&fixed);
     let (map, free) = (&dofs.map, dofs.free);
-    let mixed = match options.formulation {
-        Formulation::Mixed => true,
-        Formulation::Displacement => false,
-        Formulation::Auto => m.poisson_ratio >= crate::mixed::MIXED_FROM_NU,
-    };
+    let mixed = options.formulation.is_mixed(std::slice::from_ref(m));
     // Corner nodes carry the pressure of the mixed form; the mesher numbers them first.
     let nv = if mixed {
         mesh.tris

@@ -78,6 +78,7 @@ pub fn compliance(
     supports: &Supports,
     options: &Options,
 ) -> Result<TissueCompliance, FemError> {
+    crate::solid::check_materials(mesh, materials)?;
     let dofs = number_dofs(mesh, supports)?;
     let nv = mesh.vertices;
     let total = dofs.free + nv;

@@ -559,6 +559,36 @@ impl Default for Options {
     }
 }
 
+/// Every region's material is physical and every region has one.
+pub(crate) fn check_materials(mesh: &TetMesh, materials: &[Material]) -> Result<(), FemError> {
+    for (r, m) in materials.iter().enumerate() {
+        if let Err(FemError::Material(why)) = m.check() {
+            return Err(FemError::Material(format!("region {r}: {why}")));
+        }
+    }
+    match mesh
+        .regions
+        .iter()
+        .find(|&&r| r as usize >= materials.len())
+    {
+        Some(r) => Err(FemError::Material(format!("region {r} has no material"))),
+        None => Ok(()),
+    }
+}
+
+impl Formulation {
+    /// Whether this choice means the mixed form for these materials.
+    pub fn is_mixed(self, materials: &[Material]) -> bool {
+        match self {
+            Formulation::Mixed => true,
+            Formulation::Displacement => false,
+            Formulation::Auto => materials
+                .iter()
+                .any(|m| m.poisson_ratio >= crate::mixed::MIXED_FROM_NU),
+        }
+    }
+}
+
 /// Everything from the mesh to C: assemble, factorise once, solve all footprints together,
 /// `C_ij = -b_i . phi_j` with `K phi_j = -b_j`.
 pub fn compliance(
@@ -567,29 +597,8 @@ pub fn compliance(
     supports: &Supports,
     options: &Options,
 ) -> Result<TissueCompliance, FemError> {
-    for (r, m) in materials.iter().enumerate() {
-        if !(m.youngs_modulus_pa > 0.0 && m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
-            return Err(FemError::Material(format!(
-                "region {r}: E = {} Pa, nu = {}: need E > 0 and -1 < nu < 0.5",
-                m.youngs_modulus_pa, m.poisson_ratio
-            )));
-        }
-    }
-    if let Some(r) = mesh
-        .regions
-        .iter()
-        .find(|&&r| r as usize >= materials.len())
-    {
-        return Err(FemError::Material(format!("region {r} has no material")));
-    }
-    let mixed = match options.formulation {
-        Formulation::Mixed => true,
-        Formulation::Displacement => false,
-        Formulation::Auto => materials
-            .iter()
-            .any(|m| m.poisson_ratio >= crate::mixed::MIXED_FROM_NU),
-    };
-    if mixed {
+    check_materials(mesh, materials)?;
+    if options.formulation.is_mixed(materials) {
         return crate::mixed::compliance(mesh, materials, supports, options);
     }
     let dofs = number_dofs(mesh, supports)?;
