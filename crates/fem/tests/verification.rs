@@ -308,9 +308,13 @@ fn sector_balance(formulation: Formulation, ordering: Ordering) {
         );
     }
     // The applied load is the pressure resultant 2 p b w sin(alpha), pointing inward at the
-    // sector's centre, up to the curved faces' geometric error.
+    // sector's centre. It is exact even on the piecewise-quadratic skin: the resultant of a
+    // pressure over a surface patch, p * integral(n dA) = p/2 * loop(x cross dx), depends only on
+    // the patch's boundary, and the boundary's projection (two straight generators at +-alpha on
+    // the exact circle) is exact; the quadrature of n dA is exact for quadratic faces.
     let exact = 2.0 * B * w * alpha.sin();
-    assert!((mag - exact).abs() <= 1e-4 * exact, "{mag} vs {exact}");
+    let rel = (mag - exact) / exact;
+    assert!(rel.abs() <= 1e-10, "{mag} vs {exact}: relative {rel:e}");
     let dir = applied[1].atan2(applied[0]);
     assert!(
         cuffsim_mesh::geometry::angle_diff(dir, 0.4 + PI).abs() < 1e-6,
