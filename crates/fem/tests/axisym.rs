@@ -81,8 +81,10 @@ fn band_compliance_against_richardson_and_the_axisymmetric_solver() {
     // The product's output at the default preset (nu = 0.45: the mixed form), against the
     // Aitken-Richardson extrapolation of three axisymmetric refinements h, h/2, h/4 (2 %) for
     // every C_kk and C_k,k+1, and against the axisymmetric model on the same (r, z) layers:
-    // the diagonal within 1 %. (The neighbours' entries are 0.2 to 1.7 % apart there: the 3D
-    // mesh's 35 facets around the circumference, on entries 25 times smaller than C_kk.)
+    // the diagonal within 1 %. The neighbours' entries, 25 times smaller than C_kk, are 0.2 to
+    // 1.7 % apart there (held to 2 % below): a discretisation difference between tetrahedra and
+    // triangles on the same layers that shrinks under refinement, worst entry 4.9 % (coarse),
+    // 1.7 % (default), 1.1 % (fine), with both models within 1.2 % of the extrapolated limit.
     let m = Material {
         youngs_modulus_pa: 50e3,
         poisson_ratio: 0.45,
@@ -107,13 +109,12 @@ fn band_compliance_against_richardson_and_the_axisymmetric_solver() {
                 100.0 * vs_axi,
                 100.0 * vs_limit
             );
-            if i == j {
-                assert!(
-                    vs_axi.abs() < 0.01,
-                    "C[{i}][{j}] 3D vs axisymmetric {:.3} %",
-                    100.0 * vs_axi
-                );
-            }
+            let tolerance = if i == j { 0.01 } else { 0.02 };
+            assert!(
+                vs_axi.abs() < tolerance,
+                "C[{i}][{j}] 3D vs axisymmetric {:.3} %",
+                100.0 * vs_axi
+            );
             assert!(
                 vs_limit.abs() < 0.02,
                 "C[{i}][{j}] 3D vs extrapolation {:.3} %",
