@@ -93,8 +93,43 @@ fn progress(msg: std::fmt::Arguments<'_>) {
     }
 }
 
-/// Mesh and reduce an FE tissue.
+/// Mesh and reduce an FE tissue: factorised once at unit Young's modulus, then scaled (C and
+/// phi as 1/E, K as E; stresses per unit pressure do not depend on E). A sweep over E shares
+/// the unit reduction, and single runs take the same path so both give the same numbers.
 pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueError> {
+    let mut r = reduce_at_unit_modulus(fe, keep_matrix)?;
+    r.scale_to_modulus(fe.material.youngs_modulus_pa);
+    Ok(r)
+}
+
+impl FeReduction {
+    /// Turn a reduction at E = 1 Pa into the one at `youngs_modulus_pa` (homogeneous, linear
+    /// tissue on fixed supports: displacements scale as 1/E).
+    pub fn scale_to_modulus(&mut self, youngs_modulus_pa: f64) {
+        let inv = 1.0 / youngs_modulus_pa;
+        let c = &mut self.compliance;
+        c.c_m3_pa.iter_mut().for_each(|x| *x *= inv);
+        c.phi
+            .iter_mut()
+            .for_each(|p| p.iter_mut().for_each(|x| *x *= inv));
+        if let Some(k) = &mut c.matrix {
+            k.val_mut().iter_mut().for_each(|x| *x *= youngs_modulus_pa);
+        }
+    }
+}
+
+/// Mesh and reduce an FE tissue at E = 1 Pa (everything else as given).
+pub fn reduce_at_unit_modulus(
+    fe: &FeTissue,
+    keep_matrix: bool,
+) -> Result<FeReduction, TissueError> {
+    let fe = &FeTissue {
+        material: cuffsim_fem::Material {
+            youngs_modulus_pa: 1.0,
+            ..fe.material
+        },
+        ..fe.clone()
+    };
     let options = Options {
         keep_matrix,
         formulation: fe.formulation,
