@@ -731,3 +731,81 @@ fn the_axisymmetric_model_gives_the_same_outputs_and_agrees_with_3d() {
         "deep vein: axisymmetric {ma} vs 3D {m3}"
     );
 }
+
+/// The phantom on a very coarse mesh and a compressed cycle, in the displacement form: small
+/// enough for the direct stepper to run in seconds.
+fn small_direct_study() -> String {
+    let mut s = fe_study();
+    for (table, key, value) in [
+        ("tissue", "element_size", "\"30 mm\""),
+        ("tissue", "formulation", "\"displacement\""),
+        ("schedule", "inflate", "\"0.5 s\""),
+        ("schedule", "hold", "\"0.25 s\""),
+        ("schedule", "deflate", "\"0.5 s\""),
+        (
+            "schedule",
+            "delay",
+            "[\"0 s\", \"0.05 s\", \"0.1 s\", \"0.15 s\", \"0.2 s\", \"0.25 s\"]",
+        ),
+        ("solver", "output_interval", "\"0.125 s\""),
+    ] {
+        s = set(&s, table, key, value);
+    }
+    s
+}
+
+#[test]
+fn direct_stepper_runs_from_a_study_and_writes_the_same_columns() {
+    let reduced_text = small_direct_study();
+    let direct_text = set(&reduced_text, "solver", "stepper", "\"direct\"");
+    let (rdir, rout) = run_study(&reduced_text);
+    let (ddir, dout) = run_study(&direct_text);
+    for out in [&rout, &dout] {
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let (r, d) = (rdir.path().join("res"), ddir.path().join("res"));
+    let (tr, td) = (
+        Columns::read(&r.join("timeseries.csv")),
+        Columns::read(&d.join("timeseries.csv")),
+    );
+    assert_eq!(tr.header, td.header);
+    assert_eq!(tr.col("time_s"), td.col("time_s"));
+    // Same physics at the study's tolerance (rtol 1e-8): p within 1e-5 of its peak.
+    for k in 1..=6 {
+        let (a, b) = (tr.col(&format!("p{k}_pa")), td.col(&format!("p{k}_pa")));
+        let peak = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 1e-5 * peak, "bladder {k}: {x} vs {y}");
+        }
+    }
+    let summary = json(&d.join("summary.json"));
+    assert_eq!(summary["run"]["stepper"], "direct");
+    assert!(summary["run"]["direct"]["pcg_iterations"].as_u64().unwrap() > 0);
+    assert!(summary.get("tissue").is_none());
+    assert!(!d.join("compliance.csv").exists());
+    assert_eq!(json(&r.join("summary.json"))["run"]["stepper"], "reduced");
+}
+
+#[test]
+fn direct_stepper_refuses_what_it_cannot_step() {
+    // A lumped tissue, and the mixed form that nu = 0.45 selects by default.
+    rejected(
+        &set(&paper_study(), "solver", "stepper", "\"direct\""),
+        "solver.stepper",
+        &["tissue.model"],
+    );
+    rejected(
+        &set(&fe_study(), "solver", "stepper", "\"direct\""),
+        "solver.stepper",
+        &["tissue.formulation = \"displacement\""],
+    );
+    rejected(
+        &set(&small_direct_study(), "solver", "stepper", "\"implicit\""),
+        "solver.stepper",
+        &["reduced", "direct"],
+    );
+}

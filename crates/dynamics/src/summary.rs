@@ -1,6 +1,6 @@
 //! Per-bladder, per-cycle figures of a trajectory: what `summary.json` reports.
 
-use crate::network::Network;
+use crate::network::Bladder;
 use crate::simulate::Trajectory;
 use cuffsim_pneumatics::PA_PER_MMHG;
 use serde::{Deserialize, Serialize};
@@ -106,9 +106,9 @@ fn mean_trapezoid(t: &[f64], x: &[f64], r: std::ops::Range<usize>) -> f64 {
 }
 
 /// The figures of every bladder.
-pub fn summarise(net: &Network, traj: &Trajectory) -> Vec<BladderFigures> {
+pub fn summarise(bladders: &[Bladder], traj: &Trajectory) -> Vec<BladderFigures> {
     let t = &traj.time_s;
-    net.bladders
+    bladders
         .iter()
         .zip(&traj.bladders)
         .enumerate()

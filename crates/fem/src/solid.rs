@@ -560,7 +560,7 @@ impl Default for Options {
 }
 
 /// Every region's material is physical and every region has one.
-pub(crate) fn check_materials(mesh: &TetMesh, materials: &[Material]) -> Result<(), FemError> {
+pub fn check_materials(mesh: &TetMesh, materials: &[Material]) -> Result<(), FemError> {
     for (r, m) in materials.iter().enumerate() {
         if let Err(FemError::Material(why)) = m.check() {
             return Err(FemError::Material(format!("region {r}: {why}")));

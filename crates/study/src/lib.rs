@@ -15,6 +15,7 @@ pub use resolve::{ResolvedStudy, ResolvedTissue, resolve_file, resolve_str};
 
 use cuffsim_dynamics::{Network, SimError, simulate, summarise};
 use output::{RunFacts, Staging, Summary};
+use schema::Stepper;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -28,6 +29,9 @@ pub enum RunError {
     /// The tissue could not be reduced.
     #[error("{0}")]
     Tissue(#[from] fe::TissueError),
+    /// The direct coupled stepper failed.
+    #[error("direct stepper: {0}")]
+    Direct(#[from] cuffsim_direct::DirectError),
     /// Writing the output failed.
     #[error("cannot write the results to {path}: {source}")]
     Io {
@@ -68,13 +72,18 @@ fn warnings(summary: &[cuffsim_dynamics::BladderFigures]) -> Vec<String> {
 struct RunRecord<'a> {
     #[serde(flatten)]
     study: &'a ResolvedStudy,
-    network: &'a Network,
+    /// Absent for the direct stepper, which has no reduced network.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    network: Option<&'a Network>,
 }
 
 /// Simulate a resolved study and write its output folder `out_dir` (atomically). An FE tissue
 /// is reduced first, and its `compliance.csv`, `mesh.json`, `tissue.vtu` (and `veins.csv`) are
 /// written beside the results.
 pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError> {
+    if study.stepper == Stepper::Direct {
+        return run_direct(study, out_dir);
+    }
     let io_err = |source| RunError::Io {
         path: out_dir.to_path_buf(),
         source,
@@ -84,7 +93,7 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
     let started = Instant::now();
     let traj = simulate(&network, &study.solver)?;
     let wall = started.elapsed().as_secs_f64();
-    let figures = summarise(&network, &traj);
+    let figures = summarise(&network.bladders, &traj);
     let mut warns = warnings(&figures);
     let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
     let tissue_figures = match (&fe_result, &study.tissue) {
@@ -111,12 +120,14 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
             samples: traj.time_s.len(),
             wall_time_s: wall,
             version: env!("CARGO_PKG_VERSION"),
+            stepper: study.stepper,
+            direct: None,
         },
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
     let record = RunRecord {
         study,
-        network: &network,
+        network: Some(&network),
     };
     output::write_json(&staging.path("resolved.json"), &record).map_err(io_err)?;
     output::write_timeseries(&staging.path("timeseries.csv"), &traj).map_err(io_err)?;
@@ -138,6 +149,68 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
             fe::write_frames(&|f| staging.path(f), r, &areas, &traj, dt).map_err(io_err)?;
         }
     }
+    let out_dir = staging.commit().map_err(io_err)?;
+    Ok(RunReport { out_dir, summary })
+}
+
+/// The direct coupled stepper on a study's FE tissue: mesh, assemble, step the whole field with
+/// the gas, and write `resolved.json`, `timeseries.csv` (the same columns as the reduced path)
+/// and `summary.json`. No compliance matrix exists on this path, so the tissue block of the
+/// summary, the vein series and the frames are not written.
+fn run_direct(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError> {
+    let io_err = |source| RunError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    };
+    let ResolvedTissue::Fe(fe_t) = &study.tissue else {
+        unreachable!("resolution refuses `direct` without an FE tissue")
+    };
+    let mesh = cuffsim_mesh::mesh_limb(&fe_t.geometry, &fe_t.footprints, fe_t.element_size_m)
+        .map_err(fe::TissueError::Mesh)?;
+    let problem = cuffsim_direct::DirectProblem {
+        mesh: &mesh,
+        materials: &[fe_t.material],
+        supports: &fe_t.supports,
+        bladders: &study.bladders,
+        air: study.air,
+        reference: study.reference,
+        retardation_s: fe_t.retardation_s,
+    };
+    let settings = cuffsim_direct::DirectSettings {
+        rtol: study.solver.rtol,
+        output_interval_s: study.solver.output_interval_s,
+        end_time_s: study.solver.end_time_s,
+        max_steps: study.solver.max_steps,
+        ..cuffsim_direct::DirectSettings::default()
+    };
+    let started = Instant::now();
+    let result = cuffsim_direct::simulate_direct(&problem, &settings)?;
+    let wall = started.elapsed().as_secs_f64();
+    let traj = result.trajectory;
+    let figures = summarise(&study.bladders, &traj);
+    let summary = Summary {
+        study: study.name.clone(),
+        warnings: warnings(&figures),
+        tissue: None,
+        bladders: figures,
+        events: traj.events.clone(),
+        run: RunFacts {
+            stats: traj.stats,
+            samples: traj.time_s.len(),
+            wall_time_s: wall,
+            version: env!("CARGO_PKG_VERSION"),
+            stepper: study.stepper,
+            direct: Some(result.stats),
+        },
+    };
+    let staging = Staging::new(out_dir).map_err(io_err)?;
+    let record = RunRecord {
+        study,
+        network: None,
+    };
+    output::write_json(&staging.path("resolved.json"), &record).map_err(io_err)?;
+    output::write_timeseries(&staging.path("timeseries.csv"), &traj).map_err(io_err)?;
+    output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(RunReport { out_dir, summary })
 }

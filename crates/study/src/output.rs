@@ -136,6 +136,11 @@ pub struct RunFacts {
     pub wall_time_s: f64,
     /// cuffsim version.
     pub version: &'static str,
+    /// How the tissue was stepped.
+    pub stepper: crate::schema::Stepper,
+    /// The direct stepper's counters (unknowns, Newton and PCG iterations, timings).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub direct: Option<cuffsim_direct::DirectStats>,
 }
 
 /// `summary.json`.

@@ -132,6 +132,8 @@ pub struct ResolvedStudy {
     pub tissue: ResolvedTissue,
     /// Integration and output settings.
     pub solver: Solver,
+    /// How the FE tissue is stepped in time.
+    pub stepper: Stepper,
     /// FE tissue: interval of the skin `.vtu` frames, s (None: no frames).
     pub frame_interval_s: Option<f64>,
     /// cuffsim version that resolved it.
@@ -754,8 +756,50 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         ));
     }
 
+    let stepper = sv
+        .stepper
+        .as_ref()
+        .map_or(Stepper::Reduced, |v| *v.get_ref());
+    if stepper == Stepper::Direct {
+        let span = sv.stepper.as_ref().map_or(0..0, |v| v.span());
+        let refuse = |why: String| Err(cx.err(span.clone(), "solver.stepper", why));
+        match &tissue {
+            ResolvedTissue::Lumped { .. } => {
+                return refuse(
+                    "`direct` steps a finite-element tissue: set tissue.model = \"fe\"".into(),
+                );
+            }
+            ResolvedTissue::Fe(fe) if fe.axisymmetric => {
+                return refuse(
+                    "`direct` steps the 3D tissue: set tissue.model = \"fe\" (not axisymmetric)"
+                        .into(),
+                );
+            }
+            ResolvedTissue::Fe(fe) if fe.formulation.is_mixed(&[fe.material]) => {
+                return refuse(format!(
+                    "`direct` solves the displacement form with preconditioned CG (it needs a positive definite \
+                     operator), but nu = {} selects the mixed form: set tissue.formulation = \"displacement\" \
+                     (the reduced path then uses the same form, so the two compare)",
+                    fe.material.poisson_ratio
+                ));
+            }
+            ResolvedTissue::Fe(_) => {}
+        }
+        if air.polytropic_index != 1.0 {
+            return refuse(
+                "`direct` integrates the isothermal gas: set air.polytropic_index = 1".into(),
+            );
+        }
+        if bladders.iter().any(|b| b.valving.set_pressure_pa.is_some()) {
+            return refuse(
+                "`direct` does not locate events: remove schedule.set_pressure or use the reduced stepper".into(),
+            );
+        }
+    }
+
     Ok(ResolvedStudy {
         name,
+        stepper,
         description: raw.study.description.clone().unwrap_or_default(),
         source_file: src.file.display().to_string(),
         limb_radius_m: radius,

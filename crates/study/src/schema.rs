@@ -336,4 +336,18 @@ pub struct SolverSection {
     pub end_time: Option<SpQ<Time>>,
     /// Largest number of integration steps over the run (default 1e7).
     pub max_steps: Option<Sp<i64>>,
+    /// `reduced` (default: the compliance matrix and the shared integrator) or `direct` (the
+    /// whole FE field stepped with the gas, the cross-check and speed baseline).
+    pub stepper: Option<Sp<Stepper>>,
+}
+
+/// How an FE study is stepped in time (MODEL.md section 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stepper {
+    /// Reduce the tissue to its compliance matrix once, then integrate 2 states per bladder.
+    #[default]
+    Reduced,
+    /// Step the full displacement field and the gas together: implicit SDIRK, Newton, PCG.
+    Direct,
 }

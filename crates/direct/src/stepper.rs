@@ -1,0 +1,823 @@
+//! The monolithic implicit stepping of gas and displacement field (see the crate docs).
+
+use crate::pcg::{PcgError, pcg};
+use crate::sdirk::{self, GAMMA, STAGES};
+use cuffsim_dynamics::Bladder;
+use cuffsim_dynamics::simulate::FLAT_FRACTION;
+use cuffsim_dynamics::simulate::{BladderSeries, RunStats, Trajectory};
+use cuffsim_fem::solid::{
+    Factorization, Ordering, assemble, factorize, fill_for, footprint_vectors, number_dofs,
+};
+use cuffsim_fem::{FemError, Material, Supports};
+use cuffsim_mesh::TetMesh;
+use cuffsim_pneumatics::{Air, GasError, IsoReference, Phase};
+use faer::sparse::SparseColMat;
+use faer::{Mat, Par};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// What the direct stepper integrates: the mesh and its materials, the supports, the bladders
+/// on the mesh's footprints (bladder k on footprint k), and one retardation time.
+pub struct DirectProblem<'a> {
+    /// The limb, with `footprints` equal to the number of bladders.
+    pub mesh: &'a TetMesh,
+    /// Material per region (the displacement form is used whatever nu is).
+    pub materials: &'a [Material],
+    /// Bone and end conditions.
+    pub supports: &'a Supports,
+    /// The bladders; their schedules and valves drive the run.
+    pub bladders: &'a [Bladder],
+    /// Air and ambient (isothermal: polytropic index 1).
+    pub air: Air,
+    /// ISO 6358 reference conditions.
+    pub reference: IsoReference,
+    /// Kelvin-Voigt retardation time tau of the tissue, s.
+    pub retardation_s: f64,
+}
+
+/// Integration and output settings of the direct stepper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectSettings {
+    /// Relative tolerance of the local error of gas masses and bladder volumes.
+    pub rtol: f64,
+    /// Spacing of the output samples, s; every sample (and every phase boundary) ends a step,
+    /// as a general FE code lands its increments on requested output times.
+    pub output_interval_s: f64,
+    /// End of the simulation, s; `None` means the end of the last bladder's last cycle.
+    pub end_time_s: Option<f64>,
+    /// Largest number of attempted steps.
+    pub max_steps: usize,
+    /// Relative residual at which a PCG solve stops.
+    pub pcg_tolerance: f64,
+    /// Parallelism of assembly, factorisation and triangular solves.
+    pub par: Par,
+}
+
+impl Default for DirectSettings {
+    fn default() -> Self {
+        DirectSettings {
+            rtol: 1e-8,
+            output_interval_s: 0.1,
+            end_time_s: None,
+            max_steps: 1_000_000,
+            pcg_tolerance: 1e-10,
+            par: Par::rayon(0),
+        }
+    }
+}
+
+/// Work counters and timings of a direct run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct DirectStats {
+    /// Free displacement unknowns.
+    pub unknowns: usize,
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps (error too large, Newton not converging, a non-physical trial state).
+    pub rejected_steps: usize,
+    /// Newton iterations over all stages.
+    pub newton_iterations: usize,
+    /// PCG iterations over all Newton iterations.
+    pub pcg_iterations: usize,
+    /// Assembly, ordering and factorisation of the preconditioner, s.
+    pub setup_s: f64,
+    /// The time stepping, s.
+    pub stepping_s: f64,
+    /// Of which: applying the preconditioner (triangular solves with the factor of K), s.
+    pub precondition_s: f64,
+    /// Of which: products with the stiffness, s.
+    pub stiffness_products_s: f64,
+}
+
+/// The result of [`simulate_direct`].
+#[derive(Debug, Clone)]
+pub struct DirectRun {
+    /// Samples in the reduced path's format (same series, same units).
+    pub trajectory: Trajectory,
+    /// Counters.
+    pub stats: DirectStats,
+}
+
+/// A failed direct run.
+#[derive(Debug, thiserror::Error)]
+pub enum DirectError {
+    /// Assembly or the preconditioner's factorisation failed.
+    #[error(transparent)]
+    Fem(#[from] FemError),
+    /// The problem uses something the direct stepper does not implement.
+    #[error("the direct stepper does not handle this study: {0}")]
+    Unsupported(String),
+    /// The gas has no physical state at an accepted point.
+    #[error("bladder {bladder} at t = {time_s:.6} s: {source}")]
+    Gas {
+        /// Bladder number, 1-based.
+        bladder: usize,
+        /// Time, s.
+        time_s: f64,
+        /// What went wrong.
+        source: GasError,
+    },
+    /// A bladder's volume collapsed (the step size went to nothing trying to pass it).
+    #[error(
+        "bladder {bladder} squeezed flat near t = {time_s:.6} s: its gas volume falls under {FLAT_FRACTION} of its rest volume"
+    )]
+    SqueezedFlat {
+        /// Bladder number, 1-based.
+        bladder: usize,
+        /// Time, s.
+        time_s: f64,
+    },
+    /// The step size fell below round-off.
+    #[error("step size underflow at t = {time_s:.6} s: {reason}")]
+    StepTooSmall {
+        /// Time, s.
+        time_s: f64,
+        /// The last reason a step failed.
+        reason: String,
+    },
+    /// A tissue solve failed.
+    #[error("tissue solve at t = {time_s:.6} s: {source}")]
+    Pcg {
+        /// Time, s.
+        time_s: f64,
+        /// The PCG failure.
+        source: PcgError,
+    },
+    /// The step budget ran out.
+    #[error("more than {0} steps")]
+    TooManySteps(usize),
+}
+
+/// Why one trial step failed (it is retried with a smaller step).
+enum StepFailure {
+    Gas(usize, GasError),
+    Flat(usize),
+    Newton(String),
+    Pcg(PcgError),
+}
+
+impl StepFailure {
+    fn describe(&self) -> String {
+        match self {
+            StepFailure::Gas(k, e) => format!("bladder {}: {e}", k + 1),
+            StepFailure::Flat(k) => format!("bladder {} squeezed flat", k + 1),
+            StepFailure::Newton(s) => s.clone(),
+            StepFailure::Pcg(e) => e.to_string(),
+        }
+    }
+}
+
+/// The stiffness over the free unknowns with both triangles stored by rows, so the product
+/// splits over rows across threads.
+struct Csr {
+    row_ptr: Vec<usize>,
+    col_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Csr {
+    /// From the lower triangle in compressed columns (faer's assembly output).
+    fn from_lower(k: &SparseColMat<usize, f64>) -> Csr {
+        let n = k.nrows();
+        let (cp, ri, v) = (k.symbolic().col_ptr(), k.symbolic().row_idx(), k.val());
+        let mut count = vec![0usize; n + 1];
+        for j in 0..n {
+            for &i in &ri[cp[j]..cp[j + 1]] {
+                count[i + 1] += 1;
+                if i != j {
+                    count[j + 1] += 1;
+                }
+            }
+        }
+        for r in 0..n {
+            count[r + 1] += count[r];
+        }
+        let mut next = count.clone();
+        let mut col_idx = vec![0; count[n]];
+        let mut values = vec![0.0; count[n]];
+        for j in 0..n {
+            for e in cp[j]..cp[j + 1] {
+                let i = ri[e];
+                // Row i gets (i, j); row j gets the mirror (j, i). Columns come out sorted
+                // within a row because j runs in order.
+                col_idx[next[i]] = j;
+                values[next[i]] = v[e];
+                next[i] += 1;
+                if i != j {
+                    col_idx[next[j]] = i;
+                    values[next[j]] = v[e];
+                    next[j] += 1;
+                }
+            }
+        }
+        Csr {
+            row_ptr: count,
+            col_idx,
+            values,
+        }
+    }
+
+    /// out = K v, rows in parallel.
+    fn apply(&self, v: &[f64], out: &mut [f64]) {
+        out.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
+            for (o, r) in chunk.iter_mut().zip(c * 4096..) {
+                let (a, b) = (self.row_ptr[r], self.row_ptr[r + 1]);
+                *o = self.col_idx[a..b]
+                    .iter()
+                    .zip(&self.values[a..b])
+                    .map(|(&j, &x)| x * v[j])
+                    .sum();
+            }
+        });
+    }
+}
+
+/// The gas of bladder k at a trial state.
+#[derive(Clone, Copy, Default)]
+struct GasState {
+    p: f64,
+    volume: f64,
+    dp_dv: f64,
+    dp_dm: f64,
+    dv: f64,
+}
+
+/// Everything fixed during the run.
+struct Setup<'a> {
+    problem: &'a DirectProblem<'a>,
+    k: Csr,
+    fact: Factorization,
+    /// Footprint vectors over the free unknowns, dense.
+    b: Vec<Vec<f64>>,
+    w: Vec<f64>,
+    c: Vec<f64>,
+    tau: f64,
+    n: usize,
+    dofs: usize,
+    pcg_tolerance: f64,
+    scales: Scales,
+    /// Gas mass of each bladder at rest, kg.
+    rest_kg: Vec<f64>,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl Setup<'_> {
+    fn gas(&self, k: usize, m: f64, u: &[f64]) -> Result<GasState, StepFailure> {
+        let bl = &self.problem.bladders[k];
+        let air = &self.problem.air;
+        let dv = -dot(&self.b[k], u);
+        let base = bl.initial_volume_m3 + dv;
+        if base < FLAT_FRACTION * bl.initial_volume_m3 {
+            return Err(StepFailure::Flat(k));
+        }
+        let g = air
+            .pressure(air.theta_isothermal(m), base, bl.shell_compliance_m3_pa)
+            .map_err(|e| StepFailure::Gas(k, e))?;
+        // Isothermal: P V = m R T with V = V_base + s (P - p_atm), so dP/dm = R T / (V + P s).
+        let big_p = air.p_atm_pa + g.gauge_pa;
+        let dp_dm = air.gas_constant_j_kg_k * air.temperature_k
+            / (g.volume_m3 + big_p * bl.shell_compliance_m3_pa);
+        Ok(GasState {
+            p: g.gauge_pa,
+            volume: g.volume_m3,
+            dp_dv: g.dp_dvolume_pa_m3,
+            dp_dm,
+            dv,
+        })
+    }
+
+    fn flow(&self, k: usize, phase: Phase, p: f64) -> f64 {
+        let pr = self.problem;
+        pr.bladders[k].valving.mass_flow(
+            phase,
+            true,
+            p,
+            pr.air.temperature_k,
+            &pr.air,
+            &pr.reference,
+        )
+    }
+
+    /// dq/dp by a central difference (the Newton matrix only: convergence is judged on the
+    /// increments, so an approximate derivative costs iterations, never accuracy).
+    fn flow_slope(&self, k: usize, phase: Phase, p: f64) -> f64 {
+        let d = 1e-4 * (p.abs() + self.problem.air.p_atm_pa) * 1e-3;
+        (self.flow(k, phase, p + d) - self.flow(k, phase, p - d)) / (2.0 * d)
+    }
+
+    /// out = P^-1 v with P = alpha K (the factorised stiffness).
+    fn precondition(&self, alpha: f64, v: &[f64], out: &mut [f64]) {
+        let mut rhs = Mat::<f64>::from_fn(self.dofs, 1, |i, _| v[i]);
+        self.fact.solve_in_place(&mut rhs);
+        for i in 0..self.dofs {
+            out[i] = rhs[(i, 0)] / alpha;
+        }
+    }
+}
+
+/// A point of the solution: gas masses and displacements.
+#[derive(Clone)]
+struct State {
+    m: Vec<f64>,
+    u: Vec<f64>,
+}
+
+/// Simulate the bladders on the FE tissue by direct coupled stepping.
+pub fn simulate_direct(
+    problem: &DirectProblem<'_>,
+    settings: &DirectSettings,
+) -> Result<DirectRun, DirectError> {
+    let n = problem.bladders.len();
+    if problem.air.polytropic_index != 1.0 {
+        return Err(DirectError::Unsupported(format!(
+            "polytropic index {} (it integrates the isothermal gas, n = 1)",
+            problem.air.polytropic_index
+        )));
+    }
+    if problem
+        .bladders
+        .iter()
+        .any(|b| b.valving.set_pressure_pa.is_some())
+    {
+        return Err(DirectError::Unsupported(
+            "pressure-controlled inflation (set pressure): it does not locate events".into(),
+        ));
+    }
+    if problem.mesh.footprints != n {
+        return Err(DirectError::Unsupported(format!(
+            "{n} bladders on a mesh with {} footprints",
+            problem.mesh.footprints
+        )));
+    }
+    if !(problem.retardation_s >= 0.0) {
+        return Err(DirectError::Unsupported(format!(
+            "retardation time {} s",
+            problem.retardation_s
+        )));
+    }
+    let t_setup = Instant::now();
+    // 1. Element assembly (the only part shared with the reduced path) and the preconditioner.
+    cuffsim_fem::solid::check_materials(problem.mesh, problem.materials)?;
+    let dofs = number_dofs(problem.mesh, problem.supports)?;
+    let k = assemble(problem.mesh, problem.materials, &dofs)?;
+    let elements: Vec<Vec<usize>> = problem.mesh.tets.iter().map(|t| t.to_vec()).collect();
+    let map = &dofs.map;
+    let fill = fill_for(Ordering::Metis, &elements, problem.mesh.nodes.len(), |nd| {
+        (0..3).filter_map(move |c| map[3 * nd + c])
+    })?;
+    let fact = factorize(&k, &fill, settings.par)?;
+    let b_full = footprint_vectors(problem.mesh);
+    let b: Vec<Vec<f64>> = b_full
+        .iter()
+        .map(|bf| {
+            let mut v = vec![0.0; dofs.free];
+            for (g, f) in dofs.map.iter().enumerate() {
+                if let Some(f) = f {
+                    v[*f] = bf[g];
+                }
+            }
+            v
+        })
+        .collect();
+    let sym = Csr::from_lower(&k);
+    let rest_masses: Vec<f64> = problem
+        .bladders
+        .iter()
+        .map(|b| {
+            problem.air.mass(
+                problem.air.p_atm_pa,
+                b.initial_volume_m3,
+                problem.air.temperature_k,
+            )
+        })
+        .collect();
+    let scales = Scales {
+        rtol: settings.rtol,
+        m_abs: rest_masses.iter().map(|m| settings.rtol * m).collect(),
+        v_abs: problem
+            .bladders
+            .iter()
+            .map(|b| settings.rtol * b.initial_volume_m3)
+            .collect(),
+        // A displacement scale for Newton's increments: the thinnest bladder's thickness V0/A.
+        u_abs: settings.rtol
+            * problem
+                .bladders
+                .iter()
+                .map(|b| b.initial_volume_m3 / b.area_m2)
+                .fold(f64::INFINITY, f64::min),
+    };
+    let setup = Setup {
+        problem,
+        k: sym,
+        fact,
+        w: problem
+            .bladders
+            .iter()
+            .map(|b| b.wall_stiffness_pa_m / b.area_m2)
+            .collect(),
+        c: problem
+            .bladders
+            .iter()
+            .map(|b| b.wall_damping_pa_s_m / b.area_m2)
+            .collect(),
+        b,
+        tau: problem.retardation_s,
+        n,
+        dofs: dofs.free,
+        pcg_tolerance: settings.pcg_tolerance,
+        scales,
+        rest_kg: rest_masses,
+    };
+    let mut stats = DirectStats {
+        unknowns: dofs.free,
+        setup_s: t_setup.elapsed().as_secs_f64(),
+        ..DirectStats::default()
+    };
+    let t_run = Instant::now();
+    let trajectory = integrate(&setup, settings, &mut stats)?;
+    stats.stepping_s = t_run.elapsed().as_secs_f64();
+    Ok(DirectRun { trajectory, stats })
+}
+
+/// The output and phase-boundary times, sorted and merged.
+fn targets(problem: &DirectProblem<'_>, end: f64, dt: f64) -> Vec<f64> {
+    let mut t: Vec<f64> = problem
+        .bladders
+        .iter()
+        .flat_map(|b| b.schedule.boundaries())
+        .filter(|&t| t > 0.0 && t <= end)
+        .collect();
+    let samples = (end / dt).floor() as u64;
+    t.extend((1..=samples).map(|i| i as f64 * dt).filter(|&x| x <= end));
+    t.push(end);
+    t.sort_by(f64::total_cmp);
+    t.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * dt);
+    t
+}
+
+/// Weighted error norms: gas masses against `rtol |m| + atol_m`, bladder volumes against
+/// `rtol |dV| + rtol V0`.
+struct Scales {
+    rtol: f64,
+    m_abs: Vec<f64>,
+    v_abs: Vec<f64>,
+    u_abs: f64,
+}
+
+fn integrate(
+    s: &Setup<'_>,
+    settings: &DirectSettings,
+    stats: &mut DirectStats,
+) -> Result<Trajectory, DirectError> {
+    let pr = s.problem;
+    let n = s.n;
+    let end = settings.end_time_s.unwrap_or_else(|| {
+        pr.bladders
+            .iter()
+            .map(|b| b.schedule.end_s())
+            .fold(0.0, f64::max)
+    });
+    if !(end > 0.0) || !(settings.output_interval_s > 0.0) {
+        return Err(DirectError::Unsupported(
+            "a zero-length schedule or output interval".into(),
+        ));
+    }
+    let rest = &s.rest_kg;
+    let mut y = State {
+        m: rest.clone(),
+        u: vec![0.0; s.dofs],
+    };
+    // The rate of the displacement at the last accepted point (for pc's damping terms and the
+    // predictor), and of the masses.
+    let mut rate = State {
+        m: vec![0.0; n],
+        u: vec![0.0; s.dofs],
+    };
+    let mut traj = Trajectory {
+        bladders: vec![BladderSeries::default(); n],
+        ..Trajectory::default()
+    };
+    let phase_at = |t: f64| -> Vec<Phase> {
+        pr.bladders
+            .iter()
+            .map(|b| b.schedule.phase_at(t).0)
+            .collect()
+    };
+    let record = |traj: &mut Trajectory, t: f64, y: &State, rate: &State, phase: &[Phase]| {
+        traj.time_s.push(t);
+        for k in 0..n {
+            let g = s.gas(k, y.m[k], &y.u).unwrap_or_default();
+            let ddv = -dot(&s.b[k], &rate.u);
+            let bl = &pr.bladders[k];
+            let series = &mut traj.bladders[k];
+            series.p_pa.push(g.p);
+            series.pc_pa.push(g.p - s.w[k] * g.dv - s.c[k] * ddv);
+            series.y_m.push(g.dv / bl.area_m2);
+            series.mass_kg.push(y.m[k]);
+            series.flow_kg_s.push(s.flow(k, phase[k], g.p));
+            series.volume_m3.push(g.volume);
+        }
+    };
+    let tgt = targets(pr, end, settings.output_interval_s);
+    record(&mut traj, 0.0, &y, &rate, &phase_at(0.5 * tgt[0]));
+    let mut t = 0.0;
+    let mut h = (1e-3 * settings.output_interval_s).min(1e-3);
+    let mut reason = String::new();
+    for &target in &tgt {
+        let phase = phase_at(0.5 * (t + target));
+        // No one-iteration stages on the first step after a switching point.
+        let mut contraction = 1.0;
+        while t < target {
+            // Land on the target; avoid leaving a sliver by halving the rest instead.
+            let remaining = target - t;
+            let step = if h >= remaining * (1.0 - 1e-9) {
+                remaining
+            } else if h > 0.5 * remaining {
+                0.5 * remaining
+            } else {
+                h
+            };
+            let last = step == remaining;
+            if stats.steps + stats.rejected_steps >= settings.max_steps {
+                return Err(DirectError::TooManySteps(settings.max_steps));
+            }
+            if step <= 1e-12 * end.max(1.0) {
+                return Err(match reason.as_str() {
+                    r if r.contains("squeezed flat") => DirectError::SqueezedFlat {
+                        bladder: r
+                            .split_whitespace()
+                            .nth(1)
+                            .and_then(|x| x.parse().ok())
+                            .unwrap_or(0),
+                        time_s: t,
+                    },
+                    _ => DirectError::StepTooSmall {
+                        time_s: t,
+                        reason: reason.clone(),
+                    },
+                });
+            }
+            let res = try_step(s, &phase, &y, &rate, step, &mut contraction, stats);
+            match res {
+                Ok((y_new, rate_new, err)) if err <= 1.0 => {
+                    t = if last { target } else { t + step };
+                    y = y_new;
+                    rate = rate_new;
+                    stats.steps += 1;
+                    let grow = (0.9 * err.max(1e-10).powf(-0.25)).clamp(0.2, 4.0);
+                    let proposed = step * grow;
+                    // A step shortened to land on a target says nothing against the longer h.
+                    h = if last && step < h && grow >= 1.0 {
+                        h
+                    } else if last && step < h {
+                        proposed.min(h)
+                    } else {
+                        proposed
+                    };
+                }
+                Ok((_, _, err)) => {
+                    stats.rejected_steps += 1;
+                    h = step * (0.9 * err.powf(-0.25)).clamp(0.2, 0.9);
+                    reason = format!("local error {err:.2} times the tolerance");
+                }
+                Err(StepFailure::Pcg(e)) => {
+                    return Err(DirectError::Pcg {
+                        time_s: t,
+                        source: e,
+                    });
+                }
+                Err(f) => {
+                    stats.rejected_steps += 1;
+                    h = 0.25 * step;
+                    reason = f.describe();
+                }
+            }
+        }
+        record(&mut traj, t, &y, &rate, &phase);
+    }
+    // Check the accepted points had physical gas (record falls back to defaults otherwise).
+    for k in 0..n {
+        s.gas(k, y.m[k], &y.u).map_err(|f| match f {
+            StepFailure::Gas(_, source) => DirectError::Gas {
+                bladder: k + 1,
+                time_s: t,
+                source,
+            },
+            _ => DirectError::SqueezedFlat {
+                bladder: k + 1,
+                time_s: t,
+            },
+        })?;
+    }
+    traj.stats = RunStats {
+        steps: stats.steps,
+        rejected_steps: stats.rejected_steps,
+        rhs_evaluations: stats.newton_iterations,
+        segments: tgt.len(),
+    };
+    Ok(traj)
+}
+
+/// Newton stops when its remaining error is this fraction of the integration tolerance.
+const NEWTON_KAPPA: f64 = 1e-2;
+
+/// One SDIRK step of size h from `y`: the new state, its rate (the last stage derivative),
+/// and the weighted local error estimate (accept when <= 1).
+fn try_step(
+    s: &Setup<'_>,
+    phase: &[Phase],
+    y: &State,
+    rate: &State,
+    h: f64,
+    contraction: &mut f64,
+    stats: &mut DirectStats,
+) -> Result<(State, State, f64), StepFailure> {
+    let (n, nd) = (s.n, s.dofs);
+    let sc = &s.scales;
+    let hg = h * GAMMA;
+    let alpha = s.tau + hg;
+    let mut kst: Vec<State> = Vec::with_capacity(STAGES);
+    let mut ku = vec![0.0; nd];
+    let mut gu = vec![0.0; nd];
+    let mut rhs = vec![0.0; nd];
+    let mut du = vec![0.0; nd];
+    let mut diff = vec![0.0; nd];
+    for i in 0..STAGES {
+        // Z_i = y_n + h sum_{j<i} a_ij K_j.
+        let mut z = y.clone();
+        for (j, kj) in kst.iter().enumerate() {
+            let a = h * sdirk::A[i][j];
+            for q in 0..n {
+                z.m[q] += a * kj.m[q];
+            }
+            for q in 0..nd {
+                z.u[q] += a * kj.u[q];
+            }
+        }
+        // Predictor: continue with the latest known rate.
+        let guess_rate = kst.last().unwrap_or(rate);
+        let mut yi = z.clone();
+        for q in 0..n {
+            yi.m[q] += hg * guess_rate.m[q];
+        }
+        for q in 0..nd {
+            yi.u[q] += hg * guess_rate.u[q];
+        }
+        // Newton on G(Y) = M (Y - Z) - h gamma F(Y) = 0. The contraction rate theta of the
+        // last stage lets a stage stop after one iteration when the remaining error
+        // theta / (1 - theta) |dY| is already negligible (Hairer and Wanner, IV.8).
+        let mut converged = false;
+        let mut last_norm = f64::INFINITY;
+        for iter in 0..12 {
+            stats.newton_iterations += 1;
+            let gas: Vec<GasState> = (0..n)
+                .map(|k| s.gas(k, yi.m[k], &yi.u))
+                .collect::<Result<_, _>>()?;
+            for q in 0..nd {
+                diff[q] = yi.u[q] - z.u[q];
+                ku[q] = s.tau * diff[q] + hg * yi.u[q];
+            }
+            s.k.apply(&ku, &mut gu);
+            let mut gm = vec![0.0; n];
+            let mut sigma = vec![0.0; n];
+            let mut dk = vec![0.0; n];
+            let mut qp = vec![0.0; n];
+            for k in 0..n {
+                let g = gas[k];
+                let q = s.flow(k, phase[k], g.p);
+                gm[k] = yi.m[k] - z.m[k] - hg * q;
+                qp[k] = s.flow_slope(k, phase[k], g.p);
+                // Newton matrix blocks (crate docs): D_k, and sigma_k of the Schur operator.
+                dk[k] = 1.0 - hg * qp[k] * g.dp_dm;
+                sigma[k] =
+                    s.c[k] + hg * (s.w[k] - g.dp_dv) - hg * hg * g.dp_dm * qp[k] * g.dp_dv / dk[k];
+                let coef = s.c[k] * dot(&s.b[k], &diff) + hg * (g.p + s.w[k] * dot(&s.b[k], &yi.u));
+                let bk = &s.b[k];
+                for q in 0..nd {
+                    gu[q] += coef * bk[q];
+                }
+            }
+            for q in 0..nd {
+                rhs[q] = -gu[q];
+            }
+            for k in 0..n {
+                let coef = hg * gas[k].dp_dm * gm[k] / dk[k];
+                for q in 0..nd {
+                    rhs[q] += coef * s.b[k][q];
+                }
+            }
+            du.fill(0.0);
+            let (mut t_pre, mut t_op) = (0.0, 0.0);
+            let out = pcg(
+                |v, o| {
+                    let t0 = Instant::now();
+                    s.k.apply(v, o);
+                    t_op += t0.elapsed().as_secs_f64();
+                    for x in o.iter_mut() {
+                        *x *= alpha;
+                    }
+                    for k in 0..n {
+                        let d = sigma[k] * dot(&s.b[k], v);
+                        for q in 0..nd {
+                            o[q] += d * s.b[k][q];
+                        }
+                    }
+                },
+                |v, o| {
+                    let t0 = Instant::now();
+                    s.precondition(alpha, v, o);
+                    t_pre += t0.elapsed().as_secs_f64();
+                },
+                &rhs,
+                &mut du,
+                s.pcg_tolerance,
+                200,
+            )
+            .map_err(StepFailure::Pcg)?;
+            stats.pcg_iterations += out.iterations;
+            stats.precondition_s += t_pre;
+            stats.stiffness_products_s += t_op;
+            let mut norm: f64 = 0.0;
+            for k in 0..n {
+                let dm = (-gm[k] - hg * qp[k] * gas[k].dp_dv * dot(&s.b[k], &du)) / dk[k];
+                yi.m[k] += dm;
+                norm = norm.max(dm.abs() / (sc.m_abs[k] + sc.rtol * yi.m[k].abs()));
+            }
+            let mut umax: f64 = 0.0;
+            let mut dmax: f64 = 0.0;
+            for q in 0..nd {
+                yi.u[q] += du[q];
+                umax = umax.max(yi.u[q].abs());
+                dmax = dmax.max(du[q].abs());
+            }
+            norm = norm.max(dmax / (sc.u_abs + sc.rtol * umax));
+            // Accept when the remaining error, estimated from the contraction rate, is 1 % of
+            // the tolerance.
+            let theta = if iter == 0 {
+                *contraction
+            } else {
+                norm / last_norm
+            };
+            if iter > 0 {
+                *contraction = theta;
+            }
+            if norm <= NEWTON_KAPPA || (theta < 0.5 && theta / (1.0 - theta) * norm <= NEWTON_KAPPA)
+            {
+                converged = true;
+                break;
+            }
+            if iter > 0 && theta >= 1.0 {
+                break;
+            }
+            last_norm = norm;
+        }
+        if !converged {
+            return Err(StepFailure::Newton(format!(
+                "Newton's method did not converge in stage {}",
+                i + 1
+            )));
+        }
+        // K_i = (Y_i - Z_i) / (h gamma).
+        let ki = State {
+            m: (0..n).map(|q| (yi.m[q] - z.m[q]) / hg).collect(),
+            u: (0..nd).map(|q| (yi.u[q] - z.u[q]) / hg).collect(),
+        };
+        kst.push(ki);
+        if i == STAGES - 1 {
+            // Stiffly accurate: the last stage is the solution.
+            let mut err: f64 = 0.0;
+            let mut eu = vec![0.0; nd];
+            let mut em = vec![0.0; n];
+            for (j, kj) in kst.iter().enumerate() {
+                let e = h * (sdirk::B[j] - sdirk::B_HAT[j]);
+                for q in 0..n {
+                    em[q] += e * kj.m[q];
+                }
+                for q in 0..nd {
+                    eu[q] += e * kj.u[q];
+                }
+            }
+            for k in 0..n {
+                err = err
+                    .max(em[k].abs() / (sc.m_abs[k] + sc.rtol * yi.m[k].abs().max(y.m[k].abs())));
+                // A volume without a rate term (tau = 0, C_a = 0) is algebraic: fixed by the
+                // masses at every stage of a stiffly accurate method, while the embedded
+                // solution (not stiffly accurate) is only of stage order there, so its
+                // estimate would measure the embedded method, not the solution.
+                if s.tau == 0.0 && s.c[k] == 0.0 {
+                    continue;
+                }
+                let dv_err = dot(&s.b[k], &eu).abs();
+                let dv = dot(&s.b[k], &yi.u).abs().max(dot(&s.b[k], &y.u).abs());
+                err = err.max(dv_err / (sc.v_abs[k] + sc.rtol * dv));
+            }
+            let rate_new = kst.pop().expect("five stages");
+            return Ok((yi, rate_new, err));
+        }
+    }
+    unreachable!("the loop returns at the last stage")
+}

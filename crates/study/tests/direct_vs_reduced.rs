@@ -1,0 +1,125 @@
+//! The reduced path (compliance matrix + the shared integrator) against the direct coupled
+//! stepper (the whole displacement field and the gas in one implicit step, Newton and PCG), on
+//! the six-band phantom at the coarse preset (MODEL.md section 5).
+
+use cuffsim_direct::{DirectProblem, DirectSettings, simulate_direct};
+use cuffsim_dynamics::{Solver, simulate};
+use cuffsim_mesh::mesh_limb;
+use cuffsim_study::{ResolvedTissue, resolve_str};
+use std::path::Path;
+
+/// The bundled phantom with the lines of the given keys replaced (`key = value`, comments and
+/// all), and the displacement form (the direct stepper's PCG needs a definite operator).
+fn phantom(edits: &[(&str, String)]) -> cuffsim_study::ResolvedStudy {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies/paper-phantom.toml");
+    let text: Vec<String> = std::fs::read_to_string(&p)
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let key = line.split('=').next().unwrap_or("").trim();
+            let line = match edits.iter().find(|(k, _)| *k == key) {
+                Some((k, v)) => format!("{k} = {v}"),
+                None => line.to_string(),
+            };
+            if key == "mesh" {
+                format!("{line}\nformulation = \"displacement\"")
+            } else {
+                line
+            }
+        })
+        .collect();
+    resolve_str(&p, &text.join("\n")).unwrap()
+}
+
+/// Both paths on the phantom with `edits`, sampled at the same times; the largest
+/// |p_direct - p_reduced| over the run, relative to each bladder's peak p.
+fn compare(edits: &[(&str, String)], rtol: f64) -> f64 {
+    let study = phantom(edits);
+    let ResolvedTissue::Fe(fe) = &study.tissue else {
+        panic!("the phantom has an FE tissue")
+    };
+    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let net = study.network(tissue);
+    let interval = study.solver.output_interval_s;
+    let t0 = std::time::Instant::now();
+    let reduced = simulate(
+        &net,
+        &Solver {
+            rtol,
+            ..study.solver
+        },
+    )
+    .unwrap();
+    let t_reduced = t0.elapsed().as_secs_f64();
+    let mesh = mesh_limb(&fe.geometry, &fe.footprints, fe.element_size_m).unwrap();
+    let problem = DirectProblem {
+        mesh: &mesh,
+        materials: &[fe.material],
+        supports: &fe.supports,
+        bladders: &net.bladders,
+        air: net.air,
+        reference: net.reference,
+        retardation_s: fe.retardation_s,
+    };
+    let direct = simulate_direct(
+        &problem,
+        &DirectSettings {
+            rtol,
+            output_interval_s: interval,
+            end_time_s: study.solver.end_time_s,
+            ..DirectSettings::default()
+        },
+    )
+    .unwrap();
+    println!(
+        "tau {} s: reduced {t_reduced:.4} s ({} steps); direct {:?}",
+        fe.retardation_s, reduced.stats.steps, direct.stats
+    );
+    let d = &direct.trajectory;
+    assert_eq!(reduced.time_s.len(), d.time_s.len());
+    let mut worst = 0.0f64;
+    for (a, b) in reduced.bladders.iter().zip(&d.bladders) {
+        let peak = a.p_pa.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(peak > 1e3, "the bladders inflate");
+        for (i, (x, y)) in a.p_pa.iter().zip(&b.p_pa).enumerate() {
+            assert!((reduced.time_s[i] - d.time_s[i]).abs() < 1e-9);
+            worst = worst.max((x - y).abs() / peak);
+        }
+    }
+    println!(
+        "tau {} s: worst |dp| / peak p = {worst:e}",
+        fe.retardation_s
+    );
+    worst
+}
+
+/// The phantom at the coarse preset on a compressed cycle (1 s inflate, 0.5 s hold, 1 s
+/// deflate, 0.1 s apart): every phase and every overlap of neighbours in 3 s of simulated
+/// time, which the direct stepper needs minutes for.
+fn compressed_phantom(tau_s: f64) -> Vec<(&'static str, String)> {
+    vec![
+        ("retardation_time", format!("\"{tau_s} s\"")),
+        ("mesh", "\"coarse\"".into()),
+        ("inflate", "\"1 s\"".into()),
+        ("hold", "\"0.5 s\"".into()),
+        ("deflate", "\"1 s\"".into()),
+        ("output_interval", "\"0.25 s\"".into()),
+        (
+            "delay",
+            "[\"0 s\", \"0.1 s\", \"0.2 s\", \"0.3 s\", \"0.4 s\", \"0.5 s\"]".into(),
+        ),
+    ]
+}
+
+#[test]
+fn direct_stepping_matches_the_reduced_path_without_tissue_damping() {
+    // tau = 0: the displacement field is algebraic (an index-1 system for the direct stepper).
+    let worst = compare(&compressed_phantom(0.0), 1e-9);
+    assert!(worst < 1e-6, "{worst:e}");
+}
+
+#[test]
+fn direct_stepping_matches_the_reduced_path_with_kelvin_voigt_tissue() {
+    let worst = compare(&compressed_phantom(0.3), 1e-9);
+    assert!(worst < 1e-6, "{worst:e}");
+}
