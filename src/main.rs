@@ -1,6 +1,7 @@
 //! `cuffsim`: the command line over the cuffsim crates.
 //!
-//! Exit codes: 0 success, 2 bad input (study file, data file, arguments), 1 a run that failed.
+//! Exit codes: 0 success, 2 bad input (study file, data file, arguments), 1 a run that failed,
+//! 130 a sweep stopped by Ctrl-C (its finished cases kept; `--resume` finishes it).
 
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -25,9 +26,32 @@ enum Command {
         /// Output folder (replaced only when the run succeeds).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Print nothing but errors and warnings.
+        /// Print nothing but errors and warnings (and no progress bar).
         #[arg(long)]
         quiet: bool,
+        /// Sweep: case threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Sweep: keep the cases an earlier, interrupted (or finished) run of the same sweep
+        /// completed, matched by a content hash of each resolved case.
+        #[arg(long)]
+        resume: bool,
+        /// Sweep: run every N-th case only, `I/N` with 0 <= I < N (a job array's index and
+        /// size); join the shards' folders with `cuffsim merge`.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
+        /// Sweep: also write every case's timeseries.csv (cases/<id>-timeseries.csv).
+        #[arg(long)]
+        timeseries: bool,
+    },
+    /// Join the output folders of a sharded sweep into one (refusing different sweeps).
+    Merge {
+        /// The shards' output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged sweep goes.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Validate a study file and print every resolved parameter in SI (JSON).
     Check {
@@ -56,12 +80,40 @@ enum Failure {
     Input(String),
     /// A run that failed: exit code 1.
     Run(String),
+    /// Stopped by Ctrl-C with the finished work kept: exit code 130.
+    Interrupted(String),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { study, out, quiet } => run(&study, out.as_deref(), quiet),
+        Command::Run {
+            study,
+            out,
+            quiet,
+            threads,
+            resume,
+            shard,
+            timeseries,
+        } => {
+            if is_sweep_file(&study) {
+                sweep(
+                    &study,
+                    out.as_deref(),
+                    cuffsim_sweep::Options {
+                        threads,
+                        quiet,
+                        resume,
+                        shard,
+                        timeseries,
+                        ..cuffsim_sweep::Options::default()
+                    },
+                )
+            } else {
+                run(&study, out.as_deref(), quiet)
+            }
+        }
+        Command::Merge { dirs, out } => merge(&dirs, &out),
         Command::Check { study } => check(&study),
         Command::Compliance {
             study,
@@ -80,10 +132,107 @@ fn main() -> ExitCode {
             eprintln!("error: {msg}");
             ExitCode::from(1)
         }
+        Err(Failure::Interrupted(msg)) => {
+            eprintln!("{msg}");
+            ExitCode::from(130)
+        }
     }
 }
 
+/// `--shard I/N`.
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("expected I/N (e.g. 0/4), found `{s}`"))?;
+    let (i, n): (usize, usize) = (
+        i.trim()
+            .parse()
+            .map_err(|_| format!("`{i}` is not a shard index"))?,
+        n.trim()
+            .parse()
+            .map_err(|_| format!("`{n}` is not a shard count"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("need 0 <= I < N, found {i}/{n}"));
+    }
+    Ok((i, n))
+}
+
+fn is_sweep_file(path: &Path) -> bool {
+    std::fs::read_to_string(path).is_ok_and(|t| cuffsim_sweep::is_sweep(&t))
+}
+
+fn sweep_failure(e: cuffsim_sweep::SweepError) -> Failure {
+    match e {
+        cuffsim_sweep::SweepError::Mismatch(_) => Failure::Input(e.to_string()),
+        _ => Failure::Run(e.to_string()),
+    }
+}
+
+fn print_sweep(report: &cuffsim_sweep::Report) {
+    let m = &report.manifest;
+    println!(
+        "{}: {} cases in {} ({} run now, {} kept from before; {} FE factorisation{}) in {:.2} s",
+        m.study,
+        m.cases_done,
+        report.out_dir.display(),
+        m.cases_run,
+        m.cases_done - m.cases_run,
+        m.factorisations,
+        if m.factorisations == 1 { "" } else { "s" },
+        report.wall_s
+    );
+}
+
+fn sweep(
+    study: &Path,
+    out: Option<&Path>,
+    mut options: cuffsim_sweep::Options,
+) -> Result<(), Failure> {
+    let prepared = cuffsim_sweep::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
+    let out_dir = out.map_or_else(|| Path::new("out").join(&prepared.name), Path::to_path_buf);
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = cancel.clone();
+    // Ctrl-C: finish the cases under way, keep every finished case, then stop.
+    let _ = ctrlc::set_handler(move || {
+        flag.store(true, std::sync::atomic::Ordering::Relaxed);
+        eprintln!("cuffsim: stopping after the cases under way (finished cases are kept)");
+    });
+    options.cancel = cancel;
+    let report = cuffsim_sweep::run(&prepared, &out_dir, &options).map_err(|e| {
+        if matches!(e, cuffsim_sweep::SweepError::Interrupted { .. }) {
+            Failure::Interrupted(e.to_string())
+        } else {
+            sweep_failure(e)
+        }
+    })?;
+    if !options.quiet {
+        print_sweep(&report);
+    }
+    Ok(())
+}
+
+fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), Failure> {
+    let report = cuffsim_sweep::merge(dirs, out).map_err(sweep_failure)?;
+    print_sweep(&report);
+    Ok(())
+}
+
 fn check(study: &Path) -> Result<(), Failure> {
+    if is_sweep_file(study) {
+        let p = cuffsim_sweep::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
+        eprintln!(
+            "{}: valid sweep; {} cases over {}",
+            study.display(),
+            p.cases.len(),
+            p.parameters
+                .iter()
+                .map(|q| q.path.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        return Ok(());
+    }
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
     let json = serde_json::to_string_pretty(&resolved).map_err(|e| Failure::Run(e.to_string()))?;
     println!("{json}");

@@ -309,6 +309,55 @@ impl<'de> Deserialize<'de> for Flow {
     }
 }
 
+/// A dimension's accepted units: (spelling, scale to SI, offset to SI).
+type UnitTable = &'static [(&'static str, f64, f64)];
+
+/// Split `"20 kPa"` into its number and its unit text (`""` for a bare number).
+pub fn number_and_unit(s: &str) -> Option<(f64, String)> {
+    split_number(s)
+}
+
+/// The SI value and SI unit of `"<number> <unit>"` whatever its dimension (the first dimension that knows
+/// the unit; a bare number is SI), for reporting a varied parameter without knowing its key.
+/// A standard volume flow is given in m^3/s (ANR), before the reference density turns it into
+/// a mass flow.
+pub fn to_si_any(s: &str) -> Result<(f64, &'static str), String> {
+    let (v, unit) =
+        split_number(s).ok_or_else(|| format!("expected a number with a unit, found \"{s}\""))?;
+    if unit.is_empty() {
+        return Ok((v, ""));
+    }
+    let tables: [(&str, UnitTable); 16] = [
+        (Pressure::SI_UNIT, Pressure::UNITS),
+        (Length::SI_UNIT, Length::UNITS),
+        (Time::SI_UNIT, Time::UNITS),
+        (Area::SI_UNIT, Area::UNITS),
+        (Volume::SI_UNIT, Volume::UNITS),
+        (StiffnessPerArea::SI_UNIT, StiffnessPerArea::UNITS),
+        (DampingPerArea::SI_UNIT, DampingPerArea::UNITS),
+        (Temperature::SI_UNIT, Temperature::UNITS),
+        (Conductance::SI_UNIT, Conductance::UNITS),
+        (FlowPerPressure::SI_UNIT, FlowPerPressure::UNITS),
+        (Density::SI_UNIT, Density::UNITS),
+        (GasConstant::SI_UNIT, GasConstant::UNITS),
+        (Angle::SI_UNIT, Angle::UNITS),
+        (Dimensionless::SI_UNIT, Dimensionless::UNITS),
+        (MassFlow::SI_UNIT, MassFlow::UNITS),
+        (VolumeFlow::SI_UNIT, VolumeFlow::UNITS),
+    ];
+    for (si, units) in tables {
+        if normalise_unit(si) == unit {
+            return Ok((v, si));
+        }
+        for (u, scale, offset) in units {
+            if normalise_unit(u) == unit {
+                return Ok((v * scale + offset, si));
+            }
+        }
+    }
+    Err(format!("unknown unit \"{unit}\" in \"{s}\""))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,703 @@
+//! Preparing a sweep (every case resolved before any runs), running it in parallel, and the
+//! output folder: `sweep.json`, `cases/<id>.json` (and `<id>.toml`, the case as a runnable
+//! study), `cases.csv`, `plots/`.
+
+use crate::apply::set_path;
+use crate::spec::{self, Mode, Parameter, SweepFile, Value};
+use cuffsim_dynamics::{Tissue, simulate, summarise};
+use cuffsim_study::error::Source;
+use cuffsim_study::fe::FeReduction;
+use cuffsim_study::schema::Stepper;
+use cuffsim_study::{InputError, ResolvedStudy, ResolvedTissue, resolve_str};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// One case, resolved.
+pub struct Case {
+    /// Case number, 1-based.
+    pub id: usize,
+    /// The value of each parameter.
+    pub values: Vec<Value>,
+    /// The case as a study file.
+    pub document: String,
+    /// The case resolved.
+    pub study: ResolvedStudy,
+    /// Content hash of the resolved case (16 hex digits).
+    pub hash: String,
+}
+
+/// A sweep ready to run.
+pub struct Prepared {
+    /// Study name.
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// How the cases were formed.
+    pub mode: Mode,
+    /// The parameters.
+    pub parameters: Vec<Parameter>,
+    /// Every case.
+    pub cases: Vec<Case>,
+    /// Metrics to plot.
+    pub plot: Vec<String>,
+    /// Hash of the whole sweep (parameters and every case).
+    pub sweep_hash: String,
+}
+
+fn sha16(text: &str) -> String {
+    let d = Sha256::digest(text.as_bytes());
+    d.iter().take(8).map(|b| format!("{b:02x}")).collect()
+}
+
+/// The content hash of a resolved case: everything that determines its results (the file it
+/// came from does not).
+pub fn case_hash(study: &ResolvedStudy) -> String {
+    let mut v = serde_json::to_value(study).expect("a resolved study serialises");
+    if let Some(o) = v.as_object_mut() {
+        o.remove("source_file");
+    }
+    sha16(&v.to_string())
+}
+
+/// Read a sweep file, and resolve every case (all input errors surface here, before any case
+/// runs).
+pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError {
+        file: path.to_path_buf(),
+        line: 0,
+        column: 0,
+        key: String::new(),
+        message: format!("cannot read the file: {e}"),
+    })?;
+    let src = Source::new(path, text.clone());
+    let file: SweepFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
+    if file.study.kind.get_ref() != "sweep" {
+        return Err(src.error_at(file.study.kind.span(), "study.kind", "expected \"sweep\""));
+    }
+    let (mode, parameters) = spec::parameters(&src, &file)?;
+    let values = spec::cases(&src, &file, mode, &parameters)?;
+    // The base study, itself a valid study.
+    let base_path = path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(file.sweep.base.get_ref());
+    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
+        src.error_at(
+            file.sweep.base.span(),
+            "sweep.base",
+            format!("cannot read {}: {e}", base_path.display()),
+        )
+    })?;
+    let base_study = resolve_str(&base_path, &base_text)?;
+    if base_study.stepper == Stepper::Direct {
+        return Err(src.error_at(
+            file.sweep.base.span(),
+            "sweep.base",
+            "the base study uses the direct stepper; sweeps run the reduced one",
+        ));
+    }
+    let base: toml::Table = base_text
+        .parse()
+        .map_err(|e: toml::de::Error| Source::new(&base_path, base_text.clone()).from_toml(&e))?;
+    let n = base_study.bladders.len();
+    let name = file.study.name.get_ref().clone();
+    let mut cases = Vec::with_capacity(values.len());
+    for (i, vals) in values.into_iter().enumerate() {
+        let id = i + 1;
+        let mut doc = base.clone();
+        if let Some(study) = doc.get_mut("study").and_then(|s| s.as_table_mut()) {
+            study.insert("name".into(), format!("{name}-case-{id}").into());
+        }
+        for (k, (p, v)) in parameters.iter().zip(&vals).enumerate() {
+            set_path(&mut doc, &p.path, v.toml.clone(), n).map_err(|e| {
+                src.error_at(
+                    p.path_span.clone(),
+                    &format!("sweep.parameters[{}].path", k + 1),
+                    e,
+                )
+            })?;
+        }
+        let document = toml::to_string(&doc).expect("a TOML table serialises");
+        let case_file = base_path.with_file_name(format!("{name}-case-{id}.toml"));
+        let study = resolve_str(&case_file, &document).map_err(|e| {
+            // Name the parameter the error is about, at its place in the sweep file.
+            let at = parameters
+                .iter()
+                .position(|p| {
+                    let plain: String = p.path.split('[').next().unwrap_or("").to_string();
+                    e.key == p.path || e.key.starts_with(&plain) || p.path.starts_with(&e.key)
+                })
+                .unwrap_or(0);
+            let p = &parameters[at];
+            let setting: Vec<String> = parameters
+                .iter()
+                .zip(&vals)
+                .map(|(p, v)| format!("{} = {}", p.path, v.toml))
+                .collect();
+            let unknown = e.message.contains("unknown field");
+            let (span, key, what) = if unknown {
+                (
+                    p.path_span.clone(),
+                    format!("sweep.parameters[{}].path", at + 1),
+                    format!("`{}` is not a key of the study: {}", p.path, e.message),
+                )
+            } else {
+                (
+                    p.values_span.clone(),
+                    format!("sweep.parameters[{}]", at + 1),
+                    format!(
+                        "case {id} ({}) is not a valid study: key `{}`: {}",
+                        setting.join(", "),
+                        e.key,
+                        e.message
+                    ),
+                )
+            };
+            src.error_at(span, &key, what)
+        })?;
+        let hash = case_hash(&study);
+        cases.push(Case {
+            id,
+            values: vals,
+            document,
+            study,
+            hash,
+        });
+    }
+    let sweep_hash = sha16(
+        &cases
+            .iter()
+            .map(|c| c.hash.as_str())
+            .chain(parameters.iter().map(|p| p.path.as_str()))
+            .collect::<Vec<_>>()
+            .join(","),
+    );
+    let plot = file
+        .sweep
+        .plot
+        .as_ref()
+        .map_or_else(|| vec!["peak_pc_mmhg".to_string()], |p| p.get_ref().clone());
+    Ok(Prepared {
+        name,
+        description: file.study.description.clone().unwrap_or_default(),
+        mode,
+        parameters,
+        cases,
+        plot,
+        sweep_hash,
+    })
+}
+
+/// How to run a sweep.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Case threads (None: all cores).
+    pub threads: Option<usize>,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Keep the finished cases of an earlier run of the same sweep.
+    pub resume: bool,
+    /// Run only cases with `(id - 1) % n == i`: `(i, n)`, 0 <= i < n.
+    pub shard: Option<(usize, usize)>,
+    /// Write each case's timeseries.csv.
+    pub timeseries: bool,
+    /// Set to stop after the cases under way (Ctrl-C).
+    pub cancel: Arc<AtomicBool>,
+}
+
+/// `sweep.json`: what a folder holds, enough to merge shards and re-plot without the file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Manifest {
+    /// Study name.
+    pub study: String,
+    /// Hash of the sweep.
+    pub sweep_hash: String,
+    /// Cases in the whole sweep.
+    pub total_cases: usize,
+    /// Parameter paths, in column order.
+    pub parameters: Vec<String>,
+    /// Their SI units.
+    pub parameter_units: Vec<String>,
+    /// How the cases were formed.
+    pub mode: Mode,
+    /// Metrics plotted.
+    pub plot: Vec<String>,
+    /// The shard `[i, n]` this folder holds, if any.
+    pub shard: Option<[usize; 2]>,
+    /// Cases in this folder.
+    pub cases_done: usize,
+    /// Cases run by the last invocation (the rest were resumed or merged).
+    pub cases_run: usize,
+    /// FE factorisations the last invocation made.
+    pub factorisations: usize,
+    /// True when every case of the folder's share is done.
+    pub complete: bool,
+}
+
+/// One finished case, as stored in `cases/<id>.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CaseRecord {
+    /// Case number.
+    pub case: usize,
+    /// Content hash of the resolved case.
+    pub hash: String,
+    /// Parameter values in SI, in parameter order.
+    pub parameters: Vec<f64>,
+    /// Metric name (`b<k>_<figure>`) and value, in column order.
+    pub metrics: Vec<(String, f64)>,
+}
+
+/// A failed sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A folder does not hold this sweep, or shards do not match.
+    #[error("{0}")]
+    Mismatch(String),
+    /// A case failed.
+    #[error("case {case}: {message}")]
+    Case {
+        /// Case number.
+        case: usize,
+        /// What went wrong.
+        message: String,
+    },
+    /// Stopped by the user; finished cases kept.
+    #[error(
+        "interrupted: {done} of {total} cases are done and kept in {folder}; run again with --resume to finish"
+    )]
+    Interrupted {
+        /// Finished cases.
+        done: usize,
+        /// Cases of this run's share.
+        total: usize,
+        /// Where they are.
+        folder: PathBuf,
+    },
+    /// Writing failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> SweepError + '_ {
+    move |source| SweepError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Write a file atomically: a reader (or a later resume) sees the whole file or none.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// What a finished sweep reports.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// The output folder.
+    pub out_dir: PathBuf,
+    /// The manifest written.
+    pub manifest: Manifest,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+/// The folder a run works in until it completes.
+pub fn work_dir(out_dir: &Path) -> PathBuf {
+    let mut name = out_dir.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    out_dir.with_file_name(name)
+}
+
+fn read_manifest(dir: &Path) -> Option<Manifest> {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).ok()?).ok()
+}
+
+/// The finished cases in a folder (records whose JSON parses), by case number.
+pub fn read_records(dir: &Path) -> BTreeMap<usize, CaseRecord> {
+    let mut out = BTreeMap::new();
+    if let Ok(entries) = std::fs::read_dir(dir.join("cases")) {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.extension().and_then(|x| x.to_str()) == Some("json")
+                && let Ok(text) = std::fs::read_to_string(&p)
+                && let Ok(r) = serde_json::from_str::<CaseRecord>(&text)
+            {
+                out.insert(r.case, r);
+            }
+        }
+    }
+    out
+}
+
+/// The key under which FE cases share one factorisation at unit E: the FE tissue without its
+/// Young's modulus and retardation time.
+fn reduction_key(study: &ResolvedStudy) -> Option<String> {
+    let ResolvedTissue::Fe(fe) = &study.tissue else {
+        return None;
+    };
+    let mut v = serde_json::to_value(fe).expect("serialises");
+    v["material"]["youngs_modulus_pa"] = serde_json::Value::Null;
+    v["retardation_s"] = serde_json::Value::Null;
+    Some(v.to_string())
+}
+
+/// The figures of one case's bladders, as named metrics.
+fn metrics(figures: &[cuffsim_dynamics::BladderFigures]) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    for f in figures {
+        let v = serde_json::to_value(f).expect("serialises");
+        if let Some(o) = v.as_object() {
+            for (name, x) in o {
+                if name == "bladder" {
+                    continue;
+                }
+                if let Some(x) = x.as_f64() {
+                    out.push((format!("b{}_{name}", f.bladder), x));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn run_case(
+    case: &Case,
+    unit: Option<&FeReduction>,
+    timeseries: Option<&Path>,
+) -> Result<CaseRecord, SweepError> {
+    let fail = |message: String| SweepError::Case {
+        case: case.id,
+        message,
+    };
+    let study = &case.study;
+    let tissue = match (&study.tissue, unit) {
+        (ResolvedTissue::Fe(fe), Some(r)) => {
+            // The same scaling as a single run's reduction (fe::FeReduction::scale_to_modulus).
+            let inv = 1.0 / fe.material.youngs_modulus_pa;
+            Tissue {
+                compliance_m3_pa: r.compliance.c_m3_pa.iter().map(|x| x * inv).collect(),
+                retardation_s: vec![fe.retardation_s; study.bladders.len()],
+            }
+        }
+        _ => study
+            .lumped_tissue()
+            .ok_or_else(|| fail("no tissue reduction".into()))?,
+    };
+    let net = study.network(tissue);
+    let traj = simulate(&net, &study.solver).map_err(|e| fail(e.to_string()))?;
+    if let Some(path) = timeseries {
+        cuffsim_study::output::write_timeseries(path, &traj).map_err(io(path))?;
+    }
+    Ok(CaseRecord {
+        case: case.id,
+        hash: case.hash.clone(),
+        parameters: case.values.iter().map(|v| v.si).collect(),
+        metrics: metrics(&summarise(&study.bladders, &traj)),
+    })
+}
+
+/// Run a prepared sweep into `out_dir` (through `<out_dir>.partial` until complete).
+pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Report, SweepError> {
+    let started = Instant::now();
+    let work = work_dir(out_dir);
+    let total = prepared.cases.len();
+    // 1. The working folder: fresh, or resumed from an interrupted or finished run.
+    if options.resume {
+        if !work.exists() && out_dir.exists() {
+            std::fs::rename(out_dir, &work).map_err(io(out_dir))?;
+        }
+        if let Some(m) = read_manifest(&work)
+            && m.sweep_hash != prepared.sweep_hash
+        {
+            return Err(SweepError::Mismatch(format!(
+                "{} holds a different sweep (hash {}, this one {}): remove it or choose another --out",
+                work.display(),
+                m.sweep_hash,
+                prepared.sweep_hash
+            )));
+        }
+    } else if work.exists() {
+        std::fs::remove_dir_all(&work).map_err(io(&work))?;
+    }
+    std::fs::create_dir_all(work.join("cases")).map_err(io(&work))?;
+    let mine: Vec<&Case> = prepared
+        .cases
+        .iter()
+        .filter(|c| options.shard.is_none_or(|(i, n)| (c.id - 1) % n == i))
+        .collect();
+    let done = read_records(&work);
+    let todo: Vec<&Case> = mine
+        .iter()
+        .copied()
+        .filter(|c| done.get(&c.id).is_none_or(|r| r.hash != c.hash))
+        .collect();
+    let mut manifest = Manifest {
+        study: prepared.name.clone(),
+        sweep_hash: prepared.sweep_hash.clone(),
+        total_cases: total,
+        parameters: prepared.parameters.iter().map(|p| p.path.clone()).collect(),
+        parameter_units: prepared
+            .parameters
+            .iter()
+            .map(|p| {
+                p.values
+                    .first()
+                    .map_or_else(|| unit_of_range(p), |v| v.si_unit.to_string())
+            })
+            .collect(),
+        mode: prepared.mode,
+        plot: prepared.plot.clone(),
+        shard: options.shard.map(|(i, n)| [i, n]),
+        cases_done: mine.len() - todo.len(),
+        cases_run: 0,
+        factorisations: 0,
+        complete: false,
+    };
+    write_manifest(&work, &manifest)?;
+    // 2. One FE factorisation at unit E per distinct tissue.
+    let mut reductions: BTreeMap<String, FeReduction> = BTreeMap::new();
+    for c in &todo {
+        if let Some(key) = reduction_key(&c.study)
+            && !reductions.contains_key(&key)
+        {
+            let ResolvedTissue::Fe(fe) = &c.study.tissue else {
+                unreachable!()
+            };
+            let r = cuffsim_study::fe::reduce_at_unit_modulus(fe, false).map_err(|e| {
+                SweepError::Case {
+                    case: c.id,
+                    message: e.to_string(),
+                }
+            })?;
+            reductions.insert(key, r);
+        }
+    }
+    manifest.factorisations = reductions.len();
+    // 3. The cases, in parallel; each finished case is one atomic file.
+    let bar = if options.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(todo.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} cases  {per_sec}  ETA {eta}  {msg}",
+            )
+            .expect("a valid template"),
+        );
+        b
+    };
+    let ran = AtomicUsize::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| SweepError::Mismatch(format!("cannot start the case threads: {e}")))?;
+    let result: Result<(), SweepError> = pool.install(|| {
+        todo.par_iter().try_for_each(|c| {
+            if options.cancel.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let unit = reduction_key(&c.study).and_then(|k| reductions.get(&k));
+            let ts = options
+                .timeseries
+                .then(|| work.join("cases").join(format!("{}-timeseries.csv", c.id)));
+            let record = run_case(c, unit, ts.as_deref())?;
+            let dir = work.join("cases");
+            write_atomic(&dir.join(format!("{}.toml", c.id)), c.document.as_bytes())?;
+            let json = serde_json::to_string_pretty(&record).expect("serialises");
+            write_atomic(&dir.join(format!("{}.json", c.id)), json.as_bytes())?;
+            ran.fetch_add(1, Ordering::Relaxed);
+            bar.inc(1);
+            Ok(())
+        })
+    });
+    bar.finish_and_clear();
+    manifest.cases_run = ran.load(Ordering::Relaxed);
+    let records = read_records(&work);
+    manifest.cases_done = mine
+        .iter()
+        .filter(|c| records.get(&c.id).is_some_and(|r| r.hash == c.hash))
+        .count();
+    manifest.complete = manifest.cases_done == mine.len();
+    // 4. cases.csv of what is done (also after a failure or an interruption), and plots.
+    write_cases_csv(&work, &manifest, &records)?;
+    write_manifest(&work, &manifest)?;
+    result?;
+    if !manifest.complete {
+        return Err(SweepError::Interrupted {
+            done: manifest.cases_done,
+            total: mine.len(),
+            folder: work,
+        });
+    }
+    crate::plot::write_plots(&work, &manifest, &records).map_err(|e| SweepError::Io {
+        path: work.join("plots"),
+        source: std::io::Error::other(e),
+    })?;
+    if out_dir.exists() {
+        std::fs::remove_dir_all(out_dir).map_err(io(out_dir))?;
+    }
+    std::fs::rename(&work, out_dir).map_err(io(out_dir))?;
+    Ok(Report {
+        out_dir: out_dir.to_path_buf(),
+        manifest,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn unit_of_range(p: &Parameter) -> String {
+    p.range
+        .as_ref()
+        .and_then(|(a, _, u)| {
+            cuffsim_study::units::to_si_any(&format!("{a} {u}"))
+                .ok()
+                .map(|(_, si)| si.to_string())
+        })
+        .unwrap_or_default()
+}
+
+fn write_manifest(dir: &Path, m: &Manifest) -> Result<(), SweepError> {
+    let json = serde_json::to_string_pretty(m).expect("serialises");
+    write_atomic(&dir.join("sweep.json"), json.as_bytes())
+}
+
+/// `cases.csv`: one row per finished case in case order; the parameters in SI, then every
+/// bladder's figures. Numbers are written in Rust's shortest round-trip form, so a row read
+/// back gives the very numbers computed.
+pub fn write_cases_csv(
+    dir: &Path,
+    manifest: &Manifest,
+    records: &BTreeMap<usize, CaseRecord>,
+) -> Result<(), SweepError> {
+    let mut out = String::from("case,hash");
+    for p in &manifest.parameters {
+        out.push(',');
+        out.push_str(p);
+    }
+    if let Some(first) = records.values().next() {
+        for (name, _) in &first.metrics {
+            out.push(',');
+            out.push_str(name);
+        }
+    }
+    out.push('\n');
+    for r in records.values() {
+        out.push_str(&format!("{},{}", r.case, r.hash));
+        for v in &r.parameters {
+            out.push_str(&format!(",{v}"));
+        }
+        for (_, v) in &r.metrics {
+            out.push_str(&format!(",{v}"));
+        }
+        out.push('\n');
+    }
+    write_atomic(&dir.join("cases.csv"), out.as_bytes())
+}
+
+/// `cuffsim merge`: join the folders of a sharded sweep into `out_dir`, refusing folders of
+/// different sweeps; the result is the folder an unsharded run writes.
+pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Report, SweepError> {
+    let started = Instant::now();
+    let mut manifests = Vec::new();
+    for d in dirs {
+        let m = read_manifest(d).ok_or_else(|| {
+            SweepError::Mismatch(format!(
+                "{} holds no sweep.json: not a sweep output folder",
+                d.display()
+            ))
+        })?;
+        if !m.complete {
+            return Err(SweepError::Mismatch(format!(
+                "{} is not complete ({} cases done): finish it with --resume first",
+                d.display(),
+                m.cases_done
+            )));
+        }
+        manifests.push(m);
+    }
+    let Some(first) = manifests.first().cloned() else {
+        return Err(SweepError::Mismatch("no folders to merge".into()));
+    };
+    for (d, m) in dirs.iter().zip(&manifests) {
+        if m.sweep_hash != first.sweep_hash || m.parameters != first.parameters {
+            return Err(SweepError::Mismatch(format!(
+                "{} holds sweep {} (`{}`), {} holds {} (`{}`): shards of different studies",
+                dirs[0].display(),
+                first.sweep_hash,
+                first.study,
+                d.display(),
+                m.sweep_hash,
+                m.study
+            )));
+        }
+    }
+    let work = work_dir(out_dir);
+    if work.exists() {
+        std::fs::remove_dir_all(&work).map_err(io(&work))?;
+    }
+    std::fs::create_dir_all(work.join("cases")).map_err(io(&work))?;
+    let mut records = BTreeMap::new();
+    for d in dirs {
+        for e in std::fs::read_dir(d.join("cases")).map_err(io(d))?.flatten() {
+            let p = e.path();
+            if p.extension().and_then(|x| x.to_str()) != Some("tmp") {
+                std::fs::copy(&p, work.join("cases").join(e.file_name())).map_err(io(&p))?;
+            }
+        }
+        for (k, r) in read_records(d) {
+            if let Some(old) = records.insert(k, r.clone())
+                && old != r
+            {
+                return Err(SweepError::Mismatch(format!(
+                    "case {k} differs between the shards"
+                )));
+            }
+        }
+    }
+    let manifest = Manifest {
+        shard: None,
+        cases_done: records.len(),
+        cases_run: 0,
+        factorisations: manifests.iter().map(|m| m.factorisations).sum(),
+        complete: records.len() == first.total_cases,
+        ..first
+    };
+    write_cases_csv(&work, &manifest, &records)?;
+    write_manifest(&work, &manifest)?;
+    crate::plot::write_plots(&work, &manifest, &records).map_err(|e| SweepError::Io {
+        path: work.join("plots"),
+        source: std::io::Error::other(e),
+    })?;
+    if out_dir.exists() {
+        std::fs::remove_dir_all(out_dir).map_err(io(out_dir))?;
+    }
+    std::fs::rename(&work, out_dir).map_err(io(out_dir))?;
+    if !manifest.complete {
+        return Err(SweepError::Mismatch(format!(
+            "merged {} of {} cases into {}: shards are missing",
+            manifest.cases_done,
+            manifest.total_cases,
+            out_dir.display()
+        )));
+    }
+    Ok(Report {
+        out_dir: out_dir.to_path_buf(),
+        manifest,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,341 @@
+//! Sweeps through the binary: rows against single runs, threads and shards, merge, resume
+//! after a kill, and bad sweep input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn cuffsim(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cuffsim"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A temporary folder holding the paper study (shortened to one 6 s cycle unless `full`) and
+/// a sweep over it.
+fn sweep_dir_with(sweep_body: &str, full: bool) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let mut base =
+        std::fs::read_to_string(repo().join("studies/paper-phantom-lumped.toml")).unwrap();
+    if !full {
+        base = base
+            .replace("inflate = \"20 s\"", "inflate = \"3 s\"")
+            .replace("hold = \"10 s\"", "hold = \"1 s\"")
+            .replace("deflate = \"8 s\"", "deflate = \"2 s\"");
+    }
+    std::fs::write(dir.path().join("base.toml"), base).unwrap();
+    let text = format!(
+        "[study]\nname = \"t\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\n{sweep_body}"
+    );
+    std::fs::write(dir.path().join("sweep.toml"), text).unwrap();
+    dir
+}
+
+fn sweep_dir(sweep_body: &str) -> tempfile::TempDir {
+    sweep_dir_with(sweep_body, false)
+}
+
+const GRID: &str = r#"mode = "grid"
+[[sweep.parameters]]
+path = "bladders.initial_thickness"
+values = ["2 mm", "3 mm", "4 mm"]
+[[sweep.parameters]]
+path = "bladders[2].wall_stiffness"
+from = "1e6 Pa/m"
+to = "3e6 Pa/m"
+steps = 2
+"#;
+
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
+    let dir = sweep_dir(GRID);
+    let d = dir.path();
+    ok(&cuffsim(
+        &[
+            "run",
+            "sweep.toml",
+            "--out",
+            "one",
+            "--threads",
+            "1",
+            "--quiet",
+        ],
+        d,
+    ));
+    ok(&cuffsim(
+        &[
+            "run",
+            "sweep.toml",
+            "--out",
+            "two",
+            "--threads",
+            "2",
+            "--quiet",
+        ],
+        d,
+    ));
+    let (header, rows) = csv(&d.join("one/cases.csv"));
+    assert_eq!(rows.len(), 6, "3 x 2 grid");
+    assert_eq!(
+        std::fs::read(d.join("one/cases.csv")).unwrap(),
+        std::fs::read(d.join("two/cases.csv")).unwrap(),
+        "thread count changed the rows"
+    );
+    // The varied values in SI, first parameter slowest.
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let h0: Vec<f64> = rows
+        .iter()
+        .map(|r| r[col("bladders.initial_thickness")].parse().unwrap())
+        .collect();
+    assert_eq!(h0, [0.002, 0.002, 0.003, 0.003, 0.004, 0.004]);
+    let ka: Vec<f64> = rows
+        .iter()
+        .map(|r| r[col("bladders[2].wall_stiffness")].parse().unwrap())
+        .collect();
+    assert_eq!(ka[..2], [1e6, 3e6]);
+    // Every row equals a single run of its case file, bit for bit.
+    for row in &rows {
+        let id = &row[0];
+        let out = cuffsim(
+            &[
+                "run",
+                &format!("one/cases/{id}.toml"),
+                "--out",
+                &format!("single-{id}"),
+                "--quiet",
+            ],
+            d,
+        );
+        ok(&out);
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join(format!("single-{id}/summary.json"))).unwrap(),
+        )
+        .unwrap();
+        let mut compared = 0;
+        for (i, name) in header.iter().enumerate().skip(4) {
+            let (b, figure) = name.split_once('_').unwrap();
+            let k: usize = b[1..].parse().unwrap();
+            let want = summary["bladders"][k - 1][figure].as_f64().unwrap();
+            let got: f64 = row[i].parse().unwrap();
+            assert!(
+                got.to_bits() == want.to_bits(),
+                "case {id} {name}: {got} vs {want}"
+            );
+            compared += 1;
+        }
+        assert!(compared >= 6 * 8);
+    }
+    // The second bladder is stiffer in the even cases: its peak displacement is smaller.
+    let y2 = col("b2_peak_y_m");
+    let y1 = col("b1_peak_y_m");
+    let (a, b): (f64, f64) = (rows[1][y2].parse().unwrap(), rows[1][y1].parse().unwrap());
+    assert!(a < b);
+    // Three shards merged equal the unsharded folder.
+    for i in 0..3 {
+        ok(&cuffsim(
+            &[
+                "run",
+                "sweep.toml",
+                "--out",
+                &format!("shard{i}"),
+                "--shard",
+                &format!("{i}/3"),
+                "--quiet",
+            ],
+            d,
+        ));
+        let (_, part) = csv(&d.join(format!("shard{i}/cases.csv")));
+        assert_eq!(part.len(), 2);
+    }
+    ok(&cuffsim(
+        &["merge", "shard0", "shard1", "shard2", "--out", "merged"],
+        d,
+    ));
+    assert_eq!(
+        std::fs::read(d.join("one/cases.csv")).unwrap(),
+        std::fs::read(d.join("merged/cases.csv")).unwrap()
+    );
+    assert!(
+        d.join("merged/plots/peak_pc_mmhg-vs-bladders_initial_thickness.svg")
+            .exists()
+    );
+    assert!(
+        d.join("merged/plots/peak_pc_mmhg-vs-bladders_initial_thickness.png")
+            .exists()
+    );
+    // Merging shards of another sweep is refused.
+    let other = sweep_dir(&GRID.replace("4 mm", "5 mm"));
+    ok(&cuffsim(
+        &[
+            "run",
+            "sweep.toml",
+            "--out",
+            "s",
+            "--shard",
+            "0/3",
+            "--quiet",
+        ],
+        other.path(),
+    ));
+    let shard = other.path().join("s");
+    let out = cuffsim(
+        &["merge", "shard1", shard.to_str().unwrap(), "--out", "bad"],
+        d,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("different studies"));
+    assert!(!d.join("bad").exists());
+}
+
+#[test]
+fn resume_after_a_kill_runs_every_case_exactly_once() {
+    // 400 cases of the full 38 s cycle, one thread, so the kill lands mid-study.
+    let dir = sweep_dir_with(
+        r#"mode = "latin_hypercube"
+samples = 400
+seed = 3
+[[sweep.parameters]]
+path = "schedule.mass_flow"
+from = "2 mg/s"
+to = "9 mg/s"
+"#,
+        true,
+    );
+    let d = dir.path();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cuffsim"))
+        .args([
+            "run",
+            "sweep.toml",
+            "--out",
+            "res",
+            "--threads",
+            "1",
+            "--quiet",
+        ])
+        .current_dir(d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let cases = d.join("res.partial/cases");
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_dir(&cases)
+            .map(|r| {
+                r.filter(|e| {
+                    e.as_ref()
+                        .unwrap()
+                        .path()
+                        .extension()
+                        .is_some_and(|x| x == "json")
+                })
+                .count()
+            })
+            .unwrap_or(0);
+        if n >= 5 || t0.elapsed().as_secs() > 60 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !d.join("res").exists(),
+        "an interrupted run must not look finished"
+    );
+    let before = std::fs::read_dir(&cases).unwrap().count();
+    assert!(before > 0);
+    let out = cuffsim(&["run", "sweep.toml", "--out", "res", "--resume"], d);
+    ok(&out);
+    let said = String::from_utf8_lossy(&out.stdout);
+    let (_, rows) = csv(&d.join("res/cases.csv"));
+    assert_eq!(rows.len(), 400);
+    let ids: Vec<usize> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert_eq!(
+        ids,
+        (1..=400).collect::<Vec<_>>(),
+        "every case exactly once, in order"
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("res/sweep.json")).unwrap()).unwrap();
+    let run_now = manifest["cases_run"].as_u64().unwrap();
+    assert!(
+        run_now < 400,
+        "the resumed run skipped the finished cases: {said}"
+    );
+    // No corrupted row: the resumed folder equals a clean run.
+    ok(&cuffsim(
+        &["run", "sweep.toml", "--out", "clean", "--quiet"],
+        d,
+    ));
+    assert_eq!(
+        std::fs::read(d.join("res/cases.csv")).unwrap(),
+        std::fs::read(d.join("clean/cases.csv")).unwrap()
+    );
+}
+
+/// A rejected sweep: exit 2, the message names the sweep file and the key, no output.
+fn rejected(body: &str, words: &[&str]) {
+    let dir = sweep_dir(body);
+    let out = cuffsim(&["run", "sweep.toml", "--out", "res"], dir.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("sweep.toml:"), "{err}");
+    for w in words {
+        assert!(err.contains(w), "`{w}` missing in: {err}");
+    }
+    assert!(!dir.path().join("res").exists() && !dir.path().join("res.partial").exists());
+}
+
+#[test]
+fn bad_sweep_input_is_rejected_before_any_case_runs() {
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.h0\"\nvalues = [\"3 mm\"]\n",
+        &["sweep.parameters[1].path", "`bladders.h0` is not a key"],
+    );
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.initial_thickness\"\nvalues = []\n",
+        &["bladders.initial_thickness", "empty"],
+    );
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.initial_thickness\"\nfrom = \"3 mm\"\nto = \"3 mm\"\nsteps = 3\n",
+        &["bladders.initial_thickness", "empty range"],
+    );
+    // A non-physical value in the range: the case, the path and the resolver's reason.
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.initial_thickness\"\nfrom = \"-1 mm\"\nto = \"3 mm\"\nsteps = 3\n",
+        &[
+            "sweep.parameters[1]",
+            "bladders.initial_thickness = ",
+            "> 0 m",
+        ],
+    );
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders[7].wall_stiffness\"\nvalues = [\"1e6 Pa/m\"]\n",
+        &["6 bladders"],
+    );
+}
