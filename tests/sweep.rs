@@ -339,3 +339,64 @@ fn bad_sweep_input_is_rejected_before_any_case_runs() {
         &["6 bladders"],
     );
 }
+
+#[test]
+fn ctrl_c_keeps_the_finished_cases_and_says_how_to_finish() {
+    let dir = sweep_dir_with(
+        r#"mode = "latin_hypercube"
+samples = 400
+[[sweep.parameters]]
+path = "schedule.mass_flow"
+from = "2 mg/s"
+to = "9 mg/s"
+"#,
+        true,
+    );
+    let d = dir.path();
+    let child = Command::new(env!("CARGO_BIN_EXE_cuffsim"))
+        .args([
+            "run",
+            "sweep.toml",
+            "--out",
+            "res",
+            "--threads",
+            "1",
+            "--quiet",
+        ])
+        .current_dir(d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let cases = d.join("res.partial/cases");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_dir(&cases).map(|r| r.count()).unwrap_or(0) < 6
+        && t0.elapsed().as_secs() < 60
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // SIGINT, as Ctrl-C sends it.
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    // The finished cases are listed in a complete cases.csv of the partial folder.
+    let (_, rows) = csv(&d.join("res.partial/cases.csv"));
+    assert!(!rows.is_empty() && rows.len() < 400);
+    let n_json = std::fs::read_dir(&cases)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "json")
+        })
+        .count();
+    assert_eq!(rows.len(), n_json);
+}
