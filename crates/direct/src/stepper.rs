@@ -368,7 +368,10 @@ pub fn simulate_direct(
     let fill = fill_for(Ordering::Metis, &elements, problem.mesh.nodes.len(), |nd| {
         (0..3).filter_map(move |c| map[3 * nd + c])
     })?;
-    let fact = factorize(&k, &fill, settings.par)?;
+    let mut fact = factorize(&k, &fill, settings.par)?;
+    // One right-hand side at a time: sequential triangular solves were faster here than
+    // threaded ones (5.3 ms against 9 ms at 12 000 unknowns, 2 cores).
+    fact.par = Par::Seq;
     let b_full = footprint_vectors(problem.mesh);
     let b: Vec<Vec<f64>> = b_full
         .iter()

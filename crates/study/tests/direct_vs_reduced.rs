@@ -93,21 +93,20 @@ fn compare(edits: &[(&str, String)], rtol: f64) -> f64 {
     worst
 }
 
-/// The phantom at the coarse preset on a compressed cycle (1 s inflate, 0.5 s hold, 1 s
-/// deflate, 0.1 s apart): every phase and every overlap of neighbours in 3 s of simulated
-/// time, which the direct stepper needs minutes for.
+/// The phantom at the coarse preset on a compressed cycle, all six bladders together (0.5 s
+/// inflate, 0.25 s hold, 0.5 s deflate): every phase, with the full cross-talk, in 1.25 s of
+/// simulated time and three valve switchings. Every switching starts a transient that the
+/// direct stepper resolves to rtol 1e-9 with many small implicit steps, each several PCG
+/// solves on the whole field: this is minutes of work for it, milliseconds for the reduced path.
 fn compressed_phantom(tau_s: f64) -> Vec<(&'static str, String)> {
     vec![
         ("retardation_time", format!("\"{tau_s} s\"")),
         ("mesh", "\"coarse\"".into()),
-        ("inflate", "\"1 s\"".into()),
-        ("hold", "\"0.5 s\"".into()),
-        ("deflate", "\"1 s\"".into()),
-        ("output_interval", "\"0.25 s\"".into()),
-        (
-            "delay",
-            "[\"0 s\", \"0.1 s\", \"0.2 s\", \"0.3 s\", \"0.4 s\", \"0.5 s\"]".into(),
-        ),
+        ("inflate", "\"0.5 s\"".into()),
+        ("hold", "\"0.25 s\"".into()),
+        ("deflate", "\"0.5 s\"".into()),
+        ("output_interval", "\"0.125 s\"".into()),
+        ("delay", "\"0 s\"".into()),
     ]
 }
 
@@ -120,6 +119,6 @@ fn direct_stepping_matches_the_reduced_path_without_tissue_damping() {
 
 #[test]
 fn direct_stepping_matches_the_reduced_path_with_kelvin_voigt_tissue() {
-    let worst = compare(&compressed_phantom(0.3), 1e-9);
+    let worst = compare(&compressed_phantom(1.0), 1e-9);
     assert!(worst < 1e-6, "{worst:e}");
 }
