@@ -35,12 +35,21 @@ fn measure(label: &str, file: &Path, out: &Path) {
         };
         let report = run(&prepared, &out.join(format!("t{threads}")), &options).expect("sweep");
         println!(
-            "{label}: {threads} thread(s): {} cases, {} factorisation(s), {:.2} s",
-            report.manifest.cases_done, report.manifest.factorisations, report.wall_s
+            "{label}: {threads} thread(s): {} cases ({} failed), {} factorisation(s) in {:.2} s, cases {:.2} s, {:.2} s in all",
+            report.manifest.cases_done,
+            report.manifest.cases_failed,
+            report.manifest.factorisations,
+            report.manifest.factorisation_s,
+            report.manifest.cases_s,
+            report.wall_s
         );
-        walls.push(report.wall_s);
+        walls.push((report.wall_s, report.manifest.cases_s));
     }
-    println!("{label}: speedup on 2 threads {:.2}x", walls[0] / walls[1]);
+    println!(
+        "{label}: speedup on 2 threads {:.2}x in all, {:.2}x for the cases",
+        walls[0].0 / walls[1].0,
+        walls[0].1 / walls[1].1
+    );
 }
 
 fn main() {
@@ -81,12 +90,12 @@ samples = 1000
 seed = 1
 [[sweep.parameters]]
 path = "tissue.youngs_modulus"
-from = "10 kPa"
+from = "30 kPa"
 to = "100 kPa"
 [[sweep.parameters]]
 path = "schedule.mass_flow"
 from = "3 mg/s"
-to = "9 mg/s"
+to = "7 mg/s"
 "#,
         );
         measure("fe", &file, &tmp.join("fe"));

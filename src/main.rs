@@ -171,6 +171,12 @@ fn sweep_failure(e: cuffsim_sweep::SweepError) -> Failure {
 
 fn print_sweep(report: &cuffsim_sweep::Report) {
     let m = &report.manifest;
+    if m.cases_failed > 0 {
+        eprintln!(
+            "warning: {} of {} cases failed (their reason is in the `error` column of cases.csv)",
+            m.cases_failed, m.cases_done
+        );
+    }
     println!(
         "{}: {} cases in {} ({} run now, {} kept from before; {} FE factorisation{}) in {:.2} s",
         m.study,
@@ -206,7 +212,7 @@ fn sweep(
             sweep_failure(e)
         }
     })?;
-    if !options.quiet {
+    if !options.quiet || report.manifest.cases_failed > 0 {
         print_sweep(&report);
     }
     Ok(())

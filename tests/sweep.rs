@@ -136,7 +136,12 @@ fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
         )
         .unwrap();
         let mut compared = 0;
-        for (i, name) in header.iter().enumerate().skip(4) {
+        for (i, name) in header
+            .iter()
+            .enumerate()
+            .skip(4)
+            .filter(|(_, n)| *n != "error")
+        {
             let (b, figure) = name.split_once('_').unwrap();
             let k: usize = b[1..].parse().unwrap();
             let want = summary["bladders"][k - 1][figure].as_f64().unwrap();
@@ -399,4 +404,21 @@ to = "9 mg/s"
         })
         .count();
     assert_eq!(rows.len(), n_json);
+}
+
+#[test]
+fn a_failing_design_is_recorded_and_the_sweep_goes_on() {
+    // Case 2 cannot finish in 3 steps: its row carries the reason, case 1 its results.
+    let dir = sweep_dir(
+        "mode = \"list\"\n[[sweep.parameters]]\npath = \"solver.max_steps\"\nvalues = [1000000, 3]\n",
+    );
+    let out = cuffsim(&["run", "sweep.toml", "--out", "res"], dir.path());
+    ok(&out);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 of 2 cases failed"));
+    let (header, rows) = csv(&dir.path().join("res/cases.csv"));
+    let err = header.iter().position(|h| h == "error").unwrap();
+    let peak = header.iter().position(|h| h == "b1_peak_p_pa").unwrap();
+    assert!(rows[0][err].is_empty() && rows[0][peak].parse::<f64>().unwrap() > 1e3);
+    assert!(rows[1][err].contains("steps"), "{:?}", rows[1]);
+    assert!(rows[1][peak].is_empty());
 }

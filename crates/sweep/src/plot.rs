@@ -142,7 +142,7 @@ fn file_stem(metric: &str, path: &str) -> String {
 /// The figures of a sweep.
 fn figures(m: &Manifest, records: &BTreeMap<usize, CaseRecord>) -> Vec<(String, Figure)> {
     let mut out = Vec::new();
-    let Some(first) = records.values().next() else {
+    let Some(first) = records.values().find(|r| r.error.is_none()) else {
         return out;
     };
     let bladders: Vec<String> = {
@@ -180,6 +180,7 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseRecord>) -> Vec<(String, 
                         let mut pts: Vec<(f64, f64)> = records
                             .values()
                             .map(|r| (r.parameters[i], value(r, &format!("{b}_{metric}"))))
+                            .filter(|p| p.1.is_finite())
                             .collect();
                         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                         (format!("bladder {}", &b[1..]), pts)
@@ -204,7 +205,7 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseRecord>) -> Vec<(String, 
                     .collect();
                 let mut groups: BTreeMap<u64, Vec<(f64, f64)>> = BTreeMap::new();
                 let mut labels: BTreeMap<u64, f64> = BTreeMap::new();
-                for r in records.values() {
+                for r in records.values().filter(|r| r.error.is_none()) {
                     if (0..np).any(|k| k != i && k != j && r.parameters[k] != firsts[k]) {
                         continue;
                     }

@@ -238,6 +238,15 @@ pub struct Manifest {
     pub factorisations: usize,
     /// True when every case of the folder's share is done.
     pub complete: bool,
+    /// Cases done whose design failed (see the `error` column of cases.csv).
+    #[serde(default)]
+    pub cases_failed: usize,
+    /// Wall time of the FE factorisations of the last invocation, s.
+    #[serde(default)]
+    pub factorisation_s: f64,
+    /// Wall time of running the cases (in parallel), s.
+    #[serde(default)]
+    pub cases_s: f64,
 }
 
 /// One finished case, as stored in `cases/<id>.json`.
@@ -249,8 +258,12 @@ pub struct CaseRecord {
     pub hash: String,
     /// Parameter values in SI, in parameter order.
     pub parameters: Vec<f64>,
-    /// Metric name (`b<k>_<figure>`) and value, in column order.
+    /// Metric name (`b<k>_<figure>`) and value, in column order (empty if the case failed).
     pub metrics: Vec<(String, f64)>,
+    /// Why the case has no results (a bladder squeezed flat, a step budget exhausted): a
+    /// sweep records a failing design and goes on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 /// A failed sweep.
@@ -400,7 +413,18 @@ fn run_case(
             .ok_or_else(|| fail("no tissue reduction".into()))?,
     };
     let net = study.network(tissue);
-    let traj = simulate(&net, &study.solver).map_err(|e| fail(e.to_string()))?;
+    let traj = match simulate(&net, &study.solver) {
+        Ok(t) => t,
+        Err(e) => {
+            return Ok(CaseRecord {
+                case: case.id,
+                hash: case.hash.clone(),
+                parameters: case.values.iter().map(|v| v.si).collect(),
+                metrics: Vec::new(),
+                error: Some(e.to_string()),
+            });
+        }
+    };
     if let Some(path) = timeseries {
         cuffsim_study::output::write_timeseries(path, &traj).map_err(io(path))?;
     }
@@ -409,6 +433,7 @@ fn run_case(
         hash: case.hash.clone(),
         parameters: case.values.iter().map(|v| v.si).collect(),
         metrics: metrics(&summarise(&study.bladders, &traj)),
+        error: None,
     })
 }
 
@@ -468,9 +493,13 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
         cases_run: 0,
         factorisations: 0,
         complete: false,
+        cases_failed: 0,
+        factorisation_s: 0.0,
+        cases_s: 0.0,
     };
     write_manifest(&work, &manifest)?;
     // 2. One FE factorisation at unit E per distinct tissue.
+    let t_fact = Instant::now();
     let mut reductions: BTreeMap<String, FeReduction> = BTreeMap::new();
     for c in &todo {
         if let Some(key) = reduction_key(&c.study)
@@ -489,6 +518,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
         }
     }
     manifest.factorisations = reductions.len();
+    manifest.factorisation_s = t_fact.elapsed().as_secs_f64();
     // 3. The cases, in parallel; each finished case is one atomic file.
     let bar = if options.quiet {
         indicatif::ProgressBar::hidden()
@@ -507,6 +537,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
         .num_threads(options.threads.unwrap_or(0))
         .build()
         .map_err(|e| SweepError::Mismatch(format!("cannot start the case threads: {e}")))?;
+    let t_cases = Instant::now();
     let result: Result<(), SweepError> = pool.install(|| {
         todo.par_iter().try_for_each(|c| {
             if options.cancel.load(Ordering::Relaxed) {
@@ -518,8 +549,10 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
                 .then(|| work.join("cases").join(format!("{}-timeseries.csv", c.id)));
             let record = run_case(c, unit, ts.as_deref())?;
             let dir = work.join("cases");
-            write_atomic(&dir.join(format!("{}.toml", c.id)), c.document.as_bytes())?;
-            let json = serde_json::to_string_pretty(&record).expect("serialises");
+            // The case file is for people (resume reads only the records): a plain write.
+            let toml_path = dir.join(format!("{}.toml", c.id));
+            std::fs::write(&toml_path, c.document.as_bytes()).map_err(io(&toml_path))?;
+            let json = serde_json::to_string(&record).expect("serialises");
             write_atomic(&dir.join(format!("{}.json", c.id)), json.as_bytes())?;
             ran.fetch_add(1, Ordering::Relaxed);
             bar.inc(1);
@@ -527,6 +560,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
         })
     });
     bar.finish_and_clear();
+    manifest.cases_s = t_cases.elapsed().as_secs_f64();
     manifest.cases_run = ran.load(Ordering::Relaxed);
     let records = read_records(&work);
     manifest.cases_done = mine
@@ -534,6 +568,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
         .filter(|c| records.get(&c.id).is_some_and(|r| r.hash == c.hash))
         .count();
     manifest.complete = manifest.cases_done == mine.len();
+    manifest.cases_failed = records.values().filter(|r| r.error.is_some()).count();
     // 4. cases.csv of what is done (also after a failure or an interruption), and plots.
     write_cases_csv(&work, &manifest, &records)?;
     write_manifest(&work, &manifest)?;
@@ -589,22 +624,32 @@ pub fn write_cases_csv(
         out.push(',');
         out.push_str(p);
     }
-    if let Some(first) = records.values().next() {
-        for (name, _) in &first.metrics {
-            out.push(',');
-            out.push_str(name);
-        }
+    let names: Vec<&str> = records
+        .values()
+        .find(|r| r.error.is_none())
+        .map(|r| r.metrics.iter().map(|(n, _)| n.as_str()).collect())
+        .unwrap_or_default();
+    for name in &names {
+        out.push(',');
+        out.push_str(name);
     }
-    out.push('\n');
+    out.push_str(",error\n");
     for r in records.values() {
         out.push_str(&format!("{},{}", r.case, r.hash));
         for v in &r.parameters {
             out.push_str(&format!(",{v}"));
         }
-        for (_, v) in &r.metrics {
-            out.push_str(&format!(",{v}"));
+        if r.error.is_none() {
+            for (_, v) in &r.metrics {
+                out.push_str(&format!(",{v}"));
+            }
+            out.push_str(",\n");
+        } else {
+            out.push_str(&",".repeat(names.len()));
+            // One line, no separators: the message is the last column.
+            let msg = r.error.as_deref().unwrap_or("").replace([',', '\n'], ";");
+            out.push_str(&format!(",{msg}\n"));
         }
-        out.push('\n');
     }
     write_atomic(&dir.join("cases.csv"), out.as_bytes())
 }
@@ -675,6 +720,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Report, SweepError> {
         cases_run: 0,
         factorisations: manifests.iter().map(|m| m.factorisations).sum(),
         complete: records.len() == first.total_cases,
+        cases_failed: records.values().filter(|r| r.error.is_some()).count(),
         ..first
     };
     write_cases_csv(&work, &manifest, &records)?;
