@@ -530,6 +530,8 @@ fn integrate(
     let mut t = 0.0;
     let mut h = (1e-3 * settings.output_interval_s).min(1e-3);
     let mut reason = String::new();
+    // The last failure of a trial step: reported if the step size runs out on it.
+    let mut last_failure: Option<StepFailure> = None;
     for &target in &tgt {
         let phase = phase_at(0.5 * (t + target));
         // No one-iteration stages on the first step after a switching point.
@@ -549,14 +551,15 @@ fn integrate(
                 return Err(DirectError::TooManySteps(settings.max_steps));
             }
             if step <= 1e-12 * end.max(1.0) {
-                return Err(match reason.as_str() {
-                    r if r.contains("squeezed flat") => DirectError::SqueezedFlat {
-                        bladder: r
-                            .split_whitespace()
-                            .nth(1)
-                            .and_then(|x| x.parse().ok())
-                            .unwrap_or(0),
+                return Err(match last_failure {
+                    Some(StepFailure::Flat(k)) => DirectError::SqueezedFlat {
+                        bladder: k + 1,
                         time_s: t,
+                    },
+                    Some(StepFailure::Gas(k, source)) => DirectError::Gas {
+                        bladder: k + 1,
+                        time_s: t,
+                        source,
                     },
                     _ => DirectError::StepTooSmall {
                         time_s: t,
@@ -586,6 +589,7 @@ fn integrate(
                     stats.rejected_steps += 1;
                     h = step * (0.9 * err.powf(-0.25)).clamp(0.2, 0.9);
                     reason = format!("local error {err:.2} times the tolerance");
+                    last_failure = None;
                 }
                 Err(StepFailure::Pcg(e)) => {
                     return Err(DirectError::Pcg {
@@ -597,6 +601,7 @@ fn integrate(
                     stats.rejected_steps += 1;
                     h = 0.25 * step;
                     reason = f.describe();
+                    last_failure = Some(f);
                 }
             }
         }
