@@ -103,18 +103,34 @@ pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueErr
 }
 
 impl FeReduction {
+    /// C of this unit-modulus reduction at `youngs_modulus_pa` (C / E). The one place the
+    /// scaling is done, so a sweep's shared reduction and a single run give the same bits.
+    pub fn compliance_at_modulus(&self, youngs_modulus_pa: f64) -> Vec<f64> {
+        let inv = 1.0 / youngs_modulus_pa;
+        self.compliance.c_m3_pa.iter().map(|x| x * inv).collect()
+    }
+
     /// Turn a reduction at E = 1 Pa into the one at `youngs_modulus_pa` (homogeneous, linear
     /// tissue on fixed supports: displacements scale as 1/E).
     pub fn scale_to_modulus(&mut self, youngs_modulus_pa: f64) {
         let inv = 1.0 / youngs_modulus_pa;
+        self.compliance.c_m3_pa = self.compliance_at_modulus(youngs_modulus_pa);
         let c = &mut self.compliance;
-        c.c_m3_pa.iter_mut().for_each(|x| *x *= inv);
         c.phi
             .iter_mut()
             .for_each(|p| p.iter_mut().for_each(|x| *x *= inv));
         if let Some(k) = &mut c.matrix {
             k.val_mut().iter_mut().for_each(|x| *x *= youngs_modulus_pa);
         }
+    }
+}
+
+/// The tissue as the bladders see it: compliance `c_m3_pa` and the FE tissue's one
+/// retardation time for each of `bladders`.
+pub fn network_tissue(fe: &FeTissue, c_m3_pa: Vec<f64>, bladders: usize) -> Tissue {
+    Tissue {
+        compliance_m3_pa: c_m3_pa,
+        retardation_s: vec![fe.retardation_s; bladders],
     }
 }
 
@@ -204,14 +220,8 @@ pub fn reduced_tissue(
         ResolvedTissue::Lumped { .. } => Ok((study.lumped_tissue().expect("lumped"), None)),
         ResolvedTissue::Fe(fe) => {
             let r = reduce(fe, keep_matrix)?;
-            let n = study.bladders.len();
-            Ok((
-                Tissue {
-                    compliance_m3_pa: r.compliance.c_m3_pa.clone(),
-                    retardation_s: vec![fe.retardation_s; n],
-                },
-                Some(r),
-            ))
+            let tissue = network_tissue(fe, r.compliance.c_m3_pa.clone(), study.bladders.len());
+            Ok((tissue, Some(r)))
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::apply::set_path;
 use crate::spec::{self, Mode, Parameter, SweepFile, Value};
-use cuffsim_dynamics::{Tissue, simulate, summarise};
+use cuffsim_dynamics::{simulate, summarise};
 use cuffsim_study::error::Source;
 use cuffsim_study::fe::FeReduction;
 use cuffsim_study::schema::Stepper;
@@ -400,14 +400,11 @@ fn run_case(
     };
     let study = &case.study;
     let tissue = match (&study.tissue, unit) {
-        (ResolvedTissue::Fe(fe), Some(r)) => {
-            // The same scaling as a single run's reduction (fe::FeReduction::scale_to_modulus).
-            let inv = 1.0 / fe.material.youngs_modulus_pa;
-            Tissue {
-                compliance_m3_pa: r.compliance.c_m3_pa.iter().map(|x| x * inv).collect(),
-                retardation_s: vec![fe.retardation_s; study.bladders.len()],
-            }
-        }
+        (ResolvedTissue::Fe(fe), Some(r)) => cuffsim_study::fe::network_tissue(
+            fe,
+            r.compliance_at_modulus(fe.material.youngs_modulus_pa),
+            study.bladders.len(),
+        ),
         _ => study
             .lumped_tissue()
             .ok_or_else(|| fail("no tissue reduction".into()))?,
