@@ -10,7 +10,7 @@
 //! stepper's setup and stepping time with its Newton and PCG counts, the ratio, and the largest
 //! difference of p between the two relative to the peak.
 
-use cuffsim_direct::{DirectProblem, DirectSettings, simulate_direct};
+use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{Solver, simulate};
 use cuffsim_study::ResolvedTissue;
 use std::path::Path;
@@ -65,18 +65,11 @@ fn main() {
         reduced.stats.steps,
         solver.rtol
     );
-    let mesh = cuffsim_mesh::mesh_limb(&fe.geometry, &fe.footprints, fe.element_size_m).unwrap();
-    let problem = DirectProblem {
-        mesh: &mesh,
-        materials: &[fe.material],
-        supports: &fe.supports,
-        bladders: &net.bladders,
-        air: net.air,
-        reference: net.reference,
-        retardation_s: fe.retardation_s,
-    };
-    let direct = simulate_direct(
-        &problem,
+    let direct = cuffsim_study::simulate_direct(
+        fe,
+        &net.bladders,
+        net.air,
+        net.reference,
         &DirectSettings {
             rtol: solver.rtol,
             output_interval_s: 1e9,

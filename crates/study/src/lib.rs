@@ -153,6 +153,29 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
     Ok(RunReport { out_dir, summary })
 }
 
+/// Mesh an FE tissue and step `bladders` on it (bladder k on footprint k) with the direct
+/// coupled stepper.
+pub fn simulate_direct(
+    fe_t: &resolve::FeTissue,
+    bladders: &[cuffsim_dynamics::Bladder],
+    air: cuffsim_pneumatics::Air,
+    reference: cuffsim_pneumatics::IsoReference,
+    settings: &cuffsim_direct::DirectSettings,
+) -> Result<cuffsim_direct::DirectRun, RunError> {
+    let mesh = cuffsim_mesh::mesh_limb(&fe_t.geometry, &fe_t.footprints, fe_t.element_size_m)
+        .map_err(fe::TissueError::Mesh)?;
+    let problem = cuffsim_direct::DirectProblem {
+        mesh: &mesh,
+        materials: &[fe_t.material],
+        supports: &fe_t.supports,
+        bladders,
+        air,
+        reference,
+        retardation_s: fe_t.retardation_s,
+    };
+    Ok(cuffsim_direct::simulate_direct(&problem, settings)?)
+}
+
 /// The direct coupled stepper on a study's FE tissue: mesh, assemble, step the whole field with
 /// the gas, and write `resolved.json`, `timeseries.csv` (the same columns as the reduced path)
 /// and `summary.json`. No compliance matrix exists on this path, so the tissue block of the
@@ -165,17 +188,6 @@ fn run_direct(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunErr
     let ResolvedTissue::Fe(fe_t) = &study.tissue else {
         unreachable!("resolution refuses `direct` without an FE tissue")
     };
-    let mesh = cuffsim_mesh::mesh_limb(&fe_t.geometry, &fe_t.footprints, fe_t.element_size_m)
-        .map_err(fe::TissueError::Mesh)?;
-    let problem = cuffsim_direct::DirectProblem {
-        mesh: &mesh,
-        materials: &[fe_t.material],
-        supports: &fe_t.supports,
-        bladders: &study.bladders,
-        air: study.air,
-        reference: study.reference,
-        retardation_s: fe_t.retardation_s,
-    };
     let settings = cuffsim_direct::DirectSettings {
         rtol: study.solver.rtol,
         output_interval_s: study.solver.output_interval_s,
@@ -184,7 +196,7 @@ fn run_direct(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunErr
         ..cuffsim_direct::DirectSettings::default()
     };
     let started = Instant::now();
-    let result = cuffsim_direct::simulate_direct(&problem, &settings)?;
+    let result = simulate_direct(fe_t, &study.bladders, study.air, study.reference, &settings)?;
     let wall = started.elapsed().as_secs_f64();
     let traj = result.trajectory;
     let figures = summarise(&study.bladders, &traj);

@@ -2,9 +2,8 @@
 //! stepper (the whole displacement field and the gas in one implicit step, Newton and PCG), on
 //! the six-band phantom at the coarse preset (MODEL.md section 5).
 
-use cuffsim_direct::{DirectProblem, DirectSettings, simulate_direct};
+use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{Solver, simulate};
-use cuffsim_mesh::mesh_limb;
 use cuffsim_study::{ResolvedTissue, resolve_str};
 use std::path::Path;
 
@@ -51,18 +50,11 @@ fn compare(edits: &[(&str, String)], rtol: f64) -> f64 {
     )
     .unwrap();
     let t_reduced = t0.elapsed().as_secs_f64();
-    let mesh = mesh_limb(&fe.geometry, &fe.footprints, fe.element_size_m).unwrap();
-    let problem = DirectProblem {
-        mesh: &mesh,
-        materials: &[fe.material],
-        supports: &fe.supports,
-        bladders: &net.bladders,
-        air: net.air,
-        reference: net.reference,
-        retardation_s: fe.retardation_s,
-    };
-    let direct = simulate_direct(
-        &problem,
+    let direct = cuffsim_study::simulate_direct(
+        fe,
+        &net.bladders,
+        net.air,
+        net.reference,
         &DirectSettings {
             rtol,
             output_interval_s: interval,
