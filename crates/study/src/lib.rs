@@ -77,6 +77,40 @@ struct RunRecord<'a> {
     network: Option<&'a Network>,
 }
 
+/// The run facts of `summary.json`.
+fn run_facts(
+    study: &ResolvedStudy,
+    traj: &cuffsim_dynamics::Trajectory,
+    wall_time_s: f64,
+    direct: Option<cuffsim_direct::DirectStats>,
+) -> RunFacts {
+    RunFacts {
+        stats: traj.stats,
+        samples: traj.time_s.len(),
+        wall_time_s,
+        version: env!("CARGO_PKG_VERSION"),
+        stepper: study.stepper,
+        direct,
+    }
+}
+
+/// The files every run writes: `resolved.json` (with the reduced network, when there is one),
+/// `timeseries.csv`, `summary.json`.
+fn write_results(
+    staging: &Staging,
+    study: &ResolvedStudy,
+    network: Option<&Network>,
+    traj: &cuffsim_dynamics::Trajectory,
+    summary: &Summary,
+) -> std::io::Result<()> {
+    output::write_json(
+        &staging.path("resolved.json"),
+        &RunRecord { study, network },
+    )?;
+    output::write_timeseries(&staging.path("timeseries.csv"), traj)?;
+    output::write_json(&staging.path("summary.json"), summary)
+}
+
 /// Simulate a resolved study and write its output folder `out_dir` (atomically). An FE tissue
 /// is reduced first, and its `compliance.csv`, `mesh.json`, `tissue.vtu` (and `veins.csv`) are
 /// written beside the results.
@@ -115,23 +149,10 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
         tissue: tissue_figures.as_ref().map(|(t, _)| t.clone()),
         bladders: figures,
         events: traj.events.clone(),
-        run: RunFacts {
-            stats: traj.stats,
-            samples: traj.time_s.len(),
-            wall_time_s: wall,
-            version: env!("CARGO_PKG_VERSION"),
-            stepper: study.stepper,
-            direct: None,
-        },
+        run: run_facts(study, &traj, wall, None),
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
-    let record = RunRecord {
-        study,
-        network: Some(&network),
-    };
-    output::write_json(&staging.path("resolved.json"), &record).map_err(io_err)?;
-    output::write_timeseries(&staging.path("timeseries.csv"), &traj).map_err(io_err)?;
-    output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
+    write_results(&staging, study, Some(&network), &traj, &summary).map_err(io_err)?;
     if let (Some(r), ResolvedTissue::Fe(fe_t)) = (&fe_result, &study.tissue) {
         fe::write_outputs(&|f| staging.path(f), fe_t, r, None).map_err(io_err)?;
         if let Some((_, series)) = &tissue_figures
@@ -206,23 +227,10 @@ fn run_direct(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunErr
         tissue: None,
         bladders: figures,
         events: traj.events.clone(),
-        run: RunFacts {
-            stats: traj.stats,
-            samples: traj.time_s.len(),
-            wall_time_s: wall,
-            version: env!("CARGO_PKG_VERSION"),
-            stepper: study.stepper,
-            direct: Some(result.stats),
-        },
+        run: run_facts(study, &traj, wall, Some(result.stats)),
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
-    let record = RunRecord {
-        study,
-        network: None,
-    };
-    output::write_json(&staging.path("resolved.json"), &record).map_err(io_err)?;
-    output::write_timeseries(&staging.path("timeseries.csv"), &traj).map_err(io_err)?;
-    output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
+    write_results(&staging, study, None, &traj, &summary).map_err(io_err)?;
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(RunReport { out_dir, summary })
 }
