@@ -577,19 +577,30 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
             folder: work,
         });
     }
-    crate::plot::write_plots(&work, &manifest, &records).map_err(|e| SweepError::Io {
+    publish(&work, out_dir, &manifest, &records)?;
+    Ok(Report {
+        out_dir: out_dir.to_path_buf(),
+        manifest,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Draw the plots of a finished working folder and put it in place of `out_dir` (a sweep
+/// run and a merge end the same way).
+fn publish(
+    work: &Path,
+    out_dir: &Path,
+    manifest: &Manifest,
+    records: &BTreeMap<usize, CaseRecord>,
+) -> Result<(), SweepError> {
+    crate::plot::write_plots(work, manifest, records).map_err(|e| SweepError::Io {
         path: work.join("plots"),
         source: std::io::Error::other(e),
     })?;
     if out_dir.exists() {
         std::fs::remove_dir_all(out_dir).map_err(io(out_dir))?;
     }
-    std::fs::rename(&work, out_dir).map_err(io(out_dir))?;
-    Ok(Report {
-        out_dir: out_dir.to_path_buf(),
-        manifest,
-        wall_s: started.elapsed().as_secs_f64(),
-    })
+    std::fs::rename(work, out_dir).map_err(io(out_dir))
 }
 
 fn unit_of_range(p: &Parameter) -> String {
@@ -722,14 +733,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Report, SweepError> {
     };
     write_cases_csv(&work, &manifest, &records)?;
     write_manifest(&work, &manifest)?;
-    crate::plot::write_plots(&work, &manifest, &records).map_err(|e| SweepError::Io {
-        path: work.join("plots"),
-        source: std::io::Error::other(e),
-    })?;
-    if out_dir.exists() {
-        std::fs::remove_dir_all(out_dir).map_err(io(out_dir))?;
-    }
-    std::fs::rename(&work, out_dir).map_err(io(out_dir))?;
+    publish(&work, out_dir, &manifest, &records)?;
     if !manifest.complete {
         return Err(SweepError::Mismatch(format!(
             "merged {} of {} cases into {}: shards are missing",
