@@ -216,10 +216,9 @@ fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
     assert!(!d.join("bad").exists());
 }
 
-#[test]
-fn resume_after_a_kill_runs_every_case_exactly_once() {
-    // 400 cases of the full 38 s cycle, one thread, so the kill lands mid-study.
-    let dir = sweep_dir_with(
+/// 400 cases of the full 38 s cycle: long enough on one thread to be stopped mid-study.
+fn long_sweep() -> tempfile::TempDir {
+    sweep_dir_with(
         r#"mode = "latin_hypercube"
 samples = 400
 seed = 3
@@ -229,9 +228,12 @@ from = "2 mg/s"
 to = "9 mg/s"
 "#,
         true,
-    );
-    let d = dir.path();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_cuffsim"))
+    )
+}
+
+/// Start the sweep of `dir` on one thread into `res`, standard error to `stderr`.
+fn spawn_sweep(dir: &Path, stderr: Stdio) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_cuffsim"))
         .args([
             "run",
             "sweep.toml",
@@ -241,31 +243,44 @@ to = "9 mg/s"
             "1",
             "--quiet",
         ])
-        .current_dir(d)
+        .current_dir(dir)
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(stderr)
         .spawn()
-        .unwrap();
-    let cases = d.join("res.partial/cases");
-    let t0 = std::time::Instant::now();
-    loop {
-        let n = std::fs::read_dir(&cases)
-            .map(|r| {
-                r.filter(|e| {
-                    e.as_ref()
-                        .unwrap()
-                        .path()
-                        .extension()
-                        .is_some_and(|x| x == "json")
-                })
-                .count()
+        .unwrap()
+}
+
+/// Finished case records (`<id>.json`) in a cases folder.
+fn records(cases: &Path) -> usize {
+    std::fs::read_dir(cases)
+        .map(|r| {
+            r.filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .extension()
+                    .is_some_and(|x| x == "json")
             })
-            .unwrap_or(0);
-        if n >= 5 || t0.elapsed().as_secs() > 60 {
-            break;
-        }
+            .count()
+        })
+        .unwrap_or(0)
+}
+
+/// Wait (at most a minute) until `n` case records exist.
+fn wait_for_records(cases: &Path, n: usize) {
+    let t0 = std::time::Instant::now();
+    while records(cases) < n && t0.elapsed().as_secs() < 60 {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
+}
+
+#[test]
+fn resume_after_a_kill_runs_every_case_exactly_once() {
+    let dir = long_sweep();
+    let d = dir.path();
+    let mut child = spawn_sweep(d, Stdio::null());
+    let cases = d.join("res.partial/cases");
+    wait_for_records(&cases, 5);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(
@@ -347,39 +362,11 @@ fn bad_sweep_input_is_rejected_before_any_case_runs() {
 
 #[test]
 fn ctrl_c_keeps_the_finished_cases_and_says_how_to_finish() {
-    let dir = sweep_dir_with(
-        r#"mode = "latin_hypercube"
-samples = 400
-[[sweep.parameters]]
-path = "schedule.mass_flow"
-from = "2 mg/s"
-to = "9 mg/s"
-"#,
-        true,
-    );
+    let dir = long_sweep();
     let d = dir.path();
-    let child = Command::new(env!("CARGO_BIN_EXE_cuffsim"))
-        .args([
-            "run",
-            "sweep.toml",
-            "--out",
-            "res",
-            "--threads",
-            "1",
-            "--quiet",
-        ])
-        .current_dir(d)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_sweep(d, Stdio::piped());
     let cases = d.join("res.partial/cases");
-    let t0 = std::time::Instant::now();
-    while std::fs::read_dir(&cases).map(|r| r.count()).unwrap_or(0) < 6
-        && t0.elapsed().as_secs() < 60
-    {
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
+    wait_for_records(&cases, 3);
     // SIGINT, as Ctrl-C sends it.
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -393,16 +380,7 @@ to = "9 mg/s"
     // The finished cases are listed in a complete cases.csv of the partial folder.
     let (_, rows) = csv(&d.join("res.partial/cases.csv"));
     assert!(!rows.is_empty() && rows.len() < 400);
-    let n_json = std::fs::read_dir(&cases)
-        .unwrap()
-        .filter(|e| {
-            e.as_ref()
-                .unwrap()
-                .path()
-                .extension()
-                .is_some_and(|x| x == "json")
-        })
-        .count();
+    let n_json = records(&cases);
     assert_eq!(rows.len(), n_json);
 }
 
