@@ -3,8 +3,8 @@
 use crate::pcg::{PcgError, pcg};
 use crate::sdirk::{self, GAMMA, STAGES};
 use cuffsim_dynamics::Bladder;
-use cuffsim_dynamics::simulate::FLAT_FRACTION;
 use cuffsim_dynamics::simulate::{BladderSeries, RunStats, Trajectory};
+use cuffsim_dynamics::simulate::{FLAT_FRACTION, breakpoints, schedule_end_s};
 use cuffsim_fem::solid::{
     Factorization, Ordering, assemble, factorize, fill_for, footprint_vectors, number_dofs,
 };
@@ -448,15 +448,12 @@ pub fn simulate_direct(
 
 /// The output and phase-boundary times, sorted and merged.
 fn targets(problem: &DirectProblem<'_>, end: f64, dt: f64) -> Vec<f64> {
-    let mut t: Vec<f64> = problem
-        .bladders
-        .iter()
-        .flat_map(|b| b.schedule.boundaries())
-        .filter(|&t| t > 0.0 && t <= end)
+    let mut t: Vec<f64> = breakpoints(problem.bladders, end)
+        .into_iter()
+        .filter(|&t| t > 0.0)
         .collect();
     let samples = (end / dt).floor() as u64;
     t.extend((1..=samples).map(|i| i as f64 * dt).filter(|&x| x <= end));
-    t.push(end);
     t.sort_by(f64::total_cmp);
     t.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * dt);
     t
@@ -478,12 +475,9 @@ fn integrate(
 ) -> Result<Trajectory, DirectError> {
     let pr = s.problem;
     let n = s.n;
-    let end = settings.end_time_s.unwrap_or_else(|| {
-        pr.bladders
-            .iter()
-            .map(|b| b.schedule.end_s())
-            .fold(0.0, f64::max)
-    });
+    let end = settings
+        .end_time_s
+        .unwrap_or_else(|| schedule_end_s(pr.bladders));
     if !(end > 0.0) || !(settings.output_interval_s > 0.0) {
         return Err(DirectError::Unsupported(
             "a zero-length schedule or output interval".into(),

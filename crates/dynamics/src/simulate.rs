@@ -17,7 +17,7 @@
 //! straddles a valve switching; a pressure-controlled inflation ends at an event located on the
 //! dense output.
 
-use crate::network::{Network, NetworkError};
+use crate::network::{Bladder, Network, NetworkError};
 use crate::small_dense::SmallLu;
 use cuffsim_ode::{Dopri5, End, Settings, Stats, System};
 use cuffsim_pneumatics::{GasError, Phase};
@@ -530,10 +530,18 @@ impl System for Model<'_> {
     }
 }
 
-/// Sorted, merged breakpoints of all schedules inside [0, end].
-fn breakpoints(net: &Network, end: f64) -> Vec<f64> {
-    let mut t: Vec<f64> = net
-        .bladders
+/// The end of the last bladder's last cycle, s.
+pub fn schedule_end_s(bladders: &[Bladder]) -> f64 {
+    bladders
+        .iter()
+        .map(|b| b.schedule.end_s())
+        .fold(0.0, f64::max)
+}
+
+/// Sorted, merged breakpoints (valve switchings) of all schedules inside [0, end], with 0 and
+/// end themselves.
+pub fn breakpoints(bladders: &[Bladder], end: f64) -> Vec<f64> {
+    let mut t: Vec<f64> = bladders
         .iter()
         .flat_map(|b| b.schedule.boundaries())
         .chain([0.0, end])
@@ -548,12 +556,9 @@ fn breakpoints(net: &Network, end: f64) -> Vec<f64> {
 pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> {
     let mut model = Model::new(net)?;
     let n = net.len();
-    let end = solver.end_time_s.unwrap_or_else(|| {
-        net.bladders
-            .iter()
-            .map(|b| b.schedule.end_s())
-            .fold(0.0, f64::max)
-    });
+    let end = solver
+        .end_time_s
+        .unwrap_or_else(|| schedule_end_s(&net.bladders));
     if !(end > 0.0) {
         return Err(SimError::Integration("the schedule has zero length".into()));
     }
@@ -629,7 +634,7 @@ pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> 
             Ok(())
         };
 
-    let bps = breakpoints(net, end);
+    let bps = breakpoints(&net.bladders, end);
     let mut inflation_cycle: Vec<Option<u32>> = vec![None; n];
     for seg in bps.windows(2) {
         let (a, b) = (seg[0], seg[1]);

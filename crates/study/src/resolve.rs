@@ -738,12 +738,9 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             .validate()
             .map_err(|e| src.error("tissue", e.to_string()))?;
     }
-    let end = solver.end_time_s.unwrap_or_else(|| {
-        bladders
-            .iter()
-            .map(|b| b.schedule.end_s())
-            .fold(0.0, f64::max)
-    });
+    let end = solver
+        .end_time_s
+        .unwrap_or_else(|| cuffsim_dynamics::simulate::schedule_end_s(&bladders));
     if end / solver.output_interval_s > 2e7 {
         let span = sv.output_interval.as_ref().map_or(0..0, |v| v.span());
         return Err(cx.err(
