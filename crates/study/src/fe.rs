@@ -134,6 +134,18 @@ pub fn network_tissue(fe: &FeTissue, c_m3_pa: Vec<f64>, bladders: usize) -> Tiss
     }
 }
 
+/// The key under which FE cases share one factorisation at unit E: the FE tissue without its
+/// Young's modulus and retardation time.
+pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<String> {
+    let crate::ResolvedTissue::Fe(fe) = &study.tissue else {
+        return None;
+    };
+    let mut v = serde_json::to_value(fe).expect("serialises");
+    v["material"]["youngs_modulus_pa"] = serde_json::Value::Null;
+    v["retardation_s"] = serde_json::Value::Null;
+    Some(v.to_string())
+}
+
 /// Mesh and reduce an FE tissue at E = 1 Pa (everything else as given).
 pub fn reduce_at_unit_modulus(
     fe: &FeTissue,

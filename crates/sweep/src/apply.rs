@@ -25,6 +25,16 @@ fn segments(path: &str) -> Result<Vec<(String, Option<usize>)>, String> {
         .collect()
 }
 
+/// The bladder number a path names (`bladders[2].key` or `table.key[2]`), if any.
+pub fn bladder_index(path: &str) -> Result<Option<usize>, String> {
+    let indices: Vec<usize> = segments(path)?.iter().filter_map(|(_, k)| *k).collect();
+    match indices.as_slice() {
+        [] => Ok(None),
+        [k] => Ok(Some(*k)),
+        _ => Err(format!("`{path}`: at most one bladder index")),
+    }
+}
+
 /// Set `path` to `value` in the study table. `table.key` replaces the key (for every bladder if
 /// it is a per-bladder key); `table.key[k]` or `table[k].key` sets bladder k's entry of a
 /// per-bladder list, expanding a single value to one per bladder first. Tables are created

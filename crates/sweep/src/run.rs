@@ -358,18 +358,6 @@ pub fn read_records(dir: &Path) -> BTreeMap<usize, CaseRecord> {
     out
 }
 
-/// The key under which FE cases share one factorisation at unit E: the FE tissue without its
-/// Young's modulus and retardation time.
-fn reduction_key(study: &ResolvedStudy) -> Option<String> {
-    let ResolvedTissue::Fe(fe) = &study.tissue else {
-        return None;
-    };
-    let mut v = serde_json::to_value(fe).expect("serialises");
-    v["material"]["youngs_modulus_pa"] = serde_json::Value::Null;
-    v["retardation_s"] = serde_json::Value::Null;
-    Some(v.to_string())
-}
-
 /// The figures of one case's bladders, as named metrics.
 fn metrics(figures: &[cuffsim_dynamics::BladderFigures]) -> Vec<(String, f64)> {
     let mut out = Vec::new();
@@ -499,7 +487,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
     let t_fact = Instant::now();
     let mut reductions: BTreeMap<String, FeReduction> = BTreeMap::new();
     for c in &todo {
-        if let Some(key) = reduction_key(&c.study)
+        if let Some(key) = cuffsim_study::fe::reduction_key(&c.study)
             && !reductions.contains_key(&key)
         {
             let ResolvedTissue::Fe(fe) = &c.study.tissue else {
@@ -540,7 +528,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
             if options.cancel.load(Ordering::Relaxed) {
                 return Ok(());
             }
-            let unit = reduction_key(&c.study).and_then(|k| reductions.get(&k));
+            let unit = cuffsim_study::fe::reduction_key(&c.study).and_then(|k| reductions.get(&k));
             let ts = options
                 .timeseries
                 .then(|| work.join("cases").join(format!("{}-timeseries.csv", c.id)));
