@@ -1,0 +1,409 @@
+//! A [`Problem`] as a [`Model`]: a design xi becomes a study per scenario, each is simulated by
+//! the reduced integrator, and the trajectories become residuals and constraint values.
+//!
+//! Residuals (optimize), per target on the uniform output grid of its window, trapezoid weights
+//! omega_i summing to 1:
+//!     r_i = sqrt(w omega_i) (x(t_i) - x*(t_i)) / 1 mmHg,
+//! so F = 1/2 sum_targets w * (mean-square mismatch in mmHg^2). Residuals (calibrate), per
+//! record sample: r_i = (x(t_i) - x_meas,i) / 1 kPa, plain least squares, so that
+//! s^2 = 2 F / (m - n) estimates the measurement variance for the intervals.
+//!
+//! Constraints, scaled to order one (`<= 0` met):
+//!     peak p_k / p_max - 1                       every bladder (peaks located, see
+//!                                                [`located_peak`])
+//!     (plateau_{k+1} - plateau_k) / p_ref        plateau = mean pc over the last hold
+//!     sum Q_k / Q_max - 1                        pump capacity
+
+use crate::spec::{Kind, Problem, Series};
+use crate::trust_region::{Evaluation, Model};
+use cuffsim_dynamics::{Trajectory, simulate, summarise};
+use cuffsim_pneumatics::{Inflation, PA_PER_MMHG};
+use cuffsim_study::fe::{FeReduction, VeinStress, network_tissue, reduce_at_unit_modulus};
+use cuffsim_study::{ResolvedStudy, ResolvedTissue};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Pressure unit of the optimize residuals, Pa.
+pub const OBJECTIVE_PA: f64 = PA_PER_MMHG;
+/// Pressure unit of the calibrate residuals, Pa.
+pub const CALIBRATE_PA: f64 = 1e3;
+
+/// A named constraint row.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ConstraintInfo {
+    /// What it is.
+    pub name: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// The limit in SI (p_max, 0 for the gradient, Q_max).
+    pub limit: f64,
+    /// The scale the row is divided by, SI (row = (value - limit) / scale).
+    pub scale: f64,
+    /// SI unit of value and limit.
+    pub unit: &'static str,
+}
+
+/// The problem with its FE reductions, counting simulated cycles.
+pub struct StudyModel<'a> {
+    /// The problem.
+    pub problem: &'a Problem,
+    /// One unit-modulus reduction per distinct FE tissue (by reduction key).
+    reductions: HashMap<String, FeReduction>,
+    simulations: AtomicUsize,
+    /// FE factorisation time, s.
+    pub factorisation_s: f64,
+}
+
+/// What one scenario's simulation gives.
+pub struct ScenarioRun {
+    /// The study at this design.
+    pub study: ResolvedStudy,
+    /// Its trajectory.
+    pub trajectory: Trajectory,
+    /// Vein stresses per unit pressure (FE tissue with veins).
+    pub veins: Vec<VeinStress>,
+}
+
+/// The largest value of a sampled smooth series, located between samples: the vertex of the
+/// parabola through the largest sample and its neighbours when the largest sample is interior
+/// and the three are not at a kink (a valve switching is a sample, and p has a corner there, so a
+/// peak at a switching is the sample itself: `kinks` lists those times). Error O(h^3 p''').
+pub fn located_peak(t: &[f64], x: &[f64], kinks: &[f64]) -> f64 {
+    let Some((i, &m)) = x.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
+        return f64::NAN;
+    };
+    if i == 0 || i + 1 >= x.len() {
+        return m;
+    }
+    let tol = 1e-9 * t[i].abs().max(1.0);
+    if kinks.iter().any(|k| (k - t[i]).abs() <= tol) {
+        return m;
+    }
+    let (t0, t1, t2) = (t[i - 1], t[i], t[i + 1]);
+    let (x0, x1, x2) = (x[i - 1], x[i], x[i + 1]);
+    // Divided differences of the interpolating parabola.
+    let d01 = (x1 - x0) / (t1 - t0);
+    let d12 = (x2 - x1) / (t2 - t1);
+    let a = (d12 - d01) / (t2 - t0);
+    if !(a < 0.0) {
+        return m;
+    }
+    // x(t) = x1 + d (t - t1) + a (t - t1)^2 near t1 with d = slope at t1.
+    let d = d01 + a * (t1 - t0);
+    let tv = t1 - d / (2.0 * a);
+    if tv <= t0 || tv >= t2 {
+        return m;
+    }
+    (x1 + d * (tv - t1) + a * (tv - t1) * (tv - t1)).max(m)
+}
+
+/// Trapezoid weights of the points `t` over [t0, tn], normalised to sum 1.
+fn trapezoid_weights(t: &[f64]) -> Vec<f64> {
+    let n = t.len();
+    if n < 2 {
+        return vec![1.0; n];
+    }
+    let span = t[n - 1] - t[0];
+    (0..n)
+        .map(|i| {
+            let left = if i > 0 { t[i] - t[i - 1] } else { 0.0 };
+            let right = if i + 1 < n { t[i + 1] - t[i] } else { 0.0 };
+            0.5 * (left + right) / span
+        })
+        .collect()
+}
+
+impl<'a> StudyModel<'a> {
+    /// Prepare the model: one FE factorisation at unit E per distinct tissue of the scenarios.
+    pub fn new(problem: &'a Problem) -> Result<StudyModel<'a>, String> {
+        let started = std::time::Instant::now();
+        let mut reductions = HashMap::new();
+        for sc in &problem.scenarios {
+            if let (ResolvedTissue::Fe(fe), Some(key)) = (
+                &sc.study.tissue,
+                cuffsim_study::fe::reduction_key(&sc.study),
+            ) && !reductions.contains_key(&key)
+            {
+                let r = reduce_at_unit_modulus(fe, false)
+                    .map_err(|e| format!("scenario `{}`: {e}", sc.name))?;
+                reductions.insert(key, r);
+            }
+        }
+        Ok(StudyModel {
+            problem,
+            reductions,
+            simulations: AtomicUsize::new(0),
+            factorisation_s: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Number of FE factorisations made.
+    pub fn factorisations(&self) -> usize {
+        self.reductions.len()
+    }
+
+    /// Simulated cycles so far (one per scenario per evaluation).
+    pub fn simulations(&self) -> usize {
+        self.simulations.load(Ordering::Relaxed)
+    }
+
+    /// The physical design (SI, one per variable) at xi.
+    pub fn design(&self, xi: &[f64]) -> Vec<f64> {
+        self.problem
+            .variables
+            .iter()
+            .zip(xi)
+            .map(|(v, &x)| v.from_xi(x))
+            .collect()
+    }
+
+    /// The study of scenario `s` at the physical design `xs`, as a document.
+    pub fn document(&self, s: usize, xs: &[f64]) -> Result<toml::Table, String> {
+        let p = self.problem;
+        let mut doc = p.scenarios[s].doc.clone();
+        crate::variables::apply(&mut doc, &p.variables, xs, p.bladders)?;
+        Ok(doc)
+    }
+
+    /// Simulate scenario `s` at xi.
+    pub fn run_scenario(&self, s: usize, xi: &[f64]) -> Result<ScenarioRun, String> {
+        let p = self.problem;
+        let doc = self.document(s, &self.design(xi))?;
+        let study = crate::spec::resolve_doc(&p.base_file, &doc).map_err(|e| e.to_string())?;
+        let (tissue, veins) = match &study.tissue {
+            ResolvedTissue::Fe(fe) => {
+                let key = cuffsim_study::fe::reduction_key(&study).expect("an FE tissue has a key");
+                let r = self
+                    .reductions
+                    .get(&key)
+                    .ok_or("the design changed the FE tissue's mesh or supports")?;
+                (
+                    network_tissue(
+                        fe,
+                        r.compliance_at_modulus(fe.material.youngs_modulus_pa),
+                        study.bladders.len(),
+                    ),
+                    r.veins.clone(),
+                )
+            }
+            ResolvedTissue::Lumped { .. } => (
+                study.lumped_tissue().expect("a lumped tissue reduces"),
+                Vec::new(),
+            ),
+        };
+        let net = study.network(tissue);
+        self.simulations.fetch_add(1, Ordering::Relaxed);
+        let trajectory = simulate(&net, &study.solver).map_err(|e| e.to_string())?;
+        Ok(ScenarioRun {
+            study,
+            trajectory,
+            veins,
+        })
+    }
+
+    /// The constraint rows' descriptions, in the order `evaluate` gives them.
+    pub fn constraint_info(&self) -> Vec<ConstraintInfo> {
+        let p = self.problem;
+        let c = &p.constraints;
+        let mut out = Vec::new();
+        let p_ref = self.pressure_reference();
+        for (s, sc) in p.scenarios.iter().enumerate() {
+            if let Some(pmax) = c.max_pressure_pa {
+                for k in 0..p.bladders {
+                    out.push(ConstraintInfo {
+                        name: format!("max_pressure bladder {}", k + 1),
+                        scenario: sc.name.clone(),
+                        limit: pmax,
+                        scale: pmax,
+                        unit: "Pa",
+                    });
+                }
+            }
+            if c.gradient {
+                for k in 0..p.bladders.saturating_sub(1) {
+                    out.push(ConstraintInfo {
+                        name: format!("gradient plateau {} >= plateau {}", k + 1, k + 2),
+                        scenario: sc.name.clone(),
+                        limit: 0.0,
+                        scale: p_ref,
+                        unit: "Pa",
+                    });
+                }
+            }
+            if let (Some(q), 0) = (c.pump_capacity_kg_s, s) {
+                out.push(ConstraintInfo {
+                    name: "pump_capacity".into(),
+                    scenario: "all".into(),
+                    limit: q,
+                    scale: q,
+                    unit: "kg/s",
+                });
+            }
+        }
+        out
+    }
+
+    /// The pressure scale of the gradient rows: the largest target level (1 kPa without).
+    fn pressure_reference(&self) -> f64 {
+        let m = self
+            .problem
+            .targets
+            .iter()
+            .fold(0.0, |m: f64, t| m.max(t.curve.level_pa()));
+        if m > 0.0 { m } else { 1e3 }
+    }
+
+    /// The residuals and constraints of one scenario's run.
+    pub fn scenario_terms(&self, s: usize, run: &ScenarioRun) -> (Vec<f64>, Vec<f64>) {
+        let p = self.problem;
+        let traj = &run.trajectory;
+        let t = &traj.time_s;
+        let mut r = Vec::new();
+        match p.kind {
+            Kind::Optimize => {
+                let dt = run.study.solver.output_interval_s;
+                for target in &p.targets {
+                    let [a, b] = target.window_s;
+                    let b = b.min(*t.last().unwrap_or(&b));
+                    let steps = ((b - a) / dt).round().max(1.0) as usize;
+                    let grid: Vec<f64> = (0..=steps)
+                        .map(|i| a + (b - a) * i as f64 / steps as f64)
+                        .collect();
+                    let w = trapezoid_weights(&grid);
+                    let series = series_values(run, &target.series);
+                    for (ti, wi) in grid.iter().zip(&w) {
+                        let x = crate::spec::interpolate(t, &series, *ti);
+                        r.push(
+                            (target.weight * wi).sqrt() * (x - target.curve.at(*ti)) / OBJECTIVE_PA,
+                        );
+                    }
+                }
+            }
+            Kind::Calibrate => {
+                let rec = p.record.as_ref().expect("a calibration has a record");
+                for (series, meas) in &rec.columns {
+                    let x = series_values(run, series);
+                    for (ti, m) in rec.time_s.iter().zip(meas) {
+                        r.push((crate::spec::interpolate(t, &x, *ti) - m) / CALIBRATE_PA);
+                    }
+                }
+            }
+        }
+        let c = &p.constraints;
+        let mut g = Vec::new();
+        if let Some(pmax) = c.max_pressure_pa {
+            let end = *t.last().unwrap_or(&0.0);
+            let mut kinks = cuffsim_dynamics::simulate::breakpoints(&run.study.bladders, end);
+            kinks.extend(traj.events.iter().map(|e| e.time_s));
+            for b in &traj.bladders {
+                g.push(located_peak(t, &b.p_pa, &kinks) / pmax - 1.0);
+            }
+        }
+        if c.gradient {
+            let f = summarise(&run.study.bladders, traj);
+            let p_ref = self.pressure_reference();
+            for k in 0..f.len().saturating_sub(1) {
+                g.push((f[k + 1].mean_pc_hold_pa - f[k].mean_pc_hold_pa) / p_ref);
+            }
+        }
+        if let (Some(q), 0) = (c.pump_capacity_kg_s, s) {
+            g.push(pump_total_kg_s(&run.study) / q - 1.0);
+        }
+        (r, g)
+    }
+}
+
+/// Sum of the pumps' mass flows, kg/s.
+pub fn pump_total_kg_s(study: &ResolvedStudy) -> f64 {
+    study
+        .bladders
+        .iter()
+        .map(|b| match b.valving.inflation {
+            Inflation::Pump { mass_flow_kg_s } => mass_flow_kg_s,
+            Inflation::Supply { .. } => 0.0,
+        })
+        .sum()
+}
+
+/// A series of a run, Pa, on the trajectory's samples.
+pub fn series_values(run: &ScenarioRun, s: &Series) -> Vec<f64> {
+    let traj = &run.trajectory;
+    match s {
+        Series::ContactPressure(k) => traj.bladders[*k].pc_pa.clone(),
+        Series::BladderPressure(k) => traj.bladders[*k].p_pa.clone(),
+        Series::VeinPressure(i) => {
+            let m = &run.veins[*i].mean_pressure_per_pa;
+            (0..traj.time_s.len())
+                .map(|j| {
+                    traj.bladders
+                        .iter()
+                        .zip(m)
+                        .map(|(b, mk)| b.pc_pa[j] * mk)
+                        .sum()
+                })
+                .collect()
+        }
+    }
+}
+
+impl Model for StudyModel<'_> {
+    fn dimension(&self) -> usize {
+        self.problem.variables.len()
+    }
+
+    fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, String> {
+        let mut residuals = Vec::new();
+        let mut constraints = Vec::new();
+        for s in 0..self.problem.scenarios.len() {
+            let run = self.run_scenario(s, xi).map_err(|e| {
+                if self.problem.scenarios.len() > 1 {
+                    format!("scenario `{}`: {e}", self.problem.scenarios[s].name)
+                } else {
+                    e
+                }
+            })?;
+            let (r, g) = self.scenario_terms(s, &run);
+            residuals.push(r);
+            constraints.extend(g);
+        }
+        Ok(Evaluation {
+            residuals,
+            constraints,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_peak_between_samples_is_located() {
+        // x = 1 - (t - 0.537)^2 sampled at 0.1 spacing: the parabola is exact.
+        let t: Vec<f64> = (0..11).map(|i| i as f64 * 0.1).collect();
+        let x: Vec<f64> = t.iter().map(|t| 1.0 - (t - 0.537) * (t - 0.537)).collect();
+        let sampled = x.iter().copied().fold(f64::MIN, f64::max);
+        assert!(sampled < 1.0 - 1e-4);
+        assert!((located_peak(&t, &x, &[]) - 1.0).abs() < 1e-14);
+        // A smooth non-parabolic peak: error third order in the spacing.
+        let f = |t: f64| (3.0 * (t - 0.537)).cos();
+        for (h, tol) in [(0.1, 2e-3), (0.05, 3e-4)] {
+            let t: Vec<f64> = (0..=(1.0 / h) as usize).map(|i| i as f64 * h).collect();
+            let x: Vec<f64> = t.iter().map(|&t| f(t)).collect();
+            assert!((located_peak(&t, &x, &[]) - 1.0).abs() < tol, "h {h}");
+        }
+        // A corner (a ramp that stops at a valve switching, t = 2) is its sample; without
+        // knowing the kink the parabola would overshoot.
+        let x = [0.0, 0.5, 1.0, 0.9, 0.8];
+        let t = [0.0, 1.0, 2.0, 3.0, 4.0];
+        assert_eq!(located_peak(&t, &x, &[2.0]), 1.0);
+        assert!(located_peak(&t, &x, &[]) > 1.0);
+    }
+
+    #[test]
+    fn trapezoid_weights_sum_to_one() {
+        let w = trapezoid_weights(&[0.0, 0.5, 1.5, 2.0]);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert!((w[0] - 0.125).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,1277 @@
+//! The optimize and calibrate study files: their schema, and their resolution into a
+//! [`Problem`] (every value in SI, every error located in the file).
+//!
+//! ```toml
+//! [study]
+//! name = "optimise-gradient"
+//! kind = "optimize"                      # or "calibrate"
+//!
+//! [optimize]
+//! base = "paper-phantom-lumped.toml"     # a simulate study, relative to this file
+//! objective = "mean"                     # robust scenarios: "mean" (default) or "worst"
+//!
+//! [[optimize.variables]]
+//! path = "bladders.initial_thickness"    # a key of the base study
+//! bladders = "each"                      # "all" (one shared value, default), "each", or groups [[1, 2], [3]]
+//! from = "1 mm"                          # bounds, any unit of the key's dimension
+//! to = "10 mm"
+//! start = "3 mm"                         # default: the base study's value
+//!
+//! [[optimize.targets]]
+//! bladder = 1                            # or vein = "deep" (FE tissue with vein points)
+//! plateau = "50 mmHg"                    # a trapezoid (start, rise, plateau, release, fall) ...
+//! rise = "5 s"
+//! release = "30 s"                       # ... or time = [...], pressure = [...], or file = "x.csv"
+//!
+//! [optimize.constraints]
+//! max_pressure = "80 mmHg"               # bladder gauge pressure, every bladder, whole run
+//! gradient = true                        # plateau contact pressure distal >= proximal
+//! pump_capacity = "60 mg/s"              # sum of the pumps' mass flows
+//!
+//! [[optimize.scenarios]]                 # robust design: several tissues at once
+//! name = "soft calf"
+//! set = { "tissue.youngs_modulus" = "30 kPa" }
+//! ```
+
+use crate::subproblem::Aggregation;
+use crate::trust_region::Settings;
+use crate::variables::{Scale, Variable, get_path};
+use cuffsim_study::error::Source;
+use cuffsim_study::schema::{Sp, SpQ};
+use cuffsim_study::units::{Pressure, Time, to_si_any};
+use cuffsim_study::{InputError, ResolvedStudy, ResolvedTissue, resolve_str};
+use serde::Deserialize;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// `[study]` of an optimize or calibrate file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KindStudy {
+    /// Name; the default output folder is `out/<name>/`.
+    pub name: Sp<String>,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// `optimize` or `calibrate`.
+    pub kind: Sp<String>,
+}
+
+/// One `[[optimize.variables]]` (or `[[calibrate.variables]]`) entry.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariableSpec {
+    /// Key of the base study (`bladders[2].key` for one bladder).
+    pub path: Sp<String>,
+    /// `"all"` (one shared value, the default), `"each"` (one per bladder) or groups of
+    /// bladder numbers, each group one shared value.
+    pub bladders: Option<Sp<toml::Value>>,
+    /// Lower bound.
+    pub from: Sp<toml::Value>,
+    /// Upper bound.
+    pub to: Sp<toml::Value>,
+    /// Start value (default: the base study's).
+    pub start: Option<Sp<toml::Value>>,
+    /// `log` (default for positive bounds) or `linear`.
+    pub scale: Option<Sp<Scale>>,
+}
+
+/// One `[[optimize.targets]]` entry.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSpec {
+    /// The bladder whose contact pressure is targeted (1-based).
+    pub bladder: Option<Sp<i64>>,
+    /// Or the vein point whose mean tissue pressure is targeted (FE tissue).
+    pub vein: Option<Sp<String>>,
+    /// Weight of this target in the objective (default 1).
+    pub weight: Option<Sp<f64>>,
+    /// Trapezoid: start of the rise (default 0 s).
+    pub start: Option<SpQ<Time>>,
+    /// Trapezoid: rise time from 0 to the plateau.
+    pub rise: Option<SpQ<Time>>,
+    /// Trapezoid: plateau pressure.
+    pub plateau: Option<SpQ<Pressure>>,
+    /// Trapezoid: time the release starts (default: end of the first hold).
+    pub release: Option<SpQ<Time>>,
+    /// Trapezoid: fall time from the plateau to 0 (default 1 s).
+    pub fall: Option<SpQ<Time>>,
+    /// Sampled curve: times.
+    pub time: Option<Sp<Vec<cuffsim_study::units::Quantity<Time>>>>,
+    /// Sampled curve: pressures.
+    pub pressure: Option<Sp<Vec<cuffsim_study::units::Quantity<Pressure>>>>,
+    /// Sampled curve from a CSV file (relative to this file): `time_s` and a pressure column.
+    pub file: Option<Sp<String>>,
+    /// The file's pressure column (default `pc<k>_pa`, the column of `timeseries.csv`).
+    pub column: Option<Sp<String>>,
+    /// Time window over which the mismatch counts (default the whole run).
+    pub window: Option<Sp<Vec<cuffsim_study::units::Quantity<Time>>>>,
+}
+
+/// `[optimize.constraints]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstraintsSpec {
+    /// Largest gauge pressure in any bladder at any time.
+    pub max_pressure: Option<SpQ<Pressure>>,
+    /// Plateau contact pressure (mean over the hold) non-increasing from distal to proximal.
+    pub gradient: Option<Sp<bool>>,
+    /// Largest sum of the pumps' mass flows.
+    pub pump_capacity: Option<Sp<cuffsim_study::units::Flow>>,
+}
+
+/// One `[[optimize.scenarios]]`: a tissue (or anything else) the design must also serve.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSpec {
+    /// Name, for reports.
+    pub name: Sp<String>,
+    /// Keys of the base study to set, path = value.
+    pub set: Sp<toml::Table>,
+}
+
+/// `[optimize]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimizeSection {
+    /// The base study, relative to this file.
+    pub base: Sp<String>,
+    /// Fixed changes to the base study for this optimisation, path = value.
+    pub set: Option<Sp<toml::Table>>,
+    /// The design variables.
+    pub variables: Sp<Vec<VariableSpec>>,
+    /// The targets.
+    pub targets: Sp<Vec<TargetSpec>>,
+    /// Constraints.
+    #[serde(default)]
+    pub constraints: ConstraintsSpec,
+    /// Robust design: scenarios (default: the base study alone).
+    #[serde(default)]
+    pub scenarios: Vec<ScenarioSpec>,
+    /// `mean` or `worst` over the scenarios.
+    pub objective: Option<Sp<Aggregation>>,
+    /// Root-mean-square mismatch below which the targets count as met (default 1 mmHg).
+    pub tolerance: Option<SpQ<Pressure>>,
+    /// Iteration limit (default 100).
+    pub max_iterations: Option<Sp<i64>>,
+    /// Regularisation eps (default 0).
+    pub regularisation: Option<Sp<f64>>,
+}
+
+/// `[calibrate]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrateSection {
+    /// The base study, relative to this file.
+    pub base: Sp<String>,
+    /// Fixed changes to the base study (the rig's settings), path = value.
+    pub set: Option<Sp<toml::Table>>,
+    /// The measured record (CSV, relative to this file): `time_s` and any of the
+    /// `p<k>_pa` / `pc<k>_pa` columns of `timeseries.csv` (also `_kpa`, `_mmhg`).
+    pub record: Sp<String>,
+    /// Which series to fit: `p`, `pc` (default both, as far as the record has them).
+    pub fit: Option<Sp<Vec<String>>>,
+    /// The parameters to fit.
+    pub variables: Sp<Vec<VariableSpec>>,
+    /// Iteration limit (default 100).
+    pub max_iterations: Option<Sp<i64>>,
+}
+
+/// A whole optimize or calibrate file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimizeFile {
+    /// `[study]`.
+    pub study: KindStudy,
+    /// `[optimize]`.
+    pub optimize: Option<OptimizeSection>,
+    /// `[calibrate]`.
+    pub calibrate: Option<CalibrateSection>,
+}
+
+/// What kind of study a TOML text declares (`study.kind`), if it parses.
+pub fn study_kind(text: &str) -> Option<String> {
+    let t: toml::Table = text.parse().ok()?;
+    Some(t.get("study")?.get("kind")?.as_str()?.to_string())
+}
+
+/// The two kinds of problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// Design optimisation.
+    Optimize,
+    /// Parameter fit to a record.
+    Calibrate,
+}
+
+/// A time curve of pressure.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "shape")]
+pub enum Curve {
+    /// 0 until `start_s`, linear to `plateau_pa` over `rise_s`, flat until `release_s`, linear
+    /// to 0 over `fall_s`.
+    Trapezoid {
+        /// s.
+        start_s: f64,
+        /// s.
+        rise_s: f64,
+        /// Pa.
+        plateau_pa: f64,
+        /// s.
+        release_s: f64,
+        /// s.
+        fall_s: f64,
+    },
+    /// Piecewise linear through samples (held flat outside them).
+    Sampled {
+        /// s, increasing.
+        time_s: Vec<f64>,
+        /// Pa.
+        pressure_pa: Vec<f64>,
+    },
+}
+
+impl Curve {
+    /// The target at time t, Pa.
+    pub fn at(&self, t: f64) -> f64 {
+        match self {
+            Curve::Trapezoid {
+                start_s,
+                rise_s,
+                plateau_pa,
+                release_s,
+                fall_s,
+            } => {
+                if t <= *start_s {
+                    0.0
+                } else if t < start_s + rise_s {
+                    plateau_pa * (t - start_s) / rise_s
+                } else if t <= *release_s {
+                    *plateau_pa
+                } else if t < release_s + fall_s {
+                    plateau_pa * (1.0 - (t - release_s) / fall_s)
+                } else {
+                    0.0
+                }
+            }
+            Curve::Sampled {
+                time_s,
+                pressure_pa,
+            } => interpolate(time_s, pressure_pa, t),
+        }
+    }
+
+    /// The curve's plateau (trapezoid) or largest sample, Pa: the pressure scale of the target.
+    pub fn level_pa(&self) -> f64 {
+        match self {
+            Curve::Trapezoid { plateau_pa, .. } => plateau_pa.abs(),
+            Curve::Sampled { pressure_pa, .. } => {
+                pressure_pa.iter().fold(0.0, |m, p| m.max(p.abs()))
+            }
+        }
+    }
+}
+
+/// Linear interpolation in sorted samples, flat outside.
+pub fn interpolate(t: &[f64], x: &[f64], at: f64) -> f64 {
+    if t.is_empty() {
+        return f64::NAN;
+    }
+    let i = t.partition_point(|&s| s <= at);
+    if i == 0 {
+        return x[0];
+    }
+    if i == t.len() {
+        return x[t.len() - 1];
+    }
+    let (t0, t1) = (t[i - 1], t[i]);
+    if t1 == t0 {
+        return x[i];
+    }
+    x[i - 1] + (x[i] - x[i - 1]) * (at - t0) / (t1 - t0)
+}
+
+/// Which simulated series a target or record column is.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Series {
+    /// Contact pressure of bladder k (0-based).
+    ContactPressure(usize),
+    /// Gauge pressure of bladder k (0-based).
+    BladderPressure(usize),
+    /// Mean tissue pressure at vein point i (0-based), `sum_j pc_j m_ij`.
+    VeinPressure(usize),
+}
+
+impl Series {
+    /// A column-style name: `pc1`, `p3`, `vein:deep`.
+    pub fn label(&self, veins: &[String]) -> String {
+        match self {
+            Series::ContactPressure(k) => format!("pc{}", k + 1),
+            Series::BladderPressure(k) => format!("p{}", k + 1),
+            Series::VeinPressure(i) => format!("vein_{}", veins[*i]),
+        }
+    }
+}
+
+/// A target: a series, its curve, the window and weight of its mismatch.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Target {
+    /// What is targeted.
+    pub series: Series,
+    /// The desired curve.
+    pub curve: Curve,
+    /// Weight.
+    pub weight: f64,
+    /// Window (from, to), s.
+    pub window_s: [f64; 2],
+}
+
+/// The constraints, in SI.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Constraints {
+    /// p_max, Pa.
+    pub max_pressure_pa: Option<f64>,
+    /// Plateau gradient distal >= proximal.
+    pub gradient: bool,
+    /// Largest sum of pump mass flows, kg/s.
+    pub pump_capacity_kg_s: Option<f64>,
+}
+
+/// A scenario: a name and the base document it starts from.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// The base study with the scenario's keys set.
+    pub doc: toml::Table,
+    /// The scenario resolved at the start design.
+    pub study: ResolvedStudy,
+}
+
+/// A measured record (calibrate).
+#[derive(Debug, Clone)]
+pub struct Record {
+    /// The file.
+    pub file: PathBuf,
+    /// Sample times, s.
+    pub time_s: Vec<f64>,
+    /// Fitted columns: series and values, Pa.
+    pub columns: Vec<(Series, Vec<f64>)>,
+}
+
+/// A resolved optimize or calibrate study.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// Name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+    /// Optimize or calibrate.
+    pub kind: Kind,
+    /// The file it came from.
+    pub file: PathBuf,
+    /// The base study file.
+    pub base_file: PathBuf,
+    /// The base study document.
+    pub base_doc: toml::Table,
+    /// Number of bladders.
+    pub bladders: usize,
+    /// Vein point names (FE tissue).
+    pub veins: Vec<String>,
+    /// The free variables.
+    pub variables: Vec<Variable>,
+    /// The scenarios (one: the base).
+    pub scenarios: Vec<Scenario>,
+    /// Optimize: the targets.
+    pub targets: Vec<Target>,
+    /// Calibrate: the record.
+    pub record: Option<Record>,
+    /// Constraints.
+    pub constraints: Constraints,
+    /// RMS mismatch counted as met, Pa.
+    pub tolerance_pa: f64,
+    /// Settings of the loop.
+    pub settings: Settings,
+}
+
+fn read(path: &Path) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|e| InputError {
+        file: path.to_path_buf(),
+        line: 0,
+        column: 0,
+        key: String::new(),
+        message: format!("cannot read the file: {e}"),
+    })
+}
+
+fn value_text(v: &toml::Value) -> Option<String> {
+    match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Float(f) => Some(f.to_string()),
+        _ => None,
+    }
+}
+
+fn si(src: &Source, v: &Sp<toml::Value>, key: &str) -> Result<(f64, &'static str), InputError> {
+    let text = value_text(v.get_ref())
+        .ok_or_else(|| src.error_at(v.span(), key, "expected a number or a string with a unit"))?;
+    to_si_any(&text).map_err(|e| src.error_at(v.span(), key, e))
+}
+
+/// Read and resolve an optimize or calibrate file; every input error surfaces here.
+pub fn prepare(path: &Path) -> Result<Problem, InputError> {
+    let text = read(path)?;
+    let src = Source::new(path, text.clone());
+    let file: OptimizeFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
+    let kind = match file.study.kind.get_ref().as_str() {
+        "optimize" => Kind::Optimize,
+        "calibrate" => Kind::Calibrate,
+        _ => {
+            return Err(src.error_at(
+                file.study.kind.span(),
+                "study.kind",
+                "expected \"optimize\" or \"calibrate\"",
+            ));
+        }
+    };
+    let section = match kind {
+        Kind::Optimize => "optimize",
+        Kind::Calibrate => "calibrate",
+    };
+    let (base, set, variables_spec) = match (&file.optimize, &file.calibrate, kind) {
+        (Some(o), None, Kind::Optimize) => (&o.base, &o.set, &o.variables),
+        (None, Some(c), Kind::Calibrate) => (&c.base, &c.set, &c.variables),
+        _ => {
+            return Err(src.error_at(
+                file.study.kind.span(),
+                "study.kind",
+                format!("a `{section}` study needs a `[{section}]` table, and no other"),
+            ));
+        }
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let base_file = dir.join(base.get_ref());
+    let base_text = std::fs::read_to_string(&base_file).map_err(|e| {
+        src.error_at(
+            base.span(),
+            &format!("{section}.base"),
+            format!("cannot read {}: {e}", base_file.display()),
+        )
+    })?;
+    let mut base_study = resolve_str(&base_file, &base_text)?;
+    let mut base_doc: toml::Table = base_text
+        .parse()
+        .map_err(|e: toml::de::Error| Source::new(&base_file, base_text.clone()).from_toml(&e))?;
+    if let Some(set) = set {
+        let n = base_study.bladders.len();
+        for (p, v) in set.get_ref() {
+            cuffsim_sweep::apply::set_path(&mut base_doc, p, v.clone(), n)
+                .map_err(|e| src.error_at(set.span(), &format!("{section}.set"), e))?;
+        }
+        base_study = resolve_doc(&base_file, &base_doc).map_err(|e| {
+            src.error_at(
+                set.span(),
+                &format!("{section}.set"),
+                format!("{} (at {})", e.message, e.key),
+            )
+        })?;
+    }
+    if base_study.stepper == cuffsim_study::schema::Stepper::Direct {
+        return Err(src.error_at(
+            base.span(),
+            &format!("{section}.base"),
+            "the base study uses the direct stepper; optimisation runs the reduced one",
+        ));
+    }
+    let n = base_study.bladders.len();
+    let veins: Vec<String> = match &base_study.tissue {
+        ResolvedTissue::Fe(fe) => fe.veins.iter().map(|(name, _)| name.clone()).collect(),
+        ResolvedTissue::Lumped { .. } => Vec::new(),
+    };
+
+    // 1. Scenarios (the base alone unless given).
+    let mut scenarios = Vec::new();
+    let scenario_specs: &[ScenarioSpec] = file
+        .optimize
+        .as_ref()
+        .map_or(&[][..], |o| o.scenarios.as_slice());
+    if scenario_specs.is_empty() {
+        scenarios.push(Scenario {
+            name: "base".into(),
+            doc: base_doc.clone(),
+            study: base_study.clone(),
+        });
+    }
+    for (i, s) in scenario_specs.iter().enumerate() {
+        let key = format!("optimize.scenarios[{}]", i + 1);
+        let mut doc = base_doc.clone();
+        for (p, v) in s.set.get_ref() {
+            cuffsim_sweep::apply::set_path(&mut doc, p, v.clone(), n)
+                .map_err(|e| src.error_at(s.set.span(), &format!("{key}.set"), e))?;
+        }
+        let study = resolve_doc(&base_file, &doc).map_err(|e| {
+            src.error_at(
+                s.set.span(),
+                &format!("{key}.set"),
+                format!("scenario `{}`: {}", s.name.get_ref(), e.message),
+            )
+        })?;
+        scenarios.push(Scenario {
+            name: s.name.get_ref().clone(),
+            doc,
+            study,
+        });
+    }
+
+    // 2. Variables.
+    let variables = variables(
+        &src,
+        section,
+        variables_spec,
+        &base_doc,
+        &base_file,
+        n,
+        &scenarios,
+    )?;
+
+    // 3. Targets or the record.
+    let end = cuffsim_dynamics::simulate::schedule_end_s(&base_study.bladders);
+    let end = base_study.solver.end_time_s.unwrap_or(end);
+    let mut targets = Vec::new();
+    let mut record = None;
+    let mut constraints = Constraints::default();
+    let mut tolerance_pa = cuffsim_pneumatics::PA_PER_MMHG;
+    let mut settings = Settings::default();
+    match kind {
+        Kind::Optimize => {
+            let o = file.optimize.as_ref().expect("checked above");
+            if o.targets.get_ref().is_empty() {
+                return Err(src.error_at(o.targets.span(), "optimize.targets", "no targets"));
+            }
+            for (i, t) in o.targets.get_ref().iter().enumerate() {
+                targets.push(target(&src, dir, i, t, n, &veins, &base_study, end)?);
+            }
+            let c = &o.constraints;
+            if let Some(p) = &c.max_pressure {
+                if !(p.get_ref().si > 0.0) {
+                    return Err(src.error_at(
+                        p.span(),
+                        "optimize.constraints.max_pressure",
+                        "must be a positive gauge pressure",
+                    ));
+                }
+                constraints.max_pressure_pa = Some(p.get_ref().si);
+            }
+            constraints.gradient = c.gradient.as_ref().is_some_and(|g| *g.get_ref());
+            if let Some(q) = &c.pump_capacity {
+                let kg_s = q
+                    .get_ref()
+                    .mass_flow_kg_s(base_study.reference.density_kg_m3);
+                if !(kg_s > 0.0) {
+                    return Err(src.error_at(
+                        q.span(),
+                        "optimize.constraints.pump_capacity",
+                        "must be a positive flow",
+                    ));
+                }
+                constraints.pump_capacity_kg_s = Some(kg_s);
+            }
+            if let Some(t) = &o.tolerance {
+                if !(t.get_ref().si > 0.0) {
+                    return Err(src.error_at(
+                        t.span(),
+                        "optimize.tolerance",
+                        "must be a positive pressure",
+                    ));
+                }
+                tolerance_pa = t.get_ref().si;
+            }
+            if let Some(a) = &o.objective {
+                settings.aggregation = *a.get_ref();
+            }
+            if let Some(r) = &o.regularisation {
+                if !(*r.get_ref() >= 0.0) {
+                    return Err(src.error_at(r.span(), "optimize.regularisation", "must be >= 0"));
+                }
+                settings.regularisation = *r.get_ref();
+            }
+            if let Some(m) = &o.max_iterations {
+                settings.max_iterations = positive(&src, m, "optimize.max_iterations")?;
+            }
+        }
+        Kind::Calibrate => {
+            let c = file.calibrate.as_ref().expect("checked above");
+            record = Some(read_record(&src, dir, c, n)?);
+            if let Some(m) = &c.max_iterations {
+                settings.max_iterations = positive(&src, m, "calibrate.max_iterations")?;
+            }
+        }
+    }
+    Ok(Problem {
+        name: file.study.name.get_ref().clone(),
+        description: file.study.description.clone().unwrap_or_default(),
+        kind,
+        file: path.to_path_buf(),
+        base_file,
+        base_doc,
+        bladders: n,
+        veins,
+        variables,
+        scenarios,
+        targets,
+        record,
+        constraints,
+        tolerance_pa,
+        settings,
+    })
+}
+
+fn positive(src: &Source, m: &Sp<i64>, key: &str) -> Result<usize, InputError> {
+    if *m.get_ref() < 1 {
+        return Err(src.error_at(m.span(), key, "must be at least 1"));
+    }
+    Ok(*m.get_ref() as usize)
+}
+
+/// Resolve a study document (as if it were a file next to the base study).
+pub fn resolve_doc(base_file: &Path, doc: &toml::Table) -> Result<ResolvedStudy, InputError> {
+    let text = toml::to_string(doc).expect("a TOML table serialises");
+    resolve_str(base_file, &text)
+}
+
+/// The bladder groups of a variable: `None` = the path as written (shared, or one indexed
+/// bladder).
+fn groups(
+    src: &Source,
+    key: &str,
+    spec: &VariableSpec,
+    n: usize,
+) -> Result<Option<Vec<Vec<usize>>>, InputError> {
+    let Some(b) = &spec.bladders else {
+        return Ok(None);
+    };
+    let bad = |msg: String| src.error_at(b.span(), &format!("{key}.bladders"), msg);
+    if spec.path.get_ref().contains('[') {
+        return Err(bad(
+            "the path already names one bladder; `bladders` is for unindexed paths".into(),
+        ));
+    }
+    match b.get_ref() {
+        toml::Value::String(s) if s == "all" => Ok(None),
+        toml::Value::String(s) if s == "each" => Ok(Some((1..=n).map(|k| vec![k]).collect())),
+        toml::Value::Array(groups) => {
+            let mut out = Vec::new();
+            let mut seen = vec![false; n + 1];
+            for g in groups {
+                let g = g.as_array().ok_or_else(|| {
+                    bad("groups are lists of bladder numbers, e.g. [[1, 2, 3], [4, 5, 6]]".into())
+                })?;
+                let mut group = Vec::new();
+                for k in g {
+                    let k = k
+                        .as_integer()
+                        .filter(|&k| k >= 1 && k as usize <= n)
+                        .ok_or_else(|| bad(format!("bladder numbers run from 1 to {n}")))?
+                        as usize;
+                    if seen[k] {
+                        return Err(bad(format!("bladder {k} is in two groups")));
+                    }
+                    seen[k] = true;
+                    group.push(k);
+                }
+                if group.is_empty() {
+                    return Err(bad("an empty group".into()));
+                }
+                out.push(group);
+            }
+            if out.is_empty() {
+                return Err(bad("no groups".into()));
+            }
+            Ok(Some(out))
+        }
+        _ => Err(bad(
+            "expected \"all\", \"each\" or a list of groups such as [[1, 2], [3]]".into(),
+        )),
+    }
+}
+
+/// A path with a bladder index: `table.key` -> `table.key[k]`.
+fn indexed(path: &str, k: usize) -> String {
+    format!("{path}[{k}]")
+}
+
+fn variables(
+    src: &Source,
+    section: &str,
+    specs: &Sp<Vec<VariableSpec>>,
+    base_doc: &toml::Table,
+    base_file: &Path,
+    n: usize,
+    scenarios: &[Scenario],
+) -> Result<Vec<Variable>, InputError> {
+    if specs.get_ref().is_empty() {
+        return Err(src.error_at(
+            specs.span(),
+            &format!("{section}.variables"),
+            "no variables to vary",
+        ));
+    }
+    let mut out: Vec<(Variable, Range<usize>, String)> = Vec::new();
+    for (i, spec) in specs.get_ref().iter().enumerate() {
+        let key = format!("{section}.variables[{}]", i + 1);
+        let path = spec.path.get_ref().trim().to_string();
+        let (lo, lo_unit) = si(src, &spec.from, &format!("{key}.from"))?;
+        let (hi, hi_unit) = si(src, &spec.to, &format!("{key}.to"))?;
+        let span = spec.from.span().start..spec.to.span().end;
+        if lo_unit != hi_unit {
+            return Err(src.error_at(
+                span,
+                &format!("{key}.from"),
+                format!(
+                    "`from` is in {lo_unit:?} and `to` in {hi_unit:?}: give both in one dimension"
+                ),
+            ));
+        }
+        if !(lo < hi) {
+            return Err(src.error_at(
+                span,
+                &format!("{key}.from"),
+                "need from < to (a fixed value belongs in the base study)",
+            ));
+        }
+        let scale = match &spec.scale {
+            Some(s) => {
+                if *s.get_ref() == Scale::Log && !(lo > 0.0) {
+                    return Err(src.error_at(
+                        s.span(),
+                        &format!("{key}.scale"),
+                        "a log scale needs positive bounds",
+                    ));
+                }
+                *s.get_ref()
+            }
+            None if lo > 0.0 => Scale::Log,
+            None => Scale::Linear,
+        };
+        let group_list = groups(src, &key, spec, n)?;
+        let members: Vec<(String, Vec<String>, Option<usize>)> = match group_list {
+            None => {
+                let k = cuffsim_sweep::apply::bladder_index(&path)
+                    .map_err(|e| src.error_at(spec.path.span(), &format!("{key}.path"), e))?;
+                vec![(path.clone(), vec![path.clone()], k.or(Some(1)))]
+            }
+            Some(groups) => groups
+                .iter()
+                .map(|g| {
+                    let (table, name) = path.rsplit_once('.').unwrap_or(("", &path));
+                    let label = format!(
+                        "{table}[{}].{name}",
+                        g.iter()
+                            .map(|k| k.to_string())
+                            .collect::<Vec<_>>()
+                            .join(",")
+                    );
+                    (
+                        label,
+                        g.iter().map(|&k| indexed(&path, k)).collect(),
+                        Some(g[0]),
+                    )
+                })
+                .collect(),
+        };
+        for (name, paths, first) in members {
+            let start = match &spec.start {
+                Some(s) => {
+                    let (x, unit) = si(src, s, &format!("{key}.start"))?;
+                    if unit != lo_unit {
+                        return Err(src.error_at(
+                            s.span(),
+                            &format!("{key}.start"),
+                            format!("`start` is in {unit:?}, the bounds in {lo_unit:?}"),
+                        ));
+                    }
+                    x
+                }
+                None => {
+                    let plain = strip_index(&path);
+                    let bladders_of = paths
+                        .iter()
+                        .map(|p| cuffsim_sweep::apply::bladder_index(p).ok().flatten())
+                        .collect::<Vec<_>>();
+                    let mut values = Vec::new();
+                    let indices: Vec<Option<usize>> = if bladders_of.iter().all(Option::is_none) {
+                        (1..=n).map(Some).collect()
+                    } else {
+                        bladders_of
+                    };
+                    for k in indices {
+                        let v = get_path(base_doc, &plain, k.or(first));
+                        let x = v
+                            .as_ref()
+                            .and_then(value_text)
+                            .and_then(|t| to_si_any(&t).ok())
+                            .map(|(x, _)| x);
+                        values.push(x);
+                    }
+                    let first_value = values.first().copied().flatten();
+                    match first_value {
+                        Some(x) if values.iter().all(|v| *v == Some(x)) => x,
+                        Some(_) => {
+                            return Err(src.error_at(
+                                spec.path.span(),
+                                &format!("{key}.start"),
+                                format!(
+                                    "`{name}`: the base study gives its bladders different values; give `start`"
+                                ),
+                            ));
+                        }
+                        None => {
+                            return Err(src.error_at(
+                                spec.path.span(),
+                                &format!("{key}.start"),
+                                format!(
+                                    "`{name}`: the base study gives no number for it; give `start`"
+                                ),
+                            ));
+                        }
+                    }
+                }
+            };
+            if !(lo <= start && start <= hi) {
+                return Err(src.error_at(
+                    spec.start.as_ref().map_or(spec.path.span(), |s| s.span()),
+                    &format!("{key}.start"),
+                    format!(
+                        "`{name}`: the start value {start:e} {lo_unit} is outside [{lo:e}, {hi:e}]"
+                    ),
+                ));
+            }
+            if let Some(other) = out
+                .iter()
+                .find(|(v, _, _)| v.paths.iter().any(|p| paths.contains(p)))
+            {
+                return Err(src.error_at(
+                    spec.path.span(),
+                    &format!("{key}.path"),
+                    format!("`{name}` is also written by `{}`", other.0.name),
+                ));
+            }
+            out.push((
+                Variable {
+                    name,
+                    paths,
+                    lower: lo,
+                    upper: hi,
+                    start,
+                    unit: lo_unit,
+                    scale,
+                },
+                spec.path.span(),
+                key.clone(),
+            ));
+        }
+    }
+    // Every variable at each bound (the others at their start) must give a valid study, and
+    // must leave the FE tissue's factorisation alone.
+    let vars: Vec<Variable> = out.iter().map(|(v, _, _)| v.clone()).collect();
+    let starts: Vec<f64> = vars.iter().map(|v| v.start).collect();
+    for (i, (v, span, key)) in out.iter().enumerate() {
+        for x in [v.lower, v.start, v.upper] {
+            let mut xs = starts.clone();
+            xs[i] = x;
+            for sc in scenarios {
+                let mut doc = sc.doc.clone();
+                crate::variables::apply(&mut doc, &vars, &xs, n)
+                    .map_err(|e| src.error_at(span.clone(), &format!("{key}.path"), e))?;
+                let study = resolve_doc(base_file, &doc).map_err(|e| {
+                    src.error_at(
+                        span.clone(),
+                        &format!("{key}.path"),
+                        format!(
+                            "`{}` = {x:e} {}: {} (at {})",
+                            v.name, v.unit, e.message, e.key
+                        ),
+                    )
+                })?;
+                if cuffsim_study::fe::reduction_key(&study)
+                    != cuffsim_study::fe::reduction_key(&sc.study)
+                {
+                    return Err(src.error_at(
+                        span.clone(),
+                        &format!("{key}.path"),
+                        format!(
+                            "`{}` changes the FE tissue beyond its Young's modulus: every evaluation \
+                             would need a new factorisation (only E, and keys outside the tissue, can vary)",
+                            v.name
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(vars)
+}
+
+fn strip_index(path: &str) -> String {
+    let mut out = String::new();
+    let mut skip = false;
+    for c in path.chars() {
+        match c {
+            '[' => skip = true,
+            ']' => skip = false,
+            _ if !skip => out.push(c),
+            _ => {}
+        }
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn target(
+    src: &Source,
+    dir: &Path,
+    i: usize,
+    t: &TargetSpec,
+    n: usize,
+    veins: &[String],
+    base: &ResolvedStudy,
+    end_s: f64,
+) -> Result<Target, InputError> {
+    let key = format!("optimize.targets[{}]", i + 1);
+    let series = match (&t.bladder, &t.vein) {
+        (Some(b), None) => {
+            let k = *b.get_ref();
+            if k < 1 || k as usize > n {
+                return Err(src.error_at(
+                    b.span(),
+                    &format!("{key}.bladder"),
+                    format!("bladder numbers run from 1 to {n}"),
+                ));
+            }
+            Series::ContactPressure(k as usize - 1)
+        }
+        (None, Some(v)) => {
+            let i = veins.iter().position(|x| x == v.get_ref()).ok_or_else(|| {
+                src.error_at(
+                    v.span(),
+                    &format!("{key}.vein"),
+                    if veins.is_empty() {
+                        "the base study has no vein points (FE tissue, `tissue.veins`)".to_string()
+                    } else {
+                        format!(
+                            "no vein point `{}`; the base study has {veins:?}",
+                            v.get_ref()
+                        )
+                    },
+                )
+            })?;
+            Series::VeinPressure(i)
+        }
+        _ => {
+            return Err(src.error(
+                &key,
+                "give `bladder = k` (contact pressure) or `vein = \"name\"` (mean tissue pressure), one of them",
+            ));
+        }
+    };
+    let weight = match &t.weight {
+        Some(w) if !(*w.get_ref() > 0.0) => {
+            return Err(src.error_at(w.span(), &format!("{key}.weight"), "must be positive"));
+        }
+        Some(w) => *w.get_ref(),
+        None => 1.0,
+    };
+    let trapezoid = t.plateau.is_some() || t.rise.is_some() || t.release.is_some();
+    let sampled = t.time.is_some() || t.pressure.is_some();
+    let curve = match (trapezoid, sampled, &t.file) {
+        (true, false, None) => {
+            let plateau = t.plateau.as_ref().ok_or_else(|| {
+                src.error(&format!("{key}.plateau"), "a trapezoid needs `plateau`")
+            })?;
+            let rise = t
+                .rise
+                .as_ref()
+                .ok_or_else(|| src.error(&format!("{key}.rise"), "a trapezoid needs `rise`"))?;
+            let start_s = t.start.as_ref().map_or(0.0, |s| s.get_ref().si);
+            let sch = &base.bladders[0].schedule;
+            let release_s = t
+                .release
+                .as_ref()
+                .map_or(sch.delay_s + sch.inflate_s + sch.hold_s, |r| r.get_ref().si);
+            let fall_s = t.fall.as_ref().map_or(1.0, |f| f.get_ref().si);
+            if !(rise.get_ref().si > 0.0) || !(fall_s > 0.0) {
+                return Err(src.error_at(
+                    rise.span(),
+                    &format!("{key}.rise"),
+                    "rise and fall times must be positive",
+                ));
+            }
+            if !(release_s >= start_s + rise.get_ref().si) {
+                return Err(src.error_at(
+                    t.release.as_ref().map_or(rise.span(), |r| r.span()),
+                    &format!("{key}.release"),
+                    "the release must come after the rise",
+                ));
+            }
+            Curve::Trapezoid {
+                start_s,
+                rise_s: rise.get_ref().si,
+                plateau_pa: plateau.get_ref().si,
+                release_s,
+                fall_s,
+            }
+        }
+        (false, true, None) => {
+            let (Some(time), Some(pressure)) = (&t.time, &t.pressure) else {
+                return Err(src.error(&key, "a sampled target needs `time` and `pressure`"));
+            };
+            let time_s: Vec<f64> = time.get_ref().iter().map(|q| q.si).collect();
+            let pressure_pa: Vec<f64> = pressure.get_ref().iter().map(|q| q.si).collect();
+            if time_s.len() != pressure_pa.len() || time_s.len() < 2 {
+                return Err(src.error_at(
+                    pressure.span(),
+                    &format!("{key}.pressure"),
+                    "`time` and `pressure` need the same number of samples, at least 2",
+                ));
+            }
+            if time_s.windows(2).any(|w| !(w[1] > w[0])) {
+                return Err(src.error_at(
+                    time.span(),
+                    &format!("{key}.time"),
+                    "times must increase",
+                ));
+            }
+            Curve::Sampled {
+                time_s,
+                pressure_pa,
+            }
+        }
+        (false, false, Some(f)) => {
+            let column = t.column.as_ref().map_or_else(
+                || match &series {
+                    Series::ContactPressure(k) => format!("pc{}_pa", k + 1),
+                    Series::BladderPressure(k) => format!("p{}_pa", k + 1),
+                    Series::VeinPressure(i) => format!("{}_mean_tissue_pressure_pa", veins[*i]),
+                },
+                |c| c.get_ref().clone(),
+            );
+            let (time_s, cols) =
+                read_csv_columns(&dir.join(f.get_ref()), std::slice::from_ref(&column))
+                    .map_err(|e| src.error_at(f.span(), &format!("{key}.file"), e))?;
+            let pressure_pa = cols.into_iter().next().flatten().ok_or_else(|| {
+                src.error_at(
+                    f.span(),
+                    &format!("{key}.column"),
+                    format!("{} has no column `{column}`", f.get_ref()),
+                )
+            })?;
+            Curve::Sampled {
+                time_s,
+                pressure_pa,
+            }
+        }
+        _ => {
+            return Err(src.error(
+                &key,
+                "give one curve: a trapezoid (plateau, rise, ...), samples (time, pressure), or a file",
+            ));
+        }
+    };
+    let window_s = match &t.window {
+        Some(w) => {
+            let v: Vec<f64> = w.get_ref().iter().map(|q| q.si).collect();
+            if v.len() != 2 || !(v[0] < v[1]) || v[0] < 0.0 || v[1] > end_s + 1e-9 {
+                return Err(src.error_at(
+                    w.span(),
+                    &format!("{key}.window"),
+                    format!(
+                        "expected [from, to] with 0 <= from < to <= {end_s} s (the end of the run)"
+                    ),
+                ));
+            }
+            [v[0], v[1]]
+        }
+        None => [0.0, end_s],
+    };
+    Ok(Target {
+        series,
+        curve,
+        weight,
+        window_s,
+    })
+}
+
+/// `time_s` and the named columns of a CSV file (None: the file has no such column), Pa.
+pub type CsvColumns = (Vec<f64>, Vec<Option<Vec<f64>>>);
+
+/// Read `time_s` and the named columns of a CSV file (pressure columns may end in `_pa`,
+/// `_kpa` or `_mmhg`; values are returned in Pa). A missing column gives None.
+pub fn read_csv_columns(path: &Path, names: &[String]) -> Result<CsvColumns, String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let header: Vec<String> = r
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(|h| h.trim().to_string())
+        .collect();
+    let time_col = header
+        .iter()
+        .position(|h| h == "time_s")
+        .ok_or_else(|| format!("{}: no `time_s` column", path.display()))?;
+    let cols: Vec<Option<(usize, f64)>> = names
+        .iter()
+        .map(|name| {
+            let stem = name.strip_suffix("_pa").unwrap_or(name);
+            [
+                (format!("{stem}_pa"), 1.0),
+                (format!("{stem}_kpa"), 1e3),
+                (format!("{stem}_mmhg"), cuffsim_pneumatics::PA_PER_MMHG),
+            ]
+            .into_iter()
+            .find_map(|(h, s)| header.iter().position(|x| *x == h).map(|i| (i, s)))
+        })
+        .collect();
+    let mut time = Vec::new();
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        let num = |i: usize| -> Result<f64, String> {
+            let s = rec.get(i).unwrap_or("").trim();
+            s.parse::<f64>().map_err(|_| {
+                format!(
+                    "{} line {}: column `{}` holds `{s}`, not a number",
+                    path.display(),
+                    line + 2,
+                    header[i]
+                )
+            })
+        };
+        let t = num(time_col)?;
+        if let Some(&last) = time.last()
+            && !(t > last)
+        {
+            return Err(format!(
+                "{} line {}: time_s must increase ({t} after {last})",
+                path.display(),
+                line + 2
+            ));
+        }
+        time.push(t);
+        for (j, c) in cols.iter().enumerate() {
+            if let Some((i, s)) = c {
+                values[j].push(num(*i)? * s);
+            }
+        }
+    }
+    if time.len() < 2 {
+        return Err(format!("{}: fewer than two samples", path.display()));
+    }
+    Ok((
+        time,
+        cols.iter().zip(values).map(|(c, v)| c.map(|_| v)).collect(),
+    ))
+}
+
+fn read_record(
+    src: &Source,
+    dir: &Path,
+    c: &CalibrateSection,
+    n: usize,
+) -> Result<Record, InputError> {
+    let fit: Vec<String> = c
+        .fit
+        .as_ref()
+        .map_or_else(|| vec!["p".into(), "pc".into()], |f| f.get_ref().clone());
+    if let Some(f) = &c.fit
+        && (f.get_ref().is_empty() || f.get_ref().iter().any(|s| s != "p" && s != "pc"))
+    {
+        return Err(src.error_at(
+            f.span(),
+            "calibrate.fit",
+            "expected a list of \"p\" and/or \"pc\"",
+        ));
+    }
+    let mut wanted = Vec::new();
+    for k in 0..n {
+        for s in &fit {
+            wanted.push((
+                if s == "p" {
+                    Series::BladderPressure(k)
+                } else {
+                    Series::ContactPressure(k)
+                },
+                format!("{s}{}_pa", k + 1),
+            ));
+        }
+    }
+    let file = dir.join(c.record.get_ref());
+    let names: Vec<String> = wanted.iter().map(|(_, n)| n.clone()).collect();
+    let (time_s, cols) = read_csv_columns(&file, &names)
+        .map_err(|e| src.error_at(c.record.span(), "calibrate.record", e))?;
+    let columns: Vec<(Series, Vec<f64>)> = wanted
+        .into_iter()
+        .zip(cols)
+        .filter_map(|((s, _), v)| v.map(|v| (s, v)))
+        .collect();
+    if columns.is_empty() {
+        return Err(src.error_at(
+            c.record.span(),
+            "calibrate.record",
+            format!(
+                "{} has none of the columns {} (nor their _kpa / _mmhg forms)",
+                c.record.get_ref(),
+                names.join(", ")
+            ),
+        ));
+    }
+    Ok(Record {
+        file,
+        time_s,
+        columns,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trapezoid_and_samples_interpolate() {
+        let c = Curve::Trapezoid {
+            start_s: 1.0,
+            rise_s: 2.0,
+            plateau_pa: 100.0,
+            release_s: 5.0,
+            fall_s: 1.0,
+        };
+        for (t, want) in [
+            (0.0, 0.0),
+            (2.0, 50.0),
+            (3.0, 100.0),
+            (5.0, 100.0),
+            (5.5, 50.0),
+            (7.0, 0.0),
+        ] {
+            assert!((c.at(t) - want).abs() < 1e-12, "{t}");
+        }
+        let s = Curve::Sampled {
+            time_s: vec![0.0, 1.0, 3.0],
+            pressure_pa: vec![0.0, 10.0, 30.0],
+        };
+        assert_eq!(s.at(2.0), 20.0);
+        assert_eq!(s.at(-1.0), 0.0);
+        assert_eq!(s.at(9.0), 30.0);
+    }
+
+    #[test]
+    fn index_stripping() {
+        assert_eq!(
+            strip_index("bladders[2].wall_stiffness"),
+            "bladders.wall_stiffness"
+        );
+        assert_eq!(strip_index("schedule.mass_flow[3]"), "schedule.mass_flow");
+    }
+}
