@@ -29,7 +29,8 @@ enum Command {
         /// Print nothing but errors and warnings (and no progress bar).
         #[arg(long)]
         quiet: bool,
-        /// Sweep: case threads (default: all cores).
+        /// Sweep: case threads; optimize / calibrate: finite-difference threads (default: all
+        /// cores).
         #[arg(long)]
         threads: Option<usize>,
         /// Sweep: keep the cases an earlier, interrupted (or finished) run of the same sweep
@@ -96,7 +97,14 @@ fn main() -> ExitCode {
             shard,
             timeseries,
         } => {
-            if is_sweep_file(&study) {
+            let kind = study_kind(&study);
+            if matches!(kind.as_deref(), Some("optimize" | "calibrate")) {
+                optimize(
+                    &study,
+                    out.as_deref(),
+                    &cuffsim_optimize::Options { threads, quiet },
+                )
+            } else if is_sweep_file(&study) {
                 sweep(
                     &study,
                     out.as_deref(),
@@ -156,6 +164,69 @@ fn parse_shard(s: &str) -> Result<(usize, usize), String> {
         return Err(format!("need 0 <= I < N, found {i}/{n}"));
     }
     Ok((i, n))
+}
+
+/// `study.kind` of a study file, if it reads and parses.
+fn study_kind(path: &Path) -> Option<String> {
+    cuffsim_optimize::study_kind(&std::fs::read_to_string(path).ok()?)
+}
+
+fn optimize(
+    study: &Path,
+    out: Option<&Path>,
+    options: &cuffsim_optimize::Options,
+) -> Result<(), Failure> {
+    let problem = cuffsim_optimize::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
+    let out_dir = out.map_or_else(|| Path::new("out").join(&problem.name), Path::to_path_buf);
+    let report = cuffsim_optimize::run(&problem, &out_dir, options)
+        .map_err(|e| Failure::Run(e.to_string()))?;
+    let s = &report.summary;
+    if s.status == "infeasible" || s.status == "best_compromise" {
+        eprintln!("warning: {}", s.status_message);
+    }
+    if !options.quiet {
+        println!("{}: {}", s.study, s.stop_message);
+        println!("  {}", s.status_message);
+        for v in &s.variables {
+            let interval = v
+                .interval_95
+                .map(|[a, b]| format!("  (95 %: {a:.6e} .. {b:.6e})"))
+                .unwrap_or_default();
+            println!(
+                "  {:<40} {:>14.6e} {}{}{}",
+                v.name,
+                v.value,
+                v.unit,
+                v.at_bound
+                    .map(|b| format!("  [at {b} bound]"))
+                    .unwrap_or_default(),
+                interval
+            );
+        }
+        for u in &s.identifiability.undetermined {
+            println!(
+                "  not separately determined: {} (only {} is)",
+                u.variables.join(" and "),
+                u.determined.as_deref().unwrap_or("a combination")
+            );
+        }
+        for c in s.constraints.iter().filter(|c| c.active) {
+            println!(
+                "  active: {} ({}): value {:.6e} {} (limit {:.6e}), price {:.4e} per {}",
+                c.name, c.scenario, c.value, c.unit, c.limit, c.multiplier_per_si, c.unit
+            );
+        }
+        println!(
+            "  {} iterations, {} simulated cycles, {:.2} s after {} FE factorisation(s) ({:.2} s); results in {}",
+            s.iterations,
+            s.simulated_cycles,
+            s.optimisation_s,
+            s.factorisations,
+            s.factorisation_s,
+            report.out_dir.display()
+        );
+    }
+    Ok(())
 }
 
 fn is_sweep_file(path: &Path) -> bool {
@@ -225,6 +296,22 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), Failure> {
 }
 
 fn check(study: &Path) -> Result<(), Failure> {
+    if matches!(study_kind(study).as_deref(), Some("optimize" | "calibrate")) {
+        let p = cuffsim_optimize::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
+        eprintln!(
+            "{}: valid {:?} study; {} variables ({}), {} scenario(s)",
+            study.display(),
+            p.kind,
+            p.variables.len(),
+            p.variables
+                .iter()
+                .map(|v| v.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            p.scenarios.len()
+        );
+        return Ok(());
+    }
     if is_sweep_file(study) {
         let p = cuffsim_sweep::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
         eprintln!(
