@@ -172,8 +172,9 @@ start = "3 mg/s"
     );
 }
 
-/// The FE phantom (coarse mesh, bladders inflated together): h0, K_sh (series) and Q per
-/// bladder group recovered through the compliance matrix, cross-talk included.
+/// The FE phantom (coarse mesh, bladders inflated together): h0, K_sh (series) and Q
+/// recovered through the compliance matrix, cross-talk included; a deep-vein target taken from
+/// the study's own vein output is met as well.
 #[test]
 fn fe_design_is_recovered() {
     let dir = tempfile::tempdir().unwrap();
@@ -225,11 +226,22 @@ start = "12 mg/s"
 {}"#,
             base.display(),
             record_targets(&record, 6)
+        ) + &format!(
+            // The deep vein's mean tissue pressure, as the study's own veins_timeseries.csv
+            // wrote it: the optimiser's vein series must agree with it.
+            "[[optimize.targets]]\nvein = \"deep\"\nfile = \"{}\"\n",
+            record.with_file_name("veins_timeseries.csv").display()
         ),
     )
     .unwrap();
     let s = run(&file);
     assert_eq!(s.factorisations, 1);
+    let vein = s.targets.iter().find(|t| t.series == "vein_deep").unwrap();
+    assert!(
+        vein.rms_mismatch_mmhg < 1e-6,
+        "vein mismatch {} mmHg",
+        vein.rms_mismatch_mmhg
+    );
     for (name, want) in [
         ("bladders.initial_thickness", 4e-3),
         ("bladders.shell_stiffness", 2e6),
