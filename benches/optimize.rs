@@ -24,6 +24,7 @@ fn main() {
             &cuffsim_optimize::Options {
                 threads: Some(t),
                 quiet: true,
+                recording: cuffsim_study::Recording::off(),
             },
         )
         .expect("the optimisation runs");

@@ -44,6 +44,8 @@ enum Command {
         /// Sweep: also write every case's timeseries.csv (cases/<id>-timeseries.csv).
         #[arg(long)]
         timeseries: bool,
+        #[command(flatten)]
+        rerun: RerunArgs,
     },
     /// Join the output folders of a sharded sweep into one (refusing different sweeps).
     Merge {
@@ -75,6 +77,38 @@ enum Command {
     FitOrifice(Box<fit_orifice::Args>),
 }
 
+/// Where the Rerun recording goes (by default `OUT/recording.rrd`).
+#[derive(clap::Args, Debug, Clone)]
+struct RerunArgs {
+    /// Also stream the recording to a running Rerun viewer (default
+    /// rerun+http://127.0.0.1:9876/proxy); an unreachable viewer is a warning.
+    #[arg(long, value_name = "URL", num_args = 0..=1,
+          default_missing_value = cuffsim_record::sink::DEFAULT_URL)]
+    connect: Option<String>,
+    /// Start the `rerun` viewer and stream the recording to it.
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+    /// Write no recording and stream nothing.
+    #[arg(long, conflicts_with_all = ["connect", "spawn"])]
+    no_rerun: bool,
+}
+
+impl RerunArgs {
+    fn recording(&self) -> cuffsim_study::Recording {
+        if self.no_rerun {
+            return cuffsim_study::Recording::off();
+        }
+        cuffsim_study::Recording {
+            file: true,
+            viewer: match (&self.connect, self.spawn) {
+                (Some(url), _) => cuffsim_record::Viewer::Connect(url.clone()),
+                (None, true) => cuffsim_record::Viewer::Spawn,
+                (None, false) => cuffsim_record::Viewer::None,
+            },
+        }
+    }
+}
+
 /// How a command failed.
 enum Failure {
     /// Bad input: exit code 2.
@@ -96,13 +130,19 @@ fn main() -> ExitCode {
             resume,
             shard,
             timeseries,
+            rerun,
         } => {
+            let recording = rerun.recording();
             let kind = study_kind(&study);
             if matches!(kind.as_deref(), Some("optimize" | "calibrate")) {
                 optimize(
                     &study,
                     out.as_deref(),
-                    &cuffsim_optimize::Options { threads, quiet },
+                    &cuffsim_optimize::Options {
+                        threads,
+                        quiet,
+                        recording,
+                    },
                 )
             } else if is_sweep_file(&study) {
                 sweep(
@@ -114,11 +154,12 @@ fn main() -> ExitCode {
                         resume,
                         shard,
                         timeseries,
+                        recording,
                         ..cuffsim_sweep::Options::default()
                     },
                 )
             } else {
-                run(&study, out.as_deref(), quiet)
+                run(&study, out.as_deref(), quiet, &recording)
             }
         }
         Command::Merge { dirs, out } => merge(&dirs, &out),
@@ -403,11 +444,21 @@ fn compliance(study: &Path, out: Option<&Path>, matrix: Option<&Path>) -> Result
     Ok(())
 }
 
-fn run(study: &Path, out: Option<&Path>, quiet: bool) -> Result<(), Failure> {
+fn run(
+    study: &Path,
+    out: Option<&Path>,
+    quiet: bool,
+    recording: &cuffsim_study::Recording,
+) -> Result<(), Failure> {
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
     let out_dir = out.map_or_else(|| Path::new("out").join(&resolved.name), Path::to_path_buf);
-    let report = cuffsim_study::run(&resolved, &out_dir).map_err(run_failure)?;
-    for w in &report.summary.warnings {
+    let report = cuffsim_study::run_with(&resolved, &out_dir, recording).map_err(run_failure)?;
+    for w in report
+        .summary
+        .warnings
+        .iter()
+        .chain(&report.recording_warnings)
+    {
         eprintln!("warning: {w}");
     }
     if !quiet {

@@ -21,6 +21,9 @@ pub struct Options {
     pub threads: Option<usize>,
     /// No progress bar.
     pub quiet: bool,
+    /// Where the Rerun recording goes (the iterations on an `iteration` timeline, the optimum's
+    /// curves on `sim_time`).
+    pub recording: cuffsim_study::Recording,
 }
 
 /// A failed run.
@@ -29,6 +32,9 @@ pub enum OptimizeError {
     /// The FE reduction or the start design failed.
     #[error("{0}")]
     Model(String),
+    /// The Rerun recording failed.
+    #[error("{0}")]
+    Recording(#[from] cuffsim_record::RecordError),
     /// Writing the results failed.
     #[error("{path}: {source}")]
     Io {
@@ -176,6 +182,8 @@ pub struct Report {
     pub summary: Summary,
     /// Wall time, s.
     pub wall_s: f64,
+    /// Warnings about the live viewer; the files are complete.
+    pub recording_warnings: Vec<String>,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> OptimizeError + '_ {
@@ -245,12 +253,137 @@ fn run_inner(
     write_fit(&p, problem, &runs).map_err(io(&p))?;
     let p = staging.path("summary.json");
     write_json(&p, &summary).map_err(io(&p))?;
+    let mut recording_warnings = Vec::new();
+    if let Some(rec) = options.recording.open(&problem.name, &staging)? {
+        recording_warnings = rec.warnings.clone();
+        record(&rec, problem, &model, &outcome, &runs)?;
+        rec.finish()?;
+    }
     let out_dir = staging.commit().map_err(io(out_dir))?;
     Ok(Report {
         out_dir,
         summary,
         wall_s: started.elapsed().as_secs_f64(),
+        recording_warnings,
     })
+}
+
+/// The recording: on the `iteration` timeline the objective, trust radius, largest violation,
+/// every variable (SI) and every target's rms mismatch (the iterates simulated again, once
+/// each); on `sim_time` the optimum's bladder series and each target's achieved and target
+/// curves.
+fn record(
+    rec: &cuffsim_record::Recorder,
+    problem: &Problem,
+    model: &StudyModel,
+    outcome: &Outcome,
+    runs: &[crate::model::ScenarioRun],
+) -> Result<(), cuffsim_record::RecordError> {
+    use cuffsim_record::series::{Index, Line, log_lines};
+    let h = &outcome.history;
+    let iterations: Vec<i64> = h.iter().map(|r| r.iteration as i64).collect();
+    let objective: Vec<f64> = h.iter().map(|r| r.objective).collect();
+    let radius: Vec<f64> = h.iter().map(|r| r.trust_radius).collect();
+    let violation: Vec<f64> = h.iter().map(|r| r.max_violation).collect();
+    let mut columns: Vec<(String, String, Vec<f64>)> = vec![
+        (
+            "optimisation/objective".into(),
+            format!(
+                "objective ({})",
+                if problem.kind == Kind::Optimize {
+                    "mmHg^2"
+                } else {
+                    "kPa^2"
+                }
+            ),
+            objective,
+        ),
+        (
+            "optimisation/trust_radius".into(),
+            "trust radius (xi)".into(),
+            radius,
+        ),
+        (
+            "optimisation/max_violation".into(),
+            "largest relative violation".into(),
+            violation,
+        ),
+    ];
+    for (k, v) in problem.variables.iter().enumerate() {
+        columns.push((
+            format!("optimisation/variables/{}", v.name),
+            format!("{} ({})", v.name, v.unit),
+            h.iter().map(|r| v.from_xi(r.xi[k])).collect(),
+        ));
+    }
+    // Each iterate's achieved curves, for the rms mismatch per target (nominal scenario).
+    let mut mismatch: Vec<Vec<f64>> = vec![Vec::new(); problem.targets.len()];
+    for r in h {
+        let run = model.run_scenario(0, &r.xi).ok();
+        for (j, target) in problem.targets.iter().enumerate() {
+            mismatch[j].push(run.as_ref().map_or(f64::NAN, |run| {
+                target_result(problem, target, run, "").rms_mismatch_mmhg
+            }));
+        }
+    }
+    for (target, m) in problem.targets.iter().zip(mismatch) {
+        let label = target.series.label(&problem.veins);
+        columns.push((
+            format!("optimisation/mismatch/{label}"),
+            format!("{label} rms mismatch (mmHg)"),
+            m,
+        ));
+    }
+    let n = columns.len();
+    let lines: Vec<Line> = columns
+        .iter()
+        .enumerate()
+        .map(|(k, (path, name, values))| Line {
+            path: path.clone(),
+            name: name.clone(),
+            colour: cuffsim_record::colour::line(k, n),
+            values,
+        })
+        .collect();
+    log_lines(
+        &rec.rec,
+        Index::Sequence(cuffsim_record::paths::ITERATION, &iterations),
+        &lines,
+    )?;
+    // The optimum on sim_time.
+    let run = &runs[0];
+    cuffsim_study::recording::log_bladders(rec, &run.trajectory)?;
+    let t = &run.trajectory.time_s;
+    let mut fit: Vec<(String, String, Vec<f64>)> = Vec::new();
+    for target in &problem.targets {
+        let label = target.series.label(&problem.veins);
+        fit.push((
+            format!("fit/{label}/achieved"),
+            format!("{label} achieved (Pa)"),
+            series_values(run, &target.series),
+        ));
+        fit.push((
+            format!("fit/{label}/target"),
+            format!("{label} target (Pa)"),
+            t.iter().map(|&ti| target.curve.at(ti)).collect(),
+        ));
+    }
+    let n = fit.len();
+    let lines: Vec<Line> = fit
+        .iter()
+        .enumerate()
+        .map(|(k, (path, name, values))| Line {
+            path: path.clone(),
+            name: name.clone(),
+            colour: cuffsim_record::colour::line(k / 2, n.div_ceil(2)),
+            values,
+        })
+        .collect();
+    log_lines(
+        &rec.rec,
+        Index::Seconds(cuffsim_record::paths::SIM_TIME, t),
+        &lines,
+    )
 }
 
 fn progress_bar(problem: &Problem, quiet: bool) -> Option<indicatif::ProgressBar> {

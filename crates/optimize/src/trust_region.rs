@@ -150,6 +150,9 @@ pub struct IterationRecord {
     pub clarabel_status: String,
     /// Model evaluations so far.
     pub evaluations: usize,
+    /// The current point after this iteration, xi.
+    #[serde(skip)]
+    pub xi: Vec<f64>,
 }
 
 /// The result of a run.
@@ -409,6 +412,7 @@ pub fn minimise(
         penalty: mu,
         clarabel_status: String::new(),
         evaluations,
+        xi: xi.clone(),
     }];
     progress(&history[0]);
     let (mut lin, used) = linearise(model, &xi, &e, settings.fd_step).map_err(LoopError)?;
@@ -496,19 +500,22 @@ pub fn minimise(
         let step_norm = step.d.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
         let predicted = phi_now - step.model_merit;
         let record =
-            |objective, merit, ratio, accepted, radius, violation, evaluations| IterationRecord {
-                iteration,
-                objective,
-                merit,
-                step: step_norm,
-                trust_radius: radius,
-                max_violation: violation,
-                projected_gradient: pg,
-                ratio,
-                accepted,
-                penalty: mu,
-                clarabel_status: status.clone(),
-                evaluations,
+            |objective, merit, ratio, accepted, radius, violation, evaluations, at: &[f64]| {
+                IterationRecord {
+                    xi: at.to_vec(),
+                    iteration,
+                    objective,
+                    merit,
+                    step: step_norm,
+                    trust_radius: radius,
+                    max_violation: violation,
+                    projected_gradient: pg,
+                    ratio,
+                    accepted,
+                    penalty: mu,
+                    clarabel_status: status.clone(),
+                    evaluations,
+                }
             };
         if feasible && pg <= settings.gradient_tolerance * (1.0 + f_now) {
             history.push(record(
@@ -519,6 +526,7 @@ pub fn minimise(
                 radius,
                 e.max_violation(),
                 evaluations,
+                &xi,
             ));
             progress(history.last().expect("just pushed"));
             stop = StopReason::ProjectedGradient;
@@ -536,6 +544,7 @@ pub fn minimise(
                 radius,
                 e.max_violation(),
                 evaluations,
+                &xi,
             ));
             progress(history.last().expect("just pushed"));
             stop = StopReason::SmallStep;
@@ -668,6 +677,7 @@ pub fn minimise(
             radius,
             e.max_violation(),
             evaluations,
+            &xi,
         ));
         progress(history.last().expect("just pushed"));
     }

@@ -657,41 +657,36 @@ pub fn write_frames(
     };
     let (pts, tris, orig, tags) = cuffsim_mesh::vtk::skin_surface(mesh);
     let z = elastic_loads(&r.compliance.c_m3_pa, areas, traj);
-    let t = &traj.time_s;
-    let end = *t.last().unwrap_or(&0.0);
     std::fs::create_dir_all(path("frames"))?;
     let mut frames = Vec::new();
-    let mut k = 0usize;
-    loop {
-        let target = k as f64 * interval_s;
-        if target > end + 1e-9 {
-            break;
-        }
-        let i = t.partition_point(|&x| x < target).min(t.len() - 1);
-        let i = if i > 0 && (t[i] - target).abs() > (target - t[i - 1]).abs() {
-            i - 1
-        } else {
-            i
-        };
-        let u: Vec<[f64; 3]> = orig
-            .iter()
-            .map(|&n| {
-                let mut v = [0.0; 3];
-                for (j, phi) in r.compliance.phi.iter().enumerate() {
-                    for c in 0..3 {
-                        v[c] += z[i][j] * phi[3 * n + c];
-                    }
-                }
-                v
-            })
-            .collect();
+    for (k, i) in crate::recording::frame_indices(&traj.time_s, interval_s)
+        .into_iter()
+        .enumerate()
+    {
+        let u = displacement_at(r, &orig, &z[i]);
         let name = format!("frames/skin_{k:04}.vtu");
         cuffsim_mesh::vtk::write_vtu_surface(&path(&name), &pts, &tris, &tags, &u)?;
-        frames.push((t[i], name));
-        k += 1;
+        frames.push((traj.time_s[i], name));
     }
     cuffsim_mesh::vtk::write_pvd(&path("skin.pvd"), &frames)?;
     Ok(frames.len())
+}
+
+/// The displacement `u = sum_j z_j phi_j` at mesh nodes `nodes` for elastic loads `z` (Pa),
+/// m.
+pub fn displacement_at(r: &FeReduction, nodes: &[usize], z: &[f64]) -> Vec<[f64; 3]> {
+    nodes
+        .iter()
+        .map(|&n| {
+            let mut v = [0.0; 3];
+            for (j, phi) in r.compliance.phi.iter().enumerate() {
+                for c in 0..3 {
+                    v[c] += z[j] * phi[3 * n + c];
+                }
+            }
+            v
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 pub mod error;
 pub mod fe;
 pub mod output;
+pub mod recording;
 pub mod resolve;
 pub mod schema;
 pub mod units;
@@ -32,6 +33,9 @@ pub enum RunError {
     /// The direct coupled stepper failed.
     #[error("direct stepper: {0}")]
     Direct(#[from] cuffsim_direct::DirectError),
+    /// The Rerun recording could not be written.
+    #[error("{0}")]
+    Recording(#[from] cuffsim_record::RecordError),
     /// Writing the output failed.
     #[error("cannot write the results to {path}: {source}")]
     Io {
@@ -49,6 +53,48 @@ pub struct RunReport {
     pub out_dir: PathBuf,
     /// The summary that was written.
     pub summary: Summary,
+    /// Warnings about the live viewer (unreachable, not installed); the files are complete.
+    pub recording_warnings: Vec<String>,
+    /// Time spent writing the recording, s.
+    pub recording_s: f64,
+}
+
+/// Where a run's Rerun recording goes.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// Write `recording.rrd` into the output folder.
+    pub file: bool,
+    /// A live viewer as well.
+    pub viewer: cuffsim_record::Viewer,
+}
+
+impl Default for Recording {
+    fn default() -> Self {
+        Recording {
+            file: true,
+            viewer: cuffsim_record::Viewer::None,
+        }
+    }
+}
+
+impl Recording {
+    /// No recording at all (`--no-rerun`).
+    pub fn off() -> Recording {
+        Recording {
+            file: false,
+            viewer: cuffsim_record::Viewer::None,
+        }
+    }
+
+    /// Open the recording for a run staged in `staging` (None: nowhere to send it).
+    pub fn open(
+        &self,
+        name: &str,
+        staging: &Staging,
+    ) -> Result<Option<cuffsim_record::Recorder>, cuffsim_record::RecordError> {
+        let file = self.file.then(|| staging.path("recording.rrd"));
+        cuffsim_record::Recorder::open(name, file.as_deref(), &self.viewer)
+    }
 }
 
 /// Physics warnings worth a user's attention (MODEL.md section 5: lift-off).
@@ -111,12 +157,21 @@ fn write_results(
     output::write_json(&staging.path("summary.json"), summary)
 }
 
-/// Simulate a resolved study and write its output folder `out_dir` (atomically). An FE tissue
-/// is reduced first, and its `compliance.csv`, `mesh.json`, `tissue.vtu` (and `veins.csv`) are
-/// written beside the results.
+/// Simulate a resolved study and write its output folder `out_dir` (atomically), with its
+/// Rerun recording `recording.rrd`. An FE tissue is reduced first, and its `compliance.csv`,
+/// `mesh.json`, `tissue.vtu` (and `veins.csv`) are written beside the results.
 pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError> {
+    run_with(study, out_dir, &Recording::default())
+}
+
+/// [`run`] with the recording's sinks chosen.
+pub fn run_with(
+    study: &ResolvedStudy,
+    out_dir: &Path,
+    recording: &Recording,
+) -> Result<RunReport, RunError> {
     if study.stepper == Stepper::Direct {
-        return run_direct(study, out_dir);
+        return run_direct(study, out_dir, recording);
     }
     let io_err = |source| RunError::Io {
         path: out_dir.to_path_buf(),
@@ -170,8 +225,28 @@ pub fn run(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError>
             fe::write_frames(&|f| staging.path(f), r, &areas, &traj, dt).map_err(io_err)?;
         }
     }
+    let mut recording_warnings = Vec::new();
+    let recording_started = Instant::now();
+    if let Some(rec) = recording.open(&study.name, &staging)? {
+        recording_warnings = rec.warnings.clone();
+        recording::log_run(
+            &rec,
+            study,
+            &traj,
+            &summary,
+            fe_result.as_ref(),
+            tissue_figures.as_ref().map(|(_, s)| s.as_slice()),
+        )?;
+        rec.finish()?;
+    }
+    let recording_s = recording_started.elapsed().as_secs_f64();
     let out_dir = staging.commit().map_err(io_err)?;
-    Ok(RunReport { out_dir, summary })
+    Ok(RunReport {
+        out_dir,
+        summary,
+        recording_warnings,
+        recording_s,
+    })
 }
 
 /// Mesh an FE tissue and step `bladders` on it (bladder k on footprint k) with the direct
@@ -201,7 +276,11 @@ pub fn simulate_direct(
 /// the gas, and write `resolved.json`, `timeseries.csv` (the same columns as the reduced path)
 /// and `summary.json`. No compliance matrix exists on this path, so the tissue block of the
 /// summary, the vein series and the frames are not written.
-fn run_direct(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunError> {
+fn run_direct(
+    study: &ResolvedStudy,
+    out_dir: &Path,
+    recording: &Recording,
+) -> Result<RunReport, RunError> {
     let io_err = |source| RunError::Io {
         path: out_dir.to_path_buf(),
         source,
@@ -231,8 +310,23 @@ fn run_direct(study: &ResolvedStudy, out_dir: &Path) -> Result<RunReport, RunErr
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
     write_results(&staging, study, None, &traj, &summary).map_err(io_err)?;
+    // No compliance matrix on this path: the recording holds the bladders' series and the
+    // summary, not the limb.
+    let mut recording_warnings = Vec::new();
+    let recording_started = Instant::now();
+    if let Some(rec) = recording.open(&study.name, &staging)? {
+        recording_warnings = rec.warnings.clone();
+        recording::log_bladders(&rec, &traj)?;
+        rec.finish()?;
+    }
+    let recording_s = recording_started.elapsed().as_secs_f64();
     let out_dir = staging.commit().map_err(io_err)?;
-    Ok(RunReport { out_dir, summary })
+    Ok(RunReport {
+        out_dir,
+        summary,
+        recording_warnings,
+        recording_s,
+    })
 }
 
 /// What `cuffsim compliance` reports.

@@ -209,6 +209,9 @@ pub struct Options {
     pub timeseries: bool,
     /// Set to stop after the cases under way (Ctrl-C).
     pub cancel: Arc<AtomicBool>,
+    /// Where the sweep's Rerun recording goes (every case's parameters and metrics on a `case`
+    /// timeline).
+    pub recording: cuffsim_study::Recording,
 }
 
 /// `sweep.json`: what a folder holds, enough to merge shards and re-plot without the file.
@@ -356,6 +359,87 @@ pub fn read_records(dir: &Path) -> BTreeMap<usize, CaseRecord> {
         }
     }
     out
+}
+
+/// The sweep's recording: one recording with a `case` timeline, each parameter and each metric
+/// one line over the cases (NaN where a case failed). One recording, not one per case: the
+/// viewer then plots every metric against the case number and scrubs through them together,
+/// where a thousand per-case recordings would each have to be opened.
+fn record(
+    work: &Path,
+    manifest: &Manifest,
+    records: &BTreeMap<usize, CaseRecord>,
+    recording: &cuffsim_study::Recording,
+) -> Result<(), SweepError> {
+    let fail = |e: cuffsim_record::RecordError| SweepError::Io {
+        path: work.join("recording.rrd"),
+        source: std::io::Error::other(e.to_string()),
+    };
+    let file = recording.file.then(|| work.join("recording.rrd"));
+    let Some(rec) =
+        cuffsim_record::Recorder::open(&manifest.study, file.as_deref(), &recording.viewer)
+            .map_err(fail)?
+    else {
+        return Ok(());
+    };
+    for w in &rec.warnings {
+        eprintln!("warning: {w}");
+    }
+    let ids: Vec<i64> = records.keys().map(|&k| k as i64).collect();
+    let mut names: Vec<String> = Vec::new();
+    for r in records.values() {
+        for (m, _) in &r.metrics {
+            if !names.contains(m) {
+                names.push(m.clone());
+            }
+        }
+    }
+    let mut columns: Vec<(String, Vec<f64>)> = manifest
+        .parameters
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            (
+                format!("cases/parameters/{p}"),
+                records
+                    .values()
+                    .map(|r| r.parameters.get(i).copied().unwrap_or(f64::NAN))
+                    .collect(),
+            )
+        })
+        .collect();
+    for m in &names {
+        columns.push((
+            format!("cases/metrics/{m}"),
+            records
+                .values()
+                .map(|r| {
+                    r.metrics
+                        .iter()
+                        .find(|(n, _)| n == m)
+                        .map_or(f64::NAN, |(_, v)| *v)
+                })
+                .collect(),
+        ));
+    }
+    let n = columns.len();
+    let lines: Vec<cuffsim_record::series::Line> = columns
+        .iter()
+        .enumerate()
+        .map(|(k, (path, values))| cuffsim_record::series::Line {
+            path: path.clone(),
+            name: path.rsplit('/').next().unwrap_or(path).to_string(),
+            colour: cuffsim_record::colour::line(k, n),
+            values,
+        })
+        .collect();
+    cuffsim_record::series::log_lines(
+        &rec.rec,
+        cuffsim_record::series::Index::Sequence(cuffsim_record::paths::CASE, &ids),
+        &lines,
+    )
+    .map_err(fail)?;
+    rec.finish().map_err(fail)
 }
 
 /// The figures of one case's bladders, as named metrics.
@@ -565,7 +649,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
             folder: work,
         });
     }
-    publish(&work, out_dir, &manifest, &records)?;
+    publish(&work, out_dir, &manifest, &records, &options.recording)?;
     Ok(Report {
         out_dir: out_dir.to_path_buf(),
         manifest,
@@ -580,11 +664,13 @@ fn publish(
     out_dir: &Path,
     manifest: &Manifest,
     records: &BTreeMap<usize, CaseRecord>,
+    recording: &cuffsim_study::Recording,
 ) -> Result<(), SweepError> {
     crate::plot::write_plots(work, manifest, records).map_err(|e| SweepError::Io {
         path: work.join("plots"),
         source: std::io::Error::other(e),
     })?;
+    record(work, manifest, records, recording)?;
     if out_dir.exists() {
         std::fs::remove_dir_all(out_dir).map_err(io(out_dir))?;
     }
@@ -721,7 +807,13 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Report, SweepError> {
     };
     write_cases_csv(&work, &manifest, &records)?;
     write_manifest(&work, &manifest)?;
-    publish(&work, out_dir, &manifest, &records)?;
+    publish(
+        &work,
+        out_dir,
+        &manifest,
+        &records,
+        &cuffsim_study::Recording::default(),
+    )?;
     if !manifest.complete {
         return Err(SweepError::Mismatch(format!(
             "merged {} of {} cases into {}: shards are missing",

@@ -51,6 +51,7 @@ pub fn run(file: &Path) -> Summary {
         &cuffsim_optimize::Options {
             threads: None,
             quiet: true,
+            ..cuffsim_optimize::Options::default()
         },
     )
     .unwrap_or_else(|e| panic!("{e}"));

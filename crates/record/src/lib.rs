@@ -1,0 +1,22 @@
+//! Rerun recordings of cuffsim results, over plain data (times, series, surfaces), so every
+//! study kind logs through the same few functions:
+//!
+//! - [`sink`]: where a recording goes (`recording.rrd`, a running viewer, a spawned one), and
+//!   the warnings when a viewer cannot be reached;
+//! - [`series`]: scalar time series with named, coloured lines (the bladders' p, pc, y, flow;
+//!   an optimiser's objective on its `iteration` timeline; a sweep's metrics on `case`);
+//! - [`scene`]: the limb surface as a deforming `Mesh3D` coloured by skin displacement with a
+//!   legend, the bladder bands as rings coloured by their pressure, and sample points;
+//! - [`colour`]: the colour map.
+//!
+//! Entity paths and timelines are listed in [`paths`]; tests decode recordings against them.
+
+#![forbid(unsafe_code)]
+
+pub mod colour;
+pub mod paths;
+pub mod scene;
+pub mod series;
+pub mod sink;
+
+pub use sink::{RecordError, Recorder, Viewer};
