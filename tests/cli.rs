@@ -1,21 +1,11 @@
 //! The `cuffsim` binary end to end: the bundled paper study, its output files checked against
 //! the gas law and mass conservation from the files alone, and every class of bad input.
 
+mod common;
+use common::{cuffsim, repo};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn cuffsim(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cuffsim"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run cuffsim")
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use std::path::Path;
+use std::process::Output;
 
 fn paper_study() -> String {
     std::fs::read_to_string(repo().join("studies/paper-phantom-lumped.toml")).unwrap()

@@ -1,20 +1,8 @@
 //! Optimize and calibrate studies through the binary: a run's files, the optimum as a runnable
 //! study, `check`, and bad input rejected with its place in the file and nothing written.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn cuffsim(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cuffsim"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap()
-}
+mod common;
+use common::{cuffsim, repo};
 
 /// A folder with the lumped paper study as `base.toml` and an optimize study over it whose
 /// `[optimize]` body is `body`.

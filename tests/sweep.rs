@@ -1,29 +1,10 @@
 //! Sweeps through the binary: rows against single runs, threads and shards, merge, resume
 //! after a kill, and bad sweep input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn cuffsim(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cuffsim"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap()
-}
-
-fn ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "exit {:?}: {}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
+mod common;
+use common::{cuffsim, ok, repo};
+use std::path::Path;
+use std::process::{Command, Stdio};
 
 /// A temporary folder holding the paper study (shortened to one 6 s cycle unless `full`) and
 /// a sweep over it.

@@ -353,6 +353,57 @@ fn acceleration(
     a.iter().all(|v| v.is_finite()).then_some(a)
 }
 
+/// The subproblem's data at a linearisation point: the reduced models and the step's bounds.
+struct Frame<'a> {
+    models: Vec<ReducedLeastSquares>,
+    offset: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    lin: &'a Linearisation,
+    settings: &'a Settings,
+}
+
+impl<'a> Frame<'a> {
+    fn new(
+        e: &Evaluation,
+        lin: &'a Linearisation,
+        xi: &[f64],
+        xi0: &[f64],
+        settings: &'a Settings,
+    ) -> Frame<'a> {
+        let n = xi.len();
+        Frame {
+            models: e
+                .residuals
+                .iter()
+                .zip(&lin.jac)
+                .map(|(r, j)| ReducedLeastSquares::new(r, j, n))
+                .collect(),
+            offset: xi.iter().zip(xi0).map(|(a, b)| a - b).collect(),
+            lower: xi.iter().map(|x| -x).collect(),
+            upper: xi.iter().map(|x| 1.0 - x).collect(),
+            lin,
+            settings,
+        }
+    }
+
+    /// The subproblem with constraint values `constraints`, radius and penalty.
+    fn input<'b>(&'b self, constraints: &'b [f64], radius: f64, mu: f64) -> SubproblemInput<'b> {
+        SubproblemInput {
+            scenarios: &self.models,
+            aggregation: self.settings.aggregation,
+            regularisation: self.settings.regularisation,
+            offset: &self.offset,
+            constraints,
+            constraint_jacobian: &self.lin.cjac,
+            lower: &self.lower,
+            upper: &self.upper,
+            radius,
+            penalty: mu,
+        }
+    }
+}
+
 /// Sum of the linearised violations `max(0, c + G d)`.
 fn linear_violation(e: &Evaluation, lin: &Linearisation, d: &[f64]) -> f64 {
     e.constraints
@@ -428,15 +479,8 @@ pub fn minimise(
             evaluations += used;
             linearised_here = true;
         }
-        let models: Vec<ReducedLeastSquares> = e
-            .residuals
-            .iter()
-            .zip(&lin.jac)
-            .map(|(r, j)| ReducedLeastSquares::new(r, j, n))
-            .collect();
-        let offset: Vec<f64> = xi.iter().zip(&xi0).map(|(a, b)| a - b).collect();
-        let lower: Vec<f64> = xi.iter().map(|x| -x).collect();
-        let upper: Vec<f64> = xi.iter().map(|x| 1.0 - x).collect();
+        let frame = Frame::new(&e, &lin, &xi, &xi0, settings);
+        let (lower, upper) = (&frame.lower, &frame.upper);
         // At a feasible point the penalty only needs to exceed the multipliers: bring it down
         // to ten times the last ones (but not below the current objective, so a violation of
         // the constraints' own scale never pays), so that the constraints' evaluation noise
@@ -446,20 +490,8 @@ pub fn minimise(
             let f_here = merit(&e, &xi, &xi0, settings, 0.0).0;
             mu = mu.min((10.0 * largest).max(f_here).max(1e-6 * scale));
         }
-        let solve_with = |mu: f64, constraints: &[f64]| {
-            subproblem::solve(&SubproblemInput {
-                scenarios: &models,
-                aggregation: settings.aggregation,
-                regularisation: settings.regularisation,
-                offset: &offset,
-                constraints,
-                constraint_jacobian: &lin.cjac,
-                lower: &lower,
-                upper: &upper,
-                radius,
-                penalty: mu,
-            })
-        };
+        let solve_with =
+            |mu: f64, constraints: &[f64]| subproblem::solve(&frame.input(constraints, radius, mu));
         let solve_at = |mu: f64| solve_with(mu, &e.constraints);
         let mut step = solve_at(mu);
         // Steering: while the step pays the full penalty for a violation, try a tenfold mu, and
@@ -517,25 +549,17 @@ pub fn minimise(
                     evaluations,
                 }
             };
-        if feasible && pg <= settings.gradient_tolerance * (1.0 + f_now) {
-            history.push(record(
-                f_now,
-                phi_now,
-                f64::NAN,
-                false,
-                radius,
-                e.max_violation(),
-                evaluations,
-                &xi,
-            ));
-            progress(history.last().expect("just pushed"));
-            stop = StopReason::ProjectedGradient;
-            break;
-        }
-        if step_norm <= settings.step_tolerance
+        let converged = if feasible && pg <= settings.gradient_tolerance * (1.0 + f_now) {
+            Some(StopReason::ProjectedGradient)
+        } else if step_norm <= settings.step_tolerance
             || radius <= settings.step_tolerance
             || predicted <= 1e-13 * phi_now.abs().max(1e-300)
         {
+            Some(StopReason::SmallStep)
+        } else {
+            None
+        };
+        if let Some(reason) = converged {
             history.push(record(
                 f_now,
                 phi_now,
@@ -547,7 +571,7 @@ pub fn minimise(
                 &xi,
             ));
             progress(history.last().expect("just pushed"));
-            stop = StopReason::SmallStep;
+            stop = reason;
             break;
         }
         // Geodesic acceleration (Transtrum and Sethna): in a narrow curved valley the
@@ -571,21 +595,7 @@ pub fn minimise(
         let predicted = if d == step.d {
             predicted
         } else {
-            let at = subproblem::model_merit(
-                &SubproblemInput {
-                    scenarios: &models,
-                    aggregation: settings.aggregation,
-                    regularisation: settings.regularisation,
-                    offset: &offset,
-                    constraints: &e.constraints,
-                    constraint_jacobian: &lin.cjac,
-                    lower: &lower,
-                    upper: &upper,
-                    radius,
-                    penalty: mu,
-                },
-                &d,
-            );
+            let at = subproblem::model_merit(&frame.input(&e.constraints, radius, mu), &d);
             // The accelerated step is judged against the model's decrease at the plain step
             // (the model cannot see the curvature it corrects for).
             (phi_now - at).max(predicted)
@@ -622,21 +632,8 @@ pub fn minimise(
                 .collect();
             let corrected = solve_with(mu, &shifted);
             if corrected.model_merit.is_finite() {
-                let model_at = subproblem::model_merit(
-                    &SubproblemInput {
-                        scenarios: &models,
-                        aggregation: settings.aggregation,
-                        regularisation: settings.regularisation,
-                        offset: &offset,
-                        constraints: &e.constraints,
-                        constraint_jacobian: &lin.cjac,
-                        lower: &lower,
-                        upper: &upper,
-                        radius,
-                        penalty: mu,
-                    },
-                    &corrected.d,
-                );
+                let model_at =
+                    subproblem::model_merit(&frame.input(&e.constraints, radius, mu), &corrected.d);
                 let pred2 = phi_now - model_at;
                 let second: Vec<f64> = xi
                     .iter()
@@ -686,27 +683,8 @@ pub fn minimise(
         let used;
         (lin, used) = linearise(model, &xi, &e, settings.fd_step).map_err(LoopError)?;
         evaluations += used;
-        let models: Vec<ReducedLeastSquares> = e
-            .residuals
-            .iter()
-            .zip(&lin.jac)
-            .map(|(r, j)| ReducedLeastSquares::new(r, j, n))
-            .collect();
-        let offset: Vec<f64> = xi.iter().zip(&xi0).map(|(a, b)| a - b).collect();
-        let lower: Vec<f64> = xi.iter().map(|x| -x).collect();
-        let upper: Vec<f64> = xi.iter().map(|x| 1.0 - x).collect();
-        let step = subproblem::solve(&SubproblemInput {
-            scenarios: &models,
-            aggregation: settings.aggregation,
-            regularisation: settings.regularisation,
-            offset: &offset,
-            constraints: &e.constraints,
-            constraint_jacobian: &lin.cjac,
-            lower: &lower,
-            upper: &upper,
-            radius,
-            penalty: mu,
-        });
+        let frame = Frame::new(&e, &lin, &xi, &xi0, settings);
+        let step = subproblem::solve(&frame.input(&e.constraints, radius, mu));
         multipliers = step.multipliers;
         pg = projected_gradient(&e, &lin, &multipliers, &xi, &xi0, settings);
     }

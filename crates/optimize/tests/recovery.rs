@@ -120,41 +120,28 @@ fn lumped_laminated_design_recovers_the_sum_and_reports_the_pair() {
         "truth",
         &study_doc("paper-phantom-lumped.toml", &truth),
     );
-    let file = dir.path().join("recover.toml");
-    std::fs::write(
-        &file,
-        format!(
-            r#"[study]
-name = "recover-laminated"
-kind = "optimize"
-[optimize]
-base = "{}"
-[[optimize.variables]]
-path = "bladders.initial_thickness"
-from = "1 mm"
-to = "10 mm"
-start = "7 mm"
-[[optimize.variables]]
-path = "bladders.wall_stiffness"
-from = "1e5 Pa/m"
-to = "1e7 Pa/m"
-start = "5e5 Pa/m"
-[[optimize.variables]]
-path = "bladders.shell_stiffness"
-from = "1e5 Pa/m"
-to = "1e7 Pa/m"
-start = "4e5 Pa/m"
-[[optimize.variables]]
-path = "schedule.mass_flow"
-from = "1 mg/s"
-to = "20 mg/s"
-start = "3 mg/s"
-{}"#,
-            studies().join("paper-phantom-lumped.toml").display(),
-            record_targets(&record, 6)
-        ),
-    )
-    .unwrap();
+    let file = recovery_file(
+        dir.path(),
+        "recover-laminated",
+        &studies().join("paper-phantom-lumped.toml"),
+        &[
+            ("bladders.initial_thickness", "1 mm", "10 mm", "7 mm"),
+            (
+                "bladders.wall_stiffness",
+                "1e5 Pa/m",
+                "1e7 Pa/m",
+                "5e5 Pa/m",
+            ),
+            (
+                "bladders.shell_stiffness",
+                "1e5 Pa/m",
+                "1e7 Pa/m",
+                "4e5 Pa/m",
+            ),
+            ("schedule.mass_flow", "1 mg/s", "20 mg/s", "3 mg/s"),
+        ],
+        &record,
+    );
     let s = run(&file);
     let sum = value(&s, "bladders.wall_stiffness") + value(&s, "bladders.shell_stiffness");
     assert!(rel(sum, 3e6) < 1e-4, "K_a + K_sh = {sum:e}");
@@ -199,41 +186,30 @@ fn fe_design_is_recovered() {
         "base.toml",
         &study_doc("paper-phantom.toml", &common),
     );
-    let file = dir.path().join("recover.toml");
-    std::fs::write(
-        &file,
-        format!(
-            r#"[study]
-name = "recover-fe"
-kind = "optimize"
-[optimize]
-base = "{}"
-[[optimize.variables]]
-path = "bladders.initial_thickness"
-from = "1 mm"
-to = "10 mm"
-start = "2 mm"
-[[optimize.variables]]
-path = "bladders.shell_stiffness"
-from = "1e5 Pa/m"
-to = "1e7 Pa/m"
-start = "6e5 Pa/m"
-[[optimize.variables]]
-path = "schedule.mass_flow"
-from = "1 mg/s"
-to = "20 mg/s"
-start = "12 mg/s"
-{}"#,
-            base.display(),
-            record_targets(&record, 6)
-        ) + &format!(
-            // The deep vein's mean tissue pressure, as the study's own veins_timeseries.csv
-            // wrote it: the optimiser's vein series must agree with it.
-            "[[optimize.targets]]\nvein = \"deep\"\nfile = \"{}\"\n",
-            record.with_file_name("veins_timeseries.csv").display()
-        ),
-    )
-    .unwrap();
+    let file = recovery_file(
+        dir.path(),
+        "recover-fe",
+        &base,
+        &[
+            H0,
+            (
+                "bladders.shell_stiffness",
+                "1e5 Pa/m",
+                "1e7 Pa/m",
+                "6e5 Pa/m",
+            ),
+            Q,
+        ],
+        &record,
+    );
+    // The deep vein's mean tissue pressure, as the study's own veins_timeseries.csv wrote it:
+    // the optimiser's vein series must agree with it.
+    let mut text = std::fs::read_to_string(&file).unwrap();
+    text.push_str(&format!(
+        "[[optimize.targets]]\nvein = \"deep\"\nfile = \"{}\"\n",
+        record.with_file_name("veins_timeseries.csv").display()
+    ));
+    std::fs::write(&file, text).unwrap();
     let s = run(&file);
     assert_eq!(s.factorisations, 1);
     let vein = s.targets.iter().find(|t| t.series == "vein_deep").unwrap();
