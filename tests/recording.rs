@@ -254,3 +254,34 @@ window = ["0 s", "30 s"]
         "more flow, more pressure"
     );
 }
+
+/// `--spawn` without a viewer installed: a warning naming how to install one, and the run and
+/// its recording complete.
+#[test]
+fn spawn_without_a_viewer_says_how_to_install_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = repo().join("studies/paper-phantom-lumped.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cuffsim"))
+        .args([
+            "run",
+            study.to_str().unwrap(),
+            "--out",
+            "res",
+            "--quiet",
+            "--spawn",
+        ])
+        .current_dir(dir.path())
+        // A PATH with no `rerun` on it.
+        .env("PATH", dir.path())
+        .output()
+        .unwrap();
+    ok(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no `rerun` viewer on the PATH"), "{err}");
+    assert!(err.contains("pip install rerun-sdk==0.36.3"), "{err}");
+    assert!(
+        err.contains("cargo install rerun-cli --version 0.36.3"),
+        "{err}"
+    );
+    assert!(dir.path().join("res/recording.rrd").is_file());
+}
