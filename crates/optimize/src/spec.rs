@@ -40,6 +40,7 @@ use cuffsim_study::error::Source;
 use cuffsim_study::schema::{Sp, SpQ};
 use cuffsim_study::units::{Pressure, Time, to_si_any};
 use cuffsim_study::{InputError, ResolvedStudy, ResolvedTissue, resolve_str};
+use cuffsim_sweep::spec::value_text;
 use serde::Deserialize;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -404,15 +405,6 @@ fn read(path: &Path) -> Result<String, InputError> {
         key: String::new(),
         message: format!("cannot read the file: {e}"),
     })
-}
-
-fn value_text(v: &toml::Value) -> Option<String> {
-    match v {
-        toml::Value::String(s) => Some(s.clone()),
-        toml::Value::Integer(i) => Some(i.to_string()),
-        toml::Value::Float(f) => Some(f.to_string()),
-        _ => None,
-    }
 }
 
 fn si(src: &Source, v: &Sp<toml::Value>, key: &str) -> Result<(f64, &'static str), InputError> {

@@ -142,7 +142,8 @@ pub fn is_sweep(text: &str) -> bool {
     })
 }
 
-fn value_text(v: &toml::Value) -> Option<String> {
+/// The text of a number or a string value (as `to_si_any` reads it); None for other kinds.
+pub fn value_text(v: &toml::Value) -> Option<String> {
     match v {
         toml::Value::String(s) => Some(s.clone()),
         toml::Value::Integer(i) => Some(i.to_string()),
