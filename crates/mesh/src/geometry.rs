@@ -13,16 +13,112 @@ pub struct Bone {
     pub offset_m: [f64; 2],
 }
 
-/// The limb: axis along z from 0 to `length_m`.
+/// The limb: axis along z from 0 to `length_m`, in the limb frame (x = 0 degrees, +y = 90
+/// degrees; the bundled legs put the shin at +y and the calf at -y).
+///
+/// The skin is star-shaped from the axis: at height z and angle theta it lies at the distance
+/// [`LimbGeometry::skin_radius`] from the axis. Parametric limbs give it as r(z) times a
+/// cross-section shape rho(theta); a surface scan gives it as a sampled map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LimbGeometry {
     /// Length, m.
     pub length_m: f64,
     /// Radius profile as (z, r) pairs in m, z increasing, linear in between and constant
-    /// beyond the ends; one pair is a cylinder.
+    /// beyond the ends; one pair is a cylinder. For a non-circular section r is the half-width
+    /// along x. Ignored when `surface` is given.
     pub radius_profile_m: Vec<[f64; 2]>,
+    /// The cross-section's shape (default: a circle).
+    #[serde(default)]
+    pub section: CrossSection,
+    /// A skin surface sampled from a triangle surface (overrides the profile and section).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<crate::surface::RadiusMap>,
     /// The bone, if any.
     pub bone: Option<Bone>,
+}
+
+/// A cross-section shape rho(theta), the skin radius relative to r(z): an ellipse of
+/// `aspect` = (semi-axis along y) / (semi-axis along x), times `1 + lobe_height * (g(theta -
+/// c - s) + g(theta - c + s))` with g(x) = exp(-(x / w)^2): two muscle bellies (the calf's
+/// gastrocnemius heads) at c +- s of width w. `aspect = 1, lobe_height = 0` is the circle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CrossSection {
+    /// Ratio of the y semi-axis to the x semi-axis, in (0, 1] (or above 1 for a deep limb).
+    pub aspect: f64,
+    /// Height of each lobe relative to r (0: no lobes).
+    pub lobe_height: f64,
+    /// Direction between the two lobes, rad (default -pi/2: the back of the leg).
+    pub lobe_direction_rad: f64,
+    /// Half the angle between the lobes, rad.
+    pub lobe_spread_rad: f64,
+    /// Angular width w of each lobe, rad.
+    pub lobe_width_rad: f64,
+}
+
+impl Default for CrossSection {
+    fn default() -> Self {
+        CrossSection::circle()
+    }
+}
+
+impl CrossSection {
+    /// The circle.
+    pub fn circle() -> CrossSection {
+        CrossSection {
+            aspect: 1.0,
+            lobe_height: 0.0,
+            lobe_direction_rad: -PI / 2.0,
+            lobe_spread_rad: 25f64.to_radians(),
+            lobe_width_rad: 25f64.to_radians(),
+        }
+    }
+
+    /// True for the circle (the section the axisymmetric model and the closed-form areas need).
+    pub fn is_circle(&self) -> bool {
+        self.aspect == 1.0 && self.lobe_height == 0.0
+    }
+
+    /// rho(theta): the skin radius at angle `theta_rad` relative to r(z).
+    pub fn rho(&self, theta_rad: f64) -> f64 {
+        let (c, s) = (theta_rad.cos(), theta_rad.sin());
+        let ellipse = self.aspect / (self.aspect * self.aspect * c * c + s * s).sqrt();
+        if self.lobe_height == 0.0 {
+            return ellipse;
+        }
+        let g = |centre: f64| {
+            let x = angle_diff(theta_rad, centre) / self.lobe_width_rad;
+            (-x * x).exp()
+        };
+        let lobes = g(self.lobe_direction_rad - self.lobe_spread_rad)
+            + g(self.lobe_direction_rad + self.lobe_spread_rad);
+        ellipse * (1.0 + self.lobe_height * lobes)
+    }
+
+    /// Check the shape's numbers.
+    pub fn validate(&self) -> Result<(), MeshError> {
+        let bad = |s: String| Err(MeshError::Geometry(s));
+        if !(self.aspect > 0.0 && self.aspect <= 4.0) {
+            return bad(format!(
+                "cross-section aspect must be in (0, 4], found {}",
+                self.aspect
+            ));
+        }
+        if !(self.lobe_height >= 0.0 && self.lobe_height <= 1.0) {
+            return bad(format!(
+                "lobe height must be in [0, 1] (a fraction of the radius), found {}",
+                self.lobe_height
+            ));
+        }
+        if self.lobe_height > 0.0
+            && !(self.lobe_width_rad > 0.0
+                && self.lobe_spread_rad >= 0.0
+                && self.lobe_spread_rad < PI
+                && self.lobe_direction_rad.is_finite())
+        {
+            return bad("lobe width must be > 0 and lobe spread in [0, 180) degrees".into());
+        }
+        Ok(())
+    }
 }
 
 /// An angular sector of a footprint, about the limb axis.
@@ -74,11 +170,58 @@ impl Preset {
 impl LimbGeometry {
     /// A straight cylinder.
     pub fn cylinder(radius_m: f64, length_m: f64, bone: Option<Bone>) -> LimbGeometry {
+        LimbGeometry::tapered(vec![[0.0, radius_m]], length_m, bone)
+    }
+
+    /// A round limb with the radius profile `radius_profile_m` ((z, r) pairs, m).
+    pub fn tapered(
+        radius_profile_m: Vec<[f64; 2]>,
+        length_m: f64,
+        bone: Option<Bone>,
+    ) -> LimbGeometry {
         LimbGeometry {
             length_m,
-            radius_profile_m: vec![[0.0, radius_m]],
+            radius_profile_m,
+            section: CrossSection::circle(),
+            surface: None,
             bone,
         }
+    }
+
+    /// True when every cross-section is a circle about the axis (what the axisymmetric
+    /// model needs).
+    pub fn is_round(&self) -> bool {
+        self.surface.is_none() && self.section.is_circle()
+    }
+
+    /// Distance of the skin from the axis at angle `theta_rad` and height `z_m`, m.
+    pub fn skin_radius(&self, theta_rad: f64, z_m: f64) -> f64 {
+        match &self.surface {
+            Some(map) => map.radius_at(theta_rad, z_m),
+            None => self.radius_at(z_m) * self.section.rho(theta_rad),
+        }
+    }
+
+    /// Heights where the skin radius has a kink in z (taper knots), inside (0, L).
+    pub fn z_knots(&self) -> Vec<f64> {
+        let l = self.length_m;
+        // A map's rows are a millimetre apart: its kinks are too small to place layers on.
+        let zs: Vec<f64> = match &self.surface {
+            Some(_) => Vec::new(),
+            None => self.radius_profile_m.iter().map(|p| p[0]).collect(),
+        };
+        zs.into_iter().filter(|&z| z > 0.0 && z < l).collect()
+    }
+
+    /// Skin points (theta, z) on a grid fine enough for extremes and checks: every degree,
+    /// and every z knot, the ends and 64 heights between.
+    fn sample_grid(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let mut zs: Vec<f64> = (0..=64).map(|i| self.length_m * i as f64 / 64.0).collect();
+        zs.extend(self.z_knots());
+        (0..360).flat_map(move |i| {
+            let theta = (i as f64).to_radians();
+            zs.clone().into_iter().map(move |z| (theta, z))
+        })
     }
 
     /// Skin radius at height z, m.
@@ -98,18 +241,119 @@ impl LimbGeometry {
 
     /// Largest skin radius, m.
     pub fn max_radius(&self) -> f64 {
-        self.radius_profile_m
-            .iter()
-            .map(|p| p[1])
+        if self.is_round() {
+            return self
+                .radius_profile_m
+                .iter()
+                .map(|p| p[1])
+                .fold(0.0, f64::max);
+        }
+        self.sample_grid()
+            .map(|(t, z)| self.skin_radius(t, z))
             .fold(0.0, f64::max)
     }
 
     /// Smallest skin radius, m.
     pub fn min_radius(&self) -> f64 {
-        self.radius_profile_m
-            .iter()
-            .map(|p| p[1])
+        if self.is_round() {
+            return self
+                .radius_profile_m
+                .iter()
+                .map(|p| p[1])
+                .fold(f64::INFINITY, f64::min);
+        }
+        self.sample_grid()
+            .map(|(t, z)| self.skin_radius(t, z))
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Radial wall between the bone and the skin along the mesher's lines (bone point at
+    /// angle theta about the bone's centre to skin point at theta about the limb axis):
+    /// (thinnest, thickest), m, over the sample grid. None without a bone.
+    pub fn wall_range_m(&self) -> Option<(f64, f64)> {
+        let b = self.bone.as_ref()?;
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for (theta, z) in self.sample_grid() {
+            let (c, s) = (theta.cos(), theta.sin());
+            let r = self.skin_radius(theta, z);
+            // Skin point relative to the bone centre, projected on the bone's radial direction.
+            let along = (r * c - b.offset_m[0]) * c + (r * s - b.offset_m[1]) * s;
+            lo = lo.min(along - b.radius_m);
+            let d = (r * c - b.offset_m[0] - b.radius_m * c)
+                .hypot(r * s - b.offset_m[1] - b.radius_m * s);
+            hi = hi.max(d);
+        }
+        Some((lo, hi))
+    }
+
+    /// Skin area of the band z in [z0, z1] (within the sector, if given), m^2, integrated on
+    /// the curved surface: dA = sqrt(R^2 (1 + R_z^2) + R_theta^2) dtheta dz for the skin at
+    /// distance R(theta, z) from the axis. Gauss-Legendre in z between kinks, composite
+    /// Gauss-Legendre in theta; on cylinders and cones within 1e-11 of the closed form (the
+    /// finite-difference slopes).
+    pub fn skin_area_m2(&self, z0: f64, z1: f64, sector: Option<Sector>) -> f64 {
+        const GX: [f64; 4] = [
+            -0.861_136_311_594_052_6,
+            -0.339_981_043_584_856_3,
+            0.339_981_043_584_856_3,
+            0.861_136_311_594_052_6,
+        ];
+        const GW: [f64; 4] = [
+            0.347_854_845_137_453_9,
+            0.652_145_154_862_546_1,
+            0.652_145_154_862_546_1,
+            0.347_854_845_137_453_9,
+        ];
+        let (t0, t1) = match sector {
+            None => (0.0, 2.0 * PI),
+            Some(s) => (
+                s.center_rad - s.half_angle_rad,
+                s.center_rad + s.half_angle_rad,
+            ),
+        };
+        // Kinks within a nanometre of the band's edges are its edges (a band edge written as
+        // 0.19999999 m must not leave an empty panel beside a knot at 0.2 m).
+        let mut zs = vec![z0, z1];
+        zs.extend(
+            self.z_knots()
+                .into_iter()
+                .filter(|&z| z > z0 + 1e-9 && z < z1 - 1e-9),
+        );
+        zs.sort_by(f64::total_cmp);
+        // Subdivide so that every panel is at most 5 mm tall.
+        let mut edges = vec![zs[0]];
+        for w in zs.windows(2) {
+            let n = ((w[1] - w[0]) / 0.005).ceil().max(1.0) as usize;
+            edges.extend((1..=n).map(|i| w[0] + (w[1] - w[0]) * i as f64 / n as f64));
+        }
+        let n_theta = ((t1 - t0) / (2.0 * PI) * 720.0).ceil().max(8.0) as usize;
+        let mut area = 0.0;
+        for w in edges.windows(2) {
+            let (za, zb) = (w[0], w[1]);
+            let hz = (zb - za) * 1e-6;
+            for (gz, wz) in GX.iter().zip(GW) {
+                let z = 0.5 * (za + zb) + 0.5 * (zb - za) * gz;
+                for k in 0..n_theta {
+                    let (ta, tb) = (
+                        t0 + (t1 - t0) * k as f64 / n_theta as f64,
+                        t0 + (t1 - t0) * (k + 1) as f64 / n_theta as f64,
+                    );
+                    for (gt, wt) in GX.iter().zip(GW) {
+                        let t = 0.5 * (ta + tb) + 0.5 * (tb - ta) * gt;
+                        let r = self.skin_radius(t, z);
+                        let ht = 1e-6;
+                        let r_t = (self.skin_radius(t + ht, z) - self.skin_radius(t - ht, z))
+                            / (2.0 * ht);
+                        let r_z = (self.skin_radius(t, (z + hz).min(zb))
+                            - self.skin_radius(t, (z - hz).max(za)))
+                            / ((z + hz).min(zb) - (z - hz).max(za));
+                        let da = (r * r * (1.0 + r_z * r_z) + r_t * r_t).sqrt();
+                        area += da * wz * 0.5 * (zb - za) * wt * 0.5 * (tb - ta);
+                    }
+                }
+            }
+        }
+        area
     }
 
     /// Check lengths, radii, and that the bone fits inside the skin everywhere.
@@ -129,20 +373,29 @@ impl LimbGeometry {
                 ));
             }
         }
+        if !(self.radius_profile_m.iter().all(|p| p[1] > 0.0)) {
+            return bad("every radius of the profile must be > 0 m".into());
+        }
+        self.section.validate()?;
         if !(self.min_radius() > 0.0) {
             return bad(format!("radius must be > 0 m, found {}", self.min_radius()));
         }
         if let Some(b) = &self.bone {
-            let off = b.offset_m[0].hypot(b.offset_m[1]);
             if !(b.radius_m > 0.0) {
                 return bad(format!("bone radius must be > 0 m, found {}", b.radius_m));
             }
-            if off + b.radius_m >= 0.95 * self.min_radius() {
+            // The wall may be thin (a tibia a few mm under the shin) but not vanish: at least
+            // 5 % of the local radius everywhere, measured along the mesher's radial lines.
+            let off = b.offset_m[0].hypot(b.offset_m[1]);
+            let (thin, _) = self.wall_range_m().expect("bone");
+            let need = 0.05 * self.min_radius();
+            if thin < need {
                 return bad(format!(
-                    "the bone (radius {:.1} mm, offset {:.1} mm) comes closer than 5 % of the radius to the skin (radius {:.1} mm)",
+                    "the bone (radius {:.1} mm, offset {:.1} mm) comes closer than 5 % of the radius ({:.1} mm) to the skin: the thinnest wall is {:.1} mm",
                     b.radius_m * 1e3,
                     off * 1e3,
-                    self.min_radius() * 1e3
+                    need * 1e3,
+                    thin * 1e3
                 ));
             }
         }
@@ -219,4 +472,46 @@ pub fn angle_diff(a: f64, b: f64) -> f64 {
         d += 2.0 * PI;
     }
     d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn skin_area_is_the_cone_area_on_a_taper_and_ramanujans_perimeter_on_an_ellipse() {
+        // A taper with a knot inside the band: two frusta, lateral area pi (ra + rb) s each.
+        let g = LimbGeometry::tapered(vec![[0.0, 0.04], [0.1, 0.055], [0.2, 0.045]], 0.2, None);
+        let frustum = |za: f64, zb: f64| {
+            let (ra, rb) = (g.radius_at(za), g.radius_at(zb));
+            PI * (ra + rb) * ((zb - za).powi(2) + (rb - ra).powi(2)).sqrt()
+        };
+        let exact = frustum(0.03, 0.1) + frustum(0.1, 0.17);
+        let a = g.skin_area_m2(0.03, 0.17, None);
+        assert!((a / exact - 1.0).abs() < 1e-10, "{a} vs {exact}");
+        // A sector of half-angle alpha takes alpha / pi of it.
+        let s = Sector {
+            center_rad: 2.0,
+            half_angle_rad: 0.6,
+        };
+        let a = g.skin_area_m2(0.03, 0.17, Some(s));
+        assert!((a / (exact * 0.6 / PI) - 1.0).abs() < 1e-10, "{a}");
+        // An elliptical cylinder: perimeter (Ramanujan's second formula, 1e-9 here) times length.
+        let e = LimbGeometry {
+            section: CrossSection {
+                aspect: 0.7,
+                ..CrossSection::circle()
+            },
+            ..LimbGeometry::cylinder(0.05, 0.1, None)
+        };
+        let (p, q): (f64, f64) = (0.05, 0.035);
+        let h = ((p - q) / (p + q)).powi(2);
+        let perimeter = PI * (p + q) * (1.0 + 3.0 * h / (10.0 + (4.0 - 3.0 * h).sqrt()));
+        let a = e.skin_area_m2(0.0, 0.1, None);
+        assert!(
+            (a / (perimeter * 0.1) - 1.0).abs() < 1e-8,
+            "{a} vs {}",
+            perimeter * 0.1
+        );
+    }
 }

@@ -15,12 +15,14 @@
 
 pub mod axisym;
 pub mod geometry;
+pub mod gmsh;
 mod limb3d;
 pub mod p2;
 pub mod quality;
+pub mod surface;
 pub mod vtk;
 
-pub use geometry::{Bone, Footprint, LimbGeometry, Preset, Sector};
+pub use geometry::{Bone, CrossSection, Footprint, LimbGeometry, Preset, Sector};
 pub use limb3d::mesh_limb;
 pub use quality::{Quality, quality};
 

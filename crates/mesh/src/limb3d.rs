@@ -26,12 +26,7 @@ pub(crate) fn z_layers_for(g: &LimbGeometry, footprints: &[Footprint], h: f64) -
         breaks.push(f.z_center_m - 0.5 * f.width_m);
         breaks.push(f.z_center_m + 0.5 * f.width_m);
     }
-    breaks.extend(
-        g.radius_profile_m
-            .iter()
-            .map(|p| p[0])
-            .filter(|&z| z > 0.0 && z < l),
-    );
+    breaks.extend(g.z_knots());
     breaks.iter_mut().for_each(|z| *z = z.clamp(0.0, l));
     breaks.sort_by(f64::total_cmp);
     // Edges closer than a micrometre per metre of limb are one edge (a band width written
@@ -282,13 +277,15 @@ pub fn mesh_limb(
     let r_max = g.max_radius();
     let section = match &g.bone {
         None => core_section(((r_max / h).ceil() as usize).max(2), &edges)?,
-        Some(b) => {
+        Some(_) => {
             // Radial layers graded towards the skin, sized on the thinnest wall so that no
             // element there is flatter than the grading intends.
-            let off = b.offset_m[0].hypot(b.offset_m[1]);
-            let thin = g.min_radius() - b.radius_m - off;
-            let thick = r_max - b.radius_m + off;
-            let ts = graded(thin, h * thin / thick, (false, true));
+            let (thin, thick) = g.wall_range_m().expect("bone");
+            // Where the wall is thinner than an element (a tibia under the shin) its layers
+            // are already finer than the skin grading would make them, and grading it again
+            // would leave layers a twentieth of h thick there (dihedral angles near 3
+            // degrees): grade towards the skin only where the wall is thick.
+            let ts = graded(thin, h * thin / thick, (false, thin >= h));
             let nt = ((2.0 * PI * r_max / h).ceil() as usize).max(12);
             annulus_section(&ts, nt, &edges)?
         }
@@ -313,9 +310,9 @@ pub fn mesh_limb(
     let nl = zs.len();
     let mut nodes: Vec<[f64; 3]> = Vec::with_capacity(n2 * nl);
     for &z in &zs {
-        let r = g.radius_at(z);
         for sn in &section.nodes {
             let (c, s) = (sn.theta.cos(), sn.theta.sin());
+            let r = g.skin_radius(sn.theta, z);
             let xy = match &g.bone {
                 None => [sn.t * r * c, sn.t * r * s],
                 Some(b) => {
@@ -443,7 +440,7 @@ pub fn mesh_limb(
             match f.kind {
                 FaceKind::Skin { .. } => {
                     let r = p[0].hypot(p[1]);
-                    let s = g.radius_at(p[2]) / r;
+                    let s = g.skin_radius(p[1].atan2(p[0]), p[2]) / r;
                     nodes[m] = [p[0] * s, p[1] * s, p[2]];
                 }
                 FaceKind::Bone => {
@@ -602,14 +599,14 @@ mod tests {
     #[test]
     fn tapered_limb_and_offset_bone_mesh_to_the_right_volume() {
         // A calf-like taper 40 -> 55 -> 45 mm over 300 mm, bone offset 8 mm towards +y.
-        let g = LimbGeometry {
-            length_m: 0.3,
-            radius_profile_m: vec![[0.0, 0.04], [0.18, 0.055], [0.3, 0.045]],
-            bone: Some(Bone {
+        let g = LimbGeometry::tapered(
+            vec![[0.0, 0.04], [0.18, 0.055], [0.3, 0.045]],
+            0.3,
+            Some(Bone {
                 radius_m: 0.012,
                 offset_m: [0.0, 0.008],
             }),
-        };
+        );
         let m = mesh_limb(&g, &[], 0.006).unwrap();
         // Frusta minus the bone cylinder; the straight-sided volume approaches it from below.
         let frustum = |h: f64, r1: f64, r2: f64| PI * h * (r1 * r1 + r1 * r2 + r2 * r2) / 3.0;
@@ -635,5 +632,84 @@ mod tests {
             q.min_dihedral_deg > 5.0 && q.min_jacobian_ratio > 0.5,
             "{q:?}"
         );
+    }
+
+    #[test]
+    fn elliptical_limb_has_the_ellipse_volume_and_its_skin_on_the_ellipse() {
+        // Semi-axes 50 mm (x) and 35 mm (y), 120 mm long, clamped end (no bone).
+        let g = LimbGeometry {
+            section: crate::CrossSection {
+                aspect: 0.7,
+                ..crate::CrossSection::circle()
+            },
+            ..LimbGeometry::cylinder(0.05, 0.12, None)
+        };
+        let m = mesh_limb(&g, &Footprint::tile(0.12, 3), 0.008).unwrap();
+        let exact = PI * 0.05 * 0.035 * 0.12;
+        let v = total_volume(&m);
+        assert!(v < exact && v > 0.99 * exact, "{v} vs {exact}");
+        for f in &m.faces {
+            if let FaceKind::Skin { .. } = f.kind {
+                for &n in &f.nodes {
+                    let p = m.nodes[n];
+                    let e = (p[0] / 0.05).powi(2) + (p[1] / 0.035).powi(2);
+                    assert!((e - 1.0).abs() < 1e-12, "node {n} off the ellipse: {e}");
+                }
+            }
+        }
+    }
+
+    /// A calf: two-lobe section on a taper, with the tibia `gap` under the front (+y) skin.
+    fn leg_with_tibia(gap: f64) -> LimbGeometry {
+        let section = crate::CrossSection {
+            aspect: 0.9,
+            lobe_height: 0.15,
+            ..crate::CrossSection::circle()
+        };
+        let mut g = LimbGeometry {
+            section,
+            ..LimbGeometry::tapered(vec![[0.0, 0.035], [0.2, 0.05], [0.3, 0.045]], 0.3, None)
+        };
+        // The front skin's lowest distance from the axis is at the ankle: r(0) * rho(90 deg).
+        let front = 0.035 * section.rho(PI / 2.0);
+        let bone_r = 0.011;
+        g.bone = Some(Bone {
+            radius_m: bone_r,
+            offset_m: [0.0, front - gap - bone_r],
+        });
+        g
+    }
+
+    #[test]
+    fn a_tibia_5_to_10_mm_under_the_shin_meshes_without_slivers() {
+        for gap in [0.005, 0.0075, 0.01] {
+            let g = leg_with_tibia(gap);
+            let (thin, _) = g.wall_range_m().unwrap();
+            assert!((thin - gap).abs() < 1e-9, "thinnest wall {thin} vs {gap}");
+            let m = mesh_limb(&g, &Footprint::tile(0.3, 6), 0.05 / 5.5).unwrap();
+            let q = crate::quality(&m);
+            // The mesher refuses anything past its limits; these legs stay well inside them.
+            assert!(
+                q.min_dihedral_deg >= 2.0 * crate::quality::MIN_DIHEDRAL_DEG
+                    && q.min_jacobian_ratio >= 2.0 * crate::quality::MIN_JACOBIAN_RATIO,
+                "gap {gap}: {q:?}"
+            );
+            assert!(q.max_dihedral_deg < 178.0, "gap {gap}: {q:?}");
+            println!(
+                "tibia {:.1} mm under the shin: {} elements, dihedral {:.1}..{:.1} deg, Jacobian ratio {:.3}",
+                gap * 1e3,
+                m.tets.len(),
+                q.min_dihedral_deg,
+                q.max_dihedral_deg,
+                q.min_jacobian_ratio
+            );
+        }
+    }
+
+    #[test]
+    fn a_bone_through_the_skin_is_refused() {
+        let g = leg_with_tibia(0.001);
+        let e = mesh_limb(&g, &[], 0.01).unwrap_err();
+        assert!(e.to_string().contains("thinnest wall is 1.0 mm"), "{e}");
     }
 }

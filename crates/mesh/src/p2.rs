@@ -118,6 +118,36 @@ pub fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
     (n, d)
 }
 
+/// Area of a curved 6-node triangle, m^2: |x_xi cross x_eta| by the degree-4, 6-point rule
+/// of Dunavant (1985).
+pub fn tri6_area(x: &[[f64; 3]; 6]) -> f64 {
+    const A: [(f64, f64); 2] = [
+        (0.445_948_490_915_965, 0.223_381_589_678_011),
+        (0.091_576_213_509_771, 0.109_951_743_655_322),
+    ];
+    let mut area = 0.0;
+    for (a, w) in A {
+        for (xi, eta) in [(a, a), (1.0 - 2.0 * a, a), (a, 1.0 - 2.0 * a)] {
+            let (_, d) = tri6(xi, eta);
+            let mut t = [[0.0; 3]; 2];
+            for n in 0..6 {
+                for k in 0..2 {
+                    for i in 0..3 {
+                        t[k][i] += x[n][i] * d[n][k];
+                    }
+                }
+            }
+            let c = [
+                t[0][1] * t[1][2] - t[0][2] * t[1][1],
+                t[0][2] * t[1][0] - t[0][0] * t[1][2],
+                t[0][0] * t[1][1] - t[0][1] * t[1][0],
+            ];
+            area += 0.5 * w * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        }
+    }
+    area
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
