@@ -799,3 +799,112 @@ fn direct_stepper_refuses_what_it_cannot_step() {
         &["reduced", "direct"],
     );
 }
+
+#[test]
+fn every_bundled_study_checks() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(repo().join("studies")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let rel = format!("studies/{}", path.file_name().unwrap().to_string_lossy());
+            let out = cuffsim(&["check", &rel], &repo());
+            assert!(
+                out.status.success(),
+                "{rel}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 14, "only {n} studies found");
+}
+
+#[test]
+fn leg_shape_inputs_are_located_errors() {
+    let s = paper_study();
+    let quoted = |p: &Path| format!("\"{}\"", p.display());
+    let obj = quoted(&repo().join("meshes/phantom-cylinder.obj"));
+    let surface_only = remove(
+        &remove(&set(&s, "limb", "surface", &obj), "limb", "radius"),
+        "limb",
+        "length",
+    );
+    rejected(
+        &surface_only,
+        "limb.surface_unit",
+        &["carry no unit", "\"mm\""],
+    );
+    rejected(
+        &set(
+            &set(&s, "limb", "surface", &obj),
+            "limb",
+            "surface_unit",
+            "\"mm\"",
+        ),
+        "limb.radius",
+        &["comes from the surface"],
+    );
+    rejected(
+        &set(&surface_only, "limb", "surface_unit", "\"furlong\""),
+        "limb.surface_unit",
+        &["unknown unit"],
+    );
+    // An open surface: the phantom cylinder without its last face.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("meshes/phantom-cylinder.obj")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.pop();
+    let open = dir.path().join("open.obj");
+    std::fs::write(&open, lines.join("\n")).unwrap();
+    rejected(
+        &set(
+            &set(&surface_only, "limb", "surface", &quoted(&open)),
+            "limb",
+            "surface_unit",
+            "\"mm\"",
+        ),
+        "limb.surface",
+        &["open.obj", "is open: 3 edges"],
+    );
+    rejected(
+        &set(&s, "limb", "section", "{ shape = \"ellipse\" }"),
+        "limb.section.aspect",
+        &["missing", "ellipse"],
+    );
+    rejected(
+        &set(
+            &s,
+            "limb",
+            "section",
+            "{ shape = \"two_lobe\", lobe_height = 1.5 }",
+        ),
+        "limb.section.lobe_height",
+        &["must be in (0, 1]"],
+    );
+    // A Gmsh study naming a region its mesh does not have.
+    let three = std::fs::read_to_string(repo().join("studies/three-layer-limb.toml"))
+        .unwrap()
+        .replace(
+            "\"../meshes/three-layer-limb.msh\"",
+            &quoted(&repo().join("meshes/three-layer-limb.msh")),
+        );
+    rejected(
+        &three.replacen("{ name = \"fat\"", "{ name = \"fatt\"", 1),
+        "tissue.regions.name",
+        &["no region `fatt`", "its regions are"],
+    );
+    rejected(
+        &three.replacen("mesh_unit = \"m\"\n", "", 1),
+        "tissue.mesh_unit",
+        &["missing"],
+    );
+    rejected(
+        &three.replacen(
+            "mesh_unit = \"m\"",
+            "mesh_unit = \"m\"\nbone_radius = \"15 mm\"",
+            1,
+        ),
+        "tissue.bone_radius",
+        &["belongs to cuffsim's mesher"],
+    );
+}

@@ -5,7 +5,7 @@ use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
 use cuffsim_dynamics::Tissue;
 use cuffsim_fem::{Options, TissueCompliance};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
-use cuffsim_mesh::{MeshError, Quality, TetMesh, mesh_limb};
+use cuffsim_mesh::{MeshError, Quality, TetMesh};
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
@@ -140,6 +140,8 @@ pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<String> {
     let crate::ResolvedTissue::Fe(fe) = &study.tissue else {
         return None;
     };
+    // (The regions of an imported mesh keep their moduli in the key: a case that changes the
+    // tissue's E changes the ratios of the regions that take it.)
     let mut v = serde_json::to_value(fe).expect("serialises");
     v["material"]["youngs_modulus_pa"] = serde_json::Value::Null;
     v["retardation_s"] = serde_json::Value::Null;
@@ -151,11 +153,19 @@ pub fn reduce_at_unit_modulus(
     fe: &FeTissue,
     keep_matrix: bool,
 ) -> Result<FeReduction, TissueError> {
+    // Every region's modulus relative to the tissue's own: the reduction is then at a unit
+    // reference modulus and scales with it (exactly, for one region or proportional ones).
+    let e_ref = fe.material.youngs_modulus_pa;
+    let unit = |m: &cuffsim_fem::Material| cuffsim_fem::Material {
+        youngs_modulus_pa: m.youngs_modulus_pa / e_ref,
+        ..*m
+    };
     let fe = &FeTissue {
-        material: cuffsim_fem::Material {
-            youngs_modulus_pa: 1.0,
-            ..fe.material
-        },
+        material: unit(&fe.material),
+        imported: fe.imported.as_ref().map(|i| crate::limb::ImportedTissue {
+            mesh: i.mesh.clone(),
+            materials: i.materials.iter().map(unit).collect(),
+        }),
         ..fe.clone()
     };
     let options = Options {
@@ -190,10 +200,10 @@ pub fn reduce_at_unit_modulus(
         "meshing the limb (element size {:.1} mm)",
         fe.element_size_m * 1e3
     ));
-    let mesh = mesh_limb(&fe.geometry, &fe.footprints, fe.element_size_m)?;
+    let mesh = fe.tet_mesh()?;
     let mesh_s = t0.elapsed().as_secs_f64();
     let quality = cuffsim_mesh::quality(&mesh);
-    let materials = [fe.material];
+    let materials = fe.materials();
     progress(format_args!(
         "assembling and factorising the tissue: {} elements, {} nodes",
         mesh.tets.len(),

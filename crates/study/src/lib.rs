@@ -5,6 +5,7 @@
 
 pub mod error;
 pub mod fe;
+pub mod limb;
 pub mod output;
 pub mod recording;
 pub mod resolve;
@@ -258,11 +259,11 @@ pub fn simulate_direct(
     reference: cuffsim_pneumatics::IsoReference,
     settings: &cuffsim_direct::DirectSettings,
 ) -> Result<cuffsim_direct::DirectRun, RunError> {
-    let mesh = cuffsim_mesh::mesh_limb(&fe_t.geometry, &fe_t.footprints, fe_t.element_size_m)
-        .map_err(fe::TissueError::Mesh)?;
+    let mesh = fe_t.tet_mesh().map_err(fe::TissueError::Mesh)?;
+    let materials = fe_t.materials();
     let problem = cuffsim_direct::DirectProblem {
         mesh: &mesh,
-        materials: &[fe_t.material],
+        materials: &materials,
         supports: &fe_t.supports,
         bladders,
         air,

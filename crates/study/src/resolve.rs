@@ -67,6 +67,26 @@ pub struct FeTissue {
     pub supports: Supports,
     /// Named sample points (veins), m.
     pub veins: Vec<(String, [f64; 3])>,
+    /// A mesh from a Gmsh file (then `geometry` and `element_size_m` only describe the limb).
+    pub imported: Option<crate::limb::ImportedTissue>,
+}
+
+impl FeTissue {
+    /// The 3D mesh: the imported one, or cuffsim's mesher on the geometry.
+    pub fn tet_mesh(&self) -> Result<cuffsim_mesh::TetMesh, cuffsim_mesh::MeshError> {
+        match &self.imported {
+            Some(i) => Ok(i.mesh.mesh.clone()),
+            None => cuffsim_mesh::mesh_limb(&self.geometry, &self.footprints, self.element_size_m),
+        }
+    }
+
+    /// One material per region of [`FeTissue::tet_mesh`].
+    pub fn materials(&self) -> Vec<Material> {
+        match &self.imported {
+            Some(i) => i.materials.clone(),
+            None => vec![self.material],
+        }
+    }
 }
 
 /// The tissue model of a study.
@@ -80,8 +100,8 @@ pub enum ResolvedTissue {
         /// C_s per bladder, Pa s/m.
         damping_pa_s_m: Vec<f64>,
     },
-    /// Finite elements.
-    Fe(FeTissue),
+    /// Finite elements (boxed: the FE tissue carries its geometry and meshes' summaries).
+    Fe(Box<FeTissue>),
 }
 
 /// How the orifice was obtained.
@@ -114,6 +134,8 @@ pub struct ResolvedStudy {
     pub limb_radius_m: f64,
     /// Radius profile as (z, r) pairs, m (one pair: a cylinder).
     pub radius_profile_m: Vec<[f64; 2]>,
+    /// The limb surface file as read, if the limb came from one.
+    pub surface: Option<cuffsim_mesh::surface::SurfaceReport>,
     /// Limb length, m.
     pub limb_length_m: f64,
     /// The shell reading.
@@ -142,7 +164,7 @@ pub struct ResolvedStudy {
 
 /// Admissible ranges of a value.
 #[derive(Debug, Clone, Copy)]
-enum Bound {
+pub(crate) enum Bound {
     Positive,
     NonNegative,
     /// lo < v < hi
@@ -189,17 +211,22 @@ fn with_unit(x: f64, unit: &str) -> String {
     }
 }
 
-struct Ctx<'a> {
-    src: &'a Source,
-    n: usize,
+pub(crate) struct Ctx<'a> {
+    pub(crate) src: &'a Source,
+    pub(crate) n: usize,
 }
 
 impl Ctx<'_> {
-    fn err(&self, span: Range<usize>, key: &str, msg: impl Into<String>) -> InputError {
+    pub(crate) fn err(&self, span: Range<usize>, key: &str, msg: impl Into<String>) -> InputError {
         self.src.error_at(span, key, msg)
     }
 
-    fn check<D: Dimension>(&self, v: &SpQ<D>, key: &str, bound: Bound) -> Result<f64, InputError> {
+    pub(crate) fn check<D: Dimension>(
+        &self,
+        v: &SpQ<D>,
+        key: &str,
+        bound: Bound,
+    ) -> Result<f64, InputError> {
         let x = v.get_ref().si;
         if bound.admits(x) {
             Ok(x)
@@ -216,7 +243,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn opt<D: Dimension>(
+    pub(crate) fn opt<D: Dimension>(
         &self,
         v: &Option<SpQ<D>>,
         key: &str,
@@ -359,49 +386,9 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     };
 
     // Limb and bands.
-    let length = cx.check(&raw.limb.length, "limb.length", Bound::Positive)?;
-    let profile: Vec<[f64; 2]> = match (&raw.limb.radius, &raw.limb.radius_profile) {
-        (Some(r), None) => vec![[0.0, cx.check(r, "limb.radius", Bound::Positive)?]],
-        (None, Some(p)) => {
-            let pts: Vec<[f64; 2]> = p
-                .get_ref()
-                .iter()
-                .map(|pair| match pair.as_slice() {
-                    [z, r] => Ok([z.si, r.si]),
-                    _ => Err(cx.err(p.span(), "limb.radius_profile", "expected [z, r] pairs, e.g. [[\"0 mm\", \"40 mm\"], [\"200 mm\", \"55 mm\"]]")),
-                })
-                .collect::<Result<_, _>>()?;
-            let ok = !pts.is_empty()
-                && pts.iter().all(|q| q[1] > 0.0 && q[0].is_finite())
-                && pts.windows(2).all(|w| w[1][0] > w[0][0]);
-            if !ok {
-                return Err(cx.err(
-                    p.span(),
-                    "limb.radius_profile",
-                    "needs z increasing and every radius > 0",
-                ));
-            }
-            pts
-        }
-        (Some(_), Some(p)) => {
-            return Err(cx.err(
-                p.span(),
-                "limb.radius_profile",
-                "give `radius` (a cylinder) or `radius_profile`, not both",
-            ));
-        }
-        (None, None) => {
-            return Err(src.error(
-                "limb.radius",
-                "missing: give the limb's `radius`, or a `radius_profile`",
-            ));
-        }
-    };
-    let shape = LimbGeometry {
-        length_m: length,
-        radius_profile_m: profile.clone(),
-        bone: None,
-    };
+    let (shape, surface_report) = crate::limb::resolve_limb(&cx, &raw.limb)?;
+    let length = shape.length_m;
+    let profile = shape.radius_profile_m.clone();
     let radius = shape.max_radius();
     let b = &raw.bladders;
     let widths = cx
@@ -449,22 +436,47 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             ));
         }
     };
-    // The skin area of each band (the paper's A = 2 pi r L on a cylinder; on a taper the
-    // conical strips' lateral areas), times alpha / pi for a sector of half-angle alpha.
+    // A Gmsh mesh brings its own footprints: their areas are measured on it.
+    let imported = crate::limb::imported_mesh(&cx, &raw.tissue)?;
+    let mesh_areas = imported
+        .as_ref()
+        .map(|m| cuffsim_mesh::gmsh::footprint_areas_m2(&m.mesh));
+    // The skin area of each band: on a round limb the paper's A = 2 pi r L (on a taper the
+    // conical strips' lateral areas) times alpha / pi for a sector of half-angle alpha; on any
+    // other limb integrated on its curved skin; on an imported mesh measured on its faces.
     let areas = cx
         .opt_per_q(&b.area, "bladders.area", Bound::Positive)?
+        .or(mesh_areas)
         .unwrap_or_else(|| {
             (0..n)
                 .map(|k| {
-                    let full = band_area(
-                        &shape,
-                        centres[k] - widths[k] / 2.0,
-                        centres[k] + widths[k] / 2.0,
-                    );
-                    full * sectors[k].map_or(1.0, |s| s[1] / std::f64::consts::PI)
+                    let (z0, z1) = (centres[k] - widths[k] / 2.0, centres[k] + widths[k] / 2.0);
+                    if shape.is_round() {
+                        band_area(&shape, z0, z1)
+                            * sectors[k].map_or(1.0, |s| s[1] / std::f64::consts::PI)
+                    } else {
+                        shape.skin_area_m2(
+                            z0,
+                            z1,
+                            sectors[k].map(|s| Sector {
+                                center_rad: s[0],
+                                half_angle_rad: s[1],
+                            }),
+                        )
+                    }
                 })
                 .collect()
         });
+    if let Some(k) = areas.iter().position(|a| !(a.is_finite() && *a > 0.0)) {
+        return Err(src.error(
+            "bladders.area",
+            format!(
+                "the skin area under bladder {} came out as {} m^2: give `bladders.area`",
+                k + 1,
+                areas[k]
+            ),
+        ));
+    }
     let h0 = cx.per_q(
         &b.initial_thickness,
         "bladders.initial_thickness",
@@ -494,7 +506,15 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         .unwrap_or_else(|| vec![0.0; n]);
 
     // Tissue.
-    let tissue = resolve_tissue(&cx, &raw.tissue, &shape, &widths, &centres, &sectors)?;
+    let tissue = resolve_tissue(
+        &cx,
+        &raw.tissue,
+        &shape,
+        &widths,
+        &centres,
+        &sectors,
+        imported,
+    )?;
     let (ks, cs) = match &tissue {
         ResolvedTissue::Lumped {
             stiffness_pa_m,
@@ -801,6 +821,7 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         source_file: src.file.display().to_string(),
         limb_radius_m: radius,
         radius_profile_m: profile,
+        surface: surface_report,
         limb_length_m: length,
         shell_reading: reading,
         bladder_inputs: inputs,
@@ -876,8 +897,32 @@ fn resolve_tissue(
     widths: &[f64],
     centres: &[f64],
     sectors: &[Option<[f64; 2]>],
+    imported: Option<std::sync::Arc<cuffsim_mesh::gmsh::ImportedMesh>>,
 ) -> Result<ResolvedTissue, InputError> {
     let model = *t.model.get_ref();
+    if let Some(file) = &t.mesh_file {
+        if model != TissueModel::Fe {
+            return Err(cx.err(
+                file.span(),
+                "tissue.mesh_file",
+                "a Gmsh mesh is a 3D tissue: needs model = \"fe\"",
+            ));
+        }
+        for (key, given) in [
+            ("mesh", t.mesh.as_ref().map(|v| v.span())),
+            ("element_size", t.element_size.as_ref().map(|v| v.span())),
+            ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
+            ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
+        ] {
+            if let Some(span) = given {
+                return Err(cx.err(
+                    span,
+                    &format!("tissue.{key}"),
+                    "belongs to cuffsim's mesher: the mesh file has its own elements and bone",
+                ));
+            }
+        }
+    }
     let lumped_only: [(&str, bool); 2] = [
         ("stiffness", t.stiffness.is_some()),
         ("damping", t.damping.is_some()),
@@ -1011,7 +1056,15 @@ fn resolve_tissue(
         bottom: end_support(&t.bottom_end),
         top: end_support(&t.top_end),
     };
-    if bone.is_none()
+    let has_bone = match &imported {
+        Some(m) => m
+            .mesh
+            .faces
+            .iter()
+            .any(|f| f.kind == cuffsim_mesh::FaceKind::Bone),
+        None => bone.is_some(),
+    };
+    if !has_bone
         && supports.bottom != EndCondition::Clamped
         && supports.top != EndCondition::Clamped
     {
@@ -1034,6 +1087,13 @@ fn resolve_tissue(
             "the axisymmetric model has the displacement form only",
         ));
     }
+    if axisymmetric && !shape.is_round() {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.model",
+            "the axisymmetric model needs a round limb (no [limb.section], no surface): use model = \"fe\"",
+        ));
+    }
     if axisymmetric
         && (sectors.iter().any(Option::is_some) || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
     {
@@ -1053,12 +1113,42 @@ fn resolve_tissue(
             }),
         })
         .collect();
+    // An imported mesh's footprints: each one's z range on the skin, all round (used to say
+    // which bladder is above a vein; the loads come from the mesh's own faces).
+    let footprints: Vec<Footprint> = match &imported {
+        None => footprints,
+        Some(m) => (0..cx.n)
+            .map(|k| {
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for f in &m.mesh.faces {
+                    if f.kind == (cuffsim_mesh::FaceKind::Skin { footprint: Some(k) }) {
+                        for &node in &f.nodes {
+                            lo = lo.min(m.mesh.nodes[node][2]);
+                            hi = hi.max(m.mesh.nodes[node][2]);
+                        }
+                    }
+                }
+                Footprint {
+                    z_center_m: 0.5 * (lo + hi),
+                    width_m: hi - lo,
+                    sector: None,
+                }
+            })
+            .collect(),
+    };
+    let imported = match imported {
+        None => None,
+        Some(mesh) => Some(crate::limb::ImportedTissue {
+            materials: region_materials(cx, t, &mesh.region_names, material)?,
+            mesh,
+        }),
+    };
     let mut veins = Vec::new();
     for v in &t.veins {
         let p = pair(&v.position, "tissue.veins.position", 3)?;
         veins.push((v.name.get_ref().clone(), [p[0], p[1], p[2]]));
     }
-    Ok(ResolvedTissue::Fe(FeTissue {
+    Ok(ResolvedTissue::Fe(Box::new(FeTissue {
         axisymmetric,
         geometry,
         footprints,
@@ -1076,7 +1166,8 @@ fn resolve_tissue(
         },
         supports,
         veins,
-    }))
+        imported,
+    })))
 }
 
 fn resolve_orifice(
@@ -1171,4 +1262,51 @@ fn resolve_orifice(
             laminar_ratio: r_lam,
         },
     })
+}
+
+/// One material per region of an imported mesh: `[[tissue.regions]]` entries by name, the
+/// tissue's own material for the rest. Every entry must name a region of the mesh, once.
+fn region_materials(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    names: &[String],
+    base: Material,
+) -> Result<Vec<Material>, InputError> {
+    let mut out = vec![base; names.len()];
+    let mut seen = vec![false; names.len()];
+    for r in &t.regions {
+        let name = r.name.get_ref();
+        let Some(k) = names.iter().position(|n| n == name) else {
+            return Err(cx.err(
+                r.name.span(),
+                "tissue.regions.name",
+                format!(
+                    "the mesh has no region `{name}`; its regions are {}",
+                    names.join(", ")
+                ),
+            ));
+        };
+        if std::mem::replace(&mut seen[k], true) {
+            return Err(cx.err(
+                r.name.span(),
+                "tissue.regions.name",
+                format!("region `{name}` is listed twice"),
+            ));
+        }
+        out[k] = Material {
+            youngs_modulus_pa: cx.opt(
+                &r.youngs_modulus,
+                "tissue.regions.youngs_modulus",
+                Bound::Positive,
+                base.youngs_modulus_pa,
+            )?,
+            poisson_ratio: cx.opt(
+                &r.poisson_ratio,
+                "tissue.regions.poisson_ratio",
+                Bound::Open(-1.0, 0.5),
+                base.poisson_ratio,
+            )?,
+        };
+    }
+    Ok(out)
 }

@@ -138,16 +138,60 @@ pub struct AirSection {
     pub reference_density: Option<SpQ<Density>>,
 }
 
-/// `[limb]`.
+/// `[limb]`: a parametric limb (`radius` or `radius_profile`, `length`, optional `[limb.section]`)
+/// or a surface file (`surface`, `surface_unit`, optional `axis` and `axis_point`).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LimbSection {
     /// Limb radius (a cylinder); or give `radius_profile`.
     pub radius: Option<SpQ<Length>>,
-    /// Limb length.
-    pub length: SpQ<Length>,
+    /// Limb length (parametric limbs; a surface has its own).
+    pub length: Option<SpQ<Length>>,
     /// A taper: [z, r] pairs, z increasing from the distal end, linear in between.
     pub radius_profile: Option<Sp<Vec<Vec<Quantity<Length>>>>>,
+    /// The cross-section's shape (default a circle of the profile's radius).
+    pub section: Option<SectionTable>,
+    /// A closed triangle surface (OBJ or STL), relative to the study file's folder.
+    pub surface: Option<Sp<String>>,
+    /// The length unit of the surface file's coordinates (`"mm"`, `"m"`, ...): required with
+    /// `surface`, since OBJ and STL carry none.
+    pub surface_unit: Option<Sp<String>>,
+    /// The limb axis direction in the surface file's coordinates (default: the principal axis
+    /// of the enclosed solid).
+    pub axis: Option<Sp<Vec<f64>>>,
+    /// A point of the axis in file coordinates (default: the enclosed solid's centroid).
+    pub axis_point: Option<Sp<Vec<Quantity<Length>>>>,
+}
+
+/// Cross-section shapes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SectionShape {
+    /// Round (the default).
+    Circle,
+    /// An ellipse: `aspect` = depth (y) / width (x).
+    Ellipse,
+    /// An ellipse with two muscle lobes (the calf).
+    TwoLobe,
+}
+
+/// `[limb.section]`: rho(theta) of MODEL.md's limb (the skin radius relative to r(z), which is
+/// the half-width along x).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SectionTable {
+    /// `circle`, `ellipse` or `two_lobe`.
+    pub shape: Sp<SectionShape>,
+    /// Depth (y semi-axis) over width (x semi-axis) (ellipse: required; two_lobe: default 1).
+    pub aspect: Option<SpQ<Dimensionless>>,
+    /// Lobe height as a fraction of r (two_lobe: required).
+    pub lobe_height: Option<SpQ<Dimensionless>>,
+    /// Direction between the lobes (default -90 deg, the back of the leg).
+    pub lobe_direction: Option<SpQ<Angle>>,
+    /// Half the angle between the two lobes (default 25 deg).
+    pub lobe_spread: Option<SpQ<Angle>>,
+    /// Angular width of each lobe (default 25 deg).
+    pub lobe_width: Option<SpQ<Angle>>,
 }
 
 /// `[bladders]`.
@@ -257,6 +301,27 @@ pub struct TissueSection {
     /// FE: points where the stress is reported.
     #[serde(default)]
     pub veins: Vec<VeinPoint>,
+    /// FE: a Gmsh mesh (MSH 4.1 ASCII, 10-node tetrahedra) instead of cuffsim's mesher,
+    /// relative to the study file's folder.
+    pub mesh_file: Option<Sp<String>>,
+    /// FE: the length unit of the mesh file's coordinates (required with `mesh_file`).
+    pub mesh_unit: Option<Sp<String>>,
+    /// FE with `mesh_file`: materials of the mesh's named regions (physical volume groups);
+    /// a region not listed takes `youngs_modulus` and `poisson_ratio`.
+    #[serde(default)]
+    pub regions: Vec<RegionMaterial>,
+}
+
+/// `[[tissue.regions]]`: one named tissue region's material.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionMaterial {
+    /// The region's name: a physical volume group of the mesh file.
+    pub name: Sp<String>,
+    /// Young's modulus (default: the tissue's).
+    pub youngs_modulus: Option<SpQ<Pressure>>,
+    /// Poisson's ratio (default: the tissue's).
+    pub poisson_ratio: Option<SpQ<Dimensionless>>,
 }
 
 /// `[orifice]`.

@@ -1,0 +1,366 @@
+//! `[limb]` to a [`LimbGeometry`]: a parametric limb (radius or radius profile, and a
+//! cross-section shape) or a limb surface file (OBJ/STL) sampled into a radius map.
+
+use crate::resolve::{Bound, Ctx};
+use crate::schema::{LimbSection, SectionShape, SectionTable};
+use crate::units::{Length, parse_with_unit};
+use cuffsim_mesh::surface::{AxisChoice, RadiusMap, SurfaceReport, limb_from_surface};
+use cuffsim_mesh::{CrossSection, LimbGeometry};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// The limb geometry (no bone yet) and, for a surface, what was read.
+pub(crate) fn resolve_limb(
+    cx: &Ctx<'_>,
+    l: &LimbSection,
+) -> Result<(LimbGeometry, Option<SurfaceReport>), crate::InputError> {
+    if let Some(surface) = &l.surface {
+        for (key, given) in [
+            ("radius", l.radius.as_ref().map(|v| v.span())),
+            (
+                "radius_profile",
+                l.radius_profile.as_ref().map(|v| v.span()),
+            ),
+            ("length", l.length.as_ref().map(|v| v.span())),
+        ] {
+            if let Some(span) = given {
+                return Err(cx.err(
+                    span,
+                    &format!("limb.{key}"),
+                    "comes from the surface file: give `surface` or the parametric limb, not both",
+                ));
+            }
+        }
+        if l.section.is_some() {
+            return Err(cx.err(
+                surface.span(),
+                "limb.section",
+                "a surface has its own cross-sections: remove [limb.section]",
+            ));
+        }
+        let Some(unit) = &l.surface_unit else {
+            return Err(cx.err(
+                surface.span(),
+                "limb.surface_unit",
+                "missing: OBJ and STL files carry no unit; say what their coordinates are in, e.g. surface_unit = \"mm\"",
+            ));
+        };
+        let unit_m = parse_with_unit::<Length>(&format!("1 {}", unit.get_ref()))
+            .map_err(|e| cx.err(unit.span(), "limb.surface_unit", e))?;
+        let axis = match (&l.axis, &l.axis_point) {
+            (None, None) => AxisChoice::Principal,
+            (None, Some(p)) => {
+                return Err(cx.err(
+                    p.span(),
+                    "limb.axis_point",
+                    "given without `axis` (the principal axis runs through the centroid)",
+                ));
+            }
+            (Some(a), p) => {
+                let d = a.get_ref();
+                if d.len() != 3 || !d.iter().all(|c| c.is_finite()) || d.iter().all(|c| *c == 0.0) {
+                    return Err(cx.err(
+                        a.span(),
+                        "limb.axis",
+                        "expected a nonzero direction [x, y, z] in the file's coordinates",
+                    ));
+                }
+                let point_m = match p {
+                    None => None,
+                    Some(p) if p.get_ref().len() == 3 => {
+                        let v = p.get_ref();
+                        Some([v[0].si, v[1].si, v[2].si])
+                    }
+                    Some(p) => {
+                        return Err(cx.err(
+                            p.span(),
+                            "limb.axis_point",
+                            "expected three lengths [x, y, z]",
+                        ));
+                    }
+                };
+                AxisChoice::Given {
+                    direction: [d[0], d[1], d[2]],
+                    point_m,
+                }
+            }
+        };
+        let path = relative_to_study(&cx.src.file, surface.get_ref());
+        let (map, report) = cached_surface(&path, unit_m, axis)
+            .map_err(|e| cx.err(surface.span(), "limb.surface", e))?;
+        let mut g = LimbGeometry::cylinder(report.radius_range_m[1], report.length_m, None);
+        g.surface = Some(map);
+        return Ok((g, Some(report)));
+    }
+    for (key, given) in [
+        ("surface_unit", l.surface_unit.as_ref().map(|v| v.span())),
+        ("axis", l.axis.as_ref().map(|v| v.span())),
+        ("axis_point", l.axis_point.as_ref().map(|v| v.span())),
+    ] {
+        if let Some(span) = given {
+            return Err(cx.err(span, &format!("limb.{key}"), "belongs to a limb `surface`"));
+        }
+    }
+    let Some(length) = &l.length else {
+        return Err(cx.src.error(
+            "limb.length",
+            "missing: give the limb's `length` (or a `surface` file)",
+        ));
+    };
+    let length = cx.check(length, "limb.length", Bound::Positive)?;
+    let profile: Vec<[f64; 2]> = match (&l.radius, &l.radius_profile) {
+        (Some(r), None) => vec![[0.0, cx.check(r, "limb.radius", Bound::Positive)?]],
+        (None, Some(p)) => {
+            let pts: Vec<[f64; 2]> = p
+                .get_ref()
+                .iter()
+                .map(|pair| match pair.as_slice() {
+                    [z, r] => Ok([z.si, r.si]),
+                    _ => Err(cx.err(p.span(), "limb.radius_profile", "expected [z, r] pairs, e.g. [[\"0 mm\", \"40 mm\"], [\"200 mm\", \"55 mm\"]]")),
+                })
+                .collect::<Result<_, _>>()?;
+            let ok = !pts.is_empty()
+                && pts.iter().all(|q| q[1] > 0.0 && q[0].is_finite())
+                && pts.windows(2).all(|w| w[1][0] > w[0][0]);
+            if !ok {
+                return Err(cx.err(
+                    p.span(),
+                    "limb.radius_profile",
+                    "needs z increasing and every radius > 0",
+                ));
+            }
+            pts
+        }
+        (Some(_), Some(p)) => {
+            return Err(cx.err(
+                p.span(),
+                "limb.radius_profile",
+                "give `radius` (a cylinder) or `radius_profile`, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(cx.src.error(
+                "limb.radius",
+                "missing: give the limb's `radius`, a `radius_profile`, or a `surface` file",
+            ));
+        }
+    };
+    let mut g = LimbGeometry::tapered(profile, length, None);
+    if let Some(t) = &l.section {
+        g.section = section(cx, t)?;
+    }
+    Ok((g, None))
+}
+
+/// `[limb.section]` to rho(theta).
+fn section(cx: &Ctx<'_>, t: &SectionTable) -> Result<CrossSection, crate::InputError> {
+    let shape = *t.shape.get_ref();
+    let base = CrossSection::circle();
+    let need = |v: &Option<_>, key: &str, what: &str| {
+        if v.is_none() {
+            Err(cx.err(
+                t.shape.span(),
+                &format!("limb.section.{key}"),
+                format!("missing: shape = \"{what}\" needs it"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    let lobes_given = [
+        ("lobe_height", t.lobe_height.as_ref().map(|v| v.span())),
+        (
+            "lobe_direction",
+            t.lobe_direction.as_ref().map(|v| v.span()),
+        ),
+        ("lobe_spread", t.lobe_spread.as_ref().map(|v| v.span())),
+        ("lobe_width", t.lobe_width.as_ref().map(|v| v.span())),
+    ];
+    if shape != SectionShape::TwoLobe
+        && let Some((key, Some(span))) = lobes_given.iter().find(|(_, s)| s.is_some())
+    {
+        return Err(cx.err(
+            span.clone(),
+            &format!("limb.section.{key}"),
+            "belongs to shape = \"two_lobe\"",
+        ));
+    }
+    match shape {
+        SectionShape::Circle => {
+            if let Some(a) = &t.aspect {
+                return Err(cx.err(
+                    a.span(),
+                    "limb.section.aspect",
+                    "a circle has no aspect: use shape = \"ellipse\"",
+                ));
+            }
+            Ok(base)
+        }
+        SectionShape::Ellipse => {
+            need(&t.aspect, "aspect", "ellipse")?;
+            Ok(CrossSection {
+                aspect: cx.opt(
+                    &t.aspect,
+                    "limb.section.aspect",
+                    Bound::OpenClosed(0.0, 4.0),
+                    1.0,
+                )?,
+                ..base
+            })
+        }
+        SectionShape::TwoLobe => {
+            need(&t.lobe_height, "lobe_height", "two_lobe")?;
+            Ok(CrossSection {
+                aspect: cx.opt(
+                    &t.aspect,
+                    "limb.section.aspect",
+                    Bound::OpenClosed(0.0, 4.0),
+                    1.0,
+                )?,
+                lobe_height: cx.opt(
+                    &t.lobe_height,
+                    "limb.section.lobe_height",
+                    Bound::OpenClosed(0.0, 1.0),
+                    0.0,
+                )?,
+                lobe_direction_rad: cx.opt(
+                    &t.lobe_direction,
+                    "limb.section.lobe_direction",
+                    Bound::Closed(-10.0, 10.0),
+                    base.lobe_direction_rad,
+                )?,
+                lobe_spread_rad: cx.opt(
+                    &t.lobe_spread,
+                    "limb.section.lobe_spread",
+                    Bound::Closed(0.0, 3.0),
+                    base.lobe_spread_rad,
+                )?,
+                lobe_width_rad: cx.opt(
+                    &t.lobe_width,
+                    "limb.section.lobe_width",
+                    Bound::Open(0.0, 3.2),
+                    base.lobe_width_rad,
+                )?,
+            })
+        }
+    }
+}
+
+/// A path in a study file, relative to the study file's folder.
+pub(crate) fn relative_to_study(study_file: &Path, p: &str) -> PathBuf {
+    let p = Path::new(p);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        study_file
+            .parent()
+            .unwrap_or_else(|| Path::new("."))
+            .join(p)
+    }
+}
+
+type SurfaceEntry = Arc<(RadiusMap, SurfaceReport)>;
+
+/// Read and sample a surface once per process: sweeps and optimisations resolve their study
+/// for every case, and sampling a scan casts a few hundred thousand rays. Keyed by the file's
+/// path, size and modification time, the unit and the axis.
+fn cached_surface(
+    path: &Path,
+    unit_m: f64,
+    axis: AxisChoice,
+) -> Result<(RadiusMap, SurfaceReport), String> {
+    static CACHE: OnceLock<Mutex<HashMap<String, SurfaceEntry>>> = OnceLock::new();
+    let meta =
+        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let key = format!(
+        "{}|{}|{:?}|{unit_m:e}|{axis:?}",
+        path.display(),
+        meta.len(),
+        meta.modified().ok()
+    );
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(e) = cache.lock().expect("cache").get(&key) {
+        return Ok((e.0.clone(), e.1.clone()));
+    }
+    let (map, report) = limb_from_surface(path, unit_m, axis).map_err(|e| e.to_string())?;
+    cache
+        .lock()
+        .expect("cache")
+        .insert(key, Arc::new((map.clone(), report.clone())));
+    Ok((map, report))
+}
+
+/// A Gmsh mesh as a study uses it: the mesh, shared between the cases of a sweep, and the
+/// material of each of its regions.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ImportedTissue {
+    /// The mesh and its region names.
+    pub mesh: Arc<cuffsim_mesh::gmsh::ImportedMesh>,
+    /// One material per region, in the mesh's region order.
+    pub materials: Vec<cuffsim_fem::Material>,
+}
+
+type MeshEntry = Arc<cuffsim_mesh::gmsh::ImportedMesh>;
+
+/// Read a Gmsh mesh once per process (keyed like the surfaces).
+pub(crate) fn cached_gmsh(path: &Path, unit_m: f64) -> Result<MeshEntry, String> {
+    static CACHE: OnceLock<Mutex<HashMap<String, MeshEntry>>> = OnceLock::new();
+    let meta =
+        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let key = format!(
+        "{}|{}|{:?}|{unit_m:e}",
+        path.display(),
+        meta.len(),
+        meta.modified().ok()
+    );
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(e) = cache.lock().expect("cache").get(&key) {
+        return Ok(e.clone());
+    }
+    let m = Arc::new(cuffsim_mesh::gmsh::read_gmsh(path, unit_m).map_err(|e| e.to_string())?);
+    cache.lock().expect("cache").insert(key, m.clone());
+    Ok(m)
+}
+
+/// `tissue.mesh_file` and `tissue.mesh_unit`, read (no materials yet).
+pub(crate) fn imported_mesh(
+    cx: &Ctx<'_>,
+    t: &crate::schema::TissueSection,
+) -> Result<Option<MeshEntry>, crate::InputError> {
+    let Some(file) = &t.mesh_file else {
+        if let Some(u) = &t.mesh_unit {
+            return Err(cx.err(u.span(), "tissue.mesh_unit", "belongs to a `mesh_file`"));
+        }
+        if let Some(r) = t.regions.first() {
+            return Err(cx.err(
+                r.name.span(),
+                "tissue.regions",
+                "named regions come from a `mesh_file` (cuffsim's own mesh is one region)",
+            ));
+        }
+        return Ok(None);
+    };
+    let Some(unit) = &t.mesh_unit else {
+        return Err(cx.err(
+            file.span(),
+            "tissue.mesh_unit",
+            "missing: say what the mesh file's coordinates are in, e.g. mesh_unit = \"m\"",
+        ));
+    };
+    let unit_m = parse_with_unit::<Length>(&format!("1 {}", unit.get_ref()))
+        .map_err(|e| cx.err(unit.span(), "tissue.mesh_unit", e))?;
+    let path = relative_to_study(&cx.src.file, file.get_ref());
+    let m = cached_gmsh(&path, unit_m).map_err(|e| cx.err(file.span(), "tissue.mesh_file", e))?;
+    if m.mesh.footprints != cx.n {
+        return Err(cx.err(
+            file.span(),
+            "tissue.mesh_file",
+            format!(
+                "the mesh has {} bladder footprints (bladder_1 ...) but the study has {} bladders",
+                m.mesh.footprints, cx.n
+            ),
+        ));
+    }
+    Ok(Some(m))
+}

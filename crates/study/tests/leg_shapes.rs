@@ -1,0 +1,141 @@
+//! Leg shapes against the built-in cylinder: the phantom given as an OBJ surface, as a Gmsh
+//! mesh, and as three identical tissue layers must reproduce the compliance of cuffsim's own
+//! one-region mesh (issue 8's acceptance figures; each test prints what it measured).
+
+use cuffsim_study::ResolvedTissue;
+use cuffsim_study::fe::reduce;
+use cuffsim_study::resolve::{FeTissue, resolve_str};
+use std::path::{Path, PathBuf};
+
+fn studies() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies")
+}
+
+/// A study in `studies/` with `edits` (old, new) applied to its text, resolved as if it were
+/// a file in `studies/` (relative paths resolve from there).
+fn study(name: &str, edits: &[(&str, &str)]) -> FeTissue {
+    let path = studies().join(name);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (old, new) in edits {
+        assert!(text.contains(old), "{name} has no `{old}`");
+        text = text.replacen(old, new, 1);
+    }
+    match resolve_str(&path, &text).unwrap().tissue {
+        ResolvedTissue::Fe(fe) => *fe,
+        other => panic!("{name}: not an FE tissue: {other:?}"),
+    }
+}
+
+fn compliance(fe: &FeTissue) -> Vec<f64> {
+    reduce(fe, false).unwrap().compliance.c_m3_pa
+}
+
+/// Largest |a_ij - b_ij| relative to the largest diagonal entry of b, and the largest
+/// relative difference of the diagonals.
+fn differences(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let n = (b.len() as f64).sqrt() as usize;
+    let scale = (0..n).map(|i| b[i * n + i]).fold(0.0, f64::max);
+    let entry = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / scale)
+        .fold(0.0, f64::max);
+    let diagonal = (0..n)
+        .map(|i| (a[i * n + i] / b[i * n + i] - 1.0).abs())
+        .fold(0.0, f64::max);
+    (entry, diagonal)
+}
+
+/// The paper phantom as cuffsim meshes it (default preset).
+fn builtin_phantom() -> Vec<f64> {
+    compliance(&study("paper-phantom.toml", &[]))
+}
+
+#[test]
+fn a_cylinder_given_as_an_obj_surface_reproduces_the_builtin_cylinder_within_1_percent() {
+    let obj = study(
+        "paper-phantom.toml",
+        &[
+            (
+                "radius = \"55 mm\"",
+                "surface = \"../meshes/phantom-cylinder.obj\"\nsurface_unit = \"mm\"",
+            ),
+            (
+                "length = \"200 mm\"                    # paper: length 200 mm",
+                "",
+            ),
+        ],
+    );
+    assert!(obj.geometry.surface.is_some());
+    let (a, b) = (compliance(&obj), builtin_phantom());
+    let (entry, diagonal) = differences(&a, &b);
+    println!(
+        "OBJ cylinder vs built-in, default preset: largest entry difference {:.3} % of C_max, largest diagonal difference {:.3} %",
+        entry * 100.0,
+        diagonal * 100.0
+    );
+    assert!(entry < 0.01 && diagonal < 0.01, "{entry} {diagonal}");
+}
+
+/// The three-layer study with every layer given the phantom's material (50 kPa, 0.45).
+fn gmsh_phantom() -> FeTissue {
+    study(
+        "three-layer-limb.toml",
+        &[
+            (
+                "youngs_modulus = \"150 kPa\"",
+                "youngs_modulus = \"50 kPa\"",
+            ),
+            ("youngs_modulus = \"20 kPa\"", "youngs_modulus = \"50 kPa\""),
+        ],
+    )
+}
+
+#[test]
+fn the_shipped_gmsh_mesh_matches_the_builtin_mesh_within_2_percent() {
+    let gmsh = gmsh_phantom();
+    let imported = gmsh.imported.as_ref().unwrap();
+    assert_eq!(imported.mesh.region_names.len(), 3);
+    assert!(imported.materials.iter().all(|m| *m == gmsh.material));
+    let (a, b) = (compliance(&gmsh), builtin_phantom());
+    let (entry, diagonal) = differences(&a, &b);
+    println!(
+        "Gmsh mesh ({} tets) vs cuffsim's default mesh: largest entry difference {:.3} % of C_max, largest diagonal difference {:.3} %",
+        imported.mesh.mesh.tets.len(),
+        entry * 100.0,
+        diagonal * 100.0
+    );
+    assert!(entry < 0.02 && diagonal < 0.02, "{entry} {diagonal}");
+}
+
+#[test]
+fn three_layers_of_one_material_equal_the_one_region_limb_to_1e_9() {
+    let layered = gmsh_phantom();
+    // The same mesh with every element in one region and one material.
+    let imported = layered.imported.as_ref().unwrap();
+    let mut one = (*imported.mesh).clone();
+    one.mesh.regions.iter_mut().for_each(|r| *r = 0);
+    one.region_names = vec!["tissue".into()];
+    let single = FeTissue {
+        imported: Some(cuffsim_study::limb::ImportedTissue {
+            mesh: std::sync::Arc::new(one),
+            materials: vec![layered.material],
+        }),
+        ..layered.clone()
+    };
+    let (a, b) = (compliance(&layered), compliance(&single));
+    let (entry, diagonal) = differences(&a, &b);
+    println!(
+        "three identical layers vs one region: largest entry difference {entry:.2e} of C_max, diagonal {diagonal:.2e}"
+    );
+    assert!(entry < 1e-9 && diagonal < 1e-9, "{entry} {diagonal}");
+    // And the layers do matter when they differ: the shipped study's stiff skin and soft fat.
+    let shipped = study("three-layer-limb.toml", &[]);
+    let c = compliance(&shipped);
+    let (entry, _) = differences(&c, &b);
+    println!(
+        "shipped layers (150 / 20 / 50 kPa) vs one 50 kPa region: {:.1} % of C_max",
+        entry * 100.0
+    );
+    assert!(entry > 0.05, "{entry}");
+}
