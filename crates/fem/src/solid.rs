@@ -280,20 +280,7 @@ pub fn face_normal_integrals(x: &[[f64; 3]; 6]) -> [[f64; 3]; 6] {
     let rule = tri_collapsed(3);
     let mut out = [[0.0; 3]; 6];
     for (p, w) in rule.points.iter().zip(&rule.weights) {
-        let (n, d) = cuffsim_mesh::p2::tri6(p[0], p[1]);
-        let mut t = [[0.0; 3]; 2];
-        for a in 0..6 {
-            for k in 0..2 {
-                for i in 0..3 {
-                    t[k][i] += x[a][i] * d[a][k];
-                }
-            }
-        }
-        let c = [
-            t[0][1] * t[1][2] - t[0][2] * t[1][1],
-            t[0][2] * t[1][0] - t[0][0] * t[1][2],
-            t[0][0] * t[1][1] - t[0][1] * t[1][0],
-        ];
+        let (c, n) = cuffsim_mesh::p2::tri6_normal(x, p[0], p[1]);
         for a in 0..6 {
             for i in 0..3 {
                 out[a][i] += w * n[a] * c[i];

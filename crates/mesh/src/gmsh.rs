@@ -455,32 +455,12 @@ fn build(
         key.sort_unstable();
         label.insert(key, kind);
     }
-    const FACES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];
-    let mut count: HashMap<[usize; 3], (u8, [usize; 3])> = HashMap::new();
-    let mut edge_mid: HashMap<(usize, usize), usize> = HashMap::new();
-    for e in &elems {
-        for (k, (a, b)) in crate::TET_EDGES.iter().enumerate() {
-            edge_mid.insert((e[*a].min(e[*b]), e[*a].max(e[*b])), e[4 + k]);
-        }
-        for f in FACES {
-            let face = [e[f[0]], e[f[1]], e[f[2]]];
-            let mut key = face;
-            key.sort_unstable();
-            count
-                .entry(key)
-                .and_modify(|c| c.0 += 1)
-                .or_insert((1, face));
-        }
-    }
-    let mut boundary: Vec<([usize; 3], [usize; 3])> = count
-        .into_iter()
-        .filter(|(_, (n, _))| *n == 1)
-        .map(|(k, (_, f))| (k, f))
-        .collect();
-    boundary.sort_unstable();
+    let boundary = crate::boundary::boundary_faces(&elems);
     let mut faces = Vec::with_capacity(boundary.len());
     let mut used = vec![false; footprints];
-    for (key, f) in boundary {
+    for nodes6 in boundary {
+        let mut key = [nodes6[0], nodes6[1], nodes6[2]];
+        key.sort_unstable();
         let kind = label
             .get(&key)
             .copied()
@@ -488,16 +468,8 @@ fn build(
         if let FaceKind::Skin { footprint: Some(j) } = kind {
             used[j] = true;
         }
-        let mid = |a: usize, b: usize| edge_mid[&(a.min(b), a.max(b))];
         faces.push(BoundaryFace {
-            nodes: [
-                f[0],
-                f[1],
-                f[2],
-                mid(f[0], f[1]),
-                mid(f[1], f[2]),
-                mid(f[2], f[0]),
-            ],
+            nodes: nodes6,
             kind,
         });
     }

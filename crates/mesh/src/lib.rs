@@ -14,6 +14,7 @@
 #![forbid(unsafe_code)]
 
 pub mod axisym;
+mod boundary;
 pub mod geometry;
 pub mod gmsh;
 mod limb3d;

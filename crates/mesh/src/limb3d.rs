@@ -377,29 +377,11 @@ pub fn mesh_limb(
     }
 
     // Boundary faces: faces of exactly one element, oriented outward.
-    const FACES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];
-    let mut count: HashMap<[usize; 3], (u8, [usize; 3])> =
-        HashMap::with_capacity(corners.len() * 2);
-    for c in &corners {
-        for f in FACES {
-            let face = [c[f[0]], c[f[1]], c[f[2]]];
-            let mut key = face;
-            key.sort_unstable();
-            count
-                .entry(key)
-                .and_modify(|e| e.0 += 1)
-                .or_insert((1, face));
-        }
-    }
-    let mut boundary: Vec<[usize; 3]> = count
-        .into_values()
-        .filter(|(n, _)| *n == 1)
-        .map(|(_, f)| f)
-        .collect();
-    boundary.sort_unstable(); // deterministic order
+    let boundary = crate::boundary::boundary_faces(&tets);
     let z_last = nl - 1;
     let mut faces = Vec::with_capacity(boundary.len());
-    for f in boundary {
+    for nodes6 in boundary {
+        let f = [nodes6[0], nodes6[1], nodes6[2]];
         let all = |p: &dyn Fn(usize) -> bool| f.iter().all(|&v| p(v));
         let kind = if all(&|v| v / n2 == 0) {
             FaceKind::EndBottom
@@ -419,16 +401,8 @@ pub fn mesh_limb(
                 "boundary face {f:?} is on no known surface"
             )));
         };
-        let mid = |a: usize, b: usize| edge_node[&(a.min(b), a.max(b))];
         faces.push(BoundaryFace {
-            nodes: [
-                f[0],
-                f[1],
-                f[2],
-                mid(f[0], f[1]),
-                mid(f[1], f[2]),
-                mid(f[2], f[0]),
-            ],
+            nodes: nodes6,
             kind,
         });
     }

@@ -118,6 +118,28 @@ pub fn tri6(xi: f64, eta: f64) -> ([f64; 6], [[f64; 2]; 6]) {
     (n, d)
 }
 
+/// x_xi cross x_eta of a curved 6-node triangle at (xi, eta): the normal, m^2 per unit
+/// reference area (right-hand, from the corner order), and the shape functions there.
+pub fn tri6_normal(x: &[[f64; 3]; 6], xi: f64, eta: f64) -> ([f64; 3], [f64; 6]) {
+    let (n, d) = tri6(xi, eta);
+    let mut t = [[0.0; 3]; 2];
+    for a in 0..6 {
+        for k in 0..2 {
+            for i in 0..3 {
+                t[k][i] += x[a][i] * d[a][k];
+            }
+        }
+    }
+    (
+        [
+            t[0][1] * t[1][2] - t[0][2] * t[1][1],
+            t[0][2] * t[1][0] - t[0][0] * t[1][2],
+            t[0][0] * t[1][1] - t[0][1] * t[1][0],
+        ],
+        n,
+    )
+}
+
 /// Area of a curved 6-node triangle, m^2: |x_xi cross x_eta| by the degree-4, 6-point rule
 /// of Dunavant (1985).
 pub fn tri6_area(x: &[[f64; 3]; 6]) -> f64 {
@@ -128,20 +150,7 @@ pub fn tri6_area(x: &[[f64; 3]; 6]) -> f64 {
     let mut area = 0.0;
     for (a, w) in A {
         for (xi, eta) in [(a, a), (1.0 - 2.0 * a, a), (a, 1.0 - 2.0 * a)] {
-            let (_, d) = tri6(xi, eta);
-            let mut t = [[0.0; 3]; 2];
-            for n in 0..6 {
-                for k in 0..2 {
-                    for i in 0..3 {
-                        t[k][i] += x[n][i] * d[n][k];
-                    }
-                }
-            }
-            let c = [
-                t[0][1] * t[1][2] - t[0][2] * t[1][1],
-                t[0][2] * t[1][0] - t[0][0] * t[1][2],
-                t[0][0] * t[1][1] - t[0][1] * t[1][0],
-            ];
+            let (c, _) = tri6_normal(x, xi, eta);
             area += 0.5 * w * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         }
     }

@@ -260,35 +260,47 @@ pub(crate) fn relative_to_study(study_file: &Path, p: &str) -> PathBuf {
     }
 }
 
+/// A file read once per process and shared: sweeps and optimisations resolve their study for
+/// every case, and sampling a scan casts a few hundred thousand rays. Keyed by the file's path,
+/// size and modification time and by `how` (unit, axis).
+fn cached<T: Clone>(
+    cache: &'static OnceLock<Mutex<HashMap<String, T>>>,
+    path: &Path,
+    how: String,
+    load: impl FnOnce() -> Result<T, String>,
+) -> Result<T, String> {
+    let meta =
+        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let key = format!(
+        "{}|{}|{:?}|{how}",
+        path.display(),
+        meta.len(),
+        meta.modified().ok()
+    );
+    let cache = cache.get_or_init(Default::default);
+    if let Some(e) = cache.lock().expect("cache").get(&key) {
+        return Ok(e.clone());
+    }
+    let value = load()?;
+    cache.lock().expect("cache").insert(key, value.clone());
+    Ok(value)
+}
+
 type SurfaceEntry = Arc<(RadiusMap, SurfaceReport)>;
 
-/// Read and sample a surface once per process: sweeps and optimisations resolve their study
-/// for every case, and sampling a scan casts a few hundred thousand rays. Keyed by the file's
-/// path, size and modification time, the unit and the axis.
+/// A surface's radius map and report, read and sampled once per process.
 fn cached_surface(
     path: &Path,
     unit_m: f64,
     axis: AxisChoice,
 ) -> Result<(RadiusMap, SurfaceReport), String> {
     static CACHE: OnceLock<Mutex<HashMap<String, SurfaceEntry>>> = OnceLock::new();
-    let meta =
-        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let key = format!(
-        "{}|{}|{:?}|{unit_m:e}|{axis:?}",
-        path.display(),
-        meta.len(),
-        meta.modified().ok()
-    );
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some(e) = cache.lock().expect("cache").get(&key) {
-        return Ok((e.0.clone(), e.1.clone()));
-    }
-    let (map, report) = limb_from_surface(path, unit_m, axis).map_err(|e| e.to_string())?;
-    cache
-        .lock()
-        .expect("cache")
-        .insert(key, Arc::new((map.clone(), report.clone())));
-    Ok((map, report))
+    let e = cached(&CACHE, path, format!("{unit_m:e}|{axis:?}"), || {
+        limb_from_surface(path, unit_m, axis)
+            .map(Arc::new)
+            .map_err(|e| e.to_string())
+    })?;
+    Ok((e.0.clone(), e.1.clone()))
 }
 
 /// A Gmsh mesh as a study uses it: the mesh, shared between the cases of a sweep, and the
@@ -303,24 +315,14 @@ pub struct ImportedTissue {
 
 type MeshEntry = Arc<cuffsim_mesh::gmsh::ImportedMesh>;
 
-/// Read a Gmsh mesh once per process (keyed like the surfaces).
+/// A Gmsh mesh, read once per process.
 pub(crate) fn cached_gmsh(path: &Path, unit_m: f64) -> Result<MeshEntry, String> {
     static CACHE: OnceLock<Mutex<HashMap<String, MeshEntry>>> = OnceLock::new();
-    let meta =
-        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let key = format!(
-        "{}|{}|{:?}|{unit_m:e}",
-        path.display(),
-        meta.len(),
-        meta.modified().ok()
-    );
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some(e) = cache.lock().expect("cache").get(&key) {
-        return Ok(e.clone());
-    }
-    let m = Arc::new(cuffsim_mesh::gmsh::read_gmsh(path, unit_m).map_err(|e| e.to_string())?);
-    cache.lock().expect("cache").insert(key, m.clone());
-    Ok(m)
+    cached(&CACHE, path, format!("{unit_m:e}"), || {
+        cuffsim_mesh::gmsh::read_gmsh(path, unit_m)
+            .map(Arc::new)
+            .map_err(|e| e.to_string())
+    })
 }
 
 /// `tissue.mesh_file` and `tissue.mesh_unit`, read (no materials yet).
