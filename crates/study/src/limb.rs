@@ -39,15 +39,13 @@ pub(crate) fn resolve_limb(
                 "a surface has its own cross-sections: remove [limb.section]",
             ));
         }
-        let Some(unit) = &l.surface_unit else {
-            return Err(cx.err(
-                surface.span(),
-                "limb.surface_unit",
-                "missing: OBJ and STL files carry no unit; say what their coordinates are in, e.g. surface_unit = \"mm\"",
-            ));
-        };
-        let unit_m = parse_with_unit::<Length>(&format!("1 {}", unit.get_ref()))
-            .map_err(|e| cx.err(unit.span(), "limb.surface_unit", e))?;
+        let unit_m = file_unit(
+            cx,
+            surface.span(),
+            &l.surface_unit,
+            "limb.surface_unit",
+            "OBJ and STL files carry no unit; say what their coordinates are in, e.g. surface_unit = \"mm\"",
+        )?;
         let axis = match (&l.axis, &l.axis_point) {
             (None, None) => AxisChoice::Principal,
             (None, Some(p)) => {
@@ -247,6 +245,22 @@ fn section(cx: &Ctx<'_>, t: &SectionTable) -> Result<CrossSection, crate::InputE
     }
 }
 
+/// The length unit of a geometry file's coordinates, in metres (`"mm"` is 1e-3): required,
+/// since neither OBJ, STL nor MSH records one.
+fn file_unit(
+    cx: &Ctx<'_>,
+    file_span: std::ops::Range<usize>,
+    unit: &Option<crate::schema::Sp<String>>,
+    key: &str,
+    why: &str,
+) -> Result<f64, crate::InputError> {
+    let Some(unit) = unit else {
+        return Err(cx.err(file_span, key, format!("missing: {why}")));
+    };
+    parse_with_unit::<Length>(&format!("1 {}", unit.get_ref()))
+        .map_err(|e| cx.err(unit.span(), key, e))
+}
+
 /// A path in a study file, relative to the study file's folder.
 pub(crate) fn relative_to_study(study_file: &Path, p: &str) -> PathBuf {
     let p = Path::new(p);
@@ -343,15 +357,13 @@ pub(crate) fn imported_mesh(
         }
         return Ok(None);
     };
-    let Some(unit) = &t.mesh_unit else {
-        return Err(cx.err(
-            file.span(),
-            "tissue.mesh_unit",
-            "missing: say what the mesh file's coordinates are in, e.g. mesh_unit = \"m\"",
-        ));
-    };
-    let unit_m = parse_with_unit::<Length>(&format!("1 {}", unit.get_ref()))
-        .map_err(|e| cx.err(unit.span(), "tissue.mesh_unit", e))?;
+    let unit_m = file_unit(
+        cx,
+        file.span(),
+        &t.mesh_unit,
+        "tissue.mesh_unit",
+        "say what the mesh file's coordinates are in, e.g. mesh_unit = \"m\"",
+    )?;
     let path = relative_to_study(&cx.src.file, file.get_ref());
     let m = cached_gmsh(&path, unit_m).map_err(|e| cx.err(file.span(), "tissue.mesh_file", e))?;
     if m.mesh.footprints != cx.n {
