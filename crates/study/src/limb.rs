@@ -16,22 +16,18 @@ pub(crate) fn resolve_limb(
     l: &LimbSection,
 ) -> Result<(LimbGeometry, Option<SurfaceReport>), crate::InputError> {
     if let Some(surface) = &l.surface {
-        for (key, given) in [
-            ("radius", l.radius.as_ref().map(|v| v.span())),
-            (
-                "radius_profile",
-                l.radius_profile.as_ref().map(|v| v.span()),
-            ),
-            ("length", l.length.as_ref().map(|v| v.span())),
-        ] {
-            if let Some(span) = given {
-                return Err(cx.err(
-                    span,
-                    &format!("limb.{key}"),
-                    "comes from the surface file: give `surface` or the parametric limb, not both",
-                ));
-            }
-        }
+        cx.refuse_given(
+            "limb",
+            &[
+                ("radius", l.radius.as_ref().map(|v| v.span())),
+                (
+                    "radius_profile",
+                    l.radius_profile.as_ref().map(|v| v.span()),
+                ),
+                ("length", l.length.as_ref().map(|v| v.span())),
+            ],
+            "comes from the surface file: give `surface` or the parametric limb, not both",
+        )?;
         if l.section.is_some() {
             return Err(cx.err(
                 surface.span(),
@@ -91,15 +87,15 @@ pub(crate) fn resolve_limb(
         g.surface = Some(map);
         return Ok((g, Some(report)));
     }
-    for (key, given) in [
-        ("surface_unit", l.surface_unit.as_ref().map(|v| v.span())),
-        ("axis", l.axis.as_ref().map(|v| v.span())),
-        ("axis_point", l.axis_point.as_ref().map(|v| v.span())),
-    ] {
-        if let Some(span) = given {
-            return Err(cx.err(span, &format!("limb.{key}"), "belongs to a limb `surface`"));
-        }
-    }
+    cx.refuse_given(
+        "limb",
+        &[
+            ("surface_unit", l.surface_unit.as_ref().map(|v| v.span())),
+            ("axis", l.axis.as_ref().map(|v| v.span())),
+            ("axis_point", l.axis_point.as_ref().map(|v| v.span())),
+        ],
+        "belongs to a limb `surface`",
+    )?;
     let Some(length) = &l.length else {
         return Err(cx.src.error(
             "limb.length",
@@ -175,15 +171,22 @@ fn section(cx: &Ctx<'_>, t: &SectionTable) -> Result<CrossSection, crate::InputE
         ("lobe_spread", t.lobe_spread.as_ref().map(|v| v.span())),
         ("lobe_width", t.lobe_width.as_ref().map(|v| v.span())),
     ];
-    if shape != SectionShape::TwoLobe
-        && let Some((key, Some(span))) = lobes_given.iter().find(|(_, s)| s.is_some())
-    {
-        return Err(cx.err(
-            span.clone(),
-            &format!("limb.section.{key}"),
+    if shape != SectionShape::TwoLobe {
+        cx.refuse_given(
+            "limb.section",
+            &lobes_given,
             "belongs to shape = \"two_lobe\"",
-        ));
+        )?;
     }
+    // The aspect: required by the ellipse, 1 unless given for two lobes, refused by the circle.
+    let aspect = || {
+        cx.opt(
+            &t.aspect,
+            "limb.section.aspect",
+            Bound::OpenClosed(0.0, 4.0),
+            1.0,
+        )
+    };
     match shape {
         SectionShape::Circle => {
             if let Some(a) = &t.aspect {
@@ -198,24 +201,14 @@ fn section(cx: &Ctx<'_>, t: &SectionTable) -> Result<CrossSection, crate::InputE
         SectionShape::Ellipse => {
             need(&t.aspect, "aspect", "ellipse")?;
             Ok(CrossSection {
-                aspect: cx.opt(
-                    &t.aspect,
-                    "limb.section.aspect",
-                    Bound::OpenClosed(0.0, 4.0),
-                    1.0,
-                )?,
+                aspect: aspect()?,
                 ..base
             })
         }
         SectionShape::TwoLobe => {
             need(&t.lobe_height, "lobe_height", "two_lobe")?;
             Ok(CrossSection {
-                aspect: cx.opt(
-                    &t.aspect,
-                    "limb.section.aspect",
-                    Bound::OpenClosed(0.0, 4.0),
-                    1.0,
-                )?,
+                aspect: aspect()?,
                 lobe_height: cx.opt(
                     &t.lobe_height,
                     "limb.section.lobe_height",

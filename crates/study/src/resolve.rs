@@ -221,6 +221,23 @@ impl Ctx<'_> {
         self.src.error_at(span, key, msg)
     }
 
+    /// Refuse the first of `keys` (name, and its span when given) that the file gives: the
+    /// error names `table.name` at its value and says `why`.
+    pub(crate) fn refuse_given(
+        &self,
+        table: &str,
+        keys: &[(&str, Option<Range<usize>>)],
+        why: &str,
+    ) -> Result<(), InputError> {
+        match keys
+            .iter()
+            .find_map(|(k, span)| span.clone().map(|s| (k, s)))
+        {
+            Some((key, span)) => Err(self.err(span, &format!("{table}.{key}"), why)),
+            None => Ok(()),
+        }
+    }
+
     pub(crate) fn check<D: Dimension>(
         &self,
         v: &SpQ<D>,
@@ -908,20 +925,16 @@ fn resolve_tissue(
                 "a Gmsh mesh is a 3D tissue: needs model = \"fe\"",
             ));
         }
-        for (key, given) in [
-            ("mesh", t.mesh.as_ref().map(|v| v.span())),
-            ("element_size", t.element_size.as_ref().map(|v| v.span())),
-            ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
-            ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
-        ] {
-            if let Some(span) = given {
-                return Err(cx.err(
-                    span,
-                    &format!("tissue.{key}"),
-                    "belongs to cuffsim's mesher: the mesh file has its own elements and bone",
-                ));
-            }
-        }
+        cx.refuse_given(
+            "tissue",
+            &[
+                ("mesh", t.mesh.as_ref().map(|v| v.span())),
+                ("element_size", t.element_size.as_ref().map(|v| v.span())),
+                ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
+                ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
+            ],
+            "belongs to cuffsim's mesher: the mesh file has its own elements and bone",
+        )?;
     }
     let lumped_only: [(&str, bool); 2] = [
         ("stiffness", t.stiffness.is_some()),
