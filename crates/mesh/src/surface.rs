@@ -231,8 +231,9 @@ fn v3(a: [f64; 3]) -> Vector {
 /// Check that the surface bounds a solid: no degenerate triangle, every edge shared by exactly
 /// two triangles that traverse it in opposite directions (closed, manifold, consistently
 /// oriented), a positive enclosed volume (outward), and no two triangles crossing. The error
-/// says which test failed and where.
-pub fn check_closed_outward(path: &Path, s: &Surface) -> Result<(), MeshError> {
+/// says which test failed and where. Returns the checked surface as a parry3d mesh (its BVH
+/// built once, for the crossing test and then for the rays).
+pub fn check_closed_outward(path: &Path, s: &Surface) -> Result<TriMesh, MeshError> {
     let x = &s.vertices;
     let scale = {
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
@@ -341,7 +342,7 @@ pub fn check_closed_outward(path: &Path, s: &Surface) -> Result<(), MeshError> {
             ),
         ));
     }
-    Ok(())
+    Ok(mesh)
 }
 
 fn trimesh(s: &Surface) -> Result<TriMesh, MeshError> {
@@ -396,7 +397,7 @@ pub fn limb_from_surface(
     axis: AxisChoice,
 ) -> Result<(RadiusMap, SurfaceReport), MeshError> {
     let s = read_surface(path, unit_m)?;
-    check_closed_outward(path, &s)?;
+    let mesh = check_closed_outward(path, &s)?;
     let (volume, centroid, cov) = moments(&s);
     let (dir, point) = match axis {
         AxisChoice::Given { direction, point_m } => {
@@ -456,25 +457,22 @@ pub fn limb_from_surface(
     let z0 = local.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
     let z1 = local.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
     let length = z1 - z0;
-    let frame = Surface {
-        vertices: local.clone(),
-        triangles: s.triangles.clone(),
-    };
-    let mesh = trimesh(&frame)?;
     let reach = 10.0 * (length + local.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max));
     // The first crossing of the skin by the ray from the axis at (theta, z), with the normal
     // of the face it crossed, and whether the ray crosses again further out. A ray through an
     // edge or vertex of the triangulation can slip between the two faces: then the angle is
-    // nudged by 1e-7 rad either way.
+    // nudged by 1e-7 rad either way. The rays are cast in the file's coordinates, where the
+    // mesh was checked: the point of the axis at local height z, towards local angle theta.
+    let (axis_v, ex_v, ey_v) = (v3(ez), v3(ex), v3(ey));
     let cast = |theta: f64, z: f64| -> Option<(f64, f64, bool)> {
         for nudge in [0.0, 1e-7, -1e-7] {
-            let d = Vector::new((theta + nudge).cos(), (theta + nudge).sin(), 0.0);
-            let ray = Ray::new(Vector::new(0.0, 0.0, z), d);
+            let d = ex_v * (theta + nudge).cos() + ey_v * (theta + nudge).sin();
+            let ray = Ray::new(v3(point) + axis_v * z, d);
             if let Some(hit) = mesh.cast_local_ray_and_get_normal(&ray, reach, false) {
                 let t = hit.time_of_impact;
                 let again = Ray::new(ray.point_at(t + 1e-7 * reach), d);
                 let crosses_again = mesh.cast_local_ray(&again, reach, false).is_some();
-                return Some((t, hit.normal.z.abs(), crosses_again));
+                return Some((t, hit.normal.dot(axis_v).abs(), crosses_again));
             }
         }
         None
