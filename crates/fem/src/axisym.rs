@@ -179,6 +179,9 @@ pub fn compliance(
     let dofs = Dofs::from_fixed(&fixed);
     let (map, free) = (&dofs.map, dofs.free);
     let mixed = options.formulation.is_mixed(std::slice::from_ref(m));
+    if mixed {
+        crate::mixed::check_mixed_materials(std::slice::from_ref(m))?;
+    }
     // Corner nodes carry the pressure of the mixed form; the mesher numbers them first.
     let nv = if mixed {
         mesh.tris
@@ -259,6 +262,29 @@ pub fn compliance(
     })
 }
 
+/// Strain (e_rr, e_zz, e_tt, g_rz) at local point `p` of a triangle with nodal displacements
+/// `u` ((u_r, u_z) per node). On the axis (r = 0, where u_r = 0) the hoop strain u_r / r is
+/// taken at its limit du_r/dr, so an axis point has finite strain and stress.
+pub fn strain_at(x: &[[f64; 2]; 6], u: &[[f64; 2]; 6], p: [f64; 2]) -> [f64; 4] {
+    let (n, g, r, _) = geometry_at(x, p);
+    let size = x.iter().map(|q| q[0].abs()).fold(0.0, f64::max);
+    let on_axis = r.abs() <= 1e-12 * size.max(f64::MIN_POSITIVE);
+    let (mut err, mut ezz, mut ett, mut grz) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..6 {
+        let (ur, uz) = (u[k][0], u[k][1]);
+        err += g[k][0] * ur;
+        ezz += g[k][1] * uz;
+        if !on_axis {
+            ett += n[k] * ur / r;
+        }
+        grz += g[k][1] * ur + g[k][0] * uz;
+    }
+    if on_axis {
+        ett = err;
+    }
+    [err, ezz, ett, grz]
+}
+
 /// Stress (Voigt, Cartesian: xx, yy, zz, yz, xz, xy; Pa per Pa of footprint pressure) at the
 /// point `p` = (x, y, z) for each unit-load solution, or `None` if the point is outside the
 /// half-section. The (r, z) stresses of the triangle holding (r, z) are turned to the point's
@@ -282,21 +308,14 @@ pub fn stresses_at(
             continue;
         }
         let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-        let (n, g, r, _) = geometry_at(&x, [xi, eta]);
         let l = [1.0 - xi - eta, xi, eta];
         let (lam, mu) = (m.lambda(), m.mu());
         return Some(
             phi.iter()
                 .enumerate()
                 .map(|(j, u)| {
-                    let (mut err, mut ezz, mut ett, mut grz) = (0.0, 0.0, 0.0, 0.0);
-                    for k in 0..6 {
-                        let (ur, uz) = (u[2 * t[k]], u[2 * t[k] + 1]);
-                        err += g[k][0] * ur;
-                        ezz += g[k][1] * uz;
-                        ett += n[k] * ur / r;
-                        grz += g[k][1] * ur + g[k][0] * uz;
-                    }
+                    let ue: [[f64; 2]; 6] = std::array::from_fn(|k| [u[2 * t[k]], u[2 * t[k] + 1]]);
+                    let [err, ezz, ett, grz] = strain_at(&x, &ue, [xi, eta]);
                     let vol = match pressure {
                         Some(pr) => (0..3).map(|q| l[q] * pr[j][t[q]]).sum(),
                         None => lam * (err + ezz + ett),

@@ -225,6 +225,121 @@ mod tests {
         x
     }
 
+    /// The strain energy of a straight-sided 10-node tetrahedron coded from its vertex
+    /// coordinates alone (review issue: the other energy reuses `gradients` and `rule_for`).
+    /// Barycentric gradients from the face normals, grad L_i = n_i / (n_i . (x_i - x_j)) with
+    /// n_i the normal of the face opposite vertex i; shape gradients (4 L_i - 1) grad L_i and
+    /// 4 (L_i grad L_j + L_j grad L_i); the energy density mu eps:eps + lambda/2 (tr eps)^2 is
+    /// quadratic and integrated exactly by the P2 nodal rule: V (4/20 sum over mid-edges
+    /// - 1/20 sum over vertices) (the integrals of the P2 shape functions, V/5 and -V/20).
+    fn energy_from_vertices(c: &[[f64; 3]; 4], u: &[[f64; 3]; 10], e: f64, nu: f64) -> f64 {
+        let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let grad_l: [[f64; 3]; 4] = std::array::from_fn(|i| {
+            let f: Vec<usize> = (0..4).filter(|&k| k != i).collect();
+            let n = cross(sub(c[f[1]], c[f[0]]), sub(c[f[2]], c[f[0]]));
+            let s = dot(n, sub(c[i], c[f[0]]));
+            [n[0] / s, n[1] / s, n[2] / s]
+        });
+        let volume = dot(cross(sub(c[1], c[0]), sub(c[2], c[0])), sub(c[3], c[0])).abs() / 6.0;
+        let (lam, mu) = (
+            e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)),
+            e / (2.0 * (1.0 + nu)),
+        );
+        let density = |l: [f64; 4]| {
+            let mut g = [[0.0; 3]; 10];
+            for i in 0..4 {
+                for k in 0..3 {
+                    g[i][k] = (4.0 * l[i] - 1.0) * grad_l[i][k];
+                }
+            }
+            for (edge, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
+                for k in 0..3 {
+                    g[4 + edge][k] = 4.0 * (l[*a] * grad_l[*b][k] + l[*b] * grad_l[*a][k]);
+                }
+            }
+            let mut du = [[0.0; 3]; 3];
+            for n in 0..10 {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        du[i][j] += u[n][i] * g[n][j];
+                    }
+                }
+            }
+            let eps = |i: usize, j: usize| 0.5 * (du[i][j] + du[j][i]);
+            let mut ee = 0.0;
+            for i in 0..3 {
+                for j in 0..3 {
+                    ee += eps(i, j) * eps(i, j);
+                }
+            }
+            let tr = du[0][0] + du[1][1] + du[2][2];
+            mu * ee + 0.5 * lam * tr * tr
+        };
+        let corner = |i: usize| std::array::from_fn(|k| if k == i { 1.0 } else { 0.0 });
+        let mut sum = 0.0;
+        for i in 0..4 {
+            sum -= density(corner(i)) / 20.0;
+        }
+        for (a, b) in cuffsim_mesh::TET_EDGES.iter() {
+            let l = std::array::from_fn(|k| if k == *a || k == *b { 0.5 } else { 0.0 });
+            sum += density(l) / 5.0;
+        }
+        volume * sum
+    }
+
+    #[test]
+    fn stiffness_gives_the_energy_coded_from_the_vertices() {
+        let c = [
+            [0.01, -0.02, 0.0],
+            [1.0, 0.1, 0.05],
+            [0.2, 0.9, 0.1],
+            [0.1, 0.2, 1.1],
+        ];
+        let mut x = [[0.0; 3]; 10];
+        x[..4].copy_from_slice(&c);
+        for (e, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
+            for i in 0..3 {
+                x[4 + e][i] = 0.5 * (c[*a][i] + c[*b][i]);
+            }
+        }
+        let (e, nu) = (50e3, 0.45);
+        let k = stiffness(
+            &x,
+            &Material {
+                youngs_modulus_pa: e,
+                poisson_ratio: nu,
+            },
+        );
+        // Pseudo-random displacements: 1/2 u.K u must equal the independent energy.
+        let mut seed = 7u64;
+        for _ in 0..5 {
+            let v: [f64; 30] = std::array::from_fn(|_| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+            });
+            let u: [[f64; 3]; 10] = std::array::from_fn(|n| [v[3 * n], v[3 * n + 1], v[3 * n + 2]]);
+            let quad: f64 = (0..30)
+                .map(|i| v[i] * (0..30).map(|j| k[i * 30 + j] * v[j]).sum::<f64>())
+                .sum::<f64>()
+                * 0.5;
+            let want = energy_from_vertices(&c, &u, e, nu);
+            assert!((quad - want).abs() <= 1e-11 * want, "{quad} vs {want}");
+        }
+    }
+
+    /// A smoke test of the curved element: the finite-difference Hessian of [`strain_energy`],
+    /// which shares `gradients` and `rule_for` with [`stiffness`] (the straight element above
+    /// is checked against an energy coded from its vertices).
     #[test]
     fn stiffness_is_the_hessian_of_the_strain_energy() {
         let m = Material {

@@ -12,6 +12,7 @@ pub mod mixed;
 pub mod quadrature;
 pub mod sample;
 pub mod solid;
+pub mod strain;
 
 pub use element::Material;
 pub use solid::{

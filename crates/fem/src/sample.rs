@@ -68,7 +68,8 @@ pub fn locate(mesh: &TetMesh, p: [f64; 3]) -> Option<Location> {
 }
 
 /// Stress (Voigt: xx, yy, zz, yz, xz, xy; Pa per Pa of footprint pressure) at a located point
-/// for each unit-load field `phi[j]` (3 x nodes). With the mixed formulation's vertex pressures
+/// for each unit-load field `phi[j]` (3 x nodes). With the mixed formulation's pressures
+/// (numbered by [`crate::mixed::pressure_dofs`])
 /// the volumetric part is taken from them (`sigma = 2 mu eps + p I`), not from lambda div u,
 /// which is what the mixed form leaves inaccurate near nu = 0.5.
 pub fn stresses(
@@ -81,6 +82,9 @@ pub fn stresses(
     let t = &mesh.tets[at.element];
     let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
     let m = &materials[mesh.regions[at.element] as usize];
+    // The element's own corner pressures (discontinuous across regions).
+    let corner_p =
+        pressure.map(|_| crate::mixed::pressure_dofs(mesh, materials).corner[at.element]);
     let l = cuffsim_mesh::p2::barycentric(at.local);
     phi.iter()
         .enumerate()
@@ -91,7 +95,8 @@ pub fn stresses(
             match pressure {
                 None => m.stress(&eps),
                 Some(p) => {
-                    let pv: f64 = (0..4).map(|c| l[c] * p[j][t[c]]).sum();
+                    let cp = corner_p.expect("pressures come with their numbering");
+                    let pv: f64 = (0..4).map(|c| l[c] * p[j][cp[c]]).sum();
                     let mu = m.mu();
                     [
                         2.0 * mu * eps[0] + pv,

@@ -250,3 +250,44 @@ fn axisymmetric_stress_at_a_point_matches_lame_in_cartesian_components() {
         );
     }
 }
+
+/// Review issue item 7: a point on the axis (r = 0) gave NaN stresses (u_r / r). The hoop
+/// strain takes its limit du_r/dr there, so the stress is finite, equal in the radial and
+/// hoop directions (axial symmetry), and continuous with the stress just off the axis.
+#[test]
+fn stress_on_the_axis_is_finite_and_continuous() {
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.3,
+    };
+    let length = 0.06;
+    let g = LimbGeometry::cylinder(B, length, None);
+    let fp = [Footprint {
+        z_center_m: 0.03,
+        width_m: 0.02,
+        sector: None,
+    }];
+    let mesh = mesh_axisym(&g, &fp, 0.006).unwrap();
+    let supports = Supports {
+        bone_fixed: false,
+        bottom: cuffsim_fem::EndCondition::Clamped,
+        top: cuffsim_fem::EndCondition::Sliding,
+    };
+    let c = axisym::compliance(&mesh, &m, &supports, &Options::default()).unwrap();
+    let on = axisym::stresses_at(&mesh, &m, &c.phi, None, [0.0, 0.0, 0.03]).expect("inside")[0];
+    let near = axisym::stresses_at(&mesh, &m, &c.phi, None, [1e-6, 0.0, 0.03]).expect("inside")[0];
+    let scale = on.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(on.iter().all(|v| v.is_finite()) && scale > 0.1, "{on:?}");
+    assert!(
+        (on[0] - on[1]).abs() <= 1e-9 * scale,
+        "radial {} vs hoop {}",
+        on[0],
+        on[1]
+    );
+    for q in 0..6 {
+        assert!(
+            (on[q] - near[q]).abs() <= 1e-3 * scale,
+            "component {q}: {on:?} vs {near:?}"
+        );
+    }
+}

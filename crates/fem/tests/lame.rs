@@ -49,7 +49,8 @@ fn lame_cylinder_matches_the_analytic_stiffness_at_the_default_preset() {
         println!(
             "nu = {nu}: y/p = {y:e} m/Pa, Lame {exact:e}, relative error {err:e}, {dofs} unknowns"
         );
-        assert!(err < 5e-3, "nu = {nu}: relative error {err}");
+        // README: within 1.1e-4 (measured 1.1e-4 at nu = 0.3, 1.9e-5 at nu = 0.45).
+        assert!(err < 3.3e-4, "nu = {nu}: relative error {err}");
     }
 }
 
@@ -93,8 +94,10 @@ fn stress_at_a_sample_point_matches_lame() {
         let sig = cuffsim_fem::sample::stresses(&mesh, &[m], &c.phi, c.pressure.as_deref(), &at)[0];
         // On the x axis: xx is radial, yy is hoop.
         for (got, want) in [(sig[0], srr), (sig[1], stt), (sig[2], szz)] {
+            println!("nu {nu}: stress {got:.5} vs Lame {want:.5} per unit pressure");
+            // Measured within 3e-4 per unit pressure.
             assert!(
-                (got - want).abs() < 5e-3,
+                (got - want).abs() < 1e-3,
                 "nu {nu}: {got} vs {want} (stress per unit pressure)"
             );
         }
@@ -117,6 +120,149 @@ fn mixed_form_matches_lame_near_incompressibility() {
         };
         let (y, _) = fe_displacement(m, 0.05, Preset::Default.element_size_m(B));
         let err = (y * k_lame(&m) - 1.0).abs();
-        assert!(err < 5e-3, "nu = {nu}: relative error {err}");
+        println!("mixed form, nu = {nu}: relative error {err:.2e}");
+        // README: within 6e-6 (measured 5.6e-6 at nu = 0.49).
+        assert!(err < 1.7e-5, "nu = {nu}: relative error {err}");
     }
+}
+
+/// The Lame solution of a two-layer cylinder in plane strain: inner layer a < r < c of
+/// `inner`, outer layer c < r < b of `outer`, fixed at r = a, unit pressure at r = b.
+/// u_i(r) = A_i r + B_i / r in each layer; sigma_rr = 2 (lambda + mu) A - 2 mu B / r^2. The four
+/// conditions (u(a) = 0, u and sigma_rr continuous at c, sigma_rr(b) = -1) are solved by
+/// Gaussian elimination here, outside the FE code. Returns (A1, B1, A2, B2).
+fn two_layer_lame(inner: &Material, outer: &Material, c: f64) -> [f64; 4] {
+    let (l1, m1, l2, m2) = (inner.lambda(), inner.mu(), outer.lambda(), outer.mu());
+    let mut m = [
+        [A, 1.0 / A, 0.0, 0.0, 0.0],
+        [c, 1.0 / c, -c, -1.0 / c, 0.0],
+        [
+            2.0 * (l1 + m1),
+            -2.0 * m1 / (c * c),
+            -2.0 * (l2 + m2),
+            2.0 * m2 / (c * c),
+            0.0,
+        ],
+        [0.0, 0.0, 2.0 * (l2 + m2), -2.0 * m2 / (B * B), -1.0],
+    ];
+    for col in 0..4 {
+        let piv = (col..4)
+            .max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))
+            .unwrap();
+        m.swap(col, piv);
+        for row in 0..4 {
+            if row != col {
+                let f = m[row][col] / m[col][col];
+                for k in col..5 {
+                    m[row][k] -= f * m[col][k];
+                }
+            }
+        }
+    }
+    std::array::from_fn(|i| m[i][4] / m[i][i])
+}
+
+/// Review issue item 4: the mixed form's pressure was one continuous field across a jump of
+/// lambda. A two-layer cylinder (stiff inner layer 150 kPa, soft outer 20 kPa, nu = 0.49)
+/// against its closed form, at the default and fine presets: the skin compliance, and the
+/// mean stress just inside and just outside the interface, where p jumps.
+#[test]
+fn two_material_cylinder_matches_the_layered_lame_solution() {
+    let inner = Material {
+        youngs_modulus_pa: 150e3,
+        poisson_ratio: 0.49,
+    };
+    let outer = Material {
+        youngs_modulus_pa: 20e3,
+        poisson_ratio: 0.49,
+    };
+    let length = 0.03;
+    // Measured: compliance 2.6e-3 (default) and 1.2e-3 (fine), the polygonal interface (its
+    // vertices on the circle r = c, its faces chords) converging under refinement; the mean
+    // stress beside the interface 1.8e-2 and 1.6e-2 of its jump (one continuous pressure
+    // across the interface: 0.42 and 0.43). Held to about 3x.
+    let mut errors = Vec::new();
+    for (preset, tol_c, tol_p) in [
+        (Preset::Default, 7.5e-3, 5e-2),
+        (Preset::Fine, 3.6e-3, 5e-2),
+    ] {
+        let h = Preset::element_size_m(preset, B);
+        let g = LimbGeometry::cylinder(
+            B,
+            length,
+            Some(Bone {
+                radius_m: A,
+                offset_m: [0.0, 0.0],
+            }),
+        );
+        let fp = [Footprint {
+            z_center_m: length / 2.0,
+            width_m: length,
+            sector: None,
+        }];
+        let mut mesh = mesh_limb(&g, &fp, h).unwrap();
+        // The interface: the ring of vertices nearest r = 30 mm (the O-grid's rings are
+        // circles, so the layers' boundary is a face of the mesh).
+        let radius = |p: &[f64; 3]| p[0].hypot(p[1]);
+        let c = mesh.nodes[..mesh.vertices]
+            .iter()
+            .map(radius)
+            .min_by(|x, y| (x - 0.03).abs().total_cmp(&(y - 0.03).abs()))
+            .unwrap();
+        for (e, t) in mesh.tets.iter().enumerate() {
+            let mid: f64 = t[..4].iter().map(|&v| radius(&mesh.nodes[v])).sum::<f64>() / 4.0;
+            mesh.regions[e] = u32::from(mid > c);
+        }
+        let cmp = compliance(
+            &mesh,
+            &[inner, outer],
+            &Supports::plane_strain(),
+            &Options::default(),
+        )
+        .unwrap();
+        assert!(cmp.pressure.is_some(), "nu = 0.49 takes the mixed form");
+        let [a1, b1, a2, b2] = two_layer_lame(&inner, &outer, c);
+        let y_exact = -(a2 * B + b2 / B);
+        let y = cmp.c_m3_pa[0] / (2.0 * PI * B * length);
+        let err_c = (y - y_exact).abs() / y_exact;
+        // Mean stress -tr(sigma)/3 of the closed form at r in layer i.
+        let mean = |r: f64| {
+            let (m, a, b) = if r < c {
+                (&inner, a1, b1)
+            } else {
+                (&outer, a2, b2)
+            };
+            let (l, mu) = (m.lambda(), m.mu());
+            let srr = 2.0 * (l + mu) * a - 2.0 * mu * b / (r * r);
+            let stt = 2.0 * (l + mu) * a + 2.0 * mu * b / (r * r);
+            let szz = 2.0 * l * a;
+            -(srr + stt + szz) / 3.0
+        };
+        let mut err_p = 0.0f64;
+        let jump = (mean(c + 1e-9) - mean(c - 1e-9)).abs();
+        for r in [c - 0.15 * h, c + 0.15 * h] {
+            let at = cuffsim_fem::sample::locate(&mesh, [r, 0.0, length / 2.0]).expect("inside");
+            let s = cuffsim_fem::sample::stresses(
+                &mesh,
+                &[inner, outer],
+                &cmp.phi,
+                cmp.pressure.as_deref(),
+                &at,
+            )[0];
+            let got = cuffsim_fem::sample::mean_pressure(&s);
+            err_p = err_p.max((got - mean(r)).abs() / jump);
+        }
+        println!(
+            "{preset:?}: interface r = {:.2} mm, y/p {y:e} vs {y_exact:e} (relative {err_c:.2e}); \
+             mean stress beside the interface off by {err_p:.2e} of its jump {jump:.3}",
+            c * 1e3
+        );
+        assert!(err_c < tol_c, "{preset:?}: compliance off by {err_c:e}");
+        assert!(
+            err_p < tol_p,
+            "{preset:?}: mean stress off by {err_p:e} of the jump"
+        );
+        errors.push(err_c);
+    }
+    assert!(errors[1] < 0.7 * errors[0], "no convergence: {errors:?}");
 }

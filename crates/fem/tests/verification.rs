@@ -321,3 +321,110 @@ fn sector_balance(formulation: Formulation, ordering: Ordering) {
         "direction {dir}"
     );
 }
+
+/// The footprint vectors the reduced path and the direct stepper share, against the exact
+/// band areas: b_j = int N^T n dS, so b_j . u for the field u = (x, y, 0) / R (u . n = 1 on
+/// the round skin, 0 on the ends) is the skin area of band j, 2 pi R w_j. The P2 skin
+/// interpolates the circle, so this converges with the mesh; each band's vector is nonzero on
+/// its own nodes only, and the six together cover the whole skin.
+#[test]
+fn footprint_vectors_integrate_to_the_exact_band_areas() {
+    let length = 0.2;
+    let bands = six_bands(length);
+    let mut worst_by_h = Vec::new();
+    for h in [0.016, 0.008] {
+        let mesh = bone_cylinder(length, &bands, h);
+        let b = footprint_vectors(&mesh);
+        let mut worst = 0.0f64;
+        for (j, (bj, fp)) in b.iter().zip(&bands).enumerate() {
+            let flux: f64 = mesh
+                .nodes
+                .iter()
+                .enumerate()
+                .map(|(n, x)| (bj[3 * n] * x[0] + bj[3 * n + 1] * x[1]) / B)
+                .sum();
+            let exact = 2.0 * PI * B * fp.width_m;
+            worst = worst.max((flux - exact).abs() / exact);
+            for (n, x) in mesh.nodes.iter().enumerate() {
+                let touches = (0..3).any(|i| bj[3 * n + i] != 0.0);
+                let z = x[2];
+                assert!(
+                    !touches
+                        || (z >= fp.z_center_m - fp.width_m / 2.0 - 1e-12
+                            && z <= fp.z_center_m + fp.width_m / 2.0 + 1e-12),
+                    "band {j} loads node {n} at z = {z}"
+                );
+            }
+        }
+        println!("h = {h} m: band areas from the footprint vectors within {worst:.2e}");
+        worst_by_h.push(worst);
+    }
+    // Measured 1.4e-5 and 8.7e-7 (fourth order): held to about 3x.
+    assert!(worst_by_h[0] < 4.2e-5, "{worst_by_h:?}");
+    assert!(
+        worst_by_h[1] < worst_by_h[0] / 5.0,
+        "no convergence: {worst_by_h:?}"
+    );
+}
+
+/// Review issue item 2: the largest strain was sampled at element centroids only. On the
+/// coarse phantom under a unit pressure on band 4 it must bound an independent lower bound:
+/// the mean normal strain along every half-edge of every straight element,
+/// (u(m) - u(a)) . (m - a) / |m - a|^2 from the nodes' coordinates and displacements alone
+/// (the mean of eps_ee along a segment, never above the largest |principal strain| on it).
+#[test]
+fn peak_strain_bounds_every_half_edge_strain_and_exceeds_the_centroids() {
+    use cuffsim_fem::strain::{peak_strain, principal_strains, tet_samples};
+    let length = 0.2;
+    let mesh = bone_cylinder(
+        length,
+        &six_bands(length),
+        cuffsim_mesh::Preset::Coarse.element_size_m(B),
+    );
+    let c = compliance(
+        &mesh,
+        &[material(0.45)],
+        &plane_strain(),
+        &Options::default(),
+    )
+    .unwrap();
+    let loads = vec![vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0]];
+    let peak = peak_strain(mesh.tets.len(), |e| tet_samples(&mesh, &c.phi, e), &loads).unwrap();
+    let u = &c.phi[3];
+    let (mut secant, mut centroid) = (0.0f64, 0.0f64);
+    for t in &mesh.tets {
+        let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+        let ue: [[f64; 3]; 10] =
+            std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]);
+        let eps = cuffsim_fem::element::strain(&x, &ue, [0.25; 3]);
+        centroid = principal_strains(&eps)
+            .iter()
+            .fold(centroid, |m, v| m.max(v.abs()));
+        if !cuffsim_fem::element::is_straight(&x) {
+            continue;
+        }
+        for (e, (a, b)) in TET_EDGES.iter().enumerate() {
+            for end in [*a, *b] {
+                let (p, q) = (mesh.nodes[t[end]], mesh.nodes[t[4 + e]]);
+                let d: [f64; 3] = std::array::from_fn(|i| q[i] - p[i]);
+                let du: [f64; 3] = std::array::from_fn(|i| u[3 * t[4 + e] + i] - u[3 * t[end] + i]);
+                let l2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                secant = secant.max(((du[0] * d[0] + du[1] * d[1] + du[2] * d[2]) / l2).abs());
+            }
+        }
+    }
+    println!(
+        "unit load on band 4: peak strain {:.3e} /Pa at nodes, half-edge lower bound {secant:.3e}, centroids {centroid:.3e}",
+        peak.strain
+    );
+    assert!(
+        peak.strain >= secant * (1.0 - 1e-12),
+        "{} < {secant}",
+        peak.strain
+    );
+    assert!(
+        peak.strain > 1.2 * centroid,
+        "{} vs centroids {centroid}",
+        peak.strain
+    );
+}

@@ -1,0 +1,218 @@
+//! The largest principal strain of a reduced tissue over a run: where the small-strain model
+//! stops being trustworthy (MODEL.md section 5; a study warns above 10 %).
+//!
+//! The strain of the run is `eps(x, t) = sum_j z_j(t) eps_j(x)`, with `eps_j` the strain of the
+//! unit load on footprint j and `z(t)` the elastic loads. It is sampled at every node of every
+//! element (the element's own field there, since strains jump between elements): the strain of
+//! a straight-sided P2 element is linear, and the largest principal magnitude (a convex
+//! function of the tensor) of a linear field is reached at a corner, so the nodes bound the
+//! element's interior and its quadrature points. Curved skin elements are close to that.
+//! Sampling only the centroids under-reported the strain by 26 % on the coarse phantom.
+
+use crate::element;
+use cuffsim_mesh::TetMesh;
+use cuffsim_mesh::axisym::AxisymMesh;
+
+/// One sample point: where it is and its strain (Voigt, engineering shears: xx, yy, zz, yz,
+/// xz, xy) per unit load on each footprint.
+#[derive(Debug, Clone)]
+pub struct StrainSample {
+    /// Position, m.
+    pub position_m: [f64; 3],
+    /// Strain per pascal on footprint j, 1/Pa.
+    pub per_load: Vec<[f64; 6]>,
+}
+
+/// The largest principal strain magnitude found, and where and when.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StrainPeak {
+    /// Largest |principal strain|, dimensionless.
+    pub strain: f64,
+    /// Where, m (3D; an axisymmetric point at angle 0).
+    pub position_m: [f64; 3],
+    /// Which of the load sets it came from (the sample time's index in the caller's list).
+    pub load_index: usize,
+}
+
+/// Eigenvalues of a symmetric 3 x 3 tensor given in Voigt form with engineering shears
+/// (Smith's trigonometric closed form).
+pub fn principal_strains(e: &[f64; 6]) -> [f64; 3] {
+    let (a, b, c) = (e[0], e[1], e[2]);
+    let (d, f, g) = (0.5 * e[3], 0.5 * e[4], 0.5 * e[5]); // tensor yz, xz, xy
+    let p1 = d * d + f * f + g * g;
+    let q = (a + b + c) / 3.0;
+    if p1 <= 1e-30 * (a * a + b * b + c * c).max(f64::MIN_POSITIVE) {
+        return [a, b, c];
+    }
+    let p2 = (a - q).powi(2) + (b - q).powi(2) + (c - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    // B = (A - q I) / p, r = det(B) / 2.
+    let (ba, bb, bc) = ((a - q) / p, (b - q) / p, (c - q) / p);
+    let (bd, bf, bg) = (d / p, f / p, g / p);
+    let det = ba * (bb * bc - bd * bd) - bg * (bg * bc - bd * bf) + bf * (bg * bd - bb * bf);
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    let l1 = q + 2.0 * p * phi.cos();
+    let l3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+    [l1, 3.0 * q - l1 - l3, l3]
+}
+
+/// The Frobenius norm of the strain tensor: an upper bound of its largest |eigenvalue|.
+fn tensor_norm(e: &[f64; 6]) -> f64 {
+    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + 0.5 * (e[3] * e[3] + e[4] * e[4] + e[5] * e[5]))
+        .sqrt()
+}
+
+/// The strain samples of one 10-node tetrahedron: its ten nodes, each with the element's own
+/// strain there, for every unit-load field `phi` (3 per node).
+pub fn tet_samples(mesh: &TetMesh, phi: &[Vec<f64>], element_index: usize) -> Vec<StrainSample> {
+    let t = &mesh.tets[element_index];
+    let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+    let ue: Vec<[[f64; 3]; 10]> = phi
+        .iter()
+        .map(|u| std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]))
+        .collect();
+    cuffsim_mesh::p2::NODES
+        .iter()
+        .zip(&x)
+        .map(|(xi, pos)| StrainSample {
+            position_m: *pos,
+            per_load: ue.iter().map(|u| element::strain(&x, u, *xi)).collect(),
+        })
+        .collect()
+}
+
+/// The strain samples of one axisymmetric 6-node triangle: its six nodes, as 3D strains at
+/// angle 0 (xx = e_rr, yy = e_tt, zz = e_zz, xz = g_rz), `phi` with 2 unknowns per node.
+pub fn axisym_samples(
+    mesh: &AxisymMesh,
+    phi: &[Vec<f64>],
+    element_index: usize,
+) -> Vec<StrainSample> {
+    const LOCAL: [[f64; 2]; 6] = [
+        [0.0, 0.0],
+        [1.0, 0.0],
+        [0.0, 1.0],
+        [0.5, 0.0],
+        [0.5, 0.5],
+        [0.0, 0.5],
+    ];
+    let t = &mesh.tris[element_index];
+    let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+    LOCAL
+        .iter()
+        .zip(&x)
+        .map(|(p, pos)| StrainSample {
+            position_m: [pos[0], 0.0, pos[1]],
+            per_load: phi
+                .iter()
+                .map(|u| {
+                    let ue: [[f64; 2]; 6] = std::array::from_fn(|a| [u[2 * t[a]], u[2 * t[a] + 1]]);
+                    let [err, ezz, ett, grz] = crate::axisym::strain_at(&x, &ue, *p);
+                    [err, ett, ezz, 0.0, grz, 0.0]
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+/// The largest |principal strain| over `elements` elements' samples (`samples_of(e)`) and the
+/// load sets `loads` (each a load per footprint, Pa). A sample is combined with every load
+/// set only where a bound (the sum of each footprint's largest |load| times its tensor norm)
+/// could beat the largest found so far, so the search is exact and costs little more than one
+/// pass over the samples. `None` when there are no samples or no loads.
+pub fn peak_strain(
+    elements: usize,
+    samples_of: impl Fn(usize) -> Vec<StrainSample>,
+    loads: &[Vec<f64>],
+) -> Option<StrainPeak> {
+    let footprints = loads.first()?.len();
+    let z_max: Vec<f64> = (0..footprints)
+        .map(|j| loads.iter().map(|z| z[j].abs()).fold(0.0, f64::max))
+        .collect();
+    let mut best: Option<StrainPeak> = None;
+    for e in 0..elements {
+        for s in samples_of(e) {
+            let bound: f64 = s
+                .per_load
+                .iter()
+                .zip(&z_max)
+                .map(|(ej, zj)| zj * tensor_norm(ej))
+                .sum();
+            if best.is_some_and(|b| bound <= b.strain) {
+                continue;
+            }
+            for (i, z) in loads.iter().enumerate() {
+                let mut eps = [0.0; 6];
+                for (ej, zj) in s.per_load.iter().zip(z) {
+                    for q in 0..6 {
+                        eps[q] += zj * ej[q];
+                    }
+                }
+                let m = principal_strains(&eps)
+                    .iter()
+                    .fold(0.0f64, |m, v| m.max(v.abs()));
+                if best.is_none_or(|b| m > b.strain) {
+                    best = Some(StrainPeak {
+                        strain: m,
+                        position_m: s.position_m,
+                        load_index: i,
+                    });
+                }
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn principal_strains_of_a_rotated_diagonal_tensor() {
+        // diag(3, 1, -2) rotated about z by 30 degrees.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let (l1, l2) = (3.0, 1.0);
+        let xx = l1 * c * c + l2 * s * s;
+        let yy = l1 * s * s + l2 * c * c;
+        let xy = (l1 - l2) * c * s;
+        let mut p = principal_strains(&[xx, yy, -2.0, 0.0, 0.0, 2.0 * xy]);
+        p.sort_by(f64::total_cmp);
+        for (a, b) in p.iter().zip([-2.0, 1.0, 3.0]) {
+            assert!((a - b).abs() < 1e-12, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn the_pruned_search_finds_the_same_peak_as_every_combination() {
+        // 50 samples of 3 loads, 7 load sets, from a fixed pseudo-random sequence.
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let samples: Vec<StrainSample> = (0..50)
+            .map(|i| StrainSample {
+                position_m: [i as f64, 0.0, 0.0],
+                per_load: (0..3).map(|_| std::array::from_fn(|_| rnd())).collect(),
+            })
+            .collect();
+        let loads: Vec<Vec<f64>> = (0..7)
+            .map(|_| (0..3).map(|_| 10.0 * rnd()).collect())
+            .collect();
+        let peak = peak_strain(10, |e| samples[5 * e..5 * e + 5].to_vec(), &loads).unwrap();
+        let mut brute = 0.0f64;
+        for s in &samples {
+            for z in &loads {
+                let eps: [f64; 6] =
+                    std::array::from_fn(|q| (0..3).map(|j| z[j] * s.per_load[j][q]).sum());
+                brute = principal_strains(&eps)
+                    .iter()
+                    .fold(brute, |m, v| m.max(v.abs()));
+            }
+        }
+        assert_eq!(peak.strain, brute);
+    }
+}
