@@ -526,7 +526,14 @@ fn integrate(
     let mut reason = String::new();
     // The last failure of a trial step: reported if the step size runs out on it.
     let mut last_failure: Option<StepFailure> = None;
-    for &target in &tgt {
+    // Valve switchings inside the run: there the flow jumps, and the output has a second row
+    // of the same time with the values after it, as the reduced path writes.
+    let switchings: Vec<f64> = breakpoints(pr.bladders, end)
+        .into_iter()
+        .filter(|&b| b > 0.0 && b < end)
+        .collect();
+    let tol = 1e-9 * settings.output_interval_s;
+    for (i, &target) in tgt.iter().enumerate() {
         let phase = phase_at(0.5 * (t + target));
         // No one-iteration stages on the first step after a switching point.
         let mut contraction = 1.0;
@@ -600,6 +607,11 @@ fn integrate(
             }
         }
         record(&mut traj, t, &y, &rate, &phase);
+        if let Some(&next) = tgt.get(i + 1)
+            && switchings.iter().any(|b| (b - target).abs() <= tol)
+        {
+            record(&mut traj, t, &y, &rate, &phase_at(0.5 * (target + next)));
+        }
     }
     // Check the accepted points had physical gas (record falls back to defaults otherwise).
     for k in 0..n {

@@ -121,7 +121,8 @@ pub struct BladderSeries {
     pub y_m: Vec<f64>,
     /// Gas mass, kg.
     pub mass_kg: Vec<f64>,
-    /// Mass flow into the bladder, kg/s (the left limit at a valve switching).
+    /// Mass flow into the bladder, kg/s (at a valve switching or an event two samples of the
+    /// same time: the left limit, then the right one).
     pub flow_kg_s: Vec<f64>,
     /// Gas volume V = V0 + dV + V_shell, m^3.
     pub volume_m3: Vec<f64>,
@@ -143,7 +144,8 @@ pub struct RunStats {
 /// The result of [`simulate`].
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
-    /// Sample times, s (uniform samples plus every breakpoint and event).
+    /// Sample times, s (uniform samples plus every breakpoint and event, those twice: before
+    /// and after the switching).
     pub time_s: Vec<f64>,
     /// Per-bladder series.
     pub bladders: Vec<BladderSeries>,
@@ -670,6 +672,12 @@ pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> 
                         model.armed.push(k);
                     }
                 }
+            }
+            // At a valve switching or an event the flow jumps: the row just recorded at t holds
+            // the values before it, this one those after (Modelica and FMI result files do the
+            // same), so integrating the flow column with the trapezoid rule is exact there.
+            if t > 0.0 {
+                record(&mut model, &mut traj, t, &y)?;
             }
             buffered.clear();
             let used = ig.stats.steps + ig.stats.rejected;

@@ -58,8 +58,26 @@ pub struct BladderFigures {
     pub t90_p_s: f64,
     /// Residual gauge pressure at the end of each deflation, Pa, one per cycle.
     pub residual_p_end_deflation_pa: Vec<f64>,
-    /// Every cycle's figures.
+    /// Every complete cycle's figures (a cycle the run reached the end of).
     pub cycles: Vec<CycleFigures>,
+    /// A cycle that `solver.end_time` cut off before its deflation ended: it has no figures
+    /// (its peaks and residual would be those of an unfinished cycle). The top-level cycle
+    /// figures are then those of the last complete cycle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub incomplete_cycle: Option<IncompleteCycle>,
+}
+
+/// A cycle the run ended in.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IncompleteCycle {
+    /// Cycle number, 1-based.
+    pub cycle: u32,
+    /// Start of the cycle's inflation, s.
+    pub start_s: f64,
+    /// Where the cycle would have ended, s.
+    pub end_s: f64,
+    /// Where the run ended, s.
+    pub run_end_s: f64,
 }
 
 fn max(v: impl Iterator<Item = f64>) -> f64 {
@@ -114,7 +132,21 @@ pub fn summarise(bladders: &[Bladder], traj: &Trajectory) -> Vec<BladderFigures>
         .enumerate()
         .map(|(k, (b, s))| {
             let sch = &b.schedule;
+            let run_end = t.last().copied().unwrap_or(0.0);
+            let tol = 1e-9 * run_end.abs().max(1.0);
+            // A cycle is complete when the run reached the end of its deflation.
+            let complete = |c: u32| sch.cycle_start_s(c) + sch.period_s() <= run_end + tol;
+            let incomplete_cycle =
+                (0..sch.cycles)
+                    .find(|&c| !complete(c))
+                    .map(|c| IncompleteCycle {
+                        cycle: c + 1,
+                        start_s: sch.cycle_start_s(c),
+                        end_s: sch.cycle_start_s(c) + sch.period_s(),
+                        run_end_s: run_end,
+                    });
             let cycles: Vec<CycleFigures> = (0..sch.cycles)
+                .take_while(|&c| complete(c))
                 .map(|c| {
                     let start = sch.cycle_start_s(c);
                     let r = window(t, start, start + sch.period_s());
@@ -159,6 +191,7 @@ pub fn summarise(bladders: &[Bladder], traj: &Trajectory) -> Vec<BladderFigures>
                     .map(|c| c.residual_p_end_deflation_pa)
                     .collect(),
                 cycles,
+                incomplete_cycle,
             }
         })
         .collect()

@@ -448,6 +448,15 @@ fn paper_scale_is_reproduced() {
     let b = &tr.bladders[0];
     let p = b.p_pa.iter().copied().fold(0.0, f64::max);
     let y = b.y_m.iter().copied().fold(0.0, f64::max);
-    assert!((40e3..50e3).contains(&p), "peak p {p}");
-    assert!((5e-3..7e-3).contains(&y), "peak y {y}");
+    // The closed form at the end of the pump's inflation (C_a = C_s = 0, isothermal, the
+    // laminated reading: y = p / (K_a + K_sh + K_s)): (p_atm + p) A (h0 + y) = (m0 + Q t) R T,
+    // a quadratic in p, solved with Python 3.11 for A = 2 pi 0.055 0.2 / 6 m^2, h0 = 3 mm,
+    // K = 7.5e6 Pa/m, Q = 7e-6 kg/s, t = 20 s, p_atm = 101325 Pa, R = 287.05, T = 293.15 K:
+    // p = 45341.927993 Pa, y = 6.0455904 mm.
+    let (p_exact, y_exact) = (45_341.927_993_054_305, 6.045_590_399_073_908e-3);
+    println!("peak p {p} Pa (closed form {p_exact}), peak y {y} m (closed form {y_exact})");
+    // Measured within 1e-15: the pump's mass is linear in time, which every Runge-Kutta step
+    // integrates exactly, and p(m) is solved in closed form. Held to 1e-12.
+    assert!((p - p_exact).abs() < 1e-12 * p_exact, "peak p {p}");
+    assert!((y - y_exact).abs() < 1e-12 * y_exact, "peak y {y}");
 }
