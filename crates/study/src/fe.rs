@@ -3,7 +3,7 @@
 
 use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
 use cuffsim_dynamics::Tissue;
-use cuffsim_fem::{Options, TissueCompliance};
+use cuffsim_fem::{Options, TissueCompliance, strain};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
 use cuffsim_mesh::{MeshError, Quality, TetMesh};
 use serde::Serialize;
@@ -134,18 +134,37 @@ pub fn network_tissue(fe: &FeTissue, c_m3_pa: Vec<f64>, bladders: usize) -> Tiss
     }
 }
 
-/// The key under which FE cases share one factorisation at unit E: the FE tissue without its
-/// Young's modulus and retardation time.
+/// The key under which FE cases share one factorisation at unit E: the FE tissue exactly as
+/// it is factorised ([`unit_tissue`]: every region at its modulus relative to the tissue's
+/// E), without the retardation time, which the factorisation does not see. Two cases share a
+/// reduction only when their unit problems are the same, so an imported mesh whose regions all
+/// give their own moduli gets a new key whenever the base E changes the ratios.
 pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<String> {
     let crate::ResolvedTissue::Fe(fe) = &study.tissue else {
         return None;
     };
-    // (The regions of an imported mesh keep their moduli in the key: a case that changes the
-    // tissue's E changes the ratios of the regions that take it.)
-    let mut v = serde_json::to_value(fe).expect("serialises");
-    v["material"]["youngs_modulus_pa"] = serde_json::Value::Null;
+    let mut v = serde_json::to_value(unit_tissue(fe)).expect("serialises");
     v["retardation_s"] = serde_json::Value::Null;
     Some(v.to_string())
+}
+
+/// The FE tissue at a unit reference modulus: the base material at E = 1 Pa and every region
+/// at E_region / E_base. Its reduction scales with 1 / E_base to the tissue's (exactly: the
+/// same linear problem with the stiffness multiplied by E_base).
+pub fn unit_tissue(fe: &FeTissue) -> FeTissue {
+    let e_ref = fe.material.youngs_modulus_pa;
+    let unit = |m: &cuffsim_fem::Material| cuffsim_fem::Material {
+        youngs_modulus_pa: m.youngs_modulus_pa / e_ref,
+        ..*m
+    };
+    FeTissue {
+        material: unit(&fe.material),
+        imported: fe.imported.as_ref().map(|i| crate::limb::ImportedTissue {
+            mesh: i.mesh.clone(),
+            materials: i.materials.iter().map(unit).collect(),
+        }),
+        ..fe.clone()
+    }
 }
 
 /// Mesh and reduce an FE tissue at E = 1 Pa (everything else as given).
@@ -153,21 +172,7 @@ pub fn reduce_at_unit_modulus(
     fe: &FeTissue,
     keep_matrix: bool,
 ) -> Result<FeReduction, TissueError> {
-    // Every region's modulus relative to the tissue's own: the reduction is then at a unit
-    // reference modulus and scales with it (exactly, for one region or proportional ones).
-    let e_ref = fe.material.youngs_modulus_pa;
-    let unit = |m: &cuffsim_fem::Material| cuffsim_fem::Material {
-        youngs_modulus_pa: m.youngs_modulus_pa / e_ref,
-        ..*m
-    };
-    let fe = &FeTissue {
-        material: unit(&fe.material),
-        imported: fe.imported.as_ref().map(|i| crate::limb::ImportedTissue {
-            mesh: i.mesh.clone(),
-            materials: i.materials.iter().map(unit).collect(),
-        }),
-        ..fe.clone()
-    };
+    let fe = &unit_tissue(fe);
     let options = Options {
         keep_matrix,
         formulation: fe.formulation,
@@ -458,47 +463,24 @@ pub struct TissueSummary {
     pub crosstalk: Vec<CrossTalk>,
     /// Vein points.
     pub veins: Vec<VeinFigures>,
-    /// Largest principal strain magnitude in the tissue over the sampled times (element
-    /// centroids), dimensionless; the model is small-strain and warns above 0.1.
+    /// Largest principal strain magnitude in the tissue over the sampled times (at every
+    /// element's nodes), dimensionless; the model is small-strain and warns above 0.1.
     pub max_strain: Option<f64>,
+    /// Where and when that strain is, and which points and times were searched.
+    pub max_strain_at: Option<MaxStrain>,
 }
 
-/// Eigenvalues of a symmetric 3 x 3 tensor given in Voigt form with engineering shears.
-fn principal_strains(e: &[f64; 6]) -> [f64; 3] {
-    let (a, b, c) = (e[0], e[1], e[2]);
-    let (d, f, g) = (0.5 * e[3], 0.5 * e[4], 0.5 * e[5]); // tensor yz, xz, xy
-    let p1 = d * d + f * f + g * g;
-    let q = (a + b + c) / 3.0;
-    if p1 <= 1e-30 * (a * a + b * b + c * c).max(f64::MIN_POSITIVE) {
-        return [a, b, c];
-    }
-    let p2 = (a - q).powi(2) + (b - q).powi(2) + (c - q).powi(2) + 2.0 * p1;
-    let p = (p2 / 6.0).sqrt();
-    // B = (A - q I) / p, r = det(B) / 2.
-    let (ba, bb, bc) = ((a - q) / p, (b - q) / p, (c - q) / p);
-    let (bd, bf, bg) = (d / p, f / p, g / p);
-    let det = ba * (bb * bc - bd * bd) - bg * (bg * bc - bd * bf) + bf * (bg * bd - bb * bf);
-    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
-    let l1 = q + 2.0 * p * phi.cos();
-    let l3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
-    [l1, 3.0 * q - l1 - l3, l3]
-}
-
-/// Strain at each element's centroid under each unit footprint load (3D meshes).
-pub fn centroid_strains(mesh: &TetMesh, phi: &[Vec<f64>]) -> Vec<Vec<[f64; 6]>> {
-    mesh.tets
-        .iter()
-        .map(|t| {
-            let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-            phi.iter()
-                .map(|u| {
-                    let ue: [[f64; 3]; 10] =
-                        std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]);
-                    cuffsim_fem::element::strain(&x, &ue, [0.25; 3])
-                })
-                .collect()
-        })
-        .collect()
+/// The largest tissue strain of a run, located.
+#[derive(Debug, Clone, Serialize)]
+pub struct MaxStrain {
+    /// Largest |principal strain|, dimensionless.
+    pub strain: f64,
+    /// Where, m (axisymmetric: (r, 0, z)).
+    pub position_m: [f64; 3],
+    /// When, s.
+    pub time_s: f64,
+    /// The points and times searched.
+    pub sampled_at: &'static str,
 }
 
 /// The elastic loads z(t) = C^-1 dV(t) at each sample (dV_k = A_k y_k).
@@ -579,36 +561,34 @@ pub fn tissue_summary(
                 }
             })
             .collect();
-    let max_strain = match &r.mesh {
-        FeMesh::Tet(mesh) => {
-            let eps = centroid_strains(mesh, &r.compliance.phi);
-            let z = elastic_loads(c, areas, traj);
-            let step = (traj.time_s.len() / 200).max(1);
-            let mut worst = 0.0f64;
-            for zi in z.iter().step_by(step) {
-                for e in &eps {
-                    let mut s = [0.0; 6];
-                    for (j, ej) in e.iter().enumerate() {
-                        for q in 0..6 {
-                            s[q] += zi[j] * ej[q];
-                        }
-                    }
-                    worst = principal_strains(&s)
-                        .iter()
-                        .fold(worst, |m, v| m.max(v.abs()));
-                }
-            }
-            Some(worst)
+    // Strains at up to 200 of the output samples, at every element's nodes (cuffsim_fem::strain).
+    let z = elastic_loads(c, areas, traj);
+    let step = (traj.time_s.len() / 200).max(1);
+    let sampled: Vec<usize> = (0..z.len()).step_by(step).collect();
+    let loads: Vec<Vec<f64>> = sampled.iter().map(|&i| z[i].clone()).collect();
+    let phi = &r.compliance.phi;
+    let peak = match &r.mesh {
+        FeMesh::Tet(m) => {
+            strain::peak_strain(m.tets.len(), |e| strain::tet_samples(m, phi, e), &loads)
         }
-        FeMesh::Axisym(_) => None,
+        FeMesh::Axisym(m) => {
+            strain::peak_strain(m.tris.len(), |e| strain::axisym_samples(m, phi, e), &loads)
+        }
     };
+    let max_strain = peak.map(|p| MaxStrain {
+        strain: p.strain,
+        position_m: p.position_m,
+        time_s: traj.time_s[sampled[p.load_index]],
+        sampled_at: "every node of every element (corners and mid-edges), at up to 200 output times",
+    });
     (
         TissueSummary {
             model: model_name(fe),
             effective_stiffness_pa_m: (0..n).map(|k| areas[k] / c[k * n + k]).collect(),
             crosstalk,
             veins,
-            max_strain,
+            max_strain: max_strain.as_ref().map(|m| m.strain),
+            max_strain_at: max_strain,
         },
         vein_series,
     )
@@ -697,24 +677,4 @@ pub fn displacement_at(r: &FeReduction, nodes: &[usize], z: &[f64]) -> Vec<[f64;
             v
         })
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn principal_strains_of_a_rotated_diagonal_tensor() {
-        // diag(3, 1, -2) rotated about z by 30 degrees.
-        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
-        let (l1, l2) = (3.0, 1.0);
-        let xx = l1 * c * c + l2 * s * s;
-        let yy = l1 * s * s + l2 * c * c;
-        let xy = (l1 - l2) * c * s;
-        let mut p = principal_strains(&[xx, yy, -2.0, 0.0, 0.0, 2.0 * xy]);
-        p.sort_by(f64::total_cmp);
-        for (a, b) in p.iter().zip([-2.0, 1.0, 3.0]) {
-            assert!((a - b).abs() < 1e-12, "{p:?}");
-        }
-    }
 }

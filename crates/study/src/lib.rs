@@ -5,6 +5,7 @@
 
 pub mod error;
 pub mod fe;
+pub mod files;
 pub mod limb;
 pub mod output;
 pub mod recording;

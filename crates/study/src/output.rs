@@ -35,6 +35,7 @@ impl Staging {
             })?
             .to_string_lossy()
             .to_string();
+        remove_stale_staging(parent, &name);
         let dir = parent.join(format!(".{name}.partial-{}", std::process::id()));
         if dir.exists() {
             fs::remove_dir_all(&dir)?;
@@ -52,8 +53,11 @@ impl Staging {
         self.dir.join(file)
     }
 
-    /// Move the finished folder into place, replacing a previous result only now.
+    /// Move the finished folder into place, replacing a previous result only now. Every file
+    /// and folder is flushed to disk first and the parent folder after the rename, so a power
+    /// cut leaves either the previous result or the whole new one.
     pub fn commit(mut self) -> io::Result<PathBuf> {
+        sync_tree(&self.dir)?;
         if self.target.exists() {
             let old = self.dir.with_extension("old");
             fs::rename(&self.target, &old)?;
@@ -66,8 +70,66 @@ impl Staging {
         } else {
             fs::rename(&self.dir, &self.target)?;
         }
+        if let Some(parent) = self.dir.parent() {
+            sync_dir(parent)?;
+        }
         self.committed = true;
         Ok(self.target.clone())
+    }
+}
+
+/// Remove the staging folders `.NAME.partial-PID` (and `.NAME.partial-PID.old`) beside an
+/// output that were left by processes no longer running (a run killed with SIGKILL cannot
+/// clean up). Folders of live processes are left alone: another run may be writing them.
+/// Best effort: a folder that cannot be removed is left for the next run.
+fn remove_stale_staging(parent: &Path, name: &str) {
+    let prefix = format!(".{name}.partial-");
+    let Ok(entries) = fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name().to_string_lossy().to_string();
+        let Some(rest) = file_name.strip_prefix(&prefix) else {
+            continue;
+        };
+        let pid = rest.strip_suffix(".old").unwrap_or(rest);
+        let Ok(pid) = pid.parse::<u32>() else {
+            continue;
+        };
+        if pid != std::process::id() && !process_alive(pid) {
+            let _ = fs::remove_dir_all(entry.path());
+        }
+    }
+}
+
+/// Whether a process with this id is running (Linux: `/proc/PID` exists). Where `/proc` is
+/// missing, every process counts as alive, so nothing is removed.
+fn process_alive(pid: u32) -> bool {
+    if !Path::new("/proc/self").exists() {
+        return true;
+    }
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// fsync every file below `dir`, then the folders, deepest first.
+fn sync_tree(dir: &Path) -> io::Result<()> {
+    for entry in fs::read_dir(dir)? {
+        let entry = entry?;
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            sync_tree(&path)?;
+        } else {
+            fs::File::open(&path)?.sync_all()?;
+        }
+    }
+    sync_dir(dir)
+}
+
+/// fsync a folder's entries (where the platform can open a folder).
+fn sync_dir(dir: &Path) -> io::Result<()> {
+    match fs::File::open(dir) {
+        Ok(f) => f.sync_all().or(Ok(())),
+        Err(_) => Ok(()),
     }
 }
 
@@ -159,4 +221,56 @@ pub struct Summary {
     /// What the finite-element tissue adds (absent for a lumped tissue).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tissue: Option<crate::fe::TissueSummary>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Review issue item 14: a run killed with SIGKILL left `.NAME.partial-PID` for ever.
+    #[test]
+    fn staging_folders_of_dead_processes_are_removed_and_live_ones_kept() {
+        let root = tempfile::tempdir().unwrap();
+        // A process id that is certainly dead: a child that has exited and been reaped.
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let stale = root.path().join(format!(".res.partial-{dead}"));
+        let stale_old = root.path().join(format!(".res.partial-{dead}.old"));
+        let other_output = root.path().join(format!(".other.partial-{dead}"));
+        // A live process that is not this one: the parent of this test process.
+        let live_pid = fs::read_to_string("/proc/self/stat")
+            .ok()
+            .and_then(|s| {
+                s.rsplit(')')
+                    .next()?
+                    .split_whitespace()
+                    .nth(1)?
+                    .parse()
+                    .ok()
+            })
+            .unwrap_or(1u32);
+        let live = root.path().join(format!(".res.partial-{live_pid}"));
+        for d in [&stale, &stale_old, &other_output, &live] {
+            fs::create_dir_all(d).unwrap();
+            fs::write(d.join("timeseries.csv"), "x").unwrap();
+        }
+        let target = root.path().join("res");
+        let staging = Staging::new(&target).unwrap();
+        fs::write(staging.path("summary.json"), "{}").unwrap();
+        assert!(
+            !stale.exists() && !stale_old.exists(),
+            "dead runs' folders removed"
+        );
+        assert!(live.exists(), "a live run's folder is kept");
+        assert!(
+            other_output.exists(),
+            "another output's folder is not touched"
+        );
+        staging.commit().unwrap();
+        assert_eq!(
+            fs::read_to_string(target.join("summary.json")).unwrap(),
+            "{}"
+        );
+    }
 }

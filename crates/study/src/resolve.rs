@@ -453,6 +453,17 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             ));
         }
     };
+    // An FE tissue's footprints define the bladders' areas: C is computed on them, and
+    // y = dV / A and K_w must use the same area (review issue item 5).
+    if *raw.tissue.model.get_ref() != TissueModel::Lumped {
+        cx.refuse_given(
+            "bladders",
+            &[("area", b.area.as_ref().map(|v| v.span()))],
+            "an FE tissue measures each bladder's area on its footprint, where the compliance \
+             is computed: leave out `bladders.area` (set the footprint by `width` and the \
+             sector keys)",
+        )?;
+    }
     // A Gmsh mesh brings its own footprints: their areas are measured on it.
     let imported = crate::limb::imported_mesh(&cx, &raw.tissue)?;
     let mesh_areas = imported
@@ -809,12 +820,18 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
                         .into(),
                 );
             }
-            ResolvedTissue::Fe(fe) if fe.formulation.is_mixed(&[fe.material]) => {
+            // Every region's nu: one of them at 0.4 or more selects the mixed form on the
+            // reduced path, and the cross-check must compare one discretisation.
+            ResolvedTissue::Fe(fe) if fe.formulation.is_mixed(&fe.materials()) => {
+                let nu = fe
+                    .materials()
+                    .iter()
+                    .map(|m| m.poisson_ratio)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 return refuse(format!(
                     "`direct` solves the displacement form with preconditioned CG (it needs a positive definite \
-                     operator), but nu = {} selects the mixed form: set tissue.formulation = \"displacement\" \
-                     (the reduced path then uses the same form, so the two compare)",
-                    fe.material.poisson_ratio
+                     operator), but nu = {nu} selects the mixed form: set tissue.formulation = \"displacement\" \
+                     (the reduced path then uses the same form, so the two compare)"
                 ));
             }
             ResolvedTissue::Fe(_) => {}
@@ -1090,16 +1107,6 @@ fn resolve_tissue(
         ));
     }
     let axisymmetric = model == TissueModel::Axisymmetric;
-    if let Some(f) = &t.formulation
-        && axisymmetric
-        && *f.get_ref() == cuffsim_fem::Formulation::Mixed
-    {
-        return Err(cx.err(
-            f.span(),
-            "tissue.formulation",
-            "the axisymmetric model has the displacement form only",
-        ));
-    }
     if axisymmetric && !shape.is_round() {
         return Err(cx.err(
             t.model.span(),
@@ -1156,6 +1163,15 @@ fn resolve_tissue(
             mesh,
         }),
     };
+    if let Some(f) = &t.formulation
+        && *f.get_ref() == cuffsim_fem::Formulation::Mixed
+    {
+        let all = imported
+            .as_ref()
+            .map_or_else(|| vec![material], |i| i.materials.clone());
+        cuffsim_fem::mixed::check_mixed_materials(&all)
+            .map_err(|e| cx.err(f.span(), "tissue.formulation", e.to_string()))?;
+    }
     let mut veins = Vec::new();
     for v in &t.veins {
         let p = pair(&v.position, "tissue.veins.position", 3)?;

@@ -76,7 +76,8 @@ fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
         "FE vs lumped (K_s = K_lame): max relative difference p {:e}, pc {:e}, y {:e}",
         d[0], d[1], d[2]
     );
-    assert!(d.iter().all(|&x| x < 5e-3), "{d:?}");
+    // README: within 1.5e-5 of the peaks (measured 1.4e-5 in pc); held to about 3x that.
+    assert!(d.iter().all(|&x| x < 4.5e-5), "{d:?}");
 }
 
 #[test]
@@ -130,8 +131,12 @@ fn damped_fe_tissue_settles_on_its_static_equilibrium() {
     );
 }
 
+/// What the neighbours' cross-talk does to the paper study when all six bladders inflate
+/// together: the full C against the lumped model calibrated to the same diagonal
+/// (K_s = A_k / C_kk). (This test used to compare C forced diagonal with that lumped model,
+/// which holds by construction for any C; the FE side is checked against K_lame above.)
 #[test]
-fn six_bands_with_c_forced_diagonal_equal_the_calibrated_lumped_model() {
+fn six_bands_cross_talk_changes_the_paper_study_as_the_readme_says() {
     let study = resolve_str(Path::new("paper.toml"), &paper_text()).unwrap();
     let l = 0.2;
     let g = LimbGeometry::cylinder(
@@ -153,41 +158,22 @@ fn six_bands_with_c_forced_diagonal_equal_the_calibrated_lumped_model() {
         .unwrap()
         .c_m3_pa;
     let n = 6;
-    let diag: Vec<f64> = (0..n * n)
-        .map(|i| if i % (n + 1) == 0 { c[i] } else { 0.0 })
-        .collect();
     let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
     let ks: Vec<f64> = (0..n).map(|k| areas[k] / c[k * n + k]).collect();
-    let forced = study.network(Tissue {
-        compliance_m3_pa: diag,
-        retardation_s: vec![0.0; n],
-    });
     let lumped = study.network(Tissue::lumped(&areas, &ks, &[0.0; 6]));
     let full = study.network(Tissue {
         compliance_m3_pa: c,
         retardation_s: vec![0.0; n],
     });
-    // C_kk and A_k / (A_k / C_kk) differ in the last bit, which can change an adaptive step
-    // decision: integrate tightly enough that such differences stay below the 1e-9 asked.
-    let tight = Solver {
-        rtol: 1e-12,
-        ..Solver::default()
-    };
-    let (tf, tl, tc) = (
-        simulate(&forced, &tight).unwrap(),
-        simulate(&lumped, &tight).unwrap(),
-        simulate(&full, &tight).unwrap(),
+    let x = max_rel_diff(
+        &simulate(&full, &solver()).unwrap(),
+        &simulate(&lumped, &solver()).unwrap(),
     );
-    let d = max_rel_diff(&tf, &tl);
-    assert!(
-        d.iter().all(|&x| x < 1e-9),
-        "diagonal FE vs calibrated lumped: {d:?}"
-    );
-    // What the cross-talk changes (reported, and it must be more than round-off).
-    let x = max_rel_diff(&tc, &tl);
     println!(
         "cross-talk: max relative change of p {:.3e}, pc {:.3e}, y {:.3e}",
         x[0], x[1], x[2]
     );
-    assert!(x.iter().all(|&v| v > 1e-4));
+    // README: 27.5 % and 43.5 % (measured 0.2754 and 0.4345).
+    assert!((x[0] - 0.275).abs() < 0.005, "p changed by {:.4}", x[0]);
+    assert!((x[1] - 0.435).abs() < 0.005, "pc changed by {:.4}", x[1]);
 }

@@ -108,8 +108,12 @@ fn the_shipped_gmsh_mesh_matches_the_builtin_mesh_within_2_percent() {
     assert!(entry < 0.02 && diagonal < 0.02, "{entry} {diagonal}");
 }
 
+/// A smoke test: three layers of one material are the one-region problem by construction
+/// (the same elements, and equal materials share their pressures), so this checks only that
+/// the region bookkeeping of an imported mesh adds nothing. The real multi-material check is
+/// `two_material_cylinder_matches_the_layered_lame_solution` (crates/fem/tests/lame.rs).
 #[test]
-fn three_layers_of_one_material_equal_the_one_region_limb_to_1e_9() {
+fn smoke_three_layers_of_one_material_equal_the_one_region_limb() {
     let layered = gmsh_phantom();
     // The same mesh with every element in one region and one material.
     let imported = layered.imported.as_ref().unwrap();
