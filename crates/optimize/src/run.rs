@@ -246,7 +246,7 @@ fn run_inner(
         Kind::Calibrate => "calibrated.toml",
     };
     let p = staging.path(study_name);
-    std::fs::write(&p, optimum_study(problem, &model, &outcome)?).map_err(io(&p))?;
+    std::fs::write(&p, optimum_study(problem, &model, &outcome, &p)?).map_err(io(&p))?;
     let p = staging.path("history.csv");
     write_history(&p, &outcome.history).map_err(io(&p))?;
     let p = staging.path("fit.csv");
@@ -407,11 +407,15 @@ fn optimum_study(
     problem: &Problem,
     model: &StudyModel,
     outcome: &Outcome,
+    written_to: &Path,
 ) -> Result<String, OptimizeError> {
     let xs = model.design(&outcome.xi);
     let mut doc = problem.base_doc.clone();
     crate::variables::apply(&mut doc, &problem.variables, &xs, problem.bladders)
         .map_err(OptimizeError::Model)?;
+    // Its mesh and surface paths from where it is written (the staging folder is a sibling of
+    // the final one, so the relative paths hold after the rename).
+    cuffsim_study::files::rebase_file_paths(&mut doc, &problem.base_file, written_to);
     let suffix = match problem.kind {
         Kind::Optimize => "optimum",
         Kind::Calibrate => "calibrated",

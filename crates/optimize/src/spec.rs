@@ -1142,8 +1142,12 @@ pub fn read_csv_columns(path: &Path, names: &[String]) -> Result<CsvColumns, Str
             })
         };
         let t = num(time_col)?;
+        // A repeated time is a jump: cuffsim's timeseries.csv has two rows at every valve
+        // switching, the values before and after it. The later row is kept, so the record's
+        // times increase and each one weighs once.
+        let repeated = time.last() == Some(&t);
         if let Some(&last) = time.last()
-            && !(t > last)
+            && !(t >= last)
         {
             return Err(format!(
                 "{} line {}: time_s must increase ({t} after {last})",
@@ -1151,7 +1155,13 @@ pub fn read_csv_columns(path: &Path, names: &[String]) -> Result<CsvColumns, Str
                 line + 2
             ));
         }
-        time.push(t);
+        if repeated {
+            values.iter_mut().for_each(|v| {
+                v.pop();
+            });
+        } else {
+            time.push(t);
+        }
         for (j, c) in cols.iter().enumerate() {
             if let Some((i, s)) = c {
                 values[j].push(num(*i)? * s);
@@ -1265,5 +1275,25 @@ mod tests {
             "bladders.wall_stiffness"
         );
         assert_eq!(strip_index("schedule.mass_flow[3]"), "schedule.mass_flow");
+    }
+
+    #[test]
+    fn a_repeated_time_keeps_the_later_row_and_a_decreasing_one_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.csv");
+        std::fs::write(
+            &path,
+            "time_s,flow1_kg_s,p1_pa\n0,1,10\n1,1,20\n1,0,20\n2,0,30\n",
+        )
+        .unwrap();
+        let (t, cols) = read_csv_columns(&path, &["p1".into(), "flow1_kg_s".into()]).unwrap();
+        assert_eq!(t, [0.0, 1.0, 2.0]);
+        assert_eq!(cols[0].as_deref(), Some(&[10.0, 20.0, 30.0][..]));
+        std::fs::write(&path, "time_s,p1_pa\n0,10\n2,20\n1,30\n").unwrap();
+        let err = read_csv_columns(&path, &["p1".into()]).unwrap_err();
+        assert!(
+            err.contains("line 4") && err.contains("must increase"),
+            "{err}"
+        );
     }
 }

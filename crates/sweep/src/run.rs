@@ -48,6 +48,8 @@ pub struct Prepared {
     pub plot: Vec<String>,
     /// Hash of the whole sweep (parameters and every case).
     pub sweep_hash: String,
+    /// The base study file: the cases' file paths are relative to its folder.
+    pub base_file: std::path::PathBuf,
 }
 
 fn sha16(text: &str) -> String {
@@ -191,6 +193,7 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
         cases,
         plot,
         sweep_hash,
+        base_file: base_path,
     })
 }
 
@@ -506,6 +509,14 @@ fn run_case(
     })
 }
 
+/// A case's study text as `cases/<id>.toml` holds it: its file paths (mesh, surface) rewritten
+/// relative to that file, so that it runs from where it is written.
+fn runnable_case_file(document: &str, base_file: &Path, case_file: &Path) -> String {
+    let mut doc: toml::Table = document.parse().expect("a case document is valid TOML");
+    cuffsim_study::files::rebase_file_paths(&mut doc, base_file, case_file);
+    toml::to_string(&doc).expect("a TOML table serialises")
+}
+
 /// Run a prepared sweep into `out_dir` (through `<out_dir>.partial` until complete).
 pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Report, SweepError> {
     let started = Instant::now();
@@ -620,7 +631,8 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
             let dir = work.join("cases");
             // The case file is for people (resume reads only the records): a plain write.
             let toml_path = dir.join(format!("{}.toml", c.id));
-            std::fs::write(&toml_path, c.document.as_bytes()).map_err(io(&toml_path))?;
+            let text = runnable_case_file(&c.document, &prepared.base_file, &toml_path);
+            std::fs::write(&toml_path, text.as_bytes()).map_err(io(&toml_path))?;
             let json = serde_json::to_string(&record).expect("serialises");
             write_atomic(&dir.join(format!("{}.json", c.id)), json.as_bytes())?;
             ran.fetch_add(1, Ordering::Relaxed);
@@ -723,7 +735,12 @@ pub fn write_cases_csv(
         }
         if r.error.is_none() {
             for (_, v) in &r.metrics {
-                out.push_str(&format!(",{v}"));
+                // A figure a case does not have (no complete cycle, say) is an empty cell.
+                if v.is_finite() {
+                    out.push_str(&format!(",{v}"));
+                } else {
+                    out.push(',');
+                }
             }
             out.push_str(",\n");
         } else {
