@@ -129,9 +129,11 @@ pub fn main(args: &Args) -> Result<(), Failure> {
         .as_deref()
         .map(|c| quantity::<units::Conductance>("sonic-conductance", c))
         .transpose()?;
-    if !(args.laminar_ratio > 0.0 && args.laminar_ratio < 1.0) {
+    let min_ratio = cuffsim_identify::MIN_LAMINAR_RATIO;
+    if !(args.laminar_ratio > min_ratio && args.laminar_ratio < 1.0) {
         return Err(Failure::Input(format!(
-            "--laminar-ratio: must be in (0, 1), found {}",
+            "--laminar-ratio: must be in ({min_ratio}, 1), found {} (the critical ratio b is \
+             fitted below it)",
             args.laminar_ratio
         )));
     }

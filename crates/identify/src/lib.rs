@@ -127,6 +127,9 @@ pub enum FitError {
          identified from it: give C (from a choked test or from the orifice geometry)"
     )]
     NoChokedPoints,
+    /// The test setup cannot be used (a parameter out of its range).
+    #[error("{0}")]
+    BadSetup(String),
     /// The simulation of the model failed.
     #[error("simulating the test failed: {0}")]
     Simulation(String),
@@ -171,7 +174,7 @@ pub fn check_record(record: &Record) -> Result<(), FitError> {
         .chain(record.other_pa.iter().flatten());
     if let Some(p) = all.clone().find(|p| !(p.is_finite() && **p > 0.0)) {
         return Err(FitError::BadRecord(format!(
-            "absolute pressure {p} Pa is not positive: are the pressures gauge? (use --gauge)"
+            "absolute pressure {p} Pa is not positive: if the pressure columns are gauge, leave out --absolute (gauge is the default)"
         )));
     }
     Ok(())
@@ -198,6 +201,7 @@ fn slopes(t: &[f64], x: &[f64], w: usize) -> Vec<f64> {
 
 /// The paper's conductance-ratio estimate (paper Eqs 10-13).
 pub fn quick_fit(record: &Record, setup: &Setup) -> Result<QuickFit, FitError> {
+    setup.check()?;
     check_record(record)?;
     let n = record.time_s.len();
     let w = (n / 200).max(5);
@@ -261,8 +265,30 @@ pub fn quick_fit(record: &Record, setup: &Setup) -> Result<QuickFit, FitError> {
     })
 }
 
+/// The critical ratio b is fitted in `(B_MARGIN, r_lam - B_MARGIN)`: it must stay below the
+/// laminar ratio, where ISO 6358's subsonic branch hands over to the laminar one.
+const B_MARGIN: f64 = 1e-3;
+
+/// The smallest laminar ratio that leaves room for b below it (exclusive).
+pub const MIN_LAMINAR_RATIO: f64 = 2.0 * B_MARGIN;
+
 fn bounds_bm(r_lam: f64) -> Vec<(f64, f64)> {
-    vec![(1e-3, r_lam.min(0.999) - 1e-3), (1e-3, 1.0)]
+    vec![(B_MARGIN, r_lam.min(0.999) - B_MARGIN), (1e-3, 1.0)]
+}
+
+impl Setup {
+    /// Refuse a setup the fit cannot use: a laminar ratio outside (0.002, 1) leaves the
+    /// critical ratio no interval to be fitted in.
+    pub fn check(&self) -> Result<(), FitError> {
+        if !(self.laminar_ratio > MIN_LAMINAR_RATIO && self.laminar_ratio < 1.0) {
+            return Err(FitError::BadSetup(format!(
+                "the laminar ratio must be in ({MIN_LAMINAR_RATIO}, 1), found {}: the critical \
+                 ratio b is fitted between {B_MARGIN} and the laminar ratio - {B_MARGIN}",
+                self.laminar_ratio
+            )));
+        }
+        Ok(())
+    }
 }
 
 /// The chamber of a test as an ODE: `dP/dt = (R T / V) q`, q the flow from the other side.

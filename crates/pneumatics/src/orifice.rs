@@ -222,7 +222,7 @@ mod tests {
     }
 
     #[test]
-    fn zero_at_equal_pressures_choked_independent_of_downstream_monotone_and_antisymmetric() {
+    fn zero_at_equal_pressures_choked_independent_of_downstream_and_monotone() {
         let o = orifice();
         let re = IsoReference::default();
         assert_eq!(o.mass_flow(&re, 2e5, T, 2e5, T), 0.0);
@@ -244,11 +244,36 @@ mod tests {
             assert!(g > last, "not monotone at P1 = {p1}: {g} <= {last}");
             last = g;
         }
-        // Reverse flow is the negated forward flow with the sides swapped.
-        for (a, b) in [(3e5, 1.2e5), (1.02e5, 1.01e5), (1.5e5, 1.4999e5)] {
-            let fwd = o.mass_flow(&re, a, 300.0, b, 280.0);
-            let rev = o.mass_flow(&re, b, 280.0, a, 300.0);
-            assert_eq!(fwd, -rev);
+    }
+
+    #[test]
+    fn forward_and_reverse_flow_match_values_computed_outside_the_code() {
+        // Paper Eq 8 (ISO 6358) with C = 1.2e-9 m^3/(s Pa), b = 0.42, m = 0.55, r_lam = 0.999,
+        // rho0 = 1.185 kg/m^3, T0 = 293.15 K, the upstream at 300 K: one point in each branch
+        // (r = 0.4 choked, 0.990 subsonic, 0.99993 laminar). Computed with Python 3.11:
+        //   kt = sqrt(293.15/300); G = C rho0 P_up kt [shape(r), or shape(r_lam) (1-r)/(1-r_lam)]
+        //   with shape(r) = (1 - ((r - b)/(1 - b))^2)^m.
+        let cases = [
+            (3e5, 1.2e5, 0.000_421_701_526_414_121_46),
+            (1.02e5, 1.01e5, 2.215_173_452_774_517_5e-5),
+            (1.5e5, 1.4999e5, 6.213_824_958_544_547e-7),
+        ];
+        let o = orifice();
+        let re = IsoReference::default();
+        for (up, down, by_hand) in cases {
+            // Side 1 upstream at 300 K (the other side's temperature must not matter).
+            let fwd = o.mass_flow(&re, up, 300.0, down, 280.0);
+            assert!(
+                (fwd - by_hand).abs() <= 1e-13 * by_hand,
+                "{fwd} vs {by_hand}"
+            );
+            // The ports swapped by hand: side 2 is now upstream, at 300 K, and the flow from
+            // side 1 to side 2 is negative.
+            let rev = o.mass_flow(&re, down, 280.0, up, 300.0);
+            assert!(
+                (rev + by_hand).abs() <= 1e-13 * by_hand,
+                "{rev} vs -{by_hand}"
+            );
         }
     }
 
@@ -276,9 +301,10 @@ mod tests {
             "{e:?}"
         );
         assert!((0.45..0.6).contains(&e.critical_ratio), "{e:?}");
-        // The ideal nozzle's value by hand: A sqrt(g/RT) (2/(g+1))^3 / rho0 for gamma = 1.4.
-        let a = std::f64::consts::PI * 0.25e-6;
-        let ideal = a * (1.4f64 / (287.05 * 293.15)).sqrt() * (2.0f64 / 2.4).powi(3) / 1.185;
+        // The ideal nozzle A sqrt(g/RT) (2/(g+1))^((g+1)/(2(g-1))) / rho0 for a 1 mm bore,
+        // gamma = 1.4, R = 287.05, T = 293.15 K, rho0 = 1.185, computed with Python 3.11:
+        // math.pi*0.25e-6*math.sqrt(1.4/(287.05*293.15))*(2/2.4)**3/1.185.
+        let ideal = 1.564_473_048_456_978e-9;
         assert!((e.entry_conductance_m3_s_pa / 0.82 - ideal).abs() < 1e-12 * ideal);
         // A longer bore conducts less; the series value is below both parts.
         let longer = sonic_conductance_from_geometry(
