@@ -154,6 +154,29 @@ fn paper_study_runs_and_its_files_obey_the_gas_law() {
         assert!((m[0] - m0).abs() <= 1e-12 * m0);
         let i20 = time.iter().position(|&x| (x - 20.0).abs() < 1e-9).unwrap();
         assert!((m[i20] - (m0 + q * 20.0)).abs() <= 1e-9 * m[i20]);
+        // The flow column integrates to the mass column by the trapezoid rule: at a valve
+        // switching there are two rows of one time, before and after (review issue item 13;
+        // with one row, the left limit, the error was 0.56 % of the peak mass).
+        let flow = ts.col(&format!("flow{k}_kg_s"));
+        let at20: Vec<usize> = (0..time.len()).filter(|&i| time[i] == time[i20]).collect();
+        assert_eq!(at20.len(), 2, "bladder {k}: rows at the end of inflation");
+        assert_eq!(flow[at20[0]], q, "before the switching: the pump's flow");
+        assert!(flow[at20[1]] < q, "after it: the hold's");
+        let (mut integral, mut worst) = (0.0, 0.0f64);
+        for i in 1..time.len() {
+            integral += 0.5 * (flow[i] + flow[i - 1]) * (time[i] - time[i - 1]);
+            worst = worst.max((m[0] + integral - m[i]).abs());
+        }
+        let added = q * 20.0;
+        println!(
+            "bladder {k}: trapezoid flow vs mass, worst {:.3e} of the added mass",
+            worst / added
+        );
+        // Measured 1.1e-5 (the trapezoid rule's error on the curved deflation); held to 3x.
+        assert!(
+            worst < 3.5e-5 * added,
+            "bladder {k}: {worst:e} kg off, {added:e} kg added"
+        );
         // The paper's scale.
         let fig = &summary["bladders"][k - 1];
         let peak_p = fig["peak_p_pa"].as_f64().unwrap();
@@ -424,6 +447,77 @@ fn fit_orifice_from_the_binary() {
     );
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no column `p_pa`"));
+}
+
+/// Review issue items 6 and 12: a laminar ratio that leaves the critical ratio no room used to
+/// panic in `f64::clamp` (exit 101); gauge records read as absolute used to suggest a
+/// `--gauge` flag that does not exist.
+#[test]
+fn fit_orifice_refuses_a_tiny_laminar_ratio_and_names_real_flags() {
+    let data = "tests/data/orifice-discharge-300kpa.csv";
+    for ratio in ["0.001", "0.002", "0"] {
+        let out = cuffsim(
+            &[
+                "fit-orifice",
+                data,
+                "--volume",
+                "0.25 L",
+                "--laminar-ratio",
+                ratio,
+            ],
+            &repo(),
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--laminar-ratio {ratio}: {err}");
+        assert!(
+            err.contains("--laminar-ratio") && err.contains("0.002"),
+            "{err}"
+        );
+    }
+    // Just above the limit the fit runs (b is then pinned near its upper bound).
+    let out = cuffsim(
+        &[
+            "fit-orifice",
+            data,
+            "--volume",
+            "0.25 L",
+            "--laminar-ratio",
+            "0.01",
+        ],
+        &repo(),
+    );
+    assert_ne!(
+        out.status.code(),
+        Some(101),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A gauge record that ends at 0 Pa, read as absolute.
+    let dir = tempfile::tempdir().unwrap();
+    let rows: String = (0..20)
+        .map(|i| format!("{},{}\n", i as f64 * 0.1, 19 - i))
+        .collect();
+    std::fs::write(
+        dir.path().join("gauge.csv"),
+        format!("time_s,p1_pa\n{rows}"),
+    )
+    .unwrap();
+    let out = cuffsim(
+        &[
+            "fit-orifice",
+            "gauge.csv",
+            "--volume",
+            "0.25 L",
+            "--absolute",
+        ],
+        dir.path(),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        !err.contains("--gauge") && err.contains("--absolute"),
+        "{err}"
+    );
 }
 
 fn fe_study() -> String {
@@ -906,5 +1000,153 @@ fn leg_shape_inputs_are_located_errors() {
         ),
         "tissue.bone_radius",
         &["belongs to cuffsim's mesher"],
+    );
+}
+
+/// Review issue items 5, 8, 9 and 10: what the FE tissue refuses at resolution, with the
+/// reason, and what it now accepts.
+#[test]
+fn fe_tissue_inputs_the_review_found_are_refused_or_accepted() {
+    // 5: a user-given area would replace the footprint area C was computed on.
+    rejected(
+        &set(&fe_study(), "bladders", "area", "\"0.0115 m^2\""),
+        "bladders.area",
+        &["footprint", "leave out `bladders.area`"],
+    );
+    // 8: the mixed form at nu = 0 (lambda = 0): refused with the reason, not a ZeroPivot.
+    rejected(
+        &set(
+            &set(&fe_study(), "tissue", "formulation", "\"mixed\""),
+            "tissue",
+            "poisson_ratio",
+            "0.0",
+        ),
+        "tissue.formulation",
+        &["nu > 0", "displacement form"],
+    );
+    // 9: the axisymmetric model takes the mixed form when asked (it uses it under auto).
+    let axisym = set(
+        &set(&fe_study(), "tissue", "model", "\"axisymmetric\""),
+        "tissue",
+        "formulation",
+        "\"mixed\"",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("study.toml"), &axisym).unwrap();
+    let out = cuffsim(&["check", "study.toml"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // 10: the direct stepper on a Gmsh mesh whose base nu is 0.3 but whose skin region has
+    // nu = 0.45: the reduced path would take the mixed form there, so it is refused.
+    let layered = std::fs::read_to_string(repo().join("studies/three-layer-limb.toml"))
+        .unwrap()
+        .replace(
+            "mesh_file = \"../meshes/three-layer-limb.msh\"",
+            &format!(
+                "mesh_file = \"{}\"",
+                repo().join("meshes/three-layer-limb.msh").display()
+            ),
+        )
+        .replace("poisson_ratio = 0.45\n", "poisson_ratio = 0.3\n")
+        .replace(
+            "\"20 kPa\", poisson_ratio = 0.45",
+            "\"20 kPa\", poisson_ratio = 0.3",
+        )
+        .replace(
+            "\"50 kPa\", poisson_ratio = 0.45",
+            "\"50 kPa\", poisson_ratio = 0.3",
+        );
+    rejected(
+        &set(&layered, "solver", "stepper", "\"direct\""),
+        "solver.stepper",
+        &["nu = 0.45", "tissue.formulation = \"displacement\""],
+    );
+}
+
+/// Review issue item 11: a run that `solver.end_time` cuts off inside a cycle reports only the
+/// complete cycles' figures and names the cut one.
+#[test]
+fn a_cycle_cut_off_by_the_end_time_is_marked_incomplete() {
+    let s = set(
+        &set(&paper_study(), "schedule", "cycles", "2"),
+        "solver",
+        "end_time",
+        "\"50 s\"",
+    );
+    let (dir, out) = run_study(&s);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = json(&dir.path().join("res/summary.json"));
+    for b in summary["bladders"].as_array().unwrap() {
+        let cycles = b["cycles"].as_array().unwrap();
+        assert_eq!(cycles.len(), 1, "only the first 38 s cycle is complete");
+        assert_eq!(b["incomplete_cycle"]["cycle"], 2);
+        assert_eq!(b["incomplete_cycle"]["run_end_s"].as_f64(), Some(50.0));
+        let residuals = b["residual_p_end_deflation_pa"].as_array().unwrap();
+        assert_eq!(residuals.len(), 1);
+        assert_eq!(residuals[0], cycles[0]["residual_p_end_deflation_pa"]);
+        for key in ["peak_p_pa", "mean_pc_hold_pa", "t90_p_s"] {
+            assert!(
+                b[key].as_f64().is_some_and(f64::is_finite),
+                "{key}: {}",
+                b[key]
+            );
+        }
+        assert_eq!(b["mean_pc_hold_pa"], cycles[0]["mean_pc_hold_pa"]);
+    }
+}
+
+/// Review issue item 3: the axisymmetric tissue has the same strain figure (and warning) as
+/// the 3D model. The phantom's compressed cycle in both: each reports where and when its
+/// largest strain is, and the two agree to the discretisation (the peak sits at a band's
+/// edge, where the pressure jumps).
+#[test]
+fn axisymmetric_runs_report_the_largest_strain_as_3d_runs_do() {
+    let mut strains = Vec::new();
+    for model in ["\"fe\"", "\"axisymmetric\""] {
+        let s = set(
+            &set(
+                &set(
+                    &set(&fe_study(), "tissue", "model", model),
+                    "schedule",
+                    "inflate",
+                    "\"3 s\"",
+                ),
+                "schedule",
+                "delay",
+                "\"0 s\"",
+            ),
+            "solver",
+            "output_interval",
+            "\"0.1 s\"",
+        );
+        let (dir, out) = run_study(&s);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary = json(&dir.path().join("res/summary.json"));
+        let t = &summary["tissue"];
+        let e = t["max_strain"].as_f64().expect("a strain figure");
+        assert_eq!(t["max_strain_at"]["strain"].as_f64(), Some(e));
+        let r = t["max_strain_at"]["position_m"][0].as_f64().unwrap();
+        println!(
+            "{model}: largest strain {e:.4} at x = {r:.4} m, t = {} s",
+            t["max_strain_at"]["time_s"]
+        );
+        assert!(e > 0.0 && e < 1.0);
+        strains.push(e);
+    }
+    let ratio = strains[1] / strains[0];
+    assert!(
+        (0.7..1.3).contains(&ratio),
+        "axisymmetric / 3D largest strain {ratio}"
     );
 }

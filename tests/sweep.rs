@@ -99,42 +99,7 @@ fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
         .collect();
     assert_eq!(ka[..2], [1e6, 3e6]);
     // Every row equals a single run of its case file, bit for bit.
-    for row in &rows {
-        let id = &row[0];
-        let out = cuffsim(
-            &[
-                "run",
-                &format!("one/cases/{id}.toml"),
-                "--out",
-                &format!("single-{id}"),
-                "--quiet",
-            ],
-            d,
-        );
-        ok(&out);
-        let summary: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(d.join(format!("single-{id}/summary.json"))).unwrap(),
-        )
-        .unwrap();
-        let mut compared = 0;
-        for (i, name) in header
-            .iter()
-            .enumerate()
-            .skip(4)
-            .filter(|(_, n)| *n != "error")
-        {
-            let (b, figure) = name.split_once('_').unwrap();
-            let k: usize = b[1..].parse().unwrap();
-            let want = summary["bladders"][k - 1][figure].as_f64().unwrap();
-            let got: f64 = row[i].parse().unwrap();
-            assert!(
-                got.to_bits() == want.to_bits(),
-                "case {id} {name}: {got} vs {want}"
-            );
-            compared += 1;
-        }
-        assert!(compared >= 6 * 8);
-    }
+    rows_equal_single_runs(d, "one", &header, &rows);
     // The second bladder is stiffer in the even cases: its peak displacement is smaller.
     let y2 = col("b2_peak_y_m");
     let y1 = col("b1_peak_y_m");
@@ -380,4 +345,120 @@ fn a_failing_design_is_recorded_and_the_sweep_goes_on() {
     assert!(rows[0][err].is_empty() && rows[0][peak].parse::<f64>().unwrap() > 1e3);
     assert!(rows[1][err].contains("steps"), "{:?}", rows[1]);
     assert!(rows[1][peak].is_empty());
+}
+
+/// Every row of the sweep in `d/<sweep_out>` equals a single run of its `cases/<id>.toml`, bit
+/// for bit, in every bladder figure the row has.
+fn rows_equal_single_runs(d: &Path, sweep_out: &str, header: &[String], rows: &[Vec<String>]) {
+    for row in rows {
+        let id = &row[0];
+        let out = cuffsim(
+            &[
+                "run",
+                &format!("{sweep_out}/cases/{id}.toml"),
+                "--out",
+                &format!("single-{id}"),
+                "--quiet",
+                "--no-rerun",
+            ],
+            d,
+        );
+        ok(&out);
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join(format!("single-{id}/summary.json"))).unwrap(),
+        )
+        .unwrap();
+        let mut compared = 0;
+        // The bladder figures: the columns b<k>_<figure>.
+        for (i, name) in header.iter().enumerate() {
+            let Some((b, figure)) = name.split_once('_') else {
+                continue;
+            };
+            let Some(Ok(k)) = b.strip_prefix('b').map(str::parse::<usize>) else {
+                continue;
+            };
+            let want = summary["bladders"][k - 1][figure].as_f64().unwrap();
+            let got: f64 = row[i].parse().unwrap();
+            assert!(
+                got.to_bits() == want.to_bits(),
+                "case {id} {name}: {got} vs {want}"
+            );
+            compared += 1;
+        }
+        assert!(compared >= 6 * 8);
+    }
+}
+
+/// Review issue items 1 and 15: FE sweeps share a factorisation between cases only when the
+/// unit problem is the same, so every row equals a single run of its case file, on a
+/// homogeneous phantom (one shared factorisation over E) and on the three-layer Gmsh mesh
+/// (whose regions all give their own E: a new base E changes nothing but the key used to
+/// hide it); and the case files name the mesh and surface files so that they run from where
+/// they are written (a base in studies/ names ../meshes/...).
+#[test]
+fn fe_sweep_rows_equal_single_runs_and_case_files_run_where_they_are_written() {
+    let short = [
+        ("inflate = \"20 s\"", "inflate = \"2 s\""),
+        ("hold = \"10 s\"", "hold = \"1 s\""),
+        ("deflate = \"8 s\"", "deflate = \"1 s\""),
+        ("output_interval = \"10 ms\"", "output_interval = \"0.1 s\""),
+        ("mesh = \"default\"", "mesh = \"coarse\""),
+    ];
+    for (base, mesh, values) in [
+        ("paper-phantom.toml", None, "[\"50 kPa\", \"100 kPa\"]"),
+        (
+            "three-layer-limb.toml",
+            Some("three-layer-limb.msh"),
+            "[\"50 kPa\", \"100 kPa\"]",
+        ),
+        ("leg-scan.toml", Some("calf-leg.stl"), "[\"30 kPa\"]"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        std::fs::create_dir_all(d.join("studies")).unwrap();
+        std::fs::create_dir_all(d.join("meshes")).unwrap();
+        if let Some(m) = mesh {
+            std::fs::copy(repo().join("meshes").join(m), d.join("meshes").join(m)).unwrap();
+        }
+        let mut text = std::fs::read_to_string(repo().join("studies").join(base)).unwrap();
+        for (from, to) in short {
+            text = text.replace(from, to);
+        }
+        std::fs::write(d.join("studies").join(base), text).unwrap();
+        std::fs::write(
+            d.join("sweep.toml"),
+            format!(
+                "[study]\nname = \"fe\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"studies/{base}\"\n\
+                 [[sweep.parameters]]\npath = \"tissue.youngs_modulus\"\nvalues = {values}\n"
+            ),
+        )
+        .unwrap();
+        ok(&cuffsim(
+            &[
+                "run",
+                "sweep.toml",
+                "--out",
+                "out/deeper/sw",
+                "--quiet",
+                "--no-rerun",
+            ],
+            d,
+        ));
+        let (header, rows) = csv(&d.join("out/deeper/sw/cases.csv"));
+        assert_eq!(rows.len(), values.matches(',').count() + 1, "{base}");
+        rows_equal_single_runs(d, "out/deeper/sw", &header, &rows);
+        if rows.len() == 2 {
+            // The cases differ where E matters (on the three-layer mesh only the regions
+            // without a modulus of their own would take it: none there).
+            let col = header.iter().position(|h| h == "b3_peak_y_m").unwrap();
+            let (y1, y2): (f64, f64) =
+                (rows[0][col].parse().unwrap(), rows[1][col].parse().unwrap());
+            println!("{base}: peak y of bladder 3 at the two moduli {y1:e} / {y2:e} m");
+            if mesh.is_none() {
+                assert!(y2 < y1, "a stiffer phantom moves less");
+            } else {
+                assert_eq!(y1, y2, "explicit regions: the base E changes nothing");
+            }
+        }
+    }
 }
