@@ -8,16 +8,10 @@
 use crate::FemError;
 use crate::element::Material;
 use crate::quadrature::tri_collapsed;
-use crate::solid::{
-    Dofs, EndCondition, Factorization, Options, SolveStats, Supports, TissueCompliance,
-    lower_triplets,
-};
-use crate::solid::{Formulation, Method, factorize_with, fill_for};
+use crate::solid::{Dofs, EndCondition, Formulation, Options, Supports, TissueCompliance};
+use crate::system::ElementSystem;
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
-use faer::sparse::{SparseColMat, Triplet};
-use rayon::prelude::*;
 use std::f64::consts::PI;
-use std::time::Instant;
 
 use cuffsim_mesh::p2::tri6;
 
@@ -149,6 +143,130 @@ pub fn footprint_vectors(mesh: &AxisymMesh) -> Vec<Vec<f64>> {
     b
 }
 
+/// The axisymmetric tissue on 6-node triangles: (u_r, u_z) per node, the displacement form
+/// (L L^T) or, with corner pressures numbered by node after the displacements, the mixed form
+/// of [`crate::mixed`] in (r, z) (L D L^T).
+pub struct AxisymSystem<'a> {
+    /// The half-section mesh.
+    pub mesh: &'a AxisymMesh,
+    /// The material.
+    pub material: Material,
+    /// The numbering of the nodal unknowns.
+    pub dofs: Dofs,
+    /// Mixed form: pressure unknown v at corner node v, for v below this count (0: the
+    /// displacement form).
+    pressures: Vec<usize>,
+}
+
+impl<'a> AxisymSystem<'a> {
+    /// The system of `mesh` held by `supports`, in the formulation `formulation` chooses for
+    /// `m` (the error names a missing support or a material the form cannot take).
+    pub fn new(
+        mesh: &'a AxisymMesh,
+        m: &Material,
+        supports: &Supports,
+        formulation: Formulation,
+    ) -> Result<Self, FemError> {
+        m.check()?;
+        let bone_holds = supports.check(mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone))?;
+        let mut fixed = vec![false; 2 * mesh.nodes.len()];
+        for e in &mesh.edges {
+            let comps: &[usize] = match (e.kind, supports.bottom, supports.top) {
+                (EdgeKind::Bone, ..) if bone_holds => &[0, 1],
+                (EdgeKind::Axis, ..) => &[0],
+                (EdgeKind::EndBottom, EndCondition::Sliding, _)
+                | (EdgeKind::EndTop, _, EndCondition::Sliding) => &[1],
+                (EdgeKind::EndBottom, EndCondition::Clamped, _)
+                | (EdgeKind::EndTop, _, EndCondition::Clamped) => &[0, 1],
+                _ => &[],
+            };
+            for &n in &e.nodes {
+                for &c in comps {
+                    fixed[2 * n + c] = true;
+                }
+            }
+        }
+        let mixed = formulation.is_mixed(std::slice::from_ref(m));
+        if mixed {
+            crate::mixed::check_mixed_materials(std::slice::from_ref(m))?;
+        }
+        // Corner nodes carry the pressure of the mixed form; the mesher numbers them first.
+        let nv = if mixed {
+            mesh.tris
+                .iter()
+                .flat_map(|t| t[..3].iter().copied())
+                .max()
+                .map_or(0, |v| v + 1)
+        } else {
+            0
+        };
+        Ok(AxisymSystem {
+            mesh,
+            material: *m,
+            dofs: Dofs::from_fixed(&fixed),
+            pressures: (0..nv).collect(),
+        })
+    }
+}
+
+impl ElementSystem for AxisymSystem<'_> {
+    fn node_count(&self) -> usize {
+        self.mesh.nodes.len()
+    }
+    fn element_count(&self) -> usize {
+        self.mesh.tris.len()
+    }
+    fn element_nodes(&self, e: usize) -> &[usize] {
+        &self.mesh.tris[e]
+    }
+    fn dofs(&self) -> &Dofs {
+        &self.dofs
+    }
+    fn components(&self) -> usize {
+        2
+    }
+    fn extra_unknowns(&self) -> usize {
+        self.pressures.len()
+    }
+    fn extra_unknowns_at(&self, n: usize) -> &[usize] {
+        self.pressures.get(n..n + 1).unwrap_or(&[])
+    }
+    fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
+        let t = &self.mesh.tris[e];
+        let x: [[f64; 2]; 6] = std::array::from_fn(|i| self.mesh.nodes[t[i]]);
+        let (map, m) = (&self.dofs.map, &self.material);
+        if self.pressures.is_empty() {
+            let k = stiffness(&x, m);
+            let idx = (0..12).map(|d| map[2 * t[d / 2] + d % 2]).collect();
+            return (idx, k.to_vec());
+        }
+        let a = stiffness_lame(&x, 0.0, m.mu());
+        let (b, mm) = mixed_blocks(&x, m.lambda());
+        let k = crate::mixed::saddle_element(&a, &b, &mm, 12, 3);
+        let free = self.dofs.free;
+        let idx = (0..15)
+            .map(|d| {
+                if d < 12 {
+                    map[2 * t[d / 2] + d % 2]
+                } else {
+                    Some(free + t[d - 12])
+                }
+            })
+            .collect();
+        (idx, k)
+    }
+    fn footprint_vectors(&self) -> Vec<Vec<f64>> {
+        footprint_vectors(self.mesh)
+    }
+    fn formulation(&self) -> Formulation {
+        if self.pressures.is_empty() {
+            Formulation::Displacement
+        } else {
+            Formulation::Mixed
+        }
+    }
+}
+
 /// C of the footprints from the half-section: same definition as the 3D path.
 pub fn compliance(
     mesh: &AxisymMesh,
@@ -156,110 +274,10 @@ pub fn compliance(
     supports: &Supports,
     options: &Options,
 ) -> Result<TissueCompliance, FemError> {
-    m.check()?;
-    let t_asm = Instant::now();
-    let bone_holds = supports.check(mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone))?;
-    let mut fixed = vec![false; 2 * mesh.nodes.len()];
-    for e in &mesh.edges {
-        let comps: &[usize] = match (e.kind, supports.bottom, supports.top) {
-            (EdgeKind::Bone, ..) if bone_holds => &[0, 1],
-            (EdgeKind::Axis, ..) => &[0],
-            (EdgeKind::EndBottom, EndCondition::Sliding, _)
-            | (EdgeKind::EndTop, _, EndCondition::Sliding) => &[1],
-            (EdgeKind::EndBottom, EndCondition::Clamped, _)
-            | (EdgeKind::EndTop, _, EndCondition::Clamped) => &[0, 1],
-            _ => &[],
-        };
-        for &n in &e.nodes {
-            for &c in comps {
-                fixed[2 * n + c] = true;
-            }
-        }
-    }
-    let dofs = Dofs::from_fixed(&fixed);
-    let (map, free) = (&dofs.map, dofs.free);
-    let mixed = options.formulation.is_mixed(std::slice::from_ref(m));
-    if mixed {
-        crate::mixed::check_mixed_materials(std::slice::from_ref(m))?;
-    }
-    // Corner nodes carry the pressure of the mixed form; the mesher numbers them first.
-    let nv = if mixed {
-        mesh.tris
-            .iter()
-            .flat_map(|t| t[..3].iter().copied())
-            .max()
-            .map_or(0, |v| v + 1)
-    } else {
-        0
-    };
-    let total = free + nv;
-    let triplets: Vec<Triplet<usize, usize, f64>> = mesh
-        .tris
-        .par_iter()
-        .flat_map_iter(|t| {
-            let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-            if !mixed {
-                let k = stiffness(&x, m);
-                let idx: [Option<usize>; 12] = std::array::from_fn(|d| map[2 * t[d / 2] + d % 2]);
-                return lower_triplets(&idx, &k);
-            }
-            let a = stiffness_lame(&x, 0.0, m.mu());
-            let (b, mm) = mixed_blocks(&x, m.lambda());
-            let k = crate::mixed::saddle_element(&a, &b, &mm, 12, 3);
-            let idx: [Option<usize>; 15] = std::array::from_fn(|d| {
-                if d < 12 {
-                    map[2 * t[d / 2] + d % 2]
-                } else {
-                    Some(free + t[d - 12])
-                }
-            });
-            lower_triplets(&idx, &k)
-        })
-        .collect();
-    let k = SparseColMat::try_new_from_triplets(total, total, &triplets)
-        .map_err(|e| FemError::Solver(format!("assembling: {e:?}")))?;
-    let assemble_s = t_asm.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    let elements: Vec<Vec<usize>> = mesh.tris.iter().map(|t| t.to_vec()).collect();
-    let fill = fill_for(options.ordering, &elements, mesh.nodes.len(), |n| {
-        (0..2)
-            .filter_map(move |c| map[2 * n + c])
-            .chain((n < nv).then_some(free + n))
-    })?;
-    let ordering_s = t0.elapsed().as_secs_f64();
-    let method = if mixed { Method::Ldlt } else { Method::Llt };
-    let fact: Factorization = factorize_with(&k, &fill, options.par, method)?;
-    let t1 = Instant::now();
-    let (c, phi, pressure) =
-        crate::mixed::mixed_footprint_compliance(&fact, &dofs, nv, &footprint_vectors(mesh));
-    let solve_s = t1.elapsed().as_secs_f64();
-    let nnz_k_lower = k.compute_nnz();
-    Ok(TissueCompliance {
-        c_m3_pa: c,
-        phi,
-        matrix: options.keep_matrix.then_some(k),
-        pressure: mixed.then_some(pressure),
-        stats: SolveStats {
-            nodes: mesh.nodes.len(),
-            elements: mesh.tris.len(),
-            dofs: 2 * mesh.nodes.len() + nv,
-            free_dofs: total,
-            nnz_k_lower,
-            factor_values: fact.factor_values,
-            ordering: options.ordering,
-            formulation: if mixed {
-                Formulation::Mixed
-            } else {
-                Formulation::Displacement
-            },
-            factor_kind: fact.kind,
-            assemble_s,
-            ordering_s,
-            symbolic_s: fact.symbolic_s,
-            numeric_s: fact.numeric_s,
-            solve_s,
-        },
-    })
+    crate::system::reduce(
+        &AxisymSystem::new(mesh, m, supports, options.formulation)?,
+        options,
+    )
 }
 
 /// Strain (e_rr, e_zz, e_tt, g_rz) at local point `p` of a triangle with nodal displacements

@@ -13,6 +13,7 @@ pub mod quadrature;
 pub mod sample;
 pub mod solid;
 pub mod strain;
+pub mod system;
 
 pub use element::Material;
 pub use solid::{

@@ -1,7 +1,7 @@
 //! The mixed displacement-pressure (Taylor-Hood P2-P1) form of the 3D tissue problem, for
 //! nearly incompressible tissue (nu near 0.5), where the pure-displacement P2 element begins
-//! to lock. The pressure p = lambda div u lives on the vertices, one unknown per region at a
-//! vertex where regions meet ([`PressureDofs`]); the system
+//! to lock. The pressure p = lambda div u lives on the vertices, one unknown per material at a
+//! vertex where different materials meet ([`PressureDofs`]); the system
 //! `[[A, B^T], [B, -M / lambda]]` is symmetric quasi-definite and is factorised as L D L^T
 //! (faer's sparse LDL^T, same METIS ordering, each vertex's pressure next to its displacement).
 //! Same outputs as the displacement form: C_ij = -b_i . phi_j with phi_j the displacement part.
@@ -9,13 +9,10 @@
 use crate::FemError;
 use crate::element::{self, Material};
 use crate::solid::{
-    Dofs, Factorization, Method, Options, SolveStats, Supports, TissueCompliance, factorize_with,
-    fill_for, footprint_compliance, footprint_vectors, lower_triplets, number_dofs,
+    Dofs, Formulation, Options, Supports, TissueCompliance, footprint_vectors, number_dofs,
 };
+use crate::system::ElementSystem;
 use cuffsim_mesh::TetMesh;
-use faer::sparse::{SparseColMat, Triplet};
-use rayon::prelude::*;
-use std::time::Instant;
 
 /// Poisson's ratio from which `compliance` uses the mixed form by default: soft tissue (0.45 to
 /// 0.49) always gets it. On the six-band phantom at nu = 0.45 the displacement form is 0.6 %
@@ -134,33 +131,90 @@ pub(crate) fn saddle_element(a: &[f64], b: &[f64], m: &[f64], nu: usize, np: usi
     k
 }
 
-/// Solve for every footprint with `nv` pressure unknowns appended after the free
-/// displacements (they carry no load), and split the solution: (C, displacement phi with
-/// `comps` entries per node, vertex pressures).
-pub(crate) fn mixed_footprint_compliance(
-    fact: &Factorization,
-    dofs: &Dofs,
-    nv: usize,
-    b: &[Vec<f64>],
-) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let mut map = dofs.map.clone();
-    let n_disp = map.len();
-    map.extend((0..nv).map(|v| Some(dofs.free + v)));
-    let extended = Dofs {
-        map,
-        free: dofs.free + nv,
-    };
-    let b_ext: Vec<Vec<f64>> = b
-        .iter()
-        .map(|bj| {
-            let mut v = bj.clone();
-            v.resize(bj.len() + nv, 0.0);
-            v
+/// The Taylor-Hood mixed form of the 3D tissue: P2 displacements (3 per node) and P1
+/// pressures ([`PressureDofs`]) after them, the 34 x 34 saddle-point element system of
+/// [`saddle_element`], L D L^T.
+pub struct MixedSystem<'a> {
+    /// The mesh.
+    pub mesh: &'a TetMesh,
+    /// One material per region.
+    pub materials: &'a [Material],
+    /// The numbering of the displacements.
+    pub dofs: Dofs,
+    /// The numbering of the pressures.
+    pub pressures: PressureDofs,
+}
+
+impl<'a> MixedSystem<'a> {
+    /// The system of `mesh` held by `supports`, or why it cannot be formed (a material the
+    /// mixed form cannot take, a missing support).
+    pub fn new(
+        mesh: &'a TetMesh,
+        materials: &'a [Material],
+        supports: &Supports,
+    ) -> Result<Self, FemError> {
+        crate::solid::check_materials(mesh, materials)?;
+        check_mixed_materials(materials)?;
+        Ok(MixedSystem {
+            mesh,
+            materials,
+            dofs: number_dofs(mesh, supports)?,
+            pressures: pressure_dofs(mesh, materials),
         })
-        .collect();
-    let (c, mut phi) = footprint_compliance(fact, &extended, &b_ext);
-    let pressure = phi.iter_mut().map(|p| p.split_off(n_disp)).collect();
-    (c, phi, pressure)
+    }
+}
+
+impl ElementSystem for MixedSystem<'_> {
+    fn node_count(&self) -> usize {
+        self.mesh.nodes.len()
+    }
+    fn element_count(&self) -> usize {
+        self.mesh.tets.len()
+    }
+    fn element_nodes(&self, e: usize) -> &[usize] {
+        &self.mesh.tets[e]
+    }
+    fn dofs(&self) -> &Dofs {
+        &self.dofs
+    }
+    fn components(&self) -> usize {
+        3
+    }
+    fn extra_unknowns(&self) -> usize {
+        self.pressures.count
+    }
+    fn extra_unknowns_at(&self, n: usize) -> &[usize] {
+        self.pressures
+            .at_vertex
+            .get(n)
+            .map_or(&[], |p| p.as_slice())
+    }
+    fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
+        let t = &self.mesh.tets[e];
+        let x: [[f64; 3]; 10] = std::array::from_fn(|i| self.mesh.nodes[t[i]]);
+        let m = &self.materials[self.mesh.regions[e] as usize];
+        let a = element::stiffness_lame(&x, 0.0, m.mu());
+        let (b, mm) = element::mixed_blocks(&x, m.lambda());
+        // The 34 x 34 element system: displacements (30) then corner pressures (4).
+        let k = saddle_element(&a, &b, &mm, 30, 4);
+        let free = self.dofs.free;
+        let idx = (0..34)
+            .map(|d| {
+                if d < 30 {
+                    self.dofs.map[3 * t[d / 3] + d % 3]
+                } else {
+                    Some(free + self.pressures.corner[e][d - 30])
+                }
+            })
+            .collect();
+        (idx, k)
+    }
+    fn footprint_vectors(&self) -> Vec<Vec<f64>> {
+        footprint_vectors(self.mesh)
+    }
+    fn formulation(&self) -> Formulation {
+        Formulation::Mixed
+    }
 }
 
 /// C of the footprints by the mixed formulation.
@@ -170,79 +224,7 @@ pub fn compliance(
     supports: &Supports,
     options: &Options,
 ) -> Result<TissueCompliance, FemError> {
-    crate::solid::check_materials(mesh, materials)?;
-    check_mixed_materials(materials)?;
-    let dofs = number_dofs(mesh, supports)?;
-    let pd = pressure_dofs(mesh, materials);
-    let np = pd.count;
-    let total = dofs.free + np;
-    let t0 = Instant::now();
-    let triplets: Vec<Triplet<usize, usize, f64>> = (0..mesh.tets.len())
-        .into_par_iter()
-        .flat_map_iter(|e| {
-            let t = &mesh.tets[e];
-            let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-            let m = &materials[mesh.regions[e] as usize];
-            let a = element::stiffness_lame(&x, 0.0, m.mu());
-            let (b, mm) = element::mixed_blocks(&x, m.lambda());
-            // The 34 x 34 element system: displacements (30) then corner pressures (4).
-            let k = saddle_element(&a, &b, &mm, 30, 4);
-            let idx: [Option<usize>; 34] = std::array::from_fn(|d| {
-                if d < 30 {
-                    dofs.map[3 * t[d / 3] + d % 3]
-                } else {
-                    Some(dofs.free + pd.corner[e][d - 30])
-                }
-            });
-            lower_triplets(&idx, &k)
-        })
-        .collect();
-    let k = SparseColMat::try_new_from_triplets(total, total, &triplets)
-        .map_err(|e| FemError::Solver(format!("assembling the mixed matrix: {e:?}")))?;
-    let assemble_s = t0.elapsed().as_secs_f64();
-    let t_ord = Instant::now();
-    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
-    let map = &dofs.map;
-    let free = dofs.free;
-    // Each vertex's pressures right after its displacements.
-    let at_vertex = &pd.at_vertex;
-    let fill = fill_for(options.ordering, &elements, mesh.nodes.len(), |n| {
-        (0..3).filter_map(move |c| map[3 * n + c]).chain(
-            at_vertex
-                .get(n)
-                .into_iter()
-                .flatten()
-                .map(move |&p| free + p),
-        )
-    })?;
-    let ordering_s = t_ord.elapsed().as_secs_f64();
-    let fact: Factorization = factorize_with(&k, &fill, options.par, Method::Ldlt)?;
-    let t1 = Instant::now();
-    let (c, phi, pressure) = mixed_footprint_compliance(&fact, &dofs, np, &footprint_vectors(mesh));
-    let solve_s = t1.elapsed().as_secs_f64();
-    let nnz_k_lower = k.compute_nnz();
-    Ok(TissueCompliance {
-        c_m3_pa: c,
-        phi,
-        matrix: options.keep_matrix.then_some(k),
-        pressure: Some(pressure),
-        stats: SolveStats {
-            nodes: mesh.nodes.len(),
-            elements: mesh.tets.len(),
-            dofs: 3 * mesh.nodes.len() + np,
-            free_dofs: total,
-            nnz_k_lower,
-            factor_values: fact.factor_values,
-            ordering: options.ordering,
-            formulation: crate::solid::Formulation::Mixed,
-            factor_kind: fact.kind,
-            assemble_s,
-            ordering_s,
-            symbolic_s: fact.symbolic_s,
-            numeric_s: fact.numeric_s,
-            solve_s,
-        },
-    })
+    crate::system::reduce(&MixedSystem::new(mesh, materials, supports)?, options)
 }
 
 /// Internal nodal forces `A u + B^T p` (3 x nodes) of a mixed solution (displacement `u`, 3 x

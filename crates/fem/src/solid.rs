@@ -8,11 +8,11 @@ use cuffsim_mesh::{FaceKind, TetMesh};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::SparseColMat;
 use faer::sparse::linalg::cholesky::{
     LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
-use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -192,70 +192,71 @@ pub fn assemble(
     materials: &[Material],
     dofs: &Dofs,
 ) -> Result<SparseColMat<usize, f64>, FemError> {
-    let triplets: Vec<Triplet<usize, usize, f64>> = (0..mesh.tets.len())
-        .into_par_iter()
-        .flat_map_iter(|e| {
-            let t = &mesh.tets[e];
-            let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-            let k = element::stiffness(&x, &materials[mesh.regions[e] as usize]);
-            let idx: [Option<usize>; 30] = std::array::from_fn(|d| dofs.map[3 * t[d / 3] + d % 3]);
-            lower_triplets(&idx, &k)
-        })
-        .collect();
-    SparseColMat::try_new_from_triplets(dofs.free, dofs.free, &triplets)
-        .map_err(|e| FemError::Solver(format!("assembling the stiffness matrix: {e:?}")))
+    crate::system::assemble_system(&SolidSystem {
+        mesh,
+        materials,
+        dofs: dofs.clone(),
+    })
 }
 
-/// The lower-triangle entries of an element matrix (row-major, square of `idx.len()`) at the
-/// free unknowns `idx` (`None`: held by a support).
-pub(crate) fn lower_triplets(idx: &[Option<usize>], k: &[f64]) -> Vec<Triplet<usize, usize, f64>> {
-    let n = idx.len();
-    let mut out = Vec::with_capacity(n * (n + 1) / 2);
-    for a in 0..n {
-        let Some(r) = idx[a] else { continue };
-        for b in 0..n {
-            if let Some(c) = idx[b]
-                && r >= c
-            {
-                out.push(Triplet::new(r, c, k[a * n + b]));
-            }
-        }
-    }
-    out
+/// The displacement form of the 3D tissue on 10-node tetrahedra: three unknowns per node,
+/// the element stiffness of [`element::stiffness`], L L^T.
+pub struct SolidSystem<'a> {
+    /// The mesh.
+    pub mesh: &'a TetMesh,
+    /// One material per region.
+    pub materials: &'a [Material],
+    /// The numbering of the unknowns.
+    pub dofs: Dofs,
 }
 
-/// Solve `K phi_j = -b_j` for every footprint vector at once and form `C_ij = -b_i . phi_j`
-/// (MODEL.md section 5); phi is returned full length, zero at supports.
-pub(crate) fn footprint_compliance(
-    fact: &Factorization,
-    dofs: &Dofs,
-    b: &[Vec<f64>],
-) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let n = b.len();
-    let mut rhs = Mat::<f64>::zeros(dofs.free, n);
-    for (j, bj) in b.iter().enumerate() {
-        for (g, f) in dofs.map.iter().enumerate() {
-            if let Some(f) = f {
-                rhs[(*f, j)] = -bj[g];
-            }
-        }
-    }
-    fact.solve_in_place(&mut rhs);
-    let phi: Vec<Vec<f64>> = (0..n)
-        .map(|j| {
-            dofs.map
-                .iter()
-                .map(|f| f.map_or(0.0, |f| rhs[(f, j)]))
-                .collect()
+impl<'a> SolidSystem<'a> {
+    /// The system of `mesh` held by `supports` (the error names a missing support).
+    pub fn new(
+        mesh: &'a TetMesh,
+        materials: &'a [Material],
+        supports: &Supports,
+    ) -> Result<Self, FemError> {
+        check_materials(mesh, materials)?;
+        Ok(SolidSystem {
+            mesh,
+            materials,
+            dofs: number_dofs(mesh, supports)?,
         })
-        .collect();
-    let mut c = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            c[i * n + j] = -b[i].iter().zip(&phi[j]).map(|(a, p)| a * p).sum::<f64>();
-        }
     }
-    (c, phi)
+}
+
+impl crate::system::ElementSystem for SolidSystem<'_> {
+    fn node_count(&self) -> usize {
+        self.mesh.nodes.len()
+    }
+    fn element_count(&self) -> usize {
+        self.mesh.tets.len()
+    }
+    fn element_nodes(&self, e: usize) -> &[usize] {
+        &self.mesh.tets[e]
+    }
+    fn dofs(&self) -> &Dofs {
+        &self.dofs
+    }
+    fn components(&self) -> usize {
+        3
+    }
+    fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
+        let t = &self.mesh.tets[e];
+        let x: [[f64; 3]; 10] = std::array::from_fn(|i| self.mesh.nodes[t[i]]);
+        let k = element::stiffness(&x, &self.materials[self.mesh.regions[e] as usize]);
+        let idx = (0..30)
+            .map(|d| self.dofs.map[3 * t[d / 3] + d % 3])
+            .collect();
+        (idx, k.to_vec())
+    }
+    fn footprint_vectors(&self) -> Vec<Vec<f64>> {
+        footprint_vectors(self.mesh)
+    }
+    fn formulation(&self) -> Formulation {
+        Formulation::Displacement
+    }
 }
 
 /// Internal nodal forces K u (full length, 3 x nodes) of a full-length displacement `u`, by an
@@ -577,7 +578,8 @@ impl Formulation {
 }
 
 /// Everything from the mesh to C: assemble, factorise once, solve all footprints together,
-/// `C_ij = -b_i . phi_j` with `K phi_j = -b_j`.
+/// `C_ij = -b_i . phi_j` with `K phi_j = -b_j`, in the formulation `options` choose for these
+/// materials (the displacement form, or the mixed one: [`crate::mixed::MixedSystem`]).
 pub fn compliance(
     mesh: &TetMesh,
     materials: &[Material],
@@ -586,45 +588,8 @@ pub fn compliance(
 ) -> Result<TissueCompliance, FemError> {
     check_materials(mesh, materials)?;
     if options.formulation.is_mixed(materials) {
-        return crate::mixed::compliance(mesh, materials, supports, options);
+        let system = crate::mixed::MixedSystem::new(mesh, materials, supports)?;
+        return crate::system::reduce(&system, options);
     }
-    let dofs = number_dofs(mesh, supports)?;
-    let t0 = Instant::now();
-    let k = assemble(mesh, materials, &dofs)?;
-    let assemble_s = t0.elapsed().as_secs_f64();
-    let t_ord = Instant::now();
-    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
-    let map = &dofs.map;
-    let fill = fill_for(options.ordering, &elements, mesh.nodes.len(), |n| {
-        (0..3).filter_map(move |c| map[3 * n + c])
-    })?;
-    let ordering_s = t_ord.elapsed().as_secs_f64();
-    let fact = factorize(&k, &fill, options.par)?;
-    let b = footprint_vectors(mesh);
-    let t1 = Instant::now();
-    let (c, phi) = footprint_compliance(&fact, &dofs, &b);
-    let solve_s = t1.elapsed().as_secs_f64();
-    let nnz_k_lower = k.compute_nnz();
-    Ok(TissueCompliance {
-        c_m3_pa: c,
-        phi,
-        matrix: options.keep_matrix.then_some(k),
-        pressure: None,
-        stats: SolveStats {
-            nodes: mesh.nodes.len(),
-            elements: mesh.tets.len(),
-            dofs: 3 * mesh.nodes.len(),
-            free_dofs: dofs.free,
-            nnz_k_lower,
-            factor_values: fact.factor_values,
-            ordering: options.ordering,
-            formulation: Formulation::Displacement,
-            factor_kind: fact.kind,
-            assemble_s,
-            ordering_s,
-            symbolic_s: fact.symbolic_s,
-            numeric_s: fact.numeric_s,
-            solve_s,
-        },
-    })
+    crate::system::reduce(&SolidSystem::new(mesh, materials, supports)?, options)
 }
