@@ -447,6 +447,14 @@ fn fe_sweep_rows_equal_single_runs_and_case_files_run_where_they_are_written() {
         let (header, rows) = csv(&d.join("out/deeper/sw/cases.csv"));
         assert_eq!(rows.len(), values.matches(',').count() + 1, "{base}");
         rows_equal_single_runs(d, "out/deeper/sw", &header, &rows);
+        // One factorisation over E on the homogeneous phantom; on the three-layer mesh each E
+        // is a new unit problem (its regions give their own moduli).
+        let manifest: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join("out/deeper/sw/sweep.json")).unwrap(),
+        )
+        .unwrap();
+        let expected = if mesh.is_none() { 1 } else { rows.len() };
+        assert_eq!(manifest["factorisations"], expected, "{base}");
         if rows.len() == 2 {
             // The cases differ where E matters (on the three-layer mesh only the regions
             // without a modulus of their own would take it: none there).

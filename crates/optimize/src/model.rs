@@ -48,7 +48,7 @@ pub struct StudyModel<'a> {
     /// The problem.
     pub problem: &'a Problem,
     /// One unit-modulus reduction per distinct FE tissue (by reduction key).
-    reductions: HashMap<String, FeReduction>,
+    reductions: HashMap<cuffsim_study::fe::ReductionKey, FeReduction>,
     simulations: AtomicUsize,
     /// FE factorisation time, s.
     pub factorisation_s: f64,

@@ -896,7 +896,8 @@ fn variables(
                         &format!("{key}.path"),
                         format!(
                             "`{}` changes the FE tissue beyond its Young's modulus: every evaluation \
-                             would need a new factorisation (only E, and keys outside the tissue, can vary)",
+                             would need a new factorisation (only E, and keys outside the tissue, can vary; on an \
+                             imported mesh, E only when every region takes the tissue's E)",
                             v.name
                         ),
                     ));

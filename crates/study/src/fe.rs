@@ -134,18 +134,77 @@ pub fn network_tissue(fe: &FeTissue, c_m3_pa: Vec<f64>, bladders: usize) -> Tiss
     }
 }
 
-/// The key under which FE cases share one factorisation at unit E: the FE tissue exactly as
-/// it is factorised ([`unit_tissue`]: every region at its modulus relative to the tissue's
-/// E), without the retardation time, which the factorisation does not see. Two cases share a
-/// reduction only when their unit problems are the same, so an imported mesh whose regions all
-/// give their own moduli gets a new key whenever the base E changes the ratios.
-pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<String> {
+/// What an FE tissue's factorisation at unit modulus depends on, exactly: cases with equal keys
+/// share one reduction ([`reduction_key`]). Built from the unit problem of [`unit_tissue`]
+/// (every region at E_region / E), without the retardation time, which the factorisation does
+/// not see; an imported mesh enters by the identity of its shared copy (a Gmsh file is read once
+/// per process), not by its millions of coordinates.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ReductionKey {
+    /// The unit problem but the imported mesh's elements, as canonical JSON.
+    problem: String,
+    /// The imported mesh, if any.
+    mesh: Option<MeshIdentity>,
+}
+
+/// An imported mesh compared by identity; holding it keeps the address from being reused.
+#[derive(Debug, Clone)]
+struct MeshIdentity(std::sync::Arc<cuffsim_mesh::gmsh::ImportedMesh>);
+
+impl MeshIdentity {
+    fn address(&self) -> usize {
+        std::sync::Arc::as_ptr(&self.0) as usize
+    }
+}
+
+impl PartialEq for MeshIdentity {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl Eq for MeshIdentity {}
+
+impl std::hash::Hash for MeshIdentity {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.address().hash(state);
+    }
+}
+
+impl PartialOrd for MeshIdentity {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for MeshIdentity {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.address().cmp(&other.address())
+    }
+}
+
+/// The key under which FE cases share one factorisation at unit E (None for lumped tissue).
+/// Two cases share a reduction only when their unit problems are the same, so an imported mesh
+/// whose regions all give their own moduli gets a new key whenever the base E changes the
+/// ratios.
+pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<ReductionKey> {
     let crate::ResolvedTissue::Fe(fe) = &study.tissue else {
         return None;
     };
-    let mut v = serde_json::to_value(unit_tissue(fe)).expect("serialises");
+    let unit = unit_tissue(fe);
+    let mesh = unit.imported.as_ref().map(|i| MeshIdentity(i.mesh.clone()));
+    let materials = unit.imported.as_ref().map(|i| i.materials.clone());
+    let mut v = serde_json::to_value(FeTissue {
+        imported: None,
+        ..unit
+    })
+    .expect("serialises");
     v["retardation_s"] = serde_json::Value::Null;
-    Some(v.to_string())
+    v["imported_materials"] = serde_json::to_value(materials).expect("serialises");
+    Some(ReductionKey {
+        problem: v.to_string(),
+        mesh,
+    })
 }
 
 /// The FE tissue at a unit reference modulus: the base material at E = 1 Pa and every region

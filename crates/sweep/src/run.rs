@@ -580,7 +580,7 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
     write_manifest(&work, &manifest)?;
     // 2. One FE factorisation at unit E per distinct tissue.
     let t_fact = Instant::now();
-    let mut reductions: BTreeMap<String, FeReduction> = BTreeMap::new();
+    let mut reductions: BTreeMap<cuffsim_study::fe::ReductionKey, FeReduction> = BTreeMap::new();
     for c in &todo {
         if let Some(key) = cuffsim_study::fe::reduction_key(&c.study)
             && !reductions.contains_key(&key)
