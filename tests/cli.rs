@@ -2,7 +2,7 @@
 //! the gas law and mass conservation from the files alone, and every class of bad input.
 
 mod common;
-use common::{cuffsim, repo};
+use common::{cuffsim, ok, repo};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Output;
@@ -93,11 +93,7 @@ fn json(path: &Path) -> Value {
 #[test]
 fn paper_study_runs_and_its_files_obey_the_gas_law() {
     let (dir, out) = run_study(&paper_study());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let res = dir.path().join("res");
     let ts = Columns::read(&res.join("timeseries.csv"));
     let resolved = json(&res.join("resolved.json"));
@@ -202,11 +198,7 @@ fn long_deflation_returns_every_bladder_to_its_rest_mass() {
         "2",
     );
     let (dir, out) = run_study(&study);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let ts = Columns::read(&dir.path().join("res/timeseries.csv"));
     let summary = json(&dir.path().join("res/summary.json"));
     let m = ts.col("mass3_kg");
@@ -230,11 +222,7 @@ fn long_deflation_returns_every_bladder_to_its_rest_mass() {
 #[test]
 fn check_prints_resolved_si_values() {
     let out = cuffsim(&["check", "studies/paper-phantom-lumped.toml"], &repo());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let b = &v["bladder_inputs"][0];
     assert!((b["initial_thickness_m"].as_f64().unwrap() - 3e-3).abs() < 1e-15);
@@ -388,11 +376,7 @@ fn fit_orifice_from_the_binary() {
         ],
         &repo(),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("b    =      0.42"), "{text}");
     // Without C and without choked points: a clear input error.
@@ -423,11 +407,7 @@ fn fit_orifice_from_the_binary() {
         ],
         dir.path(),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let v = json(&dir.path().join("fit/fit.json"));
     let b = v["fit"]["output_error"]["critical_ratio"]["value"]
         .as_f64()
@@ -540,11 +520,7 @@ fn compliance_writes_a_symmetric_matrix_mesh_report_vtu_and_matrix_market() {
         ],
         dir.path(),
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let c = Columns::read(&dir.path().join("c/compliance.csv"));
     let expected: Vec<String> = std::iter::once("bladder".to_string())
         .chain((1..=6).map(|k| format!("c{k}_m3_pa")))
@@ -655,11 +631,7 @@ fn compliance_of_a_lumped_study_and_bad_fe_inputs_are_input_errors() {
 #[test]
 fn fe_run_writes_the_lumped_columns_and_the_tissue_files() {
     let (dir, out) = run_study(&fe_study());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let res = dir.path().join("res");
     for f in [
         "timeseries.csv",
@@ -739,11 +711,7 @@ fn a_tapered_limb_meshes_and_its_band_areas_are_the_frusta() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("study.toml"), &s).unwrap();
     let out = cuffsim(&["compliance", "study.toml", "--out", "c"], dir.path());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let resolved = json(&dir.path().join("c/resolved.json"));
     // Band 1 spans z in [0, 33.3] mm where r goes 45 -> 47.78 mm: a frustum.
     let b1 = &resolved["bladder_inputs"][0];
@@ -769,18 +737,10 @@ fn the_axisymmetric_model_gives_the_same_outputs_and_agrees_with_3d() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("study.toml"), &s).unwrap();
     let out = cuffsim(&["compliance", "study.toml", "--out", "axi"], dir.path());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     std::fs::write(dir.path().join("study3.toml"), fe_study()).unwrap();
     let out = cuffsim(&["compliance", "study3.toml", "--out", "3d"], dir.path());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     for f in ["compliance.csv", "mesh.json", "tissue.vtu", "veins.csv"] {
         assert!(dir.path().join("axi").join(f).exists(), "{f}");
     }
@@ -845,11 +805,7 @@ fn direct_stepper_runs_from_a_study_and_writes_the_same_columns() {
     let (rdir, rout) = run_study(&reduced_text);
     let (ddir, dout) = run_study(&direct_text);
     for out in [&rout, &dout] {
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        ok(out);
     }
     let (r, d) = (rdir.path().join("res"), ddir.path().join("res"));
     let (tr, td) = (
@@ -1034,11 +990,7 @@ fn fe_tissue_inputs_the_review_found_are_refused_or_accepted() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("study.toml"), &axisym).unwrap();
     let out = cuffsim(&["check", "study.toml"], dir.path());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     // 10: the direct stepper on a Gmsh mesh whose base nu is 0.3 but whose skin region has
     // nu = 0.45: the reduced path would take the mixed form there, so it is refused.
     let layered = std::fs::read_to_string(repo().join("studies/three-layer-limb.toml"))
@@ -1077,11 +1029,7 @@ fn a_cycle_cut_off_by_the_end_time_is_marked_incomplete() {
         "\"50 s\"",
     );
     let (dir, out) = run_study(&s);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let summary = json(&dir.path().join("res/summary.json"));
     for b in summary["bladders"].as_array().unwrap() {
         let cycles = b["cycles"].as_array().unwrap();
@@ -1127,11 +1075,7 @@ fn axisymmetric_runs_report_the_largest_strain_as_3d_runs_do() {
             "\"0.1 s\"",
         );
         let (dir, out) = run_study(&s);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        ok(&out);
         let summary = json(&dir.path().join("res/summary.json"));
         let t = &summary["tissue"];
         let e = t["max_strain"].as_f64().expect("a strain figure");

@@ -204,20 +204,25 @@ pub fn strain_energy(x: &[[f64; 3]; 10], u: &[[f64; 3]; 10], m: &Material) -> f6
 mod tests {
     use super::*;
 
-    fn curved_element() -> [[f64; 3]; 10] {
-        let c = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.1, 0.0],
-            [0.2, 0.9, 0.1],
-            [0.1, 0.2, 1.1],
-        ];
+    /// The straight 10-node element on corners `c` (mid-side nodes at the edge midpoints).
+    fn straight_element(c: &[[f64; 3]; 4]) -> [[f64; 3]; 10] {
         let mut x = [[0.0; 3]; 10];
-        x[..4].copy_from_slice(&c);
+        x[..4].copy_from_slice(c);
         for (e, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
             for i in 0..3 {
                 x[4 + e][i] = 0.5 * (c[*a][i] + c[*b][i]);
             }
         }
+        x
+    }
+
+    fn curved_element() -> [[f64; 3]; 10] {
+        let mut x = straight_element(&[
+            [0.0, 0.0, 0.0],
+            [1.0, 0.1, 0.0],
+            [0.2, 0.9, 0.1],
+            [0.1, 0.2, 1.1],
+        ]);
         // Bow two edges outward.
         x[5][0] += 0.05;
         x[5][1] += 0.04;
@@ -303,13 +308,7 @@ mod tests {
             [0.2, 0.9, 0.1],
             [0.1, 0.2, 1.1],
         ];
-        let mut x = [[0.0; 3]; 10];
-        x[..4].copy_from_slice(&c);
-        for (e, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
-            for i in 0..3 {
-                x[4 + e][i] = 0.5 * (c[*a][i] + c[*b][i]);
-            }
-        }
+        let x = straight_element(&c);
         let (e, nu) = (50e3, 0.45);
         let k = stiffness(
             &x,

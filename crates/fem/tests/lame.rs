@@ -14,8 +14,8 @@ fn k_lame(m: &Material) -> f64 {
     2.0 * ((l + mu) * B * B + mu * A * A) / (B * (B * B - A * A))
 }
 
-/// Mean inward skin displacement per pascal, m/Pa, from the one-footprint compliance.
-fn fe_displacement(m: Material, length: f64, h: f64) -> (f64, usize) {
+/// The cylinder on its bone with one footprint over the whole length.
+fn one_band_cylinder(length: f64, h: f64) -> cuffsim_mesh::TetMesh {
     let g = LimbGeometry::cylinder(
         B,
         length,
@@ -29,7 +29,12 @@ fn fe_displacement(m: Material, length: f64, h: f64) -> (f64, usize) {
         width_m: length,
         sector: None,
     }];
-    let mesh = mesh_limb(&g, &fp, h).unwrap();
+    mesh_limb(&g, &fp, h).unwrap()
+}
+
+/// Mean inward skin displacement per pascal, m/Pa, from the one-footprint compliance.
+fn fe_displacement(m: Material, length: f64, h: f64) -> (f64, usize) {
+    let mesh = one_band_cylinder(length, h);
     let s = Supports::plane_strain();
     let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
     (c.c_m3_pa[0] / (2.0 * PI * B * length), c.stats.free_dofs)
@@ -64,20 +69,7 @@ fn stress_at_a_sample_point_matches_lame() {
             poisson_ratio: nu,
         };
         let length = 0.05;
-        let g = LimbGeometry::cylinder(
-            B,
-            length,
-            Some(Bone {
-                radius_m: A,
-                offset_m: [0.0, 0.0],
-            }),
-        );
-        let fp = [Footprint {
-            z_center_m: length / 2.0,
-            width_m: length,
-            sector: None,
-        }];
-        let mesh = mesh_limb(&g, &fp, 0.008).unwrap();
+        let mesh = one_band_cylinder(length, 0.008);
         let c = compliance(&mesh, &[m], &Supports::plane_strain(), &Options::default()).unwrap();
         assert_eq!(
             c.pressure.is_some(),
@@ -187,20 +179,7 @@ fn two_material_cylinder_matches_the_layered_lame_solution() {
         (Preset::Fine, 3.6e-3, 5e-2),
     ] {
         let h = Preset::element_size_m(preset, B);
-        let g = LimbGeometry::cylinder(
-            B,
-            length,
-            Some(Bone {
-                radius_m: A,
-                offset_m: [0.0, 0.0],
-            }),
-        );
-        let fp = [Footprint {
-            z_center_m: length / 2.0,
-            width_m: length,
-            sector: None,
-        }];
-        let mut mesh = mesh_limb(&g, &fp, h).unwrap();
+        let mut mesh = one_band_cylinder(length, h);
         // The interface: the ring of vertices nearest r = 30 mm (the O-grid's rings are
         // circles, so the layers' boundary is a face of the mesh).
         let radius = |p: &[f64; 3]| p[0].hypot(p[1]);
