@@ -383,14 +383,12 @@ fn check(study: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-/// A failed run: geometry and vein placement are the user's input; the rest is a failure.
+/// A failed run: what the study's input is at fault for is exit 2, the rest exit 1.
 fn run_failure(e: cuffsim_study::RunError) -> Failure {
-    use cuffsim_study::fe::TissueError;
-    match &e {
-        cuffsim_study::RunError::Tissue(TissueError::Mesh(_) | TissueError::VeinOutside(..)) => {
-            Failure::Input(e.to_string())
-        }
-        _ => Failure::Run(e.to_string()),
+    if e.is_input() {
+        Failure::Input(e.to_string())
+    } else {
+        Failure::Run(e.to_string())
     }
 }
 

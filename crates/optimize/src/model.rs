@@ -18,9 +18,9 @@ use crate::spec::{Kind, Problem, Series};
 use crate::trust_region::{Evaluation, Model};
 use cuffsim_dynamics::{Trajectory, simulate, summarise};
 use cuffsim_pneumatics::{Inflation, PA_PER_MMHG};
-use cuffsim_study::fe::{FeReduction, VeinStress, network_tissue, reduce_at_unit_modulus};
-use cuffsim_study::{ResolvedStudy, ResolvedTissue};
-use std::collections::HashMap;
+use cuffsim_study::ResolvedStudy;
+use cuffsim_study::fe::VeinStress;
+use cuffsim_study::reductions::Reductions;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Pressure unit of the optimize residuals, Pa.
@@ -48,7 +48,7 @@ pub struct StudyModel<'a> {
     /// The problem.
     pub problem: &'a Problem,
     /// One unit-modulus reduction per distinct FE tissue (by reduction key).
-    reductions: HashMap<cuffsim_study::fe::ReductionKey, FeReduction>,
+    reductions: Reductions,
     simulations: AtomicUsize,
     /// FE factorisation time, s.
     pub factorisation_s: f64,
@@ -117,17 +117,11 @@ impl<'a> StudyModel<'a> {
     /// Prepare the model: one FE factorisation at unit E per distinct tissue of the scenarios.
     pub fn new(problem: &'a Problem) -> Result<StudyModel<'a>, String> {
         let started = std::time::Instant::now();
-        let mut reductions = HashMap::new();
+        let mut reductions = Reductions::new();
         for sc in &problem.scenarios {
-            if let (ResolvedTissue::Fe(fe), Some(key)) = (
-                &sc.study.tissue,
-                cuffsim_study::fe::reduction_key(&sc.study),
-            ) && !reductions.contains_key(&key)
-            {
-                let r = reduce_at_unit_modulus(fe, false)
-                    .map_err(|e| format!("scenario `{}`: {e}", sc.name))?;
-                reductions.insert(key, r);
-            }
+            reductions
+                .prepare(&sc.study)
+                .map_err(|e| format!("scenario `{}`: {e}", sc.name))?;
         }
         Ok(StudyModel {
             problem,
@@ -170,27 +164,14 @@ impl<'a> StudyModel<'a> {
         let p = self.problem;
         let doc = self.document(s, &self.design(xi))?;
         let study = crate::spec::resolve_doc(&p.base_file, &doc).map_err(|e| e.to_string())?;
-        let (tissue, veins) = match &study.tissue {
-            ResolvedTissue::Fe(fe) => {
-                let key = cuffsim_study::fe::reduction_key(&study).expect("an FE tissue has a key");
-                let r = self
-                    .reductions
-                    .get(&key)
-                    .ok_or("the design changed the FE tissue's mesh or supports")?;
-                (
-                    network_tissue(
-                        fe,
-                        r.compliance_at_modulus(fe.material.youngs_modulus_pa),
-                        study.bladders.len(),
-                    ),
-                    r.veins.clone(),
-                )
-            }
-            ResolvedTissue::Lumped { .. } => (
-                study.lumped_tissue().expect("a lumped tissue reduces"),
-                Vec::new(),
-            ),
-        };
+        let tissue = self
+            .reductions
+            .tissue(&study)
+            .ok_or("the design changed the FE tissue's mesh or supports")?;
+        let veins = self
+            .reductions
+            .get(&study)
+            .map_or_else(Vec::new, |r| r.veins.clone());
         let net = study.network(tissue);
         self.simulations.fetch_add(1, Ordering::Relaxed);
         let trajectory = simulate(&net, &study.solver).map_err(|e| e.to_string())?;

@@ -25,6 +25,19 @@ pub enum TissueError {
     VeinOutside(String, f64, f64, f64),
 }
 
+impl TissueError {
+    /// Whether the study's input is at fault (the geometry cannot be meshed, a vein point is
+    /// outside the tissue, a material or a support the problem cannot take) rather than the
+    /// computation: the command line's exit code 2 against 1.
+    pub fn is_input(&self) -> bool {
+        use cuffsim_fem::FemError;
+        match self {
+            TissueError::Mesh(_) | TissueError::VeinOutside(..) => true,
+            TissueError::Fem(e) => matches!(e, FemError::Material(_) | FemError::Unconstrained(_)),
+        }
+    }
+}
+
 /// The mesh a reduction was made on.
 pub enum FeMesh {
     /// 3D.

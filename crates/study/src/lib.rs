@@ -9,6 +9,7 @@ pub mod files;
 pub mod limb;
 pub mod output;
 pub mod recording;
+pub mod reductions;
 pub mod resolve;
 pub mod schema;
 pub mod units;
@@ -46,6 +47,15 @@ pub enum RunError {
         /// The I/O error.
         source: std::io::Error,
     },
+}
+
+impl RunError {
+    /// Whether the study's input is at fault rather than the run (exit code 2 against 1):
+    /// an FE tissue that cannot be meshed, a vein outside it, a material or support the
+    /// problem cannot take ([`fe::TissueError::is_input`]).
+    pub fn is_input(&self) -> bool {
+        matches!(self, RunError::Tissue(e) if e.is_input())
+    }
 }
 
 /// What a finished run reports.

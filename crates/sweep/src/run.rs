@@ -6,9 +6,9 @@ use crate::apply::set_path;
 use crate::spec::{self, Mode, Parameter, SweepFile, Value};
 use cuffsim_dynamics::{simulate, summarise};
 use cuffsim_study::error::Source;
-use cuffsim_study::fe::FeReduction;
+use cuffsim_study::reductions::Reductions;
 use cuffsim_study::schema::Stepper;
-use cuffsim_study::{InputError, ResolvedStudy, ResolvedTissue, resolve_str};
+use cuffsim_study::{InputError, ResolvedStudy, resolve_str};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -466,24 +466,14 @@ fn metrics(figures: &[cuffsim_dynamics::BladderFigures]) -> Vec<(String, f64)> {
 
 fn run_case(
     case: &Case,
-    unit: Option<&FeReduction>,
+    reductions: &Reductions,
     timeseries: Option<&Path>,
 ) -> Result<CaseRecord, SweepError> {
-    let fail = |message: String| SweepError::Case {
-        case: case.id,
-        message,
-    };
     let study = &case.study;
-    let tissue = match (&study.tissue, unit) {
-        (ResolvedTissue::Fe(fe), Some(r)) => cuffsim_study::fe::network_tissue(
-            fe,
-            r.compliance_at_modulus(fe.material.youngs_modulus_pa),
-            study.bladders.len(),
-        ),
-        _ => study
-            .lumped_tissue()
-            .ok_or_else(|| fail("no tissue reduction".into()))?,
-    };
+    let tissue = reductions.tissue(study).ok_or_else(|| SweepError::Case {
+        case: case.id,
+        message: "no tissue reduction".into(),
+    })?;
     let net = study.network(tissue);
     let traj = match simulate(&net, &study.solver) {
         Ok(t) => t,
@@ -580,22 +570,12 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
     write_manifest(&work, &manifest)?;
     // 2. One FE factorisation at unit E per distinct tissue.
     let t_fact = Instant::now();
-    let mut reductions: BTreeMap<cuffsim_study::fe::ReductionKey, FeReduction> = BTreeMap::new();
+    let mut reductions = Reductions::new();
     for c in &todo {
-        if let Some(key) = cuffsim_study::fe::reduction_key(&c.study)
-            && !reductions.contains_key(&key)
-        {
-            let ResolvedTissue::Fe(fe) = &c.study.tissue else {
-                unreachable!()
-            };
-            let r = cuffsim_study::fe::reduce_at_unit_modulus(fe, false).map_err(|e| {
-                SweepError::Case {
-                    case: c.id,
-                    message: e.to_string(),
-                }
-            })?;
-            reductions.insert(key, r);
-        }
+        reductions.prepare(&c.study).map_err(|e| SweepError::Case {
+            case: c.id,
+            message: e.to_string(),
+        })?;
     }
     manifest.factorisations = reductions.len();
     manifest.factorisation_s = t_fact.elapsed().as_secs_f64();
@@ -623,11 +603,11 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
             if options.cancel.load(Ordering::Relaxed) {
                 return Ok(());
             }
-            let unit = cuffsim_study::fe::reduction_key(&c.study).and_then(|k| reductions.get(&k));
+
             let ts = options
                 .timeseries
                 .then(|| work.join("cases").join(format!("{}-timeseries.csv", c.id)));
-            let record = run_case(c, unit, ts.as_deref())?;
+            let record = run_case(c, &reductions, ts.as_deref())?;
             let dir = work.join("cases");
             // The case file is for people (resume reads only the records): a plain write.
             let toml_path = dir.join(format!("{}.toml", c.id));
