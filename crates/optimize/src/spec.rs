@@ -36,11 +36,11 @@
 use crate::subproblem::Aggregation;
 use crate::trust_region::Settings;
 use crate::variables::{Scale, Variable, get_path};
+use cuffsim_study::document::value_text;
 use cuffsim_study::error::Source;
 use cuffsim_study::schema::{Sp, SpQ};
 use cuffsim_study::units::{Pressure, Time, to_si_any};
 use cuffsim_study::{InputError, ResolvedStudy, ResolvedTissue, resolve_str};
-use cuffsim_sweep::spec::value_text;
 use serde::Deserialize;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -397,16 +397,6 @@ pub struct Problem {
     pub settings: Settings,
 }
 
-fn read(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| InputError {
-        file: path.to_path_buf(),
-        line: 0,
-        column: 0,
-        key: String::new(),
-        message: format!("cannot read the file: {e}"),
-    })
-}
-
 fn si(src: &Source, v: &Sp<toml::Value>, key: &str) -> Result<(f64, &'static str), InputError> {
     let text = value_text(v.get_ref())
         .ok_or_else(|| src.error_at(v.span(), key, "expected a number or a string with a unit"))?;
@@ -415,7 +405,7 @@ fn si(src: &Source, v: &Sp<toml::Value>, key: &str) -> Result<(f64, &'static str
 
 /// Read and resolve an optimize or calibrate file; every input error surfaces here.
 pub fn prepare(path: &Path) -> Result<Problem, InputError> {
-    let text = read(path)?;
+    let text = cuffsim_study::error::read_study_text(path)?;
     let src = Source::new(path, text.clone());
     let file: OptimizeFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
     let kind = match file.study.kind.get_ref().as_str() {
@@ -460,7 +450,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
     if let Some(set) = set {
         let n = base_study.bladders.len();
         for (p, v) in set.get_ref() {
-            cuffsim_sweep::apply::set_path(&mut base_doc, p, v.clone(), n)
+            cuffsim_study::document::set_path(&mut base_doc, p, v.clone(), n)
                 .map_err(|e| src.error_at(set.span(), &format!("{section}.set"), e))?;
         }
         base_study = resolve_doc(&base_file, &base_doc).map_err(|e| {
@@ -501,7 +491,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         let key = format!("optimize.scenarios[{}]", i + 1);
         let mut doc = base_doc.clone();
         for (p, v) in s.set.get_ref() {
-            cuffsim_sweep::apply::set_path(&mut doc, p, v.clone(), n)
+            cuffsim_study::document::set_path(&mut doc, p, v.clone(), n)
                 .map_err(|e| src.error_at(s.set.span(), &format!("{key}.set"), e))?;
         }
         let study = resolve_doc(&base_file, &doc).map_err(|e| {
@@ -751,7 +741,7 @@ fn variables(
         let group_list = groups(src, &key, spec, n)?;
         let members: Vec<(String, Vec<String>, Option<usize>)> = match group_list {
             None => {
-                let k = cuffsim_sweep::apply::bladder_index(&path)
+                let k = cuffsim_study::document::bladder_index(&path)
                     .map_err(|e| src.error_at(spec.path.span(), &format!("{key}.path"), e))?;
                 vec![(path.clone(), vec![path.clone()], k.or(Some(1)))]
             }
@@ -791,7 +781,7 @@ fn variables(
                     let plain = strip_index(&path);
                     let bladders_of = paths
                         .iter()
-                        .map(|p| cuffsim_sweep::apply::bladder_index(p).ok().flatten())
+                        .map(|p| cuffsim_study::document::bladder_index(p).ok().flatten())
                         .collect::<Vec<_>>();
                     let mut values = Vec::new();
                     let indices: Vec<Option<usize>> = if bladders_of.iter().all(Option::is_none) {

@@ -95,7 +95,7 @@ pub fn apply(
 ) -> Result<(), String> {
     for (v, &x) in variables.iter().zip(xs) {
         for path in &v.paths {
-            cuffsim_sweep::apply::set_path(doc, path, si_value(x, v.unit), bladders)?;
+            cuffsim_study::document::set_path(doc, path, si_value(x, v.unit), bladders)?;
         }
     }
     Ok(())

@@ -34,6 +34,18 @@ impl fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
+/// The text of a study, sweep or optimisation file, or an error naming the file and why it
+/// cannot be read (the one place this error is built).
+pub fn read_study_text(path: &Path) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|e| InputError {
+        file: path.to_path_buf(),
+        line: 0,
+        column: 0,
+        key: String::new(),
+        message: format!("cannot read the file: {e}"),
+    })
+}
+
 /// The source text of a study file, to turn byte offsets into lines, columns and keys.
 #[derive(Debug, Clone)]
 pub struct Source {

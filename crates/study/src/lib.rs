@@ -3,6 +3,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod document;
 pub mod error;
 pub mod fe;
 pub mod files;

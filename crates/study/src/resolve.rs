@@ -339,13 +339,7 @@ pub fn resolve_str(file: &Path, text: &str) -> Result<ResolvedStudy, InputError>
 
 /// Read, parse and resolve a study file.
 pub fn resolve_file(file: &Path) -> Result<ResolvedStudy, InputError> {
-    let text = std::fs::read_to_string(file).map_err(|e| InputError {
-        file: file.to_path_buf(),
-        line: 0,
-        column: 0,
-        key: String::new(),
-        message: format!("cannot read the study file: {e}"),
-    })?;
+    let text = crate::error::read_study_text(file)?;
     resolve_str(file, &text)
 }
 

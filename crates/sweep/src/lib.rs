@@ -9,7 +9,6 @@
 
 #![forbid(unsafe_code)]
 
-pub mod apply;
 pub mod plot;
 pub mod run;
 pub mod spec;

@@ -2,9 +2,9 @@
 //! output folder: `sweep.json`, `cases/<id>.json` (and `<id>.toml`, the case as a runnable
 //! study), `cases.csv`, `plots/`.
 
-use crate::apply::set_path;
 use crate::spec::{self, Mode, Parameter, SweepFile, Value};
 use cuffsim_dynamics::{simulate, summarise};
+use cuffsim_study::document::set_path;
 use cuffsim_study::error::Source;
 use cuffsim_study::reductions::Reductions;
 use cuffsim_study::schema::Stepper;
@@ -70,13 +70,7 @@ pub fn case_hash(study: &ResolvedStudy) -> String {
 /// Read a sweep file, and resolve every case (all input errors surface here, before any case
 /// runs).
 pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError {
-        file: path.to_path_buf(),
-        line: 0,
-        column: 0,
-        key: String::new(),
-        message: format!("cannot read the file: {e}"),
-    })?;
+    let text = cuffsim_study::error::read_study_text(path)?;
     let src = Source::new(path, text.clone());
     let file: SweepFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
     if file.study.kind.get_ref() != "sweep" {

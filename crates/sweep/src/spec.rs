@@ -16,6 +16,7 @@
 //! ```
 
 use cuffsim_study::InputError;
+use cuffsim_study::document::value_text;
 use cuffsim_study::error::Source;
 use cuffsim_study::schema::Sp;
 use rand::{Rng, SeedableRng};
@@ -140,16 +141,6 @@ pub fn is_sweep(text: &str) -> bool {
             .and_then(|k| k.as_str())
             == Some("sweep")
     })
-}
-
-/// The text of a number or a string value (as `to_si_any` reads it); None for other kinds.
-pub fn value_text(v: &toml::Value) -> Option<String> {
-    match v {
-        toml::Value::String(s) => Some(s.clone()),
-        toml::Value::Integer(i) => Some(i.to_string()),
-        toml::Value::Float(f) => Some(f.to_string()),
-        _ => None,
-    }
 }
 
 /// A number with its unit text, for interpolating ranges.

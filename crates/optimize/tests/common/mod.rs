@@ -17,7 +17,7 @@ pub fn study_doc(name: &str, set: &[(&str, toml::Value)]) -> toml::Table {
     let mut doc: toml::Table = text.parse().unwrap();
     let n = doc["bladders"]["count"].as_integer().unwrap() as usize;
     for (p, v) in set {
-        cuffsim_sweep::apply::set_path(&mut doc, p, v.clone(), n).unwrap();
+        cuffsim_study::document::set_path(&mut doc, p, v.clone(), n).unwrap();
     }
     doc
 }

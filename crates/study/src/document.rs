@@ -1,4 +1,6 @@
-//! Writing a parameter's value into the base study at its path.
+//! A study document (the TOML table of a study file) addressed by parameter paths: writing a
+//! value at `table.key`, `table.key[k]` or `table[k].key` (bladder k), the bladder a path names,
+//! and the text of a value. Sweeps and the optimiser write their trial values with it.
 
 /// One segment of a path: a key, and a bladder number for `key[k]`.
 fn segments(path: &str) -> Result<Vec<(String, Option<usize>)>, String> {
@@ -91,6 +93,17 @@ pub fn set_path(
         }
     }
     Ok(())
+}
+
+/// The text of a number or a string value (as the units parser reads it); None for other
+/// kinds.
+pub fn value_text(v: &toml::Value) -> Option<String> {
+    match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Float(f) => Some(f.to_string()),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
