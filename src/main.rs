@@ -4,6 +4,7 @@
 //! 130 a sweep stopped by Ctrl-C (its finished cases kept; `--resume` finishes it).
 
 use clap::{Parser, Subcommand};
+use cuffsim_study::schema::StudyKind;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -133,9 +134,9 @@ fn main() -> ExitCode {
             rerun,
         } => {
             let recording = rerun.recording();
-            let kind = study_kind(&study);
-            if matches!(kind.as_deref(), Some("optimize" | "calibrate")) {
-                optimize(
+            match study_kind(&study) {
+                Err(e) => Err(e),
+                Ok(StudyKind::Optimize | StudyKind::Calibrate) => optimize(
                     &study,
                     out.as_deref(),
                     &cuffsim_optimize::Options {
@@ -143,9 +144,8 @@ fn main() -> ExitCode {
                         quiet,
                         recording,
                     },
-                )
-            } else if is_sweep_file(&study) {
-                sweep(
+                ),
+                Ok(StudyKind::Sweep) => sweep(
                     &study,
                     out.as_deref(),
                     cuffsim_sweep::Options {
@@ -157,9 +157,8 @@ fn main() -> ExitCode {
                         recording,
                         ..cuffsim_sweep::Options::default()
                     },
-                )
-            } else {
-                run(&study, out.as_deref(), quiet, &recording)
+                ),
+                Ok(StudyKind::Simulate) => run(&study, out.as_deref(), quiet, &recording),
             }
         }
         Command::Merge { dirs, out } => merge(&dirs, &out),
@@ -208,8 +207,9 @@ fn parse_shard(s: &str) -> Result<(usize, usize), String> {
 }
 
 /// `study.kind` of a study file, if it reads and parses.
-fn study_kind(path: &Path) -> Option<String> {
-    cuffsim_optimize::study_kind(&std::fs::read_to_string(path).ok()?)
+/// The study file's kind, read once; an unreadable file or an unknown kind is bad input.
+fn study_kind(path: &Path) -> Result<StudyKind, Failure> {
+    cuffsim_study::study_kind(path).map_err(|e| Failure::Input(e.to_string()))
 }
 
 fn optimize(
@@ -268,10 +268,6 @@ fn optimize(
         );
     }
     Ok(())
-}
-
-fn is_sweep_file(path: &Path) -> bool {
-    std::fs::read_to_string(path).is_ok_and(|t| cuffsim_sweep::is_sweep(&t))
 }
 
 fn sweep_failure(e: cuffsim_sweep::SweepError) -> Failure {
@@ -337,7 +333,8 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<(), Failure> {
 }
 
 fn check(study: &Path) -> Result<(), Failure> {
-    if matches!(study_kind(study).as_deref(), Some("optimize" | "calibrate")) {
+    let kind = study_kind(study)?;
+    if matches!(kind, StudyKind::Optimize | StudyKind::Calibrate) {
         let p = cuffsim_optimize::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
         eprintln!(
             "{}: valid {:?} study; {} variables ({}), {} scenario(s)",
@@ -353,7 +350,7 @@ fn check(study: &Path) -> Result<(), Failure> {
         );
         return Ok(());
     }
-    if is_sweep_file(study) {
+    if kind == StudyKind::Sweep {
         let p = cuffsim_sweep::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
         eprintln!(
             "{}: valid sweep; {} cases over {}",

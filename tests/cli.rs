@@ -1094,3 +1094,30 @@ fn axisymmetric_runs_report_the_largest_strain_as_3d_runs_do() {
         "axisymmetric / 3D largest strain {ratio}"
     );
 }
+
+/// The study kind is read once, for every command: an unknown kind is a located input error
+/// naming the four kinds, and a sweep where a simulate study belongs says so.
+#[test]
+fn the_study_kind_is_read_once_and_located() {
+    rejected(
+        &set(&paper_study(), "study", "kind", "\"simulation\""),
+        "study.kind",
+        &[
+            "unknown variant",
+            "simulate",
+            "sweep",
+            "optimize",
+            "calibrate",
+        ],
+    );
+    let out = cuffsim(&["compliance", "studies/paper-fig10-b-fe.toml"], &repo());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("key `study.kind`") && err.contains("found a `sweep` study"),
+        "{err}"
+    );
+    let out = cuffsim(&["run", "no-such-study.toml"], &repo());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the file"));
+}

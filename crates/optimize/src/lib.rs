@@ -25,4 +25,4 @@ pub mod trust_region;
 pub mod variables;
 
 pub use run::{OptimizeError, Options, Report, Summary, run};
-pub use spec::{Kind, Problem, prepare, study_kind};
+pub use spec::{Kind, Problem, prepare};

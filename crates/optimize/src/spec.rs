@@ -45,19 +45,6 @@ use serde::Deserialize;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-/// `[study]` of an optimize or calibrate file.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct KindStudy {
-    /// Name; the default output folder is `out/<name>/`.
-    pub name: Sp<String>,
-    /// Free text.
-    #[serde(default)]
-    pub description: Option<String>,
-    /// `optimize` or `calibrate`.
-    pub kind: Sp<String>,
-}
-
 /// One `[[optimize.variables]]` (or `[[calibrate.variables]]`) entry.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -183,17 +170,11 @@ pub struct CalibrateSection {
 #[serde(deny_unknown_fields)]
 pub struct OptimizeFile {
     /// `[study]`.
-    pub study: KindStudy,
+    pub study: cuffsim_study::schema::StudySection,
     /// `[optimize]`.
     pub optimize: Option<OptimizeSection>,
     /// `[calibrate]`.
     pub calibrate: Option<CalibrateSection>,
-}
-
-/// What kind of study a TOML text declares (`study.kind`), if it parses.
-pub fn study_kind(text: &str) -> Option<String> {
-    let t: toml::Table = text.parse().ok()?;
-    Some(t.get("study")?.get("kind")?.as_str()?.to_string())
 }
 
 /// The two kinds of problem.
@@ -408,12 +389,14 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
     let text = cuffsim_study::error::read_study_text(path)?;
     let src = Source::new(path, text.clone());
     let file: OptimizeFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
-    let kind = match file.study.kind.get_ref().as_str() {
-        "optimize" => Kind::Optimize,
-        "calibrate" => Kind::Calibrate,
+    use cuffsim_study::schema::StudyKind;
+    let kind_span = file.study.kind.as_ref().map_or(0..0, |k| k.span());
+    let kind = match file.study.kind.as_ref().map(|k| *k.get_ref()) {
+        Some(StudyKind::Optimize) => Kind::Optimize,
+        Some(StudyKind::Calibrate) => Kind::Calibrate,
         _ => {
             return Err(src.error_at(
-                file.study.kind.span(),
+                kind_span,
                 "study.kind",
                 "expected \"optimize\" or \"calibrate\"",
             ));
@@ -428,7 +411,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         (None, Some(c), Kind::Calibrate) => (&c.base, &c.set, &c.variables),
         _ => {
             return Err(src.error_at(
-                file.study.kind.span(),
+                kind_span,
                 "study.kind",
                 format!("a `{section}` study needs a `[{section}]` table, and no other"),
             ));

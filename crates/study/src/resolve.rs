@@ -333,7 +333,33 @@ impl Ctx<'_> {
 /// Parse and resolve a study file's text.
 pub fn resolve_str(file: &Path, text: &str) -> Result<ResolvedStudy, InputError> {
     let src = Source::new(file, text.to_string());
-    let raw: StudyFile = toml::from_str(text).map_err(|e| src.from_toml(&e))?;
+    // A sweep or an optimisation is not a simulate study: say so rather than report its own
+    // tables as unknown keys (the kind is read again only when the file does not parse).
+    let not_simulate = |kind: &Sp<StudyKind>| {
+        src.error_at(
+            kind.span(),
+            "study.kind",
+            format!(
+                "expected a simulate study here, found a `{}` study (a sweep, optimisation or \
+                 calibration names a simulate study as its base)",
+                kind.get_ref().name()
+            ),
+        )
+    };
+    let raw: StudyFile = match toml::from_str(text) {
+        Ok(raw) => raw,
+        Err(e) => {
+            return Err(match crate::declared_kind(&src, text) {
+                Ok(Some(kind)) if *kind.get_ref() != StudyKind::Simulate => not_simulate(&kind),
+                _ => src.from_toml(&e),
+            });
+        }
+    };
+    if let Some(kind) = &raw.study.kind
+        && *kind.get_ref() != StudyKind::Simulate
+    {
+        return Err(not_simulate(kind));
+    }
     resolve(&src, &raw)
 }
 

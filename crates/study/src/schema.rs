@@ -99,16 +99,35 @@ pub struct OutputSection {
     pub frame_interval: Option<SpQ<Time>>,
 }
 
-/// What a study does.
+/// What a study does: `[study] kind`, read once for every kind of study file
+/// ([`crate::study_kind`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum StudyKind {
     /// Simulate the schedule once.
     #[default]
     Simulate,
+    /// A batch of cases over a base study (the sweep crate).
+    Sweep,
+    /// Optimise a design over a base study (the optimize crate).
+    Optimize,
+    /// Fit parameters of a base study to a rig record (the optimize crate).
+    Calibrate,
 }
 
-/// `[study]`.
+impl StudyKind {
+    /// The kind as written in a study file.
+    pub fn name(self) -> &'static str {
+        match self {
+            StudyKind::Simulate => "simulate",
+            StudyKind::Sweep => "sweep",
+            StudyKind::Optimize => "optimize",
+            StudyKind::Calibrate => "calibrate",
+        }
+    }
+}
+
+/// `[study]` of every kind of study file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudySection {

@@ -14,4 +14,3 @@ pub mod run;
 pub mod spec;
 
 pub use run::{CaseRecord, Manifest, Options, Prepared, Report, SweepError, merge, prepare, run};
-pub use spec::is_sweep;

@@ -7,7 +7,7 @@ use cuffsim_dynamics::{simulate, summarise};
 use cuffsim_study::document::set_path;
 use cuffsim_study::error::Source;
 use cuffsim_study::reductions::Reductions;
-use cuffsim_study::schema::Stepper;
+use cuffsim_study::schema::{Stepper, StudyKind};
 use cuffsim_study::{InputError, ResolvedStudy, resolve_str};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -73,8 +73,10 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
     let text = cuffsim_study::error::read_study_text(path)?;
     let src = Source::new(path, text.clone());
     let file: SweepFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
-    if file.study.kind.get_ref() != "sweep" {
-        return Err(src.error_at(file.study.kind.span(), "study.kind", "expected \"sweep\""));
+    match &file.study.kind {
+        Some(k) if *k.get_ref() == StudyKind::Sweep => {}
+        Some(k) => return Err(src.error_at(k.span(), "study.kind", "expected \"sweep\"")),
+        None => return Err(src.error("study.kind", "expected \"sweep\"")),
     }
     let (mode, parameters) = spec::parameters(&src, &file)?;
     let values = spec::cases(&src, &file, mode, &parameters)?;

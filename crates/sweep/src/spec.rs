@@ -23,19 +23,6 @@ use rand::{Rng, SeedableRng};
 use serde::Deserialize;
 use std::ops::Range;
 
-/// `[study]` of a sweep file.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepStudy {
-    /// Name; the default output folder is `out/<name>/`.
-    pub name: Sp<String>,
-    /// Free text.
-    #[serde(default)]
-    pub description: Option<String>,
-    /// Must be `sweep`.
-    pub kind: Sp<String>,
-}
-
 /// How the cases are formed from the parameters' values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -102,7 +89,7 @@ pub struct SweepSection {
 #[serde(deny_unknown_fields)]
 pub struct SweepFile {
     /// `[study]`.
-    pub study: SweepStudy,
+    pub study: cuffsim_study::schema::StudySection,
     /// `[sweep]`.
     pub sweep: SweepSection,
 }
@@ -131,16 +118,6 @@ pub struct Parameter {
     pub values: Vec<Value>,
     /// Latin hypercube: the range (from, to) and the unit text.
     pub range: Option<(f64, f64, String)>,
-}
-
-/// True when a TOML text declares `study.kind = "sweep"`.
-pub fn is_sweep(text: &str) -> bool {
-    text.parse::<toml::Table>().ok().is_some_and(|t| {
-        t.get("study")
-            .and_then(|s| s.get("kind"))
-            .and_then(|k| k.as_str())
-            == Some("sweep")
-    })
 }
 
 /// A number with its unit text, for interpolating ranges.
