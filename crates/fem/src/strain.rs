@@ -7,7 +7,8 @@
 //! a straight-sided P2 element is linear, and the largest principal magnitude (a convex
 //! function of the tensor) of a linear field is reached at a corner, so the nodes bound the
 //! element's interior and its quadrature points. Curved skin elements are close to that.
-//! Sampling only the centroids under-reported the strain by 26 % on the coarse phantom.
+//! Sampling only the centroids under-reported it: 1.24e-5 /Pa against 1.71e-5 /Pa at the nodes
+//! on the coarse phantom under a unit pressure on band 4.
 
 use crate::element;
 use cuffsim_mesh::TetMesh;
