@@ -13,6 +13,7 @@ pub mod recording;
 pub mod reductions;
 pub mod resolve;
 pub mod schema;
+mod sections;
 pub mod units;
 
 pub use error::InputError;

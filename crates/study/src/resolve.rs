@@ -7,10 +7,7 @@ use cuffsim_dynamics::{Bladder, Network, ShellReading, Solver, Tissue};
 use cuffsim_fem::{EndCondition, Material, Supports};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
 use cuffsim_pneumatics::orifice::{GeometryEstimate, GeometryModel};
-use cuffsim_pneumatics::{
-    Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving,
-    sonic_conductance_from_geometry,
-};
+use cuffsim_pneumatics::{Air, IsoReference, Orifice, sonic_conductance_from_geometry};
 use serde::Serialize;
 use std::ops::Range;
 use std::path::Path;
@@ -176,7 +173,7 @@ pub(crate) enum Bound {
 }
 
 impl Bound {
-    fn admits(self, v: f64) -> bool {
+    pub(crate) fn admits(self, v: f64) -> bool {
         v.is_finite()
             && match self {
                 Bound::Positive => v > 0.0,
@@ -272,7 +269,11 @@ impl Ctx<'_> {
     }
 
     /// Expand a per-bladder value to n entries, checking each.
-    fn per<T: Clone>(&self, v: &Sp<PerBladder<T>>, key: &str) -> Result<Vec<T>, InputError> {
+    pub(crate) fn per<T: Clone>(
+        &self,
+        v: &Sp<PerBladder<T>>,
+        key: &str,
+    ) -> Result<Vec<T>, InputError> {
         match v.get_ref() {
             PerBladder::All(x) => Ok(vec![x.clone(); self.n]),
             PerBladder::Each(xs) if xs.len() == self.n => Ok(xs.clone()),
@@ -288,7 +289,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn per_q<D: Dimension>(
+    pub(crate) fn per_q<D: Dimension>(
         &self,
         v: &PerQ<D>,
         key: &str,
@@ -320,7 +321,7 @@ impl Ctx<'_> {
             .collect()
     }
 
-    fn opt_per_q<D: Dimension>(
+    pub(crate) fn opt_per_q<D: Dimension>(
         &self,
         v: &Option<PerQ<D>>,
         key: &str,
@@ -390,38 +391,7 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     }
 
     // Air and ISO reference.
-    let a = &raw.air;
-    let air = Air {
-        p_atm_pa: cx.opt(
-            &a.atmospheric_pressure,
-            "air.atmospheric_pressure",
-            Bound::Positive,
-            101_325.0,
-        )?,
-        gas_constant_j_kg_k: cx.opt(
-            &a.gas_constant,
-            "air.gas_constant",
-            Bound::Positive,
-            287.05,
-        )?,
-        temperature_k: cx.opt(&a.temperature, "air.temperature", Bound::Positive, 293.15)?,
-        polytropic_index: cx.opt(
-            &a.polytropic_index,
-            "air.polytropic_index",
-            Bound::Closed(1.0, 1.4),
-            1.0,
-        )?,
-    };
-    let reference = IsoReference {
-        density_kg_m3: cx.opt(
-            &a.reference_density,
-            "air.reference_density",
-            Bound::Positive,
-            1.185,
-        )?,
-        temperature_k: 293.15,
-    };
-
+    let (air, reference) = crate::sections::resolve_air(&cx, &raw.air)?;
     // Limb and bands.
     let (shape, surface_report) = crate::limb::resolve_limb(&cx, &raw.limb)?;
     let length = shape.length_m;
@@ -576,190 +546,26 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     let orifice = orifice_input.orifice;
 
     // Schedule and valves.
-    let s = &raw.schedule;
-    // The paper's 20-10-8 s cycle unless the study says otherwise.
-    let phase = |v: &Option<PerQ<crate::units::Time>>, key: &str, default: f64| {
-        cx.opt_per_q(v, key, Bound::NonNegative)
-            .map(|v| v.unwrap_or_else(|| vec![default; n]))
-    };
-    let inflate = phase(&s.inflate, "schedule.inflate", 20.0)?;
-    let hold = phase(&s.hold, "schedule.hold", 10.0)?;
-    let deflate = phase(&s.deflate, "schedule.deflate", 8.0)?;
-    let cycles = match &s.cycles {
-        None => 1,
-        Some(c) if (1..=10_000).contains(c.get_ref()) => *c.get_ref() as u32,
-        Some(c) => {
-            return Err(cx.err(
-                c.span(),
-                "schedule.cycles",
-                format!("must be an integer in [1, 10000], found {}", c.get_ref()),
-            ));
-        }
-    };
-    let delay = cx
-        .opt_per_q(&s.delay, "schedule.delay", Bound::NonNegative)?
-        .unwrap_or_else(|| vec![0.0; n]);
-    for k in 0..n {
-        if inflate[k] + hold[k] + deflate[k] <= 0.0 {
-            return Err(cx.err(
-                s.inflate.as_ref().map_or(0..0, |v| v.span()),
-                "schedule.inflate",
-                format!("bladder {}: inflate + hold + deflate must be > 0 s", k + 1),
-            ));
-        }
-    }
-    let kind = s
-        .inflation
-        .as_ref()
-        .map_or(InflationKind::Pump, |k| *k.get_ref());
-    let inflation: Vec<Inflation> = match kind {
-        InflationKind::Pump => {
-            let Some(q) = &s.mass_flow else {
-                return Err(src.error(
-                    "schedule.mass_flow",
-                    "missing: pump inflation (the default) needs `mass_flow` (for example \"7 mg/s\" or \"0.3 L/min\")",
-                ));
-            };
-            cx.per(q, "schedule.mass_flow")?
-                .into_iter()
-                .enumerate()
-                .map(|(k, f)| {
-                    let m = f.mass_flow_kg_s(reference.density_kg_m3);
-                    if Bound::NonNegative.admits(m) {
-                        Ok(Inflation::Pump { mass_flow_kg_s: m })
-                    } else {
-                        Err(cx.err(
-                            q.span(),
-                            "schedule.mass_flow",
-                            format!("must be >= 0 kg/s, found {m} kg/s (bladder {})", k + 1),
-                        ))
-                    }
-                })
-                .collect::<Result<_, _>>()?
-        }
-        InflationKind::Supply => {
-            let Some(ps) = &s.supply_pressure else {
-                return Err(src.error(
-                    "schedule.supply_pressure",
-                    "missing: supply inflation needs `supply_pressure` (gauge, for example \"60 mmHg\")",
-                ));
-            };
-            cx.per_q(ps, "schedule.supply_pressure", Bound::Positive)?
-                .into_iter()
-                .map(|p| Inflation::Supply {
-                    pressure_pa: p,
-                    orifice,
-                })
-                .collect()
-        }
-    };
-    let set_pressure = cx.opt_per_q(&s.set_pressure, "schedule.set_pressure", Bound::Positive)?;
-    let relief_p = cx.opt_per_q(
-        &s.relief_pressure,
-        "schedule.relief_pressure",
-        Bound::Positive,
-    )?;
-    let relief_g = cx.opt_per_q(
-        &s.relief_conductance,
-        "schedule.relief_conductance",
-        Bound::Positive,
-    )?;
-    if relief_g.is_some() && relief_p.is_none() {
-        return Err(cx.err(
-            s.relief_conductance.as_ref().unwrap().span(),
-            "schedule.relief_conductance",
-            "given without `relief_pressure`: a relief valve needs its cracking pressure",
-        ));
-    }
-    let leak = cx.opt_per_q(
-        &s.leak_conductance,
-        "schedule.leak_conductance",
-        Bound::Positive,
-    )?;
+    let schedules =
+        crate::sections::resolve_schedule(&cx, &raw.schedule, &air, &reference, orifice)?;
 
     // Solver.
     let sv = &raw.solver;
-    let solver = Solver {
-        rtol: cx.opt(&sv.rtol, "solver.rtol", Bound::Closed(1e-13, 1e-3), 1e-8)?,
-        output_interval_s: cx.opt(
-            &sv.output_interval,
-            "solver.output_interval",
-            Bound::Positive,
-            0.01,
-        )?,
-        max_step_s: cx.opt(
-            &sv.max_step,
-            "solver.max_step",
-            Bound::Positive,
-            f64::INFINITY,
-        )?,
-        end_time_s: sv
-            .end_time
-            .as_ref()
-            .map(|v| cx.check(v, "solver.end_time", Bound::Positive))
-            .transpose()?,
-        max_steps: match &sv.max_steps {
-            None => 10_000_000,
-            Some(v) if *v.get_ref() >= 1 => *v.get_ref() as usize,
-            Some(v) => {
-                return Err(cx.err(
-                    v.span(),
-                    "solver.max_steps",
-                    format!("must be an integer >= 1, found {}", v.get_ref()),
-                ));
-            }
-        },
-    };
+    let solver = crate::sections::resolve_solver(&cx, sv)?;
 
     let mut bladders = Vec::with_capacity(n);
     let mut inputs = Vec::with_capacity(n);
     for k in 0..n {
         let ws = reading.wall_and_shell(ka[k], ksh[k], areas[k]);
-        let relief = relief_p.as_ref().map(|rp| {
-            let p_r = rp[k];
-            // Default slope: the valve passes the full inflation flow 1 % above cracking.
-            let full_flow = match inflation[k] {
-                Inflation::Pump { mass_flow_kg_s } => mass_flow_kg_s,
-                Inflation::Supply {
-                    pressure_pa,
-                    orifice,
-                } => orifice.forward_flow(
-                    &reference,
-                    air.p_atm_pa + pressure_pa,
-                    air.temperature_k,
-                    air.p_atm_pa,
-                ),
-            };
-            Relief {
-                pressure_pa: p_r,
-                conductance_kg_s_pa: relief_g
-                    .as_ref()
-                    .map_or((full_flow / (0.01 * p_r)).max(1e-12), |g| g[k]),
-            }
-        });
+        let (schedule, valving) = schedules[k];
         bladders.push(Bladder {
             area_m2: areas[k],
             initial_volume_m3: areas[k] * h0[k] + dead[k],
             wall_stiffness_pa_m: ws.wall_stiffness_pa_m,
             wall_damping_pa_s_m: ca[k],
             shell_compliance_m3_pa: ws.shell_compliance_m3_pa,
-            schedule: Schedule {
-                inflate_s: inflate[k],
-                hold_s: hold[k],
-                deflate_s: deflate[k],
-                cycles,
-                delay_s: delay[k],
-            },
-            valving: Valving {
-                inflation: inflation[k],
-                set_pressure_pa: set_pressure.as_ref().map(|v| v[k]),
-                relief,
-                exhaust: orifice,
-                leak: leak.as_ref().map(|c| Orifice {
-                    sonic_conductance_m3_s_pa: c[k],
-                    ..orifice
-                }),
-            },
+            schedule,
+            valving,
         });
         inputs.push(BladderInput {
             bladder: k + 1,
