@@ -397,142 +397,12 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     let length = shape.length_m;
     let profile = shape.radius_profile_m.clone();
     let radius = shape.max_radius();
-    let b = &raw.bladders;
-    let widths = cx
-        .opt_per_q(&b.width, "bladders.width", Bound::Positive)?
-        .unwrap_or_else(|| vec![length / n as f64; n]);
-    let total: f64 = widths.iter().sum();
-    if total > length * (1.0 + 1e-9) {
-        let span = b.width.as_ref().map_or(0..0, |w| w.span());
-        return Err(cx.err(
-            span,
-            "bladders.width",
-            format!(
-                "the bands are {:.1} mm wide in all but the limb is {:.1} mm long",
-                total * 1e3,
-                length * 1e3
-            ),
-        ));
-    }
-    let mut z = (length - total) / 2.0;
-    let centres: Vec<f64> = widths
-        .iter()
-        .map(|w| {
-            let c = z + w / 2.0;
-            z += w;
-            c
-        })
-        .collect();
-    let sector_c = cx.opt_per_q(
-        &b.sector_center,
-        "bladders.sector_center",
-        Bound::Closed(-10.0, 10.0),
-    )?;
-    let sector_a = cx.opt_per_q(
-        &b.sector_half_angle,
-        "bladders.sector_half_angle",
-        Bound::Open(0.0, std::f64::consts::PI),
-    )?;
-    let sectors: Vec<Option<[f64; 2]>> = match (&sector_c, &sector_a) {
-        (None, None) => vec![None; n],
-        (Some(c), Some(a)) => (0..n).map(|k| Some([c[k], a[k]])).collect(),
-        _ => {
-            return Err(src.error(
-                "bladders.sector_half_angle",
-                "give both `sector_center` and `sector_half_angle` for sector footprints, or neither",
-            ));
-        }
-    };
-    // An FE tissue's footprints define the bladders' areas: C is computed on them, and
-    // y = dV / A and K_w must use the same area (review issue item 5).
-    if *raw.tissue.model.get_ref() != TissueModel::Lumped {
-        cx.refuse_given(
-            "bladders",
-            &[("area", b.area.as_ref().map(|v| v.span()))],
-            "an FE tissue measures each bladder's area on its footprint, where the compliance \
-             is computed: leave out `bladders.area` (set the footprint by `width` and the \
-             sector keys)",
-        )?;
-    }
-    // A Gmsh mesh brings its own footprints: their areas are measured on it.
-    let imported = crate::limb::imported_mesh(&cx, &raw.tissue)?;
-    let mesh_areas = imported
-        .as_ref()
-        .map(|m| cuffsim_mesh::gmsh::footprint_areas_m2(&m.mesh));
-    // The skin area of each band: on a round limb the paper's A = 2 pi r L (on a taper the
-    // conical strips' lateral areas) times alpha / pi for a sector of half-angle alpha; on any
-    // other limb integrated on its curved skin; on an imported mesh measured on its faces.
-    let areas = cx
-        .opt_per_q(&b.area, "bladders.area", Bound::Positive)?
-        .or(mesh_areas)
-        .unwrap_or_else(|| {
-            (0..n)
-                .map(|k| {
-                    let (z0, z1) = (centres[k] - widths[k] / 2.0, centres[k] + widths[k] / 2.0);
-                    if shape.is_round() {
-                        band_area(&shape, z0, z1)
-                            * sectors[k].map_or(1.0, |s| s[1] / std::f64::consts::PI)
-                    } else {
-                        shape.skin_area_m2(
-                            z0,
-                            z1,
-                            sectors[k].map(|s| Sector {
-                                center_rad: s[0],
-                                half_angle_rad: s[1],
-                            }),
-                        )
-                    }
-                })
-                .collect()
-        });
-    if let Some(k) = areas.iter().position(|a| !(a.is_finite() && *a > 0.0)) {
-        return Err(src.error(
-            "bladders.area",
-            format!(
-                "the skin area under bladder {} came out as {} m^2: give `bladders.area`",
-                k + 1,
-                areas[k]
-            ),
-        ));
-    }
-    let h0 = cx.per_q(
-        &b.initial_thickness,
-        "bladders.initial_thickness",
-        Bound::Positive,
-    )?;
-    let dead = cx
-        .opt_per_q(&b.dead_volume, "bladders.dead_volume", Bound::NonNegative)?
-        .unwrap_or_else(|| vec![0.0; n]);
-    let ka = cx.per_q(
-        &b.wall_stiffness,
-        "bladders.wall_stiffness",
-        Bound::NonNegative,
-    )?;
-    let reading = b
-        .shell_reading
-        .as_ref()
-        .map_or(ShellReading::Series, |r| *r.get_ref());
-    // In the series reading the shell's stiffness sets its volume compliance A / K_sh: it must
-    // be positive. In the laminated reading it only adds to the wall stiffness.
-    let ksh_bound = match reading {
-        ShellReading::Series => Bound::Positive,
-        ShellReading::Laminated => Bound::NonNegative,
-    };
-    let ksh = cx.per_q(&b.shell_stiffness, "bladders.shell_stiffness", ksh_bound)?;
-    let ca = cx
-        .opt_per_q(&b.wall_damping, "bladders.wall_damping", Bound::NonNegative)?
-        .unwrap_or_else(|| vec![0.0; n]);
+    let (bands, imported) =
+        crate::sections::resolve_bands(&cx, &raw.bladders, &shape, &raw.tissue)?;
+    let (reading, walls) = crate::sections::resolve_walls(&cx, &raw.bladders)?;
 
     // Tissue.
-    let tissue = resolve_tissue(
-        &cx,
-        &raw.tissue,
-        &shape,
-        &widths,
-        &centres,
-        &sectors,
-        imported,
-    )?;
+    let tissue = resolve_tissue(&cx, &raw.tissue, &shape, &bands, imported)?;
     let (ks, cs) = match &tissue {
         ResolvedTissue::Lumped {
             stiffness_pa_m,
@@ -556,30 +426,35 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
     let mut bladders = Vec::with_capacity(n);
     let mut inputs = Vec::with_capacity(n);
     for k in 0..n {
-        let ws = reading.wall_and_shell(ka[k], ksh[k], areas[k]);
+        let (band, wall) = (&bands[k], &walls[k]);
+        let ws = reading.wall_and_shell(
+            wall.wall_stiffness_pa_m,
+            wall.shell_stiffness_pa_m,
+            band.area_m2,
+        );
         let (schedule, valving) = schedules[k];
         bladders.push(Bladder {
-            area_m2: areas[k],
-            initial_volume_m3: areas[k] * h0[k] + dead[k],
+            area_m2: band.area_m2,
+            initial_volume_m3: band.area_m2 * wall.initial_thickness_m + wall.dead_volume_m3,
             wall_stiffness_pa_m: ws.wall_stiffness_pa_m,
-            wall_damping_pa_s_m: ca[k],
+            wall_damping_pa_s_m: wall.wall_damping_pa_s_m,
             shell_compliance_m3_pa: ws.shell_compliance_m3_pa,
             schedule,
             valving,
         });
         inputs.push(BladderInput {
             bladder: k + 1,
-            width_m: widths[k],
-            z_center_m: centres[k],
-            area_m2: areas[k],
-            initial_thickness_m: h0[k],
-            dead_volume_m3: dead[k],
-            wall_stiffness_pa_m: ka[k],
-            shell_stiffness_pa_m: ksh[k],
-            wall_damping_pa_s_m: ca[k],
+            width_m: band.width_m,
+            z_center_m: band.z_center_m,
+            area_m2: band.area_m2,
+            initial_thickness_m: wall.initial_thickness_m,
+            dead_volume_m3: wall.dead_volume_m3,
+            wall_stiffness_pa_m: wall.wall_stiffness_pa_m,
+            shell_stiffness_pa_m: wall.shell_stiffness_pa_m,
+            wall_damping_pa_s_m: wall.wall_damping_pa_s_m,
             tissue_stiffness_pa_m: ks.as_ref().map(|v| v[k]),
             tissue_damping_pa_s_m: cs.as_ref().map(|v| v[k]),
-            sector_rad: sectors[k],
+            sector_rad: band.sector_rad,
         });
     }
     let frame_interval_s = match (&raw.output.frame_interval, &tissue) {
@@ -605,7 +480,11 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         let network = Network {
             air,
             reference,
-            tissue: Tissue::lumped(&areas, stiffness_pa_m, damping_pa_s_m),
+            tissue: Tissue::lumped(
+                &bands.iter().map(|b| b.area_m2).collect::<Vec<_>>(),
+                stiffness_pa_m,
+                damping_pa_s_m,
+            ),
             bladders: bladders.clone(),
         };
         network
@@ -723,7 +602,7 @@ impl ResolvedStudy {
 }
 
 /// Lateral skin area between heights z0 and z1 of a limb (exact for its piecewise-linear radius).
-fn band_area(g: &LimbGeometry, z0: f64, z1: f64) -> f64 {
+pub(crate) fn band_area(g: &LimbGeometry, z0: f64, z1: f64) -> f64 {
     let mut knots: Vec<f64> = vec![z0, z1];
     knots.extend(
         g.radius_profile_m
@@ -754,9 +633,7 @@ fn resolve_tissue(
     cx: &Ctx<'_>,
     t: &TissueSection,
     shape: &LimbGeometry,
-    widths: &[f64],
-    centres: &[f64],
-    sectors: &[Option<[f64; 2]>],
+    bands: &[crate::sections::Band],
     imported: Option<std::sync::Arc<cuffsim_mesh::gmsh::ImportedMesh>>,
 ) -> Result<ResolvedTissue, InputError> {
     let model = *t.model.get_ref();
@@ -941,7 +818,8 @@ fn resolve_tissue(
         ));
     }
     if axisymmetric
-        && (sectors.iter().any(Option::is_some) || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
+        && (bands.iter().any(|b| b.sector_rad.is_some())
+            || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
     {
         return Err(cx.err(
             t.model.span(),
@@ -951,9 +829,9 @@ fn resolve_tissue(
     }
     let footprints = (0..cx.n)
         .map(|k| Footprint {
-            z_center_m: centres[k],
-            width_m: widths[k],
-            sector: sectors[k].map(|s| Sector {
+            z_center_m: bands[k].z_center_m,
+            width_m: bands[k].width_m,
+            sector: bands[k].sector_rad.map(|s| Sector {
                 center_rad: s[0],
                 half_angle_rad: s[1],
             }),

@@ -6,8 +6,11 @@
 use crate::error::InputError;
 use crate::resolve::{Bound, Ctx};
 use crate::schema::*;
-use cuffsim_dynamics::Solver;
+use cuffsim_dynamics::{ShellReading, Solver};
+use cuffsim_mesh::gmsh::ImportedMesh;
+use cuffsim_mesh::{LimbGeometry, Sector};
 use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
+use std::sync::Arc;
 
 /// `[air]`: the gas and the ambient (MODEL.md defaults), and the ISO 6358 reference.
 pub(crate) fn resolve_air(cx: &Ctx<'_>, a: &AirSection) -> Result<(Air, IsoReference), InputError> {
@@ -199,6 +202,198 @@ pub(crate) fn resolve_schedule(
     Ok(rows)
 }
 
+/// One bladder's band on the limb, as `[bladders]` lays the bands out side by side, centred
+/// on the limb.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Band {
+    /// Width along the limb, m.
+    pub width_m: f64,
+    /// Centre along the limb axis, m.
+    pub z_center_m: f64,
+    /// Angular sector: centre and half-angle, rad (None: all round).
+    pub sector_rad: Option<[f64; 2]>,
+    /// Skin area under the bladder, m^2.
+    pub area_m2: f64,
+}
+
+/// The bands of `[bladders]` on the limb `shape`, and the Gmsh mesh of `[tissue]` if it names
+/// one (its footprints give the areas).
+pub(crate) fn resolve_bands(
+    cx: &Ctx<'_>,
+    b: &BladdersSection,
+    shape: &LimbGeometry,
+    raw_tissue: &TissueSection,
+) -> Result<(Vec<Band>, Option<Arc<ImportedMesh>>), InputError> {
+    let (src, n) = (cx.src, cx.n);
+    let length = shape.length_m;
+    let widths = cx
+        .opt_per_q(&b.width, "bladders.width", Bound::Positive)?
+        .unwrap_or_else(|| vec![length / n as f64; n]);
+    let total: f64 = widths.iter().sum();
+    if total > length * (1.0 + 1e-9) {
+        let span = b.width.as_ref().map_or(0..0, |w| w.span());
+        return Err(cx.err(
+            span,
+            "bladders.width",
+            format!(
+                "the bands are {:.1} mm wide in all but the limb is {:.1} mm long",
+                total * 1e3,
+                length * 1e3
+            ),
+        ));
+    }
+    let mut z = (length - total) / 2.0;
+    let centres: Vec<f64> = widths
+        .iter()
+        .map(|w| {
+            let c = z + w / 2.0;
+            z += w;
+            c
+        })
+        .collect();
+    let sector_c = cx.opt_per_q(
+        &b.sector_center,
+        "bladders.sector_center",
+        Bound::Closed(-10.0, 10.0),
+    )?;
+    let sector_a = cx.opt_per_q(
+        &b.sector_half_angle,
+        "bladders.sector_half_angle",
+        Bound::Open(0.0, std::f64::consts::PI),
+    )?;
+    let sectors: Vec<Option<[f64; 2]>> = match (&sector_c, &sector_a) {
+        (None, None) => vec![None; n],
+        (Some(c), Some(a)) => (0..n).map(|k| Some([c[k], a[k]])).collect(),
+        _ => {
+            return Err(src.error(
+                "bladders.sector_half_angle",
+                "give both `sector_center` and `sector_half_angle` for sector footprints, or neither",
+            ));
+        }
+    };
+    // An FE tissue's footprints define the bladders' areas: C is computed on them, and
+    // y = dV / A and K_w must use the same area (review issue item 5).
+    if *raw_tissue.model.get_ref() != TissueModel::Lumped {
+        cx.refuse_given(
+            "bladders",
+            &[("area", b.area.as_ref().map(|v| v.span()))],
+            "an FE tissue measures each bladder's area on its footprint, where the compliance \
+             is computed: leave out `bladders.area` (set the footprint by `width` and the \
+             sector keys)",
+        )?;
+    }
+    // A Gmsh mesh brings its own footprints: their areas are measured on it.
+    let imported = crate::limb::imported_mesh(cx, raw_tissue)?;
+    let mesh_areas = imported
+        .as_ref()
+        .map(|m| cuffsim_mesh::gmsh::footprint_areas_m2(&m.mesh));
+    // The skin area of each band: on a round limb the paper's A = 2 pi r L (on a taper the
+    // conical strips' lateral areas) times alpha / pi for a sector of half-angle alpha; on any
+    // other limb integrated on its curved skin; on an imported mesh measured on its faces.
+    let areas = cx
+        .opt_per_q(&b.area, "bladders.area", Bound::Positive)?
+        .or(mesh_areas)
+        .unwrap_or_else(|| {
+            (0..n)
+                .map(|k| {
+                    let (z0, z1) = (centres[k] - widths[k] / 2.0, centres[k] + widths[k] / 2.0);
+                    if shape.is_round() {
+                        crate::resolve::band_area(shape, z0, z1)
+                            * sectors[k].map_or(1.0, |s| s[1] / std::f64::consts::PI)
+                    } else {
+                        shape.skin_area_m2(
+                            z0,
+                            z1,
+                            sectors[k].map(|s| Sector {
+                                center_rad: s[0],
+                                half_angle_rad: s[1],
+                            }),
+                        )
+                    }
+                })
+                .collect()
+        });
+    if let Some(k) = areas.iter().position(|a| !(a.is_finite() && *a > 0.0)) {
+        return Err(src.error(
+            "bladders.area",
+            format!(
+                "the skin area under bladder {} came out as {} m^2: give `bladders.area`",
+                k + 1,
+                areas[k]
+            ),
+        ));
+    }
+    let bands = (0..n)
+        .map(|k| Band {
+            width_m: widths[k],
+            z_center_m: centres[k],
+            sector_rad: sectors[k],
+            area_m2: areas[k],
+        })
+        .collect();
+    Ok((bands, imported))
+}
+
+/// One bladder's walls, as `[bladders]` gives them.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Walls {
+    /// Initial thickness h0, m.
+    pub initial_thickness_m: f64,
+    /// Dead volume, m^3.
+    pub dead_volume_m3: f64,
+    /// Wall stiffness K_a, Pa/m.
+    pub wall_stiffness_pa_m: f64,
+    /// Shell stiffness K_sh, Pa/m.
+    pub shell_stiffness_pa_m: f64,
+    /// Wall damping C_a, Pa s/m.
+    pub wall_damping_pa_s_m: f64,
+}
+
+/// The bladders' walls of `[bladders]` and how the shell is read.
+pub(crate) fn resolve_walls(
+    cx: &Ctx<'_>,
+    b: &BladdersSection,
+) -> Result<(ShellReading, Vec<Walls>), InputError> {
+    let n = cx.n;
+    let h0 = cx.per_q(
+        &b.initial_thickness,
+        "bladders.initial_thickness",
+        Bound::Positive,
+    )?;
+    let dead = cx
+        .opt_per_q(&b.dead_volume, "bladders.dead_volume", Bound::NonNegative)?
+        .unwrap_or_else(|| vec![0.0; n]);
+    let ka = cx.per_q(
+        &b.wall_stiffness,
+        "bladders.wall_stiffness",
+        Bound::NonNegative,
+    )?;
+    let reading = b
+        .shell_reading
+        .as_ref()
+        .map_or(ShellReading::Series, |r| *r.get_ref());
+    // In the series reading the shell's stiffness sets its volume compliance A / K_sh: it must
+    // be positive. In the laminated reading it only adds to the wall stiffness.
+    let ksh_bound = match reading {
+        ShellReading::Series => Bound::Positive,
+        ShellReading::Laminated => Bound::NonNegative,
+    };
+    let ksh = cx.per_q(&b.shell_stiffness, "bladders.shell_stiffness", ksh_bound)?;
+    let ca = cx
+        .opt_per_q(&b.wall_damping, "bladders.wall_damping", Bound::NonNegative)?
+        .unwrap_or_else(|| vec![0.0; n]);
+    let walls = (0..n)
+        .map(|k| Walls {
+            initial_thickness_m: h0[k],
+            dead_volume_m3: dead[k],
+            wall_stiffness_pa_m: ka[k],
+            shell_stiffness_pa_m: ksh[k],
+            wall_damping_pa_s_m: ca[k],
+        })
+        .collect();
+    Ok((reading, walls))
+}
+
 /// `[solver]`: the integration and output settings.
 pub(crate) fn resolve_solver(cx: &Ctx<'_>, sv: &SolverSection) -> Result<Solver, InputError> {
     Ok(Solver {
@@ -292,6 +487,22 @@ mod tests {
             ("solver", "output_interval", "\"0 s\"", &["> 0 s"]),
             ("solver", "max_steps", "0", &[">= 1"]),
             ("solver", "end_time", "\"-1 s\"", &["> 0 s"]),
+            ("bladders", "initial_thickness", "\"-1 mm\"", &["> 0 m"]),
+            ("bladders", "dead_volume", "\"-1 mL\"", &[">= 0 m^3"]),
+            (
+                "bladders",
+                "wall_stiffness",
+                "\"-1e5 Pa/m\"",
+                &[">= 0 Pa/m"],
+            ),
+            ("bladders", "wall_damping", "-1", &[">= 0"]),
+            (
+                "bladders",
+                "width",
+                "\"100 mm\"",
+                &["wide in all but the limb"],
+            ),
+            ("bladders", "area", "\"-1 m^2\"", &["> 0 m^2"]),
         ];
         for (table, key, value, words) in rows {
             let text = study_with(table, key, value);
