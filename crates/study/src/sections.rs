@@ -12,27 +12,34 @@ use cuffsim_mesh::{LimbGeometry, Sector};
 use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
 use std::sync::Arc;
 
-/// `[air]`: the gas and the ambient (MODEL.md defaults), and the ISO 6358 reference.
+/// `[air]`: the gas and the ambient, and the ISO 6358 reference. Its defaults are
+/// `Air::default()`'s and `IsoReference::default()`'s (MODEL.md), declared once there.
 pub(crate) fn resolve_air(cx: &Ctx<'_>, a: &AirSection) -> Result<(Air, IsoReference), InputError> {
+    let (d, r) = (Air::default(), IsoReference::default());
     let air = Air {
         p_atm_pa: cx.opt(
             &a.atmospheric_pressure,
             "air.atmospheric_pressure",
             Bound::Positive,
-            101_325.0,
+            d.p_atm_pa,
         )?,
         gas_constant_j_kg_k: cx.opt(
             &a.gas_constant,
             "air.gas_constant",
             Bound::Positive,
-            287.05,
+            d.gas_constant_j_kg_k,
         )?,
-        temperature_k: cx.opt(&a.temperature, "air.temperature", Bound::Positive, 293.15)?,
+        temperature_k: cx.opt(
+            &a.temperature,
+            "air.temperature",
+            Bound::Positive,
+            d.temperature_k,
+        )?,
         polytropic_index: cx.opt(
             &a.polytropic_index,
             "air.polytropic_index",
             Bound::Closed(1.0, 1.4),
-            1.0,
+            d.polytropic_index,
         )?,
     };
     let reference = IsoReference {
@@ -40,9 +47,9 @@ pub(crate) fn resolve_air(cx: &Ctx<'_>, a: &AirSection) -> Result<(Air, IsoRefer
             &a.reference_density,
             "air.reference_density",
             Bound::Positive,
-            1.185,
+            r.density_kg_m3,
         )?,
-        temperature_k: 293.15,
+        temperature_k: r.temperature_k,
     };
     Ok((air, reference))
 }
@@ -395,20 +402,27 @@ pub(crate) fn resolve_walls(
 }
 
 /// `[solver]`: the integration and output settings.
+/// Its defaults are `Solver::default()`'s, declared once there.
 pub(crate) fn resolve_solver(cx: &Ctx<'_>, sv: &SolverSection) -> Result<Solver, InputError> {
+    let default = Solver::default();
     Ok(Solver {
-        rtol: cx.opt(&sv.rtol, "solver.rtol", Bound::Closed(1e-13, 1e-3), 1e-8)?,
+        rtol: cx.opt(
+            &sv.rtol,
+            "solver.rtol",
+            Bound::Closed(1e-13, 1e-3),
+            default.rtol,
+        )?,
         output_interval_s: cx.opt(
             &sv.output_interval,
             "solver.output_interval",
             Bound::Positive,
-            0.01,
+            default.output_interval_s,
         )?,
         max_step_s: cx.opt(
             &sv.max_step,
             "solver.max_step",
             Bound::Positive,
-            f64::INFINITY,
+            default.max_step_s,
         )?,
         end_time_s: sv
             .end_time
@@ -416,7 +430,7 @@ pub(crate) fn resolve_solver(cx: &Ctx<'_>, sv: &SolverSection) -> Result<Solver,
             .map(|v| cx.check(v, "solver.end_time", Bound::Positive))
             .transpose()?,
         max_steps: match &sv.max_steps {
-            None => 10_000_000,
+            None => default.max_steps,
             Some(v) if *v.get_ref() >= 1 => *v.get_ref() as usize,
             Some(v) => {
                 return Err(cx.err(
