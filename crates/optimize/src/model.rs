@@ -164,14 +164,11 @@ impl<'a> StudyModel<'a> {
         let p = self.problem;
         let doc = self.document(s, &self.design(xi))?;
         let study = crate::spec::resolve_doc(&p.base_file, &doc).map_err(|e| e.to_string())?;
-        let tissue = self
+        let (tissue, reduction) = self
             .reductions
-            .tissue(&study)
+            .tissue_and_reduction(&study)
             .ok_or("the design changed the FE tissue's mesh or supports")?;
-        let veins = self
-            .reductions
-            .get(&study)
-            .map_or_else(Vec::new, |r| r.veins.clone());
+        let veins = reduction.map_or_else(Vec::new, |r| r.veins.clone());
         let net = study.network(tissue);
         self.simulations.fetch_add(1, Ordering::Relaxed);
         let trajectory = simulate(&net, &study.solver).map_err(|e| e.to_string())?;

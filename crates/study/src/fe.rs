@@ -634,10 +634,11 @@ pub fn tissue_summary(
             })
             .collect();
     // Strains at up to 200 of the output samples, at every element's nodes (cuffsim_fem::strain).
-    let z = elastic_loads(c, areas, traj);
     let step = (traj.time_s.len() / 200).max(1);
-    let sampled: Vec<usize> = (0..z.len()).step_by(step).collect();
-    let loads: Vec<Vec<f64>> = sampled.iter().map(|&i| z[i].clone()).collect();
+    let loads: Vec<Vec<f64>> = elastic_loads(c, areas, traj)
+        .into_iter()
+        .step_by(step)
+        .collect();
     let phi = &r.compliance.phi;
     let peak = match &r.mesh {
         FeMesh::Tet(m) => {
@@ -650,7 +651,7 @@ pub fn tissue_summary(
     let max_strain = peak.map(|p| MaxStrain {
         strain: p.strain,
         position_m: p.position_m,
-        time_s: traj.time_s[sampled[p.load_index]],
+        time_s: traj.time_s[p.load_index * step],
         sampled_at: "every node of every element (corners and mid-edges), at up to 200 output times",
     });
     (

@@ -54,13 +54,22 @@ impl Reductions {
     /// study's E from the cached unit reduction. None for an FE study whose reduction was not
     /// prepared (its unit problem differs from every prepared one).
     pub fn tissue(&self, study: &ResolvedStudy) -> Option<Tissue> {
+        self.tissue_and_reduction(study).map(|(t, _)| t)
+    }
+
+    /// [`Reductions::tissue`] with the unit reduction it came from (None for lumped tissue),
+    /// from one look-up: building a key serialises the FE tissue.
+    pub fn tissue_and_reduction(
+        &self,
+        study: &ResolvedStudy,
+    ) -> Option<(Tissue, Option<&FeReduction>)> {
         match &study.tissue {
-            ResolvedTissue::Lumped { .. } => study.lumped_tissue(),
+            ResolvedTissue::Lumped { .. } => study.lumped_tissue().map(|t| (t, None)),
             ResolvedTissue::Fe(fe) => self.get(study).map(|r| {
-                crate::fe::network_tissue(
-                    fe,
-                    r.compliance_at_modulus(fe.material.youngs_modulus_pa),
-                    study.bladders.len(),
+                let c = r.compliance_at_modulus(fe.material.youngs_modulus_pa);
+                (
+                    crate::fe::network_tissue(fe, c, study.bladders.len()),
+                    Some(r),
                 )
             }),
         }
