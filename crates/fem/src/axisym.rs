@@ -153,8 +153,9 @@ pub struct AxisymSystem<'a> {
     pub material: Material,
     /// The numbering of the nodal unknowns.
     pub dofs: Dofs,
-    /// Mixed form: pressure unknown v at corner node v, for v below this count (0: the
-    /// displacement form).
+    /// Mixed form: the pressure unknowns, unknown v at corner node v (the mesher numbers the
+    /// corners first); empty for the displacement form. Held as a list so that
+    /// [`ElementSystem::extra_unknowns_at`] can hand out node v's one as a slice.
     pressures: Vec<usize>,
 }
 

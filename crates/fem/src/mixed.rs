@@ -47,7 +47,7 @@ pub fn check_mixed_materials(materials: &[Material]) -> Result<(), FemError> {
 pub struct PressureDofs {
     /// The pressure unknown of each element's four corners.
     pub corner: Vec<[usize; 4]>,
-    /// The pressure unknowns at each vertex (one per region meeting it).
+    /// The pressure unknowns at each vertex (one per material meeting it).
     pub at_vertex: Vec<Vec<usize>>,
     /// Number of pressure unknowns.
     pub count: usize,
@@ -72,19 +72,19 @@ pub fn pressure_dofs(mesh: &TetMesh, materials: &[Material]) -> PressureDofs {
         .map(|&r| class.get(r as usize).copied().unwrap_or(r))
         .collect();
     // The material classes meeting each vertex, sorted.
-    let mut regions: Vec<Vec<u32>> = vec![Vec::new(); nv];
+    let mut classes: Vec<Vec<u32>> = vec![Vec::new(); nv];
     for (t, &r) in mesh.tets.iter().zip(&element_class) {
         for &v in &t[..4] {
-            if let Err(at) = regions[v].binary_search(&r) {
-                regions[v].insert(at, r);
+            if let Err(at) = classes[v].binary_search(&r) {
+                classes[v].insert(at, r);
             }
         }
     }
     let mut count = nv;
     let mut at_vertex: Vec<Vec<usize>> = Vec::with_capacity(nv);
-    for (v, rs) in regions.iter().enumerate() {
+    for (v, cs) in classes.iter().enumerate() {
         let mut ids = vec![v];
-        for _ in 1..rs.len() {
+        for _ in 1..cs.len() {
             ids.push(count);
             count += 1;
         }
@@ -97,7 +97,7 @@ pub fn pressure_dofs(mesh: &TetMesh, materials: &[Material]) -> PressureDofs {
         .map(|(t, r)| {
             std::array::from_fn(|c| {
                 let v = t[c];
-                let k = regions[v]
+                let k = classes[v]
                     .binary_search(r)
                     .expect("the element's material meets its vertex");
                 at_vertex[v][k]

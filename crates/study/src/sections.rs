@@ -62,7 +62,7 @@ pub(crate) fn resolve_schedule(
     reference: &IsoReference,
     orifice: Orifice,
 ) -> Result<Vec<(Schedule, Valving)>, InputError> {
-    let (src, n) = (cx.src, cx.n);
+    let n = cx.n;
     // The paper's 20-10-8 s cycle unless the study says otherwise.
     let phase = |v: &Option<PerQ<crate::units::Time>>, key: &str, default: f64| {
         cx.opt_per_q(v, key, Bound::NonNegative)
@@ -94,11 +94,78 @@ pub(crate) fn resolve_schedule(
             ));
         }
     }
+    let inflation = resolve_inflation(cx, s, reference, orifice)?;
+    let set_pressure = cx.opt_per_q(&s.set_pressure, "schedule.set_pressure", Bound::Positive)?;
+    let relief_p = cx.opt_per_q(
+        &s.relief_pressure,
+        "schedule.relief_pressure",
+        Bound::Positive,
+    )?;
+    let relief_g = cx.opt_per_q(
+        &s.relief_conductance,
+        "schedule.relief_conductance",
+        Bound::Positive,
+    )?;
+    if relief_g.is_some() && relief_p.is_none() {
+        return Err(cx.err(
+            s.relief_conductance.as_ref().unwrap().span(),
+            "schedule.relief_conductance",
+            "given without `relief_pressure`: a relief valve needs its cracking pressure",
+        ));
+    }
+    let leak = cx.opt_per_q(
+        &s.leak_conductance,
+        "schedule.leak_conductance",
+        Bound::Positive,
+    )?;
+    let mut rows = Vec::with_capacity(n);
+    for k in 0..n {
+        let relief = relief_p.as_ref().map(|rp| {
+            relief_valve(
+                rp[k],
+                relief_g.as_ref().map(|g| g[k]),
+                inflation[k],
+                air,
+                reference,
+            )
+        });
+        rows.push((
+            Schedule {
+                inflate_s: inflate[k],
+                hold_s: hold[k],
+                deflate_s: deflate[k],
+                cycles,
+                delay_s: delay[k],
+            },
+            Valving {
+                inflation: inflation[k],
+                set_pressure_pa: set_pressure.as_ref().map(|v| v[k]),
+                relief,
+                exhaust: orifice,
+                leak: leak.as_ref().map(|c| Orifice {
+                    sonic_conductance_m3_s_pa: c[k],
+                    ..orifice
+                }),
+            },
+        ));
+    }
+    Ok(rows)
+}
+
+/// How each bladder of `[schedule]` is inflated: a pump's mass flow (standard volume flows
+/// converted with the reference density), or a supply pressure through `orifice`.
+fn resolve_inflation(
+    cx: &Ctx<'_>,
+    s: &ScheduleSection,
+    reference: &IsoReference,
+    orifice: Orifice,
+) -> Result<Vec<Inflation>, InputError> {
+    let src = cx.src;
     let kind = s
         .inflation
         .as_ref()
         .map_or(InflationKind::Pump, |k| *k.get_ref());
-    let inflation: Vec<Inflation> = match kind {
+    Ok(match kind {
         InflationKind::Pump => {
             let Some(q) = &s.mass_flow else {
                 return Err(src.error(
@@ -138,75 +205,35 @@ pub(crate) fn resolve_schedule(
                 })
                 .collect()
         }
+    })
+}
+
+/// A relief valve cracking at `pressure_pa`; without a given conductance, the one that
+/// passes the full inflation flow 1 % above cracking.
+fn relief_valve(
+    pressure_pa: f64,
+    conductance_kg_s_pa: Option<f64>,
+    inflation: Inflation,
+    air: &Air,
+    reference: &IsoReference,
+) -> Relief {
+    let full_flow = match inflation {
+        Inflation::Pump { mass_flow_kg_s } => mass_flow_kg_s,
+        Inflation::Supply {
+            pressure_pa,
+            orifice,
+        } => orifice.forward_flow(
+            reference,
+            air.p_atm_pa + pressure_pa,
+            air.temperature_k,
+            air.p_atm_pa,
+        ),
     };
-    let set_pressure = cx.opt_per_q(&s.set_pressure, "schedule.set_pressure", Bound::Positive)?;
-    let relief_p = cx.opt_per_q(
-        &s.relief_pressure,
-        "schedule.relief_pressure",
-        Bound::Positive,
-    )?;
-    let relief_g = cx.opt_per_q(
-        &s.relief_conductance,
-        "schedule.relief_conductance",
-        Bound::Positive,
-    )?;
-    if relief_g.is_some() && relief_p.is_none() {
-        return Err(cx.err(
-            s.relief_conductance.as_ref().unwrap().span(),
-            "schedule.relief_conductance",
-            "given without `relief_pressure`: a relief valve needs its cracking pressure",
-        ));
+    Relief {
+        pressure_pa,
+        conductance_kg_s_pa: conductance_kg_s_pa
+            .unwrap_or_else(|| (full_flow / (0.01 * pressure_pa)).max(1e-12)),
     }
-    let leak = cx.opt_per_q(
-        &s.leak_conductance,
-        "schedule.leak_conductance",
-        Bound::Positive,
-    )?;
-    let mut rows = Vec::with_capacity(n);
-    for k in 0..n {
-        let relief = relief_p.as_ref().map(|rp| {
-            let p_r = rp[k];
-            // Default slope: the valve passes the full inflation flow 1 % above cracking.
-            let full_flow = match inflation[k] {
-                Inflation::Pump { mass_flow_kg_s } => mass_flow_kg_s,
-                Inflation::Supply {
-                    pressure_pa,
-                    orifice,
-                } => orifice.forward_flow(
-                    reference,
-                    air.p_atm_pa + pressure_pa,
-                    air.temperature_k,
-                    air.p_atm_pa,
-                ),
-            };
-            Relief {
-                pressure_pa: p_r,
-                conductance_kg_s_pa: relief_g
-                    .as_ref()
-                    .map_or((full_flow / (0.01 * p_r)).max(1e-12), |g| g[k]),
-            }
-        });
-        rows.push((
-            Schedule {
-                inflate_s: inflate[k],
-                hold_s: hold[k],
-                deflate_s: deflate[k],
-                cycles,
-                delay_s: delay[k],
-            },
-            Valving {
-                inflation: inflation[k],
-                set_pressure_pa: set_pressure.as_ref().map(|v| v[k]),
-                relief,
-                exhaust: orifice,
-                leak: leak.as_ref().map(|c| Orifice {
-                    sonic_conductance_m3_s_pa: c[k],
-                    ..orifice
-                }),
-            },
-        ));
-    }
-    Ok(rows)
 }
 
 /// One bladder's band on the limb, as `[bladders]` lays the bands out side by side, centred
