@@ -11,7 +11,7 @@
 //! difference of p between the two relative to the peak.
 
 use cuffsim_direct::DirectSettings;
-use cuffsim_dynamics::{Solver, simulate};
+use cuffsim_dynamics::{IntegrationSettings, simulate};
 use cuffsim_study::ResolvedTissue;
 use std::path::Path;
 use std::time::Instant;
@@ -43,7 +43,7 @@ fn main() {
     // The lumped study's bladders and schedule (all six together, one 38 s cycle).
     let net = lumped.network(tissue);
     let end = arg("--end").map(|e| e.parse::<f64>().expect("--end in seconds"));
-    let solver = Solver {
+    let solver = IntegrationSettings {
         output_interval_s: 1e9,
         end_time_s: end,
         ..lumped.solver

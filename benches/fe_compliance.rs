@@ -5,7 +5,7 @@
 //! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd] [-- --mixed]`
 //! (`--mixed`: also the Taylor-Hood mixed form, LDL^T).
 
-use cuffsim_fem::{Formulation, Material, Options, Ordering, Supports, compliance};
+use cuffsim_fem::{Formulation, Material, Ordering, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::time::Instant;
 
@@ -92,10 +92,10 @@ fn main() {
                 &mesh,
                 &[m],
                 &s,
-                &Options {
+                &ReductionOptions {
                     ordering,
                     formulation,
-                    ..Options::default()
+                    ..ReductionOptions::default()
                 },
             )
             .unwrap();

@@ -6,7 +6,7 @@
 //! (a) the integration with output only at phase boundaries and (b) with the study's 10 ms
 //! output samples, (c) the FE-tissue cycle, and (d) study-file resolution.
 
-use cuffsim_dynamics::{Solver, simulate};
+use cuffsim_dynamics::{IntegrationSettings, simulate};
 use std::path::Path;
 
 fn study() -> cuffsim_study::ResolvedStudy {
@@ -15,11 +15,11 @@ fn study() -> cuffsim_study::ResolvedStudy {
 }
 
 fn network(s: &cuffsim_study::ResolvedStudy) -> cuffsim_dynamics::Network {
-    s.network(s.lumped_tissue().expect("a lumped study"))
+    s.network(s.tissue.model().bladder_tissue(&s.areas_m2(), None))
 }
 
-fn boundaries_only(s: &Solver) -> Solver {
-    Solver {
+fn boundaries_only(s: &IntegrationSettings) -> IntegrationSettings {
+    IntegrationSettings {
         output_interval_s: 1e9,
         ..*s
     }

@@ -6,7 +6,7 @@
 //! Run: `cargo bench --bench sweep` (`-- lumped` or `-- fe` for one of them). Prints cases,
 //! factorisations, wall time and the parallel speedup. Output goes to a temporary folder.
 
-use cuffsim_sweep::{Options, prepare, run};
+use cuffsim_sweep::{SweepOptions, prepare, run};
 use std::path::Path;
 
 fn sweep(dir: &Path, base: &str, body: &str) -> std::path::PathBuf {
@@ -22,16 +22,29 @@ fn measure(label: &str, file: &Path, out: &Path) {
     let t = std::time::Instant::now();
     let prepared = prepare(file).expect("a valid sweep");
     println!(
-        "{label}: {} cases resolved in {:.2} s",
+        "{label}: {} cases resolved in {:.2} s (values set in place)",
         prepared.cases.len(),
+        t.elapsed().as_secs_f64()
+    );
+    // The route every case took before values were set in place: its document resolved.
+    let t = std::time::Instant::now();
+    let assets = cuffsim_study::Assets::default();
+    for c in &prepared.cases {
+        let from_document =
+            cuffsim_study::resolve_str_with(Path::new(&c.study.source_file), &c.document, &assets)
+                .expect("a case document resolves");
+        assert!(from_document == c.study, "case {}: in place differs", c.id);
+    }
+    println!(
+        "{label}: the same cases resolved from their documents in {:.2} s (the route before; each equals its case)",
         t.elapsed().as_secs_f64()
     );
     let mut walls = Vec::new();
     for threads in [1, 2] {
-        let options = Options {
+        let options = SweepOptions {
             threads: Some(threads),
             quiet: true,
-            ..Options::default()
+            ..SweepOptions::default()
         };
         let report = run(&prepared, &out.join(format!("t{threads}")), &options).expect("sweep");
         println!(

@@ -1,7 +1,7 @@
 //! `cuffsim fit-orifice`: identify C, b, m from a charge or discharge record (MODEL.md section 3).
 
 use crate::Failure;
-use cuffsim_identify::{OrificeFit, Record, Setup};
+use cuffsim_identify::{DischargeRecord, OrificeFit, Setup};
 use cuffsim_pneumatics::IsoReference;
 use cuffsim_study::output::{Staging, write_json};
 use cuffsim_study::units::{self, Dimension};
@@ -62,7 +62,7 @@ fn quantity<D: Dimension>(flag: &str, v: &str) -> Result<f64, Failure> {
 }
 
 /// Read the record's columns, with file and line in every error.
-fn read_record(args: &Args, p_atm: f64, scale: f64) -> Result<Record, Failure> {
+fn read_record(args: &Args, p_atm: f64, scale: f64) -> Result<DischargeRecord, Failure> {
     let file = args.data.display();
     let bad = |msg: String| Failure::Input(format!("{file}: {msg}"));
     let mut rdr = csv::ReaderBuilder::new()
@@ -102,7 +102,7 @@ fn read_record(args: &Args, p_atm: f64, scale: f64) -> Result<Record, Failure> {
             other_pa.push(offset + scale * num(co, args.other_column.as_deref().unwrap())?);
         }
     }
-    Ok(Record {
+    Ok(DischargeRecord {
         time_s,
         chamber_pa,
         other_pa: co.map(|_| other_pa),

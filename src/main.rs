@@ -139,7 +139,7 @@ fn main() -> ExitCode {
                 Ok(StudyKind::Optimize | StudyKind::Calibrate) => optimize(
                     &study,
                     out.as_deref(),
-                    &cuffsim_optimize::Options {
+                    &cuffsim_optimize::OptimizeOptions {
                         threads,
                         quiet,
                         recording,
@@ -148,14 +148,14 @@ fn main() -> ExitCode {
                 Ok(StudyKind::Sweep) => sweep(
                     &study,
                     out.as_deref(),
-                    cuffsim_sweep::Options {
+                    cuffsim_sweep::SweepOptions {
                         threads,
                         quiet,
                         resume,
                         shard,
                         timeseries,
                         recording,
-                        ..cuffsim_sweep::Options::default()
+                        ..cuffsim_sweep::SweepOptions::default()
                     },
                 ),
                 Ok(StudyKind::Simulate) => run(&study, out.as_deref(), quiet, &recording),
@@ -215,12 +215,17 @@ fn study_kind(path: &Path) -> Result<StudyKind, Failure> {
 fn optimize(
     study: &Path,
     out: Option<&Path>,
-    options: &cuffsim_optimize::Options,
+    options: &cuffsim_optimize::OptimizeOptions,
 ) -> Result<(), Failure> {
     let problem = cuffsim_optimize::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
     let out_dir = out.map_or_else(|| Path::new("out").join(&problem.name), Path::to_path_buf);
-    let report = cuffsim_optimize::run(&problem, &out_dir, options)
-        .map_err(|e| Failure::Run(e.to_string()))?;
+    let report = cuffsim_optimize::run(&problem, &out_dir, options).map_err(|e| {
+        if e.is_input() {
+            Failure::Input(e.to_string())
+        } else {
+            Failure::Run(e.to_string())
+        }
+    })?;
     let s = &report.summary;
     if s.status == "infeasible" || s.status == "best_compromise" {
         eprintln!("warning: {}", s.status_message);
@@ -271,9 +276,10 @@ fn optimize(
 }
 
 fn sweep_failure(e: cuffsim_sweep::SweepError) -> Failure {
-    match e {
-        cuffsim_sweep::SweepError::Mismatch(_) => Failure::Input(e.to_string()),
-        _ => Failure::Run(e.to_string()),
+    if e.is_input() {
+        Failure::Input(e.to_string())
+    } else {
+        Failure::Run(e.to_string())
     }
 }
 
@@ -301,7 +307,7 @@ fn print_sweep(report: &cuffsim_sweep::Report) {
 fn sweep(
     study: &Path,
     out: Option<&Path>,
-    mut options: cuffsim_sweep::Options,
+    mut options: cuffsim_sweep::SweepOptions,
 ) -> Result<(), Failure> {
     let prepared = cuffsim_sweep::prepare(study).map_err(|e| Failure::Input(e.to_string()))?;
     let out_dir = out.map_or_else(|| Path::new("out").join(&prepared.name), Path::to_path_buf);
@@ -367,10 +373,7 @@ fn check(study: &Path) -> Result<(), Failure> {
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
     let json = serde_json::to_string_pretty(&resolved).map_err(|e| Failure::Run(e.to_string()))?;
     println!("{json}");
-    let tissue = match &resolved.tissue {
-        cuffsim_study::ResolvedTissue::Lumped { .. } => "lumped",
-        cuffsim_study::ResolvedTissue::Fe(fe) => cuffsim_study::fe::model_name(fe),
-    };
+    let tissue = resolved.tissue.model().name();
     eprintln!(
         "{}: valid; {} bladders, {tissue} tissue, {:?} shell reading",
         study.display(),
@@ -391,7 +394,7 @@ fn run_failure(e: cuffsim_study::RunError) -> Failure {
 
 fn compliance(study: &Path, out: Option<&Path>, matrix: Option<&Path>) -> Result<(), Failure> {
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
-    if !matches!(resolved.tissue, cuffsim_study::ResolvedTissue::Fe(_)) {
+    if resolved.tissue.model().reduction_key().is_none() {
         return Err(Failure::Input(format!(
             "{}: key `tissue.model`: `compliance` needs model = \"fe\" or \"axisymmetric\" (a lumped tissue's compliance is diag(A / K_s))",
             study.display()

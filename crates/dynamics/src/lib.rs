@@ -13,6 +13,7 @@ pub mod summary;
 
 pub use network::{Bladder, Network, NetworkError, ShellReading, Tissue, WallAndShell};
 pub use simulate::{
-    BladderSeries, EventKind, EventRecord, RunStats, SimError, Solver, Trajectory, simulate,
+    BladderSeries, EventKind, EventRecord, IntegrationSettings, RunStats, SimError, Trajectory,
+    simulate,
 };
 pub use summary::{BladderFigures, CycleFigures, summarise};

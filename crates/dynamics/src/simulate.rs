@@ -29,7 +29,7 @@ pub const FLAT_FRACTION: f64 = 1e-3;
 
 /// Integration and output settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Solver {
+pub struct IntegrationSettings {
     /// Relative tolerance of the integrator (verification runs use <= 1e-9).
     pub rtol: f64,
     /// Spacing of the uniform output samples, s (phase boundaries and events are added).
@@ -42,9 +42,9 @@ pub struct Solver {
     pub max_steps: usize,
 }
 
-impl Default for Solver {
+impl Default for IntegrationSettings {
     fn default() -> Self {
-        Solver {
+        IntegrationSettings {
             rtol: 1e-8,
             output_interval_s: 0.01,
             max_step_s: f64::INFINITY,
@@ -555,7 +555,7 @@ pub fn breakpoints(bladders: &[Bladder], end: f64) -> Vec<f64> {
 }
 
 /// Simulate the network over its schedule and return the sampled trajectory.
-pub fn simulate(net: &Network, solver: &Solver) -> Result<Trajectory, SimError> {
+pub fn simulate(net: &Network, solver: &IntegrationSettings) -> Result<Trajectory, SimError> {
     let mut model = Model::new(net)?;
     let n = net.len();
     let end = solver

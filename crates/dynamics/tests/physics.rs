@@ -2,7 +2,7 @@
 //! equilibria found by an independent root finder, the paper's Fig 10 trends and the valves.
 
 use cuffsim_dynamics::{
-    Bladder, Network, ShellReading, SimError, Solver, Tissue, Trajectory, simulate,
+    Bladder, IntegrationSettings, Network, ShellReading, SimError, Tissue, Trajectory, simulate,
 };
 use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
 
@@ -88,10 +88,10 @@ fn network(specs: &[Spec], air: Air) -> Network {
     }
 }
 
-fn solver(rtol: f64) -> Solver {
-    Solver {
+fn solver(rtol: f64) -> IntegrationSettings {
+    IntegrationSettings {
         rtol,
-        ..Solver::default()
+        ..IntegrationSettings::default()
     }
 }
 

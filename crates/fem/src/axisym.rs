@@ -8,7 +8,7 @@
 use crate::FemError;
 use crate::element::Material;
 use crate::quadrature::tri_collapsed;
-use crate::solid::{Dofs, EndCondition, Formulation, Options, Supports, TissueCompliance};
+use crate::solid::{Dofs, EndCondition, Formulation, ReductionOptions, Supports, TissueCompliance};
 use crate::system::ElementSystem;
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use std::f64::consts::PI;
@@ -273,7 +273,7 @@ pub fn compliance(
     mesh: &AxisymMesh,
     m: &Material,
     supports: &Supports,
-    options: &Options,
+    options: &ReductionOptions,
 ) -> Result<TissueCompliance, FemError> {
     crate::system::reduce(
         &AxisymSystem::new(mesh, m, supports, options.formulation)?,

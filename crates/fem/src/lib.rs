@@ -17,7 +17,7 @@ pub mod system;
 
 pub use element::Material;
 pub use solid::{
-    EndCondition, Formulation, Options, Ordering, Supports, TissueCompliance, compliance,
+    EndCondition, Formulation, Ordering, ReductionOptions, Supports, TissueCompliance, compliance,
 };
 
 /// Why a tissue problem could not be solved.

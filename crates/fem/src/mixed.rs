@@ -9,7 +9,7 @@
 use crate::FemError;
 use crate::element::{self, Material};
 use crate::solid::{
-    Dofs, Formulation, Options, Supports, TissueCompliance, footprint_vectors, number_dofs,
+    Dofs, Formulation, ReductionOptions, Supports, TissueCompliance, footprint_vectors, number_dofs,
 };
 use crate::system::ElementSystem;
 use cuffsim_mesh::TetMesh;
@@ -222,7 +222,7 @@ pub fn compliance(
     mesh: &TetMesh,
     materials: &[Material],
     supports: &Supports,
-    options: &Options,
+    options: &ReductionOptions,
 ) -> Result<TissueCompliance, FemError> {
     crate::system::reduce(&MixedSystem::new(mesh, materials, supports)?, options)
 }

@@ -525,7 +525,7 @@ pub enum Formulation {
 
 /// Options of a compliance computation.
 #[derive(Debug, Clone, Copy)]
-pub struct Options {
+pub struct ReductionOptions {
     /// Fill-reducing ordering.
     pub ordering: Ordering,
     /// The formulation.
@@ -536,9 +536,9 @@ pub struct Options {
     pub keep_matrix: bool,
 }
 
-impl Default for Options {
+impl Default for ReductionOptions {
     fn default() -> Self {
-        Options {
+        ReductionOptions {
             ordering: Ordering::Metis,
             formulation: Formulation::Auto,
             par: Par::rayon(0),
@@ -584,7 +584,7 @@ pub fn compliance(
     mesh: &TetMesh,
     materials: &[Material],
     supports: &Supports,
-    options: &Options,
+    options: &ReductionOptions,
 ) -> Result<TissueCompliance, FemError> {
     check_materials(mesh, materials)?;
     if options.formulation.is_mixed(materials) {

@@ -12,7 +12,7 @@
 
 use crate::FemError;
 use crate::solid::{
-    Dofs, Factorization, Formulation, Method, Options, SolveStats, TissueCompliance,
+    Dofs, Factorization, Formulation, Method, ReductionOptions, SolveStats, TissueCompliance,
     factorize_with, fill_for,
 };
 use faer::Mat;
@@ -121,7 +121,7 @@ pub(crate) fn solve_footprints(
 /// footprints together.
 pub fn reduce(
     system: &impl ElementSystem,
-    options: &Options,
+    options: &ReductionOptions,
 ) -> Result<TissueCompliance, FemError> {
     let dofs = system.dofs();
     let extra = system.extra_unknowns();

@@ -2,7 +2,7 @@
 //! phantom (R = 55 mm, L = 200 mm, bone 15 mm, sliding ends).
 
 use cuffsim_fem::axisym;
-use cuffsim_fem::{Formulation, Material, Options, Supports, compliance};
+use cuffsim_fem::{Formulation, Material, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::axisym::mesh_axisym;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::f64::consts::PI;
@@ -44,7 +44,7 @@ fn axisymmetric_lame_cylinder() {
             sector: None,
         }];
         let mesh = mesh_axisym(&geometry(0.05), &fp, Preset::Default.element_size_m(B)).unwrap();
-        let c = axisym::compliance(&mesh, &m, &supports(), &Options::default()).unwrap();
+        let c = axisym::compliance(&mesh, &m, &supports(), &ReductionOptions::default()).unwrap();
         let y = c.c_m3_pa[0] / (2.0 * PI * B * 0.05);
         let err = (y * k_lame - 1.0).abs();
         assert!(err < 5e-3, "nu = {nu}: relative error {err}");
@@ -53,9 +53,9 @@ fn axisymmetric_lame_cylinder() {
 
 fn axi_c_with(m: &Material, h: f64, formulation: Formulation) -> Vec<f64> {
     let mesh = mesh_axisym(&geometry(L), &six_bands(), h).unwrap();
-    let options = Options {
+    let options = ReductionOptions {
         formulation,
-        ..Options::default()
+        ..ReductionOptions::default()
     };
     axisym::compliance(&mesh, m, &supports(), &options)
         .unwrap()
@@ -91,7 +91,7 @@ fn band_compliance_against_richardson_and_the_axisymmetric_solver() {
     };
     let h = Preset::Default.element_size_m(B);
     let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
-    let c3 = compliance(&mesh, &[m], &supports(), &Options::default()).unwrap();
+    let c3 = compliance(&mesh, &[m], &supports(), &ReductionOptions::default()).unwrap();
     let (a1, a2, a4) = (axi_c(&m, h), axi_c(&m, h / 2.0), axi_c(&m, h / 4.0));
     let n = 6;
     for i in 0..n {
@@ -133,9 +133,9 @@ fn three_d_displacement_form_matches_axisymmetric_band_compliance() {
     };
     let h = Preset::Default.element_size_m(B);
     let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
-    let options = Options {
+    let options = ReductionOptions {
         formulation: Formulation::Displacement,
-        ..Options::default()
+        ..ReductionOptions::default()
     };
     let c3 = compliance(&mesh, &[m], &supports(), &options).unwrap();
     let c_axi = axi_c_with(&m, h, Formulation::Displacement);
@@ -177,7 +177,7 @@ fn mixed_form_removes_locking_and_resolves_the_cross_talk() {
         };
         let h = Preset::Default.element_size_m(B);
         let mesh = mesh_limb(&geometry(L), &six_bands(), h).unwrap();
-        let cm = compliance(&mesh, &[m], &supports(), &Options::default()).unwrap();
+        let cm = compliance(&mesh, &[m], &supports(), &ReductionOptions::default()).unwrap();
         assert_eq!(cm.stats.formulation, Formulation::Mixed);
         let c_ref = axi_c(&m, h / 4.0);
         let n = 6;
@@ -211,7 +211,7 @@ fn axisymmetric_stress_at_a_point_matches_lame_in_cartesian_components() {
             sector: None,
         }];
         let mesh = mesh_axisym(&geometry(0.05), &fp, 0.004).unwrap();
-        let c = axisym::compliance(&mesh, &m, &supports(), &Options::default()).unwrap();
+        let c = axisym::compliance(&mesh, &m, &supports(), &ReductionOptions::default()).unwrap();
         let (l, mu) = (m.lambda(), m.mu());
         let alpha = -1.0 / (2.0 * (l + mu) + 2.0 * mu * A * A / (B * B));
         let beta = -alpha * A * A;
@@ -273,7 +273,7 @@ fn stress_on_the_axis_is_finite_and_continuous() {
         bottom: cuffsim_fem::EndCondition::Clamped,
         top: cuffsim_fem::EndCondition::Sliding,
     };
-    let c = axisym::compliance(&mesh, &m, &supports, &Options::default()).unwrap();
+    let c = axisym::compliance(&mesh, &m, &supports, &ReductionOptions::default()).unwrap();
     let on = axisym::stresses_at(&mesh, &m, &c.phi, None, [0.0, 0.0, 0.03]).expect("inside")[0];
     let near = axisym::stresses_at(&mesh, &m, &c.phi, None, [1e-6, 0.0, 0.03]).expect("inside")[0];
     let scale = on.iter().fold(0.0f64, |a, v| a.max(v.abs()));

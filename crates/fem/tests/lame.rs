@@ -2,7 +2,7 @@
 //! b = 55 mm), sliding ends (plane strain), uniform pressure on the whole skin. The inward skin
 //! displacement is y = p / K_lame, K_lame = 2 [(lambda + mu) b^2 + mu a^2] / (b (b^2 - a^2)).
 
-use cuffsim_fem::{Material, Options, Supports, compliance};
+use cuffsim_fem::{Material, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use std::f64::consts::PI;
 
@@ -36,7 +36,7 @@ fn one_band_cylinder(length: f64, h: f64) -> cuffsim_mesh::TetMesh {
 fn fe_displacement(m: Material, length: f64, h: f64) -> (f64, usize) {
     let mesh = one_band_cylinder(length, h);
     let s = Supports::plane_strain();
-    let c = compliance(&mesh, &[m], &s, &Options::default()).unwrap();
+    let c = compliance(&mesh, &[m], &s, &ReductionOptions::default()).unwrap();
     (c.c_m3_pa[0] / (2.0 * PI * B * length), c.stats.free_dofs)
 }
 
@@ -70,7 +70,13 @@ fn stress_at_a_sample_point_matches_lame() {
         };
         let length = 0.05;
         let mesh = one_band_cylinder(length, 0.008);
-        let c = compliance(&mesh, &[m], &Supports::plane_strain(), &Options::default()).unwrap();
+        let c = compliance(
+            &mesh,
+            &[m],
+            &Supports::plane_strain(),
+            &ReductionOptions::default(),
+        )
+        .unwrap();
         assert_eq!(
             c.pressure.is_some(),
             nu >= cuffsim_fem::mixed::MIXED_FROM_NU
@@ -196,7 +202,7 @@ fn two_material_cylinder_matches_the_layered_lame_solution() {
             &mesh,
             &[inner, outer],
             &Supports::plane_strain(),
-            &Options::default(),
+            &ReductionOptions::default(),
         )
         .unwrap();
         assert!(cmp.pressure.is_some(), "nu = 0.49 takes the mixed form");

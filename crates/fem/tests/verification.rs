@@ -5,7 +5,7 @@
 use cuffsim_fem::element::Material;
 use cuffsim_fem::quadrature::tet_collapsed;
 use cuffsim_fem::solid::{Dofs, Fill, assemble, factorize, footprint_vectors, internal_forces};
-use cuffsim_fem::{Formulation, Options, Ordering, Supports, compliance};
+use cuffsim_fem::{Formulation, Ordering, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{
     Bone, FaceKind, Footprint, LimbGeometry, Sector, TET_EDGES, TetMesh, mesh_limb, p2,
 };
@@ -177,7 +177,7 @@ fn displacement_converges_at_third_order_under_refinement() {
             }],
             h,
         );
-        let c = compliance(&mesh, &[m], &plane_strain(), &Options::default()).unwrap();
+        let c = compliance(&mesh, &[m], &plane_strain(), &ReductionOptions::default()).unwrap();
         errors.push((h, l2_error(&mesh, &c.phi[0], &exact)));
     }
     let orders: Vec<f64> = errors
@@ -209,10 +209,10 @@ fn compliance_is_symmetric_positive_definite_and_independent_of_threads() {
                     &mesh,
                     &m,
                     &plane_strain(),
-                    &Options {
+                    &ReductionOptions {
                         ordering: Ordering::Metis,
                         par,
-                        ..Options::default()
+                        ..ReductionOptions::default()
                     },
                 )
                 .unwrap()
@@ -270,10 +270,10 @@ fn sector_balance(formulation: Formulation, ordering: Ordering) {
     }];
     let mesh = bone_cylinder(0.1, &fp, 0.01);
     let m = [material(0.45)];
-    let options = Options {
+    let options = ReductionOptions {
         formulation,
         ordering,
-        ..Options::default()
+        ..ReductionOptions::default()
     };
     let c = compliance(&mesh, &m, &plane_strain(), &options).unwrap();
     assert_eq!(c.stats.ordering, ordering);
@@ -385,7 +385,7 @@ fn peak_strain_bounds_every_half_edge_strain_and_exceeds_the_centroids() {
         &mesh,
         &[material(0.45)],
         &plane_strain(),
-        &Options::default(),
+        &ReductionOptions::default(),
     )
     .unwrap();
     let loads = vec![vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0]];

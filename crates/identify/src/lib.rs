@@ -24,7 +24,7 @@ use serde::Serialize;
 
 /// A pressure record of a test, absolute pressures in Pa.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Record {
+pub struct DischargeRecord {
     /// Sample times, s, increasing.
     pub time_s: Vec<f64>,
     /// Pressure in the test chamber, absolute, Pa.
@@ -140,7 +140,7 @@ fn kt(setup: &Setup) -> f64 {
 }
 
 /// The other side's pressure at time t (linear interpolation in the record, or atmosphere).
-fn other_at(record: &Record, setup: &Setup, t: f64) -> f64 {
+fn other_at(record: &DischargeRecord, setup: &Setup, t: f64) -> f64 {
     let Some(o) = &record.other_pa else {
         return setup.p_atm_pa;
     };
@@ -151,7 +151,7 @@ fn other_at(record: &Record, setup: &Setup, t: f64) -> f64 {
 }
 
 /// Check the record's shape.
-pub fn check_record(record: &Record) -> Result<(), FitError> {
+pub fn check_record(record: &DischargeRecord) -> Result<(), FitError> {
     let n = record.time_s.len();
     if n < 20 {
         return Err(FitError::BadRecord(format!(
@@ -200,7 +200,7 @@ fn slopes(t: &[f64], x: &[f64], w: usize) -> Vec<f64> {
 }
 
 /// The paper's conductance-ratio estimate (paper Eqs 10-13).
-pub fn quick_fit(record: &Record, setup: &Setup) -> Result<QuickFit, FitError> {
+pub fn quick_fit(record: &DischargeRecord, setup: &Setup) -> Result<QuickFit, FitError> {
     setup.check()?;
     check_record(record)?;
     let n = record.time_s.len();
@@ -293,7 +293,7 @@ impl Setup {
 
 /// The chamber of a test as an ODE: `dP/dt = (R T / V) q`, q the flow from the other side.
 struct Chamber<'a> {
-    record: &'a Record,
+    record: &'a DischargeRecord,
     setup: &'a Setup,
     orifice: Orifice,
 }
@@ -329,7 +329,7 @@ impl System for Chamber<'_> {
 
 /// Simulated chamber pressure at the record's sample times.
 pub fn simulate_record(
-    record: &Record,
+    record: &DischargeRecord,
     setup: &Setup,
     orifice: Orifice,
     p0_pa: f64,
@@ -483,7 +483,7 @@ fn levenberg_marquardt(
 }
 
 /// Fit C (unless known), b, m and P0 by output error, started from the paper's estimate.
-pub fn fit(record: &Record, setup: &Setup) -> Result<OrificeFit, FitError> {
+pub fn fit(record: &DischargeRecord, setup: &Setup) -> Result<OrificeFit, FitError> {
     let quick = quick_fit(record, setup)?;
     let c0 = quick.sonic_conductance_m3_s_pa;
     let p0_meas = record.chamber_pa[0];

@@ -1,13 +1,13 @@
 //! Recovery of known orifice parameters from the synthetic records in `tests/data/` (made by an
 //! independent RK4 integrator, see `tests/data/make_orifice_records.py`).
 
-use cuffsim_identify::{Record, Setup, fit};
+use cuffsim_identify::{DischargeRecord, Setup, fit};
 use cuffsim_pneumatics::IsoReference;
 use std::path::PathBuf;
 
 const P_ATM: f64 = 101_325.0;
 
-fn record(name: &str) -> Record {
+fn record(name: &str) -> DischargeRecord {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../tests/data")
         .join(name);
@@ -19,7 +19,7 @@ fn record(name: &str) -> Record {
         time_s.push(t.parse().unwrap());
         chamber_pa.push(P_ATM + p.parse::<f64>().unwrap());
     }
-    Record {
+    DischargeRecord {
         time_s,
         chamber_pa,
         other_pa: None,

@@ -9,7 +9,7 @@
 //!   written into a study document;
 //! - [`model`]: a design simulated per scenario (FE tissue factorised once at unit E and scaled)
 //!   and turned into residuals and constraint values;
-//! - [`trust_region`]: the loop, generic over any [`trust_region::Model`];
+//! - [`trust_region`]: the loop, generic over any [`trust_region::Evaluator`];
 //! - [`subproblem`]: the QP / SOCP of one iteration, solved by Clarabel;
 //! - [`identifiability`]: undetermined combinations and confidence intervals;
 //! - [`run`]: the outputs (`optimized.toml`, `history.csv`, `summary.json`, `fit.csv`).
@@ -24,5 +24,5 @@ pub mod subproblem;
 pub mod trust_region;
 pub mod variables;
 
-pub use run::{OptimizeError, Options, Report, Summary, run};
+pub use run::{OptimizeError, OptimizeOptions, OptimizeSummary, Report, run};
 pub use spec::{Kind, Problem, prepare};

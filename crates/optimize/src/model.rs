@@ -1,4 +1,4 @@
-//! A [`Problem`] as a [`Model`]: a design xi becomes a study per scenario, each is simulated by
+//! A [`Problem`] as an [`Evaluator`]: a design xi becomes a study per scenario, each is simulated by
 //! the reduced integrator, and the trajectories become residuals and constraint values.
 //!
 //! Residuals (optimize), per target on the uniform output grid of its window, trapezoid weights
@@ -15,7 +15,7 @@
 //!     sum Q_k / Q_max - 1                        pump capacity
 
 use crate::spec::{Kind, Problem, Series};
-use crate::trust_region::{Evaluation, Model};
+use crate::trust_region::{Evaluation, EvaluationError, Evaluator};
 use cuffsim_dynamics::{Trajectory, simulate, summarise};
 use cuffsim_pneumatics::{Inflation, PA_PER_MMHG};
 use cuffsim_study::ResolvedStudy;
@@ -44,7 +44,7 @@ pub struct ConstraintInfo {
 }
 
 /// The problem with its FE reductions, counting simulated cycles.
-pub struct StudyModel<'a> {
+pub struct StudyEvaluator<'a> {
     /// The problem.
     pub problem: &'a Problem,
     /// One unit-modulus reduction per distinct FE tissue (by reduction key).
@@ -113,17 +113,20 @@ fn trapezoid_weights(t: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-impl<'a> StudyModel<'a> {
+impl<'a> StudyEvaluator<'a> {
     /// Prepare the model: one FE factorisation at unit E per distinct tissue of the scenarios.
-    pub fn new(problem: &'a Problem) -> Result<StudyModel<'a>, String> {
+    pub fn new(problem: &'a Problem) -> Result<StudyEvaluator<'a>, crate::OptimizeError> {
         let started = std::time::Instant::now();
         let mut reductions = Reductions::new();
         for sc in &problem.scenarios {
             reductions
                 .prepare(&sc.study)
-                .map_err(|e| format!("scenario `{}`: {e}", sc.name))?;
+                .map_err(|source| crate::OptimizeError::Tissue {
+                    scenario: sc.name.clone(),
+                    source,
+                })?;
         }
-        Ok(StudyModel {
+        Ok(StudyEvaluator {
             problem,
             reductions,
             simulations: AtomicUsize::new(0),
@@ -159,19 +162,42 @@ impl<'a> StudyModel<'a> {
         Ok(doc)
     }
 
-    /// Simulate scenario `s` at xi.
-    pub fn run_scenario(&self, s: usize, xi: &[f64]) -> Result<ScenarioRun, String> {
+    /// The study of scenario `s` at the physical design `xs`: the scenario's study with the
+    /// values set in place ([`ResolvedStudy::set_in_place`], the same bits as resolving the
+    /// edited document), or, for a key that is not set in place, its document resolved.
+    pub fn study(&self, s: usize, xs: &[f64]) -> Result<ResolvedStudy, EvaluationError> {
         let p = self.problem;
-        let doc = self.document(s, &self.design(xi))?;
-        let study = crate::spec::resolve_doc(&p.base_file, &doc).map_err(|e| e.to_string())?;
-        let (tissue, reduction) = self
-            .reductions
-            .tissue_and_reduction(&study)
-            .ok_or("the design changed the FE tissue's mesh or supports")?;
+        let mut study = p.scenarios[s].study.clone();
+        let in_place = p.variables.iter().zip(xs).all(|(v, &x)| {
+            let value = crate::variables::si_value(x, v.unit);
+            v.paths
+                .iter()
+                .all(|path| study.set_in_place(path, &value).is_ok())
+        });
+        if in_place {
+            return Ok(study);
+        }
+        let doc = self.document(s, xs).map_err(EvaluationError::Fatal)?;
+        crate::spec::resolve_doc(&p.base_file, &doc, &p.assets)
+            .map_err(|e| EvaluationError::Infeasible(e.to_string()))
+    }
+
+    /// Simulate scenario `s` at xi.
+    pub fn run_scenario(&self, s: usize, xi: &[f64]) -> Result<ScenarioRun, EvaluationError> {
+        let study = self.study(s, &self.design(xi))?;
+        let (tissue, reduction) =
+            self.reductions
+                .tissue_and_reduction(&study)
+                .ok_or_else(|| {
+                    EvaluationError::Fatal(
+                        "the design changed the FE tissue's mesh or supports".into(),
+                    )
+                })?;
         let veins = reduction.map_or_else(Vec::new, |r| r.veins.clone());
         let net = study.network(tissue);
         self.simulations.fetch_add(1, Ordering::Relaxed);
-        let trajectory = simulate(&net, &study.solver).map_err(|e| e.to_string())?;
+        let trajectory = simulate(&net, &study.solver)
+            .map_err(|e| EvaluationError::Infeasible(e.to_string()))?;
         Ok(ScenarioRun {
             study,
             trajectory,
@@ -324,18 +350,19 @@ pub fn series_values(run: &ScenarioRun, s: &Series) -> Vec<f64> {
     }
 }
 
-impl Model for StudyModel<'_> {
+impl Evaluator for StudyEvaluator<'_> {
     fn dimension(&self) -> usize {
         self.problem.variables.len()
     }
 
-    fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, String> {
+    fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, EvaluationError> {
         let mut residuals = Vec::new();
         let mut constraints = Vec::new();
-        for s in 0..self.problem.scenarios.len() {
+        let scenarios = &self.problem.scenarios;
+        for s in 0..scenarios.len() {
             let run = self.run_scenario(s, xi).map_err(|e| {
-                if self.problem.scenarios.len() > 1 {
-                    format!("scenario `{}`: {e}", self.problem.scenarios[s].name)
+                if scenarios.len() > 1 {
+                    e.context(format_args!("scenario `{}`: ", scenarios[s].name))
                 } else {
                     e
                 }

@@ -3,7 +3,7 @@
 //! output folder only when everything is written.
 
 use crate::identifiability::{self, Identifiability};
-use crate::model::{ConstraintInfo, OBJECTIVE_PA, StudyModel, series_values};
+use crate::model::{ConstraintInfo, OBJECTIVE_PA, StudyEvaluator, series_values};
 use crate::spec::{Curve, Kind, Problem};
 use crate::trust_region::{self, IterationRecord, Outcome, StopReason};
 use cuffsim_dynamics::summarise;
@@ -16,7 +16,7 @@ use std::time::Instant;
 
 /// How a run is carried out.
 #[derive(Debug, Clone, Default)]
-pub struct Options {
+pub struct OptimizeOptions {
     /// Threads for the finite differences (default: all cores).
     pub threads: Option<usize>,
     /// No progress bar.
@@ -29,9 +29,23 @@ pub struct Options {
 /// A failed run.
 #[derive(Debug, thiserror::Error)]
 pub enum OptimizeError {
-    /// The FE reduction or the start design failed.
+    /// A scenario's tissue could not be reduced.
+    #[error("scenario `{scenario}`: {source}")]
+    Tissue {
+        /// The scenario.
+        scenario: String,
+        /// Why.
+        source: cuffsim_study::fe::TissueError,
+    },
+    /// The loop stopped without an outcome (the start design cannot be evaluated, ...).
     #[error("{0}")]
-    Model(String),
+    Loop(#[from] crate::trust_region::LoopError),
+    /// The optimum's own runs failed.
+    #[error("{0}")]
+    Evaluation(#[from] crate::trust_region::EvaluationError),
+    /// The thread pool or the optimised study's document could not be made.
+    #[error("{0}")]
+    Evaluator(String),
     /// The Rerun recording failed.
     #[error("{0}")]
     Recording(#[from] cuffsim_record::RecordError),
@@ -114,7 +128,7 @@ pub struct ConstraintResult {
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
-pub struct Summary {
+pub struct OptimizeSummary {
     /// Study name.
     pub study: String,
     /// optimize or calibrate.
@@ -179,11 +193,19 @@ pub struct Report {
     /// The output folder.
     pub out_dir: PathBuf,
     /// The summary.
-    pub summary: Summary,
+    pub summary: OptimizeSummary,
     /// Wall time, s.
     pub wall_s: f64,
     /// Warnings about the live viewer; the files are complete.
     pub recording_warnings: Vec<String>,
+}
+
+impl OptimizeError {
+    /// Whether the study's input is at fault (a scenario's tissue cannot be meshed, ...)
+    /// rather than the run: the command line's exit code 2 against 1.
+    pub fn is_input(&self) -> bool {
+        matches!(self, OptimizeError::Tissue { source, .. } if source.is_input())
+    }
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> OptimizeError + '_ {
@@ -194,23 +216,27 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> OptimizeError + '_ {
 }
 
 /// Run a prepared problem into `out_dir`.
-pub fn run(problem: &Problem, out_dir: &Path, options: &Options) -> Result<Report, OptimizeError> {
+pub fn run(
+    problem: &Problem,
+    out_dir: &Path,
+    options: &OptimizeOptions,
+) -> Result<Report, OptimizeError> {
     let started = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.threads.unwrap_or(0))
         .build()
-        .map_err(|e| OptimizeError::Model(format!("thread pool: {e}")))?;
+        .map_err(|e| OptimizeError::Evaluator(format!("thread pool: {e}")))?;
     pool.install(|| run_inner(problem, out_dir, options, started))
 }
 
 fn run_inner(
     problem: &Problem,
     out_dir: &Path,
-    options: &Options,
+    options: &OptimizeOptions,
     started: Instant,
 ) -> Result<Report, OptimizeError> {
     // 1. The model (one FE factorisation per distinct tissue).
-    let model = StudyModel::new(problem).map_err(OptimizeError::Model)?;
+    let model = StudyEvaluator::new(problem)?;
     let t_opt = Instant::now();
     let start: Vec<f64> = problem.variables.iter().map(|v| v.to_xi(v.start)).collect();
 
@@ -225,8 +251,7 @@ fn run_inner(
             ));
         }
     };
-    let outcome = trust_region::minimise(&model, &start, &problem.settings, &mut on_iteration)
-        .map_err(|e| OptimizeError::Model(e.to_string()))?;
+    let outcome = trust_region::minimise(&model, &start, &problem.settings, &mut on_iteration)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -235,8 +260,7 @@ fn run_inner(
     // 3. The optimum's own runs, for the figures and fit.csv.
     let runs: Vec<_> = (0..problem.scenarios.len())
         .map(|s| model.run_scenario(s, &outcome.xi))
-        .collect::<Result<_, _>>()
-        .map_err(OptimizeError::Model)?;
+        .collect::<Result<_, _>>()?;
     let summary = summarise_outcome(problem, &model, &outcome, &runs, optimisation_s);
 
     // 4. The files, all or nothing.
@@ -275,7 +299,7 @@ fn run_inner(
 fn record(
     rec: &cuffsim_record::Recorder,
     problem: &Problem,
-    model: &StudyModel,
+    model: &StudyEvaluator,
     outcome: &Outcome,
     runs: &[crate::model::ScenarioRun],
 ) -> Result<(), cuffsim_record::RecordError> {
@@ -405,14 +429,14 @@ fn progress_bar(problem: &Problem, quiet: bool) -> Option<indicatif::ProgressBar
 /// The base study with the optimum written in: a runnable simulate study.
 fn optimum_study(
     problem: &Problem,
-    model: &StudyModel,
+    model: &StudyEvaluator,
     outcome: &Outcome,
     written_to: &Path,
 ) -> Result<String, OptimizeError> {
     let xs = model.design(&outcome.xi);
     let mut doc = problem.base_doc.clone();
     crate::variables::apply(&mut doc, &problem.variables, &xs, problem.bladders)
-        .map_err(OptimizeError::Model)?;
+        .map_err(OptimizeError::Evaluator)?;
     // Its mesh and surface paths from where it is written (the staging folder is a sibling of
     // the final one, so the relative paths hold after the rename).
     cuffsim_study::files::rebase_file_paths(&mut doc, &problem.base_file, written_to);
@@ -549,11 +573,11 @@ fn write_fit(
 
 fn summarise_outcome(
     problem: &Problem,
-    model: &StudyModel,
+    model: &StudyEvaluator,
     outcome: &Outcome,
     runs: &[crate::model::ScenarioRun],
     optimisation_s: f64,
-) -> Summary {
+) -> OptimizeSummary {
     let xs = model.design(&outcome.xi);
     let intervals = if problem.kind == Kind::Calibrate {
         identifiability::intervals(
@@ -714,7 +738,7 @@ fn summarise_outcome(
             .collect(),
         _ => Vec::new(),
     };
-    Summary {
+    OptimizeSummary {
         study: problem.name.clone(),
         kind: problem.kind,
         description: problem.description.clone(),

@@ -40,10 +40,11 @@ use cuffsim_study::document::value_text;
 use cuffsim_study::error::Source;
 use cuffsim_study::schema::{Sp, SpQ};
 use cuffsim_study::units::{Pressure, Time, to_si_any};
-use cuffsim_study::{InputError, ResolvedStudy, ResolvedTissue, resolve_str};
+use cuffsim_study::{Assets, InputError, ResolvedStudy, resolve_str_with};
 use serde::Deserialize;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// One `[[optimize.variables]]` (or `[[calibrate.variables]]`) entry.
 #[derive(Debug, Deserialize)]
@@ -334,7 +335,7 @@ pub struct Scenario {
 
 /// A measured record (calibrate).
 #[derive(Debug, Clone)]
-pub struct Record {
+pub struct RigRecord {
     /// The file.
     pub file: PathBuf,
     /// Sample times, s.
@@ -369,13 +370,15 @@ pub struct Problem {
     /// Optimize: the targets.
     pub targets: Vec<Target>,
     /// Calibrate: the record.
-    pub record: Option<Record>,
+    pub record: Option<RigRecord>,
     /// Constraints.
     pub constraints: Constraints,
     /// RMS mismatch counted as met, Pa.
     pub tolerance_pa: f64,
     /// Settings of the loop.
     pub settings: Settings,
+    /// The geometry files of the base study, read once for every study resolved from it.
+    pub assets: Arc<Assets>,
 }
 
 fn si(src: &Source, v: &Sp<toml::Value>, key: &str) -> Result<(f64, &'static str), InputError> {
@@ -418,15 +421,9 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         }
     };
     let dir = path.parent().unwrap_or(Path::new("."));
-    let base_file = dir.join(base.get_ref());
-    let base_text = std::fs::read_to_string(&base_file).map_err(|e| {
-        src.error_at(
-            base.span(),
-            &format!("{section}.base"),
-            format!("cannot read {}: {e}", base_file.display()),
-        )
-    })?;
-    let mut base_study = resolve_str(&base_file, &base_text)?;
+    let (base_file, base_text) = src.read_base(base, &format!("{section}.base"))?;
+    let assets = Arc::new(Assets::default());
+    let mut base_study = resolve_str_with(&base_file, &base_text, &assets)?;
     let mut base_doc: toml::Table = base_text
         .parse()
         .map_err(|e: toml::de::Error| Source::new(&base_file, base_text.clone()).from_toml(&e))?;
@@ -436,7 +433,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
             cuffsim_study::document::set_path(&mut base_doc, p, v.clone(), n)
                 .map_err(|e| src.error_at(set.span(), &format!("{section}.set"), e))?;
         }
-        base_study = resolve_doc(&base_file, &base_doc).map_err(|e| {
+        base_study = resolve_doc(&base_file, &base_doc, &assets).map_err(|e| {
             src.error_at(
                 set.span(),
                 &format!("{section}.set"),
@@ -452,10 +449,9 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         ));
     }
     let n = base_study.bladders.len();
-    let veins: Vec<String> = match &base_study.tissue {
-        ResolvedTissue::Fe(fe) => fe.veins.iter().map(|(name, _)| name.clone()).collect(),
-        ResolvedTissue::Lumped { .. } => Vec::new(),
-    };
+    let veins: Vec<String> = (base_study.tissue.model().veins().iter())
+        .map(|(name, _)| name.clone())
+        .collect();
 
     // 1. Scenarios (the base alone unless given).
     let mut scenarios = Vec::new();
@@ -477,7 +473,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
             cuffsim_study::document::set_path(&mut doc, p, v.clone(), n)
                 .map_err(|e| src.error_at(s.set.span(), &format!("{key}.set"), e))?;
         }
-        let study = resolve_doc(&base_file, &doc).map_err(|e| {
+        let study = resolve_doc(&base_file, &doc, &assets).map_err(|e| {
             src.error_at(
                 s.set.span(),
                 &format!("{key}.set"),
@@ -496,8 +492,11 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         &src,
         section,
         variables_spec,
-        &base_doc,
-        &base_file,
+        &BaseStudy {
+            doc: &base_doc,
+            file: &base_file,
+            assets: &assets,
+        },
         n,
         &scenarios,
     )?;
@@ -591,6 +590,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         constraints,
         tolerance_pa,
         settings,
+        assets,
     })
 }
 
@@ -601,10 +601,22 @@ fn positive(src: &Source, m: &Sp<i64>, key: &str) -> Result<usize, InputError> {
     Ok(*m.get_ref() as usize)
 }
 
-/// Resolve a study document (as if it were a file next to the base study).
-pub fn resolve_doc(base_file: &Path, doc: &toml::Table) -> Result<ResolvedStudy, InputError> {
+/// Resolve a study document (as if it were a file next to the base study), its geometry files
+/// from `assets`.
+pub fn resolve_doc(
+    base_file: &Path,
+    doc: &toml::Table,
+    assets: &Assets,
+) -> Result<ResolvedStudy, InputError> {
     let text = toml::to_string(doc).expect("a TOML table serialises");
-    resolve_str(base_file, &text)
+    resolve_str_with(base_file, &text, assets)
+}
+
+/// The base study of an optimisation, as the variables are checked against it.
+struct BaseStudy<'a> {
+    doc: &'a toml::Table,
+    file: &'a Path,
+    assets: &'a Assets,
 }
 
 /// The bladder groups of a variable: `None` = the path as written (shared, or one indexed
@@ -672,11 +684,11 @@ fn variables(
     src: &Source,
     section: &str,
     specs: &Sp<Vec<VariableSpec>>,
-    base_doc: &toml::Table,
-    base_file: &Path,
+    base: &BaseStudy<'_>,
     n: usize,
     scenarios: &[Scenario],
 ) -> Result<Vec<Variable>, InputError> {
+    let (base_doc, base_file) = (base.doc, base.file);
     if specs.get_ref().is_empty() {
         return Err(src.error_at(
             specs.span(),
@@ -851,7 +863,7 @@ fn variables(
                 let mut doc = sc.doc.clone();
                 crate::variables::apply(&mut doc, &vars, &xs, n)
                     .map_err(|e| src.error_at(span.clone(), &format!("{key}.path"), e))?;
-                let study = resolve_doc(base_file, &doc).map_err(|e| {
+                let study = resolve_doc(base_file, &doc, base.assets).map_err(|e| {
                     src.error_at(
                         span.clone(),
                         &format!("{key}.path"),
@@ -861,9 +873,7 @@ fn variables(
                         ),
                     )
                 })?;
-                if cuffsim_study::fe::reduction_key(&study)
-                    != cuffsim_study::fe::reduction_key(&sc.study)
-                {
+                if study.tissue.model().reduction_key() != sc.study.tissue.model().reduction_key() {
                     return Err(src.error_at(
                         span.clone(),
                         &format!("{key}.path"),
@@ -1156,7 +1166,7 @@ fn read_record(
     dir: &Path,
     c: &CalibrateSection,
     n: usize,
-) -> Result<Record, InputError> {
+) -> Result<RigRecord, InputError> {
     let fit: Vec<String> = c
         .fit
         .as_ref()
@@ -1203,7 +1213,7 @@ fn read_record(
             ),
         ));
     }
-    Ok(Record {
+    Ok(RigRecord {
         file,
         time_s,
         columns,

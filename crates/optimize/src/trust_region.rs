@@ -22,11 +22,34 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 /// A model the loop can minimise.
-pub trait Model: Sync {
+pub trait Evaluator: Sync {
     /// Number of design variables.
     fn dimension(&self) -> usize;
     /// Residuals and constraints at xi, or why the design cannot be evaluated.
-    fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, String>;
+    fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, EvaluationError>;
+}
+
+/// Why a model could not evaluate a design.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EvaluationError {
+    /// This design cannot be run (a bladder squeezed flat, a value the study refuses): the
+    /// loop steps back from it (a trial point is rejected and the radius shrinks).
+    #[error("{0}")]
+    Infeasible(String),
+    /// The model cannot go on at any design (its FE reduction does not fit the design): the
+    /// loop stops with this error.
+    #[error("{0}")]
+    Fatal(String),
+}
+
+impl EvaluationError {
+    /// The same kind of error with `context` before its message.
+    pub fn context(self, context: impl std::fmt::Display) -> Self {
+        match self {
+            EvaluationError::Infeasible(m) => EvaluationError::Infeasible(format!("{context}{m}")),
+            EvaluationError::Fatal(m) => EvaluationError::Fatal(format!("{context}{m}")),
+        }
+    }
 }
 
 /// What a model gives at one design.
@@ -148,7 +171,7 @@ pub struct IterationRecord {
     pub penalty: f64,
     /// Clarabel's status of this iteration's subproblem.
     pub clarabel_status: String,
-    /// Model evaluations so far.
+    /// Evaluations so far.
     pub evaluations: usize,
     /// The current point after this iteration, xi.
     #[serde(skip)]
@@ -175,16 +198,32 @@ pub struct Outcome {
     pub jacobians: Vec<Vec<f64>>,
     /// Constraint Jacobian at the final point.
     pub constraint_jacobian: Vec<Vec<f64>>,
-    /// Model evaluations in all.
+    /// Evaluations in all.
     pub evaluations: usize,
     /// Projected gradient at the final linearisation.
     pub projected_gradient: f64,
 }
 
-/// A failure of the loop itself (the start cannot be evaluated).
+/// Why the loop stopped without an outcome.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct LoopError(pub String);
+pub enum LoopError {
+    /// The start design cannot be evaluated.
+    #[error("the start design cannot be evaluated: {0}")]
+    Start(EvaluationError),
+    /// A point of a finite-difference linearisation cannot be evaluated.
+    #[error("variable {variable} at xi {xi:.6}: {error}")]
+    Linearisation {
+        /// The variable whose column failed, 1-based.
+        variable: usize,
+        /// Its xi there.
+        xi: f64,
+        /// Why.
+        error: EvaluationError,
+    },
+    /// The model cannot go on (a trial point's [`EvaluationError::Fatal`]).
+    #[error("{0}")]
+    Fatal(EvaluationError),
+}
 
 struct Linearisation {
     jac: Vec<Vec<f64>>,
@@ -197,15 +236,15 @@ struct Linearisation {
 /// (singular value 1e-4 of the largest) is lost in a forward difference's O(h) error long before
 /// it is lost in that noise.
 fn linearise(
-    model: &dyn Model,
+    model: &dyn Evaluator,
     xi: &[f64],
     at: &Evaluation,
     h: f64,
-) -> Result<(Linearisation, usize), String> {
+) -> Result<(Linearisation, usize), LoopError> {
     let n = xi.len();
     // Per column: the evaluation at +h (or the one-sided point), at -h, and the span.
     type Column = (Evaluation, Option<Evaluation>, f64);
-    let cols: Vec<Result<Column, String>> = (0..n)
+    let cols: Vec<Result<Column, LoopError>> = (0..n)
         .into_par_iter()
         .map(|k| {
             let at_step = |step: f64| {
@@ -213,7 +252,11 @@ fn linearise(
                 x[k] += step;
                 model
                     .evaluate(&x)
-                    .map_err(|e| format!("variable {} at xi {:.6}: {e}", k + 1, x[k]))
+                    .map_err(|error| LoopError::Linearisation {
+                        variable: k + 1,
+                        xi: x[k],
+                        error,
+                    })
             };
             if xi[k] + h <= 1.0 && xi[k] - h >= 0.0 {
                 Ok((at_step(h)?, Some(at_step(-h)?), 2.0 * h))
@@ -309,7 +352,7 @@ fn projected_gradient(
 /// `r'' = 2/h (J_h d - J d)`, `J_h d = (r(xi + h d) - r(xi)) / h`, h = 0.1 (stacked over the
 /// scenarios). None if the extra point cannot be evaluated.
 fn acceleration(
-    model: &dyn Model,
+    model: &dyn Evaluator,
     xi: &[f64],
     e: &Evaluation,
     lin: &Linearisation,
@@ -433,7 +476,7 @@ fn pays_penalty(
 
 /// Minimise from `start` (xi). `progress` sees every iteration's record.
 pub fn minimise(
-    model: &dyn Model,
+    model: &dyn Evaluator,
     start: &[f64],
     settings: &Settings,
     progress: &mut dyn FnMut(&IterationRecord),
@@ -441,9 +484,7 @@ pub fn minimise(
     let n = model.dimension();
     let xi0: Vec<f64> = start.iter().map(|x| x.clamp(0.0, 1.0)).collect();
     let mut xi = xi0.clone();
-    let mut e = model
-        .evaluate(&xi)
-        .map_err(|m| LoopError(format!("the start design cannot be evaluated: {m}")))?;
+    let mut e = model.evaluate(&xi).map_err(LoopError::Start)?;
     let mut evaluations = 1;
     let (f_start, _) = merit(&e, &xi, &xi0, settings, 0.0);
     let scale = f_start.max(1.0);
@@ -466,7 +507,7 @@ pub fn minimise(
         xi: xi.clone(),
     }];
     progress(&history[0]);
-    let (mut lin, used) = linearise(model, &xi, &e, settings.fd_step).map_err(LoopError)?;
+    let (mut lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
     evaluations += used;
     let mut multipliers = vec![0.0; e.constraints.len()];
     let mut pg = f64::NAN;
@@ -475,7 +516,7 @@ pub fn minimise(
     for iteration in 1..=settings.max_iterations {
         if !linearised_here {
             let used;
-            (lin, used) = linearise(model, &xi, &e, settings.fd_step).map_err(LoopError)?;
+            (lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
             evaluations += used;
             linearised_here = true;
         }
@@ -613,7 +654,8 @@ pub fn minimise(
                 ((phi_now - phi_trial) / predicted, Some(te))
             }
             // A design the model cannot evaluate (a bladder squeezed flat): shrink.
-            Err(_) => (f64::NEG_INFINITY, None),
+            Err(EvaluationError::Infeasible(_)) => (f64::NEG_INFINITY, None),
+            Err(fatal) => return Err(LoopError::Fatal(fatal)),
         };
         let mut trial = trial;
         // Second-order correction (the Maratos effect): a step along a curved active
@@ -681,7 +723,7 @@ pub fn minimise(
     // The multipliers and Jacobians belong to the final point.
     if !linearised_here {
         let used;
-        (lin, used) = linearise(model, &xi, &e, settings.fd_step).map_err(LoopError)?;
+        (lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
         evaluations += used;
         let frame = Frame::new(&e, &lin, &xi, &xi0, settings);
         let step = subproblem::solve(&frame.input(&e.constraints, radius, mu));
@@ -717,11 +759,11 @@ mod tests {
         (4.0 * xi[0] - 2.0, 4.0 * xi[1] - 2.0)
     }
 
-    impl Model for Rosenbrock {
+    impl Evaluator for Rosenbrock {
         fn dimension(&self) -> usize {
             2
         }
-        fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, String> {
+        fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, EvaluationError> {
             let (x, y) = xy(xi);
             Ok(Evaluation {
                 residuals: vec![vec![10.0 * (y - x * x), 1.0 - x]],
@@ -796,11 +838,11 @@ mod tests {
     #[test]
     fn an_unsolved_subproblem_is_reported() {
         struct Broken;
-        impl Model for Broken {
+        impl Evaluator for Broken {
             fn dimension(&self) -> usize {
                 1
             }
-            fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, String> {
+            fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, EvaluationError> {
                 Ok(Evaluation {
                     residuals: vec![vec![xi[0] - 0.3]],
                     constraints: vec![f64::NAN],

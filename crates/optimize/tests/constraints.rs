@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use cuffsim_optimize::trust_region::Model;
+use cuffsim_optimize::trust_region::Evaluator;
 
 /// The lumped phantom with a 5 s pump stroke and a 25 s hold (so a trapezoid target is
 /// reachable), `variables` and `extra` TOML appended.
@@ -114,7 +114,7 @@ to = "8 s"
     let f = file(dir.path(), "grid", vars, &targets);
     let s = run(&f);
     let problem = cuffsim_optimize::prepare(&f).unwrap();
-    let model = cuffsim_optimize::model::StudyModel::new(&problem).unwrap();
+    let model = cuffsim_optimize::model::StudyEvaluator::new(&problem).unwrap();
     let steps = 40;
     let mut best = (f64::INFINITY, [0.0, 0.0]);
     for i in 0..=steps {
@@ -233,10 +233,10 @@ set = { "tissue.stiffness" = "8e6 Pa/m" }
     };
     let mean = solve("mean", "mean");
     let worst = solve("worst", "worst");
-    let avg = |s: &cuffsim_optimize::Summary| {
+    let avg = |s: &cuffsim_optimize::OptimizeSummary| {
         s.scenario_objectives.iter().sum::<f64>() / s.scenario_objectives.len() as f64
     };
-    let max = |s: &cuffsim_optimize::Summary| {
+    let max = |s: &cuffsim_optimize::OptimizeSummary| {
         s.scenario_objectives
             .iter()
             .copied()

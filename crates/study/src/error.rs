@@ -73,6 +73,28 @@ impl Source {
         (line, col)
     }
 
+    /// The base study a sweep or an optimisation names at `key` (its value `base`, relative to
+    /// this file): its path and text, or an error at `base` if it cannot be read.
+    pub fn read_base(
+        &self,
+        base: &crate::schema::Sp<String>,
+        key: &str,
+    ) -> Result<(PathBuf, String), InputError> {
+        let path = self
+            .file
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(base.get_ref());
+        match std::fs::read_to_string(&path) {
+            Ok(text) => Ok((path, text)),
+            Err(e) => Err(self.error_at(
+                base.span(),
+                key,
+                format!("cannot read {}: {e}", path.display()),
+            )),
+        }
+    }
+
     /// An error at a span with a known key.
     pub fn error_at(
         &self,

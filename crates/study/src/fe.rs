@@ -1,9 +1,9 @@
 //! The finite-element tissue of a study: mesh it, reduce it to the compliance matrix, sample
 //! the veins, and write what `cuffsim compliance` writes (MODEL.md section 5).
 
-use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
+use crate::resolve::{FeTissue, ResolvedStudy};
 use cuffsim_dynamics::Tissue;
-use cuffsim_fem::{Options, TissueCompliance, strain};
+use cuffsim_fem::{ReductionOptions, TissueCompliance, strain};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
 use cuffsim_mesh::{MeshError, Quality, TetMesh};
 use serde::Serialize;
@@ -106,15 +106,6 @@ fn progress(msg: std::fmt::Arguments<'_>) {
     }
 }
 
-/// Mesh and reduce an FE tissue: factorised once at unit Young's modulus, then scaled (C and
-/// phi as 1/E, K as E; stresses per unit pressure do not depend on E). A sweep over E shares
-/// the unit reduction, and single runs take the same path so both give the same numbers.
-pub fn reduce(fe: &FeTissue, keep_matrix: bool) -> Result<FeReduction, TissueError> {
-    let mut r = reduce_at_unit_modulus(fe, keep_matrix)?;
-    r.scale_to_modulus(fe.material.youngs_modulus_pa);
-    Ok(r)
-}
-
 impl FeReduction {
     /// C of this unit-modulus reduction at `youngs_modulus_pa` (C / E). The one place the
     /// scaling is done, so a sweep's shared reduction and a single run give the same bits.
@@ -196,14 +187,11 @@ impl Ord for MeshIdentity {
     }
 }
 
-/// The key under which FE cases share one factorisation at unit E (None for lumped tissue).
+/// The key under which FE cases share one factorisation at unit E.
 /// Two cases share a reduction only when their unit problems are the same, so an imported mesh
 /// whose regions all give their own moduli gets a new key whenever the base E changes the
 /// ratios.
-pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<ReductionKey> {
-    let crate::ResolvedTissue::Fe(fe) = &study.tissue else {
-        return None;
-    };
+pub fn reduction_key(fe: &FeTissue) -> ReductionKey {
     let unit = unit_tissue(fe);
     let mesh = unit.imported.as_ref().map(|i| MeshIdentity(i.mesh.clone()));
     let materials = unit.imported.as_ref().map(|i| i.materials.clone());
@@ -214,10 +202,10 @@ pub fn reduction_key(study: &crate::ResolvedStudy) -> Option<ReductionKey> {
     .expect("serialises");
     v["retardation_s"] = serde_json::Value::Null;
     v["imported_materials"] = serde_json::to_value(materials).expect("serialises");
-    Some(ReductionKey {
+    ReductionKey {
         problem: v.to_string(),
         mesh,
-    })
+    }
 }
 
 /// The FE tissue at a unit reference modulus: the base material at E = 1 Pa and every region
@@ -245,10 +233,10 @@ pub fn reduce_at_unit_modulus(
     keep_matrix: bool,
 ) -> Result<FeReduction, TissueError> {
     let fe = &unit_tissue(fe);
-    let options = Options {
+    let options = ReductionOptions {
         keep_matrix,
         formulation: fe.formulation,
-        ..Options::default()
+        ..ReductionOptions::default()
     };
     let t0 = Instant::now();
     if fe.axisymmetric {
@@ -310,19 +298,15 @@ pub fn reduce_at_unit_modulus(
     })
 }
 
-/// The tissue of a study in reduced form, with the FE reduction if there is one.
+/// The tissue of a study in reduced form, with its reduction at the study's modulus if it has
+/// one: [`crate::reductions::Reductions::single`], the path every run takes.
 pub fn reduced_tissue(
     study: &ResolvedStudy,
     keep_matrix: bool,
 ) -> Result<(Tissue, Option<FeReduction>), TissueError> {
-    match &study.tissue {
-        ResolvedTissue::Lumped { .. } => Ok((study.lumped_tissue().expect("lumped"), None)),
-        ResolvedTissue::Fe(fe) => {
-            let r = reduce(fe, keep_matrix)?;
-            let tissue = network_tissue(fe, r.compliance.c_m3_pa.clone(), study.bladders.len());
-            Ok((tissue, Some(r)))
-        }
-    }
+    let mut cache = crate::reductions::Reductions::new();
+    cache.keep_matrix = keep_matrix;
+    cache.single(study)
 }
 
 /// `compliance.csv`: one row per bladder, C_ij in m^3/Pa, header naming the bladders.
@@ -457,15 +441,6 @@ pub fn write_matrix_market(
     w.flush()
 }
 
-/// The tissue as the study resolved it, for reports.
-pub fn model_name(fe: &FeTissue) -> &'static str {
-    if fe.axisymmetric {
-        "axisymmetric"
-    } else {
-        "fe"
-    }
-}
-
 /// Write the tissue outputs of an FE reduction into a folder: `compliance.csv`, `mesh.json`,
 /// `tissue.vtu`, `veins.csv` (if any), and `K.mtx` at `matrix_path` if given.
 pub fn write_outputs(
@@ -477,7 +452,7 @@ pub fn write_outputs(
     let n = r.compliance.phi.len();
     write_compliance_csv(&dir("compliance.csv"), &r.compliance.c_m3_pa, n)?;
     let report = MeshReport {
-        model: model_name(fe),
+        model: crate::tissue::TissueModel::name(fe),
         element_size_m: fe.element_size_m,
         nodes: r.compliance.stats.nodes,
         elements: r.compliance.stats.elements,
@@ -656,7 +631,7 @@ pub fn tissue_summary(
     });
     (
         TissueSummary {
-            model: model_name(fe),
+            model: crate::tissue::TissueModel::name(fe),
             effective_stiffness_pa_m: (0..n).map(|k| areas[k] / c[k * n + k]).collect(),
             crosstalk,
             veins,

@@ -7,6 +7,7 @@ pub mod document;
 pub mod error;
 pub mod fe;
 pub mod files;
+pub mod in_place;
 pub mod limb;
 pub mod output;
 pub mod recording;
@@ -14,13 +15,16 @@ pub mod reductions;
 pub mod resolve;
 pub mod schema;
 mod sections;
+pub mod tissue;
+mod tissue_section;
 pub mod units;
 
 pub use error::InputError;
-pub use resolve::{ResolvedStudy, ResolvedTissue, resolve_file, resolve_str};
+pub use limb::Assets;
+pub use resolve::{ResolvedStudy, ResolvedTissue, resolve_file, resolve_str, resolve_str_with};
 
 use cuffsim_dynamics::{Network, SimError, simulate, summarise};
-use output::{RunFacts, Staging, Summary};
+use output::{RunFacts, RunSummary, Staging};
 use schema::Stepper;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -92,7 +96,7 @@ pub struct RunReport {
     /// Where the results are.
     pub out_dir: PathBuf,
     /// The summary that was written.
-    pub summary: Summary,
+    pub summary: RunSummary,
     /// Warnings about the live viewer (unreachable, not installed); the files are complete.
     pub recording_warnings: Vec<String>,
     /// Time spent writing the recording, s.
@@ -187,7 +191,7 @@ fn write_results(
     study: &ResolvedStudy,
     network: Option<&Network>,
     traj: &cuffsim_dynamics::Trajectory,
-    summary: &Summary,
+    summary: &RunSummary,
 ) -> std::io::Result<()> {
     output::write_json(
         &staging.path("resolved.json"),
@@ -224,13 +228,12 @@ pub fn run_with(
     let wall = started.elapsed().as_secs_f64();
     let figures = summarise(&network.bladders, &traj);
     let mut warns = warnings(&figures);
-    let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
-    let tissue_figures = match (&fe_result, &study.tissue) {
-        (Some(r), ResolvedTissue::Fe(fe_t)) => Some(fe::tissue_summary(fe_t, r, &areas, &traj)),
-        _ => None,
-    };
-    if let Some((t, _)) = &tissue_figures
-        && let Some(e) = t.max_strain
+    let areas = study.areas_m2();
+    let model = study.tissue.model();
+    let tissue_figures = fe_result
+        .as_ref()
+        .and_then(|r| model.figures(r, &areas, &traj));
+    if let Some(e) = tissue_figures.as_ref().and_then(|f| f.summary.max_strain)
         && e > 0.1
     {
         warns.push(format!(
@@ -238,32 +241,26 @@ pub fn run_with(
             100.0 * e
         ));
     }
-    let summary = Summary {
+    let summary = RunSummary {
         study: study.name.clone(),
         warnings: warns,
-        tissue: tissue_figures.as_ref().map(|(t, _)| t.clone()),
+        tissue: tissue_figures.as_ref().map(|f| f.summary.clone()),
         bladders: figures,
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, None),
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
     write_results(&staging, study, Some(&network), &traj, &summary).map_err(io_err)?;
-    if let (Some(r), ResolvedTissue::Fe(fe_t)) = (&fe_result, &study.tissue) {
-        fe::write_outputs(&|f| staging.path(f), fe_t, r, None).map_err(io_err)?;
-        if let Some((_, series)) = &tissue_figures
-            && !r.veins.is_empty()
-        {
-            fe::write_vein_series(
-                &staging.path("veins_timeseries.csv"),
-                &traj,
-                &r.veins,
-                series,
-            )
+    if let (Some(r), Some(figures)) = (&fe_result, &tissue_figures) {
+        let run = tissue::RunFields {
+            trajectory: &traj,
+            areas_m2: &areas,
+            figures,
+            frame_interval_s: study.frame_interval_s,
+        };
+        model
+            .write_outputs(&|f| staging.path(f), r, Some(run))
             .map_err(io_err)?;
-        }
-        if let Some(dt) = study.frame_interval_s {
-            fe::write_frames(&|f| staging.path(f), r, &areas, &traj, dt).map_err(io_err)?;
-        }
     }
     let mut recording_warnings = Vec::new();
     let recording_started = Instant::now();
@@ -275,7 +272,7 @@ pub fn run_with(
             &traj,
             &summary,
             fe_result.as_ref(),
-            tissue_figures.as_ref().map(|(_, s)| s.as_slice()),
+            tissue_figures.as_ref().map(|f| f.vein_series.as_slice()),
         )?;
         rec.finish()?;
     }
@@ -325,7 +322,7 @@ fn run_direct(
         path: out_dir.to_path_buf(),
         source,
     };
-    let ResolvedTissue::Fe(fe_t) = &study.tissue else {
+    let Some(fe_t) = study.tissue.fe() else {
         unreachable!("resolution refuses `direct` without an FE tissue")
     };
     let settings = cuffsim_direct::DirectSettings {
@@ -340,7 +337,7 @@ fn run_direct(
     let wall = started.elapsed().as_secs_f64();
     let traj = result.trajectory;
     let figures = summarise(&study.bladders, &traj);
-    let summary = Summary {
+    let summary = RunSummary {
         study: study.name.clone(),
         warnings: warnings(&figures),
         tissue: None,
@@ -388,16 +385,22 @@ pub fn compliance(
         path: out_dir.to_path_buf(),
         source,
     };
-    let ResolvedTissue::Fe(fe_t) = &study.tissue else {
-        return Err(RunError::Tissue(fe::TissueError::Fem(cuffsim_fem::FemError::Solver(
-            "the study's tissue is lumped: its compliance is diag(A / K_s), there is nothing to solve".into(),
-        ))));
+    let (_, Some(reduction)) = fe::reduced_tissue(study, matrix.is_some())? else {
+        return Err(RunError::Tissue(fe::TissueError::Fem(
+            cuffsim_fem::FemError::Solver(format!(
+                "the study's tissue is {}: its compliance is diag(A / K_s), there is nothing to solve",
+                study.tissue.model().name()
+            )),
+        )));
     };
-    let reduction = fe::reduce(fe_t, matrix.is_some())?;
     let staging = Staging::new(out_dir).map_err(io_err)?;
     output::write_json(&staging.path("resolved.json"), study).map_err(io_err)?;
     // The matrix goes where the user asked, written last so a failure leaves no stray file.
-    fe::write_outputs(&|f| staging.path(f), fe_t, &reduction, None).map_err(io_err)?;
+    study
+        .tissue
+        .model()
+        .write_outputs(&|f| staging.path(f), &reduction, None)
+        .map_err(io_err)?;
     if let (Some(path), Some(k)) = (matrix, &reduction.compliance.matrix) {
         let tmp = path.with_extension("mtx.partial");
         fe::write_matrix_market(&tmp, k).map_err(io_err)?;

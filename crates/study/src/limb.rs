@@ -8,7 +8,7 @@ use cuffsim_mesh::surface::{AxisChoice, RadiusMap, SurfaceReport, limb_from_surf
 use cuffsim_mesh::{CrossSection, LimbGeometry};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 
 /// The limb geometry (no bone yet) and, for a surface, what was read.
 pub(crate) fn resolve_limb(
@@ -81,7 +81,7 @@ pub(crate) fn resolve_limb(
             }
         };
         let path = relative_to_study(&cx.src.file, surface.get_ref());
-        let (map, report) = cached_surface(&path, unit_m, axis)
+        let (map, report) = (cx.assets.surface(&path, unit_m, axis))
             .map_err(|e| cx.err(surface.span(), "limb.surface", e))?;
         let mut g = LimbGeometry::cylinder(report.radius_range_m[1], report.length_m, None);
         g.surface = Some(map);
@@ -267,11 +267,20 @@ pub(crate) fn relative_to_study(study_file: &Path, p: &str) -> PathBuf {
     }
 }
 
-/// A file read once per process and shared: sweeps and optimisations resolve their study for
-/// every case, and sampling a scan casts a few hundred thousand rays. Keyed by the file's path,
-/// size and modification time and by `how` (unit, axis).
+/// The geometry files of studies, each read once and shared: a sweep's cases and an
+/// optimiser's evaluations resolve the same files, and sampling a scan casts a few hundred
+/// thousand rays. Entries are keyed by the file's path, size and modification time and by how
+/// it is read (unit, axis). Owned by whoever resolves related studies (a sweep, an
+/// optimisation); a single run reads its files into a fresh one.
+#[derive(Debug, Default)]
+pub struct Assets {
+    surfaces: Mutex<HashMap<String, SurfaceEntry>>,
+    meshes: Mutex<HashMap<String, MeshEntry>>,
+}
+
+/// The entry of `path` read as `how` in `cache`, loaded on first use.
 fn cached<T: Clone>(
-    cache: &'static OnceLock<Mutex<HashMap<String, T>>>,
+    cache: &Mutex<HashMap<String, T>>,
     path: &Path,
     how: String,
     load: impl FnOnce() -> Result<T, String>,
@@ -284,7 +293,6 @@ fn cached<T: Clone>(
         meta.len(),
         meta.modified().ok()
     );
-    let cache = cache.get_or_init(Default::default);
     if let Some(e) = cache.lock().expect("cache").get(&key) {
         return Ok(e.clone());
     }
@@ -295,19 +303,30 @@ fn cached<T: Clone>(
 
 type SurfaceEntry = Arc<(RadiusMap, SurfaceReport)>;
 
-/// A surface's radius map and report, read and sampled once per process.
-fn cached_surface(
-    path: &Path,
-    unit_m: f64,
-    axis: AxisChoice,
-) -> Result<(RadiusMap, SurfaceReport), String> {
-    static CACHE: OnceLock<Mutex<HashMap<String, SurfaceEntry>>> = OnceLock::new();
-    let e = cached(&CACHE, path, format!("{unit_m:e}|{axis:?}"), || {
-        limb_from_surface(path, unit_m, axis)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
-    })?;
-    Ok((e.0.clone(), e.1.clone()))
+impl Assets {
+    /// A surface's radius map and report, read and sampled once.
+    fn surface(
+        &self,
+        path: &Path,
+        unit_m: f64,
+        axis: AxisChoice,
+    ) -> Result<(RadiusMap, SurfaceReport), String> {
+        let e = cached(&self.surfaces, path, format!("{unit_m:e}|{axis:?}"), || {
+            limb_from_surface(path, unit_m, axis)
+                .map(Arc::new)
+                .map_err(|e| e.to_string())
+        })?;
+        Ok((e.0.clone(), e.1.clone()))
+    }
+
+    /// A Gmsh mesh, read once.
+    fn gmsh(&self, path: &Path, unit_m: f64) -> Result<MeshEntry, String> {
+        cached(&self.meshes, path, format!("{unit_m:e}"), || {
+            cuffsim_mesh::gmsh::read_gmsh(path, unit_m)
+                .map(Arc::new)
+                .map_err(|e| e.to_string())
+        })
+    }
 }
 
 /// A Gmsh mesh as a study uses it: the mesh, shared between the cases of a sweep, and the
@@ -321,16 +340,6 @@ pub struct ImportedTissue {
 }
 
 type MeshEntry = Arc<cuffsim_mesh::gmsh::ImportedMesh>;
-
-/// A Gmsh mesh, read once per process.
-pub(crate) fn cached_gmsh(path: &Path, unit_m: f64) -> Result<MeshEntry, String> {
-    static CACHE: OnceLock<Mutex<HashMap<String, MeshEntry>>> = OnceLock::new();
-    cached(&CACHE, path, format!("{unit_m:e}"), || {
-        cuffsim_mesh::gmsh::read_gmsh(path, unit_m)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
-    })
-}
 
 /// `tissue.mesh_file` and `tissue.mesh_unit`, read (no materials yet).
 pub(crate) fn imported_mesh(
@@ -358,7 +367,8 @@ pub(crate) fn imported_mesh(
         "say what the mesh file's coordinates are in, e.g. mesh_unit = \"m\"",
     )?;
     let path = relative_to_study(&cx.src.file, file.get_ref());
-    let m = cached_gmsh(&path, unit_m).map_err(|e| cx.err(file.span(), "tissue.mesh_file", e))?;
+    let m =
+        (cx.assets.gmsh(&path, unit_m)).map_err(|e| cx.err(file.span(), "tissue.mesh_file", e))?;
     if m.mesh.footprints != cx.n {
         return Err(cx.err(
             file.span(),

@@ -207,7 +207,7 @@ pub struct RunFacts {
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
-pub struct Summary {
+pub struct RunSummary {
     /// Study name.
     pub study: String,
     /// Per-bladder figures.

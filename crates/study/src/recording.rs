@@ -4,7 +4,7 @@
 //! points with their mean tissue pressure, and the summary as a document.
 
 use crate::fe::{FeMesh, FeReduction};
-use crate::output::Summary;
+use crate::output::RunSummary;
 use crate::resolve::ResolvedStudy;
 use cuffsim_dynamics::Trajectory;
 use cuffsim_record::paths;
@@ -66,7 +66,7 @@ pub fn log_bladders(rec: &Recorder, traj: &Trajectory) -> Result<(), RecordError
 
 /// A cylinder surface of the limb for a lumped tissue: `n_theta` around, rows at every band
 /// edge and quarter band, each band's vertices displaced inward by its y_k.
-fn lumped_limb(
+pub(crate) fn lumped_limb(
     study: &ResolvedStudy,
     traj: &Trajectory,
     frames: &[usize],
@@ -133,7 +133,7 @@ fn lumped_limb(
 
 /// The FE skin (corner nodes of its quadratic triangles) and its displacement
 /// `u = sum_j z_j phi_j` at the frames.
-fn fe_skin(
+pub(crate) fn fe_skin(
     r: &FeReduction,
     areas: &[f64],
     traj: &Trajectory,
@@ -167,7 +167,7 @@ fn fe_skin(
 }
 
 /// The summary as markdown.
-fn summary_markdown(study: &ResolvedStudy, summary: &Summary) -> String {
+fn summary_markdown(study: &ResolvedStudy, summary: &RunSummary) -> String {
     let mut s = format!(
         "# {}\n\n{}\n\n| bladder | peak p (kPa) | peak pc (mmHg) | hold pc (mmHg) | peak y (mm) | t90 p (s) |\n|---|---|---|---|---|---|\n",
         study.name, study.description
@@ -197,19 +197,14 @@ pub fn log_run(
     rec: &Recorder,
     study: &ResolvedStudy,
     traj: &Trajectory,
-    summary: &Summary,
+    summary: &RunSummary,
     fe: Option<&FeReduction>,
     vein_series: Option<&[Vec<[f64; 6]>]>,
 ) -> Result<(), RecordError> {
     log_bladders(rec, traj)?;
     let interval = study.frame_interval_s.unwrap_or(DEFAULT_FRAME_INTERVAL_S);
     let frames = frame_indices(&traj.time_s, interval);
-    let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
-    let limb = match fe {
-        Some(r) => fe_skin(r, &areas, traj, &frames),
-        None => Some(lumped_limb(study, traj, &frames)),
-    };
-    if let Some((surface, frames)) = limb {
+    if let Some((surface, frames)) = study.tissue.model().limb_surface(study, fe, traj, &frames) {
         scene::log_surface(&rec.rec, &surface, &frames, None)?;
     }
     let bands: Vec<Band> = study

@@ -1,19 +1,20 @@
-//! One cache of FE reductions at unit modulus for many runs of related studies: a sweep's
-//! cases and an optimiser's evaluations. Keyed by exactly what a factorisation depends on
-//! ([`ReductionKey`]), so runs that share a unit problem share one factorisation, and every run
-//! takes its tissue from it the way a single run does ([`FeReduction::compliance_at_modulus`],
-//! [`crate::fe::network_tissue`]): their numbers equal a single run's bit for bit.
+//! One cache of tissue reductions at unit modulus for every run: a single run, a sweep's cases
+//! and an optimiser's evaluations. Keyed by exactly what a reduction depends on
+//! ([`ReductionKey`], from [`TissueModel::reduction_key`]), so runs that share a unit problem
+//! share one factorisation, and every run takes its tissue from it the same way
+//! ([`TissueModel::bladder_tissue`]): a sweep's rows equal single runs bit for bit.
 
 use crate::ResolvedStudy;
-use crate::fe::{FeReduction, ReductionKey, TissueError, reduce_at_unit_modulus, reduction_key};
-use crate::resolve::ResolvedTissue;
+use crate::fe::{FeReduction, ReductionKey, TissueError};
 use cuffsim_dynamics::Tissue;
 use std::collections::BTreeMap;
 
-/// FE reductions at unit modulus by [`ReductionKey`].
+/// Tissue reductions at unit modulus by [`ReductionKey`].
 #[derive(Default)]
 pub struct Reductions {
     map: BTreeMap<ReductionKey, FeReduction>,
+    /// Keep each reduction's stiffness matrix (for `cuffsim compliance --matrix`).
+    pub keep_matrix: bool,
 }
 
 impl Reductions {
@@ -22,16 +23,18 @@ impl Reductions {
         Self::default()
     }
 
-    /// Make sure the reduction `study` needs is here: factorise only for a new unit problem.
-    /// Returns whether it factorised (false for a lumped tissue or a known key).
+    /// Make sure the reduction `study` needs is here: reduce only for a new unit problem.
+    /// Returns whether it reduced (false for a tissue without a reduction or a known key).
     pub fn prepare(&mut self, study: &ResolvedStudy) -> Result<bool, TissueError> {
-        let (ResolvedTissue::Fe(fe), Some(key)) = (&study.tissue, reduction_key(study)) else {
+        let model = study.tissue.model();
+        let Some(key) = model.reduction_key() else {
             return Ok(false);
         };
         if self.map.contains_key(&key) {
             return Ok(false);
         }
-        self.map.insert(key, reduce_at_unit_modulus(fe, false)?);
+        self.map
+            .insert(key, model.reduce_at_unit_modulus(self.keep_matrix)?);
         Ok(true)
     }
 
@@ -45,34 +48,53 @@ impl Reductions {
         self.map.is_empty()
     }
 
-    /// The unit-modulus reduction of `study`'s FE tissue, if prepared (None for lumped tissue).
+    /// The unit-modulus reduction of `study`'s tissue, if prepared (None for a tissue without
+    /// one).
     pub fn get(&self, study: &ResolvedStudy) -> Option<&FeReduction> {
-        reduction_key(study).and_then(|k| self.map.get(&k))
+        study
+            .tissue
+            .model()
+            .reduction_key()
+            .and_then(|k| self.map.get(&k))
     }
 
     /// The bladders' tissue of `study`: the lumped springs, or C of its FE tissue at the
-    /// study's E from the cached unit reduction. None for an FE study whose reduction was not
+    /// study's E from the cached unit reduction. None for a study whose reduction was not
     /// prepared (its unit problem differs from every prepared one).
     pub fn tissue(&self, study: &ResolvedStudy) -> Option<Tissue> {
         self.tissue_and_reduction(study).map(|(t, _)| t)
     }
 
-    /// [`Reductions::tissue`] with the unit reduction it came from (None for lumped tissue),
-    /// from one look-up: building a key serialises the FE tissue.
+    /// [`Reductions::tissue`] with the unit reduction it came from (None for a tissue without
+    /// one), from one look-up: building a key serialises the FE tissue.
     pub fn tissue_and_reduction(
         &self,
         study: &ResolvedStudy,
     ) -> Option<(Tissue, Option<&FeReduction>)> {
-        match &study.tissue {
-            ResolvedTissue::Lumped { .. } => study.lumped_tissue().map(|t| (t, None)),
-            ResolvedTissue::Fe(fe) => self.get(study).map(|r| {
-                let c = r.compliance_at_modulus(fe.material.youngs_modulus_pa);
-                (
-                    crate::fe::network_tissue(fe, c, study.bladders.len()),
-                    Some(r),
-                )
-            }),
-        }
+        let model = study.tissue.model();
+        let unit = match model.reduction_key() {
+            None => None,
+            Some(key) => Some(self.map.get(&key)?),
+        };
+        Some((model.bladder_tissue(&study.areas_m2(), unit), unit))
+    }
+
+    /// A single run's tissue: prepare `study`'s reduction, and give its bladders' tissue with
+    /// the reduction scaled to the study's modulus (for its figures and files), taken out of
+    /// the cache. The same path and the same bits as a sweep's case.
+    pub fn single(
+        mut self,
+        study: &ResolvedStudy,
+    ) -> Result<(Tissue, Option<FeReduction>), TissueError> {
+        self.prepare(study)?;
+        let model = study.tissue.model();
+        let (tissue, _) = self.tissue_and_reduction(study).expect("prepared just now");
+        let reduction = model.reduction_key().map(|key| {
+            let mut r = self.map.remove(&key).expect("prepared just now");
+            r.scale_to_modulus(model.reference_modulus_pa());
+            r
+        });
+        Ok((tissue, reduction))
     }
 }
 
@@ -128,7 +150,19 @@ mod tests {
         // A lumped study needs nothing factorised and gets its springs.
         let lumped = bundled("paper-phantom-lumped.toml", &[]);
         assert!(!cache.prepare(&lumped).unwrap());
-        assert_eq!(cache.tissue(&lumped), lumped.lumped_tissue());
+        let springs = cache.tissue(&lumped).unwrap();
+        let n = lumped.bladders.len();
+        for (i, b) in lumped.bladder_inputs.iter().enumerate() {
+            for j in 0..n {
+                let c = springs.compliance_m3_pa[i * n + j];
+                let by_hand = if i == j {
+                    b.area_m2 / b.tissue_stiffness_pa_m.unwrap()
+                } else {
+                    0.0
+                };
+                assert!((c - by_hand).abs() <= 1e-15 * by_hand.abs(), "C[{i}][{j}]");
+            }
+        }
         // Another mesh is another unit problem, not prepared yet.
         let finer = bundled(
             "paper-phantom.toml",

@@ -1,13 +1,15 @@
 //! From a study file as written to a validated, fully resolved study in SI.
 
 use crate::error::{InputError, Source};
+use crate::limb::Assets;
 use crate::schema::*;
+use crate::tissue::{LumpedTissue, TissueModel};
 use crate::units::{Dimension, Quantity};
-use cuffsim_dynamics::{Bladder, Network, ShellReading, Solver, Tissue};
-use cuffsim_fem::{EndCondition, Material, Supports};
-use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
-use cuffsim_pneumatics::orifice::{GeometryEstimate, GeometryModel};
-use cuffsim_pneumatics::{Air, IsoReference, Orifice, sonic_conductance_from_geometry};
+use cuffsim_dynamics::{Bladder, IntegrationSettings, Network, ShellReading, Tissue};
+use cuffsim_fem::{Material, Supports};
+use cuffsim_mesh::{Footprint, LimbGeometry, Preset};
+use cuffsim_pneumatics::orifice::GeometryEstimate;
+use cuffsim_pneumatics::{Air, IsoReference, Orifice};
 use serde::Serialize;
 use std::ops::Range;
 use std::path::Path;
@@ -86,19 +88,35 @@ impl FeTissue {
     }
 }
 
-/// The tissue model of a study.
+/// The tissue model a study chose, as `resolved.json` writes it (`model = "lumped"` or
+/// `"fe"`). Use it through [`ResolvedTissue::model`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "model")]
 pub enum ResolvedTissue {
     /// A spring and dashpot per bladder.
-    Lumped {
-        /// K_s per bladder, Pa/m.
-        stiffness_pa_m: Vec<f64>,
-        /// C_s per bladder, Pa s/m.
-        damping_pa_s_m: Vec<f64>,
-    },
+    Lumped(LumpedTissue),
     /// Finite elements (boxed: the FE tissue carries its geometry and meshes' summaries).
     Fe(Box<FeTissue>),
+}
+
+impl ResolvedTissue {
+    /// The model, as runs, sweeps and the optimiser use it: the one place the variants are
+    /// told apart after resolution.
+    pub fn model(&self) -> &dyn TissueModel {
+        match self {
+            ResolvedTissue::Lumped(l) => l,
+            ResolvedTissue::Fe(fe) => fe.as_ref(),
+        }
+    }
+
+    /// The finite-element tissue, if the study has one (for what only it has: its mesh, for
+    /// the direct stepper and `cuffsim compliance`).
+    pub fn fe(&self) -> Option<&FeTissue> {
+        match self {
+            ResolvedTissue::Lumped(_) => None,
+            ResolvedTissue::Fe(fe) => Some(fe),
+        }
+    }
 }
 
 /// How the orifice was obtained.
@@ -150,7 +168,7 @@ pub struct ResolvedStudy {
     /// The tissue model.
     pub tissue: ResolvedTissue,
     /// Integration and output settings.
-    pub solver: Solver,
+    pub solver: IntegrationSettings,
     /// How the FE tissue is stepped in time.
     pub stepper: Stepper,
     /// FE tissue: interval of the skin `.vtu` frames, s (None: no frames).
@@ -211,6 +229,7 @@ fn with_unit(x: f64, unit: &str) -> String {
 pub(crate) struct Ctx<'a> {
     pub(crate) src: &'a Source,
     pub(crate) n: usize,
+    pub(crate) assets: &'a Assets,
 }
 
 impl Ctx<'_> {
@@ -331,8 +350,20 @@ impl Ctx<'_> {
     }
 }
 
-/// Parse and resolve a study file's text.
+/// Parse and resolve a study file's text (its geometry files read afresh).
 pub fn resolve_str(file: &Path, text: &str) -> Result<ResolvedStudy, InputError> {
+    resolve_str_with(file, text, &Assets::default())
+}
+
+/// [`resolve_str`] with the geometry files taken from `assets` (read into it on first use):
+/// a sweep's cases and an optimiser's evaluations share one copy of each surface and mesh,
+/// which is also what lets their FE tissues share one factorisation
+/// ([`crate::fe::ReductionKey`] knows an imported mesh by its shared copy).
+pub fn resolve_str_with(
+    file: &Path,
+    text: &str,
+    assets: &Assets,
+) -> Result<ResolvedStudy, InputError> {
     let src = Source::new(file, text.to_string());
     // A sweep or an optimisation is not a simulate study: say so rather than report its own
     // tables as unknown keys (the kind is read again only when the file does not parse).
@@ -361,7 +392,7 @@ pub fn resolve_str(file: &Path, text: &str) -> Result<ResolvedStudy, InputError>
     {
         return Err(not_simulate(kind));
     }
-    resolve(&src, &raw)
+    resolve(&src, &raw, assets)
 }
 
 /// Read, parse and resolve a study file.
@@ -370,7 +401,7 @@ pub fn resolve_file(file: &Path) -> Result<ResolvedStudy, InputError> {
     resolve_str(file, &text)
 }
 
-fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
+fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStudy, InputError> {
     let count = raw.bladders.count.as_ref().map_or(6, |c| *c.get_ref());
     if !(1..=64).contains(&count) {
         return Err(src.error_at(
@@ -380,19 +411,13 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         ));
     }
     let n = count as usize;
-    let cx = Ctx { src, n };
-    let name = raw.study.name.get_ref().trim().to_string();
-    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
-        return Err(cx.err(
-            raw.study.name.span(),
-            "study.name",
-            "must be a non-empty name usable as a folder name (no '/', '\\', no leading '.')",
-        ));
-    }
+    let cx = Ctx { src, n, assets };
+    let name = study_name(raw.study.name.get_ref())
+        .map_err(|why| cx.err(raw.study.name.span(), "study.name", why))?;
 
-    // Air and ISO reference.
+    // 1. Air and ISO reference.
     let (air, reference) = crate::sections::resolve_air(&cx, &raw.air)?;
-    // Limb and bands.
+    // 2. The limb, the bands of the bladders on it and their walls.
     let (shape, surface_report) = crate::limb::resolve_limb(&cx, &raw.limb)?;
     let length = shape.length_m;
     let profile = shape.radius_profile_m.clone();
@@ -401,48 +426,31 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         crate::sections::resolve_bands(&cx, &raw.bladders, &shape, &raw.tissue)?;
     let (reading, walls) = crate::sections::resolve_walls(&cx, &raw.bladders)?;
 
-    // Tissue.
-    let tissue = resolve_tissue(&cx, &raw.tissue, &shape, &bands, imported)?;
-    let (ks, cs) = match &tissue {
-        ResolvedTissue::Lumped {
-            stiffness_pa_m,
-            damping_pa_s_m,
-        } => (Some(stiffness_pa_m.clone()), Some(damping_pa_s_m.clone())),
-        ResolvedTissue::Fe(_) => (None, None),
+    // 3. The tissue.
+    let tissue = crate::tissue_section::resolve_tissue(&cx, &raw.tissue, &shape, &bands, imported)?;
+    let lumped = match &tissue {
+        ResolvedTissue::Lumped(l) => Some(l),
+        ResolvedTissue::Fe(_) => None,
     };
 
-    // Orifice.
-    let orifice_input = resolve_orifice(&cx, &raw.orifice, &air, &reference)?;
+    // 4. The orifice.
+    let orifice_input = crate::sections::resolve_orifice(&cx, &raw.orifice, &air, &reference)?;
     let orifice = orifice_input.orifice;
 
-    // Schedule and valves.
+    // 5. The schedule and the valves.
     let schedules =
         crate::sections::resolve_schedule(&cx, &raw.schedule, &air, &reference, orifice)?;
 
-    // Solver.
+    // 6. The integration settings.
     let sv = &raw.solver;
     let solver = crate::sections::resolve_solver(&cx, sv)?;
 
+    // 7. The bladders as given and as the reduced system sees them, one row each.
     let mut bladders = Vec::with_capacity(n);
     let mut inputs = Vec::with_capacity(n);
     for k in 0..n {
         let (band, wall) = (&bands[k], &walls[k]);
-        let ws = reading.wall_and_shell(
-            wall.wall_stiffness_pa_m,
-            wall.shell_stiffness_pa_m,
-            band.area_m2,
-        );
-        let (schedule, valving) = schedules[k];
-        bladders.push(Bladder {
-            area_m2: band.area_m2,
-            initial_volume_m3: band.area_m2 * wall.initial_thickness_m + wall.dead_volume_m3,
-            wall_stiffness_pa_m: ws.wall_stiffness_pa_m,
-            wall_damping_pa_s_m: wall.wall_damping_pa_s_m,
-            shell_compliance_m3_pa: ws.shell_compliance_m3_pa,
-            schedule,
-            valving,
-        });
-        inputs.push(BladderInput {
+        let input = BladderInput {
             bladder: k + 1,
             width_m: band.width_m,
             z_center_m: band.z_center_m,
@@ -452,108 +460,19 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
             wall_stiffness_pa_m: wall.wall_stiffness_pa_m,
             shell_stiffness_pa_m: wall.shell_stiffness_pa_m,
             wall_damping_pa_s_m: wall.wall_damping_pa_s_m,
-            tissue_stiffness_pa_m: ks.as_ref().map(|v| v[k]),
-            tissue_damping_pa_s_m: cs.as_ref().map(|v| v[k]),
+            tissue_stiffness_pa_m: lumped.map(|l| l.stiffness_pa_m[k]),
+            tissue_damping_pa_s_m: lumped.map(|l| l.damping_pa_s_m[k]),
             sector_rad: band.sector_rad,
-        });
-    }
-    let frame_interval_s = match (&raw.output.frame_interval, &tissue) {
-        (Some(v), ResolvedTissue::Lumped { .. }) => {
-            return Err(cx.err(
-                v.span(),
-                "output.frame_interval",
-                "frames show a finite-element tissue: this tissue is lumped",
-            ));
-        }
-        (Some(v), ResolvedTissue::Fe(_)) => {
-            let f = cx.check(v, "output.frame_interval", Bound::NonNegative)?;
-            (f > 0.0).then_some(f)
-        }
-        (None, ResolvedTissue::Fe(_)) => Some(1.0),
-        (None, ResolvedTissue::Lumped { .. }) => None,
-    };
-    if let ResolvedTissue::Lumped {
-        stiffness_pa_m,
-        damping_pa_s_m,
-    } = &tissue
-    {
-        let network = Network {
-            air,
-            reference,
-            tissue: Tissue::lumped(
-                &bands.iter().map(|b| b.area_m2).collect::<Vec<_>>(),
-                stiffness_pa_m,
-                damping_pa_s_m,
-            ),
-            bladders: bladders.clone(),
         };
-        network
-            .validate()
-            .map_err(|e| src.error("tissue", e.to_string()))?;
+        let (schedule, valving) = schedules[k];
+        bladders.push(bladder_from_input(&input, reading, schedule, valving));
+        inputs.push(input);
     }
-    let end = solver
-        .end_time_s
-        .unwrap_or_else(|| cuffsim_dynamics::simulate::schedule_end_s(&bladders));
-    if end / solver.output_interval_s > 2e7 {
-        let span = sv.output_interval.as_ref().map_or(0..0, |v| v.span());
-        return Err(cx.err(
-            span,
-            "solver.output_interval",
-            format!(
-                "{} s of simulation at {} s spacing is more than 2e7 samples: use a coarser interval",
-                end, solver.output_interval_s
-            ),
-        ));
-    }
-
-    let stepper = sv
-        .stepper
-        .as_ref()
-        .map_or(Stepper::Reduced, |v| *v.get_ref());
-    if stepper == Stepper::Direct {
-        let span = sv.stepper.as_ref().map_or(0..0, |v| v.span());
-        let refuse = |why: String| Err(cx.err(span.clone(), "solver.stepper", why));
-        match &tissue {
-            ResolvedTissue::Lumped { .. } => {
-                return refuse(
-                    "`direct` steps a finite-element tissue: set tissue.model = \"fe\"".into(),
-                );
-            }
-            ResolvedTissue::Fe(fe) if fe.axisymmetric => {
-                return refuse(
-                    "`direct` steps the 3D tissue: set tissue.model = \"fe\" (not axisymmetric)"
-                        .into(),
-                );
-            }
-            // Every region's nu: one of them at 0.4 or more selects the mixed form on the
-            // reduced path, and the cross-check must compare one discretisation.
-            ResolvedTissue::Fe(fe) if fe.formulation.is_mixed(&fe.materials()) => {
-                let nu = fe
-                    .materials()
-                    .iter()
-                    .map(|m| m.poisson_ratio)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                return refuse(format!(
-                    "`direct` solves the displacement form with preconditioned CG (it needs a positive definite \
-                     operator), but nu = {nu} selects the mixed form: set tissue.formulation = \"displacement\" \
-                     (the reduced path then uses the same form, so the two compare)"
-                ));
-            }
-            ResolvedTissue::Fe(_) => {}
-        }
-        if air.polytropic_index != 1.0 {
-            return refuse(
-                "`direct` integrates the isothermal gas: set air.polytropic_index = 1".into(),
-            );
-        }
-        if bladders.iter().any(|b| b.valving.set_pressure_pa.is_some()) {
-            return refuse(
-                "`direct` does not locate events: remove schedule.set_pressure or use the reduced stepper".into(),
-            );
-        }
-    }
-
-    Ok(ResolvedStudy {
+    // 8. The output, and the checks across tables.
+    let frame_interval_s = crate::sections::resolve_output(&cx, &raw.output, tissue.model())?;
+    check_output_samples(&cx, sv, &solver, &bladders)?;
+    let stepper = resolve_stepper(&cx, sv, tissue.model(), &air, &bladders)?;
+    let study = ResolvedStudy {
         name,
         stepper,
         description: raw.study.description.clone().unwrap_or_default(),
@@ -572,7 +491,103 @@ fn resolve(src: &Source, raw: &StudyFile) -> Result<ResolvedStudy, InputError> {
         tissue,
         solver,
         cuffsim_version: env!("CARGO_PKG_VERSION"),
-    })
+    };
+    study
+        .validate_lumped_network()
+        .map_err(|e| src.error("tissue", e))?;
+    Ok(study)
+}
+
+/// The output grid must stay below 2e7 samples over the run.
+fn check_output_samples(
+    cx: &Ctx<'_>,
+    sv: &SolverSection,
+    solver: &IntegrationSettings,
+    bladders: &[Bladder],
+) -> Result<(), InputError> {
+    let end = solver
+        .end_time_s
+        .unwrap_or_else(|| cuffsim_dynamics::simulate::schedule_end_s(bladders));
+    if end / solver.output_interval_s > 2e7 {
+        let span = sv.output_interval.as_ref().map_or(0..0, |v| v.span());
+        return Err(cx.err(
+            span,
+            "solver.output_interval",
+            format!(
+                "{} s of simulation at {} s spacing is more than 2e7 samples: use a coarser interval",
+                end, solver.output_interval_s
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `solver.stepper`, refused where the direct stepper cannot step the study.
+fn resolve_stepper(
+    cx: &Ctx<'_>,
+    sv: &SolverSection,
+    tissue: &dyn TissueModel,
+    air: &Air,
+    bladders: &[Bladder],
+) -> Result<Stepper, InputError> {
+    let stepper = sv
+        .stepper
+        .as_ref()
+        .map_or(Stepper::Reduced, |v| *v.get_ref());
+    if stepper == Stepper::Direct {
+        let span = sv.stepper.as_ref().map_or(0..0, |v| v.span());
+        let refuse = |why: String| Err(cx.err(span.clone(), "solver.stepper", why));
+        if let Some(why) = tissue.direct_stepper_refusal() {
+            return refuse(why);
+        }
+        if air.polytropic_index != 1.0 {
+            return refuse(
+                "`direct` integrates the isothermal gas: set air.polytropic_index = 1".into(),
+            );
+        }
+        if bladders.iter().any(|b| b.valving.set_pressure_pa.is_some()) {
+            return refuse(
+                "`direct` does not locate events: remove schedule.set_pressure or use the reduced stepper".into(),
+            );
+        }
+    }
+    Ok(stepper)
+}
+
+/// `study.name` as resolved: trimmed, and usable as a folder name.
+pub(crate) fn study_name(name: &str) -> Result<String, &'static str> {
+    let name = name.trim();
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        return Err(
+            "must be a non-empty name usable as a folder name (no '/', '\\', no leading '.')",
+        );
+    }
+    Ok(name.to_string())
+}
+
+/// Bladder k as the reduced system sees it, from its inputs as given: V0 = A h0 + V_dead, and
+/// the wall and shell as `reading` combines them (MODEL.md section 2). Resolution and
+/// [`ResolvedStudy::set_in_place`] both build the bladders with it.
+pub(crate) fn bladder_from_input(
+    input: &BladderInput,
+    reading: ShellReading,
+    schedule: cuffsim_pneumatics::Schedule,
+    valving: cuffsim_pneumatics::Valving,
+) -> Bladder {
+    let ws = reading.wall_and_shell(
+        input.wall_stiffness_pa_m,
+        input.shell_stiffness_pa_m,
+        input.area_m2,
+    );
+    Bladder {
+        area_m2: input.area_m2,
+        initial_volume_m3: input.area_m2 * input.initial_thickness_m + input.dead_volume_m3,
+        wall_stiffness_pa_m: ws.wall_stiffness_pa_m,
+        wall_damping_pa_s_m: input.wall_damping_pa_s_m,
+        shell_compliance_m3_pa: ws.shell_compliance_m3_pa,
+        schedule,
+        valving,
+    }
 }
 
 impl ResolvedStudy {
@@ -586,18 +601,21 @@ impl ResolvedStudy {
         }
     }
 
-    /// The lumped tissue's reduced form, if the study has a lumped tissue.
-    pub fn lumped_tissue(&self) -> Option<Tissue> {
-        match &self.tissue {
-            ResolvedTissue::Lumped {
-                stiffness_pa_m,
-                damping_pa_s_m,
-            } => {
-                let areas: Vec<f64> = self.bladders.iter().map(|b| b.area_m2).collect();
-                Some(Tissue::lumped(&areas, stiffness_pa_m, damping_pa_s_m))
-            }
-            ResolvedTissue::Fe(_) => None,
+    /// A tissue known without a reduction (the lumped springs) checked with the bladders as
+    /// one network (an FE tissue's C is checked when it is reduced): the message says why not.
+    pub(crate) fn validate_lumped_network(&self) -> Result<(), String> {
+        let model = self.tissue.model();
+        if model.reduction_key().is_some() {
+            return Ok(());
         }
+        self.network(model.bladder_tissue(&self.areas_m2(), None))
+            .validate()
+            .map_err(|e| e.to_string())
+    }
+
+    /// The footprint areas, m^2, in bladder order.
+    pub fn areas_m2(&self) -> Vec<f64> {
+        self.bladders.iter().map(|b| b.area_m2).collect()
     }
 }
 
@@ -618,428 +636,4 @@ pub(crate) fn band_area(g: &LimbGeometry, z0: f64, z1: f64) -> f64 {
             std::f64::consts::PI * (ra + rb) * ((w[1] - w[0]).powi(2) + (rb - ra).powi(2)).sqrt()
         })
         .sum()
-}
-
-fn end_support(v: &Option<Sp<EndSupport>>) -> EndCondition {
-    match v.as_ref().map(|v| *v.get_ref()) {
-        None | Some(EndSupport::Sliding) => EndCondition::Sliding,
-        Some(EndSupport::Free) => EndCondition::Free,
-        Some(EndSupport::Clamped) => EndCondition::Clamped,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn resolve_tissue(
-    cx: &Ctx<'_>,
-    t: &TissueSection,
-    shape: &LimbGeometry,
-    bands: &[crate::sections::Band],
-    imported: Option<std::sync::Arc<cuffsim_mesh::gmsh::ImportedMesh>>,
-) -> Result<ResolvedTissue, InputError> {
-    let model = *t.model.get_ref();
-    if let Some(file) = &t.mesh_file {
-        if model != TissueModel::Fe {
-            return Err(cx.err(
-                file.span(),
-                "tissue.mesh_file",
-                "a Gmsh mesh is a 3D tissue: needs model = \"fe\"",
-            ));
-        }
-        cx.refuse_given(
-            "tissue",
-            &[
-                ("mesh", t.mesh.as_ref().map(|v| v.span())),
-                ("element_size", t.element_size.as_ref().map(|v| v.span())),
-                ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
-                ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
-            ],
-            "belongs to cuffsim's mesher: the mesh file has its own elements and bone",
-        )?;
-    }
-    let lumped_only: [(&str, bool); 2] = [
-        ("stiffness", t.stiffness.is_some()),
-        ("damping", t.damping.is_some()),
-    ];
-    let fe_only: [(&str, bool); 10] = [
-        ("youngs_modulus", t.youngs_modulus.is_some()),
-        ("poisson_ratio", t.poisson_ratio.is_some()),
-        ("retardation_time", t.retardation_time.is_some()),
-        ("mesh", t.mesh.is_some()),
-        ("formulation", t.formulation.is_some()),
-        ("element_size", t.element_size.is_some()),
-        ("bone_radius", t.bone_radius.is_some()),
-        ("bone_offset", t.bone_offset.is_some()),
-        ("bottom_end", t.bottom_end.is_some()),
-        ("top_end", t.top_end.is_some()),
-    ];
-    let misplaced = |keys: &[(&str, bool)], what: &str| -> Result<(), InputError> {
-        if let Some((k, _)) = keys.iter().find(|(_, given)| *given) {
-            return Err(cx.err(
-                t.model.span(),
-                &format!("tissue.{k}"),
-                format!("belongs to {what} tissue, not to model = \"{model:?}\"").to_lowercase(),
-            ));
-        }
-        Ok(())
-    };
-    if model == TissueModel::Lumped {
-        misplaced(&fe_only, "a finite-element")?;
-        if !t.veins.is_empty() {
-            return Err(cx.err(
-                t.model.span(),
-                "tissue.veins",
-                "vein sample points need a finite-element tissue",
-            ));
-        }
-        let Some(stiffness) = &t.stiffness else {
-            return Err(cx.err(
-                t.model.span(),
-                "tissue.stiffness",
-                "missing: the lumped tissue needs its stiffness K_s",
-            ));
-        };
-        return Ok(ResolvedTissue::Lumped {
-            stiffness_pa_m: cx.per_q(stiffness, "tissue.stiffness", Bound::Positive)?,
-            damping_pa_s_m: cx
-                .opt_per_q(&t.damping, "tissue.damping", Bound::NonNegative)?
-                .unwrap_or_else(|| vec![0.0; cx.n]),
-        });
-    }
-    misplaced(&lumped_only, "a lumped")?;
-    let Some(e) = &t.youngs_modulus else {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.youngs_modulus",
-            "missing: the finite-element tissue needs E",
-        ));
-    };
-    let Some(nu) = &t.poisson_ratio else {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.poisson_ratio",
-            "missing: the finite-element tissue needs nu",
-        ));
-    };
-    let material = Material {
-        youngs_modulus_pa: cx.check(e, "tissue.youngs_modulus", Bound::Positive)?,
-        poisson_ratio: cx.check(nu, "tissue.poisson_ratio", Bound::Open(-1.0, 0.5))?,
-    };
-    let retardation_s = cx.opt(
-        &t.retardation_time,
-        "tissue.retardation_time",
-        Bound::NonNegative,
-        0.0,
-    )?;
-    let preset = match t.mesh.as_ref().map(|m| *m.get_ref()) {
-        Some(MeshPreset::Coarse) => Preset::Coarse,
-        Some(MeshPreset::Fine) => Preset::Fine,
-        None | Some(MeshPreset::Default) => Preset::Default,
-    };
-    let element_size_m = cx.opt(
-        &t.element_size,
-        "tissue.element_size",
-        Bound::Positive,
-        preset.element_size_m(shape.max_radius()),
-    )?;
-    let pair =
-        |v: &Sp<Vec<crate::units::Quantity<crate::units::Length>>>, key: &str, len: usize| {
-            if v.get_ref().len() == len {
-                Ok(v.get_ref().iter().map(|q| q.si).collect::<Vec<f64>>())
-            } else {
-                Err(cx.err(
-                    v.span(),
-                    key,
-                    format!("expected {len} lengths, found {}", v.get_ref().len()),
-                ))
-            }
-        };
-    let bone = match &t.bone_radius {
-        None => {
-            if let Some(o) = &t.bone_offset {
-                return Err(cx.err(
-                    o.span(),
-                    "tissue.bone_offset",
-                    "given without `bone_radius`",
-                ));
-            }
-            None
-        }
-        Some(r) => {
-            let offset = t
-                .bone_offset
-                .as_ref()
-                .map(|o| pair(o, "tissue.bone_offset", 2))
-                .transpose()?
-                .unwrap_or(vec![0.0, 0.0]);
-            Some(Bone {
-                radius_m: cx.check(r, "tissue.bone_radius", Bound::Positive)?,
-                offset_m: [offset[0], offset[1]],
-            })
-        }
-    };
-    let geometry = LimbGeometry {
-        bone,
-        ..shape.clone()
-    };
-    geometry
-        .validate()
-        .map_err(|e| cx.err(t.model.span(), "tissue.bone_radius", e.to_string()))?;
-    let supports = Supports {
-        bone_fixed: true,
-        bottom: end_support(&t.bottom_end),
-        top: end_support(&t.top_end),
-    };
-    let has_bone = match &imported {
-        Some(m) => m
-            .mesh
-            .faces
-            .iter()
-            .any(|f| f.kind == cuffsim_mesh::FaceKind::Bone),
-        None => bone.is_some(),
-    };
-    if !has_bone
-        && supports.bottom != EndCondition::Clamped
-        && supports.top != EndCondition::Clamped
-    {
-        let span = t.bottom_end.as_ref().map_or(t.model.span(), |v| v.span());
-        return Err(cx.err(
-            span,
-            "tissue.bottom_end",
-            "without a bone, free or sliding ends leave the limb free to move as a rigid body: \
-             add `bone_radius`, or clamp an end (`bottom_end = \"clamped\"`)",
-        ));
-    }
-    let axisymmetric = model == TissueModel::Axisymmetric;
-    if axisymmetric && !shape.is_round() {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.model",
-            "the axisymmetric model needs a round limb (no [limb.section], no surface): use model = \"fe\"",
-        ));
-    }
-    if axisymmetric
-        && (bands.iter().any(|b| b.sector_rad.is_some())
-            || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
-    {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.model",
-            "the axisymmetric model needs full bands and a centred bone: use model = \"fe\"",
-        ));
-    }
-    let footprints = (0..cx.n)
-        .map(|k| Footprint {
-            z_center_m: bands[k].z_center_m,
-            width_m: bands[k].width_m,
-            sector: bands[k].sector_rad.map(|s| Sector {
-                center_rad: s[0],
-                half_angle_rad: s[1],
-            }),
-        })
-        .collect();
-    // An imported mesh's footprints: each one's z range on the skin, all round (used to say
-    // which bladder is above a vein; the loads come from the mesh's own faces).
-    let footprints: Vec<Footprint> = match &imported {
-        None => footprints,
-        Some(m) => (0..cx.n)
-            .map(|k| {
-                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                for f in &m.mesh.faces {
-                    if f.kind == (cuffsim_mesh::FaceKind::Skin { footprint: Some(k) }) {
-                        for &node in &f.nodes {
-                            lo = lo.min(m.mesh.nodes[node][2]);
-                            hi = hi.max(m.mesh.nodes[node][2]);
-                        }
-                    }
-                }
-                Footprint {
-                    z_center_m: 0.5 * (lo + hi),
-                    width_m: hi - lo,
-                    sector: None,
-                }
-            })
-            .collect(),
-    };
-    let imported = match imported {
-        None => None,
-        Some(mesh) => Some(crate::limb::ImportedTissue {
-            materials: region_materials(cx, t, &mesh.region_names, material)?,
-            mesh,
-        }),
-    };
-    if let Some(f) = &t.formulation
-        && *f.get_ref() == cuffsim_fem::Formulation::Mixed
-    {
-        let all = imported
-            .as_ref()
-            .map_or_else(|| vec![material], |i| i.materials.clone());
-        cuffsim_fem::mixed::check_mixed_materials(&all)
-            .map_err(|e| cx.err(f.span(), "tissue.formulation", e.to_string()))?;
-    }
-    let mut veins = Vec::new();
-    for v in &t.veins {
-        let p = pair(&v.position, "tissue.veins.position", 3)?;
-        veins.push((v.name.get_ref().clone(), [p[0], p[1], p[2]]));
-    }
-    Ok(ResolvedTissue::Fe(Box::new(FeTissue {
-        axisymmetric,
-        geometry,
-        footprints,
-        material,
-        retardation_s,
-        element_size_m,
-        formulation: t
-            .formulation
-            .as_ref()
-            .map_or(cuffsim_fem::Formulation::Auto, |f| *f.get_ref()),
-        preset: if t.element_size.is_some() {
-            None
-        } else {
-            Some(preset)
-        },
-        supports,
-        veins,
-        imported,
-    })))
-}
-
-fn resolve_orifice(
-    cx: &Ctx<'_>,
-    o: &OrificeSection,
-    air: &Air,
-    reference: &IsoReference,
-) -> Result<OrificeInput, InputError> {
-    let d = o
-        .diameter
-        .as_ref()
-        .map(|v| cx.check(v, "orifice.diameter", Bound::Positive))
-        .transpose()?;
-    let l = o
-        .length
-        .as_ref()
-        .map(|v| cx.check(v, "orifice.length", Bound::Positive))
-        .transpose()?;
-    let model = GeometryModel {
-        discharge_coefficient: cx.opt(
-            &o.discharge_coefficient,
-            "orifice.discharge_coefficient",
-            Bound::OpenClosed(0.0, 1.0),
-            GeometryModel::default().discharge_coefficient,
-        )?,
-        friction_factor: cx.opt(
-            &o.friction_factor,
-            "orifice.friction_factor",
-            Bound::Positive,
-            GeometryModel::default().friction_factor,
-        )?,
-        ..GeometryModel::default()
-    };
-    let estimate = match (d, l) {
-        (Some(d), Some(l)) => Some(sonic_conductance_from_geometry(
-            d,
-            l,
-            air.gas_constant_j_kg_k,
-            reference,
-            &model,
-        )),
-        _ => None,
-    };
-    let (c, c_src) = match (&o.sonic_conductance, estimate) {
-        (Some(c), _) => (
-            cx.check(c, "orifice.sonic_conductance", Bound::Positive)?,
-            "given",
-        ),
-        (None, Some(e)) => (e.sonic_conductance_m3_s_pa, "geometry estimate"),
-        (None, None) => {
-            return Err(cx.src.error(
-                "orifice.sonic_conductance",
-                "missing: give `sonic_conductance`, or both `diameter` and `length` for the geometry estimate",
-            ));
-        }
-    };
-    let (b, b_src) = match (&o.critical_ratio, estimate) {
-        (Some(b), _) => (
-            cx.check(b, "orifice.critical_ratio", Bound::Open(0.0, 1.0))?,
-            "given",
-        ),
-        (None, Some(e)) => (e.critical_ratio, "geometry estimate"),
-        (None, None) => {
-            return Err(cx.src.error(
-                "orifice.critical_ratio",
-                "missing: give `critical_ratio` (b in (0, 1)) when C is not estimated from geometry",
-            ));
-        }
-    };
-    let m = cx.opt(
-        &o.subsonic_index,
-        "orifice.subsonic_index",
-        Bound::OpenClosed(0.0, 1.0),
-        0.5,
-    )?;
-    let r_lam = cx.opt(
-        &o.laminar_ratio,
-        "orifice.laminar_ratio",
-        Bound::Open(b, 1.0),
-        0.999,
-    )?;
-    Ok(OrificeInput {
-        diameter_m: d,
-        length_m: l,
-        geometry_estimate: estimate,
-        sonic_conductance_source: c_src,
-        critical_ratio_source: b_src,
-        orifice: Orifice {
-            sonic_conductance_m3_s_pa: c,
-            critical_ratio: b,
-            subsonic_index: m,
-            laminar_ratio: r_lam,
-        },
-    })
-}
-
-/// One material per region of an imported mesh: `[[tissue.regions]]` entries by name, the
-/// tissue's own material for the rest. Every entry must name a region of the mesh, once.
-fn region_materials(
-    cx: &Ctx<'_>,
-    t: &TissueSection,
-    names: &[String],
-    base: Material,
-) -> Result<Vec<Material>, InputError> {
-    let mut out = vec![base; names.len()];
-    let mut seen = vec![false; names.len()];
-    for r in &t.regions {
-        let name = r.name.get_ref();
-        let Some(k) = names.iter().position(|n| n == name) else {
-            return Err(cx.err(
-                r.name.span(),
-                "tissue.regions.name",
-                format!(
-                    "the mesh has no region `{name}`; its regions are {}",
-                    names.join(", ")
-                ),
-            ));
-        };
-        if std::mem::replace(&mut seen[k], true) {
-            return Err(cx.err(
-                r.name.span(),
-                "tissue.regions.name",
-                format!("region `{name}` is listed twice"),
-            ));
-        }
-        out[k] = Material {
-            youngs_modulus_pa: cx.opt(
-                &r.youngs_modulus,
-                "tissue.regions.youngs_modulus",
-                Bound::Positive,
-                base.youngs_modulus_pa,
-            )?,
-            poisson_ratio: cx.opt(
-                &r.poisson_ratio,
-                "tissue.regions.poisson_ratio",
-                Bound::Open(-1.0, 0.5),
-                base.poisson_ratio,
-            )?,
-        };
-    }
-    Ok(out)
 }

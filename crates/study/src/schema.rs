@@ -241,10 +241,10 @@ pub struct BladdersSection {
     pub sector_half_angle: Option<PerQ<Angle>>,
 }
 
-/// Tissue models.
+/// The value of `tissue.model`: which tissue model the study chose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum TissueModel {
+pub enum TissueKind {
     /// A spring (and dashpot) per bladder: MODEL.md section 4.
     Lumped,
     /// 3D finite elements (quadratic tetrahedra): MODEL.md section 5.
@@ -292,7 +292,7 @@ pub struct VeinPoint {
 #[serde(deny_unknown_fields)]
 pub struct TissueSection {
     /// Which model.
-    pub model: Sp<TissueModel>,
+    pub model: Sp<TissueKind>,
     /// Lumped: tissue stiffness K_s per area, per bladder.
     pub stiffness: Option<PerQ<StiffnessPerArea>>,
     /// Lumped: tissue damping C_s per area (default 0).

@@ -1,19 +1,59 @@
-//! One resolver per table of a study file (`[air]`, `[schedule]`, `[solver]`; the limb in
-//! `limb.rs`, the tissue and the orifice in `resolve.rs`): each reads its table, applies its
+//! One resolver per table of a study file (`[air]`, `[bladders]`, `[orifice]`, `[schedule]`,
+//! `[solver]`, `[output]`; the limb in `limb.rs`, the tissue in `tissue_section.rs`): each reads its table, applies its
 //! defaults and checks its ranges, naming the key of any error. `resolve::resolve` calls them
 //! in the order of the file's tables, so the first error of a file is the same as before.
 
 use crate::error::InputError;
-use crate::resolve::{Bound, Ctx};
+use crate::resolve::{Bound, Ctx, OrificeInput};
 use crate::schema::*;
-use cuffsim_dynamics::{ShellReading, Solver};
+use cuffsim_dynamics::{IntegrationSettings, ShellReading};
 use cuffsim_mesh::gmsh::ImportedMesh;
 use cuffsim_mesh::{LimbGeometry, Sector};
-use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
+use cuffsim_pneumatics::orifice::GeometryModel;
+use cuffsim_pneumatics::{
+    Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving,
+    sonic_conductance_from_geometry,
+};
 use std::sync::Arc;
 
 /// `[air]`: the gas and the ambient, and the ISO 6358 reference. Its defaults are
 /// `Air::default()`'s and `IsoReference::default()`'s (MODEL.md), declared once there.
+/// The admissible ranges of the keys that sweeps and the optimiser set in place
+/// ([`crate::in_place`]), declared once for resolution and for setting in place.
+pub(crate) mod bounds {
+    use crate::resolve::Bound;
+    use cuffsim_dynamics::ShellReading;
+
+    /// `bladders.initial_thickness`, m.
+    pub const INITIAL_THICKNESS: Bound = Bound::Positive;
+    /// `bladders.dead_volume`, m^3.
+    pub const DEAD_VOLUME: Bound = Bound::NonNegative;
+    /// `bladders.wall_stiffness`, Pa/m.
+    pub const WALL_STIFFNESS: Bound = Bound::NonNegative;
+    /// `bladders.wall_damping`, Pa s/m.
+    pub const WALL_DAMPING: Bound = Bound::NonNegative;
+    /// `schedule.mass_flow`, kg/s.
+    pub const MASS_FLOW: Bound = Bound::NonNegative;
+    /// `tissue.stiffness` (lumped), Pa/m.
+    pub const TISSUE_STIFFNESS: Bound = Bound::Positive;
+    /// `tissue.damping` (lumped), Pa s/m.
+    pub const TISSUE_DAMPING: Bound = Bound::NonNegative;
+    /// `tissue.youngs_modulus`, Pa.
+    pub const YOUNGS_MODULUS: Bound = Bound::Positive;
+    /// `tissue.retardation_time`, s.
+    pub const RETARDATION_TIME: Bound = Bound::NonNegative;
+
+    /// `bladders.shell_stiffness`, Pa/m. In the series reading the shell's stiffness sets its
+    /// volume compliance A / K_sh: it must be positive. In the laminated reading it only adds
+    /// to the wall stiffness.
+    pub fn shell_stiffness(reading: ShellReading) -> Bound {
+        match reading {
+            ShellReading::Series => Bound::Positive,
+            ShellReading::Laminated => Bound::NonNegative,
+        }
+    }
+}
+
 pub(crate) fn resolve_air(cx: &Ctx<'_>, a: &AirSection) -> Result<(Air, IsoReference), InputError> {
     let (d, r) = (Air::default(), IsoReference::default());
     let air = Air {
@@ -178,7 +218,7 @@ fn resolve_inflation(
                 .enumerate()
                 .map(|(k, f)| {
                     let m = f.mass_flow_kg_s(reference.density_kg_m3);
-                    if Bound::NonNegative.admits(m) {
+                    if bounds::MASS_FLOW.admits(m) {
                         Ok(Inflation::Pump { mass_flow_kg_s: m })
                     } else {
                         Err(cx.err(
@@ -307,7 +347,7 @@ pub(crate) fn resolve_bands(
     };
     // An FE tissue's footprints define the bladders' areas: C is computed on them, and
     // y = dV / A and K_w must use the same area (review issue item 5).
-    if *raw_tissue.model.get_ref() != TissueModel::Lumped {
+    if *raw_tissue.model.get_ref() != TissueKind::Lumped {
         cx.refuse_given(
             "bladders",
             &[("area", b.area.as_ref().map(|v| v.span()))],
@@ -392,29 +432,31 @@ pub(crate) fn resolve_walls(
     let h0 = cx.per_q(
         &b.initial_thickness,
         "bladders.initial_thickness",
-        Bound::Positive,
+        bounds::INITIAL_THICKNESS,
     )?;
     let dead = cx
-        .opt_per_q(&b.dead_volume, "bladders.dead_volume", Bound::NonNegative)?
+        .opt_per_q(&b.dead_volume, "bladders.dead_volume", bounds::DEAD_VOLUME)?
         .unwrap_or_else(|| vec![0.0; n]);
     let ka = cx.per_q(
         &b.wall_stiffness,
         "bladders.wall_stiffness",
-        Bound::NonNegative,
+        bounds::WALL_STIFFNESS,
     )?;
     let reading = b
         .shell_reading
         .as_ref()
         .map_or(ShellReading::Series, |r| *r.get_ref());
-    // In the series reading the shell's stiffness sets its volume compliance A / K_sh: it must
-    // be positive. In the laminated reading it only adds to the wall stiffness.
-    let ksh_bound = match reading {
-        ShellReading::Series => Bound::Positive,
-        ShellReading::Laminated => Bound::NonNegative,
-    };
-    let ksh = cx.per_q(&b.shell_stiffness, "bladders.shell_stiffness", ksh_bound)?;
+    let ksh = cx.per_q(
+        &b.shell_stiffness,
+        "bladders.shell_stiffness",
+        bounds::shell_stiffness(reading),
+    )?;
     let ca = cx
-        .opt_per_q(&b.wall_damping, "bladders.wall_damping", Bound::NonNegative)?
+        .opt_per_q(
+            &b.wall_damping,
+            "bladders.wall_damping",
+            bounds::WALL_DAMPING,
+        )?
         .unwrap_or_else(|| vec![0.0; n]);
     let walls = (0..n)
         .map(|k| Walls {
@@ -429,10 +471,13 @@ pub(crate) fn resolve_walls(
 }
 
 /// `[solver]`: the integration and output settings.
-/// Its defaults are `Solver::default()`'s, declared once there.
-pub(crate) fn resolve_solver(cx: &Ctx<'_>, sv: &SolverSection) -> Result<Solver, InputError> {
-    let default = Solver::default();
-    Ok(Solver {
+/// Its defaults are `IntegrationSettings::default()`'s, declared once there.
+pub(crate) fn resolve_solver(
+    cx: &Ctx<'_>,
+    sv: &SolverSection,
+) -> Result<IntegrationSettings, InputError> {
+    let default = IntegrationSettings::default();
+    Ok(IntegrationSettings {
         rtol: cx.opt(
             &sv.rtol,
             "solver.rtol",
@@ -466,6 +511,128 @@ pub(crate) fn resolve_solver(cx: &Ctx<'_>, sv: &SolverSection) -> Result<Solver,
                     format!("must be an integer >= 1, found {}", v.get_ref()),
                 ));
             }
+        },
+    })
+}
+
+/// `[output]`: the interval of a finite-element tissue's skin frames, s (default 1 s; None:
+/// no frames, or a tissue without a field to show).
+pub(crate) fn resolve_output(
+    cx: &Ctx<'_>,
+    o: &OutputSection,
+    tissue: &dyn crate::tissue::TissueModel,
+) -> Result<Option<f64>, InputError> {
+    Ok(match (&o.frame_interval, tissue.has_field()) {
+        (Some(v), false) => {
+            return Err(cx.err(
+                v.span(),
+                "output.frame_interval",
+                format!(
+                    "frames show a finite-element tissue: this tissue is {}",
+                    tissue.name()
+                ),
+            ));
+        }
+        (Some(v), true) => {
+            let f = cx.check(v, "output.frame_interval", Bound::NonNegative)?;
+            (f > 0.0).then_some(f)
+        }
+        (None, true) => Some(1.0),
+        (None, false) => None,
+    })
+}
+
+/// `[orifice]`: C and b given, or estimated from the bore's diameter and length.
+pub(crate) fn resolve_orifice(
+    cx: &Ctx<'_>,
+    o: &OrificeSection,
+    air: &Air,
+    reference: &IsoReference,
+) -> Result<OrificeInput, InputError> {
+    let d = o
+        .diameter
+        .as_ref()
+        .map(|v| cx.check(v, "orifice.diameter", Bound::Positive))
+        .transpose()?;
+    let l = o
+        .length
+        .as_ref()
+        .map(|v| cx.check(v, "orifice.length", Bound::Positive))
+        .transpose()?;
+    let model = GeometryModel {
+        discharge_coefficient: cx.opt(
+            &o.discharge_coefficient,
+            "orifice.discharge_coefficient",
+            Bound::OpenClosed(0.0, 1.0),
+            GeometryModel::default().discharge_coefficient,
+        )?,
+        friction_factor: cx.opt(
+            &o.friction_factor,
+            "orifice.friction_factor",
+            Bound::Positive,
+            GeometryModel::default().friction_factor,
+        )?,
+        ..GeometryModel::default()
+    };
+    let estimate = match (d, l) {
+        (Some(d), Some(l)) => Some(sonic_conductance_from_geometry(
+            d,
+            l,
+            air.gas_constant_j_kg_k,
+            reference,
+            &model,
+        )),
+        _ => None,
+    };
+    let (c, c_src) = match (&o.sonic_conductance, estimate) {
+        (Some(c), _) => (
+            cx.check(c, "orifice.sonic_conductance", Bound::Positive)?,
+            "given",
+        ),
+        (None, Some(e)) => (e.sonic_conductance_m3_s_pa, "geometry estimate"),
+        (None, None) => {
+            return Err(cx.src.error(
+                "orifice.sonic_conductance",
+                "missing: give `sonic_conductance`, or both `diameter` and `length` for the geometry estimate",
+            ));
+        }
+    };
+    let (b, b_src) = match (&o.critical_ratio, estimate) {
+        (Some(b), _) => (
+            cx.check(b, "orifice.critical_ratio", Bound::Open(0.0, 1.0))?,
+            "given",
+        ),
+        (None, Some(e)) => (e.critical_ratio, "geometry estimate"),
+        (None, None) => {
+            return Err(cx.src.error(
+                "orifice.critical_ratio",
+                "missing: give `critical_ratio` (b in (0, 1)) when C is not estimated from geometry",
+            ));
+        }
+    };
+    let m = cx.opt(
+        &o.subsonic_index,
+        "orifice.subsonic_index",
+        Bound::OpenClosed(0.0, 1.0),
+        0.5,
+    )?;
+    let r_lam = cx.opt(
+        &o.laminar_ratio,
+        "orifice.laminar_ratio",
+        Bound::Open(b, 1.0),
+        0.999,
+    )?;
+    Ok(OrificeInput {
+        diameter_m: d,
+        length_m: l,
+        geometry_estimate: estimate,
+        sonic_conductance_source: c_src,
+        critical_ratio_source: b_src,
+        orifice: Orifice {
+            sonic_conductance_m3_s_pa: c,
+            critical_ratio: b,
+            subsonic_index: m,
+            laminar_ratio: r_lam,
         },
     })
 }
@@ -544,6 +711,25 @@ mod tests {
                 &["wide in all but the limb"],
             ),
             ("bladders", "area", "\"-1 m^2\"", &["> 0 m^2"]),
+            ("orifice", "diameter", "\"0 mm\"", &["> 0 m"]),
+            ("orifice", "critical_ratio", "1.5", &["in (0, 1)"]),
+            ("orifice", "subsonic_index", "0", &["in (0, 1]"]),
+            ("orifice", "discharge_coefficient", "1.2", &["in (0, 1]"]),
+            ("orifice", "laminar_ratio", "0.2", &["in (0.5, 1)"]),
+            ("tissue", "stiffness", "\"0 Pa/m\"", &["> 0 Pa/m"]),
+            ("tissue", "damping", "\"-1 Pa s/m\"", &[">= 0 Pa s/m"]),
+            (
+                "tissue",
+                "youngs_modulus",
+                "\"50 kPa\"",
+                &["belongs to a finite-element tissue"],
+            ),
+            (
+                "tissue",
+                "veins",
+                "[{ name = \"deep\", position = [\"0 m\", \"0 m\", \"0.1 m\"] }]",
+                &["need a finite-element tissue"],
+            ),
         ];
         for (table, key, value, words) in rows {
             let text = study_with(table, key, value);

@@ -3,7 +3,7 @@
 //! the six-band phantom at the coarse preset (MODEL.md section 5).
 
 use cuffsim_direct::DirectSettings;
-use cuffsim_dynamics::{Solver, simulate};
+use cuffsim_dynamics::{IntegrationSettings, simulate};
 use cuffsim_study::{ResolvedTissue, resolve_str};
 use std::path::Path;
 
@@ -43,7 +43,7 @@ fn compare(edits: &[(&str, String)], rtol: f64) -> f64 {
     let t0 = std::time::Instant::now();
     let reduced = simulate(
         &net,
-        &Solver {
+        &IntegrationSettings {
             rtol,
             ..study.solver
         },

@@ -1,8 +1,8 @@
 //! The FE tissue against the lumped model, through the one integrator they share
 //! (MODEL.md section 5: the lumped model is the reduced system with C = diag(A_k / K_s,k)).
 
-use cuffsim_dynamics::{Solver, Tissue, Trajectory, simulate};
-use cuffsim_fem::{Material, Options, Supports, compliance};
+use cuffsim_dynamics::{IntegrationSettings, Tissue, Trajectory, simulate};
+use cuffsim_fem::{Material, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
 use cuffsim_study::resolve_str;
 use std::path::Path;
@@ -15,10 +15,10 @@ fn paper_text() -> String {
     std::fs::read_to_string(p).unwrap()
 }
 
-fn solver() -> Solver {
-    Solver {
+fn solver() -> IntegrationSettings {
+    IntegrationSettings {
         rtol: 1e-10,
-        ..Solver::default()
+        ..IntegrationSettings::default()
     }
 }
 
@@ -95,9 +95,9 @@ fn damped_fe_tissue_settles_on_its_static_equilibrium() {
     let net = study.network(tissue);
     let tr = simulate(
         &net,
-        &Solver {
+        &IntegrationSettings {
             rtol: 1e-11,
-            ..Solver::default()
+            ..IntegrationSettings::default()
         },
     )
     .unwrap();
@@ -154,7 +154,7 @@ fn six_bands_cross_talk_changes_the_paper_study_as_the_readme_says() {
         poisson_ratio: 0.45,
     };
     let s = Supports::plane_strain();
-    let c = compliance(&mesh, &[m], &s, &Options::default())
+    let c = compliance(&mesh, &[m], &s, &ReductionOptions::default())
         .unwrap()
         .c_m3_pa;
     let n = 6;

@@ -3,8 +3,8 @@
 //! one-region mesh (issue 8's acceptance figures; each test prints what it measured).
 
 use cuffsim_study::ResolvedTissue;
-use cuffsim_study::fe::reduce;
 use cuffsim_study::resolve::{FeTissue, resolve_str};
+use cuffsim_study::tissue::TissueModel;
 use std::path::{Path, PathBuf};
 
 fn studies() -> PathBuf {
@@ -27,7 +27,8 @@ fn study(name: &str, edits: &[(&str, &str)]) -> FeTissue {
 }
 
 fn compliance(fe: &FeTissue) -> Vec<f64> {
-    reduce(fe, false).unwrap().compliance.c_m3_pa
+    let unit = fe.reduce_at_unit_modulus(false).unwrap();
+    unit.compliance_at_modulus(fe.reference_modulus_pa())
 }
 
 /// Largest |a_ij - b_ij| relative to the largest diagonal entry of b, and the largest

@@ -13,4 +13,6 @@ pub mod plot;
 pub mod run;
 pub mod spec;
 
-pub use run::{CaseRecord, Manifest, Options, Prepared, Report, SweepError, merge, prepare, run};
+pub use run::{
+    CaseResult, Manifest, Prepared, Report, SweepError, SweepOptions, merge, prepare, run,
+};

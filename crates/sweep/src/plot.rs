@@ -4,7 +4,7 @@
 //! line per value of the next parameter, the others at their first value, the metric averaged
 //! over the bladders. A list or Latin hypercube: points, one colour per bladder.
 
-use crate::run::{CaseRecord, Manifest};
+use crate::run::{CaseResult, Manifest};
 use crate::spec::Mode;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -140,7 +140,7 @@ fn file_stem(metric: &str, path: &str) -> String {
 }
 
 /// The figures of a sweep.
-fn figures(m: &Manifest, records: &BTreeMap<usize, CaseRecord>) -> Vec<(String, Figure)> {
+fn figures(m: &Manifest, records: &BTreeMap<usize, CaseResult>) -> Vec<(String, Figure)> {
     let mut out = Vec::new();
     let Some(first) = records.values().find(|r| r.error.is_none()) else {
         return out;
@@ -154,7 +154,7 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseRecord>) -> Vec<(String, 
         b.dedup();
         b
     };
-    let value = |r: &CaseRecord, name: &str| {
+    let value = |r: &CaseResult, name: &str| {
         r.metrics
             .iter()
             .find(|(n, _)| n == name)
@@ -258,7 +258,7 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseRecord>) -> Vec<(String, 
 pub fn write_plots(
     dir: &Path,
     m: &Manifest,
-    records: &BTreeMap<usize, CaseRecord>,
+    records: &BTreeMap<usize, CaseResult>,
 ) -> Result<(), String> {
     register_font();
     let plots = dir.join("plots");

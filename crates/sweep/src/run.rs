@@ -8,7 +8,7 @@ use cuffsim_study::document::set_path;
 use cuffsim_study::error::Source;
 use cuffsim_study::reductions::Reductions;
 use cuffsim_study::schema::{Stepper, StudyKind};
-use cuffsim_study::{InputError, ResolvedStudy, resolve_str};
+use cuffsim_study::{Assets, InputError, ResolvedStudy, resolve_str_with};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -67,6 +67,55 @@ pub fn case_hash(study: &ResolvedStudy) -> String {
     sha16(&v.to_string())
 }
 
+/// Resolve a case's document (for keys not set in place), naming the parameter an error is
+/// about at its place in the sweep file.
+fn resolve_case(
+    src: &Source,
+    case_file: &Path,
+    document: &str,
+    parameters: &[spec::Parameter],
+    vals: &[spec::Value],
+    id: usize,
+    assets: &Assets,
+) -> Result<ResolvedStudy, InputError> {
+    resolve_str_with(case_file, document, assets).map_err(|e| {
+        // Name the parameter the error is about, at its place in the sweep file.
+        let at = parameters
+            .iter()
+            .position(|p| {
+                let plain: String = p.path.split('[').next().unwrap_or("").to_string();
+                e.key == p.path || e.key.starts_with(&plain) || p.path.starts_with(&e.key)
+            })
+            .unwrap_or(0);
+        let p = &parameters[at];
+        let setting: Vec<String> = parameters
+            .iter()
+            .zip(vals)
+            .map(|(p, v)| format!("{} = {}", p.path, v.toml))
+            .collect();
+        let unknown = e.message.contains("unknown field");
+        let (span, key, what) = if unknown {
+            (
+                p.path_span.clone(),
+                format!("sweep.parameters[{}].path", at + 1),
+                format!("`{}` is not a key of the study: {}", p.path, e.message),
+            )
+        } else {
+            (
+                p.values_span.clone(),
+                format!("sweep.parameters[{}]", at + 1),
+                format!(
+                    "case {id} ({}) is not a valid study: key `{}`: {}",
+                    setting.join(", "),
+                    e.key,
+                    e.message
+                ),
+            )
+        };
+        src.error_at(span, &key, what)
+    })
+}
+
 /// Read a sweep file, and resolve every case (all input errors surface here, before any case
 /// runs).
 pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
@@ -81,18 +130,10 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
     let (mode, parameters) = spec::parameters(&src, &file)?;
     let values = spec::cases(&src, &file, mode, &parameters)?;
     // The base study, itself a valid study.
-    let base_path = path
-        .parent()
-        .unwrap_or(Path::new("."))
-        .join(file.sweep.base.get_ref());
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-        src.error_at(
-            file.sweep.base.span(),
-            "sweep.base",
-            format!("cannot read {}: {e}", base_path.display()),
-        )
-    })?;
-    let base_study = resolve_str(&base_path, &base_text)?;
+    let (base_path, base_text) = src.read_base(&file.sweep.base, "sweep.base")?;
+    // Every case reads the base study's geometry files from one copy.
+    let assets = Assets::default();
+    let base_study = resolve_str_with(&base_path, &base_text, &assets)?;
     if base_study.stepper == Stepper::Direct {
         return Err(src.error_at(
             file.sweep.base.span(),
@@ -123,42 +164,22 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
         }
         let document = toml::to_string(&doc).expect("a TOML table serialises");
         let case_file = base_path.with_file_name(format!("{name}-case-{id}.toml"));
-        let study = resolve_str(&case_file, &document).map_err(|e| {
-            // Name the parameter the error is about, at its place in the sweep file.
-            let at = parameters
-                .iter()
-                .position(|p| {
-                    let plain: String = p.path.split('[').next().unwrap_or("").to_string();
-                    e.key == p.path || e.key.starts_with(&plain) || p.path.starts_with(&e.key)
-                })
-                .unwrap_or(0);
-            let p = &parameters[at];
-            let setting: Vec<String> = parameters
+        // The base study with the case's values set in place: the same bits as resolving the
+        // case's document, which is done only for keys that are not set in place.
+        let mut in_place = base_study.clone();
+        let set = in_place
+            .set_name_in_place(&format!("{name}-case-{id}"))
+            .is_ok()
+            && parameters
                 .iter()
                 .zip(&vals)
-                .map(|(p, v)| format!("{} = {}", p.path, v.toml))
-                .collect();
-            let unknown = e.message.contains("unknown field");
-            let (span, key, what) = if unknown {
-                (
-                    p.path_span.clone(),
-                    format!("sweep.parameters[{}].path", at + 1),
-                    format!("`{}` is not a key of the study: {}", p.path, e.message),
-                )
-            } else {
-                (
-                    p.values_span.clone(),
-                    format!("sweep.parameters[{}]", at + 1),
-                    format!(
-                        "case {id} ({}) is not a valid study: key `{}`: {}",
-                        setting.join(", "),
-                        e.key,
-                        e.message
-                    ),
-                )
-            };
-            src.error_at(span, &key, what)
-        })?;
+                .all(|(p, v)| in_place.set_in_place(&p.path, &v.toml).is_ok());
+        let study = if set {
+            in_place.source_file = case_file.display().to_string();
+            in_place
+        } else {
+            resolve_case(&src, &case_file, &document, &parameters, &vals, id, &assets)?
+        };
         let hash = case_hash(&study);
         cases.push(Case {
             id,
@@ -195,7 +216,7 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
 
 /// How to run a sweep.
 #[derive(Debug, Clone, Default)]
-pub struct Options {
+pub struct SweepOptions {
     /// Case threads (None: all cores).
     pub threads: Option<usize>,
     /// No progress bar.
@@ -253,7 +274,7 @@ pub struct Manifest {
 
 /// One finished case, as stored in `cases/<id>.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct CaseRecord {
+pub struct CaseResult {
     /// Case number.
     pub case: usize,
     /// Content hash of the resolved case.
@@ -274,6 +295,14 @@ pub enum SweepError {
     /// A folder does not hold this sweep, or shards do not match.
     #[error("{0}")]
     Mismatch(String),
+    /// A case's tissue could not be reduced.
+    #[error("case {case}: {source}")]
+    Tissue {
+        /// Case number.
+        case: usize,
+        /// Why.
+        source: cuffsim_study::fe::TissueError,
+    },
     /// A case failed.
     #[error("case {case}: {message}")]
     Case {
@@ -302,6 +331,19 @@ pub enum SweepError {
         /// The error.
         source: std::io::Error,
     },
+}
+
+impl SweepError {
+    /// Whether the study's input is at fault (a folder or shard that does not match, a case's
+    /// tissue that cannot be meshed) rather than the run: the command line's exit code 2
+    /// against 1.
+    pub fn is_input(&self) -> bool {
+        match self {
+            SweepError::Mismatch(_) => true,
+            SweepError::Tissue { source, .. } => source.is_input(),
+            _ => false,
+        }
+    }
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> SweepError + '_ {
@@ -344,14 +386,14 @@ fn read_manifest(dir: &Path) -> Option<Manifest> {
 }
 
 /// The finished cases in a folder (records whose JSON parses), by case number.
-pub fn read_records(dir: &Path) -> BTreeMap<usize, CaseRecord> {
+pub fn read_records(dir: &Path) -> BTreeMap<usize, CaseResult> {
     let mut out = BTreeMap::new();
     if let Ok(entries) = std::fs::read_dir(dir.join("cases")) {
         for e in entries.flatten() {
             let p = e.path();
             if p.extension().and_then(|x| x.to_str()) == Some("json")
                 && let Ok(text) = std::fs::read_to_string(&p)
-                && let Ok(r) = serde_json::from_str::<CaseRecord>(&text)
+                && let Ok(r) = serde_json::from_str::<CaseResult>(&text)
             {
                 out.insert(r.case, r);
             }
@@ -367,7 +409,7 @@ pub fn read_records(dir: &Path) -> BTreeMap<usize, CaseRecord> {
 fn record(
     work: &Path,
     manifest: &Manifest,
-    records: &BTreeMap<usize, CaseRecord>,
+    records: &BTreeMap<usize, CaseResult>,
     recording: &cuffsim_study::Recording,
 ) -> Result<(), SweepError> {
     let fail = |e: cuffsim_record::RecordError| SweepError::Io {
@@ -464,7 +506,7 @@ fn run_case(
     case: &Case,
     reductions: &Reductions,
     timeseries: Option<&Path>,
-) -> Result<CaseRecord, SweepError> {
+) -> Result<CaseResult, SweepError> {
     let study = &case.study;
     let tissue = reductions.tissue(study).ok_or_else(|| SweepError::Case {
         case: case.id,
@@ -474,7 +516,7 @@ fn run_case(
     let traj = match simulate(&net, &study.solver) {
         Ok(t) => t,
         Err(e) => {
-            return Ok(CaseRecord {
+            return Ok(CaseResult {
                 case: case.id,
                 hash: case.hash.clone(),
                 parameters: case.values.iter().map(|v| v.si).collect(),
@@ -486,7 +528,7 @@ fn run_case(
     if let Some(path) = timeseries {
         cuffsim_study::output::write_timeseries(path, &traj).map_err(io(path))?;
     }
-    Ok(CaseRecord {
+    Ok(CaseResult {
         case: case.id,
         hash: case.hash.clone(),
         parameters: case.values.iter().map(|v| v.si).collect(),
@@ -504,7 +546,11 @@ fn runnable_case_file(document: &str, base_file: &Path, case_file: &Path) -> Str
 }
 
 /// Run a prepared sweep into `out_dir` (through `<out_dir>.partial` until complete).
-pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Report, SweepError> {
+pub fn run(
+    prepared: &Prepared,
+    out_dir: &Path,
+    options: &SweepOptions,
+) -> Result<Report, SweepError> {
     let started = Instant::now();
     let work = work_dir(out_dir);
     let total = prepared.cases.len();
@@ -568,10 +614,9 @@ pub fn run(prepared: &Prepared, out_dir: &Path, options: &Options) -> Result<Rep
     let t_fact = Instant::now();
     let mut reductions = Reductions::new();
     for c in &todo {
-        reductions.prepare(&c.study).map_err(|e| SweepError::Case {
-            case: c.id,
-            message: e.to_string(),
-        })?;
+        reductions
+            .prepare(&c.study)
+            .map_err(|source| SweepError::Tissue { case: c.id, source })?;
     }
     manifest.factorisations = reductions.len();
     manifest.factorisation_s = t_fact.elapsed().as_secs_f64();
@@ -651,7 +696,7 @@ fn publish(
     work: &Path,
     out_dir: &Path,
     manifest: &Manifest,
-    records: &BTreeMap<usize, CaseRecord>,
+    records: &BTreeMap<usize, CaseResult>,
     recording: &cuffsim_study::Recording,
 ) -> Result<(), SweepError> {
     crate::plot::write_plots(work, manifest, records).map_err(|e| SweepError::Io {
@@ -687,7 +732,7 @@ fn write_manifest(dir: &Path, m: &Manifest) -> Result<(), SweepError> {
 pub fn write_cases_csv(
     dir: &Path,
     manifest: &Manifest,
-    records: &BTreeMap<usize, CaseRecord>,
+    records: &BTreeMap<usize, CaseResult>,
 ) -> Result<(), SweepError> {
     let mut out = String::from("case,hash");
     for p in &manifest.parameters {

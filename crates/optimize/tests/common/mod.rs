@@ -3,7 +3,7 @@
 
 #![allow(dead_code)]
 
-use cuffsim_optimize::Summary;
+use cuffsim_optimize::OptimizeSummary;
 use std::path::{Path, PathBuf};
 
 /// The bundled studies folder.
@@ -39,7 +39,7 @@ pub fn record_of(dir: &Path, name: &str, doc: &toml::Table) -> PathBuf {
 }
 
 /// Run an optimize or calibrate file into `dir/out-<stem>` and read its summary.
-pub fn run(file: &Path) -> Summary {
+pub fn run(file: &Path) -> OptimizeSummary {
     let problem = cuffsim_optimize::prepare(file).unwrap_or_else(|e| panic!("{e}"));
     let out = file.with_file_name(format!(
         "out-{}",
@@ -48,10 +48,10 @@ pub fn run(file: &Path) -> Summary {
     let report = cuffsim_optimize::run(
         &problem,
         &out,
-        &cuffsim_optimize::Options {
+        &cuffsim_optimize::OptimizeOptions {
             threads: None,
             quiet: true,
-            ..cuffsim_optimize::Options::default()
+            ..cuffsim_optimize::OptimizeOptions::default()
         },
     )
     .unwrap_or_else(|e| panic!("{e}"));
@@ -59,7 +59,7 @@ pub fn run(file: &Path) -> Summary {
 }
 
 /// The value of a variable in a summary.
-pub fn value(s: &Summary, name: &str) -> f64 {
+pub fn value(s: &OptimizeSummary, name: &str) -> f64 {
     s.variables
         .iter()
         .find(|v| v.name == name)

@@ -1,0 +1,396 @@
+//! `[tissue]`: the lumped springs, or the finite-element limb (3D or axisymmetric, cuffsim's
+//! mesh or a Gmsh file), each key checked where it belongs.
+
+use crate::error::InputError;
+use crate::resolve::{Bound, Ctx, FeTissue, ResolvedTissue};
+use crate::schema::*;
+use crate::sections::{Band, bounds};
+use crate::tissue::LumpedTissue;
+use cuffsim_fem::{EndCondition, Material, Supports};
+use cuffsim_mesh::gmsh::ImportedMesh;
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
+use std::sync::Arc;
+
+fn end_support(v: &Option<Sp<EndSupport>>) -> EndCondition {
+    match v.as_ref().map(|v| *v.get_ref()) {
+        None | Some(EndSupport::Sliding) => EndCondition::Sliding,
+        Some(EndSupport::Free) => EndCondition::Free,
+        Some(EndSupport::Clamped) => EndCondition::Clamped,
+    }
+}
+
+/// `[tissue]` on the limb `shape` under the bands `bands`, with the Gmsh mesh of
+/// `tissue.mesh_file` if it names one.
+pub(crate) fn resolve_tissue(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    shape: &LimbGeometry,
+    bands: &[Band],
+    imported: Option<Arc<ImportedMesh>>,
+) -> Result<ResolvedTissue, InputError> {
+    let model = *t.model.get_ref();
+    refuse_misplaced(cx, t, model)?;
+    if model == TissueKind::Lumped {
+        return resolve_lumped(cx, t).map(ResolvedTissue::Lumped);
+    }
+    resolve_fe(cx, t, model, shape, bands, imported).map(|fe| ResolvedTissue::Fe(Box::new(fe)))
+}
+
+/// Refuse the keys that belong to another model than `model` (and cuffsim's mesher's keys
+/// beside a mesh file).
+fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Result<(), InputError> {
+    if let Some(file) = &t.mesh_file {
+        if model != TissueKind::Fe {
+            return Err(cx.err(
+                file.span(),
+                "tissue.mesh_file",
+                "a Gmsh mesh is a 3D tissue: needs model = \"fe\"",
+            ));
+        }
+        cx.refuse_given(
+            "tissue",
+            &[
+                ("mesh", t.mesh.as_ref().map(|v| v.span())),
+                ("element_size", t.element_size.as_ref().map(|v| v.span())),
+                ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
+                ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
+            ],
+            "belongs to cuffsim's mesher: the mesh file has its own elements and bone",
+        )?;
+    }
+    let lumped_only: [(&str, bool); 2] = [
+        ("stiffness", t.stiffness.is_some()),
+        ("damping", t.damping.is_some()),
+    ];
+    let fe_only: [(&str, bool); 10] = [
+        ("youngs_modulus", t.youngs_modulus.is_some()),
+        ("poisson_ratio", t.poisson_ratio.is_some()),
+        ("retardation_time", t.retardation_time.is_some()),
+        ("mesh", t.mesh.is_some()),
+        ("formulation", t.formulation.is_some()),
+        ("element_size", t.element_size.is_some()),
+        ("bone_radius", t.bone_radius.is_some()),
+        ("bone_offset", t.bone_offset.is_some()),
+        ("bottom_end", t.bottom_end.is_some()),
+        ("top_end", t.top_end.is_some()),
+    ];
+    let misplaced = |keys: &[(&str, bool)], what: &str| -> Result<(), InputError> {
+        if let Some((k, _)) = keys.iter().find(|(_, given)| *given) {
+            return Err(cx.err(
+                t.model.span(),
+                &format!("tissue.{k}"),
+                format!("belongs to {what} tissue, not to model = \"{model:?}\"").to_lowercase(),
+            ));
+        }
+        Ok(())
+    };
+    if model == TissueKind::Lumped {
+        misplaced(&fe_only, "a finite-element")
+    } else {
+        misplaced(&lumped_only, "a lumped")
+    }
+}
+
+/// The lumped tissue: K_s and C_s per bladder.
+fn resolve_lumped(cx: &Ctx<'_>, t: &TissueSection) -> Result<LumpedTissue, InputError> {
+    if !t.veins.is_empty() {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.veins",
+            "vein sample points need a finite-element tissue",
+        ));
+    }
+    let Some(stiffness) = &t.stiffness else {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.stiffness",
+            "missing: the lumped tissue needs its stiffness K_s",
+        ));
+    };
+    Ok(LumpedTissue {
+        stiffness_pa_m: cx.per_q(stiffness, "tissue.stiffness", bounds::TISSUE_STIFFNESS)?,
+        damping_pa_s_m: cx
+            .opt_per_q(&t.damping, "tissue.damping", bounds::TISSUE_DAMPING)?
+            .unwrap_or_else(|| vec![0.0; cx.n]),
+    })
+}
+
+/// Lengths from a list of `len`.
+fn lengths(
+    cx: &Ctx<'_>,
+    v: &Sp<Vec<crate::units::Quantity<crate::units::Length>>>,
+    key: &str,
+    len: usize,
+) -> Result<Vec<f64>, InputError> {
+    if v.get_ref().len() == len {
+        Ok(v.get_ref().iter().map(|q| q.si).collect::<Vec<f64>>())
+    } else {
+        Err(cx.err(
+            v.span(),
+            key,
+            format!("expected {len} lengths, found {}", v.get_ref().len()),
+        ))
+    }
+}
+
+/// The finite-element tissue.
+fn resolve_fe(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    model: TissueKind,
+    shape: &LimbGeometry,
+    bands: &[Band],
+    imported: Option<Arc<ImportedMesh>>,
+) -> Result<FeTissue, InputError> {
+    let Some(e) = &t.youngs_modulus else {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.youngs_modulus",
+            "missing: the finite-element tissue needs E",
+        ));
+    };
+    let Some(nu) = &t.poisson_ratio else {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.poisson_ratio",
+            "missing: the finite-element tissue needs nu",
+        ));
+    };
+    let material = Material {
+        youngs_modulus_pa: cx.check(e, "tissue.youngs_modulus", bounds::YOUNGS_MODULUS)?,
+        poisson_ratio: cx.check(nu, "tissue.poisson_ratio", Bound::Open(-1.0, 0.5))?,
+    };
+    let retardation_s = cx.opt(
+        &t.retardation_time,
+        "tissue.retardation_time",
+        bounds::RETARDATION_TIME,
+        0.0,
+    )?;
+    let preset = match t.mesh.as_ref().map(|m| *m.get_ref()) {
+        Some(MeshPreset::Coarse) => Preset::Coarse,
+        Some(MeshPreset::Fine) => Preset::Fine,
+        None | Some(MeshPreset::Default) => Preset::Default,
+    };
+    let element_size_m = cx.opt(
+        &t.element_size,
+        "tissue.element_size",
+        Bound::Positive,
+        preset.element_size_m(shape.max_radius()),
+    )?;
+    let (geometry, supports) = bone_and_supports(cx, t, shape, imported.as_deref())?;
+    let bone = geometry.bone;
+    let axisymmetric = model == TissueKind::Axisymmetric;
+    if axisymmetric && !shape.is_round() {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.model",
+            "the axisymmetric model needs a round limb (no [limb.section], no surface): use model = \"fe\"",
+        ));
+    }
+    if axisymmetric
+        && (bands.iter().any(|b| b.sector_rad.is_some())
+            || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
+    {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.model",
+            "the axisymmetric model needs full bands and a centred bone: use model = \"fe\"",
+        ));
+    }
+    let footprints = footprints(cx, bands, imported.as_deref());
+    let imported = match imported {
+        None => None,
+        Some(mesh) => Some(crate::limb::ImportedTissue {
+            materials: region_materials(cx, t, &mesh.region_names, material)?,
+            mesh,
+        }),
+    };
+    if let Some(f) = &t.formulation
+        && *f.get_ref() == cuffsim_fem::Formulation::Mixed
+    {
+        let all = imported
+            .as_ref()
+            .map_or_else(|| vec![material], |i| i.materials.clone());
+        cuffsim_fem::mixed::check_mixed_materials(&all)
+            .map_err(|e| cx.err(f.span(), "tissue.formulation", e.to_string()))?;
+    }
+    let mut veins = Vec::new();
+    for v in &t.veins {
+        let p = lengths(cx, &v.position, "tissue.veins.position", 3)?;
+        veins.push((v.name.get_ref().clone(), [p[0], p[1], p[2]]));
+    }
+    Ok(FeTissue {
+        axisymmetric,
+        geometry,
+        footprints,
+        material,
+        retardation_s,
+        element_size_m,
+        formulation: t
+            .formulation
+            .as_ref()
+            .map_or(cuffsim_fem::Formulation::Auto, |f| *f.get_ref()),
+        preset: if t.element_size.is_some() {
+            None
+        } else {
+            Some(preset)
+        },
+        supports,
+        veins,
+        imported,
+    })
+}
+
+/// The bone of cuffsim's mesh (checked on the limb) and the supports: without a bone an end
+/// must be clamped.
+fn bone_and_supports(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    shape: &LimbGeometry,
+    imported: Option<&ImportedMesh>,
+) -> Result<(LimbGeometry, Supports), InputError> {
+    let bone = match &t.bone_radius {
+        None => {
+            if let Some(o) = &t.bone_offset {
+                return Err(cx.err(
+                    o.span(),
+                    "tissue.bone_offset",
+                    "given without `bone_radius`",
+                ));
+            }
+            None
+        }
+        Some(r) => {
+            let offset = t
+                .bone_offset
+                .as_ref()
+                .map(|o| lengths(cx, o, "tissue.bone_offset", 2))
+                .transpose()?
+                .unwrap_or(vec![0.0, 0.0]);
+            Some(Bone {
+                radius_m: cx.check(r, "tissue.bone_radius", Bound::Positive)?,
+                offset_m: [offset[0], offset[1]],
+            })
+        }
+    };
+    let geometry = LimbGeometry {
+        bone,
+        ..shape.clone()
+    };
+    geometry
+        .validate()
+        .map_err(|e| cx.err(t.model.span(), "tissue.bone_radius", e.to_string()))?;
+    let supports = Supports {
+        bone_fixed: true,
+        bottom: end_support(&t.bottom_end),
+        top: end_support(&t.top_end),
+    };
+    let has_bone = match imported {
+        Some(m) => m
+            .mesh
+            .faces
+            .iter()
+            .any(|f| f.kind == cuffsim_mesh::FaceKind::Bone),
+        None => bone.is_some(),
+    };
+    if !has_bone
+        && supports.bottom != EndCondition::Clamped
+        && supports.top != EndCondition::Clamped
+    {
+        let span = t.bottom_end.as_ref().map_or(t.model.span(), |v| v.span());
+        return Err(cx.err(
+            span,
+            "tissue.bottom_end",
+            "without a bone, free or sliding ends leave the limb free to move as a rigid body: \
+             add `bone_radius`, or clamp an end (`bottom_end = \"clamped\"`)",
+        ));
+    }
+    Ok((geometry, supports))
+}
+
+/// The bladders' footprints on the skin, in bladder order. An imported mesh's footprints:
+/// each one's z range on the skin, all round (used to say which bladder is above a vein; the
+/// loads come from the mesh's own faces).
+fn footprints(cx: &Ctx<'_>, bands: &[Band], imported: Option<&ImportedMesh>) -> Vec<Footprint> {
+    let footprints = (0..cx.n)
+        .map(|k| Footprint {
+            z_center_m: bands[k].z_center_m,
+            width_m: bands[k].width_m,
+            sector: bands[k].sector_rad.map(|s| Sector {
+                center_rad: s[0],
+                half_angle_rad: s[1],
+            }),
+        })
+        .collect();
+    // An imported mesh's footprints: each one's z range on the skin, all round (used to say
+    // which bladder is above a vein; the loads come from the mesh's own faces).
+    let footprints: Vec<Footprint> = match imported {
+        None => footprints,
+        Some(m) => (0..cx.n)
+            .map(|k| {
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for f in &m.mesh.faces {
+                    if f.kind == (cuffsim_mesh::FaceKind::Skin { footprint: Some(k) }) {
+                        for &node in &f.nodes {
+                            lo = lo.min(m.mesh.nodes[node][2]);
+                            hi = hi.max(m.mesh.nodes[node][2]);
+                        }
+                    }
+                }
+                Footprint {
+                    z_center_m: 0.5 * (lo + hi),
+                    width_m: hi - lo,
+                    sector: None,
+                }
+            })
+            .collect(),
+    };
+    footprints
+}
+
+/// One material per region of an imported mesh: `[[tissue.regions]]` entries by name, the
+/// tissue's own material for the rest. Every entry must name a region of the mesh, once.
+fn region_materials(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    names: &[String],
+    base: Material,
+) -> Result<Vec<Material>, InputError> {
+    let mut out = vec![base; names.len()];
+    let mut seen = vec![false; names.len()];
+    for r in &t.regions {
+        let name = r.name.get_ref();
+        let Some(k) = names.iter().position(|n| n == name) else {
+            return Err(cx.err(
+                r.name.span(),
+                "tissue.regions.name",
+                format!(
+                    "the mesh has no region `{name}`; its regions are {}",
+                    names.join(", ")
+                ),
+            ));
+        };
+        if std::mem::replace(&mut seen[k], true) {
+            return Err(cx.err(
+                r.name.span(),
+                "tissue.regions.name",
+                format!("region `{name}` is listed twice"),
+            ));
+        }
+        out[k] = Material {
+            youngs_modulus_pa: cx.opt(
+                &r.youngs_modulus,
+                "tissue.regions.youngs_modulus",
+                Bound::Positive,
+                base.youngs_modulus_pa,
+            )?,
+            poisson_ratio: cx.opt(
+                &r.poisson_ratio,
+                "tissue.regions.poisson_ratio",
+                Bound::Open(-1.0, 0.5),
+                base.poisson_ratio,
+            )?,
+        };
+    }
+    Ok(out)
+}
