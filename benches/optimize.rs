@@ -79,9 +79,13 @@ fn evaluation_cost(problem: &cuffsim_optimize::Problem) {
     let n = 200;
     let set = ms_per_call(n, || drop(model.study(0, &xs).expect("set in place")));
     let document = ms_per_call(n, || drop(from_document()));
+    let key = ms_per_call(n, || drop(in_place.tissue.model().reduction_key()));
+    let run = ms_per_call(n, || drop(model.run_scenario(0, &xi).expect("runs")));
     let whole = ms_per_call(n, || drop(model.evaluate(&xi).expect("evaluates")));
     println!(
         "optimise-gradient, one evaluation: {whole:.2} ms in all; its study {set:.3} ms set in place \
-         (by the document route before: {document:.2} ms)"
+         (by the document route before: {document:.2} ms); its tissue's reduction key {key:.3} ms; \
+         study, tissue and cycle {run:.2} ms; residuals and constraints {:.2} ms",
+        whole - run
     );
 }
