@@ -48,8 +48,12 @@ int main(int argc, char **argv) {
         fprintf(stderr, "factorisation failed: status %d\n", c.status);
         return 1;
     }
-    printf("n %zu, nnz(A) %zu, ordering %s: analyze %.3f s, numeric %.3f s, nnz(L) %.0f, flops %.3g\n",
-           (size_t)a->nrow, (size_t)cholmod_nnz(a, &c), argv[2], t1 - t0, t2 - t1, c.lnz, c.fl);
+    /* nnz(L) is the exact count of the factor's nonzeros; a supernodal factor stores more
+     * (the zeros its relaxed amalgamation adds): xsize values. faer's mesh.json reports the
+     * stored values, so xsize is the figure to compare with. */
+    printf("n %zu, nnz(A) %zu, ordering %s: analyze %.3f s, numeric %.3f s, nnz(L) %.0f, stored values (xsize) %zu, flops %.3g\n",
+           (size_t)a->nrow, (size_t)cholmod_nnz(a, &c), argv[2], t1 - t0, t2 - t1, c.lnz,
+           (size_t)l->xsize, c.fl);
     cholmod_free_factor(&l, &c);
     cholmod_free_sparse(&a, &c);
     cholmod_finish(&c);
