@@ -1,6 +1,8 @@
 //! From geometry to the compliance matrix of the six-band phantom (R = 55 mm, L = 200 mm, bone
 //! 15 mm, sliding ends, E = 50 kPa, nu = 0.45) at the three mesh presets, with AMD and METIS
-//! orderings. Prints unknowns, nonzeros of K and L, and the time of every stage.
+//! orderings. Prints unknowns, nonzeros of K and L, the factorisation's flops (on the stored
+//! pattern, CHOLMOD's definition) and the GFLOP/s its numeric phase achieved, and the time of
+//! every stage.
 //!
 //! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd] [-- --mixed]`
 //! (`--mixed`: also the Taylor-Hood mixed form, LDL^T).
@@ -65,12 +67,14 @@ fn main() {
     };
     let s = Supports::plane_strain();
     println!(
-        "{:>8} {:>13} {:>9} {:>11} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "{:>8} {:>13} {:>9} {:>11} {:>12} {:>9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "preset",
         "order",
         "unknowns",
         "nnz K low",
         "factor vals",
+        "GFLOP",
+        "GFLOP/s",
         "mesh s",
         "asm s",
         "order s",
@@ -101,7 +105,7 @@ fn main() {
             .unwrap();
             let st = c.stats;
             println!(
-                "{:>8} {:>13} {:>9} {:>11} {:>12} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
+                "{:>8} {:>13} {:>9} {:>11} {:>12} {:>9.1} {:>7.1} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
                 format!("{p:?}").to_lowercase(),
                 format!("{ordering:?}/{formulation:?}")
                     .to_lowercase()
@@ -109,6 +113,8 @@ fn main() {
                 st.free_dofs,
                 st.nnz_k_lower,
                 st.factor_values,
+                st.factor_flops * 1e-9,
+                st.factor_flops * 1e-9 / st.numeric_s,
                 mesh_s,
                 st.assemble_s,
                 st.ordering_s,

@@ -319,6 +319,8 @@ pub struct Factorization {
     pub par: Par,
     /// Stored values of the factor L.
     pub factor_values: usize,
+    /// Flops of the numeric factorisation on the stored pattern ([`factor_flops`]).
+    pub factor_flops: f64,
     /// "supernodal" or "simplicial".
     pub kind: &'static str,
     /// Symbolic analysis time, s.
@@ -426,6 +428,7 @@ pub fn factorize_with(
     };
     Ok(Factorization {
         factor_values: values.len(),
+        factor_flops: factor_flops(symbolic.raw()),
         method,
         symbolic,
         values,
@@ -434,6 +437,36 @@ pub fn factorize_with(
         symbolic_s,
         numeric_s,
     })
+}
+
+/// Flops of a Cholesky factorisation with the stored pattern `symbolic`: sum over the
+/// columns of L of c_j^2, c_j the column's stored entries including the diagonal (the count
+/// CHOLMOD reports as `Common->fl`). In a supernode of width w with r rows below its diagonal
+/// block, its k-th column (k = 0..w) stores w - k + r entries.
+pub fn factor_flops(symbolic: &SymbolicCholeskyRaw<usize>) -> f64 {
+    match symbolic {
+        SymbolicCholeskyRaw::Simplicial(s) => s
+            .col_ptr()
+            .windows(2)
+            .map(|w| ((w[1] - w[0]) as f64).powi(2))
+            .sum(),
+        SymbolicCholeskyRaw::Supernodal(s) => {
+            let (begin, end, rows) = (
+                s.supernode_begin(),
+                s.supernode_end(),
+                s.col_ptr_for_row_idx(),
+            );
+            (0..s.n_supernodes())
+                .map(|sn| {
+                    let width = end[sn] - begin[sn];
+                    let below = rows[sn + 1] - rows[sn];
+                    (0..width)
+                        .map(|k| ((width - k + below) as f64).powi(2))
+                        .sum::<f64>()
+                })
+                .sum()
+        }
+    }
 }
 
 impl Factorization {
@@ -476,6 +509,11 @@ pub struct SolveStats {
     pub nnz_k_lower: usize,
     /// Stored values of the factor L.
     pub factor_values: usize,
+    /// Flops of the numeric factorisation, sum over the factor's stored columns of
+    /// (entries in the column)^2: CHOLMOD's `Common->fl` on the stored pattern (a supernodal
+    /// factor stores the explicit zeros its amalgamation adds, so this is at least CHOLMOD's
+    /// count on the exact pattern).
+    pub factor_flops: f64,
     /// The ordering.
     pub ordering: Ordering,
     /// The formulation used (never `auto`).
@@ -592,4 +630,120 @@ pub fn compliance(
         return crate::system::reduce(&system, options);
     }
     crate::system::reduce(&SolidSystem::new(mesh, materials, supports)?, options)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::sparse::Triplet;
+
+    /// Block-diagonal SPD matrix of `blocks` dense blocks of size `b`, lower triangle.
+    fn block_diagonal(blocks: usize, b: usize) -> SparseColMat<usize, f64> {
+        let n = blocks * b;
+        let mut t = Vec::new();
+        for blk in 0..blocks {
+            for j in 0..b {
+                for i in j..b {
+                    let v = if i == j { 2.0 * b as f64 } else { 1.0 };
+                    t.push(Triplet::new(blk * b + i, blk * b + j, v));
+                }
+            }
+        }
+        SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
+    }
+
+    /// The flop count against the closed form: a dense block of size b factorises in
+    /// sum_{c=1..b} c^2 = b (b + 1) (2 b + 1) / 6 (column k of the block has b - k entries);
+    /// disconnected blocks cannot be amalgamated, so the stored pattern is the exact one.
+    #[test]
+    fn the_flop_count_of_dense_blocks_is_the_sum_of_squared_column_counts() {
+        for (blocks, b) in [(1, 60), (5, 24), (40, 3)] {
+            let k = block_diagonal(blocks, b);
+            let identity = Fill::Permutation((0..blocks * b).collect());
+            let f = factorize_with(&k, &identity, Par::Seq, Method::Llt).unwrap();
+            let bf = b as f64;
+            let by_hand = blocks as f64 * bf * (bf + 1.0) * (2.0 * bf + 1.0) / 6.0;
+            assert_eq!(
+                f.factor_flops, by_hand,
+                "{blocks} blocks of {b} ({})",
+                f.kind
+            );
+        }
+    }
+
+    /// Column counts of L (diagonal included) by symbolic elimination, independent of faer:
+    /// the pattern of column j is A's below j joined with its etree children's patterns.
+    fn column_counts(n: usize, lower: &[(usize, usize)]) -> Vec<usize> {
+        use std::collections::BTreeSet;
+        let mut pattern: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
+        for &(i, j) in lower {
+            if i > j {
+                pattern[j].insert(i);
+            }
+        }
+        for j in 0..n {
+            if let Some(&parent) = pattern[j].iter().next() {
+                let inherited: Vec<usize> =
+                    pattern[j].iter().copied().filter(|&i| i > parent).collect();
+                pattern[parent].extend(inherited);
+            }
+        }
+        pattern.iter().map(|p| p.len() + 1).collect()
+    }
+
+    /// Grid Laplacians in their natural order: a 30 x 30 one (faer factorises it simplicial)
+    /// and a 14 x 14 x 14 one (supernodal, its supernodes with rows below their diagonal
+    /// blocks). The count is the exact sum of squared column counts from the elimination tree
+    /// for the simplicial factor, and above it only by the explicit zeros of faer's relaxed
+    /// amalgamation for the supernodal one.
+    #[test]
+    fn the_flop_count_of_grids_bounds_the_exact_count_from_the_elimination_tree() {
+        for (m, dims) in [(30, 2), (14, 3)] {
+            check_grid(m, dims);
+        }
+    }
+
+    fn check_grid(m: usize, dims: u32) {
+        let n = m.pow(dims);
+        let strides: Vec<usize> = (0..dims).map(|d| m.pow(d)).collect();
+        let mut lower = Vec::new();
+        for v in 0..n {
+            lower.push((v, v));
+            for &s in &strides {
+                if (v / s) % m + 1 < m {
+                    lower.push((v + s, v));
+                }
+            }
+        }
+        let t: Vec<Triplet<usize, usize, f64>> = lower
+            .iter()
+            .map(|&(i, j)| Triplet::new(i, j, if i == j { 6.5 } else { -1.0 }))
+            .collect();
+        let k = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let f = factorize_with(
+            &k,
+            &Fill::Permutation((0..n).collect()),
+            Par::Seq,
+            Method::Llt,
+        )
+        .unwrap();
+        let exact: f64 = column_counts(n, &lower)
+            .iter()
+            .map(|&c| (c as f64).powi(2))
+            .sum();
+        let ratio = f.factor_flops / exact;
+        println!(
+            "{m}^{dims} grid, {} factor: {} flops, exact {exact}",
+            f.kind, f.factor_flops
+        );
+        if f.kind == "simplicial" {
+            assert_eq!(f.factor_flops, exact, "{m}^{dims}");
+        }
+        assert!(
+            (1.0..1.3).contains(&ratio),
+            "{m}^{dims} {} factor: {} flops against {exact} exact ({ratio})",
+            f.kind,
+            f.factor_flops
+        );
+    }
 }

@@ -162,6 +162,7 @@ pub fn reduce(
             free_dofs: free + extra,
             nnz_k_lower,
             factor_values: fact.factor_values,
+            factor_flops: fact.factor_flops,
             ordering: options.ordering,
             formulation,
             factor_kind: fact.kind,
