@@ -142,7 +142,7 @@ pub fn network_tissue(fe: &FeTissue, c_m3_pa: Vec<f64>, bladders: usize) -> Tiss
 /// share one reduction ([`reduction_key`]). Built from the unit problem of [`unit_tissue`]
 /// (every region at E_region / E), without the retardation time, which the factorisation does
 /// not see; an imported mesh enters by the identity of its shared copy (a Gmsh file is read once
-/// per process), not by its millions of coordinates.
+/// into the `Assets` that sweeps and optimisations share), not by its millions of coordinates.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ReductionKey {
     /// The unit problem but the imported mesh's elements, as canonical JSON.
