@@ -168,13 +168,12 @@ impl<'a> StudyEvaluator<'a> {
     pub fn study(&self, s: usize, xs: &[f64]) -> Result<ResolvedStudy, EvaluationError> {
         let p = self.problem;
         let mut study = p.scenarios[s].study.clone();
-        let in_place = p.variables.iter().zip(xs).all(|(v, &x)| {
-            let value = crate::variables::si_value(x, v.unit);
-            v.paths
-                .iter()
-                .all(|path| study.set_in_place(path, &value).is_ok())
-        });
-        if in_place {
+        let values: Vec<toml::Value> = (p.variables.iter().zip(xs))
+            .map(|(v, &x)| crate::variables::si_value(x, v.unit))
+            .collect();
+        let settings = (p.variables.iter().zip(&values))
+            .flat_map(|(v, value)| v.paths.iter().map(move |path| (path.as_str(), value)));
+        if study.set_all_in_place(settings).is_ok() {
             return Ok(study);
         }
         let doc = self.document(s, xs).map_err(EvaluationError::Fatal)?;

@@ -773,7 +773,7 @@ fn variables(
                     x
                 }
                 None => {
-                    let plain = strip_index(&path);
+                    let plain = cuffsim_study::document::without_index(&path);
                     let bladders_of = paths
                         .iter()
                         .map(|p| cuffsim_study::document::bladder_index(p).ok().flatten())
@@ -889,20 +889,6 @@ fn variables(
         }
     }
     Ok(vars)
-}
-
-fn strip_index(path: &str) -> String {
-    let mut out = String::new();
-    let mut skip = false;
-    for c in path.chars() {
-        match c {
-            '[' => skip = true,
-            ']' => skip = false,
-            _ if !skip => out.push(c),
-            _ => {}
-        }
-    }
-    out
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1250,15 +1236,6 @@ mod tests {
         assert_eq!(s.at(2.0), 20.0);
         assert_eq!(s.at(-1.0), 0.0);
         assert_eq!(s.at(9.0), 30.0);
-    }
-
-    #[test]
-    fn index_stripping() {
-        assert_eq!(
-            strip_index("bladders[2].wall_stiffness"),
-            "bladders.wall_stiffness"
-        );
-        assert_eq!(strip_index("schedule.mass_flow[3]"), "schedule.mass_flow");
     }
 
     #[test]

@@ -37,6 +37,15 @@ pub fn bladder_index(path: &str) -> Result<Option<usize>, String> {
     }
 }
 
+/// The path without its bladder index, segments trimmed: `bladders[2].h0` and
+/// `bladders.h0[2]` are both `bladders.h0`.
+pub fn without_index(path: &str) -> String {
+    path.split('.')
+        .map(|seg| seg.split('[').next().unwrap_or("").trim())
+        .collect::<Vec<_>>()
+        .join(".")
+}
+
 /// Set `path` to `value` in the study table. `table.key` replaces the key (for every bladder if
 /// it is a per-bladder key); `table.key[k]` or `table[k].key` sets bladder k's entry of a
 /// per-bladder list, expanding a single value to one per bladder first. Tables are created
@@ -130,6 +139,15 @@ mod tests {
         assert_eq!(d["tissue"]["stiffness"][2].as_float(), Some(9.0));
         set_path(&mut d, "orifice.diameter", "1 mm".into(), 3).unwrap();
         assert_eq!(d["orifice"]["diameter"].as_str(), Some("1 mm"));
+    }
+
+    #[test]
+    fn index_stripping() {
+        assert_eq!(
+            without_index("bladders[2].wall_stiffness"),
+            "bladders.wall_stiffness"
+        );
+        assert_eq!(without_index("schedule.mass_flow[3]"), "schedule.mass_flow");
     }
 
     #[test]

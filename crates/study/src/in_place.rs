@@ -15,7 +15,7 @@
 //! then resolves the edited document, which gives the located error or the new study.
 
 use crate::ResolvedStudy;
-use crate::document::bladder_index;
+use crate::document::{bladder_index, without_index};
 use crate::resolve::{Bound, ResolvedTissue, bladder_from_input};
 use crate::schema::PerBladder;
 use crate::units::{
@@ -47,15 +47,6 @@ pub enum NotInPlace {
         /// What depends on it.
         why: String,
     },
-}
-
-/// The path without its bladder index: `bladders[2].h0` and `bladders.h0[2]` are
-/// `bladders.h0`.
-fn plain(path: &str) -> String {
-    path.split('.')
-        .map(|seg| seg.split('[').next().unwrap_or("").trim())
-        .collect::<Vec<_>>()
-        .join(".")
 }
 
 /// The bladders a value is for, with the values (SI), parsed as `T` and turned into SI by
@@ -139,15 +130,37 @@ impl ResolvedStudy {
     /// Set the study-file key `path` (`table.key`, `table.key[k]` or `table[k].key`) to
     /// `value` as the document would hold it, in place. On `Err` the study is unchanged.
     pub fn set_in_place(&mut self, path: &str, value: &toml::Value) -> Result<(), NotInPlace> {
+        self.set_all_in_place([(path, value)])
+    }
+
+    /// [`ResolvedStudy::set_in_place`] for several keys at once (a sweep's case, an
+    /// optimiser's design): one copy of the study, the bladders rebuilt and the network checked
+    /// once, after the last. On `Err` the study is unchanged.
+    pub fn set_all_in_place<'a>(
+        &mut self,
+        settings: impl IntoIterator<Item = (&'a str, &'a toml::Value)>,
+    ) -> Result<(), NotInPlace> {
         let mut next = self.clone();
-        next.apply(path, value)?;
+        let mut last = None;
+        for (path, value) in settings {
+            next.apply(path, value)?;
+            last = Some(path);
+        }
+        next.rebuild_bladders();
         next.validate_lumped_network()
             .map_err(|why| NotInPlace::Value {
-                path: path.to_string(),
+                path: last.unwrap_or_default().to_string(),
                 why,
             })?;
         *self = next;
         Ok(())
+    }
+
+    /// The bladders as the reduced system sees them, from their inputs as given.
+    fn rebuild_bladders(&mut self) {
+        for (input, b) in self.bladder_inputs.iter().zip(&mut self.bladders) {
+            *b = bladder_from_input(input, self.shell_reading, b.schedule, b.valving);
+        }
     }
 
     /// Set `study.name` in place, as resolution reads it (trimmed, usable as a folder name).
@@ -186,7 +199,7 @@ impl ResolvedStudy {
             why: why.to_string(),
         };
         let inputs = &mut self.bladder_inputs;
-        match plain(path).as_str() {
+        match without_index(path).as_str() {
             "bladders.initial_thickness" => {
                 for (k, x) in s.quantities::<Length>(bounds::INITIAL_THICKNESS)? {
                     inputs[k].initial_thickness_m = x;
@@ -217,7 +230,7 @@ impl ResolvedStudy {
                 let ResolvedTissue::Lumped(l) = &mut self.tissue else {
                     return Err(NotInPlace::Key(path.to_string()));
                 };
-                if plain(path) == "tissue.stiffness" {
+                if without_index(path) == "tissue.stiffness" {
                     for (k, x) in s.quantities::<StiffnessPerArea>(bounds::TISSUE_STIFFNESS)? {
                         l.stiffness_pa_m[k] = x;
                         inputs[k].tissue_stiffness_pa_m = Some(x);
@@ -236,7 +249,7 @@ impl ResolvedStudy {
                 if index.is_some() {
                     return Err(s.value_error("a tissue key has no bladder index"));
                 }
-                if plain(path) == "tissue.retardation_time" {
+                if without_index(path) == "tissue.retardation_time" {
                     fe.retardation_s = s.scalar::<Time>(bounds::RETARDATION_TIME)?;
                 } else if fe.imported.is_some() {
                     return Err(structure(
@@ -262,15 +275,6 @@ impl ResolvedStudy {
                 }
             }
             _ => return Err(NotInPlace::Key(path.to_string())),
-        }
-        for k in 0..n {
-            let b = &self.bladders[k];
-            self.bladders[k] = bladder_from_input(
-                &self.bladder_inputs[k],
-                self.shell_reading,
-                b.schedule,
-                b.valving,
-            );
         }
         Ok(())
     }
@@ -303,14 +307,14 @@ mod tests {
         crate::resolve_str(file, &toml::to_string(&doc).unwrap()).ok()
     }
 
-    #[test]
-    fn a_study_set_in_place_equals_the_study_resolved_from_the_edited_document() {
+    /// (study, path, value, set in place) of the test below.
+    fn cases() -> Vec<(&'static str, &'static str, toml::Value, bool)> {
         let s = |x: &str| toml::Value::String(x.into());
         let list = |xs: &[&str]| toml::Value::Array(xs.iter().map(|x| s(x)).collect());
         let six = |x: &str| list(&[x; 6]);
         // (study, path, value, set in place): out of range, not a key set in place (E of a
         // lumped tissue, K_s of an FE one, the area), or E on a mesh whose regions may set their own.
-        let cases: Vec<(&str, &str, toml::Value, bool)> = vec![
+        vec![
             (
                 "paper-phantom-lumped.toml",
                 "bladders.initial_thickness",
@@ -491,7 +495,12 @@ mod tests {
                 s("0.02 m^2"),
                 false,
             ),
-        ];
+        ]
+    }
+
+    #[test]
+    fn a_study_set_in_place_equals_the_study_resolved_from_the_edited_document() {
+        let cases = cases();
         for (study, path, value, expected) in &cases {
             let (file, text) = bundled(study);
             let base = crate::resolve_str(&file, &text).unwrap();

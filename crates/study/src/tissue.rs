@@ -229,8 +229,7 @@ impl TissueModel for FeTissue {
         trajectory: &Trajectory,
         frames: &[usize],
     ) -> Option<(Surface, Vec<SurfaceFrame>)> {
-        let areas: Vec<f64> = study.bladders.iter().map(|b| b.area_m2).collect();
-        crate::recording::fe_skin(reduction?, &areas, trajectory, frames)
+        crate::recording::fe_skin(reduction?, &study.areas_m2(), trajectory, frames)
     }
 
     fn veins(&self) -> &[(String, [f64; 3])] {

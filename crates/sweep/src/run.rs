@@ -170,10 +170,14 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
         let set = in_place
             .set_name_in_place(&format!("{name}-case-{id}"))
             .is_ok()
-            && parameters
-                .iter()
-                .zip(&vals)
-                .all(|(p, v)| in_place.set_in_place(&p.path, &v.toml).is_ok());
+            && in_place
+                .set_all_in_place(
+                    parameters
+                        .iter()
+                        .zip(&vals)
+                        .map(|(p, v)| (p.path.as_str(), &v.toml)),
+                )
+                .is_ok();
         let study = if set {
             in_place.source_file = case_file.display().to_string();
             in_place
