@@ -3,18 +3,27 @@
 //! recording on request; the optimiser's and a sweep's timelines.
 
 use rerun::external::re_log_encoding::DecoderApp;
+use rerun::external::re_log_types::StoreKind;
 use rerun::log::{Chunk, LogMsg};
 mod common;
 use common::{cuffsim, ok, repo};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Every chunk of a recording, by entity path.
+/// Every chunk of a recording's data (not its blueprint), by entity path.
 fn decode(path: &Path) -> BTreeMap<String, Vec<Chunk>> {
+    decode_store(path, StoreKind::Recording)
+}
+
+/// Every chunk of one store of a `.rrd` file (the data, or the blueprint), by entity path.
+fn decode_store(path: &Path, kind: StoreKind) -> BTreeMap<String, Vec<Chunk>> {
     let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
     let mut out: BTreeMap<String, Vec<Chunk>> = BTreeMap::new();
     for msg in DecoderApp::decode_eager(file).unwrap() {
-        if let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
+        if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() {
+            if store.kind() != kind {
+                continue;
+            }
             let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
             out.entry(
                 chunk
@@ -30,26 +39,161 @@ fn decode(path: &Path) -> BTreeMap<String, Vec<Chunk>> {
     out
 }
 
-/// The (time s, value) samples of a scalar series on `sim_time` (or another timeline).
+/// A view of a recording's blueprint: its class, name and contents queries.
+#[derive(Debug)]
+struct View {
+    class: String,
+    name: String,
+    queries: Vec<String>,
+}
+
+fn strings(chunks: &[Chunk], component: &'static str) -> Vec<String> {
+    chunks
+        .iter()
+        .flat_map(|c| {
+            c.iter_slices::<String>(component.into())
+                .flatten()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The views of a recording's blueprint (empty: it has none).
+fn views(path: &Path) -> Vec<View> {
+    let bp = decode_store(path, StoreKind::Blueprint);
+    bp.iter()
+        .filter(|(p, _)| p.starts_with("view/") && p.matches('/').count() == 1)
+        .map(|(p, chunks)| View {
+            class: strings(chunks, "ViewBlueprint:class_identifier").concat(),
+            name: strings(chunks, "ViewBlueprint:display_name").concat(),
+            queries: bp
+                .get(&format!("{p}/ViewContents"))
+                .map(|c| strings(c, "ViewContents:query"))
+                .unwrap_or_default(),
+        })
+        .collect()
+}
+
+/// Whether a view's queries take in `entity` (`+ /a/**` includes a and all below it, `+ /a`
+/// only a; a matching `- ` rule excludes, the most specific rule wins as in Rerun's queries).
+fn shows(view: &View, entity: &str) -> bool {
+    let entity = format!("/{entity}");
+    let mut best: Option<(usize, bool)> = None;
+    for q in &view.queries {
+        let (include, rule) = match q.split_once(' ') {
+            Some(("+", r)) => (true, r),
+            Some(("-", r)) => (false, r),
+            _ => (true, q.as_str()),
+        };
+        let hit = match rule.strip_suffix("/**") {
+            Some(root) => entity == root || entity.starts_with(&format!("{root}/")),
+            None => entity == rule,
+        };
+        if hit && best.is_none_or(|(len, _)| rule.len() >= len) {
+            best = Some((rule.len(), include));
+        }
+    }
+    best.is_some_and(|(_, include)| include)
+}
+
+/// The view of `class` named `name`, which must exist.
+fn view<'a>(views: &'a [View], class: &str, name: &str) -> &'a View {
+    views
+        .iter()
+        .find(|v| v.class == class && v.name == name)
+        .unwrap_or_else(|| panic!("no {class} view \"{name}\" in the blueprint: {views:#?}"))
+}
+
+/// The run's layout: the 3D limb without its colour bar, the colour bar in a 2D view, the
+/// summary, and one plot per bladder quantity showing every bladder's entity (which the
+/// recording holds), none of another quantity.
+fn check_run_layout(
+    rrd: &Path,
+    rec: &BTreeMap<String, Vec<Chunk>>,
+    bladders: usize,
+    veins: &[&str],
+) {
+    let views = views(rrd);
+    assert!(!views.is_empty(), "the recording has no blueprint");
+    let limb = view(&views, "3D", "limb");
+    assert!(shows(limb, "limb/skin") && shows(limb, "limb/bands/1"));
+    assert!(
+        !shows(limb, "limb/legend/bar"),
+        "the colour bar is not among the 3D objects"
+    );
+    assert!(shows(
+        view(&views, "2D", "skin displacement |u| (mm)"),
+        "limb/legend/bar"
+    ));
+    assert!(shows(view(&views, "TextDocument", "summary"), "summary"));
+    for (q, title) in [
+        ("p", "bladder pressure (kPa)"),
+        ("pc", "contact pressure (mmHg)"),
+        ("y", "skin displacement (mm)"),
+        ("flow", "mass flow (mg/s)"),
+    ] {
+        // The plot shows the quantity's entity, which holds every bladder's line (checked
+        // against timeseries.csv by check_series), and no other quantity.
+        let plot = view(&views, "TimeSeries", title);
+        let path = format!("bladders/{q}");
+        assert_eq!(line_names(&rec[&path]).len(), bladders, "{path}");
+        assert!(shows(plot, &path), "\"{title}\" omits {path}: {plot:?}");
+        for other in ["p", "pc", "y", "flow"].iter().filter(|o| **o != q) {
+            assert!(
+                !shows(plot, &format!("bladders/{other}")),
+                "{title} shows {other}"
+            );
+        }
+        assert!(!shows(plot, "limb/skin"));
+    }
+    let vein_plot = views
+        .iter()
+        .find(|v| v.name == "veins: mean tissue pressure (mmHg)");
+    assert_eq!(vein_plot.is_some(), !veins.is_empty());
+    if let Some(plot) = vein_plot {
+        assert_eq!(line_names(&rec["veins"]), veins, "one line per vein");
+        assert!(shows(plot, "veins"));
+    }
+}
+
+/// The (time s, value) samples of a single-line scalar series on `sim_time` (or another
+/// timeline).
 fn scalars(chunks: &[Chunk], timeline: &'static str) -> Vec<(f64, f64)> {
+    group(chunks, timeline)
+        .into_iter()
+        .map(|(t, v)| {
+            assert_eq!(v.len(), 1, "one line");
+            (t, v[0])
+        })
+        .collect()
+}
+
+/// The (time ns, every line's value) rows of a scalar series of one or more lines.
+fn group(chunks: &[Chunk], timeline: &'static str) -> Vec<(f64, Vec<f64>)> {
     let mut out = Vec::new();
     for c in chunks {
         let Some(tc) = c.timelines().get(&timeline.into()) else {
             continue;
         };
         let times = tc.times_raw();
-        let values: Vec<f64> = c
+        let rows: Vec<Vec<f64>> = c
             .iter_slices::<f64>("Scalars:scalars".into())
-            .flat_map(|s| s.to_vec())
+            .map(|s| s.to_vec())
             .collect();
-        if values.is_empty() {
+        if rows.is_empty() {
             continue;
         }
-        assert_eq!(values.len(), times.len());
-        out.extend(times.iter().zip(values).map(|(&t, v)| (t as f64, v)));
+        assert_eq!(rows.len(), times.len());
+        out.extend(times.iter().zip(rows).map(|(&t, v)| (t as f64, v)));
     }
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     out
+}
+
+/// The legend names of a series entity (its static `SeriesLines`).
+fn line_names(chunks: &[Chunk]) -> Vec<String> {
+    strings(chunks, "SeriesLines:names")
 }
 
 fn csv_columns(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -65,26 +209,45 @@ fn csv_columns(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, cols)
 }
 
-/// The bladder series in the recording equal timeseries.csv, sample for sample.
+/// The bladder series in the recording equal timeseries.csv in their display units, sample for
+/// sample.
 fn check_series(res: &Path, bladders: usize) -> BTreeMap<String, Vec<Chunk>> {
     let rec = decode(&res.join("recording.rrd"));
     let (header, cols) = csv_columns(&res.join("timeseries.csv"));
     let time = &cols[0];
-    for k in 1..=bladders {
-        for (q, column) in [("p", "pa"), ("pc", "pa"), ("y", "m"), ("flow", "kg_s")] {
-            let path = format!("bladders/{q}/{k}");
-            let chunks = rec
-                .get(&path)
-                .unwrap_or_else(|| panic!("no {path} in {:?}", rec.keys()));
-            let s = scalars(chunks, "sim_time");
+    // The display units: kPa; mmHg (1 mmHg = 133.322387415 Pa, BIPM SI brochure); mm; mg/s.
+    for (q, column, per_si) in [
+        ("p", "pa", 1e-3),
+        ("pc", "pa", 1.0 / 133.322_387_415),
+        ("y", "m", 1e3),
+        ("flow", "kg_s", 1e6),
+    ] {
+        let path = format!("bladders/{q}");
+        let chunks = rec
+            .get(&path)
+            .unwrap_or_else(|| panic!("no {path} in {:?}", rec.keys()));
+        let names: Vec<String> = (1..=bladders).map(|k| format!("bladder {k}")).collect();
+        assert_eq!(
+            line_names(chunks),
+            names,
+            "{path}: one named line per bladder"
+        );
+        let rows = group(chunks, "sim_time");
+        assert_eq!(rows.len(), time.len(), "{path}: samples");
+        for k in 1..=bladders {
             let c = header
                 .iter()
                 .position(|h| *h == format!("{q}{k}_{column}"))
                 .unwrap();
-            assert_eq!(s.len(), time.len(), "{path}: samples");
-            for (i, (t_ns, v)) in s.iter().enumerate() {
+            for (i, (t_ns, v)) in rows.iter().enumerate() {
+                assert_eq!(v.len(), bladders, "{path}: every bladder at sample {i}");
                 assert!((t_ns * 1e-9 - time[i]).abs() <= 1e-9, "{path}: time {i}");
-                assert_eq!(*v, cols[c][i], "{path}: sample {i}");
+                let expected = cols[c][i] * per_si;
+                assert!(
+                    (v[k - 1] - expected).abs() <= 1e-12 * expected.abs(),
+                    "{path}, bladder {k}: sample {i}: {} against {expected}",
+                    v[k - 1]
+                );
             }
         }
     }
@@ -100,9 +263,12 @@ fn a_lumped_run_records_its_series_limb_bands_and_summary() {
         dir.path(),
     ));
     let rec = check_series(&dir.path().join("res"), 6);
+    check_run_layout(&dir.path().join("res/recording.rrd"), &rec, 6, &[]);
     for path in [
         "limb/skin",
-        "limb/legend",
+        "limb/legend/bar",
+        "limb/rest_outline",
+        "limb/band_numbers",
         "summary",
         "limb/bands/1",
         "limb/bands/6",
@@ -129,6 +295,12 @@ fn an_fe_run_records_the_deforming_skin_and_the_veins() {
         dir.path(),
     ));
     let rec = check_series(&dir.path().join("res"), 6);
+    check_run_layout(
+        &dir.path().join("res/recording.rrd"),
+        &rec,
+        6,
+        &["superficial", "deep"],
+    );
     assert!(rec.contains_key("limb/veins"), "{:?}", rec.keys());
     let frames = std::fs::read_dir(dir.path().join("res/frames"))
         .unwrap()
@@ -232,6 +404,40 @@ window = ["0 s", "30 s"]
         rec.keys()
     );
     assert!(rec.contains_key("fit/pc1/achieved") && rec.contains_key("fit/pc1/target"));
+    let layout = views(&dir.path().join("o/recording.rrd"));
+    for (name, entity) in [
+        ("objective", "optimisation/objective"),
+        (
+            "trust radius (scaled design units)",
+            "optimisation/trust_radius",
+        ),
+        (
+            "largest relative constraint violation",
+            "optimisation/max_violation",
+        ),
+        (
+            "rms mismatch per target (mmHg)",
+            "optimisation/mismatch/pc1",
+        ),
+        (
+            "bladder 1: contact pressure (mmHg), achieved and target",
+            "fit/pc1/achieved",
+        ),
+        (
+            "bladder 1: contact pressure (mmHg), achieved and target",
+            "fit/pc1/target",
+        ),
+        (
+            "schedule.mass_flow (mg/s)",
+            "optimisation/variables/schedule.mass_flow",
+        ),
+    ] {
+        assert!(rec.contains_key(entity), "{entity} not recorded");
+        assert!(
+            shows(view(&layout, "TimeSeries", name), entity),
+            "{name}: {entity}"
+        );
+    }
 
     std::fs::write(
         dir.path().join("sweep.toml"),
@@ -253,6 +459,22 @@ window = ["0 s", "30 s"]
         peak[0].1 < peak[1].1 && peak[1].1 < peak[2].1,
         "more flow, more pressure"
     );
+    // The layout: each figure one plot with all six bladders, the parameters, the table.
+    let layout = views(&dir.path().join("s/recording.rrd"));
+    let plot = view(&layout, "TimeSeries", "peak_pc_mmhg");
+    for k in 1..=6 {
+        let path = format!("cases/metrics/b{k}_peak_pc_mmhg");
+        assert!(rec.contains_key(&path) && shows(plot, &path), "{path}");
+    }
+    assert!(!shows(plot, "cases/metrics/b1_peak_p_pa"));
+    assert!(shows(
+        view(&layout, "TimeSeries", "parameters"),
+        "cases/parameters/schedule.mass_flow"
+    ));
+    assert!(shows(
+        view(&layout, "Dataframe", "cases"),
+        "cases/metrics/b1_peak_p_pa"
+    ));
 }
 
 /// `--spawn` without a viewer installed: a warning naming how to install one, and the run and

@@ -4,7 +4,7 @@
 
 use crate::identifiability::{self, Identifiability};
 use crate::model::{ConstraintInfo, OBJECTIVE_PA, StudyEvaluator, series_values};
-use crate::spec::{Curve, Kind, Problem};
+use crate::spec::{Curve, Kind, Problem, Series};
 use crate::trust_region::{self, IterationRecord, Outcome, StopReason};
 use cuffsim_dynamics::summarise;
 use cuffsim_pneumatics::PA_PER_MMHG;
@@ -292,10 +292,141 @@ fn run_inner(
     })
 }
 
-/// The recording: on the `iteration` timeline the objective, trust radius, largest violation,
-/// every variable (SI) and every target's rms mismatch (the iterates simulated again, once
-/// each); on `sim_time` the optimum's bladder series and each target's achieved and target
-/// curves.
+/// A line of the recording before it is borrowed for logging: entity path, legend name,
+/// colour and values.
+type Column = (String, String, [u8; 4], Vec<f64>);
+
+fn log_columns(
+    rec: &cuffsim_record::Recorder,
+    index: cuffsim_record::series::Index,
+    columns: &[Column],
+) -> Result<(), cuffsim_record::RecordError> {
+    let lines: Vec<cuffsim_record::series::Line> = columns
+        .iter()
+        .map(
+            |(path, name, colour, values)| cuffsim_record::series::Line {
+                path: path.clone(),
+                name: name.clone(),
+                colour: *colour,
+                values,
+            },
+        )
+        .collect();
+    cuffsim_record::series::log_lines(&rec.rec, index, &lines)
+}
+
+/// The bladder a variable belongs to when it belongs to one (`bladders[2].h0`: 2), 1-based.
+fn variable_bladder(name: &str) -> Option<usize> {
+    let inner = name.split_once('[')?.1.split_once(']')?.0;
+    inner.parse().ok()
+}
+
+/// The design variables in their display units, grouped by what they set (the name without
+/// its bladder list): one plot per group, one line per variable in its bladder's colour.
+fn variable_columns(
+    problem: &Problem,
+    history: &[IterationRecord],
+    bladders: usize,
+) -> (Vec<Column>, Vec<cuffsim_record::blueprint::EntitiesPlot>) {
+    let mut columns = Vec::new();
+    let mut plots: Vec<cuffsim_record::blueprint::EntitiesPlot> = Vec::new();
+    for (k, v) in problem.variables.iter().enumerate() {
+        let group = match v.name.split_once('[') {
+            Some((head, rest)) => format!("{head}{}", rest.split_once(']').map_or("", |r| r.1)),
+            None => v.name.clone(),
+        };
+        let (unit, per_si) = cuffsim_record::paths::display_unit(v.unit);
+        let title = format!("{group} ({unit})");
+        let path = format!("optimisation/variables/{}", v.name);
+        match plots.iter_mut().find(|p| p.title == title) {
+            Some(p) => p.paths.push(path.clone()),
+            None => plots.push(cuffsim_record::blueprint::EntitiesPlot {
+                title,
+                paths: vec![path.clone()],
+            }),
+        }
+        let (name, colour) = match variable_bladder(&v.name) {
+            Some(b) if (1..=bladders).contains(&b) => (
+                cuffsim_record::paths::bladder_name(b),
+                cuffsim_record::colour::line(b - 1, bladders),
+            ),
+            _ => (
+                v.name.clone(),
+                cuffsim_record::colour::line(k, problem.variables.len()),
+            ),
+        };
+        columns.push((
+            path,
+            name,
+            colour,
+            history
+                .iter()
+                .map(|r| v.from_xi(r.xi[k]) * per_si)
+                .collect(),
+        ));
+    }
+    (columns, plots)
+}
+
+/// Each target's achieved and target curves at the optimum, in the display unit of its series
+/// (contact and vein pressure in mmHg, bladder pressure in kPa): the achieved line in its
+/// bladder's colour, the target grey.
+fn fit_columns(
+    problem: &Problem,
+    run: &crate::model::ScenarioRun,
+) -> (Vec<Column>, Vec<cuffsim_record::blueprint::TargetPlot>) {
+    use cuffsim_record::paths::{BLADDER_QUANTITIES, MMHG_PER_PA, bladder_name};
+    let bladders = run.trajectory.bladders.len();
+    let t = &run.trajectory.time_s;
+    let mut columns = Vec::new();
+    let mut plots = Vec::new();
+    for (j, target) in problem.targets.iter().enumerate() {
+        let label = target.series.label(&problem.veins);
+        let (title, per_si, colour) = match target.series {
+            Series::ContactPressure(k) => (
+                format!("{}: {}", bladder_name(k + 1), BLADDER_QUANTITIES[1].title),
+                MMHG_PER_PA,
+                cuffsim_record::colour::line(k, bladders),
+            ),
+            Series::BladderPressure(k) => (
+                format!("{}: {}", bladder_name(k + 1), BLADDER_QUANTITIES[0].title),
+                BLADDER_QUANTITIES[0].per_si,
+                cuffsim_record::colour::line(k, bladders),
+            ),
+            Series::VeinPressure(i) => (
+                format!("vein {}: mean tissue pressure (mmHg)", problem.veins[i]),
+                MMHG_PER_PA,
+                cuffsim_record::colour::line(j, problem.targets.len()),
+            ),
+        };
+        let fit = cuffsim_record::paths::fit(&label);
+        columns.push((
+            format!("{fit}/achieved"),
+            "achieved".to_string(),
+            colour,
+            series_values(run, &target.series)
+                .iter()
+                .map(|v| v * per_si)
+                .collect(),
+        ));
+        columns.push((
+            format!("{fit}/target"),
+            "target".to_string(),
+            [160, 160, 160, 255],
+            t.iter().map(|&ti| target.curve.at(ti) * per_si).collect(),
+        ));
+        plots.push(cuffsim_record::blueprint::TargetPlot {
+            label,
+            title: format!("{title}, achieved and target"),
+        });
+    }
+    (columns, plots)
+}
+
+/// The recording, with its layout: on the `iteration` timeline the objective, trust radius,
+/// largest violation, every variable (display units) and every target's rms mismatch (the
+/// iterates simulated again, once each); on `sim_time` the optimum's bladder series and each
+/// target's achieved and target curves.
 fn record(
     rec: &cuffsim_record::Recorder,
     problem: &Problem,
@@ -303,43 +434,44 @@ fn record(
     outcome: &Outcome,
     runs: &[crate::model::ScenarioRun],
 ) -> Result<(), cuffsim_record::RecordError> {
-    use cuffsim_record::series::{Index, Line, log_lines};
+    use cuffsim_record::paths;
+    use cuffsim_record::series::Index;
     let h = &outcome.history;
+    let run = &runs[0];
+    let (variables, variable_plots) = variable_columns(problem, h, run.trajectory.bladders.len());
+    let (fits, target_plots) = fit_columns(problem, run);
+    rec.send_layout(&cuffsim_record::blueprint::optimisation(
+        &target_plots,
+        &variable_plots,
+    ))?;
     let iterations: Vec<i64> = h.iter().map(|r| r.iteration as i64).collect();
-    let objective: Vec<f64> = h.iter().map(|r| r.objective).collect();
-    let radius: Vec<f64> = h.iter().map(|r| r.trust_radius).collect();
-    let violation: Vec<f64> = h.iter().map(|r| r.max_violation).collect();
-    let mut columns: Vec<(String, String, Vec<f64>)> = vec![
+    let grey = [200, 200, 200, 255];
+    let objective_unit = if problem.kind == Kind::Optimize {
+        "mmHg^2"
+    } else {
+        "kPa^2"
+    };
+    let mut columns: Vec<Column> = vec![
         (
-            "optimisation/objective".into(),
-            format!(
-                "objective ({})",
-                if problem.kind == Kind::Optimize {
-                    "mmHg^2"
-                } else {
-                    "kPa^2"
-                }
-            ),
-            objective,
+            paths::OBJECTIVE.into(),
+            format!("objective ({objective_unit})"),
+            grey,
+            h.iter().map(|r| r.objective).collect(),
         ),
         (
-            "optimisation/trust_radius".into(),
+            paths::TRUST_RADIUS.into(),
             "trust radius (xi)".into(),
-            radius,
+            grey,
+            h.iter().map(|r| r.trust_radius).collect(),
         ),
         (
-            "optimisation/max_violation".into(),
+            paths::MAX_VIOLATION.into(),
             "largest relative violation".into(),
-            violation,
+            grey,
+            h.iter().map(|r| r.max_violation).collect(),
         ),
     ];
-    for (k, v) in problem.variables.iter().enumerate() {
-        columns.push((
-            format!("optimisation/variables/{}", v.name),
-            format!("{} ({})", v.name, v.unit),
-            h.iter().map(|r| v.from_xi(r.xi[k])).collect(),
-        ));
-    }
+    columns.extend(variables);
     // Each iterate's achieved curves, for the rms mismatch per target (nominal scenario).
     let mut mismatch: Vec<Vec<f64>> = vec![Vec::new(); problem.targets.len()];
     for r in h {
@@ -350,63 +482,31 @@ fn record(
             }));
         }
     }
-    for (target, m) in problem.targets.iter().zip(mismatch) {
+    for ((target, m), (_, _, colour, _)) in problem
+        .targets
+        .iter()
+        .zip(mismatch)
+        .zip(fits.iter().step_by(2))
+    {
         let label = target.series.label(&problem.veins);
         columns.push((
-            format!("optimisation/mismatch/{label}"),
+            format!("{}/{label}", paths::MISMATCH),
             format!("{label} rms mismatch (mmHg)"),
+            *colour,
             m,
         ));
     }
-    let n = columns.len();
-    let lines: Vec<Line> = columns
-        .iter()
-        .enumerate()
-        .map(|(k, (path, name, values))| Line {
-            path: path.clone(),
-            name: name.clone(),
-            colour: cuffsim_record::colour::line(k, n),
-            values,
-        })
-        .collect();
-    log_lines(
-        &rec.rec,
-        Index::Sequence(cuffsim_record::paths::ITERATION, &iterations),
-        &lines,
+    log_columns(
+        rec,
+        Index::Sequence(paths::ITERATION, &iterations),
+        &columns,
     )?;
     // The optimum on sim_time.
-    let run = &runs[0];
     cuffsim_study::recording::log_bladders(rec, &run.trajectory)?;
-    let t = &run.trajectory.time_s;
-    let mut fit: Vec<(String, String, Vec<f64>)> = Vec::new();
-    for target in &problem.targets {
-        let label = target.series.label(&problem.veins);
-        fit.push((
-            format!("fit/{label}/achieved"),
-            format!("{label} achieved (Pa)"),
-            series_values(run, &target.series),
-        ));
-        fit.push((
-            format!("fit/{label}/target"),
-            format!("{label} target (Pa)"),
-            t.iter().map(|&ti| target.curve.at(ti)).collect(),
-        ));
-    }
-    let n = fit.len();
-    let lines: Vec<Line> = fit
-        .iter()
-        .enumerate()
-        .map(|(k, (path, name, values))| Line {
-            path: path.clone(),
-            name: name.clone(),
-            colour: cuffsim_record::colour::line(k / 2, n.div_ceil(2)),
-            values,
-        })
-        .collect();
-    log_lines(
-        &rec.rec,
-        Index::Seconds(cuffsim_record::paths::SIM_TIME, t),
-        &lines,
+    log_columns(
+        rec,
+        Index::Seconds(paths::SIM_TIME, &run.trajectory.time_s),
+        &fits,
     )
 }
 

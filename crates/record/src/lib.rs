@@ -5,15 +5,19 @@
 //!   the warnings when a viewer cannot be reached;
 //! - [`series`]: scalar time series with named, coloured lines (the bladders' p, pc, y, flow;
 //!   an optimiser's objective on its `iteration` timeline; a sweep's metrics on `case`);
-//! - [`scene`]: the limb surface as a deforming `Mesh3D` coloured by skin displacement with a
-//!   legend, the bladder bands as rings coloured by their pressure, and sample points;
+//! - [`scene`]: the limb surface as a deforming `Mesh3D` coloured by skin displacement with
+//!   its undeformed outline and a colour bar, the bladder bands in their bladders' colours,
+//!   and sample points;
+//! - [`blueprint`]: the layout each kind of recording opens on (its Rerun blueprint);
 //! - [`colour`]: the colour map.
 //!
 //! Entity paths and timelines are listed in [`paths`]; tests decode recordings against them.
 
 #![forbid(unsafe_code)]
 
+pub mod blueprint;
 pub mod colour;
+pub mod columns;
 pub mod paths;
 pub mod scene;
 pub mod series;

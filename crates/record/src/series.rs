@@ -1,6 +1,11 @@
-//! Scalar series: one entity per line, its name, colour and unit logged once (static
-//! `SeriesLines`), its values in one columnar send (`Scalars` over a whole time column), which
-//! keeps a 3800-sample, 24-line cycle to a handful of chunks.
+//! Scalar series, each entity's names, colours and unit logged once (static `SeriesLines`) and
+//! its values in one columnar send (`Scalars` over a whole time column):
+//!
+//! - [`log_lines`]: one entity per line (an optimiser's objective, a sweep's figure);
+//! - [`log_group`]: one entity holding several lines of one quantity, one instance per line
+//!   (the bladders' pressure: all bladders in `bladders/p`). One time column and one row id
+//!   per sample for the whole group instead of per line: a 3800-sample cycle of six bladders
+//!   and four quantities is four sends of 3800 rows, not 24.
 
 use crate::sink::RecordError;
 use rerun::{RecordingStream, Scalars, SeriesLines, TimeColumn};
@@ -68,11 +73,70 @@ pub fn log_lines(rec: &RecordingStream, index: Index, lines: &[Line]) -> Result<
         rec.send_columns(
             line.path.as_str(),
             [index.column()],
-            Scalars::new(line.values.iter().copied())
-                .columns_of_unit_batches()
-                .map_err(stream)?,
+            [crate::columns::column(
+                crate::columns::scalars(line.values.to_vec()),
+                Scalars::descriptor_scalars(),
+                std::iter::repeat_n(1, line.values.len()),
+            )?],
         )
         .map_err(stream)?;
     }
+    Ok(())
+}
+
+/// Several lines of one quantity in one entity, one instance per line.
+#[derive(Debug, Clone)]
+pub struct Group<'a> {
+    /// Entity path.
+    pub path: String,
+    /// Legend names, one per line.
+    pub names: Vec<String>,
+    /// Colours, one per line, RGBA.
+    pub colours: Vec<[u8; 4]>,
+    /// Each line's values, one per index entry.
+    pub values: Vec<&'a [f64]>,
+}
+
+/// Log `group` against `index`: row i holds every line's value i, in line order.
+pub fn log_group(rec: &RecordingStream, index: Index, group: &Group) -> Result<(), RecordError> {
+    let n = group.values.len();
+    if group.names.len() != n || group.colours.len() != n {
+        return Err(RecordError::Stream(format!(
+            "{}: {} lines, {} names, {} colours",
+            group.path,
+            n,
+            group.names.len(),
+            group.colours.len()
+        )));
+    }
+    if let Some(v) = group.values.iter().find(|v| v.len() != index.len()) {
+        return Err(RecordError::Stream(format!(
+            "{}: {} values for {} times",
+            group.path,
+            v.len(),
+            index.len()
+        )));
+    }
+    rec.log_static(
+        group.path.as_str(),
+        &SeriesLines::new()
+            .with_names(group.names.iter().map(String::as_str))
+            .with_colors(group.colours.iter().copied()),
+    )
+    .map_err(stream)?;
+    let rows = index.len();
+    let interleaved: Vec<f64> = (0..rows)
+        .flat_map(|i| group.values.iter().map(move |v| v[i]))
+        .collect();
+    rec.send_columns(
+        group.path.as_str(),
+        [index.column()],
+        [crate::columns::column(
+            crate::columns::scalars(interleaved),
+            Scalars::descriptor_scalars(),
+            std::iter::repeat_n(n, rows),
+        )?],
+    )
+    .map_err(stream)?;
     Ok(())
 }

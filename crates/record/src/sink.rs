@@ -149,6 +149,12 @@ impl Recorder {
         Ok(Some(Recorder { rec, warnings }))
     }
 
+    /// Send the recording's layout, as its default and active blueprint (see
+    /// [`crate::blueprint`] for why active).
+    pub fn send_layout(&self, layout: &crate::blueprint::Layout) -> Result<(), RecordError> {
+        crate::blueprint::send(&self.rec, layout)
+    }
+
     /// Flush everything to the sinks (the file is complete when this returns).
     pub fn finish(self) -> Result<(), RecordError> {
         self.rec

@@ -99,8 +99,13 @@ pub struct RunReport {
     pub summary: RunSummary,
     /// Warnings about the live viewer (unreachable, not installed); the files are complete.
     pub recording_warnings: Vec<String>,
-    /// Time spent writing the recording, s.
+    /// Time the run spent on its recording, s: opening and logging it, and waiting for its file
+    /// to be complete after the other files were written (its encoder works meanwhile).
     pub recording_s: f64,
+    /// Time spent reducing the tissue (meshing, assembling, factorising, the unit loads), s: 0
+    /// for a tissue without a reduction. What the recording's cost is held against is the run
+    /// without it.
+    pub reduction_s: f64,
 }
 
 /// Where a run's Rerun recording goes.
@@ -221,7 +226,9 @@ pub fn run_with(
         path: out_dir.to_path_buf(),
         source,
     };
+    let reduction_started = Instant::now();
     let (tissue, fe_result) = fe::reduced_tissue(study, false)?;
+    let reduction_s = reduction_started.elapsed().as_secs_f64();
     let network = study.network(tissue);
     let started = Instant::now();
     let traj = simulate(&network, &study.solver)?;
@@ -250,6 +257,24 @@ pub fn run_with(
         run: run_facts(study, &traj, wall, None),
     };
     let staging = Staging::new(out_dir).map_err(io_err)?;
+    // The recording is logged first and closed last: its encoder thread writes the file while
+    // this one writes the others.
+    let mut recording_warnings = Vec::new();
+    let mut recording_s = 0.0;
+    let started = Instant::now();
+    let open = recording.open(&study.name, &staging)?;
+    if let Some(rec) = &open {
+        recording_warnings = rec.warnings.clone();
+        recording::log_run(
+            rec,
+            study,
+            &traj,
+            &summary,
+            fe_result.as_ref(),
+            tissue_figures.as_ref().map(|f| f.vein_series.as_slice()),
+        )?;
+    }
+    recording_s += started.elapsed().as_secs_f64();
     write_results(&staging, study, Some(&network), &traj, &summary).map_err(io_err)?;
     if let (Some(r), Some(figures)) = (&fe_result, &tissue_figures) {
         let run = tissue::RunFields {
@@ -262,27 +287,18 @@ pub fn run_with(
             .write_outputs(&|f| staging.path(f), r, Some(run))
             .map_err(io_err)?;
     }
-    let mut recording_warnings = Vec::new();
-    let recording_started = Instant::now();
-    if let Some(rec) = recording.open(&study.name, &staging)? {
-        recording_warnings = rec.warnings.clone();
-        recording::log_run(
-            &rec,
-            study,
-            &traj,
-            &summary,
-            fe_result.as_ref(),
-            tissue_figures.as_ref().map(|f| f.vein_series.as_slice()),
-        )?;
+    let started = Instant::now();
+    if let Some(rec) = open {
         rec.finish()?;
     }
-    let recording_s = recording_started.elapsed().as_secs_f64();
+    recording_s += started.elapsed().as_secs_f64();
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(RunReport {
         out_dir,
         summary,
         recording_warnings,
         recording_s,
+        reduction_s,
     })
 }
 
@@ -348,12 +364,12 @@ fn run_direct(
     let staging = Staging::new(out_dir).map_err(io_err)?;
     write_results(&staging, study, None, &traj, &summary).map_err(io_err)?;
     // No compliance matrix on this path: the recording holds the bladders' series and the
-    // summary, not the limb.
+    // summary, not the limb (the FE tissue draws its skin from the reduction).
     let mut recording_warnings = Vec::new();
     let recording_started = Instant::now();
     if let Some(rec) = recording.open(&study.name, &staging)? {
         recording_warnings = rec.warnings.clone();
-        recording::log_bladders(&rec, &traj)?;
+        recording::log_run(&rec, study, &traj, &summary, None, None)?;
         rec.finish()?;
     }
     let recording_s = recording_started.elapsed().as_secs_f64();
@@ -363,6 +379,7 @@ fn run_direct(
         summary,
         recording_warnings,
         recording_s,
+        reduction_s: 0.0,
     })
 }
 

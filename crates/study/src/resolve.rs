@@ -151,6 +151,11 @@ pub struct ResolvedStudy {
     pub radius_profile_m: Vec<[f64; 2]>,
     /// The limb surface file as read, if the limb came from one.
     pub surface: Option<cuffsim_mesh::surface::SurfaceReport>,
+    /// The limb's shape (profile, cross-section or surface map; no bone), for what draws the
+    /// limb whatever the tissue model (the recording's lumped limb). Not in `resolved.json`:
+    /// `radius_profile_m` and `surface` say the same there.
+    #[serde(skip)]
+    pub limb_shape: std::sync::Arc<LimbGeometry>,
     /// Limb length, m.
     pub limb_length_m: f64,
     /// The shell reading.
@@ -480,6 +485,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
         limb_radius_m: radius,
         radius_profile_m: profile,
         surface: surface_report,
+        limb_shape: std::sync::Arc::new(shape),
         limb_length_m: length,
         shell_reading: reading,
         bladder_inputs: inputs,

@@ -467,14 +467,24 @@ fn record(
                 .collect(),
         ));
     }
-    let n = columns.len();
+    let (colours, figures) = figure_plots(&columns);
+    rec.send_layout(&cuffsim_record::blueprint::sweep(&figures))
+        .map_err(fail)?;
     let lines: Vec<cuffsim_record::series::Line> = columns
         .iter()
-        .enumerate()
-        .map(|(k, (path, values))| cuffsim_record::series::Line {
+        .zip(colours)
+        .map(|((path, values), colour)| cuffsim_record::series::Line {
             path: path.clone(),
-            name: path.rsplit('/').next().unwrap_or(path).to_string(),
-            colour: cuffsim_record::colour::line(k, n),
+            name: {
+                let last = path.rsplit('/').next().unwrap_or(path);
+                match bladder_figure(last) {
+                    Some((k, _)) if path.starts_with("cases/metrics/") => {
+                        cuffsim_record::paths::bladder_name(k)
+                    }
+                    _ => last.to_string(),
+                }
+            },
+            colour,
             values,
         })
         .collect();
@@ -485,6 +495,52 @@ fn record(
     )
     .map_err(fail)?;
     rec.finish().map_err(fail)
+}
+
+/// Bladder k and figure f of a metric named `b<k>_<f>`.
+fn bladder_figure(metric: &str) -> Option<(usize, &str)> {
+    let (head, figure) = metric.strip_prefix('b')?.split_once('_')?;
+    Some((head.parse().ok()?, figure))
+}
+
+/// The sweep's plots: one per figure with every bladder's line on it (bladder k in its colour
+/// on every plot), and each line's colour; the parameters get a plot of their own in the
+/// layout.
+fn figure_plots(
+    columns: &[(String, Vec<f64>)],
+) -> (Vec<[u8; 4]>, Vec<cuffsim_record::blueprint::EntitiesPlot>) {
+    let metric = |path: &str| path.strip_prefix("cases/metrics/").map(str::to_string);
+    let bladders = columns
+        .iter()
+        .filter_map(|(p, _)| bladder_figure(&metric(p)?).map(|(k, _)| k))
+        .max()
+        .unwrap_or(1);
+    let mut plots: Vec<cuffsim_record::blueprint::EntitiesPlot> = Vec::new();
+    let colours = columns
+        .iter()
+        .enumerate()
+        .map(|(i, (path, _))| {
+            let Some(m) = metric(path) else {
+                return cuffsim_record::colour::line(i, columns.len());
+            };
+            let (title, colour) = match bladder_figure(&m) {
+                Some((k, figure)) => (
+                    figure.to_string(),
+                    cuffsim_record::colour::line(k.saturating_sub(1), bladders),
+                ),
+                None => (m.clone(), cuffsim_record::colour::line(i, columns.len())),
+            };
+            match plots.iter_mut().find(|p| p.title == title) {
+                Some(p) => p.paths.push(path.clone()),
+                None => plots.push(cuffsim_record::blueprint::EntitiesPlot {
+                    title,
+                    paths: vec![path.clone()],
+                }),
+            }
+            colour
+        })
+        .collect();
+    (colours, plots)
 }
 
 /// The figures of one case's bladders, as named metrics.
