@@ -1,8 +1,10 @@
 //! What the Rerun recording costs: each bundled study run end to end with and without
-//! `recording.rrd` (the median of several runs), the difference against the run's wall time
-//! without the FE factorisation, and the recording's size. The paper's lumped study, and the FE
-//! phantom at the default and the fine preset (the fine one: the size bound of a 38 s cycle at
-//! fine resolution).
+//! `recording.rrd`, interleaved, and the difference of the medians against the run without it,
+//! after the tissue's reduction (which the run times itself); also the recording's own time in
+//! the run (opening and logging it, and waiting for its file after the others) and its size.
+//! Targets (README): <= 25 % for the lumped study, <= 10 % for the FE phantom. The paper's
+//! lumped study, and the FE phantom at the default and the fine preset (the fine one: the size
+//! bound of a 38 s cycle at fine resolution).
 //!
 //! Run: `cargo bench --bench recording` (`-- lumped`, `-- default` or `-- fine` for one).
 
@@ -15,6 +17,17 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The run's wall time after the tissue's reduction (measured inside the run), s, and its report.
+fn timed_run(
+    study: &cuffsim_study::ResolvedStudy,
+    out: &Path,
+    recording: &Recording,
+) -> (f64, cuffsim_study::RunReport) {
+    let t = Instant::now();
+    let report = run_with(study, out, recording).expect("the run");
+    (t.elapsed().as_secs_f64() - report.reduction_s, report)
+}
+
 fn measure(label: &str, file: &str, replace: Option<(&str, &str)>, repeats: usize) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("studies")
@@ -25,30 +38,35 @@ fn measure(label: &str, file: &str, replace: Option<(&str, &str)>, repeats: usiz
     }
     let study = resolve_str(&path, &text).expect("a bundled study");
     let dir = tempfile::tempdir().unwrap();
-    let t = Instant::now();
-    let factorisation = match cuffsim_study::fe::reduced_tissue(&study, false) {
-        Ok((_, Some(_))) => t.elapsed().as_secs_f64(),
-        _ => 0.0,
-    };
-    let mut walls = Vec::new();
-    let mut logging = Vec::new();
+    let (mut with, mut without, mut inside, mut reduction) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut size = 0;
+    // Interleaved, so drifts of this shared machine fall on both alike.
     for i in 0..repeats {
-        let out = dir.path().join(format!("{i}"));
-        let t = Instant::now();
-        let report = run_with(&study, &out, &Recording::default()).expect("the run");
-        walls.push(t.elapsed().as_secs_f64());
-        logging.push(report.recording_s);
+        let out = dir.path().join(format!("on{i}"));
+        let (wall, report) = timed_run(&study, &out, &Recording::default());
+        with.push(wall);
+        inside.push(report.recording_s);
+        reduction.push(report.reduction_s);
         size = std::fs::metadata(out.join("recording.rrd")).unwrap().len();
+        let (wall, _) = timed_run(
+            &study,
+            &dir.path().join(format!("off{i}")),
+            &Recording::off(),
+        );
+        without.push(wall);
     }
-    let (wall, log) = (median(walls), median(logging));
-    let rest = wall - log - factorisation;
+    let (on, off) = (median(with), median(without));
+    let added = on - off;
     println!(
-        "{label}: run {wall:.4} s in all, of it FE reduction {factorisation:.2} s (timed apart) and the \
-         recording {:.2} ms = {:.1} % of the run without the factorisation ({:.4} s); recording.rrd {:.2} MB",
-        log * 1e3,
-        100.0 * log / rest,
-        rest,
+        "{label}: the recording adds {:.2} ms = {:.1} % to the run after the tissue's reduction \
+         ({:.1} ms without a recording; the reduction {:.2} s); its own time in the run {:.2} ms; \
+         recording.rrd {:.2} MB (medians of {repeats}, interleaved)",
+        added * 1e3,
+        100.0 * added / off,
+        off * 1e3,
+        median(reduction),
+        median(inside) * 1e3,
         size as f64 / 1e6
     );
 }
@@ -60,7 +78,12 @@ fn main() {
         .collect();
     let all = which.is_empty();
     if all || which.iter().any(|w| w == "lumped") {
-        measure("paper-phantom-lumped", "paper-phantom-lumped.toml", None, 9);
+        measure(
+            "paper-phantom-lumped",
+            "paper-phantom-lumped.toml",
+            None,
+            21,
+        );
     }
     if all || which.iter().any(|w| w == "default") {
         measure(
