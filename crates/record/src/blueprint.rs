@@ -8,11 +8,12 @@
 //! - [`sweep`]: one plot per figure over `case` with every bladder on it, the parameters, and
 //!   the case table.
 //!
-//! The views gather entities by query (`+ /bladders/p/**`), so a plot shows all bladders
-//! without the user's help; [`crate::paths`] names what they gather. A recording carries its
-//! blueprint as the default and the active one ([`send`]): all cuffsim
-//! recordings share one application id, and a layout kept from another kind of recording would
-//! not fit.
+//! The views gather entities by query (`+ /bladders/p/**`: the entity holding every bladder's
+//! pressure), so a plot shows all bladders without the user's help; [`crate::paths`] names what
+//! they gather. A recording carries its blueprint as the default and the active one ([`send`]):
+//! all cuffsim recordings share one application id, and a layout kept from another kind of
+//! recording would not fit. The viewer plots every view against the one timeline selected in
+//! its time panel, so an optimisation (two timelines) gets a tab per timeline.
 
 use crate::paths;
 use crate::sink::RecordError;

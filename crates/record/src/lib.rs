@@ -3,8 +3,10 @@
 //!
 //! - [`sink`]: where a recording goes (`recording.rrd`, a running viewer, a spawned one), and
 //!   the warnings when a viewer cannot be reached;
-//! - [`series`]: scalar time series with named, coloured lines (the bladders' p, pc, y, flow;
-//!   an optimiser's objective on its `iteration` timeline; a sweep's metrics on `case`);
+//! - [`series`]: scalar time series with named, coloured lines, one entity per line or one per
+//!   group of lines (the bladders' p, pc, y, flow; an optimiser's objective on its `iteration`
+//!   timeline; a sweep's metrics on `case`);
+//! - [`columns`]: component columns straight from flat buffers (the large sends);
 //! - [`scene`]: the limb surface as a deforming `Mesh3D` coloured by skin displacement with
 //!   its undeformed outline and a colour bar, the bladder bands in their bladders' colours,
 //!   and sample points;
