@@ -337,14 +337,8 @@ fn variable_columns(
         };
         let (unit, per_si) = cuffsim_record::paths::display_unit(v.unit);
         let title = format!("{group} ({unit})");
-        let path = format!("optimisation/variables/{}", v.name);
-        match plots.iter_mut().find(|p| p.title == title) {
-            Some(p) => p.paths.push(path.clone()),
-            None => plots.push(cuffsim_record::blueprint::EntitiesPlot {
-                title,
-                paths: vec![path.clone()],
-            }),
-        }
+        let path = cuffsim_record::paths::variable(&v.name);
+        cuffsim_record::blueprint::EntitiesPlot::gather(&mut plots, title, path.clone());
         let (name, colour) = match variable_bladder(&v.name) {
             Some(b) if (1..=bladders).contains(&b) => (
                 cuffsim_record::paths::bladder_name(b),

@@ -42,10 +42,6 @@ impl From<Blueprint> for Layout {
     }
 }
 
-fn stream(e: impl std::fmt::Display) -> RecordError {
-    RecordError::Stream(e.to_string())
-}
-
 /// Send `layout` to `rec` as its default and active blueprint. The blueprint is first written to
 /// memory (its store id is made there), its properties are appended to it in that store, and
 /// the whole is sent with one activation, so the viewer never shows a half-made layout.
@@ -54,16 +50,19 @@ pub fn send(rec: &rerun::RecordingStream, layout: &Layout) -> Result<(), RecordE
     let app = rec
         .store_info()
         .map(|i| i.application_id().clone())
-        .ok_or_else(|| stream("the recording has no application id"))?;
+        .ok_or_else(|| RecordError::stream("the recording has no application id"))?;
     let (memory, storage) = rerun::RecordingStreamBuilder::new(app)
         .memory()
-        .map_err(stream)?;
+        .map_err(RecordError::stream)?;
     let activation = rerun::blueprint::BlueprintActivation {
         make_active: true,
         make_default: true,
     };
-    layout.blueprint.send(&memory, activation).map_err(stream)?;
-    memory.flush_blocking().map_err(stream)?;
+    layout
+        .blueprint
+        .send(&memory, activation)
+        .map_err(RecordError::stream)?;
+    memory.flush_blocking().map_err(RecordError::stream)?;
     let mut messages = Vec::new();
     let mut command = None;
     for m in storage.take() {
@@ -75,16 +74,16 @@ pub fn send(rec: &rerun::RecordingStream, layout: &Layout) -> Result<(), RecordE
             _ => {}
         }
     }
-    let command = command.ok_or_else(|| stream("the blueprint was not activated"))?;
+    let command = command.ok_or_else(|| RecordError::stream("the blueprint was not activated"))?;
     let timepoint = rerun::TimePoint::default().with(rerun::Timeline::new_sequence("blueprint"), 0);
     for (view, name, property) in &layout.properties {
         let chunk = Chunk::builder(format!("{view}/{name}"))
             .with_archetype(RowId::new(), timepoint.clone(), property.as_ref())
             .build()
-            .map_err(stream)?;
+            .map_err(RecordError::stream)?;
         messages.push(LogMsg::ArrowMsg(
             command.blueprint_id.clone(),
-            chunk.to_arrow_msg().map_err(stream)?,
+            chunk.to_arrow_msg().map_err(RecordError::stream)?,
         ));
     }
     rec.send_blueprint(messages, command);
@@ -113,14 +112,19 @@ fn plot(title: &str, paths: &[String]) -> ContainerLike {
 }
 
 /// The panels: the blueprint tree and the selection collapsed (the views fill the window), the
-/// time panel open (its cursor drives the 3D limb).
-fn with_panels(root: impl Into<ContainerLike>) -> Blueprint {
+/// time panel open (its cursor drives the 3D limb), on `timeline` when given (else the
+/// viewer's choice: the recording's only timeline, or its first).
+fn with_panels(root: impl Into<ContainerLike>, timeline: Option<&str>) -> Blueprint {
+    let time = TimePanel::new().with_state(PanelState::Expanded);
     Blueprint::new(root)
         .with_auto_views(false)
         .with_auto_layout(false)
         .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
         .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
-        .with_time_panel(TimePanel::new().with_state(PanelState::Expanded))
+        .with_time_panel(match timeline {
+            Some(t) => time.with_timeline(t),
+            None => time,
+        })
 }
 
 /// What a single run's recording holds.
@@ -182,7 +186,10 @@ pub fn run(layout: RunLayout) -> Layout {
     // Two plots a row: each tall enough for the legend of six bladders.
     let right: ContainerLike = Grid::new(plots).with_grid_columns(2).into();
     Layout {
-        blueprint: with_panels(Horizontal::new([left, right]).with_column_shares([0.45, 0.55])),
+        blueprint: with_panels(
+            Horizontal::new([left, right]).with_column_shares([0.45, 0.55]),
+            None,
+        ),
         properties,
     }
 }
@@ -229,6 +236,18 @@ pub struct EntitiesPlot {
 }
 
 impl EntitiesPlot {
+    /// Add `path` to the plot titled `title` in `plots`, or start that plot (plots keep the
+    /// order their first entity came in).
+    pub fn gather(plots: &mut Vec<EntitiesPlot>, title: String, path: String) {
+        match plots.iter_mut().find(|p| p.title == title) {
+            Some(p) => p.paths.push(path),
+            None => plots.push(EntitiesPlot {
+                title,
+                paths: vec![path],
+            }),
+        }
+    }
+
     fn view(&self) -> ContainerLike {
         TimeSeriesView::new(self.title.as_str())
             .with_origin("/")
@@ -272,17 +291,7 @@ pub fn optimisation(targets: &[TargetPlot], variables: &[EntitiesPlot]) -> Layou
         .with_grid_columns(columns)
         .with_name(FIT_TAB)
         .into();
-    Blueprint::new(Tabs::new([progress_tab, fit_tab]))
-        .with_auto_views(false)
-        .with_auto_layout(false)
-        .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
-        .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
-        .with_time_panel(
-            TimePanel::new()
-                .with_state(PanelState::Expanded)
-                .with_timeline(paths::ITERATION),
-        )
-        .into()
+    with_panels(Tabs::new([progress_tab, fit_tab]), Some(paths::ITERATION)).into()
 }
 
 /// The optimisation's tab of its progress.
@@ -316,6 +325,7 @@ pub fn sweep(figures: &[EntitiesPlot]) -> Layout {
         blueprint: with_panels(
             Horizontal::new([Grid::new(plots).with_grid_columns(columns).into(), table])
                 .with_column_shares([0.68, 0.32]),
+            None,
         ),
         properties,
     }

@@ -12,19 +12,15 @@ use rerun::external::arrow::datatypes::DataType;
 use rerun::{ComponentDescriptor, Loggable, SerializedComponentBatch, SerializedComponentColumn};
 use std::sync::Arc;
 
-fn stream(e: impl std::fmt::Display) -> RecordError {
-    RecordError::Stream(e.to_string())
-}
-
 /// `[x, y, z]` points as a `Position3D` array.
 pub fn positions(points: &[[f32; 3]]) -> Result<ArrayRef, RecordError> {
     let DataType::FixedSizeList(field, 3) = rerun::components::Position3D::arrow_datatype() else {
-        return Err(stream("Position3D is not a list of three"));
+        return Err(RecordError::stream("Position3D is not a list of three"));
     };
     let flat: Vec<f32> = points.iter().flatten().copied().collect();
     Ok(Arc::new(
         FixedSizeListArray::try_new(field, 3, Arc::new(Float32Array::from(flat)), None)
-            .map_err(stream)?,
+            .map_err(RecordError::stream)?,
     ))
 }
 
@@ -48,7 +44,7 @@ pub fn column(
 ) -> Result<SerializedComponentColumn, RecordError> {
     SerializedComponentBatch::new(array, descriptor)
         .partitioned(lengths)
-        .map_err(stream)
+        .map_err(RecordError::stream)
 }
 
 #[cfg(test)]

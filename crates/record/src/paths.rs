@@ -97,9 +97,9 @@ pub const TRUST_RADIUS: &str = "optimisation/trust_radius";
 pub const MAX_VIOLATION: &str = "optimisation/max_violation";
 /// Each target's rms mismatch.
 pub const MISMATCH: &str = "optimisation/mismatch";
-/// A design variable group's lines (one per variable of the group), by group name.
-pub fn variable_group(group: &str) -> String {
-    format!("optimisation/variables/{group}")
+/// A design variable's line, by the variable's name (`bladders[2].initial_thickness`).
+pub fn variable(name: &str) -> String {
+    format!("optimisation/variables/{name}")
 }
 /// A target's achieved and target curves: `fit/<label>/{achieved,target}`.
 pub fn fit(label: &str) -> String {
@@ -110,10 +110,16 @@ pub fn fit(label: &str) -> String {
 pub const CASES: &str = "cases";
 /// A sweep's parameters over `case`.
 pub const CASE_PARAMETERS: &str = "cases/parameters";
+/// A sweep's parameter `path` over `case`.
+pub fn case_parameter(path: &str) -> String {
+    format!("{CASE_PARAMETERS}/{path}")
+}
 /// A sweep's figure `metric` over `case` (`b<k>_<figure>` for bladder k's).
 pub fn case_metric(metric: &str) -> String {
-    format!("cases/metrics/{metric}")
+    format!("{CASE_METRICS}/{metric}")
 }
+/// The root of a sweep's figures.
+pub const CASE_METRICS: &str = "cases/metrics";
 
 /// The unit a plot shows an SI quantity in, and the factor from SI to it: lengths in mm,
 /// pressures in kPa, mass flows in mg/s (the units of the study files); others as they are.

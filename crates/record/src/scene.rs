@@ -23,10 +23,6 @@ use rerun::{
     ViewCoordinates,
 };
 
-fn stream(e: impl std::fmt::Display) -> RecordError {
-    RecordError::Stream(e.to_string())
-}
-
 /// A triangulated surface, m.
 #[derive(Debug, Clone)]
 pub struct Surface {
@@ -70,18 +66,17 @@ fn norm(u: &[f64; 3]) -> f64 {
 /// standing, side on).
 pub fn log_axes(rec: &RecordingStream) -> Result<(), RecordError> {
     rec.log_static(paths::LIMB, &ViewCoordinates::RIGHT_HAND_Z_UP())
-        .map_err(stream)
+        .map_err(RecordError::stream)
 }
 
 /// Log the surface and its frames, coloured by displacement magnitude on [0, `scale_m`]
 /// (the largest over all frames when None), the undeformed outline, and the colour bar.
-/// Returns the scale used, m.
 pub fn log_surface(
     rec: &RecordingStream,
     surface: &Surface,
     frames: &[SurfaceFrame],
     scale_m: Option<f64>,
-) -> Result<f64, RecordError> {
+) -> Result<(), RecordError> {
     let largest = frames
         .iter()
         .flat_map(|f| f.displacement_m.iter())
@@ -92,7 +87,7 @@ pub fn log_surface(
         paths::SKIN,
         &Mesh3D::update_fields().with_triangle_indices(surface.triangles.iter().copied()),
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     let n = surface.positions_m.len();
     let mut positions = Vec::with_capacity(n * frames.len());
     let mut colours = Vec::with_capacity(n * frames.len());
@@ -120,10 +115,9 @@ pub fn log_surface(
             )?,
         ],
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     log_rest_outline(rec, surface)?;
-    log_colour_bar(rec, scale * 1e3)?;
-    Ok(scale)
+    log_colour_bar(rec, scale * 1e3)
 }
 
 /// Where a plane `n . x = d` cuts the surface: one segment per triangle it crosses.
@@ -164,7 +158,7 @@ fn log_rest_outline(rec: &RecordingStream, surface: &Surface) -> Result<(), Reco
             .with_colors([[150u8, 150, 150, 255]])
             .with_radii([rerun::Radius::new_ui_points(1.0)]),
     )
-    .map_err(stream)
+    .map_err(RecordError::stream)
 }
 
 /// The colour bar: a vertical viridis image (0 at the bottom), with labelled ticks at 0, 1/4,
@@ -182,7 +176,7 @@ fn log_colour_bar(rec: &RecordingStream, scale_mm: f64) -> Result<(), RecordErro
         format!("{}/bar", paths::COLOUR_BAR),
         &Image::from_rgba32(rgba, [w, h]),
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     let ticks: Vec<f64> = (0..5).map(|i| i as f64 / 4.0).collect();
     rec.log_static(
         format!("{}/ticks", paths::COLOUR_BAR),
@@ -196,7 +190,7 @@ fn log_colour_bar(rec: &RecordingStream, scale_mm: f64) -> Result<(), RecordErro
         .with_labels(ticks.iter().map(|s| format!("{:.2} mm", s * scale_mm)))
         .with_show_labels(true),
     )
-    .map_err(stream)
+    .map_err(RecordError::stream)
 }
 
 /// A ring of `n` points at height z (or the arc of a sector centre +- half-angle), radius m.
@@ -246,7 +240,7 @@ pub fn log_bands(
             )
             .with_colors([band.colour]),
         )
-        .map_err(stream)?;
+        .map_err(RecordError::stream)?;
         let radii: Vec<f32> = p
             .iter()
             .flat_map(|pk| std::iter::repeat_n(band_width_m(*pk, largest), strips))
@@ -260,9 +254,9 @@ pub fn log_bands(
             LineStrips3D::update_fields()
                 .with_radii(radii)
                 .columns(std::iter::repeat_n(strips, times_s.len()))
-                .map_err(stream)?,
+                .map_err(RecordError::stream)?,
         )
-        .map_err(stream)?;
+        .map_err(RecordError::stream)?;
     }
     rec.log_static(
         paths::BAND_LABELS,
@@ -272,7 +266,7 @@ pub fn log_bands(
             .with_labels(bands.iter().map(|b| b.bladder.to_string()))
             .with_show_labels(true),
     )
-    .map_err(stream)
+    .map_err(RecordError::stream)
 }
 
 /// Log named points inside the limb (veins) as small spheres coloured per time by their value
@@ -298,7 +292,7 @@ pub fn log_points(
         path,
         &Points3D::new(positions_m.iter().map(|p| f32x3(*p))).with_radii([0.003f32]),
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     rec.log_static(
         format!("{path}/leaders"),
         &LineStrips3D::new(
@@ -310,7 +304,7 @@ pub fn log_points(
         .with_colors([[200u8, 200, 200, 255]])
         .with_radii([rerun::Radius::new_ui_points(1.0)]),
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     rec.log_static(
         format!("{path}/names"),
         &Points3D::new(label_at_m.iter().map(|p| f32x3(*p)))
@@ -319,7 +313,7 @@ pub fn log_points(
             .with_labels(names.iter().cloned())
             .with_show_labels(true),
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     let colours: Vec<[u8; 4]> = (0..times_s.len())
         .flat_map(|j| values.iter().map(move |v| viridis(v[j].abs() / largest)))
         .collect();
@@ -332,15 +326,15 @@ pub fn log_points(
         Points3D::update_fields()
             .with_colors(colours)
             .columns(std::iter::repeat_n(names.len(), times_s.len()))
-            .map_err(stream)?,
+            .map_err(RecordError::stream)?,
     )
-    .map_err(stream)
+    .map_err(RecordError::stream)
 }
 
 /// Log a markdown document (static).
 pub fn log_text(rec: &RecordingStream, path: &str, markdown: &str) -> Result<(), RecordError> {
     rec.log_static(path, &TextDocument::from_markdown(markdown))
-        .map_err(stream)
+        .map_err(RecordError::stream)
 }
 
 #[cfg(test)]

@@ -48,10 +48,6 @@ pub struct Line<'a> {
     pub values: &'a [f64],
 }
 
-fn stream(e: impl std::fmt::Display) -> RecordError {
-    RecordError::Stream(e.to_string())
-}
-
 /// Log `lines` against `index`.
 pub fn log_lines(rec: &RecordingStream, index: Index, lines: &[Line]) -> Result<(), RecordError> {
     for line in lines {
@@ -69,7 +65,7 @@ pub fn log_lines(rec: &RecordingStream, index: Index, lines: &[Line]) -> Result<
                 .with_names([line.name.as_str()])
                 .with_colors([line.colour]),
         )
-        .map_err(stream)?;
+        .map_err(RecordError::stream)?;
         rec.send_columns(
             line.path.as_str(),
             [index.column()],
@@ -79,7 +75,7 @@ pub fn log_lines(rec: &RecordingStream, index: Index, lines: &[Line]) -> Result<
                 std::iter::repeat_n(1, line.values.len()),
             )?],
         )
-        .map_err(stream)?;
+        .map_err(RecordError::stream)?;
     }
     Ok(())
 }
@@ -123,7 +119,7 @@ pub fn log_group(rec: &RecordingStream, index: Index, group: &Group) -> Result<(
             .with_names(group.names.iter().map(String::as_str))
             .with_colors(group.colours.iter().copied()),
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     let rows = index.len();
     let interleaved: Vec<f64> = (0..rows)
         .flat_map(|i| group.values.iter().map(move |v| v[i]))
@@ -137,6 +133,6 @@ pub fn log_group(rec: &RecordingStream, index: Index, group: &Group) -> Result<(
             std::iter::repeat_n(n, rows),
         )?],
     )
-    .map_err(stream)?;
+    .map_err(RecordError::stream)?;
     Ok(())
 }

@@ -42,6 +42,13 @@ pub enum RecordError {
     Stream(String),
 }
 
+impl RecordError {
+    /// The SDK's error `e` as a [`RecordError::Stream`].
+    pub(crate) fn stream(e: impl std::fmt::Display) -> RecordError {
+        RecordError::Stream(e.to_string())
+    }
+}
+
 /// An open recording.
 pub struct Recorder {
     /// The stream (public so callers can log archetypes of their own).

@@ -91,11 +91,7 @@ fn around_skin(
 
 /// Whether angle `theta` lies in a band's sector (always, for a band all round).
 fn in_sector(theta: f64, sector: Option<[f64; 2]>) -> bool {
-    sector.is_none_or(|[c, h]| {
-        let d = (theta - c + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI;
-        d.abs() <= h + 1e-12
-    })
+    sector.is_none_or(|[c, h]| cuffsim_mesh::geometry::angle_diff(theta, c).abs() <= h + 1e-12)
 }
 
 /// The limb of a lumped tissue, of the study's shape (its radius profile and cross-section,

@@ -445,7 +445,7 @@ fn record(
         .enumerate()
         .map(|(i, p)| {
             (
-                format!("cases/parameters/{p}"),
+                cuffsim_record::paths::case_parameter(p),
                 records
                     .values()
                     .map(|r| r.parameters.get(i).copied().unwrap_or(f64::NAN))
@@ -455,7 +455,7 @@ fn record(
         .collect();
     for m in &names {
         columns.push((
-            format!("cases/metrics/{m}"),
+            cuffsim_record::paths::case_metric(m),
             records
                 .values()
                 .map(|r| {
@@ -467,26 +467,20 @@ fn record(
                 .collect(),
         ));
     }
-    let (colours, figures) = figure_plots(&columns);
+    let (legend, figures) = figure_plots(&columns);
     rec.send_layout(&cuffsim_record::blueprint::sweep(&figures))
         .map_err(fail)?;
     let lines: Vec<cuffsim_record::series::Line> = columns
         .iter()
-        .zip(colours)
-        .map(|((path, values), colour)| cuffsim_record::series::Line {
-            path: path.clone(),
-            name: {
-                let last = path.rsplit('/').next().unwrap_or(path);
-                match bladder_figure(last) {
-                    Some((k, _)) if path.starts_with("cases/metrics/") => {
-                        cuffsim_record::paths::bladder_name(k)
-                    }
-                    _ => last.to_string(),
-                }
+        .zip(legend)
+        .map(
+            |((path, values), (name, colour))| cuffsim_record::series::Line {
+                path: path.clone(),
+                name,
+                colour,
+                values,
             },
-            colour,
-            values,
-        })
+        )
         .collect();
     cuffsim_record::series::log_lines(
         &rec.rec,
@@ -503,44 +497,45 @@ fn bladder_figure(metric: &str) -> Option<(usize, &str)> {
     Some((head.parse().ok()?, figure))
 }
 
-/// The sweep's plots: one per figure with every bladder's line on it (bladder k in its colour
-/// on every plot), and each line's colour; the parameters get a plot of their own in the
-/// layout.
+/// The sweep's plots: one per figure with every bladder's line on it (bladder k named and
+/// coloured alike on every plot), and each line's legend name and colour; a parameter is named
+/// by its path (the parameters get a plot of their own in the layout).
 fn figure_plots(
     columns: &[(String, Vec<f64>)],
-) -> (Vec<[u8; 4]>, Vec<cuffsim_record::blueprint::EntitiesPlot>) {
-    let metric = |path: &str| path.strip_prefix("cases/metrics/").map(str::to_string);
+) -> (
+    Vec<(String, [u8; 4])>,
+    Vec<cuffsim_record::blueprint::EntitiesPlot>,
+) {
+    let prefix = format!("{}/", cuffsim_record::paths::CASE_METRICS);
+    let metric = |path: &str| path.strip_prefix(prefix.as_str()).map(str::to_string);
     let bladders = columns
         .iter()
         .filter_map(|(p, _)| bladder_figure(&metric(p)?).map(|(k, _)| k))
         .max()
         .unwrap_or(1);
-    let mut plots: Vec<cuffsim_record::blueprint::EntitiesPlot> = Vec::new();
-    let colours = columns
+    let mut plots = Vec::new();
+    let legend = columns
         .iter()
         .enumerate()
         .map(|(i, (path, _))| {
+            let own = cuffsim_record::colour::line(i, columns.len());
             let Some(m) = metric(path) else {
-                return cuffsim_record::colour::line(i, columns.len());
+                let last = path.rsplit('/').next().unwrap_or(path);
+                return (last.to_string(), own);
             };
-            let (title, colour) = match bladder_figure(&m) {
+            let (title, name, colour) = match bladder_figure(&m) {
                 Some((k, figure)) => (
                     figure.to_string(),
+                    cuffsim_record::paths::bladder_name(k),
                     cuffsim_record::colour::line(k.saturating_sub(1), bladders),
                 ),
-                None => (m.clone(), cuffsim_record::colour::line(i, columns.len())),
+                None => (m.clone(), m.clone(), own),
             };
-            match plots.iter_mut().find(|p| p.title == title) {
-                Some(p) => p.paths.push(path.clone()),
-                None => plots.push(cuffsim_record::blueprint::EntitiesPlot {
-                    title,
-                    paths: vec![path.clone()],
-                }),
-            }
-            colour
+            cuffsim_record::blueprint::EntitiesPlot::gather(&mut plots, title, path.clone());
+            (name, colour)
         })
         .collect();
-    (colours, plots)
+    (legend, plots)
 }
 
 /// The figures of one case's bladders, as named metrics.
