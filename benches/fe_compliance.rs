@@ -1,10 +1,12 @@
 //! From geometry to the compliance matrix of the six-band phantom (R = 55 mm, L = 200 mm, bone
 //! 15 mm, sliding ends, E = 50 kPa, nu = 0.45) at the three mesh presets, with AMD and METIS
-//! orderings. Prints unknowns, nonzeros of K and L, the factorisation's flops (on the stored
+//! orderings (METIS on the corner graph, the default; `--nodes`: also on the whole node graph,
+//! the ordering before issue 20). Prints unknowns, nonzeros of K and L, the factorisation's flops (on the stored
 //! pattern, CHOLMOD's definition) and the GFLOP/s its numeric phase achieved, and the time of
 //! every stage.
 //!
-//! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd] [-- --mixed]`
+//! Run: `cargo bench --bench fe_compliance [-- coarse default fine] [-- --amd] [-- --nodes]
+//! [-- --mixed]`
 //! (`--mixed`: also the Taylor-Hood mixed form, LDL^T).
 
 use cuffsim_fem::{Formulation, Material, Ordering, ReductionOptions, Supports, compliance};
@@ -29,11 +31,13 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with("--"))
         .collect();
-    let orderings = if std::env::args().any(|a| a == "--amd") {
-        vec![Ordering::Amd, Ordering::Metis]
-    } else {
-        vec![Ordering::Metis]
-    };
+    let mut orderings = vec![Ordering::Metis];
+    if std::env::args().any(|a| a == "--amd") {
+        orderings.insert(0, Ordering::Amd);
+    }
+    if std::env::args().any(|a| a == "--nodes") {
+        orderings.push(Ordering::MetisNodes);
+    }
     let formulations = if std::env::args().any(|a| a == "--mixed") {
         vec![Formulation::Displacement, Formulation::Mixed]
     } else {
@@ -67,7 +71,7 @@ fn main() {
     };
     let s = Supports::plane_strain();
     println!(
-        "{:>8} {:>13} {:>9} {:>11} {:>12} {:>9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "{:>8} {:>18} {:>9} {:>11} {:>12} {:>9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "preset",
         "order",
         "unknowns",
@@ -105,7 +109,7 @@ fn main() {
             .unwrap();
             let st = c.stats;
             println!(
-                "{:>8} {:>13} {:>9} {:>11} {:>12} {:>9.1} {:>7.1} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
+                "{:>8} {:>18} {:>9} {:>11} {:>12} {:>9.1} {:>7.1} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>9.0}",
                 format!("{p:?}").to_lowercase(),
                 format!("{ordering:?}/{formulation:?}")
                     .to_lowercase()

@@ -365,9 +365,13 @@ pub fn simulate_direct(
     let k = assemble(problem.mesh, problem.materials, &dofs)?;
     let elements: Vec<Vec<usize>> = problem.mesh.tets.iter().map(|t| t.to_vec()).collect();
     let map = &dofs.map;
-    let fill = fill_for(Ordering::Metis, &elements, problem.mesh.nodes.len(), |nd| {
-        (0..3).filter_map(move |c| map[3 * nd + c])
-    })?;
+    let fill = fill_for(
+        Ordering::Metis,
+        &elements,
+        problem.mesh.nodes.len(),
+        &cuffsim_mesh::TET_EDGES,
+        |nd| (0..3).filter_map(move |c| map[3 * nd + c]),
+    )?;
     let mut fact = factorize(&k, &fill, settings.par)?;
     // One right-hand side at a time: sequential triangular solves were faster here than
     // threaded ones (5.3 ms against 9 ms at 12 000 unknowns, 2 cores).

@@ -210,6 +210,9 @@ impl<'a> AxisymSystem<'a> {
     }
 }
 
+/// The corners of a 6-node triangle's mid-side nodes 3, 4, 5 ([`AxisymMesh::tris`]).
+const TRI6_EDGES: [(usize, usize); 3] = [(0, 1), (1, 2), (2, 0)];
+
 impl ElementSystem for AxisymSystem<'_> {
     fn node_count(&self) -> usize {
         self.mesh.nodes.len()
@@ -219,6 +222,9 @@ impl ElementSystem for AxisymSystem<'_> {
     }
     fn element_nodes(&self, e: usize) -> &[usize] {
         &self.mesh.tris[e]
+    }
+    fn mid_edges(&self) -> &[(usize, usize)] {
+        &TRI6_EDGES
     }
     fn dofs(&self) -> &Dofs {
         &self.dofs

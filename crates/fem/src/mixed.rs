@@ -174,6 +174,9 @@ impl ElementSystem for MixedSystem<'_> {
     fn element_nodes(&self, e: usize) -> &[usize] {
         &self.mesh.tets[e]
     }
+    fn mid_edges(&self) -> &[(usize, usize)] {
+        &cuffsim_mesh::TET_EDGES
+    }
     fn dofs(&self) -> &Dofs {
         &self.dofs
     }

@@ -10,8 +10,8 @@ use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::SparseColMat;
 use faer::sparse::linalg::cholesky::{
-    LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
-    factorize_symbolic_cholesky,
+    CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering, factorize_symbolic_cholesky,
 };
 use faer::{Conj, Mat, Par, Side};
 use rayon::prelude::*;
@@ -48,9 +48,14 @@ pub struct Supports {
 pub enum Ordering {
     /// faer's approximate minimum degree.
     Amd,
-    /// METIS nested dissection of the node graph (the default: far less fill on 3D meshes).
+    /// METIS nested dissection (the default: far less fill on 3D meshes than AMD), of the
+    /// corner graph of quadratic elements ([`node_order`]).
     #[default]
     Metis,
+    /// METIS nested dissection of the whole node graph: 7 % fewer factor values and 1.5 %
+    /// fewer flops than [`Ordering::Metis`] on the default phantom, for ten times the
+    /// ordering time (0.7 s against 0.06 s; `cargo bench --bench fe_compliance -- --nodes`).
+    MetisNodes,
 }
 
 /// The ordering as the factorisation takes it.
@@ -62,9 +67,71 @@ pub enum Fill {
     Permutation(Vec<usize>),
 }
 
-/// METIS nested dissection of the node graph of a mesh (nodes sharing an element): `perm[new]
-/// = old` over the nodes.
-pub fn node_order(elements: &[Vec<usize>], nodes: usize) -> Result<Vec<usize>, FemError> {
+/// METIS nested dissection of a mesh's nodes, `perm[new] = old`.
+///
+/// With `mid_edges` empty, METIS orders the node graph (nodes sharing an element). For
+/// quadratic elements, `mid_edges[i]` names the two corners (local indices) of the element's
+/// node `corners + i`, where `corners = element.len() - mid_edges.len()`. Then METIS orders
+/// only the corner graph (6 510 of the 46 970 nodes of the default phantom, 12x faster), and
+/// every mid-edge node goes just before the earlier-ordered of its two corners.
+///
+/// That keeps each nested-dissection separator a separator. An edge with one corner inside a
+/// subdomain and one on its separator is eliminated with the subdomain, and its elements hold
+/// only nodes of the subdomain and the separator. An edge on the separator goes with the
+/// separator. The price is 5-7 % more factor values than ordering the node graph, and no
+/// measurable numeric time (README, "Ordering and assembly").
+pub fn node_order(
+    elements: &[Vec<usize>],
+    nodes: usize,
+    mid_edges: &[(usize, usize)],
+) -> Result<Vec<usize>, FemError> {
+    if mid_edges.is_empty() {
+        return metis_order(elements, nodes);
+    }
+    let corners = |e: &[usize]| e.len().saturating_sub(mid_edges.len());
+    // Compress the corner nodes to 0..nv.
+    let mut vertex = vec![usize::MAX; nodes];
+    let mut nv = 0;
+    for e in elements {
+        for &a in &e[..corners(e)] {
+            if vertex[a] == usize::MAX {
+                vertex[a] = nv;
+                nv += 1;
+            }
+        }
+    }
+    let corner_graph: Vec<Vec<usize>> = elements
+        .iter()
+        .map(|e| e[..corners(e)].iter().map(|&a| vertex[a]).collect())
+        .collect();
+    let vertex_perm = metis_order(&corner_graph, nv)?;
+    let mut position = vec![0usize; nv];
+    for (new, &old) in vertex_perm.iter().enumerate() {
+        position[old] = new;
+    }
+    // Each node's place: (the earlier corner's position, the later one's) for a mid-edge node;
+    // (its own position, after all those) for a corner. The edges of a corner come just
+    // before it: eliminated first, they have the lower degree (on the default phantom 0.5 %
+    // fewer factor values than after it).
+    let mut key = vec![(usize::MAX, 0usize); nodes];
+    for e in elements {
+        let c = corners(e);
+        for &a in &e[..c] {
+            key[a] = (position[vertex[a]], usize::MAX);
+        }
+        for (i, &(a, b)) in mid_edges.iter().enumerate() {
+            let (pa, pb) = (position[vertex[e[a]]], position[vertex[e[b]]]);
+            key[e[c + i]] = (pa.min(pb), pa.max(pb));
+        }
+    }
+    let mut perm: Vec<usize> = (0..nodes).collect();
+    // Nodes in no element (none in a valid mesh) go last, where they cost no fill.
+    perm.sort_by_key(|&n| (key[n], n));
+    Ok(perm)
+}
+
+/// METIS nested dissection of the graph of nodes sharing an element.
+fn metis_order(elements: &[Vec<usize>], nodes: usize) -> Result<Vec<usize>, FemError> {
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     for e in elements {
         for &a in e {
@@ -89,21 +156,31 @@ pub fn node_order(elements: &[Vec<usize>], nodes: usize) -> Result<Vec<usize>, F
         .map_err(|e| FemError::Solver(format!("ordering: {e}")))
 }
 
-/// The fill-reducing ordering of unknowns numbered per node: with METIS the node graph is
-/// ordered and each node's unknowns (`unknowns(n)`, free ones only) follow together.
+/// The fill-reducing ordering of unknowns numbered per node: with METIS the nodes are ordered
+/// ([`node_order`], on the corner graph where `mid_edges` names the mid-edge nodes) and each
+/// node's unknowns (`unknowns(n)`, free ones only) follow together.
 pub fn fill_for<I: Iterator<Item = usize>>(
     ordering: Ordering,
     elements: &[Vec<usize>],
     nodes: usize,
+    mid_edges: &[(usize, usize)],
     unknowns: impl Fn(usize) -> I,
 ) -> Result<Fill, FemError> {
     Ok(match ordering {
         Ordering::Amd => Fill::Amd,
-        Ordering::Metis => Fill::Permutation(
-            node_order(elements, nodes)?
-                .into_iter()
-                .flat_map(unknowns)
-                .collect(),
+        Ordering::Metis | Ordering::MetisNodes => Fill::Permutation(
+            node_order(
+                elements,
+                nodes,
+                if ordering == Ordering::Metis {
+                    mid_edges
+                } else {
+                    &[]
+                },
+            )?
+            .into_iter()
+            .flat_map(unknowns)
+            .collect(),
         ),
     })
 }
@@ -236,6 +313,9 @@ impl crate::system::ElementSystem for SolidSystem<'_> {
     fn element_nodes(&self, e: usize) -> &[usize] {
         &self.mesh.tets[e]
     }
+    fn mid_edges(&self) -> &[(usize, usize)] {
+        &cuffsim_mesh::TET_EDGES
+    }
     fn dofs(&self) -> &Dofs {
         &self.dofs
     }
@@ -355,6 +435,20 @@ pub fn factorize_with(
     par: Par,
     method: Method,
 ) -> Result<Factorization, FemError> {
+    factorize_relaxed(k, fill, par, method, None)
+}
+
+/// [`factorize_with`] with faer's supernode relaxation thresholds `relax` (`None`: faer's
+/// defaults, which are CHOLMOD's, [(4, 1.0), (16, 0.8), (48, 0.1), (inf, 0.05)]; see faer's
+/// `SymbolicSupernodalParams`). Measured against other thresholds in
+/// `cargo bench --bench factor_tuning`.
+pub fn factorize_relaxed(
+    k: &SparseColMat<usize, f64>,
+    fill: &Fill,
+    par: Par,
+    method: Method,
+    relax: Option<&[(usize, f64)]>,
+) -> Result<Factorization, FemError> {
     let t0 = Instant::now();
     let n = k.nrows();
     let inverse: Vec<usize>;
@@ -369,7 +463,11 @@ pub fn factorize_with(
             SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(p, &inverse, n))
         }
     };
-    let symbolic = factorize_symbolic_cholesky(k.symbolic(), Side::Lower, ord, Default::default())
+    let mut params = CholeskySymbolicParams::default();
+    if let Some(relax) = relax {
+        params.supernodal_params.relax = Some(relax);
+    }
+    let symbolic = factorize_symbolic_cholesky(k.symbolic(), Side::Lower, ord, params)
         .map_err(|e| FemError::Solver(format!("symbolic factorisation: {e:?}")))?;
     let symbolic_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();

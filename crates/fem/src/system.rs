@@ -16,7 +16,7 @@ use crate::solid::{
     factorize_with, fill_for,
 };
 use faer::Mat;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -28,6 +28,12 @@ pub trait ElementSystem: Sync {
     fn element_count(&self) -> usize;
     /// The nodes of element `e` (its connectivity: the ordering works on the node graph).
     fn element_nodes(&self, e: usize) -> &[usize];
+    /// For quadratic elements, the corners (local indices) of each mid-edge node, which follow
+    /// the corners in `element_nodes`: the ordering then works on the corner graph
+    /// ([`crate::solid::node_order`]). Empty (the default): on the whole node graph.
+    fn mid_edges(&self) -> &[(usize, usize)] {
+        &[]
+    }
     /// The numbering of the nodal unknowns (`components()` per node).
     fn dofs(&self) -> &Dofs;
     /// Nodal unknowns per node: 3 in 3D, 2 (u_r, u_z) axisymmetric.
@@ -49,36 +55,111 @@ pub trait ElementSystem: Sync {
     fn formulation(&self) -> Formulation;
 }
 
-/// The lower-triangle entries of an element matrix (row-major, square of `idx.len()`) at the
-/// free unknowns `idx` (`None`: held by a support).
-pub(crate) fn lower_triplets(idx: &[Option<usize>], k: &[f64]) -> Vec<Triplet<usize, usize, f64>> {
+/// Each lower-triangle entry (row >= column) of an element matrix at the free unknowns `idx`
+/// (`None`: held by a support), as (row, column, local index into the row-major matrix).
+fn lower_entries(idx: &[Option<usize>]) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
     let n = idx.len();
-    let mut out = Vec::with_capacity(n * (n + 1) / 2);
-    for a in 0..n {
-        let Some(r) = idx[a] else { continue };
-        for b in 0..n {
-            if let Some(c) = idx[b]
-                && r >= c
-            {
-                out.push(Triplet::new(r, c, k[a * n + b]));
-            }
-        }
-    }
-    out
+    (0..n).flat_map(move |a| {
+        (0..n).filter_map(move |b| match (idx[a], idx[b]) {
+            (Some(r), Some(c)) if r >= c => Some((r, c, a * n + b)),
+            _ => None,
+        })
+    })
 }
 
-/// The lower triangle of a system's matrix over all its free unknowns, elements in parallel.
+/// The lower triangle of a system's matrix over all its free unknowns.
+///
+/// The element matrices are computed in parallel; the pattern is every (column, row) pair
+/// they touch, sorted once as packed 64-bit keys; the values are then summed into it element
+/// by element, in element order, so the result does not depend on the thread count. This
+/// takes a third of the time of faer's general `try_new_from_triplets` on the same entries
+/// (0.5 s against 1.7 s for 13 M entries on the default phantom; issue 20).
 pub fn assemble_system(system: &impl ElementSystem) -> Result<SparseColMat<usize, f64>, FemError> {
     let total = system.dofs().free + system.extra_unknowns();
-    let triplets: Vec<Triplet<usize, usize, f64>> = (0..system.element_count())
-        .into_par_iter()
-        .flat_map_iter(|e| {
-            let (idx, k) = system.element_matrix(e);
-            lower_triplets(&idx, &k)
+    if u32::try_from(total).is_err() {
+        return Err(FemError::Solver(format!(
+            "{total} unknowns do not fit the assembly's 32-bit indices"
+        )));
+    }
+    // In blocks of elements, each block's matrices in one buffer: large buffers go back to
+    // the system when freed, where a small allocation per element stays in the threads' heaps
+    // and inflated the peak memory of the factorisation after it by 150 MB.
+    let blocks: Vec<ElementBlock> = (0..system.element_count())
+        .collect::<Vec<_>>()
+        .par_chunks(ELEMENT_BLOCK)
+        .map(|es| ElementBlock::new(system, es))
+        .collect();
+    let mut keys: Vec<u64> = blocks
+        .par_iter()
+        .flat_map_iter(|b| {
+            b.elements().flat_map(|(idx, _)| {
+                lower_entries(idx).map(|(r, c, _)| ((c as u64) << 32) | r as u64)
+            })
         })
         .collect();
-    SparseColMat::try_new_from_triplets(total, total, &triplets)
-        .map_err(|e| FemError::Solver(format!("assembling the stiffness matrix: {e:?}")))
+    keys.par_sort_unstable();
+    keys.dedup();
+    let mut col_ptr = vec![0usize; total + 1];
+    for &key in &keys {
+        col_ptr[(key >> 32) as usize + 1] += 1;
+    }
+    for c in 0..total {
+        col_ptr[c + 1] += col_ptr[c];
+    }
+    let row_idx: Vec<usize> = keys
+        .iter()
+        .map(|&key| (key & 0xffff_ffff) as usize)
+        .collect();
+    drop(keys);
+    let mut values = vec![0.0; row_idx.len()];
+    for (idx, k) in blocks.iter().flat_map(ElementBlock::elements) {
+        for (r, c, local) in lower_entries(idx) {
+            let column = &row_idx[col_ptr[c]..col_ptr[c + 1]];
+            // Every entry is in the pattern: it was built from these same entries.
+            let at = column.binary_search(&r).expect("entry in the pattern");
+            values[col_ptr[c] + at] += k[local];
+        }
+    }
+    let symbolic = SymbolicSparseColMat::new_checked(total, total, col_ptr, None, row_idx);
+    Ok(SparseColMat::new(symbolic, values))
+}
+
+/// Elements per assembly block.
+const ELEMENT_BLOCK: usize = 512;
+
+/// The unknowns and matrices of consecutive elements, each in one buffer.
+struct ElementBlock {
+    idx: Vec<Option<usize>>,
+    k: Vec<f64>,
+    /// Unknowns of each element (its matrix is the square of this).
+    sizes: Vec<usize>,
+}
+
+impl ElementBlock {
+    fn new(system: &impl ElementSystem, elements: &[usize]) -> ElementBlock {
+        let mut block = ElementBlock {
+            idx: Vec::new(),
+            k: Vec::new(),
+            sizes: Vec::with_capacity(elements.len()),
+        };
+        for &e in elements {
+            let (idx, k) = system.element_matrix(e);
+            block.sizes.push(idx.len());
+            block.idx.extend_from_slice(&idx);
+            block.k.extend_from_slice(&k);
+        }
+        block
+    }
+
+    /// Each element's unknowns and matrix, in element order.
+    fn elements(&self) -> impl Iterator<Item = (&[Option<usize>], &[f64])> {
+        let (mut i, mut k) = (0, 0);
+        self.sizes.iter().map(move |&n| {
+            let out = (&self.idx[i..i + n], &self.k[k..k + n * n]);
+            (i, k) = (i + n, k + n * n);
+            out
+        })
+    }
 }
 
 /// Solve `K phi_j = -b_j` for every footprint vector at once (with `extra` unloaded unknowns
@@ -135,11 +216,17 @@ pub fn reduce(
         .collect();
     let (map, free, comps) = (&dofs.map, dofs.free, system.components());
     // Each node's unknowns together: its free components, then its extra unknowns.
-    let fill = fill_for(options.ordering, &elements, system.node_count(), |n| {
-        (0..comps)
-            .filter_map(move |c| map[comps * n + c])
-            .chain(system.extra_unknowns_at(n).iter().map(move |&p| free + p))
-    })?;
+    let fill = fill_for(
+        options.ordering,
+        &elements,
+        system.node_count(),
+        system.mid_edges(),
+        |n| {
+            (0..comps)
+                .filter_map(move |c| map[comps * n + c])
+                .chain(system.extra_unknowns_at(n).iter().map(move |&p| free + p))
+        },
+    )?;
     let ordering_s = t_ord.elapsed().as_secs_f64();
     let method = match formulation {
         Formulation::Mixed => Method::Ldlt,
@@ -173,4 +260,99 @@ pub fn reduce(
             solve_s,
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Material;
+    use crate::mixed::MixedSystem;
+    use crate::solid::{SolidSystem, Supports};
+    use cuffsim_mesh::{Bone, Footprint, LimbGeometry, mesh_limb};
+    use faer::sparse::Triplet;
+
+    fn small_limb() -> cuffsim_mesh::TetMesh {
+        let bone = Some(Bone {
+            radius_m: 0.012,
+            offset_m: [0.0, 0.0],
+        });
+        let g = LimbGeometry::cylinder(0.05, 0.1, bone);
+        mesh_limb(&g, &Footprint::tile(0.1, 2), 0.015).unwrap()
+    }
+
+    /// faer's general triplet assembly of the same element matrices, as the reference.
+    fn by_triplets(system: &impl ElementSystem) -> SparseColMat<usize, f64> {
+        let total = system.dofs().free + system.extra_unknowns();
+        let triplets: Vec<Triplet<usize, usize, f64>> = (0..system.element_count())
+            .flat_map(|e| {
+                let (idx, k) = system.element_matrix(e);
+                lower_entries(&idx)
+                    .map(|(r, c, local)| Triplet::new(r, c, k[local]))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        SparseColMat::try_new_from_triplets(total, total, &triplets).unwrap()
+    }
+
+    fn assert_same(a: &SparseColMat<usize, f64>, b: &SparseColMat<usize, f64>) {
+        assert_eq!(a.symbolic().col_ptr(), b.symbolic().col_ptr());
+        assert_eq!(a.symbolic().row_idx(), b.symbolic().row_idx());
+        let scale = b.val().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (x, y) in a.val().iter().zip(b.val()) {
+            // The two sum an entry's element contributions in different orders.
+            assert!((x - y).abs() <= 1e-13 * scale, "{x} vs {y}");
+        }
+    }
+
+    /// The block assembly builds the same pattern and values as faer's triplet assembly, for
+    /// the displacement form and the mixed form (whose pressures couple only within a region).
+    #[test]
+    fn the_block_assembly_equals_faers_triplet_assembly() {
+        let mesh = small_limb();
+        let m = [Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: 0.45,
+        }];
+        let s = Supports::plane_strain();
+        let solid = SolidSystem::new(&mesh, &m, &s).unwrap();
+        assert!(
+            solid.element_count() > ELEMENT_BLOCK,
+            "the test must span blocks"
+        );
+        assert_same(&assemble_system(&solid).unwrap(), &by_triplets(&solid));
+        let mixed = MixedSystem::new(&mesh, &m, &s).unwrap();
+        assert_same(&assemble_system(&mixed).unwrap(), &by_triplets(&mixed));
+    }
+
+    /// The corner-graph ordering is a permutation of all nodes in which every mid-edge node
+    /// comes before the earlier of its two corners, with no other corner in between.
+    #[test]
+    fn each_mid_edge_node_is_ordered_just_before_its_earlier_corner() {
+        let mesh = small_limb();
+        let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
+        let n = mesh.nodes.len();
+        let perm = crate::solid::node_order(&elements, n, &cuffsim_mesh::TET_EDGES).unwrap();
+        let mut position = vec![usize::MAX; n];
+        for (new, &old) in perm.iter().enumerate() {
+            assert_eq!(position[old], usize::MAX, "node {old} twice");
+            position[old] = new;
+        }
+        let mut corner = vec![false; n];
+        for t in &mesh.tets {
+            for &a in &t[..4] {
+                corner[a] = true;
+            }
+        }
+        for t in &mesh.tets {
+            for (i, &(a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
+                let mid = position[t[4 + i]];
+                let first = position[t[a]].min(position[t[b]]);
+                assert!(mid < first, "mid-edge node after its corners");
+                assert!(
+                    perm[mid + 1..first].iter().all(|&v| !corner[v]),
+                    "a corner between a mid-edge node and its corner"
+                );
+            }
+        }
+    }
 }

@@ -252,7 +252,7 @@ fn compliance_is_symmetric_positive_definite_and_independent_of_threads() {
 #[test]
 fn sector_load_is_balanced_by_the_bone_reaction() {
     for formulation in [Formulation::Displacement, Formulation::Mixed] {
-        for ordering in [Ordering::Metis, Ordering::Amd] {
+        for ordering in [Ordering::Metis, Ordering::MetisNodes, Ordering::Amd] {
             sector_balance(formulation, ordering);
         }
     }

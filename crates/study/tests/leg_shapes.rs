@@ -144,3 +144,47 @@ fn smoke_three_layers_of_one_material_equal_the_one_region_limb() {
     );
     assert!(entry > 0.05, "{entry}");
 }
+
+/// C of a study's 3D tissue at its reference modulus under a given ordering, with the
+/// factor's size.
+fn compliance_ordered(fe: &FeTissue, ordering: cuffsim_fem::Ordering) -> (Vec<f64>, usize) {
+    let options = cuffsim_fem::ReductionOptions {
+        ordering,
+        formulation: fe.formulation,
+        ..cuffsim_fem::ReductionOptions::default()
+    };
+    let mesh = fe.tet_mesh().unwrap();
+    let c = cuffsim_fem::compliance(&mesh, &fe.materials(), &fe.supports, &options).unwrap();
+    (c.c_m3_pa, c.stats.factor_values)
+}
+
+/// Issue 20: ordering the corner graph instead of the node graph permutes the same linear
+/// system, so C must not change beyond rounding; and the factor must stay within 15 % of the
+/// node graph's (measured: +6.7 % on the phantom, displacement form; a regression to AMD-like
+/// fill would be +60 %).
+#[test]
+fn the_corner_graph_ordering_leaves_the_compliance_unchanged() {
+    let phantom = study(
+        "paper-phantom.toml",
+        &[("[tissue]", "[tissue]\nformulation = \"displacement\"")],
+    );
+    for (name, fe) in [
+        ("phantom", phantom),
+        ("three-layer", study("three-layer-limb.toml", &[])),
+    ] {
+        let (corner, corner_values) = compliance_ordered(&fe, cuffsim_fem::Ordering::Metis);
+        let (nodes, node_values) = compliance_ordered(&fe, cuffsim_fem::Ordering::MetisNodes);
+        let (entry, diagonal) = differences(&corner, &nodes);
+        let growth = corner_values as f64 / node_values as f64 - 1.0;
+        println!(
+            "{name}: corner graph vs node graph: largest entry difference {entry:.1e} of C_max, \
+             diagonal {diagonal:.1e}; factor values {corner_values} vs {node_values} ({:+.1} %)",
+            growth * 100.0
+        );
+        assert!(
+            entry < 1e-10 && diagonal < 1e-10,
+            "{name}: {entry} {diagonal}"
+        );
+        assert!(growth < 0.15, "{name}: factor grew by {growth}");
+    }
+}
