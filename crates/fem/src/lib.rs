@@ -8,6 +8,7 @@
 
 pub mod axisym;
 pub mod element;
+pub mod hyperelastic;
 pub mod mixed;
 pub mod quadrature;
 pub mod sample;
