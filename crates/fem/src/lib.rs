@@ -8,6 +8,7 @@
 
 pub mod axisym;
 pub mod element;
+pub mod finite;
 pub mod hyperelastic;
 pub mod mixed;
 pub mod quadrature;

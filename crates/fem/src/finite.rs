@@ -1,0 +1,371 @@
+//! Total-Lagrangian finite-strain elasticity on the 10-node tetrahedron, and the follower
+//! pressure on 6-node faces (issue 17; MODEL.md section 5 is the small-strain case).
+//!
+//! With reference coordinates X, nodal displacements u_a and the reference shape-function
+//! gradients g_a = dN_a/dX, the deformation gradient at a quadrature point is
+//! `F = I + sum_a u_a g_a^T`. The element's energy is `sum_q w_q det J_q W(F_q)`, its internal
+//! force `f_ai = sum_q w_q det J_q P_iJ g_aJ` and its tangent
+//! `K_(ai)(bk) = sum_q w_q det J_q A_iJkL g_aJ g_bL`, with P and A = dP/dF from the
+//! [`HyperelasticMaterial`]. The quadrature is the linear element's ([`element::rule_for`]), so
+//! at small strain the tangent is the linear stiffness.
+//!
+//! A pressure p on a face that follows the skin does the work -p dV: its nodal load is
+//! `-p b(x)` with `b_a(x) = int N_a (x_xi cross x_eta) dxi deta` on the deformed face
+//! ([`solid::face_normal_integrals`] at x = X + u), and its load stiffness is
+//! `-p db/dx` ([`face_normal_stiffness`]).
+
+use crate::element::{self, gradients};
+use crate::hyperelastic::{HyperelasticMaterial, Mat3};
+use crate::quadrature::tri_collapsed;
+
+/// Where an element inverted: its quadrature point and det F there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inversion {
+    /// The quadrature point (index into the element's rule).
+    pub point: usize,
+    /// det F at that point (<= 0, or not finite).
+    pub det_f: f64,
+}
+
+/// An element's response at a displacement: energy, internal force and (if asked) tangent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TetResponse {
+    /// Strain energy, J.
+    pub energy_j: f64,
+    /// Internal force f_(3a + i), N.
+    pub force_n: [f64; 30],
+    /// Tangent, row-major 30 x 30 (dof 3 a + i), N/m; empty unless asked for.
+    pub tangent: Vec<f64>,
+}
+
+/// The total-Lagrangian response of the 10-node tetrahedron with reference nodes `x` and
+/// nodal displacements `u`; an [`Inversion`] where det F <= 0 at a quadrature point.
+pub fn tet10(
+    x: &[[f64; 3]; 10],
+    u: &[[f64; 3]; 10],
+    material: &dyn HyperelasticMaterial,
+    with_tangent: bool,
+) -> Result<TetResponse, Inversion> {
+    let rule = element::rule_for(x);
+    let mut out = TetResponse {
+        energy_j: 0.0,
+        force_n: [0.0; 30],
+        tangent: if with_tangent {
+            vec![0.0; 900]
+        } else {
+            Vec::new()
+        },
+    };
+    for (q, (p, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
+        let (g, det_j) = gradients(x, *p);
+        let mut f: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        for a in 0..10 {
+            for i in 0..3 {
+                for jj in 0..3 {
+                    f[i][jj] += u[a][i] * g[a][jj];
+                }
+            }
+        }
+        let det_f = crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
+            point: q,
+            det_f: det3(&f),
+        })?;
+        debug_assert!(det_f > 0.0);
+        let dv = w * det_j;
+        out.energy_j += dv * material.energy(&f);
+        let stress = material.first_piola(&f);
+        for a in 0..10 {
+            for i in 0..3 {
+                out.force_n[3 * a + i] +=
+                    dv * (0..3).map(|jj| stress[i][jj] * g[a][jj]).sum::<f64>();
+            }
+        }
+        if with_tangent {
+            add_tangent(&mut out.tangent, &material.tangent(&f), &g, dv);
+        }
+    }
+    Ok(out)
+}
+
+/// K_(ai)(bk) += dv sum_JL A_iJkL g_aJ g_bL.
+fn add_tangent(k: &mut [f64], a: &crate::hyperelastic::Tangent, g: &[[f64; 3]; 10], dv: f64) {
+    for na in 0..10 {
+        for i in 0..3 {
+            // h_(k, L) = sum_J A_iJkL g_aJ, then contracted with g_bL.
+            let mut h = [[0.0; 3]; 3];
+            for (kk, row) in h.iter_mut().enumerate() {
+                for (l, v) in row.iter_mut().enumerate() {
+                    *v = (0..3).map(|jj| a[3 * i + jj][3 * kk + l] * g[na][jj]).sum();
+                }
+            }
+            let r = (3 * na + i) * 30;
+            for nb in 0..10 {
+                for (kk, row) in h.iter().enumerate() {
+                    k[r + 3 * nb + kk] += dv * (0..3).map(|l| row[l] * g[nb][l]).sum::<f64>();
+                }
+            }
+        }
+    }
+}
+
+fn det3(m: &Mat3) -> f64 {
+    cuffsim_mesh::p2::det3(m)
+}
+
+/// d b_(a i) / d x_(b k) of [`crate::solid::face_normal_integrals`] at the face's current
+/// nodes `x`, row-major 18 x 18. With n = x_xi cross x_eta, moving node b by delta changes n by
+/// dN_b/dxi (delta cross x_eta) + dN_b/deta (x_xi cross delta).
+pub fn face_normal_stiffness(x: &[[f64; 3]; 6]) -> Vec<f64> {
+    let rule = tri_collapsed(3);
+    let mut k = vec![0.0; 18 * 18];
+    for (p, w) in rule.points.iter().zip(&rule.weights) {
+        let (n, d) = cuffsim_mesh::p2::tri6(p[0], p[1]);
+        let mut t = [[0.0; 3]; 2];
+        for b in 0..6 {
+            for (kk, tk) in t.iter_mut().enumerate() {
+                for i in 0..3 {
+                    tk[i] += x[b][i] * d[b][kk];
+                }
+            }
+        }
+        for b in 0..6 {
+            // M_b delta = dN_b/dxi (delta x t_eta) + dN_b/deta (t_xi x delta)
+            //           = (-dN_b/dxi [t_eta]x + dN_b/deta [t_xi]x) delta.
+            let (se, sx) = (skew(t[1]), skew(t[0]));
+            let m: Mat3 = std::array::from_fn(|i| {
+                std::array::from_fn(|kk| -d[b][0] * se[i][kk] + d[b][1] * sx[i][kk])
+            });
+            for a in 0..6 {
+                for i in 0..3 {
+                    for kk in 0..3 {
+                        k[(3 * a + i) * 18 + 3 * b + kk] += w * n[a] * m[i][kk];
+                    }
+                }
+            }
+        }
+    }
+    k
+}
+
+/// [v]x, the matrix of v cross.
+fn skew(v: [f64; 3]) -> Mat3 {
+    [[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::element::Material;
+    use crate::hyperelastic::{MooneyRivlin, NeoHookean, Ogden};
+    use crate::solid::face_normal_integrals;
+
+    /// A fixed pseudo-random sequence in [-1, 1].
+    fn sequence(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    /// A 10-node tetrahedron of about 2 cm, straight (mid-edge nodes at the midpoints) or
+    /// curved (mid-edge nodes moved by 10 % of the edge).
+    fn tet(curved: bool) -> [[f64; 3]; 10] {
+        let c = [
+            [0.0, 0.0, 0.0],
+            [0.02, 0.001, 0.0],
+            [0.003, 0.018, 0.001],
+            [0.002, 0.004, 0.021],
+        ];
+        let mut next = sequence(7);
+        let mut x = [[0.0; 3]; 10];
+        x[..4].copy_from_slice(&c);
+        for (e, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
+            for i in 0..3 {
+                x[4 + e][i] =
+                    0.5 * (c[*a][i] + c[*b][i]) + if curved { 0.002 * next() } else { 0.0 };
+            }
+        }
+        x
+    }
+
+    /// A finite displacement: a homogeneous stretch and shear plus 0.5 mm per node at random.
+    fn displacement(x: &[[f64; 3]; 10], seed: u64) -> [[f64; 3]; 10] {
+        let mut next = sequence(seed);
+        let h = [[0.15, 0.1, -0.05], [0.0, -0.2, 0.08], [0.05, 0.0, 0.1]];
+        std::array::from_fn(|a| {
+            std::array::from_fn(|i| (0..3).map(|j| h[i][j] * x[a][j]).sum::<f64>() + 5e-4 * next())
+        })
+    }
+
+    fn materials() -> Vec<(&'static str, Box<dyn HyperelasticMaterial>)> {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: 0.45,
+        };
+        vec![
+            ("neo-Hookean", Box::new(NeoHookean::from_linear(&m))),
+            (
+                "Mooney-Rivlin",
+                Box::new(MooneyRivlin::from_linear(&m, 0.3)),
+            ),
+            (
+                "Ogden",
+                Box::new(Ogden {
+                    terms: vec![(0.9 * m.mu(), 1.3), (0.1 * m.mu(), 5.0)],
+                    kappa_pa: m.youngs_modulus_pa / (3.0 * (1.0 - 2.0 * m.poisson_ratio)),
+                }),
+            ),
+        ]
+    }
+
+    /// The element's energy computed another way, for the test: F = (dx/dxi)(dX/dxi)^-1 from
+    /// the deformed and reference nodal coordinates, not from the element's gradients.
+    fn energy_from_coordinates(
+        x: &[[f64; 3]; 10],
+        u: &[[f64; 3]; 10],
+        m: &dyn HyperelasticMaterial,
+    ) -> f64 {
+        let deformed: [[f64; 3]; 10] =
+            std::array::from_fn(|a| std::array::from_fn(|i| x[a][i] + u[a][i]));
+        let rule = element::rule_for(x);
+        let mut energy = 0.0;
+        for (p, w) in rule.points.iter().zip(&rule.weights) {
+            let (j0, det0) = cuffsim_mesh::p2::jacobian(x, *p);
+            let (j1, _) = cuffsim_mesh::p2::jacobian(&deformed, *p);
+            let inv0 = cuffsim_mesh::p2::inv3(&j0, det0);
+            // Jacobians are dx_i/dxi_k; F = J1 J0^-1.
+            let f: Mat3 = std::array::from_fn(|i| {
+                std::array::from_fn(|jj| (0..3).map(|k| j1[i][k] * inv0[k][jj]).sum())
+            });
+            energy += w * det0 * m.energy(&f);
+        }
+        energy
+    }
+
+    /// Internal force against central differences of the energy computed from coordinates,
+    /// and tangent against central differences of the force, on a straight and a curved
+    /// element at finite strain, for each material.
+    #[test]
+    fn force_and_tangent_are_the_derivatives_of_the_energy() {
+        let h = 1e-8;
+        for curved in [false, true] {
+            let x = tet(curved);
+            for (name, m) in materials() {
+                let u = displacement(&x, 11);
+                let r = tet10(&x, &u, m.as_ref(), true).unwrap();
+                let e_direct = energy_from_coordinates(&x, &u, m.as_ref());
+                assert!(
+                    (r.energy_j - e_direct).abs() <= 1e-12 * e_direct,
+                    "{name}: energy"
+                );
+                let scale_f = r.force_n.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                let scale_k = r.tangent.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                let (mut worst_f, mut worst_k) = (0.0f64, 0.0f64);
+                for dof in 0..30 {
+                    let (mut up, mut um) = (u, u);
+                    up[dof / 3][dof % 3] += h;
+                    um[dof / 3][dof % 3] -= h;
+                    let de = (energy_from_coordinates(&x, &up, m.as_ref())
+                        - energy_from_coordinates(&x, &um, m.as_ref()))
+                        / (2.0 * h);
+                    worst_f = worst_f.max((de - r.force_n[dof]).abs() / scale_f);
+                    let fp = tet10(&x, &up, m.as_ref(), false).unwrap().force_n;
+                    let fm = tet10(&x, &um, m.as_ref(), false).unwrap().force_n;
+                    for row in 0..30 {
+                        let df = (fp[row] - fm[row]) / (2.0 * h);
+                        worst_k = worst_k.max((df - r.tangent[row * 30 + dof]).abs() / scale_k);
+                    }
+                }
+                println!(
+                    "{name}, {}: |f - dE/du| {worst_f:.1e}, |K - df/du| {worst_k:.1e} of the largest entry",
+                    if curved { "curved" } else { "straight" }
+                );
+                assert!(
+                    worst_f < 1e-6 && worst_k < 1e-6,
+                    "{name}: {worst_f} {worst_k}"
+                );
+            }
+        }
+    }
+
+    /// At zero displacement the tangent is the linear element's stiffness (same E and nu).
+    #[test]
+    fn the_tangent_at_rest_is_the_linear_stiffness() {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: 0.45,
+        };
+        for curved in [false, true] {
+            let x = tet(curved);
+            let linear = element::stiffness(&x, &m);
+            let scale = linear.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for (name, mat) in materials() {
+                let r = tet10(&x, &[[0.0; 3]; 10], mat.as_ref(), true).unwrap();
+                // No force at rest (the scale: stiffness times the element's 2 cm size).
+                assert!(r.force_n.iter().all(|f| f.abs() < 1e-12 * scale * 0.02));
+                let worst = r
+                    .tangent
+                    .iter()
+                    .zip(&linear)
+                    .fold(0.0f64, |s, (a, b)| s.max((a - b).abs() / scale));
+                assert!(worst < 1e-12, "{name}: {worst}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_inverted_element_is_located() {
+        let x = tet(false);
+        // Push the apex through the base: det F < 0 everywhere.
+        let mut u = [[0.0; 3]; 10];
+        u[3][2] = -0.04;
+        for e in [3, 4, 5] {
+            u[4 + e][2] = -0.02;
+        }
+        let m = NeoHookean::from_linear(&Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: 0.45,
+        });
+        let err = tet10(&x, &u, &m, false).unwrap_err();
+        assert!(err.det_f <= 0.0, "{err:?}");
+    }
+
+    /// The load stiffness against central differences of the face's normal integrals, on a
+    /// curved, deformed face.
+    #[test]
+    fn the_load_stiffness_is_the_derivative_of_the_face_load() {
+        let mut next = sequence(3);
+        let corners = [
+            [0.0, 0.0, 0.0],
+            [0.03, 0.002, 0.001],
+            [0.004, 0.025, -0.002],
+        ];
+        let mut x = [[0.0; 3]; 6];
+        x[..3].copy_from_slice(&corners);
+        for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+            for i in 0..3 {
+                x[3 + e][i] = 0.5 * (corners[a][i] + corners[b][i]) + 0.002 * next();
+            }
+        }
+        let k = face_normal_stiffness(&x);
+        let scale = k.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        let h = 1e-7;
+        let mut worst = 0.0f64;
+        for col in 0..18 {
+            let (mut xp, mut xm) = (x, x);
+            xp[col / 3][col % 3] += h;
+            xm[col / 3][col % 3] -= h;
+            let (bp, bm) = (face_normal_integrals(&xp), face_normal_integrals(&xm));
+            for row in 0..18 {
+                let d = (bp[row / 3][row % 3] - bm[row / 3][row % 3]) / (2.0 * h);
+                worst = worst.max((d - k[row * 18 + col]).abs() / scale);
+            }
+        }
+        println!("load stiffness against differences: {worst:.1e} of the largest entry");
+        // Measured 5.9e-11; held to 3x.
+        assert!(worst < 2e-10, "{worst}");
+    }
+}
