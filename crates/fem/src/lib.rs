@@ -10,6 +10,7 @@ pub mod axisym;
 pub mod element;
 pub mod finite;
 pub mod hyperelastic;
+pub mod load;
 pub mod mixed;
 pub mod quadrature;
 pub mod sample;

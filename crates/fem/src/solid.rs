@@ -470,8 +470,35 @@ pub fn factorize_relaxed(
     let symbolic = factorize_symbolic_cholesky(k.symbolic(), Side::Lower, ord, params)
         .map_err(|e| FemError::Solver(format!("symbolic factorisation: {e:?}")))?;
     let symbolic_s = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
     let mut values = vec![0.0; symbolic.len_val()];
+    let numeric_s = factorize_numeric(&symbolic, &mut values, k, par, method)?;
+    let kind = match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
+        SymbolicCholeskyRaw::Supernodal(_) => "supernodal",
+    };
+    Ok(Factorization {
+        factor_values: values.len(),
+        factor_flops: factor_flops(symbolic.raw()),
+        method,
+        symbolic,
+        values,
+        par,
+        kind,
+        symbolic_s,
+        numeric_s,
+    })
+}
+
+/// The numeric factorisation of `k` into `values` on a symbolic analysis of its pattern;
+/// returns its time, s.
+fn factorize_numeric(
+    symbolic: &SymbolicCholesky<usize>,
+    values: &mut [f64],
+    k: &SparseColMat<usize, f64>,
+    par: Par,
+    method: Method,
+) -> Result<f64, FemError> {
+    let t1 = Instant::now();
     let oom = |_| FemError::Solver("out of memory for the factorisation".into());
     match method {
         Method::Llt => {
@@ -481,7 +508,7 @@ pub fn factorize_relaxed(
             .map_err(oom)?;
             symbolic
                 .factorize_numeric_llt(
-                    &mut values,
+                    values,
                     k.as_ref(),
                     Side::Lower,
                     LltRegularization::default(),
@@ -503,7 +530,7 @@ pub fn factorize_relaxed(
             .map_err(oom)?;
             symbolic
                 .factorize_numeric_ldlt(
-                    &mut values,
+                    values,
                     k.as_ref(),
                     Side::Lower,
                     LdltRegularization::default(),
@@ -519,22 +546,7 @@ pub fn factorize_relaxed(
                 })?;
         }
     }
-    let numeric_s = t1.elapsed().as_secs_f64();
-    let kind = match symbolic.raw() {
-        SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
-        SymbolicCholeskyRaw::Supernodal(_) => "supernodal",
-    };
-    Ok(Factorization {
-        factor_values: values.len(),
-        factor_flops: factor_flops(symbolic.raw()),
-        method,
-        symbolic,
-        values,
-        par,
-        kind,
-        symbolic_s,
-        numeric_s,
-    })
+    Ok(t1.elapsed().as_secs_f64())
 }
 
 /// Flops of a Cholesky factorisation with the stored pattern `symbolic`: sum over the
@@ -568,6 +580,22 @@ pub fn factor_flops(symbolic: &SymbolicCholeskyRaw<usize>) -> f64 {
 }
 
 impl Factorization {
+    /// Factorise a new matrix with the pattern of the first one, reusing the symbolic
+    /// analysis (the Newton iterations of the large-strain tissue). Returns the numeric
+    /// factorisation's time, s.
+    pub fn refactor(&mut self, k: &SparseColMat<usize, f64>) -> Result<f64, FemError> {
+        // The pattern must be the first matrix's (the caller assembles the same elements).
+        if k.nrows() != self.symbolic.nrows() {
+            return Err(FemError::Solver(format!(
+                "refactor: a {} x {} matrix for a factorisation of size {}",
+                k.nrows(),
+                k.ncols(),
+                self.symbolic.nrows()
+            )));
+        }
+        factorize_numeric(&self.symbolic, &mut self.values, k, self.par, self.method)
+    }
+
     /// Solve K X = B in place for all columns of `rhs`.
     pub fn solve_in_place(&self, rhs: &mut Mat<f64>) {
         let mut mem = MemBuffer::new(

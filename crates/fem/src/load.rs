@@ -1,0 +1,678 @@
+//! The large-strain static problem of the 3D tissue (issue 17): pressures on the footprints
+//! as follower loads on the deformed skin, Newton's method with a line search and adaptive
+//! load steps, and the inward volume under each footprint on the deformed skin.
+//!
+//! Equilibrium is `R(u) = f_int(u) + sum_j p_j b_j(x) = 0` over the free unknowns, with the
+//! element forces of [`crate::finite::tet10`] and the follower loads `-p_j b_j(x)` on the
+//! deformed footprints ([`crate::solid::face_normal_integrals`]). Its Jacobian is
+//! `K_T = K_int + sum_j p_j db_j/dx`. The load stiffness is unsymmetric where a footprint's
+//! edge is free; the step solves `K_T d = -R` by iterative refinement on the L L^T
+//! factorisation of K_T's symmetric part (the symbolic analysis made once, reused by every
+//! iteration), so Newton keeps its quadratic convergence with a symmetric factorisation.
+
+use crate::FemError;
+use crate::finite::{Inversion, face_normal_stiffness, tet10};
+use crate::hyperelastic::HyperelasticMaterial;
+use crate::quadrature::{gauss_legendre_01, tri_collapsed};
+use crate::solid::{
+    Dofs, Factorization, Method, Ordering, Supports, face_normal_integrals, factorize_with,
+    fill_for, number_dofs,
+};
+use crate::system::{ElementSystem, assemble_system};
+use cuffsim_mesh::{FaceKind, TetMesh};
+use faer::{Mat, Par};
+use rayon::prelude::*;
+
+/// The tissue of a large-strain problem.
+pub struct LargeStrainTissue<'a> {
+    /// The mesh.
+    pub mesh: &'a TetMesh,
+    /// One material per region.
+    pub materials: Vec<Box<dyn HyperelasticMaterial>>,
+    /// How it is held.
+    pub supports: Supports,
+}
+
+/// How Newton's method runs. Defaults declared once, here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonSettings {
+    /// Load steps to begin with (equal fractions of the load); halved on failure.
+    pub steps: usize,
+    /// Newton iterations allowed per load step.
+    pub max_iterations: usize,
+    /// Converged when |R| <= tolerance |f_ext| and |d| <= tolerance |u| (2-norms).
+    pub tolerance: f64,
+    /// The smallest load step, as a fraction of the load, before giving up.
+    pub min_step: f64,
+}
+
+impl Default for NewtonSettings {
+    fn default() -> Self {
+        NewtonSettings {
+            steps: 4,
+            max_iterations: 20,
+            tolerance: 1e-10,
+            min_step: 1.0 / 256.0,
+        }
+    }
+}
+
+/// One converged load step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    /// The fraction of the load, in (0, 1].
+    pub load_factor: f64,
+    /// |R| / |f_ext| before each Newton iteration and after the last.
+    pub residuals: Vec<f64>,
+    /// The footprints' inward volumes at the converged state, m^3.
+    pub volumes_m3: Vec<f64>,
+}
+
+/// The solution of the static problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadSolution {
+    /// Displacement, 3 per node, m.
+    pub u_m: Vec<f64>,
+    /// The converged load steps, in order of load.
+    pub steps: Vec<StepReport>,
+}
+
+/// Why a load could not be carried.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LoadError {
+    /// An element inverted at every step size tried.
+    #[error(
+        "element {element} inverts (det F = {det_f:.3e} at its quadrature point {point}) at {:.1} % of the load; \
+         the last converged state carried {:.1} %",
+        100.0 * attempted, 100.0 * converged
+    )]
+    Inverted {
+        /// 0-based element.
+        element: usize,
+        /// Its quadrature point.
+        point: usize,
+        /// det F there.
+        det_f: f64,
+        /// The load fraction tried.
+        attempted: f64,
+        /// The last converged load fraction.
+        converged: f64,
+    },
+    /// Newton did not converge at the smallest step allowed.
+    #[error(
+        "Newton's method did not converge at {:.1} % of the load (relative residual {residual:.2e}); \
+         the last converged state carried {:.1} %",
+        100.0 * attempted, 100.0 * converged
+    )]
+    NotConverged {
+        /// The load fraction tried.
+        attempted: f64,
+        /// The last converged load fraction.
+        converged: f64,
+        /// |R| / |f_ext| at the end.
+        residual: f64,
+    },
+    /// The tangent stiffness lost positive definiteness at the smallest step allowed.
+    #[error(
+        "the tangent stiffness is not positive definite at {:.1} % of the load (the tissue buckles, or the \
+         load step is too large); the last converged state carried {:.1} %",
+        100.0 * attempted, 100.0 * converged
+    )]
+    Unstable {
+        /// The load fraction tried.
+        attempted: f64,
+        /// The last converged load fraction.
+        converged: f64,
+    },
+    /// The problem itself is not solvable (supports, materials, factorisation).
+    #[error(transparent)]
+    Fem(#[from] FemError),
+}
+
+/// The tangent system at a displacement: the tetrahedra's tangents, then each loaded face's
+/// symmetrised load stiffness, as elements of one [`ElementSystem`] for the assembly.
+struct TangentSystem<'a> {
+    tissue: &'a LargeStrainTissue<'a>,
+    dofs: &'a Dofs,
+    u: &'a [f64],
+    /// (face index, pressure) of every loaded face.
+    loaded: &'a [(usize, f64)],
+}
+
+impl TangentSystem<'_> {
+    fn element_u(&self, e: usize) -> [[f64; 3]; 10] {
+        let t = &self.tissue.mesh.tets[e];
+        std::array::from_fn(|a| std::array::from_fn(|i| self.u[3 * t[a] + i]))
+    }
+    fn element_x(&self, e: usize) -> [[f64; 3]; 10] {
+        let t = &self.tissue.mesh.tets[e];
+        std::array::from_fn(|a| self.tissue.mesh.nodes[t[a]])
+    }
+    fn indices(&self, nodes: &[usize]) -> Vec<Option<usize>> {
+        nodes
+            .iter()
+            .flat_map(|&n| (0..3).map(move |i| self.dofs.map[3 * n + i]))
+            .collect()
+    }
+    fn material(&self, e: usize) -> &dyn HyperelasticMaterial {
+        self.tissue.materials[self.tissue.mesh.regions[e] as usize].as_ref()
+    }
+}
+
+impl ElementSystem for TangentSystem<'_> {
+    fn node_count(&self) -> usize {
+        self.tissue.mesh.nodes.len()
+    }
+    fn element_count(&self) -> usize {
+        self.tissue.mesh.tets.len() + self.loaded.len()
+    }
+    fn element_nodes(&self, e: usize) -> &[usize] {
+        let tets = self.tissue.mesh.tets.len();
+        if e < tets {
+            &self.tissue.mesh.tets[e]
+        } else {
+            &self.tissue.mesh.faces[self.loaded[e - tets].0].nodes
+        }
+    }
+    fn dofs(&self) -> &Dofs {
+        self.dofs
+    }
+    fn components(&self) -> usize {
+        3
+    }
+    fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
+        let tets = self.tissue.mesh.tets.len();
+        if e < tets {
+            // The residual pass checked every element at this displacement, so none inverts.
+            let r = tet10(
+                &self.element_x(e),
+                &self.element_u(e),
+                self.material(e),
+                true,
+            )
+            .unwrap_or_else(|_| unreachable!("checked by the residual pass"));
+            return (self.indices(&self.tissue.mesh.tets[e]), r.tangent);
+        }
+        let (face, p) = self.loaded[e - tets];
+        let nodes = &self.tissue.mesh.faces[face].nodes;
+        let k = face_normal_stiffness(&deformed_face(self.tissue.mesh, nodes, self.u));
+        // The symmetric part; the rest is the refinement's (module docs).
+        let sym: Vec<f64> = (0..18 * 18)
+            .map(|rc| 0.5 * p * (k[rc] + k[(rc % 18) * 18 + rc / 18]))
+            .collect();
+        (self.indices(nodes), sym)
+    }
+    fn footprint_vectors(&self) -> Vec<Vec<f64>> {
+        Vec::new()
+    }
+    fn formulation(&self) -> crate::Formulation {
+        crate::Formulation::Displacement
+    }
+}
+
+/// The current coordinates of a face's six nodes.
+fn deformed_face(mesh: &TetMesh, nodes: &[usize; 6], u: &[f64]) -> [[f64; 3]; 6] {
+    std::array::from_fn(|a| std::array::from_fn(|i| mesh.nodes[nodes[a]][i] + u[3 * nodes[a] + i]))
+}
+
+/// Every skin face under a footprint, with the footprint's pressure.
+fn loaded_faces(mesh: &TetMesh, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
+    mesh.faces
+        .iter()
+        .enumerate()
+        .filter_map(|(i, f)| match f.kind {
+            FaceKind::Skin { footprint: Some(j) } if pressures_pa[j] != 0.0 => {
+                Some((i, pressures_pa[j]))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// The residual R over the free unknowns at `u` (3 per node), and |f_ext|; the first element
+/// that inverts if one does.
+fn residual(
+    tissue: &LargeStrainTissue,
+    dofs: &Dofs,
+    u: &[f64],
+    loaded: &[(usize, f64)],
+) -> Result<(Vec<f64>, f64), (usize, Inversion)> {
+    let mesh = tissue.mesh;
+    let forces: Vec<[f64; 30]> = (0..mesh.tets.len())
+        .into_par_iter()
+        .map(|e| {
+            let t = &mesh.tets[e];
+            let x = std::array::from_fn(|a| mesh.nodes[t[a]]);
+            let ue = std::array::from_fn(|a| std::array::from_fn(|i| u[3 * t[a] + i]));
+            let m = tissue.materials[mesh.regions[e] as usize].as_ref();
+            tet10(&x, &ue, m, false)
+                .map(|r| r.force_n)
+                .map_err(|inv| (e, inv))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut r = vec![0.0; dofs.free];
+    for (t, f) in mesh.tets.iter().zip(&forces) {
+        for (a, &n) in t.iter().enumerate() {
+            for i in 0..3 {
+                if let Some(d) = dofs.map[3 * n + i] {
+                    r[d] += f[3 * a + i];
+                }
+            }
+        }
+    }
+    let mut external = vec![0.0; dofs.free];
+    for &(face, p) in loaded {
+        let nodes = &mesh.faces[face].nodes;
+        let b = face_normal_integrals(&deformed_face(mesh, nodes, u));
+        for (a, &n) in nodes.iter().enumerate() {
+            for i in 0..3 {
+                if let Some(d) = dofs.map[3 * n + i] {
+                    external[d] -= p * b[a][i];
+                }
+            }
+        }
+    }
+    for (ri, fi) in r.iter_mut().zip(&external) {
+        *ri -= fi;
+    }
+    Ok((r, norm(&external)))
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// y += K_T x over the free unknowns with the full (unsymmetric) load stiffness: the
+/// symmetric lower-stored matrix `k_sym` plus the load stiffness's antisymmetric part.
+fn full_tangent_product(
+    k_sym: &faer::sparse::SparseColMat<usize, f64>,
+    tissue: &LargeStrainTissue,
+    dofs: &Dofs,
+    u: &[f64],
+    loaded: &[(usize, f64)],
+    x: &[f64],
+) -> Vec<f64> {
+    let mut y = vec![0.0; x.len()];
+    let (cp, ri, v) = (
+        k_sym.symbolic().col_ptr(),
+        k_sym.symbolic().row_idx(),
+        k_sym.val(),
+    );
+    for c in 0..x.len() {
+        for idx in cp[c]..cp[c + 1] {
+            let r = ri[idx];
+            y[r] += v[idx] * x[c];
+            if r != c {
+                y[c] += v[idx] * x[r];
+            }
+        }
+    }
+    for &(face, p) in loaded {
+        let nodes = &tissue.mesh.faces[face].nodes;
+        let k = face_normal_stiffness(&deformed_face(tissue.mesh, nodes, u));
+        let idx: Vec<Option<usize>> = nodes
+            .iter()
+            .flat_map(|&n| (0..3).map(move |i| dofs.map[3 * n + i]))
+            .collect();
+        for a in 0..18 {
+            let Some(ra) = idx[a] else { continue };
+            for b in 0..18 {
+                let Some(cb) = idx[b] else { continue };
+                // The antisymmetric part p (k - k^T) / 2.
+                y[ra] += 0.5 * p * (k[a * 18 + b] - k[b * 18 + a]) * x[cb];
+            }
+        }
+    }
+    y
+}
+
+/// Solve K_T d = rhs by iterative refinement on the factorisation of its symmetric part.
+fn refined_solve(
+    fact: &Factorization,
+    product: impl Fn(&[f64]) -> Vec<f64>,
+    rhs: &[f64],
+) -> Vec<f64> {
+    let n = rhs.len();
+    let solve = |b: &[f64]| {
+        let mut m = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+        fact.solve_in_place(&mut m);
+        (0..n).map(|i| m[(i, 0)]).collect::<Vec<f64>>()
+    };
+    let mut d = solve(rhs);
+    let scale = norm(rhs);
+    for _ in 0..20 {
+        let kd = product(&d);
+        let r: Vec<f64> = rhs.iter().zip(&kd).map(|(b, k)| b - k).collect();
+        if norm(&r) <= 1e-13 * scale {
+            break;
+        }
+        for (di, ci) in d.iter_mut().zip(solve(&r)) {
+            *di += ci;
+        }
+    }
+    d
+}
+
+/// The footprints' inward volumes at displacement `u`, m^3: for each footprint, the volume
+/// between its rest and deformed skin, closed along the footprint's edge by the ruled surface
+/// swept by the edge's straight path from X to X + u, by the divergence theorem
+/// (`V = 1/3 oint y . n dA` over the closed surface). To first order it is `-b_j . u`, the
+/// linear code's footprint volume.
+pub fn footprint_volumes(mesh: &TetMesh, u: &[f64]) -> Vec<f64> {
+    let rule = tri_collapsed(3);
+    let mut volumes = vec![0.0; mesh.footprints];
+    // Edges of each footprint's faces, by (footprint, sorted corner pair): (count, oriented edge).
+    let mut edges: std::collections::HashMap<(usize, usize, usize), (usize, [usize; 3])> =
+        std::collections::HashMap::new();
+    for f in &mesh.faces {
+        let FaceKind::Skin { footprint: Some(j) } = f.kind else {
+            continue;
+        };
+        let x0: [[f64; 3]; 6] = std::array::from_fn(|a| mesh.nodes[f.nodes[a]]);
+        let x1 = deformed_face(mesh, &f.nodes, u);
+        let mut flux = 0.0;
+        for (p, w) in rule.points.iter().zip(&rule.weights) {
+            let (n0, s) = cuffsim_mesh::p2::tri6_normal(&x0, p[0], p[1]);
+            let (n1, _) = cuffsim_mesh::p2::tri6_normal(&x1, p[0], p[1]);
+            let at = |x: &[[f64; 3]; 6], i: usize| (0..6).map(|a| s[a] * x[a][i]).sum::<f64>();
+            flux += w
+                * (0..3)
+                    .map(|i| at(&x0, i) * n0[i] - at(&x1, i) * n1[i])
+                    .sum::<f64>();
+        }
+        volumes[j] += flux / 3.0;
+        for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+            let (na, nb) = (f.nodes[a], f.nodes[b]);
+            let entry = edges
+                .entry((j, na.min(nb), na.max(nb)))
+                .or_insert((0, [na, f.nodes[3 + e], nb]));
+            entry.0 += 1;
+        }
+    }
+    let (s_points, s_weights) = gauss_legendre_01(3);
+    let (t_points, t_weights) = gauss_legendre_01(2);
+    for (&(j, _, _), &(count, [a, m, b])) in &edges {
+        if count != 1 {
+            continue;
+        }
+        // The lateral strip y(s, t) = X(s) + t u(s) along the boundary edge a -> m -> b; its
+        // outward normal is -(y_s x y_t) (the module's derivation: the edge runs
+        // counter-clockwise seen from outside).
+        let node = |n: usize| (mesh.nodes[n], [u[3 * n], u[3 * n + 1], u[3 * n + 2]]);
+        let [(xa, ua), (xm, um), (xb, ub)] = [node(a), node(m), node(b)];
+        let mut lateral = 0.0;
+        for (s, ws) in s_points.iter().zip(&s_weights) {
+            let n = [
+                (1.0 - s) * (1.0 - 2.0 * s),
+                4.0 * s * (1.0 - s),
+                s * (2.0 * s - 1.0),
+            ];
+            let dn = [4.0 * s - 3.0, 4.0 - 8.0 * s, 4.0 * s - 1.0];
+            let mix = |w: &[f64; 3], p: [f64; 3], q: [f64; 3], r: [f64; 3]| -> [f64; 3] {
+                std::array::from_fn(|i| w[0] * p[i] + w[1] * q[i] + w[2] * r[i])
+            };
+            let (x, xs) = (mix(&n, xa, xm, xb), mix(&dn, xa, xm, xb));
+            let (uu, us) = (mix(&n, ua, um, ub), mix(&dn, ua, um, ub));
+            for (t, wt) in t_points.iter().zip(&t_weights) {
+                let y: [f64; 3] = std::array::from_fn(|i| x[i] + t * uu[i]);
+                let ys: [f64; 3] = std::array::from_fn(|i| xs[i] + t * us[i]);
+                let c = cross(ys, uu);
+                lateral -= ws * wt * (y[0] * c[0] + y[1] * c[1] + y[2] * c[2]);
+            }
+        }
+        volumes[j] += lateral / 3.0;
+    }
+    volumes
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// Solve the static problem under `pressures_pa` (one per footprint, Pa) by load steps.
+pub fn solve(
+    tissue: &LargeStrainTissue,
+    pressures_pa: &[f64],
+    settings: &NewtonSettings,
+) -> Result<LoadSolution, LoadError> {
+    let mesh = tissue.mesh;
+    if pressures_pa.len() != mesh.footprints {
+        return Err(FemError::Solver(format!(
+            "{} pressures for {} footprints",
+            pressures_pa.len(),
+            mesh.footprints
+        ))
+        .into());
+    }
+    if tissue.materials.len() <= mesh.regions.iter().copied().max().unwrap_or(0) as usize {
+        return Err(FemError::Material("a region has no material".into()).into());
+    }
+    let dofs = number_dofs(mesh, &tissue.supports)?;
+    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
+    let map = &dofs.map;
+    let fill = fill_for(
+        Ordering::Metis,
+        &elements,
+        mesh.nodes.len(),
+        &cuffsim_mesh::TET_EDGES,
+        |n| (0..3).filter_map(move |c| map[3 * n + c]),
+    )?;
+    let mut u = vec![0.0; 3 * mesh.nodes.len()];
+    let mut fact: Option<Factorization> = None;
+    let mut steps = Vec::new();
+    let (mut done, mut step) = (0.0f64, 1.0 / settings.steps.max(1) as f64);
+    while done < 1.0 {
+        let target = (done + step).min(1.0);
+        let scaled: Vec<f64> = pressures_pa.iter().map(|p| p * target).collect();
+        let loaded = loaded_faces(mesh, &scaled);
+        match newton(tissue, &dofs, &fill, &mut fact, &u, &loaded, settings) {
+            Ok((u_new, residuals)) => {
+                u = u_new;
+                done = target;
+                steps.push(StepReport {
+                    load_factor: target,
+                    residuals,
+                    volumes_m3: footprint_volumes(mesh, &u),
+                });
+                // A step that converged quickly may grow again.
+                step = (2.0 * step).min(1.0);
+            }
+            Err(failure) => {
+                step *= 0.5;
+                if step < settings.min_step {
+                    return Err(match failure {
+                        Failure::Inverted(element, inv) => LoadError::Inverted {
+                            element,
+                            point: inv.point,
+                            det_f: inv.det_f,
+                            attempted: target,
+                            converged: done,
+                        },
+                        Failure::Stalled(residual) => LoadError::NotConverged {
+                            attempted: target,
+                            converged: done,
+                            residual,
+                        },
+                        Failure::Indefinite => LoadError::Unstable {
+                            attempted: target,
+                            converged: done,
+                        },
+                        Failure::Fem(e) => LoadError::Fem(e),
+                    });
+                }
+            }
+        }
+    }
+    Ok(LoadSolution { u_m: u, steps })
+}
+
+/// Why one load step failed (the caller retries with a smaller one).
+enum Failure {
+    Inverted(usize, Inversion),
+    Stalled(f64),
+    Indefinite,
+    Fem(FemError),
+}
+
+/// Newton's method for one load level from `u0`, with a backtracking line search on |R|.
+/// Returns the converged displacement and the relative residuals.
+fn newton(
+    tissue: &LargeStrainTissue,
+    dofs: &Dofs,
+    fill: &crate::solid::Fill,
+    fact: &mut Option<Factorization>,
+    u0: &[f64],
+    loaded: &[(usize, f64)],
+    settings: &NewtonSettings,
+) -> Result<(Vec<f64>, Vec<f64>), Failure> {
+    let mut u = u0.to_vec();
+    let (mut r, f_ext) =
+        residual(tissue, dofs, &u, loaded).map_err(|(e, i)| Failure::Inverted(e, i))?;
+    let scale = f_ext.max(f64::MIN_POSITIVE);
+    let mut residuals = vec![norm(&r) / scale];
+    for _ in 0..settings.max_iterations {
+        let system = TangentSystem {
+            tissue,
+            dofs,
+            u: &u,
+            loaded,
+        };
+        let k = assemble_system(&system).map_err(Failure::Fem)?;
+        // A tangent that is not positive definite fails the step (a buckling tissue, or a step
+        // too large); the caller retries a smaller one.
+        let indefinite = |e: FemError| match e {
+            FemError::NotPositiveDefinite(_) => Failure::Indefinite,
+            other => Failure::Fem(other),
+        };
+        let f = match fact.take() {
+            Some(mut f) => {
+                f.refactor(&k).map_err(indefinite)?;
+                f
+            }
+            None => factorize_with(&k, fill, Par::rayon(0), Method::Llt).map_err(indefinite)?,
+        };
+        let minus_r: Vec<f64> = r.iter().map(|v| -v).collect();
+        let d = refined_solve(
+            &f,
+            |x| full_tangent_product(&k, tissue, dofs, &u, loaded, x),
+            &minus_r,
+        );
+        *fact = Some(f);
+        // Backtracking: the full step unless it inverts an element or raises |R|; halved
+        // at most six times. A step none of whose trials is better fails, as an inversion if
+        // one of them inverted an element.
+        let (mut alpha, mut accepted, mut inverted) = (1.0, None, None);
+        for _ in 0..7 {
+            let trial: Vec<f64> = expand(dofs, &d, alpha, &u);
+            match residual(tissue, dofs, &trial, loaded) {
+                Ok((rt, _)) if norm(&rt) < norm(&r) => {
+                    accepted = Some((trial, rt));
+                    break;
+                }
+                Err(located) => inverted = inverted.or(Some(located)),
+                Ok(_) => {}
+            }
+            alpha *= 0.5;
+        }
+        let Some((u_new, r_new)) = accepted else {
+            return Err(match inverted {
+                Some((e, inv)) => Failure::Inverted(e, inv),
+                None => Failure::Stalled(norm(&r) / scale),
+            });
+        };
+        let du = alpha * norm(&d);
+        u = u_new;
+        r = r_new;
+        residuals.push(norm(&r) / scale);
+        let u_norm = norm(&u).max(f64::MIN_POSITIVE);
+        let (before, now) = (
+            residuals[residuals.len() - 2],
+            residuals[residuals.len() - 1],
+        );
+        // Converged: the residual is small and the update with it; or the residual has
+        // stopped falling below 1e-6 of the load, which is rounding: the stresses carry the
+        // rounding of their O(mu) terms, eps mu, which a load p << mu cannot beat (a 1e-6
+        // strain leaves a floor near 1e-9).
+        if (now <= settings.tolerance && du <= settings.tolerance.sqrt() * u_norm)
+            || (now <= 1e-6 && now > 0.5 * before)
+        {
+            return Ok((u, residuals));
+        }
+    }
+    Err(Failure::Stalled(
+        residuals.last().copied().unwrap_or(f64::NAN),
+    ))
+}
+
+/// u + alpha d, d over the free unknowns.
+fn expand(dofs: &Dofs, d: &[f64], alpha: f64, u: &[f64]) -> Vec<f64> {
+    let mut out = u.to_vec();
+    for (g, f) in dofs.map.iter().enumerate() {
+        if let Some(f) = f {
+            out[g] += alpha * d[*f];
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hyperelastic::NeoHookean;
+    use cuffsim_mesh::{Bone, Footprint, LimbGeometry, mesh_limb};
+
+    /// The residual names the element that inverts: squash one element's apex through its
+    /// base and the error points at it (or at a neighbour sharing the moved nodes, which
+    /// inverts with it).
+    #[test]
+    fn the_residual_locates_an_inverted_element() {
+        let g = LimbGeometry::cylinder(
+            0.05,
+            0.02,
+            Some(Bone {
+                radius_m: 0.015,
+                offset_m: [0.0, 0.0],
+            }),
+        );
+        let mesh = mesh_limb(&g, &Footprint::tile(0.02, 1), 0.012).unwrap();
+        let tissue = LargeStrainTissue {
+            mesh: &mesh,
+            materials: vec![Box::new(NeoHookean {
+                mu_pa: 1e4,
+                lambda_pa: 1e5,
+            })],
+            supports: Supports::plane_strain(),
+        };
+        let dofs = number_dofs(&mesh, &tissue.supports).unwrap();
+        let e = mesh.tets.len() / 2;
+        let t = mesh.tets[e];
+        // Move corner 3 onto the far side of the plane of corners 0, 1, 2, with its edges.
+        let x: Vec<[f64; 3]> = t.iter().map(|&n| mesh.nodes[n]).collect();
+        let centroid: [f64; 3] = std::array::from_fn(|i| (x[0][i] + x[1][i] + x[2][i]) / 3.0);
+        let mut u = vec![0.0; 3 * mesh.nodes.len()];
+        for i in 0..3 {
+            let through = 2.0 * (centroid[i] - x[3][i]);
+            u[3 * t[3] + i] = through;
+            for (k, (a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
+                if *a == 3 || *b == 3 {
+                    u[3 * t[4 + k] + i] = 0.5 * through;
+                }
+            }
+        }
+        let Err((element, inversion)) = residual(&tissue, &dofs, &u, &[]) else {
+            panic!("no element inverted");
+        };
+        assert!(inversion.det_f <= 0.0);
+        let shares_the_apex = mesh.tets[element].contains(&t[3]);
+        assert!(
+            element == e || shares_the_apex,
+            "element {element}, moved {e}"
+        );
+        let zero = vec![0.0; 3 * mesh.nodes.len()];
+        assert!(residual(&tissue, &dofs, &zero, &[]).is_ok());
+    }
+}

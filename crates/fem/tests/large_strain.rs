@@ -1,0 +1,369 @@
+//! The large-strain static solver (issue 17) against independent solutions: the radial
+//! equilibrium ODE of a plane-strain hollow cylinder on a rigid core under a follower
+//! pressure, solved here by shooting; the linear compliance at a vanishing load; exact swept
+//! volumes; and Newton's quadratic convergence. Each test prints what it measured.
+
+use cuffsim_fem::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean};
+use cuffsim_fem::load::{LargeStrainTissue, LoadError, NewtonSettings, footprint_volumes, solve};
+use cuffsim_fem::solid::footprint_vectors;
+use cuffsim_fem::{Formulation, Material, ReductionOptions, Supports, compliance};
+use cuffsim_mesh::{Bone, FaceKind, Footprint, LimbGeometry, Sector, TetMesh, mesh_limb};
+use std::f64::consts::PI;
+
+/// Core (bone) radius and outer radius of the phantom, m.
+const A: f64 = 0.015;
+const B: f64 = 0.055;
+const E_PA: f64 = 50e3;
+
+fn linear(nu: f64) -> Material {
+    Material {
+        youngs_modulus_pa: E_PA,
+        poisson_ratio: nu,
+    }
+}
+
+/// A slice of the phantom, 10 mm long, one footprint over all of its skin, 48 elements around.
+fn slice() -> TetMesh {
+    let g = LimbGeometry::cylinder(
+        B,
+        0.01,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    mesh_limb(&g, &Footprint::tile(0.01, 1), 2.0 * PI * B / 48.0).unwrap()
+}
+
+fn tissue(mesh: &TetMesh, material: Box<dyn HyperelasticMaterial>) -> LargeStrainTissue<'_> {
+    LargeStrainTissue {
+        mesh,
+        materials: vec![material],
+        supports: Supports::plane_strain(),
+    }
+}
+
+/// The radial displacement of the skin: the mean of |(x, y)| - B over the skin nodes.
+fn skin_displacement(mesh: &TetMesh, u: &[f64]) -> f64 {
+    let mut skin = vec![false; mesh.nodes.len()];
+    for f in &mesh.faces {
+        if matches!(f.kind, FaceKind::Skin { .. }) {
+            for &n in &f.nodes {
+                skin[n] = true;
+            }
+        }
+    }
+    let (mut sum, mut count) = (0.0, 0.0);
+    for (n, x) in mesh.nodes.iter().enumerate() {
+        if skin[n] {
+            let (px, py) = (x[0] + u[3 * n], x[1] + u[3 * n + 1]);
+            sum += px.hypot(py) - x[0].hypot(x[1]);
+            count += 1.0;
+        }
+    }
+    sum / count
+}
+
+/// The plane-strain radial problem solved independently of cuffsim's code: the strain energy
+/// `w(l_r, l_t)` in principal stretches (l_z = 1), written by hand below; the reference
+/// equilibrium `d W_r / dR + (W_r - W_t) / R = 0` with r(A) = A on the core and the follower
+/// condition `W_r = -p r / B` at R = B (Cauchy sigma_rr = -p). The derivatives of w are
+/// central differences; the ODE is integrated by RK4 in 4000 steps and the initial slope
+/// r'(A) found by the secant method. Returns the outer radial displacement r(B) - B and the
+/// radial strain at the core r'(A) - 1, the largest in the cylinder.
+fn cylinder_ode(w: &dyn Fn(f64, f64) -> f64, p: f64, linear_slope: f64) -> (f64, f64) {
+    let h = 1e-5;
+    let w_r = |lr: f64, lt: f64| (w(lr + h, lt) - w(lr - h, lt)) / (2.0 * h);
+    let w_t = |lr: f64, lt: f64| (w(lr, lt + h) - w(lr, lt - h)) / (2.0 * h);
+    let k = 1e-4;
+    let w_rr = |lr: f64, lt: f64| (w_r(lr + k, lt) - w_r(lr - k, lt)) / (2.0 * k);
+    let w_rt = |lr: f64, lt: f64| (w_r(lr, lt + k) - w_r(lr, lt - k)) / (2.0 * k);
+    // State (r, r') in R; r'' from the equilibrium.
+    let rhs = |big_r: f64, s: [f64; 2]| -> [f64; 2] {
+        let (lr, lt) = (s[1], s[0] / big_r);
+        let dlt = (s[1] - lt) / big_r;
+        let second = -((w_r(lr, lt) - w_t(lr, lt)) / big_r + w_rt(lr, lt) * dlt) / w_rr(lr, lt);
+        [s[1], second]
+    };
+    let outer_mismatch = |slope: f64| -> (f64, f64) {
+        let n = 4000;
+        let dr = (B - A) / n as f64;
+        let mut s = [A, slope];
+        for i in 0..n {
+            let r0 = A + i as f64 * dr;
+            let k1 = rhs(r0, s);
+            let k2 = rhs(
+                r0 + dr / 2.0,
+                [s[0] + dr / 2.0 * k1[0], s[1] + dr / 2.0 * k1[1]],
+            );
+            let k3 = rhs(
+                r0 + dr / 2.0,
+                [s[0] + dr / 2.0 * k2[0], s[1] + dr / 2.0 * k2[1]],
+            );
+            let k4 = rhs(r0 + dr, [s[0] + dr * k3[0], s[1] + dr * k3[1]]);
+            for j in 0..2 {
+                s[j] += dr / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+            }
+        }
+        (w_r(s[1], s[0] / B) + p * s[0] / B, s[0] - B)
+    };
+    // From no strain at the core, and from the linear solution's slope there.
+    let (mut s0, mut s1) = (1.0, linear_slope);
+    let (mut g0, mut g1) = (outer_mismatch(s0).0, outer_mismatch(s1).0);
+    for _ in 0..60 {
+        // The differences of w leave g uncertain near 1e-9 p: stop there.
+        if g1.abs() < 1e-9 * p || g1 == g0 {
+            break;
+        }
+        let s2 = s1 - g1 * (s1 - s0) / (g1 - g0);
+        (s0, g0, s1) = (s1, g1, s2);
+        g1 = outer_mismatch(s1).0;
+    }
+    (outer_mismatch(s1).1, s1 - 1.0)
+}
+
+/// The three materials as energies in principal stretches (l_z = 1), by hand from their
+/// definitions, with the cuffsim material each stands for.
+#[allow(clippy::type_complexity)]
+fn materials(
+    nu: f64,
+) -> Vec<(
+    &'static str,
+    Box<dyn Fn(f64, f64) -> f64>,
+    Box<dyn HyperelasticMaterial>,
+)> {
+    let m = linear(nu);
+    let (mu, lambda) = (m.mu(), m.lambda());
+    let kappa = E_PA / (3.0 * (1.0 - 2.0 * nu));
+    let split = move |c10: f64, c01: f64| {
+        move |lr: f64, lt: f64| {
+            let j: f64 = lr * lt;
+            let i1 = lr * lr + lt * lt + 1.0;
+            let i2 = lr * lr * lt * lt + lr * lr + lt * lt;
+            c10 * (j.powf(-2.0 / 3.0) * i1 - 3.0)
+                + c01 * (j.powf(-4.0 / 3.0) * i2 - 3.0)
+                + 0.5 * kappa * (j - 1.0).powi(2)
+        }
+    };
+    vec![
+        (
+            "neo-Hookean (ln J)",
+            Box::new(move |lr: f64, lt: f64| {
+                let ln_j = (lr * lt).ln();
+                0.5 * mu * (lr * lr + lt * lt - 2.0) - mu * ln_j + 0.5 * lambda * ln_j * ln_j
+            }),
+            Box::new(NeoHookean::from_linear(&m)),
+        ),
+        (
+            "split neo-Hooke",
+            Box::new(split(0.5 * mu, 0.0)),
+            Box::new(MooneyRivlin::from_linear(&m, 0.0)),
+        ),
+        (
+            "Mooney-Rivlin",
+            Box::new(split(0.35 * mu, 0.15 * mu)),
+            Box::new(MooneyRivlin::from_linear(&m, 0.3)),
+        ),
+    ]
+}
+
+/// The plane-strain cylinder at pressures giving about 5, 15 and 25 % strain (radial, at the
+/// core, where it is largest), in 3D: the skin's radial displacement within 1.5e-5 of the
+/// ODE's (the issue asks the outer radius within 0.5 %). The printed volume ratios against
+/// the linear solution are the issue's independent figures: the ln J neo-Hookean -19 % at
+/// 30 kPa, the (J - 1)^2 split -1.5 %.
+#[test]
+fn the_plane_strain_cylinder_matches_the_radial_equilibrium_ode() {
+    let mesh = slice();
+    for (name, w, material) in materials(0.45) {
+        let t = tissue(&mesh, material);
+        for p in [10e3, 30e3, 50e3] {
+            // The Lame solution u = alpha r + beta / r with u(A) = 0 (plane strain): its slope
+            // at the core, 1 + 2 alpha p, starts the shooting.
+            let m = linear(0.45);
+            let alpha = -1.0 / (2.0 * (m.lambda() + m.mu()) + 2.0 * m.mu() * A * A / (B * B));
+            let (exact, core_strain) = cylinder_ode(w.as_ref(), p, 1.0 + 2.0 * alpha * p);
+            let solution = solve(&t, &[p], &NewtonSettings::default()).unwrap();
+            let fe = skin_displacement(&mesh, &solution.u_m);
+            let error = (fe - exact).abs() / exact.abs();
+            println!(
+                "{name}, p {:.1} kPa: u_r(B) FE {:.4} mm, ODE {:.4} mm (strain {:.1} % at the core, {:.1} % hoop at the skin), error {:.1e} of u, {:.1e} of B; {} load steps",
+                p * 1e-3,
+                fe * 1e3,
+                exact * 1e3,
+                -core_strain * 100.0,
+                -exact / B * 100.0,
+                error,
+                (fe - exact).abs() / B,
+                solution.steps.len()
+            );
+            // The linear (Lame) solution and its swept volume, for the record: the volume
+            // ratio is pi |u| (2 B - |u|) against 2 pi B |u_lin| per unit length.
+            let linear_u = alpha * (B - A * A / B) * p;
+            println!(
+                "    linear u_r(B) {:.4} mm; volume against the linear one {:+.1} %",
+                linear_u * 1e3,
+                ((-exact) * (2.0 * B + exact) / (2.0 * B * (-linear_u)) - 1.0) * 100.0
+            );
+            // Measured: at most 4.7e-6 of u (the issue asks 0.5 % of B); held to 3x.
+            assert!(error < 1.5e-5, "{name} at {p} Pa: {fe} vs {exact}");
+        }
+    }
+}
+
+/// At a load giving 1e-6 strain the footprint volume is the linear compliance's C p to 1e-5.
+#[test]
+fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
+    let g = LimbGeometry::cylinder(
+        B,
+        0.06,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    let mesh = mesh_limb(&g, &Footprint::tile(0.06, 3), 0.012).unwrap();
+    let m = linear(0.45);
+    let c = compliance(
+        &mesh,
+        &[m],
+        &Supports::plane_strain(),
+        &ReductionOptions {
+            formulation: Formulation::Displacement,
+            ..ReductionOptions::default()
+        },
+    )
+    .unwrap()
+    .c_m3_pa;
+    let pressures = [0.05, 0.0, 0.03];
+    let t = LargeStrainTissue {
+        mesh: &mesh,
+        materials: vec![Box::new(NeoHookean::from_linear(&m))],
+        supports: Supports::plane_strain(),
+    };
+    let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();
+    let volumes = &solution.steps.last().unwrap().volumes_m3;
+    let mut worst = 0.0f64;
+    for i in 0..3 {
+        let linear: f64 = (0..3).map(|j| c[i * 3 + j] * pressures[j]).sum();
+        let scale = (0..3)
+            .map(|j| (c[j * 3 + j] * pressures[j]).abs())
+            .fold(0.0, f64::max);
+        worst = worst.max((volumes[i] - linear).abs() / scale);
+    }
+    println!("vanishing load: largest |V - C p| {worst:.1e} of the largest volume");
+    assert!(worst < 1e-5, "{worst}");
+}
+
+/// The swept volume against exact values: a rigid translation d sweeps exactly
+/// -d . int n dA under a footprint whatever its size (a prism), and a small displacement
+/// sweeps -b . u to first order. The footprint is a 120-degree sector of a band, whose area
+/// vector is not zero (a full ring's is).
+#[test]
+fn footprint_volumes_are_the_swept_volumes() {
+    let g = LimbGeometry::cylinder(
+        B,
+        0.04,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    let sector = Footprint {
+        z_center_m: 0.02,
+        width_m: 0.02,
+        sector: Some(Sector {
+            center_rad: 0.3,
+            half_angle_rad: PI / 3.0,
+        }),
+    };
+    let mesh = mesh_limb(&g, &[sector], 0.01).unwrap();
+    let b = footprint_vectors(&mesh);
+    let area_vector: [f64; 3] =
+        std::array::from_fn(|i| (0..mesh.nodes.len()).map(|n| b[0][3 * n + i]).sum());
+    for d in [[-0.004, -0.002, 0.001], [-0.02, 0.01, -0.005]] {
+        let u: Vec<f64> = (0..mesh.nodes.len()).flat_map(|_| d).collect();
+        let v = footprint_volumes(&mesh, &u)[0];
+        let exact = -(0..3).map(|i| d[i] * area_vector[i]).sum::<f64>();
+        println!("translation {d:?} m: V {v:.9e} m^3, -d . A {exact:.9e} m^3");
+        assert!((v - exact).abs() < 1e-12 * exact.abs(), "{v} vs {exact}");
+    }
+    // A small smooth inward displacement, varying round and along.
+    let eps = 1e-7;
+    let u: Vec<f64> = mesh
+        .nodes
+        .iter()
+        .flat_map(|x| {
+            let s = -eps * (1.0 + 0.3 * (3.0 * x[1].atan2(x[0])).cos());
+            [s * x[0] / B, s * x[1] / B, 0.2 * s * x[2] / 0.04]
+        })
+        .collect();
+    let v = footprint_volumes(&mesh, &u)[0];
+    let linear = -b[0].iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
+    println!("small displacement: V {v:.9e}, -b . u {linear:.9e}");
+    assert!((v - linear).abs() < 1e-5 * linear.abs(), "{v} vs {linear}");
+}
+
+/// Newton's method converges quadratically near the solution: each residual is at most a
+/// fixed multiple of the square of the one before, once below 1e-3.
+#[test]
+fn newton_converges_quadratically() {
+    let mesh = slice();
+    let t = tissue(&mesh, Box::new(NeoHookean::from_linear(&linear(0.45))));
+    let solution = solve(
+        &t,
+        &[13e3],
+        &NewtonSettings {
+            steps: 1,
+            ..NewtonSettings::default()
+        },
+    )
+    .unwrap();
+    for step in &solution.steps {
+        let r = &step.residuals;
+        let ratios: Vec<f64> = r.windows(2).map(|w| w[1] / (w[0] * w[0])).collect();
+        println!(
+            "load {:.2}: residuals {r:.1?}, r_k+1 / r_k^2 {ratios:.1?}",
+            step.load_factor
+        );
+        for w in r.windows(2) {
+            if w[0] < 1e-3 && w[1] > 1e-13 {
+                assert!(w[1] < 10.0 * w[0] * w[0], "not quadratic: {r:?}");
+            }
+        }
+        assert!(r.len() <= 10, "{} iterations", r.len() - 1);
+    }
+}
+
+/// A load step the tissue cannot carry is refused with the load level named, and so is one
+/// that does not converge; nothing is returned as a result. The materials' energies grow
+/// without bound as J -> 0, so under pressure the tangent loses definiteness before an element
+/// inverts: 2 MPa converges in steps of 1/128 on this slice, while 50 MPa in one step is
+/// refused at once. (Which element inverts is located by the residual; `load::tests` checks
+/// that on an inverted element.)
+#[test]
+fn a_step_that_cannot_be_carried_or_stalls_is_refused_with_its_load_level() {
+    let mesh = slice();
+    let t = tissue(&mesh, Box::new(NeoHookean::from_linear(&linear(0.45))));
+    let one_step = NewtonSettings {
+        steps: 1,
+        min_step: 1.0,
+        ..NewtonSettings::default()
+    };
+    let err = solve(&t, &[50e6], &one_step).unwrap_err();
+    let text = err.to_string();
+    println!("{text}");
+    assert!(matches!(err, LoadError::Unstable { .. }), "{err:?}");
+    assert!(text.contains("at 100.0 % of the load"), "{text}");
+    let stalled = NewtonSettings {
+        max_iterations: 1,
+        ..one_step
+    };
+    let err = solve(&t, &[13e3], &stalled).unwrap_err();
+    println!("{err}");
+    assert!(matches!(err, LoadError::NotConverged { .. }), "{err:?}");
+    assert!(
+        err.to_string()
+            .contains("did not converge at 100.0 % of the load")
+    );
+}
