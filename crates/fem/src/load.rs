@@ -36,7 +36,9 @@ pub struct LargeStrainTissue<'a> {
 /// How Newton's method runs. Defaults declared once, here.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonSettings {
-    /// Load steps to begin with (equal fractions of the load); halved on failure.
+    /// Load steps to begin with (equal fractions of the load); halved on failure, doubled
+    /// again after a success. One: Newton with its line search carries 30 kPa on the phantom
+    /// in one step (`cargo bench --bench large_strain`).
     pub steps: usize,
     /// Newton iterations allowed per load step.
     pub max_iterations: usize,
@@ -49,7 +51,7 @@ pub struct NewtonSettings {
 impl Default for NewtonSettings {
     fn default() -> Self {
         NewtonSettings {
-            steps: 4,
+            steps: 1,
             max_iterations: 20,
             tolerance: 1e-10,
             min_step: 1.0 / 256.0,
@@ -340,12 +342,16 @@ fn refined_solve(
     };
     let mut d = solve(rhs);
     let scale = norm(rhs);
+    let mut last = f64::INFINITY;
     for _ in 0..20 {
         let kd = product(&d);
         let r: Vec<f64> = rhs.iter().zip(&kd).map(|(b, k)| b - k).collect();
-        if norm(&r) <= 1e-13 * scale {
+        // Done at 1e-12 of the right-hand side, or where rounding stops the residual falling.
+        let now = norm(&r);
+        if now <= 1e-12 * scale || now > 0.5 * last {
             break;
         }
+        last = now;
         for (di, ci) in d.iter_mut().zip(solve(&r)) {
             *di += ci;
         }

@@ -35,6 +35,19 @@ fn slice() -> TetMesh {
     mesh_limb(&g, &Footprint::tile(0.01, 1), 2.0 * PI * B / 48.0).unwrap()
 }
 
+/// The phantom 60 mm long with three 20 mm bands, 12 mm elements.
+fn three_bands() -> TetMesh {
+    let g = LimbGeometry::cylinder(
+        B,
+        0.06,
+        Some(Bone {
+            radius_m: A,
+            offset_m: [0.0, 0.0],
+        }),
+    );
+    mesh_limb(&g, &Footprint::tile(0.06, 3), 0.012).unwrap()
+}
+
 fn tissue(mesh: &TetMesh, material: Box<dyn HyperelasticMaterial>) -> LargeStrainTissue<'_> {
     LargeStrainTissue {
         mesh,
@@ -214,15 +227,7 @@ fn the_plane_strain_cylinder_matches_the_radial_equilibrium_ode() {
 /// At a load giving 1e-6 strain the footprint volume is the linear compliance's C p to 1e-5.
 #[test]
 fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
-    let g = LimbGeometry::cylinder(
-        B,
-        0.06,
-        Some(Bone {
-            radius_m: A,
-            offset_m: [0.0, 0.0],
-        }),
-    );
-    let mesh = mesh_limb(&g, &Footprint::tile(0.06, 3), 0.012).unwrap();
+    let mesh = three_bands();
     let m = linear(0.45);
     let c = compliance(
         &mesh,
@@ -305,34 +310,40 @@ fn footprint_volumes_are_the_swept_volumes() {
 }
 
 /// Newton's method converges quadratically near the solution: each residual is at most a
-/// fixed multiple of the square of the one before, once below 1e-3.
+/// fixed multiple of the square of the one before, once below 1e-3. Three bands at unequal
+/// pressures (one unloaded) make the load stiffness unsymmetric at the bands' edges, so this
+/// also checks that the refined solve takes the full tangent: with its symmetric part alone
+/// the convergence would be linear.
 #[test]
 fn newton_converges_quadratically() {
-    let mesh = slice();
+    let mesh = three_bands();
     let t = tissue(&mesh, Box::new(NeoHookean::from_linear(&linear(0.45))));
-    let solution = solve(
-        &t,
-        &[13e3],
-        &NewtonSettings {
-            steps: 1,
-            ..NewtonSettings::default()
-        },
-    )
-    .unwrap();
+    let solution = solve(&t, &[20e3, 0.0, 8e3], &NewtonSettings::default()).unwrap();
+    let mut checked = 0;
     for step in &solution.steps {
         let r = &step.residuals;
         let ratios: Vec<f64> = r.windows(2).map(|w| w[1] / (w[0] * w[0])).collect();
+        let show = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.1e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         println!(
-            "load {:.2}: residuals {r:.1?}, r_k+1 / r_k^2 {ratios:.1?}",
-            step.load_factor
+            "load {:.2}: residuals [{}], r_k+1 / r_k^2 [{}]",
+            step.load_factor,
+            show(r),
+            show(&ratios)
         );
         for w in r.windows(2) {
             if w[0] < 1e-3 && w[1] > 1e-13 {
                 assert!(w[1] < 10.0 * w[0] * w[0], "not quadratic: {r:?}");
+                checked += 1;
             }
         }
         assert!(r.len() <= 10, "{} iterations", r.len() - 1);
     }
+    assert!(checked >= 1, "no iteration in the quadratic range");
 }
 
 /// A load step the tissue cannot carry is refused with the load level named, and so is one

@@ -1,0 +1,111 @@
+//! The large-strain static solve of the six-band phantom (R = 55 mm, L = 200 mm, bone 15 mm,
+//! sliding ends; the neo-Hookean of FEBio's form with the small-strain E = 50 kPa and
+//! nu = 0.45; displacement form) under a follower pressure on every band, against the linear
+//! compliance of the same mesh (displacement form, the same factorisation). Prints each load
+//! step's Newton residuals, the footprint volumes against the linear C p, the times and the
+//! peak memory (issue 17's benchmark; the `cuffsim load` command is still to come).
+//!
+//! Run: `cargo bench --bench large_strain [-- coarse|default|fine] [-- PRESSURE_KPA]`
+//! (default preset, 30 kPa).
+
+use cuffsim_fem::hyperelastic::NeoHookean;
+use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::{Formulation, Material, ReductionOptions, Supports, compliance};
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use std::time::Instant;
+
+mod common;
+use common::peak_rss_mb;
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    let preset = match args
+        .iter()
+        .find(|a| a.parse::<f64>().is_err())
+        .map(String::as_str)
+    {
+        None | Some("default") => Preset::Default,
+        Some("coarse") => Preset::Coarse,
+        Some("fine") => Preset::Fine,
+        Some(other) => panic!("unknown preset {other}"),
+    };
+    let pressure_pa = args
+        .iter()
+        .find_map(|a| a.parse::<f64>().ok())
+        .unwrap_or(30.0)
+        * 1e3;
+    let (r, l) = (0.055, 0.2);
+    let bone = Some(Bone {
+        radius_m: 0.015,
+        offset_m: [0.0, 0.0],
+    });
+    let mesh = mesh_limb(
+        &LimbGeometry::cylinder(r, l, bone),
+        &Footprint::tile(l, 6),
+        preset.element_size_m(r),
+    )
+    .unwrap();
+    let m = Material {
+        youngs_modulus_pa: 50e3,
+        poisson_ratio: 0.45,
+    };
+    let supports = Supports::plane_strain();
+    let t0 = Instant::now();
+    let linear = compliance(
+        &mesh,
+        &[m],
+        &supports,
+        &ReductionOptions {
+            formulation: Formulation::Displacement,
+            ..ReductionOptions::default()
+        },
+    )
+    .unwrap();
+    let linear_s = t0.elapsed().as_secs_f64();
+    println!(
+        "{preset:?} preset: {} nodes, {} unknowns; linear compliance {linear_s:.2} s",
+        mesh.nodes.len(),
+        linear.stats.free_dofs
+    );
+    let tissue = LargeStrainTissue {
+        mesh: &mesh,
+        materials: vec![Box::new(NeoHookean::from_linear(&m))],
+        supports,
+    };
+    let t1 = Instant::now();
+    let solution = solve(&tissue, &[pressure_pa; 6], &NewtonSettings::default()).unwrap();
+    let load_s = t1.elapsed().as_secs_f64();
+    let mut iterations = 0;
+    for step in &solution.steps {
+        iterations += step.residuals.len() - 1;
+        let shown: Vec<String> = step.residuals.iter().map(|r| format!("{r:.1e}")).collect();
+        println!(
+            "  load {:5.3} ({:5.1} kPa): residuals {}",
+            step.load_factor,
+            step.load_factor * pressure_pa * 1e-3,
+            shown.join(" ")
+        );
+    }
+    let c = &linear.c_m3_pa;
+    let last = &solution.steps.last().unwrap().volumes_m3;
+    for (k, v) in last.iter().enumerate() {
+        let lin: f64 = (0..6).map(|j| c[k * 6 + j] * pressure_pa).sum();
+        println!(
+            "  band {}: volume {:.2} mL, linear {:.2} mL ({:+.1} %)",
+            k + 1,
+            v * 1e6,
+            lin * 1e6,
+            (v / lin - 1.0) * 100.0
+        );
+    }
+    println!(
+        "large strain at {:.0} kPa: {} load steps, {iterations} Newton iterations, {load_s:.1} s ({:.1}x the linear compliance); peak memory {:.0} MB",
+        pressure_pa * 1e-3,
+        solution.steps.len(),
+        load_s / linear_s,
+        peak_rss_mb()
+    );
+}
