@@ -66,11 +66,10 @@ pub fn tet10(
                 }
             }
         }
-        let det_f = crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
+        crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
-            det_f: det3(&f),
+            det_f: cuffsim_mesh::p2::det3(&f),
         })?;
-        debug_assert!(det_f > 0.0);
         let dv = w * det_j;
         out.energy_j += dv * material.energy(&f);
         let stress = material.first_piola(&f);
@@ -106,10 +105,6 @@ fn add_tangent(k: &mut [f64], a: &crate::hyperelastic::Tangent, g: &[[f64; 3]; 1
             }
         }
     }
-}
-
-fn det3(m: &Mat3) -> f64 {
-    cuffsim_mesh::p2::det3(m)
 }
 
 /// d b_(a i) / d x_(b k) of [`crate::solid::face_normal_integrals`] at the face's current

@@ -19,6 +19,7 @@
 
 use crate::FemError;
 use crate::element::Material;
+use cuffsim_mesh::p2::{det3, inv3};
 
 /// A 3 x 3 matrix, row-major: `m[i][j]`.
 pub type Mat3 = [[f64; 3]; 3];
@@ -38,7 +39,7 @@ pub trait HyperelasticMaterial: Send + Sync {
     /// The Cauchy stress sigma = P F^T / J, Pa.
     fn cauchy(&self, f: &Mat3) -> Mat3 {
         let p = self.first_piola(f);
-        let j = det(f);
+        let j = det3(f);
         let mut s = [[0.0; 3]; 3];
         for (i, row) in s.iter_mut().enumerate() {
             for (k, v) in row.iter_mut().enumerate() {
@@ -57,7 +58,7 @@ pub trait InvariantEnergy: Send + Sync {
 
 /// Refuse a deformation gradient that inverts or degenerates the material (det F <= 0).
 pub fn check_deformation(f: &Mat3) -> Result<f64, FemError> {
-    let j = det(f);
+    let j = det3(f);
     if j > 0.0 && j.is_finite() {
         Ok(j)
     } else {
@@ -85,8 +86,8 @@ fn invariants(f: &Mat3, with_hessians: bool) -> Invariants {
         .map(|(i, k)| c[i][k] * c[k][i])
         .sum();
     let i2 = 0.5 * (i1 * i1 - tr_c2);
-    let j = det(f);
-    let finv = inverse(f, j);
+    let j = det3(f);
+    let finv = inv3(f, j);
     let fit = transpose(&finv);
     let mut gradients = [[[0.0; 3]; 3]; 3];
     for i in 0..3 {
@@ -408,7 +409,7 @@ impl HyperelasticMaterial for Ogden {
             .iter()
             .map(|&(_, alpha)| eig.iter().map(|c| c.powf(0.5 * alpha)).sum())
             .collect();
-        self.partials(&t, det(f)).0
+        self.partials(&t, det3(f)).0
     }
     fn first_piola(&self, f: &Mat3) -> Mat3 {
         self.evaluate(f, false).1
@@ -532,26 +533,6 @@ fn symmetric_eigen(a: &Mat3) -> ([f64; 3], Mat3) {
         }
     }
     ([a[0][0], a[1][1], a[2][2]], q)
-}
-
-fn det(m: &Mat3) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-}
-
-/// The inverse of `m`, whose determinant is `det`.
-fn inverse(m: &Mat3, det: f64) -> Mat3 {
-    let mut r = [[0.0; 3]; 3];
-    for (i, row) in r.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            // Cofactor of (j, i), cyclic indices.
-            let (a, b) = ((j + 1) % 3, (j + 2) % 3);
-            let (c, d) = ((i + 1) % 3, (i + 2) % 3);
-            *v = (m[a][c] * m[b][d] - m[a][d] * m[b][c]) / det;
-        }
-    }
-    r
 }
 
 fn transpose(m: &Mat3) -> Mat3 {
@@ -716,7 +697,7 @@ mod tests {
             let f: Mat3 = std::array::from_fn(|i| {
                 std::array::from_fn(|j| if i == j { 1.0 } else { 0.0 } + 0.35 * next())
             });
-            if det(&f) > 0.3 {
+            if det3(&f) > 0.3 {
                 out.push(f);
             }
         }

@@ -11,7 +11,7 @@
 //! iteration), so Newton keeps its quadratic convergence with a symmetric factorisation.
 
 use crate::FemError;
-use crate::finite::{Inversion, face_normal_stiffness, tet10};
+use crate::finite::{Inversion, TetResponse, face_normal_stiffness, tet10};
 use crate::hyperelastic::HyperelasticMaterial;
 use crate::quadrature::{gauss_legendre_01, tri_collapsed};
 use crate::solid::{
@@ -141,24 +141,23 @@ struct TangentSystem<'a> {
     loaded: &'a [(usize, f64)],
 }
 
-impl TangentSystem<'_> {
-    fn element_u(&self, e: usize) -> [[f64; 3]; 10] {
-        let t = &self.tissue.mesh.tets[e];
-        std::array::from_fn(|a| std::array::from_fn(|i| self.u[3 * t[a] + i]))
+impl LargeStrainTissue<'_> {
+    /// Element `e`'s total-Lagrangian response at the displacement `u` (3 per node).
+    fn element(&self, e: usize, u: &[f64], with_tangent: bool) -> Result<TetResponse, Inversion> {
+        let t = &self.mesh.tets[e];
+        let x = std::array::from_fn(|a| self.mesh.nodes[t[a]]);
+        let ue = std::array::from_fn(|a| std::array::from_fn(|i| u[3 * t[a] + i]));
+        let material = self.materials[self.mesh.regions[e] as usize].as_ref();
+        tet10(&x, &ue, material, with_tangent)
     }
-    fn element_x(&self, e: usize) -> [[f64; 3]; 10] {
-        let t = &self.tissue.mesh.tets[e];
-        std::array::from_fn(|a| self.tissue.mesh.nodes[t[a]])
-    }
-    fn indices(&self, nodes: &[usize]) -> Vec<Option<usize>> {
-        nodes
-            .iter()
-            .flat_map(|&n| (0..3).map(move |i| self.dofs.map[3 * n + i]))
-            .collect()
-    }
-    fn material(&self, e: usize) -> &dyn HyperelasticMaterial {
-        self.tissue.materials[self.tissue.mesh.regions[e] as usize].as_ref()
-    }
+}
+
+/// The free unknowns of `nodes`, three per node (`None`: held by a support).
+fn free_indices(dofs: &Dofs, nodes: &[usize]) -> Vec<Option<usize>> {
+    nodes
+        .iter()
+        .flat_map(|&n| (0..3).map(move |i| dofs.map[3 * n + i]))
+        .collect()
 }
 
 impl ElementSystem for TangentSystem<'_> {
@@ -186,14 +185,12 @@ impl ElementSystem for TangentSystem<'_> {
         let tets = self.tissue.mesh.tets.len();
         if e < tets {
             // The residual pass checked every element at this displacement, so none inverts.
-            let r = tet10(
-                &self.element_x(e),
-                &self.element_u(e),
-                self.material(e),
-                true,
-            )
-            .unwrap_or_else(|_| unreachable!("checked by the residual pass"));
-            return (self.indices(&self.tissue.mesh.tets[e]), r.tangent);
+            let r = (self.tissue.element(e, self.u, true))
+                .unwrap_or_else(|_| unreachable!("checked by the residual pass"));
+            return (
+                free_indices(self.dofs, &self.tissue.mesh.tets[e]),
+                r.tangent,
+            );
         }
         let (face, p) = self.loaded[e - tets];
         let nodes = &self.tissue.mesh.faces[face].nodes;
@@ -202,7 +199,7 @@ impl ElementSystem for TangentSystem<'_> {
         let sym: Vec<f64> = (0..18 * 18)
             .map(|rc| 0.5 * p * (k[rc] + k[(rc % 18) * 18 + rc / 18]))
             .collect();
-        (self.indices(nodes), sym)
+        (free_indices(self.dofs, nodes), sym)
     }
     fn footprint_vectors(&self) -> Vec<Vec<f64>> {
         Vec::new()
@@ -243,11 +240,7 @@ fn residual(
     let forces: Vec<[f64; 30]> = (0..mesh.tets.len())
         .into_par_iter()
         .map(|e| {
-            let t = &mesh.tets[e];
-            let x = std::array::from_fn(|a| mesh.nodes[t[a]]);
-            let ue = std::array::from_fn(|a| std::array::from_fn(|i| u[3 * t[a] + i]));
-            let m = tissue.materials[mesh.regions[e] as usize].as_ref();
-            tet10(&x, &ue, m, false)
+            (tissue.element(e, u, false))
                 .map(|r| r.force_n)
                 .map_err(|inv| (e, inv))
         })
@@ -312,10 +305,7 @@ fn full_tangent_product(
     for &(face, p) in loaded {
         let nodes = &tissue.mesh.faces[face].nodes;
         let k = face_normal_stiffness(&deformed_face(tissue.mesh, nodes, u));
-        let idx: Vec<Option<usize>> = nodes
-            .iter()
-            .flat_map(|&n| (0..3).map(move |i| dofs.map[3 * n + i]))
-            .collect();
+        let idx = free_indices(dofs, nodes);
         for a in 0..18 {
             let Some(ra) = idx[a] else { continue };
             for b in 0..18 {

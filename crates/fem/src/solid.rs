@@ -168,20 +168,16 @@ pub fn fill_for<I: Iterator<Item = usize>>(
 ) -> Result<Fill, FemError> {
     Ok(match ordering {
         Ordering::Amd => Fill::Amd,
-        Ordering::Metis | Ordering::MetisNodes => Fill::Permutation(
-            node_order(
-                elements,
-                nodes,
-                if ordering == Ordering::Metis {
-                    mid_edges
-                } else {
-                    &[]
-                },
-            )?
-            .into_iter()
-            .flat_map(unknowns)
-            .collect(),
-        ),
+        Ordering::Metis | Ordering::MetisNodes => {
+            // The whole node graph: as if the elements had no mid-edge nodes.
+            let mid_edges = if ordering == Ordering::MetisNodes {
+                &[][..]
+            } else {
+                mid_edges
+            };
+            let order = node_order(elements, nodes, mid_edges)?;
+            Fill::Permutation(order.into_iter().flat_map(unknowns).collect())
+        }
     })
 }
 
