@@ -13,9 +13,12 @@
 
 use cuffsim_fem::solid::{Fill, Method, SolidSystem, factorize_relaxed, fill_for};
 use cuffsim_fem::system::{ElementSystem, assemble_system};
-use cuffsim_fem::{Material, Ordering, ReductionOptions, Supports};
-use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use cuffsim_fem::{Ordering, ReductionOptions, Supports};
+use cuffsim_mesh::Preset;
 use std::time::Instant;
+
+mod common;
+use common::{PHANTOM_MATERIAL, phantom_mesh};
 
 struct Variant {
     name: &'static str,
@@ -66,22 +69,8 @@ fn main() {
         .skip(1)
         .find(|a| !a.starts_with("--"))
         .map_or(3, |a| a.parse().expect("ROUNDS is a number"));
-    let (r, l) = (0.055, 0.2);
-    let bone = Some(Bone {
-        radius_m: 0.015,
-        offset_m: [0.0, 0.0],
-    });
-    let g = LimbGeometry::cylinder(r, l, bone);
-    let mesh = mesh_limb(
-        &g,
-        &Footprint::tile(l, 6),
-        Preset::Default.element_size_m(r),
-    )
-    .unwrap();
-    let m = [Material {
-        youngs_modulus_pa: 50e3,
-        poisson_ratio: 0.45,
-    }];
+    let mesh = phantom_mesh(Preset::Default);
+    let m = [PHANTOM_MATERIAL];
     let system = SolidSystem::new(&mesh, &m, &Supports::plane_strain()).unwrap();
     let k = assemble_system(&system).unwrap();
     let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();

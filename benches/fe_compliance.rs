@@ -9,12 +9,12 @@
 //! [-- --mixed]`
 //! (`--mixed`: also the Taylor-Hood mixed form, LDL^T).
 
-use cuffsim_fem::{Formulation, Material, Ordering, ReductionOptions, Supports, compliance};
-use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use cuffsim_fem::{Formulation, Ordering, ReductionOptions, Supports, compliance};
+use cuffsim_mesh::Preset;
 use std::time::Instant;
 
 mod common;
-use common::peak_rss_mb;
+use common::{PHANTOM_MATERIAL, peak_rss_mb, phantom_mesh};
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -45,20 +45,6 @@ fn main() {
             })
             .collect()
     };
-    let (r, l) = (0.055, 0.2);
-    let g = LimbGeometry::cylinder(
-        r,
-        l,
-        Some(Bone {
-            radius_m: 0.015,
-            offset_m: [0.0, 0.0],
-        }),
-    );
-    let bands: Vec<Footprint> = Footprint::tile(l, 6);
-    let m = Material {
-        youngs_modulus_pa: 50e3,
-        poisson_ratio: 0.45,
-    };
     let s = Supports::plane_strain();
     println!(
         "{:>8} {:>18} {:>9} {:>11} {:>12} {:>9} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
@@ -84,11 +70,11 @@ fn main() {
             .flat_map(|o| formulations.iter().map(move |f| (o, f)))
         {
             let t0 = Instant::now();
-            let mesh = mesh_limb(&g, &bands, p.element_size_m(r)).unwrap();
+            let mesh = phantom_mesh(p);
             let mesh_s = t0.elapsed().as_secs_f64();
             let c = compliance(
                 &mesh,
-                &[m],
+                &[PHANTOM_MATERIAL],
                 &s,
                 &ReductionOptions {
                     ordering,

@@ -10,12 +10,12 @@
 
 use cuffsim_fem::hyperelastic::NeoHookean;
 use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
-use cuffsim_fem::{Formulation, Material, ReductionOptions, Supports, compliance};
-use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};
+use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
+use cuffsim_mesh::Preset;
 use std::time::Instant;
 
 mod common;
-use common::peak_rss_mb;
+use common::{PHANTOM_MATERIAL, peak_rss_mb, phantom_mesh};
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -37,21 +37,8 @@ fn main() {
         .find_map(|a| a.parse::<f64>().ok())
         .unwrap_or(30.0)
         * 1e3;
-    let (r, l) = (0.055, 0.2);
-    let bone = Some(Bone {
-        radius_m: 0.015,
-        offset_m: [0.0, 0.0],
-    });
-    let mesh = mesh_limb(
-        &LimbGeometry::cylinder(r, l, bone),
-        &Footprint::tile(l, 6),
-        preset.element_size_m(r),
-    )
-    .unwrap();
-    let m = Material {
-        youngs_modulus_pa: 50e3,
-        poisson_ratio: 0.45,
-    };
+    let mesh = phantom_mesh(preset);
+    let m = PHANTOM_MATERIAL;
     let supports = Supports::plane_strain();
     let t0 = Instant::now();
     let linear = compliance(

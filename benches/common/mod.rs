@@ -1,4 +1,34 @@
-//! What several benches share.
+//! What several benches share: the six-band phantom of the FE benches (R = 55 mm,
+//! L = 200 mm, bone 15 mm, E = 50 kPa, nu = 0.45) and the peak-memory reading. Each bench uses
+//! a part of it.
+#![allow(dead_code)]
+
+use cuffsim_fem::Material;
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, TetMesh, mesh_limb};
+
+/// Skin radius and length of the phantom, m.
+pub const PHANTOM_RADIUS_M: f64 = 0.055;
+pub const PHANTOM_LENGTH_M: f64 = 0.2;
+
+/// The phantom meshed at a preset: six equal bands tiling its length, a centred 15 mm bone.
+pub fn phantom_mesh(preset: Preset) -> TetMesh {
+    let bone = Some(Bone {
+        radius_m: 0.015,
+        offset_m: [0.0, 0.0],
+    });
+    mesh_limb(
+        &LimbGeometry::cylinder(PHANTOM_RADIUS_M, PHANTOM_LENGTH_M, bone),
+        &Footprint::tile(PHANTOM_LENGTH_M, 6),
+        preset.element_size_m(PHANTOM_RADIUS_M),
+    )
+    .unwrap()
+}
+
+/// The phantom's small-strain material.
+pub const PHANTOM_MATERIAL: Material = Material {
+    youngs_modulus_pa: 50e3,
+    poisson_ratio: 0.45,
+};
 
 /// The process's peak resident memory (VmHWM), MB; NaN where /proc is not there.
 pub fn peak_rss_mb() -> f64 {

@@ -22,30 +22,29 @@ fn linear(nu: f64) -> Material {
     }
 }
 
+/// The phantom's cross-section (bone A, skin B) over `length_m`, with these footprints and
+/// element size.
+fn phantom(length_m: f64, footprints: &[Footprint], element_m: f64) -> TetMesh {
+    let bone = Some(Bone {
+        radius_m: A,
+        offset_m: [0.0, 0.0],
+    });
+    mesh_limb(
+        &LimbGeometry::cylinder(B, length_m, bone),
+        footprints,
+        element_m,
+    )
+    .unwrap()
+}
+
 /// A slice of the phantom, 10 mm long, one footprint over all of its skin, 48 elements around.
 fn slice() -> TetMesh {
-    let g = LimbGeometry::cylinder(
-        B,
-        0.01,
-        Some(Bone {
-            radius_m: A,
-            offset_m: [0.0, 0.0],
-        }),
-    );
-    mesh_limb(&g, &Footprint::tile(0.01, 1), 2.0 * PI * B / 48.0).unwrap()
+    phantom(0.01, &Footprint::tile(0.01, 1), 2.0 * PI * B / 48.0)
 }
 
 /// The phantom 60 mm long with three 20 mm bands, 12 mm elements.
 fn three_bands() -> TetMesh {
-    let g = LimbGeometry::cylinder(
-        B,
-        0.06,
-        Some(Bone {
-            radius_m: A,
-            offset_m: [0.0, 0.0],
-        }),
-    );
-    mesh_limb(&g, &Footprint::tile(0.06, 3), 0.012).unwrap()
+    phantom(0.06, &Footprint::tile(0.06, 3), 0.012)
 }
 
 fn tissue(mesh: &TetMesh, material: Box<dyn HyperelasticMaterial>) -> LargeStrainTissue<'_> {
@@ -266,14 +265,6 @@ fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
 /// vector is not zero (a full ring's is).
 #[test]
 fn footprint_volumes_are_the_swept_volumes() {
-    let g = LimbGeometry::cylinder(
-        B,
-        0.04,
-        Some(Bone {
-            radius_m: A,
-            offset_m: [0.0, 0.0],
-        }),
-    );
     let sector = Footprint {
         z_center_m: 0.02,
         width_m: 0.02,
@@ -282,7 +273,7 @@ fn footprint_volumes_are_the_swept_volumes() {
             half_angle_rad: PI / 3.0,
         }),
     };
-    let mesh = mesh_limb(&g, &[sector], 0.01).unwrap();
+    let mesh = phantom(0.04, &[sector], 0.01);
     let b = footprint_vectors(&mesh);
     let area_vector: [f64; 3] =
         std::array::from_fn(|i| (0..mesh.nodes.len()).map(|n| b[0][3 * n + i]).sum());
