@@ -59,7 +59,7 @@ fn main() {
     );
     let tissue = LargeStrainTissue {
         mesh: &mesh,
-        materials: vec![Box::new(NeoHookean::from_linear(&m))],
+        materials: vec![std::sync::Arc::new(NeoHookean::from_linear(&m))],
         supports,
     };
     let t1 = Instant::now();

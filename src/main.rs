@@ -74,8 +74,36 @@ enum Command {
         #[arg(long, value_name = "K.mtx")]
         export_matrix: Option<PathBuf>,
     },
+    /// Solve a study's large-strain tissue (`tissue.material` = "neo_hookean", "mooney_rivlin"
+    /// or "ogden") under a static pressure on its footprints; writes load_curve.csv,
+    /// tissue.vtu, summary.json and resolved.json to out/<name>-load/.
+    Load {
+        /// The study file (TOML) with `tissue.model = "fe"` and a large-strain material.
+        study: PathBuf,
+        /// The pressure on each loaded footprint, with its unit ("30 kPa", "50 mmHg").
+        #[arg(long, value_parser = parse_pressure)]
+        pressure: f64,
+        /// The loaded bladders, 1-based, comma-separated (default: all).
+        #[arg(long, value_delimiter = ',')]
+        bladders: Vec<usize>,
+        /// Equal load steps to begin with, each a row of load_curve.csv (a step that fails is
+        /// split).
+        #[arg(long, default_value_t = 1)]
+        steps: usize,
+        /// Output folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print nothing but errors (and no progress).
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Identify an orifice's C, b and m from a charge or discharge record (CSV).
     FitOrifice(Box<fit_orifice::Args>),
+}
+
+/// `--pressure "30 kPa"`.
+fn parse_pressure(s: &str) -> Result<f64, String> {
+    cuffsim_study::units::parse_with_unit::<cuffsim_study::units::Pressure>(s)
 }
 
 /// Where the Rerun recording goes (by default `OUT/recording.rrd`).
@@ -168,6 +196,23 @@ fn main() -> ExitCode {
             out,
             export_matrix,
         } => compliance(&study, out.as_deref(), export_matrix.as_deref()),
+        Command::Load {
+            study,
+            pressure,
+            bladders,
+            steps,
+            out,
+            quiet,
+        } => load(
+            &study,
+            &cuffsim_study::load::LoadRequest {
+                pressure_pa: pressure,
+                bladders: bladders.iter().map(|b| b.wrapping_sub(1)).collect(),
+                steps,
+            },
+            out.as_deref(),
+            quiet,
+        ),
         Command::FitOrifice(args) => fit_orifice::main(&args),
     };
     match result {
@@ -438,6 +483,85 @@ fn compliance(study: &Path, out: Option<&Path>, matrix: Option<&Path>) -> Result
     println!("results in {}", report.out_dir.display());
     if let Some(m) = matrix {
         println!("stiffness matrix in {}", m.display());
+    }
+    Ok(())
+}
+
+fn load(
+    study: &Path,
+    request: &cuffsim_study::load::LoadRequest,
+    out: Option<&Path>,
+    quiet: bool,
+) -> Result<(), Failure> {
+    use cuffsim_fem::load::Progress;
+    let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
+    if request.bladders.contains(&usize::MAX) {
+        return Err(Failure::Input(
+            "--bladders: bladders are numbered from 1".into(),
+        ));
+    }
+    let out_dir = out.map_or_else(
+        || Path::new("out").join(format!("{}-load", resolved.name)),
+        Path::to_path_buf,
+    );
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {percent:>3}% of the load  {msg}",
+            )
+            .expect("a valid template")
+            .progress_chars("=> "),
+        );
+        b
+    };
+    let mut observe = |p: Progress| match p {
+        Progress::Iteration {
+            load_factor,
+            iteration,
+            residual,
+        } => bar.set_message(format!(
+            "step to {:.0} %: Newton {iteration}, |R|/|f| {residual:.1e}",
+            100.0 * load_factor
+        )),
+        Progress::Converged { load_factor } => bar.set_position((1000.0 * load_factor) as u64),
+        Progress::Retry { load_factor } => bar.println(format!(
+            "the step to {:.1} % of the load failed: trying a smaller one",
+            100.0 * load_factor
+        )),
+    };
+    let report = cuffsim_study::load::load(&resolved, request, &out_dir, &mut observe);
+    bar.finish_and_clear();
+    let report = report.map_err(run_failure)?;
+    if !quiet {
+        let s = &report.summary;
+        println!(
+            "{} unknowns, {} elements; {} load steps, {} Newton iterations in {:.1} s (mesh {:.1} s), peak memory {}",
+            s.unknowns,
+            s.elements,
+            s.steps.len() - 1,
+            s.newton_iterations,
+            s.solve_s,
+            s.mesh_s,
+            s.peak_memory_mb
+                .map_or("unknown".into(), |m| format!("{m:.0} MB"))
+        );
+        println!(
+            "at {:.4} kPa on bladders {:?}: inward volume per footprint (mL):",
+            s.pressure_pa / 1e3,
+            s.loaded_bladders
+        );
+        for (k, v) in s.volumes_m3.iter().enumerate() {
+            println!("  {:>2}: {:>10.4}", k + 1, v * 1e6);
+        }
+        println!(
+            "largest principal Green-Lagrange strain {:.1} % (element {})",
+            100.0 * s.peak_green_lagrange_strain,
+            s.peak_strain_element
+        );
+        println!("results in {}", report.out_dir.display());
     }
     Ok(())
 }

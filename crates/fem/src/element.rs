@@ -27,6 +27,15 @@ impl Material {
         }
     }
 
+    /// The material of shear modulus `mu_pa` and bulk modulus `kappa_pa`:
+    /// E = 9 kappa mu / (3 kappa + mu), nu = (3 kappa - 2 mu) / (2 (3 kappa + mu)).
+    pub fn from_shear_bulk(mu_pa: f64, kappa_pa: f64) -> Material {
+        Material {
+            youngs_modulus_pa: 9.0 * kappa_pa * mu_pa / (3.0 * kappa_pa + mu_pa),
+            poisson_ratio: (3.0 * kappa_pa - 2.0 * mu_pa) / (2.0 * (3.0 * kappa_pa + mu_pa)),
+        }
+    }
+
     /// Lame's first parameter lambda, Pa.
     pub fn lambda(&self) -> f64 {
         let (e, nu) = (self.youngs_modulus_pa, self.poisson_ratio);

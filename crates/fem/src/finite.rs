@@ -58,14 +58,7 @@ pub fn tet10(
     };
     for (q, (p, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
         let (g, det_j) = gradients(x, *p);
-        let mut f: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        for a in 0..10 {
-            for i in 0..3 {
-                for jj in 0..3 {
-                    f[i][jj] += u[a][i] * g[a][jj];
-                }
-            }
-        }
+        let f = with_gradients(&g, u);
         crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
@@ -84,6 +77,25 @@ pub fn tet10(
         }
     }
     Ok(out)
+}
+
+/// The deformation gradient F = I + sum_a u_a g_a^T of the element with reference nodes `x`
+/// and nodal displacements `u`, at the local point `xi`.
+pub fn deformation_gradient(x: &[[f64; 3]; 10], u: &[[f64; 3]; 10], xi: [f64; 3]) -> Mat3 {
+    with_gradients(&gradients(x, xi).0, u)
+}
+
+/// F = I + sum_a u_a g_a^T from the reference gradients g.
+fn with_gradients(g: &[[f64; 3]; 10], u: &[[f64; 3]; 10]) -> Mat3 {
+    let mut f: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for a in 0..10 {
+        for i in 0..3 {
+            for jj in 0..3 {
+                f[i][jj] += u[a][i] * g[a][jj];
+            }
+        }
+    }
+    f
 }
 
 /// K_(ai)(bk) += dv sum_JL A_iJkL g_aJ g_bL.

@@ -27,8 +27,30 @@ pub type Mat3 = [[f64; 3]; 3];
 /// The tangent dP_iJ / dF_kL, stored as `a[3 i + J][3 k + L]`.
 pub type Tangent = [[f64; 9]; 9];
 
+/// What a study, a report and a cache key need of a material law, besides its mechanics: its
+/// name, its constants and the linear material it reduces to at small strain.
+pub trait MaterialLaw: Send + Sync + std::fmt::Debug {
+    /// Its name as a study file writes it: `neo_hookean`, `mooney_rivlin`, `ogden`.
+    fn name(&self) -> &'static str;
+    /// Its constants, named as in the study file (`mu`, `c10`, `kappa`, `mu_1`, `alpha_1`,
+    /// ...), in Pa where they are moduli.
+    fn constants(&self) -> Vec<(String, f64)>;
+    /// The linear material it is at small strain (the same initial shear and bulk moduli).
+    fn small_strain(&self) -> Material;
+    /// Refuse constants outside the law's range.
+    fn check(&self) -> Result<(), FemError>;
+    /// The same law with the initial shear and bulk moduli of `m`: its shape (c01's share of
+    /// the shear modulus, the Ogden exponents and the ratios of their mu_p) kept.
+    fn with_small_strain(&self, m: &Material) -> std::sync::Arc<dyn HyperelasticMaterial>;
+}
+
+/// The bulk modulus kappa = E / (3 (1 - 2 nu)) of a linear material, Pa.
+pub fn bulk_modulus(m: &Material) -> f64 {
+    m.youngs_modulus_pa / (3.0 * (1.0 - 2.0 * m.poisson_ratio))
+}
+
 /// What a finite-strain element needs of its material.
-pub trait HyperelasticMaterial: Send + Sync {
+pub trait HyperelasticMaterial: MaterialLaw {
     /// Strain energy per unit reference volume W(F), J/m^3 (Pa). `det F > 0` is the caller's
     /// to check: [`check_deformation`].
     fn energy(&self, f: &Mat3) -> f64;
@@ -51,7 +73,7 @@ pub trait HyperelasticMaterial: Send + Sync {
 }
 
 /// A material whose energy is W(I1, I2, J); see the module docs.
-pub trait InvariantEnergy: Send + Sync {
+pub trait InvariantEnergy: MaterialLaw {
     /// W, its gradient (dW/dI1, dW/dI2, dW/dJ) and Hessian in (I1, I2, J).
     fn invariant_energy(&self, i1: f64, i2: f64, j: f64) -> (f64, [f64; 3], [[f64; 3]; 3]);
 }
@@ -179,10 +201,26 @@ pub struct NeoHookean {
     pub lambda_pa: f64,
 }
 
-impl NeoHookean {
+impl MaterialLaw for NeoHookean {
+    fn with_small_strain(&self, m: &Material) -> std::sync::Arc<dyn HyperelasticMaterial> {
+        std::sync::Arc::new(NeoHookean::from_linear(m))
+    }
+
+    fn name(&self) -> &'static str {
+        "neo_hookean"
+    }
+
+    fn constants(&self) -> Vec<(String, f64)> {
+        vec![("mu".into(), self.mu_pa), ("lambda".into(), self.lambda_pa)]
+    }
+
+    fn small_strain(&self) -> Material {
+        Material::from_shear_bulk(self.mu_pa, self.lambda_pa + 2.0 * self.mu_pa / 3.0)
+    }
+
     /// Refuse constants outside the material's range: mu > 0 and a positive bulk modulus
     /// lambda + 2 mu / 3.
-    pub fn check(&self) -> Result<(), FemError> {
+    fn check(&self) -> Result<(), FemError> {
         let (mu, lambda) = (self.mu_pa, self.lambda_pa);
         if mu > 0.0 && mu.is_finite() && lambda.is_finite() && lambda + 2.0 * mu / 3.0 > 0.0 {
             Ok(())
@@ -192,7 +230,9 @@ impl NeoHookean {
             )))
         }
     }
+}
 
+impl NeoHookean {
     /// The neo-Hookean material that linearises to `m`.
     pub fn from_linear(m: &Material) -> NeoHookean {
         NeoHookean {
@@ -232,10 +272,31 @@ pub struct MooneyRivlin {
     pub kappa_pa: f64,
 }
 
-impl MooneyRivlin {
+impl MaterialLaw for MooneyRivlin {
+    fn with_small_strain(&self, m: &Material) -> std::sync::Arc<dyn HyperelasticMaterial> {
+        let share = self.c01_pa / (self.c10_pa + self.c01_pa);
+        std::sync::Arc::new(MooneyRivlin::from_linear(m, share))
+    }
+
+    fn name(&self) -> &'static str {
+        "mooney_rivlin"
+    }
+
+    fn constants(&self) -> Vec<(String, f64)> {
+        vec![
+            ("c10".into(), self.c10_pa),
+            ("c01".into(), self.c01_pa),
+            ("kappa".into(), self.kappa_pa),
+        ]
+    }
+
+    fn small_strain(&self) -> Material {
+        Material::from_shear_bulk(2.0 * (self.c10_pa + self.c01_pa), self.kappa_pa)
+    }
+
     /// Refuse constants outside the material's range: a positive initial shear modulus
     /// 2 (c10 + c01) and kappa > 0.
-    pub fn check(&self) -> Result<(), FemError> {
+    fn check(&self) -> Result<(), FemError> {
         let (c10, c01, kappa) = (self.c10_pa, self.c01_pa, self.kappa_pa);
         if c10.is_finite() && c01.is_finite() && c10 + c01 > 0.0 && kappa > 0.0 && kappa.is_finite()
         {
@@ -246,7 +307,9 @@ impl MooneyRivlin {
             )))
         }
     }
+}
 
+impl MooneyRivlin {
     /// The Mooney-Rivlin material that linearises to `m`, with the share `c01_share` in
     /// [0, 1) of its shear modulus carried by c01 (0: the split neo-Hooke).
     pub fn from_linear(m: &Material, c01_share: f64) -> MooneyRivlin {
@@ -254,7 +317,7 @@ impl MooneyRivlin {
         MooneyRivlin {
             c10_pa: half_mu * (1.0 - c01_share),
             c01_pa: half_mu * c01_share,
-            kappa_pa: m.youngs_modulus_pa / (3.0 * (1.0 - 2.0 * m.poisson_ratio)),
+            kappa_pa: bulk_modulus(m),
         }
     }
 }
@@ -306,10 +369,36 @@ pub struct Ogden {
     pub kappa_pa: f64,
 }
 
-impl Ogden {
+impl MaterialLaw for Ogden {
+    fn with_small_strain(&self, m: &Material) -> std::sync::Arc<dyn HyperelasticMaterial> {
+        let scale = m.mu() / self.terms.iter().map(|t| t.0).sum::<f64>();
+        std::sync::Arc::new(Ogden {
+            terms: self.terms.iter().map(|&(mu, a)| (scale * mu, a)).collect(),
+            kappa_pa: bulk_modulus(m),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "ogden"
+    }
+
+    fn constants(&self) -> Vec<(String, f64)> {
+        let mut out = Vec::new();
+        for (p, (mu, alpha)) in self.terms.iter().enumerate() {
+            out.push((format!("mu_{}", p + 1), *mu));
+            out.push((format!("alpha_{}", p + 1), *alpha));
+        }
+        out.push(("kappa".into(), self.kappa_pa));
+        out
+    }
+
+    fn small_strain(&self) -> Material {
+        Material::from_shear_bulk(self.terms.iter().map(|t| t.0).sum(), self.kappa_pa)
+    }
+
     /// Refuse constants outside the material's range: one to three terms, alpha_p non-zero,
     /// a positive initial shear modulus sum_p mu_p, kappa > 0.
-    pub fn check(&self) -> Result<(), FemError> {
+    fn check(&self) -> Result<(), FemError> {
         let bad = |why: String| Err(FemError::Material(format!("Ogden: {why}")));
         if self.terms.is_empty() || self.terms.len() > 3 {
             return bad(format!(
@@ -339,7 +428,9 @@ impl Ogden {
         }
         Ok(())
     }
+}
 
+impl Ogden {
     /// W, and per term p (dW/dT_p, d2W/dT_p dJ), then dW/dJ and d2W/dJ2, at T and J.
     fn partials(&self, t: &[f64], j: f64) -> (f64, Vec<(f64, f64)>, f64, f64) {
         let kappa = self.kappa_pa;
@@ -593,7 +684,7 @@ mod tests {
                 .iter()
                 .map(|&(mu, a)| (m.mu() * mu / total, a))
                 .collect(),
-            kappa_pa: m.youngs_modulus_pa / (3.0 * (1.0 - 2.0 * m.poisson_ratio)),
+            kappa_pa: bulk_modulus(m),
         }
     }
 

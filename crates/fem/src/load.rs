@@ -28,7 +28,7 @@ pub struct LargeStrainTissue<'a> {
     /// The mesh.
     pub mesh: &'a TetMesh,
     /// One material per region.
-    pub materials: Vec<Box<dyn HyperelasticMaterial>>,
+    pub materials: Vec<std::sync::Arc<dyn HyperelasticMaterial>>,
     /// How it is held.
     pub supports: Supports,
 }
@@ -36,9 +36,9 @@ pub struct LargeStrainTissue<'a> {
 /// How Newton's method runs. Defaults declared once, here.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonSettings {
-    /// Load steps to begin with (equal fractions of the load); halved on failure, doubled
-    /// again after a success. One: Newton with its line search carries 30 kPa on the phantom
-    /// in one step (`cargo bench --bench large_strain`).
+    /// Load steps to begin with (equal fractions of the load); a step is halved on failure and
+    /// doubled again after a success, up to this size. One: Newton with its line search carries
+    /// 30 kPa on the phantom after one split (`cargo bench --bench large_strain`).
     pub steps: usize,
     /// Newton iterations allowed per load step.
     pub max_iterations: usize,
@@ -429,11 +429,144 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// Strain and stress at the nodes of a deformed tissue, each the mean over the elements that
+/// share the node of the element's own value there. Voigt order xx, yy, zz, yz, xz, xy; the
+/// strain's shear entries are tensor components (E_yz, not 2 E_yz).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodalFields {
+    /// Green-Lagrange strain E = (F^T F - I) / 2, in the reference frame.
+    pub green_lagrange: Vec<[f64; 6]>,
+    /// Cauchy stress, Pa, in the deformed frame.
+    pub cauchy_pa: Vec<[f64; 6]>,
+    /// The principal Green-Lagrange strain of largest magnitude (with its sign) over the nodes
+    /// of every element (not averaged), and the element it is in.
+    pub peak_principal_strain: (f64, usize),
+}
+
+/// The nodal strain and stress of the tissue displaced by `u_m` (3 per node), with the
+/// element that inverts located, as [`solve`] does.
+pub fn nodal_fields(tissue: &LargeStrainTissue, u_m: &[f64]) -> Result<NodalFields, LoadError> {
+    let mesh = tissue.mesh;
+    let voigt =
+        |m: &crate::hyperelastic::Mat3| [m[0][0], m[1][1], m[2][2], m[1][2], m[0][2], m[0][1]];
+    // Per element, per node: (strain, stress).
+    type NodeValues = Vec<([f64; 6], [f64; 6])>;
+    let per_element: Vec<Result<NodeValues, LoadError>> = (0..mesh.tets.len())
+        .into_par_iter()
+        .map(|e| {
+            let t = &mesh.tets[e];
+            let x: [[f64; 3]; 10] = std::array::from_fn(|a| mesh.nodes[t[a]]);
+            let u: [[f64; 3]; 10] =
+                std::array::from_fn(|a| std::array::from_fn(|i| u_m[3 * t[a] + i]));
+            let material = &tissue.materials[mesh.regions[e] as usize];
+            cuffsim_mesh::p2::NODES
+                .iter()
+                .enumerate()
+                .map(|(a, xi)| {
+                    let f = crate::finite::deformation_gradient(&x, &u, *xi);
+                    let det_f = cuffsim_mesh::p2::det3(&f);
+                    if !(det_f > 0.0) {
+                        return Err(LoadError::Inverted {
+                            element: e,
+                            point: a,
+                            det_f,
+                            attempted: 1.0,
+                            converged: 1.0,
+                        });
+                    }
+                    let mut c = [[0.0; 3]; 3];
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            c[i][j] = 0.5
+                                * ((0..3).map(|k| f[k][i] * f[k][j]).sum::<f64>()
+                                    - if i == j { 1.0 } else { 0.0 });
+                        }
+                    }
+                    Ok((voigt(&c), voigt(&material.cauchy(&f))))
+                })
+                .collect()
+        })
+        .collect();
+    let n = mesh.nodes.len();
+    let (mut strain, mut stress, mut count) = (vec![[0.0; 6]; n], vec![[0.0; 6]; n], vec![0u32; n]);
+    let mut peak = (0.0f64, 0);
+    for (e, values) in per_element.into_iter().enumerate() {
+        for (a, (eps, sigma)) in values?.into_iter().enumerate() {
+            let node = mesh.tets[e][a];
+            for k in 0..6 {
+                strain[node][k] += eps[k];
+                stress[node][k] += sigma[k];
+            }
+            count[node] += 1;
+            // principal_strains takes engineering shears.
+            let engineering = [
+                eps[0],
+                eps[1],
+                eps[2],
+                2.0 * eps[3],
+                2.0 * eps[4],
+                2.0 * eps[5],
+            ];
+            for principal in crate::strain::principal_strains(&engineering) {
+                if principal.abs() > peak.0.abs() {
+                    peak = (principal, e);
+                }
+            }
+        }
+    }
+    for node in 0..n {
+        let w = 1.0 / f64::from(count[node].max(1));
+        for k in 0..6 {
+            strain[node][k] *= w;
+            stress[node][k] *= w;
+        }
+    }
+    Ok(NodalFields {
+        green_lagrange: strain,
+        cauchy_pa: stress,
+        peak_principal_strain: peak,
+    })
+}
+
+/// What [`solve_observed`] reports as it goes (for a progress display).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Progress {
+    /// A Newton iteration finished at `load_factor`: its number (1-based) and |R| / |f_ext|.
+    Iteration {
+        /// The load fraction being solved for.
+        load_factor: f64,
+        /// The iteration, 1-based.
+        iteration: usize,
+        /// The relative residual after it.
+        residual: f64,
+    },
+    /// A load step converged.
+    Converged {
+        /// The load fraction carried now.
+        load_factor: f64,
+    },
+    /// A load step failed and is retried at a smaller one.
+    Retry {
+        /// The load fraction that failed.
+        load_factor: f64,
+    },
+}
+
 /// Solve the static problem under `pressures_pa` (one per footprint, Pa) by load steps.
 pub fn solve(
     tissue: &LargeStrainTissue,
     pressures_pa: &[f64],
     settings: &NewtonSettings,
+) -> Result<LoadSolution, LoadError> {
+    solve_observed(tissue, pressures_pa, settings, &mut |_| {})
+}
+
+/// [`solve`], reporting each Newton iteration and load step to `observe`.
+pub fn solve_observed(
+    tissue: &LargeStrainTissue,
+    pressures_pa: &[f64],
+    settings: &NewtonSettings,
+    observe: &mut dyn FnMut(Progress),
 ) -> Result<LoadSolution, LoadError> {
     let mesh = tissue.mesh;
     if pressures_pa.len() != mesh.footprints {
@@ -462,11 +595,34 @@ pub fn solve(
     let mut steps = Vec::new();
     let (mut done, mut step) = (0.0f64, 1.0 / settings.steps.max(1) as f64);
     while done < 1.0 {
-        let target = (done + step).min(1.0);
+        // Snapped to the full load where rounding leaves a sliver (three steps of 1/3).
+        let target = if done + step > 1.0 - 1e-9 * step {
+            1.0
+        } else {
+            done + step
+        };
         let scaled: Vec<f64> = pressures_pa.iter().map(|p| p * target).collect();
         let loaded = loaded_faces(mesh, &scaled);
-        match newton(tissue, &dofs, &fill, &mut fact, &u, &loaded, settings) {
+        let mut iteration = |iteration, residual| {
+            observe(Progress::Iteration {
+                load_factor: target,
+                iteration,
+                residual,
+            })
+        };
+        match newton(
+            tissue,
+            (&dofs, &fill),
+            &mut fact,
+            &u,
+            &loaded,
+            settings,
+            &mut iteration,
+        ) {
             Ok((u_new, residuals)) => {
+                observe(Progress::Converged {
+                    load_factor: target,
+                });
                 u = u_new;
                 done = target;
                 steps.push(StepReport {
@@ -474,10 +630,14 @@ pub fn solve(
                     residuals,
                     volumes_m3: footprint_volumes(mesh, &u),
                 });
-                // A step that converged quickly may grow again.
-                step = (2.0 * step).min(1.0);
+                // After a split step, grow back to the requested step (never beyond: the
+                // requested steps are the rows of a load curve).
+                step = (2.0 * step).min(1.0 / settings.steps.max(1) as f64);
             }
             Err(failure) => {
+                observe(Progress::Retry {
+                    load_factor: target,
+                });
                 step *= 0.5;
                 if step < settings.min_step {
                     return Err(match failure {
@@ -518,12 +678,12 @@ enum Failure {
 /// Returns the converged displacement and the relative residuals.
 fn newton(
     tissue: &LargeStrainTissue,
-    dofs: &Dofs,
-    fill: &crate::solid::Fill,
+    (dofs, fill): (&Dofs, &crate::solid::Fill),
     fact: &mut Option<Factorization>,
     u0: &[f64],
     loaded: &[(usize, f64)],
     settings: &NewtonSettings,
+    observe: &mut dyn FnMut(usize, f64),
 ) -> Result<(Vec<f64>, Vec<f64>), Failure> {
     let mut u = u0.to_vec();
     let (mut r, f_ext) =
@@ -584,6 +744,7 @@ fn newton(
         u = u_new;
         r = r_new;
         residuals.push(norm(&r) / scale);
+        observe(residuals.len() - 1, norm(&r) / scale);
         let u_norm = norm(&u).max(f64::MIN_POSITIVE);
         let (before, now) = (
             residuals[residuals.len() - 2],
@@ -637,7 +798,7 @@ mod tests {
         let mesh = mesh_limb(&g, &Footprint::tile(0.02, 1), 0.012).unwrap();
         let tissue = LargeStrainTissue {
             mesh: &mesh,
-            materials: vec![Box::new(NeoHookean {
+            materials: vec![std::sync::Arc::new(NeoHookean {
                 mu_pa: 1e4,
                 lambda_pa: 1e5,
             })],

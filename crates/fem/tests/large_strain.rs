@@ -50,7 +50,7 @@ fn three_bands() -> TetMesh {
 fn tissue(mesh: &TetMesh, material: Box<dyn HyperelasticMaterial>) -> LargeStrainTissue<'_> {
     LargeStrainTissue {
         mesh,
-        materials: vec![material],
+        materials: vec![material.into()],
         supports: Supports::plane_strain(),
     }
 }
@@ -213,7 +213,7 @@ fn the_plane_strain_cylinder_matches_the_radial_equilibrium_ode() {
             // ratio is pi |u| (2 B - |u|) against 2 pi B |u_lin| per unit length.
             let linear_u = alpha * (B - A * A / B) * p;
             println!(
-                "    linear u_r(B) {:.4} mm; volume against the linear one {:+.1} %",
+                "    linear u_r(B) {:.4} mm; volume against the linear one {:+.3} %",
                 linear_u * 1e3,
                 ((-exact) * (2.0 * B + exact) / (2.0 * B * (-linear_u)) - 1.0) * 100.0
             );
@@ -242,7 +242,7 @@ fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
     let pressures = [0.05, 0.0, 0.03];
     let t = LargeStrainTissue {
         mesh: &mesh,
-        materials: vec![Box::new(NeoHookean::from_linear(&m))],
+        materials: vec![std::sync::Arc::new(NeoHookean::from_linear(&m))],
         supports: Supports::plane_strain(),
     };
     let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();

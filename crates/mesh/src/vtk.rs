@@ -15,6 +15,10 @@ pub enum PointField<'a> {
     Vector(&'a str, &'a [[f64; 3]]),
     /// One value per node.
     Scalar(&'a str, &'a [f64]),
+    /// One symmetric tensor per node in cuffsim's Voigt order (xx, yy, zz, yz, xz, xy, tensor
+    /// components), written as ParaView's 6-component symmetric tensor (XX, YY, ZZ, XY, YZ,
+    /// XZ), so ParaView's eigenvalue and von Mises filters read it directly.
+    Tensor(&'a str, &'a [[f64; 6]]),
 }
 
 /// Per-node footprint tag: k + 1 for nodes on footprint k, 0 elsewhere.
@@ -77,6 +81,17 @@ pub fn write_vtu(path: &Path, m: &TetMesh, fields: &[PointField<'_>]) -> io::Res
                 );
                 for p in v.iter() {
                     let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
+                }
+            }
+            PointField::Tensor(name, v) => {
+                let _ = writeln!(
+                    s,
+                    "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"6\" \
+                     ComponentName0=\"XX\" ComponentName1=\"YY\" ComponentName2=\"ZZ\" \
+                     ComponentName3=\"XY\" ComponentName4=\"YZ\" ComponentName5=\"XZ\" format=\"ascii\">"
+                );
+                for t in v.iter() {
+                    let _ = writeln!(s, "{} {} {} {} {} {}", t[0], t[1], t[2], t[5], t[3], t[4]);
                 }
             }
             PointField::Scalar(name, v) => {

@@ -23,6 +23,9 @@ pub enum TissueError {
     /// A vein point is outside the tissue.
     #[error("vein `{0}` at ({1:.4}, {2:.4}, {3:.4}) m is not inside the tissue")]
     VeinOutside(String, f64, f64, f64),
+    /// The study asks the tissue for what it cannot give (an input problem).
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 impl TissueError {
@@ -32,7 +35,9 @@ impl TissueError {
     pub fn is_input(&self) -> bool {
         use cuffsim_fem::FemError;
         match self {
-            TissueError::Mesh(_) | TissueError::VeinOutside(..) => true,
+            TissueError::Mesh(_) | TissueError::VeinOutside(..) | TissueError::Unsupported(_) => {
+                true
+            }
             TissueError::Fem(e) => matches!(e, FemError::Material(_) | FemError::Unconstrained(_)),
         }
     }
@@ -201,6 +206,11 @@ pub fn reduction_key(fe: &FeTissue) -> ReductionKey {
     })
     .expect("serialises");
     v["retardation_s"] = serde_json::Value::Null;
+    // The linear reduction sees the small-strain material only: a large-strain law shares
+    // the reduction of its linearisation.
+    if let Some(map) = v.as_object_mut() {
+        map.remove("large_strain");
+    }
     v["imported_materials"] = serde_json::to_value(materials).expect("serialises");
     ReductionKey {
         problem: v.to_string(),

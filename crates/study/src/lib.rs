@@ -9,6 +9,7 @@ pub mod fe;
 pub mod files;
 pub mod in_place;
 pub mod limb;
+pub mod load;
 pub mod output;
 pub mod recording;
 pub mod reductions;
@@ -16,6 +17,7 @@ pub mod resolve;
 pub mod schema;
 mod sections;
 pub mod tissue;
+pub mod tissue_material;
 mod tissue_section;
 pub mod units;
 
@@ -71,6 +73,11 @@ pub enum RunError {
     /// The Rerun recording could not be written.
     #[error("{0}")]
     Recording(#[from] cuffsim_record::RecordError),
+    /// The large-strain tissue could not carry the load (an element inverts, Newton does not
+    /// converge, the tangent loses definiteness): the message names the load level and the
+    /// element.
+    #[error("large-strain load: {0}")]
+    Load(String),
     /// Writing the output failed.
     #[error("cannot write the results to {path}: {source}")]
     Io {
@@ -402,7 +409,19 @@ pub fn compliance(
         path: out_dir.to_path_buf(),
         source,
     };
-    let (_, Some(reduction)) = fe::reduced_tissue(study, matrix.is_some())? else {
+    // The tangent compliance at the undeformed state: the unit reduction every run takes
+    // (`Reductions::single`), scaled to the study's modulus, without the bladders' tissue a
+    // large-strain law cannot give yet.
+    let model = study.tissue.model();
+    let reduction = match model.reduction_key() {
+        Some(_) => {
+            let mut r = model.reduce_at_unit_modulus(matrix.is_some())?;
+            r.scale_to_modulus(model.reference_modulus_pa());
+            Some(r)
+        }
+        None => None,
+    };
+    let Some(reduction) = reduction else {
         return Err(RunError::Tissue(fe::TissueError::Fem(
             cuffsim_fem::FemError::Solver(format!(
                 "the study's tissue is {}: its compliance is diag(A / K_s), there is nothing to solve",

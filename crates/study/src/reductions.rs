@@ -27,6 +27,9 @@ impl Reductions {
     /// Returns whether it reduced (false for a tissue without a reduction or a known key).
     pub fn prepare(&mut self, study: &ResolvedStudy) -> Result<bool, TissueError> {
         let model = study.tissue.model();
+        if let Some(why) = model.bladder_tissue_refusal() {
+            return Err(TissueError::Unsupported(why));
+        }
         let Some(key) = model.reduction_key() else {
             return Ok(false);
         };

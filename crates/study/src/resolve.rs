@@ -68,6 +68,10 @@ pub struct FeTissue {
     pub veins: Vec<(String, [f64; 3])>,
     /// A mesh from a Gmsh file (then `geometry` and `element_size_m` only describe the limb).
     pub imported: Option<crate::limb::ImportedTissue>,
+    /// The hyperelastic law of each region (None: the linear material). `material` and the
+    /// imported regions' materials are then its small-strain linearisation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub large_strain: Option<crate::tissue_material::LargeStrainMaterial>,
 }
 
 impl FeTissue {

@@ -253,6 +253,69 @@ pub enum TissueKind {
     Axisymmetric,
 }
 
+/// The value of `tissue.material`: the tissue's material law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum MaterialKind {
+    /// Small-strain isotropic elasticity (MODEL.md section 5).
+    #[default]
+    Linear,
+    /// FEBio's compressible neo-Hookean, `mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2`.
+    NeoHookean,
+    /// Mooney-Rivlin in the isochoric/volumetric split (Abaqus, CalculiX).
+    MooneyRivlin,
+    /// Ogden (1 to 3 terms) in the isochoric/volumetric split.
+    Ogden,
+}
+
+/// The material constants a `[tissue]` table and a `[[tissue.regions]]` entry share.
+pub struct MaterialKeys<'a> {
+    /// `youngs_modulus`.
+    pub youngs_modulus: &'a Option<SpQ<Pressure>>,
+    /// `poisson_ratio`.
+    pub poisson_ratio: &'a Option<SpQ<Dimensionless>>,
+    /// `shear_modulus`.
+    pub shear_modulus: &'a Option<SpQ<Pressure>>,
+    /// `lame_lambda`.
+    pub lame_lambda: &'a Option<SpQ<Pressure>>,
+    /// `c10`.
+    pub c10: &'a Option<SpQ<Pressure>>,
+    /// `c01`.
+    pub c01: &'a Option<SpQ<Pressure>>,
+    /// `c01_share`.
+    pub c01_share: &'a Option<SpQ<Dimensionless>>,
+    /// `bulk_modulus`.
+    pub bulk_modulus: &'a Option<SpQ<Pressure>>,
+    /// `ogden_mu`.
+    pub ogden_mu: &'a Option<Sp<Vec<Quantity<Pressure>>>>,
+    /// `ogden_alpha`.
+    pub ogden_alpha: &'a Option<Sp<Vec<f64>>>,
+}
+
+macro_rules! material_keys {
+    ($t:ty) => {
+        impl $t {
+            /// Its material constants.
+            pub fn material_keys(&self) -> MaterialKeys<'_> {
+                MaterialKeys {
+                    youngs_modulus: &self.youngs_modulus,
+                    poisson_ratio: &self.poisson_ratio,
+                    shear_modulus: &self.shear_modulus,
+                    lame_lambda: &self.lame_lambda,
+                    c10: &self.c10,
+                    c01: &self.c01,
+                    c01_share: &self.c01_share,
+                    bulk_modulus: &self.bulk_modulus,
+                    ogden_mu: &self.ogden_mu,
+                    ogden_alpha: &self.ogden_alpha,
+                }
+            }
+        }
+    };
+}
+material_keys!(TissueSection);
+material_keys!(RegionMaterial);
+
 /// A named mesh resolution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -293,6 +356,27 @@ pub struct VeinPoint {
 pub struct TissueSection {
     /// Which model.
     pub model: Sp<TissueKind>,
+    /// Large strain: the material law (`linear`, the default; `neo_hookean`, `mooney_rivlin`,
+    /// `ogden`), given by its small-strain `youngs_modulus` and `poisson_ratio` or by its own
+    /// constants below.
+    pub material: Option<Sp<MaterialKind>>,
+    /// neo_hookean: shear modulus mu.
+    pub shear_modulus: Option<SpQ<Pressure>>,
+    /// neo_hookean: Lame's first parameter lambda.
+    pub lame_lambda: Option<SpQ<Pressure>>,
+    /// mooney_rivlin: c10.
+    pub c10: Option<SpQ<Pressure>>,
+    /// mooney_rivlin: c01 (default 0: the split neo-Hooke).
+    pub c01: Option<SpQ<Pressure>>,
+    /// mooney_rivlin from `youngs_modulus`: the share of the shear modulus carried by c01, in
+    /// [0, 1) (default 0).
+    pub c01_share: Option<SpQ<Dimensionless>>,
+    /// mooney_rivlin, ogden: the bulk modulus kappa of the volumetric term kappa/2 (J - 1)^2.
+    pub bulk_modulus: Option<SpQ<Pressure>>,
+    /// ogden: mu_p of each term (1 to 3).
+    pub ogden_mu: Option<Sp<Vec<Quantity<Pressure>>>>,
+    /// ogden: alpha_p of each term (default [2]: with `youngs_modulus`, one term).
+    pub ogden_alpha: Option<Sp<Vec<f64>>>,
     /// Lumped: tissue stiffness K_s per area, per bladder.
     pub stiffness: Option<PerQ<StiffnessPerArea>>,
     /// Lumped: tissue damping C_s per area (default 0).
@@ -341,6 +425,23 @@ pub struct RegionMaterial {
     pub youngs_modulus: Option<SpQ<Pressure>>,
     /// Poisson's ratio (default: the tissue's).
     pub poisson_ratio: Option<SpQ<Dimensionless>>,
+    /// neo_hookean: shear modulus mu.
+    pub shear_modulus: Option<SpQ<Pressure>>,
+    /// neo_hookean: Lame's first parameter lambda.
+    pub lame_lambda: Option<SpQ<Pressure>>,
+    /// mooney_rivlin: c10.
+    pub c10: Option<SpQ<Pressure>>,
+    /// mooney_rivlin: c01 (default 0: the split neo-Hooke).
+    pub c01: Option<SpQ<Pressure>>,
+    /// mooney_rivlin from `youngs_modulus`: the share of the shear modulus carried by c01, in
+    /// [0, 1) (default 0).
+    pub c01_share: Option<SpQ<Dimensionless>>,
+    /// mooney_rivlin, ogden: the bulk modulus kappa of the volumetric term kappa/2 (J - 1)^2.
+    pub bulk_modulus: Option<SpQ<Pressure>>,
+    /// ogden: mu_p of each term (1 to 3).
+    pub ogden_mu: Option<Sp<Vec<Quantity<Pressure>>>>,
+    /// ogden: alpha_p of each term (default [2]: with `youngs_modulus`, one term).
+    pub ogden_alpha: Option<Sp<Vec<f64>>>,
 }
 
 /// `[orifice]`.

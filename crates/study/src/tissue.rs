@@ -115,6 +115,12 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
     /// changed (None: it can).
     fn direct_stepper_refusal(&self) -> Option<String>;
 
+    /// Why the bladders cannot be given this tissue (a run, a sweep or an optimisation), as the
+    /// study file should be changed (None: they can).
+    fn bladder_tissue_refusal(&self) -> Option<String> {
+        None
+    }
+
     /// Whether the tissue has a displacement field inside the limb to write as frames.
     fn has_field(&self) -> bool {
         false
@@ -236,7 +242,21 @@ impl TissueModel for FeTissue {
         &self.veins
     }
 
+    fn bladder_tissue_refusal(&self) -> Option<String> {
+        // The bladders on large-strain tissue are issue 18's reduced model; their tangent
+        // compliance would be the linear answer under another name.
+        let law = self.large_strain.as_ref()?.regions.first()?.name();
+        Some(format!(
+            "tissue.material = \"{law}\": `cuffsim load` solves this tissue under pressure and \
+             `cuffsim compliance` gives its tangent compliance; the bladders' cycle (run, sweep, \
+             optimize) needs material = \"linear\" until they are coupled to large-strain tissue"
+        ))
+    }
+
     fn direct_stepper_refusal(&self) -> Option<String> {
+        if let Some(why) = self.bladder_tissue_refusal() {
+            return Some(why);
+        }
         if self.axisymmetric {
             return Some(
                 "`direct` steps the 3D tissue: set tissue.model = \"fe\" (not axisymmetric)".into(),

@@ -6,7 +6,8 @@ use crate::resolve::{Bound, Ctx, FeTissue, ResolvedTissue};
 use crate::schema::*;
 use crate::sections::{Band, bounds};
 use crate::tissue::LumpedTissue;
-use cuffsim_fem::{EndCondition, Material, Supports};
+use crate::tissue_material::{LargeStrainMaterial, Resolved, resolve_material};
+use cuffsim_fem::{EndCondition, Supports};
 use cuffsim_mesh::gmsh::ImportedMesh;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
 use std::sync::Arc;
@@ -62,7 +63,16 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("stiffness", t.stiffness.is_some()),
         ("damping", t.damping.is_some()),
     ];
-    let fe_only: [(&str, bool); 10] = [
+    let fe_only: [(&str, bool); 19] = [
+        ("material", t.material.is_some()),
+        ("shear_modulus", t.shear_modulus.is_some()),
+        ("lame_lambda", t.lame_lambda.is_some()),
+        ("c10", t.c10.is_some()),
+        ("c01", t.c01.is_some()),
+        ("c01_share", t.c01_share.is_some()),
+        ("bulk_modulus", t.bulk_modulus.is_some()),
+        ("ogden_mu", t.ogden_mu.is_some()),
+        ("ogden_alpha", t.ogden_alpha.is_some()),
         ("youngs_modulus", t.youngs_modulus.is_some()),
         ("poisson_ratio", t.poisson_ratio.is_some()),
         ("retardation_time", t.retardation_time.is_some()),
@@ -142,24 +152,28 @@ fn resolve_fe(
     bands: &[Band],
     imported: Option<Arc<ImportedMesh>>,
 ) -> Result<FeTissue, InputError> {
-    let Some(e) = &t.youngs_modulus else {
+    let kind = t
+        .material
+        .as_ref()
+        .map_or(MaterialKind::Linear, |m| *m.get_ref());
+    let base = resolve_material(
+        cx,
+        kind,
+        &t.material_keys(),
+        "tissue",
+        t.material.as_ref().map_or(t.model.span(), |m| m.span()),
+        None,
+    )?;
+    let material = base.0;
+    if kind != MaterialKind::Linear
+        && let Some(r) = &t.retardation_time
+    {
         return Err(cx.err(
-            t.model.span(),
-            "tissue.youngs_modulus",
-            "missing: the finite-element tissue needs E",
+            r.span(),
+            "tissue.retardation_time",
+            "belongs to the linear material: the large-strain tissue is elastic",
         ));
-    };
-    let Some(nu) = &t.poisson_ratio else {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.poisson_ratio",
-            "missing: the finite-element tissue needs nu",
-        ));
-    };
-    let material = Material {
-        youngs_modulus_pa: cx.check(e, "tissue.youngs_modulus", bounds::YOUNGS_MODULUS)?,
-        poisson_ratio: cx.check(nu, "tissue.poisson_ratio", Bound::Open(-1.0, 0.5))?,
-    };
+    }
     let retardation_s = cx.opt(
         &t.retardation_time,
         "tissue.retardation_time",
@@ -198,13 +212,19 @@ fn resolve_fe(
         ));
     }
     let footprints = footprints(cx, bands, imported.as_deref());
-    let imported = match imported {
-        None => None,
-        Some(mesh) => Some(crate::limb::ImportedTissue {
-            materials: region_materials(cx, t, &mesh.region_names, material)?,
-            mesh,
-        }),
+    let (imported, laws) = match imported {
+        None => (None, vec![base.1.clone()]),
+        Some(mesh) => {
+            let regions = region_materials(cx, t, kind, &mesh.region_names, &base)?;
+            let materials = regions.iter().map(|r| r.0).collect();
+            let laws = regions.into_iter().map(|r| r.1).collect();
+            (Some(crate::limb::ImportedTissue { materials, mesh }), laws)
+        }
     };
+    let large_strain = laws
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .map(|regions| LargeStrainMaterial { regions });
     if let Some(f) = &t.formulation
         && *f.get_ref() == cuffsim_fem::Formulation::Mixed
     {
@@ -238,6 +258,7 @@ fn resolve_fe(
         supports,
         veins,
         imported,
+        large_strain,
     })
 }
 
@@ -353,10 +374,11 @@ fn footprints(cx: &Ctx<'_>, bands: &[Band], imported: Option<&ImportedMesh>) -> 
 fn region_materials(
     cx: &Ctx<'_>,
     t: &TissueSection,
+    kind: MaterialKind,
     names: &[String],
-    base: Material,
-) -> Result<Vec<Material>, InputError> {
-    let mut out = vec![base; names.len()];
+    base: &Resolved,
+) -> Result<Vec<Resolved>, InputError> {
+    let mut out = vec![base.clone(); names.len()];
     let mut seen = vec![false; names.len()];
     for r in &t.regions {
         let name = r.name.get_ref();
@@ -377,20 +399,14 @@ fn region_materials(
                 format!("region `{name}` is listed twice"),
             ));
         }
-        out[k] = Material {
-            youngs_modulus_pa: cx.opt(
-                &r.youngs_modulus,
-                "tissue.regions.youngs_modulus",
-                Bound::Positive,
-                base.youngs_modulus_pa,
-            )?,
-            poisson_ratio: cx.opt(
-                &r.poisson_ratio,
-                "tissue.regions.poisson_ratio",
-                Bound::Open(-1.0, 0.5),
-                base.poisson_ratio,
-            )?,
-        };
+        out[k] = resolve_material(
+            cx,
+            kind,
+            &r.material_keys(),
+            "tissue.regions",
+            r.name.span(),
+            Some(base),
+        )?;
     }
     Ok(out)
 }

@@ -1,0 +1,275 @@
+//! `cuffsim load`: the large-strain tissue of a study under a static pressure on some of its
+//! footprints (issue 17). The tissue's law comes from `tissue.material`; the pressure follows
+//! the deformed skin, and the volume under each footprint is measured on the deformed skin
+//! (`fem::load`). Writes, all or nothing: `load_curve.csv` (one row per converged load step),
+//! `tissue.vtu` (the deformed state: displacement, Green-Lagrange strain, Cauchy stress),
+//! `summary.json` and `resolved.json`.
+
+use crate::RunError;
+use crate::fe::{TissueError, peak_memory_mb};
+use crate::output::{self, Staging};
+use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
+use cuffsim_fem::load::{
+    LargeStrainTissue, LoadSolution, NewtonSettings, Progress, nodal_fields, solve_observed,
+};
+use serde::Serialize;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What `cuffsim load` is asked to do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadRequest {
+    /// The pressure on each loaded footprint, Pa (gauge: the contact pressure).
+    pub pressure_pa: f64,
+    /// The loaded bladders, 0-based (all when empty).
+    pub bladders: Vec<usize>,
+    /// Equal load steps to begin with: the rows of `load_curve.csv` (more where a step has to
+    /// be split).
+    pub steps: usize,
+}
+
+/// One row of `load_curve.csv`.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoadStep {
+    /// Fraction of the requested pressure.
+    pub load_factor: f64,
+    /// The pressure on the loaded footprints, Pa.
+    pub pressure_pa: f64,
+    /// Inward volume under each footprint, m^3 (bladder order).
+    pub volumes_m3: Vec<f64>,
+    /// Newton iterations of the step.
+    pub newton_iterations: usize,
+    /// |R| / |f_ext| before each iteration and after the last.
+    pub residuals: Vec<f64>,
+}
+
+/// `summary.json` of a load.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoadSummary {
+    /// The study's name.
+    pub study: String,
+    /// The material law of each region and its constants.
+    pub material: serde_json::Value,
+    /// The discretisation: "displacement" (10-node tetrahedra, total Lagrangian).
+    pub formulation: &'static str,
+    /// Unknowns (3 per node, supports included), and free ones.
+    pub unknowns: usize,
+    /// Elements.
+    pub elements: usize,
+    /// The requested pressure, Pa.
+    pub pressure_pa: f64,
+    /// The loaded bladders, 1-based.
+    pub loaded_bladders: Vec<usize>,
+    /// Every converged load step.
+    pub steps: Vec<LoadStep>,
+    /// Newton iterations in all.
+    pub newton_iterations: usize,
+    /// The inward volume under each footprint at the full load, m^3 (bladder order).
+    pub volumes_m3: Vec<f64>,
+    /// The principal Green-Lagrange strain of largest magnitude at the full load (signed).
+    pub peak_green_lagrange_strain: f64,
+    /// The element it is in, 0-based.
+    pub peak_strain_element: usize,
+    /// Wall time of the solve, s (meshing excluded).
+    pub solve_s: f64,
+    /// Wall time of meshing, s.
+    pub mesh_s: f64,
+    /// Peak resident memory of the process, MB (Linux).
+    pub peak_memory_mb: Option<f64>,
+}
+
+/// What a load wrote.
+#[derive(Debug)]
+pub struct LoadReport {
+    /// The output folder.
+    pub out_dir: PathBuf,
+    /// Its summary.
+    pub summary: LoadSummary,
+}
+
+/// The 3D large-strain tissue of a study, or why the study has none (an input problem).
+fn large_strain_tissue(study: &ResolvedStudy) -> Result<&FeTissue, TissueError> {
+    let ResolvedTissue::Fe(fe) = &study.tissue else {
+        return Err(TissueError::Unsupported(
+            "`load` solves a finite-element tissue: set tissue.model = \"fe\" and tissue.material"
+                .into(),
+        ));
+    };
+    if fe.large_strain.is_none() {
+        return Err(TissueError::Unsupported(
+            "tissue.material = \"linear\": its load response is C p (`cuffsim compliance`); \
+             `load` needs a large-strain material (neo_hookean, mooney_rivlin, ogden)"
+                .into(),
+        ));
+    }
+    if fe.axisymmetric {
+        return Err(TissueError::Unsupported(
+            "the large-strain solve is built on the 3D tetrahedra: set tissue.model = \"fe\""
+                .into(),
+        ));
+    }
+    Ok(fe)
+}
+
+/// Check a request against the study (an input problem when it does not fit).
+fn check_request(study: &ResolvedStudy, request: &LoadRequest) -> Result<Vec<f64>, TissueError> {
+    let n = study.bladders.len();
+    if !(request.pressure_pa.is_finite() && request.pressure_pa > 0.0) {
+        return Err(TissueError::Unsupported(format!(
+            "--pressure must be positive, found {} Pa",
+            request.pressure_pa
+        )));
+    }
+    if request.steps == 0 {
+        return Err(TissueError::Unsupported(
+            "--steps must be at least 1".into(),
+        ));
+    }
+    if let Some(k) = request.bladders.iter().find(|k| **k >= n) {
+        return Err(TissueError::Unsupported(format!(
+            "--bladders: bladder {} does not exist (the study has {n})",
+            k + 1
+        )));
+    }
+    Ok((0..n)
+        .map(|k| {
+            if request.bladders.is_empty() || request.bladders.contains(&k) {
+                request.pressure_pa
+            } else {
+                0.0
+            }
+        })
+        .collect())
+}
+
+/// Solve `study`'s large-strain tissue under `request` and write the results to `out_dir`
+/// (replaced only on success), reporting the solver's progress to `observe`.
+pub fn load(
+    study: &ResolvedStudy,
+    request: &LoadRequest,
+    out_dir: &Path,
+    observe: &mut dyn FnMut(Progress),
+) -> Result<LoadReport, RunError> {
+    let fe = large_strain_tissue(study)?;
+    let pressures = check_request(study, request)?;
+    let laws = fe.large_strain.as_ref().expect("checked above");
+    let started = Instant::now();
+    let mesh = fe.tet_mesh().map_err(TissueError::Mesh)?;
+    let mesh_s = started.elapsed().as_secs_f64();
+    let tissue = LargeStrainTissue {
+        mesh: &mesh,
+        materials: laws.regions.clone(),
+        supports: fe.supports,
+    };
+    let settings = NewtonSettings {
+        steps: request.steps,
+        ..NewtonSettings::default()
+    };
+    let started = Instant::now();
+    let solution = solve_observed(&tissue, &pressures, &settings, observe).map_err(load_error)?;
+    let fields = nodal_fields(&tissue, &solution.u_m).map_err(load_error)?;
+    let solve_s = started.elapsed().as_secs_f64();
+    let steps = load_steps(&solution, request.pressure_pa);
+    let summary = LoadSummary {
+        study: study.name.clone(),
+        material: serde_json::to_value(laws).expect("serialises"),
+        formulation: "displacement",
+        unknowns: 3 * mesh.nodes.len(),
+        elements: mesh.tets.len(),
+        pressure_pa: request.pressure_pa,
+        loaded_bladders: (0..pressures.len())
+            .filter(|k| pressures[*k] > 0.0)
+            .map(|k| k + 1)
+            .collect(),
+        newton_iterations: steps.iter().map(|s| s.newton_iterations).sum(),
+        volumes_m3: steps.last().map_or_else(Vec::new, |s| s.volumes_m3.clone()),
+        peak_green_lagrange_strain: fields.peak_principal_strain.0,
+        peak_strain_element: fields.peak_principal_strain.1,
+        steps,
+        solve_s,
+        mesh_s,
+        peak_memory_mb: peak_memory_mb(),
+    };
+    let io_err = |source| RunError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    };
+    let staging = Staging::new(out_dir).map_err(io_err)?;
+    output::write_json(&staging.path("resolved.json"), study).map_err(io_err)?;
+    output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
+    write_load_curve(&staging.path("load_curve.csv"), &summary.steps).map_err(io_err)?;
+    let displacement: Vec<[f64; 3]> = solution
+        .u_m
+        .chunks_exact(3)
+        .map(|u| [u[0], u[1], u[2]])
+        .collect();
+    cuffsim_mesh::vtk::write_vtu(
+        &staging.path("tissue.vtu"),
+        &mesh,
+        &[
+            cuffsim_mesh::vtk::PointField::Vector("displacement", &displacement),
+            cuffsim_mesh::vtk::PointField::Tensor("green_lagrange_strain", &fields.green_lagrange),
+            cuffsim_mesh::vtk::PointField::Tensor("cauchy_stress_pa", &fields.cauchy_pa),
+        ],
+    )
+    .map_err(io_err)?;
+    let out_dir = staging.commit().map_err(io_err)?;
+    Ok(LoadReport { out_dir, summary })
+}
+
+/// A load error as a run error: an element that inverts, a step that does not converge or a
+/// tangent that loses definiteness is a failed run (exit 1); a problem that cannot be set up
+/// keeps its own kind.
+fn load_error(e: cuffsim_fem::load::LoadError) -> RunError {
+    match e {
+        cuffsim_fem::load::LoadError::Fem(e) => RunError::Tissue(TissueError::Fem(e)),
+        other => RunError::Load(other.to_string()),
+    }
+}
+
+/// The rows of `load_curve.csv`, the unloaded state first.
+fn load_steps(solution: &LoadSolution, pressure_pa: f64) -> Vec<LoadStep> {
+    let n = solution.steps.first().map_or(0, |s| s.volumes_m3.len());
+    let mut rows = vec![LoadStep {
+        load_factor: 0.0,
+        pressure_pa: 0.0,
+        volumes_m3: vec![0.0; n],
+        newton_iterations: 0,
+        residuals: Vec::new(),
+    }];
+    rows.extend(solution.steps.iter().map(|s| LoadStep {
+        load_factor: s.load_factor,
+        pressure_pa: s.load_factor * pressure_pa,
+        volumes_m3: s.volumes_m3.clone(),
+        newton_iterations: s.residuals.len().saturating_sub(1),
+        residuals: s.residuals.clone(),
+    }));
+    rows
+}
+
+/// `load_curve.csv`: `load_factor,pressure_pa,v1_m3..vn_m3,newton_iterations,residual`
+/// (the relative residual at convergence).
+fn write_load_curve(path: &Path, rows: &[LoadStep]) -> io::Result<()> {
+    let mut w = BufWriter::new(std::fs::File::create(path)?);
+    let n = rows.first().map_or(0, |r| r.volumes_m3.len());
+    let volumes: Vec<String> = (1..=n).map(|k| format!("v{k}_m3")).collect();
+    writeln!(
+        w,
+        "load_factor,pressure_pa,{},newton_iterations,residual",
+        volumes.join(",")
+    )?;
+    for r in rows {
+        let v: Vec<String> = r.volumes_m3.iter().map(|v| format!("{v}")).collect();
+        writeln!(
+            w,
+            "{},{},{},{},{}",
+            r.load_factor,
+            r.pressure_pa,
+            v.join(","),
+            r.newton_iterations,
+            r.residuals.last().copied().unwrap_or(0.0)
+        )?;
+    }
+    w.flush()
+}

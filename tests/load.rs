@@ -1,0 +1,295 @@
+//! `cuffsim load` end to end (issue 17): the large-strain tissue of a study file under a static
+//! pressure, its files checked from the files alone; and the study keys of the hyperelastic
+//! materials, each bad input a located error with exit code 2.
+
+mod common;
+use common::{cuffsim, ok, repo};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Output;
+
+/// The bundled neo-Hookean phantom with `[tissue]`'s lines edited: each (old line prefix,
+/// replacement lines) replaces the first line starting with it; the coarse mesh.
+fn phantom(edits: &[(&str, &str)]) -> String {
+    let text = std::fs::read_to_string(repo().join("studies/paper-phantom-neo-hookean.toml"))
+        .unwrap()
+        .replace("mesh = \"default\"", "mesh = \"coarse\"");
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for (prefix, new) in edits {
+        let i = lines
+            .iter()
+            .position(|l| l.starts_with(prefix))
+            .unwrap_or_else(|| panic!("no line starting with {prefix}"));
+        lines[i] = new.to_string();
+    }
+    lines.join("\n") + "\n"
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// One CSV file's columns by header name.
+fn column(text: &str, name: &str) -> Vec<f64> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The compliance matrix of compliance.csv, row-major.
+fn compliance(dir: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(dir.join("compliance.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+/// At a pressure that strains the tissue by about 1e-6 the large-strain volumes are the
+/// linear compliance's (the same mesh and the displacement form, from `cuffsim compliance`) to
+/// 1e-5; at 30 kPa on every band (sliding ends: the plane-strain cylinder) the neo-Hookean
+/// band takes 19 % less than C p, the load curve rises with the load, and the files agree.
+#[test]
+fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = write(
+        dir.path(),
+        "nh.toml",
+        &phantom(&[(
+            "mesh = ",
+            "mesh = \"coarse\"\nformulation = \"displacement\"",
+        )]),
+    );
+    let out = cuffsim(&["compliance", &study, "--out", "c"], dir.path());
+    ok(&out);
+    let c = compliance(&dir.path().join("c"));
+    let n = c.len();
+
+    // 1e-6 strain: p ~ 1e-6 E = 0.05 Pa; one step.
+    let out = cuffsim(
+        &[
+            "load",
+            &study,
+            "--pressure",
+            "0.05 Pa",
+            "--out",
+            "small",
+            "--quiet",
+        ],
+        dir.path(),
+    );
+    ok(&out);
+    let curve = std::fs::read_to_string(dir.path().join("small/load_curve.csv")).unwrap();
+    for k in 0..n {
+        let v = *column(&curve, &format!("v{}_m3", k + 1)).last().unwrap();
+        let linear: f64 = c[k].iter().map(|ckj| ckj * 0.05).sum();
+        let rel = (v - linear).abs() / linear.abs();
+        println!(
+            "bladder {}: V {v:.6e} m^3, C p {linear:.6e} m^3, rel {rel:.2e}",
+            k + 1
+        );
+        assert!(rel < 1e-5, "bladder {}: {rel:.2e}", k + 1);
+    }
+
+    // 30 kPa in three steps, bladders 1-6 given explicitly.
+    let out = cuffsim(
+        &[
+            "load",
+            &study,
+            "--pressure",
+            "30 kPa",
+            "--steps",
+            "3",
+            "--bladders",
+            "1,2,3,4,5,6",
+            "--out",
+            "full",
+        ],
+        dir.path(),
+    );
+    ok(&out);
+    let full = dir.path().join("full");
+    let curve = std::fs::read_to_string(full.join("load_curve.csv")).unwrap();
+    let pressure = column(&curve, "pressure_pa");
+    assert_eq!(pressure.len(), 4, "{curve}");
+    assert_eq!(pressure[0], 0.0);
+    assert!((pressure[3] - 30e3).abs() < 1e-9);
+    let v4 = column(&curve, "v4_m3");
+    assert!(v4.windows(2).all(|w| w[1] > w[0]), "{v4:?}");
+    // Stiffening in volume: each step adds less than the one before.
+    assert!(v4[3] - v4[2] < v4[2] - v4[1] && v4[2] - v4[1] < v4[1] - v4[0]);
+    let linear: f64 = c[3].iter().map(|ckj| ckj * 30e3).sum();
+    let ratio = v4[3] / linear;
+    println!("V4(30 kPa) / C p = {ratio:.6}");
+    // 0.80581: the plane-strain neo-Hookean cylinder (R 55 mm, core 15 mm, E 50 kPa, nu 0.45)
+    // against its linear (Lame) solution at 30 kPa, from the shooting solution of the radial
+    // equilibrium in crates/fem/tests/large_strain.rs (it prints "-19.419 %"). Measured here
+    // on the coarse mesh: 0.8058; held to 1e-3.
+    assert!((ratio - 0.80581).abs() < 1e-3, "{ratio}");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["volumes_m3"][3].as_f64().unwrap(), v4[3]);
+    assert_eq!(summary["material"][0]["material"], "neo_hookean");
+    let iterations: f64 = column(&curve, "newton_iterations").iter().sum();
+    assert_eq!(summary["newton_iterations"].as_f64().unwrap(), iterations);
+    assert!(column(&curve, "residual").iter().all(|r| *r < 1e-6));
+    let vtu = std::fs::read_to_string(full.join("tissue.vtu")).unwrap();
+    for field in ["displacement", "green_lagrange_strain", "cauchy_stress_pa"] {
+        assert!(vtu.contains(&format!("Name=\"{field}\"")), "{field}");
+    }
+    assert!(!vtu.contains("NaN") && !vtu.contains("inf"));
+    let strain = summary["peak_green_lagrange_strain"].as_f64().unwrap();
+    assert!(strain < -0.05 && strain > -0.5, "{strain}");
+}
+
+/// The hyperelastic keys: every bad input names file, line and key, and exits 2.
+#[test]
+fn bad_material_keys_are_located_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let without_e = [("youngs_modulus", "# no E"), ("poisson_ratio", "# no nu")];
+    let cases: Vec<(Vec<(&str, &str)>, &str, &str)> = vec![
+        (
+            vec![("material", "material = \"rubber\"")],
+            "tissue.material",
+            "unknown variant `rubber`",
+        ),
+        (
+            vec![("material", "material = \"neo_hookean\"\nc10 = \"5 kPa\"")],
+            "tissue.c10",
+            "belongs to material = \"mooney_rivlin\"",
+        ),
+        (
+            vec![(
+                "material",
+                "material = \"neo_hookean\"\nretardation_time = \"1 s\"",
+            )],
+            "tissue.retardation_time",
+            "linear material",
+        ),
+        (
+            vec![(
+                "material",
+                "material = \"neo_hookean\"\nshear_modulus = \"5 kPa\"",
+            )],
+            "tissue.shear_modulus",
+            "not both",
+        ),
+        (
+            [
+                vec![(
+                    "material",
+                    "material = \"neo_hookean\"\nshear_modulus = \"0 kPa\"\nlame_lambda = \"1 MPa\"",
+                )],
+                without_e.to_vec(),
+            ]
+            .concat(),
+            "tissue.shear_modulus",
+            "must be > 0",
+        ),
+        (
+            [
+                vec![(
+                    "material",
+                    "material = \"mooney_rivlin\"\nc10 = \"-5 kPa\"\nc01 = \"1 kPa\"\nbulk_modulus = \"1 MPa\"",
+                )],
+                without_e.to_vec(),
+            ]
+            .concat(),
+            "tissue.material",
+            "c10 + c01 > 0",
+        ),
+        (
+            [
+                vec![(
+                    "material",
+                    "material = \"ogden\"\nogden_mu = [\"10 kPa\", \"5 kPa\"]\nogden_alpha = [2.0]\nbulk_modulus = \"1 MPa\"",
+                )],
+                without_e.to_vec(),
+            ]
+            .concat(),
+            "tissue.ogden_alpha",
+            "1 exponents for 2",
+        ),
+        (
+            [
+                vec![("material", "material = \"mooney_rivlin\"\nc10 = \"5 kPa\"")],
+                without_e.to_vec(),
+            ]
+            .concat(),
+            "tissue.bulk_modulus",
+            "missing",
+        ),
+        (
+            vec![(
+                "material",
+                "material = \"mooney_rivlin\"\nc01_share = 1.5",
+            )],
+            "tissue.c01_share",
+            "must be",
+        ),
+        (
+            vec![("model", "model = \"lumped\"\nstiffness = \"1e6 Pa/m\"")],
+            "tissue.material",
+            "belongs to a finite-element tissue",
+        ),
+    ];
+    for (i, (edits, key, what)) in cases.iter().enumerate() {
+        let path = write(dir.path(), &format!("bad{i}.toml"), &phantom(edits));
+        let out = cuffsim(&["check", &path], dir.path());
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {err}");
+        assert!(
+            err.contains(&format!("bad{i}.toml:")) && err.contains(&format!("key `{key}`")),
+            "case {i}: {err}"
+        );
+        assert!(err.contains(what), "case {i}: {err}");
+    }
+}
+
+/// What `load` and `run` refuse, before any work: exit 2 and nothing written.
+#[test]
+fn load_and_run_refuse_what_they_cannot_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let nh = write(dir.path(), "nh.toml", &phantom(&[]));
+    let linear = write(
+        dir.path(),
+        "linear.toml",
+        &phantom(&[("material", "material = \"linear\"")]),
+    );
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["run", &nh, "--no-rerun"], "until they are coupled"),
+        (vec!["load", &linear, "--pressure", "1 kPa"], "C p"),
+        (
+            vec!["load", &nh, "--pressure", "1 kPa", "--bladders", "7"],
+            "bladder 7 does not exist",
+        ),
+        (
+            vec!["load", &nh, "--pressure", "1 kPa", "--bladders", "0"],
+            "numbered from 1",
+        ),
+        (vec!["load", &nh, "--pressure=-1 kPa"], "must be positive"),
+        (vec!["load", &nh, "--pressure", "1 kg"], "pressure"),
+        (
+            vec!["load", &nh, "--pressure", "1 kPa", "--steps", "0"],
+            "at least 1",
+        ),
+    ];
+    for (args, what) in cases {
+        let mut args = args.clone();
+        args.extend(["--out", "never"]);
+        let out = cuffsim(&args, dir.path());
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(what), "{args:?}: {err}");
+        assert!(!dir.path().join("never").exists(), "{args:?}");
+    }
+}
