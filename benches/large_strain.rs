@@ -1,12 +1,13 @@
 //! The large-strain static solve of the six-band phantom (R = 55 mm, L = 200 mm, bone 15 mm,
 //! sliding ends; the neo-Hookean of FEBio's form with the small-strain E = 50 kPa and
-//! nu = 0.45; displacement form) under a follower pressure on every band, against the linear
-//! compliance of the same mesh (displacement form, the same factorisation). Prints each load
+//! nu = 0.45, so the mixed form as `cuffsim load` takes it) under a follower pressure on
+//! every band, against the linear compliance of the same mesh and form. Prints each load
 //! step's Newton residuals, the footprint volumes against the linear C p, the times and the
-//! peak memory (issue 17's benchmark; the `cuffsim load` command is still to come).
+//! peak memory (issue 17's benchmark: what `cuffsim load studies/paper-phantom-neo-hookean.toml
+//! --pressure "30 kPa"` solves).
 //!
-//! Run: `cargo bench --bench large_strain [-- coarse|default|fine] [-- PRESSURE_KPA]`
-//! (default preset, 30 kPa).
+//! Run: `cargo bench --bench large_strain [-- coarse|default|fine] [-- PRESSURE_KPA]
+//! [-- displacement]` (default preset, 30 kPa, the mixed form).
 
 use cuffsim_fem::hyperelastic::NeoHookean;
 use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
@@ -22,9 +23,14 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with("--"))
         .collect();
+    let formulation = if args.iter().any(|a| a == "displacement") {
+        Formulation::Displacement
+    } else {
+        Formulation::Auto
+    };
     let preset = match args
         .iter()
-        .find(|a| a.parse::<f64>().is_err())
+        .find(|a| a.parse::<f64>().is_err() && *a != "displacement")
         .map(String::as_str)
     {
         None | Some("default") => Preset::Default,
@@ -46,14 +52,15 @@ fn main() {
         &[m],
         &supports,
         &ReductionOptions {
-            formulation: Formulation::Displacement,
+            formulation,
             ..ReductionOptions::default()
         },
     )
     .unwrap();
     let linear_s = t0.elapsed().as_secs_f64();
     println!(
-        "{preset:?} preset: {} nodes, {} unknowns; linear compliance {linear_s:.2} s",
+        "{preset:?} preset, {:?}: {} nodes, {} unknowns; linear compliance {linear_s:.2} s",
+        linear.stats.formulation,
         mesh.nodes.len(),
         linear.stats.free_dofs
     );
@@ -61,6 +68,7 @@ fn main() {
         mesh: &mesh,
         materials: vec![std::sync::Arc::new(NeoHookean::from_linear(&m))],
         supports,
+        formulation,
     };
     let t1 = Instant::now();
     let solution = solve(&tissue, &[pressure_pa; 6], &NewtonSettings::default()).unwrap();

@@ -156,7 +156,9 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
 fn bad_material_keys_are_located_errors() {
     let dir = tempfile::tempdir().unwrap();
     let without_e = [("youngs_modulus", "# no E"), ("poisson_ratio", "# no nu")];
-    let cases: Vec<(Vec<(&str, &str)>, &str, &str)> = vec![
+    // (edits, the key named, what the message says)
+    type Case<'a> = (Vec<(&'a str, &'a str)>, &'a str, &'a str);
+    let cases: Vec<Case> = vec![
         (
             vec![("material", "material = \"rubber\"")],
             "tissue.material",

@@ -79,6 +79,125 @@ pub fn tet10(
     Ok(out)
 }
 
+/// An element's response in the mixed form: energy, the residual over its 30 displacement
+/// and 4 corner-pressure unknowns, and (if asked) the 34 x 34 tangent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MixedResponse {
+    /// The element's Pi, J.
+    pub energy_j: f64,
+    /// dPi/du (30, N) then dPi/dp (4, m^3).
+    pub force: Vec<f64>,
+    /// Row-major 34 x 34 (empty unless asked for).
+    pub tangent: Vec<f64>,
+}
+
+/// The mixed (Taylor-Hood P2-P1) total-Lagrangian 10-node tetrahedron for nearly
+/// incompressible tissue. With lambda the law's small-strain Lame constant and g its volume
+/// measure ([`HyperelasticMaterial::volume_measure`]), the energy is split as
+/// `W = W_r + lambda/2 g(J)^2` and the element's functional is
+/// `Pi = int W_r(F) + p g(J) - p^2 / (2 lambda) dV`, p linear over the element from its corner
+/// values `p_c`. Stationarity in p gives p = lambda g(J) (in the P1 projection), which gives back
+/// W; at F = I it is the linear mixed element (`element::stiffness_lame(x, 0, mu)`,
+/// `element::mixed_blocks`), so at a vanishing load the form has the linear mixed compliance.
+///
+/// With D = dJ/dF = J F^-T and H = d2J/dF2 (module docs of [`crate::hyperelastic`]):
+/// `dPi/dF = P - lambda g g' D + p g' D`,
+/// `d2Pi/dF2 = A - lambda ((g'^2 + g g'') D D + g g' H) + p (g'' D D + g' H)`,
+/// `d2Pi/dF dp_c = L_c g' D`, `d2Pi/dp_c dp_d = -L_c L_d / lambda`.
+pub fn tet10_mixed(
+    x: &[[f64; 3]; 10],
+    u: &[[f64; 3]; 10],
+    p: &[f64; 4],
+    material: &dyn HyperelasticMaterial,
+    lambda_pa: f64,
+    with_tangent: bool,
+) -> Result<MixedResponse, Inversion> {
+    let rule = element::rule_for(x);
+    let measure = material.volume_measure();
+    let mut out = MixedResponse {
+        energy_j: 0.0,
+        force: vec![0.0; 34],
+        tangent: if with_tangent {
+            vec![0.0; 34 * 34]
+        } else {
+            Vec::new()
+        },
+    };
+    for (q, (xi, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
+        let (g, det_j) = gradients(x, *xi);
+        let f = with_gradients(&g, u);
+        crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
+            point: q,
+            det_f: cuffsim_mesh::p2::det3(&f),
+        })?;
+        let j = cuffsim_mesh::p2::det3(&f);
+        let f_inv = cuffsim_mesh::p2::inv3(&f, j);
+        // D_iJ = J F^-T_iJ = J F^-1_Ji.
+        let d: Mat3 = std::array::from_fn(|i| std::array::from_fn(|jj| j * f_inv[jj][i]));
+        let l = cuffsim_mesh::p2::barycentric(*xi);
+        let pq: f64 = (0..4).map(|c| l[c] * p[c]).sum();
+        let [gv, g1, g2] = measure.eval(j);
+        let dv = w * det_j;
+        out.energy_j += dv
+            * (material.energy(&f) - 0.5 * lambda_pa * gv * gv + pq * gv
+                - 0.5 * pq * pq / lambda_pa);
+        let stress = material.first_piola(&f);
+        let coef_d = -lambda_pa * gv * g1 + pq * g1;
+        for a in 0..10 {
+            for i in 0..3 {
+                out.force[3 * a + i] += dv
+                    * (0..3)
+                        .map(|jj| (stress[i][jj] + coef_d * d[i][jj]) * g[a][jj])
+                        .sum::<f64>();
+            }
+        }
+        for c in 0..4 {
+            out.force[30 + c] += dv * l[c] * (gv - pq / lambda_pa);
+        }
+        if !with_tangent {
+            continue;
+        }
+        // The displacement block: A plus the D D and H terms.
+        let mut a_t = material.tangent(&f);
+        let coef_dd = -lambda_pa * (g1 * g1 + gv * g2) + pq * g2;
+        let coef_h = coef_d;
+        for i in 0..3 {
+            for jj in 0..3 {
+                for k in 0..3 {
+                    for ll in 0..3 {
+                        // H_iJkL = J (F^-T_iJ F^-T_kL - F^-1_Jk F^-1_Li).
+                        let h = j * (f_inv[jj][i] * f_inv[ll][k] - f_inv[jj][k] * f_inv[ll][i]);
+                        a_t[3 * i + jj][3 * k + ll] += coef_dd * d[i][jj] * d[k][ll] + coef_h * h;
+                    }
+                }
+            }
+        }
+        let mut kuu = vec![0.0; 900];
+        add_tangent(&mut kuu, &a_t, &g, dv);
+        for r in 0..30 {
+            for c in 0..30 {
+                out.tangent[r * 34 + c] += kuu[r * 30 + c];
+            }
+        }
+        for a in 0..10 {
+            for i in 0..3 {
+                let dn: f64 = (0..3).map(|jj| g1 * d[i][jj] * g[a][jj]).sum();
+                for c in 0..4 {
+                    let v = dv * l[c] * dn;
+                    out.tangent[(3 * a + i) * 34 + 30 + c] += v;
+                    out.tangent[(30 + c) * 34 + 3 * a + i] += v;
+                }
+            }
+        }
+        for c in 0..4 {
+            for e in 0..4 {
+                out.tangent[(30 + c) * 34 + 30 + e] -= dv * l[c] * l[e] / lambda_pa;
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The deformation gradient F = I + sum_a u_a g_a^T of the element with reference nodes `x`
 /// and nodal displacements `u`, at the local point `xi`.
 pub fn deformation_gradient(x: &[[f64; 3]; 10], u: &[[f64; 3]; 10], xi: [f64; 3]) -> Mat3 {
@@ -293,6 +412,169 @@ mod tests {
                 assert!(
                     worst_f < 1e-6 && worst_k < 1e-6,
                     "{name}: {worst_f} {worst_k}"
+                );
+            }
+        }
+    }
+
+    /// The mixed functional from coordinates: F from the deformed and reference Jacobians,
+    /// J = det F, and the split written out here (not through the element's D and H).
+    fn mixed_energy_from_coordinates(
+        x: &[[f64; 3]; 10],
+        u: &[[f64; 3]; 10],
+        p: &[f64; 4],
+        m: &dyn HyperelasticMaterial,
+        lambda: f64,
+    ) -> f64 {
+        let deformed: [[f64; 3]; 10] =
+            std::array::from_fn(|a| std::array::from_fn(|i| x[a][i] + u[a][i]));
+        let rule = element::rule_for(x);
+        let mut energy = 0.0;
+        for (xi, w) in rule.points.iter().zip(&rule.weights) {
+            let (j0, det0) = cuffsim_mesh::p2::jacobian(x, *xi);
+            let (_, det1) = cuffsim_mesh::p2::jacobian(&deformed, *xi);
+            let (j1, _) = cuffsim_mesh::p2::jacobian(&deformed, *xi);
+            let inv0 = cuffsim_mesh::p2::inv3(&j0, det0);
+            let f: Mat3 = std::array::from_fn(|i| {
+                std::array::from_fn(|jj| (0..3).map(|k| j1[i][k] * inv0[k][jj]).sum())
+            });
+            // J as the ratio of the deformed to the reference volume element.
+            let j = det1 / det0;
+            let g = match m.volume_measure() {
+                crate::hyperelastic::VolumeMeasure::LnJ => j.ln(),
+                crate::hyperelastic::VolumeMeasure::JMinusOne => j - 1.0,
+            };
+            let b = [1.0 - xi[0] - xi[1] - xi[2], xi[0], xi[1], xi[2]];
+            let pq: f64 = (0..4).map(|c| b[c] * p[c]).sum();
+            energy +=
+                w * det0 * (m.energy(&f) - 0.5 * lambda * g * g + pq * g - 0.5 * pq * pq / lambda);
+        }
+        energy
+    }
+
+    /// The mixed element's residual against central differences of its functional coded from
+    /// coordinates, and its tangent against central differences of the residual, over all 34
+    /// unknowns, at finite strain and a pressure near lambda g(J), for each material.
+    #[test]
+    fn the_mixed_residual_and_tangent_are_the_derivatives_of_its_functional() {
+        let h = 1e-8;
+        for curved in [false, true] {
+            let x = tet(curved);
+            for (name, m) in materials() {
+                let lambda = m.small_strain().lambda();
+                let u = displacement(&x, 5);
+                let p = [0.05 * lambda, -0.03 * lambda, 0.08 * lambda, 0.01 * lambda];
+                let r = tet10_mixed(&x, &u, &p, m.as_ref(), lambda, true).unwrap();
+                let e_direct = mixed_energy_from_coordinates(&x, &u, &p, m.as_ref(), lambda);
+                assert!(
+                    (r.energy_j - e_direct).abs() <= 1e-10 * e_direct.abs(),
+                    "{name}: energy {} {e_direct}",
+                    r.energy_j
+                );
+                let perturbed = |dof: usize, by: f64| {
+                    let (mut u1, mut p1) = (u, p);
+                    if dof < 30 {
+                        u1[dof / 3][dof % 3] += by;
+                    } else {
+                        // The pressures are lambda-sized: step them by lambda h.
+                        p1[dof - 30] += by * lambda;
+                    }
+                    (u1, p1)
+                };
+                let (mut worst_f, mut worst_k) = (0.0f64, 0.0f64);
+                let scale_k = r.tangent.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                for dof in 0..34 {
+                    let step = if dof < 30 { h } else { h * lambda };
+                    let (up, pp) = perturbed(dof, h);
+                    let (um, pm) = perturbed(dof, -h);
+                    let de = (mixed_energy_from_coordinates(&x, &up, &pp, m.as_ref(), lambda)
+                        - mixed_energy_from_coordinates(&x, &um, &pm, m.as_ref(), lambda))
+                        / (2.0 * step);
+                    let scale_f = r.force[if dof < 30 { 0..30 } else { 30..34 }]
+                        .iter()
+                        .fold(0.0f64, |s, v| s.max(v.abs()));
+                    worst_f = worst_f.max((de - r.force[dof]).abs() / scale_f);
+                    let fp = tet10_mixed(&x, &up, &pp, m.as_ref(), lambda, false).unwrap();
+                    let fm = tet10_mixed(&x, &um, &pm, m.as_ref(), lambda, false).unwrap();
+                    for row in 0..34 {
+                        let df = (fp.force[row] - fm.force[row]) / (2.0 * step);
+                        // Each block against its own largest entry (N/m, m^2, m^3/Pa).
+                        let block = |i: usize| if i < 30 { 0 } else { 1 };
+                        let scale = r
+                            .tangent
+                            .iter()
+                            .enumerate()
+                            .filter(|(k, _)| {
+                                block(k / 34) == block(row) && block(k % 34) == block(dof)
+                            })
+                            .fold(0.0f64, |s, (_, v)| s.max(v.abs()))
+                            .max(1e-300 * scale_k);
+                        worst_k = worst_k.max((df - r.tangent[row * 34 + dof]).abs() / scale);
+                    }
+                }
+                println!(
+                    "{name} mixed, {}: |f - dPi/dq| {worst_f:.1e}, |K - df/dq| {worst_k:.1e} of the block's largest entry",
+                    if curved { "curved" } else { "straight" }
+                );
+                // Measured: at most 1.1e-8 (central differences at h = 1e-8); held to 3x.
+                assert!(
+                    worst_f < 3e-8 && worst_k < 3e-8,
+                    "{name}: {worst_f} {worst_k}"
+                );
+                // Symmetric, as the derivative of one functional.
+                for a in 0..34 {
+                    for b in 0..a {
+                        let (kab, kba) = (r.tangent[a * 34 + b], r.tangent[b * 34 + a]);
+                        assert!((kab - kba).abs() <= 1e-9 * scale_k.max(kab.abs()));
+                    }
+                }
+            }
+        }
+    }
+
+    /// At rest the mixed element is the linear Taylor-Hood element: displacement block
+    /// K(lambda = 0, mu), coupling B and pressure block -M (element::mixed_blocks).
+    #[test]
+    fn the_mixed_tangent_at_rest_is_the_linear_mixed_element() {
+        let m = Material {
+            youngs_modulus_pa: 50e3,
+            poisson_ratio: 0.45,
+        };
+        for curved in [false, true] {
+            let x = tet(curved);
+            let a = element::stiffness_lame(&x, 0.0, m.mu());
+            let (b, mm) = element::mixed_blocks(&x, m.lambda());
+            let linear = crate::mixed::saddle_element(&a, &b, &mm, 30, 4);
+            let scale = linear.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for (name, law) in materials() {
+                let law = law.with_small_strain(&m);
+                let r = tet10_mixed(
+                    &x,
+                    &[[0.0; 3]; 10],
+                    &[0.0; 4],
+                    law.as_ref(),
+                    m.lambda(),
+                    true,
+                )
+                .unwrap();
+                let worst = (0..34 * 34).fold(0.0f64, |w, k| {
+                    // Entries of the coupling and pressure blocks are of other units: each
+                    // block against its own scale.
+                    let (row, col) = (k / 34, k % 34);
+                    let s = if row < 30 && col < 30 {
+                        scale
+                    } else if row >= 30 && col >= 30 {
+                        mm.iter().fold(0.0f64, |s, v| s.max(v.abs()))
+                    } else {
+                        b.iter().fold(0.0f64, |s, v| s.max(v.abs()))
+                    };
+                    w.max((r.tangent[k] - linear[k]).abs() / s)
+                });
+                println!("{name}: mixed tangent at rest vs the linear mixed element {worst:.1e}");
+                assert!(worst < 1e-9, "{name}: {worst}");
+                assert!(
+                    r.force.iter().all(|f| f.abs() < 1e-9),
+                    "{name}: a force at rest"
                 );
             }
         }

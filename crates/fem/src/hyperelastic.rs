@@ -39,9 +39,34 @@ pub trait MaterialLaw: Send + Sync + std::fmt::Debug {
     fn small_strain(&self) -> Material;
     /// Refuse constants outside the law's range.
     fn check(&self) -> Result<(), FemError>;
+    /// The volumetric measure g(J) of the law's own volumetric term, which the mixed form's
+    /// pressure is conjugate to ([`crate::finite::tet10_mixed`]): ln J for FEBio's
+    /// neo-Hookean, J - 1 for the split laws.
+    fn volume_measure(&self) -> VolumeMeasure {
+        VolumeMeasure::JMinusOne
+    }
     /// The same law with the initial shear and bulk moduli of `m`: its shape (c01's share of
     /// the shear modulus, the Ogden exponents and the ratios of their mu_p) kept.
     fn with_small_strain(&self, m: &Material) -> std::sync::Arc<dyn HyperelasticMaterial>;
+}
+
+/// A volumetric measure g(J), with g(1) = 0 and g'(1) = 1 (so g = tr eps at small strain).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VolumeMeasure {
+    /// g = ln J.
+    LnJ,
+    /// g = J - 1.
+    JMinusOne,
+}
+
+impl VolumeMeasure {
+    /// g(J), g'(J), g''(J).
+    pub fn eval(self, j: f64) -> [f64; 3] {
+        match self {
+            VolumeMeasure::LnJ => [j.ln(), 1.0 / j, -1.0 / (j * j)],
+            VolumeMeasure::JMinusOne => [j - 1.0, 1.0, 0.0],
+        }
+    }
 }
 
 /// The bulk modulus kappa = E / (3 (1 - 2 nu)) of a linear material, Pa.
@@ -202,6 +227,10 @@ pub struct NeoHookean {
 }
 
 impl MaterialLaw for NeoHookean {
+    fn volume_measure(&self) -> VolumeMeasure {
+        VolumeMeasure::LnJ
+    }
+
     fn with_small_strain(&self, m: &Material) -> std::sync::Arc<dyn HyperelasticMaterial> {
         std::sync::Arc::new(NeoHookean::from_linear(m))
     }

@@ -10,8 +10,8 @@
 //! factorisation of K_T's symmetric part (the symbolic analysis made once, reused by every
 //! iteration), so Newton keeps its quadratic convergence with a symmetric factorisation.
 
-use crate::FemError;
-use crate::finite::{Inversion, TetResponse, face_normal_stiffness, tet10};
+use crate::element;
+use crate::finite::{Inversion, TetResponse, face_normal_stiffness, tet10, tet10_mixed};
 use crate::hyperelastic::HyperelasticMaterial;
 use crate::quadrature::{gauss_legendre_01, tri_collapsed};
 use crate::solid::{
@@ -19,6 +19,7 @@ use crate::solid::{
     fill_for, number_dofs,
 };
 use crate::system::{ElementSystem, assemble_system};
+use crate::{FemError, Formulation};
 use cuffsim_mesh::{FaceKind, TetMesh};
 use faer::{Mat, Par};
 use rayon::prelude::*;
@@ -31,6 +32,9 @@ pub struct LargeStrainTissue<'a> {
     pub materials: Vec<std::sync::Arc<dyn HyperelasticMaterial>>,
     /// How it is held.
     pub supports: Supports,
+    /// The discretisation: `Auto` takes the mixed form where a region's small-strain nu is
+    /// 0.4 or more, as the linear solver does.
+    pub formulation: Formulation,
 }
 
 /// How Newton's method runs. Defaults declared once, here.
@@ -75,6 +79,9 @@ pub struct StepReport {
 pub struct LoadSolution {
     /// Displacement, 3 per node, m.
     pub u_m: Vec<f64>,
+    /// The mixed form's pressure unknowns (`mixed::pressure_dofs`' numbering), Pa; empty in
+    /// the displacement form.
+    pub pressures_pa: Vec<f64>,
     /// The converged load steps, in order of load.
     pub steps: Vec<StepReport>,
 }
@@ -131,24 +138,142 @@ pub enum LoadError {
     Fem(#[from] FemError),
 }
 
-/// The tangent system at a displacement: the tetrahedra's tangents, then each loaded face's
+/// The tangent system at a state: the tetrahedra's tangents, then each loaded face's
 /// symmetrised load stiffness, as elements of one [`ElementSystem`] for the assembly.
 struct TangentSystem<'a> {
-    tissue: &'a LargeStrainTissue<'a>,
-    dofs: &'a Dofs,
-    u: &'a [f64],
+    problem: &'a Discrete<'a>,
+    state: &'a [f64],
     /// (face index, pressure) of every loaded face.
     loaded: &'a [(usize, f64)],
 }
 
-impl LargeStrainTissue<'_> {
-    /// Element `e`'s total-Lagrangian response at the displacement `u` (3 per node).
-    fn element(&self, e: usize, u: &[f64], with_tangent: bool) -> Result<TetResponse, Inversion> {
-        let t = &self.mesh.tets[e];
-        let x = std::array::from_fn(|a| self.mesh.nodes[t[a]]);
-        let ue = std::array::from_fn(|a| std::array::from_fn(|i| u[3 * t[a] + i]));
-        let material = self.materials[self.mesh.regions[e] as usize].as_ref();
-        tet10(&x, &ue, material, with_tangent)
+/// The mixed form's pressure unknowns ([`crate::mixed::pressure_dofs`], the linear mixed
+/// form's numbering) and each region's Lame lambda.
+struct MixedPart {
+    pressures: crate::mixed::PressureDofs,
+    lambda_pa: Vec<f64>,
+    /// The pressure equations' weight in the residual norm, 1/m: lambda over a typical
+    /// element size turns their m^3 into newtons.
+    weight: f64,
+}
+
+/// The discrete problem: the tissue, its free displacement unknowns, and in the mixed form
+/// its pressures. The state is 3 displacements per node, then the pressures; the unknowns
+/// are the free displacements, then the pressures.
+struct Discrete<'a> {
+    tissue: &'a LargeStrainTissue<'a>,
+    dofs: Dofs,
+    mixed: Option<MixedPart>,
+}
+
+impl<'a> Discrete<'a> {
+    fn new(tissue: &'a LargeStrainTissue<'a>) -> Result<Self, FemError> {
+        let mesh = tissue.mesh;
+        let dofs = number_dofs(mesh, &tissue.supports)?;
+        let small: Vec<crate::Material> =
+            tissue.materials.iter().map(|m| m.small_strain()).collect();
+        let mixed = if tissue.formulation.is_mixed(&small) {
+            crate::mixed::check_mixed_materials(&small)?;
+            let volume: f64 = mesh
+                .tets
+                .iter()
+                .map(|t| {
+                    let x: [[f64; 3]; 10] = std::array::from_fn(|a| mesh.nodes[t[a]]);
+                    let rule = element::rule_for(&x);
+                    (rule.points.iter().zip(&rule.weights))
+                        .map(|(xi, w)| w * cuffsim_mesh::p2::jacobian(&x, *xi).1)
+                        .sum::<f64>()
+                })
+                .sum();
+            let size = (volume / mesh.tets.len().max(1) as f64).cbrt();
+            let lambda_pa: Vec<f64> = small.iter().map(|m| m.lambda()).collect();
+            let largest = lambda_pa.iter().fold(0.0f64, |a, b| a.max(*b));
+            Some(MixedPart {
+                pressures: crate::mixed::pressure_dofs(mesh, &small),
+                lambda_pa,
+                weight: largest / size,
+            })
+        } else {
+            None
+        };
+        Ok(Discrete {
+            tissue,
+            dofs,
+            mixed,
+        })
+    }
+
+    /// Unknowns: free displacements, then pressures.
+    fn unknowns(&self) -> usize {
+        self.dofs.free + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
+    }
+
+    /// The state's length: 3 per node, then the pressures.
+    fn state_len(&self) -> usize {
+        3 * self.tissue.mesh.nodes.len() + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
+    }
+
+    /// Element `e`'s unknowns (`None`: held by a support): 30 displacements, then in the
+    /// mixed form its 4 corner pressures.
+    fn element_unknowns(&self, e: usize) -> Vec<Option<usize>> {
+        let mut idx = free_indices(&self.dofs, &self.tissue.mesh.tets[e]);
+        if let Some(m) = &self.mixed {
+            idx.extend(
+                m.pressures.corner[e]
+                    .iter()
+                    .map(|&p| Some(self.dofs.free + p)),
+            );
+        }
+        idx
+    }
+
+    /// Element `e`'s residual and (if asked) tangent over [`Discrete::element_unknowns`] at
+    /// the state.
+    fn element(
+        &self,
+        e: usize,
+        state: &[f64],
+        with_tangent: bool,
+    ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+        let mesh = self.tissue.mesh;
+        let t = &mesh.tets[e];
+        let x = std::array::from_fn(|a| mesh.nodes[t[a]]);
+        let ue = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
+        let region = mesh.regions[e] as usize;
+        let material = self.tissue.materials[region].as_ref();
+        match &self.mixed {
+            None => tet10(&x, &ue, material, with_tangent)
+                .map(|r: TetResponse| (r.force_n.to_vec(), r.tangent)),
+            Some(m) => {
+                let base = 3 * mesh.nodes.len();
+                let p = std::array::from_fn(|c| state[base + m.pressures.corner[e][c]]);
+                tet10_mixed(&x, &ue, &p, material, m.lambda_pa[region], with_tangent)
+                    .map(|r| (r.force, r.tangent))
+            }
+        }
+    }
+
+    /// The residual norm: displacement rows in N, pressure rows weighted into N.
+    fn norm(&self, r: &[f64]) -> f64 {
+        let free = self.dofs.free;
+        let w = self.mixed.as_ref().map_or(0.0, |m| m.weight);
+        let (u, p) = r.split_at(free.min(r.len()));
+        (norm(u).powi(2) + (w * norm(p)).powi(2)).sqrt()
+    }
+
+    /// state + alpha d, d over the unknowns.
+    fn expand(&self, d: &[f64], alpha: f64, state: &[f64]) -> Vec<f64> {
+        let mut out = state.to_vec();
+        for (g, f) in self.dofs.map.iter().enumerate() {
+            if let Some(f) = f {
+                out[g] += alpha * d[*f];
+            }
+        }
+        let base = 3 * self.tissue.mesh.nodes.len();
+        for (k, dk) in d[self.dofs.free..].iter().enumerate() {
+            out[base + k] += alpha * dk;
+        }
+        out
     }
 }
 
@@ -162,50 +287,64 @@ fn free_indices(dofs: &Dofs, nodes: &[usize]) -> Vec<Option<usize>> {
 
 impl ElementSystem for TangentSystem<'_> {
     fn node_count(&self) -> usize {
-        self.tissue.mesh.nodes.len()
+        self.problem.tissue.mesh.nodes.len()
     }
     fn element_count(&self) -> usize {
-        self.tissue.mesh.tets.len() + self.loaded.len()
+        self.problem.tissue.mesh.tets.len() + self.loaded.len()
     }
     fn element_nodes(&self, e: usize) -> &[usize] {
-        let tets = self.tissue.mesh.tets.len();
-        if e < tets {
-            &self.tissue.mesh.tets[e]
+        let mesh = self.problem.tissue.mesh;
+        if e < mesh.tets.len() {
+            &mesh.tets[e]
         } else {
-            &self.tissue.mesh.faces[self.loaded[e - tets].0].nodes
+            &mesh.faces[self.loaded[e - mesh.tets.len()].0].nodes
         }
     }
+    fn mid_edges(&self) -> &[(usize, usize)] {
+        &cuffsim_mesh::TET_EDGES
+    }
     fn dofs(&self) -> &Dofs {
-        self.dofs
+        &self.problem.dofs
     }
     fn components(&self) -> usize {
         3
     }
+    fn extra_unknowns(&self) -> usize {
+        self.problem.mixed.as_ref().map_or(0, |m| m.pressures.count)
+    }
+    fn extra_unknowns_at(&self, n: usize) -> &[usize] {
+        self.problem
+            .mixed
+            .as_ref()
+            .and_then(|m| m.pressures.at_vertex.get(n))
+            .map_or(&[], |p| p.as_slice())
+    }
     fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
-        let tets = self.tissue.mesh.tets.len();
-        if e < tets {
-            // The residual pass checked every element at this displacement, so none inverts.
-            let r = (self.tissue.element(e, self.u, true))
+        let mesh = self.problem.tissue.mesh;
+        if e < mesh.tets.len() {
+            // The residual pass checked every element at this state, so none inverts.
+            let (_, tangent) = (self.problem.element(e, self.state, true))
                 .unwrap_or_else(|_| unreachable!("checked by the residual pass"));
-            return (
-                free_indices(self.dofs, &self.tissue.mesh.tets[e]),
-                r.tangent,
-            );
+            return (self.problem.element_unknowns(e), tangent);
         }
-        let (face, p) = self.loaded[e - tets];
-        let nodes = &self.tissue.mesh.faces[face].nodes;
-        let k = face_normal_stiffness(&deformed_face(self.tissue.mesh, nodes, self.u));
+        let (face, p) = self.loaded[e - mesh.tets.len()];
+        let nodes = &mesh.faces[face].nodes;
+        let k = face_normal_stiffness(&deformed_face(mesh, nodes, self.state));
         // The symmetric part; the rest is the refinement's (module docs).
         let sym: Vec<f64> = (0..18 * 18)
             .map(|rc| 0.5 * p * (k[rc] + k[(rc % 18) * 18 + rc / 18]))
             .collect();
-        (free_indices(self.dofs, nodes), sym)
+        (free_indices(&self.problem.dofs, nodes), sym)
     }
     fn footprint_vectors(&self) -> Vec<Vec<f64>> {
         Vec::new()
     }
     fn formulation(&self) -> crate::Formulation {
-        crate::Formulation::Displacement
+        if self.problem.mixed.is_some() {
+            crate::Formulation::Mixed
+        } else {
+            crate::Formulation::Displacement
+        }
     }
 }
 
@@ -231,27 +370,24 @@ fn loaded_faces(mesh: &TetMesh, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
 /// The residual R over the free unknowns at `u` (3 per node), and |f_ext|; the first element
 /// that inverts if one does.
 fn residual(
-    tissue: &LargeStrainTissue,
-    dofs: &Dofs,
+    problem: &Discrete,
     u: &[f64],
     loaded: &[(usize, f64)],
 ) -> Result<(Vec<f64>, f64), (usize, Inversion)> {
-    let mesh = tissue.mesh;
-    let forces: Vec<[f64; 30]> = (0..mesh.tets.len())
+    let (mesh, dofs) = (problem.tissue.mesh, &problem.dofs);
+    let forces: Vec<Vec<f64>> = (0..mesh.tets.len())
         .into_par_iter()
         .map(|e| {
-            (tissue.element(e, u, false))
-                .map(|r| r.force_n)
+            (problem.element(e, u, false))
+                .map(|(f, _)| f)
                 .map_err(|inv| (e, inv))
         })
         .collect::<Result<_, _>>()?;
-    let mut r = vec![0.0; dofs.free];
-    for (t, f) in mesh.tets.iter().zip(&forces) {
-        for (a, &n) in t.iter().enumerate() {
-            for i in 0..3 {
-                if let Some(d) = dofs.map[3 * n + i] {
-                    r[d] += f[3 * a + i];
-                }
+    let mut r = vec![0.0; problem.unknowns()];
+    for (e, f) in forces.iter().enumerate() {
+        for (d, fi) in problem.element_unknowns(e).into_iter().zip(f) {
+            if let Some(d) = d {
+                r[d] += fi;
             }
         }
     }
@@ -281,12 +417,12 @@ fn norm(v: &[f64]) -> f64 {
 /// symmetric lower-stored matrix `k_sym` plus the load stiffness's antisymmetric part.
 fn full_tangent_product(
     k_sym: &faer::sparse::SparseColMat<usize, f64>,
-    tissue: &LargeStrainTissue,
-    dofs: &Dofs,
+    problem: &Discrete,
     u: &[f64],
     loaded: &[(usize, f64)],
     x: &[f64],
 ) -> Vec<f64> {
+    let (tissue, dofs) = (problem.tissue, &problem.dofs);
     let mut y = vec![0.0; x.len()];
     let (cp, ri, v) = (
         k_sym.symbolic().col_ptr(),
@@ -580,17 +716,28 @@ pub fn solve_observed(
     if tissue.materials.len() <= mesh.regions.iter().copied().max().unwrap_or(0) as usize {
         return Err(FemError::Material("a region has no material".into()).into());
     }
-    let dofs = number_dofs(mesh, &tissue.supports)?;
+    let problem = Discrete::new(tissue)?;
     let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
-    let map = &dofs.map;
+    let (map, free) = (&problem.dofs.map, problem.dofs.free);
+    let shape = TangentSystem {
+        problem: &problem,
+        state: &[],
+        loaded: &[],
+    };
+    // Each node's unknowns together: its displacements, then its pressures (the linear
+    // solver's ordering, `system::reduce`).
     let fill = fill_for(
         Ordering::Metis,
         &elements,
         mesh.nodes.len(),
         &cuffsim_mesh::TET_EDGES,
-        |n| (0..3).filter_map(move |c| map[3 * n + c]),
+        |n| {
+            (0..3)
+                .filter_map(move |c| map[3 * n + c])
+                .chain(shape.extra_unknowns_at(n).iter().map(move |&p| free + p))
+        },
     )?;
-    let mut u = vec![0.0; 3 * mesh.nodes.len()];
+    let mut u = vec![0.0; problem.state_len()];
     let mut fact: Option<Factorization> = None;
     let mut steps = Vec::new();
     let (mut done, mut step) = (0.0f64, 1.0 / settings.steps.max(1) as f64);
@@ -611,8 +758,8 @@ pub fn solve_observed(
             })
         };
         match newton(
-            tissue,
-            (&dofs, &fill),
+            &problem,
+            &fill,
             &mut fact,
             &u,
             &loaded,
@@ -663,7 +810,12 @@ pub fn solve_observed(
             }
         }
     }
-    Ok(LoadSolution { u_m: u, steps })
+    let pressures_pa = u.split_off(3 * mesh.nodes.len());
+    Ok(LoadSolution {
+        u_m: u,
+        pressures_pa,
+        steps,
+    })
 }
 
 /// Why one load step failed (the caller retries with a smaller one).
@@ -677,8 +829,8 @@ enum Failure {
 /// Newton's method for one load level from `u0`, with a backtracking line search on |R|.
 /// Returns the converged displacement and the relative residuals.
 fn newton(
-    tissue: &LargeStrainTissue,
-    (dofs, fill): (&Dofs, &crate::solid::Fill),
+    problem: &Discrete,
+    fill: &crate::solid::Fill,
     fact: &mut Option<Factorization>,
     u0: &[f64],
     loaded: &[(usize, f64)],
@@ -686,15 +838,19 @@ fn newton(
     observe: &mut dyn FnMut(usize, f64),
 ) -> Result<(Vec<f64>, Vec<f64>), Failure> {
     let mut u = u0.to_vec();
-    let (mut r, f_ext) =
-        residual(tissue, dofs, &u, loaded).map_err(|(e, i)| Failure::Inverted(e, i))?;
+    let (mut r, f_ext) = residual(problem, &u, loaded).map_err(|(e, i)| Failure::Inverted(e, i))?;
     let scale = f_ext.max(f64::MIN_POSITIVE);
+    let norm = |r: &[f64]| problem.norm(r);
     let mut residuals = vec![norm(&r) / scale];
+    let method = if problem.mixed.is_some() {
+        Method::Ldlt
+    } else {
+        Method::Llt
+    };
     for _ in 0..settings.max_iterations {
         let system = TangentSystem {
-            tissue,
-            dofs,
-            u: &u,
+            problem,
+            state: &u,
             loaded,
         };
         let k = assemble_system(&system).map_err(Failure::Fem)?;
@@ -709,12 +865,12 @@ fn newton(
                 f.refactor(&k).map_err(indefinite)?;
                 f
             }
-            None => factorize_with(&k, fill, Par::rayon(0), Method::Llt).map_err(indefinite)?,
+            None => factorize_with(&k, fill, Par::rayon(0), method).map_err(indefinite)?,
         };
         let minus_r: Vec<f64> = r.iter().map(|v| -v).collect();
         let d = refined_solve(
             &f,
-            |x| full_tangent_product(&k, tissue, dofs, &u, loaded, x),
+            |x| full_tangent_product(&k, problem, &u, loaded, x),
             &minus_r,
         );
         *fact = Some(f);
@@ -723,8 +879,8 @@ fn newton(
         // one of them inverted an element.
         let (mut alpha, mut accepted, mut inverted) = (1.0, None, None);
         for _ in 0..7 {
-            let trial: Vec<f64> = expand(dofs, &d, alpha, &u);
-            match residual(tissue, dofs, &trial, loaded) {
+            let trial: Vec<f64> = problem.expand(&d, alpha, &u);
+            match residual(problem, &trial, loaded) {
                 Ok((rt, _)) if norm(&rt) < norm(&r) => {
                     accepted = Some((trial, rt));
                     break;
@@ -740,12 +896,13 @@ fn newton(
                 None => Failure::Stalled(norm(&r) / scale),
             });
         };
-        let du = alpha * norm(&d);
+        let du = alpha * crate::load::norm(&d[..problem.dofs.free]);
         u = u_new;
         r = r_new;
         residuals.push(norm(&r) / scale);
         observe(residuals.len() - 1, norm(&r) / scale);
-        let u_norm = norm(&u).max(f64::MIN_POSITIVE);
+        let u_norm =
+            crate::load::norm(&u[..3 * problem.tissue.mesh.nodes.len()]).max(f64::MIN_POSITIVE);
         let (before, now) = (
             residuals[residuals.len() - 2],
             residuals[residuals.len() - 1],
@@ -763,17 +920,6 @@ fn newton(
     Err(Failure::Stalled(
         residuals.last().copied().unwrap_or(f64::NAN),
     ))
-}
-
-/// u + alpha d, d over the free unknowns.
-fn expand(dofs: &Dofs, d: &[f64], alpha: f64, u: &[f64]) -> Vec<f64> {
-    let mut out = u.to_vec();
-    for (g, f) in dofs.map.iter().enumerate() {
-        if let Some(f) = f {
-            out[g] += alpha * d[*f];
-        }
-    }
-    out
 }
 
 #[cfg(test)]
@@ -803,8 +949,9 @@ mod tests {
                 lambda_pa: 1e5,
             })],
             supports: Supports::plane_strain(),
+            formulation: Formulation::Displacement,
         };
-        let dofs = number_dofs(&mesh, &tissue.supports).unwrap();
+        let problem = Discrete::new(&tissue).unwrap();
         let e = mesh.tets.len() / 2;
         let t = mesh.tets[e];
         // Move corner 3 onto the far side of the plane of corners 0, 1, 2, with its edges.
@@ -820,7 +967,7 @@ mod tests {
                 }
             }
         }
-        let Err((element, inversion)) = residual(&tissue, &dofs, &u, &[]) else {
+        let Err((element, inversion)) = residual(&problem, &u, &[]) else {
             panic!("no element inverted");
         };
         assert!(inversion.det_f <= 0.0);
@@ -830,6 +977,6 @@ mod tests {
             "element {element}, moved {e}"
         );
         let zero = vec![0.0; 3 * mesh.nodes.len()];
-        assert!(residual(&tissue, &dofs, &zero, &[]).is_ok());
+        assert!(residual(&problem, &zero, &[]).is_ok());
     }
 }

@@ -48,10 +48,19 @@ fn three_bands() -> TetMesh {
 }
 
 fn tissue(mesh: &TetMesh, material: Box<dyn HyperelasticMaterial>) -> LargeStrainTissue<'_> {
+    tissue_in(mesh, material, Formulation::Displacement)
+}
+
+fn tissue_in(
+    mesh: &TetMesh,
+    material: Box<dyn HyperelasticMaterial>,
+    formulation: Formulation,
+) -> LargeStrainTissue<'_> {
     LargeStrainTissue {
         mesh,
         materials: vec![material.into()],
         supports: Supports::plane_strain(),
+        formulation,
     }
 }
 
@@ -186,20 +195,42 @@ fn materials(
 /// 30 kPa, the (J - 1)^2 split -1.5 %.
 #[test]
 fn the_plane_strain_cylinder_matches_the_radial_equilibrium_ode() {
+    // Measured: at most 4.7e-6 of u (the issue asks 0.5 % of B); held to 3x.
+    cylinder_against_the_ode(0.45, Formulation::Displacement, &[10e3, 30e3, 50e3], 1.5e-5);
+}
+
+/// The same at nu = 0.49 in the mixed form (which the study's `auto` takes from nu = 0.4).
+#[test]
+fn the_nearly_incompressible_cylinder_in_the_mixed_form_matches_the_ode() {
+    // Measured: at most MIXED_MEASURED of u; held to 3x.
+    // Nearly incompressible on a rigid core the annulus strains only as much as its volume
+    // changes: about 5, 15 and 25 % radial strain at the core take 45, 140 and 240 kPa.
+    cylinder_against_the_ode(
+        0.49,
+        Formulation::Mixed,
+        &[45e3, 140e3, 240e3],
+        3.0 * MIXED_MEASURED,
+    );
+}
+
+/// Measured error of the mixed form at nu = 0.49 (the tolerance above is 3x this).
+const MIXED_MEASURED: f64 = 9.5e-6;
+
+fn cylinder_against_the_ode(nu: f64, formulation: Formulation, pressures: &[f64], tolerance: f64) {
     let mesh = slice();
-    for (name, w, material) in materials(0.45) {
-        let t = tissue(&mesh, material);
-        for p in [10e3, 30e3, 50e3] {
+    for (name, w, material) in materials(nu) {
+        let t = tissue_in(&mesh, material, formulation);
+        for &p in pressures {
             // The Lame solution u = alpha r + beta / r with u(A) = 0 (plane strain): its slope
             // at the core, 1 + 2 alpha p, starts the shooting.
-            let m = linear(0.45);
+            let m = linear(nu);
             let alpha = -1.0 / (2.0 * (m.lambda() + m.mu()) + 2.0 * m.mu() * A * A / (B * B));
             let (exact, core_strain) = cylinder_ode(w.as_ref(), p, 1.0 + 2.0 * alpha * p);
             let solution = solve(&t, &[p], &NewtonSettings::default()).unwrap();
             let fe = skin_displacement(&mesh, &solution.u_m);
             let error = (fe - exact).abs() / exact.abs();
             println!(
-                "{name}, p {:.1} kPa: u_r(B) FE {:.4} mm, ODE {:.4} mm (strain {:.1} % at the core, {:.1} % hoop at the skin), error {:.1e} of u, {:.1e} of B; {} load steps",
+                "{name}, nu {nu}, {formulation:?}, p {:.1} kPa: u_r(B) FE {:.4} mm, ODE {:.4} mm (strain {:.1} % at the core, {:.1} % hoop at the skin), error {:.1e} of u, {:.1e} of B; {} load steps",
                 p * 1e-3,
                 fe * 1e3,
                 exact * 1e3,
@@ -217,8 +248,7 @@ fn the_plane_strain_cylinder_matches_the_radial_equilibrium_ode() {
                 linear_u * 1e3,
                 ((-exact) * (2.0 * B + exact) / (2.0 * B * (-linear_u)) - 1.0) * 100.0
             );
-            // Measured: at most 4.7e-6 of u (the issue asks 0.5 % of B); held to 3x.
-            assert!(error < 1.5e-5, "{name} at {p} Pa: {fe} vs {exact}");
+            assert!(error < tolerance, "{name} at {p} Pa: {fe} vs {exact}");
         }
     }
 }
@@ -226,6 +256,12 @@ fn the_plane_strain_cylinder_matches_the_radial_equilibrium_ode() {
 /// At a load giving 1e-6 strain the footprint volume is the linear compliance's C p to 1e-5.
 #[test]
 fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
+    for formulation in [Formulation::Displacement, Formulation::Mixed] {
+        vanishing_load(formulation);
+    }
+}
+
+fn vanishing_load(formulation: Formulation) {
     let mesh = three_bands();
     let m = linear(0.45);
     let c = compliance(
@@ -233,7 +269,7 @@ fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
         &[m],
         &Supports::plane_strain(),
         &ReductionOptions {
-            formulation: Formulation::Displacement,
+            formulation,
             ..ReductionOptions::default()
         },
     )
@@ -244,6 +280,7 @@ fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
         mesh: &mesh,
         materials: vec![std::sync::Arc::new(NeoHookean::from_linear(&m))],
         supports: Supports::plane_strain(),
+        formulation,
     };
     let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();
     let volumes = &solution.steps.last().unwrap().volumes_m3;
@@ -255,7 +292,9 @@ fn at_a_vanishing_load_the_volumes_are_the_linear_compliance() {
             .fold(0.0, f64::max);
         worst = worst.max((volumes[i] - linear).abs() / scale);
     }
-    println!("vanishing load: largest |V - C p| {worst:.1e} of the largest volume");
+    println!(
+        "vanishing load, {formulation:?}: largest |V - C p| {worst:.1e} of the largest volume"
+    );
     assert!(worst < 1e-5, "{worst}");
 }
 
@@ -308,7 +347,18 @@ fn footprint_volumes_are_the_swept_volumes() {
 #[test]
 fn newton_converges_quadratically() {
     let mesh = three_bands();
-    let t = tissue(&mesh, Box::new(NeoHookean::from_linear(&linear(0.45))));
+    for formulation in [Formulation::Displacement, Formulation::Mixed] {
+        println!("{formulation:?}:");
+        quadratic(&mesh, formulation);
+    }
+}
+
+fn quadratic(mesh: &TetMesh, formulation: Formulation) {
+    let t = tissue_in(
+        mesh,
+        Box::new(NeoHookean::from_linear(&linear(0.45))),
+        formulation,
+    );
     let solution = solve(&t, &[20e3, 0.0, 8e3], &NewtonSettings::default()).unwrap();
     let mut checked = 0;
     for step in &solution.steps {

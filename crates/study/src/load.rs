@@ -161,6 +161,7 @@ pub fn load(
         mesh: &mesh,
         materials: laws.regions.clone(),
         supports: fe.supports,
+        formulation: fe.formulation,
     };
     let settings = NewtonSettings {
         steps: request.steps,
