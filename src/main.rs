@@ -517,20 +517,38 @@ fn load(
         );
         b
     };
-    let mut observe = |p: Progress| match p {
-        Progress::Iteration {
-            load_factor,
-            iteration,
-            residual,
-        } => bar.set_message(format!(
-            "step to {:.0} %: Newton {iteration}, |R|/|f| {residual:.1e}",
-            100.0 * load_factor
-        )),
-        Progress::Converged { load_factor } => bar.set_position((1000.0 * load_factor) as u64),
-        Progress::Retry { load_factor } => bar.println(format!(
-            "the step to {:.1} % of the load failed: trying a smaller one",
-            100.0 * load_factor
-        )),
+    // Without a terminal (a batch job's log) the bar draws nothing: each iteration is a line.
+    let log = !quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let mut observe = |p: Progress| {
+        let line = match p {
+            Progress::Iteration {
+                load_factor,
+                iteration,
+                residual,
+            } => {
+                let m = format!(
+                    "step to {:.1} %: Newton {iteration}, |R|/|f| {residual:.1e}",
+                    100.0 * load_factor
+                );
+                bar.set_message(m.clone());
+                m
+            }
+            Progress::Converged { load_factor } => {
+                bar.set_position((1000.0 * load_factor) as u64);
+                format!("converged at {:.1} % of the load", 100.0 * load_factor)
+            }
+            Progress::Retry { load_factor } => {
+                let m = format!(
+                    "the step to {:.1} % of the load failed: trying a smaller one",
+                    100.0 * load_factor
+                );
+                bar.println(&m);
+                m
+            }
+        };
+        if log {
+            eprintln!("{line}");
+        }
     };
     let report = cuffsim_study::load::load(&resolved, request, &out_dir, &mut observe);
     bar.finish_and_clear();
@@ -538,8 +556,9 @@ fn load(
     if !quiet {
         let s = &report.summary;
         println!(
-            "{} unknowns, {} elements; {} load steps, {} Newton iterations in {:.1} s (mesh {:.1} s), peak memory {}",
+            "{} unknowns ({} form), {} elements; {} load steps, {} Newton iterations in {:.1} s (mesh {:.1} s), peak memory {}",
             s.unknowns,
+            s.formulation,
             s.elements,
             s.steps.len() - 1,
             s.newton_iterations,
@@ -553,8 +572,15 @@ fn load(
             s.pressure_pa / 1e3,
             s.loaded_bladders
         );
-        for (k, v) in s.volumes_m3.iter().enumerate() {
-            println!("  {:>2}: {:>10.4}", k + 1, v * 1e6);
+        println!("  bladder   large strain   linear C p   difference");
+        for (k, (v, l)) in s.volumes_m3.iter().zip(&s.linear_volumes_m3).enumerate() {
+            println!(
+                "  {:>7}   {:>12.4}   {:>10.4}   {:>+9.1} %",
+                k + 1,
+                v * 1e6,
+                l * 1e6,
+                100.0 * (v / l - 1.0)
+            );
         }
         println!(
             "largest principal Green-Lagrange strain {:.1} % (element {})",

@@ -55,20 +55,14 @@ fn compliance(dir: &Path) -> Vec<Vec<f64>> {
 }
 
 /// At a pressure that strains the tissue by about 1e-6 the large-strain volumes are the
-/// linear compliance's (the same mesh and the displacement form, from `cuffsim compliance`) to
-/// 1e-5; at 30 kPa on every band (sliding ends: the plane-strain cylinder) the neo-Hookean
-/// band takes 19 % less than C p, the load curve rises with the load, and the files agree.
+/// linear compliance's (the same mesh, the mixed form that nu = 0.45 selects, from `cuffsim
+/// compliance`) to 1e-5, and the linear columns of load_curve.csv are C p; at 30 kPa on
+/// every band (sliding ends: the plane-strain cylinder) the neo-Hookean band takes 19 % less
+/// than C p, the load curve rises with the load, and the files agree.
 #[test]
 fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
     let dir = tempfile::tempdir().unwrap();
-    let study = write(
-        dir.path(),
-        "nh.toml",
-        &phantom(&[(
-            "mesh = ",
-            "mesh = \"coarse\"\nformulation = \"displacement\"",
-        )]),
-    );
+    let study = write(dir.path(), "nh.toml", &phantom(&[]));
     let out = cuffsim(&["compliance", &study, "--out", "c"], dir.path());
     ok(&out);
     let c = compliance(&dir.path().join("c"));
@@ -93,11 +87,18 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
         let v = *column(&curve, &format!("v{}_m3", k + 1)).last().unwrap();
         let linear: f64 = c[k].iter().map(|ckj| ckj * 0.05).sum();
         let rel = (v - linear).abs() / linear.abs();
+        let column = *column(&curve, &format!("v{}_linear_m3", k + 1))
+            .last()
+            .unwrap();
+        let same = (column - linear).abs() / linear.abs();
         println!(
-            "bladder {}: V {v:.6e} m^3, C p {linear:.6e} m^3, rel {rel:.2e}",
+            "bladder {}: V {v:.6e} m^3, C p {linear:.6e} m^3, rel {rel:.2e}; linear column {same:.1e}",
             k + 1
         );
         assert!(rel < 1e-5, "bladder {}: {rel:.2e}", k + 1);
+        // The same discretisation solved by another path (fem::system::reduce against
+        // fem::load::linear_volumes): rounding only.
+        assert!(same < 1e-9, "bladder {}: {same:.1e}", k + 1);
     }
 
     // 30 kPa in three steps, bladders 1-6 given explicitly.
@@ -127,14 +128,14 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
     assert!(v4.windows(2).all(|w| w[1] > w[0]), "{v4:?}");
     // Stiffening in volume: each step adds less than the one before.
     assert!(v4[3] - v4[2] < v4[2] - v4[1] && v4[2] - v4[1] < v4[1] - v4[0]);
-    let linear: f64 = c[3].iter().map(|ckj| ckj * 30e3).sum();
+    let linear: f64 = *column(&curve, "v4_linear_m3").last().unwrap();
     let ratio = v4[3] / linear;
     println!("V4(30 kPa) / C p = {ratio:.6}");
     // 0.80581: the plane-strain neo-Hookean cylinder (R 55 mm, core 15 mm, E 50 kPa, nu 0.45)
     // against its linear (Lame) solution at 30 kPa, from the shooting solution of the radial
     // equilibrium in crates/fem/tests/large_strain.rs (it prints "-19.419 %"). Measured here
-    // on the coarse mesh: 0.8058; held to 1e-3.
-    assert!((ratio - 0.80581).abs() < 1e-3, "{ratio}");
+    // on the coarse mesh: 0.805805; held to 1e-4 (the reference has five digits).
+    assert!((ratio - 0.80581).abs() < 1e-4, "{ratio}");
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(full.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["volumes_m3"][3].as_f64().unwrap(), v4[3]);
@@ -145,6 +146,13 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
     let vtu = std::fs::read_to_string(full.join("tissue.vtu")).unwrap();
     for field in ["displacement", "green_lagrange_strain", "cauchy_stress_pa"] {
         assert!(vtu.contains(&format!("Name=\"{field}\"")), "{field}");
+    }
+    assert_eq!(summary["formulation"], "mixed");
+    for plot in ["load_curve.svg", "load_curve.png"] {
+        assert!(
+            std::fs::metadata(full.join(plot)).unwrap().len() > 1000,
+            "{plot}"
+        );
     }
     assert!(!vtu.contains("NaN") && !vtu.contains("inf"));
     let strain = summary["peak_green_lagrange_strain"].as_f64().unwrap();

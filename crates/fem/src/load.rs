@@ -6,9 +6,10 @@
 //! element forces of [`crate::finite::tet10`] and the follower loads `-p_j b_j(x)` on the
 //! deformed footprints ([`crate::solid::face_normal_integrals`]). Its Jacobian is
 //! `K_T = K_int + sum_j p_j db_j/dx`. The load stiffness is unsymmetric where a footprint's
-//! edge is free; the step solves `K_T d = -R` by iterative refinement on the L L^T
-//! factorisation of K_T's symmetric part (the symbolic analysis made once, reused by every
-//! iteration), so Newton keeps its quadratic convergence with a symmetric factorisation.
+//! edge is free; the step solves `K_T d = -R` by GMRES preconditioned with the factorisation
+//! of K_T's symmetric part (L L^T, or L D L^T in the mixed form; the symbolic analysis made
+//! once, reused by every iteration), so Newton keeps its quadratic convergence with a
+//! symmetric factorisation.
 
 use crate::element;
 use crate::finite::{Inversion, TetResponse, face_normal_stiffness, tet10, tet10_mixed};
@@ -454,35 +455,95 @@ fn full_tangent_product(
     y
 }
 
-/// Solve K_T d = rhs by iterative refinement on the factorisation of its symmetric part.
+/// Solve K_T d = rhs by GMRES, right-preconditioned by the factorisation of K_T's symmetric
+/// part M: GMRES on K_T M^-1 y = rhs, d = M^-1 y. K_T M^-1 is the identity plus the load
+/// stiffness's antisymmetric part through M^-1, so a few iterations reach rounding where that
+/// part is small; where it is not (one band bulging its free edges at tens of kPa) plain
+/// iterative refinement, x += M^-1 (rhs - K_T x), stalls or diverges, and Newton falls to a
+/// linear rate, while GMRES still converges.
 fn refined_solve(
     fact: &Factorization,
     product: impl Fn(&[f64]) -> Vec<f64>,
     rhs: &[f64],
 ) -> Vec<f64> {
     let n = rhs.len();
-    let solve = |b: &[f64]| {
+    let precondition = |b: &[f64]| {
         let mut m = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
         fact.solve_in_place(&mut m);
         (0..n).map(|i| m[(i, 0)]).collect::<Vec<f64>>()
     };
-    let mut d = solve(rhs);
     let scale = norm(rhs);
-    let mut last = f64::INFINITY;
-    for _ in 0..20 {
-        let kd = product(&d);
-        let r: Vec<f64> = rhs.iter().zip(&kd).map(|(b, k)| b - k).collect();
-        // Done at 1e-12 of the right-hand side, or where rounding stops the residual falling.
-        let now = norm(&r);
-        if now <= 1e-12 * scale || now > 0.5 * last {
+    let mut x = vec![0.0; n];
+    if scale == 0.0 {
+        return x;
+    }
+    const KRYLOV: usize = 30;
+    for _restart in 0..4 {
+        let kx = product(&x);
+        let r: Vec<f64> = rhs.iter().zip(&kx).map(|(b, k)| b - k).collect();
+        let beta = norm(&r);
+        if beta <= 1e-13 * scale {
             break;
         }
-        last = now;
-        for (di, ci) in d.iter_mut().zip(solve(&r)) {
-            *di += ci;
+        // Arnoldi with modified Gram-Schmidt; Givens rotations keep the least-squares problem
+        // triangular, so its residual is known at every step.
+        let mut v: Vec<Vec<f64>> = vec![r.iter().map(|ri| ri / beta).collect()];
+        let mut z: Vec<Vec<f64>> = Vec::new();
+        let mut h = vec![vec![0.0; KRYLOV]; KRYLOV + 1];
+        let (mut cs, mut sn) = (vec![0.0; KRYLOV], vec![0.0; KRYLOV]);
+        let mut g = vec![0.0; KRYLOV + 1];
+        g[0] = beta;
+        let mut k_used = 0;
+        for k in 0..KRYLOV {
+            let zk = precondition(&v[k]);
+            let mut w = product(&zk);
+            z.push(zk);
+            for (i, vi) in v.iter().enumerate() {
+                let hik: f64 = w.iter().zip(vi).map(|(a, b)| a * b).sum();
+                h[i][k] = hik;
+                for (wj, vj) in w.iter_mut().zip(vi) {
+                    *wj -= hik * vj;
+                }
+            }
+            let hn = norm(&w);
+            h[k + 1][k] = hn;
+            for i in 0..k {
+                let t = cs[i] * h[i][k] + sn[i] * h[i + 1][k];
+                h[i + 1][k] = -sn[i] * h[i][k] + cs[i] * h[i + 1][k];
+                h[i][k] = t;
+            }
+            let d = (h[k][k] * h[k][k] + h[k + 1][k] * h[k + 1][k]).sqrt();
+            (cs[k], sn[k]) = if d == 0.0 {
+                (1.0, 0.0)
+            } else {
+                (h[k][k] / d, h[k + 1][k] / d)
+            };
+            h[k][k] = d;
+            h[k + 1][k] = 0.0;
+            g[k + 1] = -sn[k] * g[k];
+            g[k] *= cs[k];
+            k_used = k + 1;
+            if g[k + 1].abs() <= 1e-13 * scale || hn == 0.0 {
+                break;
+            }
+            v.push(w.iter().map(|wi| wi / hn).collect());
+        }
+        // y from the triangular system, then x += Z y.
+        let mut y = vec![0.0; k_used];
+        for i in (0..k_used).rev() {
+            let s: f64 = (i + 1..k_used).map(|j| h[i][j] * y[j]).sum();
+            y[i] = (g[i] - s) / h[i][i];
+        }
+        for (yi, zi) in y.iter().zip(&z) {
+            for (xj, zj) in x.iter_mut().zip(zi) {
+                *xj += yi * zj;
+            }
+        }
+        if g[k_used].abs() <= 1e-13 * scale {
+            break;
         }
     }
-    d
+    x
 }
 
 /// The footprints' inward volumes at displacement `u`, m^3: for each footprint, the volume
@@ -664,6 +725,71 @@ pub fn nodal_fields(tissue: &LargeStrainTissue, u_m: &[f64]) -> Result<NodalFiel
     })
 }
 
+/// The linear response to `pressures_pa` in the same discretisation: the footprint volumes
+/// C p of the linear material each law reduces to (the tangent at rest, without the load
+/// stiffness; the mixed form where [`solve`] takes it), m^3. One more factorisation of the
+/// tangent's size; what the large-strain volumes compare against.
+pub fn linear_volumes(
+    tissue: &LargeStrainTissue,
+    pressures_pa: &[f64],
+) -> Result<Vec<f64>, LoadError> {
+    let mesh = tissue.mesh;
+    let problem = Discrete::new(tissue)?;
+    let rest = vec![0.0; problem.state_len()];
+    let system = TangentSystem {
+        problem: &problem,
+        state: &rest,
+        loaded: &[],
+    };
+    let k = assemble_system(&system)?;
+    let fill = problem_fill(&problem)?;
+    let method = if problem.mixed.is_some() {
+        Method::Ldlt
+    } else {
+        Method::Llt
+    };
+    let fact = factorize_with(&k, &fill, Par::rayon(0), method)?;
+    // The load at rest, -sum_j p_j b_j(X), over the free displacements.
+    let b = crate::solid::footprint_vectors(mesh);
+    let mut rhs = vec![0.0; problem.unknowns()];
+    for (bj, p) in b.iter().zip(pressures_pa) {
+        for (g, f) in problem.dofs.map.iter().enumerate() {
+            if let Some(f) = f {
+                rhs[*f] -= p * bj[g];
+            }
+        }
+    }
+    let mut m = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+    fact.solve_in_place(&mut m);
+    let d: Vec<f64> = (0..rhs.len()).map(|i| m[(i, 0)]).collect();
+    let u = problem.expand(&d, 1.0, &rest);
+    // The linear footprint volume -b_j . u (MODEL.md section 5).
+    Ok(b.iter()
+        .map(|bj| -bj.iter().zip(&u).map(|(a, x)| a * x).sum::<f64>())
+        .collect())
+}
+
+/// The fill-reducing ordering of a problem's tangent: METIS on the corner graph, each
+/// node's displacements then its pressures together (the linear solver's, `system::reduce`).
+fn problem_fill(problem: &Discrete) -> Result<crate::solid::Fill, FemError> {
+    let mesh = problem.tissue.mesh;
+    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
+    let (map, free) = (&problem.dofs.map, problem.dofs.free);
+    let at_vertex = problem.mixed.as_ref().map(|m| &m.pressures.at_vertex);
+    fill_for(
+        Ordering::Metis,
+        &elements,
+        mesh.nodes.len(),
+        &cuffsim_mesh::TET_EDGES,
+        |n| {
+            let pressures: &[usize] = at_vertex.and_then(|a| a.get(n)).map_or(&[], |p| p);
+            (0..3)
+                .filter_map(move |c| map[3 * n + c])
+                .chain(pressures.iter().map(move |&p| free + p))
+        },
+    )
+}
+
 /// What [`solve_observed`] reports as it goes (for a progress display).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Progress {
@@ -717,26 +843,7 @@ pub fn solve_observed(
         return Err(FemError::Material("a region has no material".into()).into());
     }
     let problem = Discrete::new(tissue)?;
-    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
-    let (map, free) = (&problem.dofs.map, problem.dofs.free);
-    let shape = TangentSystem {
-        problem: &problem,
-        state: &[],
-        loaded: &[],
-    };
-    // Each node's unknowns together: its displacements, then its pressures (the linear
-    // solver's ordering, `system::reduce`).
-    let fill = fill_for(
-        Ordering::Metis,
-        &elements,
-        mesh.nodes.len(),
-        &cuffsim_mesh::TET_EDGES,
-        |n| {
-            (0..3)
-                .filter_map(move |c| map[3 * n + c])
-                .chain(shape.extra_unknowns_at(n).iter().map(move |&p| free + p))
-        },
-    )?;
+    let fill = problem_fill(&problem)?;
     let mut u = vec![0.0; problem.state_len()];
     let mut fact: Option<Factorization> = None;
     let mut steps = Vec::new();

@@ -340,7 +340,7 @@ fn footprint_volumes_are_the_swept_volumes() {
 }
 
 /// Newton's method converges quadratically near the solution: each residual is at most a
-/// fixed multiple of the square of the one before, once below 1e-3. Three bands at unequal
+/// fixed multiple of the square of the one before, once below 1e-2. Three bands at unequal
 /// pressures (one unloaded) make the load stiffness unsymmetric at the bands' edges, so this
 /// also checks that the refined solve takes the full tangent: with its symmetric part alone
 /// the convergence would be linear.
@@ -377,7 +377,7 @@ fn quadratic(mesh: &TetMesh, formulation: Formulation) {
             show(&ratios)
         );
         for w in r.windows(2) {
-            if w[0] < 1e-3 && w[1] > 1e-13 {
+            if w[0] < 1e-2 && w[1] > 1e-14 {
                 assert!(w[1] < 10.0 * w[0] * w[0], "not quadratic: {r:?}");
                 checked += 1;
             }

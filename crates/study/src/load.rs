@@ -1,16 +1,19 @@
 //! `cuffsim load`: the large-strain tissue of a study under a static pressure on some of its
 //! footprints (issue 17). The tissue's law comes from `tissue.material`; the pressure follows
 //! the deformed skin, and the volume under each footprint is measured on the deformed skin
-//! (`fem::load`). Writes, all or nothing: `load_curve.csv` (one row per converged load step),
-//! `tissue.vtu` (the deformed state: displacement, Green-Lagrange strain, Cauchy stress),
-//! `summary.json` and `resolved.json`.
+//! (`fem::load`). Writes, all or nothing: `load_curve.csv` (one row per converged load step,
+//! with the linear volumes C p beside the large-strain ones), `load_curve.svg`/`.png` (the
+//! loaded footprints' volume against pressure, large strain and linear), `tissue.vtu` (the
+//! deformed state: displacement, Green-Lagrange strain, Cauchy stress), `summary.json` and
+//! `resolved.json`.
 
 use crate::RunError;
 use crate::fe::{TissueError, peak_memory_mb};
 use crate::output::{self, Staging};
 use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
 use cuffsim_fem::load::{
-    LargeStrainTissue, LoadSolution, NewtonSettings, Progress, nodal_fields, solve_observed,
+    LargeStrainTissue, LoadSolution, NewtonSettings, Progress, linear_volumes, nodal_fields,
+    solve_observed,
 };
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
@@ -38,6 +41,8 @@ pub struct LoadStep {
     pub pressure_pa: f64,
     /// Inward volume under each footprint, m^3 (bladder order).
     pub volumes_m3: Vec<f64>,
+    /// The linear material's C p at this load, m^3 (bladder order).
+    pub linear_volumes_m3: Vec<f64>,
     /// Newton iterations of the step.
     pub newton_iterations: usize,
     /// |R| / |f_ext| before each iteration and after the last.
@@ -51,7 +56,8 @@ pub struct LoadSummary {
     pub study: String,
     /// The material law of each region and its constants.
     pub material: serde_json::Value,
-    /// The discretisation: "displacement" (10-node tetrahedra, total Lagrangian).
+    /// The discretisation of the 10-node tetrahedra (total Lagrangian): "displacement", or
+    /// "mixed" (Taylor-Hood P2-P1, from nu = 0.4 unless tissue.formulation says otherwise).
     pub formulation: &'static str,
     /// Unknowns (3 per node, supports included), and free ones.
     pub unknowns: usize,
@@ -67,6 +73,8 @@ pub struct LoadSummary {
     pub newton_iterations: usize,
     /// The inward volume under each footprint at the full load, m^3 (bladder order).
     pub volumes_m3: Vec<f64>,
+    /// The linear material's C p at the full load, m^3 (bladder order).
+    pub linear_volumes_m3: Vec<f64>,
     /// The principal Green-Lagrange strain of largest magnitude at the full load (signed).
     pub peak_green_lagrange_strain: f64,
     /// The element it is in, 0-based.
@@ -171,11 +179,17 @@ pub fn load(
     let solution = solve_observed(&tissue, &pressures, &settings, observe).map_err(load_error)?;
     let fields = nodal_fields(&tissue, &solution.u_m).map_err(load_error)?;
     let solve_s = started.elapsed().as_secs_f64();
-    let steps = load_steps(&solution, request.pressure_pa);
+    let linear = linear_volumes(&tissue, &pressures).map_err(load_error)?;
+    let steps = load_steps(&solution, request.pressure_pa, &linear);
+    let small: Vec<_> = laws.regions.iter().map(|m| m.small_strain()).collect();
     let summary = LoadSummary {
         study: study.name.clone(),
         material: serde_json::to_value(laws).expect("serialises"),
-        formulation: "displacement",
+        formulation: if fe.formulation.is_mixed(&small) {
+            "mixed"
+        } else {
+            "displacement"
+        },
         unknowns: 3 * mesh.nodes.len(),
         elements: mesh.tets.len(),
         pressure_pa: request.pressure_pa,
@@ -185,6 +199,7 @@ pub fn load(
             .collect(),
         newton_iterations: steps.iter().map(|s| s.newton_iterations).sum(),
         volumes_m3: steps.last().map_or_else(Vec::new, |s| s.volumes_m3.clone()),
+        linear_volumes_m3: linear,
         peak_green_lagrange_strain: fields.peak_principal_strain.0,
         peak_strain_element: fields.peak_principal_strain.1,
         steps,
@@ -200,6 +215,10 @@ pub fn load(
     output::write_json(&staging.path("resolved.json"), study).map_err(io_err)?;
     output::write_json(&staging.path("summary.json"), &summary).map_err(io_err)?;
     write_load_curve(&staging.path("load_curve.csv"), &summary.steps).map_err(io_err)?;
+    let plot_dir = staging.path("load_curve.csv");
+    let plot_dir = plot_dir.parent().expect("a file in the folder");
+    cuffsim_plot::write_figure(plot_dir, "load_curve", &load_figure(&summary))
+        .map_err(|e| io_err(io::Error::other(e)))?;
     let displacement: Vec<[f64; 3]> = solution
         .u_m
         .chunks_exact(3)
@@ -229,13 +248,15 @@ fn load_error(e: cuffsim_fem::load::LoadError) -> RunError {
     }
 }
 
-/// The rows of `load_curve.csv`, the unloaded state first.
-fn load_steps(solution: &LoadSolution, pressure_pa: f64) -> Vec<LoadStep> {
-    let n = solution.steps.first().map_or(0, |s| s.volumes_m3.len());
+/// The rows of `load_curve.csv`, the unloaded state first; `linear_m3` the linear volumes
+/// at the full load (they scale with it).
+fn load_steps(solution: &LoadSolution, pressure_pa: f64, linear_m3: &[f64]) -> Vec<LoadStep> {
+    let n = linear_m3.len();
     let mut rows = vec![LoadStep {
         load_factor: 0.0,
         pressure_pa: 0.0,
         volumes_m3: vec![0.0; n],
+        linear_volumes_m3: vec![0.0; n],
         newton_iterations: 0,
         residuals: Vec::new(),
     }];
@@ -243,31 +264,86 @@ fn load_steps(solution: &LoadSolution, pressure_pa: f64) -> Vec<LoadStep> {
         load_factor: s.load_factor,
         pressure_pa: s.load_factor * pressure_pa,
         volumes_m3: s.volumes_m3.clone(),
+        linear_volumes_m3: linear_m3.iter().map(|v| s.load_factor * v).collect(),
         newton_iterations: s.residuals.len().saturating_sub(1),
         residuals: s.residuals.clone(),
     }));
     rows
 }
 
-/// `load_curve.csv`: `load_factor,pressure_pa,v1_m3..vn_m3,newton_iterations,residual`
-/// (the relative residual at convergence).
+/// The load curve of each loaded footprint, large strain and linear, in mL against kPa.
+fn load_figure(summary: &LoadSummary) -> cuffsim_plot::Figure {
+    let mut series = Vec::new();
+    for &k in &summary.loaded_bladders {
+        let curve = |linear: bool| {
+            summary
+                .steps
+                .iter()
+                .map(|s| {
+                    let v = if linear {
+                        s.linear_volumes_m3[k - 1]
+                    } else {
+                        s.volumes_m3[k - 1]
+                    };
+                    (s.pressure_pa * 1e-3, v * 1e6)
+                })
+                .collect::<Vec<_>>()
+        };
+        series.push((
+            format!("bladder {k}, {}", summary.material_name()),
+            curve(false),
+        ));
+        series.push((format!("bladder {k}, linear"), curve(true)));
+    }
+    cuffsim_plot::Figure {
+        title: format!(
+            "{}: inward volume under each loaded footprint",
+            summary.study
+        ),
+        x_label: "contact pressure (kPa)".into(),
+        y_label: "inward volume (mL)".into(),
+        series,
+        lines: true,
+    }
+}
+
+impl LoadSummary {
+    /// The first region's law name.
+    fn material_name(&self) -> String {
+        self.material[0]["material"]
+            .as_str()
+            .unwrap_or("large strain")
+            .to_string()
+    }
+}
+
+/// `load_curve.csv`: `load_factor,pressure_pa,v1_m3..vn_m3,v1_linear_m3..vn_linear_m3,
+/// newton_iterations,residual` (the relative residual at convergence).
 fn write_load_curve(path: &Path, rows: &[LoadStep]) -> io::Result<()> {
     let mut w = BufWriter::new(std::fs::File::create(path)?);
     let n = rows.first().map_or(0, |r| r.volumes_m3.len());
     let volumes: Vec<String> = (1..=n).map(|k| format!("v{k}_m3")).collect();
+    let linear: Vec<String> = (1..=n).map(|k| format!("v{k}_linear_m3")).collect();
     writeln!(
         w,
-        "load_factor,pressure_pa,{},newton_iterations,residual",
-        volumes.join(",")
+        "load_factor,pressure_pa,{},{},newton_iterations,residual",
+        volumes.join(","),
+        linear.join(",")
     )?;
+    let join = |v: &[f64]| {
+        v.iter()
+            .map(|v| format!("{v}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
     for r in rows {
-        let v: Vec<String> = r.volumes_m3.iter().map(|v| format!("{v}")).collect();
         writeln!(
             w,
-            "{},{},{},{},{}",
+            "{},{},{},{},{},{}",
             r.load_factor,
             r.pressure_pa,
-            v.join(","),
+            join(&r.volumes_m3),
+            join(&r.linear_volumes_m3),
             r.newton_iterations,
             r.residuals.last().copied().unwrap_or(0.0)
         )?;
