@@ -203,16 +203,7 @@ fn main() -> ExitCode {
             steps,
             out,
             quiet,
-        } => load(
-            &study,
-            &cuffsim_study::load::LoadRequest {
-                pressure_pa: pressure,
-                bladders: bladders.iter().map(|b| b.wrapping_sub(1)).collect(),
-                steps,
-            },
-            out.as_deref(),
-            quiet,
-        ),
+        } => load(&study, pressure, &bladders, steps, out.as_deref(), quiet),
         Command::FitOrifice(args) => fit_orifice::main(&args),
     };
     match result {
@@ -487,19 +478,27 @@ fn compliance(study: &Path, out: Option<&Path>, matrix: Option<&Path>) -> Result
     Ok(())
 }
 
+/// `cuffsim load`; `bladders` as given, 1-based.
 fn load(
     study: &Path,
-    request: &cuffsim_study::load::LoadRequest,
+    pressure_pa: f64,
+    bladders: &[usize],
+    steps: usize,
     out: Option<&Path>,
     quiet: bool,
 ) -> Result<(), Failure> {
     use cuffsim_fem::load::Progress;
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
-    if request.bladders.contains(&usize::MAX) {
+    if bladders.contains(&0) {
         return Err(Failure::Input(
             "--bladders: bladders are numbered from 1".into(),
         ));
     }
+    let request = &cuffsim_study::load::LoadRequest {
+        pressure_pa,
+        bladders: bladders.iter().map(|b| b - 1).collect(),
+        steps,
+    };
     let out_dir = out.map_or_else(
         || Path::new("out").join(format!("{}-load", resolved.name)),
         Path::to_path_buf,

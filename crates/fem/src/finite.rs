@@ -123,6 +123,12 @@ pub fn tet10_mixed(
             Vec::new()
         },
     };
+    // The displacement block, summed over the points in tet10's layout, placed at the end.
+    let mut kuu = if with_tangent {
+        vec![0.0; 900]
+    } else {
+        Vec::new()
+    };
     for (q, (xi, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
         let (g, det_j) = gradients(x, *xi);
         let f = with_gradients(&g, u);
@@ -172,13 +178,7 @@ pub fn tet10_mixed(
                 }
             }
         }
-        let mut kuu = vec![0.0; 900];
         add_tangent(&mut kuu, &a_t, &g, dv);
-        for r in 0..30 {
-            for c in 0..30 {
-                out.tangent[r * 34 + c] += kuu[r * 30 + c];
-            }
-        }
         for a in 0..10 {
             for i in 0..3 {
                 let dn: f64 = (0..3).map(|jj| g1 * d[i][jj] * g[a][jj]).sum();
@@ -193,6 +193,11 @@ pub fn tet10_mixed(
             for e in 0..4 {
                 out.tangent[(30 + c) * 34 + 30 + e] -= dv * l[c] * l[e] / lambda_pa;
             }
+        }
+    }
+    if with_tangent {
+        for r in 0..30 {
+            out.tangent[r * 34..r * 34 + 30].copy_from_slice(&kuu[r * 30..r * 30 + 30]);
         }
     }
     Ok(out)

@@ -204,6 +204,16 @@ impl<'a> Discrete<'a> {
         })
     }
 
+    /// The factorisation of the tangent's symmetric part: L D L^T for the mixed form's
+    /// saddle point, L L^T otherwise.
+    fn method(&self) -> Method {
+        if self.mixed.is_some() {
+            Method::Ldlt
+        } else {
+            Method::Llt
+        }
+    }
+
     /// Unknowns: free displacements, then pressures.
     fn unknowns(&self) -> usize {
         self.dofs.free + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
@@ -743,12 +753,7 @@ pub fn linear_volumes(
     };
     let k = assemble_system(&system)?;
     let fill = problem_fill(&problem)?;
-    let method = if problem.mixed.is_some() {
-        Method::Ldlt
-    } else {
-        Method::Llt
-    };
-    let fact = factorize_with(&k, &fill, Par::rayon(0), method)?;
+    let fact = factorize_with(&k, &fill, Par::rayon(0), problem.method())?;
     // The load at rest, -sum_j p_j b_j(X), over the free displacements.
     let b = crate::solid::footprint_vectors(mesh);
     let mut rhs = vec![0.0; problem.unknowns()];
@@ -949,11 +954,7 @@ fn newton(
     let scale = f_ext.max(f64::MIN_POSITIVE);
     let norm = |r: &[f64]| problem.norm(r);
     let mut residuals = vec![norm(&r) / scale];
-    let method = if problem.mixed.is_some() {
-        Method::Ldlt
-    } else {
-        Method::Llt
-    };
+    let method = problem.method();
     for _ in 0..settings.max_iterations {
         let system = TangentSystem {
             problem,
