@@ -54,6 +54,27 @@ fn compliance(dir: &Path) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// `cuffsim compliance` and `cuffsim load --pressure "0.05 Pa"` (about 1e-6 strain, one step)
+/// of `study`: C (row-major rows) and load_curve.csv.
+fn compliance_and_small_load(study: &str, dir: &Path) -> (Vec<Vec<f64>>, String) {
+    ok(&cuffsim(&["compliance", study, "--out", "c"], dir));
+    let c = compliance(&dir.join("c"));
+    ok(&cuffsim(
+        &[
+            "load",
+            study,
+            "--pressure",
+            "0.05 Pa",
+            "--out",
+            "small",
+            "--quiet",
+        ],
+        dir,
+    ));
+    let curve = std::fs::read_to_string(dir.join("small/load_curve.csv")).unwrap();
+    (c, curve)
+}
+
 /// At a pressure that strains the tissue by about 1e-6 the large-strain volumes are the
 /// linear compliance's (the same mesh, the mixed form that nu = 0.45 selects, from `cuffsim
 /// compliance`) to 1e-5, and the linear columns of load_curve.csv are C p; at 30 kPa on
@@ -63,26 +84,8 @@ fn compliance(dir: &Path) -> Vec<Vec<f64>> {
 fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
     let dir = tempfile::tempdir().unwrap();
     let study = write(dir.path(), "nh.toml", &phantom(&[]));
-    let out = cuffsim(&["compliance", &study, "--out", "c"], dir.path());
-    ok(&out);
-    let c = compliance(&dir.path().join("c"));
+    let (c, curve) = compliance_and_small_load(&study, dir.path());
     let n = c.len();
-
-    // 1e-6 strain: p ~ 1e-6 E = 0.05 Pa; one step.
-    let out = cuffsim(
-        &[
-            "load",
-            &study,
-            "--pressure",
-            "0.05 Pa",
-            "--out",
-            "small",
-            "--quiet",
-        ],
-        dir.path(),
-    );
-    ok(&out);
-    let curve = std::fs::read_to_string(dir.path().join("small/load_curve.csv")).unwrap();
     for k in 0..n {
         let v = *column(&curve, &format!("v{}_m3", k + 1)).last().unwrap();
         let linear: f64 = c[k].iter().map(|ckj| ckj * 0.05).sum();
@@ -302,4 +305,59 @@ fn load_and_run_refuse_what_they_cannot_do() {
         assert!(err.contains(what), "{args:?}: {err}");
         assert!(!dir.path().join("never").exists(), "{args:?}");
     }
+}
+
+/// The axisymmetric half-section (tissue.model = "axisymmetric") runs the same solver on
+/// 6-node triangles: at 0.05 Pa its volumes are its own `cuffsim compliance`'s C p to 1e-5;
+/// at 30 kPa on every band it meets the plane-strain cylinder's ratio as the 3D mesh does; its
+/// tissue.vtu is the section with the same fields.
+#[test]
+fn load_runs_on_the_axisymmetric_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = phantom(&[("model", "model = \"axisymmetric\"")])
+        .replace("mesh = \"coarse\"", "mesh = \"default\"");
+    let study = write(dir.path(), "axi.toml", &text);
+    let (c, curve) = compliance_and_small_load(&study, dir.path());
+    for (k, row) in c.iter().enumerate() {
+        let v = *column(&curve, &format!("v{}_m3", k + 1)).last().unwrap();
+        let linear: f64 = row.iter().map(|ckj| ckj * 0.05).sum();
+        let rel = (v - linear).abs() / linear.abs();
+        println!(
+            "bladder {}: V {v:.6e} m^3, C p {linear:.6e} m^3, rel {rel:.2e}",
+            k + 1
+        );
+        assert!(rel < 1e-5, "bladder {}: {rel:.2e}", k + 1);
+    }
+    ok(&cuffsim(
+        &[
+            "load",
+            &study,
+            "--pressure",
+            "30 kPa",
+            "--out",
+            "full",
+            "--quiet",
+        ],
+        dir.path(),
+    ));
+    let full = dir.path().join("full");
+    let curve = std::fs::read_to_string(full.join("load_curve.csv")).unwrap();
+    let (v, linear) = (
+        *column(&curve, "v4_m3").last().unwrap(),
+        *column(&curve, "v4_linear_m3").last().unwrap(),
+    );
+    let ratio = v / linear;
+    println!("axisymmetric V4(30 kPa) / C p = {ratio:.6}");
+    // The ODE's 0.80581 (see the 3D test above); measured 0.805805.
+    assert!((ratio - 0.80581).abs() < 1e-4, "{ratio}");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["element"], "tri6_axisymmetric");
+    assert_eq!(summary["formulation"], "mixed");
+    let vtu = std::fs::read_to_string(full.join("tissue.vtu")).unwrap();
+    for field in ["displacement", "green_lagrange_strain", "cauchy_stress_pa"] {
+        assert!(vtu.contains(&format!("Name=\"{field}\"")), "{field}");
+    }
+    assert!(vtu.contains("NumberOfComponents=\"6\""));
+    assert!(!vtu.contains("NaN") && !vtu.contains("inf"));
 }

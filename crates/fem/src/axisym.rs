@@ -21,7 +21,7 @@ pub fn stiffness(x: &[[f64; 2]; 6], m: &Material) -> [f64; 144] {
 }
 
 /// Radius, det J and the (r, z) gradients of the 6 shape functions at a local point.
-fn geometry_at(x: &[[f64; 2]; 6], p: [f64; 2]) -> ([f64; 6], [[f64; 2]; 6], f64, f64) {
+pub(crate) fn geometry_at(x: &[[f64; 2]; 6], p: [f64; 2]) -> ([f64; 6], [[f64; 2]; 6], f64, f64) {
     let (n, dn) = tri6(p[0], p[1]);
     let mut j = [[0.0; 2]; 2];
     let mut r = 0.0;
@@ -143,6 +143,30 @@ pub fn footprint_vectors(mesh: &AxisymMesh) -> Vec<Vec<f64>> {
     b
 }
 
+/// Number the free unknowns of the half-section held by `supports` (the axis holds u_r), or
+/// say which constraint is missing.
+pub fn number_dofs(mesh: &AxisymMesh, supports: &Supports) -> Result<Dofs, FemError> {
+    let bone_holds = supports.check(mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone))?;
+    let mut fixed = vec![false; 2 * mesh.nodes.len()];
+    for e in &mesh.edges {
+        let comps: &[usize] = match (e.kind, supports.bottom, supports.top) {
+            (EdgeKind::Bone, ..) if bone_holds => &[0, 1],
+            (EdgeKind::Axis, ..) => &[0],
+            (EdgeKind::EndBottom, EndCondition::Sliding, _)
+            | (EdgeKind::EndTop, _, EndCondition::Sliding) => &[1],
+            (EdgeKind::EndBottom, EndCondition::Clamped, _)
+            | (EdgeKind::EndTop, _, EndCondition::Clamped) => &[0, 1],
+            _ => &[],
+        };
+        for &n in &e.nodes {
+            for &c in comps {
+                fixed[2 * n + c] = true;
+            }
+        }
+    }
+    Ok(Dofs::from_fixed(&fixed))
+}
+
 /// The axisymmetric tissue on 6-node triangles: (u_r, u_z) per node, the displacement form
 /// (L L^T) or, with corner pressures numbered by node after the displacements, the mixed form
 /// of [`crate::mixed`] in (r, z) (L D L^T).
@@ -169,24 +193,7 @@ impl<'a> AxisymSystem<'a> {
         formulation: Formulation,
     ) -> Result<Self, FemError> {
         m.check()?;
-        let bone_holds = supports.check(mesh.edges.iter().any(|e| e.kind == EdgeKind::Bone))?;
-        let mut fixed = vec![false; 2 * mesh.nodes.len()];
-        for e in &mesh.edges {
-            let comps: &[usize] = match (e.kind, supports.bottom, supports.top) {
-                (EdgeKind::Bone, ..) if bone_holds => &[0, 1],
-                (EdgeKind::Axis, ..) => &[0],
-                (EdgeKind::EndBottom, EndCondition::Sliding, _)
-                | (EdgeKind::EndTop, _, EndCondition::Sliding) => &[1],
-                (EdgeKind::EndBottom, EndCondition::Clamped, _)
-                | (EdgeKind::EndTop, _, EndCondition::Clamped) => &[0, 1],
-                _ => &[],
-            };
-            for &n in &e.nodes {
-                for &c in comps {
-                    fixed[2 * n + c] = true;
-                }
-            }
-        }
+        let dofs = number_dofs(mesh, supports)?;
         let mixed = formulation.is_mixed(std::slice::from_ref(m));
         if mixed {
             crate::mixed::check_mixed_materials(std::slice::from_ref(m))?;
@@ -204,14 +211,24 @@ impl<'a> AxisymSystem<'a> {
         Ok(AxisymSystem {
             mesh,
             material: *m,
-            dofs: Dofs::from_fixed(&fixed),
+            dofs,
             pressures: (0..nv).collect(),
         })
     }
 }
 
 /// The corners of a 6-node triangle's mid-side nodes 3, 4, 5 ([`AxisymMesh::tris`]).
-const TRI6_EDGES: [(usize, usize); 3] = [(0, 1), (1, 2), (2, 0)];
+pub(crate) const TRI6_EDGES: [(usize, usize); 3] = [(0, 1), (1, 2), (2, 0)];
+
+/// The local coordinates of a 6-node triangle's nodes ([`AxisymMesh::tris`]' order).
+pub(crate) const TRI6_NODES: [[f64; 2]; 6] = [
+    [0.0, 0.0],
+    [1.0, 0.0],
+    [0.0, 1.0],
+    [0.5, 0.0],
+    [0.5, 0.5],
+    [0.0, 0.5],
+];
 
 impl ElementSystem for AxisymSystem<'_> {
     fn node_count(&self) -> usize {

@@ -113,7 +113,6 @@ pub fn tet10_mixed(
     with_tangent: bool,
 ) -> Result<MixedResponse, Inversion> {
     let rule = element::rule_for(x);
-    let measure = material.volume_measure();
     let mut out = MixedResponse {
         energy_j: 0.0,
         force: vec![0.0; 34],
@@ -136,52 +135,27 @@ pub fn tet10_mixed(
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
         })?;
-        let j = cuffsim_mesh::p2::det3(&f);
-        let f_inv = cuffsim_mesh::p2::inv3(&f, j);
-        // D_iJ = J F^-T_iJ = J F^-1_Ji.
-        let d: Mat3 = std::array::from_fn(|i| std::array::from_fn(|jj| j * f_inv[jj][i]));
         let l = cuffsim_mesh::p2::barycentric(*xi);
         let pq: f64 = (0..4).map(|c| l[c] * p[c]).sum();
-        let [gv, g1, g2] = measure.eval(j);
+        let point = mixed_point(&f, pq, material, lambda_pa, with_tangent);
         let dv = w * det_j;
-        out.energy_j += dv
-            * (material.energy(&f) - 0.5 * lambda_pa * gv * gv + pq * gv
-                - 0.5 * pq * pq / lambda_pa);
-        let stress = material.first_piola(&f);
-        let coef_d = -lambda_pa * gv * g1 + pq * g1;
+        out.energy_j += dv * point.density;
         for a in 0..10 {
             for i in 0..3 {
-                out.force[3 * a + i] += dv
-                    * (0..3)
-                        .map(|jj| (stress[i][jj] + coef_d * d[i][jj]) * g[a][jj])
-                        .sum::<f64>();
+                out.force[3 * a + i] +=
+                    dv * (0..3).map(|jj| point.stress[i][jj] * g[a][jj]).sum::<f64>();
             }
         }
         for c in 0..4 {
-            out.force[30 + c] += dv * l[c] * (gv - pq / lambda_pa);
+            out.force[30 + c] += dv * l[c] * point.volume_residual;
         }
         if !with_tangent {
             continue;
         }
-        // The displacement block: A plus the D D and H terms.
-        let mut a_t = material.tangent(&f);
-        let coef_dd = -lambda_pa * (g1 * g1 + gv * g2) + pq * g2;
-        let coef_h = coef_d;
-        for i in 0..3 {
-            for jj in 0..3 {
-                for k in 0..3 {
-                    for ll in 0..3 {
-                        // H_iJkL = J (F^-T_iJ F^-T_kL - F^-1_Jk F^-1_Li).
-                        let h = j * (f_inv[jj][i] * f_inv[ll][k] - f_inv[jj][k] * f_inv[ll][i]);
-                        a_t[3 * i + jj][3 * k + ll] += coef_dd * d[i][jj] * d[k][ll] + coef_h * h;
-                    }
-                }
-            }
-        }
-        add_tangent(&mut kuu, &a_t, &g, dv);
+        add_tangent(&mut kuu, &point.tangent, &g, dv);
         for a in 0..10 {
             for i in 0..3 {
-                let dn: f64 = (0..3).map(|jj| g1 * d[i][jj] * g[a][jj]).sum();
+                let dn: f64 = (0..3).map(|jj| point.coupling[i][jj] * g[a][jj]).sum();
                 for c in 0..4 {
                     let v = dv * l[c] * dn;
                     out.tangent[(3 * a + i) * 34 + 30 + c] += v;
@@ -201,6 +175,71 @@ pub fn tet10_mixed(
         }
     }
     Ok(out)
+}
+
+/// The mixed functional at one point, from F and the interpolated pressure p: what every
+/// element of the mixed form contracts with its own shape functions ([`tet10_mixed`], the
+/// axisymmetric [`crate::finite_axisym::tri6_mixed`]).
+pub(crate) struct MixedPoint {
+    /// `W_r(F) + p g(J) - p^2 / (2 lambda)`, J/m^3.
+    pub density: f64,
+    /// dPi/dF = `P - lambda g g' D + p g' D`, Pa.
+    pub stress: Mat3,
+    /// dPi/dp = `g(J) - p / lambda` (times L_c for corner c).
+    pub volume_residual: f64,
+    /// d2Pi/dF dp = `g' D` (times L_c).
+    pub coupling: Mat3,
+    /// d2Pi/dF2 (zero unless asked for).
+    pub tangent: crate::hyperelastic::Tangent,
+}
+
+/// [`MixedPoint`] at F (det F > 0, checked by the caller) and pressure `pq`; the formulas are
+/// [`tet10_mixed`]'s.
+pub(crate) fn mixed_point(
+    f: &Mat3,
+    pq: f64,
+    material: &dyn HyperelasticMaterial,
+    lambda_pa: f64,
+    with_tangent: bool,
+) -> MixedPoint {
+    let j = cuffsim_mesh::p2::det3(f);
+    let f_inv = cuffsim_mesh::p2::inv3(f, j);
+    // D_iJ = J F^-T_iJ = J F^-1_Ji.
+    let d: Mat3 = std::array::from_fn(|i| std::array::from_fn(|jj| j * f_inv[jj][i]));
+    let [gv, g1, g2] = material.volume_measure().eval(j);
+    let density =
+        material.energy(f) - 0.5 * lambda_pa * gv * gv + pq * gv - 0.5 * pq * pq / lambda_pa;
+    let first_piola = material.first_piola(f);
+    let coef_d = -lambda_pa * gv * g1 + pq * g1;
+    let stress =
+        std::array::from_fn(|i| std::array::from_fn(|jj| first_piola[i][jj] + coef_d * d[i][jj]));
+    let coupling = std::array::from_fn(|i| std::array::from_fn(|jj| g1 * d[i][jj]));
+    let mut tangent = [[0.0; 9]; 9];
+    if with_tangent {
+        // A plus the D D and H terms.
+        tangent = material.tangent(f);
+        let coef_dd = -lambda_pa * (g1 * g1 + gv * g2) + pq * g2;
+        let coef_h = coef_d;
+        for i in 0..3 {
+            for jj in 0..3 {
+                for k in 0..3 {
+                    for ll in 0..3 {
+                        // H_iJkL = J (F^-T_iJ F^-T_kL - F^-1_Jk F^-1_Li).
+                        let h = j * (f_inv[jj][i] * f_inv[ll][k] - f_inv[jj][k] * f_inv[ll][i]);
+                        tangent[3 * i + jj][3 * k + ll] +=
+                            coef_dd * d[i][jj] * d[k][ll] + coef_h * h;
+                    }
+                }
+            }
+        }
+    }
+    MixedPoint {
+        density,
+        stress,
+        volume_residual: gv - pq / lambda_pa,
+        coupling,
+        tangent,
+    }
 }
 
 /// The deformation gradient F = I + sum_a u_a g_a^T of the element with reference nodes `x`
@@ -284,14 +323,14 @@ fn skew(v: [f64; 3]) -> Mat3 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::element::Material;
     use crate::hyperelastic::{MooneyRivlin, NeoHookean, Ogden};
     use crate::solid::face_normal_integrals;
 
     /// A fixed pseudo-random sequence in [-1, 1].
-    fn sequence(seed: u64) -> impl FnMut() -> f64 {
+    pub(crate) fn sequence(seed: u64) -> impl FnMut() -> f64 {
         let mut state = seed;
         move || {
             state ^= state << 13;
@@ -331,7 +370,8 @@ mod tests {
         })
     }
 
-    fn materials() -> Vec<(&'static str, Box<dyn HyperelasticMaterial>)> {
+    /// Three laws of the small-strain E 50 kPa, nu 0.45 (also the axisymmetric tests').
+    pub(crate) fn materials() -> Vec<(&'static str, Box<dyn HyperelasticMaterial>)> {
         let m = Material {
             youngs_modulus_pa: 50e3,
             poisson_ratio: 0.45,

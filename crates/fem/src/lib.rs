@@ -7,8 +7,10 @@
 #![forbid(unsafe_code)]
 
 pub mod axisym;
+pub mod domain;
 pub mod element;
 pub mod finite;
+pub mod finite_axisym;
 pub mod hyperelastic;
 pub mod load;
 pub mod mixed;

@@ -11,24 +11,23 @@
 //! once, reused by every iteration), so Newton keeps its quadratic convergence with a
 //! symmetric factorisation.
 
-use crate::element;
-use crate::finite::{Inversion, TetResponse, face_normal_stiffness, tet10, tet10_mixed};
+pub use crate::domain::Domain;
+use crate::domain::PressureNumbering;
+use crate::finite::Inversion;
 use crate::hyperelastic::HyperelasticMaterial;
 use crate::quadrature::{gauss_legendre_01, tri_collapsed};
-use crate::solid::{
-    Dofs, Factorization, Method, Ordering, Supports, face_normal_integrals, factorize_with,
-    fill_for, number_dofs,
-};
+use crate::solid::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
 use crate::system::{ElementSystem, assemble_system};
 use crate::{FemError, Formulation};
 use cuffsim_mesh::{FaceKind, TetMesh};
 use faer::{Mat, Par};
 use rayon::prelude::*;
 
-/// The tissue of a large-strain problem.
-pub struct LargeStrainTissue<'a> {
+/// The tissue of a large-strain problem, on the 3D tetrahedra or, with an
+/// [`cuffsim_mesh::axisym::AxisymMesh`], on the axisymmetric half-section.
+pub struct LargeStrainTissue<'a, M: Domain + ?Sized = TetMesh> {
     /// The mesh.
-    pub mesh: &'a TetMesh,
+    pub mesh: &'a M,
     /// One material per region.
     pub materials: Vec<std::sync::Arc<dyn HyperelasticMaterial>>,
     /// How it is held.
@@ -78,7 +77,7 @@ pub struct StepReport {
 /// The solution of the static problem.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadSolution {
-    /// Displacement, 3 per node, m.
+    /// Displacement, `components()` per node (3 in 3D; u_r, u_z axisymmetric), m.
     pub u_m: Vec<f64>,
     /// The mixed form's pressure unknowns (`mixed::pressure_dofs`' numbering), Pa; empty in
     /// the displacement form.
@@ -139,10 +138,10 @@ pub enum LoadError {
     Fem(#[from] FemError),
 }
 
-/// The tangent system at a state: the tetrahedra's tangents, then each loaded face's
-/// symmetrised load stiffness, as elements of one [`ElementSystem`] for the assembly.
-struct TangentSystem<'a> {
-    problem: &'a Discrete<'a>,
+/// The tangent system at a state: the elements' tangents, then each loaded face's (or
+/// edge's) symmetrised load stiffness, as elements of one [`ElementSystem`] for the assembly.
+struct TangentSystem<'a, M: Domain + ?Sized> {
+    problem: &'a Discrete<'a, M>,
     state: &'a [f64],
     /// (face index, pressure) of every loaded face.
     loaded: &'a [(usize, f64)],
@@ -151,7 +150,7 @@ struct TangentSystem<'a> {
 /// The mixed form's pressure unknowns ([`crate::mixed::pressure_dofs`], the linear mixed
 /// form's numbering) and each region's Lame lambda.
 struct MixedPart {
-    pressures: crate::mixed::PressureDofs,
+    pressures: PressureNumbering,
     lambda_pa: Vec<f64>,
     /// The pressure equations' weight in the residual norm, 1/m: lambda over a typical
     /// element size turns their m^3 into newtons.
@@ -159,38 +158,29 @@ struct MixedPart {
 }
 
 /// The discrete problem: the tissue, its free displacement unknowns, and in the mixed form
-/// its pressures. The state is 3 displacements per node, then the pressures; the unknowns
-/// are the free displacements, then the pressures.
-struct Discrete<'a> {
-    tissue: &'a LargeStrainTissue<'a>,
+/// its pressures. The state is `components()` displacements per node, then the pressures;
+/// the unknowns are the free displacements, then the pressures.
+struct Discrete<'a, M: Domain + ?Sized> {
+    tissue: &'a LargeStrainTissue<'a, M>,
     dofs: Dofs,
     mixed: Option<MixedPart>,
 }
 
-impl<'a> Discrete<'a> {
-    fn new(tissue: &'a LargeStrainTissue<'a>) -> Result<Self, FemError> {
+impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
+    fn new(tissue: &'a LargeStrainTissue<'a, M>) -> Result<Self, FemError> {
         let mesh = tissue.mesh;
-        let dofs = number_dofs(mesh, &tissue.supports)?;
+        let dofs = mesh.number_dofs(&tissue.supports)?;
         let small: Vec<crate::Material> =
             tissue.materials.iter().map(|m| m.small_strain()).collect();
         let mixed = if tissue.formulation.is_mixed(&small) {
             crate::mixed::check_mixed_materials(&small)?;
-            let volume: f64 = mesh
-                .tets
-                .iter()
-                .map(|t| {
-                    let x: [[f64; 3]; 10] = std::array::from_fn(|a| mesh.nodes[t[a]]);
-                    let rule = element::rule_for(&x);
-                    (rule.points.iter().zip(&rule.weights))
-                        .map(|(xi, w)| w * cuffsim_mesh::p2::jacobian(&x, *xi).1)
-                        .sum::<f64>()
-                })
-                .sum();
-            let size = (volume / mesh.tets.len().max(1) as f64).cbrt();
+            // A typical element size for the norm's weight: the cube root of the mean element
+            // volume (of revolution, in axisymmetry; any consistent length serves).
+            let size = (mesh.volume_m3() / mesh.element_count().max(1) as f64).cbrt();
             let lambda_pa: Vec<f64> = small.iter().map(|m| m.lambda()).collect();
             let largest = lambda_pa.iter().fold(0.0f64, |a, b| a.max(*b));
             Some(MixedPart {
-                pressures: crate::mixed::pressure_dofs(mesh, &small),
+                pressures: mesh.pressure_dofs(&small),
                 lambda_pa,
                 weight: largest / size,
             })
@@ -219,21 +209,30 @@ impl<'a> Discrete<'a> {
         self.dofs.free + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
     }
 
-    /// The state's length: 3 per node, then the pressures.
-    fn state_len(&self) -> usize {
-        3 * self.tissue.mesh.nodes.len() + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
+    /// Nodal unknowns: `components()` per node.
+    fn nodal_len(&self) -> usize {
+        self.tissue.mesh.components() * self.tissue.mesh.node_count()
     }
 
-    /// Element `e`'s unknowns (`None`: held by a support): 30 displacements, then in the
-    /// mixed form its 4 corner pressures.
+    /// The state's length: the nodal unknowns, then the pressures.
+    fn state_len(&self) -> usize {
+        self.nodal_len() + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
+    }
+
+    /// The free unknowns of `nodes` (`None`: held by a support).
+    fn free_indices(&self, nodes: &[usize]) -> Vec<Option<usize>> {
+        let c = self.tissue.mesh.components();
+        (nodes.iter())
+            .flat_map(|&n| (0..c).map(move |i| self.dofs.map[c * n + i]))
+            .collect()
+    }
+
+    /// Element `e`'s unknowns (`None`: held by a support): its nodal displacements, then in
+    /// the mixed form its corner pressures.
     fn element_unknowns(&self, e: usize) -> Vec<Option<usize>> {
-        let mut idx = free_indices(&self.dofs, &self.tissue.mesh.tets[e]);
+        let mut idx = self.free_indices(self.tissue.mesh.element_nodes(e));
         if let Some(m) = &self.mixed {
-            idx.extend(
-                m.pressures.corner[e]
-                    .iter()
-                    .map(|&p| Some(self.dofs.free + p)),
-            );
+            idx.extend(m.pressures.of(e).iter().map(|&p| Some(self.dofs.free + p)));
         }
         idx
     }
@@ -247,21 +246,15 @@ impl<'a> Discrete<'a> {
         with_tangent: bool,
     ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
         let mesh = self.tissue.mesh;
-        let t = &mesh.tets[e];
-        let x = std::array::from_fn(|a| mesh.nodes[t[a]]);
-        let ue = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
-        let region = mesh.regions[e] as usize;
+        let region = mesh.region(e);
         let material = self.tissue.materials[region].as_ref();
-        match &self.mixed {
-            None => tet10(&x, &ue, material, with_tangent)
-                .map(|r: TetResponse| (r.force_n.to_vec(), r.tangent)),
-            Some(m) => {
-                let base = 3 * mesh.nodes.len();
-                let p = std::array::from_fn(|c| state[base + m.pressures.corner[e][c]]);
-                tet10_mixed(&x, &ue, &p, material, m.lambda_pa[region], with_tangent)
-                    .map(|r| (r.force, r.tangent))
-            }
-        }
+        let base = self.nodal_len();
+        let corners: Option<(Vec<f64>, f64)> = self.mixed.as_ref().map(|m| {
+            let p = m.pressures.of(e).iter().map(|&k| state[base + k]).collect();
+            (p, m.lambda_pa[region])
+        });
+        let mixed = corners.as_ref().map(|(p, l)| (p.as_slice(), *l));
+        mesh.element_response(e, state, mixed, material, with_tangent)
     }
 
     /// The residual norm: displacement rows in N, pressure rows weighted into N.
@@ -280,7 +273,7 @@ impl<'a> Discrete<'a> {
                 out[g] += alpha * d[*f];
             }
         }
-        let base = 3 * self.tissue.mesh.nodes.len();
+        let base = self.nodal_len();
         for (k, dk) in d[self.dofs.free..].iter().enumerate() {
             out[base + k] += alpha * dk;
         }
@@ -288,37 +281,30 @@ impl<'a> Discrete<'a> {
     }
 }
 
-/// The free unknowns of `nodes`, three per node (`None`: held by a support).
-fn free_indices(dofs: &Dofs, nodes: &[usize]) -> Vec<Option<usize>> {
-    nodes
-        .iter()
-        .flat_map(|&n| (0..3).map(move |i| dofs.map[3 * n + i]))
-        .collect()
-}
-
-impl ElementSystem for TangentSystem<'_> {
+impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
     fn node_count(&self) -> usize {
-        self.problem.tissue.mesh.nodes.len()
+        self.problem.tissue.mesh.node_count()
     }
     fn element_count(&self) -> usize {
-        self.problem.tissue.mesh.tets.len() + self.loaded.len()
+        self.problem.tissue.mesh.element_count() + self.loaded.len()
     }
     fn element_nodes(&self, e: usize) -> &[usize] {
         let mesh = self.problem.tissue.mesh;
-        if e < mesh.tets.len() {
-            &mesh.tets[e]
+        let elements = mesh.element_count();
+        if e < elements {
+            mesh.element_nodes(e)
         } else {
-            &mesh.faces[self.loaded[e - mesh.tets.len()].0].nodes
+            mesh.boundary_nodes(self.loaded[e - elements].0)
         }
     }
     fn mid_edges(&self) -> &[(usize, usize)] {
-        &cuffsim_mesh::TET_EDGES
+        self.problem.tissue.mesh.mid_edges()
     }
     fn dofs(&self) -> &Dofs {
         &self.problem.dofs
     }
     fn components(&self) -> usize {
-        3
+        self.problem.tissue.mesh.components()
     }
     fn extra_unknowns(&self) -> usize {
         self.problem.mixed.as_ref().map_or(0, |m| m.pressures.count)
@@ -332,20 +318,21 @@ impl ElementSystem for TangentSystem<'_> {
     }
     fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
         let mesh = self.problem.tissue.mesh;
-        if e < mesh.tets.len() {
+        let elements = mesh.element_count();
+        if e < elements {
             // The residual pass checked every element at this state, so none inverts.
             let (_, tangent) = (self.problem.element(e, self.state, true))
                 .unwrap_or_else(|_| unreachable!("checked by the residual pass"));
             return (self.problem.element_unknowns(e), tangent);
         }
-        let (face, p) = self.loaded[e - mesh.tets.len()];
-        let nodes = &mesh.faces[face].nodes;
-        let k = face_normal_stiffness(&deformed_face(mesh, nodes, self.state));
-        // The symmetric part; the rest is the refinement's (module docs).
-        let sym: Vec<f64> = (0..18 * 18)
-            .map(|rc| 0.5 * p * (k[rc] + k[(rc % 18) * 18 + rc / 18]))
+        let (piece, p) = self.loaded[e - elements];
+        let k = mesh.boundary_stiffness(piece, self.state);
+        let n = mesh.components() * mesh.boundary_nodes(piece).len();
+        // The symmetric part; the rest is GMRES's (module docs).
+        let sym: Vec<f64> = (0..n * n)
+            .map(|rc| 0.5 * p * (k[rc] + k[(rc % n) * n + rc / n]))
             .collect();
-        (free_indices(&self.problem.dofs, nodes), sym)
+        (self.problem.free_indices(mesh.boundary_nodes(piece)), sym)
     }
     fn footprint_vectors(&self) -> Vec<Vec<f64>> {
         Vec::new()
@@ -360,33 +347,19 @@ impl ElementSystem for TangentSystem<'_> {
 }
 
 /// The current coordinates of a face's six nodes.
-fn deformed_face(mesh: &TetMesh, nodes: &[usize; 6], u: &[f64]) -> [[f64; 3]; 6] {
+pub(crate) fn deformed_face(mesh: &TetMesh, nodes: &[usize; 6], u: &[f64]) -> [[f64; 3]; 6] {
     std::array::from_fn(|a| std::array::from_fn(|i| mesh.nodes[nodes[a]][i] + u[3 * nodes[a] + i]))
 }
 
-/// Every skin face under a footprint, with the footprint's pressure.
-fn loaded_faces(mesh: &TetMesh, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
-    mesh.faces
-        .iter()
-        .enumerate()
-        .filter_map(|(i, f)| match f.kind {
-            FaceKind::Skin { footprint: Some(j) } if pressures_pa[j] != 0.0 => {
-                Some((i, pressures_pa[j]))
-            }
-            _ => None,
-        })
-        .collect()
-}
-
-/// The residual R over the free unknowns at `u` (3 per node), and |f_ext|; the first element
+/// The residual R over the free unknowns at the state `u`, and |f_ext|; the first element
 /// that inverts if one does.
-fn residual(
-    problem: &Discrete,
+fn residual<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
     u: &[f64],
     loaded: &[(usize, f64)],
 ) -> Result<(Vec<f64>, f64), (usize, Inversion)> {
     let (mesh, dofs) = (problem.tissue.mesh, &problem.dofs);
-    let forces: Vec<Vec<f64>> = (0..mesh.tets.len())
+    let forces: Vec<Vec<f64>> = (0..mesh.element_count())
         .into_par_iter()
         .map(|e| {
             (problem.element(e, u, false))
@@ -403,14 +376,15 @@ fn residual(
         }
     }
     let mut external = vec![0.0; dofs.free];
-    for &(face, p) in loaded {
-        let nodes = &mesh.faces[face].nodes;
-        let b = face_normal_integrals(&deformed_face(mesh, nodes, u));
-        for (a, &n) in nodes.iter().enumerate() {
-            for i in 0..3 {
-                if let Some(d) = dofs.map[3 * n + i] {
-                    external[d] -= p * b[a][i];
-                }
+    for &(piece, p) in loaded {
+        let b = mesh.boundary_load(piece, u);
+        for (d, bi) in problem
+            .free_indices(mesh.boundary_nodes(piece))
+            .into_iter()
+            .zip(&b)
+        {
+            if let Some(d) = d {
+                external[d] -= p * bi;
             }
         }
     }
@@ -426,14 +400,14 @@ fn norm(v: &[f64]) -> f64 {
 
 /// y += K_T x over the free unknowns with the full (unsymmetric) load stiffness: the
 /// symmetric lower-stored matrix `k_sym` plus the load stiffness's antisymmetric part.
-fn full_tangent_product(
+fn full_tangent_product<M: Domain + ?Sized>(
     k_sym: &faer::sparse::SparseColMat<usize, f64>,
-    problem: &Discrete,
+    problem: &Discrete<M>,
     u: &[f64],
     loaded: &[(usize, f64)],
     x: &[f64],
 ) -> Vec<f64> {
-    let (tissue, dofs) = (problem.tissue, &problem.dofs);
+    let mesh = problem.tissue.mesh;
     let mut y = vec![0.0; x.len()];
     let (cp, ri, v) = (
         k_sym.symbolic().col_ptr(),
@@ -449,16 +423,16 @@ fn full_tangent_product(
             }
         }
     }
-    for &(face, p) in loaded {
-        let nodes = &tissue.mesh.faces[face].nodes;
-        let k = face_normal_stiffness(&deformed_face(tissue.mesh, nodes, u));
-        let idx = free_indices(dofs, nodes);
-        for a in 0..18 {
+    for &(piece, p) in loaded {
+        let k = mesh.boundary_stiffness(piece, u);
+        let idx = problem.free_indices(mesh.boundary_nodes(piece));
+        let n = idx.len();
+        for a in 0..n {
             let Some(ra) = idx[a] else { continue };
-            for b in 0..18 {
+            for b in 0..n {
                 let Some(cb) = idx[b] else { continue };
                 // The antisymmetric part p (k - k^T) / 2.
-                y[ra] += 0.5 * p * (k[a * 18 + b] - k[b * 18 + a]) * x[cb];
+                y[ra] += 0.5 * p * (k[a * n + b] - k[b * n + a]) * x[cb];
             }
         }
     }
@@ -565,8 +539,10 @@ pub fn footprint_volumes(mesh: &TetMesh, u: &[f64]) -> Vec<f64> {
     let rule = tri_collapsed(3);
     let mut volumes = vec![0.0; mesh.footprints];
     // Edges of each footprint's faces, by (footprint, sorted corner pair): (count, oriented edge).
-    let mut edges: std::collections::HashMap<(usize, usize, usize), (usize, [usize; 3])> =
-        std::collections::HashMap::new();
+    // Ordered, so that the lateral strips are summed in the same order in every run (a hash
+    // map's order changed the volumes' last bits from run to run).
+    let mut edges: std::collections::BTreeMap<(usize, usize, usize), (usize, [usize; 3])> =
+        std::collections::BTreeMap::new();
     for f in &mesh.faces {
         let FaceKind::Skin { footprint: Some(j) } = f.kind else {
             continue;
@@ -650,27 +626,46 @@ pub struct NodalFields {
     pub peak_principal_strain: (f64, usize),
 }
 
-/// The nodal strain and stress of the tissue displaced by `u_m` (3 per node), with the
-/// element that inverts located, as [`solve`] does.
-pub fn nodal_fields(tissue: &LargeStrainTissue, u_m: &[f64]) -> Result<NodalFields, LoadError> {
+/// The nodal strain and stress of the tissue in the state `solution` ([`solve`]'s), with the
+/// element that inverts located, as [`solve`] does. An axisymmetric section's tensors are
+/// given in the x-z plane (x = r, y = theta, z = z).
+///
+/// The Cauchy stress is `sigma = J^-1 (dPi/dF) F^T`: from the law alone in the displacement
+/// form; in the mixed form with the solved pressure field in place of the law's volumetric
+/// stress ([`crate::finite::mixed_point`]), as the linear mixed form takes its stresses from
+/// its pressures: near incompressibility lambda g(J) is lambda times a small, noisy volume
+/// change, while the pressure unknowns carry the converged value.
+pub fn nodal_fields<M: Domain + ?Sized>(
+    tissue: &LargeStrainTissue<M>,
+    solution: &LoadSolution,
+) -> Result<NodalFields, LoadError> {
     let mesh = tissue.mesh;
+    let u_m = &solution.u_m;
+    let problem = Discrete::new(tissue)?;
+    // Each local node's weights over the corners: its own corner, or the two of its edge.
+    let corners = |e: usize| mesh.element_nodes(e).len() - mesh.mid_edges().len();
+    let pressure_at = |e: usize, a: usize| -> Option<(f64, f64)> {
+        let m = problem.mixed.as_ref()?;
+        let p = |c: usize| solution.pressures_pa[m.pressures.of(e)[c]];
+        let value = if a < corners(e) {
+            p(a)
+        } else {
+            let (c0, c1) = mesh.mid_edges()[a - corners(e)];
+            0.5 * (p(c0) + p(c1))
+        };
+        Some((value, m.lambda_pa[mesh.region(e)]))
+    };
     let voigt =
         |m: &crate::hyperelastic::Mat3| [m[0][0], m[1][1], m[2][2], m[1][2], m[0][2], m[0][1]];
     // Per element, per node: (strain, stress).
     type NodeValues = Vec<([f64; 6], [f64; 6])>;
-    let per_element: Vec<Result<NodeValues, LoadError>> = (0..mesh.tets.len())
+    let per_element: Vec<Result<NodeValues, LoadError>> = (0..mesh.element_count())
         .into_par_iter()
         .map(|e| {
-            let t = &mesh.tets[e];
-            let x: [[f64; 3]; 10] = std::array::from_fn(|a| mesh.nodes[t[a]]);
-            let u: [[f64; 3]; 10] =
-                std::array::from_fn(|a| std::array::from_fn(|i| u_m[3 * t[a] + i]));
-            let material = &tissue.materials[mesh.regions[e] as usize];
-            cuffsim_mesh::p2::NODES
-                .iter()
-                .enumerate()
-                .map(|(a, xi)| {
-                    let f = crate::finite::deformation_gradient(&x, &u, *xi);
+            let material = &tissue.materials[mesh.region(e)];
+            (0..mesh.element_nodes(e).len())
+                .map(|a| {
+                    let f = mesh.nodal_deformation_gradient(e, a, u_m);
                     let det_f = cuffsim_mesh::p2::det3(&f);
                     if !(det_f > 0.0) {
                         return Err(LoadError::Inverted {
@@ -689,17 +684,30 @@ pub fn nodal_fields(tissue: &LargeStrainTissue, u_m: &[f64]) -> Result<NodalFiel
                                     - if i == j { 1.0 } else { 0.0 });
                         }
                     }
-                    Ok((voigt(&c), voigt(&material.cauchy(&f))))
+                    let sigma = match pressure_at(e, a) {
+                        None => material.cauchy(&f),
+                        Some((p, lambda)) => {
+                            let s =
+                                crate::finite::mixed_point(&f, p, material.as_ref(), lambda, false)
+                                    .stress;
+                            std::array::from_fn(|i| {
+                                std::array::from_fn(|j| {
+                                    (0..3).map(|k| s[i][k] * f[j][k]).sum::<f64>() / det_f
+                                })
+                            })
+                        }
+                    };
+                    Ok((voigt(&c), voigt(&sigma)))
                 })
                 .collect()
         })
         .collect();
-    let n = mesh.nodes.len();
+    let n = mesh.node_count();
     let (mut strain, mut stress, mut count) = (vec![[0.0; 6]; n], vec![[0.0; 6]; n], vec![0u32; n]);
     let mut peak = (0.0f64, 0);
     for (e, values) in per_element.into_iter().enumerate() {
         for (a, (eps, sigma)) in values?.into_iter().enumerate() {
-            let node = mesh.tets[e][a];
+            let node = mesh.element_nodes(e)[a];
             for k in 0..6 {
                 strain[node][k] += eps[k];
                 stress[node][k] += sigma[k];
@@ -739,8 +747,8 @@ pub fn nodal_fields(tissue: &LargeStrainTissue, u_m: &[f64]) -> Result<NodalFiel
 /// C p of the linear material each law reduces to (the tangent at rest, without the load
 /// stiffness; the mixed form where [`solve`] takes it), m^3. One more factorisation of the
 /// tangent's size; what the large-strain volumes compare against.
-pub fn linear_volumes(
-    tissue: &LargeStrainTissue,
+pub fn linear_volumes<M: Domain + ?Sized>(
+    tissue: &LargeStrainTissue<M>,
     pressures_pa: &[f64],
 ) -> Result<Vec<f64>, LoadError> {
     let mesh = tissue.mesh;
@@ -755,7 +763,7 @@ pub fn linear_volumes(
     let fill = problem_fill(&problem)?;
     let fact = factorize_with(&k, &fill, Par::rayon(0), problem.method())?;
     // The load at rest, -sum_j p_j b_j(X), over the free displacements.
-    let b = crate::solid::footprint_vectors(mesh);
+    let b = mesh.footprint_vectors();
     let mut rhs = vec![0.0; problem.unknowns()];
     for (bj, p) in b.iter().zip(pressures_pa) {
         for (g, f) in problem.dofs.map.iter().enumerate() {
@@ -776,20 +784,23 @@ pub fn linear_volumes(
 
 /// The fill-reducing ordering of a problem's tangent: METIS on the corner graph, each
 /// node's displacements then its pressures together (the linear solver's, `system::reduce`).
-fn problem_fill(problem: &Discrete) -> Result<crate::solid::Fill, FemError> {
+fn problem_fill<M: Domain + ?Sized>(problem: &Discrete<M>) -> Result<crate::solid::Fill, FemError> {
     let mesh = problem.tissue.mesh;
-    let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
+    let elements: Vec<Vec<usize>> = (0..mesh.element_count())
+        .map(|e| mesh.element_nodes(e).to_vec())
+        .collect();
     let (map, free) = (&problem.dofs.map, problem.dofs.free);
     let at_vertex = problem.mixed.as_ref().map(|m| &m.pressures.at_vertex);
+    let c = mesh.components();
     fill_for(
         Ordering::Metis,
         &elements,
-        mesh.nodes.len(),
-        &cuffsim_mesh::TET_EDGES,
+        mesh.node_count(),
+        mesh.mid_edges(),
         |n| {
             let pressures: &[usize] = at_vertex.and_then(|a| a.get(n)).map_or(&[], |p| p);
-            (0..3)
-                .filter_map(move |c| map[3 * n + c])
+            (0..c)
+                .filter_map(move |i| map[c * n + i])
                 .chain(pressures.iter().map(move |&p| free + p))
         },
     )
@@ -820,8 +831,8 @@ pub enum Progress {
 }
 
 /// Solve the static problem under `pressures_pa` (one per footprint, Pa) by load steps.
-pub fn solve(
-    tissue: &LargeStrainTissue,
+pub fn solve<M: Domain + ?Sized>(
+    tissue: &LargeStrainTissue<M>,
     pressures_pa: &[f64],
     settings: &NewtonSettings,
 ) -> Result<LoadSolution, LoadError> {
@@ -829,22 +840,22 @@ pub fn solve(
 }
 
 /// [`solve`], reporting each Newton iteration and load step to `observe`.
-pub fn solve_observed(
-    tissue: &LargeStrainTissue,
+pub fn solve_observed<M: Domain + ?Sized>(
+    tissue: &LargeStrainTissue<M>,
     pressures_pa: &[f64],
     settings: &NewtonSettings,
     observe: &mut dyn FnMut(Progress),
 ) -> Result<LoadSolution, LoadError> {
     let mesh = tissue.mesh;
-    if pressures_pa.len() != mesh.footprints {
+    if pressures_pa.len() != mesh.footprints() {
         return Err(FemError::Solver(format!(
             "{} pressures for {} footprints",
             pressures_pa.len(),
-            mesh.footprints
+            mesh.footprints()
         ))
         .into());
     }
-    if tissue.materials.len() <= mesh.regions.iter().copied().max().unwrap_or(0) as usize {
+    if tissue.materials.len() < mesh.regions().max(1) {
         return Err(FemError::Material("a region has no material".into()).into());
     }
     let problem = Discrete::new(tissue)?;
@@ -861,7 +872,7 @@ pub fn solve_observed(
             done + step
         };
         let scaled: Vec<f64> = pressures_pa.iter().map(|p| p * target).collect();
-        let loaded = loaded_faces(mesh, &scaled);
+        let loaded = mesh.loaded(&scaled);
         let mut iteration = |iteration, residual| {
             observe(Progress::Iteration {
                 load_factor: target,
@@ -887,7 +898,7 @@ pub fn solve_observed(
                 steps.push(StepReport {
                     load_factor: target,
                     residuals,
-                    volumes_m3: footprint_volumes(mesh, &u),
+                    volumes_m3: mesh.footprint_volumes(&u),
                 });
                 // After a split step, grow back to the requested step (never beyond: the
                 // requested steps are the rows of a load curve).
@@ -922,7 +933,7 @@ pub fn solve_observed(
             }
         }
     }
-    let pressures_pa = u.split_off(3 * mesh.nodes.len());
+    let pressures_pa = u.split_off(problem.nodal_len());
     Ok(LoadSolution {
         u_m: u,
         pressures_pa,
@@ -940,8 +951,8 @@ enum Failure {
 
 /// Newton's method for one load level from `u0`, with a backtracking line search on |R|.
 /// Returns the converged displacement and the relative residuals.
-fn newton(
-    problem: &Discrete,
+fn newton<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
     fill: &crate::solid::Fill,
     fact: &mut Option<Factorization>,
     u0: &[f64],
@@ -1009,8 +1020,7 @@ fn newton(
         r = r_new;
         residuals.push(norm(&r) / scale);
         observe(residuals.len() - 1, norm(&r) / scale);
-        let u_norm =
-            crate::load::norm(&u[..3 * problem.tissue.mesh.nodes.len()]).max(f64::MIN_POSITIVE);
+        let u_norm = crate::load::norm(&u[..problem.nodal_len()]).max(f64::MIN_POSITIVE);
         let (before, now) = (
             residuals[residuals.len() - 2],
             residuals[residuals.len() - 1],

@@ -89,14 +89,7 @@ pub fn axisym_samples(
     phi: &[Vec<f64>],
     element_index: usize,
 ) -> Vec<StrainSample> {
-    const LOCAL: [[f64; 2]; 6] = [
-        [0.0, 0.0],
-        [1.0, 0.0],
-        [0.0, 1.0],
-        [0.5, 0.0],
-        [0.5, 0.5],
-        [0.0, 0.5],
-    ];
+    const LOCAL: [[f64; 2]; 6] = crate::axisym::TRI6_NODES;
     let t = &mesh.tris[element_index];
     let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
     LOCAL

@@ -72,7 +72,16 @@ pub fn write_vtu(path: &Path, m: &TetMesh, fields: &[PointField<'_>]) -> io::Res
     let mut all: Vec<&PointField<'_>> = fields.iter().collect();
     let tag_field = PointField::Scalar("footprint", &tags);
     all.push(&tag_field);
-    for f in all {
+    write_point_fields(&mut s, &all);
+    s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    let mut f = io::BufWriter::new(std::fs::File::create(path)?);
+    f.write_all(s.as_bytes())?;
+    f.flush()
+}
+
+/// The `<PointData>` arrays of `fields`, in order.
+fn write_point_fields(s: &mut String, fields: &[&PointField<'_>]) {
+    for f in fields {
         match f {
             PointField::Vector(name, v) => {
                 let _ = writeln!(
@@ -106,10 +115,6 @@ pub fn write_vtu(path: &Path, m: &TetMesh, fields: &[PointField<'_>]) -> io::Res
         }
         s.push_str("</DataArray>\n");
     }
-    s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    let mut f = io::BufWriter::new(std::fs::File::create(path)?);
-    f.write_all(s.as_bytes())?;
-    f.flush()
 }
 
 /// Write a `.pvd` collection of (time, file name) frames.
@@ -133,6 +138,25 @@ pub fn write_vtu_axisym(
     path: &Path,
     m: &crate::axisym::AxisymMesh,
     fields: &[(&str, &[f64])],
+) -> io::Result<()> {
+    let vectors: Vec<Vec<[f64; 3]>> = fields
+        .iter()
+        .map(|(_, v)| v.chunks_exact(2).map(|u| [u[0], 0.0, u[1]]).collect())
+        .collect();
+    let fields: Vec<PointField<'_>> = fields
+        .iter()
+        .zip(&vectors)
+        .map(|((name, _), v)| PointField::Vector(name, v))
+        .collect();
+    write_vtu_section(path, m, &fields)
+}
+
+/// Write an axisymmetric (r, z) mesh as quadratic triangles in the x-z plane (x = r, y the
+/// hoop direction), with point fields in that frame.
+pub fn write_vtu_section(
+    path: &Path,
+    m: &crate::axisym::AxisymMesh,
+    fields: &[PointField<'_>],
 ) -> io::Result<()> {
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n");
@@ -162,16 +186,7 @@ pub fn write_vtu_axisym(
         let _ = writeln!(s, "{VTK_QUADRATIC_TRIANGLE}");
     }
     s.push_str("</DataArray>\n</Cells>\n<PointData>\n");
-    for (name, v) in fields {
-        let _ = writeln!(
-            s,
-            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
-        );
-        for n in 0..m.nodes.len() {
-            let _ = writeln!(s, "{} 0 {}", v[2 * n], v[2 * n + 1]);
-        }
-        s.push_str("</DataArray>\n");
-    }
+    write_point_fields(&mut s, &fields.iter().collect::<Vec<_>>());
     s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     std::fs::write(path, s)
 }

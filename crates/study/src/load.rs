@@ -8,12 +8,12 @@
 //! `resolved.json`.
 
 use crate::RunError;
-use crate::fe::{TissueError, peak_memory_mb};
+use crate::fe::{FeMesh, TissueError, peak_memory_mb};
 use crate::output::{self, Staging};
 use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
 use cuffsim_fem::load::{
-    LargeStrainTissue, LoadSolution, NewtonSettings, Progress, linear_volumes, nodal_fields,
-    solve_observed,
+    Domain, LargeStrainTissue, LoadSolution, NewtonSettings, NodalFields, Progress, linear_volumes,
+    nodal_fields, solve_observed,
 };
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
@@ -56,10 +56,12 @@ pub struct LoadSummary {
     pub study: String,
     /// The material law of each region and its constants.
     pub material: serde_json::Value,
-    /// The discretisation of the 10-node tetrahedra (total Lagrangian): "displacement", or
-    /// "mixed" (Taylor-Hood P2-P1, from nu = 0.4 unless tissue.formulation says otherwise).
+    /// The elements: "tet10" (3D) or "tri6_axisymmetric" (the half-section).
+    pub element: &'static str,
+    /// Their discretisation (total Lagrangian): "displacement", or "mixed" (Taylor-Hood
+    /// P2-P1, from nu = 0.4 unless tissue.formulation says otherwise).
     pub formulation: &'static str,
-    /// Unknowns (3 per node, supports included), and free ones.
+    /// Nodal unknowns (3 per node in 3D, 2 axisymmetric; supports included).
     pub unknowns: usize,
     /// Elements.
     pub elements: usize,
@@ -96,7 +98,7 @@ pub struct LoadReport {
     pub summary: LoadSummary,
 }
 
-/// The 3D large-strain tissue of a study, or why the study has none (an input problem).
+/// The large-strain tissue of a study, or why the study has none (an input problem).
 fn large_strain_tissue(study: &ResolvedStudy) -> Result<&FeTissue, TissueError> {
     let ResolvedTissue::Fe(fe) = &study.tissue else {
         return Err(TissueError::Unsupported(
@@ -108,12 +110,6 @@ fn large_strain_tissue(study: &ResolvedStudy) -> Result<&FeTissue, TissueError> 
         return Err(TissueError::Unsupported(
             "tissue.material = \"linear\": its load response is C p (`cuffsim compliance`); \
              `load` needs a large-strain material (neo_hookean, mooney_rivlin, ogden)"
-                .into(),
-        ));
-    }
-    if fe.axisymmetric {
-        return Err(TissueError::Unsupported(
-            "the large-strain solve is built on the 3D tetrahedra: set tissue.model = \"fe\""
                 .into(),
         ));
     }
@@ -163,35 +159,35 @@ pub fn load(
     let pressures = check_request(study, request)?;
     let laws = fe.large_strain.as_ref().expect("checked above");
     let started = Instant::now();
-    let mesh = fe.tet_mesh().map_err(TissueError::Mesh)?;
+    let mesh = if fe.axisymmetric {
+        FeMesh::Axisym(
+            cuffsim_mesh::axisym::mesh_axisym(&fe.geometry, &fe.footprints, fe.element_size_m)
+                .map_err(TissueError::Mesh)?,
+        )
+    } else {
+        FeMesh::Tet(fe.tet_mesh().map_err(TissueError::Mesh)?)
+    };
     let mesh_s = started.elapsed().as_secs_f64();
-    let tissue = LargeStrainTissue {
-        mesh: &mesh,
-        materials: laws.regions.clone(),
-        supports: fe.supports,
-        formulation: fe.formulation,
+    let solved = match &mesh {
+        FeMesh::Tet(m) => solve_on(m, fe, &pressures, request, observe)?,
+        FeMesh::Axisym(m) => solve_on(m, fe, &pressures, request, observe)?,
     };
-    let settings = NewtonSettings {
-        steps: request.steps,
-        ..NewtonSettings::default()
-    };
-    let started = Instant::now();
-    let solution = solve_observed(&tissue, &pressures, &settings, observe).map_err(load_error)?;
-    let fields = nodal_fields(&tissue, &solution.u_m).map_err(load_error)?;
-    let solve_s = started.elapsed().as_secs_f64();
-    let linear = linear_volumes(&tissue, &pressures).map_err(load_error)?;
-    let steps = load_steps(&solution, request.pressure_pa, &linear);
+    let steps = load_steps(&solved.solution, request.pressure_pa, &solved.linear);
     let small: Vec<_> = laws.regions.iter().map(|m| m.small_strain()).collect();
     let summary = LoadSummary {
         study: study.name.clone(),
         material: serde_json::to_value(laws).expect("serialises"),
+        element: match mesh {
+            FeMesh::Tet(_) => "tet10",
+            FeMesh::Axisym(_) => "tri6_axisymmetric",
+        },
         formulation: if fe.formulation.is_mixed(&small) {
             "mixed"
         } else {
             "displacement"
         },
-        unknowns: 3 * mesh.nodes.len(),
-        elements: mesh.tets.len(),
+        unknowns: solved.unknowns,
+        elements: solved.elements,
         pressure_pa: request.pressure_pa,
         loaded_bladders: (0..pressures.len())
             .filter(|k| pressures[*k] > 0.0)
@@ -199,11 +195,11 @@ pub fn load(
             .collect(),
         newton_iterations: steps.iter().map(|s| s.newton_iterations).sum(),
         volumes_m3: steps.last().map_or_else(Vec::new, |s| s.volumes_m3.clone()),
-        linear_volumes_m3: linear,
-        peak_green_lagrange_strain: fields.peak_principal_strain.0,
-        peak_strain_element: fields.peak_principal_strain.1,
+        linear_volumes_m3: solved.linear.clone(),
+        peak_green_lagrange_strain: solved.fields.peak_principal_strain.0,
+        peak_strain_element: solved.fields.peak_principal_strain.1,
         steps,
-        solve_s,
+        solve_s: solved.solve_s,
         mesh_s,
         peak_memory_mb: peak_memory_mb(),
     };
@@ -219,23 +215,83 @@ pub fn load(
     let plot_dir = plot_dir.parent().expect("a file in the folder");
     cuffsim_plot::write_figure(plot_dir, "load_curve", &load_figure(&summary))
         .map_err(|e| io_err(io::Error::other(e)))?;
-    let displacement: Vec<[f64; 3]> = solution
-        .u_m
-        .chunks_exact(3)
-        .map(|u| [u[0], u[1], u[2]])
-        .collect();
-    cuffsim_mesh::vtk::write_vtu(
-        &staging.path("tissue.vtu"),
-        &mesh,
-        &[
-            cuffsim_mesh::vtk::PointField::Vector("displacement", &displacement),
-            cuffsim_mesh::vtk::PointField::Tensor("green_lagrange_strain", &fields.green_lagrange),
-            cuffsim_mesh::vtk::PointField::Tensor("cauchy_stress_pa", &fields.cauchy_pa),
-        ],
-    )
-    .map_err(io_err)?;
+    write_tissue(&staging.path("tissue.vtu"), &mesh, &solved).map_err(io_err)?;
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(LoadReport { out_dir, summary })
+}
+
+/// A solved load: the solution, its nodal fields, the linear volumes beside it and the
+/// problem's size.
+struct Solved {
+    solution: LoadSolution,
+    fields: NodalFields,
+    linear: Vec<f64>,
+    solve_s: f64,
+    unknowns: usize,
+    elements: usize,
+}
+
+/// Solve the large-strain tissue on `mesh` (3D or the half-section: one code path).
+fn solve_on<M: Domain>(
+    mesh: &M,
+    fe: &FeTissue,
+    pressures: &[f64],
+    request: &LoadRequest,
+    observe: &mut dyn FnMut(Progress),
+) -> Result<Solved, RunError> {
+    let laws = fe
+        .large_strain
+        .as_ref()
+        .expect("checked by large_strain_tissue");
+    let tissue = LargeStrainTissue {
+        mesh,
+        materials: laws.regions.clone(),
+        supports: fe.supports,
+        formulation: fe.formulation,
+    };
+    let settings = NewtonSettings {
+        steps: request.steps,
+        ..NewtonSettings::default()
+    };
+    let started = Instant::now();
+    let solution = solve_observed(&tissue, pressures, &settings, observe).map_err(load_error)?;
+    let fields = nodal_fields(&tissue, &solution).map_err(load_error)?;
+    let solve_s = started.elapsed().as_secs_f64();
+    let linear = linear_volumes(&tissue, pressures).map_err(load_error)?;
+    Ok(Solved {
+        solution,
+        fields,
+        linear,
+        solve_s,
+        unknowns: mesh.components() * mesh.node_count(),
+        elements: mesh.element_count(),
+    })
+}
+
+/// `tissue.vtu`: the deformed state's displacement, Green-Lagrange strain and Cauchy stress
+/// at the nodes; the half-section in the x-z plane (x = r, y = theta).
+fn write_tissue(path: &Path, mesh: &FeMesh, solved: &Solved) -> io::Result<()> {
+    let u = &solved.solution.u_m;
+    let fields = |displacement| {
+        [
+            cuffsim_mesh::vtk::PointField::Vector("displacement", displacement),
+            cuffsim_mesh::vtk::PointField::Tensor(
+                "green_lagrange_strain",
+                &solved.fields.green_lagrange,
+            ),
+            cuffsim_mesh::vtk::PointField::Tensor("cauchy_stress_pa", &solved.fields.cauchy_pa),
+        ]
+    };
+    match mesh {
+        FeMesh::Tet(m) => {
+            let d: Vec<[f64; 3]> = u.chunks_exact(3).map(|u| [u[0], u[1], u[2]]).collect();
+            cuffsim_mesh::vtk::write_vtu(path, m, &fields(&d))
+        }
+        FeMesh::Axisym(m) => {
+            let d: Vec<[f64; 3]> = u.chunks_exact(2).map(|u| [u[0], 0.0, u[1]]).collect();
+            cuffsim_mesh::vtk::write_vtu_section(path, m, &fields(&d))
+        }
+    }
 }
 
 /// A load error as a run error: an element that inverts, a step that does not converge or a

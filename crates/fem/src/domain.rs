@@ -1,0 +1,372 @@
+//! The meshes the large-strain problem ([`crate::load`]) runs on: what Newton's method needs
+//! of a discretisation, behind one trait. The 3D 10-node tetrahedra ([`TetMesh`],
+//! [`crate::finite`]) and the axisymmetric 6-node triangles ([`AxisymMesh`],
+//! [`crate::finite_axisym`]) implement it; the load steps, the line search, the assembly, the
+//! factorisation and the GMRES step are the same code for both.
+//!
+//! The state is `components()` displacements per node, then the mixed form's pressures.
+
+use crate::FemError;
+use crate::element::{self, Material};
+use crate::finite::{Inversion, face_normal_stiffness, tet10, tet10_mixed};
+use crate::finite_axisym::{
+    edge_normal_integrals, edge_normal_stiffness, edge_r2_dz, tri6, tri6_mixed,
+};
+use crate::hyperelastic::{HyperelasticMaterial, Mat3};
+use crate::solid::{Dofs, Supports};
+use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
+use cuffsim_mesh::{FaceKind, TetMesh};
+use std::f64::consts::PI;
+
+/// The mixed form's pressure unknowns: continuous inside a material, discontinuous across
+/// materials ([`crate::mixed::PressureDofs`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PressureNumbering {
+    /// Each element's corner unknowns, `corners` per element in a row.
+    pub per_corner: Vec<usize>,
+    /// Corners per element.
+    pub corners: usize,
+    /// The pressure unknowns at each vertex (one per material meeting it).
+    pub at_vertex: Vec<Vec<usize>>,
+    /// Number of pressure unknowns.
+    pub count: usize,
+}
+
+impl PressureNumbering {
+    /// Element `e`'s corner unknowns.
+    pub fn of(&self, e: usize) -> &[usize] {
+        &self.per_corner[e * self.corners..(e + 1) * self.corners]
+    }
+}
+
+/// A discretised tissue for the large-strain problem.
+pub trait Domain: Sync {
+    /// Displacement components per node: 3 in 3D, 2 (u_r, u_z) axisymmetric.
+    fn components(&self) -> usize;
+    /// Nodes.
+    fn node_count(&self) -> usize;
+    /// Elements.
+    fn element_count(&self) -> usize;
+    /// Element `e`'s nodes, corners first.
+    fn element_nodes(&self, e: usize) -> &[usize];
+    /// The corners (local indices) of each mid-edge node, in order after the corners.
+    fn mid_edges(&self) -> &'static [(usize, usize)];
+    /// Element `e`'s region (its material).
+    fn region(&self, e: usize) -> usize;
+    /// Regions: one more than the largest region index.
+    fn regions(&self) -> usize;
+    /// Footprints.
+    fn footprints(&self) -> usize;
+    /// The free unknowns under `supports`, or which constraint is missing.
+    fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError>;
+    /// The mixed form's pressure numbering for the regions' small-strain `materials`.
+    fn pressure_dofs(&self, materials: &[Material]) -> PressureNumbering;
+    /// The reference volume, m^3 (the full revolution in axisymmetry).
+    fn volume_m3(&self) -> f64;
+    /// Element `e`'s residual and (if asked) row-major tangent over its nodal unknowns
+    /// (`components()` per node, in node order), then in the mixed form its corner pressures
+    /// (`mixed`: their values, Pa, and the region's Lame lambda).
+    fn element_response(
+        &self,
+        e: usize,
+        state: &[f64],
+        mixed: Option<(&[f64], f64)>,
+        material: &dyn HyperelasticMaterial,
+        with_tangent: bool,
+    ) -> Result<(Vec<f64>, Vec<f64>), Inversion>;
+    /// The skin's boundary pieces (faces, edges) under a footprint with a nonzero pressure, with
+    /// that pressure.
+    fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)>;
+    /// A boundary piece's nodes.
+    fn boundary_nodes(&self, b: usize) -> &[usize];
+    /// `b(x)`, the outward normal integrals of piece `b` on the deformed skin, over its nodes'
+    /// components: a pressure p on it loads the nodes with `-p b(x)`.
+    fn boundary_load(&self, b: usize, state: &[f64]) -> Vec<f64>;
+    /// `db/dx` of [`Domain::boundary_load`], row-major.
+    fn boundary_stiffness(&self, b: usize, state: &[f64]) -> Vec<f64>;
+    /// The linear footprint vectors b_j(X) over the nodal unknowns.
+    fn footprint_vectors(&self) -> Vec<Vec<f64>>;
+    /// The inward volume under each footprint on the deformed skin, m^3 (first order:
+    /// `-b_j . u`).
+    fn footprint_volumes(&self, u: &[f64]) -> Vec<f64>;
+    /// The deformation gradient at element `e`'s local node `a`, in Cartesian (x, y, z); an
+    /// axisymmetric section lies in the x-z plane (x = r, y = theta).
+    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3;
+}
+
+impl Domain for TetMesh {
+    fn components(&self) -> usize {
+        3
+    }
+    fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+    fn element_count(&self) -> usize {
+        self.tets.len()
+    }
+    fn element_nodes(&self, e: usize) -> &[usize] {
+        &self.tets[e]
+    }
+    fn mid_edges(&self) -> &'static [(usize, usize)] {
+        &cuffsim_mesh::TET_EDGES
+    }
+    fn region(&self, e: usize) -> usize {
+        self.regions[e] as usize
+    }
+    fn regions(&self) -> usize {
+        self.regions
+            .iter()
+            .copied()
+            .max()
+            .map_or(0, |r| r as usize + 1)
+    }
+    fn footprints(&self) -> usize {
+        self.footprints
+    }
+    fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError> {
+        crate::solid::number_dofs(self, supports)
+    }
+    fn pressure_dofs(&self, materials: &[Material]) -> PressureNumbering {
+        let p = crate::mixed::pressure_dofs(self, materials);
+        PressureNumbering {
+            per_corner: p.corner.iter().flatten().copied().collect(),
+            corners: 4,
+            at_vertex: p.at_vertex,
+            count: p.count,
+        }
+    }
+    fn volume_m3(&self) -> f64 {
+        self.tets
+            .iter()
+            .map(|t| {
+                let x: [[f64; 3]; 10] = std::array::from_fn(|a| self.nodes[t[a]]);
+                let rule = element::rule_for(&x);
+                (rule.points.iter().zip(&rule.weights))
+                    .map(|(xi, w)| w * cuffsim_mesh::p2::jacobian(&x, *xi).1)
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+    fn element_response(
+        &self,
+        e: usize,
+        state: &[f64],
+        mixed: Option<(&[f64], f64)>,
+        material: &dyn HyperelasticMaterial,
+        with_tangent: bool,
+    ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+        let t = &self.tets[e];
+        let x = std::array::from_fn(|a| self.nodes[t[a]]);
+        let u = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
+        match mixed {
+            None => tet10(&x, &u, material, with_tangent).map(|r| (r.force_n.to_vec(), r.tangent)),
+            Some((p, lambda)) => {
+                let p = std::array::from_fn(|c| p[c]);
+                tet10_mixed(&x, &u, &p, material, lambda, with_tangent)
+                    .map(|r| (r.force, r.tangent))
+            }
+        }
+    }
+    fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
+        (self.faces.iter().enumerate())
+            .filter_map(|(i, f)| match f.kind {
+                FaceKind::Skin { footprint: Some(j) } if pressures_pa[j] != 0.0 => {
+                    Some((i, pressures_pa[j]))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+    fn boundary_nodes(&self, b: usize) -> &[usize] {
+        &self.faces[b].nodes
+    }
+    fn boundary_load(&self, b: usize, state: &[f64]) -> Vec<f64> {
+        let x = crate::load::deformed_face(self, &self.faces[b].nodes, state);
+        crate::solid::face_normal_integrals(&x).concat()
+    }
+    fn boundary_stiffness(&self, b: usize, state: &[f64]) -> Vec<f64> {
+        face_normal_stiffness(&crate::load::deformed_face(
+            self,
+            &self.faces[b].nodes,
+            state,
+        ))
+    }
+    fn footprint_vectors(&self) -> Vec<Vec<f64>> {
+        crate::solid::footprint_vectors(self)
+    }
+    fn footprint_volumes(&self, u: &[f64]) -> Vec<f64> {
+        crate::load::footprint_volumes(self, u)
+    }
+    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
+        let t = &self.tets[e];
+        let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
+        let u: [[f64; 3]; 10] =
+            std::array::from_fn(|b| std::array::from_fn(|i| state[3 * t[b] + i]));
+        crate::finite::deformation_gradient(&x, &u, cuffsim_mesh::p2::NODES[a])
+    }
+}
+
+/// Triangle `e`'s reference nodes and its nodal displacements in `state`.
+fn tri_state(mesh: &AxisymMesh, e: usize, state: &[f64]) -> ([[f64; 2]; 6], [[f64; 2]; 6]) {
+    let t = &mesh.tris[e];
+    (
+        std::array::from_fn(|a| mesh.nodes[t[a]]),
+        std::array::from_fn(|a| [state[2 * t[a]], state[2 * t[a] + 1]]),
+    )
+}
+
+/// Skin edge `b`'s current nodes (start, end, middle).
+fn deformed_edge(mesh: &AxisymMesh, b: usize, state: &[f64]) -> [[f64; 2]; 3] {
+    let nodes = &mesh.edges[b].nodes;
+    std::array::from_fn(|a| {
+        let n = nodes[a];
+        [
+            mesh.nodes[n][0] + state[2 * n],
+            mesh.nodes[n][1] + state[2 * n + 1],
+        ]
+    })
+}
+
+impl Domain for AxisymMesh {
+    fn components(&self) -> usize {
+        2
+    }
+    fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+    fn element_count(&self) -> usize {
+        self.tris.len()
+    }
+    fn element_nodes(&self, e: usize) -> &[usize] {
+        &self.tris[e]
+    }
+    fn mid_edges(&self) -> &'static [(usize, usize)] {
+        &crate::axisym::TRI6_EDGES
+    }
+    fn region(&self, _e: usize) -> usize {
+        0
+    }
+    fn regions(&self) -> usize {
+        1
+    }
+    fn footprints(&self) -> usize {
+        self.footprints
+    }
+    fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError> {
+        crate::axisym::number_dofs(self, supports)
+    }
+    /// One material: unknown v at corner node v, as the linear [`crate::axisym::AxisymSystem`]
+    /// (the mesher numbers the corners first).
+    fn pressure_dofs(&self, _materials: &[Material]) -> PressureNumbering {
+        let count = (self.tris.iter().flat_map(|t| t[..3].iter().copied()))
+            .max()
+            .map_or(0, |v| v + 1);
+        PressureNumbering {
+            per_corner: self.tris.iter().flat_map(|t| t[..3].to_vec()).collect(),
+            corners: 3,
+            at_vertex: (0..count).map(|v| vec![v]).collect(),
+            count,
+        }
+    }
+    fn volume_m3(&self) -> f64 {
+        let rule = crate::quadrature::tri_collapsed(4);
+        (0..self.tris.len())
+            .map(|e| {
+                let x: [[f64; 2]; 6] = std::array::from_fn(|a| self.nodes[self.tris[e][a]]);
+                (rule.points.iter().zip(&rule.weights))
+                    .map(|(p, w)| {
+                        let (_, _, r, det) = crate::axisym::geometry_at(&x, *p);
+                        w * det * 2.0 * PI * r
+                    })
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+    fn element_response(
+        &self,
+        e: usize,
+        state: &[f64],
+        mixed: Option<(&[f64], f64)>,
+        material: &dyn HyperelasticMaterial,
+        with_tangent: bool,
+    ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+        let (x, u) = tri_state(self, e, state);
+        let r = match mixed {
+            None => tri6(&x, &u, material, with_tangent)?,
+            Some((p, lambda)) => {
+                tri6_mixed(&x, &u, &[p[0], p[1], p[2]], material, lambda, with_tangent)?
+            }
+        };
+        Ok((r.force, r.tangent))
+    }
+    fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
+        (self.edges.iter().enumerate())
+            .filter_map(|(i, edge)| match edge.kind {
+                EdgeKind::Skin { footprint: Some(j) } if pressures_pa[j] != 0.0 => {
+                    Some((i, pressures_pa[j]))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+    fn boundary_nodes(&self, b: usize) -> &[usize] {
+        &self.edges[b].nodes
+    }
+    fn boundary_load(&self, b: usize, state: &[f64]) -> Vec<f64> {
+        edge_normal_integrals(&deformed_edge(self, b, state)).to_vec()
+    }
+    fn boundary_stiffness(&self, b: usize, state: &[f64]) -> Vec<f64> {
+        edge_normal_stiffness(&deformed_edge(self, b, state)).to_vec()
+    }
+    fn footprint_vectors(&self) -> Vec<Vec<f64>> {
+        crate::axisym::footprint_vectors(self)
+    }
+    /// The volume of revolution between the rest and the deformed skin of each band, closed at
+    /// its two ends by the straight paths X -> X + u of the end nodes: by Green's theorem,
+    /// `V = 2 pi int r dr dz = pi oint r^2 dz` around that loop (rest skin along the boundary's
+    /// counter-clockwise direction, the end's path out, the deformed skin back, the start's
+    /// path in).
+    fn footprint_volumes(&self, u: &[f64]) -> Vec<f64> {
+        let mut volumes = vec![0.0; self.footprints];
+        // Per footprint: how often each corner node starts and ends one of its edges (ordered,
+        // so the sum is the same in every run).
+        let mut ends: Vec<std::collections::BTreeMap<usize, i32>> =
+            vec![Default::default(); self.footprints];
+        for (b, edge) in self.edges.iter().enumerate() {
+            let EdgeKind::Skin { footprint: Some(j) } = edge.kind else {
+                continue;
+            };
+            let rest: [[f64; 2]; 3] = std::array::from_fn(|a| self.nodes[edge.nodes[a]]);
+            volumes[j] += PI * (edge_r2_dz(&rest) - edge_r2_dz(&deformed_edge(self, b, u)));
+            *ends[j].entry(edge.nodes[0]).or_default() -= 1;
+            *ends[j].entry(edge.nodes[1]).or_default() += 1;
+        }
+        for (j, nodes) in ends.iter().enumerate() {
+            for (&n, &sign) in nodes {
+                // +1: the band's end, whose path X -> X + u the loop runs out along; -1: its
+                // start, run back in. int r^2 dz along r = R + t u_r, z = Z + t u_z, t in [0, 1].
+                let (r, ur, uz) = (self.nodes[n][0], u[2 * n], u[2 * n + 1]);
+                let path = uz * (r * r + r * ur + ur * ur / 3.0);
+                volumes[j] += PI * f64::from(sign) * path;
+            }
+        }
+        volumes
+    }
+    /// In (x, y, z) = (r, theta, z); on the axis the hoop stretch is taken at its limit
+    /// du_r/dr, as [`crate::axisym::strain_at`] does.
+    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
+        let (x, u) = tri_state(self, e, state);
+        let rz = crate::finite_axisym::deformation_gradient(&x, &u, crate::axisym::TRI6_NODES[a]);
+        let size = x.iter().map(|q| q[0].abs()).fold(0.0, f64::max);
+        let hoop = if x[a][0].abs() <= 1e-12 * size.max(f64::MIN_POSITIVE) {
+            rz[0][0]
+        } else {
+            rz[2][2]
+        };
+        [
+            [rz[0][0], 0.0, rz[0][1]],
+            [0.0, hoop, 0.0],
+            [rz[1][0], 0.0, rz[1][1]],
+        ]
+    }
+}
