@@ -268,11 +268,19 @@ fn bad_material_keys_are_located_errors() {
     }
 }
 
-/// What `load` and `run` refuse, before any work: exit 2 and nothing written.
+/// What `load` and `run` refuse, before any work: exit 2 and nothing written. `check` names
+/// the law and what runs it.
 #[test]
 fn load_and_run_refuse_what_they_cannot_do() {
     let dir = tempfile::tempdir().unwrap();
     let nh = write(dir.path(), "nh.toml", &phantom(&[]));
+    let check = cuffsim(&["check", &nh], dir.path());
+    ok(&check);
+    assert!(
+        stderr(&check).contains("fe tissue (neo_hookean, large strain: `cuffsim load`)"),
+        "{}",
+        stderr(&check)
+    );
     let linear = write(
         dir.path(),
         "linear.toml",

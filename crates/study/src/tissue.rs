@@ -249,7 +249,7 @@ impl TissueModel for FeTissue {
         Some(format!(
             "tissue.material = \"{law}\": `cuffsim load` solves this tissue under pressure and \
              `cuffsim compliance` gives its tangent compliance; the bladders' cycle (run, sweep, \
-             optimize) needs material = \"linear\" until they are coupled to large-strain tissue"
+             optimize, calibrate) needs material = \"linear\" until they are coupled to large-strain tissue"
         ))
     }
 
