@@ -10,10 +10,12 @@ pub mod network;
 pub mod simulate;
 mod small_dense;
 pub mod summary;
+pub mod tissue;
 
 pub use network::{Bladder, Network, NetworkError, ShellReading, Tissue, WallAndShell};
 pub use simulate::{
     BladderSeries, EventKind, EventRecord, IntegrationSettings, RunStats, SimError, Trajectory,
-    simulate,
+    simulate, simulate_on,
 };
 pub use summary::{BladderFigures, CycleFigures, summarise};
+pub use tissue::TissueResponse;

@@ -4,6 +4,7 @@
 //! The lumped tissue of MODEL.md section 4 is the case `C = diag(A_k / K_s,k)`,
 //! `tau_k = C_s,k / K_s,k`; a finite-element tissue supplies a full, symmetric C and one tau.
 
+use crate::tissue::TissueResponse;
 use cuffsim_pneumatics::{Air, IsoReference, Schedule, Valving};
 use serde::{Deserialize, Serialize};
 
@@ -149,23 +150,34 @@ impl Network {
                 tissue: self.tissue.compliance_m3_pa.len(),
             });
         }
-        if self.tissue.retardation_s.len() != n {
+        self.validate_with(&self.tissue)
+    }
+
+    /// [`Network::validate`] for the bladders on `tissue` (in place of [`Network::tissue`]):
+    /// its size, and its Jacobian at rest (the compliance at rest) symmetric with a positive
+    /// diagonal.
+    pub fn validate_with(&self, tissue: &dyn TissueResponse) -> Result<(), NetworkError> {
+        let n = self.len();
+        if tissue.footprints() != n || tissue.retardation_s().len() != n {
             return Err(NetworkError::SizeMismatch {
                 bladders: n,
-                tissue: self.tissue.retardation_s.len(),
+                tissue: tissue.retardation_s().len(),
             });
         }
+        let mut c0 = vec![0.0; n * n];
+        tissue.jacobian(&vec![0.0; n], &mut c0);
+        let compliance = |i: usize, j: usize| c0[i * n + j];
         for i in 0..n {
-            if !(self.compliance(i, i) > 0.0) {
+            if !(compliance(i, i) > 0.0) {
                 return Err(NetworkError::NotSpd(format!(
                     "C[{0}][{0}] = {1:e} m^3/Pa is not positive",
                     i + 1,
-                    self.compliance(i, i)
+                    compliance(i, i)
                 )));
             }
             for j in 0..i {
-                let (a, b) = (self.compliance(i, j), self.compliance(j, i));
-                if (a - b).abs() > 1e-9 * (self.compliance(i, i) * self.compliance(j, j)).sqrt() {
+                let (a, b) = (compliance(i, j), compliance(j, i));
+                if (a - b).abs() > 1e-9 * (compliance(i, i) * compliance(j, j)).sqrt() {
                     return Err(NetworkError::NotSpd(format!(
                         "C[{}][{}] = {a:e} differs from C[{}][{}] = {b:e}",
                         i + 1,
@@ -178,10 +190,13 @@ impl Network {
         }
         // A damped wall next to an undamped, instantly following neighbour would make the
         // neighbour's algebraic load depend on the damped one's rate: not split here.
+        let algebraic = |k: usize| {
+            tissue.retardation_s()[k] == 0.0 && self.bladders[k].wall_damping_pa_s_m == 0.0
+        };
         for k in 0..n {
             if self.bladders[k].wall_damping_pa_s_m > 0.0 {
                 for j in 0..n {
-                    if j != k && self.is_algebraic(j) && self.compliance(k, j) != 0.0 {
+                    if j != k && algebraic(j) && compliance(k, j) != 0.0 {
                         return Err(NetworkError::Unsupported(format!(
                             "bladder {} has wall damping and is coupled through the tissue to bladder {}, \
                              which has neither wall damping nor tissue retardation: give the tissue a \

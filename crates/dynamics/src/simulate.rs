@@ -2,7 +2,8 @@
 //!
 //! State per bladder k: the gas mass m_k; for a polytropic gas also theta_k = P_k V_k^n; and,
 //! where the mechanics has a rate term (tau_k > 0 or C_a,k > 0), the tissue load z_k. Writing
-//! `r = p - z - D_w C z` (D_w = diag(K_w/A)), the mechanics of MODEL.md section 5 is
+//! `r = p - z - D_w dV(z)` (D_w = diag(K_w/A); dV = C z for a linear tissue, any
+//! [`TissueResponse`] otherwise), the mechanics of MODEL.md section 5 is
 //!
 //! ```text
 //!     (T + D_a C) dz/dt = r          for the differential bladders  (T = diag tau, D_a = diag C_a/A)
@@ -11,7 +12,8 @@
 //!
 //! The algebraic loads are found by Newton's method inside every right-hand-side evaluation (an
 //! index-1 system), warm-started from the last solution. Then `pc = z + tau dz/dt`,
-//! `dV = C z`, `y = dV / A`, and the gas law gives p from (m or theta, dV).
+//! `dV = dV(z)`, `y = dV / A`, and the gas law gives p from (m or theta, dV). A nonlinear
+//! tissue gives its Jacobian dV/dz at every Newton iteration; its bladders must be algebraic.
 //!
 //! Integration runs segment by segment between the breakpoints of all schedules, so no step
 //! straddles a valve switching; a pressure-controlled inflation ends at an event located on the
@@ -19,6 +21,7 @@
 
 use crate::network::{Bladder, Network, NetworkError};
 use crate::small_dense::SmallLu;
+use crate::tissue::TissueResponse;
 use cuffsim_ode::{Dopri5, End, Settings, Stats, System};
 use cuffsim_pneumatics::{GasError, Phase};
 use serde::{Deserialize, Serialize};
@@ -182,9 +185,13 @@ impl std::fmt::Display for ModelError {
 }
 impl std::error::Error for ModelError {}
 
-/// The right-hand side: the network plus the valve state of the current segment.
+/// The right-hand side: the network on its tissue plus the valve state of the current segment.
 struct Model<'a> {
     net: &'a Network,
+    tissue: &'a dyn TissueResponse,
+    /// dV/dz, row-major n x n: read once for a linear tissue (C), at every Newton iteration of
+    /// the algebraic loads otherwise.
+    c: Vec<f64>,
     n: usize,
     polytropic: bool,
     /// Bladders whose load z is a state, and their position in the state vector.
@@ -217,12 +224,24 @@ struct Model<'a> {
 }
 
 impl<'a> Model<'a> {
-    fn new(net: &'a Network) -> Result<Self, SimError> {
-        net.validate()?;
+    fn new(net: &'a Network, tissue: &'a dyn TissueResponse) -> Result<Self, SimError> {
+        net.validate_with(tissue)?;
         let n = net.len();
         let polytropic = net.air.polytropic_index != 1.0;
-        let (algebraic, differential): (Vec<usize>, Vec<usize>) =
-            (0..n).partition(|&k| net.is_algebraic(k));
+        let retardation = tissue.retardation_s();
+        let (algebraic, differential): (Vec<usize>, Vec<usize>) = (0..n)
+            .partition(|&k| retardation[k] == 0.0 && net.bladders[k].wall_damping_pa_s_m == 0.0);
+        let mut c = vec![0.0; n * n];
+        tissue.jacobian(&vec![0.0; n], &mut c);
+        if !tissue.is_linear() && !differential.is_empty() {
+            // The rate matrix (T + D_a dV/dz) would change with the load.
+            return Err(SimError::Network(NetworkError::Unsupported(
+                "a nonlinear tissue needs bladders whose mechanics has no rate term (no tissue \
+                 retardation, no wall damping)"
+                    .into(),
+            )));
+        }
+        let compliance = |i: usize, j: usize| c[i * n + j];
         let z_offset = if polytropic { 2 * n } else { n };
         let d = differential.len();
         let rate_matrix = if d > 0 {
@@ -231,9 +250,9 @@ impl<'a> Model<'a> {
                 let b = &net.bladders[i];
                 let da = b.wall_damping_pa_s_m / b.area_m2;
                 for (c, &j) in differential.iter().enumerate() {
-                    m[a * d + c] = da * net.compliance(i, j);
+                    m[a * d + c] = da * compliance(i, j);
                 }
-                m[a * d + a] += net.tissue.retardation_s[i];
+                m[a * d + a] += retardation[i];
             }
             Some(SmallLu::factor(&m, d).map_err(|_| {
                 SimError::Network(NetworkError::Unsupported(
@@ -243,14 +262,14 @@ impl<'a> Model<'a> {
         } else {
             None
         };
-        let algebraic_coupled = algebraic.iter().any(|&i| {
-            algebraic
-                .iter()
-                .any(|&j| i != j && net.compliance(i, j) != 0.0)
-        });
+        let algebraic_coupled = algebraic
+            .iter()
+            .any(|&i| algebraic.iter().any(|&j| i != j && compliance(i, j) != 0.0));
         let na = algebraic.len();
         Ok(Model {
             net,
+            tissue,
+            c,
             n,
             polytropic,
             differential,
@@ -309,11 +328,7 @@ impl<'a> Model<'a> {
     }
 
     fn update_dv(&mut self) {
-        let n = self.n;
-        for i in 0..n {
-            let row = &self.net.tissue.compliance_m3_pa[i * n..(i + 1) * n];
-            self.dv[i] = row.iter().zip(&self.z).map(|(c, z)| c * z).sum();
-        }
+        self.tissue.volumes(&self.z, &mut self.dv);
     }
 
     /// Residuals r_i = p_i - z_i - K_w,i dV_i / A_i of the algebraic bladders at the current z,
@@ -347,13 +362,16 @@ impl<'a> Model<'a> {
     /// J_ij = (dp_i/dV_i - K_w,i/A_i) C_ij - delta_ij is -(I + D C) with D > 0, never singular.
     fn newton_step(&mut self) -> Result<(), ModelError> {
         let na = self.algebraic.len();
+        let n = self.n;
+        if !self.tissue.is_linear() {
+            self.tissue.jacobian(&self.z, &mut self.c);
+        }
         if !self.algebraic_coupled {
             for a in 0..na {
                 let k = self.algebraic[a];
                 let b = &self.net.bladders[k];
-                let dr = (self.dpdv[k] - b.wall_stiffness_pa_m / b.area_m2)
-                    * self.net.compliance(k, k)
-                    - 1.0;
+                let dr =
+                    (self.dpdv[k] - b.wall_stiffness_pa_m / b.area_m2) * self.c[k * n + k] - 1.0;
                 self.resid[a] = -self.resid[a] / dr;
             }
             return Ok(());
@@ -363,7 +381,7 @@ impl<'a> Model<'a> {
             let kw_a = b.wall_stiffness_pa_m / b.area_m2;
             for (c, &j) in self.algebraic.iter().enumerate() {
                 let delta = if a == c { 1.0 } else { 0.0 };
-                self.jac[a * na + c] = (self.dpdv[i] - kw_a) * self.net.compliance(i, j) - delta;
+                self.jac[a * na + c] = (self.dpdv[i] - kw_a) * self.c[i * n + j] - delta;
             }
         }
         if self.jac_lu.factor_in_place(&self.jac).is_err() {
@@ -474,10 +492,11 @@ impl<'a> Model<'a> {
 
     /// Contact pressure pc_k = z_k + tau_k dz_k/dt (valid after `evaluate`).
     fn contact_pressure(&self, k: usize) -> f64 {
-        if self.net.is_algebraic(k) {
+        let tau = self.tissue.retardation_s()[k];
+        if tau == 0.0 && self.net.bladders[k].wall_damping_pa_s_m == 0.0 {
             self.z[k]
         } else {
-            self.z[k] + self.net.tissue.retardation_s[k] * self.zdot[k]
+            self.z[k] + tau * self.zdot[k]
         }
     }
 }
@@ -556,7 +575,17 @@ pub fn breakpoints(bladders: &[Bladder], end: f64) -> Vec<f64> {
 
 /// Simulate the network over its schedule and return the sampled trajectory.
 pub fn simulate(net: &Network, solver: &IntegrationSettings) -> Result<Trajectory, SimError> {
-    let mut model = Model::new(net)?;
+    simulate_on(net, &net.tissue, solver)
+}
+
+/// [`simulate`] with the bladders on `tissue` in place of [`Network::tissue`]: the same gas,
+/// valves, schedule, events and integrator on any [`TissueResponse`].
+pub fn simulate_on(
+    net: &Network,
+    tissue: &dyn TissueResponse,
+    solver: &IntegrationSettings,
+) -> Result<Trajectory, SimError> {
+    let mut model = Model::new(net, tissue)?;
     let n = net.len();
     let end = solver
         .end_time_s

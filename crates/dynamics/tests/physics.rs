@@ -2,7 +2,8 @@
 //! equilibria found by an independent root finder, the paper's Fig 10 trends and the valves.
 
 use cuffsim_dynamics::{
-    Bladder, IntegrationSettings, Network, ShellReading, SimError, Tissue, Trajectory, simulate,
+    Bladder, IntegrationSettings, Network, ShellReading, SimError, Tissue, TissueResponse,
+    Trajectory, simulate, simulate_on,
 };
 use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
 
@@ -459,4 +460,148 @@ fn paper_scale_is_reproduced() {
     // integrates exactly, and p(m) is solved in closed form. Held to 1e-12.
     assert!((p - p_exact).abs() < 1e-12 * p_exact, "peak p {p}");
     assert!((y - y_exact).abs() < 1e-12 * y_exact, "peak y {y}");
+}
+
+/// A linear tissue seen as a nonlinear one: the integrator then reads its Jacobian at every
+/// Newton iteration instead of once. Same answers.
+struct AsNonlinear<'a>(&'a Tissue);
+
+impl TissueResponse for AsNonlinear<'_> {
+    fn footprints(&self) -> usize {
+        self.0.footprints()
+    }
+    fn retardation_s(&self) -> &[f64] {
+        self.0.retardation_s()
+    }
+    fn volumes(&self, z: &[f64], dv: &mut [f64]) {
+        self.0.volumes(z, dv)
+    }
+    fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
+        self.0.jacobian(z, jac)
+    }
+    fn is_linear(&self) -> bool {
+        false
+    }
+}
+
+/// Issue 18's first check: the tissue interface changes nothing. Six paper bladders, inflated
+/// one after another, on a coupled C (neighbours' cross-talk -0.1 of the diagonal), run as
+/// today and through the nonlinear path of the interface: every series equal to 1e-12 of its
+/// largest value.
+#[test]
+fn a_linear_tissue_through_the_nonlinear_path_is_the_same_run() {
+    let specs: Vec<Spec> = (0..6)
+        .map(|k| {
+            let mut s = paper(ShellReading::Laminated);
+            s.schedule.delay_s = 2.0 * k as f64;
+            s
+        })
+        .collect();
+    let mut net = network(&specs, Air::default());
+    let c = net.tissue.compliance_m3_pa.clone();
+    for k in 0..5 {
+        let x = -0.1 * c[k * 6 + k];
+        net.tissue.compliance_m3_pa[k * 6 + k + 1] = x;
+        net.tissue.compliance_m3_pa[(k + 1) * 6 + k] = x;
+    }
+    let linear = simulate(&net, &solver(1e-9)).unwrap();
+    let through = simulate_on(&net, &AsNonlinear(&net.tissue), &solver(1e-9)).unwrap();
+    assert_eq!(linear.time_s, through.time_s);
+    let mut worst = 0.0f64;
+    for (a, b) in linear.bladders.iter().zip(&through.bladders) {
+        for (x, y) in [(&a.p_pa, &b.p_pa), (&a.pc_pa, &b.pc_pa), (&a.y_m, &b.y_m)] {
+            let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (u, v) in x.iter().zip(y) {
+                worst = worst.max((u - v).abs() / scale);
+            }
+        }
+    }
+    println!("linear path against the nonlinear one: {worst:.1e} of each series' largest value");
+    assert!(worst < 1e-12, "{worst}");
+}
+
+/// A stiffening tissue, `y(z) = (z / K_s) / (1 + z / z0)` under one bladder (z0 = 20 kPa): the
+/// integrator's state at the end of the hold is the static equilibrium of the gas in it,
+/// `(p_atm + p)(A (h0 + y) + s p) = m R T` with `p = z + K_w y(z)`, found here by bisection on
+/// z; and it takes more pressure than the linear tissue for the same gas.
+#[test]
+fn a_nonlinear_tissue_holds_at_its_own_equilibrium() {
+    struct Stiffening {
+        area_m2: f64,
+        ks: f64,
+        z0: f64,
+        tau: Vec<f64>,
+    }
+    impl TissueResponse for Stiffening {
+        fn footprints(&self) -> usize {
+            1
+        }
+        fn retardation_s(&self) -> &[f64] {
+            &self.tau
+        }
+        fn volumes(&self, z: &[f64], dv: &mut [f64]) {
+            dv[0] = self.area_m2 * z[0] / self.ks / (1.0 + z[0] / self.z0);
+        }
+        fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
+            jac[0] = self.area_m2 / self.ks / (1.0 + z[0] / self.z0).powi(2);
+        }
+        fn is_linear(&self) -> bool {
+            false
+        }
+    }
+    let s = paper(ShellReading::Series);
+    let net = network(&[s], Air::default());
+    let tissue = Stiffening {
+        area_m2: s.area,
+        ks: s.ks,
+        z0: 20e3,
+        tau: vec![0.0],
+    };
+    let tr = simulate_on(&net, &tissue, &solver(1e-10)).unwrap();
+    let i = at(&tr, 30.0);
+    let b = &tr.bladders[0];
+    let (air, kw, shell) = (
+        Air::default(),
+        net.bladders[0].wall_stiffness_pa_m,
+        net.bladders[0].shell_compliance_m3_pa,
+    );
+    let y_of = |z: f64| z / s.ks / (1.0 + z / 20e3);
+    let residual = |z: f64| {
+        let p = z + kw * y_of(z);
+        (air.p_atm_pa + p) * (s.area * (s.h0 + y_of(z)) + shell * p)
+            - b.mass_kg[i] * air.gas_constant_j_kg_k * air.temperature_k
+    };
+    let (mut lo, mut hi) = (0.0, 1e6);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if residual(mid) > 0.0 {
+            hi = mid
+        } else {
+            lo = mid
+        }
+    }
+    let z = 0.5 * (lo + hi);
+    let p = z + kw * y_of(z);
+    println!(
+        "hold end: p {:.6} kPa vs {:.6} kPa by bisection; y {:.6} mm vs {:.6} mm",
+        b.p_pa[i] * 1e-3,
+        p * 1e-3,
+        b.y_m[i] * 1e3,
+        y_of(z) * 1e3
+    );
+    assert!((b.p_pa[i] - p).abs() <= 1e-9 * p, "{} vs {p}", b.p_pa[i]);
+    assert!((b.y_m[i] - y_of(z)).abs() <= 1e-9 * y_of(z));
+    assert!((b.pc_pa[i] - z).abs() <= 1e-9 * z);
+    let linear = simulate(&net, &solver(1e-10)).unwrap();
+    assert!(
+        linear.bladders[0].p_pa[i] < b.p_pa[i],
+        "a stiffer tissue takes more pressure"
+    );
+    // With a rate term the load would enter the rate matrix: refused, not approximated.
+    let damped = Stiffening {
+        tau: vec![0.5],
+        ..tissue
+    };
+    let err = simulate_on(&net, &damped, &solver(1e-8)).unwrap_err();
+    assert!(err.to_string().contains("no rate term"), "{err}");
 }

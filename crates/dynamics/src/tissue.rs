@@ -1,0 +1,50 @@
+//! The tissue as the integrator sees it (issue 18): given the elastic loads z on the footprints
+//! (Pa; the contact pressure is `pc = z + tau dz/dt`, MODEL.md section 5), the footprints'
+//! inward volumes dV(z) and their Jacobian dV/dz.
+//!
+//! [`Tissue`], a compliance matrix, is the linear case `dV = C z`: the lumped tissue (C
+//! diagonal, `C_kk = A_k / K_s,k`) and the linear finite-element tissue (C full). A nonlinear
+//! tissue (issue 18's large-strain reduced model) is one more implementation; the gas, valves,
+//! schedule, events and the integrator stay one code path for all of them
+//! ([`crate::simulate::simulate_on`]).
+
+use crate::network::Tissue;
+
+/// A tissue under the bladders' footprints.
+pub trait TissueResponse: Sync {
+    /// Footprints (one per bladder).
+    fn footprints(&self) -> usize;
+    /// The retardation time tau_k of each footprint's Kelvin-Voigt load, s (0: the tissue
+    /// follows the load at once).
+    fn retardation_s(&self) -> &[f64];
+    /// The inward volumes dV(z) under the footprints at elastic loads `z`, m^3, into `dv`.
+    fn volumes(&self, z: &[f64], dv: &mut [f64]);
+    /// dV/dz at `z`, row-major n x n, m^3/Pa, into `jac`.
+    fn jacobian(&self, z: &[f64], jac: &mut [f64]);
+    /// True when the Jacobian does not depend on z (dV = C z): the integrator reads it once.
+    fn is_linear(&self) -> bool;
+}
+
+impl TissueResponse for Tissue {
+    fn footprints(&self) -> usize {
+        self.retardation_s.len()
+    }
+    fn retardation_s(&self) -> &[f64] {
+        &self.retardation_s
+    }
+    /// `dV_i = sum_j C_ij z_j`.
+    fn volumes(&self, z: &[f64], dv: &mut [f64]) {
+        let n = z.len();
+        for (i, v) in dv.iter_mut().enumerate() {
+            let row = &self.compliance_m3_pa[i * n..(i + 1) * n];
+            *v = row.iter().zip(z).map(|(c, z)| c * z).sum();
+        }
+    }
+    /// C itself.
+    fn jacobian(&self, _z: &[f64], jac: &mut [f64]) {
+        jac.copy_from_slice(&self.compliance_m3_pa);
+    }
+    fn is_linear(&self) -> bool {
+        true
+    }
+}
