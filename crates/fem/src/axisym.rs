@@ -117,20 +117,7 @@ pub fn footprint_vectors(mesh: &AxisymMesh) -> Vec<Vec<f64>> {
             mesh.nodes[e.nodes[2]],
         ];
         for (s, w) in gx.iter().zip(&gw) {
-            // Quadratic line: N0 = (1 - s)(1 - 2 s), N1 = s (2 s - 1), N2 = 4 s (1 - s).
-            let n = [
-                (1.0 - s) * (1.0 - 2.0 * s),
-                s * (2.0 * s - 1.0),
-                4.0 * s * (1.0 - s),
-            ];
-            let dn = [4.0 * s - 3.0, 4.0 * s - 1.0, 4.0 - 8.0 * s];
-            let (mut r, mut t) = (0.0, [0.0; 2]);
-            for a in 0..3 {
-                r += n[a] * x[a][0];
-                for i in 0..2 {
-                    t[i] += dn[a] * x[a][i];
-                }
-            }
+            let (n, _, r, t) = crate::finite_axisym::edge_point(&x, *s);
             // Counter-clockwise boundary: outward normal = tangent turned clockwise.
             let nds = [t[1], -t[0]];
             for a in 0..3 {

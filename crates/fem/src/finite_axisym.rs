@@ -204,15 +204,22 @@ fn line3(s: f64) -> ([f64; 3], [f64; 3]) {
     )
 }
 
+/// A point s of a 3-node edge with nodes `x`: the shape functions, their derivatives, the
+/// radius r and the tangent (dr/ds, dz/ds).
+pub(crate) fn edge_point(x: &[[f64; 2]; 3], s: f64) -> ([f64; 3], [f64; 3], f64, [f64; 2]) {
+    let (n, dn) = line3(s);
+    let r: f64 = (0..3).map(|a| n[a] * x[a][0]).sum();
+    let t: [f64; 2] = std::array::from_fn(|i| (0..3).map(|a| dn[a] * x[a][i]).sum());
+    (n, dn, r, t)
+}
+
 /// `b_(2 a + i) = int N_a (dz/ds, -dr/ds)_i 2 pi r ds` over a skin edge with current nodes `x`
 /// ((r, z); the boundary counter-clockwise, so the normal points out).
 pub fn edge_normal_integrals(x: &[[f64; 2]; 3]) -> [f64; 6] {
     let (gx, gw) = gauss_legendre_01(4);
     let mut b = [0.0; 6];
     for (s, w) in gx.iter().zip(&gw) {
-        let (n, dn) = line3(*s);
-        let r: f64 = (0..3).map(|a| n[a] * x[a][0]).sum();
-        let t: [f64; 2] = std::array::from_fn(|i| (0..3).map(|a| dn[a] * x[a][i]).sum());
+        let (n, _, r, t) = edge_point(x, *s);
         for a in 0..3 {
             b[2 * a] += w * n[a] * t[1] * 2.0 * PI * r;
             b[2 * a + 1] -= w * n[a] * t[0] * 2.0 * PI * r;
@@ -228,9 +235,7 @@ pub fn edge_normal_stiffness(x: &[[f64; 2]; 3]) -> [f64; 36] {
     let (gx, gw) = gauss_legendre_01(4);
     let mut k = [0.0; 36];
     for (s, w) in gx.iter().zip(&gw) {
-        let (n, dn) = line3(*s);
-        let r: f64 = (0..3).map(|a| n[a] * x[a][0]).sum();
-        let t: [f64; 2] = std::array::from_fn(|i| (0..3).map(|a| dn[a] * x[a][i]).sum());
+        let (n, dn, r, t) = edge_point(x, *s);
         for a in 0..3 {
             let c = w * n[a] * 2.0 * PI;
             for b in 0..3 {
@@ -251,10 +256,8 @@ pub fn edge_r2_dz(x: &[[f64; 2]; 3]) -> f64 {
     gx.iter()
         .zip(&gw)
         .map(|(s, w)| {
-            let (n, dn) = line3(*s);
-            let r: f64 = (0..3).map(|a| n[a] * x[a][0]).sum();
-            let dz: f64 = (0..3).map(|a| dn[a] * x[a][1]).sum();
-            w * r * r * dz
+            let (_, _, r, t) = edge_point(x, *s);
+            w * r * r * t[1]
         })
         .sum()
 }
