@@ -650,8 +650,13 @@ fn print_summary(report: &cuffsim_study::RunReport) {
         );
     }
     for e in &s.events {
+        let what = match e.kind {
+            cuffsim_dynamics::EventKind::SetPressureReached => "reached its set pressure",
+            cuffsim_dynamics::EventKind::LiftOff => "lifted off the skin at gauge pressure",
+            cuffsim_dynamics::EventKind::TouchDown => "touched down on the skin at gauge pressure",
+        };
         println!(
-            "bladder {} reached its set pressure {:.1} Pa at t = {:.6} s",
+            "bladder {} {what} {:.1} Pa at t = {:.6} s",
             e.bladder, e.pressure_pa, e.time_s
         );
     }

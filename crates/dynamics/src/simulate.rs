@@ -30,6 +30,10 @@ use serde::{Deserialize, Serialize};
 /// walls touch, which the model does not describe.
 pub const FLAT_FRACTION: f64 = 1e-3;
 
+/// How far the contact variable w must cross zero before a lift-off or touch-down event
+/// fires, Pa.
+const CONTACT_MARGIN_PA: f64 = 1e-6;
+
 /// Integration and output settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IntegrationSettings {
@@ -111,6 +115,21 @@ pub struct EventRecord {
 pub enum EventKind {
     /// A pressure-controlled inflation reached its set pressure and the inflation valve closed.
     SetPressureReached,
+    /// The contact pressure fell to zero and the skin left the bladder (unilateral contact).
+    LiftOff,
+    /// The skin met the bladder's wall again.
+    TouchDown,
+}
+
+/// An event function armed for the current segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Armed {
+    /// Bladder k's gauge pressure reaching its set pressure.
+    SetPressure(usize),
+    /// Bladder k's contact variable w falling through zero (w > 0: in contact).
+    LiftOff(usize),
+    /// Bladder k's contact variable w rising through zero (w < 0: lifted, the gap is -w / K_w).
+    TouchDown(usize),
 }
 
 /// Sampled results of one bladder.
@@ -202,10 +221,17 @@ struct Model<'a> {
     rate_matrix: Option<SmallLu>,
     /// Whether the algebraic bladders are coupled to each other through C.
     algebraic_coupled: bool,
+    /// Bladders in unilateral contact with the skin (module docs): the algebraic ones coupled
+    /// to others through the tissue, with a wall stiffness. Their unknown in `z` is then the
+    /// contact variable w: the contact pressure is max(w, 0), and the skin has left the wall
+    /// by the gap -min(w, 0) / K_w.
+    unilateral: Vec<bool>,
+    /// The loads on the tissue, max(w, 0) for the unilateral bladders (z otherwise).
+    loads: Vec<f64>,
     phase: Vec<Phase>,
     supplying: Vec<bool>,
-    /// Bladders whose set-pressure event is armed in this segment.
-    armed: Vec<usize>,
+    /// The event functions armed in this segment.
+    armed: Vec<Armed>,
     // Work arrays, length n unless noted.
     z: Vec<f64>,
     dv: Vec<f64>,
@@ -266,6 +292,13 @@ impl<'a> Model<'a> {
             .iter()
             .any(|&i| algebraic.iter().any(|&j| i != j && compliance(i, j) != 0.0));
         let na = algebraic.len();
+        let unilateral = (0..n)
+            .map(|k| {
+                algebraic_coupled
+                    && algebraic.contains(&k)
+                    && net.bladders[k].wall_stiffness_pa_m > 0.0
+            })
+            .collect();
         Ok(Model {
             net,
             tissue,
@@ -277,6 +310,8 @@ impl<'a> Model<'a> {
             z_offset,
             rate_matrix,
             algebraic_coupled,
+            unilateral,
+            loads: vec![0.0; n],
             phase: vec![Phase::Idle; n],
             supplying: vec![true; n],
             armed: Vec::new(),
@@ -309,7 +344,18 @@ impl<'a> Model<'a> {
         }
     }
 
-    /// dV = C z for all bladders, then p, V, dp/dV for bladder k.
+    /// The gas volume without the shell's share: V0 + dV in contact, less the gap's volume
+    /// `A min(w, 0) / K_w` where the skin has left a unilateral bladder.
+    fn base_volume(&self, k: usize) -> f64 {
+        let b = &self.net.bladders[k];
+        if self.unilateral[k] && self.z[k] < 0.0 {
+            b.initial_volume_m3 + self.dv[k] + b.area_m2 * self.z[k] / b.wall_stiffness_pa_m
+        } else {
+            b.initial_volume_m3 + self.dv[k]
+        }
+    }
+
+    /// p, V, dp/dV for bladder k (after [`Model::update_dv`]).
     fn gas(&mut self, y: &[f64], k: usize) -> Result<(), ModelError> {
         let b = &self.net.bladders[k];
         let g = self
@@ -317,7 +363,7 @@ impl<'a> Model<'a> {
             .air
             .pressure(
                 self.theta(y, k),
-                b.initial_volume_m3 + self.dv[k],
+                self.base_volume(k),
                 b.shell_compliance_m3_pa,
             )
             .map_err(|source| ModelError::Gas { bladder: k, source })?;
@@ -327,8 +373,20 @@ impl<'a> Model<'a> {
         Ok(())
     }
 
+    /// dV of the loads: z, with the unilateral bladders' contact variables clipped at zero.
     fn update_dv(&mut self) {
-        self.tissue.volumes(&self.z, &mut self.dv);
+        if self.unilateral.iter().any(|u| *u) {
+            for k in 0..self.n {
+                self.loads[k] = if self.unilateral[k] {
+                    self.z[k].max(0.0)
+                } else {
+                    self.z[k]
+                };
+            }
+            self.tissue.volumes(&self.loads, &mut self.dv);
+        } else {
+            self.tissue.volumes(&self.z, &mut self.dv);
+        }
     }
 
     /// Residuals r_i = p_i - z_i - K_w,i dV_i / A_i of the algebraic bladders at the current z,
@@ -347,7 +405,7 @@ impl<'a> Model<'a> {
     /// A bladder whose base volume V0 + dV is below [`FLAT_FRACTION`] of V0 is flat.
     fn check_flat(&self) -> Result<(), ModelError> {
         for (k, b) in self.net.bladders.iter().enumerate() {
-            let v = b.initial_volume_m3 + self.dv[k];
+            let v = self.base_volume(k);
             if v < FLAT_FRACTION * b.initial_volume_m3 {
                 return Err(ModelError::Flat {
                     bladder: k,
@@ -360,6 +418,9 @@ impl<'a> Model<'a> {
 
     /// The Newton step for the algebraic loads (into `resid`), from the residuals in `resid`.
     /// J_ij = (dp_i/dV_i - K_w,i/A_i) C_ij - delta_ij is -(I + D C) with D > 0, never singular.
+    /// Where a unilateral bladder is lifted (w_j < 0) its load is 0, so column j loses its C
+    /// term, and its own gas volume moves with the gap: J_jj = dp_j/dV_j A_j / K_w,j - 1 (the
+    /// generalised Jacobian of the semismooth equations; at w = 0 the contact side).
     fn newton_step(&mut self) -> Result<(), ModelError> {
         let na = self.algebraic.len();
         let n = self.n;
@@ -381,7 +442,14 @@ impl<'a> Model<'a> {
             let kw_a = b.wall_stiffness_pa_m / b.area_m2;
             for (c, &j) in self.algebraic.iter().enumerate() {
                 let delta = if a == c { 1.0 } else { 0.0 };
-                self.jac[a * na + c] = (self.dpdv[i] - kw_a) * self.c[i * n + j] - delta;
+                let lifted_j = self.unilateral[j] && self.z[j] < 0.0;
+                self.jac[a * na + c] = if !lifted_j {
+                    (self.dpdv[i] - kw_a) * self.c[i * n + j] - delta
+                } else if a == c {
+                    self.dpdv[i] * b.area_m2 / b.wall_stiffness_pa_m - 1.0
+                } else {
+                    0.0
+                };
             }
         }
         if self.jac_lu.factor_in_place(&self.jac).is_err() {
@@ -493,7 +561,9 @@ impl<'a> Model<'a> {
     /// Contact pressure pc_k = z_k + tau_k dz_k/dt (valid after `evaluate`).
     fn contact_pressure(&self, k: usize) -> f64 {
         let tau = self.tissue.retardation_s()[k];
-        if tau == 0.0 && self.net.bladders[k].wall_damping_pa_s_m == 0.0 {
+        if self.unilateral[k] {
+            self.z[k].max(0.0)
+        } else if tau == 0.0 && self.net.bladders[k].wall_damping_pa_s_m == 0.0 {
             self.z[k]
         } else {
             self.z[k] + tau * self.zdot[k]
@@ -540,12 +610,20 @@ impl System for Model<'_> {
 
     fn events(&mut self, _t: f64, y: &[f64], g: &mut [f64]) -> Result<(), ModelError> {
         self.solve_state(y)?;
-        for (e, &k) in self.armed.iter().enumerate() {
-            let set = self.net.bladders[k]
-                .valving
-                .set_pressure_pa
-                .unwrap_or(f64::INFINITY);
-            g[e] = self.p[k] - set;
+        for (e, armed) in self.armed.iter().enumerate() {
+            g[e] = match *armed {
+                Armed::SetPressure(k) => {
+                    let set = self.net.bladders[k]
+                        .valving
+                        .set_pressure_pa
+                        .unwrap_or(f64::INFINITY);
+                    self.p[k] - set
+                }
+                // A margin far above the loads' round-off (1e-11 Pa at rest) and far below
+                // any contact pressure of interest keeps round-off from firing them.
+                Armed::LiftOff(k) => -self.z[k] - CONTACT_MARGIN_PA,
+                Armed::TouchDown(k) => self.z[k] - CONTACT_MARGIN_PA,
+            };
         }
         Ok(())
     }
@@ -667,6 +745,8 @@ pub fn simulate_on(
 
     let bps = breakpoints(&net.bladders, end);
     let mut inflation_cycle: Vec<Option<u32>> = vec![None; n];
+    // Which unilateral bladders the skin has left, as the events found (all touch at rest).
+    let mut lifted = vec![false; n];
     for seg in bps.windows(2) {
         let (a, b) = (seg[0], seg[1]);
         let mid = 0.5 * (a + b);
@@ -698,9 +778,19 @@ pub fn simulate_on(
                     if model.p[k] >= set {
                         model.supplying[k] = false;
                     } else {
-                        model.armed.push(k);
+                        model.armed.push(Armed::SetPressure(k));
                     }
                 }
+            }
+            // Lift-off and touch-down end a step where the contact law has its kink: the one
+            // that can come next for each bladder (an event just located sits on its own
+            // threshold, where re-solving the state could fire it again).
+            for k in (0..n).filter(|&k| model.unilateral[k]) {
+                model.armed.push(if lifted[k] {
+                    Armed::TouchDown(k)
+                } else {
+                    Armed::LiftOff(k)
+                });
             }
             // At a valve switching or an event the flow jumps: the row just recorded at t holds
             // the values before it, this one those after (Modelica and FMI result files do the
@@ -743,13 +833,25 @@ pub fn simulate_on(
             match end_of_call {
                 End::Reached => break,
                 End::Event { index, t: te } => {
-                    let k = model.armed[index];
-                    model.supplying[k] = false;
+                    let (k, kind) = match model.armed[index] {
+                        Armed::SetPressure(k) => {
+                            model.supplying[k] = false;
+                            (k, EventKind::SetPressureReached)
+                        }
+                        Armed::LiftOff(k) => {
+                            lifted[k] = true;
+                            (k, EventKind::LiftOff)
+                        }
+                        Armed::TouchDown(k) => {
+                            lifted[k] = false;
+                            (k, EventKind::TouchDown)
+                        }
+                    };
                     traj.events.push(EventRecord {
                         bladder: k + 1,
                         time_s: te,
                         pressure_pa: *traj.bladders[k].p_pa.last().unwrap(),
-                        kind: EventKind::SetPressureReached,
+                        kind,
                     });
                     t = te;
                     if b - t <= 1e-12 * b.max(1.0) {

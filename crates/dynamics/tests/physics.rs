@@ -2,8 +2,8 @@
 //! equilibria found by an independent root finder, the paper's Fig 10 trends and the valves.
 
 use cuffsim_dynamics::{
-    Bladder, IntegrationSettings, Network, ShellReading, SimError, Tissue, TissueResponse,
-    Trajectory, simulate, simulate_on,
+    Bladder, EventKind, IntegrationSettings, Network, ShellReading, SimError, Tissue,
+    TissueResponse, Trajectory, simulate, simulate_on,
 };
 use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving};
 
@@ -604,4 +604,95 @@ fn a_nonlinear_tissue_holds_at_its_own_equilibrium() {
     };
     let err = simulate_on(&net, &damped, &solver(1e-8)).unwrap_err();
     assert!(err.to_string().contains("no rate term"), "{err}");
+}
+
+/// Unilateral contact (issue 18): two bladders on a tissue where loading one draws the skin
+/// under the other inward (C_12 = 0.4 C_11). Bladder 2 waits 10 s at rest, so the skin leaves
+/// it (pc would otherwise turn tensile), then inflates until its wall meets the skin again,
+/// and lifts off once more as bladder 1's load persists while it deflates. At every sample the
+/// run's contact pressures and skin displacements are the solution of the linear
+/// complementarity problem of the same C at the sampled gas pressures, found here by trying
+/// each contact set: in contact `p_k = pc_k + K_w y_k`, lifted `pc_k = 0` with the gap
+/// `y_k - p_k / K_w >= 0`, `y = C pc / A`.
+#[test]
+fn contact_is_unilateral_and_the_loads_solve_the_complementarity_problem() {
+    let mut a = paper(ShellReading::Laminated);
+    a.schedule.hold_s = 20.0;
+    let mut b = paper(ShellReading::Laminated);
+    b.schedule.delay_s = 10.0;
+    b.schedule.inflate_s = 10.0;
+    b.q = 5e-6;
+    let mut net = network(&[a, b], Air::default());
+    let c11 = net.tissue.compliance_m3_pa[0];
+    net.tissue.compliance_m3_pa[1] = 0.4 * c11;
+    net.tissue.compliance_m3_pa[2] = 0.4 * c11;
+    let tr = simulate(&net, &solver(1e-10)).unwrap();
+    let c = &net.tissue.compliance_m3_pa;
+    let (area, kw) = (a.area, net.bladders[0].wall_stiffness_pa_m);
+    let mut worst = 0.0f64;
+    let mut lifted_samples = 0;
+    for i in 0..tr.time_s.len() {
+        let p = [tr.bladders[0].p_pa[i], tr.bladders[1].p_pa[i]];
+        // Each contact set S: pc_k = 0 off S; on S, p_k = pc_k + K_w (C pc)_k / A.
+        let mut found = None;
+        for set in [[true, true], [true, false], [false, true], [false, false]] {
+            let m = |r: usize, s: usize| f64::from(u8::from(r == s)) + kw * c[r * 2 + s] / area;
+            let pc = match set {
+                [true, true] => {
+                    let det = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0);
+                    [
+                        (p[0] * m(1, 1) - m(0, 1) * p[1]) / det,
+                        (m(0, 0) * p[1] - m(1, 0) * p[0]) / det,
+                    ]
+                }
+                [true, false] => [p[0] / m(0, 0), 0.0],
+                [false, true] => [0.0, p[1] / m(1, 1)],
+                [false, false] => [0.0, 0.0],
+            };
+            let y = [
+                (c[0] * pc[0] + c[1] * pc[1]) / area,
+                (c[2] * pc[0] + c[3] * pc[1]) / area,
+            ];
+            let feasible = (0..2).all(|k| {
+                if set[k] {
+                    pc[k] >= -1e-9
+                } else {
+                    y[k] - p[k] / kw >= -1e-15
+                }
+            });
+            if feasible {
+                found = Some((set, pc, y));
+                break;
+            }
+        }
+        let (set, pc, y) = found.unwrap_or_else(|| panic!("no contact set at sample {i}"));
+        if !set[1] {
+            lifted_samples += 1;
+        }
+        for k in 0..2 {
+            let s = &tr.bladders[k];
+            assert!(s.pc_pa[i] >= 0.0, "tensile contact at sample {i}");
+            worst = worst
+                .max((s.pc_pa[i] - pc[k]).abs() / 1e3)
+                .max((s.y_m[i] - y[k]).abs() / 1e-3);
+        }
+    }
+    let kinds: Vec<String> = (tr.events.iter())
+        .map(|e| format!("{:?} {} at {:.4} s", e.kind, e.bladder, e.time_s))
+        .collect();
+    println!(
+        "largest difference from the LCP: {worst:.1e} (of 1 kPa, 1 mm); bladder 2 lifted at {lifted_samples} of {} samples; events {kinds:?}",
+        tr.time_s.len()
+    );
+    // Measured 5.9e-12; held to 3x.
+    assert!(worst < 2e-11, "{worst}");
+    assert!(lifted_samples > 100, "bladder 2 never lifted off");
+    let of_2: Vec<EventKind> = (tr.events.iter())
+        .filter(|e| e.bladder == 2)
+        .map(|e| e.kind)
+        .collect();
+    assert!(
+        of_2.starts_with(&[EventKind::LiftOff, EventKind::TouchDown, EventKind::LiftOff]),
+        "{kinds:?}"
+    );
 }

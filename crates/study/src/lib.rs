@@ -162,7 +162,7 @@ fn warnings(summary: &[cuffsim_dynamics::BladderFigures]) -> Vec<String> {
         .map(|b| {
             format!(
                 "bladder {}: contact pressure turns tensile (min {:.1} Pa): the bladder would lift off the skin; \
-                 unilateral contact is not modelled",
+                 unilateral contact is modelled only where neither the tissue nor the wall has a rate term",
                 b.bladder, b.min_pc_pa
             )
         })
