@@ -685,16 +685,36 @@ fn fe_run_writes_the_lumped_columns_and_the_tissue_files() {
         .unwrap();
     assert_eq!(c.len(), 36);
     assert!(c[1].as_f64().unwrap() != 0.0);
-    // Mass bookkeeping holds for the FE tissue too.
+    // Mass bookkeeping holds for the FE tissue too. The gas volume is V0 + A y_wall with the
+    // wall's displacement y_wall = (p - pc) / K_w (laminated: no shell volume), which is the
+    // skin's y in contact and p / K_w where the skin has left the bladder (pc = 0).
     let net = &resolved["network"];
     let (patm, r, t) = (101_325.0, 287.05, 293.15);
     let b = &net["bladders"][2];
     let v0 = b["initial_volume_m3"].as_f64().unwrap();
     let a = b["area_m2"].as_f64().unwrap();
-    let (p, y, m) = (ts.col("p3_pa"), ts.col("y3_m"), ts.col("mass3_kg"));
+    let kw = b["wall_stiffness_pa_m"].as_f64().unwrap();
+    let (p, pc, y, m) = (
+        ts.col("p3_pa"),
+        ts.col("pc3_pa"),
+        ts.col("y3_m"),
+        ts.col("mass3_kg"),
+    );
     for i in 0..p.len() {
-        let rebuilt = (patm + p[i]) * (v0 + a * y[i]) / (r * t);
-        assert!((rebuilt - m[i]).abs() <= 1e-9 * m[i]);
+        let wall = (p[i] - pc[i]) / kw;
+        let rebuilt = (patm + p[i]) * (v0 + a * wall) / (r * t);
+        assert!((rebuilt - m[i]).abs() <= 1e-9 * m[i], "sample {i}");
+        if pc[i] > 0.0 {
+            assert!(
+                (wall - y[i]).abs() <= 1e-9 * y[i].abs().max(1e-6),
+                "sample {i}"
+            );
+        } else {
+            assert!(
+                wall <= y[i] + 1e-12,
+                "the wall is inside the skin at sample {i}"
+            );
+        }
     }
 }
 
@@ -813,15 +833,43 @@ fn direct_stepper_runs_from_a_study_and_writes_the_same_columns() {
         Columns::read(&d.join("timeseries.csv")),
     );
     assert_eq!(tr.header, td.header);
-    assert_eq!(tr.col("time_s"), td.col("time_s"));
-    // Same physics at the study's tolerance (rtol 1e-8): p within 1e-5 of its peak.
+    // The reduced path also writes a row pair at each located event (lift-off, touch-down):
+    // the rows at the direct stepper's times, in order.
+    let (times_r, times_d) = (tr.col("time_s"), td.col("time_s"));
+    let mut rows = Vec::new();
+    let mut from = 0;
+    for t in &times_d {
+        let at = (from..times_r.len())
+            .find(|&i| times_r[i] == *t)
+            .unwrap_or_else(|| panic!("no reduced row at t = {t}"));
+        rows.push(at);
+        from = at + 1;
+    }
+    // Same physics at the study's tolerance (rtol 1e-8), unilateral contact in both: p and pc
+    // within 1e-5 of their peaks.
     for k in 1..=6 {
-        let (a, b) = (tr.col(&format!("p{k}_pa")), td.col(&format!("p{k}_pa")));
-        let peak = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).abs() <= 1e-5 * peak, "bladder {k}: {x} vs {y}");
+        for column in [format!("p{k}_pa"), format!("pc{k}_pa")] {
+            let (a, b) = (tr.col(&column), td.col(&column));
+            let peak = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (&i, y) in rows.iter().zip(&b) {
+                let x = a[i];
+                assert!((x - y).abs() <= 1e-5 * peak, "{column}: {x} vs {y}");
+            }
         }
     }
+    // The skin leaves some bladders at the end of deflation in both, and contact is never
+    // tensile.
+    let lifted = (1..=6)
+        .flat_map(|k| td.col(&format!("pc{k}_pa")))
+        .filter(|pc| *pc == 0.0)
+        .count();
+    let tensile = (1..=6)
+        .flat_map(|k| td.col(&format!("pc{k}_pa")))
+        .any(|pc| pc < 0.0);
+    println!("direct: {lifted} lifted samples");
+    assert!(lifted > 0 && !tensile, "{lifted} lifted, tensile {tensile}");
+    let events = json(&r.join("summary.json"))["events"].clone();
+    assert!(events.to_string().contains("lift_off"), "{events}");
     let summary = json(&d.join("summary.json"));
     assert_eq!(summary["run"]["stepper"], "direct");
     assert!(summary["run"]["direct"]["pcg_iterations"].as_u64().unwrap() > 0);

@@ -22,6 +22,11 @@
 //! [`pcg`] solve with the symmetric positive definite operator
 //! `S = (tau + h gamma) K + sum_k sigma_k b_k b_k^T`, preconditioned by a Cholesky
 //! factorisation of K (S is K plus a rank-n term, so CG needs about n + 1 iterations).
+//!
+//! Contact is unilateral as in the reduced integrator (for bladders without a rate term,
+//! several on the tissue, with a wall stiffness): where `p_k - w_k dV_k` would turn tensile
+//! the skin has left bladder k, which then loads the tissue with nothing and holds its gas by
+//! its wall alone (`V_base = V0 + p / w`); the Newton matrix drops its rank-one term.
 
 #![forbid(unsafe_code)]
 

@@ -240,6 +240,9 @@ struct GasState {
     dp_dv: f64,
     dp_dm: f64,
     dv: f64,
+    /// The skin has left the bladder (unilateral contact): no load on the tissue, and the gas
+    /// balanced by the wall alone.
+    lifted: bool,
 }
 
 /// Everything fixed during the run.
@@ -251,6 +254,10 @@ struct Setup<'a> {
     b: Vec<Vec<f64>>,
     w: Vec<f64>,
     c: Vec<f64>,
+    /// Bladders in unilateral contact with the skin: as the reduced integrator takes them,
+    /// those without a rate term (tau = 0, C_a = 0) and with a wall stiffness, when two or
+    /// more such bladders share the tissue.
+    unilateral: Vec<bool>,
     tau: f64,
     n: usize,
     dofs: usize,
@@ -264,8 +271,67 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Which bladders touch the skin only in compression (the reduced integrator's rule,
+/// `dynamics::simulate`).
+fn unilateral_bladders(problem: &DirectProblem<'_>) -> Vec<bool> {
+    let algebraic = |b: &Bladder| problem.retardation_s == 0.0 && b.wall_damping_pa_s_m == 0.0;
+    let coupled = problem.bladders.iter().filter(|b| algebraic(b)).count() >= 2;
+    (problem.bladders.iter())
+        .map(|b| coupled && algebraic(b) && b.wall_stiffness_pa_m > 0.0)
+        .collect()
+}
+
 impl Setup<'_> {
+    /// Bladder k's gas at mass m on the displacement u: in contact its volume is
+    /// V0 + dV; where the contact pressure p - w dV would turn tensile on a unilateral
+    /// bladder, the skin has left it ([`Setup::lifted_gas`]).
     fn gas(&self, k: usize, m: f64, u: &[f64]) -> Result<GasState, StepFailure> {
+        let g = self.contact_gas(k, m, u)?;
+        if self.unilateral[k] && g.p - self.w[k] * g.dv < 0.0 {
+            return self.lifted_gas(k, m, g);
+        }
+        Ok(g)
+    }
+
+    /// The gas of a bladder the skin has left: its wall alone holds it, p = w (V_base - V0),
+    /// so V_base = V0 + p / w whatever the skin does; p solves p = P(m, V0 + p / w) by
+    /// Newton's method from the contact state `g`. It does not depend on u (dp/dV = 0 here),
+    /// and `dp/dm = P_m / (1 - P_V / w)`.
+    fn lifted_gas(&self, k: usize, m: f64, g: GasState) -> Result<GasState, StepFailure> {
+        let bl = &self.problem.bladders[k];
+        let air = &self.problem.air;
+        let (w, v0, shell) = (self.w[k], bl.initial_volume_m3, bl.shell_compliance_m3_pa);
+        let mut p = g.p.max(0.0);
+        for _ in 0..60 {
+            let at = air
+                .pressure(air.theta_isothermal(m), v0 + p / w, shell)
+                .map_err(|e| StepFailure::Gas(k, e))?;
+            let step = (at.gauge_pa - p) / (at.dp_dvolume_pa_m3 / w - 1.0);
+            p -= step;
+            if step.abs() <= 1e-13 * (p.abs() + air.p_atm_pa) {
+                let at = air
+                    .pressure(air.theta_isothermal(m), v0 + p / w, shell)
+                    .map_err(|e| StepFailure::Gas(k, e))?;
+                let big_p = air.p_atm_pa + at.gauge_pa;
+                let p_m =
+                    air.gas_constant_j_kg_k * air.temperature_k / (at.volume_m3 + big_p * shell);
+                return Ok(GasState {
+                    p: at.gauge_pa,
+                    volume: at.volume_m3,
+                    dp_dv: 0.0,
+                    dp_dm: p_m / (1.0 - at.dp_dvolume_pa_m3 / w),
+                    dv: g.dv,
+                    lifted: true,
+                });
+            }
+        }
+        Err(StepFailure::Newton(format!(
+            "the gas of lifted bladder {} did not converge",
+            k + 1
+        )))
+    }
+
+    fn contact_gas(&self, k: usize, m: f64, u: &[f64]) -> Result<GasState, StepFailure> {
         let bl = &self.problem.bladders[k];
         let air = &self.problem.air;
         let dv = -dot(&self.b[k], u);
@@ -286,6 +352,7 @@ impl Setup<'_> {
             dp_dv: g.dp_dvolume_pa_m3,
             dp_dm,
             dv,
+            lifted: false,
         })
     }
 
@@ -431,6 +498,7 @@ pub fn simulate_direct(
             .iter()
             .map(|b| b.wall_damping_pa_s_m / b.area_m2)
             .collect(),
+        unilateral: unilateral_bladders(problem),
         b,
         tau: problem.retardation_s,
         n,
@@ -516,7 +584,11 @@ fn integrate(
             let bl = &pr.bladders[k];
             let series = &mut traj.bladders[k];
             series.p_pa.push(g.p);
-            series.pc_pa.push(g.p - s.w[k] * g.dv - s.c[k] * ddv);
+            series.pc_pa.push(if g.lifted {
+                0.0
+            } else {
+                g.p - s.w[k] * g.dv - s.c[k] * ddv
+            });
             series.y_m.push(g.dv / bl.area_m2);
             series.mass_kg.push(y.m[k]);
             series.flow_kg_s.push(s.flow(k, phase[k], g.p));
@@ -711,6 +783,10 @@ fn try_step(
                 qp[k] = s.flow_slope(k, phase[k], g.p);
                 // Newton matrix blocks (crate docs): D_k, and sigma_k of the Schur operator.
                 dk[k] = 1.0 - hg * qp[k] * g.dp_dm;
+                if g.lifted {
+                    // No load on the tissue, and a gas that does not feel it.
+                    continue;
+                }
                 sigma[k] =
                     s.c[k] + hg * (s.w[k] - g.dp_dv) - hg * hg * g.dp_dm * qp[k] * g.dp_dv / dk[k];
                 let coef = s.c[k] * dot(&s.b[k], &diff) + hg * (g.p + s.w[k] * dot(&s.b[k], &yi.u));
@@ -722,7 +798,7 @@ fn try_step(
             for q in 0..nd {
                 rhs[q] = -gu[q];
             }
-            for k in 0..n {
+            for k in (0..n).filter(|&k| !gas[k].lifted) {
                 let coef = hg * gas[k].dp_dm * gm[k] / dk[k];
                 for q in 0..nd {
                     rhs[q] += coef * s.b[k][q];
