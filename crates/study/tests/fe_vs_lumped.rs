@@ -22,9 +22,19 @@ fn solver() -> IntegrationSettings {
     }
 }
 
-/// Largest difference of p, pc and y over the run, each relative to its own peak.
+/// Largest difference of p, pc and y over the run, each relative to its own peak, on `b`'s
+/// sample times: `a` (an FE run, whose bladders can lift off) may hold more rows, a pair at
+/// each lift-off or touch-down it located.
 fn max_rel_diff(a: &Trajectory, b: &Trajectory) -> [f64; 3] {
-    assert_eq!(a.time_s, b.time_s);
+    let mut rows = Vec::with_capacity(b.time_s.len());
+    let mut from = 0;
+    for t in &b.time_s {
+        let at = (from..a.time_s.len())
+            .find(|&i| a.time_s[i] == *t)
+            .unwrap_or_else(|| panic!("no row at t = {t}"));
+        rows.push(at);
+        from = at + 1;
+    }
     let mut out = [0.0f64; 3];
     for (sa, sb) in a.bladders.iter().zip(&b.bladders) {
         for (q, (x, y)) in [
@@ -36,10 +46,7 @@ fn max_rel_diff(a: &Trajectory, b: &Trajectory) -> [f64; 3] {
         .enumerate()
         {
             let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let d = x
-                .iter()
-                .zip(y)
-                .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+            let d = (rows.iter().zip(y)).fold(0.0f64, |m, (&i, v)| m.max((x[i] - v).abs()));
             out[q] = out[q].max(d / peak);
         }
     }
