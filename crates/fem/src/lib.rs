@@ -15,6 +15,7 @@ pub mod hyperelastic;
 pub mod load;
 pub mod mixed;
 pub mod quadrature;
+pub mod reduced;
 pub mod sample;
 pub mod solid;
 pub mod strain;

@@ -140,34 +140,34 @@ pub enum LoadError {
 
 /// The tangent system at a state: the elements' tangents, then each loaded face's (or
 /// edge's) symmetrised load stiffness, as elements of one [`ElementSystem`] for the assembly.
-struct TangentSystem<'a, M: Domain + ?Sized> {
-    problem: &'a Discrete<'a, M>,
-    state: &'a [f64],
+pub(crate) struct TangentSystem<'a, M: Domain + ?Sized> {
+    pub(crate) problem: &'a Discrete<'a, M>,
+    pub(crate) state: &'a [f64],
     /// (face index, pressure) of every loaded face.
-    loaded: &'a [(usize, f64)],
+    pub(crate) loaded: &'a [(usize, f64)],
 }
 
 /// The mixed form's pressure unknowns ([`crate::mixed::pressure_dofs`], the linear mixed
 /// form's numbering) and each region's Lame lambda.
-struct MixedPart {
-    pressures: PressureNumbering,
-    lambda_pa: Vec<f64>,
+pub(crate) struct MixedPart {
+    pub(crate) pressures: PressureNumbering,
+    pub(crate) lambda_pa: Vec<f64>,
     /// The pressure equations' weight in the residual norm, 1/m: lambda over a typical
     /// element size turns their m^3 into newtons.
-    weight: f64,
+    pub(crate) weight: f64,
 }
 
 /// The discrete problem: the tissue, its free displacement unknowns, and in the mixed form
 /// its pressures. The state is `components()` displacements per node, then the pressures;
 /// the unknowns are the free displacements, then the pressures.
-struct Discrete<'a, M: Domain + ?Sized> {
-    tissue: &'a LargeStrainTissue<'a, M>,
-    dofs: Dofs,
-    mixed: Option<MixedPart>,
+pub(crate) struct Discrete<'a, M: Domain + ?Sized> {
+    pub(crate) tissue: &'a LargeStrainTissue<'a, M>,
+    pub(crate) dofs: Dofs,
+    pub(crate) mixed: Option<MixedPart>,
 }
 
 impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
-    fn new(tissue: &'a LargeStrainTissue<'a, M>) -> Result<Self, FemError> {
+    pub(crate) fn new(tissue: &'a LargeStrainTissue<'a, M>) -> Result<Self, FemError> {
         let mesh = tissue.mesh;
         let dofs = mesh.number_dofs(&tissue.supports)?;
         let small: Vec<crate::Material> =
@@ -196,7 +196,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
 
     /// The factorisation of the tangent's symmetric part: L D L^T for the mixed form's
     /// saddle point, L L^T otherwise.
-    fn method(&self) -> Method {
+    pub(crate) fn method(&self) -> Method {
         if self.mixed.is_some() {
             Method::Ldlt
         } else {
@@ -205,22 +205,22 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
     }
 
     /// Unknowns: free displacements, then pressures.
-    fn unknowns(&self) -> usize {
+    pub(crate) fn unknowns(&self) -> usize {
         self.dofs.free + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
     }
 
     /// Nodal unknowns: `components()` per node.
-    fn nodal_len(&self) -> usize {
+    pub(crate) fn nodal_len(&self) -> usize {
         self.tissue.mesh.components() * self.tissue.mesh.node_count()
     }
 
     /// The state's length: the nodal unknowns, then the pressures.
-    fn state_len(&self) -> usize {
+    pub(crate) fn state_len(&self) -> usize {
         self.nodal_len() + self.mixed.as_ref().map_or(0, |m| m.pressures.count)
     }
 
     /// The free unknowns of `nodes` (`None`: held by a support).
-    fn free_indices(&self, nodes: &[usize]) -> Vec<Option<usize>> {
+    pub(crate) fn free_indices(&self, nodes: &[usize]) -> Vec<Option<usize>> {
         let c = self.tissue.mesh.components();
         (nodes.iter())
             .flat_map(|&n| (0..c).map(move |i| self.dofs.map[c * n + i]))
@@ -229,7 +229,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
 
     /// Element `e`'s unknowns (`None`: held by a support): its nodal displacements, then in
     /// the mixed form its corner pressures.
-    fn element_unknowns(&self, e: usize) -> Vec<Option<usize>> {
+    pub(crate) fn element_unknowns(&self, e: usize) -> Vec<Option<usize>> {
         let mut idx = self.free_indices(self.tissue.mesh.element_nodes(e));
         if let Some(m) = &self.mixed {
             idx.extend(m.pressures.of(e).iter().map(|&p| Some(self.dofs.free + p)));
@@ -239,7 +239,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
 
     /// Element `e`'s residual and (if asked) tangent over [`Discrete::element_unknowns`] at
     /// the state.
-    fn element(
+    pub(crate) fn element(
         &self,
         e: usize,
         state: &[f64],
@@ -266,7 +266,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
     }
 
     /// state + alpha d, d over the unknowns.
-    fn expand(&self, d: &[f64], alpha: f64, state: &[f64]) -> Vec<f64> {
+    pub(crate) fn expand(&self, d: &[f64], alpha: f64, state: &[f64]) -> Vec<f64> {
         let mut out = state.to_vec();
         for (g, f) in self.dofs.map.iter().enumerate() {
             if let Some(f) = f {
@@ -784,7 +784,9 @@ pub fn linear_volumes<M: Domain + ?Sized>(
 
 /// The fill-reducing ordering of a problem's tangent: METIS on the corner graph, each
 /// node's displacements then its pressures together (the linear solver's, `system::reduce`).
-fn problem_fill<M: Domain + ?Sized>(problem: &Discrete<M>) -> Result<crate::solid::Fill, FemError> {
+pub(crate) fn problem_fill<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+) -> Result<crate::solid::Fill, FemError> {
     let mesh = problem.tissue.mesh;
     let elements: Vec<Vec<usize>> = (0..mesh.element_count())
         .map(|e| mesh.element_nodes(e).to_vec())

@@ -1,0 +1,126 @@
+//! The reduced large-strain model of the six-band phantom (issue 18): its offline cost
+//! against the linear compliance of the same mesh and form, its size, the time of one reduced
+//! equilibrium (cold, and warm-started as the integrator's next call would be), and its
+//! footprint volumes against full-order static solves at a few pressure combinations inside
+//! its range (the ln J neo-Hookean from E 50 kPa and nu 0.45, the mixed form).
+//!
+//! Run: `cargo bench --bench reduced_model [-- coarse|default|fine] [-- RANGE_KPA]
+//! [-- CHECKS]` (default preset, 20 kPa, two full-order checks).
+
+use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::reduced::{ReducedSettings, build};
+use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
+use cuffsim_mesh::Preset;
+use std::sync::Arc;
+use std::time::Instant;
+
+mod common;
+use common::{PHANTOM_MATERIAL, peak_rss_mb, phantom_mesh};
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    let preset = match args
+        .iter()
+        .find(|a| a.parse::<f64>().is_err())
+        .map(String::as_str)
+    {
+        None | Some("default") => Preset::Default,
+        Some("coarse") => Preset::Coarse,
+        Some("fine") => Preset::Fine,
+        Some(other) => panic!("unknown preset {other}"),
+    };
+    let numbers: Vec<f64> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let range_pa = numbers.first().copied().unwrap_or(20.0) * 1e3;
+    let checks = numbers.get(1).copied().unwrap_or(2.0) as usize;
+    let mesh = Arc::new(phantom_mesh(preset));
+    let m = PHANTOM_MATERIAL;
+    let supports = Supports::plane_strain();
+    let t0 = Instant::now();
+    let linear = compliance(&mesh, &[m], &supports, &ReductionOptions::default()).unwrap();
+    let linear_s = t0.elapsed().as_secs_f64();
+    println!(
+        "{preset:?} preset, {:?}: {} nodes, {} unknowns; linear compliance {linear_s:.2} s",
+        linear.stats.formulation,
+        mesh.nodes.len(),
+        linear.stats.free_dofs
+    );
+    let materials: Vec<Arc<dyn HyperelasticMaterial>> = vec![Arc::new(NeoHookean::from_linear(&m))];
+    let settings = ReducedSettings {
+        range_pa,
+        ..ReducedSettings::default()
+    };
+    let model = build(
+        mesh.clone(),
+        materials.clone(),
+        supports,
+        Formulation::Auto,
+        &settings,
+    )
+    .unwrap();
+    let r = &model.report;
+    println!(
+        "reduced model: {} unknowns ({} responses, {} derivatives), {} of {} elements sampled \
+         (fit {:.1e} over {} states), range 0-{:.0} kPa; built in {:.1} s = {:.2}x the linear compliance",
+        r.basis_size,
+        r.linear_modes,
+        r.derivative_modes,
+        r.sampled_elements,
+        r.elements,
+        r.ecsw_residual,
+        r.training_states,
+        range_pa * 1e-3,
+        r.offline_s,
+        r.offline_s / linear_s
+    );
+    // Online: one equilibrium from rest, then one warm-started 1 % away.
+    let z: Vec<f64> = (0..6).map(|k| range_pa * (0.4 + 0.1 * k as f64)).collect();
+    let t = Instant::now();
+    let cold = model.equilibrium(&z, None).unwrap();
+    let cold_ms = t.elapsed().as_secs_f64() * 1e3;
+    let z2: Vec<f64> = z.iter().map(|p| 0.99 * p).collect();
+    let reps = 20;
+    let t = Instant::now();
+    let mut warm = cold.clone();
+    for _ in 0..reps {
+        warm = model.equilibrium(&z2, Some(&cold.q)).unwrap();
+    }
+    let warm_ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
+    println!(
+        "one equilibrium: {cold_ms:.2} ms from rest ({} Newton iterations), {warm_ms:.2} ms warm-started ({} iterations)",
+        cold.iterations, warm.iterations
+    );
+    let tissue = LargeStrainTissue {
+        mesh: mesh.as_ref(),
+        materials,
+        supports,
+        formulation: Formulation::Auto,
+    };
+    let combos: Vec<Vec<f64>> = vec![
+        vec![range_pa; 6],
+        vec![0.0, 0.0, 0.0, range_pa, 0.0, 0.0],
+        z.clone(),
+    ];
+    for zc in combos.iter().take(checks) {
+        let t = Instant::now();
+        let full = solve(&tissue, zc, &NewtonSettings::default()).unwrap();
+        let full_s = t.elapsed().as_secs_f64();
+        let vf = &full.steps.last().unwrap().volumes_m3;
+        let vr = model.equilibrium(zc, None).unwrap().volumes_m3;
+        let largest = vf.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let worst = (vf.iter().zip(&vr))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let kpa: Vec<String> = zc.iter().map(|p| format!("{:.0}", p * 1e-3)).collect();
+        println!(
+            "  against full order at [{}] kPa: largest error {:.2e} of the largest volume ({:.2} mL); full solve {full_s:.1} s",
+            kpa.join(", "),
+            worst / largest,
+            largest * 1e6
+        );
+    }
+    println!("peak memory {:.0} MB", peak_rss_mb());
+}

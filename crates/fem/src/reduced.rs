@@ -1,0 +1,1186 @@
+//! A reduced-order model of the large-strain tissue (issue 18; MODEL.md section 5): the
+//! footprint volumes V(z) under elastic loads z and their Jacobian dV/dz at the cost of a small
+//! dense Newton solve, built once per tissue from the full-order problem of [`crate::load`].
+//!
+//! 1. **Basis.** The linear responses `psi_k = K0^-1 (-b_k(X))` to a unit pressure on each
+//!    footprint, and their static derivatives `theta_ij`, the second-order terms of the static
+//!    map `u(z) = sum_k z_k psi_k + 1/2 sum_ij z_i z_j theta_ij + ...`. Differentiating
+//!    `R(u(z), z) = f_int(u) + sum_k z_k b_k(u) = 0` twice at rest gives
+//!    `K0 theta_ij = -(D2 f_int[psi_i, psi_j] + Db_i psi_j + Db_j psi_i)`: n + n(n+1)/2 solves
+//!    with the one factorisation of the tangent at rest, `D2 f_int` by central differences of
+//!    the element tangents along each `psi_j`. Orthonormalised to Phi (m columns; the mixed
+//!    form's pressures weighted into metres, as the Newton norm weights them into newtons).
+//! 2. **Galerkin projection** of R onto `u = Phi q`:
+//!    - the linear internal force `K0 u` exactly, `Phi^T K0 Phi`;
+//!    - the remainder `f_int(u) - K0 u` hyper-reduced by energy-conserving sampling and
+//!      weighting (ECSW, Farhat, Avery, Chapman and Cortial 2014): a few elements with weights
+//!      `w_e >= 0`, from a non-negative least-squares fit of the elements' projected remainders
+//!      to their sum over training states (the basis' own second-order states at pressures
+//!      across the range). At a vanishing load the model is the linear Galerkin model, which
+//!      reproduces the compliance exactly since every `psi_k` is in the basis;
+//!    - the follower load: `b_k(x)` is quadratic in the deformed coordinates, so
+//!      `Phi^T b_k(Phi q) = c_k + D_k q + 1/2 E_k[q, q]` exactly, from the skin faces once.
+//! 3. **Volumes.** [`Domain::footprint_volumes`] is exactly cubic in the nodal displacements,
+//!    so `V_k(Phi q) = a_k . q + 1/2 q^T B_k q + 1/6 T_k[q, q, q]` exactly; the coefficients
+//!    come from its values at the points `h (e_a + e_b + e_c)` by mixed differences, which are
+//!    exact for a cubic.
+//! 4. **Online**, Newton on the m reduced unknowns gives q(z), and
+//!    `dV/dz = -G^T T^-1 L` with `G` the volumes' gradients in q, `T` the reduced tangent and
+//!    `L = dR/dz` (the projected loads).
+
+use crate::domain::Domain;
+use crate::finite::Inversion;
+use crate::hyperelastic::HyperelasticMaterial;
+use crate::load::{Discrete, LargeStrainTissue, LoadError, TangentSystem, problem_fill};
+use crate::solid::{Supports, factorize_with};
+use crate::system::assemble_system;
+use crate::{FemError, Formulation};
+use faer::linalg::solvers::SolveLstsq;
+use faer::{Mat, Par};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// How the reduced model is built. Defaults declared once, here.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReducedSettings {
+    /// The load range it is trained on and answers in: every footprint's elastic load in
+    /// `[0, range_pa]`, Pa.
+    pub range_pa: f64,
+    /// Training states of the hyper-reduction (pressure combinations across the range).
+    pub training_states: usize,
+    /// The hyper-reduction's tolerance: the sampled elements' projected forces match their
+    /// sum over all elements to this fraction over the training states.
+    pub ecsw_tolerance: f64,
+}
+
+impl Default for ReducedSettings {
+    fn default() -> Self {
+        ReducedSettings {
+            range_pa: 20e3,
+            training_states: 24,
+            ecsw_tolerance: 1e-4,
+        }
+    }
+}
+
+/// What a reduced model is and what it cost.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ReducedReport {
+    /// Reduced unknowns m.
+    pub basis_size: usize,
+    /// Of them, the linear footprint responses.
+    pub linear_modes: usize,
+    /// Of them, static derivatives (after dropping those the others already span).
+    pub derivative_modes: usize,
+    /// Elements of the full mesh.
+    pub elements: usize,
+    /// Elements the hyper-reduction samples.
+    pub sampled_elements: usize,
+    /// Training states of the hyper-reduction.
+    pub training_states: usize,
+    /// The sampled forces' relative misfit over the training states.
+    pub ecsw_residual: f64,
+    /// The load range, Pa: each footprint in `[0, range_pa]`.
+    pub range_pa: f64,
+    /// Full-order unknowns.
+    pub full_unknowns: usize,
+    /// Wall-clock time to build it, s.
+    pub offline_s: f64,
+}
+
+/// Why the reduced model cannot answer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReducedError {
+    /// A load outside the trained range.
+    #[error(
+        "footprint {footprint}'s load {load_pa:.0} Pa is outside the reduced model's range, 0 to {range_pa:.0} Pa \
+         (it was trained and checked there; build it with a larger range)"
+    )]
+    OutOfRange {
+        /// 1-based footprint.
+        footprint: usize,
+        /// The load asked for, Pa.
+        load_pa: f64,
+        /// The range's top, Pa.
+        range_pa: f64,
+    },
+    /// Newton on the reduced unknowns did not converge, or a sampled element inverted.
+    #[error("the reduced model's Newton iteration did not converge ({0})")]
+    NotConverged(String),
+}
+
+/// One sampled element of the hyper-reduction.
+#[derive(Debug, Clone)]
+struct Sample {
+    element: usize,
+    weight: f64,
+    /// The state indices of its nodal unknowns, `components()` per node in node order.
+    nodal_rows: Vec<usize>,
+    /// Its mixed-form corner pressures and the region's Lame lambda (None: displacement form).
+    corners: Option<(usize, f64)>,
+    /// Phi's rows over the element's unknowns (nodal, then corner pressures), row-major, m
+    /// columns; zero rows where a support holds the unknown.
+    phi: Vec<f64>,
+}
+
+/// The reduced model of one large-strain tissue.
+pub struct ReducedModel {
+    domain: Arc<dyn Domain + Send>,
+    materials: Vec<Arc<dyn HyperelasticMaterial>>,
+    m: usize,
+    n: usize,
+    nodal_len: usize,
+    /// `Phi^T K0 Phi - sum_e w_e Phi_e^T K0_e Phi_e`, m x m: the exact linear part less the
+    /// samples' own linear part (the samples carry the full element force).
+    linear: Vec<f64>,
+    samples: Vec<Sample>,
+    /// Projected loads: c (n x m), D (n x m x m, [k][i][l]), E (n x m x m x m, [k][i][l][j]).
+    load_c: Vec<f64>,
+    load_d: Vec<f64>,
+    load_e: Vec<f64>,
+    /// Volume cubic: a (n x m), B (n x m x m), T (n x m x m x m).
+    vol_a: Vec<f64>,
+    vol_b: Vec<f64>,
+    vol_t: Vec<f64>,
+    /// What it is and what it cost.
+    pub report: ReducedReport,
+}
+
+/// The reduced model's answer at one load.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReducedState {
+    /// The reduced unknowns.
+    pub q: Vec<f64>,
+    /// Footprint volumes, m^3.
+    pub volumes_m3: Vec<f64>,
+    /// dV/dz, row-major n x n, m^3/Pa.
+    pub jacobian_m3_pa: Vec<f64>,
+    /// Newton iterations taken.
+    pub iterations: usize,
+}
+
+impl std::fmt::Debug for ReducedModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ReducedModel")
+            .field("report", &self.report)
+            .finish()
+    }
+}
+
+/// Build the reduced model of the tissue on `mesh`.
+pub fn build<M: Domain + Send + 'static>(
+    mesh: Arc<M>,
+    materials: Vec<Arc<dyn HyperelasticMaterial>>,
+    supports: Supports,
+    formulation: Formulation,
+    settings: &ReducedSettings,
+) -> Result<ReducedModel, LoadError> {
+    let started = std::time::Instant::now();
+    if !(settings.range_pa > 0.0 && settings.range_pa.is_finite()) {
+        return Err(FemError::Solver(format!(
+            "the reduced model's range must be a positive pressure, not {} Pa",
+            settings.range_pa
+        ))
+        .into());
+    }
+    let tissue = LargeStrainTissue {
+        mesh: mesh.as_ref(),
+        materials: materials.clone(),
+        supports,
+        formulation,
+    };
+    if tissue.materials.len() < mesh.regions().max(1) {
+        return Err(FemError::Material("a region has no material".into()).into());
+    }
+    let problem = Discrete::new(&tissue)?;
+    let n = mesh.footprints();
+    let basis = Basis::new(&problem)?;
+    let phi = &basis.phi;
+    let m = basis.m;
+    let (load_c, load_d, load_e) = projected_loads(&problem, phi, m);
+    let (vol_a, vol_b, vol_t) = volume_cubic(&problem, phi, m);
+    let training = training_states(&problem, &basis, settings);
+    let fit = hyper_reduce(&problem, phi, m, &training, settings.ecsw_tolerance)
+        .map_err(|(e, inv)| {
+            FemError::Solver(format!(
+                "a training state of the reduced model inverts element {e} (det F {:.3e}); lower its range",
+                inv.det_f
+            ))
+        })?;
+    let report = ReducedReport {
+        basis_size: m,
+        linear_modes: n,
+        derivative_modes: m - n,
+        elements: mesh.element_count(),
+        sampled_elements: fit.samples.len(),
+        training_states: training.len(),
+        ecsw_residual: fit.residual,
+        range_pa: settings.range_pa,
+        full_unknowns: problem.unknowns(),
+        offline_s: started.elapsed().as_secs_f64(),
+    };
+    let nodal_len = problem.nodal_len();
+    drop(problem);
+    let domain: Arc<dyn Domain + Send> = mesh;
+    Ok(ReducedModel {
+        domain,
+        materials,
+        m,
+        n,
+        nodal_len,
+        linear: fit.linear,
+        samples: fit.samples,
+        load_c,
+        load_d,
+        load_e,
+        vol_a,
+        vol_b,
+        vol_t,
+        report,
+    })
+}
+
+/// The orthonormal basis Phi over the unknowns (free displacements, then pressures), column
+/// j at `phi[j * len..]`, and the raw responses it was made from.
+struct Basis {
+    phi: Vec<Vec<f64>>,
+    m: usize,
+    /// psi_k, over the unknowns.
+    psi: Vec<Vec<f64>>,
+    /// theta_ij for i <= j, in the order (0,0), (0,1), .., (1,1), ..
+    theta: Vec<Vec<f64>>,
+    /// The inner product's weight on each unknown.
+    weights: Vec<f64>,
+}
+
+impl Basis {
+    fn new<M: Domain + ?Sized>(problem: &Discrete<M>) -> Result<Basis, LoadError> {
+        let mesh = problem.tissue.mesh;
+        let n = mesh.footprints();
+        let rest = vec![0.0; problem.state_len()];
+        let system = TangentSystem {
+            problem,
+            state: &rest,
+            loaded: &[],
+        };
+        let k = assemble_system(&system)?;
+        let fill = problem_fill(problem)?;
+        let fact = factorize_with(&k, &fill, Par::rayon(0), problem.method())?;
+        let solve = |rhs: Vec<Vec<f64>>| -> Vec<Vec<f64>> {
+            let len = problem.unknowns();
+            let mut b = Mat::<f64>::from_fn(len, rhs.len(), |i, j| rhs[j][i]);
+            fact.solve_in_place(&mut b);
+            (0..rhs.len())
+                .map(|j| (0..len).map(|i| b[(i, j)]).collect())
+                .collect()
+        };
+        // psi_k: the load -b_k(X) over the free displacements.
+        let b = mesh.footprint_vectors();
+        let rhs: Vec<Vec<f64>> = (0..n)
+            .map(|k| {
+                let mut r = vec![0.0; problem.unknowns()];
+                for (g, f) in problem.dofs.map.iter().enumerate() {
+                    if let Some(f) = f {
+                        r[*f] = -b[k][g];
+                    }
+                }
+                r
+            })
+            .collect();
+        let psi = solve(rhs);
+        let rhs = derivative_loads(problem, &psi);
+        let theta = solve(rhs);
+        let weight = problem.mixed.as_ref().map_or(1.0, |m| m.weight);
+        let weights: Vec<f64> = (0..problem.unknowns())
+            .map(|i| {
+                if i < problem.dofs.free {
+                    1.0
+                } else {
+                    1.0 / (weight * weight)
+                }
+            })
+            .collect();
+        let phi = orthonormalise(psi.iter().chain(&theta), &weights, n);
+        let m = phi.len();
+        Ok(Basis {
+            phi,
+            m,
+            psi,
+            theta,
+            weights,
+        })
+    }
+
+    /// The basis' own second-order state at loads z, over the unknowns.
+    fn taylor_state(&self, z: &[f64]) -> Vec<f64> {
+        let mut u = vec![0.0; self.psi[0].len()];
+        for (k, p) in self.psi.iter().enumerate() {
+            axpy(z[k], p, &mut u);
+        }
+        let n = self.psi.len();
+        let mut idx = 0;
+        for i in 0..n {
+            for j in i..n {
+                // 1/2 sum_ij z_i z_j theta_ij, with theta_ij = theta_ji counted twice off the diagonal.
+                let c = if i == j { 0.5 } else { 1.0 } * z[i] * z[j];
+                axpy(c, &self.theta[idx], &mut u);
+                idx += 1;
+            }
+        }
+        u
+    }
+
+    /// The coordinates q of a state in the basis (its W-orthogonal projection).
+    fn coordinates(&self, u: &[f64]) -> Vec<f64> {
+        self.phi
+            .iter()
+            .map(|p| {
+                (p.iter().zip(u).zip(&self.weights))
+                    .map(|((a, b), w)| a * b * w)
+                    .sum()
+            })
+            .collect()
+    }
+}
+
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// Modified Gram-Schmidt (twice) in the inner product `sum w_i a_i b_i`. The first `keep`
+/// vectors are kept whatever their size; a later one is dropped when less than 1e-8 of it is
+/// left after removing the others (the span already holds it).
+fn orthonormalise<'a>(
+    vectors: impl Iterator<Item = &'a Vec<f64>>,
+    weights: &[f64],
+    keep: usize,
+) -> Vec<Vec<f64>> {
+    let dot = |a: &[f64], b: &[f64]| -> f64 {
+        a.iter()
+            .zip(b)
+            .zip(weights)
+            .map(|((x, y), w)| x * y * w)
+            .sum()
+    };
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    for (i, v) in vectors.enumerate() {
+        let mut v = v.clone();
+        let before = dot(&v, &v).sqrt();
+        for _pass in 0..2 {
+            for o in &out {
+                let c = dot(&v, o);
+                axpy(-c, o, &mut v);
+            }
+        }
+        let after = dot(&v, &v).sqrt();
+        if after == 0.0 || (i >= keep && after < 1e-8 * before) {
+            continue;
+        }
+        v.iter_mut().for_each(|x| *x /= after);
+        out.push(v);
+    }
+    out
+}
+
+/// An element's unknowns and `D2 f_e[psi_i, psi_j]` over them for each i (one j).
+type ElementDerivatives = (Vec<Option<usize>>, Vec<Vec<f64>>);
+
+/// The right-hand sides of the static derivatives, `-(D2 f_int[psi_i, psi_j] + Db_i psi_j +
+/// Db_j psi_i)` for i <= j, over the unknowns.
+fn derivative_loads<M: Domain + ?Sized>(problem: &Discrete<M>, psi: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let mesh = problem.tissue.mesh;
+    let n = psi.len();
+    let len = problem.unknowns();
+    let rest = vec![0.0; problem.state_len()];
+    // d2[j][i] = D2 f_int[psi_i, psi_j] = (K(eps psi_j) - K(-eps psi_j)) psi_i / (2 eps).
+    let size = (mesh.volume_m3() / mesh.element_count().max(1) as f64).cbrt();
+    let mut d2 = vec![vec![vec![0.0; len]; n]; n];
+    for j in 0..n {
+        // A step that moves the skin by 1e-4 of an element: central differences then carry
+        // 1e-8 of truncation and far less rounding.
+        let largest = psi[j][..problem.dofs.free]
+            .iter()
+            .fold(0.0f64, |a, b| a.max(b.abs()));
+        let eps = 1e-4 * size / largest.max(f64::MIN_POSITIVE);
+        let plus = problem.expand(&psi[j], eps, &rest);
+        let minus = problem.expand(&psi[j], -eps, &rest);
+        let parts: Vec<ElementDerivatives> = (0..mesh.element_count())
+            .into_par_iter()
+            .map(|e| {
+                let idx = problem.element_unknowns(e);
+                let kp = problem.element(e, &plus, true).map(|r| r.1);
+                let km = problem.element(e, &minus, true).map(|r| r.1);
+                let (Ok(kp), Ok(km)) = (kp, km) else {
+                    unreachable!("a 1e-4 strain inverts no element")
+                };
+                let d = idx.len();
+                let local: Vec<Vec<f64>> = (0..n)
+                    .map(|i| {
+                        let v: Vec<f64> =
+                            idx.iter().map(|g| g.map_or(0.0, |g| psi[i][g])).collect();
+                        (0..d)
+                            .map(|r| {
+                                (0..d)
+                                    .map(|c| (kp[r * d + c] - km[r * d + c]) * v[c])
+                                    .sum::<f64>()
+                                    / (2.0 * eps)
+                            })
+                            .collect()
+                    })
+                    .collect();
+                (idx, local)
+            })
+            .collect();
+        for (idx, local) in parts {
+            for (i, li) in local.iter().enumerate() {
+                for (g, x) in idx.iter().zip(li) {
+                    if let Some(g) = g {
+                        d2[j][i][*g] += x;
+                    }
+                }
+            }
+        }
+    }
+    // Db_i psi_j: the load stiffness at rest of footprint i's skin applied to psi_j.
+    let mut db = vec![vec![vec![0.0; len]; n]; n];
+    for (i, dbi) in db.iter_mut().enumerate() {
+        let mut unit = vec![0.0; n];
+        unit[i] = 1.0;
+        for (piece, _) in mesh.loaded(&unit) {
+            let k = mesh.boundary_stiffness(piece, &rest);
+            let idx = problem.free_indices(mesh.boundary_nodes(piece));
+            let d = idx.len();
+            for (j, out) in dbi.iter_mut().enumerate() {
+                let v: Vec<f64> = idx.iter().map(|g| g.map_or(0.0, |g| psi[j][g])).collect();
+                for r in 0..d {
+                    let Some(g) = idx[r] else { continue };
+                    out[g] += (0..d).map(|c| k[r * d + c] * v[c]).sum::<f64>();
+                }
+            }
+        }
+    }
+    let mut rhs = Vec::new();
+    for i in 0..n {
+        for j in i..n {
+            // D2 f_int is symmetric; the mean of the two differences halves their error.
+            rhs.push(
+                (0..len)
+                    .map(|g| -(0.5 * (d2[j][i][g] + d2[i][j][g]) + db[i][j][g] + db[j][i][g]))
+                    .collect(),
+            );
+        }
+    }
+    rhs
+}
+
+/// Phi's rows over the unknowns `idx` (zero where a support holds one), row-major, m columns.
+fn local_basis(phi: &[Vec<f64>], idx: &[Option<usize>]) -> Vec<f64> {
+    let m = phi.len();
+    let mut out = vec![0.0; idx.len() * m];
+    for (r, g) in idx.iter().enumerate() {
+        if let Some(g) = g {
+            for (j, p) in phi.iter().enumerate() {
+                out[r * m + j] = p[*g];
+            }
+        }
+    }
+    out
+}
+
+/// `P^T K P` for a d x m basis P and a d x d matrix K (row-major), added into `out` (m x m) with
+/// `scale`.
+fn project_matrix(p: &[f64], k: &[f64], d: usize, m: usize, scale: f64, out: &mut [f64]) {
+    // kp = K P (d x m), then P^T kp.
+    let mut kp = vec![0.0; d * m];
+    for r in 0..d {
+        for c in 0..d {
+            let krc = k[r * d + c];
+            if krc == 0.0 {
+                continue;
+            }
+            for j in 0..m {
+                kp[r * m + j] += krc * p[c * m + j];
+            }
+        }
+    }
+    for r in 0..d {
+        for i in 0..m {
+            let pri = scale * p[r * m + i];
+            if pri == 0.0 {
+                continue;
+            }
+            for j in 0..m {
+                out[i * m + j] += pri * kp[r * m + j];
+            }
+        }
+    }
+}
+
+/// `P^T f` for a d x m basis P, added into `out` with `scale`.
+fn project_vector(p: &[f64], f: &[f64], m: usize, scale: f64, out: &mut [f64]) {
+    for (r, fr) in f.iter().enumerate() {
+        let s = scale * fr;
+        for j in 0..m {
+            out[j] += s * p[r * m + j];
+        }
+    }
+}
+
+/// The projected follower loads `Phi^T b_k(Phi q) = c_k + D_k q + 1/2 E_k[q, q]`, exact since
+/// `b_k` is quadratic in the coordinates (so `db_k/dx` is linear and
+/// `E_k[., ., j] = (D_k(h e_j) - D_k(0)) / h` for any h).
+fn projected_loads<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+    phi: &[Vec<f64>],
+    m: usize,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mesh = problem.tissue.mesh;
+    let n = mesh.footprints();
+    let rest = vec![0.0; problem.state_len()];
+    let h = step_along(problem, phi);
+    let states: Vec<Vec<f64>> = (0..m).map(|j| problem.expand(&phi[j], h, &rest)).collect();
+    let (mut c, mut d, mut e) = (
+        vec![0.0; n * m],
+        vec![0.0; n * m * m],
+        vec![0.0; n * m * m * m],
+    );
+    for k in 0..n {
+        let mut unit = vec![0.0; n];
+        unit[k] = 1.0;
+        let pieces = mesh.loaded(&unit);
+        let parts: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = pieces
+            .par_iter()
+            .map(|&(piece, _)| {
+                let idx = problem.free_indices(mesh.boundary_nodes(piece));
+                let p = local_basis(phi, &idx);
+                let dl = idx.len();
+                let mut ck = vec![0.0; m];
+                project_vector(&p, &mesh.boundary_load(piece, &rest), m, 1.0, &mut ck);
+                let k0 = mesh.boundary_stiffness(piece, &rest);
+                let mut dk = vec![0.0; m * m];
+                project_matrix(&p, &k0, dl, m, 1.0, &mut dk);
+                let mut ek = vec![0.0; m * m * m];
+                for (j, s) in states.iter().enumerate() {
+                    let kj = mesh.boundary_stiffness(piece, s);
+                    let diff: Vec<f64> = kj.iter().zip(&k0).map(|(a, b)| (a - b) / h).collect();
+                    let mut dj = vec![0.0; m * m];
+                    project_matrix(&p, &diff, dl, m, 1.0, &mut dj);
+                    for (il, x) in dj.iter().enumerate() {
+                        ek[il * m + j] += x;
+                    }
+                }
+                (ck, dk, ek)
+            })
+            .collect();
+        for (ck, dk, ek) in parts {
+            axpy(1.0, &ck, &mut c[k * m..(k + 1) * m]);
+            axpy(1.0, &dk, &mut d[k * m * m..(k + 1) * m * m]);
+            axpy(1.0, &ek, &mut e[k * m * m * m..(k + 1) * m * m * m]);
+        }
+    }
+    (c, d, e)
+}
+
+/// A step along a basis vector that moves the skin by a tenth of an element: the volume and
+/// load coefficients are exact polynomials, so any step serves in exact arithmetic, and this
+/// one keeps rounding far below the terms it measures.
+fn step_along<M: Domain + ?Sized>(problem: &Discrete<M>, phi: &[Vec<f64>]) -> f64 {
+    let mesh = problem.tissue.mesh;
+    let size = (mesh.volume_m3() / mesh.element_count().max(1) as f64).cbrt();
+    let largest = phi
+        .iter()
+        .flat_map(|p| p[..problem.dofs.free].iter())
+        .fold(0.0f64, |a, b| a.max(b.abs()));
+    0.1 * size / largest.max(f64::MIN_POSITIVE)
+}
+
+/// The footprint volumes' cubic in q: from the values at `h (e_a + e_b + e_c)`, `0 <= a <= b
+/// <= c <= m` (`e_0 = 0`), by mixed forward differences, which a cubic's are exactly.
+fn volume_cubic<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+    phi: &[Vec<f64>],
+    m: usize,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mesh = problem.tissue.mesh;
+    let n = mesh.footprints();
+    let h = step_along(problem, phi);
+    let rest = vec![0.0; problem.state_len()];
+    let mut points = Vec::new();
+    for a in 0..=m {
+        for b in a..=m {
+            for c in b..=m {
+                points.push([a, b, c]);
+            }
+        }
+    }
+    let nodal = problem.nodal_len();
+    let values: Vec<Vec<f64>> = points
+        .par_iter()
+        .map(|abc| {
+            let mut state = rest.clone();
+            for &a in abc.iter().filter(|&&a| a > 0) {
+                state = problem.expand(&phi[a - 1], h, &state);
+            }
+            mesh.footprint_volumes(&state[..nodal])
+        })
+        .collect();
+    let index: std::collections::HashMap<[usize; 3], usize> =
+        points.iter().enumerate().map(|(i, p)| (*p, i)).collect();
+    // f(point) for a multiset of 1-based directions (0 = none).
+    let f = |mut abc: [usize; 3], k: usize| -> f64 {
+        abc.sort_unstable();
+        values[index[&abc]][k]
+    };
+    let (mut va, mut vb, mut vt) = (
+        vec![0.0; n * m],
+        vec![0.0; n * m * m],
+        vec![0.0; n * m * m * m],
+    );
+    let h3 = h * h * h;
+    for k in 0..n {
+        let t = &mut vt[k * m * m * m..(k + 1) * m * m * m];
+        for a in 1..=m {
+            for b in a..=m {
+                for c in b..=m {
+                    // Delta_a Delta_b Delta_c f(0) over the subsets of {a, b, c}.
+                    let mut s = 0.0;
+                    for mask in 0..8u32 {
+                        let mut pick = [0usize; 3];
+                        for (bit, dir) in [a, b, c].into_iter().enumerate() {
+                            if mask & (1 << bit) != 0 {
+                                pick[bit] = dir;
+                            }
+                        }
+                        let sign = if (3 - mask.count_ones()) % 2 == 0 {
+                            1.0
+                        } else {
+                            -1.0
+                        };
+                        s += sign * f(pick, k);
+                    }
+                    let v = s / h3;
+                    let (i, j, l) = (a - 1, b - 1, c - 1);
+                    for (x, y, z) in [
+                        (i, j, l),
+                        (i, l, j),
+                        (j, i, l),
+                        (j, l, i),
+                        (l, i, j),
+                        (l, j, i),
+                    ] {
+                        t[(x * m + y) * m + z] = v;
+                    }
+                }
+            }
+        }
+        let tt = |i: usize, j: usize, l: usize| t[(i * m + j) * m + l];
+        let bk = &mut vb[k * m * m..(k + 1) * m * m];
+        let f0 = f([0, 0, 0], k);
+        for a in 1..=m {
+            for b in a..=m {
+                let second = f([0, a, b], k) - f([0, 0, a], k) - f([0, 0, b], k) + f0;
+                let (i, j) = (a - 1, b - 1);
+                let v = second / (h * h) - 0.5 * h * (tt(i, i, j) + tt(i, j, j));
+                bk[i * m + j] = v;
+                bk[j * m + i] = v;
+            }
+        }
+        for a in 1..=m {
+            let i = a - 1;
+            va[k * m + i] =
+                (f([0, 0, a], k) - f0) / h - 0.5 * h * bk[i * m + i] - h * h / 6.0 * tt(i, i, i);
+        }
+    }
+    (va, vb, vt)
+}
+
+/// Training pressures across the range: each footprint alone and all together at the top,
+/// then combinations drawn at loads from a quarter of the range to all of it (a fixed
+/// sequence: the model is the same every build).
+fn training_pressures(n: usize, count: usize, range_pa: f64) -> Vec<Vec<f64>> {
+    let mut out: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            let mut z = vec![0.0; n];
+            z[k] = range_pa;
+            z
+        })
+        .collect();
+    out.push(vec![range_pa; n]);
+    let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut uniform = || {
+        // SplitMix64.
+        seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut x = seed;
+        x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        x ^= x >> 31;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut i = 0;
+    while out.len() < count.max(n + 1) {
+        let level = 0.25 * (1 + i % 4) as f64;
+        out.push((0..n).map(|_| level * range_pa * uniform()).collect());
+        i += 1;
+    }
+    out
+}
+
+/// The training states' coordinates q_s.
+fn training_states<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+    basis: &Basis,
+    settings: &ReducedSettings,
+) -> Vec<Vec<f64>> {
+    let n = problem.tissue.mesh.footprints();
+    training_pressures(n, settings.training_states, settings.range_pa)
+        .iter()
+        .map(|z| basis.coordinates(&basis.taylor_state(z)))
+        .collect()
+}
+
+/// The hyper-reduction's result.
+struct Fit {
+    samples: Vec<Sample>,
+    linear: Vec<f64>,
+    residual: f64,
+}
+
+/// ECSW: the elements' projected force remainders `Phi_e^T (f_e(Phi_e q_s) - K0_e Phi_e q_s)`
+/// at the training states, each state's block scaled by its sum's size, fitted by non-negative
+/// least squares to their sum.
+fn hyper_reduce<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+    phi: &[Vec<f64>],
+    m: usize,
+    training: &[Vec<f64>],
+    tolerance: f64,
+) -> Result<Fit, (usize, Inversion)> {
+    let mesh = problem.tissue.mesh;
+    let rest = vec![0.0; problem.state_len()];
+    let states: Vec<Vec<f64>> = training
+        .iter()
+        .map(|q| {
+            let mut s = rest.clone();
+            for (j, qj) in q.iter().enumerate() {
+                s = problem.expand(&phi[j], *qj, &s);
+            }
+            s
+        })
+        .collect();
+    let rows = training.len() * m;
+    // Column e: the element's remainders over the states; and its exact linear part.
+    let columns: Vec<(Vec<f64>, Vec<f64>)> = (0..mesh.element_count())
+        .into_par_iter()
+        .map(|e| {
+            let idx = problem.element_unknowns(e);
+            let p = local_basis(phi, &idx);
+            let d = idx.len();
+            let (_, k0) = problem.element(e, &rest, true).map_err(|i| (e, i))?;
+            let mut lin = vec![0.0; m * m];
+            project_matrix(&p, &k0, d, m, 1.0, &mut lin);
+            let mut col = vec![0.0; rows];
+            for (s, (q, state)) in training.iter().zip(&states).enumerate() {
+                let (f, _) = problem.element(e, state, false).map_err(|i| (e, i))?;
+                // f - K0 u_e, with u_e = P q.
+                let ue: Vec<f64> = (0..d)
+                    .map(|r| (0..m).map(|j| p[r * m + j] * q[j]).sum())
+                    .collect();
+                let rem: Vec<f64> = (0..d)
+                    .map(|r| f[r] - (0..d).map(|c| k0[r * d + c] * ue[c]).sum::<f64>())
+                    .collect();
+                project_vector(&p, &rem, m, 1.0, &mut col[s * m..(s + 1) * m]);
+            }
+            Ok((col, lin))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut target = vec![0.0; rows];
+    let mut linear = vec![0.0; m * m];
+    for (col, lin) in &columns {
+        axpy(1.0, col, &mut target);
+        axpy(1.0, lin, &mut linear);
+    }
+    // Each state counts alike: scale its block by its target's size.
+    let scales: Vec<f64> = (0..training.len())
+        .map(|s| {
+            let b = &target[s * m..(s + 1) * m];
+            let norm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm > 0.0 { 1.0 / norm } else { 0.0 }
+        })
+        .collect();
+    let scaled = |v: &[f64]| -> Vec<f64> {
+        v.iter()
+            .enumerate()
+            .map(|(r, x)| x * scales[r / m])
+            .collect()
+    };
+    let g: Vec<Vec<f64>> = columns.iter().map(|(c, _)| scaled(c)).collect();
+    let b = scaled(&target);
+    let (weights, residual) = nnls(&g, &b, tolerance);
+    let mut samples = Vec::new();
+    for (e, w) in weights {
+        let idx = problem.element_unknowns(e);
+        let p = local_basis(phi, &idx);
+        // The samples carry the whole element force; take their linear part back out.
+        let (_, k0) = problem.element(e, &rest, true).map_err(|i| (e, i))?;
+        project_matrix(&p, &k0, idx.len(), m, -w, &mut linear);
+        let c = mesh.components();
+        let nodal_rows = mesh
+            .element_nodes(e)
+            .iter()
+            .flat_map(|&node| (0..c).map(move |i| c * node + i))
+            .collect();
+        let corners = problem
+            .mixed
+            .as_ref()
+            .map(|mx| (mx.pressures.corners, mx.lambda_pa[mesh.region(e)]));
+        samples.push(Sample {
+            element: e,
+            weight: w,
+            nodal_rows,
+            corners,
+            phi: p,
+        });
+    }
+    Ok(Fit {
+        samples,
+        linear,
+        residual,
+    })
+}
+
+/// Lawson and Hanson's active-set non-negative least squares, `min |G w - b|, w >= 0`, over the
+/// columns `g`, stopped once `|G w - b| <= tolerance |b|`: the nonzero weights by column.
+fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
+    let rows = b.len();
+    let bnorm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut w = vec![0.0; g.len()];
+    let mut active: Vec<usize> = Vec::new();
+    let residual_of = |w: &[f64], active: &[usize]| -> Vec<f64> {
+        let mut r = b.to_vec();
+        for &j in active {
+            axpy(-w[j], &g[j], &mut r);
+        }
+        r
+    };
+    let mut r = b.to_vec();
+    let lstsq = |active: &[usize]| -> Vec<f64> {
+        let a = Mat::<f64>::from_fn(rows, active.len(), |i, j| g[active[j]][i]);
+        let rhs = Mat::<f64>::from_fn(rows, 1, |i, _| b[i]);
+        let x = a.qr().solve_lstsq(&rhs);
+        (0..active.len()).map(|i| x[(i, 0)]).collect()
+    };
+    for _outer in 0..3 * rows.max(1) {
+        let rnorm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if rnorm <= tolerance * bnorm || active.len() >= rows {
+            break;
+        }
+        let best = (0..g.len())
+            .filter(|j| !active.contains(j))
+            .map(|j| (j, g[j].iter().zip(&r).map(|(a, b)| a * b).sum::<f64>()))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((j, gradient)) = best else { break };
+        if gradient <= 0.0 {
+            break;
+        }
+        active.push(j);
+        loop {
+            let z = lstsq(&active);
+            if z.iter().all(|&x| x > 0.0) {
+                for (&j, &x) in active.iter().zip(&z) {
+                    w[j] = x;
+                }
+                break;
+            }
+            // Step from w toward z until a weight reaches zero; drop it.
+            let mut alpha = f64::INFINITY;
+            for (&j, &x) in active.iter().zip(&z) {
+                if x <= 0.0 {
+                    alpha = alpha.min(w[j] / (w[j] - x));
+                }
+            }
+            for (&j, &x) in active.iter().zip(&z) {
+                w[j] += alpha * (x - w[j]);
+            }
+            active.retain(|&j| w[j] > 1e-14);
+            for j in 0..w.len() {
+                if !active.contains(&j) {
+                    w[j] = 0.0;
+                }
+            }
+            if active.is_empty() {
+                break;
+            }
+        }
+        r = residual_of(&w, &active);
+    }
+    let rnorm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut out: Vec<(usize, f64)> = active.iter().map(|&j| (j, w[j])).collect();
+    out.sort_by_key(|x| x.0);
+    (out, if bnorm > 0.0 { rnorm / bnorm } else { 0.0 })
+}
+
+impl ReducedModel {
+    /// Footprints.
+    pub fn footprints(&self) -> usize {
+        self.n
+    }
+
+    /// The load range's top, Pa.
+    pub fn range_pa(&self) -> f64 {
+        self.report.range_pa
+    }
+
+    /// The samples' projected force and (if asked) tangent at q, with the exact linear part.
+    fn internal(&self, q: &[f64], with_tangent: bool) -> Result<(Vec<f64>, Vec<f64>), String> {
+        let m = self.m;
+        let mut state = vec![0.0; self.nodal_len];
+        let locals: Vec<Vec<f64>> = self
+            .samples
+            .iter()
+            .map(|s| {
+                let d = s.phi.len() / m;
+                (0..d)
+                    .map(|r| (0..m).map(|j| s.phi[r * m + j] * q[j]).sum())
+                    .collect()
+            })
+            .collect();
+        for (s, local) in self.samples.iter().zip(&locals) {
+            for (row, v) in s.nodal_rows.iter().zip(local) {
+                state[*row] = *v;
+            }
+        }
+        let parts: Vec<(Vec<f64>, Vec<f64>)> = (self.samples.par_iter().zip(&locals))
+            .map(|(s, local)| {
+                let material = self.materials[self.domain.region(s.element)].as_ref();
+                let nodal = s.nodal_rows.len();
+                let mixed = s.corners.map(|(_, lambda)| (&local[nodal..], lambda));
+                let (f, k) = self
+                    .domain
+                    .element_response(s.element, &state, mixed, material, with_tangent)
+                    .map_err(|inv| {
+                        format!(
+                            "sampled element {} inverts (det F {:.3e})",
+                            s.element, inv.det_f
+                        )
+                    })?;
+                let d = f.len();
+                let mut fr = vec![0.0; m];
+                project_vector(&s.phi, &f, m, s.weight, &mut fr);
+                let mut kr = vec![0.0; if with_tangent { m * m } else { 0 }];
+                if with_tangent {
+                    project_matrix(&s.phi, &k, d, m, s.weight, &mut kr);
+                }
+                Ok((fr, kr))
+            })
+            .collect::<Result<_, String>>()?;
+        let mut f = vec![0.0; m];
+        for i in 0..m {
+            f[i] = (0..m).map(|j| self.linear[i * m + j] * q[j]).sum();
+        }
+        let mut k = if with_tangent {
+            self.linear.clone()
+        } else {
+            Vec::new()
+        };
+        for (fr, kr) in parts {
+            axpy(1.0, &fr, &mut f);
+            axpy(1.0, &kr, &mut k);
+        }
+        Ok((f, k))
+    }
+
+    /// The projected load of footprint k at q, `c_k + D_k q + 1/2 E_k[q, q]`, and its
+    /// derivative `D_k + E_k[q]` (m x m).
+    fn load(&self, k: usize, q: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let m = self.m;
+        let c = &self.load_c[k * m..(k + 1) * m];
+        let d = &self.load_d[k * m * m..(k + 1) * m * m];
+        let e = &self.load_e[k * m * m * m..(k + 1) * m * m * m];
+        let mut derivative = d.to_vec();
+        for il in 0..m * m {
+            derivative[il] += (0..m).map(|j| e[il * m + j] * q[j]).sum::<f64>();
+        }
+        let value = (0..m)
+            .map(|i| {
+                c[i] + (0..m)
+                    .map(|l| 0.5 * (d[i * m + l] + derivative[i * m + l]) * q[l])
+                    .sum::<f64>()
+            })
+            .collect();
+        (value, derivative)
+    }
+
+    /// Footprint k's volume at q and its gradient in q.
+    fn volume(&self, k: usize, q: &[f64]) -> (f64, Vec<f64>) {
+        let m = self.m;
+        let a = &self.vol_a[k * m..(k + 1) * m];
+        let b = &self.vol_b[k * m * m..(k + 1) * m * m];
+        let t = &self.vol_t[k * m * m * m..(k + 1) * m * m * m];
+        // tq = T[q] (m x m), then the gradient a + B q + 1/2 T[q, q] and the value
+        // a.q + 1/2 q.B q + 1/6 T[q, q, q].
+        let mut grad = a.to_vec();
+        let mut value = 0.0;
+        for i in 0..m {
+            let mut bq = 0.0;
+            let mut tqq = 0.0;
+            for l in 0..m {
+                bq += b[i * m + l] * q[l];
+                let tq: f64 = (0..m).map(|j| t[(i * m + l) * m + j] * q[j]).sum();
+                tqq += tq * q[l];
+            }
+            grad[i] += bq + 0.5 * tqq;
+            value += q[i] * (a[i] + 0.5 * bq + tqq / 6.0);
+        }
+        (value, grad)
+    }
+
+    /// The reduced equilibrium under elastic loads `z_pa` (one per footprint), by Newton from
+    /// `start` (a previous answer's q, or rest): the volumes and dV/dz there.
+    pub fn equilibrium(
+        &self,
+        z_pa: &[f64],
+        start: Option<&[f64]>,
+    ) -> Result<ReducedState, ReducedError> {
+        let (m, n) = (self.m, self.n);
+        let range = self.report.range_pa;
+        for (k, &z) in z_pa.iter().enumerate() {
+            // Rounding above the top is inside.
+            if !(z >= -1e-9 * range && z <= range * (1.0 + 1e-9)) {
+                return Err(ReducedError::OutOfRange {
+                    footprint: k + 1,
+                    load_pa: z,
+                    range_pa: range,
+                });
+            }
+        }
+        let mut q = start.map_or_else(|| vec![0.0; m], |s| s.to_vec());
+        // The residual's scale: the load at rest.
+        let mut at_rest = vec![0.0; m];
+        for k in 0..n {
+            axpy(z_pa[k], &self.load_c[k * m..(k + 1) * m], &mut at_rest);
+        }
+        let scale = norm(&at_rest).max(f64::MIN_POSITIVE);
+        let residual = |q: &[f64], with_tangent: bool| -> Result<Evaluated, String> {
+            let (mut r, mut t) = self.internal(q, with_tangent)?;
+            let mut loads = Vec::with_capacity(n);
+            for k in 0..n {
+                let (l, dl) = self.load(k, q);
+                axpy(z_pa[k], &l, &mut r);
+                if with_tangent {
+                    axpy(z_pa[k], &dl, &mut t);
+                }
+                loads.push(l);
+            }
+            Ok((r, t, loads))
+        };
+        let (mut r, mut t, mut loads) = residual(&q, true).map_err(ReducedError::NotConverged)?;
+        let mut iterations = 0;
+        while norm(&r) > 1e-11 * scale {
+            if iterations == 40 {
+                return Err(ReducedError::NotConverged(format!(
+                    "relative residual {:.2e} after 40 iterations",
+                    norm(&r) / scale
+                )));
+            }
+            let mut dq: Vec<f64> = r.iter().map(|x| -x).collect();
+            dense_solve(&t, m, &mut dq, 1).map_err(ReducedError::NotConverged)?;
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            for _ in 0..10 {
+                let trial: Vec<f64> = q.iter().zip(&dq).map(|(a, b)| a + alpha * b).collect();
+                if let Ok((rt, _, _)) = residual(&trial, false)
+                    && norm(&rt) < norm(&r)
+                {
+                    accepted = Some(trial);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some(trial) = accepted else {
+                // No step lowers the residual: rounding, once it is this small.
+                if norm(&r) <= 1e-8 * scale {
+                    break;
+                }
+                return Err(ReducedError::NotConverged(format!(
+                    "the line search found no descent at relative residual {:.2e}",
+                    norm(&r) / scale
+                )));
+            };
+            q = trial;
+            (r, t, loads) = residual(&q, true).map_err(ReducedError::NotConverged)?;
+            iterations += 1;
+        }
+        // dV/dz = G^T dq/dz, with T dq/dz_k = -L_k.
+        let mut dqdz: Vec<f64> = (0..m)
+            .flat_map(|i| (0..n).map(move |k| (i, k)))
+            .map(|(i, k)| -loads[k][i])
+            .collect();
+        dense_solve(&t, m, &mut dqdz, n).map_err(ReducedError::NotConverged)?;
+        let mut volumes_m3 = vec![0.0; n];
+        let mut jacobian_m3_pa = vec![0.0; n * n];
+        for k in 0..n {
+            let (v, g) = self.volume(k, &q);
+            volumes_m3[k] = v;
+            for j in 0..n {
+                jacobian_m3_pa[k * n + j] = (0..m).map(|i| g[i] * dqdz[i * n + j]).sum();
+            }
+        }
+        Ok(ReducedState {
+            q,
+            volumes_m3,
+            jacobian_m3_pa,
+            iterations,
+        })
+    }
+}
+
+/// The reduced residual, its tangent (if asked) and the projected loads L_k at a state.
+type Evaluated = (Vec<f64>, Vec<f64>, Vec<Vec<f64>>);
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Solve `A X = B` in place for a dense m x m `a` (row-major) and `b` with `cols` columns
+/// (row-major m x cols), by Gaussian elimination with partial pivoting.
+fn dense_solve(a: &[f64], m: usize, b: &mut [f64], cols: usize) -> Result<(), String> {
+    let mut a = a.to_vec();
+    let largest = a.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+    for c in 0..m {
+        let p = (c..m)
+            .max_by(|&i, &j| a[i * m + c].abs().total_cmp(&a[j * m + c].abs()))
+            .unwrap_or(c);
+        if !(a[p * m + c].abs() > 1e-14 * largest) {
+            return Err("the reduced tangent is singular".into());
+        }
+        if p != c {
+            for j in 0..m {
+                a.swap(c * m + j, p * m + j);
+            }
+            for j in 0..cols {
+                b.swap(c * cols + j, p * cols + j);
+            }
+        }
+        for r in c + 1..m {
+            let f = a[r * m + c] / a[c * m + c];
+            if f == 0.0 {
+                continue;
+            }
+            for j in c..m {
+                a[r * m + j] -= f * a[c * m + j];
+            }
+            for j in 0..cols {
+                b[r * cols + j] -= f * b[c * cols + j];
+            }
+        }
+    }
+    for c in (0..m).rev() {
+        for j in 0..cols {
+            let s: f64 = (c + 1..m).map(|i| a[c * m + i] * b[i * cols + j]).sum();
+            b[c * cols + j] = (b[c * cols + j] - s) / a[c * m + c];
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,213 @@
+//! The reduced large-strain model (issue 18) against the full-order static solver it reduces:
+//! the linear compliance at a vanishing load, the footprint volumes at random pressure
+//! combinations inside its range, the Jacobian against differences of its own volumes, and
+//! the refusal outside the range.
+
+use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::reduced::{ReducedError, ReducedSettings, build};
+use cuffsim_fem::{Formulation, ReductionOptions, Supports};
+use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
+use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
+use std::sync::Arc;
+
+mod common;
+use common::{A, B, linear};
+
+/// The phantom's half-section (bone A, skin B), 120 mm long with three bands.
+fn section(element_m: f64) -> AxisymMesh {
+    let bone = Some(Bone {
+        radius_m: A,
+        offset_m: [0.0, 0.0],
+    });
+    mesh_axisym(
+        &LimbGeometry::cylinder(B, 0.12, bone),
+        &Footprint::tile(0.12, 3),
+        element_m,
+    )
+    .unwrap()
+}
+
+fn neo_hookean(nu: f64) -> Vec<Arc<dyn HyperelasticMaterial>> {
+    vec![Arc::new(NeoHookean::from_linear(&linear(nu)))]
+}
+
+/// Pressures drawn in [0, top] (a fixed sequence).
+fn random_pressures(count: usize, n: usize, top: f64) -> Vec<Vec<f64>> {
+    let mut x: u64 = 12345;
+    let mut next = || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..count)
+        .map(|_| (0..n).map(|_| top * next()).collect())
+        .collect()
+}
+
+/// The reduced volumes against full-order static solves at random pressures on every band
+/// inside the range, both forms, on the section and on a 3D slice; measured at most 7.4e-4 of
+/// the largest volume on the section, held to 2.5e-3 (the issue asks 1e-2).
+#[test]
+fn the_reduced_model_matches_full_order_static_solves() {
+    let section = Arc::new(section(0.008));
+    for form in [Formulation::Displacement, Formulation::Mixed] {
+        let worst = against_full_order(section.clone(), form, 6);
+        println!("section, {form:?}: largest volume error {worst:.2e} of the largest volume");
+        assert!(worst < 2.5e-3, "{worst}");
+    }
+}
+
+/// The same on the 3D tetrahedra (a 40 mm slice with two bands, the mixed form): the skin's
+/// curved faces and the footprints' lateral strips in the volume cubic. Measured 8.8e-5, held
+/// to 3e-4.
+#[test]
+fn the_reduced_model_matches_full_order_static_solves_in_3d() {
+    let bone = Some(Bone {
+        radius_m: A,
+        offset_m: [0.0, 0.0],
+    });
+    let mesh = cuffsim_mesh::mesh_limb(
+        &LimbGeometry::cylinder(B, 0.04, bone),
+        &Footprint::tile(0.04, 2),
+        0.012,
+    )
+    .unwrap();
+    let worst = against_full_order(Arc::new(mesh), Formulation::Mixed, 3);
+    println!("3D slice, mixed: largest volume error {worst:.2e} of the largest volume");
+    // Measured 8.8e-5.
+    assert!(worst < 3e-4, "{worst}");
+}
+
+/// The largest footprint-volume error of the reduced model (range 20 kPa, the ln J
+/// neo-Hookean at nu 0.45) against [`solve`] at `count` random pressure combinations, over the
+/// largest volume.
+fn against_full_order<M: cuffsim_fem::load::Domain + Send + 'static>(
+    mesh: Arc<M>,
+    form: Formulation,
+    count: usize,
+) -> f64 {
+    let settings = ReducedSettings {
+        range_pa: 20e3,
+        ..ReducedSettings::default()
+    };
+    let model = build(
+        mesh.clone(),
+        neo_hookean(0.45),
+        Supports::plane_strain(),
+        form,
+        &settings,
+    )
+    .unwrap();
+    println!("{:?}", model.report);
+    let tissue = LargeStrainTissue {
+        mesh: mesh.as_ref(),
+        materials: neo_hookean(0.45),
+        supports: Supports::plane_strain(),
+        formulation: form,
+    };
+    let n = model.footprints();
+    let mut worst: f64 = 0.0;
+    for z in random_pressures(count, n, 20e3) {
+        let full = solve(&tissue, &z, &NewtonSettings::default()).unwrap();
+        let v_full = &full.steps.last().unwrap().volumes_m3;
+        let reduced = model.equilibrium(&z, None).unwrap();
+        let largest = v_full.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let err = (v_full.iter().zip(&reduced.volumes_m3))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / largest;
+        worst = worst.max(err);
+    }
+    worst
+}
+
+/// At a vanishing load the reduced model is the linear Galerkin model, whose basis holds the
+/// exact footprint responses: dV/dz equals the linear axisymmetric compliance (an independent
+/// code path, `axisym::compliance`), and V = C z.
+#[test]
+fn at_a_vanishing_load_the_jacobian_is_the_linear_compliance() {
+    let mesh = Arc::new(section(0.008));
+    for form in [Formulation::Displacement, Formulation::Mixed] {
+        let options = ReductionOptions {
+            formulation: form,
+            ..ReductionOptions::default()
+        };
+        let c = cuffsim_fem::axisym::compliance(
+            &mesh,
+            &linear(0.45),
+            &Supports::plane_strain(),
+            &options,
+        )
+        .unwrap()
+        .c_m3_pa;
+        let model = build(
+            mesh.clone(),
+            neo_hookean(0.45),
+            Supports::plane_strain(),
+            form,
+            &ReducedSettings::default(),
+        )
+        .unwrap();
+        // At 1e-3 Pa the law's own nonlinearity, of order z / mu, is near 6e-8; much smaller
+        // loads meet the stresses' rounding (eps mu) instead.
+        let z = [1e-3, 2e-3, 0.5e-3];
+        let state = model.equilibrium(&z, None).unwrap();
+        let cmax = c.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let jac = (state.jacobian_m3_pa.iter().zip(&c))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / cmax;
+        let cz: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| c[3 * i + j] * z[j]).sum())
+            .collect();
+        let vol = (state.volumes_m3.iter().zip(&cz))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / cz.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        println!("{form:?}: |dV/dz - C| {jac:.1e} of C_max, |V - C z| {vol:.1e}");
+        // Measured 2.0e-8 and 1.2e-8.
+        assert!(jac < 6e-8 && vol < 4e-8, "{jac} {vol}");
+    }
+}
+
+/// dV/dz against central differences of the model's own volumes at a load across the range,
+/// and the refusal outside it.
+#[test]
+fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
+    let model = build(
+        Arc::new(section(0.008)),
+        neo_hookean(0.45),
+        Supports::plane_strain(),
+        Formulation::Mixed,
+        &ReducedSettings::default(),
+    )
+    .unwrap();
+    let z = [12e3, 4e3, 17e3];
+    let at = model.equilibrium(&z, None).unwrap();
+    let h = 1.0;
+    let mut worst: f64 = 0.0;
+    let scale = at.jacobian_m3_pa.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for j in 0..3 {
+        let mut zp = z;
+        let mut zm = z;
+        zp[j] += h;
+        zm[j] -= h;
+        let vp = model.equilibrium(&zp, Some(&at.q)).unwrap().volumes_m3;
+        let vm = model.equilibrium(&zm, Some(&at.q)).unwrap().volumes_m3;
+        for i in 0..3 {
+            let fd = (vp[i] - vm[i]) / (2.0 * h);
+            worst = worst.max((fd - at.jacobian_m3_pa[3 * i + j]).abs() / scale);
+        }
+    }
+    println!("dV/dz against differences: {worst:.1e} of its largest entry");
+    // Measured 5.7e-11.
+    assert!(worst < 2e-10, "{worst}");
+    let err = model.equilibrium(&[0.0, 25e3, 0.0], None).unwrap_err();
+    assert!(
+        matches!(err, ReducedError::OutOfRange { footprint: 2, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("0 to 20000 Pa"), "{err}");
+}
