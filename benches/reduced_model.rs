@@ -63,11 +63,12 @@ fn main() {
     .unwrap();
     let r = &model.report;
     println!(
-        "reduced model: {} unknowns ({} responses, {} derivatives), {} of {} elements sampled \
+        "reduced model: {} unknowns ({} responses, {} derivatives, {} pressure modes), {} of {} elements sampled \
          (fit {:.1e} over {} states), range 0-{:.0} kPa; built in {:.1} s = {:.2}x the linear compliance",
         r.basis_size,
         r.linear_modes,
         r.derivative_modes,
+        r.pressure_modes,
         r.sampled_elements,
         r.elements,
         r.ecsw_residual,
@@ -92,6 +93,24 @@ fn main() {
     println!(
         "one equilibrium: {cold_ms:.2} ms from rest ({} Newton iterations), {warm_ms:.2} ms warm-started ({} iterations)",
         cold.iterations, warm.iterations
+    );
+    let (surface, fit) = model.tabulate(4).unwrap();
+    let (mut v, mut j) = (vec![0.0; 6], vec![0.0; 36]);
+    let t = Instant::now();
+    for _ in 0..10_000 {
+        surface.evaluate(&z2, &mut v, Some(&mut j));
+    }
+    println!(
+        "response surface: degree {}, {} terms, fitted to {} equilibria in {:.1} s; against the reduced model at {} more: \
+         volumes {:.1e}, Jacobian {:.1e}; {:.1} us per evaluation with the Jacobian",
+        fit.degree,
+        fit.terms,
+        fit.fit_points,
+        fit.build_s,
+        fit.check_points,
+        fit.volume_error,
+        fit.jacobian_error,
+        t.elapsed().as_secs_f64() * 1e6 / 1e4
     );
     let tissue = LargeStrainTissue {
         mesh: mesh.as_ref(),

@@ -16,6 +16,7 @@ pub mod load;
 pub mod mixed;
 pub mod quadrature;
 pub mod reduced;
+pub mod response_surface;
 pub mod sample;
 pub mod solid;
 pub mod strain;

@@ -29,7 +29,6 @@
 //!    `L = dR/dz` (the projected loads).
 
 use crate::domain::Domain;
-use crate::finite::Inversion;
 use crate::hyperelastic::HyperelasticMaterial;
 use crate::load::{Discrete, LargeStrainTissue, LoadError, TangentSystem, problem_fill};
 use crate::solid::{Supports, factorize_with};
@@ -72,6 +71,9 @@ pub struct ReducedReport {
     pub linear_modes: usize,
     /// Of them, static derivatives (after dropping those the others already span).
     pub derivative_modes: usize,
+    /// Of them, the mixed form's pressure modes (the pressure parts of the same vectors; 0 in
+    /// the displacement form).
+    pub pressure_modes: usize,
     /// Elements of the full mesh.
     pub elements: usize,
     /// Elements the hyper-reduction samples.
@@ -197,47 +199,68 @@ pub fn build<M: Domain + Send + 'static>(
     let basis = Basis::new(&problem)?;
     let phi = &basis.phi;
     let m = basis.m;
-    let (load_c, load_d, load_e) = projected_loads(&problem, phi, m);
-    let (vol_a, vol_b, vol_t) = volume_cubic(&problem, phi, m);
-    let training = training_states(&problem, &basis, settings);
-    let fit = hyper_reduce(&problem, phi, m, &training, settings.ecsw_tolerance)
-        .map_err(|(e, inv)| {
-            FemError::Solver(format!(
-                "a training state of the reduced model inverts element {e} (det F {:.3e}); lower its range",
-                inv.det_f
-            ))
-        })?;
-    let report = ReducedReport {
-        basis_size: m,
-        linear_modes: n,
-        derivative_modes: m - n,
-        elements: mesh.element_count(),
-        sampled_elements: fit.samples.len(),
-        training_states: training.len(),
-        ecsw_residual: fit.residual,
-        range_pa: settings.range_pa,
-        full_unknowns: problem.unknowns(),
-        offline_s: started.elapsed().as_secs_f64(),
-    };
-    let nodal_len = problem.nodal_len();
-    drop(problem);
-    let domain: Arc<dyn Domain + Send> = mesh;
-    Ok(ReducedModel {
+    let (load_c, load_d, load_e) = projected_loads(&problem, phi, m, basis.u_modes);
+    let (vol_a, vol_b, vol_t) = volume_cubic(&problem, phi, m, basis.u_modes);
+    let pressures = training_pressures(n, settings.training_states, settings.range_pa);
+    // Stage 1: the basis' own second-order states at a third of the training pressures,
+    // where they lie near equilibrium and invert no element.
+    let taylor: Vec<Vec<f64>> = pressures
+        .iter()
+        .map(|z| {
+            let third: Vec<f64> = z.iter().map(|p| p / 3.0).collect();
+            basis.coordinates(&basis.taylor_state(&third))
+        })
+        .collect();
+    let first = hyper_reduce(&problem, phi, m, &taylor, settings.ecsw_tolerance)?;
+    let domain: Arc<dyn Domain + Send> = mesh.clone();
+    let mut model = ReducedModel {
         domain,
         materials,
         m,
         n,
-        nodal_len,
-        linear: fit.linear,
-        samples: fit.samples,
+        nodal_len: problem.nodal_len(),
+        linear: first.fit.linear,
+        samples: first.fit.samples,
         load_c,
         load_d,
         load_e,
         vol_a,
         vol_b,
         vol_t,
-        report,
-    })
+        report: ReducedReport {
+            basis_size: m,
+            linear_modes: n,
+            derivative_modes: basis.u_modes - n,
+            pressure_modes: m - basis.u_modes,
+            elements: mesh.element_count(),
+            sampled_elements: 0,
+            training_states: 0,
+            ecsw_residual: first.fit.residual,
+            range_pa: settings.range_pa,
+            full_unknowns: problem.unknowns(),
+            offline_s: 0.0,
+        },
+    };
+    // Stage 2: that first model's own equilibria at the training pressures (through two
+    // thirds of each), and the final fit over both sets of states.
+    let own: Vec<Vec<f64>> = pressures
+        .par_iter()
+        .filter_map(|z| {
+            let two_thirds: Vec<f64> = z.iter().map(|p| 2.0 * p / 3.0).collect();
+            let on_the_way = model.equilibrium(&two_thirds, None).ok()?;
+            model.equilibrium(z, Some(&on_the_way.q)).ok().map(|s| s.q)
+        })
+        .collect();
+    let mut states: Vec<Vec<f64>> = first.states;
+    states.extend(own);
+    let last = hyper_reduce(&problem, phi, m, &states, settings.ecsw_tolerance)?;
+    model.linear = last.fit.linear;
+    model.samples = last.fit.samples;
+    model.report.sampled_elements = model.samples.len();
+    model.report.training_states = last.states.len();
+    model.report.ecsw_residual = last.fit.residual;
+    model.report.offline_s = started.elapsed().as_secs_f64();
+    Ok(model)
 }
 
 /// The orthonormal basis Phi over the unknowns (free displacements, then pressures), column
@@ -245,6 +268,8 @@ pub fn build<M: Domain + Send + 'static>(
 struct Basis {
     phi: Vec<Vec<f64>>,
     m: usize,
+    /// The first `u_modes` columns move the tissue; the rest (the mixed form's) are pressures.
+    u_modes: usize,
     /// psi_k, over the unknowns.
     psi: Vec<Vec<f64>>,
     /// theta_ij for i <= j, in the order (0,0), (0,1), .., (1,1), ..
@@ -300,11 +325,30 @@ impl Basis {
                 }
             })
             .collect();
-        let phi = orthonormalise(psi.iter().chain(&theta), &weights, n);
+        // In the mixed form the displacements and the pressures take separate modes (the
+        // displacement and pressure parts of the same vectors): the reduced system then keeps
+        // the saddle point's blocks [[A, B^T], [B, -C]], A and C positive definite, which no
+        // choice of modes makes singular; one mode over both can (measured: the reduced Newton
+        // met a singular tangent at 33 kPa on a three-band section).
+        let free = problem.dofs.free;
+        let part = |v: &Vec<f64>, pressures: bool| -> Vec<f64> {
+            (v.iter().enumerate())
+                .map(|(i, x)| if (i >= free) == pressures { *x } else { 0.0 })
+                .collect()
+        };
+        let displacement: Vec<Vec<f64>> =
+            psi.iter().chain(&theta).map(|v| part(v, false)).collect();
+        let mut phi = orthonormalise(displacement.iter(), &weights, n);
+        let u_modes = phi.len();
+        if problem.mixed.is_some() {
+            let pressure: Vec<Vec<f64>> = psi.iter().chain(&theta).map(|v| part(v, true)).collect();
+            phi.extend(orthonormalise(pressure.iter(), &weights, n));
+        }
         let m = phi.len();
         Ok(Basis {
             phi,
             m,
+            u_modes,
             psi,
             theta,
             weights,
@@ -535,12 +579,15 @@ fn projected_loads<M: Domain + ?Sized>(
     problem: &Discrete<M>,
     phi: &[Vec<f64>],
     m: usize,
+    u_modes: usize,
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mesh = problem.tissue.mesh;
     let n = mesh.footprints();
     let rest = vec![0.0; problem.state_len()];
     let h = step_along(problem, phi);
-    let states: Vec<Vec<f64>> = (0..m).map(|j| problem.expand(&phi[j], h, &rest)).collect();
+    let states: Vec<Vec<f64>> = (0..u_modes)
+        .map(|j| problem.expand(&phi[j], h, &rest))
+        .collect();
     let (mut c, mut d, mut e) = (
         vec![0.0; n * m],
         vec![0.0; n * m * m],
@@ -562,7 +609,8 @@ fn projected_loads<M: Domain + ?Sized>(
                 let mut dk = vec![0.0; m * m];
                 project_matrix(&p, &k0, dl, m, 1.0, &mut dk);
                 let mut ek = vec![0.0; m * m * m];
-                for (j, s) in states.iter().enumerate() {
+                // The pressure modes do not move the skin: their E is zero.
+                for (j, s) in states.iter().enumerate().take(u_modes) {
                     let kj = mesh.boundary_stiffness(piece, s);
                     let diff: Vec<f64> = kj.iter().zip(&k0).map(|(a, b)| (a - b) / h).collect();
                     let mut dj = vec![0.0; m * m];
@@ -602,15 +650,19 @@ fn volume_cubic<M: Domain + ?Sized>(
     problem: &Discrete<M>,
     phi: &[Vec<f64>],
     m: usize,
+    u_modes: usize,
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mesh = problem.tissue.mesh;
     let n = mesh.footprints();
     let h = step_along(problem, phi);
     let rest = vec![0.0; problem.state_len()];
     let mut points = Vec::new();
-    for a in 0..=m {
-        for b in a..=m {
-            for c in b..=m {
+    // The volumes depend on the displacement modes alone (the pressure modes' coefficients
+    // are zero).
+    let mu = u_modes;
+    for a in 0..=mu {
+        for b in a..=mu {
+            for c in b..=mu {
                 points.push([a, b, c]);
             }
         }
@@ -641,9 +693,9 @@ fn volume_cubic<M: Domain + ?Sized>(
     let h3 = h * h * h;
     for k in 0..n {
         let t = &mut vt[k * m * m * m..(k + 1) * m * m * m];
-        for a in 1..=m {
-            for b in a..=m {
-                for c in b..=m {
+        for a in 1..=mu {
+            for b in a..=mu {
+                for c in b..=mu {
                     // Delta_a Delta_b Delta_c f(0) over the subsets of {a, b, c}.
                     let mut s = 0.0;
                     for mask in 0..8u32 {
@@ -678,8 +730,8 @@ fn volume_cubic<M: Domain + ?Sized>(
         let tt = |i: usize, j: usize, l: usize| t[(i * m + j) * m + l];
         let bk = &mut vb[k * m * m..(k + 1) * m * m];
         let f0 = f([0, 0, 0], k);
-        for a in 1..=m {
-            for b in a..=m {
+        for a in 1..=mu {
+            for b in a..=mu {
                 let second = f([0, a, b], k) - f([0, 0, a], k) - f([0, 0, b], k) + f0;
                 let (i, j) = (a - 1, b - 1);
                 let v = second / (h * h) - 0.5 * h * (tt(i, i, j) + tt(i, j, j));
@@ -687,7 +739,7 @@ fn volume_cubic<M: Domain + ?Sized>(
                 bk[j * m + i] = v;
             }
         }
-        for a in 1..=m {
+        for a in 1..=mu {
             let i = a - 1;
             va[k * m + i] =
                 (f([0, 0, a], k) - f0) / h - 0.5 * h * bk[i * m + i] - h * h / 6.0 * tt(i, i, i);
@@ -727,19 +779,6 @@ fn training_pressures(n: usize, count: usize, range_pa: f64) -> Vec<Vec<f64>> {
     out
 }
 
-/// The training states' coordinates q_s.
-fn training_states<M: Domain + ?Sized>(
-    problem: &Discrete<M>,
-    basis: &Basis,
-    settings: &ReducedSettings,
-) -> Vec<Vec<f64>> {
-    let n = problem.tissue.mesh.footprints();
-    training_pressures(n, settings.training_states, settings.range_pa)
-        .iter()
-        .map(|z| basis.coordinates(&basis.taylor_state(z)))
-        .collect()
-}
-
 /// The hyper-reduction's result.
 struct Fit {
     samples: Vec<Sample>,
@@ -749,40 +788,44 @@ struct Fit {
 
 /// ECSW: the elements' projected force remainders `Phi_e^T (f_e(Phi_e q_s) - K0_e Phi_e q_s)`
 /// at the training states, each state's block scaled by its sum's size, fitted by non-negative
-/// least squares to their sum.
+/// least squares to their sum. A state that inverts an element of the full mesh is left out
+/// (a reduced equilibrium is one only in the reduced sense); the states kept are returned.
 fn hyper_reduce<M: Domain + ?Sized>(
     problem: &Discrete<M>,
     phi: &[Vec<f64>],
     m: usize,
     training: &[Vec<f64>],
     tolerance: f64,
-) -> Result<Fit, (usize, Inversion)> {
+) -> Result<Trained, LoadError> {
     let mesh = problem.tissue.mesh;
     let rest = vec![0.0; problem.state_len()];
-    let states: Vec<Vec<f64>> = training
-        .iter()
-        .map(|q| {
-            let mut s = rest.clone();
-            for (j, qj) in q.iter().enumerate() {
-                s = problem.expand(&phi[j], *qj, &s);
-            }
-            s
-        })
-        .collect();
+    let full_state = |q: &[f64]| {
+        let mut s = rest.clone();
+        for (j, qj) in q.iter().enumerate() {
+            s = problem.expand(&phi[j], *qj, &s);
+        }
+        s
+    };
+    let states: Vec<Vec<f64>> = training.iter().map(|q| full_state(q)).collect();
     let rows = training.len() * m;
-    // Column e: the element's remainders over the states; and its exact linear part.
+    // Column e: the element's remainders over the states (NaN where it inverts); and its
+    // exact linear part.
     let columns: Vec<(Vec<f64>, Vec<f64>)> = (0..mesh.element_count())
         .into_par_iter()
         .map(|e| {
             let idx = problem.element_unknowns(e);
             let p = local_basis(phi, &idx);
             let d = idx.len();
-            let (_, k0) = problem.element(e, &rest, true).map_err(|i| (e, i))?;
+            let (_, k0) = (problem.element(e, &rest, true))
+                .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
             let mut lin = vec![0.0; m * m];
             project_matrix(&p, &k0, d, m, 1.0, &mut lin);
             let mut col = vec![0.0; rows];
             for (s, (q, state)) in training.iter().zip(&states).enumerate() {
-                let (f, _) = problem.element(e, state, false).map_err(|i| (e, i))?;
+                let Ok((f, _)) = problem.element(e, state, false) else {
+                    col[s * m] = f64::NAN;
+                    continue;
+                };
                 // f - K0 u_e, with u_e = P q.
                 let ue: Vec<f64> = (0..d)
                     .map(|r| (0..m).map(|j| p[r * m + j] * q[j]).sum())
@@ -792,9 +835,28 @@ fn hyper_reduce<M: Domain + ?Sized>(
                     .collect();
                 project_vector(&p, &rem, m, 1.0, &mut col[s * m..(s + 1) * m]);
             }
-            Ok((col, lin))
+            (col, lin)
         })
-        .collect::<Result<_, _>>()?;
+        .collect();
+    let kept: Vec<usize> = (0..training.len())
+        .filter(|&s| columns.iter().all(|(c, _)| !c[s * m].is_nan()))
+        .collect();
+    if kept.is_empty() {
+        return Err(FemError::Solver(
+            "every training state of the reduced model inverts an element; lower its range".into(),
+        )
+        .into());
+    }
+    let keep_rows = |c: &[f64]| -> Vec<f64> {
+        kept.iter()
+            .flat_map(|&s| c[s * m..(s + 1) * m].iter().copied())
+            .collect()
+    };
+    let columns: Vec<(Vec<f64>, Vec<f64>)> = columns
+        .into_iter()
+        .map(|(c, lin)| (keep_rows(&c), lin))
+        .collect();
+    let rows = kept.len() * m;
     let mut target = vec![0.0; rows];
     let mut linear = vec![0.0; m * m];
     for (col, lin) in &columns {
@@ -802,7 +864,7 @@ fn hyper_reduce<M: Domain + ?Sized>(
         axpy(1.0, lin, &mut linear);
     }
     // Each state counts alike: scale its block by its target's size.
-    let scales: Vec<f64> = (0..training.len())
+    let scales: Vec<f64> = (0..kept.len())
         .map(|s| {
             let b = &target[s * m..(s + 1) * m];
             let norm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -823,7 +885,8 @@ fn hyper_reduce<M: Domain + ?Sized>(
         let idx = problem.element_unknowns(e);
         let p = local_basis(phi, &idx);
         // The samples carry the whole element force; take their linear part back out.
-        let (_, k0) = problem.element(e, &rest, true).map_err(|i| (e, i))?;
+        let (_, k0) = (problem.element(e, &rest, true))
+            .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
         project_matrix(&p, &k0, idx.len(), m, -w, &mut linear);
         let c = mesh.components();
         let nodal_rows = mesh
@@ -843,11 +906,20 @@ fn hyper_reduce<M: Domain + ?Sized>(
             phi: p,
         });
     }
-    Ok(Fit {
-        samples,
-        linear,
-        residual,
+    Ok(Trained {
+        fit: Fit {
+            samples,
+            linear,
+            residual,
+        },
+        states: kept.iter().map(|&s| training[s].clone()).collect(),
     })
+}
+
+/// A fit and the training states it kept.
+struct Trained {
+    fit: Fit,
+    states: Vec<Vec<f64>>,
 }
 
 /// Lawson and Hanson's active-set non-negative least squares, `min |G w - b|, w >= 0`, over the
@@ -1037,12 +1109,45 @@ impl ReducedModel {
     }
 
     /// The reduced equilibrium under elastic loads `z_pa` (one per footprint), by Newton from
-    /// `start` (a previous answer's q, or rest): the volumes and dV/dz there.
+    /// `start` (a previous answer's q, or rest): the volumes and dV/dz there. Where Newton fails
+    /// from rest, the load is carried in 2, 4, .. 32 equal steps.
     pub fn equilibrium(
         &self,
         z_pa: &[f64],
         start: Option<&[f64]>,
     ) -> Result<ReducedState, ReducedError> {
+        let first = self.newton(z_pa, start);
+        if start.is_some() || !matches!(first, Err(ReducedError::NotConverged(_))) {
+            return first;
+        }
+        let mut error = first;
+        for steps in [2usize, 4, 8, 16, 32] {
+            let mut q: Option<Vec<f64>> = None;
+            let mut reached = None;
+            for s in 1..=steps {
+                let f = s as f64 / steps as f64;
+                let part: Vec<f64> = z_pa.iter().map(|z| z * f).collect();
+                match self.newton(&part, q.as_deref()) {
+                    Ok(state) => {
+                        q = Some(state.q.clone());
+                        reached = Some(state);
+                    }
+                    Err(e) => {
+                        reached = None;
+                        error = Err(e);
+                        break;
+                    }
+                }
+            }
+            if let Some(state) = reached {
+                return Ok(state);
+            }
+        }
+        error
+    }
+
+    /// [`ReducedModel::equilibrium`]'s Newton iteration, from `start` or rest.
+    fn newton(&self, z_pa: &[f64], start: Option<&[f64]>) -> Result<ReducedState, ReducedError> {
         let (m, n) = (self.m, self.n);
         let range = self.report.range_pa;
         for (k, &z) in z_pa.iter().enumerate() {
@@ -1183,4 +1288,89 @@ fn dense_solve(a: &[f64], m: usize, b: &mut [f64], cols: usize) -> Result<(), St
         }
     }
     Ok(())
+}
+
+/// How well a response surface stands for the reduced model it was fitted to.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SurfaceReport {
+    /// Its total degree in the loads.
+    pub degree: usize,
+    /// Its monomials.
+    pub terms: usize,
+    /// Reduced equilibria it was fitted to.
+    pub fit_points: usize,
+    /// Further equilibria it was checked against.
+    pub check_points: usize,
+    /// The largest volume error at the check points, over the largest volume there.
+    pub volume_error: f64,
+    /// The largest Jacobian error there, over the Jacobian's largest entry.
+    pub jacobian_error: f64,
+    /// Wall-clock time of the fit and the check, s.
+    pub build_s: f64,
+}
+
+impl ReducedModel {
+    /// The reduced equilibria at `points`, each from rest.
+    fn samples(
+        &self,
+        points: Vec<Vec<f64>>,
+    ) -> Result<Vec<crate::response_surface::Sample>, ReducedError> {
+        points
+            .into_par_iter()
+            .map(|z| {
+                let s = self.equilibrium(&z, None).map_err(|e| match e {
+                    ReducedError::NotConverged(why) => {
+                        let kpa: Vec<String> =
+                            z.iter().map(|p| format!("{:.2}", p * 1e-3)).collect();
+                        ReducedError::NotConverged(format!(
+                            "{why}, at loads [{}] kPa",
+                            kpa.join(", ")
+                        ))
+                    }
+                    other => other,
+                })?;
+                Ok((z, s.volumes_m3, s.jacobian_m3_pa))
+            })
+            .collect()
+    }
+
+    /// Fit a response surface of total degree `degree` over the model's range to its
+    /// equilibria (twice as many equations as coefficients), and check it at a further 20.
+    pub fn tabulate(
+        &self,
+        degree: usize,
+    ) -> Result<(crate::response_surface::ResponseSurface, SurfaceReport), ReducedError> {
+        use crate::response_surface::ResponseSurface;
+        let started = std::time::Instant::now();
+        let (n, range) = (self.n, self.report.range_pa);
+        let terms = ResponseSurface::terms(n, degree);
+        let interior = (2 * terms).div_ceil(n + 1) + 10;
+        let fit = self.samples(ResponseSurface::points(n, range, interior, 0))?;
+        let at_rest = self.equilibrium(&vec![0.0; n], None)?;
+        let surface = ResponseSurface::fit(n, range, degree, &at_rest.jacobian_m3_pa, &fit);
+        let checks = self.samples(ResponseSurface::points(n, range, 20, 10_000))?;
+        let (mut dv, mut dj, mut vmax, mut jmax) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut v, mut j) = (vec![0.0; n], vec![0.0; n * n]);
+        for (z, vr, jr) in &checks {
+            surface.evaluate(z, &mut v, Some(&mut j));
+            for k in 0..n {
+                dv = dv.max((v[k] - vr[k]).abs());
+                vmax = vmax.max(vr[k].abs());
+            }
+            for i in 0..n * n {
+                dj = dj.max((j[i] - jr[i]).abs());
+                jmax = jmax.max(jr[i].abs());
+            }
+        }
+        let report = SurfaceReport {
+            degree,
+            terms,
+            fit_points: fit.len(),
+            check_points: checks.len(),
+            volume_error: dv / vmax.max(f64::MIN_POSITIVE),
+            jacobian_error: dj / jmax.max(f64::MIN_POSITIVE),
+            build_s: started.elapsed().as_secs_f64(),
+        };
+        Ok((surface, report))
+    }
 }

@@ -28,6 +28,18 @@ fn section(element_m: f64) -> AxisymMesh {
     .unwrap()
 }
 
+/// The reduced model of the three-band section, mixed form, default settings (20 kPa).
+fn mixed_section_model() -> cuffsim_fem::reduced::ReducedModel {
+    build(
+        Arc::new(section(0.008)),
+        neo_hookean(0.45),
+        Supports::plane_strain(),
+        Formulation::Mixed,
+        &ReducedSettings::default(),
+    )
+    .unwrap()
+}
+
 fn neo_hookean(nu: f64) -> Vec<Arc<dyn HyperelasticMaterial>> {
     vec![Arc::new(NeoHookean::from_linear(&linear(nu)))]
 }
@@ -176,14 +188,7 @@ fn at_a_vanishing_load_the_jacobian_is_the_linear_compliance() {
 /// and the refusal outside it.
 #[test]
 fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
-    let model = build(
-        Arc::new(section(0.008)),
-        neo_hookean(0.45),
-        Supports::plane_strain(),
-        Formulation::Mixed,
-        &ReducedSettings::default(),
-    )
-    .unwrap();
+    let model = mixed_section_model();
     let z = [12e3, 4e3, 17e3];
     let at = model.equilibrium(&z, None).unwrap();
     let h = 1.0;
@@ -210,4 +215,22 @@ fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
         "{err}"
     );
     assert!(err.to_string().contains("0 to 20000 Pa"), "{err}");
+}
+
+/// The response surface against the reduced model it stands for, at points it was not fitted
+/// to: the error falls with the degree (measured on the three-band section, mixed form, 20 kPa:
+/// 5.5e-3, 2.6e-4, 9.8e-5, 1.4e-5, 1.1e-6 of the largest volume for degrees 2 to 6); the
+/// runs' degree 4 is held to 3e-4.
+#[test]
+fn the_response_surface_stands_for_the_reduced_model() {
+    let model = mixed_section_model();
+    let errors: Vec<f64> = (2..=6)
+        .map(|degree| {
+            let (_, report) = model.tabulate(degree).unwrap();
+            println!("{report:?}");
+            report.volume_error
+        })
+        .collect();
+    assert!(errors[2] < 3e-4, "{errors:?}");
+    assert!(errors[4] < errors[2] && errors[2] < errors[0], "{errors:?}");
 }

@@ -1,0 +1,353 @@
+//! The footprint volumes V(z) of a reduced large-strain model ([`crate::reduced`]) as a
+//! polynomial in the loads, fitted to the model's values and Jacobians over its range, so the
+//! bladders' integrator reads the tissue in microseconds instead of a Newton solve (issue 18's
+//! lumped-model speed).
+//!
+//! `V_k(z) = sum_j C_kj z_j + sum_t c_kt prod_i x_i^e_ti` with C the model's compliance at rest
+//! (symmetrised), `x = z / range` in `[0, 1]^n` and every monomial of total degree 2 to d: at a
+//! vanishing load the surface is the linear tissue exactly. The coefficients are the
+//! least-squares fit, by QR, of the values and of `range dV/dz` less their linear part at points
+//! spread over the box: its corners on the axes (each footprint alone at the top, all at the
+//! top) and a Halton sequence inside. The fit is checked against the model at further points
+//! of the same sequence, and that error is reported with it.
+
+use faer::Mat;
+use faer::linalg::solvers::SolveLstsq;
+
+/// A fitted response surface.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseSurface {
+    n: usize,
+    range_pa: f64,
+    degree: usize,
+    /// Each monomial's exponent per load.
+    exponents: Vec<Vec<u8>>,
+    /// n x terms, row-major.
+    coefficients: Vec<f64>,
+    /// The compliance at rest, n x n, m^3/Pa.
+    linear: Vec<f64>,
+    /// Each monomial's nonzero factors, (load, power).
+    factors: Vec<Vec<(u8, u8)>>,
+    /// The coefficients term by term, terms x n.
+    by_term: Vec<f64>,
+}
+
+/// One sample of the model: loads, volumes, Jacobian (row-major n x n).
+pub type Sample = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// Every exponent vector over n loads of total degree 2 to d, in graded order.
+fn monomials(n: usize, degree: usize) -> Vec<Vec<u8>> {
+    every_monomial(n, degree)
+        .into_iter()
+        .filter(|e| e.iter().map(|&x| x as usize).sum::<usize>() >= 2)
+        .collect()
+}
+
+/// Every exponent vector over n loads of total degree at most d, in graded order.
+fn every_monomial(n: usize, degree: usize) -> Vec<Vec<u8>> {
+    let mut out = vec![vec![0u8; n]];
+    for d in 1..=degree {
+        // Those of degree d: extend those of degree d - 1 by one more power of a load at
+        // or after their last nonzero one (each once).
+        let previous: Vec<Vec<u8>> = out
+            .iter()
+            .filter(|e| e.iter().map(|&x| x as usize).sum::<usize>() == d - 1)
+            .cloned()
+            .collect();
+        for e in previous {
+            let last = e.iter().rposition(|&x| x > 0).unwrap_or(0);
+            for i in last..n {
+                let mut f = e.clone();
+                f[i] += 1;
+                out.push(f);
+            }
+        }
+    }
+    out
+}
+
+/// The k-th point of the Halton sequence in n dimensions (bases the first n primes).
+pub fn halton(k: usize, n: usize) -> Vec<f64> {
+    const PRIMES: [usize; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+    (0..n)
+        .map(|i| {
+            let base = PRIMES[i % PRIMES.len()];
+            let (mut f, mut r, mut j) = (1.0, 0.0, k + 1);
+            while j > 0 {
+                f /= base as f64;
+                r += f * (j % base) as f64;
+                j /= base;
+            }
+            r
+        })
+        .collect()
+}
+
+impl ResponseSurface {
+    /// Monomials of degree at most `degree` over n loads.
+    pub fn terms(n: usize, degree: usize) -> usize {
+        monomials(n, degree).len()
+    }
+
+    /// The fitting points in load units for n footprints and range: rest, each footprint alone
+    /// at the top, all at the top, then `interior` Halton points (skipping `skip` of them: a
+    /// check takes a later stretch of the same sequence).
+    pub fn points(n: usize, range_pa: f64, interior: usize, skip: usize) -> Vec<Vec<f64>> {
+        let mut out = Vec::new();
+        if skip == 0 {
+            for k in 0..n {
+                let mut z = vec![0.0; n];
+                z[k] = range_pa;
+                out.push(z);
+            }
+            out.push(vec![range_pa; n]);
+        }
+        for k in skip..skip + interior {
+            out.push(halton(k, n).iter().map(|x| x * range_pa).collect());
+        }
+        out
+    }
+
+    /// Fit the surface of `degree` to samples of the model whose compliance at rest is
+    /// `linear` (n x n, symmetrised here).
+    pub fn fit(
+        n: usize,
+        range_pa: f64,
+        degree: usize,
+        linear: &[f64],
+        samples: &[Sample],
+    ) -> ResponseSurface {
+        let linear: Vec<f64> = (0..n * n)
+            .map(|ij| 0.5 * (linear[ij] + linear[(ij % n) * n + ij / n]))
+            .collect();
+        let exponents = monomials(n, degree);
+        let t = exponents.len();
+        let rows = samples.len() * (n + 1);
+        // Rows: each sample's value, then its n derivatives times the range.
+        let mut a = Mat::<f64>::zeros(rows, t);
+        let mut b = Mat::<f64>::zeros(rows, n);
+        let (mut basis, mut grad) = (vec![0.0; t], vec![0.0; t * n]);
+        for (s, (z, v, j)) in samples.iter().enumerate() {
+            let x: Vec<f64> = z.iter().map(|zi| zi / range_pa).collect();
+            evaluate_basis(&exponents, &x, &mut basis, Some(&mut grad));
+            let r0 = s * (n + 1);
+            for c in 0..t {
+                a[(r0, c)] = basis[c];
+                for i in 0..n {
+                    a[(r0 + 1 + i, c)] = grad[c * n + i];
+                }
+            }
+            for k in 0..n {
+                let cz: f64 = (0..n).map(|i| linear[k * n + i] * z[i]).sum();
+                b[(r0, k)] = v[k] - cz;
+                for i in 0..n {
+                    b[(r0 + 1 + i, k)] = (j[k * n + i] - linear[k * n + i]) * range_pa;
+                }
+            }
+        }
+        let x = a.qr().solve_lstsq(&b);
+        let mut coefficients = vec![0.0; n * t];
+        for k in 0..n {
+            for c in 0..t {
+                coefficients[k * t + c] = x[(c, k)];
+            }
+        }
+        ResponseSurface {
+            n,
+            range_pa,
+            degree,
+            factors: factors_of(&exponents),
+            by_term: (0..t * n)
+                .map(|tk| coefficients[(tk % n) * t + tk / n])
+                .collect(),
+            exponents,
+            coefficients,
+            linear,
+        }
+    }
+
+    /// Its total degree.
+    pub fn degree(&self) -> usize {
+        self.degree
+    }
+
+    /// Monomials.
+    pub fn len(&self) -> usize {
+        self.exponents.len()
+    }
+
+    /// True if it has no terms (never: the constant is one).
+    pub fn is_empty(&self) -> bool {
+        self.exponents.is_empty()
+    }
+
+    /// The load range's top, Pa.
+    pub fn range_pa(&self) -> f64 {
+        self.range_pa
+    }
+
+    /// Volumes at loads z, m^3, and (if asked) dV/dz, row-major, m^3/Pa. The integrator's
+    /// inner loop: each monomial from its few nonzero factors, no allocation beyond the powers.
+    pub fn evaluate(&self, z: &[f64], volumes: &mut [f64], mut jacobian: Option<&mut [f64]>) {
+        let (n, d) = (self.n, self.degree);
+        let mut powers = vec![1.0; n * (d + 1)];
+        for i in 0..n {
+            let x = z[i] / self.range_pa;
+            for p in 1..=d {
+                powers[i * (d + 1) + p] = powers[i * (d + 1) + p - 1] * x;
+            }
+        }
+        let pw = |i: usize, e: u8| powers[i * (d + 1) + e as usize];
+        for k in 0..n {
+            volumes[k] = (0..n).map(|i| self.linear[k * n + i] * z[i]).sum();
+        }
+        if let Some(jac) = jacobian.as_deref_mut() {
+            jac.copy_from_slice(&self.linear);
+        }
+        for (t, factors) in self.factors.iter().enumerate() {
+            let c = &self.by_term[t * n..(t + 1) * n];
+            let value: f64 = factors.iter().map(|&(i, e)| pw(i as usize, e)).product();
+            for k in 0..n {
+                volumes[k] += c[k] * value;
+            }
+            let Some(jac) = jacobian.as_deref_mut() else {
+                continue;
+            };
+            for (a, &(i, e)) in factors.iter().enumerate() {
+                let others: f64 = (factors.iter().enumerate())
+                    .filter(|(b, _)| *b != a)
+                    .map(|(_, &(l, f))| pw(l as usize, f))
+                    .product();
+                let g = e as f64 * pw(i as usize, e - 1) * others / self.range_pa;
+                for k in 0..n {
+                    jac[k * n + i as usize] += c[k] * g;
+                }
+            }
+        }
+    }
+}
+
+/// Each monomial's nonzero factors, (load, power).
+fn factors_of(exponents: &[Vec<u8>]) -> Vec<Vec<(u8, u8)>> {
+    exponents
+        .iter()
+        .map(|e| {
+            (e.iter().enumerate())
+                .filter(|(_, p)| **p > 0)
+                .map(|(i, p)| (i as u8, *p))
+                .collect()
+        })
+        .collect()
+}
+
+/// Each monomial at x and (if asked) its gradient in x (terms x n, row-major).
+fn evaluate_basis(exponents: &[Vec<u8>], x: &[f64], basis: &mut [f64], grad: Option<&mut [f64]>) {
+    let n = x.len();
+    let degree = exponents
+        .iter()
+        .flat_map(|e| e.iter())
+        .fold(0usize, |a, &b| a.max(b as usize));
+    // powers[i][p] = x_i^p.
+    let powers: Vec<Vec<f64>> = x
+        .iter()
+        .map(|&xi| {
+            let mut p = vec![1.0; degree + 1];
+            for d in 1..=degree {
+                p[d] = p[d - 1] * xi;
+            }
+            p
+        })
+        .collect();
+    for (s, e) in exponents.iter().enumerate() {
+        basis[s] = (0..n).map(|i| powers[i][e[i] as usize]).product();
+    }
+    if let Some(grad) = grad {
+        for (s, e) in exponents.iter().enumerate() {
+            for i in 0..n {
+                grad[s * n + i] = if e[i] == 0 {
+                    0.0
+                } else {
+                    e[i] as f64
+                        * (0..n)
+                            .map(|l| {
+                                let p = if l == i { e[l] - 1 } else { e[l] };
+                                powers[l][p as usize]
+                            })
+                            .product::<f64>()
+                };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Counting: C(n + d, d) monomials of degree at most d, each once; 1 + n of them below 2.
+    #[test]
+    fn the_monomials_are_all_those_of_bounded_degree_once() {
+        for (n, d) in [(1, 3), (3, 2), (6, 4)] {
+            let m = every_monomial(n, d);
+            let binom = (1..=d).fold(1usize, |acc, i| acc * (n + i) / i);
+            assert_eq!(m.len(), binom, "n {n} d {d}");
+            assert_eq!(monomials(n, d).len(), binom - 1 - n);
+            let mut sorted = m.clone();
+            sorted.sort();
+            sorted.dedup();
+            assert_eq!(sorted.len(), m.len());
+        }
+    }
+
+    /// A polynomial of the surface's degree is fitted exactly, values and Jacobian, at points
+    /// it was not fitted at.
+    #[test]
+    fn a_polynomial_of_its_degree_is_reproduced() {
+        let n = 3;
+        let range = 2e4;
+        let truth = |z: &[f64]| -> (Vec<f64>, Vec<f64>) {
+            let x: Vec<f64> = z.iter().map(|v| v / range).collect();
+            let v = vec![
+                2.0 * x[0] + x[2] - x[1] * x[2] + 0.5 * x[0].powi(3),
+                x[1] * x[1] - 3.0 * x[0] * x[1] * x[2],
+                0.25 * x[2].powi(3) + x[0],
+            ];
+            let j = vec![
+                2.0 + 1.5 * x[0] * x[0],
+                -x[2],
+                1.0 - x[1],
+                -3.0 * x[1] * x[2],
+                2.0 * x[1] - 3.0 * x[0] * x[2],
+                -3.0 * x[0] * x[1],
+                1.0,
+                0.0,
+                0.75 * x[2] * x[2],
+            ]
+            .into_iter()
+            .map(|d| d / range)
+            .collect();
+            (v, j)
+        };
+        let samples: Vec<Sample> = ResponseSurface::points(n, range, 20, 0)
+            .into_iter()
+            .map(|z| {
+                let (v, j) = truth(&z);
+                (z, v, j)
+            })
+            .collect();
+        // The linear part, dV/dz at rest (symmetric, as a compliance is).
+        let linear = truth(&[0.0; 3]).1;
+        let surface = ResponseSurface::fit(n, range, 3, &linear, &samples);
+        for z in ResponseSurface::points(n, range, 10, 100) {
+            let (v, j) = truth(&z);
+            let (mut vs, mut js) = (vec![0.0; n], vec![0.0; n * n]);
+            surface.evaluate(&z, &mut vs, Some(&mut js));
+            for k in 0..n {
+                assert!((vs[k] - v[k]).abs() < 1e-12, "{vs:?} {v:?}");
+            }
+            for i in 0..n * n {
+                assert!((js[i] - j[i]).abs() * range < 1e-11, "{js:?} {j:?}");
+            }
+        }
+    }
+}
