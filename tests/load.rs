@@ -268,8 +268,9 @@ fn bad_material_keys_are_located_errors() {
     }
 }
 
-/// What `load` and `run` refuse, before any work: exit 2 and nothing written. `check` names
-/// the law and what runs it.
+/// What `load` and `run` refuse, before any work: exit 2 and nothing written (`run` with the
+/// direct stepper, which does not step a large-strain tissue yet). `check` names the law and
+/// what runs it.
 #[test]
 fn load_and_run_refuse_what_they_cannot_do() {
     let dir = tempfile::tempdir().unwrap();
@@ -277,7 +278,8 @@ fn load_and_run_refuse_what_they_cannot_do() {
     let check = cuffsim(&["check", &nh], dir.path());
     ok(&check);
     assert!(
-        stderr(&check).contains("fe tissue (neo_hookean, large strain: `cuffsim load`)"),
+        stderr(&check)
+            .contains("fe tissue (neo_hookean, large strain: `cuffsim run` and `cuffsim load`)"),
         "{}",
         stderr(&check)
     );
@@ -286,8 +288,16 @@ fn load_and_run_refuse_what_they_cannot_do() {
         "linear.toml",
         &phantom(&[("material", "material = \"linear\"")]),
     );
+    let direct = write(
+        dir.path(),
+        "direct.toml",
+        &phantom(&[("stepper", "stepper = \"direct\"")]),
+    );
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["run", &nh, "--no-rerun"], "until they are coupled"),
+        (
+            vec!["run", &direct, "--no-rerun"],
+            "until they share a reduced",
+        ),
         (vec!["load", &linear, "--pressure", "1 kPa"], "C p"),
         (
             vec!["load", &nh, "--pressure", "1 kPa", "--bladders", "7"],
@@ -368,4 +378,48 @@ fn load_runs_on_the_axisymmetric_section() {
     }
     assert!(vtu.contains("NumberOfComponents=\"6\""));
     assert!(!vtu.contains("NaN") && !vtu.contains("inf"));
+}
+
+/// `cuffsim run` couples the bladders to the large-strain tissue (issue 18) through its reduced
+/// model: on the section at a third less flow than the paper's (peak about 22 kPa) it runs,
+/// reports the model (range, size, the response surface's error against the reduced model),
+/// and its contact pressures run above the linear tissue's: the neo-Hookean band takes less
+/// volume, so the same gas is compressed more (measured +13 % at the peak).
+#[test]
+fn run_couples_the_bladders_to_the_large_strain_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = phantom(&[
+        ("model", "model = \"axisymmetric\""),
+        ("mass_flow", "mass_flow = \"3.0 mg/s\""),
+    ])
+    .replace("mesh = \"coarse\"", "mesh = \"default\"");
+    let nh = write(dir.path(), "nh.toml", &text);
+    let linear = write(
+        dir.path(),
+        "linear.toml",
+        &text.replace("material = \"neo_hookean\"", "material = \"linear\""),
+    );
+    let peak_pc = |study: &str, out: &str| -> (f64, serde_json::Value) {
+        let run = cuffsim(&["run", study, "--no-rerun", "--out", out], dir.path());
+        ok(&run);
+        let folder = dir.path().join(out);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(folder.join("summary.json")).unwrap())
+                .unwrap();
+        let peak = (summary["bladders"].as_array().unwrap().iter())
+            .map(|b| b["peak_pc_pa"].as_f64().unwrap())
+            .fold(0.0f64, f64::max);
+        (peak, summary)
+    };
+    let (large, summary) = peak_pc(&nh, "out-nh");
+    let (small, _) = peak_pc(&linear, "out-linear");
+    let block = &summary["large_strain"];
+    println!("peak pc {large:.0} Pa against linear {small:.0} Pa; {block}");
+    assert_eq!(block["element"], "tri6_axisymmetric");
+    assert!(block["range_pa"].as_f64().unwrap() >= large);
+    // Measured 5.5e-4 of the largest volume.
+    assert!(block["response_surface"]["volume_error"].as_f64().unwrap() < 2e-3);
+    // Measured +13 %.
+    let rise = large / small - 1.0;
+    assert!(rise > 0.05 && rise < 0.25, "{rise}");
 }

@@ -91,6 +91,22 @@ pub enum SimError {
         /// The remaining gas volume, m^3.
         volume_m3: f64,
     },
+    /// A footprint's load left the range the tissue model answers for (a reduced model's
+    /// training range).
+    #[error(
+        "bladder {bladder} at t = {time_s:.6} s: its tissue load reached {load_pa:.0} Pa, beyond the \
+         {range_pa:.0} Pa the tissue model was trained and checked to; build it with a larger range"
+    )]
+    TissueRange {
+        /// Bladder number, 1-based.
+        bladder: usize,
+        /// Time, s.
+        time_s: f64,
+        /// The load, Pa.
+        load_pa: f64,
+        /// The model's range, Pa.
+        range_pa: f64,
+    },
     /// The integrator stopped.
     #[error("integration failed: {0}")]
     Integration(String),
@@ -179,9 +195,22 @@ pub struct Trajectory {
 
 #[derive(Debug)]
 enum ModelError {
-    Gas { bladder: usize, source: GasError },
-    Flat { bladder: usize, volume_m3: f64 },
-    Newton { residual_pa: f64 },
+    Gas {
+        bladder: usize,
+        source: GasError,
+    },
+    Flat {
+        bladder: usize,
+        volume_m3: f64,
+    },
+    Newton {
+        residual_pa: f64,
+    },
+    Range {
+        bladder: usize,
+        load_pa: f64,
+        range_pa: f64,
+    },
 }
 
 impl std::fmt::Display for ModelError {
@@ -198,6 +227,15 @@ impl std::fmt::Display for ModelError {
             ModelError::Newton { residual_pa } => write!(
                 f,
                 "the algebraic tissue loads did not converge (residual {residual_pa:e} Pa)"
+            ),
+            ModelError::Range {
+                bladder,
+                load_pa,
+                range_pa,
+            } => write!(
+                f,
+                "bladder {}'s tissue load {load_pa:.0} Pa is beyond the tissue model's range ({range_pa:.0} Pa)",
+                bladder + 1
             ),
         }
     }
@@ -375,18 +413,38 @@ impl<'a> Model<'a> {
 
     /// dV of the loads: z, with the unilateral bladders' contact variables clipped at zero.
     fn update_dv(&mut self) {
+        self.update_loads();
         if self.unilateral.iter().any(|u| *u) {
-            for k in 0..self.n {
-                self.loads[k] = if self.unilateral[k] {
-                    self.z[k].max(0.0)
-                } else {
-                    self.z[k]
-                };
-            }
             self.tissue.volumes(&self.loads, &mut self.dv);
         } else {
             self.tissue.volumes(&self.z, &mut self.dv);
         }
+    }
+
+    /// The loads the tissue sees (z, the unilateral bladders' clipped at zero) into `loads`.
+    fn update_loads(&mut self) {
+        for k in 0..self.n {
+            self.loads[k] = if self.unilateral[k] {
+                self.z[k].max(0.0)
+            } else {
+                self.z[k]
+            };
+        }
+    }
+
+    /// The converged loads against the tissue's range (Newton's iterates may pass beyond it on
+    /// their way; the tissue model answers there, less accurately, and the state is checked).
+    fn check_range(&self) -> Result<(), ModelError> {
+        if let Some(range_pa) = self.tissue.range_pa()
+            && let Some(bladder) = (0..self.n).find(|&k| self.loads[k] > range_pa)
+        {
+            return Err(ModelError::Range {
+                bladder,
+                load_pa: self.loads[bladder],
+                range_pa,
+            });
+        }
+        Ok(())
     }
 
     /// Residuals r_i = p_i - z_i - K_w,i dV_i / A_i of the algebraic bladders at the current z,
@@ -425,7 +483,9 @@ impl<'a> Model<'a> {
         let na = self.algebraic.len();
         let n = self.n;
         if !self.tissue.is_linear() {
-            self.tissue.jacobian(&self.z, &mut self.c);
+            // At the loads the volumes were read at (the lifted bladders' clipped).
+            self.update_loads();
+            self.tissue.jacobian(&self.loads, &mut self.c);
         }
         if !self.algebraic_coupled {
             for a in 0..na {
@@ -519,6 +579,7 @@ impl<'a> Model<'a> {
             self.update_dv();
         }
         self.check_flat()?;
+        self.check_range()?;
         for k in 0..self.n {
             self.gas(y, k)?;
             self.t_gas[k] = self.net.air.gas_temperature(
@@ -721,6 +782,20 @@ pub fn simulate_on(
                 bladder: bladder + 1,
                 time_s: t,
                 volume_m3,
+            },
+            cuffsim_ode::Error::System {
+                t,
+                source:
+                    ModelError::Range {
+                        bladder,
+                        load_pa,
+                        range_pa,
+                    },
+            } => SimError::TissueRange {
+                bladder: bladder + 1,
+                time_s: t,
+                load_pa,
+                range_pa,
             },
             other => SimError::Integration(format!("{other} (segment starting at t = {t:.6} s)")),
         }

@@ -23,6 +23,12 @@ pub trait TissueResponse: Sync {
     fn jacobian(&self, z: &[f64], jac: &mut [f64]);
     /// True when the Jacobian does not depend on z (dV = C z): the integrator reads it once.
     fn is_linear(&self) -> bool;
+    /// The largest elastic load it answers for, Pa (None: any). A reduced model is trained
+    /// over a range of loads; a run that takes a footprint beyond it stops with an error
+    /// naming the bladder, the time and the range ([`crate::SimError::TissueRange`]).
+    fn range_pa(&self) -> Option<f64> {
+        None
+    }
 }
 
 impl TissueResponse for Tissue {

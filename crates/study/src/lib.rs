@@ -8,6 +8,7 @@ pub mod error;
 pub mod fe;
 pub mod files;
 pub mod in_place;
+pub mod large_strain;
 pub mod limb;
 pub mod load;
 pub mod output;
@@ -234,11 +235,19 @@ pub fn run_with(
         source,
     };
     let reduction_started = Instant::now();
-    let (tissue, fe_result) = fe::reduced_tissue(study, false)?;
-    let reduction_s = reduction_started.elapsed().as_secs_f64();
+    let (tissue, mut fe_result) = fe::reduced_tissue(study, false)?;
     let network = study.network(tissue);
+    let reduction_s = reduction_started.elapsed().as_secs_f64();
     let started = Instant::now();
-    let traj = simulate(&network, &study.solver)?;
+    let (traj, large_strain) = match study.tissue.fe().filter(|f| f.large_strain.is_some()) {
+        Some(fe) => {
+            // Its figures and files come from the large-strain model, not the tangent.
+            fe_result = None;
+            let (traj, summary) = large_strain::run(study, fe, &network)?;
+            (traj, Some(summary))
+        }
+        None => (simulate(&network, &study.solver)?, None),
+    };
     let wall = started.elapsed().as_secs_f64();
     let figures = summarise(&network.bladders, &traj);
     let mut warns = warnings(&figures);
@@ -259,6 +268,7 @@ pub fn run_with(
         study: study.name.clone(),
         warnings: warns,
         tissue: tissue_figures.as_ref().map(|f| f.summary.clone()),
+        large_strain,
         bladders: figures,
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, None),
@@ -364,6 +374,7 @@ fn run_direct(
         study: study.name.clone(),
         warnings: warnings(&figures),
         tissue: None,
+        large_strain: None,
         bladders: figures,
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, Some(result.stats)),

@@ -159,14 +159,7 @@ pub fn load(
     let pressures = check_request(study, request)?;
     let laws = fe.large_strain.as_ref().expect("checked above");
     let started = Instant::now();
-    let mesh = if fe.axisymmetric {
-        FeMesh::Axisym(
-            cuffsim_mesh::axisym::mesh_axisym(&fe.geometry, &fe.footprints, fe.element_size_m)
-                .map_err(TissueError::Mesh)?,
-        )
-    } else {
-        FeMesh::Tet(fe.tet_mesh().map_err(TissueError::Mesh)?)
-    };
+    let mesh = fe_mesh(fe)?;
     let mesh_s = started.elapsed().as_secs_f64();
     let solved = match &mesh {
         FeMesh::Tet(m) => solve_on(m, fe, &pressures, request, observe)?,
@@ -218,6 +211,18 @@ pub fn load(
     write_tissue(&staging.path("tissue.vtu"), &mesh, &solved).map_err(io_err)?;
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(LoadReport { out_dir, summary })
+}
+
+/// The FE tissue's mesh: the half-section or the tetrahedra.
+pub(crate) fn fe_mesh(fe: &FeTissue) -> Result<FeMesh, TissueError> {
+    Ok(if fe.axisymmetric {
+        FeMesh::Axisym(
+            cuffsim_mesh::axisym::mesh_axisym(&fe.geometry, &fe.footprints, fe.element_size_m)
+                .map_err(TissueError::Mesh)?,
+        )
+    } else {
+        FeMesh::Tet(fe.tet_mesh().map_err(TissueError::Mesh)?)
+    })
 }
 
 /// A solved load: the solution, its nodal fields, the linear volumes beside it and the
@@ -297,7 +302,7 @@ fn write_tissue(path: &Path, mesh: &FeMesh, solved: &Solved) -> io::Result<()> {
 /// A load error as a run error: an element that inverts, a step that does not converge or a
 /// tangent that loses definiteness is a failed run (exit 1); a problem that cannot be set up
 /// keeps its own kind.
-fn load_error(e: cuffsim_fem::load::LoadError) -> RunError {
+pub(crate) fn load_error(e: cuffsim_fem::load::LoadError) -> RunError {
     match e {
         cuffsim_fem::load::LoadError::Fem(e) => RunError::Tissue(TissueError::Fem(e)),
         other => RunError::Load(other.to_string()),

@@ -221,6 +221,9 @@ pub struct RunSummary {
     /// What the finite-element tissue adds (absent for a lumped tissue).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tissue: Option<crate::fe::TissueSummary>,
+    /// The large-strain tissue's reduced model (absent for a linear tissue).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub large_strain: Option<crate::large_strain::LargeStrainSummary>,
 }
 
 #[cfg(test)]

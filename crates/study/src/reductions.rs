@@ -26,10 +26,16 @@ impl Reductions {
     /// Make sure the reduction `study` needs is here: reduce only for a new unit problem.
     /// Returns whether it reduced (false for a tissue without a reduction or a known key).
     pub fn prepare(&mut self, study: &ResolvedStudy) -> Result<bool, TissueError> {
-        let model = study.tissue.model();
-        if let Some(why) = model.bladder_tissue_refusal() {
+        if let Some(why) = study.tissue.model().bladder_tissue_refusal() {
             return Err(TissueError::Unsupported(why));
         }
+        self.prepare_tangent(study)
+    }
+
+    /// [`Reductions::prepare`] for a single run, which couples a large-strain tissue itself
+    /// ([`crate::large_strain`]) and takes only the tangent here.
+    fn prepare_tangent(&mut self, study: &ResolvedStudy) -> Result<bool, TissueError> {
+        let model = study.tissue.model();
         let Some(key) = model.reduction_key() else {
             return Ok(false);
         };
@@ -89,7 +95,7 @@ impl Reductions {
         mut self,
         study: &ResolvedStudy,
     ) -> Result<(Tissue, Option<FeReduction>), TissueError> {
-        self.prepare(study)?;
+        self.prepare_tangent(study)?;
         let model = study.tissue.model();
         let (tissue, _) = self.tissue_and_reduction(study).expect("prepared just now");
         let reduction = model.reduction_key().map(|key| {

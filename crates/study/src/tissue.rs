@@ -243,13 +243,14 @@ impl TissueModel for FeTissue {
     }
 
     fn bladder_tissue_refusal(&self) -> Option<String> {
-        // The bladders on large-strain tissue are issue 18's reduced model; their tangent
-        // compliance would be the linear answer under another name.
+        // `cuffsim run` couples the bladders to issue 18's reduced large-strain model
+        // (`crate::large_strain`); sweeps, the optimiser and calibration do not yet, and their
+        // tangent compliance would be the linear answer under another name.
         let law = self.large_strain.as_ref()?.regions.first()?.name();
         Some(format!(
-            "tissue.material = \"{law}\": `cuffsim load` solves this tissue under pressure and \
-             `cuffsim compliance` gives its tangent compliance; the bladders' cycle (run, sweep, \
-             optimize, calibrate) needs material = \"linear\" until they are coupled to large-strain tissue"
+            "tissue.material = \"{law}\": `cuffsim run` couples the bladders to this tissue, `cuffsim load` \
+             solves it under pressure and `cuffsim compliance` gives its tangent compliance; sweeps, \
+             optimize and calibrate need material = \"linear\" until they share a reduced large-strain model"
         ))
     }
 

@@ -1,0 +1,186 @@
+//! The bladders on a large-strain tissue (issue 18): the tissue the integrator sees is the
+//! reduced large-strain model of `fem::reduced`, read through its response surface
+//! (`fem::response_surface`), so a cycle costs what a lumped one does. Built once per run from
+//! the study's mesh and laws, over a load range chosen before it (see [`run`]).
+
+use crate::fe::{FeMesh, TissueError};
+use crate::resolve::FeTissue;
+use crate::{ResolvedStudy, RunError};
+use cuffsim_dynamics::{Network, SimError, TissueResponse, Trajectory, simulate, simulate_on};
+use cuffsim_fem::load::Domain;
+use cuffsim_fem::reduced::{ReducedReport, ReducedSettings, SurfaceReport};
+use cuffsim_fem::response_surface::ResponseSurface;
+use serde::Serialize;
+use std::sync::Arc;
+
+/// The response surface's total degree in the loads: on the three-band section it stands for
+/// the reduced model within 9e-5 of the largest volume (degree 3: 4e-4; `cargo test
+/// --release -p cuffsim-fem --test reduced`).
+pub const SURFACE_DEGREE: usize = 4;
+
+/// The large-strain tissue as the integrator reads it.
+pub struct LargeStrainResponse {
+    surface: ResponseSurface,
+    retardation_s: Vec<f64>,
+}
+
+impl TissueResponse for LargeStrainResponse {
+    fn footprints(&self) -> usize {
+        self.retardation_s.len()
+    }
+    /// A hyperelastic tissue follows its load at once (no retardation: `retardation_time` is
+    /// refused with a hyperelastic law).
+    fn retardation_s(&self) -> &[f64] {
+        &self.retardation_s
+    }
+    fn volumes(&self, z: &[f64], dv: &mut [f64]) {
+        self.surface.evaluate(z, dv, None);
+    }
+    fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
+        let mut v = vec![0.0; z.len()];
+        self.surface.evaluate(z, &mut v, Some(jac));
+    }
+    fn is_linear(&self) -> bool {
+        false
+    }
+    fn range_pa(&self) -> Option<f64> {
+        Some(self.surface.range_pa())
+    }
+}
+
+/// What a run reports of its large-strain tissue (`summary.json`'s `large_strain`).
+#[derive(Debug, Clone, Serialize)]
+pub struct LargeStrainSummary {
+    /// The law of each region and its constants.
+    pub material: serde_json::Value,
+    /// `tet10` or `tri6_axisymmetric`.
+    pub element: &'static str,
+    /// The load range the model was trained and checked on, Pa (each footprint from 0).
+    pub range_pa: f64,
+    /// How the range was chosen.
+    pub range_from: String,
+    /// The reduced model: size, sampled elements, offline cost.
+    pub reduced_model: ReducedReport,
+    /// The response surface and its error against the reduced model.
+    pub response_surface: SurfaceReport,
+    /// Meshing, reduction and surface together, s.
+    pub build_s: f64,
+    /// The cycle on the surface, s (the run's own `wall_time_s` adds the tangent run and the
+    /// builds).
+    pub cycle_s: f64,
+    /// Reduced models built (a cycle that leaves a model's range is run again on a wider one).
+    pub attempts: usize,
+}
+
+/// The first load range of a run, from the largest contact pressure of the same cycle on the
+/// tissue's tangent (linear) compliance: the large-strain tissue takes less volume, so the
+/// gas and contact pressures run higher (by 20 % on the paper's phantom), and a quarter more
+/// than the linear peak is the first guess, at least 1 kPa.
+pub fn first_range(linear_peak_pc_pa: f64) -> f64 {
+    (1.25 * linear_peak_pc_pa).max(1e3)
+}
+
+/// Runs a large-strain study tries: each range is 1.4 times the one its cycle left.
+pub const RANGE_ATTEMPTS: usize = 3;
+
+/// Simulate `study`'s cycle on its large-strain tissue: a first run on the tangent compliance
+/// (`network`'s tissue) for the load range ([`first_range`]), the reduced model over it, the
+/// cycle; a cycle that leaves the range is run again on a model over 1.4 times it, up to
+/// [`RANGE_ATTEMPTS`] models.
+pub fn run(
+    study: &ResolvedStudy,
+    fe: &FeTissue,
+    network: &Network,
+) -> Result<(Trajectory, LargeStrainSummary), RunError> {
+    let linear = simulate(network, &study.solver)?;
+    let peak = (linear.bladders.iter())
+        .flat_map(|b| b.pc_pa.iter())
+        .fold(0.0f64, |a, b| a.max(*b));
+    let mut range = first_range(peak);
+    let mut from = format!(
+        "1.25 x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa)",
+        peak * 1e-3
+    );
+    for attempt in 1..=RANGE_ATTEMPTS {
+        let (response, mut summary) = build_response(fe, range, from.clone())?;
+        let started = std::time::Instant::now();
+        match simulate_on(network, &response, &study.solver) {
+            Ok(traj) => {
+                summary.cycle_s = started.elapsed().as_secs_f64();
+                summary.attempts = attempt;
+                return Ok((traj, summary));
+            }
+            Err(SimError::TissueRange {
+                load_pa, time_s, ..
+            }) if attempt < RANGE_ATTEMPTS => {
+                from = format!(
+                    "{from}; the cycle left {:.2} kPa ({:.2} kPa at t = {time_s:.2} s), so 1.4 x that",
+                    range * 1e-3,
+                    load_pa * 1e-3
+                );
+                range *= 1.4;
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    unreachable!("the last attempt returns")
+}
+
+/// Build the integrator's tissue for `fe`'s large-strain law over `[0, range_pa]`.
+pub fn build_response(
+    fe: &FeTissue,
+    range_pa: f64,
+    range_from: String,
+) -> Result<(LargeStrainResponse, LargeStrainSummary), RunError> {
+    let started = std::time::Instant::now();
+    let laws = fe
+        .large_strain
+        .as_ref()
+        .ok_or_else(|| TissueError::Unsupported("the tissue has no large-strain law".into()))?;
+    let settings = ReducedSettings {
+        range_pa,
+        ..ReducedSettings::default()
+    };
+    let (model, element) = match crate::load::fe_mesh(fe)? {
+        FeMesh::Tet(m) => (reduce(Arc::new(m), fe, laws, &settings)?, "tet10"),
+        FeMesh::Axisym(m) => (
+            reduce(Arc::new(m), fe, laws, &settings)?,
+            "tri6_axisymmetric",
+        ),
+    };
+    let (surface, surface_report) = model
+        .tabulate(SURFACE_DEGREE)
+        .map_err(|e| RunError::Load(e.to_string()))?;
+    let summary = LargeStrainSummary {
+        material: serde_json::to_value(laws).expect("serialises"),
+        element,
+        range_pa,
+        range_from,
+        reduced_model: model.report.clone(),
+        response_surface: surface_report,
+        build_s: started.elapsed().as_secs_f64(),
+        cycle_s: 0.0,
+        attempts: 1,
+    };
+    let response = LargeStrainResponse {
+        surface,
+        retardation_s: vec![0.0; fe.footprints.len()],
+    };
+    Ok((response, summary))
+}
+
+fn reduce<M: Domain + Send + 'static>(
+    mesh: Arc<M>,
+    fe: &FeTissue,
+    laws: &crate::tissue_material::LargeStrainMaterial,
+    settings: &ReducedSettings,
+) -> Result<cuffsim_fem::reduced::ReducedModel, RunError> {
+    cuffsim_fem::reduced::build(
+        mesh,
+        laws.regions.clone(),
+        fe.supports,
+        fe.formulation,
+        settings,
+    )
+    .map_err(crate::load::load_error)
+}
