@@ -1374,3 +1374,50 @@ impl ReducedModel {
         Ok((surface, report))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// NNLS run to optimality meets the Karush-Kuhn-Tucker conditions of `min |G w - b|^2,
+    /// w >= 0`: the gradient `G^T (b - G w)` vanishes on the positive weights and is not
+    /// positive on the zero ones; and a b inside the cone of two columns is met exactly.
+    #[test]
+    fn nnls_meets_the_optimality_conditions() {
+        let (rows, cols) = (30, 80);
+        let mut x: u64 = 7;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let g: Vec<Vec<f64>> = (0..cols)
+            .map(|_| (0..rows).map(|_| next()).collect())
+            .collect();
+        let b: Vec<f64> = (0..rows).map(|_| next()).collect();
+        let (weights, _) = nnls(&g, &b, 0.0);
+        let mut w = vec![0.0; cols];
+        for (j, wj) in &weights {
+            assert!(*wj > 0.0);
+            w[*j] = *wj;
+        }
+        let mut r = b.clone();
+        for j in 0..cols {
+            axpy(-w[j], &g[j], &mut r);
+        }
+        let scale = norm(&b) * g.iter().map(|c| norm(c)).fold(0.0, f64::max);
+        for j in 0..cols {
+            let gradient: f64 = g[j].iter().zip(&r).map(|(a, b)| a * b).sum();
+            if w[j] > 0.0 {
+                assert!(gradient.abs() < 1e-10 * scale, "{j}: {gradient}");
+            } else {
+                assert!(gradient < 1e-10 * scale, "{j}: {gradient}");
+            }
+        }
+        // b = 2 g_3 + 0.5 g_17: met to rounding.
+        let b: Vec<f64> = (0..rows).map(|i| 2.0 * g[3][i] + 0.5 * g[17][i]).collect();
+        let (_, residual) = nnls(&g, &b, 0.0);
+        assert!(residual < 1e-10, "{residual}");
+    }
+}
