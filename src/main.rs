@@ -658,6 +658,10 @@ fn print_summary(report: &cuffsim_study::RunReport) {
             cuffsim_dynamics::EventKind::SetPressureReached => "reached its set pressure",
             cuffsim_dynamics::EventKind::LiftOff => "lifted off the skin at gauge pressure",
             cuffsim_dynamics::EventKind::TouchDown => "touched down on the skin at gauge pressure",
+            cuffsim_dynamics::EventKind::SqueezedFlat => {
+                "was squeezed flat by its neighbours (its walls carry the skin) at gauge pressure"
+            }
+            cuffsim_dynamics::EventKind::Reopened => "opened again at gauge pressure",
         };
         println!(
             "bladder {} {what} {:.1} Pa at t = {:.6} s",

@@ -26,8 +26,10 @@ use cuffsim_ode::{Dopri5, End, Settings, Stats, System};
 use cuffsim_pneumatics::{GasError, Phase};
 use serde::{Deserialize, Serialize};
 
-/// A bladder whose gas volume falls below this fraction of its rest volume V0 is flat: its
-/// walls touch, which the model does not describe.
+/// A bladder whose base volume V0 + dV falls to this fraction of its rest volume V0 is flat:
+/// its walls touch (the fraction is the gap textures and seams leave, 3 um of a 3 mm bladder).
+/// A bladder coupled to its neighbours through the tissue then carries the skin's load on its
+/// walls (MODEL.md section 1's contact event, module docs); any other one stops the run.
 pub const FLAT_FRACTION: f64 = 1e-3;
 
 /// How far the contact variable w must cross zero before a lift-off or touch-down event
@@ -81,7 +83,8 @@ pub enum SimError {
     #[error(
         "bladder {bladder} squeezed flat at t = {time_s:.6} s: its gas volume fell to {volume_m3:e} m^3, \
          under {FLAT_FRACTION} of its rest volume (the neighbours' cross-talk pushes its skin outward; \
-         wall-to-wall contact is not modelled)"
+         the contact of its walls is modelled only for bladders coupled to others through the tissue \
+         whose mechanics has no rate term)"
     )]
     SqueezedFlat {
         /// Bladder number, 1-based.
@@ -135,6 +138,12 @@ pub enum EventKind {
     LiftOff,
     /// The skin met the bladder's wall again.
     TouchDown,
+    /// The neighbours' load pushed the skin out until the bladder's walls touched: the walls
+    /// carry the skin's load and the gas left between them vents at once to atmospheric
+    /// pressure (its time constant, under a millisecond, is far below the integrator's steps).
+    SqueezedFlat,
+    /// The walls of a flat bladder parted again: its gas takes the load.
+    Reopened,
 }
 
 /// An event function armed for the current segment.
@@ -146,6 +155,10 @@ enum Armed {
     LiftOff(usize),
     /// Bladder k's contact variable w rising through zero (w < 0: lifted, the gap is -w / K_w).
     TouchDown(usize),
+    /// Bladder k's base volume falling to its contact volume (the walls touch).
+    Flatten(usize),
+    /// Bladder k's wall-contact pressure falling through zero (its gas takes the load again).
+    Reopen(usize),
 }
 
 /// Sampled results of one bladder.
@@ -266,6 +279,16 @@ struct Model<'a> {
     unilateral: Vec<bool>,
     /// The loads on the tissue, max(w, 0) for the unilateral bladders (z otherwise).
     loads: Vec<f64>,
+    /// Bladders whose walls may touch under the neighbours' load (the algebraic ones coupled to
+    /// others through the tissue) and those whose walls touch now (set by the events). A flat
+    /// bladder's row is the contact constraint `V0 + dV = V_c` and its load z the pressure the
+    /// walls pass to the skin.
+    may_flatten: Vec<bool>,
+    flat: Vec<bool>,
+    /// Each bladder's contact volume V_c = [`FLAT_FRACTION`] V0, m^3, and its rest compliance
+    /// C_kk (the flat row's scale, m^3/Pa).
+    contact_volume_m3: Vec<f64>,
+    rest_compliance_m3_pa: Vec<f64>,
     phase: Vec<Phase>,
     supplying: Vec<bool>,
     /// The event functions armed in this segment.
@@ -330,6 +353,10 @@ impl<'a> Model<'a> {
             .iter()
             .any(|&i| algebraic.iter().any(|&j| i != j && compliance(i, j) != 0.0));
         let na = algebraic.len();
+        let rest_compliance_m3_pa = (0..n).map(|k| c[k * n + k]).collect();
+        let may_flatten = (0..n)
+            .map(|k| algebraic_coupled && algebraic.contains(&k))
+            .collect();
         let unilateral = (0..n)
             .map(|k| {
                 algebraic_coupled
@@ -350,6 +377,12 @@ impl<'a> Model<'a> {
             algebraic_coupled,
             unilateral,
             loads: vec![0.0; n],
+            may_flatten,
+            flat: vec![false; n],
+            contact_volume_m3: (net.bladders.iter())
+                .map(|b| FLAT_FRACTION * b.initial_volume_m3)
+                .collect(),
+            rest_compliance_m3_pa,
             phase: vec![Phase::Idle; n],
             supplying: vec![true; n],
             armed: Vec::new(),
@@ -382,11 +415,18 @@ impl<'a> Model<'a> {
         }
     }
 
+    /// Whether the skin has left unilateral bladder k (its contact variable is negative). A
+    /// flat bladder's load is the walls' pressure, never clipped: Newton's iterates may take it
+    /// below zero on their way, and the reopening event ends the flat state before it is.
+    fn is_lifted(&self, k: usize) -> bool {
+        self.unilateral[k] && !self.flat[k] && self.z[k] < 0.0
+    }
+
     /// The gas volume without the shell's share: V0 + dV in contact, less the gap's volume
     /// `A min(w, 0) / K_w` where the skin has left a unilateral bladder.
     fn base_volume(&self, k: usize) -> f64 {
         let b = &self.net.bladders[k];
-        if self.unilateral[k] && self.z[k] < 0.0 {
+        if self.is_lifted(k) {
             b.initial_volume_m3 + self.dv[k] + b.area_m2 * self.z[k] / b.wall_stiffness_pa_m
         } else {
             b.initial_volume_m3 + self.dv[k]
@@ -424,7 +464,7 @@ impl<'a> Model<'a> {
     /// The loads the tissue sees (z, the unilateral bladders' clipped at zero) into `loads`.
     fn update_loads(&mut self) {
         for k in 0..self.n {
-            self.loads[k] = if self.unilateral[k] {
+            self.loads[k] = if self.unilateral[k] && !self.flat[k] {
                 self.z[k].max(0.0)
             } else {
                 self.z[k]
@@ -448,11 +488,19 @@ impl<'a> Model<'a> {
     }
 
     /// Residuals r_i = p_i - z_i - K_w,i dV_i / A_i of the algebraic bladders at the current z,
-    /// with the gas pressures and sensitivities they need.
+    /// with the gas pressures and sensitivities they need; a flat bladder's is its contact
+    /// constraint `(V0 + dV - V_c) / C_kk`, in Pa like the others.
     fn algebraic_residuals(&mut self, y: &[f64]) -> Result<(), ModelError> {
         self.update_dv();
         for a in 0..self.algebraic.len() {
             let k = self.algebraic[a];
+            if self.flat[k] {
+                self.resid[a] = (self.base_volume(k) - self.contact_volume_m3[k])
+                    / self.rest_compliance_m3_pa[k];
+                // The gas between the walls: its pressure is read, not balanced.
+                self.gas_or_contact(y, k)?;
+                continue;
+            }
             self.gas(y, k)?;
             let b = &self.net.bladders[k];
             self.resid[a] = self.p[k] - self.z[k] - b.wall_stiffness_pa_m / b.area_m2 * self.dv[k];
@@ -460,11 +508,35 @@ impl<'a> Model<'a> {
         Ok(())
     }
 
-    /// A bladder whose base volume V0 + dV is below [`FLAT_FRACTION`] of V0 is flat.
+    /// [`Model::gas`] for a flat bladder, whose Newton iterates may pass its walls: the gas is
+    /// read at no less than its contact volume (at convergence it is exactly there).
+    fn gas_or_contact(&mut self, y: &[f64], k: usize) -> Result<(), ModelError> {
+        let b = &self.net.bladders[k];
+        let base = self.base_volume(k).max(self.contact_volume_m3[k]);
+        let g = (self.net.air)
+            .pressure(self.theta(y, k), base, b.shell_compliance_m3_pa)
+            .map_err(|source| ModelError::Gas { bladder: k, source })?;
+        self.p[k] = g.gauge_pa;
+        self.volume[k] = g.volume_m3;
+        self.dpdv[k] = g.dp_dvolume_pa_m3;
+        Ok(())
+    }
+
+    /// The pressure bladder k's walls pass to the skin beyond its gas's share,
+    /// `z - (p - K_w dV / A)` (positive while a flat bladder's walls carry load).
+    fn wall_contact_pa(&self, k: usize) -> f64 {
+        let b = &self.net.bladders[k];
+        self.z[k] - (self.p[k] - b.wall_stiffness_pa_m / b.area_m2 * self.dv[k])
+    }
+
+    /// A bladder whose base volume V0 + dV is below [`FLAT_FRACTION`] of V0 is flat: an error
+    /// where wall contact is not modelled. Where it is, the events stop a step at the contact
+    /// volume, so only a trial state far past it (half of it) is refused.
     fn check_flat(&self) -> Result<(), ModelError> {
         for (k, b) in self.net.bladders.iter().enumerate() {
             let v = self.base_volume(k);
-            if v < FLAT_FRACTION * b.initial_volume_m3 {
+            let limit = if self.may_flatten[k] { 0.5 } else { 1.0 };
+            if v < limit * FLAT_FRACTION * b.initial_volume_m3 {
                 return Err(ModelError::Flat {
                     bladder: k,
                     volume_m3: v,
@@ -502,8 +574,15 @@ impl<'a> Model<'a> {
             let kw_a = b.wall_stiffness_pa_m / b.area_m2;
             for (c, &j) in self.algebraic.iter().enumerate() {
                 let delta = if a == c { 1.0 } else { 0.0 };
-                let lifted_j = self.unilateral[j] && self.z[j] < 0.0;
-                self.jac[a * na + c] = if !lifted_j {
+                let lifted_j = self.is_lifted(j);
+                self.jac[a * na + c] = if self.flat[i] {
+                    // d(V0 + dV_i - V_c)/dz_j / C_ii
+                    if lifted_j {
+                        0.0
+                    } else {
+                        self.c[i * n + j] / self.rest_compliance_m3_pa[i]
+                    }
+                } else if !lifted_j {
                     (self.dpdv[i] - kw_a) * self.c[i * n + j] - delta
                 } else if a == c {
                     self.dpdv[i] * b.area_m2 / b.wall_stiffness_pa_m - 1.0
@@ -604,6 +683,10 @@ impl<'a> Model<'a> {
                 &net.air,
                 &net.reference,
             );
+            if self.flat[k] && !(self.phase[k] == Phase::Inflate && self.supplying[k]) {
+                // The gas between touching walls is at the vent's pressure (module docs).
+                self.q[k] = 0.0;
+            }
         }
         if let Some(lu) = &self.rate_matrix {
             let r = &mut self.rate_rhs;
@@ -622,7 +705,9 @@ impl<'a> Model<'a> {
     /// Contact pressure pc_k = z_k + tau_k dz_k/dt (valid after `evaluate`).
     fn contact_pressure(&self, k: usize) -> f64 {
         let tau = self.tissue.retardation_s()[k];
-        if self.unilateral[k] {
+        if self.flat[k] {
+            self.z[k]
+        } else if self.unilateral[k] {
             self.z[k].max(0.0)
         } else if tau == 0.0 && self.net.bladders[k].wall_damping_pa_s_m == 0.0 {
             self.z[k]
@@ -684,6 +769,8 @@ impl System for Model<'_> {
                 // any contact pressure of interest keeps round-off from firing them.
                 Armed::LiftOff(k) => -self.z[k] - CONTACT_MARGIN_PA,
                 Armed::TouchDown(k) => self.z[k] - CONTACT_MARGIN_PA,
+                Armed::Flatten(k) => self.contact_volume_m3[k] - self.base_volume(k),
+                Armed::Reopen(k) => -self.wall_contact_pa(k) - CONTACT_MARGIN_PA,
             };
         }
         Ok(())
@@ -710,6 +797,18 @@ pub fn breakpoints(bladders: &[Bladder], end: f64) -> Vec<f64> {
     t.sort_by(f64::total_cmp);
     t.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
     t
+}
+
+/// The gas left between a flat bladder's walls at atmospheric pressure: its mass (and
+/// polytropic state) in `y` at the contact volume. The excess vents at the event; the flow
+/// column does not show that impulse, the mass column's step does.
+fn vent_to_contact_volume(net: &Network, model: &Model<'_>, y: &mut [f64], k: usize) {
+    let air = &net.air;
+    let v_c = model.contact_volume_m3[k];
+    y[k] = air.mass(air.p_atm_pa, v_c, air.temperature_k);
+    if model.polytropic {
+        y[model.n + k] = air.theta(0.0, v_c);
+    }
 }
 
 /// Simulate the network over its schedule and return the sampled trajectory.
@@ -860,11 +959,19 @@ pub fn simulate_on(
             // Lift-off and touch-down end a step where the contact law has its kink: the one
             // that can come next for each bladder (an event just located sits on its own
             // threshold, where re-solving the state could fire it again).
-            for k in (0..n).filter(|&k| model.unilateral[k]) {
+            for k in (0..n).filter(|&k| model.unilateral[k] && !model.flat[k]) {
                 model.armed.push(if lifted[k] {
                     Armed::TouchDown(k)
                 } else {
                     Armed::LiftOff(k)
+                });
+            }
+            // Wall contact of a bladder squeezed flat, and its walls parting.
+            for k in (0..n).filter(|&k| model.may_flatten[k] && !lifted[k]) {
+                model.armed.push(if model.flat[k] {
+                    Armed::Reopen(k)
+                } else {
+                    Armed::Flatten(k)
                 });
             }
             // At a valve switching or an event the flow jumps: the row just recorded at t holds
@@ -920,6 +1027,15 @@ pub fn simulate_on(
                         Armed::TouchDown(k) => {
                             lifted[k] = false;
                             (k, EventKind::TouchDown)
+                        }
+                        Armed::Flatten(k) => {
+                            model.flat[k] = true;
+                            vent_to_contact_volume(net, &model, &mut y, k);
+                            (k, EventKind::SqueezedFlat)
+                        }
+                        Armed::Reopen(k) => {
+                            model.flat[k] = false;
+                            (k, EventKind::Reopened)
                         }
                     };
                     traj.events.push(EventRecord {

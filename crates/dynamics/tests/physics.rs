@@ -415,10 +415,9 @@ fn supply_inflation_settles_at_the_supply_pressure() {
     assert!((p - 20e3).abs() < 1.0, "p at end of inflation {p}");
 }
 
-#[test]
-fn a_bladder_squeezed_flat_by_its_neighbour_is_an_error() {
-    // Two bladders with strong negative cross-talk; bladder 2 vents from the start, so its gas
-    // cannot resist when bladder 1 pushes its skin outward.
+/// Two bladders with strong negative cross-talk (C_12 = -0.5 C_11); bladder 2 vents from the
+/// start, so its gas cannot resist when bladder 1 pushes its skin outward.
+fn squeezed_pair() -> Network {
     let mut a = paper(ShellReading::Laminated);
     a.schedule.hold_s = 0.0;
     let mut b = a;
@@ -434,6 +433,124 @@ fn a_bladder_squeezed_flat_by_its_neighbour_is_an_error() {
     let c11 = net.tissue.compliance_m3_pa[0];
     net.tissue.compliance_m3_pa[1] = -0.5 * c11;
     net.tissue.compliance_m3_pa[2] = -0.5 * c11;
+    net
+}
+
+/// Wall contact (MODEL.md section 1, issue 18): bladder 1 inflates and pushes the skin under
+/// bladder 2 outward until bladder 2's walls touch; its walls then carry the skin and its gas
+/// is at atmospheric pressure, and they part again as bladder 1 deflates. At every sample the
+/// run's contact pressures and displacements are the complementarity solution of the same C
+/// at the sampled gas pressures, found here by trying the states of bladder 2: open,
+/// `p_k = pc_k + K_w y_k` for both (feasible while pc_2 >= 0 and V0_2 + A y_2 >= V_c); flat,
+/// the same for bladder 1 and `V0_2 + A y_2 = V_c` with a wall pressure
+/// `pc_2 - (p_2 - K_w y_2) >= 0`; lifted, `pc_2 = 0` with the gap `y_2 - p_2 / K_w >= 0`;
+/// `y = C pc / A`. Each 2x2 system is solved by Cramer's rule.
+#[test]
+fn a_bladder_squeezed_flat_carries_the_skin_on_its_walls() {
+    let net = squeezed_pair();
+    let tr = simulate(&net, &solver(1e-10)).unwrap();
+    let c = &net.tissue.compliance_m3_pa;
+    let area = net.bladders[0].area_m2;
+    let kw = net.bladders[0].wall_stiffness_pa_m;
+    let v0 = net.bladders[1].initial_volume_m3;
+    let v_c = 1e-3 * v0; // FLAT_FRACTION, the walls' contact volume
+    let cramer = |m: [f64; 4], r: [f64; 2]| {
+        let det = m[0] * m[3] - m[1] * m[2];
+        [
+            (r[0] * m[3] - m[1] * r[1]) / det,
+            (m[0] * r[1] - m[2] * r[0]) / det,
+        ]
+    };
+    let (mut worst, mut flat_samples) = (0.0f64, 0);
+    for i in 0..tr.time_s.len() {
+        let p = [tr.bladders[0].p_pa[i], tr.bladders[1].p_pa[i]];
+        // Open: (I + K_w C / A) pc = p.
+        let m_open = [
+            1.0 + kw * c[0] / area,
+            kw * c[1] / area,
+            kw * c[2] / area,
+            1.0 + kw * c[3] / area,
+        ];
+        let pc_open = cramer(m_open, p);
+        let base_open = v0 + c[2] * pc_open[0] + c[3] * pc_open[1];
+        let pc = if pc_open[1] < 0.0 {
+            // Lifted: pc_2 = 0, and the skin's gap y_2 - p_2 / K_w >= 0.
+            let pc = [p[0] / m_open[0], 0.0];
+            let gap = c[2] * pc[0] / area - p[1] / kw;
+            assert!(gap >= -1e-12, "neither state at sample {i}: gap {gap} m");
+            pc
+        } else if base_open >= v_c * (1.0 - 1e-6) {
+            pc_open
+        } else {
+            // Flat: row 2 is (C pc)_2 = V_c - V0.
+            let pc = cramer([m_open[0], m_open[1], c[2], c[3]], [p[0], v_c - v0]);
+            let y2 = (c[2] * pc[0] + c[3] * pc[1]) / area;
+            let wall = pc[1] - (p[1] - kw * y2);
+            assert!(wall >= -1e-6, "neither state at sample {i}: wall {wall} Pa");
+            flat_samples += 1;
+            // At the vent's pressure, to the gas law's round-off (1e-11 of P).
+            assert!(
+                p[1].abs() < 1e-5,
+                "gas between touching walls at {} Pa",
+                p[1]
+            );
+            pc
+        };
+        let y = [
+            (c[0] * pc[0] + c[1] * pc[1]) / area,
+            (c[2] * pc[0] + c[3] * pc[1]) / area,
+        ];
+        for k in 0..2 {
+            let s = &tr.bladders[k];
+            worst = worst
+                .max((s.pc_pa[i] - pc[k]).abs() / 1e3)
+                .max((s.y_m[i] - y[k]).abs() / 1e-3);
+        }
+    }
+    let kinds: Vec<String> = (tr.events.iter())
+        .map(|e| format!("{:?} {} at {:.4} s", e.kind, e.bladder, e.time_s))
+        .collect();
+    println!(
+        "largest difference from the complementarity solution: {worst:.1e} (of 1 kPa, 1 mm); \
+         bladder 2 flat at {flat_samples} of {} samples; events {kinds:?}",
+        tr.time_s.len()
+    );
+    // Measured 1.4e-9; held to 3x.
+    assert!(worst < 5e-9, "{worst}");
+    assert!(flat_samples > 100, "bladder 2 never went flat");
+    let of_2: Vec<EventKind> = (tr.events.iter())
+        .filter(|e| e.bladder == 2)
+        .map(|e| e.kind)
+        .collect();
+    // Flat, open again, and the skin leaves it as bladder 1's load falls.
+    assert!(
+        of_2.starts_with(&[
+            EventKind::SqueezedFlat,
+            EventKind::Reopened,
+            EventKind::LiftOff
+        ]),
+        "{kinds:?}"
+    );
+    // The walls part during bladder 1's deflation, not before.
+    let reopened = tr
+        .events
+        .iter()
+        .find(|e| e.kind == EventKind::Reopened)
+        .unwrap();
+    assert!(
+        reopened.time_s > 20.0 && reopened.time_s < 28.0,
+        "{kinds:?}"
+    );
+}
+
+/// Where wall contact is not modelled (a bladder with a rate term: its load is a state, not
+/// a constraint's multiplier) a bladder squeezed flat stops the run with an error naming it.
+#[test]
+fn a_bladder_squeezed_flat_without_wall_contact_is_an_error() {
+    let mut net = squeezed_pair();
+    for b in &mut net.bladders {
+        b.wall_damping_pa_s_m = 1e4;
+    }
     let err = simulate(&net, &solver(1e-8)).unwrap_err();
     assert!(
         matches!(err, SimError::SqueezedFlat { bladder: 2, .. }),
