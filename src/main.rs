@@ -653,6 +653,34 @@ fn print_summary(report: &cuffsim_study::RunReport) {
             b.t90_p_s
         );
     }
+    if let Some(l) = &s.large_strain {
+        println!(
+            "large-strain tissue ({}): reduced model of {} modes, {} of {} elements sampled, \
+             over loads to {:.1} kPa; built in {:.1} s, cycle {:.3} s",
+            l.element,
+            l.reduced_model.basis_size,
+            l.reduced_model.sampled_elements,
+            l.reduced_model.elements,
+            l.range_pa * 1e-3,
+            l.build_s,
+            l.cycle_s
+        );
+        if let Some(t) = &l.tissue {
+            println!(
+                "  largest principal Green-Lagrange strain {:.3} (stretch {:.3}) at t = {:.2} s",
+                t.peak_green_lagrange_strain, t.peak_stretch, t.peak_time_s
+            );
+            for b in &t.bladders {
+                let secant = (b.secant_stiffness_pa_m)
+                    .map_or("-".to_string(), |k| format!("{:.3e} Pa/m", k));
+                let cross = (b.cross_talk).map_or("-".to_string(), |c| format!("{:+.2}", c));
+                println!(
+                    "  bladder {} at its peak ({:.2} s): secant stiffness {secant}, cross-talk {cross}",
+                    b.bladder, b.time_s
+                );
+            }
+        }
+    }
     for e in &s.events {
         let what = match e.kind {
             cuffsim_dynamics::EventKind::SetPressureReached => "reached its set pressure",

@@ -381,18 +381,16 @@ fn load_runs_on_the_axisymmetric_section() {
 }
 
 /// `cuffsim run` couples the bladders to the large-strain tissue (issue 18) through its reduced
-/// model: on the section at a third less flow than the paper's (peak about 22 kPa) it runs,
-/// reports the model (range, size, the response surface's error against the reduced model),
-/// and its contact pressures run above the linear tissue's: the neo-Hookean band takes less
-/// volume, so the same gas is compressed more (measured +13 % at the peak).
+/// model: the bundled study on the section (peak pc about 49 kPa) runs, reports the model
+/// (range, size, the response surface's error against the reduced model) and the tissue at
+/// the peaks, and its contact pressures run above the linear tissue's: the neo-Hookean band
+/// takes less volume, so the same gas is compressed more (measured +26.8 % at the peak).
+/// Bladder 1, deflated first, is squeezed flat by its loaded neighbours and opens again.
 #[test]
 fn run_couples_the_bladders_to_the_large_strain_section() {
     let dir = tempfile::tempdir().unwrap();
-    let text = phantom(&[
-        ("model", "model = \"axisymmetric\""),
-        ("mass_flow", "mass_flow = \"3.0 mg/s\""),
-    ])
-    .replace("mesh = \"coarse\"", "mesh = \"default\"");
+    let text = phantom(&[("model", "model = \"axisymmetric\"")])
+        .replace("mesh = \"coarse\"", "mesh = \"default\"");
     let nh = write(dir.path(), "nh.toml", &text);
     let linear = write(
         dir.path(),
@@ -417,9 +415,50 @@ fn run_couples_the_bladders_to_the_large_strain_section() {
     println!("peak pc {large:.0} Pa against linear {small:.0} Pa; {block}");
     assert_eq!(block["element"], "tri6_axisymmetric");
     assert!(block["range_pa"].as_f64().unwrap() >= large);
-    // Measured 5.5e-4 of the largest volume.
-    assert!(block["response_surface"]["volume_error"].as_f64().unwrap() < 2e-3);
-    // Measured +13 %.
+    // Measured 7.0e-3 of the largest volume over this 54 kPa range (5.5e-4 over 24 kPa).
+    assert!(block["response_surface"]["volume_error"].as_f64().unwrap() < 2.1e-2);
+    // Measured +26.8 %.
     let rise = large / small - 1.0;
-    assert!(rise > 0.05 && rise < 0.25, "{rise}");
+    assert!(rise > 0.15 && rise < 0.4, "{rise}");
+    let events: Vec<(u64, &str)> = (summary["events"].as_array().unwrap().iter())
+        .filter(|e| e["bladder"] == 1)
+        .map(|e| {
+            (
+                e["time_s"].as_f64().unwrap() as u64,
+                e["kind"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert!(
+        events.starts_with(&[(31, "squeezed_flat"), (31, "reopened")]),
+        "{events:?}"
+    );
+    // The tissue at each bladder's peak: the reduced model's volume there against the run's
+    // own, read through the response surface (timeseries.csv's A y at that sample).
+    let series = std::fs::read_to_string(dir.path().join("out-nh/timeseries.csv")).unwrap();
+    let time = column(&series, "time_s");
+    let area = 2.0 * std::f64::consts::PI * 0.055 * 0.2 / 6.0;
+    let tissue = &block["tissue"];
+    let mut worst = 0.0f64;
+    for b in tissue["bladders"].as_array().unwrap() {
+        let k = b["bladder"].as_u64().unwrap();
+        let t = b["time_s"].as_f64().unwrap();
+        let i = time.iter().position(|x| (x - t).abs() < 1e-9).unwrap();
+        let run_volume = area * column(&series, &format!("y{k}_m"))[i];
+        let volume = b["volume_m3"].as_f64().unwrap();
+        worst = worst.max((volume - run_volume).abs() / volume);
+        // A nearly incompressible band between a bone and its loaded neighbours: they push
+        // its skin out, as the linear compliance's negative off-diagonal entries do.
+        assert!(b["cross_talk"].as_f64().unwrap() < 0.0, "{b}");
+        let secant = b["secant_stiffness_pa_m"].as_f64().unwrap();
+        // The definition, A pc / dV (the study's width is 33.333333 mm, not 200/6 mm).
+        assert!((secant - area * b["pc_pa"].as_f64().unwrap() / volume).abs() < 1e-6 * secant);
+    }
+    println!("peak volumes: reduced model against the run's surface {worst:.1e}");
+    // Measured 2.8e-3 (the surface's own error: 7.0e-3 of the largest volume at its check
+    // points); held to 3x.
+    assert!(worst < 8.4e-3, "{worst}");
+    let e = tissue["peak_green_lagrange_strain"].as_f64().unwrap();
+    assert!(e < -0.05 && e > -0.5, "the bands compress the tissue: {e}");
+    assert!((tissue["peak_stretch"].as_f64().unwrap() - (1.0 + 2.0 * e).sqrt()).abs() < 1e-12);
 }

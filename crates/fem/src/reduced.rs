@@ -30,7 +30,10 @@
 
 use crate::domain::Domain;
 use crate::hyperelastic::HyperelasticMaterial;
-use crate::load::{Discrete, LargeStrainTissue, LoadError, TangentSystem, problem_fill};
+use crate::load::{
+    Discrete, LargeStrainTissue, LoadError, LoadSolution, NodalFields, TangentSystem, nodal_fields,
+    problem_fill,
+};
 use crate::solid::{Supports, factorize_with};
 use crate::system::assemble_system;
 use crate::{FemError, Formulation};
@@ -144,6 +147,14 @@ pub struct ReducedModel {
     vol_a: Vec<f64>,
     vol_b: Vec<f64>,
     vol_t: Vec<f64>,
+    /// The basis over the unknowns (free displacements, then pressures), with what it takes
+    /// to set a state on the whole mesh from its coordinates ([`ReducedModel::solution`]):
+    /// each nodal unknown's free index, the free count, the supports and the form.
+    basis: Vec<Vec<f64>>,
+    dof_map: Vec<Option<usize>>,
+    free: usize,
+    supports: Supports,
+    formulation: Formulation,
     /// What it is and what it cost.
     pub report: ReducedReport,
 }
@@ -227,6 +238,11 @@ pub fn build<M: Domain + Send + 'static>(
         vol_a,
         vol_b,
         vol_t,
+        basis: Vec::new(),
+        dof_map: problem.dofs.map.clone(),
+        free: problem.dofs.free,
+        supports,
+        formulation,
         report: ReducedReport {
             basis_size: m,
             linear_modes: n,
@@ -260,6 +276,7 @@ pub fn build<M: Domain + Send + 'static>(
     model.report.training_states = last.states.len();
     model.report.ecsw_residual = last.fit.residual;
     model.report.offline_s = started.elapsed().as_secs_f64();
+    model.basis = basis.phi;
     Ok(model)
 }
 
@@ -1002,6 +1019,34 @@ impl ReducedModel {
     /// The load range's top, Pa.
     pub fn range_pa(&self) -> f64 {
         self.report.range_pa
+    }
+
+    /// The state on the whole mesh at coordinates q: `Phi q`, nodal displacements (zero where
+    /// a support holds them) and the mixed form's pressures.
+    pub fn solution(&self, q: &[f64]) -> LoadSolution {
+        let mut unknowns = vec![0.0; self.basis.first().map_or(0, Vec::len)];
+        for (phi, qj) in self.basis.iter().zip(q) {
+            axpy(*qj, phi, &mut unknowns);
+        }
+        let u_m = (self.dof_map.iter())
+            .map(|f| f.map_or(0.0, |f| unknowns[f]))
+            .collect();
+        LoadSolution {
+            u_m,
+            pressures_pa: unknowns[self.free..].to_vec(),
+            steps: Vec::new(),
+        }
+    }
+
+    /// Strain and stress over the whole mesh at coordinates q ([`crate::load::nodal_fields`]).
+    pub fn fields(&self, q: &[f64]) -> Result<NodalFields, LoadError> {
+        let tissue = LargeStrainTissue {
+            mesh: self.domain.as_ref(),
+            materials: self.materials.clone(),
+            supports: self.supports,
+            formulation: self.formulation,
+        };
+        nodal_fields(&tissue, &self.solution(q))
     }
 
     /// The samples' projected force and (if asked) tangent at q, with the exact linear part.

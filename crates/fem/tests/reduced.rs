@@ -4,7 +4,7 @@
 //! the refusal outside the range.
 
 use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
-use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, nodal_fields, solve};
 use cuffsim_fem::reduced::{ReducedError, ReducedSettings, build};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
@@ -65,9 +65,16 @@ fn random_pressures(count: usize, n: usize, top: f64) -> Vec<Vec<f64>> {
 fn the_reduced_model_matches_full_order_static_solves() {
     let section = Arc::new(section(0.008));
     for form in [Formulation::Displacement, Formulation::Mixed] {
-        let worst = against_full_order(section.clone(), form, 6);
-        println!("section, {form:?}: largest volume error {worst:.2e} of the largest volume");
+        let (worst, strain) = against_full_order(section.clone(), form, 6);
+        println!(
+            "section, {form:?}: largest volume error {worst:.2e} of the largest volume, \
+             peak strain {strain:.2e} of itself"
+        );
         assert!(worst < 2.5e-3, "{worst}");
+        // The peak principal strain of the state set on the whole mesh from the reduced
+        // coordinates (ReducedModel::fields), against the full solve's; held to 3x the
+        // measured figure.
+        assert!(strain < 3.0 * STRAIN_MEASURED_SECTION, "{strain}");
     }
 }
 
@@ -86,20 +93,30 @@ fn the_reduced_model_matches_full_order_static_solves_in_3d() {
         0.012,
     )
     .unwrap();
-    let worst = against_full_order(Arc::new(mesh), Formulation::Mixed, 3);
-    println!("3D slice, mixed: largest volume error {worst:.2e} of the largest volume");
+    let (worst, strain) = against_full_order(Arc::new(mesh), Formulation::Mixed, 3);
+    println!(
+        "3D slice, mixed: largest volume error {worst:.2e} of the largest volume, peak strain \
+         {strain:.2e} of itself"
+    );
     // Measured 8.8e-5.
     assert!(worst < 3e-4, "{worst}");
+    assert!(strain < 3.0 * STRAIN_MEASURED_3D, "{strain}");
 }
+
+/// The peak principal Green-Lagrange strain's largest relative error, measured (section: 5.3e-3
+/// displacement form, 4.5e-2 mixed; 3D slice 2.7e-2): a local peak at a band's edge, which the
+/// basis of footprint responses resolves less well than the volumes it integrates.
+const STRAIN_MEASURED_SECTION: f64 = 4.6e-2;
+const STRAIN_MEASURED_3D: f64 = 2.8e-2;
 
 /// The largest footprint-volume error of the reduced model (range 20 kPa, the ln J
 /// neo-Hookean at nu 0.45) against [`solve`] at `count` random pressure combinations, over the
-/// largest volume.
+/// largest volume; and the largest relative error of the peak principal strain.
 fn against_full_order<M: cuffsim_fem::load::Domain + Send + 'static>(
     mesh: Arc<M>,
     form: Formulation,
     count: usize,
-) -> f64 {
+) -> (f64, f64) {
     let settings = ReducedSettings {
         range_pa: 20e3,
         ..ReducedSettings::default()
@@ -121,6 +138,7 @@ fn against_full_order<M: cuffsim_fem::load::Domain + Send + 'static>(
     };
     let n = model.footprints();
     let mut worst: f64 = 0.0;
+    let mut strain: f64 = 0.0;
     for z in random_pressures(count, n, 20e3) {
         let full = solve(&tissue, &z, &NewtonSettings::default()).unwrap();
         let v_full = &full.steps.last().unwrap().volumes_m3;
@@ -131,8 +149,14 @@ fn against_full_order<M: cuffsim_fem::load::Domain + Send + 'static>(
             .fold(0.0, f64::max)
             / largest;
         worst = worst.max(err);
+        let e_full = nodal_fields(&tissue, &full)
+            .unwrap()
+            .peak_principal_strain
+            .0;
+        let e_reduced = model.fields(&reduced.q).unwrap().peak_principal_strain.0;
+        strain = strain.max((e_reduced - e_full).abs() / e_full.abs());
     }
-    worst
+    (worst, strain)
 }
 
 /// At a vanishing load the reduced model is the linear Galerkin model, whose basis holds the

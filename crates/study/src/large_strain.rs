@@ -8,7 +8,7 @@ use crate::resolve::FeTissue;
 use crate::{ResolvedStudy, RunError};
 use cuffsim_dynamics::{Network, SimError, TissueResponse, Trajectory, simulate, simulate_on};
 use cuffsim_fem::load::Domain;
-use cuffsim_fem::reduced::{ReducedReport, ReducedSettings, SurfaceReport};
+use cuffsim_fem::reduced::{ReducedModel, ReducedReport, ReducedSettings, SurfaceReport};
 use cuffsim_fem::response_surface::ResponseSurface;
 use serde::Serialize;
 use std::sync::Arc;
@@ -70,14 +70,55 @@ pub struct LargeStrainSummary {
     pub cycle_s: f64,
     /// Reduced models built (a cycle that leaves a model's range is run again on a wider one).
     pub attempts: usize,
+    /// The tissue at each bladder's peak contact pressure (None until the cycle has run).
+    pub tissue: Option<TissueAtPeaks>,
 }
 
-/// The first load range of a run, from the largest contact pressure of the same cycle on the
-/// tissue's tangent (linear) compliance: the large-strain tissue takes less volume, so the
-/// gas and contact pressures run higher (by 20 % on the paper's phantom), and a quarter more
-/// than the linear peak is the first guess, at least 1 kPa.
+/// The large-strain tissue at the bladders' peaks: each state is the reduced model's
+/// equilibrium under the contact pressures of the sample where that bladder's pc peaks.
+#[derive(Debug, Clone, Serialize)]
+pub struct TissueAtPeaks {
+    /// The principal Green-Lagrange strain of largest magnitude, with its sign (negative:
+    /// compression), over the whole mesh and the bladders' peak states. On the bundled
+    /// phantoms' mesh the reduced state gives it within 5 % of a full solve's (`cargo test
+    /// --release -p cuffsim-fem --test reduced`).
+    pub peak_green_lagrange_strain: f64,
+    /// Its principal stretch, `sqrt(1 + 2 E)` (below 1 in compression).
+    pub peak_stretch: f64,
+    /// The sample it is at, s.
+    pub peak_time_s: f64,
+    /// Per bladder, at its own peak.
+    pub bladders: Vec<BladderAtPeak>,
+}
+
+/// One bladder at its peak contact pressure.
+#[derive(Debug, Clone, Serialize)]
+pub struct BladderAtPeak {
+    /// 1-based.
+    pub bladder: usize,
+    /// When its contact pressure peaks, s.
+    pub time_s: f64,
+    /// That peak, Pa.
+    pub pc_pa: f64,
+    /// The inward volume under it then, m^3.
+    pub volume_m3: f64,
+    /// Its secant effective stiffness `A pc / dV`, Pa/m: the lumped tissue spring K_s that
+    /// would take the same volume at that pressure (None where dV is not inward).
+    pub secant_stiffness_pa_m: Option<f64>,
+    /// The share of that volume the other bladders' loads make, `1 - dV(pc_k alone) / dV`
+    /// (negative where the neighbours push its skin outward; None where dV is not inward).
+    pub cross_talk: Option<f64>,
+}
+
+/// The first load range of a run over the largest contact pressure of the same cycle on the
+/// tissue's tangent (linear) compliance: the large-strain tissue takes less volume, so the gas
+/// and contact pressures run higher (on the paper's phantom by 13 % at 3 mg/s and 27 % at the
+/// study's 7 mg/s, whose cycle left a range of 1.25 times it).
+pub const FIRST_RANGE_FACTOR: f64 = 1.4;
+
+/// The first load range: [`FIRST_RANGE_FACTOR`] times the linear peak, at least 1 kPa.
 pub fn first_range(linear_peak_pc_pa: f64) -> f64 {
-    (1.25 * linear_peak_pc_pa).max(1e3)
+    (FIRST_RANGE_FACTOR * linear_peak_pc_pa).max(1e3)
 }
 
 /// Runs a large-strain study tries: each range is 1.4 times the one its cycle left.
@@ -98,16 +139,17 @@ pub fn run(
         .fold(0.0f64, |a, b| a.max(*b));
     let mut range = first_range(peak);
     let mut from = format!(
-        "1.25 x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa)",
+        "{FIRST_RANGE_FACTOR} x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa)",
         peak * 1e-3
     );
     for attempt in 1..=RANGE_ATTEMPTS {
-        let (response, mut summary) = build_response(fe, range, from.clone())?;
+        let (response, mut summary, model) = build_response(fe, range, from.clone())?;
         let started = std::time::Instant::now();
         match simulate_on(network, &response, &study.solver) {
             Ok(traj) => {
                 summary.cycle_s = started.elapsed().as_secs_f64();
                 summary.attempts = attempt;
+                summary.tissue = Some(tissue_at_peaks(&model, network, &traj)?);
                 return Ok((traj, summary));
             }
             Err(SimError::TissueRange {
@@ -131,7 +173,7 @@ pub fn build_response(
     fe: &FeTissue,
     range_pa: f64,
     range_from: String,
-) -> Result<(LargeStrainResponse, LargeStrainSummary), RunError> {
+) -> Result<(LargeStrainResponse, LargeStrainSummary, ReducedModel), RunError> {
     let started = std::time::Instant::now();
     let laws = fe
         .large_strain
@@ -161,12 +203,64 @@ pub fn build_response(
         build_s: started.elapsed().as_secs_f64(),
         cycle_s: 0.0,
         attempts: 1,
+        tissue: None,
     };
     let response = LargeStrainResponse {
         surface,
         retardation_s: vec![0.0; fe.footprints.len()],
     };
-    Ok((response, summary))
+    Ok((response, summary, model))
+}
+
+/// The tissue at each bladder's peak ([`TissueAtPeaks`]): n + 1 reduced equilibria per
+/// bladder's peak (all loads, and its own alone), and the strain over the whole mesh.
+pub fn tissue_at_peaks(
+    model: &ReducedModel,
+    network: &Network,
+    traj: &Trajectory,
+) -> Result<TissueAtPeaks, RunError> {
+    let n = traj.bladders.len();
+    let fail = |e: &dyn std::fmt::Display| {
+        RunError::Load(format!(
+            "the large-strain tissue at the bladders' peaks: {e}"
+        ))
+    };
+    let mut bladders = Vec::with_capacity(n);
+    let mut peak: Option<(f64, f64)> = None;
+    for k in 0..n {
+        let pc = &traj.bladders[k].pc_pa;
+        let i = (0..pc.len())
+            .max_by(|&a, &b| pc[a].total_cmp(&pc[b]))
+            .ok_or_else(|| fail(&"the run has no samples"))?;
+        let loads: Vec<f64> = (0..n).map(|j| traj.bladders[j].pc_pa[i].max(0.0)).collect();
+        let all = model.equilibrium(&loads, None).map_err(|e| fail(&e))?;
+        let own: Vec<f64> = (0..n)
+            .map(|j| if j == k { loads[k] } else { 0.0 })
+            .collect();
+        let alone = model.equilibrium(&own, None).map_err(|e| fail(&e))?;
+        let strain = model.fields(&all.q).map_err(|e| fail(&e))?;
+        let e = strain.peak_principal_strain.0;
+        if peak.is_none_or(|(p, _)| e.abs() > p.abs()) {
+            peak = Some((e, traj.time_s[i]));
+        }
+        let volume = all.volumes_m3[k];
+        let inward = volume > 0.0;
+        bladders.push(BladderAtPeak {
+            bladder: k + 1,
+            time_s: traj.time_s[i],
+            pc_pa: pc[i],
+            volume_m3: volume,
+            secant_stiffness_pa_m: inward.then(|| network.bladders[k].area_m2 * pc[i] / volume),
+            cross_talk: inward.then(|| 1.0 - alone.volumes_m3[k] / volume),
+        });
+    }
+    let (e, t) = peak.ok_or_else(|| fail(&"the run has no bladders"))?;
+    Ok(TissueAtPeaks {
+        peak_green_lagrange_strain: e,
+        peak_stretch: (1.0 + 2.0 * e).sqrt(),
+        peak_time_s: t,
+        bladders,
+    })
 }
 
 fn reduce<M: Domain + Send + 'static>(
@@ -174,7 +268,7 @@ fn reduce<M: Domain + Send + 'static>(
     fe: &FeTissue,
     laws: &crate::tissue_material::LargeStrainMaterial,
     settings: &ReducedSettings,
-) -> Result<cuffsim_fem::reduced::ReducedModel, RunError> {
+) -> Result<ReducedModel, RunError> {
     cuffsim_fem::reduced::build(
         mesh,
         laws.regions.clone(),
