@@ -308,6 +308,13 @@ struct Model<'a> {
     z_old: Vec<f64>,
     jac: Vec<f64>,
     jac_lu: SmallLu,
+    /// Where the tissue asks for it ([`TissueResponse::reuse_jacobian`]), Newton's iterations
+    /// keep the factored Jacobian while they contract (a chord method: the residual is exact,
+    /// so the answer is the same to the tolerance). `chord_set` is
+    /// the contact state (lifted, flat) it was formed in; `chord_fresh` asks for a new one.
+    chord_valid: bool,
+    chord_fresh: bool,
+    chord_set: Vec<(bool, bool)>,
 }
 
 impl<'a> Model<'a> {
@@ -400,6 +407,9 @@ impl<'a> Model<'a> {
             z_old: vec![0.0; na],
             jac: vec![0.0; na * na],
             jac_lu: SmallLu::factor(&identity(na), na).expect("identity"),
+            chord_valid: false,
+            chord_fresh: false,
+            chord_set: vec![(false, false); n],
         })
     }
 
@@ -554,6 +564,21 @@ impl<'a> Model<'a> {
     fn newton_step(&mut self) -> Result<(), ModelError> {
         let na = self.algebraic.len();
         let n = self.n;
+        if !self.tissue.is_linear() && self.tissue.reuse_jacobian() && self.algebraic_coupled {
+            let same_set = (0..n).all(|k| self.chord_set[k] == (self.is_lifted(k), self.flat[k]));
+            if self.chord_valid && !self.chord_fresh && same_set {
+                for r in self.resid.iter_mut() {
+                    *r = -*r;
+                }
+                self.jac_lu.solve(&mut self.resid);
+                return Ok(());
+            }
+            for k in 0..n {
+                self.chord_set[k] = (self.is_lifted(k), self.flat[k]);
+            }
+            self.chord_valid = true;
+            self.chord_fresh = false;
+        }
         if !self.tissue.is_linear() {
             // At the loads the volumes were read at (the lifted bladders' clipped).
             self.update_loads();
@@ -592,6 +617,7 @@ impl<'a> Model<'a> {
             }
         }
         if self.jac_lu.factor_in_place(&self.jac).is_err() {
+            self.chord_valid = false;
             self.check_flat()?;
             return Err(ModelError::Newton {
                 residual_pa: f64::INFINITY,
@@ -616,6 +642,7 @@ impl<'a> Model<'a> {
             let p_scale = self.net.air.p_atm_pa;
             self.algebraic_residuals(y)?;
             let mut converged = false;
+            let mut last_rel = f64::INFINITY;
             for _iter in 0..60 {
                 self.newton_step()?;
                 let mut step = std::mem::take(&mut self.step);
@@ -648,6 +675,12 @@ impl<'a> Model<'a> {
                     converged = true;
                     break;
                 }
+                // A chord step that needed damping or contracted by less than 5x: the next
+                // iteration takes a fresh Jacobian.
+                if lambda < 1.0 || rel > 0.2 * last_rel {
+                    self.chord_fresh = true;
+                }
+                last_rel = rel;
             }
             if !converged {
                 self.check_flat()?;

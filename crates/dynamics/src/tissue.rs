@@ -29,6 +29,13 @@ pub trait TissueResponse: Sync {
     fn range_pa(&self) -> Option<f64> {
         None
     }
+    /// True when reading the Jacobian costs several volume evaluations (a response surface's
+    /// derivatives): the integrator's Newton iteration then keeps the factored Jacobian while
+    /// it contracts by 5x or more per iteration (a chord method; the residual is exact, so the
+    /// loads agree with full Newton's to its tolerance, not bit for bit).
+    fn reuse_jacobian(&self) -> bool {
+        false
+    }
 }
 
 impl TissueResponse for Tissue {

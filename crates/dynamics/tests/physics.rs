@@ -635,6 +635,50 @@ fn a_linear_tissue_through_the_nonlinear_path_is_the_same_run() {
     }
     println!("linear path against the nonlinear one: {worst:.1e} of each series' largest value");
     assert!(worst < 1e-12, "{worst}");
+    // With the chord iteration a costly Jacobian asks for (TissueResponse::reuse_jacobian)
+    // the loads agree to Newton's tolerance, so the run to the integrator's: the same
+    // samples, the events within microseconds.
+    let chord = simulate_on(&net, &Chord(&net.tissue), &solver(1e-9)).unwrap();
+    assert_eq!(linear.time_s.len(), chord.time_s.len());
+    let (mut worst, mut times) = (0.0f64, 0.0f64);
+    for (a, b) in linear.time_s.iter().zip(&chord.time_s) {
+        times = times.max((a - b).abs());
+    }
+    for (a, b) in linear.bladders.iter().zip(&chord.bladders) {
+        for (x, y) in [(&a.p_pa, &b.p_pa), (&a.pc_pa, &b.pc_pa), (&a.y_m, &b.y_m)] {
+            let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (u, v) in x.iter().zip(y) {
+                worst = worst.max((u - v).abs() / scale);
+            }
+        }
+    }
+    println!("chord iteration: {worst:.1e} of each series' largest value, times {times:.1e} s");
+    // Measured 1.0e-8 (rtol 1e-9) and 2.2e-6 s; held to 3x.
+    assert!(worst < 3e-8 && times < 6.6e-6, "{worst} {times}");
+}
+
+/// [`AsNonlinear`] asking for the chord iteration.
+struct Chord<'a>(&'a Tissue);
+
+impl TissueResponse for Chord<'_> {
+    fn footprints(&self) -> usize {
+        self.0.footprints()
+    }
+    fn retardation_s(&self) -> &[f64] {
+        self.0.retardation_s()
+    }
+    fn volumes(&self, z: &[f64], dv: &mut [f64]) {
+        self.0.volumes(z, dv)
+    }
+    fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
+        self.0.jacobian(z, jac)
+    }
+    fn is_linear(&self) -> bool {
+        false
+    }
+    fn reuse_jacobian(&self) -> bool {
+        true
+    }
 }
 
 /// A stiffening tissue, `y(z) = (z / K_s) / (1 + z / z0)` under one bladder (z0 = 20 kPa): the

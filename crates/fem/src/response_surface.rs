@@ -190,7 +190,15 @@ impl ResponseSurface {
     /// inner loop: each monomial from its few nonzero factors, no allocation beyond the powers.
     pub fn evaluate(&self, z: &[f64], volumes: &mut [f64], mut jacobian: Option<&mut [f64]>) {
         let (n, d) = (self.n, self.degree);
-        let mut powers = vec![1.0; n * (d + 1)];
+        // The powers on the stack for the sizes a sleeve has (six bands at degree 4 take 30).
+        let mut stack = [1.0f64; 64];
+        let mut heap;
+        let powers: &mut [f64] = if n * (d + 1) <= stack.len() {
+            &mut stack[..n * (d + 1)]
+        } else {
+            heap = vec![1.0; n * (d + 1)];
+            &mut heap
+        };
         for i in 0..n {
             let x = z[i] / self.range_pa;
             for p in 1..=d {

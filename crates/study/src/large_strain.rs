@@ -37,14 +37,25 @@ impl TissueResponse for LargeStrainResponse {
         self.surface.evaluate(z, dv, None);
     }
     fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
-        let mut v = vec![0.0; z.len()];
-        self.surface.evaluate(z, &mut v, Some(jac));
+        let mut stack = [0.0f64; 16];
+        let mut heap;
+        let v: &mut [f64] = if z.len() <= stack.len() {
+            &mut stack[..z.len()]
+        } else {
+            heap = vec![0.0; z.len()];
+            &mut heap
+        };
+        self.surface.evaluate(z, v, Some(jac));
     }
     fn is_linear(&self) -> bool {
         false
     }
     fn range_pa(&self) -> Option<f64> {
         Some(self.surface.range_pa())
+    }
+    /// The surface's Jacobian costs about six of its volume evaluations.
+    fn reuse_jacobian(&self) -> bool {
+        true
     }
 }
 
