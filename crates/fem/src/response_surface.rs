@@ -26,8 +26,14 @@ pub struct ResponseSurface {
     coefficients: Vec<f64>,
     /// The compliance at rest, n x n, m^3/Pa.
     linear: Vec<f64>,
-    /// Each monomial's nonzero factors, (load, power).
-    factors: Vec<Vec<(u8, u8)>>,
+    /// The evaluation table: every monomial of degree 0 to d in graded order, each its
+    /// parent's value times one load, (parent, load); entry 0 is the constant.
+    table: Vec<(u32, u8)>,
+    /// Each term's entry in the table.
+    term_at: Vec<u32>,
+    /// Each term's derivatives: per nonzero factor (load, power, the table entry of the
+    /// monomial with that power one lower).
+    lower: Vec<Vec<(u8, u8, u32)>>,
     /// The coefficients term by term, terms x n.
     by_term: Vec<f64>,
 }
@@ -121,6 +127,7 @@ impl ResponseSurface {
             .map(|ij| 0.5 * (linear[ij] + linear[(ij % n) * n + ij / n]))
             .collect();
         let exponents = monomials(n, degree);
+        let table = Table::new(n, degree, &exponents);
         let t = exponents.len();
         let rows = samples.len() * (n + 1);
         // Rows: each sample's value, then its n derivatives times the range.
@@ -156,7 +163,9 @@ impl ResponseSurface {
             n,
             range_pa,
             degree,
-            factors: factors_of(&exponents),
+            table: table.table,
+            term_at: table.term_at,
+            lower: table.lower,
             by_term: (0..t * n)
                 .map(|tk| coefficients[(tk % n) * t + tk / n])
                 .collect(),
@@ -187,46 +196,40 @@ impl ResponseSurface {
     }
 
     /// Volumes at loads z, m^3, and (if asked) dV/dz, row-major, m^3/Pa. The integrator's
-    /// inner loop: each monomial from its few nonzero factors, no allocation beyond the powers.
+    /// inner loop: one product per monomial from the table, one lookup per derivative.
     pub fn evaluate(&self, z: &[f64], volumes: &mut [f64], mut jacobian: Option<&mut [f64]>) {
-        let (n, d) = (self.n, self.degree);
-        // The powers on the stack for the sizes a sleeve has (six bands at degree 4 take 30).
-        let mut stack = [1.0f64; 64];
+        let n = self.n;
+        // The table on the stack for the sizes a sleeve has (six bands at degree 4: 210).
+        let mut stack = [0.0f64; 256];
         let mut heap;
-        let powers: &mut [f64] = if n * (d + 1) <= stack.len() {
-            &mut stack[..n * (d + 1)]
+        let mono: &mut [f64] = if self.table.len() <= stack.len() {
+            &mut stack[..self.table.len()]
         } else {
-            heap = vec![1.0; n * (d + 1)];
+            heap = vec![0.0; self.table.len()];
             &mut heap
         };
-        for i in 0..n {
-            let x = z[i] / self.range_pa;
-            for p in 1..=d {
-                powers[i * (d + 1) + p] = powers[i * (d + 1) + p - 1] * x;
-            }
+        mono[0] = 1.0;
+        for j in 1..self.table.len() {
+            let (parent, load) = self.table[j];
+            mono[j] = mono[parent as usize] * z[load as usize] / self.range_pa;
         }
-        let pw = |i: usize, e: u8| powers[i * (d + 1) + e as usize];
         for k in 0..n {
             volumes[k] = (0..n).map(|i| self.linear[k * n + i] * z[i]).sum();
         }
         if let Some(jac) = jacobian.as_deref_mut() {
             jac.copy_from_slice(&self.linear);
         }
-        for (t, factors) in self.factors.iter().enumerate() {
+        for (t, &at) in self.term_at.iter().enumerate() {
             let c = &self.by_term[t * n..(t + 1) * n];
-            let value: f64 = factors.iter().map(|&(i, e)| pw(i as usize, e)).product();
+            let value = mono[at as usize];
             for k in 0..n {
                 volumes[k] += c[k] * value;
             }
             let Some(jac) = jacobian.as_deref_mut() else {
                 continue;
             };
-            for (a, &(i, e)) in factors.iter().enumerate() {
-                let others: f64 = (factors.iter().enumerate())
-                    .filter(|(b, _)| *b != a)
-                    .map(|(_, &(l, f))| pw(l as usize, f))
-                    .product();
-                let g = e as f64 * pw(i as usize, e - 1) * others / self.range_pa;
+            for &(i, e, below) in &self.lower[t] {
+                let g = e as f64 * mono[below as usize] / self.range_pa;
                 for k in 0..n {
                     jac[k * n + i as usize] += c[k] * g;
                 }
@@ -235,17 +238,45 @@ impl ResponseSurface {
     }
 }
 
-/// Each monomial's nonzero factors, (load, power).
-fn factors_of(exponents: &[Vec<u8>]) -> Vec<Vec<(u8, u8)>> {
-    exponents
-        .iter()
-        .map(|e| {
-            (e.iter().enumerate())
-                .filter(|(_, p)| **p > 0)
-                .map(|(i, p)| (i as u8, *p))
-                .collect()
-        })
-        .collect()
+/// [`ResponseSurface`]'s evaluation table over every monomial of degree 0 to d.
+struct Table {
+    table: Vec<(u32, u8)>,
+    term_at: Vec<u32>,
+    lower: Vec<Vec<(u8, u8, u32)>>,
+}
+
+impl Table {
+    fn new(n: usize, degree: usize, terms: &[Vec<u8>]) -> Table {
+        let every = every_monomial(n, degree);
+        let index: std::collections::HashMap<&[u8], u32> = (every.iter().enumerate())
+            .map(|(j, e)| (e.as_slice(), j as u32))
+            .collect();
+        let one_lower = |e: &[u8], i: usize| {
+            let mut f = e.to_vec();
+            f[i] -= 1;
+            index[f.as_slice()]
+        };
+        let table = (every.iter())
+            .map(|e| match e.iter().rposition(|&x| x > 0) {
+                None => (0, 0),
+                Some(i) => (one_lower(e, i), i as u8),
+            })
+            .collect();
+        let term_at = terms.iter().map(|e| index[e.as_slice()]).collect();
+        let lower = (terms.iter())
+            .map(|e| {
+                (e.iter().enumerate())
+                    .filter(|(_, p)| **p > 0)
+                    .map(|(i, p)| (i as u8, *p, one_lower(e, i)))
+                    .collect()
+            })
+            .collect();
+        Table {
+            table,
+            term_at,
+            lower,
+        }
+    }
 }
 
 /// Each monomial at x and (if asked) its gradient in x (terms x n, row-major).
