@@ -58,19 +58,20 @@ fn random_pressures(count: usize, n: usize, top: f64) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// The reduced volumes against full-order static solves at random pressures on every band
-/// inside the range, both forms, on the section and on a 3D slice; measured at most 7.4e-4 of
-/// the largest volume on the section, held to 2.5e-3 (the issue asks 1e-2).
+/// The reduced volumes against full-order static solves at 20 random pressure combinations on
+/// every band inside the range (the issue's count), both forms, on the section, and at 3 on a
+/// 3D slice; measured at most 1.01e-3 of the largest volume on the section, held to 3e-3 (the
+/// issue asks 1e-2).
 #[test]
 fn the_reduced_model_matches_full_order_static_solves() {
     let section = Arc::new(section(0.008));
     for form in [Formulation::Displacement, Formulation::Mixed] {
-        let (worst, strain) = against_full_order(section.clone(), form, 6);
+        let (worst, strain) = against_full_order(section.clone(), form, 20);
         println!(
             "section, {form:?}: largest volume error {worst:.2e} of the largest volume, \
              peak strain {strain:.2e} of itself"
         );
-        assert!(worst < 2.5e-3, "{worst}");
+        assert!(worst < 3e-3, "{worst}");
         // The peak principal strain of the state set on the whole mesh from the reduced
         // coordinates (ReducedModel::fields), against the full solve's; held to 3x the
         // measured figure.
@@ -103,10 +104,10 @@ fn the_reduced_model_matches_full_order_static_solves_in_3d() {
     assert!(strain < 3.0 * STRAIN_MEASURED_3D, "{strain}");
 }
 
-/// The peak principal Green-Lagrange strain's largest relative error, measured (section: 5.3e-3
-/// displacement form, 4.5e-2 mixed; 3D slice 2.7e-2): a local peak at a band's edge, which the
+/// The peak principal Green-Lagrange strain's largest relative error, measured (section: 1.1e-2
+/// displacement form, 5.9e-2 mixed; 3D slice 2.7e-2): a local peak at a band's edge, which the
 /// basis of footprint responses resolves less well than the volumes it integrates.
-const STRAIN_MEASURED_SECTION: f64 = 4.6e-2;
+const STRAIN_MEASURED_SECTION: f64 = 5.9e-2;
 const STRAIN_MEASURED_3D: f64 = 2.8e-2;
 
 /// The largest footprint-volume error of the reduced model (range 20 kPa, the ln J

@@ -91,7 +91,7 @@ pub struct LargeStrainSummary {
 pub struct TissueAtPeaks {
     /// The principal Green-Lagrange strain of largest magnitude, with its sign (negative:
     /// compression), over the whole mesh and the bladders' peak states. On the bundled
-    /// phantoms' mesh the reduced state gives it within 5 % of a full solve's (`cargo test
+    /// phantoms' section the reduced state gives it within 6 % of a full solve's (`cargo test
     /// --release -p cuffsim-fem --test reduced`).
     pub peak_green_lagrange_strain: f64,
     /// Its principal stretch, `sqrt(1 + 2 E)` (below 1 in compression).
