@@ -254,6 +254,21 @@ fn bad_material_keys_are_located_errors() {
             "tissue.material",
             "belongs to a finite-element tissue",
         ),
+        (
+            vec![("material", "material = \"linear\"\nload_range = \"60 kPa\"")],
+            "tissue.load_range",
+            "belongs to a large-strain material",
+        ),
+        (
+            vec![("material", "material = \"neo_hookean\"\nload_range = \"-5 kPa\"")],
+            "tissue.load_range",
+            "must be > 0 Pa",
+        ),
+        (
+            vec![("material", "material = \"neo_hookean\"\nload_range = \"5 mm\"")],
+            "tissue.load_range",
+            "pressure",
+        ),
     ];
     for (i, (edits, key, what)) in cases.iter().enumerate() {
         let path = write(dir.path(), &format!("bad{i}.toml"), &phantom(edits));
@@ -266,6 +281,35 @@ fn bad_material_keys_are_located_errors() {
         );
         assert!(err.contains(what), "case {i}: {err}");
     }
+}
+
+/// `tissue.load_range` fixes the reduced model's range: a cycle that leaves it fails (exit 1)
+/// naming the key and the range, with nothing written; within it the run reports where the
+/// range came from.
+#[test]
+fn a_given_load_range_is_kept_and_a_cycle_beyond_it_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = |range: &str| {
+        phantom(&[
+            ("model", "model = \"axisymmetric\""),
+            (
+                "material",
+                &format!("material = \"neo_hookean\"\nload_range = \"{range}\""),
+            ),
+        ])
+    };
+    let narrow = write(dir.path(), "narrow.toml", &study("20 kPa"));
+    let out = cuffsim(
+        &["run", &narrow, "--no-rerun", "--out", "never"],
+        dir.path(),
+    );
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("tissue.load_range = 20.0 kPa") && err.contains("beyond the 20000 Pa"),
+        "{err}"
+    );
+    assert!(!dir.path().join("never").exists());
 }
 
 /// What `load` and `run` refuse, before any work: exit 2 and nothing written (`run` with the

@@ -210,6 +210,7 @@ pub fn reduction_key(fe: &FeTissue) -> ReductionKey {
     // the reduction of its linearisation.
     if let Some(map) = v.as_object_mut() {
         map.remove("large_strain");
+        map.remove("load_range_pa");
     }
     v["imported_materials"] = serde_json::to_value(materials).expect("serialises");
     ReductionKey {

@@ -135,25 +135,31 @@ pub fn first_range(linear_peak_pc_pa: f64) -> f64 {
 /// Runs a large-strain study tries: each range is 1.4 times the one its cycle left.
 pub const RANGE_ATTEMPTS: usize = 3;
 
-/// Simulate `study`'s cycle on its large-strain tissue: a first run on the tangent compliance
-/// (`network`'s tissue) for the load range ([`first_range`]), the reduced model over it, the
-/// cycle; a cycle that leaves the range is run again on a model over 1.4 times it, up to
-/// [`RANGE_ATTEMPTS`] models.
+/// Simulate `study`'s cycle on its large-strain tissue. With `tissue.load_range` the reduced
+/// model is built over it and a cycle that leaves it fails, naming the key. Otherwise a first
+/// run on the tangent compliance (`network`'s tissue) sets the range ([`first_range`]), and a
+/// cycle that leaves it is run again on a model over 1.4 times it, up to [`RANGE_ATTEMPTS`]
+/// models.
 pub fn run(
     study: &ResolvedStudy,
     fe: &FeTissue,
     network: &Network,
 ) -> Result<(Trajectory, LargeStrainSummary), RunError> {
-    let linear = simulate(network, &study.solver)?;
-    let peak = (linear.bladders.iter())
-        .flat_map(|b| b.pc_pa.iter())
-        .fold(0.0f64, |a, b| a.max(*b));
-    let mut range = first_range(peak);
-    let mut from = format!(
-        "{FIRST_RANGE_FACTOR} x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa)",
-        peak * 1e-3
-    );
-    for attempt in 1..=RANGE_ATTEMPTS {
+    let (mut range, mut from, attempts) = match fe.load_range_pa {
+        Some(r) => (r, "tissue.load_range".to_string(), 1),
+        None => {
+            let linear = simulate(network, &study.solver)?;
+            let peak = (linear.bladders.iter())
+                .flat_map(|b| b.pc_pa.iter())
+                .fold(0.0f64, |a, b| a.max(*b));
+            let from = format!(
+                "{FIRST_RANGE_FACTOR} x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa)",
+                peak * 1e-3
+            );
+            (first_range(peak), from, RANGE_ATTEMPTS)
+        }
+    };
+    for attempt in 1..=attempts {
         let (response, mut summary, model) = build_response(fe, range, from.clone())?;
         let started = std::time::Instant::now();
         match simulate_on(network, &response, &study.solver) {
@@ -165,13 +171,20 @@ pub fn run(
             }
             Err(SimError::TissueRange {
                 load_pa, time_s, ..
-            }) if attempt < RANGE_ATTEMPTS => {
+            }) if attempt < attempts => {
                 from = format!(
                     "{from}; the cycle left {:.2} kPa ({:.2} kPa at t = {time_s:.2} s), so 1.4 x that",
                     range * 1e-3,
                     load_pa * 1e-3
                 );
                 range *= 1.4;
+            }
+            Err(e @ SimError::TissueRange { .. }) if fe.load_range_pa.is_some() => {
+                return Err(RunError::Load(format!(
+                    "{e} (tissue.load_range = {:.1} kPa: raise it, or leave it out and the run \
+                     chooses one)",
+                    range * 1e-3
+                )));
             }
             Err(e) => return Err(e.into()),
         }

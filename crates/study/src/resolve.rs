@@ -72,6 +72,10 @@ pub struct FeTissue {
     /// imported regions' materials are then its small-strain linearisation.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub large_strain: Option<crate::tissue_material::LargeStrainMaterial>,
+    /// `tissue.load_range`, Pa: the large-strain reduced model's load range as given (None:
+    /// chosen by the run, `study::large_strain::run`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub load_range_pa: Option<f64>,
 }
 
 impl FeTissue {

@@ -377,6 +377,10 @@ pub struct TissueSection {
     pub ogden_mu: Option<Sp<Vec<Quantity<Pressure>>>>,
     /// ogden: alpha_p of each term (default [2]: with `youngs_modulus`, one term).
     pub ogden_alpha: Option<Sp<Vec<f64>>>,
+    /// Large strain, `cuffsim run`: the contact pressures the reduced model is trained and
+    /// checked over, each footprint from 0 (default: 1.4 x the peak of a first cycle on the
+    /// tangent compliance, widened if the cycle leaves it).
+    pub load_range: Option<SpQ<Pressure>>,
     /// Lumped: tissue stiffness K_s per area, per bladder.
     pub stiffness: Option<PerQ<StiffnessPerArea>>,
     /// Lumped: tissue damping C_s per area (default 0).

@@ -63,7 +63,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("stiffness", t.stiffness.is_some()),
         ("damping", t.damping.is_some()),
     ];
-    let fe_only: [(&str, bool); 19] = [
+    let fe_only: [(&str, bool); 20] = [
         ("material", t.material.is_some()),
         ("shear_modulus", t.shear_modulus.is_some()),
         ("lame_lambda", t.lame_lambda.is_some()),
@@ -73,6 +73,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("bulk_modulus", t.bulk_modulus.is_some()),
         ("ogden_mu", t.ogden_mu.is_some()),
         ("ogden_alpha", t.ogden_alpha.is_some()),
+        ("load_range", t.load_range.is_some()),
         ("youngs_modulus", t.youngs_modulus.is_some()),
         ("poisson_ratio", t.poisson_ratio.is_some()),
         ("retardation_time", t.retardation_time.is_some()),
@@ -174,6 +175,18 @@ fn resolve_fe(
             "belongs to the linear material: the large-strain tissue is elastic",
         ));
     }
+    if kind == MaterialKind::Linear
+        && let Some(r) = &t.load_range
+    {
+        return Err(cx.err(
+            r.span(),
+            "tissue.load_range",
+            "belongs to a large-strain material (neo_hookean, mooney_rivlin, ogden): the linear tissue answers any load",
+        ));
+    }
+    let load_range_pa = (t.load_range.as_ref())
+        .map(|r| cx.check(r, "tissue.load_range", Bound::Positive))
+        .transpose()?;
     let retardation_s = cx.opt(
         &t.retardation_time,
         "tissue.retardation_time",
@@ -258,6 +271,7 @@ fn resolve_fe(
         supports,
         veins,
         imported,
+        load_range_pa,
         large_strain,
     })
 }
