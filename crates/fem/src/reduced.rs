@@ -91,6 +91,23 @@ pub struct ReducedReport {
     pub full_unknowns: usize,
     /// Wall-clock time to build it, s.
     pub offline_s: f64,
+    /// That time by stage, s.
+    pub offline_stages: OfflineStages,
+}
+
+/// The offline time by stage, s (wall clock).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct OfflineStages {
+    /// The tangent at rest, its factorisation and the n + n(n+1)/2 solves of the basis.
+    pub basis_s: f64,
+    /// The follower loads' quadratic and the volumes' cubic in the reduced unknowns.
+    pub projection_s: f64,
+    /// The first ECSW fit, over the basis' own second-order states.
+    pub first_fit_s: f64,
+    /// The first model's equilibria at the training pressures.
+    pub training_s: f64,
+    /// The final ECSW fit over both sets of states.
+    pub final_fit_s: f64,
 }
 
 /// Why the reduced model cannot answer.
@@ -207,11 +224,20 @@ pub fn build<M: Domain + Send + 'static>(
     }
     let problem = Discrete::new(&tissue)?;
     let n = mesh.footprints();
+    let mut stages = OfflineStages::default();
+    let mut clock = std::time::Instant::now();
+    let mut lap = || {
+        let s = clock.elapsed().as_secs_f64();
+        clock = std::time::Instant::now();
+        s
+    };
     let basis = Basis::new(&problem)?;
+    stages.basis_s = lap();
     let phi = &basis.phi;
     let m = basis.m;
     let (load_c, load_d, load_e) = projected_loads(&problem, phi, m, basis.u_modes);
     let (vol_a, vol_b, vol_t) = volume_cubic(&problem, phi, m, basis.u_modes);
+    stages.projection_s = lap();
     let pressures = training_pressures(n, settings.training_states, settings.range_pa);
     // Stage 1: the basis' own second-order states at a third of the training pressures,
     // where they lie near equilibrium and invert no element.
@@ -223,6 +249,7 @@ pub fn build<M: Domain + Send + 'static>(
         })
         .collect();
     let first = hyper_reduce(&problem, phi, m, &taylor, settings.ecsw_tolerance)?;
+    stages.first_fit_s = lap();
     let domain: Arc<dyn Domain + Send> = mesh.clone();
     let mut model = ReducedModel {
         domain,
@@ -255,6 +282,7 @@ pub fn build<M: Domain + Send + 'static>(
             range_pa: settings.range_pa,
             full_unknowns: problem.unknowns(),
             offline_s: 0.0,
+            offline_stages: OfflineStages::default(),
         },
     };
     // Stage 2: that first model's own equilibria at the training pressures (through two
@@ -267,15 +295,18 @@ pub fn build<M: Domain + Send + 'static>(
             model.equilibrium(z, Some(&on_the_way.q)).ok().map(|s| s.q)
         })
         .collect();
+    stages.training_s = lap();
     let mut states: Vec<Vec<f64>> = first.states;
     states.extend(own);
     let last = hyper_reduce(&problem, phi, m, &states, settings.ecsw_tolerance)?;
+    stages.final_fit_s = lap();
     model.linear = last.fit.linear;
     model.samples = last.fit.samples;
     model.report.sampled_elements = model.samples.len();
     model.report.training_states = last.states.len();
     model.report.ecsw_residual = last.fit.residual;
     model.report.offline_s = started.elapsed().as_secs_f64();
+    model.report.offline_stages = stages;
     model.basis = basis.phi;
     Ok(model)
 }
@@ -946,6 +977,8 @@ fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
     let bnorm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
     let mut w = vec![0.0; g.len()];
     let mut active: Vec<usize> = Vec::new();
+    // Membership of `active`, kept beside it: a scan over every column per step.
+    let mut is_active = vec![false; g.len()];
     let residual_of = |w: &[f64], active: &[usize]| -> Vec<f64> {
         let mut r = b.to_vec();
         for &j in active {
@@ -966,7 +999,7 @@ fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
             break;
         }
         let best = (0..g.len())
-            .filter(|j| !active.contains(j))
+            .filter(|&j| !is_active[j])
             .map(|j| (j, g[j].iter().zip(&r).map(|(a, b)| a * b).sum::<f64>()))
             .max_by(|a, b| a.1.total_cmp(&b.1));
         let Some((j, gradient)) = best else { break };
@@ -974,6 +1007,7 @@ fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
             break;
         }
         active.push(j);
+        is_active[j] = true;
         loop {
             let z = lstsq(&active);
             if z.iter().all(|&x| x > 0.0) {
@@ -993,8 +1027,12 @@ fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
                 w[j] += alpha * (x - w[j]);
             }
             active.retain(|&j| w[j] > 1e-14);
+            is_active.iter_mut().for_each(|a| *a = false);
+            for &j in &active {
+                is_active[j] = true;
+            }
             for j in 0..w.len() {
-                if !active.contains(&j) {
+                if !is_active[j] {
                     w[j] = 0.0;
                 }
             }
