@@ -972,6 +972,22 @@ struct Trained {
 
 /// Lawson and Hanson's active-set non-negative least squares, `min |G w - b|, w >= 0`, over the
 /// columns `g`, stopped once `|G w - b| <= tolerance |b|`: the nonzero weights by column.
+/// `a . b` in four independent sums (the compiler vectorises them; one running sum it cannot).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = (ca.remainder().iter())
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            lanes[l] += x[l] * y[l];
+        }
+    }
+    lanes.iter().sum::<f64>() + tail
+}
+
 fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
     let rows = b.len();
     let bnorm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -998,10 +1014,13 @@ fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
         if rnorm <= tolerance * bnorm || active.len() >= rows {
             break;
         }
+        // The gradient over every inactive column: the fit's inner loop (31 500 columns of
+        // 2592 rows on the 3D default), in parallel and in four lanes.
         let best = (0..g.len())
+            .into_par_iter()
             .filter(|&j| !is_active[j])
-            .map(|j| (j, g[j].iter().zip(&r).map(|(a, b)| a * b).sum::<f64>()))
-            .max_by(|a, b| a.1.total_cmp(&b.1));
+            .map(|j| (j, dot(&g[j], &r)))
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
         let Some((j, gradient)) = best else { break };
         if gradient <= 0.0 {
             break;
