@@ -248,7 +248,7 @@ pub fn build<M: Domain + Send + 'static>(
             basis.coordinates(&basis.taylor_state(&third))
         })
         .collect();
-    let first = hyper_reduce(&problem, phi, m, &taylor, settings.ecsw_tolerance)?;
+    let first = hyper_reduce(&problem, phi, m, &taylor, settings.ecsw_tolerance, &[])?;
     stages.first_fit_s = lap();
     let domain: Arc<dyn Domain + Send> = mesh.clone();
     let mut model = ReducedModel {
@@ -298,7 +298,10 @@ pub fn build<M: Domain + Send + 'static>(
     stages.training_s = lap();
     let mut states: Vec<Vec<f64>> = first.states;
     states.extend(own);
-    let last = hyper_reduce(&problem, phi, m, &states, settings.ecsw_tolerance)?;
+    // From the first fit's elements: most of them stay, so most of the active-set changes
+    // (a least-squares solve each) are not repeated.
+    let start: Vec<usize> = model.samples.iter().map(|s| s.element).collect();
+    let last = hyper_reduce(&problem, phi, m, &states, settings.ecsw_tolerance, &start)?;
     stages.final_fit_s = lap();
     model.linear = last.fit.linear;
     model.samples = last.fit.samples;
@@ -838,12 +841,14 @@ struct Fit {
 /// at the training states, each state's block scaled by its sum's size, fitted by non-negative
 /// least squares to their sum. A state that inverts an element of the full mesh is left out
 /// (a reduced equilibrium is one only in the reduced sense); the states kept are returned.
+/// The fit starts from the elements `start` ([`nnls`]).
 fn hyper_reduce<M: Domain + ?Sized>(
     problem: &Discrete<M>,
     phi: &[Vec<f64>],
     m: usize,
     training: &[Vec<f64>],
     tolerance: f64,
+    start: &[usize],
 ) -> Result<Trained, LoadError> {
     let mesh = problem.tissue.mesh;
     let rest = vec![0.0; problem.state_len()];
@@ -927,7 +932,7 @@ fn hyper_reduce<M: Domain + ?Sized>(
     };
     let g: Vec<Vec<f64>> = columns.iter().map(|(c, _)| scaled(c)).collect();
     let b = scaled(&target);
-    let (weights, residual) = nnls(&g, &b, tolerance);
+    let (weights, residual) = nnls(&g, &b, tolerance, start);
     let mut samples = Vec::new();
     for (e, w) in weights {
         let idx = problem.element_unknowns(e);
@@ -988,7 +993,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     lanes.iter().sum::<f64>() + tail
 }
 
-fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
+/// Lawson-Hanson non-negative least squares, `min |G w - b|, w >= 0` (columns `g`), to a
+/// residual of `tolerance |b|`: the weights and the relative residual. It may start from the
+/// columns `start` (a previous fit's): their least-squares solution, less the columns it
+/// makes non-positive, until all are positive; Lawson-Hanson goes on from that feasible point
+/// and meets the same optimality conditions.
+fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64, start: &[usize]) -> (Vec<(usize, f64)>, f64) {
     let rows = b.len();
     let bnorm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
     let mut w = vec![0.0; g.len()];
@@ -1009,6 +1019,24 @@ fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64) -> (Vec<(usize, f64)>, f64) {
         let x = a.qr().solve_lstsq(&rhs);
         (0..active.len()).map(|i| x[(i, 0)]).collect()
     };
+    let mut warm: Vec<usize> = start.iter().copied().filter(|&j| j < g.len()).collect();
+    warm.truncate(rows.saturating_sub(1));
+    while !warm.is_empty() {
+        let z = lstsq(&warm);
+        if z.iter().all(|&x| x > 0.0) {
+            for (&j, &x) in warm.iter().zip(&z) {
+                w[j] = x;
+                is_active[j] = true;
+            }
+            active = warm;
+            r = residual_of(&w, &active);
+            break;
+        }
+        warm = (warm.iter().zip(&z))
+            .filter(|(_, x)| **x > 0.0)
+            .map(|(j, _)| *j)
+            .collect();
+    }
     for _outer in 0..3 * rows.max(1) {
         let rnorm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
         if rnorm <= tolerance * bnorm || active.len() >= rows {
@@ -1498,7 +1526,7 @@ mod tests {
             .map(|_| (0..rows).map(|_| next()).collect())
             .collect();
         let b: Vec<f64> = (0..rows).map(|_| next()).collect();
-        let (weights, _) = nnls(&g, &b, 0.0);
+        let (weights, _) = nnls(&g, &b, 0.0, &[]);
         let mut w = vec![0.0; cols];
         for (j, wj) in &weights {
             assert!(*wj > 0.0);
@@ -1519,7 +1547,15 @@ mod tests {
         }
         // b = 2 g_3 + 0.5 g_17: met to rounding.
         let b: Vec<f64> = (0..rows).map(|i| 2.0 * g[3][i] + 0.5 * g[17][i]).collect();
-        let (_, residual) = nnls(&g, &b, 0.0);
+        let (_, residual) = nnls(&g, &b, 0.0, &[]);
         assert!(residual < 1e-10, "{residual}");
+        // Started from columns that are not the answer, the same answer.
+        let (warm, residual) = nnls(&g, &b, 0.0, &[1, 3, 5, 8]);
+        assert!(residual < 1e-10, "{residual}");
+        let cold = nnls(&g, &b, 0.0, &[]).0;
+        assert_eq!(
+            warm.iter().map(|w| w.0).collect::<Vec<_>>(),
+            cold.iter().map(|w| w.0).collect::<Vec<_>>()
+        );
     }
 }
