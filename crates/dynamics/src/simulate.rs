@@ -15,6 +15,14 @@
 //! `dV = dV(z)`, `y = dV / A`, and the gas law gives p from (m or theta, dV). A nonlinear
 //! tissue gives its Jacobian dV/dz at every Newton iteration; its bladders must be algebraic.
 //!
+//! Contact (issue 18), for the algebraic bladders coupled to others through the tissue:
+//! - unilateral: the unknown is a contact variable w, the contact pressure max(w, 0); where
+//!   w < 0 the skin has left the wall by the gap -w / K_w (lift-off and touch-down events);
+//! - wall contact: a venting bladder whose base volume V0 + dV falls to its contact volume
+//!   V_c ([`FLAT_FRACTION`] V0) is flat. Its row becomes the constraint `V0 + dV = V_c`, its
+//!   load the pressure its walls pass to the skin, and the gas between them is vented to
+//!   atmospheric pressure at the event (squeezed-flat and reopened events).
+//!
 //! Integration runs segment by segment between the breakpoints of all schedules, so no step
 //! straddles a valve switching; a pressure-controlled inflation ends at an event located on the
 //! dense output.
@@ -445,15 +453,14 @@ impl<'a> Model<'a> {
 
     /// p, V, dp/dV for bladder k (after [`Model::update_dv`]).
     fn gas(&mut self, y: &[f64], k: usize) -> Result<(), ModelError> {
+        self.gas_at(y, k, self.base_volume(k))
+    }
+
+    /// p, V, dp/dV for bladder k at the base volume `base_m3`.
+    fn gas_at(&mut self, y: &[f64], k: usize, base_m3: f64) -> Result<(), ModelError> {
         let b = &self.net.bladders[k];
-        let g = self
-            .net
-            .air
-            .pressure(
-                self.theta(y, k),
-                self.base_volume(k),
-                b.shell_compliance_m3_pa,
-            )
+        let g = (self.net.air)
+            .pressure(self.theta(y, k), base_m3, b.shell_compliance_m3_pa)
             .map_err(|source| ModelError::Gas { bladder: k, source })?;
         self.p[k] = g.gauge_pa;
         self.volume[k] = g.volume_m3;
@@ -521,15 +528,7 @@ impl<'a> Model<'a> {
     /// [`Model::gas`] for a flat bladder, whose Newton iterates may pass its walls: the gas is
     /// read at no less than its contact volume (at convergence it is exactly there).
     fn gas_or_contact(&mut self, y: &[f64], k: usize) -> Result<(), ModelError> {
-        let b = &self.net.bladders[k];
-        let base = self.base_volume(k).max(self.contact_volume_m3[k]);
-        let g = (self.net.air)
-            .pressure(self.theta(y, k), base, b.shell_compliance_m3_pa)
-            .map_err(|source| ModelError::Gas { bladder: k, source })?;
-        self.p[k] = g.gauge_pa;
-        self.volume[k] = g.volume_m3;
-        self.dpdv[k] = g.dp_dvolume_pa_m3;
-        Ok(())
+        self.gas_at(y, k, self.base_volume(k).max(self.contact_volume_m3[k]))
     }
 
     /// The pressure bladder k's walls pass to the skin beyond its gas's share,
