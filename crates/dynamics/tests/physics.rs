@@ -580,24 +580,31 @@ fn paper_scale_is_reproduced() {
 }
 
 /// A linear tissue seen as a nonlinear one: the integrator then reads its Jacobian at every
-/// Newton iteration instead of once. Same answers.
-struct AsNonlinear<'a>(&'a Tissue);
+/// Newton iteration instead of once. Same answers. With `chord` it asks for the chord
+/// iteration (`TissueResponse::reuse_jacobian`).
+struct AsNonlinear<'a> {
+    tissue: &'a Tissue,
+    chord: bool,
+}
 
 impl TissueResponse for AsNonlinear<'_> {
     fn footprints(&self) -> usize {
-        self.0.footprints()
+        self.tissue.footprints()
     }
     fn retardation_s(&self) -> &[f64] {
-        self.0.retardation_s()
+        self.tissue.retardation_s()
     }
     fn volumes(&self, z: &[f64], dv: &mut [f64]) {
-        self.0.volumes(z, dv)
+        self.tissue.volumes(z, dv)
     }
     fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
-        self.0.jacobian(z, jac)
+        self.tissue.jacobian(z, jac)
     }
     fn is_linear(&self) -> bool {
         false
+    }
+    fn reuse_jacobian(&self) -> bool {
+        self.chord
     }
 }
 
@@ -622,7 +629,15 @@ fn a_linear_tissue_through_the_nonlinear_path_is_the_same_run() {
         net.tissue.compliance_m3_pa[(k + 1) * 6 + k] = x;
     }
     let linear = simulate(&net, &solver(1e-9)).unwrap();
-    let through = simulate_on(&net, &AsNonlinear(&net.tissue), &solver(1e-9)).unwrap();
+    let through = simulate_on(
+        &net,
+        &AsNonlinear {
+            tissue: &net.tissue,
+            chord: false,
+        },
+        &solver(1e-9),
+    )
+    .unwrap();
     assert_eq!(linear.time_s, through.time_s);
     let mut worst = 0.0f64;
     for (a, b) in linear.bladders.iter().zip(&through.bladders) {
@@ -638,7 +653,15 @@ fn a_linear_tissue_through_the_nonlinear_path_is_the_same_run() {
     // With the chord iteration a costly Jacobian asks for (TissueResponse::reuse_jacobian)
     // the loads agree to Newton's tolerance, so the run to the integrator's: the same
     // samples, the events within microseconds.
-    let chord = simulate_on(&net, &Chord(&net.tissue), &solver(1e-9)).unwrap();
+    let chord = simulate_on(
+        &net,
+        &AsNonlinear {
+            tissue: &net.tissue,
+            chord: true,
+        },
+        &solver(1e-9),
+    )
+    .unwrap();
     assert_eq!(linear.time_s.len(), chord.time_s.len());
     let (mut worst, mut times) = (0.0f64, 0.0f64);
     for (a, b) in linear.time_s.iter().zip(&chord.time_s) {
@@ -655,30 +678,6 @@ fn a_linear_tissue_through_the_nonlinear_path_is_the_same_run() {
     println!("chord iteration: {worst:.1e} of each series' largest value, times {times:.1e} s");
     // Measured 1.0e-8 (rtol 1e-9) and 2.2e-6 s; held to 3x.
     assert!(worst < 3e-8 && times < 6.6e-6, "{worst} {times}");
-}
-
-/// [`AsNonlinear`] asking for the chord iteration.
-struct Chord<'a>(&'a Tissue);
-
-impl TissueResponse for Chord<'_> {
-    fn footprints(&self) -> usize {
-        self.0.footprints()
-    }
-    fn retardation_s(&self) -> &[f64] {
-        self.0.retardation_s()
-    }
-    fn volumes(&self, z: &[f64], dv: &mut [f64]) {
-        self.0.volumes(z, dv)
-    }
-    fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
-        self.0.jacobian(z, jac)
-    }
-    fn is_linear(&self) -> bool {
-        false
-    }
-    fn reuse_jacobian(&self) -> bool {
-        true
-    }
 }
 
 /// A stiffening tissue, `y(z) = (z / K_s) / (1 + z / z0)` under one bladder (z0 = 20 kPa): the
