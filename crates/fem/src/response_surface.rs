@@ -197,7 +197,21 @@ impl ResponseSurface {
 
     /// Volumes at loads z, m^3, and (if asked) dV/dz, row-major, m^3/Pa. The integrator's
     /// inner loop: one product per monomial from the table, one lookup per derivative.
-    pub fn evaluate(&self, z: &[f64], volumes: &mut [f64], mut jacobian: Option<&mut [f64]>) {
+    pub fn evaluate(&self, z: &[f64], volumes: &mut [f64], jacobian: Option<&mut [f64]>) {
+        self.evaluate_parts(z, Some(volumes), jacobian);
+    }
+
+    /// dV/dz at loads z alone, row-major, m^3/Pa.
+    pub fn jacobian(&self, z: &[f64], jacobian: &mut [f64]) {
+        self.evaluate_parts(z, None, Some(jacobian));
+    }
+
+    fn evaluate_parts(
+        &self,
+        z: &[f64],
+        mut volumes: Option<&mut [f64]>,
+        mut jacobian: Option<&mut [f64]>,
+    ) {
         let n = self.n;
         // The table on the stack for the sizes a sleeve has (six bands at degree 4: 210).
         let mut stack = [0.0f64; 256];
@@ -213,17 +227,21 @@ impl ResponseSurface {
             let (parent, load) = self.table[j];
             mono[j] = mono[parent as usize] * z[load as usize] / self.range_pa;
         }
-        for k in 0..n {
-            volumes[k] = (0..n).map(|i| self.linear[k * n + i] * z[i]).sum();
+        if let Some(v) = volumes.as_deref_mut() {
+            for k in 0..n {
+                v[k] = (0..n).map(|i| self.linear[k * n + i] * z[i]).sum();
+            }
         }
         if let Some(jac) = jacobian.as_deref_mut() {
             jac.copy_from_slice(&self.linear);
         }
         for (t, &at) in self.term_at.iter().enumerate() {
             let c = &self.by_term[t * n..(t + 1) * n];
-            let value = mono[at as usize];
-            for k in 0..n {
-                volumes[k] += c[k] * value;
+            if let Some(v) = volumes.as_deref_mut() {
+                let value = mono[at as usize];
+                for k in 0..n {
+                    v[k] += c[k] * value;
+                }
             }
             let Some(jac) = jacobian.as_deref_mut() else {
                 continue;
@@ -387,6 +405,9 @@ mod tests {
             for i in 0..n * n {
                 assert!((js[i] - j[i]).abs() * range < 1e-11, "{js:?} {j:?}");
             }
+            let mut alone = vec![0.0; n * n];
+            surface.jacobian(&z, &mut alone);
+            assert_eq!(alone, js);
         }
     }
 }

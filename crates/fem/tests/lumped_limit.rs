@@ -124,8 +124,7 @@ impl TissueResponse for Surface {
         self.surface.evaluate(z, dv, None);
     }
     fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
-        let mut v = [0.0];
-        self.surface.evaluate(z, &mut v, Some(jac));
+        self.surface.jacobian(z, jac);
     }
     fn is_linear(&self) -> bool {
         false

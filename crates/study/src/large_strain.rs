@@ -37,15 +37,7 @@ impl TissueResponse for LargeStrainResponse {
         self.surface.evaluate(z, dv, None);
     }
     fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
-        let mut stack = [0.0f64; 16];
-        let mut heap;
-        let v: &mut [f64] = if z.len() <= stack.len() {
-            &mut stack[..z.len()]
-        } else {
-            heap = vec![0.0; z.len()];
-            &mut heap
-        };
-        self.surface.evaluate(z, v, Some(jac));
+        self.surface.jacobian(z, jac);
     }
     fn is_linear(&self) -> bool {
         false
