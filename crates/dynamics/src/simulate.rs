@@ -734,6 +734,70 @@ impl<'a> Model<'a> {
         Ok(())
     }
 
+    /// Arm the segment's event functions (after `solve_state`): each supplied inflation's set
+    /// pressure (a bladder already at it stops at once), and for each contact the one event
+    /// that can come next (an event just located sits on its own threshold, where re-solving
+    /// the state could fire it again). Lift-off and touch-down end a step where the contact
+    /// law has its kink; `lifted` is which bladders the events left lifted.
+    fn arm(&mut self, lifted: &[bool]) {
+        self.armed.clear();
+        for k in 0..self.n {
+            if self.phase[k] == Phase::Inflate
+                && self.supplying[k]
+                && let Some(set) = self.net.bladders[k].valving.set_pressure_pa
+            {
+                if self.p[k] >= set {
+                    self.supplying[k] = false;
+                } else {
+                    self.armed.push(Armed::SetPressure(k));
+                }
+            }
+        }
+        for k in (0..self.n).filter(|&k| self.unilateral[k] && !self.flat[k]) {
+            self.armed.push(if lifted[k] {
+                Armed::TouchDown(k)
+            } else {
+                Armed::LiftOff(k)
+            });
+        }
+        // Wall contact of a bladder squeezed flat, and its walls parting.
+        for k in (0..self.n).filter(|&k| self.may_flatten[k] && !lifted[k]) {
+            self.armed.push(if self.flat[k] {
+                Armed::Reopen(k)
+            } else {
+                Armed::Flatten(k)
+            });
+        }
+    }
+
+    /// The armed event `index` has fired: switch the valve or contact state (and vent a flat
+    /// bladder's gas in `y`); the bladder and what happened.
+    fn fire(&mut self, index: usize, lifted: &mut [bool], y: &mut [f64]) -> (usize, EventKind) {
+        match self.armed[index] {
+            Armed::SetPressure(k) => {
+                self.supplying[k] = false;
+                (k, EventKind::SetPressureReached)
+            }
+            Armed::LiftOff(k) => {
+                lifted[k] = true;
+                (k, EventKind::LiftOff)
+            }
+            Armed::TouchDown(k) => {
+                lifted[k] = false;
+                (k, EventKind::TouchDown)
+            }
+            Armed::Flatten(k) => {
+                self.flat[k] = true;
+                vent_to_contact_volume(self.net, self, y, k);
+                (k, EventKind::SqueezedFlat)
+            }
+            Armed::Reopen(k) => {
+                self.flat[k] = false;
+                (k, EventKind::Reopened)
+            }
+        }
+    }
+
     /// Contact pressure pc_k = z_k + tau_k dz_k/dt (valid after `evaluate`).
     fn contact_pressure(&self, k: usize) -> f64 {
         let tau = self.tissue.retardation_s()[k];
@@ -974,38 +1038,7 @@ pub fn simulate_on(
             model
                 .solve_state(&y)
                 .map_err(|e| fail(t, cuffsim_ode::Error::System { t, source: e }))?;
-            model.armed.clear();
-            for k in 0..n {
-                let v = &net.bladders[k].valving;
-                if model.phase[k] == Phase::Inflate
-                    && model.supplying[k]
-                    && let Some(set) = v.set_pressure_pa
-                {
-                    if model.p[k] >= set {
-                        model.supplying[k] = false;
-                    } else {
-                        model.armed.push(Armed::SetPressure(k));
-                    }
-                }
-            }
-            // Lift-off and touch-down end a step where the contact law has its kink: the one
-            // that can come next for each bladder (an event just located sits on its own
-            // threshold, where re-solving the state could fire it again).
-            for k in (0..n).filter(|&k| model.unilateral[k] && !model.flat[k]) {
-                model.armed.push(if lifted[k] {
-                    Armed::TouchDown(k)
-                } else {
-                    Armed::LiftOff(k)
-                });
-            }
-            // Wall contact of a bladder squeezed flat, and its walls parting.
-            for k in (0..n).filter(|&k| model.may_flatten[k] && !lifted[k]) {
-                model.armed.push(if model.flat[k] {
-                    Armed::Reopen(k)
-                } else {
-                    Armed::Flatten(k)
-                });
-            }
+            model.arm(&lifted);
             // At a valve switching or an event the flow jumps: the row just recorded at t holds
             // the values before it, this one those after (Modelica and FMI result files do the
             // same), so integrating the flow column with the trapezoid rule is exact there.
@@ -1047,29 +1080,7 @@ pub fn simulate_on(
             match end_of_call {
                 End::Reached => break,
                 End::Event { index, t: te } => {
-                    let (k, kind) = match model.armed[index] {
-                        Armed::SetPressure(k) => {
-                            model.supplying[k] = false;
-                            (k, EventKind::SetPressureReached)
-                        }
-                        Armed::LiftOff(k) => {
-                            lifted[k] = true;
-                            (k, EventKind::LiftOff)
-                        }
-                        Armed::TouchDown(k) => {
-                            lifted[k] = false;
-                            (k, EventKind::TouchDown)
-                        }
-                        Armed::Flatten(k) => {
-                            model.flat[k] = true;
-                            vent_to_contact_volume(net, &model, &mut y, k);
-                            (k, EventKind::SqueezedFlat)
-                        }
-                        Armed::Reopen(k) => {
-                            model.flat[k] = false;
-                            (k, EventKind::Reopened)
-                        }
-                    };
+                    let (k, kind) = model.fire(index, &mut lifted, &mut y);
                     traj.events.push(EventRecord {
                         bladder: k + 1,
                         time_s: te,
