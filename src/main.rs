@@ -410,14 +410,14 @@ fn check(study: &Path) -> Result<(), Failure> {
     let json = serde_json::to_string_pretty(&resolved).map_err(|e| Failure::Run(e.to_string()))?;
     println!("{json}");
     let tissue = resolved.tissue.model().name();
-    // A large-strain law is named, with what runs it (`run` on a reduced model, `load` in
-    // full; sweeps and the optimiser refuse it until they share one reduced model).
+    // A large-strain law is named, with what runs it (runs, sweeps and the optimiser on a
+    // reduced model, `load` in full).
     let law = match &resolved.tissue {
         cuffsim_study::ResolvedTissue::Fe(fe) => fe.large_strain.as_ref().map(|m| {
             let mut names: Vec<&str> = m.regions.iter().map(|r| r.name()).collect();
             names.dedup();
             format!(
-                " ({}, large strain: `cuffsim run` and `cuffsim load`)",
+                " ({}, large strain: `cuffsim run`, sweeps, optimize and calibrate on a reduced model, `cuffsim load` in full)",
                 names.join(", ")
             )
         }),

@@ -323,7 +323,7 @@ fn load_and_run_refuse_what_they_cannot_do() {
     ok(&check);
     assert!(
         stderr(&check)
-            .contains("fe tissue (neo_hookean, large strain: `cuffsim run` and `cuffsim load`)"),
+            .contains("fe tissue (neo_hookean, large strain: `cuffsim run`, sweeps, optimize and calibrate on a reduced model, `cuffsim load` in full)"),
         "{}",
         stderr(&check)
     );
@@ -340,7 +340,7 @@ fn load_and_run_refuse_what_they_cannot_do() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (
             vec!["run", &direct, "--no-rerun"],
-            "until they share a reduced",
+            "`direct` steps the linear tissue",
         ),
         (vec!["load", &linear, "--pressure", "1 kPa"], "C p"),
         (
@@ -505,4 +505,64 @@ fn run_couples_the_bladders_to_the_large_strain_section() {
     let e = tissue["peak_green_lagrange_strain"].as_f64().unwrap();
     assert!(e < -0.05 && e > -0.5, "the bands compress the tissue: {e}");
     assert!((tissue["peak_stretch"].as_f64().unwrap() - (1.0 + 2.0 * e).sqrt()).abs() < 1e-12);
+}
+
+/// A sweep over E on the large-strain section shares one reduced model (E-scaling,
+/// `cuffsim_study::shared_models`): it is trained at the case of the widest range per unit
+/// modulus (here 50 kPa), and the 80 kPa case reads it at loads scaled by 50/80. That case
+/// against a single run at 80 kPa, which trains its own model at 80 kPa over its own range:
+/// the two agree only as far as the scaling law holds (and the two surfaces' errors allow).
+#[test]
+fn a_large_strain_sweep_over_e_shares_one_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = phantom(&[("model", "model = \"axisymmetric\"")])
+        .replace("mesh = \"coarse\"", "mesh = \"default\"");
+    write(dir.path(), "base.toml", &text);
+    let stiff = write(
+        dir.path(),
+        "stiff.toml",
+        &text.replace("youngs_modulus = \"50 kPa\"", "youngs_modulus = \"80 kPa\""),
+    );
+    let sweep = write(
+        dir.path(),
+        "sweep.toml",
+        "[study]\nname = \"e\"\nkind = \"sweep\"\n[sweep]\nbase = \"base.toml\"\n\
+         [[sweep.parameters]]\npath = \"tissue.youngs_modulus\"\nvalues = [\"50 kPa\", \"80 kPa\"]\n",
+    );
+    ok(&cuffsim(&["run", &sweep, "--out", "sweep"], dir.path()));
+    ok(&cuffsim(
+        &["run", &stiff, "--no-rerun", "--out", "single"],
+        dir.path(),
+    ));
+    let manifest: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("sweep/sweep.json")).unwrap(),
+    )
+    .unwrap();
+    let models = manifest["large_strain"].as_array().unwrap();
+    assert_eq!(models.len(), 1, "one model for both moduli");
+    assert!(
+        models[0]["range_from"]
+            .as_str()
+            .unwrap()
+            .starts_with("the widest of 2 runs"),
+        "{}",
+        models[0]["range_from"]
+    );
+    let cases = std::fs::read_to_string(dir.path().join("sweep/cases.csv")).unwrap();
+    let single: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("single/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let mut worst = 0.0f64;
+    for b in single["bladders"].as_array().unwrap() {
+        let k = b["bladder"].as_u64().unwrap();
+        for figure in ["peak_pc_pa", "peak_y_m"] {
+            let own = b[figure].as_f64().unwrap();
+            let shared = column(&cases, &format!("b{k}_{figure}"))[1];
+            worst = worst.max((shared - own).abs() / own);
+        }
+    }
+    println!("80 kPa on the 50 kPa model against its own: {worst:.1e}");
+    // Measured 5.1e-4 (peak y of bladder 5; peak pc within 3.0e-4); held to 3x.
+    assert!(worst < 1.5e-3, "{worst}");
 }

@@ -16,7 +16,7 @@
 
 use crate::spec::{Kind, Problem, Series};
 use crate::trust_region::{Evaluation, EvaluationError, Evaluator};
-use cuffsim_dynamics::{Trajectory, simulate, summarise};
+use cuffsim_dynamics::{Trajectory, summarise};
 use cuffsim_pneumatics::{Inflation, PA_PER_MMHG};
 use cuffsim_study::ResolvedStudy;
 use cuffsim_study::fe::VeinStress;
@@ -126,6 +126,18 @@ impl<'a> StudyEvaluator<'a> {
                     source,
                 })?;
         }
+        // A large-strain tissue: one reduced model per distinct tissue at unit modulus, over
+        // the widest range the scenarios' starting designs ask for; every design reads it at
+        // its own E (`cuffsim_study::shared_models`).
+        reductions
+            .build_large_strain()
+            .map_err(|source| crate::OptimizeError::Tissue {
+                scenario: problem
+                    .scenarios
+                    .first()
+                    .map_or_else(String::new, |s| s.name.clone()),
+                source,
+            })?;
         Ok(StudyEvaluator {
             problem,
             reductions,
@@ -184,19 +196,21 @@ impl<'a> StudyEvaluator<'a> {
     /// Simulate scenario `s` at xi.
     pub fn run_scenario(&self, s: usize, xi: &[f64]) -> Result<ScenarioRun, EvaluationError> {
         let study = self.study(s, &self.design(xi))?;
-        let (tissue, reduction) =
-            self.reductions
-                .tissue_and_reduction(&study)
-                .ok_or_else(|| {
-                    EvaluationError::Fatal(
-                        "the design changed the FE tissue's mesh or supports".into(),
-                    )
-                })?;
+        let (_, reduction) = self
+            .reductions
+            .tissue_and_reduction(&study)
+            .ok_or_else(|| {
+                EvaluationError::Fatal("the design changed the FE tissue's mesh or supports".into())
+            })?;
         let veins = reduction.map_or_else(Vec::new, |r| r.veins.clone());
-        let net = study.network(tissue);
         self.simulations.fetch_add(1, Ordering::Relaxed);
-        let trajectory = simulate(&net, &study.solver)
-            .map_err(|e| EvaluationError::Infeasible(e.to_string()))?;
+        let trajectory = (self.reductions.cycle(&study))
+            .ok_or_else(|| {
+                EvaluationError::Fatal("the design's large-strain model was not built".into())
+            })?
+            .map_err(|e| {
+                EvaluationError::Infeasible(cuffsim_study::shared_models::failure_message(&e))
+            })?;
         Ok(ScenarioRun {
             study,
             trajectory,

@@ -361,3 +361,44 @@ fn calibrate_recovers_tissue_stiffness_and_orifice() {
         );
     }
 }
+
+/// Calibration on the large-strain section (issue 18's E-scaling): E fitted to a record made
+/// by a single run at 60 kPa, which trains its own reduced model at 60 kPa. The calibration
+/// trains one model at its start, 45 kPa, and reads it at every trial E through the load scale
+/// 45 / E: no retraining, and the truth back as far as the two models agree.
+#[test]
+fn calibrate_recovers_e_of_a_large_strain_tissue_on_one_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let section = [
+        ("tissue.model", q("axisymmetric")),
+        ("schedule.cycles", toml::Value::Integer(1)),
+    ];
+    let mut truth = study_doc("paper-phantom-neo-hookean.toml", &section);
+    cuffsim_study::document::set_path(&mut truth, "tissue.youngs_modulus", q("60 kPa"), 6).unwrap();
+    let record = record_of(dir.path(), "rig", &truth);
+    let base = write_doc(
+        dir.path(),
+        "base.toml",
+        &study_doc("paper-phantom-neo-hookean.toml", &section),
+    );
+    let file = dir.path().join("fit.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "[study]\nname = \"fit\"\nkind = \"calibrate\"\n[calibrate]\nbase = \"{}\"\nrecord = \"{}\"\n\
+             [[calibrate.variables]]\npath = \"tissue.youngs_modulus\"\nfrom = \"20 kPa\"\nto = \"150 kPa\"\nstart = \"45 kPa\"\n",
+            base.display(),
+            record.display()
+        ),
+    )
+    .unwrap();
+    let s = run(&file);
+    let e = value(&s, "tissue.youngs_modulus");
+    eprintln!(
+        "E = {e:.1} Pa from a 60 kPa record ({} evaluations)",
+        s.evaluations
+    );
+    assert_eq!(s.factorisations, 1);
+    // Measured 5.5e-5 (59 996.7 Pa, 15 evaluations); held to about 3x.
+    assert!(rel(e, 60e3) < 2e-4, "{e}");
+}

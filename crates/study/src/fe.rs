@@ -26,6 +26,9 @@ pub enum TissueError {
     /// The study asks the tissue for what it cannot give (an input problem).
     #[error("{0}")]
     Unsupported(String),
+    /// A reduced large-strain model could not be built (a training solve failed).
+    #[error("large-strain model: {0}")]
+    LargeStrain(String),
 }
 
 impl TissueError {
@@ -39,6 +42,7 @@ impl TissueError {
                 true
             }
             TissueError::Fem(e) => matches!(e, FemError::Material(_) | FemError::Unconstrained(_)),
+            TissueError::LargeStrain(_) => false,
         }
     }
 }

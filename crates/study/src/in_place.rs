@@ -255,6 +255,8 @@ impl ResolvedStudy {
                     return Err(structure(
                         "each region of the mesh takes E unless it sets its own",
                     ));
+                } else if fe.large_strain.is_some() {
+                    return Err(structure("the large-strain law's constants follow E"));
                 } else {
                     fe.material.youngs_modulus_pa = s.scalar::<Pressure>(bounds::YOUNGS_MODULUS)?;
                 }

@@ -18,10 +18,44 @@ use std::sync::Arc;
 /// --release -p cuffsim-fem --test reduced`).
 pub const SURFACE_DEGREE: usize = 4;
 
-/// The large-strain tissue as the integrator reads it.
+/// The large-strain tissue as the integrator reads it: the surface of a model trained at
+/// modulus E_ref, read at modulus E through the load scale s = E_ref / E (every modulus of the
+/// tissue proportional to E: the deformation under p on E is that under s p on E_ref, so
+/// V(p; E) = V_ref(s p)). A model's own study reads it at s = 1.
+#[derive(Clone)]
 pub struct LargeStrainResponse {
     surface: ResponseSurface,
     retardation_s: Vec<f64>,
+    load_scale: f64,
+}
+
+impl LargeStrainResponse {
+    /// The same model read at load scale `s` = E_ref / E: the tissue of modulus E.
+    pub fn at_load_scale(&self, s: f64) -> LargeStrainResponse {
+        LargeStrainResponse {
+            load_scale: s,
+            ..self.clone()
+        }
+    }
+
+    /// Call `f` with the loads the surface reads, `s z` (`z` itself at s = 1, bit for bit).
+    fn with_scaled<R>(&self, z: &[f64], f: impl FnOnce(&[f64]) -> R) -> R {
+        if self.load_scale == 1.0 {
+            return f(z);
+        }
+        let mut stack = [0.0; 16];
+        let mut heap = Vec::new();
+        let scaled = if z.len() <= stack.len() {
+            &mut stack[..z.len()]
+        } else {
+            heap.resize(z.len(), 0.0);
+            &mut heap[..]
+        };
+        for (s, z) in scaled.iter_mut().zip(z) {
+            *s = self.load_scale * z;
+        }
+        f(scaled)
+    }
 }
 
 impl TissueResponse for LargeStrainResponse {
@@ -34,16 +68,19 @@ impl TissueResponse for LargeStrainResponse {
         &self.retardation_s
     }
     fn volumes(&self, z: &[f64], dv: &mut [f64]) {
-        self.surface.evaluate(z, dv, None);
+        self.with_scaled(z, |x| self.surface.evaluate(x, dv, None));
     }
     fn jacobian(&self, z: &[f64], jac: &mut [f64]) {
-        self.surface.jacobian(z, jac);
+        self.with_scaled(z, |x| self.surface.jacobian(x, jac));
+        if self.load_scale != 1.0 {
+            jac.iter_mut().for_each(|j| *j *= self.load_scale);
+        }
     }
     fn is_linear(&self) -> bool {
         false
     }
     fn range_pa(&self) -> Option<f64> {
-        Some(self.surface.range_pa())
+        Some(self.surface.range_pa() / self.load_scale)
     }
     /// The surface's Jacobian costs about six of its volume evaluations.
     fn reuse_jacobian(&self) -> bool {
@@ -224,6 +261,7 @@ pub fn build_response(
     let response = LargeStrainResponse {
         surface,
         retardation_s: vec![0.0; fe.footprints.len()],
+        load_scale: 1.0,
     };
     Ok((response, summary, model))
 }

@@ -17,6 +17,7 @@ pub mod reductions;
 pub mod resolve;
 pub mod schema;
 mod sections;
+pub mod shared_models;
 pub mod tissue;
 pub mod tissue_material;
 mod tissue_section;

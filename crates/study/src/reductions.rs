@@ -3,16 +3,21 @@
 //! ([`ReductionKey`], from [`TissueModel::reduction_key`]), so runs that share a unit problem
 //! share one factorisation, and every run takes its tissue from it the same way
 //! ([`TissueModel::bladder_tissue`]): a sweep's rows equal single runs bit for bit.
+//!
+//! A large-strain tissue's runs also share its reduced model ([`SharedModels`]): prepare every
+//! study, [`Reductions::build_large_strain`] once, then [`Reductions::cycle`] per run.
 
 use crate::ResolvedStudy;
 use crate::fe::{FeReduction, ReductionKey, TissueError};
-use cuffsim_dynamics::Tissue;
+use crate::shared_models::SharedModels;
+use cuffsim_dynamics::{SimError, Tissue, Trajectory, simulate, simulate_on};
 use std::collections::BTreeMap;
 
 /// Tissue reductions at unit modulus by [`ReductionKey`].
 #[derive(Default)]
 pub struct Reductions {
     map: BTreeMap<ReductionKey, FeReduction>,
+    large_strain: SharedModels,
     /// Keep each reduction's stiffness matrix (for `cuffsim compliance --matrix`).
     pub keep_matrix: bool,
 }
@@ -24,12 +29,43 @@ impl Reductions {
     }
 
     /// Make sure the reduction `study` needs is here: reduce only for a new unit problem.
-    /// Returns whether it reduced (false for a tissue without a reduction or a known key).
+    /// Returns whether it reduced (false for a tissue without a reduction or a known key). A
+    /// large-strain tissue also notes the range of its shared model (its cycle on the tangent
+    /// compliance): [`Reductions::build_large_strain`] builds it.
     pub fn prepare(&mut self, study: &ResolvedStudy) -> Result<bool, TissueError> {
-        if let Some(why) = study.tissue.model().bladder_tissue_refusal() {
-            return Err(TissueError::Unsupported(why));
+        let reduced = self.prepare_tangent(study)?;
+        if study.tissue.fe().is_some_and(|f| f.large_strain.is_some()) {
+            let tissue = self.tissue(study).expect("prepared just now");
+            (self.large_strain.want(study, &study.network(tissue))).map_err(|e| {
+                TissueError::LargeStrain(format!(
+                    "the cycle on the tangent compliance, which sets the model's load range: {e}"
+                ))
+            })?;
         }
-        self.prepare_tangent(study)
+        Ok(reduced)
+    }
+
+    /// Build the large-strain models the prepared studies need (one per [`ModelKey`] over
+    /// the widest range asked). Returns how many it built.
+    ///
+    /// [`ModelKey`]: crate::shared_models::ModelKey
+    pub fn build_large_strain(&mut self) -> Result<usize, TissueError> {
+        self.large_strain.build()
+    }
+
+    /// The large-strain models built, as `summary.json` reports one.
+    pub fn large_strain_summaries(&self) -> Vec<&crate::large_strain::LargeStrainSummary> {
+        self.large_strain.summaries()
+    }
+
+    /// Simulate `study`'s cycle on its prepared tissue: its shared large-strain model, or the
+    /// bladders' tissue. None when its tissue (or its large-strain model) was not prepared.
+    pub fn cycle(&self, study: &ResolvedStudy) -> Option<Result<Trajectory, SimError>> {
+        let net = study.network(self.tissue(study)?);
+        Some(match self.large_strain.response(study) {
+            None => simulate(&net, &study.solver),
+            Some(response) => simulate_on(&net, &response?, &study.solver),
+        })
     }
 
     /// [`Reductions::prepare`] for a single run, which couples a large-strain tissue itself

@@ -115,12 +115,6 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
     /// changed (None: it can).
     fn direct_stepper_refusal(&self) -> Option<String>;
 
-    /// Why the bladders cannot be given this tissue (a run, a sweep or an optimisation), as the
-    /// study file should be changed (None: they can).
-    fn bladder_tissue_refusal(&self) -> Option<String> {
-        None
-    }
-
     /// Whether the tissue has a displacement field inside the limb to write as frames.
     fn has_field(&self) -> bool {
         false
@@ -242,21 +236,13 @@ impl TissueModel for FeTissue {
         &self.veins
     }
 
-    fn bladder_tissue_refusal(&self) -> Option<String> {
-        // `cuffsim run` couples the bladders to issue 18's reduced large-strain model
-        // (`crate::large_strain`); sweeps, the optimiser and calibration do not yet, and their
-        // tangent compliance would be the linear answer under another name.
-        let law = self.large_strain.as_ref()?.regions.first()?.name();
-        Some(format!(
-            "tissue.material = \"{law}\": `cuffsim run` couples the bladders to this tissue, `cuffsim load` \
-             solves it under pressure and `cuffsim compliance` gives its tangent compliance; sweeps, \
-             optimize and calibrate need material = \"linear\" until they share a reduced large-strain model"
-        ))
-    }
-
     fn direct_stepper_refusal(&self) -> Option<String> {
-        if let Some(why) = self.bladder_tissue_refusal() {
-            return Some(why);
+        if let Some(law) = self.large_strain.as_ref().and_then(|l| l.regions.first()) {
+            return Some(format!(
+                "tissue.material = \"{}\": `direct` steps the linear tissue; the reduced stepper couples the \
+                 bladders to this one through a reduced large-strain model (set solver.stepper = \"reduced\")",
+                law.name()
+            ));
         }
         if self.axisymmetric {
             return Some(

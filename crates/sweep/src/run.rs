@@ -3,7 +3,7 @@
 //! study), `cases.csv`, `plots/`.
 
 use crate::spec::{self, Mode, Parameter, SweepFile, Value};
-use cuffsim_dynamics::{simulate, summarise};
+use cuffsim_dynamics::summarise;
 use cuffsim_study::document::set_path;
 use cuffsim_study::error::Source;
 use cuffsim_study::reductions::Reductions;
@@ -274,6 +274,11 @@ pub struct Manifest {
     /// Wall time of running the cases (in parallel), s.
     #[serde(default)]
     pub cases_s: f64,
+    /// The reduced large-strain models the last invocation built (one per distinct
+    /// large-strain tissue at unit modulus; `summary.json`'s `large_strain` block without the
+    /// tissue at the peaks). Their build time is in `factorisation_s`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub large_strain: Vec<serde_json::Value>,
 }
 
 /// One finished case, as stored in `cases/<id>.json`.
@@ -563,12 +568,11 @@ fn run_case(
     timeseries: Option<&Path>,
 ) -> Result<CaseResult, SweepError> {
     let study = &case.study;
-    let tissue = reductions.tissue(study).ok_or_else(|| SweepError::Case {
+    let cycle = reductions.cycle(study).ok_or_else(|| SweepError::Case {
         case: case.id,
         message: "no tissue reduction".into(),
     })?;
-    let net = study.network(tissue);
-    let traj = match simulate(&net, &study.solver) {
+    let traj = match cycle {
         Ok(t) => t,
         Err(e) => {
             return Ok(CaseResult {
@@ -576,7 +580,7 @@ fn run_case(
                 hash: case.hash.clone(),
                 parameters: case.values.iter().map(|v| v.si).collect(),
                 metrics: Vec::new(),
-                error: Some(e.to_string()),
+                error: Some(cuffsim_study::shared_models::failure_message(&e)),
             });
         }
     };
@@ -663,16 +667,40 @@ pub fn run(
         cases_failed: 0,
         factorisation_s: 0.0,
         cases_s: 0.0,
+        large_strain: Vec::new(),
     };
     write_manifest(&work, &manifest)?;
-    // 2. One FE factorisation at unit E per distinct tissue.
+    // 2. One FE factorisation at unit E per distinct tissue, and one reduced model per
+    // distinct large-strain tissue at unit E.
     let t_fact = Instant::now();
     let mut reductions = Reductions::new();
-    for c in &todo {
+    let large_strain = |c: &Case| (c.study.tissue.fe()).is_some_and(|f| f.large_strain.is_some());
+    // A large-strain model's range is the widest of every case of the sweep, so that each
+    // shard, and a resumed run, trains the same model as the whole sweep at once.
+    let for_models: Vec<&Case> = if todo.iter().any(|c| large_strain(c)) {
+        let running: std::collections::BTreeSet<usize> = todo.iter().map(|c| c.id).collect();
+        (prepared.cases.iter())
+            .filter(|c| large_strain(c) && !running.contains(&c.id))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    for c in todo.iter().chain(&for_models) {
         reductions
             .prepare(&c.study)
             .map_err(|source| SweepError::Tissue { case: c.id, source })?;
     }
+    if let Err(source) = reductions.build_large_strain() {
+        let case = prepared
+            .cases
+            .iter()
+            .find(|c| large_strain(c))
+            .map_or(0, |c| c.id);
+        return Err(SweepError::Tissue { case, source });
+    }
+    manifest.large_strain = (reductions.large_strain_summaries().into_iter())
+        .map(|s| serde_json::to_value(s).expect("serialises"))
+        .collect();
     manifest.factorisations = reductions.len();
     manifest.factorisation_s = t_fact.elapsed().as_secs_f64();
     // 3. The cases, in parallel; each finished case is one atomic file.

@@ -1,0 +1,204 @@
+//! Reduced large-strain models shared by many runs (issue 18): a sweep's cases and an
+//! optimiser's or a calibration's evaluations that differ only outside the tissue, or in its
+//! modulus E, run on one model.
+//!
+//! Why E does not need a new model: when every modulus of the tissue is proportional to E (one
+//! law, or regions in fixed ratios, each law's shape constants such as Ogden's alpha fixed),
+//! the equilibrium under contact pressures p on modulus E is the one under p E_ref / E on
+//! E_ref (the first Piola stress is linear in the moduli at a given deformation). So a model
+//! trained at E_ref over [0, R] serves every E whose loads stay within R E / E_ref
+//! ([`crate::large_strain::LargeStrainResponse`] reads it through that load scale). Studies
+//! share a model when their tangent problems share a reduction at unit modulus and their laws
+//! are equal at unit base modulus ([`ModelKey`]); anything else (another mesh, support, law,
+//! or ratio between regions) is another key and another model.
+//!
+//! The range: each study asks for the range a single run would choose
+//! ([`crate::large_strain::first_range`] over its cycle on the tangent compliance, or its
+//! `tissue.load_range`), per unit modulus; one model per key is built over the widest of them.
+//! A run that leaves it fails (its message names `tissue.load_range`), the others go on. So a
+//! sweep's large-strain row equals a single run's to the surface's error, not bit for bit (a
+//! single run trains over its own range).
+
+use crate::fe::TissueError;
+use crate::large_strain::{LargeStrainResponse, LargeStrainSummary, build_response, first_range};
+use crate::resolve::FeTissue;
+use crate::{ResolvedStudy, RunError};
+use cuffsim_dynamics::{Network, SimError};
+use std::collections::BTreeMap;
+
+/// What two studies must share to run on one model: the tangent problem's reduction key at
+/// unit modulus, and each region's law at unit base modulus.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct ModelKey {
+    tangent: crate::fe::ReductionKey,
+    laws: String,
+}
+
+impl ModelKey {
+    /// The key of `fe`'s large-strain model (None: the tissue is linear).
+    pub fn of(fe: &FeTissue) -> Option<ModelKey> {
+        let laws = fe.large_strain.as_ref()?;
+        let base_pa = fe.material.youngs_modulus_pa;
+        let unit: Vec<String> = (laws.regions.iter())
+            .map(|law| {
+                let m = law.small_strain();
+                let at_unit = law.with_small_strain(&cuffsim_fem::Material {
+                    youngs_modulus_pa: m.youngs_modulus_pa / base_pa,
+                    ..m
+                });
+                // Ten digits: a law rebuilt from E and nu at another E differs in the last bits.
+                let constants: Vec<String> = (at_unit.constants().iter())
+                    .map(|(k, v)| format!("{k}={v:.10e}"))
+                    .collect();
+                format!("{}({})", at_unit.name(), constants.join(","))
+            })
+            .collect();
+        Some(ModelKey {
+            tangent: crate::fe::reduction_key(fe),
+            laws: unit.join(";"),
+        })
+    }
+}
+
+/// One model and the modulus it was trained at.
+struct Built {
+    response: LargeStrainResponse,
+    modulus_pa: f64,
+    summary: LargeStrainSummary,
+}
+
+/// The widest range asked for under one key so far.
+struct Wanted {
+    fe: FeTissue,
+    /// The range per unit modulus, R / E.
+    range_per_pa: f64,
+    from: String,
+    studies: usize,
+}
+
+enum Entry {
+    Wanted(Box<Wanted>),
+    Built(Box<Built>),
+}
+
+/// The shared large-strain models by [`ModelKey`]: [`SharedModels::want`] each study, then
+/// [`SharedModels::build`] once, then [`SharedModels::response`] per run.
+#[derive(Default)]
+pub struct SharedModels {
+    map: BTreeMap<ModelKey, Entry>,
+}
+
+impl SharedModels {
+    /// Note the range `study` needs (its cycle on `network`, the tangent compliance, sets it
+    /// unless `tissue.load_range` does). Nothing for a linear tissue. A study that needs more
+    /// than a model already built under its key has that model rebuilt by the next
+    /// [`SharedModels::build`].
+    pub fn want(&mut self, study: &ResolvedStudy, network: &Network) -> Result<(), SimError> {
+        let Some(fe) = study.tissue.fe() else {
+            return Ok(());
+        };
+        let Some(key) = ModelKey::of(fe) else {
+            return Ok(());
+        };
+        let e = fe.material.youngs_modulus_pa;
+        let (range_pa, from) = match fe.load_range_pa {
+            Some(r) => (r, "tissue.load_range".to_string()),
+            None => {
+                let linear = cuffsim_dynamics::simulate(network, &study.solver)?;
+                let peak = (linear.bladders.iter())
+                    .flat_map(|b| b.pc_pa.iter())
+                    .fold(0.0f64, |a, b| a.max(*b));
+                let from = format!(
+                    "{} x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa at E = {:.1} kPa)",
+                    crate::large_strain::FIRST_RANGE_FACTOR,
+                    peak * 1e-3,
+                    e * 1e-3
+                );
+                (first_range(peak), from)
+            }
+        };
+        let range_per_pa = range_pa / e;
+        match self.map.get_mut(&key) {
+            Some(Entry::Built(b)) if b.summary.range_pa / b.modulus_pa >= range_per_pa => {}
+            Some(Entry::Wanted(w)) => {
+                w.studies += 1;
+                if range_per_pa > w.range_per_pa {
+                    (w.fe, w.range_per_pa, w.from) = (fe.clone(), range_per_pa, from);
+                }
+            }
+            _ => {
+                let wanted = Wanted {
+                    fe: fe.clone(),
+                    range_per_pa,
+                    from,
+                    studies: 1,
+                };
+                self.map.insert(key, Entry::Wanted(Box::new(wanted)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Build every model wanted and not yet built. Returns how many it built.
+    pub fn build(&mut self) -> Result<usize, TissueError> {
+        let mut built = 0;
+        for entry in self.map.values_mut() {
+            let Entry::Wanted(w) = entry else { continue };
+            let e = w.fe.material.youngs_modulus_pa;
+            let from = if w.studies > 1 {
+                format!("the widest of {} runs: {}", w.studies, w.from)
+            } else {
+                w.from.clone()
+            };
+            let (response, summary, _) =
+                build_response(&w.fe, w.range_per_pa * e, from).map_err(|e| match e {
+                    RunError::Tissue(t) => t,
+                    other => TissueError::LargeStrain(other.to_string()),
+                })?;
+            *entry = Entry::Built(Box::new(Built {
+                response,
+                modulus_pa: e,
+                summary,
+            }));
+            built += 1;
+        }
+        Ok(built)
+    }
+
+    /// The large-strain tissue of `study` at its modulus: None for a linear tissue, and
+    /// `Some(None)` for a large-strain one whose model was not built.
+    pub fn response(&self, study: &ResolvedStudy) -> Option<Option<LargeStrainResponse>> {
+        let fe = study.tissue.fe()?;
+        let key = ModelKey::of(fe)?;
+        Some(match self.map.get(&key) {
+            Some(Entry::Built(b)) => Some(
+                b.response
+                    .at_load_scale(b.modulus_pa / fe.material.youngs_modulus_pa),
+            ),
+            _ => None,
+        })
+    }
+
+    /// The models built, as `summary.json`'s `large_strain` block reports one (without the
+    /// tissue at the peaks: that is a run's).
+    pub fn summaries(&self) -> Vec<&LargeStrainSummary> {
+        (self.map.values())
+            .filter_map(|e| match e {
+                Entry::Built(b) => Some(&b.summary),
+                Entry::Wanted(_) => None,
+            })
+            .collect()
+    }
+}
+
+/// A shared model's run failure as a sweep's row or an optimiser's evaluation reports it: a
+/// load beyond the model's range says how to widen it.
+pub fn failure_message(e: &SimError) -> String {
+    match e {
+        SimError::TissueRange { .. } => format!(
+            "{e} (the runs share one large-strain model, trained over the widest range their cycles on \
+             the tangent compliance asked for: set tissue.load_range to one that covers this run)"
+        ),
+        _ => e.to_string(),
+    }
+}
