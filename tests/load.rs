@@ -566,3 +566,82 @@ fn a_large_strain_sweep_over_e_shares_one_model() {
     // Measured 5.1e-4 (peak y of bladder 5; peak pc within 3.0e-4); held to 3x.
     assert!(worst < 1.5e-3, "{worst}");
 }
+
+/// The bundled `large-vs-small-strain.toml` on the section: the flow axis and the material
+/// choice (words in cases.csv), one factorisation and one reduced model for the six
+/// neo-Hookean cases. Where the two tissues part: the neo-Hookean contact pressure is above
+/// the linear one at every flow, by a gap first order in the load at low flow (the laws share
+/// their linearisation: halving the load halves it), 29.5 % at 8 mg/s. A neo-Hookean row against
+/// a single run at its flow, which trains its own model over its own (6 times narrower) range.
+#[test]
+fn the_large_vs_small_strain_sweep_parts_with_the_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = phantom(&[("model", "model = \"axisymmetric\"")])
+        .replace("mesh = \"coarse\"", "mesh = \"default\"");
+    write(dir.path(), "base.toml", &text);
+    let sweep = std::fs::read_to_string(repo().join("studies/large-vs-small-strain.toml"))
+        .unwrap()
+        .replace(
+            "base = \"paper-phantom-neo-hookean.toml\"",
+            "base = \"base.toml\"",
+        );
+    let sweep = write(dir.path(), "sweep.toml", &sweep);
+    ok(&cuffsim(&["run", &sweep, "--out", "sweep"], dir.path()));
+    let one_flow = write(
+        dir.path(),
+        "one.toml",
+        &text.replace("mass_flow = \"7.0 mg/s\"", "mass_flow = \"1 mg/s\""),
+    );
+    ok(&cuffsim(
+        &["run", &one_flow, "--no-rerun", "--out", "one"],
+        dir.path(),
+    ));
+    let manifest: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("sweep/sweep.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(manifest["factorisations"], 1);
+    assert_eq!(manifest["large_strain"].as_array().unwrap().len(), 1);
+    let cases = std::fs::read_to_string(dir.path().join("sweep/cases.csv")).unwrap();
+    let materials: Vec<&str> = cases
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap())
+        .collect();
+    assert_eq!(materials, ["linear", "neo_hookean"].repeat(6));
+    let flows = column(&cases, "schedule.mass_flow");
+    let mean_pc: Vec<f64> = (0..12)
+        .map(|i| {
+            (1..=6)
+                .map(|k| column(&cases, &format!("b{k}_peak_pc_pa"))[i])
+                .sum::<f64>()
+                / 6.0
+        })
+        .collect();
+    let gap: Vec<f64> = (0..6)
+        .map(|f| mean_pc[2 * f + 1] / mean_pc[2 * f] - 1.0)
+        .collect();
+    println!("flows {flows:?}\nrelative gap in the mean peak pc {gap:?}");
+    assert!(gap.windows(2).all(|w| w[0] > 0.0 && w[1] > w[0]), "{gap:?}");
+    // Measured 1.97 (1.30 % at 0.25 mg/s, 2.55 % at 0.5 mg/s).
+    let order = gap[1] / gap[0];
+    assert!((order - 2.0).abs() < 0.1, "{order}");
+    // Measured 29.5 %.
+    assert!(gap[5] > 0.2 && gap[5] < 0.4, "{}", gap[5]);
+    let single: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("one/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let row = 5; // 1 mg/s, neo_hookean
+    assert!((flows[row] - 1e-6).abs() < 1e-15, "{}", flows[row]);
+    let mut worst = 0.0f64;
+    for b in single["bladders"].as_array().unwrap() {
+        let k = b["bladder"].as_u64().unwrap();
+        let own = b["peak_pc_pa"].as_f64().unwrap();
+        worst = worst.max((column(&cases, &format!("b{k}_peak_pc_pa"))[row] - own).abs() / own);
+    }
+    println!("1 mg/s on the sweep's model against its own: {worst:.1e}");
+    // Measured 1.4e-3: the shared surface's error at a sixth of its range, far below the
+    // 4.9 % gap at this flow; held to 3x.
+    assert!(worst < 4.2e-3, "{worst}");
+}

@@ -304,6 +304,16 @@ fn bad_sweep_input_is_rejected_before_any_case_runs() {
         "[[sweep.parameters]]\npath = \"bladders[7].wall_stiffness\"\nvalues = [\"1e6 Pa/m\"]\n",
         &["6 bladders"],
     );
+    // A choice is words; words and numbers do not mix.
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.shell_reading\"\nvalues = [\"series\", \"3 mm\"]\n",
+        &["sweep.parameters[1].values", "not both"],
+    );
+    // A word the key does not take: the resolver's reason, for the case.
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.shell_reading\"\nvalues = [\"series\", \"tight\"]\n",
+        &["sweep.parameters[1]", "shell_reading"],
+    );
 }
 
 #[test]

@@ -59,6 +59,10 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseResult>) -> Vec<(String, 
     let np = m.parameters.len();
     for metric in &m.plot {
         for (i, path) in m.parameters.iter().enumerate() {
+            // A choice is a line of the plots against the numbers, not an axis.
+            if m.parameter_choices.get(i).is_some_and(|c| !c.is_empty()) && np > 1 {
+                continue;
+            }
             let x_label = format!(
                 "{path} ({})",
                 if m.parameter_units[i].is_empty() {
@@ -117,15 +121,12 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseResult>) -> Vec<(String, 
                     .into_iter()
                     .map(|(k, mut pts)| {
                         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                        (
-                            format!(
-                                "{} = {} {}",
-                                m.parameters[j],
-                                tick(labels[&k]),
-                                m.parameter_units[j]
-                            ),
-                            pts,
-                        )
+                        let value = if m.parameter_choices.get(j).is_some_and(|c| !c.is_empty()) {
+                            m.parameter_text(j, labels[&k])
+                        } else {
+                            format!("{} {}", tick(labels[&k]), m.parameter_units[j])
+                        };
+                        (format!("{} = {value}", m.parameters[j]), pts)
                     })
                     .collect();
                 (

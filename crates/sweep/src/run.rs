@@ -251,6 +251,10 @@ pub struct Manifest {
     pub parameters: Vec<String>,
     /// Their SI units.
     pub parameter_units: Vec<String>,
+    /// The words of each parameter that is a choice (`tissue.material = ["linear",
+    /// "neo_hookean"]`), in the order of their indices; empty for a number.
+    #[serde(default, skip_serializing_if = "no_choices")]
+    pub parameter_choices: Vec<Vec<String>>,
     /// How the cases were formed.
     pub mode: Mode,
     /// Metrics plotted.
@@ -279,6 +283,21 @@ pub struct Manifest {
     /// tissue at the peaks). Their build time is in `factorisation_s`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub large_strain: Vec<serde_json::Value>,
+}
+
+fn no_choices(choices: &[Vec<String>]) -> bool {
+    choices.iter().all(Vec::is_empty)
+}
+
+impl Manifest {
+    /// Parameter `i`'s value `si` as cases.csv and the plots write it: the word of a choice,
+    /// the number otherwise.
+    pub fn parameter_text(&self, i: usize, si: f64) -> String {
+        (self.parameter_choices.get(i))
+            .and_then(|words| words.get(si as usize).filter(|_| si >= 0.0))
+            .cloned()
+            .unwrap_or_else(|| format!("{si}"))
+    }
 }
 
 /// One finished case, as stored in `cases/<id>.json`.
@@ -657,6 +676,9 @@ pub fn run(
                     .map_or_else(|| unit_of_range(p), |v| v.si_unit.to_string())
             })
             .collect(),
+        parameter_choices: (prepared.parameters.iter())
+            .map(|p| p.values.iter().filter_map(|v| v.choice.clone()).collect())
+            .collect(),
         mode: prepared.mode,
         plot: prepared.plot.clone(),
         shard: options.shard.map(|(i, n)| [i, n]),
@@ -834,8 +856,8 @@ pub fn write_cases_csv(
     out.push_str(",error\n");
     for r in records.values() {
         out.push_str(&format!("{},{}", r.case, r.hash));
-        for v in &r.parameters {
-            out.push_str(&format!(",{v}"));
+        for (i, v) in r.parameters.iter().enumerate() {
+            out.push_str(&format!(",{}", manifest.parameter_text(i, *v)));
         }
         if r.error.is_none() {
             for (_, v) in &r.metrics {

@@ -13,6 +13,10 @@
 //! [[sweep.parameters]]
 //! path = "bladders.wall_stiffness"       # a key of the base study; bladders[2].key = bladder 2 only
 //! values = ["1e5 Pa/m", "1e6 Pa/m"]      # or from = .., to = .., steps = .., spacing = "log"
+//!
+//! [[sweep.parameters]]
+//! path = "tissue.material"               # a choice: words, not numbers
+//! values = ["linear", "neo_hookean"]     # cases.csv writes the word; its SI value is the index
 //! ```
 
 use cuffsim_study::InputError;
@@ -101,8 +105,11 @@ pub struct Value {
     pub toml: toml::Value,
     /// The same in SI units.
     pub si: f64,
-    /// The SI unit ("" for a bare number).
+    /// The SI unit ("" for a bare number and a choice).
     pub si_unit: &'static str,
+    /// A choice (a word such as `"neo_hookean"`, not a number): the word. Its `si` is its
+    /// index in the parameter's values.
+    pub choice: Option<String>,
 }
 
 /// A parameter with the values it takes.
@@ -154,13 +161,55 @@ fn to_value(
             "expected a number or a string with a unit",
         )
     })?;
+    if let toml::Value::String(word) = v
+        && is_word(word)
+    {
+        return Ok(Value {
+            toml: v.clone(),
+            si: f64::NAN,
+            si_unit: "",
+            choice: Some(word.clone()),
+        });
+    }
     let (si, si_unit) =
         cuffsim_study::units::to_si_any(&text).map_err(|e| src.error_at(span.clone(), key, e))?;
     Ok(Value {
         toml: v.clone(),
         si,
         si_unit,
+        choice: None,
     })
+}
+
+/// A choice's value: a word of letters, digits and `_`, starting with a letter (`"linear"`,
+/// `"neo_hookean"`, `"axisymmetric"`), where a quantity starts with its number.
+fn is_word(text: &str) -> bool {
+    text.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+        && text.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// A parameter's values are all numbers or all choices; a choice's SI value is its index.
+fn number_choices(
+    src: &Source,
+    span: &Range<usize>,
+    key: &str,
+    values: &mut [Value],
+) -> Result<(), InputError> {
+    let choices = values.iter().filter(|v| v.choice.is_some()).count();
+    if choices == 0 {
+        return Ok(());
+    }
+    if choices < values.len() {
+        return Err(src.error_at(
+            span.clone(),
+            key,
+            "give numbers (with units) or words (a choice such as \"linear\"), not both",
+        ));
+    }
+    for (i, v) in values.iter_mut().enumerate() {
+        v.si = i as f64;
+    }
+    Ok(())
 }
 
 /// Read the parameters, with their values, checking what can be checked without the base
@@ -206,11 +255,12 @@ pub fn parameters(src: &Source, file: &SweepFile) -> Result<(Mode, Vec<Parameter
                         format!("`{path}`: an empty list of values"),
                     ));
                 }
-                let values = vals
+                let mut values = vals
                     .get_ref()
                     .iter()
                     .map(|v| to_value(src, &vals.span(), &format!("{key}.values"), v))
                     .collect::<Result<Vec<_>, _>>()?;
+                number_choices(src, &vals.span(), &format!("{key}.values"), &mut values)?;
                 out.push(parameter(values, vals.span(), None));
             }
             (None, Some(from), Some(to)) => {
