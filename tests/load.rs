@@ -312,9 +312,8 @@ fn a_given_load_range_is_kept_and_a_cycle_beyond_it_fails() {
     assert!(!dir.path().join("never").exists());
 }
 
-/// What `load` and `run` refuse, before any work: exit 2 and nothing written (`run` with the
-/// direct stepper, which does not step a large-strain tissue yet). `check` names the law and
-/// what runs it.
+/// What `load` refuses, before any work: exit 2 and nothing written. `check` names the law
+/// and what runs it.
 #[test]
 fn load_and_run_refuse_what_they_cannot_do() {
     let dir = tempfile::tempdir().unwrap();
@@ -323,7 +322,7 @@ fn load_and_run_refuse_what_they_cannot_do() {
     ok(&check);
     assert!(
         stderr(&check)
-            .contains("fe tissue (neo_hookean, large strain: `cuffsim run`, sweeps, optimize and calibrate on a reduced model, `cuffsim load` in full)"),
+            .contains("fe tissue (neo_hookean, large strain: `cuffsim run`, sweeps, optimize and calibrate on a reduced model; `cuffsim load` and the direct stepper in full)"),
         "{}",
         stderr(&check)
     );
@@ -332,16 +331,7 @@ fn load_and_run_refuse_what_they_cannot_do() {
         "linear.toml",
         &phantom(&[("material", "material = \"linear\"")]),
     );
-    let direct = write(
-        dir.path(),
-        "direct.toml",
-        &phantom(&[("stepper", "stepper = \"direct\"")]),
-    );
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (
-            vec!["run", &direct, "--no-rerun"],
-            "`direct` steps the linear tissue",
-        ),
         (vec!["load", &linear, "--pressure", "1 kPa"], "C p"),
         (
             vec!["load", &nh, "--pressure", "1 kPa", "--bladders", "7"],
@@ -644,4 +634,91 @@ fn the_large_vs_small_strain_sweep_parts_with_the_load() {
     // Measured 1.4e-3: the shared surface's error at a sixth of its range, far below the
     // 4.9 % gap at this flow; held to 3x.
     assert!(worst < 4.2e-3, "{worst}");
+}
+
+/// The reduced model against the full-order tissue (`solver.stepper = "direct"` on a
+/// large-strain tissue: every volume a static solve of the whole mesh) on the six-band
+/// section, coarse mesh, in a compressed cycle with all six bladders (2 s inflation 0.1 s
+/// apart, 1 s hold, 1 s deflation). The same integrator at the same tolerance: the difference
+/// is the reduction's. At the paper's pressures (70 mg/s: peak p 61.5 kPa) p and y are held
+/// within 1 % of their peaks (the target), and at clinical pressures (9 mg/s: peak pc
+/// 50.9 mmHg) within 0.2 %; the figures measured are far inside both, and held to 3x them:
+/// p 6.3e-4 and y 4.0e-4 at 70 mg/s, p 3.6e-6 and y 5.3e-6 at 9 mg/s. Each full-order cycle
+/// takes about 3 minutes (8 000-8 500 static solves of 1 007 unknowns).
+#[test]
+fn the_reduced_cycle_follows_the_full_order_tissue() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = |flow: &str, stepper: &str| {
+        phantom(&[
+            ("model", "model = \"axisymmetric\""),
+            ("inflate", "inflate = \"2 s\""),
+            ("hold", "hold = \"1 s\""),
+            ("deflate", "deflate = \"1 s\""),
+            (
+                "delay",
+                "delay = [\"0 s\", \"0.1 s\", \"0.2 s\", \"0.3 s\", \"0.4 s\", \"0.5 s\"]",
+            ),
+            ("mass_flow", &format!("mass_flow = \"{flow}\"")),
+            ("output_interval", "output_interval = \"50 ms\""),
+            ("stepper", &format!("stepper = \"{stepper}\"")),
+        ])
+    };
+    let series = |out: &str, name: &str| {
+        column(
+            &std::fs::read_to_string(dir.path().join(out).join("timeseries.csv")).unwrap(),
+            name,
+        )
+    };
+    for (flow, held_p, held_y) in [("70 mg/s", 1.9e-3, 1.2e-3), ("9 mg/s", 1.1e-5, 1.6e-5)] {
+        let mut worst = (0.0f64, 0.0f64);
+        for stepper in ["reduced", "direct"] {
+            let file = write(
+                dir.path(),
+                &format!("{stepper}.toml"),
+                &study(flow, stepper),
+            );
+            ok(&cuffsim(
+                &["run", &file, "--no-rerun", "--out", stepper],
+                dir.path(),
+            ));
+        }
+        let summary: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("direct/summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert!(
+            summary["full_order_tissue"]["volume_solves"]
+                .as_u64()
+                .unwrap()
+                > 1000
+        );
+        // The lift-off events fall a few microseconds apart on the two: compare the samples
+        // both have (every regular one).
+        let (ta, tb) = (series("reduced", "time_s"), series("direct", "time_s"));
+        assert_eq!(ta.len(), tb.len());
+        let rows: Vec<(usize, usize)> = (0..ta.len())
+            .filter_map(|i| tb.iter().position(|t| *t == ta[i]).map(|j| (i, j)))
+            .collect();
+        let regular = (ta.iter())
+            .filter(|t| ((*t / 0.05).round() * 0.05 - *t).abs() < 1e-9)
+            .count();
+        assert!(rows.len() >= regular, "{} of {}", rows.len(), ta.len());
+        for k in 1..=6 {
+            for (name, w) in [("p", &mut worst.0), ("y", &mut worst.1)] {
+                let unit = if name == "p" { "pa" } else { "m" };
+                let (a, b) = (
+                    series("reduced", &format!("{name}{k}_{unit}")),
+                    series("direct", &format!("{name}{k}_{unit}")),
+                );
+                let peak = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let diff = (rows.iter()).fold(0.0f64, |m, &(i, j)| m.max((a[i] - b[j]).abs()));
+                *w = w.max(diff / peak);
+            }
+        }
+        println!(
+            "{flow}: reduced against full order, p {:.1e}, y {:.1e} of their peaks",
+            worst.0, worst.1
+        );
+        assert!(worst.0 < held_p && worst.1 < held_y, "{flow}: {worst:?}");
+    }
 }

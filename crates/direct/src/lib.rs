@@ -30,6 +30,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod large_strain;
 pub mod pcg;
 pub mod sdirk;
 mod stepper;

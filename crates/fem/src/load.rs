@@ -848,8 +848,25 @@ pub fn solve_observed<M: Domain + ?Sized>(
     settings: &NewtonSettings,
     observe: &mut dyn FnMut(Progress),
 ) -> Result<LoadSolution, LoadError> {
+    solve_between(tissue, None, pressures_pa, settings, observe)
+}
+
+/// [`solve_observed`] from the equilibrium `start` (its solution and its pressures, Pa) in
+/// place of the undeformed state: the load steps go from `start`'s pressures to
+/// `pressures_pa` (a load factor t is the load `p_start + t (p - p_start)`). A full-order
+/// tissue that follows a cycle starts each solve from the last one (`cuffsim_direct::
+/// large_strain`).
+pub fn solve_between<M: Domain + ?Sized>(
+    tissue: &LargeStrainTissue<M>,
+    start: Option<(&LoadSolution, &[f64])>,
+    pressures_pa: &[f64],
+    settings: &NewtonSettings,
+    observe: &mut dyn FnMut(Progress),
+) -> Result<LoadSolution, LoadError> {
     let mesh = tissue.mesh;
-    if pressures_pa.len() != mesh.footprints() {
+    if pressures_pa.len() != mesh.footprints()
+        || start.is_some_and(|(_, p)| p.len() != pressures_pa.len())
+    {
         return Err(FemError::Solver(format!(
             "{} pressures for {} footprints",
             pressures_pa.len(),
@@ -863,6 +880,29 @@ pub fn solve_observed<M: Domain + ?Sized>(
     let problem = Discrete::new(tissue)?;
     let fill = problem_fill(&problem)?;
     let mut u = vec![0.0; problem.state_len()];
+    let zero = vec![0.0; pressures_pa.len()];
+    let mut from_pa: &[f64] = &zero;
+    if let Some((solution, p)) = start {
+        if solution.u_m.len() + solution.pressures_pa.len() != u.len() {
+            return Err(FemError::Solver("the start state is of another problem".into()).into());
+        }
+        u[..solution.u_m.len()].copy_from_slice(&solution.u_m);
+        u[solution.u_m.len()..].copy_from_slice(&solution.pressures_pa);
+        from_pa = p;
+    }
+    if pressures_pa.iter().all(|p| *p == 0.0) {
+        // Unloaded, the tissue is at rest (Newton's relative test has no load to measure by).
+        let pressures_pa = u.split_off(problem.nodal_len());
+        return Ok(LoadSolution {
+            u_m: u,
+            pressures_pa,
+            steps: vec![StepReport {
+                load_factor: 1.0,
+                residuals: vec![0.0],
+                volumes_m3: vec![0.0; mesh.footprints()],
+            }],
+        });
+    }
     let mut fact: Option<Factorization> = None;
     let mut steps = Vec::new();
     let (mut done, mut step) = (0.0f64, 1.0 / settings.steps.max(1) as f64);
@@ -873,7 +913,10 @@ pub fn solve_observed<M: Domain + ?Sized>(
         } else {
             done + step
         };
-        let scaled: Vec<f64> = pressures_pa.iter().map(|p| p * target).collect();
+        // From rest, `0 + t (p - 0)` is `p t` to the bit.
+        let scaled: Vec<f64> = (pressures_pa.iter().zip(from_pa))
+            .map(|(p, p0)| p0 + (p - p0) * target)
+            .collect();
         let loaded = mesh.loaded(&scaled);
         let mut iteration = |iteration, residual| {
             observe(Progress::Iteration {
@@ -1012,6 +1055,11 @@ fn newton<M: Domain + ?Sized>(
             alpha *= 0.5;
         }
         let Some((u_new, r_new)) = accepted else {
+            // No trial beats a residual already within the tolerance: it is rounding (a
+            // start at or next to the solution, as the full-order tissue's warm starts are).
+            if inverted.is_none() && norm(&r) / scale <= settings.tolerance {
+                return Ok((u, residuals));
+            }
             return Err(match inverted {
                 Some((e, inv)) => Failure::Inverted(e, inv),
                 None => Failure::Stalled(norm(&r) / scale),

@@ -6,6 +6,7 @@
 use crate::fe::{FeMesh, TissueError};
 use crate::resolve::FeTissue;
 use crate::{ResolvedStudy, RunError};
+use cuffsim_direct::large_strain::{FullOrderStats, FullOrderTissue};
 use cuffsim_dynamics::{Network, SimError, TissueResponse, Trajectory, simulate, simulate_on};
 use cuffsim_fem::load::Domain;
 use cuffsim_fem::reduced::{ReducedModel, ReducedReport, ReducedSettings, SurfaceReport};
@@ -219,6 +220,42 @@ pub fn run(
         }
     }
     unreachable!("the last attempt returns")
+}
+
+/// Simulate `study`'s cycle on its large-strain tissue in full (`solver.stepper = "direct"`):
+/// every volume the integrator asks for is a static equilibrium of the whole mesh
+/// (`cuffsim_direct::large_strain`). The reference of the reduced model, and its speed's
+/// baseline.
+pub fn run_full_order(
+    study: &ResolvedStudy,
+    fe: &FeTissue,
+    network: &Network,
+) -> Result<(Trajectory, FullOrderStats), RunError> {
+    let laws = fe
+        .large_strain
+        .as_ref()
+        .ok_or_else(|| TissueError::Unsupported("the tissue has no large-strain law".into()))?;
+    match crate::load::fe_mesh(fe)? {
+        FeMesh::Tet(m) => full_order_cycle(Arc::new(m), fe, laws, network, study),
+        FeMesh::Axisym(m) => full_order_cycle(Arc::new(m), fe, laws, network, study),
+    }
+}
+
+fn full_order_cycle<M: Domain + Send + Sync>(
+    mesh: Arc<M>,
+    fe: &FeTissue,
+    laws: &crate::tissue_material::LargeStrainMaterial,
+    network: &Network,
+    study: &ResolvedStudy,
+) -> Result<(Trajectory, FullOrderStats), RunError> {
+    let tissue = FullOrderTissue::new(mesh, laws.regions.clone(), fe.supports, fe.formulation);
+    match simulate_on(network, &tissue, &study.solver) {
+        Ok(traj) => Ok((traj, tissue.stats())),
+        Err(e) => Err(match tissue.failure() {
+            Some(why) => RunError::Load(format!("{why} ({e})")),
+            None => e.into(),
+        }),
+    }
 }
 
 /// Build the integrator's tissue for `fe`'s large-strain law over `[0, range_pa]`.

@@ -228,7 +228,8 @@ pub fn run_with(
     out_dir: &Path,
     recording: &Recording,
 ) -> Result<RunReport, RunError> {
-    if study.stepper == Stepper::Direct {
+    let full_order = study.stepper == Stepper::Direct && study.tissue.model().is_large_strain();
+    if study.stepper == Stepper::Direct && !full_order {
         return run_direct(study, out_dir, recording);
     }
     let io_err = |source| RunError::Io {
@@ -240,7 +241,14 @@ pub fn run_with(
     let network = study.network(tissue);
     let reduction_s = reduction_started.elapsed().as_secs_f64();
     let started = Instant::now();
+    let mut full_order_tissue = None;
     let (traj, large_strain) = match study.tissue.fe().filter(|f| f.large_strain.is_some()) {
+        Some(fe) if full_order => {
+            fe_result = None;
+            let (traj, stats) = large_strain::run_full_order(study, fe, &network)?;
+            full_order_tissue = Some(stats);
+            (traj, None)
+        }
         Some(fe) => {
             // Its figures and files come from the large-strain model, not the tangent.
             fe_result = None;

@@ -554,6 +554,11 @@ fn resolve_stepper(
         if let Some(why) = tissue.direct_stepper_refusal() {
             return refuse(why);
         }
+        // A large-strain tissue is solved in full inside the reduced path's integrator,
+        // which has none of the direct stepper's limits below.
+        if tissue.is_large_strain() {
+            return Ok(stepper);
+        }
         if air.polytropic_index != 1.0 {
             return refuse(
                 "`direct` integrates the isothermal gas: set air.polytropic_index = 1".into(),

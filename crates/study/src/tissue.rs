@@ -115,6 +115,13 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
     /// changed (None: it can).
     fn direct_stepper_refusal(&self) -> Option<String>;
 
+    /// Whether the tissue is large-strain: `solver.stepper = "direct"` then solves it in full
+    /// inside the reduced path's integrator (`large_strain::run_full_order`), and the direct
+    /// stepper's own limits do not apply.
+    fn is_large_strain(&self) -> bool {
+        false
+    }
+
     /// Whether the tissue has a displacement field inside the limb to write as frames.
     fn has_field(&self) -> bool {
         false
@@ -236,13 +243,13 @@ impl TissueModel for FeTissue {
         &self.veins
     }
 
+    fn is_large_strain(&self) -> bool {
+        self.large_strain.is_some()
+    }
+
     fn direct_stepper_refusal(&self) -> Option<String> {
-        if let Some(law) = self.large_strain.as_ref().and_then(|l| l.regions.first()) {
-            return Some(format!(
-                "tissue.material = \"{}\": `direct` steps the linear tissue; the reduced stepper couples the \
-                 bladders to this one through a reduced large-strain model (set solver.stepper = \"reduced\")",
-                law.name()
-            ));
+        if self.large_strain.is_some() {
+            return None;
         }
         if self.axisymmetric {
             return Some(

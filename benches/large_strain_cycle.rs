@@ -1,0 +1,90 @@
+//! The reduced large-strain model against the full-order tissue on one cycle (issue 18): the
+//! bundled `paper-phantom-neo-hookean.toml` on the section (its whole 38 s six-bladder cycle at
+//! 7 mg/s, rtol 1e-8, output every 10 ms), once on its reduced model's response surface and once
+//! with every volume a full static solve of the mesh (`cuffsim_direct::large_strain`), in the
+//! same integrator at the same tolerance.
+//!
+//! Run: `cargo bench --bench large_strain_cycle` (about ten minutes: the full-order tissue is
+//! the honest baseline). `-- --mesh coarse` for the coarse section; `-- --model fe` for the 3D
+//! mesh (hours).
+//!
+//! Prints the model's build time, each cycle's time, the ratio of the cycles (online) and of
+//! the full-order cycle to the reduced build and cycle together, the full-order solves, and
+//! the largest difference of every bladder's p, pc and y relative to its peak.
+
+use cuffsim_dynamics::Trajectory;
+use cuffsim_study::ResolvedTissue;
+use std::path::Path;
+use std::time::Instant;
+
+fn arg(name: &str) -> Option<String> {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1).cloned())
+}
+
+/// The largest difference of a series over the cycle, relative to the full-order series' peak,
+/// at the samples both have (the regular ones; events such as a lift-off fall microseconds
+/// apart on the two).
+fn worst(a: &Trajectory, b: &Trajectory, series: impl Fn(&Trajectory, usize) -> Vec<f64>) -> f64 {
+    let rows: Vec<(usize, usize)> = (0..a.time_s.len())
+        .filter_map(|i| (b.time_s.iter().position(|t| *t == a.time_s[i])).map(|j| (i, j)))
+        .collect();
+    (0..a.bladders.len())
+        .map(|k| {
+            let (x, y) = (series(a, k), series(b, k));
+            let peak = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let diff = (rows.iter()).fold(0.0f64, |m, &(i, j)| m.max((x[i] - y[j]).abs()));
+            diff / peak
+        })
+        .fold(0.0, f64::max)
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = root.join("studies/paper-phantom-neo-hookean.toml");
+    let model = arg("--model").unwrap_or_else(|| "axisymmetric".into());
+    let mesh = arg("--mesh").unwrap_or_else(|| "default".into());
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("model = \"fe\"", &format!("model = \"{model}\""))
+        .replace("mesh = \"default\"", &format!("mesh = \"{mesh}\""));
+    let study = cuffsim_study::resolve_str(&path, &text).expect("the bundled study");
+    let ResolvedTissue::Fe(fe) = &study.tissue else {
+        panic!("an FE study")
+    };
+    let (tangent, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let network = study.network(tangent);
+    let (reduced, summary) = cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
+    println!(
+        "{model}, {mesh} mesh: reduced model over {:.1} kPa built in {:.2} s; its cycle {:.3} s ({} samples)",
+        summary.range_pa * 1e-3,
+        summary.build_s,
+        summary.cycle_s,
+        reduced.time_s.len()
+    );
+    let t0 = Instant::now();
+    let (full, stats) = cuffsim_study::large_strain::run_full_order(&study, fe, &network).unwrap();
+    let full_s = t0.elapsed().as_secs_f64();
+    println!(
+        "full order: {full_s:.1} s; {} volume solves and {} for Jacobians of {} unknowns, {} Newton iterations",
+        stats.volume_solves, stats.jacobian_solves, stats.unknowns, stats.newton_iterations
+    );
+    println!(
+        "ratio: {:.0}x the reduced cycle, {:.1}x the reduced build and cycle",
+        full_s / summary.cycle_s,
+        full_s / (summary.build_s + summary.cycle_s)
+    );
+    assert_eq!(
+        reduced.time_s.len(),
+        full.time_s.len(),
+        "the same output samples"
+    );
+    let p = worst(&reduced, &full, |t, k| t.bladders[k].p_pa.clone());
+    let pc = worst(&reduced, &full, |t, k| t.bladders[k].pc_pa.clone());
+    let y = worst(&reduced, &full, |t, k| t.bladders[k].y_m.clone());
+    println!(
+        "reduced against full order, largest difference over the cycle relative to the peak: p {p:.2e}, pc {pc:.2e}, y {y:.2e}"
+    );
+}
