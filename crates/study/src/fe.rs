@@ -29,6 +29,10 @@ pub enum TissueError {
     /// A reduced large-strain model could not be built (a training solve failed).
     #[error("large-strain model: {0}")]
     LargeStrain(String),
+    /// The vein flow (a line outside the tissue is the input's fault; a flow that cannot be
+    /// stepped the computation's).
+    #[error("venous return: {0}")]
+    Veins(crate::venous::VenousError),
 }
 
 impl TissueError {
@@ -43,6 +47,7 @@ impl TissueError {
             }
             TissueError::Fem(e) => matches!(e, FemError::Material(_) | FemError::Unconstrained(_)),
             TissueError::LargeStrain(_) => false,
+            TissueError::Veins(e) => matches!(e, crate::venous::VenousError::Outside(..)),
         }
     }
 }

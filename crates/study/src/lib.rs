@@ -22,6 +22,8 @@ pub mod tissue;
 pub mod tissue_material;
 mod tissue_section;
 pub mod units;
+pub mod veins_section;
+pub mod venous;
 
 pub use error::InputError;
 pub use limb::Assets;
@@ -273,11 +275,30 @@ pub fn run_with(
             100.0 * e
         ));
     }
+    let venous_return = match (&study.veins, &fe_result, study.tissue.fe()) {
+        (Some(veins), Some(r), Some(fe)) => {
+            let runs = venous::run(fe, r, veins, &traj).map_err(fe::TissueError::from)?;
+            for (f, _) in &runs {
+                if f.refill_time_s.is_none() && f.emptied_volume_ml > 0.1 * f.resting_volume_ml {
+                    warns.push(format!(
+                        "vein `{}` did not refill to 90 % of its resting volume before the run ended",
+                        f.name
+                    ));
+                }
+            }
+            Some(runs)
+        }
+        _ => None,
+    };
     let summary = RunSummary {
         study: study.name.clone(),
         warnings: warns,
         tissue: tissue_figures.as_ref().map(|f| f.summary.clone()),
         large_strain,
+        full_order_tissue,
+        venous_return: venous_return
+            .as_ref()
+            .map(|runs| runs.iter().map(|(f, _)| f.clone()).collect()),
         bladders: figures,
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, None),
@@ -302,6 +323,9 @@ pub fn run_with(
     }
     recording_s += started.elapsed().as_secs_f64();
     write_results(&staging, study, Some(&network), &traj, &summary).map_err(io_err)?;
+    if let (Some(veins), Some(runs)) = (&study.veins, &venous_return) {
+        venous::write_flow_csv(&staging.path("veins_flow.csv"), veins, runs).map_err(io_err)?;
+    }
     if let (Some(r), Some(figures)) = (&fe_result, &tissue_figures) {
         let run = tissue::RunFields {
             trajectory: &traj,
@@ -384,6 +408,8 @@ fn run_direct(
         warnings: warnings(&figures),
         tissue: None,
         large_strain: None,
+        full_order_tissue: None,
+        venous_return: None,
         bladders: figures,
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, Some(result.stats)),

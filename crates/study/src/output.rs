@@ -224,6 +224,13 @@ pub struct RunSummary {
     /// The large-strain tissue's reduced model (absent for a linear tissue).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub large_strain: Option<crate::large_strain::LargeStrainSummary>,
+    /// `solver.stepper = "direct"` on a large-strain tissue: what the full-order tissue's
+    /// static solves cost (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub full_order_tissue: Option<cuffsim_direct::large_strain::FullOrderStats>,
+    /// `[veins]`: each line's venous-return figures (absent without veins).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub venous_return: Option<Vec<crate::venous::VeinFigures>>,
 }
 
 #[cfg(test)]

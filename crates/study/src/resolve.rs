@@ -186,6 +186,9 @@ pub struct ResolvedStudy {
     pub stepper: Stepper,
     /// FE tissue: interval of the skin `.vtu` frames, s (None: no frames).
     pub frame_interval_s: Option<f64>,
+    /// `[veins]`: the vein lines and their blood (None: no vein flow).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub veins: Option<crate::veins_section::ResolvedVeins>,
     /// cuffsim version that resolved it.
     pub cuffsim_version: &'static str,
 }
@@ -483,7 +486,20 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
     }
     // 8. The output, and the checks across tables.
     let frame_interval_s = crate::sections::resolve_output(&cx, &raw.output, tissue.model())?;
+    let veins = crate::veins_section::resolve_veins(&cx, &raw.veins, &tissue)?;
     check_output_samples(&cx, sv, &solver, &bladders)?;
+    if veins.is_some()
+        && sv
+            .stepper
+            .as_ref()
+            .is_some_and(|v| *v.get_ref() == Stepper::Direct)
+    {
+        return Err(cx.err(
+            sv.stepper.as_ref().map_or(0..0, |v| v.span()),
+            "solver.stepper",
+            "[veins] runs on the reduced stepper's tissue (its stations' stress per unit load): remove stepper = \"direct\" or the [veins] table",
+        ));
+    }
     let stepper = resolve_stepper(&cx, sv, tissue.model(), &air, &bladders)?;
     let study = ResolvedStudy {
         name,
@@ -502,6 +518,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
         reference,
         bladders,
         frame_interval_s,
+        veins,
         tissue,
         solver,
         cuffsim_version: env!("CARGO_PKG_VERSION"),

@@ -88,6 +88,79 @@ pub struct StudyFile {
     /// `[output]`: what is written besides the tables (all optional).
     #[serde(default)]
     pub output: OutputSection,
+    /// `[veins]`: blood flow in collapsible veins squeezed by the tissue (optional).
+    pub veins: Option<VeinsSection>,
+}
+
+/// The limb's posture, as the angle of its axis (distal to proximal) above the horizontal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Posture {
+    /// Lying: 0 deg.
+    Supine,
+    /// Sitting, the lower leg hanging: 90 deg (the column above the knee is the outlet's
+    /// pressure).
+    Seated,
+    /// Standing: 90 deg.
+    Standing,
+}
+
+/// `[veins]`: blood flow in collapsible veins (MODEL.md section 9).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VeinsSection {
+    /// Blood density (default 1050 kg/m^3).
+    pub blood_density: Option<SpQ<Density>>,
+    /// Blood's dynamic viscosity (default 3.5 mPa s).
+    pub blood_viscosity: Option<SpQ<Viscosity>>,
+    /// `supine` (default), `seated` or `standing`.
+    pub posture: Option<Sp<Posture>>,
+    /// The limb axis' angle above the horizontal, instead of `posture`.
+    pub limb_angle: Option<SpQ<Angle>>,
+    /// Cells (stations) per line (default 100).
+    pub stations: Option<Sp<i64>>,
+    /// Interval of `veins_flow.csv`'s rows (default 0.1 s).
+    pub output_interval: Option<SpQ<Time>>,
+    /// `[[veins.lines]]`: the veins.
+    #[serde(default)]
+    pub lines: Vec<VeinLineInput>,
+}
+
+/// `[[veins.lines]]`: one vein as a line through the limb.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VeinLineInput {
+    /// Name, used in output rows.
+    pub name: Sp<String>,
+    /// Points (x, y, z) in the limb frame, from distal to proximal (z increasing).
+    pub points: Sp<Vec<Vec<Quantity<Length>>>>,
+    /// Rest radius (zero transmural pressure).
+    pub radius: SpQ<Length>,
+    /// The tube law's K_p, or `wall_modulus` and `wall_thickness` for it.
+    pub wall_stiffness: Option<SpQ<Pressure>>,
+    /// The wall's Young's modulus (with `wall_thickness`: K_p = E h^3 / (12 (1 - nu^2) R^3), nu
+    /// 0.5).
+    pub wall_modulus: Option<SpQ<Pressure>>,
+    /// The wall's thickness.
+    pub wall_thickness: Option<SpQ<Length>>,
+    /// The tube law's distension exponent n1 (default 10).
+    pub distension_exponent: Option<SpQ<Dimensionless>>,
+    /// The tube law's collapse exponent n2 (default 1.5).
+    pub collapse_exponent: Option<SpQ<Dimensionless>>,
+    /// Valve positions, as arc lengths from the distal end.
+    pub valves: Option<Sp<Vec<Quantity<Length>>>>,
+    /// An open valve's resistance.
+    pub valve_resistance: Option<SpQ<HydraulicResistance>>,
+    /// A closed valve's leak.
+    pub valve_leak: Option<SpQ<HydraulicConductance>>,
+    /// The venules' pressure behind the distal end.
+    pub inlet_pressure: Option<SpQ<Pressure>>,
+    /// The venules' resistance.
+    pub inlet_resistance: Option<SpQ<HydraulicResistance>>,
+    /// The pressure beyond the proximal end (the popliteal or femoral vein).
+    pub outlet_pressure: Option<SpQ<Pressure>>,
+    /// The resistance beyond the proximal end.
+    pub outlet_resistance: Option<SpQ<HydraulicResistance>>,
 }
 
 /// `[output]`.

@@ -91,6 +91,21 @@ dimension!(
     [("kg/m^3", 1.0), ("g/L", 1.0)]
 );
 dimension!(
+    /// Dynamic viscosity, Pa s (blood: about 3.5 mPa s).
+    Viscosity, "dynamic viscosity", "Pa s",
+    [("Pa s", 1.0), ("mPa s", 1e-3), ("cP", 1e-3), ("P", 0.1)]
+);
+dimension!(
+    /// Hydraulic resistance, Pa s/m^3: a pressure drop per volume flow.
+    HydraulicResistance, "hydraulic resistance", "Pa s/m^3",
+    [("Pa s/m^3", 1.0), ("Pa s/mL", 1e6), ("mmHg s/mL", MMHG * 1e6), ("mmHg min/L", MMHG * 60.0 * 1e3)]
+);
+dimension!(
+    /// Hydraulic conductance, m^3/(s Pa): a volume flow per pressure drop.
+    HydraulicConductance, "hydraulic conductance", "m^3/(s Pa)",
+    [("m^3/(s Pa)", 1.0), ("mL/(s mmHg)", 1e-6 / MMHG), ("mL/(s Pa)", 1e-6)]
+);
+dimension!(
     /// Specific gas constant, J/(kg K).
     GasConstant, "specific gas constant", "J/(kg K)",
     [("J/(kg K)", 1.0)]

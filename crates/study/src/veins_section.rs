@@ -1,0 +1,372 @@
+//! `[veins]`: the veins as lines through the limb, each a collapsible tube for
+//! `cuffsim_veins` (MODEL.md section 9), checked key by key.
+//!
+//! Defaults, where a key is left out (the bundled `studies/venous-return.toml` writes each
+//! with its source):
+//! - blood: 1050 kg/m^3 and 3.5 mPa s (MODEL.md section 9);
+//! - venules behind the distal end at 15 mmHg through 11 mmHg s/mL, and the popliteal vein
+//!   beyond the proximal end at 8 mmHg through 3 mmHg s/mL: assumed, a resting flow of about
+//!   0.5 mL/s (30 mL/min) through a deep calf vein;
+//! - valves: open 0.01 mmHg s/mL, closed leaking 1e-3 mL/(s mmHg): assumed, a valve that
+//!   costs nothing open and passes a thousandth of the flow closed.
+
+use crate::error::InputError;
+use crate::resolve::{Bound, Ctx, ResolvedTissue};
+use crate::schema::*;
+use cuffsim_pneumatics::PA_PER_MMHG;
+use cuffsim_veins::{Blood, Inlet, Outlet, TubeLaw, ValveLaw, Vein};
+use serde::Serialize;
+
+/// Cells per line when `veins.stations` is not given.
+pub const DEFAULT_STATIONS: usize = 100;
+
+/// One vein line: its points, its stations (the flow's cell centres) and its tube.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VeinLine {
+    /// Name, as in the output rows.
+    pub name: String,
+    /// The line's points, distal to proximal, m.
+    pub points_m: Vec<[f64; 3]>,
+    /// The stations: cell centres at equal arc lengths, m.
+    pub stations_m: Vec<[f64; 3]>,
+    /// The tube, its valves and its ends as the flow model takes them.
+    pub vein: Vein,
+}
+
+/// `[veins]` resolved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResolvedVeins {
+    /// Blood.
+    pub blood: Blood,
+    /// The limb axis' angle above the horizontal, rad.
+    pub limb_angle_rad: f64,
+    /// Interval of `veins_flow.csv`'s rows, s.
+    pub output_interval_s: f64,
+    /// The lines.
+    pub lines: Vec<VeinLine>,
+}
+
+/// `[veins]` on `tissue` (None when the file has no `[veins]`).
+pub(crate) fn resolve_veins(
+    cx: &Ctx<'_>,
+    v: &Option<VeinsSection>,
+    tissue: &ResolvedTissue,
+) -> Result<Option<ResolvedVeins>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    let Some(first) = v.lines.first() else {
+        return Err(cx.err(
+            0..0,
+            "veins.lines",
+            "[veins] needs at least one [[veins.lines]]",
+        ));
+    };
+    let linear_fe = matches!(tissue, ResolvedTissue::Fe(fe) if fe.large_strain.is_none());
+    if !linear_fe {
+        return Err(cx.err(
+            first.name.span(),
+            "veins.lines",
+            format!(
+                "the vein flow takes its external pressure from a linear finite-element tissue's \
+                 stress at the stations; this tissue is {}{} (use model = \"fe\" or \
+                 \"axisymmetric\" with the linear material)",
+                tissue.model().name(),
+                if tissue.model().is_large_strain() {
+                    ", large strain"
+                } else {
+                    ""
+                }
+            ),
+        ));
+    }
+    let blood = Blood {
+        density_kg_m3: cx.opt(
+            &v.blood_density,
+            "veins.blood_density",
+            Bound::Positive,
+            1050.0,
+        )?,
+        kinematic_viscosity_m2_s: 0.0,
+    };
+    let viscosity = cx.opt(
+        &v.blood_viscosity,
+        "veins.blood_viscosity",
+        Bound::Positive,
+        3.5e-3,
+    )?;
+    let blood = Blood {
+        kinematic_viscosity_m2_s: viscosity / blood.density_kg_m3,
+        ..blood
+    };
+    let limb_angle_rad = match (&v.limb_angle, &v.posture) {
+        (Some(a), Some(_)) => {
+            return Err(cx.err(
+                a.span(),
+                "veins.limb_angle",
+                "give posture or limb_angle, not both",
+            ));
+        }
+        (Some(a), None) => {
+            // +-90 deg, with room for "90 deg"'s rounding.
+            let right = std::f64::consts::FRAC_PI_2 * (1.0 + 1e-12);
+            cx.check(a, "veins.limb_angle", Bound::Closed(-right, right))?
+        }
+        (None, p) => match p.as_ref().map(|p| *p.get_ref()) {
+            None | Some(Posture::Supine) => 0.0,
+            Some(Posture::Seated | Posture::Standing) => std::f64::consts::FRAC_PI_2,
+        },
+    };
+    let stations = match &v.stations {
+        None => DEFAULT_STATIONS,
+        Some(s) => {
+            let n = *s.get_ref();
+            if !(4..=10_000).contains(&n) {
+                return Err(cx.err(
+                    s.span(),
+                    "veins.stations",
+                    format!("must be an integer in [4, 10000], found {n}"),
+                ));
+            }
+            n as usize
+        }
+    };
+    let output_interval_s = cx.opt(
+        &v.output_interval,
+        "veins.output_interval",
+        Bound::Positive,
+        0.1,
+    )?;
+    let mut lines: Vec<VeinLine> = Vec::with_capacity(v.lines.len());
+    for line in &v.lines {
+        let resolved = resolve_line(cx, line, stations, limb_angle_rad)?;
+        if lines.iter().any(|l| l.name == resolved.name) {
+            return Err(cx.err(
+                line.name.span(),
+                "veins.lines.name",
+                format!("a second line named `{}`", resolved.name),
+            ));
+        }
+        lines.push(resolved);
+    }
+    Ok(Some(ResolvedVeins {
+        blood,
+        limb_angle_rad,
+        output_interval_s,
+        lines,
+    }))
+}
+
+/// The polyline of `line.points`, checked: at least two points of three lengths each, z
+/// increasing (distal to proximal).
+fn polyline(cx: &Ctx<'_>, line: &VeinLineInput) -> Result<Vec<[f64; 3]>, InputError> {
+    let key = "veins.lines.points";
+    let given = line.points.get_ref();
+    if given.len() < 2 {
+        return Err(cx.err(
+            line.points.span(),
+            key,
+            format!("a line needs at least 2 points, found {}", given.len()),
+        ));
+    }
+    let mut points = Vec::with_capacity(given.len());
+    for (k, p) in given.iter().enumerate() {
+        if p.len() != 3 {
+            return Err(cx.err(
+                line.points.span(),
+                key,
+                format!(
+                    "point {} has {} lengths: expected (x, y, z)",
+                    k + 1,
+                    p.len()
+                ),
+            ));
+        }
+        let q = [p[0].si, p[1].si, p[2].si];
+        if let Some(prev) = points.last().copied().map(|p: [f64; 3]| p[2])
+            && !(q[2] > prev)
+        {
+            return Err(cx.err(
+                line.points.span(),
+                key,
+                format!(
+                    "points run from distal to proximal, so z must increase: point {} is at z = {} m after {} m",
+                    k + 1,
+                    q[2],
+                    prev
+                ),
+            ));
+        }
+        points.push(q);
+    }
+    Ok(points)
+}
+
+/// The point at arc length `s` along `points`.
+fn along(points: &[[f64; 3]], s: f64) -> [f64; 3] {
+    let mut left = s;
+    for w in points.windows(2) {
+        let d = dist(w[0], w[1]);
+        if left <= d || std::ptr::eq(w, points.windows(2).last().expect("two points")) {
+            let t = (left / d).clamp(0.0, 1.0);
+            return std::array::from_fn(|i| w[0][i] + t * (w[1][i] - w[0][i]));
+        }
+        left -= d;
+    }
+    points[points.len() - 1]
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// K_p: given, or from the wall's modulus and thickness.
+fn stiffness(cx: &Ctx<'_>, line: &VeinLineInput, radius_m: f64) -> Result<f64, InputError> {
+    let key = "veins.lines.wall_stiffness";
+    match (
+        &line.wall_stiffness,
+        &line.wall_modulus,
+        &line.wall_thickness,
+    ) {
+        (Some(k), None, None) => cx.check(k, key, Bound::Positive),
+        (None, Some(e), Some(h)) => {
+            let e = cx.check(e, "veins.lines.wall_modulus", Bound::Positive)?;
+            let h = cx.check(h, "veins.lines.wall_thickness", Bound::Open(0.0, radius_m))?;
+            Ok(TubeLaw::bending_stiffness_pa(e, h, radius_m, 0.5))
+        }
+        (Some(k), _, _) => Err(cx.err(
+            k.span(),
+            key,
+            "give wall_stiffness, or wall_modulus and wall_thickness, not both",
+        )),
+        (None, e, h) => Err(cx.err(
+            e.as_ref()
+                .map(|q| q.span())
+                .or(h.as_ref().map(|q| q.span()))
+                .unwrap_or(line.name.span()),
+            key,
+            "the tube law needs wall_stiffness (K_p), or wall_modulus and wall_thickness together",
+        )),
+    }
+}
+
+fn resolve_line(
+    cx: &Ctx<'_>,
+    line: &VeinLineInput,
+    stations: usize,
+    limb_angle_rad: f64,
+) -> Result<VeinLine, InputError> {
+    let name = line.name.get_ref().trim().to_string();
+    if name.is_empty() || name.contains([',', '"', '\n']) {
+        return Err(cx.err(
+            line.name.span(),
+            "veins.lines.name",
+            "a name of letters, digits, spaces, - or _",
+        ));
+    }
+    let points_m = polyline(cx, line)?;
+    let length_m: f64 = points_m.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let radius_m = cx.check(&line.radius, "veins.lines.radius", Bound::Positive)?;
+    let mut law = TubeLaw::shapiro(radius_m, stiffness(cx, line, radius_m)?);
+    law.n1 = cx.opt(
+        &line.distension_exponent,
+        "veins.lines.distension_exponent",
+        Bound::Positive,
+        law.n1,
+    )?;
+    law.n2 = cx.opt(
+        &line.collapse_exponent,
+        "veins.lines.collapse_exponent",
+        Bound::Positive,
+        law.n2,
+    )?;
+    let mmhg_s_ml = PA_PER_MMHG * 1e6;
+    let valve = ValveLaw {
+        open_resistance_pa_s_m3: cx.opt(
+            &line.valve_resistance,
+            "veins.lines.valve_resistance",
+            Bound::Positive,
+            0.01 * mmhg_s_ml,
+        )?,
+        leak_conductance_m3_s_pa: cx.opt(
+            &line.valve_leak,
+            "veins.lines.valve_leak",
+            Bound::Positive,
+            1e-3 / mmhg_s_ml,
+        )?,
+    };
+    if valve.leak_conductance_m3_s_pa * valve.open_resistance_pa_s_m3 >= 1.0
+        && let Some(l) = &line.valve_leak
+    {
+        return Err(cx.err(
+            l.span(),
+            "veins.lines.valve_leak",
+            "a closed valve must leak less than an open one conducts (1 / valve_resistance)",
+        ));
+    }
+    let mut valves_m = Vec::new();
+    if let Some(vs) = &line.valves {
+        for q in vs.get_ref() {
+            if !(q.si > 0.0 && q.si < length_m) {
+                return Err(cx.err(
+                    vs.span(),
+                    "veins.lines.valves",
+                    format!("a valve at {} m lies outside the line: its arc length runs from 0 to {length_m:.4} m (ends excluded)", q.si),
+                ));
+            }
+            valves_m.push(q.si);
+        }
+    }
+    let vein = Vein {
+        length_m,
+        law,
+        valves_m,
+        valve,
+        incline: limb_angle_rad.sin() * (points_m[points_m.len() - 1][2] - points_m[0][2])
+            / length_m,
+        inlet: Inlet::Pressure {
+            pressure_pa: cx.opt(
+                &line.inlet_pressure,
+                "veins.lines.inlet_pressure",
+                Bound::Open(-1e5, 1e5),
+                15.0 * PA_PER_MMHG,
+            )?,
+            resistance_pa_s_m3: cx.opt(
+                &line.inlet_resistance,
+                "veins.lines.inlet_resistance",
+                Bound::Positive,
+                11.0 * mmhg_s_ml,
+            )?,
+        },
+        outlet: Outlet {
+            pressure_pa: cx.opt(
+                &line.outlet_pressure,
+                "veins.lines.outlet_pressure",
+                Bound::Open(-1e5, 1e5),
+                8.0 * PA_PER_MMHG,
+            )?,
+            resistance_pa_s_m3: cx.opt(
+                &line.outlet_resistance,
+                "veins.lines.outlet_resistance",
+                Bound::Positive,
+                3.0 * mmhg_s_ml,
+            )?,
+        },
+    };
+    // The flow model's own checks (two valves on one cell's face, ...), at the line's name.
+    cuffsim_veins::VeinFlow::try_new(vein.clone(), Blood::default(), stations, Default::default())
+        .map_err(|e| {
+            cx.err(
+                line.name.span(),
+                "veins.lines",
+                format!("line `{name}`: {e}"),
+            )
+        })?;
+    let stations_m = (0..stations)
+        .map(|i| along(&points_m, (i as f64 + 0.5) * length_m / stations as f64))
+        .collect();
+    Ok(VeinLine {
+        name,
+        points_m,
+        stations_m,
+        vein,
+    })
+}

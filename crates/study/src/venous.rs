@@ -1,0 +1,376 @@
+//! Venous return over a run (issue 19): the `[veins]` lines stepped by `cuffsim_veins` under
+//! the tissue's mean pressure at their stations, after the bladders' cycle (one-way coupling:
+//! the veins' collapse does not change the tissue's stress). Then `veins_flow.csv` and the
+//! per-line figures of summary.json's `venous_return` block.
+
+use crate::fe::{FeMesh, FeReduction, TissueError};
+use crate::resolve::FeTissue;
+use crate::veins_section::{ResolvedVeins, VeinLine};
+use cuffsim_dynamics::Trajectory;
+use cuffsim_veins::{Settings, VeinError, VeinFlow};
+use serde::Serialize;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
+use std::time::Instant;
+
+/// Why the vein flow could not be run.
+#[derive(Debug, thiserror::Error)]
+pub enum VenousError {
+    /// A station outside the tissue (input: the line's points).
+    #[error(
+        "vein line `{0}` leaves the tissue at {1:.4} m from its distal end, at ({2:.4}, {3:.4}, {4:.4}) m"
+    )]
+    Outside(String, f64, f64, f64, f64),
+    /// The flow's Newton iteration failed even on small steps.
+    #[error("vein line `{line}`: the flow could not be stepped past t = {time_s:.6} s: {source}")]
+    Flow {
+        /// The line.
+        line: String,
+        /// Where it stopped.
+        time_s: f64,
+        /// Why.
+        source: VeinError,
+    },
+}
+
+impl From<VenousError> for TissueError {
+    fn from(e: VenousError) -> Self {
+        TissueError::Veins(e)
+    }
+}
+
+/// One line's series at the recorded samples.
+#[derive(Debug, Clone)]
+pub struct LineSeries {
+    /// Arc length of each station from the distal end, m.
+    pub s_m: Vec<f64>,
+    /// Recorded sample times, s.
+    pub time_s: Vec<f64>,
+    /// Per recorded sample, per station: area (m^2), flow at the centre (m^3/s), external
+    /// pressure (Pa), transmural pressure (Pa).
+    pub rows: Vec<Vec<[f64; 4]>>,
+}
+
+/// The figures of one line over the run (summary.json `venous_return`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VeinFigures {
+    /// The line.
+    pub name: String,
+    /// Stations (cells) along it.
+    pub stations: usize,
+    /// Its length, m.
+    pub length_m: f64,
+    /// Its resting volume, mL.
+    pub resting_volume_ml: f64,
+    /// Its resting flow towards the heart, mL/s.
+    pub resting_flow_ml_s: f64,
+    /// Volume pushed towards the heart beyond the resting flow: the integral of the proximal
+    /// flow's excess over the resting flow where it exceeds it, mL.
+    pub expelled_volume_ml: f64,
+    /// The resting volume less the least volume, mL.
+    pub emptied_volume_ml: f64,
+    /// Peak blood velocity at the proximal end, cm/s.
+    pub peak_velocity_cm_s: f64,
+    /// Mean blood velocity at the proximal end over the run, cm/s.
+    pub mean_velocity_cm_s: f64,
+    /// When the peak velocity occurs, s.
+    pub peak_velocity_time_s: f64,
+    /// The least A/A0 of any station at any time.
+    pub min_area_ratio: f64,
+    /// Where (arc length from the distal end, m) and when (s) it occurs.
+    pub min_area_at_m: f64,
+    /// When the least area occurs, s.
+    pub min_area_time_s: f64,
+    /// Time from the least volume to 90 % of the resting volume, s (None: the vein never
+    /// fell below 90 % of it, or did not regain it before the run ended).
+    pub refill_time_s: Option<f64>,
+    /// The largest speed index u/c of any station at any recorded sample (1: choked).
+    pub max_speed_index: f64,
+    /// Steps of the flow's integrator, halvings included.
+    pub steps: usize,
+    /// Steps Newton refused, halved.
+    pub rejected_steps: usize,
+    /// Wall time of the line's flow, s.
+    pub wall_s: f64,
+}
+
+/// The mean tissue pressure per pascal of contact pressure on each footprint at `p`, from the
+/// reduction at the study's modulus (None: `p` is outside the tissue).
+pub fn mean_pressure_per_pa(fe: &FeTissue, r: &FeReduction, p: [f64; 3]) -> Option<Vec<f64>> {
+    let c = &r.compliance;
+    let stresses = match &r.mesh {
+        FeMesh::Axisym(mesh) => {
+            cuffsim_fem::axisym::stresses_at(mesh, &fe.material, &c.phi, c.pressure.as_deref(), p)?
+        }
+        FeMesh::Tet(mesh) => {
+            let at = cuffsim_fem::sample::locate(mesh, p)?;
+            cuffsim_fem::sample::stresses(mesh, &fe.materials(), &c.phi, c.pressure.as_deref(), &at)
+        }
+    };
+    Some(
+        stresses
+            .iter()
+            .map(cuffsim_fem::sample::mean_pressure)
+            .collect(),
+    )
+}
+
+/// The external pressure at every station of `line` at every sample of `traj`, Pa:
+/// sum_j pc_j(t) m_j (MODEL.md section 9).
+pub fn external_pressures(
+    fe: &FeTissue,
+    r: &FeReduction,
+    line: &VeinLine,
+    traj: &Trajectory,
+) -> Result<Vec<Vec<f64>>, VenousError> {
+    let length = line.vein.length_m;
+    let n = line.stations_m.len();
+    let per_pa: Vec<Vec<f64>> = (line.stations_m.iter().enumerate())
+        .map(|(i, &p)| {
+            mean_pressure_per_pa(fe, r, p).ok_or_else(|| {
+                let s = (i as f64 + 0.5) * length / n as f64;
+                VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    Ok((0..traj.time_s.len())
+        .map(|k| {
+            per_pa
+                .iter()
+                .map(|m| {
+                    (m.iter().zip(&traj.bladders))
+                        .map(|(mj, b)| mj * b.pc_pa[k])
+                        .sum()
+                })
+                .collect()
+        })
+        .collect())
+}
+
+/// Steps every line of `veins` over `traj`, from its steady state under the first sample's
+/// pressures: its series at `veins.output_interval_s` and its figures.
+pub fn run(
+    fe: &FeTissue,
+    r: &FeReduction,
+    veins: &ResolvedVeins,
+    traj: &Trajectory,
+) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
+    veins
+        .lines
+        .iter()
+        .map(|line| run_line(fe, r, veins, line, traj))
+        .collect()
+}
+
+fn run_line(
+    fe: &FeTissue,
+    r: &FeReduction,
+    veins: &ResolvedVeins,
+    line: &VeinLine,
+    traj: &Trajectory,
+) -> Result<(VeinFigures, LineSeries), VenousError> {
+    let started = Instant::now();
+    let external = external_pressures(fe, r, line, traj)?;
+    let n = line.stations_m.len();
+    let failed = |time_s: f64| {
+        let name = line.name.clone();
+        move |source| VenousError::Flow {
+            line: name,
+            time_s,
+            source,
+        }
+    };
+    let mut flow = VeinFlow::try_new(line.vein.clone(), veins.blood, n, Settings::default())
+        .map_err(failed(traj.time_s[0]))?;
+    let law = line.vein.law;
+    let mut state = flow.uniform(law.area0_m2, 0.0);
+    flow.relax(&mut state, &external[0])
+        .map_err(failed(traj.time_s[0]))?;
+    let resting_volume = flow.volume_m3(&state);
+    let resting_flow = state.flow_m3_s(n);
+    let mut track = Track::new(
+        veins.blood.density_kg_m3,
+        resting_volume,
+        resting_flow,
+        traj.time_s[0],
+    );
+    let mut series = LineSeries {
+        s_m: (0..n).map(|i| flow.centre_m(i)).collect(),
+        time_s: Vec::new(),
+        rows: Vec::new(),
+    };
+    let mut next_row = traj.time_s[0];
+    let (mut steps, mut rejected) = (0, 0);
+    for k in 0..traj.time_s.len() {
+        if k > 0 {
+            let (t0, t1) = (traj.time_s[k - 1], traj.time_s[k]);
+            if t1 > t0 {
+                let (e0, e1) = (&external[k - 1], &external[k]);
+                let mut at = |t: f64, out: &mut [f64]| {
+                    let w = (t - t0) / (t1 - t0);
+                    for i in 0..out.len() {
+                        out[i] = e0[i] + w * (e1[i] - e0[i]);
+                    }
+                };
+                let done = flow
+                    .advance(&mut state, t0, t1, &mut at)
+                    .map_err(failed(t0))?;
+                steps += done.steps + done.rejected;
+                rejected += done.rejected;
+                track.interval(t1 - t0, done.outflow_m3);
+            }
+        }
+        let t = traj.time_s[k];
+        track.sample(&flow, &state, t);
+        if t >= next_row - 1e-12 {
+            series.time_s.push(t);
+            series.rows.push(
+                (0..n)
+                    .map(|i| {
+                        let a = state.area_m2(i);
+                        let q = 0.5 * (state.flow_m3_s(i) + state.flow_m3_s(i + 1));
+                        [a, q, external[k][i], law.transmural_pa(a)]
+                    })
+                    .collect(),
+            );
+            next_row = t + veins.output_interval_s;
+        }
+    }
+    let figures = track.figures(line, steps, rejected, started.elapsed().as_secs_f64());
+    Ok((figures, series))
+}
+
+/// The running extremes behind [`VeinFigures`].
+struct Track {
+    density_kg_m3: f64,
+    resting_volume: f64,
+    resting_flow: f64,
+    expelled: f64,
+    /// The integral of the proximal velocity over time, m, and the last sample (t, u).
+    velocity_integral: f64,
+    last_velocity: Option<(f64, f64)>,
+    first_time_s: f64,
+    peak_velocity: (f64, f64),
+    least_area: (f64, f64, f64),
+    least_volume: (f64, f64),
+    refilled_at: Option<f64>,
+    max_index: f64,
+}
+
+impl Track {
+    fn new(density_kg_m3: f64, resting_volume: f64, resting_flow: f64, first_time_s: f64) -> Self {
+        Track {
+            density_kg_m3,
+            resting_volume,
+            resting_flow,
+            expelled: 0.0,
+            velocity_integral: 0.0,
+            last_velocity: None,
+            first_time_s,
+            peak_velocity: (f64::NEG_INFINITY, first_time_s),
+            least_area: (f64::INFINITY, 0.0, first_time_s),
+            least_volume: (resting_volume, first_time_s),
+            refilled_at: None,
+            max_index: 0.0,
+        }
+    }
+
+    /// Over an interval of `dt` the proximal end passed `outflow_m3`.
+    fn interval(&mut self, dt: f64, outflow_m3: f64) {
+        self.expelled += (outflow_m3 - self.resting_flow * dt).max(0.0);
+    }
+
+    fn sample(&mut self, flow: &VeinFlow, state: &cuffsim_veins::State, t: f64) {
+        let n = state.cells();
+        let law = flow.vein().law;
+        let u_end = state.flow_m3_s(n) / state.area_m2(n - 1);
+        if u_end > self.peak_velocity.0 {
+            self.peak_velocity = (u_end, t);
+        }
+        if let Some((t0, u0)) = self.last_velocity {
+            self.velocity_integral += 0.5 * (u0 + u_end) * (t - t0);
+        }
+        self.last_velocity = Some((t, u_end));
+        for i in 0..n {
+            let a = state.area_m2(i);
+            let ratio = a / law.area0_m2;
+            if ratio < self.least_area.0 {
+                self.least_area = (ratio, flow.centre_m(i), t);
+            }
+            let q = 0.5 * (state.flow_m3_s(i) + state.flow_m3_s(i + 1));
+            let c = law.wave_speed_m_s(a, self.density_kg_m3);
+            self.max_index = self.max_index.max((q / a).abs() / c);
+        }
+        let v = flow.volume_m3(state);
+        if v < self.least_volume.0 {
+            self.least_volume = (v, t);
+            self.refilled_at = None;
+        } else if self.refilled_at.is_none()
+            && self.least_volume.0 < 0.9 * self.resting_volume
+            && v >= 0.9 * self.resting_volume
+        {
+            self.refilled_at = Some(t);
+        }
+    }
+
+    fn figures(&self, line: &VeinLine, steps: usize, rejected: usize, wall_s: f64) -> VeinFigures {
+        let duration = self
+            .last_velocity
+            .map_or(0.0, |(t, _)| t - self.first_time_s);
+        VeinFigures {
+            name: line.name.clone(),
+            stations: line.stations_m.len(),
+            length_m: line.vein.length_m,
+            resting_volume_ml: self.resting_volume * 1e6,
+            resting_flow_ml_s: self.resting_flow * 1e6,
+            expelled_volume_ml: self.expelled * 1e6,
+            emptied_volume_ml: (self.resting_volume - self.least_volume.0) * 1e6,
+            peak_velocity_cm_s: self.peak_velocity.0 * 100.0,
+            peak_velocity_time_s: self.peak_velocity.1,
+            mean_velocity_cm_s: if duration > 0.0 {
+                self.velocity_integral / duration * 100.0
+            } else {
+                self.peak_velocity.0 * 100.0
+            },
+            min_area_ratio: self.least_area.0,
+            min_area_at_m: self.least_area.1,
+            min_area_time_s: self.least_area.2,
+            refill_time_s: self.refilled_at.map(|t| t - self.least_volume.1),
+            max_speed_index: self.max_index,
+            steps,
+            rejected_steps: rejected,
+            wall_s,
+        }
+    }
+}
+
+/// `veins_flow.csv`: one row per recorded sample, line and station: time, line, station
+/// (1-based), arc length, area, A/A0, flow, velocity, external and transmural pressure.
+pub fn write_flow_csv(
+    path: &Path,
+    veins: &ResolvedVeins,
+    runs: &[(VeinFigures, LineSeries)],
+) -> io::Result<()> {
+    let mut w = BufWriter::new(std::fs::File::create(path)?);
+    writeln!(
+        w,
+        "time_s,vein,station,s_m,area_m2,area_ratio,flow_m3_s,velocity_m_s,external_pa,transmural_pa"
+    )?;
+    for (line, (_, s)) in veins.lines.iter().zip(runs) {
+        let a0 = line.vein.law.area0_m2;
+        for (t, row) in s.time_s.iter().zip(&s.rows) {
+            for (i, [a, q, ext, tm]) in row.iter().enumerate() {
+                writeln!(
+                    w,
+                    "{t},{},{},{},{a},{},{q},{},{ext},{tm}",
+                    line.name,
+                    i + 1,
+                    s.s_m[i],
+                    a / a0,
+                    q / a
+                )?;
+            }
+        }
+    }
+    w.flush()
+}
