@@ -681,6 +681,31 @@ fn print_summary(report: &cuffsim_study::RunReport) {
             }
         }
     }
+    if let Some(veins) = &s.venous_return {
+        println!(
+            "{:>12} {:>13} {:>16} {:>15} {:>15} {:>11} {:>10}",
+            "vein",
+            "expelled mL",
+            "emptied mL",
+            "peak u cm/s",
+            "mean u cm/s",
+            "least A/A0",
+            "refill s"
+        );
+        for v in veins {
+            println!(
+                "{:>12} {:>13.2} {:>16} {:>15.1} {:>15.2} {:>11.3} {:>10}",
+                v.name,
+                v.expelled_volume_ml,
+                format!("{:.2} of {:.2}", v.emptied_volume_ml, v.resting_volume_ml),
+                v.peak_velocity_cm_s,
+                v.mean_velocity_cm_s,
+                v.min_area_ratio,
+                v.refill_time_s
+                    .map_or("-".to_string(), |t| format!("{t:.1}"))
+            );
+        }
+    }
     for e in &s.events {
         let what = match e.kind {
             cuffsim_dynamics::EventKind::SetPressureReached => "reached its set pressure",

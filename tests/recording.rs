@@ -507,3 +507,66 @@ fn spawn_without_a_viewer_says_how_to_install_one() {
     );
     assert!(dir.path().join("res/recording.rrd").is_file());
 }
+
+/// A `[veins]` run records each vein as a tube of segments between its stations at every row of
+/// `veins_flow.csv`, and its proximal velocity (cm/s) equal to the file's at the last station;
+/// both have a view.
+#[test]
+fn a_venous_run_records_its_vein_tubes_and_velocities() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("studies/venous-return.toml"))
+        .unwrap()
+        .replace("mesh = \"default\"", "mesh = \"coarse\"");
+    std::fs::write(dir.path().join("v.toml"), text).unwrap();
+    ok(&cuffsim(
+        &["run", "v.toml", "--out", "res", "--quiet"],
+        dir.path(),
+    ));
+    let res = dir.path().join("res");
+    let rec = decode(&res.join("recording.rrd"));
+    let flow = std::fs::read_to_string(res.join("veins_flow.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = flow
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let times: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[0]).collect();
+    for (k, vein) in ["deep", "superficial"].iter().enumerate() {
+        let chunks = &rec[&format!("limb/vein_lines/{vein}")];
+        let logged: usize = chunks
+            .iter()
+            .filter_map(|c| c.timelines().get(&"sim_time".into()).map(|t| t.num_rows()))
+            .sum();
+        assert_eq!(logged, times.len(), "{vein}: a tube per row");
+        let from_file: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[1] == *vein && r[2] == "100")
+            .map(|r| 100.0 * r[7].parse::<f64>().unwrap())
+            .collect();
+        let recorded: Vec<f64> = group(&rec["vein_velocity"], "sim_time")
+            .into_iter()
+            .map(|(_, v)| v[k])
+            .collect();
+        assert_eq!(recorded.len(), from_file.len(), "{vein}");
+        for (a, b) in recorded.iter().zip(&from_file) {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "{vein}: {a} against {b}"
+            );
+        }
+    }
+    assert_eq!(line_names(&rec["vein_velocity"]), ["deep", "superficial"]);
+    let views = views(&res.join("recording.rrd"));
+    assert!(shows(
+        view(
+            &views,
+            "TimeSeries",
+            "veins: proximal blood velocity (cm/s)"
+        ),
+        "vein_velocity/deep"
+    ));
+    assert!(shows(
+        view(&views, "3D", "veins: A/A0 (colour) and radius"),
+        "limb/vein_lines/deep"
+    ));
+}

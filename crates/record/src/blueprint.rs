@@ -135,6 +135,8 @@ pub struct RunLayout {
     pub limb_m: Option<[f64; 2]>,
     /// Vein series were logged.
     pub veins: bool,
+    /// Vein lines' flow was logged (`[veins]`).
+    pub vein_flow: bool,
 }
 
 /// A single run: left, the 3D limb (large), the colour bar of its displacement and the summary;
@@ -151,11 +153,30 @@ pub fn run(layout: RunLayout) -> Layout {
             &[paths::VEIN_SERIES.to_string()],
         ));
     }
+    let mut properties: Vec<(String, &'static str, Box<dyn rerun::AsComponents>)> = Vec::new();
+    if layout.vein_flow {
+        plots.push(plot(
+            paths::VEIN_VELOCITY_TITLE,
+            &[paths::VEIN_VELOCITY.to_string()],
+        ));
+        // The veins alone (inside the limb view the skin hides them), with the bands.
+        let veins: ContainerLike = Spatial3DView::new(paths::VEIN_LINES_TITLE)
+            .with_origin(format!("/{}", paths::LIMB))
+            .with_contents([subtree(paths::VEIN_LINES), subtree("limb/bands")])
+            .into();
+        if let (ContainerLike::View(view), Some([length, radius])) = (&veins, layout.limb_m) {
+            properties.push((
+                view_path(view),
+                "EyeControls3D",
+                Box::new(side_on_eye(length, radius)),
+            ));
+        }
+        plots.push(veins);
+    }
     let summary: ContainerLike = TextDocumentView::new("summary")
         .with_origin(format!("/{}", paths::SUMMARY))
         .with_contents([subtree(paths::SUMMARY)])
         .into();
-    let mut properties: Vec<(String, &'static str, Box<dyn rerun::AsComponents>)> = Vec::new();
     let left: ContainerLike = if let Some([length, radius]) = layout.limb_m {
         let limb: ContainerLike = Spatial3DView::new("limb")
             .with_origin(format!("/{}", paths::LIMB))

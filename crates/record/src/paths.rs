@@ -82,6 +82,14 @@ pub const BAND_LABELS: &str = "limb/band_numbers";
 pub const VEINS: &str = "limb/veins";
 /// The veins' mean tissue pressure over time, mmHg: one entity, one instance per vein.
 pub const VEIN_SERIES: &str = "veins";
+/// The vein lines' tubes in the limb, one entity per line (`[veins]`).
+pub const VEIN_LINES: &str = "limb/vein_lines";
+/// Their 3D view's title.
+pub const VEIN_LINES_TITLE: &str = "veins: A/A0 (colour) and radius";
+/// The vein lines' proximal blood velocity, cm/s, one series per line.
+pub const VEIN_VELOCITY: &str = "vein_velocity";
+/// Its plot's title.
+pub const VEIN_VELOCITY_TITLE: &str = "veins: proximal blood velocity (cm/s)";
 /// The colour bar of the skin's colour map (a 2D view of its own).
 pub const COLOUR_BAR: &str = "limb/legend";
 /// The study summary.

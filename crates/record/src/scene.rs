@@ -331,6 +331,57 @@ pub fn log_points(
     .map_err(RecordError::stream)
 }
 
+/// Log tubes through the limb (veins) as line strips, one per segment between consecutive
+/// stations, at `path/<name>`: per time, each segment coloured by its value (`values[i][j][k]`:
+/// tube i, time j, station k, on [0, the largest value]) and as thick as the tube's radius
+/// (`radii_m[i][j][k]`, at least 0.5 mm so a collapsed vein stays visible).
+pub fn log_tubes(
+    rec: &RecordingStream,
+    path: &str,
+    names: &[String],
+    stations_m: &[Vec<[f64; 3]>],
+    times_s: &[f64],
+    values: &[Vec<Vec<f64>>],
+    radii_m: &[Vec<Vec<f64>>],
+) -> Result<(), RecordError> {
+    let largest = (values.iter().flatten().flatten())
+        .map(|v| v.abs())
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    for (i, name) in names.iter().enumerate() {
+        let at = format!("{path}/{name}");
+        let stations = &stations_m[i];
+        let segments = stations.len().saturating_sub(1);
+        rec.log_static(
+            at.as_str(),
+            &LineStrips3D::new(stations.windows(2).map(|w| vec![f32x3(w[0]), f32x3(w[1])])),
+        )
+        .map_err(RecordError::stream)?;
+        // A segment between stations k and k + 1 takes their mean.
+        let mean = |v: &[f64], k: usize| 0.5 * (v[k] + v[k + 1]);
+        let colours: Vec<[u8; 4]> = (values[i].iter())
+            .flat_map(|v| (0..segments).map(move |k| viridis(mean(v, k).abs() / largest)))
+            .collect();
+        let radii: Vec<f32> = (radii_m[i].iter())
+            .flat_map(|r| (0..segments).map(move |k| mean(r, k).max(5e-4) as f32))
+            .collect();
+        rec.send_columns(
+            at.as_str(),
+            [TimeColumn::new_duration_secs(
+                paths::SIM_TIME,
+                times_s.iter().copied(),
+            )],
+            LineStrips3D::update_fields()
+                .with_colors(colours)
+                .with_radii(radii)
+                .columns(std::iter::repeat_n(segments, times_s.len()))
+                .map_err(RecordError::stream)?,
+        )
+        .map_err(RecordError::stream)?;
+    }
+    Ok(())
+}
+
 /// Log a markdown document (static).
 pub fn log_text(rec: &RecordingStream, path: &str, markdown: &str) -> Result<(), RecordError> {
     rec.log_static(path, &TextDocument::from_markdown(markdown))

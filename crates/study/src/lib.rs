@@ -319,6 +319,7 @@ pub fn run_with(
             &summary,
             fe_result.as_ref(),
             tissue_figures.as_ref().map(|f| f.vein_series.as_slice()),
+            study.veins.as_ref().zip(venous_return.as_deref()),
         )?;
     }
     recording_s += started.elapsed().as_secs_f64();
@@ -422,7 +423,7 @@ fn run_direct(
     let recording_started = Instant::now();
     if let Some(rec) = recording.open(&study.name, &staging)? {
         recording_warnings = rec.warnings.clone();
-        recording::log_run(&rec, study, &traj, &summary, None, None)?;
+        recording::log_run(&rec, study, &traj, &summary, None, None, None)?;
         rec.finish()?;
     }
     let recording_s = recording_started.elapsed().as_secs_f64();

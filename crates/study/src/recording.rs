@@ -213,6 +213,23 @@ fn summary_markdown(study: &ResolvedStudy, summary: &RunSummary) -> String {
             b.t90_p_s
         ));
     }
+    if let Some(veins) = &summary.venous_return {
+        s.push_str("\n| vein | expelled (mL) | emptied / resting (mL) | peak / mean velocity (cm/s) | least A/A0 | refill (s) |\n|---|---|---|---|---|---|\n");
+        for v in veins {
+            s.push_str(&format!(
+                "| {} | {:.2} | {:.2} / {:.2} | {:.1} / {:.1} | {:.3} | {} |\n",
+                v.name,
+                v.expelled_volume_ml,
+                v.emptied_volume_ml,
+                v.resting_volume_ml,
+                v.peak_velocity_cm_s,
+                v.mean_velocity_cm_s,
+                v.min_area_ratio,
+                v.refill_time_s
+                    .map_or("-".to_string(), |t| format!("{t:.1}"))
+            ));
+        }
+    }
     for w in &summary.warnings {
         s.push_str(&format!("\n**warning**: {w}\n"));
     }
@@ -307,8 +324,74 @@ fn log_veins(
     )
 }
 
+/// The `[veins]` lines: each a tube through the limb coloured by A/A0 and as thick as the
+/// vein, at the rows of `veins_flow.csv`, and its proximal blood velocity (cm/s) as a series.
+fn log_vein_lines(
+    rec: &Recorder,
+    veins: &crate::veins_section::ResolvedVeins,
+    runs: &[(crate::venous::VeinFigures, crate::venous::LineSeries)],
+) -> Result<(), RecordError> {
+    let names: Vec<String> = veins.lines.iter().map(|l| l.name.clone()).collect();
+    let stations: Vec<Vec<[f64; 3]>> = veins.lines.iter().map(|l| l.stations_m.clone()).collect();
+    let ratio: Vec<Vec<Vec<f64>>> = (veins.lines.iter().zip(runs))
+        .map(|(l, (_, s))| {
+            let a0 = l.vein.law.area0_m2;
+            s.rows
+                .iter()
+                .map(|row| row.iter().map(|v| v[0] / a0).collect())
+                .collect()
+        })
+        .collect();
+    let radius: Vec<Vec<Vec<f64>>> = (runs.iter())
+        .map(|(_, s)| {
+            (s.rows.iter())
+                .map(|row| {
+                    row.iter()
+                        .map(|v| (v[0] / std::f64::consts::PI).sqrt())
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
+    // Every line is recorded at the same rows (the run's samples at veins.output_interval).
+    let times = runs.first().map_or(&[][..], |(_, s)| s.time_s.as_slice());
+    scene::log_tubes(
+        &rec.rec,
+        paths::VEIN_LINES,
+        &names,
+        &stations,
+        times,
+        &ratio,
+        &radius,
+    )?;
+    let velocity: Vec<Vec<f64>> = (runs.iter())
+        .map(|(_, s)| {
+            (s.rows.iter())
+                .map(|row| row.last().map_or(0.0, |v| 100.0 * v[1] / v[0]))
+                .collect()
+        })
+        .collect();
+    let n = names.len();
+    log_group(
+        &rec.rec,
+        Index::Seconds(paths::SIM_TIME, times),
+        &Group {
+            path: paths::VEIN_VELOCITY.to_string(),
+            names,
+            colours: (0..n).map(|i| cuffsim_record::colour::line(i, n)).collect(),
+            values: velocity.iter().map(Vec::as_slice).collect(),
+        },
+    )
+}
+
+/// The `[veins]` lines of a run and their series, for the recording.
+pub type VenousRecording<'a> = (
+    &'a crate::veins_section::ResolvedVeins,
+    &'a [(crate::venous::VeinFigures, crate::venous::LineSeries)],
+);
+
 /// Log a whole simulate run, with its layout. `vein_series[i][j]` is the Voigt stress at vein
-/// i, sample j.
+/// i, sample j; `venous` the `[veins]` lines' flow.
 pub fn log_run(
     rec: &Recorder,
     study: &ResolvedStudy,
@@ -316,6 +399,7 @@ pub fn log_run(
     summary: &RunSummary,
     fe: Option<&FeReduction>,
     vein_series: Option<&[Vec<[f64; 6]>]>,
+    venous: Option<VenousRecording<'_>>,
 ) -> Result<(), RecordError> {
     let interval = study.frame_interval_s.unwrap_or(DEFAULT_FRAME_INTERVAL_S);
     let frames = frame_indices(&traj.time_s, interval);
@@ -330,6 +414,7 @@ pub fn log_run(
                 .is_some()
                 .then_some([study.limb_length_m, study.limb_radius_m]),
             veins: veins.is_some(),
+            vein_flow: venous.is_some(),
         },
     ))?;
     log_bladders(rec, traj)?;
@@ -346,6 +431,9 @@ pub fn log_run(
     }
     if let Some((r, series)) = veins {
         log_veins(rec, study, r, series, traj, &frames)?;
+    }
+    if let Some((v, runs)) = venous {
+        log_vein_lines(rec, v, runs)?;
     }
     scene::log_text(&rec.rec, paths::SUMMARY, &summary_markdown(study, summary))
 }

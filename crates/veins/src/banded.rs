@@ -73,48 +73,53 @@ impl Banded {
     pub fn solve_in_place(&mut self, b: &mut [f64]) -> Result<(), Singular> {
         let (n, kl) = (self.n, self.lower);
         let reach = self.lower + self.upper;
+        let w = Self::width(self.lower, self.upper);
+        // Row i's column j is at i * w + (j + kl - i): column k of row k + m at kl - m, and
+        // row k's columns k..=k + reach at kl..=kl + reach.
         for k in 0..n {
-            let last_row = (k + kl).min(n - 1);
-            let last_col = (k + reach).min(n - 1);
-            let pivot = (k..=last_row)
-                .max_by(|&r, &s| {
-                    let (x, y) = (self.data[self.index(r, k)], self.data[self.index(s, k)]);
-                    x.abs().total_cmp(&y.abs())
-                })
-                .expect("a row");
-            let a_kk = self.data[self.index(pivot, k)];
+            let rows = (k + kl).min(n - 1) - k;
+            let cols = (k + reach).min(n - 1) - k;
+            let mut pivot = 0;
+            for m in 1..=rows {
+                if self.data[(k + m) * w + kl - m].abs()
+                    > self.data[(k + pivot) * w + kl - pivot].abs()
+                {
+                    pivot = m;
+                }
+            }
+            let a_kk = self.data[(k + pivot) * w + kl - pivot];
             if a_kk == 0.0 || !a_kk.is_finite() {
                 return Err(Singular { column: k });
             }
-            if pivot != k {
-                for j in k..=last_col {
-                    let (p, q) = (self.index(pivot, j), self.index(k, j));
-                    self.data.swap(p, q);
-                }
-                b.swap(pivot, k);
+            if pivot != 0 {
+                let (top, rest) = self.data.split_at_mut((k + pivot) * w);
+                let row_k = &mut top[k * w + kl..k * w + kl + cols + 1];
+                let row_p = &mut rest[kl - pivot..kl - pivot + cols + 1];
+                row_k.swap_with_slice(row_p);
+                b.swap(k + pivot, k);
             }
-            for r in k + 1..=last_row {
-                let rk = self.index(r, k);
-                let l = self.data[rk] / a_kk;
+            let (top, rest) = self.data.split_at_mut((k + 1) * w);
+            let row_k = &top[k * w + kl..k * w + kl + cols + 1];
+            for m in 1..=rows {
+                let row_r = &mut rest[(m - 1) * w + kl - m..(m - 1) * w + kl - m + cols + 1];
+                let l = row_r[0] / a_kk;
                 if l == 0.0 {
                     continue;
                 }
-                self.data[rk] = 0.0;
-                for j in k + 1..=last_col {
-                    let kj = self.data[self.index(k, j)];
-                    let rj = self.index(r, j);
-                    self.data[rj] -= l * kj;
+                row_r[0] = 0.0;
+                for (x, y) in row_r[1..].iter_mut().zip(&row_k[1..]) {
+                    *x -= l * y;
                 }
-                b[r] -= l * b[k];
+                b[k + m] -= l * b[k];
             }
         }
         for k in (0..n).rev() {
-            let last_col = (k + reach).min(n - 1);
-            let mut s = b[k];
-            for j in k + 1..=last_col {
-                s -= self.data[self.index(k, j)] * b[j];
-            }
-            b[k] = s / self.data[self.index(k, k)];
+            let cols = (k + reach).min(n - 1) - k;
+            let row = &self.data[k * w + kl..k * w + kl + cols + 1];
+            let s: f64 = (row[1..].iter().zip(&b[k + 1..k + 1 + cols]))
+                .map(|(a, x)| a * x)
+                .sum();
+            b[k] = (b[k] - s) / row[0];
         }
         Ok(())
     }

@@ -501,7 +501,9 @@ impl VeinFlow {
         let flux = |i: usize| {
             let (ql, qr, a) = (flow(i), flow(i + 1), area(i));
             let qbar = 0.5 * (ql + qr);
-            let tanh = (qbar / switch).tanh();
+            let x = qbar / switch;
+            // tanh is 1 to round-off beyond 19.
+            let tanh = if x.abs() > 19.0 { x.signum() } else { x.tanh() };
             let w = 0.5 * (1.0 + tanh);
             let dw = 0.5 * (1.0 - tanh * tanh) / switch * 0.5; // per unit of ql or qr
             let up = w * ql + (1.0 - w) * qr;

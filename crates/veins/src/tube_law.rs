@@ -59,10 +59,10 @@ impl TubeLaw {
     }
 
     /// Both: the transmural pressure and its slope, from one pair of powers (the flow's inner
-    /// loop).
+    /// loop; whole and half exponents by multiplication and a square root).
     pub fn transmural_and_slope(&self, area_m2: f64) -> (f64, f64) {
         let a = area_m2 / self.area0_m2;
-        let (up, down) = (a.powf(self.n1), a.powf(-self.n2));
+        let (up, down) = (power(a, self.n1), 1.0 / power(a, self.n2));
         (
             self.stiffness_pa * (up - down),
             self.stiffness_pa / area_m2 * (self.n1 * up + self.n2 * down),
@@ -89,5 +89,22 @@ impl TubeLaw {
             }
         }
         self.area0_m2 * x.exp()
+    }
+}
+
+/// a^n for a > 0: by `powi` (and one square root) where n is a whole or half number up to 64,
+/// `powf` otherwise.
+fn power(a: f64, n: f64) -> f64 {
+    let twice = 2.0 * n;
+    if twice == twice.trunc() && twice.abs() <= 128.0 {
+        let whole = n.trunc();
+        let p = a.powi(whole as i32);
+        if n == whole {
+            p
+        } else {
+            p * a.sqrt().powf(n.signum())
+        }
+    } else {
+        a.powf(n)
     }
 }
