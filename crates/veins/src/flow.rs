@@ -420,7 +420,8 @@ impl VeinFlow {
     }
 
     /// The steady state under constant external pressures `external_pa` (per cell), from
-    /// `state`: backward Euler with steps doubling from 1 ms (a step refused is halved) until a
+    /// `state`: backward Euler with steps doubling from 1 ms (a step refused is halved, and
+    /// grows again after three that converged) until a
     /// step of at least 1000 s changes nothing beyond Newton's tolerance. Returns the steps.
     pub fn relax(&mut self, state: &mut State, external_pa: &[f64]) -> Result<usize, VeinError> {
         let theta = std::mem::replace(&mut self.settings.theta, 1.0);
@@ -433,10 +434,13 @@ impl VeinFlow {
             iterations: 0,
             update: f64::INFINITY,
         });
+        // Successes since the last refusal: the step grows again only after three.
+        let mut settled = 3;
         for steps in 1..=400 {
             let before = state.clone();
             match self.step(state, dt_s, external_pa, external_pa) {
                 Ok(_) => {
+                    settled += 1;
                     let change = (before.unknowns.iter().zip(&state.unknowns).enumerate())
                         .map(|(r, (a, b))| {
                             (a - b).abs() / if r % 2 == 1 { a_scale } else { q_scale }
@@ -446,10 +450,13 @@ impl VeinFlow {
                         result = Ok(steps);
                         break;
                     }
-                    dt_s = (2.0 * dt_s).min(1e6);
+                    if settled >= 3 {
+                        dt_s = (2.0 * dt_s).min(1e6);
+                    }
                 }
                 Err(e) => {
                     result = Err(e);
+                    settled = 0;
                     dt_s *= 0.5;
                     if dt_s < 1e-9 {
                         break;

@@ -400,3 +400,43 @@ fn a_non_physical_vein_is_refused_by_name() {
     );
     assert!(VeinFlow::try_new(good, Blood::default(), 40, Settings::default()).is_ok());
 }
+
+/// Gravity: a standing vein (incline 1) closed at its distal end (no inflow) and open to 2 kPa
+/// at its proximal end settles to the hydrostatic column, p(s) = p_out + rho g (L' - s) between
+/// cell centres, with no flow.
+#[test]
+fn a_standing_vein_at_rest_holds_the_hydrostatic_column() {
+    let cells = 60;
+    let mut v = vein(
+        0.4,
+        50.0,
+        Inlet::Flow { flow_m3_s: 0.0 },
+        outlet(2000.0, 1e6),
+    );
+    v.incline = 1.0;
+    let blood = Blood::default();
+    let mut flow = VeinFlow::try_new(v, blood, cells, Settings::default()).unwrap();
+    // From the area of the outlet's pressure (relax does not reach this state from A0: the
+    // first steps' inflow through the small outlet resistance overshoots the stiff distension
+    // branch; noted in issue 19).
+    let law = flow.vein().law;
+    let mut state = flow.uniform(law.area_m2(2000.0), 0.0);
+    flow.relax(&mut state, &vec![0.0; cells]).unwrap();
+    let top = flow.pressure_pa(&state, cells - 1, 0.0);
+    let mut worst = 0.0f64;
+    for i in 0..cells {
+        let by_hand =
+            top + blood.density_kg_m3 * 9.81 * (flow.centre_m(cells - 1) - flow.centre_m(i));
+        worst = worst.max((flow.pressure_pa(&state, i, 0.0) - by_hand).abs() / by_hand);
+    }
+    let still = state.flows_m3_s().fold(0.0f64, |m, q| m.max(q.abs()));
+    println!(
+        "hydrostatic: bottom {:.1} Pa, top {top:.1} Pa, {worst:.1e} from rho g h; flow {still:.1e}",
+        flow.pressure_pa(&state, 0, 0.0)
+    );
+    assert!(
+        (top - 2000.0).abs() < 1e-6 && still < 1e-15,
+        "{top} {still:e}"
+    );
+    assert!(worst < 1e-9, "{worst:e}");
+}
