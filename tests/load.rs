@@ -3,7 +3,7 @@
 //! materials, each bad input a located error with exit code 2.
 
 mod common;
-use common::{cuffsim, ok, repo};
+use common::{bundled_coarse, cuffsim, ok, repo, write};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Output;
@@ -11,24 +11,7 @@ use std::process::Output;
 /// The bundled neo-Hookean phantom with `[tissue]`'s lines edited: each (old line prefix,
 /// replacement lines) replaces the first line starting with it; the coarse mesh.
 fn phantom(edits: &[(&str, &str)]) -> String {
-    let text = std::fs::read_to_string(repo().join("studies/paper-phantom-neo-hookean.toml"))
-        .unwrap()
-        .replace("mesh = \"default\"", "mesh = \"coarse\"");
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    for (prefix, new) in edits {
-        let i = lines
-            .iter()
-            .position(|l| l.starts_with(prefix))
-            .unwrap_or_else(|| panic!("no line starting with {prefix}"));
-        lines[i] = new.to_string();
-    }
-    lines.join("\n") + "\n"
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().into_owned()
+    bundled_coarse("paper-phantom-neo-hookean.toml", edits)
 }
 
 fn stderr(out: &Output) -> String {

@@ -3,31 +3,14 @@
 //! with exit code 2.
 
 mod common;
-use common::{cuffsim, ok, repo};
+use common::{bundled_coarse, cuffsim, ok, repo, write};
 use serde_json::Value;
 use std::path::Path;
 
 /// The bundled study on the coarse mesh, each (old line prefix, replacement) replacing the
-/// first line starting with it, `extra` appended.
-fn study(edits: &[(&str, &str)], extra: &str) -> String {
-    let text = std::fs::read_to_string(repo().join("studies/venous-return.toml"))
-        .unwrap()
-        .replace("mesh = \"default\"", "mesh = \"coarse\"");
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    for (prefix, new) in edits {
-        let i = lines
-            .iter()
-            .position(|l| l.starts_with(prefix))
-            .unwrap_or_else(|| panic!("no line starting with {prefix}"));
-        lines[i] = new.to_string();
-    }
-    lines.join("\n") + "\n" + extra
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().into_owned()
+/// first line starting with it.
+fn study(edits: &[(&str, &str)]) -> String {
+    bundled_coarse("venous-return.toml", edits)
 }
 
 /// `veins_flow.csv` as (header, rows).
@@ -52,13 +35,10 @@ fn flow_csv(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 #[test]
 fn a_stations_external_pressure_is_the_tissues_mean_pressure_there() {
     let dir = tempfile::tempdir().unwrap();
-    let text = study(
-        &[(
-            "top_end",
-            "top_end = \"sliding\"\nveins = [{ name = \"at\", position = [\"20 mm\", \"0 mm\", \"73.27 mm\"] }]",
-        )],
-        "",
-    );
+    let text = study(&[(
+        "top_end",
+        "top_end = \"sliding\"\nveins = [{ name = \"at\", position = [\"20 mm\", \"0 mm\", \"73.27 mm\"] }]",
+    )]);
     let file = write(dir.path(), "v.toml", &text);
     ok(&cuffsim(
         &["run", &file, "--no-rerun", "--out", "out"],
@@ -116,7 +96,7 @@ fn a_stations_external_pressure_is_the_tissues_mean_pressure_there() {
 #[test]
 fn the_venous_return_study_empties_and_refills_its_veins() {
     let dir = tempfile::tempdir().unwrap();
-    let file = write(dir.path(), "v.toml", &study(&[], ""));
+    let file = write(dir.path(), "v.toml", &study(&[]));
     ok(&cuffsim(
         &["run", &file, "--no-rerun", "--out", "out"],
         dir.path(),
@@ -232,7 +212,7 @@ fn bad_vein_input_is_refused_by_key() {
         ),
     ];
     for (k, (edits, key, message)) in cases.into_iter().enumerate() {
-        let file = write(dir.path(), &format!("bad{k}.toml"), &study(&edits, ""));
+        let file = write(dir.path(), &format!("bad{k}.toml"), &study(&edits));
         let out = cuffsim(&["run", &file, "--no-rerun", "--out", "never"], dir.path());
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "case {k}: {err}");

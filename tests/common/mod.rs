@@ -29,3 +29,27 @@ pub fn ok(out: &Output) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The bundled study `studies/NAME` on the coarse mesh, each (old line prefix, replacement
+/// lines) replacing the first line starting with it.
+pub fn bundled_coarse(name: &str, edits: &[(&str, &str)]) -> String {
+    let text = std::fs::read_to_string(repo().join("studies").join(name))
+        .unwrap()
+        .replace("mesh = \"default\"", "mesh = \"coarse\"");
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for (prefix, new) in edits {
+        let i = lines
+            .iter()
+            .position(|l| l.starts_with(prefix))
+            .unwrap_or_else(|| panic!("no line starting with {prefix}"));
+        lines[i] = new.to_string();
+    }
+    lines.join("\n") + "\n"
+}
+
+/// Write `text` to `dir/name`; its path as a string.
+pub fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}

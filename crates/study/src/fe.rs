@@ -88,6 +88,30 @@ pub struct FeReduction {
     pub veins: Vec<VeinStress>,
 }
 
+/// The stress at `p` per unit load on each footprint, Voigt (None: `p` is outside the
+/// tissue), from the unit-load fields `c` on `mesh` with one material per region (`materials`,
+/// [`FeTissue::materials`]; the section takes the first): what vein points and vein lines'
+/// stations both read.
+pub fn stresses_at(
+    mesh: &FeMesh,
+    materials: &[cuffsim_fem::Material],
+    c: &TissueCompliance,
+    p: [f64; 3],
+) -> Option<Vec<[f64; 6]>> {
+    let pressure = c.pressure.as_deref();
+    match mesh {
+        FeMesh::Axisym(m) => {
+            cuffsim_fem::axisym::stresses_at(m, &materials[0], &c.phi, pressure, p)
+        }
+        FeMesh::Tet(m) => {
+            let at = cuffsim_fem::sample::locate(m, p)?;
+            Some(cuffsim_fem::sample::stresses(
+                m, materials, &c.phi, pressure, &at,
+            ))
+        }
+    }
+}
+
 /// The vein points' stresses from `stress_at` (None: the point is outside the tissue).
 fn sample_veins(
     fe: &FeTissue,
@@ -264,17 +288,11 @@ pub fn reduce_at_unit_modulus(
         let mesh_s = t0.elapsed().as_secs_f64();
         let compliance =
             cuffsim_fem::axisym::compliance(&mesh, &fe.material, &fe.supports, &options)?;
-        let veins = sample_veins(fe, |p| {
-            cuffsim_fem::axisym::stresses_at(
-                &mesh,
-                &fe.material,
-                &compliance.phi,
-                compliance.pressure.as_deref(),
-                p,
-            )
-        })?;
+        let mesh = FeMesh::Axisym(mesh);
+        let materials = fe.materials();
+        let veins = sample_veins(fe, |p| stresses_at(&mesh, &materials, &compliance, p))?;
         return Ok(FeReduction {
-            mesh: FeMesh::Axisym(mesh),
+            mesh,
             compliance,
             mesh_s,
             quality: None,
@@ -299,18 +317,10 @@ pub fn reduce_at_unit_modulus(
         "tissue reduced: {} unknowns, {:?} form, numeric factorisation {:.1} s",
         compliance.stats.free_dofs, compliance.stats.formulation, compliance.stats.numeric_s
     ));
-    let veins = sample_veins(fe, |p| {
-        let at = cuffsim_fem::sample::locate(&mesh, p)?;
-        Some(cuffsim_fem::sample::stresses(
-            &mesh,
-            &materials,
-            &compliance.phi,
-            compliance.pressure.as_deref(),
-            &at,
-        ))
-    })?;
+    let mesh = FeMesh::Tet(mesh);
+    let veins = sample_veins(fe, |p| stresses_at(&mesh, &materials, &compliance, p))?;
     Ok(FeReduction {
-        mesh: FeMesh::Tet(mesh),
+        mesh,
         compliance,
         mesh_s,
         quality: Some(quality),

@@ -78,24 +78,23 @@ pub(crate) fn resolve_veins(
             ),
         ));
     }
-    let blood = Blood {
-        density_kg_m3: cx.opt(
-            &v.blood_density,
-            "veins.blood_density",
-            Bound::Positive,
-            1050.0,
-        )?,
-        kinematic_viscosity_m2_s: 0.0,
-    };
+    // The defaults are the flow model's own (`Blood::default`).
+    let d = Blood::default();
+    let density = cx.opt(
+        &v.blood_density,
+        "veins.blood_density",
+        Bound::Positive,
+        d.density_kg_m3,
+    )?;
     let viscosity = cx.opt(
         &v.blood_viscosity,
         "veins.blood_viscosity",
         Bound::Positive,
-        3.5e-3,
+        d.kinematic_viscosity_m2_s * d.density_kg_m3,
     )?;
     let blood = Blood {
-        kinematic_viscosity_m2_s: viscosity / blood.density_kg_m3,
-        ..blood
+        density_kg_m3: density,
+        kinematic_viscosity_m2_s: viscosity / density,
     };
     let limb_angle_rad = match (&v.limb_angle, &v.posture) {
         (Some(a), Some(_)) => {

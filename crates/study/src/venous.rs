@@ -3,7 +3,7 @@
 //! the veins' collapse does not change the tissue's stress). Then `veins_flow.csv` and the
 //! per-line figures of summary.json's `venous_return` block.
 
-use crate::fe::{FeMesh, FeReduction, TissueError};
+use crate::fe::{FeReduction, TissueError};
 use crate::resolve::FeTissue;
 use crate::veins_section::{ResolvedVeins, VeinLine};
 use cuffsim_dynamics::Trajectory;
@@ -94,27 +94,6 @@ pub struct VeinFigures {
     pub wall_s: f64,
 }
 
-/// The mean tissue pressure per pascal of contact pressure on each footprint at `p`, from the
-/// reduction at the study's modulus (None: `p` is outside the tissue).
-pub fn mean_pressure_per_pa(fe: &FeTissue, r: &FeReduction, p: [f64; 3]) -> Option<Vec<f64>> {
-    let c = &r.compliance;
-    let stresses = match &r.mesh {
-        FeMesh::Axisym(mesh) => {
-            cuffsim_fem::axisym::stresses_at(mesh, &fe.material, &c.phi, c.pressure.as_deref(), p)?
-        }
-        FeMesh::Tet(mesh) => {
-            let at = cuffsim_fem::sample::locate(mesh, p)?;
-            cuffsim_fem::sample::stresses(mesh, &fe.materials(), &c.phi, c.pressure.as_deref(), &at)
-        }
-    };
-    Some(
-        stresses
-            .iter()
-            .map(cuffsim_fem::sample::mean_pressure)
-            .collect(),
-    )
-}
-
 /// The external pressure at every station of `line` at every sample of `traj`, Pa:
 /// sum_j pc_j(t) m_j (MODEL.md section 9).
 pub fn external_pressures(
@@ -125,9 +104,13 @@ pub fn external_pressures(
 ) -> Result<Vec<Vec<f64>>, VenousError> {
     let length = line.vein.length_m;
     let n = line.stations_m.len();
+    let materials = fe.materials();
+    // The mean tissue pressure per pascal of contact pressure on each footprint.
     let per_pa: Vec<Vec<f64>> = (line.stations_m.iter().enumerate())
         .map(|(i, &p)| {
-            mean_pressure_per_pa(fe, r, p).ok_or_else(|| {
+            let stresses = crate::fe::stresses_at(&r.mesh, &materials, &r.compliance, p);
+            let mean = stresses.map(|s| s.iter().map(cuffsim_fem::sample::mean_pressure).collect());
+            mean.ok_or_else(|| {
                 let s = (i as f64 + 0.5) * length / n as f64;
                 VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
             })

@@ -125,6 +125,9 @@ pub struct VeinFlow {
     rates: Vec<f64>,
     residual: Vec<f64>,
     scratch_pa: Vec<f64>,
+    /// The scales of Newton's test: A0, m^2, and A0 c0, m^3/s (c0 the wave speed at A0; the
+    /// law does not change after construction).
+    scales: (f64, f64),
 }
 
 impl VeinFlow {
@@ -165,6 +168,11 @@ impl VeinFlow {
             valve_open[f] = Some(true);
         }
         let n = 2 * cells + 1;
+        let law = vein.law;
+        let scales = (
+            law.area0_m2,
+            law.area0_m2 * law.wave_speed_m_s(law.area0_m2, blood.density_kg_m3),
+        );
         Ok(VeinFlow {
             vein,
             blood,
@@ -177,6 +185,7 @@ impl VeinFlow {
             rates: vec![0.0; n],
             residual: vec![0.0; n],
             scratch_pa: vec![0.0; 2 * cells],
+            scales,
         })
     }
 
@@ -222,12 +231,6 @@ impl VeinFlow {
     /// The blood pressure in cell `i` under external pressure `external_pa`, Pa.
     pub fn pressure_pa(&self, state: &State, i: usize, external_pa: f64) -> f64 {
         external_pa + self.vein.law.transmural_pa(state.area_m2(i))
-    }
-
-    /// The velocity scale of Newton's test: the wave speed at rest, m/s.
-    fn rest_wave_speed_m_s(&self) -> f64 {
-        let law = &self.vein.law;
-        law.wave_speed_m_s(law.area0_m2, self.blood.density_kg_m3)
     }
 
     /// One step of `dt_s` from `state` (external pressures `external_old_pa` at its start and
@@ -313,10 +316,7 @@ impl VeinFlow {
     ) -> Result<usize, VeinError> {
         let n = self.cells;
         let theta = self.settings.theta;
-        let (a_scale, q_scale) = (
-            self.vein.law.area0_m2,
-            self.vein.law.area0_m2 * self.rest_wave_speed_m_s(),
-        );
+        let (a_scale, q_scale) = self.scales;
         let mut rates = std::mem::take(&mut self.rates);
         let mut residual = std::mem::take(&mut self.residual);
         let mut result = Err(VeinError::NotConverged {
@@ -425,10 +425,7 @@ impl VeinFlow {
     /// step of at least 1000 s changes nothing beyond Newton's tolerance. Returns the steps.
     pub fn relax(&mut self, state: &mut State, external_pa: &[f64]) -> Result<usize, VeinError> {
         let theta = std::mem::replace(&mut self.settings.theta, 1.0);
-        let (a_scale, q_scale) = (
-            self.vein.law.area0_m2,
-            self.vein.law.area0_m2 * self.rest_wave_speed_m_s(),
-        );
+        let (a_scale, q_scale) = self.scales;
         let mut dt_s = 1e-3;
         let mut result = Err(VeinError::NotConverged {
             iterations: 0,
@@ -506,7 +503,7 @@ impl VeinFlow {
         // upstream face chosen smoothly (over UPWIND_SWITCH of A0 c0: a sharp switch where a
         // flow turns would leave Newton cycling between the two choices; there the flux,
         // of order Q^2, is negligible anyway).
-        let switch = UPWIND_SWITCH * self.vein.law.area0_m2 * self.rest_wave_speed_m_s();
+        let switch = UPWIND_SWITCH * self.scales.1;
         let flux = |i: usize| {
             let (ql, qr, a) = (flow(i), flow(i + 1), area(i));
             let qbar = 0.5 * (ql + qr);
