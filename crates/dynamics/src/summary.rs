@@ -67,6 +67,21 @@ pub struct BladderFigures {
     pub incomplete_cycle: Option<IncompleteCycle>,
 }
 
+impl BladderFigures {
+    /// The single-number figures, by their field names: a sweep's per-bladder metrics
+    /// (`b<k>_<name>`), in field order.
+    pub const METRIC_NAMES: [&'static str; 8] = [
+        "peak_p_pa",
+        "peak_pc_pa",
+        "peak_pc_mmhg",
+        "peak_y_m",
+        "min_pc_pa",
+        "mean_pc_hold_pa",
+        "mean_pc_hold_mmhg",
+        "t90_p_s",
+    ];
+}
+
 /// A cycle the run ended in.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IncompleteCycle {

@@ -115,6 +115,26 @@ pub fn value_text(v: &toml::Value) -> Option<String> {
     }
 }
 
+/// A base study with a file's `set = { path = value, ... }` written in (a sweep's or an
+/// optimiser's fixed overrides), resolved next to `base_file`: the edited document and its
+/// study. An error names `key` (`sweep.set`) at `set` in `src`, with the study's own message.
+pub fn apply_set(
+    src: &crate::error::Source,
+    set: &crate::schema::Sp<toml::Table>,
+    key: &str,
+    base_file: &std::path::Path,
+    base_doc: &mut toml::Table,
+    bladders: usize,
+    assets: &crate::Assets,
+) -> Result<crate::ResolvedStudy, crate::InputError> {
+    for (p, v) in set.get_ref() {
+        set_path(base_doc, p, v.clone(), bladders).map_err(|e| src.error_at(set.span(), key, e))?;
+    }
+    let text = toml::to_string(base_doc).expect("a TOML table serialises");
+    crate::resolve_str_with(base_file, &text, assets)
+        .map_err(|e| src.error_at(set.span(), key, format!("{} (at {})", e.message, e.key)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

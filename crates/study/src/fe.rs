@@ -155,16 +155,22 @@ impl FeReduction {
     /// Turn a reduction at E = 1 Pa into the one at `youngs_modulus_pa` (homogeneous, linear
     /// tissue on fixed supports: displacements scale as 1/E).
     pub fn scale_to_modulus(&mut self, youngs_modulus_pa: f64) {
-        let inv = 1.0 / youngs_modulus_pa;
         self.compliance.c_m3_pa = self.compliance_at_modulus(youngs_modulus_pa);
         let c = &mut self.compliance;
-        c.phi
-            .iter_mut()
-            .for_each(|p| p.iter_mut().for_each(|x| *x *= inv));
+        c.phi = fields_at_modulus(&c.phi, youngs_modulus_pa);
         if let Some(k) = &mut c.matrix {
             k.val_mut().iter_mut().for_each(|x| *x *= youngs_modulus_pa);
         }
     }
+}
+
+/// Unit-modulus displacement fields `phi` at `youngs_modulus_pa` (phi / E): the one scaling a
+/// single run's fields and a shared reduction's both go through, so they agree bit for bit.
+pub fn fields_at_modulus(phi: &[Vec<f64>], youngs_modulus_pa: f64) -> Vec<Vec<f64>> {
+    let inv = 1.0 / youngs_modulus_pa;
+    (phi.iter())
+        .map(|p| p.iter().map(|x| x * inv).collect())
+        .collect()
 }
 
 /// The tissue as the bladders see it: compliance `c_m3_pa` and the FE tissue's one

@@ -568,6 +568,13 @@ pub struct ScheduleSection {
     pub cycles: Option<Sp<i64>>,
     /// Start delay per bladder (default 0).
     pub delay: Option<PerQ<Time>>,
+    /// Time between successive bladders' onsets, distal (bladder 1) first: bladder k starts
+    /// (k - 1) x this later. Instead of `delay`.
+    pub onset_interval: Option<SpQ<Time>>,
+    /// When the bladders vent: `own` (default; each after its own inflate and hold) or
+    /// `together` (every bladder vents when the last one's hold ends: a later bladder's hold
+    /// is shortened and its deflation lengthened by its delay, so every period is the same).
+    pub release: Option<Sp<Release>>,
     /// `pump` (default) or `supply`.
     pub inflation: Option<Sp<InflationKind>>,
     /// Pump mass flow Q per bladder (pump mode).
@@ -582,6 +589,17 @@ pub struct ScheduleSection {
     pub relief_conductance: Option<PerQ<FlowPerPressure>>,
     /// Sonic conductance of a leak to atmosphere while valves are closed (default none).
     pub leak_conductance: Option<PerQ<Conductance>>,
+}
+
+/// When a sequence's bladders vent ([`ScheduleSection::release`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Release {
+    /// Each bladder after its own inflate and hold.
+    #[default]
+    Own,
+    /// All at once, when the last bladder's hold ends (a sequential controller's usual cycle).
+    Together,
 }
 
 /// `[solver]`.

@@ -122,9 +122,8 @@ pub(crate) fn resolve_schedule(
             ));
         }
     };
-    let delay = cx
-        .opt_per_q(&s.delay, "schedule.delay", Bound::NonNegative)?
-        .unwrap_or_else(|| vec![0.0; n]);
+    let delay = onset_delays(cx, s)?;
+    let (hold, deflate) = released(cx, s, &delay, hold, deflate)?;
     for k in 0..n {
         if inflate[k] + hold[k] + deflate[k] <= 0.0 {
             return Err(cx.err(
@@ -190,6 +189,59 @@ pub(crate) fn resolve_schedule(
         ));
     }
     Ok(rows)
+}
+
+/// Each bladder's start delay: `delay`, or `onset_interval` x (k - 1) (bladder 1 distal, first).
+fn onset_delays(cx: &Ctx<'_>, s: &ScheduleSection) -> Result<Vec<f64>, InputError> {
+    let delay = cx.opt_per_q(&s.delay, "schedule.delay", Bound::NonNegative)?;
+    let Some(interval) = &s.onset_interval else {
+        return Ok(delay.unwrap_or_else(|| vec![0.0; cx.n]));
+    };
+    if delay.is_some() {
+        return Err(cx.err(
+            interval.span(),
+            "schedule.onset_interval",
+            "given with `delay`: give one (onset_interval sets every bladder's delay)",
+        ));
+    }
+    let dt = cx.check(interval, "schedule.onset_interval", Bound::NonNegative)?;
+    Ok((0..cx.n).map(|k| k as f64 * dt).collect())
+}
+
+/// Each bladder's hold and deflation under `release`: with `together`, bladder k's hold is
+/// shortened and its deflation lengthened by its delay beyond the first bladder's, so that
+/// every bladder vents at once and every period stays the same.
+fn released(
+    cx: &Ctx<'_>,
+    s: &ScheduleSection,
+    delay: &[f64],
+    mut hold: Vec<f64>,
+    mut deflate: Vec<f64>,
+) -> Result<(Vec<f64>, Vec<f64>), InputError> {
+    let Some(release) = &s.release else {
+        return Ok((hold, deflate));
+    };
+    if *release.get_ref() == crate::schema::Release::Own {
+        return Ok((hold, deflate));
+    }
+    let first = delay.iter().copied().fold(f64::INFINITY, f64::min);
+    for k in 0..cx.n {
+        let late = delay[k] - first;
+        if late > hold[k] + 1e-12 {
+            return Err(cx.err(
+                release.span(),
+                "schedule.release",
+                format!(
+                    "`together`: bladder {} starts {late} s after the first, longer than its {} s hold",
+                    k + 1,
+                    hold[k]
+                ),
+            ));
+        }
+        hold[k] = (hold[k] - late).max(0.0);
+        deflate[k] += late;
+    }
+    Ok((hold, deflate))
 }
 
 /// How each bladder of `[schedule]` is inflated: a pump's mass flow (standard volume flows
@@ -745,5 +797,45 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// `onset_interval` spaces the onsets by (k - 1) dt; `release = "together"` vents every
+    /// bladder when the last one's hold ends (each period unchanged), by hand from the file's
+    /// 20-10-8 s cycle.
+    #[test]
+    fn an_onset_interval_and_a_common_release_give_the_schedules_by_hand() {
+        let text = study_with("schedule", "onset_interval", "\"0.5 s\"")
+            .replace("[schedule]", "[schedule]\nrelease = \"together\"");
+        let text = text
+            .lines()
+            .filter(|l| !l.trim_start().starts_with("delay"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let study = crate::resolve_str(Path::new("s.toml"), &text).unwrap();
+        for (k, b) in study.bladders.iter().enumerate() {
+            let s = &b.schedule;
+            let late = 0.5 * k as f64;
+            assert_eq!(s.delay_s, late, "bladder {}", k + 1);
+            assert!((s.hold_s - (10.0 - late)).abs() < 1e-12, "hold {}", k + 1);
+            assert!(
+                (s.deflate_s - (8.0 + late)).abs() < 1e-12,
+                "deflate {}",
+                k + 1
+            );
+            assert!(
+                (s.delay_s + s.inflate_s + s.hold_s - 30.0).abs() < 1e-12,
+                "vents at 30 s"
+            );
+            assert!((s.period_s() - 38.0).abs() < 1e-12, "the period stays 38 s");
+        }
+        // Both ways of giving the delays at once, and a sequence longer than a hold, are refused.
+        // The bundled study gives `delay = "0 s"`.
+        let both = study_with("schedule", "onset_interval", "\"0.5 s\"");
+        let err = crate::resolve_str(Path::new("s.toml"), &both).unwrap_err();
+        assert_eq!(err.key, "schedule.onset_interval", "{err}");
+        let long = text.replace("onset_interval = \"0.5 s\"", "onset_interval = \"3 s\"");
+        let err = crate::resolve_str(Path::new("s.toml"), &long).unwrap_err();
+        assert_eq!(err.key, "schedule.release", "{err}");
+        assert!(err.message.contains("bladder 5 starts 12 s"), "{err}");
     }
 }

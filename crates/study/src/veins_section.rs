@@ -254,7 +254,7 @@ fn resolve_line(
     limb_angle_rad: f64,
 ) -> Result<VeinLine, InputError> {
     let name = line.name.get_ref().trim().to_string();
-    if name.is_empty() || name.contains([',', '"', '\n']) {
+    if name.is_empty() || name.contains([',', '"', '\n', '.']) {
         return Err(cx.err(
             line.name.span(),
             "veins.lines.name",

@@ -94,11 +94,61 @@ pub struct VeinFigures {
     pub wall_s: f64,
 }
 
+impl VeinFigures {
+    /// The figures that describe the flow (not its cost), by their summary.json names, in a
+    /// fixed order: a sweep's columns and an optimiser's objectives. A refill time the run did
+    /// not reach is NaN.
+    pub fn physical_figures(&self) -> impl Iterator<Item = (&'static str, f64)> {
+        let values = [
+            self.resting_volume_ml,
+            self.resting_flow_ml_s,
+            self.expelled_volume_ml,
+            self.emptied_volume_ml,
+            self.peak_velocity_cm_s,
+            self.mean_velocity_cm_s,
+            self.peak_velocity_time_s,
+            self.min_area_ratio,
+            self.min_area_at_m,
+            self.min_area_time_s,
+            self.refill_time_s.unwrap_or(f64::NAN),
+            self.max_speed_index,
+        ];
+        Self::FIGURE_NAMES.into_iter().zip(values)
+    }
+
+    /// Names of [`VeinFigures::physical_figures`], in its order (the fields' names).
+    pub const FIGURE_NAMES: [&'static str; 12] = [
+        "resting_volume_ml",
+        "resting_flow_ml_s",
+        "expelled_volume_ml",
+        "emptied_volume_ml",
+        "peak_velocity_cm_s",
+        "mean_velocity_cm_s",
+        "peak_velocity_time_s",
+        "min_area_ratio",
+        "min_area_at_m",
+        "min_area_time_s",
+        "refill_time_s",
+        "max_speed_index",
+    ];
+}
+
 /// The external pressure at every station of `line` at every sample of `traj`, Pa:
 /// sum_j pc_j(t) m_j (MODEL.md section 9).
 pub fn external_pressures(
     fe: &FeTissue,
     r: &FeReduction,
+    line: &VeinLine,
+    traj: &Trajectory,
+) -> Result<Vec<Vec<f64>>, VenousError> {
+    external_pressures_on(fe, &r.mesh, &r.compliance, line, traj)
+}
+
+/// [`external_pressures`] from the unit-load fields `fields` on `mesh` at `fe`'s modulus.
+fn external_pressures_on(
+    fe: &FeTissue,
+    mesh: &crate::fe::FeMesh,
+    fields: &cuffsim_fem::TissueCompliance,
     line: &VeinLine,
     traj: &Trajectory,
 ) -> Result<Vec<Vec<f64>>, VenousError> {
@@ -108,7 +158,7 @@ pub fn external_pressures(
     // The mean tissue pressure per pascal of contact pressure on each footprint.
     let per_pa: Vec<Vec<f64>> = (line.stations_m.iter().enumerate())
         .map(|(i, &p)| {
-            let stresses = crate::fe::stresses_at(&r.mesh, &materials, &r.compliance, p);
+            let stresses = crate::fe::stresses_at(mesh, &materials, fields, p);
             let mean = stresses.map(|s| s.iter().map(cuffsim_fem::sample::mean_pressure).collect());
             mean.ok_or_else(|| {
                 let s = (i as f64 + 0.5) * length / n as f64;
@@ -138,22 +188,55 @@ pub fn run(
     veins: &ResolvedVeins,
     traj: &Trajectory,
 ) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
+    run_on(fe, &r.mesh, &r.compliance, veins, traj)
+}
+
+/// [`run`] from a reduction at unit modulus (a sweep's or an optimiser's shared one), its
+/// fields scaled to `fe`'s modulus `youngs_modulus_pa` as [`FeReduction::scale_to_modulus`]
+/// scales a single run's: the same bits as that run.
+pub fn run_on_unit(
+    fe: &FeTissue,
+    unit: &FeReduction,
+    youngs_modulus_pa: f64,
+    veins: &ResolvedVeins,
+    traj: &Trajectory,
+) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
+    let c = &unit.compliance;
+    let fields = cuffsim_fem::TissueCompliance {
+        c_m3_pa: Vec::new(),
+        phi: crate::fe::fields_at_modulus(&c.phi, youngs_modulus_pa),
+        stats: c.stats,
+        matrix: None,
+        pressure: c.pressure.clone(),
+    };
+    run_on(fe, &unit.mesh, &fields, veins, traj)
+}
+
+fn run_on(
+    fe: &FeTissue,
+    mesh: &crate::fe::FeMesh,
+    fields: &cuffsim_fem::TissueCompliance,
+    veins: &ResolvedVeins,
+    traj: &Trajectory,
+) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
     veins
         .lines
         .iter()
-        .map(|line| run_line(fe, r, veins, line, traj))
+        .map(|line| {
+            let external = external_pressures_on(fe, mesh, fields, line, traj)?;
+            run_line(veins, line, traj, &external)
+        })
         .collect()
 }
 
+/// One line stepped over `traj` under `external` (Pa, per sample and station).
 fn run_line(
-    fe: &FeTissue,
-    r: &FeReduction,
     veins: &ResolvedVeins,
     line: &VeinLine,
     traj: &Trajectory,
+    external: &[Vec<f64>],
 ) -> Result<(VeinFigures, LineSeries), VenousError> {
     let started = Instant::now();
-    let external = external_pressures(fe, r, line, traj)?;
     let n = line.stations_m.len();
     let failed = |time_s: f64| {
         let name = line.name.clone();
@@ -365,4 +448,49 @@ pub fn write_flow_csv(
         }
     }
     w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::VeinFigures;
+
+    /// `FIGURE_NAMES` are the summary.json names of the values `physical_figures` gives, each
+    /// with its own value (distinct values, so a swapped pair shows).
+    #[test]
+    fn the_named_figures_are_the_summary_fields() {
+        let f = VeinFigures {
+            name: "deep".into(),
+            stations: 100,
+            length_m: 0.2,
+            resting_volume_ml: 1.0,
+            resting_flow_ml_s: 2.0,
+            expelled_volume_ml: 3.0,
+            emptied_volume_ml: 4.0,
+            peak_velocity_cm_s: 5.0,
+            mean_velocity_cm_s: 6.0,
+            peak_velocity_time_s: 7.0,
+            min_area_ratio: 8.0,
+            min_area_at_m: 9.0,
+            min_area_time_s: 10.0,
+            refill_time_s: Some(11.0),
+            max_speed_index: 12.0,
+            steps: 13,
+            rejected_steps: 14,
+            wall_s: 15.0,
+        };
+        let json = serde_json::to_value(&f).unwrap();
+        let figures: Vec<(&str, f64)> = f.physical_figures().collect();
+        assert_eq!(figures.len(), VeinFigures::FIGURE_NAMES.len());
+        for (name, value) in figures {
+            assert_eq!(json[name].as_f64(), Some(value), "{name}");
+        }
+        let none = VeinFigures {
+            refill_time_s: None,
+            ..f
+        };
+        assert!(
+            none.physical_figures()
+                .any(|(n, v)| n == "refill_time_s" && v.is_nan())
+        );
+    }
 }
