@@ -1,9 +1,10 @@
 //! Sweep throughput: 1000 lumped cases of the paper study (one 38 s cycle each, the study's
-//! 10 ms output), and 1000 cases of the FE phantom at the default preset that share one
-//! factorisation (a Latin hypercube over the tissue's Young's modulus and the pump flow), each
-//! on 1 and on 2 case threads.
+//! 10 ms output), 1000 cases of the FE phantom at the default preset that share one
+//! factorisation (a Latin hypercube over the tissue's Young's modulus and the pump flow), and
+//! the bundled `studies/venous-timing.toml` as it is (18 cases, each a 44 s cycle with two
+//! veins of 100 stations stepped on its 20 ms samples), each on 1 and on 2 case threads.
 //!
-//! Run: `cargo bench --bench sweep` (`-- lumped` or `-- fe` for one of them). Prints cases,
+//! Run: `cargo bench --bench sweep` (`-- lumped`, `-- fe` or `-- venous` for one of them). Prints cases,
 //! factorisations, wall time and the parallel speedup. Output goes to a temporary folder.
 
 use cuffsim_sweep::{SweepOptions, prepare, run};
@@ -112,6 +113,13 @@ to = "7 mg/s"
 "#,
         );
         measure("fe", &file, &tmp.join("fe"));
+    }
+    if all || which.iter().any(|w| w == "venous") {
+        measure(
+            "venous-timing",
+            &root.join("venous-timing.toml"),
+            &tmp.join("venous"),
+        );
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -314,6 +314,83 @@ fn bad_sweep_input_is_rejected_before_any_case_runs() {
         "[[sweep.parameters]]\npath = \"bladders.shell_reading\"\nvalues = [\"series\", \"tight\"]\n",
         &["sweep.parameters[1]", "shell_reading"],
     );
+    // Per-bladder lists are named by labels, one word each; labels name only lists.
+    let lists = "[[sweep.parameters]]\npath = \"bladders.initial_thickness\"\nvalues = [[\"2 mm\", \"2 mm\", \"2 mm\", \"2 mm\", \"2 mm\", \"2 mm\"], [\"4 mm\", \"4 mm\", \"4 mm\", \"4 mm\", \"4 mm\", \"4 mm\"]]\n";
+    rejected(lists, &["sweep.parameters[1].values", "need `labels`"]);
+    rejected(
+        &format!("{lists}labels = [\"thin\"]\n"),
+        &["sweep.parameters[1].labels", "expected 2 words"],
+    );
+    rejected(
+        "[[sweep.parameters]]\npath = \"bladders.initial_thickness\"\nvalues = [\"2 mm\", \"3 mm\"]\nlabels = [\"a\", \"b\"]\n",
+        &["sweep.parameters[1].labels", "not lists"],
+    );
+    // A plotted figure the cases do not have; a fixed override the study refuses.
+    rejected(
+        &format!("plot = [\"peak_pc\"]\n{GRID}"),
+        &["sweep.plot", "`peak_pc` is not a figure", "peak_pc_mmhg"],
+    );
+    rejected(
+        &format!("set = {{ \"bladders.initial_thickness\" = \"-1 mm\" }}\n{GRID}"),
+        &["sweep.set", "> 0 m", "bladders.initial_thickness"],
+    );
+}
+
+/// List values with labels and fixed overrides: each case's study has the list at its key and
+/// the overrides, cases.csv writes the label, and the plots get one line per label.
+#[test]
+fn list_values_are_labelled_choices_and_set_fixes_keys_in_every_case() {
+    let body = r#"set = { "schedule.hold" = "2 s" }
+[[sweep.parameters]]
+path = "bladders.initial_thickness"
+values = [["2 mm", "2 mm", "2 mm", "2 mm", "2 mm", "2 mm"], ["4 mm", "3.5 mm", "3 mm", "2.5 mm", "2 mm", "1.5 mm"]]
+labels = ["even", "tapered"]
+[[sweep.parameters]]
+path = "bladders.wall_stiffness"
+values = ["1e6 Pa/m", "2e6 Pa/m"]
+"#;
+    let dir = sweep_dir(body);
+    ok(&cuffsim(
+        &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
+        dir.path(),
+    ));
+    let (header, rows) = csv(&dir.path().join("res/cases.csv"));
+    let col = |n: &str| header.iter().position(|h| h == n).unwrap();
+    let labels: Vec<&str> = rows
+        .iter()
+        .map(|r| r[col("bladders.initial_thickness")].as_str())
+        .collect();
+    assert_eq!(labels, ["even", "even", "tapered", "tapered"]);
+    let case3 = std::fs::read_to_string(dir.path().join("res/cases/3.toml")).unwrap();
+    let doc: toml::Table = case3.parse().unwrap();
+    let h0: Vec<&str> = doc["bladders"]["initial_thickness"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(h0, ["4 mm", "3.5 mm", "3 mm", "2.5 mm", "2 mm", "1.5 mm"]);
+    assert_eq!(
+        doc["schedule"]["hold"].as_str(),
+        Some("2 s"),
+        "the override"
+    );
+    // The tapered case's first bladder is thicker: a different design, not a relabelled one.
+    assert_ne!(rows[0][col("b1_peak_p_pa")], rows[2][col("b1_peak_p_pa")]);
+    assert_eq!(
+        rows[0][col("b5_peak_p_pa")],
+        rows[2][col("b5_peak_p_pa")],
+        "bladder 5: 2 mm in both"
+    );
+    let svg = std::fs::read_to_string(
+        dir.path()
+            .join("res/plots/peak_pc_mmhg-vs-bladders_wall_stiffness.svg"),
+    )
+    .unwrap();
+    assert!(
+        svg.contains("even") && svg.contains("tapered"),
+        "one line per label"
+    );
 }
 
 #[test]

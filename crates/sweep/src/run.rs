@@ -133,7 +133,23 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
     let (base_path, base_text) = src.read_base(&file.sweep.base, "sweep.base")?;
     // Every case reads the base study's geometry files from one copy.
     let assets = Assets::default();
-    let base_study = resolve_str_with(&base_path, &base_text, &assets)?;
+    let mut base_study = resolve_str_with(&base_path, &base_text, &assets)?;
+    let mut base: toml::Table = base_text
+        .parse()
+        .map_err(|e: toml::de::Error| Source::new(&base_path, base_text.clone()).from_toml(&e))?;
+    if let Some(set) = &file.sweep.set {
+        let n = base_study.bladders.len();
+        base_study = cuffsim_study::document::apply_set(
+            &src,
+            set,
+            "sweep.set",
+            &base_path,
+            &mut base,
+            n,
+            &assets,
+        )?;
+    }
+    check_plot(&src, &file, &base_study)?;
     if base_study.stepper == Stepper::Direct {
         return Err(src.error_at(
             file.sweep.base.span(),
@@ -141,9 +157,6 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
             "the base study uses the direct stepper; sweeps run the reduced one",
         ));
     }
-    let base: toml::Table = base_text
-        .parse()
-        .map_err(|e: toml::de::Error| Source::new(&base_path, base_text.clone()).from_toml(&e))?;
     let n = base_study.bladders.len();
     let name = file.study.name.get_ref().clone();
     let mut cases = Vec::with_capacity(values.len());
@@ -216,6 +229,34 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
         sweep_hash,
         base_file: base_path,
     })
+}
+
+/// Every plotted metric is a bladder figure, or a vein figure of a base study with `[veins]`.
+fn check_plot(src: &Source, file: &SweepFile, base: &ResolvedStudy) -> Result<(), InputError> {
+    let Some(plot) = &file.sweep.plot else {
+        return Ok(());
+    };
+    let figures = cuffsim_dynamics::BladderFigures::METRIC_NAMES;
+    let veins = base.veins.is_some();
+    let venous = cuffsim_study::venous::VeinFigures::FIGURE_NAMES;
+    for name in plot.get_ref() {
+        if figures.contains(&name.as_str()) || (veins && venous.contains(&name.as_str())) {
+            continue;
+        }
+        let mut known: Vec<&str> = figures.to_vec();
+        if veins {
+            known.extend(venous);
+        }
+        return Err(src.error_at(
+            plot.span(),
+            "sweep.plot",
+            format!(
+                "`{name}` is not a figure of this sweep's cases; expected one of {}",
+                known.join(", ")
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// How to run a sweep.
@@ -606,13 +647,45 @@ fn run_case(
     if let Some(path) = timeseries {
         cuffsim_study::output::write_timeseries(path, &traj).map_err(io(path))?;
     }
+    let mut figures = metrics(&summarise(&study.bladders, &traj));
+    let mut error = None;
+    match venous_metrics(study, reductions, &traj) {
+        Ok(v) => figures.extend(v),
+        Err(e) => error = Some(e),
+    }
     Ok(CaseResult {
         case: case.id,
         hash: case.hash.clone(),
         parameters: case.values.iter().map(|v| v.si).collect(),
-        metrics: metrics(&summarise(&study.bladders, &traj)),
-        error: None,
+        metrics: if error.is_some() { Vec::new() } else { figures },
+        error,
     })
+}
+
+/// The venous figures of a case whose study has `[veins]`, as metrics `<line>.<figure>` (the
+/// figures of summary.json's `venous_return` in their units; a refill time the run did not
+/// reach is NaN, an empty cell). Empty without veins; Err: why the vein flow failed.
+fn venous_metrics(
+    study: &ResolvedStudy,
+    reductions: &Reductions,
+    traj: &cuffsim_dynamics::Trajectory,
+) -> Result<Vec<(String, f64)>, String> {
+    let (Some(veins), Some(fe), Some(unit)) =
+        (&study.veins, study.tissue.fe(), reductions.get(study))
+    else {
+        return Ok(Vec::new());
+    };
+    let modulus = study.tissue.model().reference_modulus_pa();
+    let runs = cuffsim_study::venous::run_on_unit(fe, unit, modulus, veins, traj)
+        .map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    for (f, _) in &runs {
+        out.extend(
+            f.physical_figures()
+                .map(|(name, v)| (format!("{}.{name}", f.name), v)),
+        );
+    }
+    Ok(out)
 }
 
 /// A case's study text as `cases/<id>.toml` holds it: its file paths (mesh, surface) rewritten
@@ -970,4 +1043,34 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Report, SweepError> {
         manifest,
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    /// The per-bladder metrics are the single-number figures `BladderFigures::METRIC_NAMES`
+    /// names (what `[sweep] plot` is checked against), no more and no fewer.
+    #[test]
+    fn a_cases_bladder_metrics_are_the_named_figures() {
+        let f = cuffsim_dynamics::BladderFigures {
+            bladder: 2,
+            peak_p_pa: 1.0,
+            peak_pc_pa: 2.0,
+            peak_pc_mmhg: 3.0,
+            peak_y_m: 4.0,
+            min_pc_pa: 5.0,
+            mean_pc_hold_pa: 6.0,
+            mean_pc_hold_mmhg: 7.0,
+            t90_p_s: 8.0,
+            residual_p_end_deflation_pa: vec![9.0],
+            cycles: Vec::new(),
+            incomplete_cycle: None,
+        };
+        let mut got: Vec<String> = super::metrics(&[f]).into_iter().map(|(n, _)| n).collect();
+        let mut want: Vec<String> = (cuffsim_dynamics::BladderFigures::METRIC_NAMES.iter())
+            .map(|n| format!("b2_{n}"))
+            .collect();
+        got.sort();
+        want.sort();
+        assert_eq!(got, want);
+    }
 }

@@ -9,6 +9,7 @@
 //! base = "paper-phantom-lumped.toml"     # relative to this file
 //! mode = "grid"                          # grid (default) | list | latin_hypercube
 //! plot = ["peak_pc_mmhg"]                # metrics to plot (default: peak_pc_mmhg)
+//! set = { "schedule.inflate" = "2 s" }   # keys of the base study fixed in every case
 //!
 //! [[sweep.parameters]]
 //! path = "bladders.wall_stiffness"       # a key of the base study; bladders[2].key = bladder 2 only
@@ -68,6 +69,9 @@ pub struct ParameterSpec {
     pub steps: Option<Sp<i64>>,
     /// Spacing of a grid range.
     pub spacing: Option<Sp<Spacing>>,
+    /// Names of list values (each value a per-bladder list such as a graded pressure): one word
+    /// per value, which cases.csv and the plots write for it.
+    pub labels: Option<Sp<Vec<String>>>,
 }
 
 /// `[sweep]`.
@@ -82,8 +86,11 @@ pub struct SweepSection {
     pub samples: Option<Sp<i64>>,
     /// Latin hypercube: seed of the draw (default 1).
     pub seed: Option<Sp<i64>>,
-    /// Metrics to plot (names of the per-bladder columns without the `b<k>_` prefix).
+    /// Metrics to plot: a bladder figure (the per-bladder columns without the `b<k>_`
+    /// prefix) or a vein figure (the `[veins]` lines' columns without the `<line>.` prefix).
     pub plot: Option<Sp<Vec<String>>>,
+    /// Keys of the base study set in every case, path = value (fixed overrides).
+    pub set: Option<Sp<toml::Table>>,
     /// The varied parameters.
     pub parameters: Sp<Vec<ParameterSpec>>,
 }
@@ -188,6 +195,62 @@ fn is_word(text: &str) -> bool {
         && text.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
+/// List values (each a per-bladder list, `values = [["45 mmHg", ...], [...]]`) with their
+/// `labels`: choices named by the labels, the SI value each one's index. None when the values
+/// are not lists (then `labels` is refused).
+fn list_values(
+    src: &Source,
+    key: &str,
+    vals: &Sp<Vec<toml::Value>>,
+    labels: Option<&Sp<Vec<String>>>,
+) -> Result<Option<Vec<Value>>, InputError> {
+    let lists = vals.get_ref().iter().filter(|v| v.is_array()).count();
+    if lists == 0 {
+        return match labels {
+            None => Ok(None),
+            Some(l) => Err(src.error_at(
+                l.span(),
+                &format!("{key}.labels"),
+                "labels name list values (a per-bladder list per case); these values are not lists",
+            )),
+        };
+    }
+    if lists < vals.get_ref().len() {
+        return Err(src.error_at(
+            vals.span(),
+            &format!("{key}.values"),
+            "give every value as a list (one per bladder) or none",
+        ));
+    }
+    let Some(labels) = labels else {
+        return Err(src.error_at(
+            vals.span(),
+            &format!("{key}.values"),
+            "list values need `labels`, one word per list (such as [\"uniform\", \"graded\"])",
+        ));
+    };
+    let names = labels.get_ref();
+    if names.len() != lists || names.iter().any(|n| !is_word(n)) {
+        return Err(src.error_at(
+            labels.span(),
+            &format!("{key}.labels"),
+            format!(
+                "expected {lists} words (letters, digits and _, starting with a letter), one per list value, found {names:?}"
+            ),
+        ));
+    }
+    Ok(Some(
+        (vals.get_ref().iter().zip(names).enumerate())
+            .map(|(i, (v, name))| Value {
+                toml: v.clone(),
+                si: i as f64,
+                si_unit: "",
+                choice: Some(name.clone()),
+            })
+            .collect(),
+    ))
+}
+
 /// A parameter's values are all numbers or all choices; a choice's SI value is its index.
 fn number_choices(
     src: &Source,
@@ -255,16 +318,29 @@ pub fn parameters(src: &Source, file: &SweepFile) -> Result<(Mode, Vec<Parameter
                         format!("`{path}`: an empty list of values"),
                     ));
                 }
-                let mut values = vals
-                    .get_ref()
-                    .iter()
-                    .map(|v| to_value(src, &vals.span(), &format!("{key}.values"), v))
-                    .collect::<Result<Vec<_>, _>>()?;
-                number_choices(src, &vals.span(), &format!("{key}.values"), &mut values)?;
+                let values = match list_values(src, &key, vals, p.labels.as_ref())? {
+                    Some(lists) => lists,
+                    None => {
+                        let mut values = vals
+                            .get_ref()
+                            .iter()
+                            .map(|v| to_value(src, &vals.span(), &format!("{key}.values"), v))
+                            .collect::<Result<Vec<_>, _>>()?;
+                        number_choices(src, &vals.span(), &format!("{key}.values"), &mut values)?;
+                        values
+                    }
+                };
                 out.push(parameter(values, vals.span(), None));
             }
             (None, Some(from), Some(to)) => {
                 let span = from.span().start..to.span().end;
+                if let Some(l) = &p.labels {
+                    return Err(src.error_at(
+                        l.span(),
+                        &format!("{key}.labels"),
+                        "labels name list values; a range's values are numbers",
+                    ));
+                }
                 let (Some((a, ua)), Some((b, ub))) =
                     (number_unit(from.get_ref()), number_unit(to.get_ref()))
                 else {
