@@ -285,11 +285,25 @@ fn optimize(
                 interval
             );
         }
-        for u in &s.identifiability.undetermined {
+        for u in s.identifiability.iter().flat_map(|i| &i.undetermined) {
             println!(
                 "  not separately determined: {} (only {} is)",
                 u.variables.join(" and "),
                 u.determined.as_deref().unwrap_or("a combination")
+            );
+        }
+        for v in &s.venous {
+            let goal = match v.term.goal {
+                Some(cuffsim_optimize::venous::Goal::Maximise) => "maximised",
+                Some(cuffsim_optimize::venous::Goal::Minimise) => "minimised",
+                None => "limited",
+            };
+            let value = v
+                .value
+                .map_or_else(|| "not reached".into(), |x| format!("{x:.4}"));
+            println!(
+                "  {}.{} ({}, {goal}): {value} (start {:.4})",
+                v.term.vein, v.term.figure, v.scenario, v.start
             );
         }
         for c in s.constraints.iter().filter(|c| c.active) {

@@ -164,6 +164,19 @@ fn bad_optimize_input_is_rejected_before_anything_runs() {
         ),
         &["optimize.scenarios[1].set", "soft"],
     );
+    // Venous terms need a base study with [veins] (the lumped paper study has none), and
+    // something to optimise.
+    rejected(
+        &format!(
+            "{v}[[optimize.venous]]\nvein = \"deep\"\nfigure = \"expelled_volume_ml\"\ngoal = \"maximise\"\n"
+        ),
+        &["optimize.venous[1].vein", "no [veins]"],
+    );
+    rejected(v, &["optimize.targets", "nothing to optimise"]);
+    rejected(
+        &format!("{v}{target}[optimize.constraints]\nmax_contact_pressure = \"0 mmHg\"\n"),
+        &["optimize.constraints.max_contact_pressure", "positive"],
+    );
 }
 
 /// An FE tissue variable other than E would need a factorisation per evaluation: refused.

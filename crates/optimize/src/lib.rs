@@ -11,6 +11,7 @@
 //!   and turned into residuals and constraint values;
 //! - [`trust_region`]: the loop, generic over any [`trust_region::Evaluator`];
 //! - [`subproblem`]: the QP / SOCP of one iteration, solved by Clarabel;
+//! - [`venous`]: goals and limits on the venous figures of the base study's `[veins]`;
 //! - [`identifiability`]: undetermined combinations and confidence intervals;
 //! - [`run`]: the outputs (`optimized.toml`, `history.csv`, `summary.json`, `fit.csv`).
 
@@ -23,6 +24,7 @@ pub mod spec;
 pub mod subproblem;
 pub mod trust_region;
 pub mod variables;
+pub mod venous;
 
 pub use run::{OptimizeError, OptimizeOptions, OptimizeSummary, Report, run};
 pub use spec::{Kind, Problem, prepare};

@@ -12,7 +12,11 @@
 //!     peak p_k / p_max - 1                       every bladder (peaks located, see
 //!                                                [`located_peak`])
 //!     (plateau_{k+1} - plateau_k) / p_ref        plateau = mean pc over the last hold
+//!     peak pc_k / pc_max - 1                     every bladder
+//!     (f - at_most) / |at_most|, ...             venous limits (crate::venous)
 //!     sum Q_k / Q_max - 1                        pump capacity
+//!
+//! Venous goals add a residual each (crate::venous): sqrt(w) f0 / f to maximise a figure f.
 
 use crate::spec::{Kind, Problem, Series};
 use crate::trust_region::{Evaluation, EvaluationError, Evaluator};
@@ -52,6 +56,8 @@ pub struct StudyEvaluator<'a> {
     simulations: AtomicUsize,
     /// FE factorisation time, s.
     pub factorisation_s: f64,
+    /// Each venous term's figure at the start design, per scenario (the goals' f0).
+    pub venous_start: Vec<Vec<f64>>,
 }
 
 /// What one scenario's simulation gives.
@@ -62,6 +68,8 @@ pub struct ScenarioRun {
     pub trajectory: Trajectory,
     /// Vein stresses per unit pressure (FE tissue with veins).
     pub veins: Vec<VeinStress>,
+    /// The `[veins]` lines' figures (only when the problem has venous terms).
+    pub venous: Vec<cuffsim_study::venous::VeinFigures>,
 }
 
 /// The largest value of a sampled smooth series, located between samples: the vertex of the
@@ -138,12 +146,47 @@ impl<'a> StudyEvaluator<'a> {
                     .map_or_else(String::new, |s| s.name.clone()),
                 source,
             })?;
-        Ok(StudyEvaluator {
+        let mut model = StudyEvaluator {
             problem,
             reductions,
             simulations: AtomicUsize::new(0),
             factorisation_s: started.elapsed().as_secs_f64(),
-        })
+            venous_start: Vec::new(),
+        };
+        model.venous_start = model.venous_start_values()?;
+        Ok(model)
+    }
+
+    /// The venous terms' figures at the start design, which scale the goals: a goal needs its
+    /// figure positive there.
+    fn venous_start_values(&self) -> Result<Vec<Vec<f64>>, crate::OptimizeError> {
+        let p = self.problem;
+        if p.venous.is_empty() {
+            return Ok(vec![Vec::new(); p.scenarios.len()]);
+        }
+        let start: Vec<f64> = p.variables.iter().map(|v| v.to_xi(v.start)).collect();
+        (0..p.scenarios.len())
+            .map(|s| {
+                let run = self.run_scenario(s, &start).map_err(|e| {
+                    crate::OptimizeError::Evaluator(format!(
+                        "scenario `{}` at the start design: {e}",
+                        p.scenarios[s].name
+                    ))
+                })?;
+                (p.venous.iter())
+                    .map(|t| {
+                        let v = t.value(&run.venous);
+                        if t.goal.is_some() && !(v.is_finite() && v > 0.0) {
+                            return Err(crate::OptimizeError::Evaluator(format!(
+                                "scenario `{}`: {}.{} is {v} at the start design; a goal is scaled by its start value, which must be positive",
+                                p.scenarios[s].name, t.vein, t.figure
+                            )));
+                        }
+                        Ok(v)
+                    })
+                    .collect()
+            })
+            .collect()
     }
 
     /// Number of FE factorisations made.
@@ -211,10 +254,22 @@ impl<'a> StudyEvaluator<'a> {
             .map_err(|e| {
                 EvaluationError::Infeasible(cuffsim_study::shared_models::failure_message(&e))
             })?;
+        let venous = match (&study.veins, study.tissue.fe(), reduction) {
+            (Some(v), Some(fe), Some(unit)) if !self.problem.venous.is_empty() => {
+                let e = study.tissue.model().reference_modulus_pa();
+                cuffsim_study::venous::run_on_unit(fe, unit, e, v, &trajectory)
+                    .map_err(|e| EvaluationError::Infeasible(e.to_string()))?
+                    .into_iter()
+                    .map(|(f, _)| f)
+                    .collect()
+            }
+            _ => Vec::new(),
+        };
         Ok(ScenarioRun {
             study,
             trajectory,
             veins,
+            venous,
         })
     }
 
@@ -233,6 +288,28 @@ impl<'a> StudyEvaluator<'a> {
                         limit: pmax,
                         scale: pmax,
                         unit: "Pa",
+                    });
+                }
+            }
+            if let Some(pcmax) = c.max_contact_pressure_pa {
+                for k in 0..p.bladders {
+                    out.push(ConstraintInfo {
+                        name: format!("max_contact_pressure bladder {}", k + 1),
+                        scenario: sc.name.clone(),
+                        limit: pcmax,
+                        scale: pcmax,
+                        unit: "Pa",
+                    });
+                }
+            }
+            for term in &p.venous {
+                for (name, limit, scale) in term.limits() {
+                    out.push(ConstraintInfo {
+                        name,
+                        scenario: sc.name.clone(),
+                        limit,
+                        scale,
+                        unit: "",
                     });
                 }
             }
@@ -306,15 +383,26 @@ impl<'a> StudyEvaluator<'a> {
                 }
             }
         }
+        for (term, &start) in p.venous.iter().zip(&self.venous_start[s]) {
+            r.extend(term.residual(term.value(&run.venous), start));
+        }
         let c = &p.constraints;
         let mut g = Vec::new();
+        let end = *t.last().unwrap_or(&0.0);
+        let mut kinks = cuffsim_dynamics::simulate::breakpoints(&run.study.bladders, end);
+        kinks.extend(traj.events.iter().map(|e| e.time_s));
         if let Some(pmax) = c.max_pressure_pa {
-            let end = *t.last().unwrap_or(&0.0);
-            let mut kinks = cuffsim_dynamics::simulate::breakpoints(&run.study.bladders, end);
-            kinks.extend(traj.events.iter().map(|e| e.time_s));
             for b in &traj.bladders {
                 g.push(located_peak(t, &b.p_pa, &kinks) / pmax - 1.0);
             }
+        }
+        if let Some(pcmax) = c.max_contact_pressure_pa {
+            for b in &traj.bladders {
+                g.push(located_peak(t, &b.pc_pa, &kinks) / pcmax - 1.0);
+            }
+        }
+        for term in &p.venous {
+            g.extend(term.rows(term.value(&run.venous)));
         }
         if c.gradient {
             let f = summarise(&run.study.bladders, traj);

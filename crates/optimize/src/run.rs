@@ -3,7 +3,7 @@
 //! output folder only when everything is written.
 
 use crate::identifiability::{self, Identifiability};
-use crate::model::{ConstraintInfo, OBJECTIVE_PA, StudyEvaluator, series_values};
+use crate::model::{ConstraintInfo, OBJECTIVE_PA, ScenarioRun, StudyEvaluator, series_values};
 use crate::spec::{Curve, Kind, Problem, Series};
 use crate::trust_region::{self, IterationRecord, Outcome, StopReason};
 use cuffsim_dynamics::summarise;
@@ -179,10 +179,17 @@ pub struct OptimizeSummary {
     pub targets: Vec<TargetResult>,
     /// Every bladder's figures at the optimum, per scenario.
     pub bladders: Vec<serde_json::Value>,
+    /// Each venous goal and limit at the start design and at the optimum, per scenario (absent
+    /// without `[[optimize.venous]]`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub venous: Vec<crate::venous::VenousResult>,
     /// Constraints.
     pub constraints: Vec<ConstraintResult>,
     /// Which variables the residuals determine.
-    pub identifiability: Identifiability,
+    /// None for venous goals alone: one residual per goal says nothing about which variables
+    /// the run determines.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub identifiability: Option<Identifiability>,
     /// Calibrate: RMS residual per fitted column, Pa.
     pub residual_rms_pa: Vec<(String, f64)>,
 }
@@ -290,6 +297,29 @@ fn run_inner(
         wall_s: started.elapsed().as_secs_f64(),
         recording_warnings,
     })
+}
+
+/// The venous terms at the start design and at the optimum's runs.
+fn venous_results(
+    problem: &Problem,
+    model: &StudyEvaluator,
+    runs: &[ScenarioRun],
+) -> Vec<crate::venous::VenousResult> {
+    let mut out = Vec::new();
+    for (s, run) in runs.iter().enumerate() {
+        for (term, &start) in problem.venous.iter().zip(&model.venous_start[s]) {
+            let value = term.value(&run.venous);
+            let rows = term.rows(value);
+            out.push(crate::venous::VenousResult {
+                term: term.clone(),
+                scenario: problem.scenarios[s].name.clone(),
+                start,
+                value: value.is_finite().then_some(value),
+                limits_met: (!rows.is_empty()).then(|| rows.iter().all(|r| *r <= 1e-9)),
+            });
+        }
+    }
+    out
 }
 
 /// A line of the recording before it is borrowed for logging: entity path, legend name,
@@ -802,6 +832,13 @@ fn summarise_outcome(
                 problem.tolerance_pa / PA_PER_MMHG
             ),
         ),
+        Kind::Optimize if problem.targets.is_empty() => (
+            "optimal",
+            format!(
+                "venous goals: {}; active: {active_text}",
+                outcome.stop.describe()
+            ),
+        ),
         Kind::Optimize => (
             "optimal",
             format!(
@@ -810,6 +847,7 @@ fn summarise_outcome(
             ),
         ),
     };
+    let venous = venous_results(problem, model, runs);
     let residual_rms_pa = match (&problem.record, runs.first()) {
         (Some(rec), Some(run)) => rec
             .columns
@@ -860,12 +898,10 @@ fn summarise_outcome(
         variables,
         targets,
         bladders,
+        venous,
         constraints,
-        identifiability: identifiability::analyse(
-            &outcome.jacobians,
-            &problem.variables,
-            &outcome.xi,
-        ),
+        identifiability: (problem.kind == Kind::Calibrate || !problem.targets.is_empty())
+            .then(|| identifiability::analyse(&outcome.jacobians, &problem.variables, &outcome.xi)),
         residual_rms_pa,
     }
 }

@@ -23,8 +23,14 @@
 //! rise = "5 s"
 //! release = "30 s"                       # ... or time = [...], pressure = [...], or file = "x.csv"
 //!
+//! [[optimize.venous]]                    # a [veins] line's figure: a goal or limits
+//! vein = "deep"                          # (crate::venous)
+//! figure = "expelled_volume_ml"
+//! goal = "maximise"                      # or "minimise"; or at_least / at_most = number
+//!
 //! [optimize.constraints]
 //! max_pressure = "80 mmHg"               # bladder gauge pressure, every bladder, whole run
+//! max_contact_pressure = "60 mmHg"       # contact pressure, every bladder, whole run
 //! gradient = true                        # plateau contact pressure distal >= proximal
 //! pump_capacity = "60 mg/s"              # sum of the pumps' mass flows
 //!
@@ -103,6 +109,8 @@ pub struct TargetSpec {
 pub struct ConstraintsSpec {
     /// Largest gauge pressure in any bladder at any time.
     pub max_pressure: Option<SpQ<Pressure>>,
+    /// Largest contact pressure under any bladder at any time (the skin's limit).
+    pub max_contact_pressure: Option<SpQ<Pressure>>,
     /// Plateau contact pressure (mean over the hold) non-increasing from distal to proximal.
     pub gradient: Option<Sp<bool>>,
     /// Largest sum of the pumps' mass flows.
@@ -129,8 +137,11 @@ pub struct OptimizeSection {
     pub set: Option<Sp<toml::Table>>,
     /// The design variables.
     pub variables: Sp<Vec<VariableSpec>>,
-    /// The targets.
-    pub targets: Sp<Vec<TargetSpec>>,
+    /// The targets (none: the venous goals alone are the objective).
+    pub targets: Option<Sp<Vec<TargetSpec>>>,
+    /// Objectives and limits on the venous figures.
+    #[serde(default)]
+    pub venous: Vec<crate::venous::VenousSpec>,
     /// Constraints.
     #[serde(default)]
     pub constraints: ConstraintsSpec,
@@ -316,6 +327,8 @@ pub struct Target {
 pub struct Constraints {
     /// p_max, Pa.
     pub max_pressure_pa: Option<f64>,
+    /// Largest contact pressure, Pa.
+    pub max_contact_pressure_pa: Option<f64>,
     /// Plateau gradient distal >= proximal.
     pub gradient: bool,
     /// Largest sum of pump mass flows, kg/s.
@@ -369,6 +382,8 @@ pub struct Problem {
     pub scenarios: Vec<Scenario>,
     /// Optimize: the targets.
     pub targets: Vec<Target>,
+    /// Optimize: objectives and limits on the venous figures.
+    pub venous: Vec<crate::venous::VenousTerm>,
     /// Calibrate: the record.
     pub record: Option<RigRecord>,
     /// Constraints.
@@ -429,17 +444,16 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         .map_err(|e: toml::de::Error| Source::new(&base_file, base_text.clone()).from_toml(&e))?;
     if let Some(set) = set {
         let n = base_study.bladders.len();
-        for (p, v) in set.get_ref() {
-            cuffsim_study::document::set_path(&mut base_doc, p, v.clone(), n)
-                .map_err(|e| src.error_at(set.span(), &format!("{section}.set"), e))?;
-        }
-        base_study = resolve_doc(&base_file, &base_doc, &assets).map_err(|e| {
-            src.error_at(
-                set.span(),
-                &format!("{section}.set"),
-                format!("{} (at {})", e.message, e.key),
-            )
-        })?;
+        let key = format!("{section}.set");
+        base_study = cuffsim_study::document::apply_set(
+            &src,
+            set,
+            &key,
+            &base_file,
+            &mut base_doc,
+            n,
+            &assets,
+        )?;
     }
     if base_study.stepper == cuffsim_study::schema::Stepper::Direct {
         return Err(src.error_at(
@@ -505,6 +519,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
     let end = cuffsim_dynamics::simulate::schedule_end_s(&base_study.bladders);
     let end = base_study.solver.end_time_s.unwrap_or(end);
     let mut targets = Vec::new();
+    let mut venous = Vec::new();
     let mut record = None;
     let mut constraints = Constraints::default();
     let mut tolerance_pa = cuffsim_pneumatics::PA_PER_MMHG;
@@ -512,23 +527,35 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
     match kind {
         Kind::Optimize => {
             let o = file.optimize.as_ref().expect("checked above");
-            if o.targets.get_ref().is_empty() {
-                return Err(src.error_at(o.targets.span(), "optimize.targets", "no targets"));
+            venous = crate::venous::resolve(&src, &o.venous, &base_study)?;
+            let specs = o
+                .targets
+                .as_ref()
+                .map_or(&[][..], |t| t.get_ref().as_slice());
+            if specs.is_empty() && !venous.iter().any(|v| v.goal.is_some()) {
+                let span = o.targets.as_ref().map_or(0..0, |t| t.span());
+                return Err(src.error_at(
+                    span,
+                    "optimize.targets",
+                    "no targets and no venous goal: nothing to optimise",
+                ));
             }
-            for (i, t) in o.targets.get_ref().iter().enumerate() {
+            for (i, t) in specs.iter().enumerate() {
                 targets.push(target(&src, dir, i, t, n, &veins, &base_study, end)?);
             }
             let c = &o.constraints;
-            if let Some(p) = &c.max_pressure {
-                if !(p.get_ref().si > 0.0) {
-                    return Err(src.error_at(
-                        p.span(),
-                        "optimize.constraints.max_pressure",
-                        "must be a positive gauge pressure",
-                    ));
+            let positive_pressure = |p: &Option<SpQ<Pressure>>, key: &str| match p {
+                Some(p) if !(p.get_ref().si > 0.0) => {
+                    Err(src.error_at(p.span(), key, "must be a positive gauge pressure"))
                 }
-                constraints.max_pressure_pa = Some(p.get_ref().si);
-            }
+                _ => Ok(p.as_ref().map(|p| p.get_ref().si)),
+            };
+            constraints.max_pressure_pa =
+                positive_pressure(&c.max_pressure, "optimize.constraints.max_pressure")?;
+            constraints.max_contact_pressure_pa = positive_pressure(
+                &c.max_contact_pressure,
+                "optimize.constraints.max_contact_pressure",
+            )?;
             constraints.gradient = c.gradient.as_ref().is_some_and(|g| *g.get_ref());
             if let Some(q) = &c.pump_capacity {
                 let kg_s = q
@@ -586,6 +613,7 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         variables,
         scenarios,
         targets,
+        venous,
         record,
         constraints,
         tolerance_pa,

@@ -79,7 +79,7 @@ fn lumped_series_design_is_recovered() {
         );
     }
     assert_eq!(s.status, "optimal", "{}", s.status_message);
-    assert!(s.identifiability.undetermined.is_empty());
+    assert!(s.identifiability.as_ref().unwrap().undetermined.is_empty());
 
     let file = recovery_file(dir.path(), "series-all", &base, &[H0, KA, KSH, Q], &record);
     let s = run(&file);
@@ -91,9 +91,9 @@ fn lumped_series_design_is_recovered() {
             .iter()
             .map(|t| t.rms_mismatch_mmhg)
             .fold(0.0, f64::max),
-        s.identifiability.weak_directions
+        s.identifiability.as_ref().unwrap().weak_directions
     );
-    let weak = &s.identifiability.weak_directions;
+    let weak = &s.identifiability.as_ref().unwrap().weak_directions;
     assert!(
         weak.iter().any(|w| {
             let names: Vec<&str> = w.relative_change.iter().map(|(n, _)| n.as_str()).collect();
@@ -149,6 +149,8 @@ fn lumped_laminated_design_recovers_the_sum_and_reports_the_pair() {
     assert!(rel(value(&s, "schedule.mass_flow"), 6e-6) < 1e-4);
     let pair = s
         .identifiability
+        .as_ref()
+        .unwrap()
         .undetermined
         .iter()
         .find(|u| u.variables == ["bladders.wall_stiffness", "bladders.shell_stiffness"])
