@@ -4,9 +4,11 @@
 //! with every volume a full static solve of the mesh (`cuffsim_direct::large_strain`), in the
 //! same integrator at the same tolerance.
 //!
-//! Run: `cargo bench --bench large_strain_cycle` (about ten minutes: the full-order tissue is
-//! the honest baseline). `-- --mesh coarse` for the coarse section; `-- --model fe` for the 3D
-//! mesh (hours).
+//! Run: `cargo test --release --bench large_strain_cycle -- --mesh coarse` (about an hour on
+//! 2 cores: every one of the cycle's 4 339 output samples and integrator stages costs a static
+//! solve of the whole mesh; the full-order tissue is the honest baseline). Without `--mesh` it
+//! runs the default section (it ran 43 min here without finishing); `-- --model fe` the 3D
+//! mesh (more than a day).
 //!
 //! Prints the model's build time, each cycle's time, the ratio of the cycles (online) and of
 //! the full-order cycle to the reduced build and cycle together, the full-order solves, and
@@ -76,10 +78,12 @@ fn main() {
         full_s / summary.cycle_s,
         full_s / (summary.build_s + summary.cycle_s)
     );
-    assert_eq!(
+    // The regular samples are common; an event (a lift-off) falls microseconds apart on the
+    // two, so rows are compared at the times both have.
+    println!(
+        "samples: reduced {}, full order {}",
         reduced.time_s.len(),
-        full.time_s.len(),
-        "the same output samples"
+        full.time_s.len()
     );
     let p = worst(&reduced, &full, |t, k| t.bladders[k].p_pa.clone());
     let pc = worst(&reduced, &full, |t, k| t.bladders[k].pc_pa.clone());

@@ -235,3 +235,265 @@ fn bad_vein_input_is_refused_by_key() {
         "{err}"
     );
 }
+
+/// A sweep over a study with `[veins]` gives every line's figures as columns `<line>.<figure>`,
+/// each equal bit for bit to summary.json's `venous_return` of a single run of its case file
+/// (the sweep's shared unit-modulus reduction is scaled as a single run's), and plots a vein
+/// figure with a line per vein.
+#[test]
+fn a_sweeps_venous_columns_equal_single_runs_of_its_cases() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "base.toml", &study(&[]));
+    write(
+        dir.path(),
+        "sweep.toml",
+        "[study]\nname = \"vs\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\nplot = [\"expelled_volume_ml\"]\n\n[[sweep.parameters]]\npath = \"schedule.onset_interval\"\nvalues = [\"0 s\", \"2 s\"]\n",
+    );
+    ok(&cuffsim(
+        &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
+        dir.path(),
+    ));
+    let text = std::fs::read_to_string(dir.path().join("res/cases.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2);
+    let mut compared = 0;
+    for row in &rows {
+        let id = row[0];
+        let single = format!("single-{id}");
+        ok(&cuffsim(
+            &[
+                "run",
+                &format!("res/cases/{id}.toml"),
+                "--out",
+                &single,
+                "--quiet",
+                "--no-rerun",
+            ],
+            dir.path(),
+        ));
+        let summary: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(&single).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        for (i, name) in header.iter().enumerate() {
+            let Some((line, figure)) = name.split_once('.') else {
+                continue;
+            };
+            let lines = summary["venous_return"].as_array().unwrap();
+            // A parameter's path (`schedule.onset_interval`) is not a line.
+            let Some(f) = lines.iter().find(|l| l["name"] == line) else {
+                continue;
+            };
+            match f[figure].as_f64() {
+                Some(want) => {
+                    let got: f64 = row[i].parse().unwrap();
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "case {id} {name}: {got} vs {want}"
+                    );
+                }
+                None => assert_eq!(row[i], "", "case {id} {name}: no value, an empty cell"),
+            }
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 2 * 2 * 12, "12 figures of 2 lines in 2 cases");
+    // The onsets matter to the veins: all at once and 2 s apart expel different volumes.
+    let col = header
+        .iter()
+        .position(|h| *h == "deep.expelled_volume_ml")
+        .unwrap();
+    assert_ne!(rows[0][col], rows[1][col]);
+    let svg = std::fs::read_to_string(
+        dir.path()
+            .join("res/plots/expelled_volume_ml-vs-schedule_onset_interval.svg"),
+    )
+    .unwrap();
+    assert!(
+        svg.contains("vein deep") && svg.contains("vein superficial"),
+        "a line per vein"
+    );
+}
+
+/// The controller's cycle of studies/venous-timing.toml and optimise-venous.toml on the coarse
+/// section: fast fill to a set pressure, hold, every chamber vented together.
+const CONTROLLER: &str = r#"set = { "schedule.inflate" = "2 s", "schedule.hold" = "12 s", "schedule.deflate" = "30 s", "schedule.mass_flow" = "30 mg/s", "schedule.release" = "together", "schedule.set_pressure" = "45 mmHg", "solver.output_interval" = "20 ms" }"#;
+
+/// A venous goal under a contact-pressure limit: maximise the deep vein's expelled volume over
+/// the onset interval and a common set pressure with pc <= 40 mmHg. More pressure expels more,
+/// so the limit is active at the optimum (its peak pc within 1e-3 of 40 mmHg, never above);
+/// the optimum expels at least as much as the best of an independent scan of the onset
+/// interval (a sweep, 0 to 2 s in 0.125 s steps) at the optimum's pressure; and the summary's
+/// figure is a single run's of optimized.toml, bit for bit.
+#[test]
+fn a_venous_goal_beats_a_scan_and_meets_its_contact_pressure_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "base.toml", &study(&[]));
+    let opt = format!(
+        "[study]\nname = \"ov\"\nkind = \"optimize\"\n\n[optimize]\nbase = \"base.toml\"\n{CONTROLLER}\nmax_iterations = 30\n\n[[optimize.variables]]\npath = \"schedule.onset_interval\"\nfrom = \"0 s\"\nto = \"2 s\"\nstart = \"1 s\"\n\n[[optimize.variables]]\npath = \"schedule.set_pressure\"\nfrom = \"20 mmHg\"\nto = \"90 mmHg\"\n\n[[optimize.venous]]\nvein = \"deep\"\nfigure = \"expelled_volume_ml\"\ngoal = \"maximise\"\n\n[optimize.constraints]\nmax_contact_pressure = \"40 mmHg\"\n"
+    );
+    write(dir.path(), "opt.toml", &opt);
+    ok(&cuffsim(
+        &["run", "opt.toml", "--out", "res", "--quiet"],
+        dir.path(),
+    ));
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("res/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let best = summary["venous"][0]["value"].as_f64().unwrap();
+    let start = summary["venous"][0]["start"].as_f64().unwrap();
+    assert!(best > start, "the goal improved: {start} -> {best}");
+    assert!(
+        summary.get("identifiability").is_none(),
+        "no identifiability for a goal alone"
+    );
+    let onset = summary["variables"][0]["value"].as_f64().unwrap();
+    let pressure = summary["variables"][1]["value"].as_f64().unwrap();
+    // The optimum as a single run: its figure and its peak contact pressure.
+    ok(&cuffsim(
+        &[
+            "run",
+            "res/optimized.toml",
+            "--out",
+            "single",
+            "--quiet",
+            "--no-rerun",
+        ],
+        dir.path(),
+    ));
+    let single: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("single/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let again = single["venous_return"][0]["expelled_volume_ml"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(again.to_bits(), best.to_bits(), "{again} vs {best}");
+    let peak_pc = (single["bladders"].as_array().unwrap().iter())
+        .map(|b| b["peak_pc_mmhg"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!(
+        (40.0 * (1.0 - 1e-3)..=40.0 * (1.0 + 1e-6)).contains(&peak_pc),
+        "the limit is active: peak pc {peak_pc} mmHg"
+    );
+    // The scan at the optimum's pressure.
+    let sweep = format!(
+        "[study]\nname = \"scan\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\n{}\n\n[[sweep.parameters]]\npath = \"schedule.onset_interval\"\nfrom = \"0 s\"\nto = \"2 s\"\nsteps = 17\n",
+        CONTROLLER.replace("\"45 mmHg\"", &format!("\"{pressure} Pa\""))
+    );
+    write(dir.path(), "scan.toml", &sweep);
+    ok(&cuffsim(
+        &["run", "scan.toml", "--out", "scan", "--quiet", "--no-rerun"],
+        dir.path(),
+    ));
+    let text = std::fs::read_to_string(dir.path().join("scan/cases.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (ci, cv) = (
+        col("schedule.onset_interval"),
+        col("deep.expelled_volume_ml"),
+    );
+    let scan: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let r: Vec<&str> = l.split(',').collect();
+            (r[ci].parse().unwrap(), r[cv].parse().unwrap())
+        })
+        .collect();
+    let (at, most) = scan
+        .iter()
+        .copied()
+        .fold((0.0, f64::MIN), |m, p| if p.1 > m.1 { p } else { m });
+    println!(
+        "optimum {best} mL (start {start}) at {onset} s and {pressure} Pa, peak pc {peak_pc} mmHg; scan's best {most} mL at {at} s"
+    );
+    assert!(
+        best >= most * (1.0 - 1e-4),
+        "optimum {best} mL at {onset} s, scan's best {most} mL at {at} s"
+    );
+    assert!(
+        (onset - at).abs() <= 0.125 + 1e-9,
+        "optimum at {onset} s, scan's best at {at} s"
+    );
+}
+
+/// studies/venous-timing.toml as bundled, against what the README reports of it and compares
+/// with Kamm et al. 1986 and Dai et al. 1999: uniform compression (every chamber at once, no
+/// gradient) expels clearly less from the deep vein than the best sequential cycle (at least
+/// 8 % less; 12 % when measured); the best onset interval lies in 0.25-0.5 s (Kamm: 0-0.5 s);
+/// longer intervals expel less and less; with the gradient the best cycle expels more than
+/// without; and uniform compression gives a higher peak velocity than graded sequential
+/// compression at the same intervals (Dai: slightly higher; here far higher, README says why).
+#[test]
+fn the_timing_study_orders_uniform_and_sequential_compression_as_the_readme_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = repo().join("studies/venous-timing.toml");
+    ok(&cuffsim(
+        &[
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            "res",
+            "--quiet",
+            "--no-rerun",
+        ],
+        dir.path(),
+    ));
+    let text = std::fs::read_to_string(dir.path().join("res/cases.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let get = |dt: f64, profile: &str, figure: &str| -> f64 {
+        let r = (rows.iter())
+            .find(|r| {
+                r[col("schedule.onset_interval")].parse::<f64>().unwrap() == dt
+                    && r[col("schedule.set_pressure")] == profile
+            })
+            .unwrap_or_else(|| panic!("no case {dt} s {profile}"));
+        r[col(figure)].parse().unwrap()
+    };
+    let expelled = |dt, p| get(dt, p, "deep.expelled_volume_ml");
+    let peak = |dt, p| get(dt, p, "deep.peak_velocity_cm_s");
+    let intervals = [0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0];
+    let (best_dt, best) = (intervals.iter())
+        .flat_map(|&dt| ["uniform", "graded"].map(|p| (dt, expelled(dt, p))))
+        .fold((0.0, f64::MIN), |m, x| if x.1 > m.1 { x } else { m });
+    let uniform = expelled(0.0, "uniform");
+    println!("uniform {uniform} mL; best {best} mL at {best_dt} s");
+    assert!(
+        uniform < 0.92 * best,
+        "uniform {uniform} against the best {best}"
+    );
+    assert!((0.25..=0.5).contains(&best_dt), "best at {best_dt} s");
+    for p in ["uniform", "graded"] {
+        for w in intervals[2..].windows(2) {
+            assert!(
+                expelled(w[1], p) < expelled(w[0], p),
+                "{p}: {} s to {} s",
+                w[0],
+                w[1]
+            );
+        }
+    }
+    let best_of = |p| {
+        intervals
+            .iter()
+            .map(|&dt| expelled(dt, p))
+            .fold(f64::MIN, f64::max)
+    };
+    assert!(best_of("graded") > best_of("uniform"));
+    for dt in [0.0, 0.25, 0.5, 0.75, 1.0] {
+        assert!(
+            peak(dt, "uniform") > peak(dt, "graded"),
+            "peak velocity at {dt} s"
+        );
+    }
+    assert!(peak(0.0, "uniform") > 1.2 * peak(0.5, "graded"));
+}
