@@ -34,6 +34,9 @@ VOLATILE = {
     "wall_time_s", "version", "cuffsim_version", "assemble_s", "ordering_s", "symbolic_s",
     "numeric_s", "solve_s", "mesh_s", "peak_memory_mb", "factorisation_s", "cases_s", "wall_s",
     "stepping_s", "optimisation_s", "setup_s", "evaluation_s", "recording_s",
+    # the large-strain model's offline stages (sweep.json and summary.json `large_strain`)
+    "build_s", "offline_s", "basis_s", "first_fit_s", "final_fit_s", "projection_s",
+    "training_s", "cycle_s",
 }
 
 
