@@ -32,6 +32,9 @@ pub const OBJECTIVE_PA: f64 = PA_PER_MMHG;
 /// Pressure unit of the calibrate residuals, Pa.
 pub const CALIBRATE_PA: f64 = 1e3;
 
+/// One of a bladder's series in a trajectory (p or pc), for the per-bladder pressure limits.
+type SeriesOf = fn(&cuffsim_dynamics::BladderSeries) -> &[f64];
+
 /// A named constraint row.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ConstraintInfo {
@@ -280,27 +283,19 @@ impl<'a> StudyEvaluator<'a> {
         let mut out = Vec::new();
         let p_ref = self.pressure_reference();
         for (s, sc) in p.scenarios.iter().enumerate() {
-            if let Some(pmax) = c.max_pressure_pa {
-                for k in 0..p.bladders {
-                    out.push(ConstraintInfo {
-                        name: format!("max_pressure bladder {}", k + 1),
-                        scenario: sc.name.clone(),
-                        limit: pmax,
-                        scale: pmax,
-                        unit: "Pa",
-                    });
-                }
-            }
-            if let Some(pcmax) = c.max_contact_pressure_pa {
-                for k in 0..p.bladders {
-                    out.push(ConstraintInfo {
-                        name: format!("max_contact_pressure bladder {}", k + 1),
-                        scenario: sc.name.clone(),
-                        limit: pcmax,
-                        scale: pcmax,
-                        unit: "Pa",
-                    });
-                }
+            // A pressure limit is a row per bladder, scaled by the limit.
+            for (name, limit) in [
+                ("max_pressure", c.max_pressure_pa),
+                ("max_contact_pressure", c.max_contact_pressure_pa),
+            ] {
+                let Some(limit) = limit else { continue };
+                out.extend((1..=p.bladders).map(|k| ConstraintInfo {
+                    name: format!("{name} bladder {k}"),
+                    scenario: sc.name.clone(),
+                    limit,
+                    scale: limit,
+                    unit: "Pa",
+                }));
             }
             for term in &p.venous {
                 for (name, limit, scale) in term.limits() {
@@ -391,15 +386,15 @@ impl<'a> StudyEvaluator<'a> {
         let end = *t.last().unwrap_or(&0.0);
         let mut kinks = cuffsim_dynamics::simulate::breakpoints(&run.study.bladders, end);
         kinks.extend(traj.events.iter().map(|e| e.time_s));
-        if let Some(pmax) = c.max_pressure_pa {
-            for b in &traj.bladders {
-                g.push(located_peak(t, &b.p_pa, &kinks) / pmax - 1.0);
-            }
-        }
-        if let Some(pcmax) = c.max_contact_pressure_pa {
-            for b in &traj.bladders {
-                g.push(located_peak(t, &b.pc_pa, &kinks) / pcmax - 1.0);
-            }
+        let pressures: [(Option<f64>, SeriesOf); 2] = [
+            (c.max_pressure_pa, |b| &b.p_pa),
+            (c.max_contact_pressure_pa, |b| &b.pc_pa),
+        ];
+        for (limit, series) in pressures {
+            let Some(limit) = limit else { continue };
+            g.extend(
+                (traj.bladders.iter()).map(|b| located_peak(t, series(b), &kinks) / limit - 1.0),
+            );
         }
         for term in &p.venous {
             g.extend(term.rows(term.value(&run.venous)));
