@@ -325,10 +325,47 @@ pub fn stresses_at(
     pressure: Option<&[Vec<f64>]>,
     p: [f64; 3],
 ) -> Option<Vec<[f64; 6]>> {
-    let (r0, z0) = (p[0].hypot(p[1]), p[2]);
     let theta = p[1].atan2(p[0]);
     let (c, s) = (theta.cos(), theta.sin());
-    for t in &mesh.tris {
+    let (e, [xi, eta]) = locate(mesh, p[0].hypot(p[1]), p[2])?;
+    let t = &mesh.tris[e];
+    let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+    let l = [1.0 - xi - eta, xi, eta];
+    let (lam, mu) = (m.lambda(), m.mu());
+    Some(
+        phi.iter()
+            .enumerate()
+            .map(|(j, u)| {
+                let ue: [[f64; 2]; 6] = std::array::from_fn(|k| [u[2 * t[k]], u[2 * t[k] + 1]]);
+                let [err, ezz, ett, grz] = strain_at(&x, &ue, [xi, eta]);
+                let vol = match pressure {
+                    Some(pr) => (0..3).map(|q| l[q] * pr[j][t[q]]).sum(),
+                    None => lam * (err + ezz + ett),
+                };
+                let (srr, szz, stt, srz) = (
+                    vol + 2.0 * mu * err,
+                    vol + 2.0 * mu * ezz,
+                    vol + 2.0 * mu * ett,
+                    mu * grz,
+                );
+                [
+                    srr * c * c + stt * s * s,
+                    srr * s * s + stt * c * c,
+                    szz,
+                    srz * s,
+                    srz * c,
+                    (srr - stt) * s * c,
+                ]
+            })
+            .collect(),
+    )
+}
+
+/// The triangle holding the section point (r, z) and its local coordinates (xi, eta) there,
+/// by the corners' affine map (the section's edges are straight), or None outside it. A point
+/// on a shared edge takes the first triangle found.
+pub fn locate(mesh: &AxisymMesh, r0: f64, z0: f64) -> Option<(usize, [f64; 2])> {
+    for (e, t) in mesh.tris.iter().enumerate() {
         let [a, b, d] = [mesh.nodes[t[0]], mesh.nodes[t[1]], mesh.nodes[t[2]]];
         let det = (b[0] - a[0]) * (d[1] - a[1]) - (d[0] - a[0]) * (b[1] - a[1]);
         let xi = ((r0 - a[0]) * (d[1] - a[1]) - (d[0] - a[0]) * (z0 - a[1])) / det;
@@ -336,36 +373,7 @@ pub fn stresses_at(
         if xi < -1e-12 || eta < -1e-12 || xi + eta > 1.0 + 1e-12 {
             continue;
         }
-        let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
-        let l = [1.0 - xi - eta, xi, eta];
-        let (lam, mu) = (m.lambda(), m.mu());
-        return Some(
-            phi.iter()
-                .enumerate()
-                .map(|(j, u)| {
-                    let ue: [[f64; 2]; 6] = std::array::from_fn(|k| [u[2 * t[k]], u[2 * t[k] + 1]]);
-                    let [err, ezz, ett, grz] = strain_at(&x, &ue, [xi, eta]);
-                    let vol = match pressure {
-                        Some(pr) => (0..3).map(|q| l[q] * pr[j][t[q]]).sum(),
-                        None => lam * (err + ezz + ett),
-                    };
-                    let (srr, szz, stt, srz) = (
-                        vol + 2.0 * mu * err,
-                        vol + 2.0 * mu * ezz,
-                        vol + 2.0 * mu * ett,
-                        mu * grz,
-                    );
-                    [
-                        srr * c * c + stt * s * s,
-                        srr * s * s + stt * c * c,
-                        szz,
-                        srz * s,
-                        srz * c,
-                        (srr - stt) * s * c,
-                    ]
-                })
-                .collect(),
-        );
+        return Some((e, [xi, eta]));
     }
     None
 }

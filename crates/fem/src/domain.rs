@@ -32,6 +32,22 @@ pub struct PressureNumbering {
     pub count: usize,
 }
 
+/// A reference point inside an element ([`Domain::locate`]): where the tissue's stress is
+/// read at a vein's stations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointInElement {
+    /// The element.
+    pub element: usize,
+    /// Its local coordinates there (a triangle's third is 0).
+    pub local: [f64; 3],
+    /// The corners' linear weights there: the mixed form's corner pressures interpolate with
+    /// them (a triangle's fourth is 0).
+    pub corner_weights: [f64; 4],
+    /// The point's angle about the limb axis, rad: an axisymmetric section's tensors, given in
+    /// its x-z plane, are turned by it to the point (0 in 3D).
+    pub angle_rad: f64,
+}
+
 impl PressureNumbering {
     /// Element `e`'s corner unknowns.
     pub fn of(&self, e: usize) -> &[usize] {
@@ -92,6 +108,13 @@ pub trait Domain: Sync {
     /// The deformation gradient at element `e`'s local node `a`, in Cartesian (x, y, z); an
     /// axisymmetric section lies in the x-z plane (x = r, y = theta).
     fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3;
+    /// Where the reference point `p` (Cartesian, m) lies, or None outside the tissue; an
+    /// axisymmetric section reads (hypot(x, y), z) and notes the angle.
+    fn locate(&self, p: [f64; 3]) -> Option<PointInElement>;
+    /// The deformation gradient at a located point from its element's nodal displacements
+    /// `element_u` (`components()` per node, in node order), in the element's frame (an
+    /// axisymmetric section's x-z plane, as [`Domain::nodal_deformation_gradient`]).
+    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3;
 }
 
 impl Domain for TetMesh {
@@ -203,6 +226,22 @@ impl Domain for TetMesh {
         let u: [[f64; 3]; 10] =
             std::array::from_fn(|b| std::array::from_fn(|i| state[3 * t[b] + i]));
         crate::finite::deformation_gradient(&x, &u, cuffsim_mesh::p2::NODES[a])
+    }
+    fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
+        let at = crate::sample::locate(self, p)?;
+        Some(PointInElement {
+            element: at.element,
+            local: at.local,
+            corner_weights: cuffsim_mesh::p2::barycentric(at.local),
+            angle_rad: 0.0,
+        })
+    }
+    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3 {
+        let t = &self.tets[at.element];
+        let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
+        let u: [[f64; 3]; 10] =
+            std::array::from_fn(|b| std::array::from_fn(|i| element_u[3 * b + i]));
+        crate::finite::deformation_gradient(&x, &u, at.local)
     }
 }
 
@@ -356,17 +395,39 @@ impl Domain for AxisymMesh {
     /// du_r/dr, as [`crate::axisym::strain_at`] does.
     fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
         let (x, u) = tri_state(self, e, state);
-        let rz = crate::finite_axisym::deformation_gradient(&x, &u, crate::axisym::TRI6_NODES[a]);
-        let size = x.iter().map(|q| q[0].abs()).fold(0.0, f64::max);
-        let hoop = if x[a][0].abs() <= 1e-12 * size.max(f64::MIN_POSITIVE) {
-            rz[0][0]
-        } else {
-            rz[2][2]
-        };
-        [
-            [rz[0][0], 0.0, rz[0][1]],
-            [0.0, hoop, 0.0],
-            [rz[1][0], 0.0, rz[1][1]],
-        ]
+        section_deformation_gradient(&x, &u, crate::axisym::TRI6_NODES[a])
     }
+    fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
+        let (element, [xi, eta]) = crate::axisym::locate(self, p[0].hypot(p[1]), p[2])?;
+        Some(PointInElement {
+            element,
+            local: [xi, eta, 0.0],
+            corner_weights: [1.0 - xi - eta, xi, eta, 0.0],
+            angle_rad: p[1].atan2(p[0]),
+        })
+    }
+    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3 {
+        let t = &self.tris[at.element];
+        let x: [[f64; 2]; 6] = std::array::from_fn(|a| self.nodes[t[a]]);
+        let u: [[f64; 2]; 6] = std::array::from_fn(|a| [element_u[2 * a], element_u[2 * a + 1]]);
+        section_deformation_gradient(&x, &u, [at.local[0], at.local[1]])
+    }
+}
+
+/// A triangle's deformation gradient at local point `p` in (x, y, z) = (r, theta, z); on the
+/// axis the hoop stretch is taken at its limit du_r/dr, as [`crate::axisym::strain_at`] does.
+fn section_deformation_gradient(x: &[[f64; 2]; 6], u: &[[f64; 2]; 6], p: [f64; 2]) -> Mat3 {
+    let rz = crate::finite_axisym::deformation_gradient(x, u, p);
+    let size = x.iter().map(|q| q[0].abs()).fold(0.0, f64::max);
+    let (_, _, r, _) = crate::axisym::geometry_at(x, p);
+    let hoop = if r.abs() <= 1e-12 * size.max(f64::MIN_POSITIVE) {
+        rz[0][0]
+    } else {
+        rz[2][2]
+    };
+    [
+        [rz[0][0], 0.0, rz[0][1]],
+        [0.0, hoop, 0.0],
+        [rz[1][0], 0.0, rz[1][1]],
+    ]
 }

@@ -684,19 +684,7 @@ pub fn nodal_fields<M: Domain + ?Sized>(
                                     - if i == j { 1.0 } else { 0.0 });
                         }
                     }
-                    let sigma = match pressure_at(e, a) {
-                        None => material.cauchy(&f),
-                        Some((p, lambda)) => {
-                            let s =
-                                crate::finite::mixed_point(&f, p, material.as_ref(), lambda, false)
-                                    .stress;
-                            std::array::from_fn(|i| {
-                                std::array::from_fn(|j| {
-                                    (0..3).map(|k| s[i][k] * f[j][k]).sum::<f64>() / det_f
-                                })
-                            })
-                        }
-                    };
+                    let sigma = cauchy(&f, det_f, pressure_at(e, a), material.as_ref());
                     Ok((voigt(&c), voigt(&sigma)))
                 })
                 .collect()
@@ -740,6 +728,105 @@ pub fn nodal_fields<M: Domain + ?Sized>(
         green_lagrange: strain,
         cauchy_pa: stress,
         peak_principal_strain: peak,
+    })
+}
+
+/// The Cauchy stress at deformation `f` (det F = `det_f` > 0), Pa: `J^-1 (dPi/dF) F^T` from
+/// the law alone, or with `mixed` = (the mixed form's pressure there, the region's Lame
+/// lambda) that pressure in place of the law's volumetric stress ([`nodal_fields`]).
+fn cauchy(
+    f: &crate::hyperelastic::Mat3,
+    det_f: f64,
+    mixed: Option<(f64, f64)>,
+    material: &dyn HyperelasticMaterial,
+) -> crate::hyperelastic::Mat3 {
+    match mixed {
+        None => material.cauchy(f),
+        Some((p, lambda)) => {
+            let s = crate::finite::mixed_point(f, p, material, lambda, false).stress;
+            std::array::from_fn(|i| {
+                std::array::from_fn(|j| (0..3).map(|k| s[i][k] * f[j][k]).sum::<f64>() / det_f)
+            })
+        }
+    }
+}
+
+/// The Cauchy stress (Voigt xx, yy, zz, yz, xz, xy, Pa, Cartesian at the point) at the located
+/// reference point `at` of a deformed tissue, from its element's nodal displacements
+/// `element_u` and, in the mixed form, its corner pressures `corner_pa` with the region's
+/// Lame lambda. An axisymmetric section's stress is turned from its x-z plane to the point's
+/// angle. Err: det F there (the element inverts at the point).
+pub fn cauchy_at_point<M: Domain + ?Sized>(
+    mesh: &M,
+    material: &dyn HyperelasticMaterial,
+    at: &crate::domain::PointInElement,
+    element_u: &[f64],
+    corner_pa: Option<(&[f64], f64)>,
+) -> Result<[f64; 6], f64> {
+    let f = mesh.point_deformation_gradient(at, element_u);
+    let det_f = cuffsim_mesh::p2::det3(&f);
+    if !(det_f > 0.0) {
+        return Err(det_f);
+    }
+    let mixed = corner_pa.map(|(p, lambda)| {
+        let value = (p.iter().zip(at.corner_weights)).map(|(p, w)| w * p).sum();
+        (value, lambda)
+    });
+    let s = cauchy(&f, det_f, mixed, material);
+    // sigma' = R sigma R^T, R the rotation by the point's angle about z.
+    let (sin, cos) = at.angle_rad.sin_cos();
+    let r = [[cos, -sin, 0.0], [sin, cos, 0.0], [0.0, 0.0, 1.0]];
+    let t: crate::hyperelastic::Mat3 = if at.angle_rad == 0.0 {
+        s
+    } else {
+        std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                (0..3)
+                    .map(|k| (0..3).map(|l| r[i][k] * s[k][l] * r[j][l]).sum::<f64>())
+                    .sum()
+            })
+        })
+    };
+    Ok([t[0][0], t[1][1], t[2][2], t[1][2], t[0][2], t[0][1]])
+}
+
+/// The Cauchy stress at reference point `p` of the tissue in the state `solution`
+/// ([`solve`]'s or a reduced model's), Voigt, Pa ([`cauchy_at_point`]); None outside the
+/// tissue.
+pub fn stress_at<M: Domain + ?Sized>(
+    tissue: &LargeStrainTissue<M>,
+    solution: &LoadSolution,
+    p: [f64; 3],
+) -> Result<Option<[f64; 6]>, LoadError> {
+    let mesh = tissue.mesh;
+    let Some(at) = mesh.locate(p) else {
+        return Ok(None);
+    };
+    let problem = Discrete::new(tissue)?;
+    let e = at.element;
+    let c = mesh.components();
+    let element_u: Vec<f64> = (mesh.element_nodes(e).iter())
+        .flat_map(|&n| (0..c).map(move |i| solution.u_m[c * n + i]))
+        .collect();
+    let corners: Option<(Vec<f64>, f64)> = problem.mixed.as_ref().map(|m| {
+        let p = m.pressures.of(e).iter().map(|&k| solution.pressures_pa[k]);
+        (p.collect(), m.lambda_pa[mesh.region(e)])
+    });
+    let material = tissue.materials[mesh.region(e)].as_ref();
+    cauchy_at_point(
+        mesh,
+        material,
+        &at,
+        &element_u,
+        corners.as_ref().map(|(p, l)| (p.as_slice(), *l)),
+    )
+    .map(Some)
+    .map_err(|det_f| LoadError::Inverted {
+        element: e,
+        point: 0,
+        det_f,
+        attempted: 1.0,
+        converged: 1.0,
     })
 }
 

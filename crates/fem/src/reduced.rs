@@ -27,8 +27,11 @@
 //! 4. **Online**, Newton on the m reduced unknowns gives q(z), and
 //!    `dV/dz = -G^T T^-1 L` with `G` the volumes' gradients in q, `T` the reduced tangent and
 //!    `L = dR/dz` (the projected loads).
+//! 5. **Stress at a point** (a vein's stations, issue 19): a [`StressProbe`] keeps Phi's rows
+//!    over the element holding the point, so the Cauchy stress there at q costs one element's
+//!    deformation gradient ([`crate::load::cauchy_at_point`]), not the state on the whole mesh.
 
-use crate::domain::Domain;
+use crate::domain::{Domain, PointInElement};
 use crate::hyperelastic::HyperelasticMaterial;
 use crate::load::{
     Discrete, LargeStrainTissue, LoadError, LoadSolution, NodalFields, TangentSystem, nodal_fields,
@@ -143,6 +146,26 @@ struct Sample {
     /// Phi's rows over the element's unknowns (nodal, then corner pressures), row-major, m
     /// columns; zero rows where a support holds the unknown.
     phi: Vec<f64>,
+}
+
+/// The stress at one reference point from reduced coordinates ([`ReducedModel::probes`]).
+#[derive(Debug, Clone)]
+pub struct StressProbe {
+    at: PointInElement,
+    region: usize,
+    /// The element's nodal unknowns (`components()` per node).
+    nodal: usize,
+    /// The region's Lame lambda in the mixed form.
+    lambda_pa: Option<f64>,
+    /// Phi's rows over the element's unknowns (nodal, then corner pressures), m columns.
+    phi: Vec<f64>,
+}
+
+impl StressProbe {
+    /// Where the point is.
+    pub fn location(&self) -> &PointInElement {
+        &self.at
+    }
 }
 
 /// The reduced model of one large-strain tissue.
@@ -1132,6 +1155,53 @@ impl ReducedModel {
             formulation: self.formulation,
         };
         nodal_fields(&tissue, &self.solution(q))
+    }
+
+    /// A probe of the stress at each reference point of `points` (None: outside the tissue).
+    pub fn probes(&self, points: &[[f64; 3]]) -> Result<Vec<Option<StressProbe>>, LoadError> {
+        let tissue = LargeStrainTissue {
+            mesh: self.domain.as_ref(),
+            materials: self.materials.clone(),
+            supports: self.supports,
+            formulation: self.formulation,
+        };
+        let problem = Discrete::new(&tissue)?;
+        let mesh = self.domain.as_ref();
+        Ok(points
+            .iter()
+            .map(|&p| {
+                let at = mesh.locate(p)?;
+                let e = at.element;
+                let idx = problem.element_unknowns(e);
+                Some(StressProbe {
+                    at,
+                    region: mesh.region(e),
+                    nodal: mesh.components() * mesh.element_nodes(e).len(),
+                    lambda_pa: (problem.mixed.as_ref()).map(|m| m.lambda_pa[mesh.region(e)]),
+                    phi: local_basis(&self.basis, &idx),
+                })
+            })
+            .collect())
+    }
+
+    /// The Cauchy stress (Voigt xx, yy, zz, yz, xz, xy, Pa) at `probe`'s point in the state at
+    /// reduced coordinates q: the same value as [`crate::load::stress_at`] on
+    /// [`ReducedModel::solution`]`(q)`, from the element's rows alone.
+    pub fn stress_at(&self, probe: &StressProbe, q: &[f64]) -> Result<[f64; 6], ReducedError> {
+        let m = self.m;
+        let local: Vec<f64> = (0..probe.phi.len() / m)
+            .map(|r| (0..m).map(|j| probe.phi[r * m + j] * q[j]).sum())
+            .collect();
+        let (nodal, corners) = local.split_at(probe.nodal);
+        let material = self.materials[probe.region].as_ref();
+        let mixed = probe.lambda_pa.map(|l| (corners, l));
+        crate::load::cauchy_at_point(self.domain.as_ref(), material, &probe.at, nodal, mixed)
+            .map_err(|det_f| {
+                ReducedError::NotConverged(format!(
+                    "element {} inverts at a stress probe (det F {det_f:.3e})",
+                    probe.at.element
+                ))
+            })
     }
 
     /// The samples' projected force and (if asked) tangent at q, with the exact linear part.

@@ -4,7 +4,7 @@
 //! the refusal outside the range.
 
 use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
-use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, nodal_fields, solve};
+use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, nodal_fields, solve, stress_at};
 use cuffsim_fem::reduced::{ReducedError, ReducedSettings, build};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
@@ -258,4 +258,114 @@ fn the_response_surface_stands_for_the_reduced_model() {
         .collect();
     assert!(errors[2] < 3e-4, "{errors:?}");
     assert!(errors[4] < errors[2] && errors[2] < errors[0], "{errors:?}");
+}
+
+/// The stress the reduced model gives at a point (a vein's station, issue 19), three ways:
+/// - at a vanishing load it is the linear stress `sum_j z_j s_j` of the small-strain
+///   axisymmetric code (`axisym::stresses_at` on `axisym::compliance`'s unit fields, an
+///   independent code path: the linear element's strain and D, not the hyperelastic law), all
+///   six components, at points on and off the x-z plane (the turn to the point's angle);
+/// - at loads across the range it is the full-order static solve's stress at the same point
+///   (`load::stress_at` on `solve`'s state), to the reduced model's own error;
+/// - [`ReducedModel::stress_at`] from the element's rows equals `load::stress_at` on the
+///   state set on the whole mesh (`ReducedModel::solution`): the probe's restriction to one
+///   element changes nothing (a construction check).
+#[test]
+fn the_stress_at_a_point_is_the_linear_one_at_a_vanishing_load_and_the_full_solves_at_load() {
+    let mesh = Arc::new(section(0.008));
+    let angle = 0.7f64;
+    let points = [
+        [0.020, 0.0, 0.06],
+        [0.035, 0.0, 0.03],
+        [0.050 * angle.cos(), 0.050 * angle.sin(), 0.09],
+        [0.030 * angle.cos(), -0.030 * angle.sin(), 0.105],
+    ];
+    for form in [Formulation::Displacement, Formulation::Mixed] {
+        let options = ReductionOptions {
+            formulation: form,
+            ..ReductionOptions::default()
+        };
+        let lin = cuffsim_fem::axisym::compliance(
+            &mesh,
+            &linear(0.45),
+            &Supports::plane_strain(),
+            &options,
+        )
+        .unwrap();
+        let model = build(
+            mesh.clone(),
+            neo_hookean(0.45),
+            Supports::plane_strain(),
+            form,
+            &ReducedSettings::default(),
+        )
+        .unwrap();
+        let probes = model.probes(&points).unwrap();
+        assert!(
+            model.probes(&[[0.06, 0.0, 0.05]]).unwrap()[0].is_none(),
+            "outside the skin"
+        );
+        let z = [1e-3, 2e-3, 0.5e-3];
+        let q = model.equilibrium(&z, None).unwrap().q;
+        let mut worst: f64 = 0.0;
+        for (p, probe) in points.iter().zip(&probes) {
+            let per_pa = cuffsim_fem::axisym::stresses_at(
+                &mesh,
+                &linear(0.45),
+                &lin.phi,
+                lin.pressure.as_deref(),
+                *p,
+            )
+            .unwrap();
+            let linear_stress: Vec<f64> = (0..6)
+                .map(|c| (0..3).map(|j| z[j] * per_pa[j][c]).sum())
+                .collect();
+            let reduced = model.stress_at(probe.as_ref().unwrap(), &q).unwrap();
+            let scale = linear_stress.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            for c in 0..6 {
+                worst = worst.max((reduced[c] - linear_stress[c]).abs() / scale);
+            }
+        }
+        println!("{form:?}: stress at a vanishing load against the linear code: {worst:.1e}");
+        // Measured 6.0e-8 (displacement) and 9.2e-9 (mixed): the law's own nonlinearity at
+        // 1e-3 Pa, of order z / mu.
+        assert!(worst < 2e-7, "{worst}");
+    }
+    // At load, mixed form (the bundled studies' nu 0.45 takes it).
+    let model = mixed_section_model();
+    let probes = model.probes(&points).unwrap();
+    let tissue = LargeStrainTissue {
+        mesh: mesh.as_ref(),
+        materials: neo_hookean(0.45),
+        supports: Supports::plane_strain(),
+        formulation: Formulation::Mixed,
+    };
+    let (mut worst, mut restricted): (f64, f64) = (0.0, 0.0);
+    for z in random_pressures(5, 3, 20e3) {
+        let full = solve(&tissue, &z, &NewtonSettings::default()).unwrap();
+        let reduced = model.equilibrium(&z, None).unwrap();
+        let on_mesh = model.solution(&reduced.q);
+        let mean = |s: &[f64; 6]| -(s[0] + s[1] + s[2]) / 3.0;
+        let full_p: Vec<f64> = (points.iter())
+            .map(|p| mean(&stress_at(&tissue, &full, *p).unwrap().unwrap()))
+            .collect();
+        let scale = full_p.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        for ((p, probe), f) in points.iter().zip(&probes).zip(&full_p) {
+            let probe = probe.as_ref().unwrap();
+            let r = model.stress_at(probe, &reduced.q).unwrap();
+            worst = worst.max((mean(&r) - f).abs() / scale);
+            let whole = stress_at(&tissue, &on_mesh, *p).unwrap().unwrap();
+            for c in 0..6 {
+                restricted = restricted.max((r[c] - whole[c]).abs() / scale);
+            }
+        }
+    }
+    println!(
+        "mean pressure at the points against full-order solves: {worst:.2e} of the largest; \
+         probe against the whole-mesh state: {restricted:.1e}"
+    );
+    // Measured 0 (the same bits) and 8.05e-3: a point stress is a local quantity, which the
+    // basis of footprint responses resolves less well than the volumes it integrates (1e-3).
+    assert!(restricted < 1e-12, "{restricted}");
+    assert!(worst < 2.5e-2, "{worst}");
 }
