@@ -58,7 +58,7 @@ fn main() {
     };
     let (tangent, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
     let network = study.network(tangent);
-    let (reduced, summary) = cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
+    let (reduced, summary, _, _) = cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
     println!(
         "{model}, {mesh} mesh: reduced model over {:.1} kPa built in {:.2} s; its cycle {:.3} s ({} samples)",
         summary.range_pa * 1e-3,

@@ -497,3 +497,90 @@ fn the_timing_study_orders_uniform_and_sequential_compression_as_the_readme_says
     }
     assert!(peak(0.0, "uniform") > 1.2 * peak(0.5, "graded"));
 }
+
+/// Veins on a large-strain tissue, end to end: a sweep over the tissue's modulus (50 and
+/// 70 kPa, the neo-Hookean law) runs both cases on one reduced model trained at the first
+/// case's modulus, the second read at load scale 50/70 (its stresses over that scale), and
+/// every venous column agrees with a single run of the case file, which trains its own model
+/// at its own modulus and range: the scaling of the shared model is the physics', to the
+/// surfaces' error (not bit for bit: another range, another fit). The single runs'
+/// veins_flow.csv rows are finite.
+#[test]
+fn veins_on_a_large_strain_tissue_share_its_model_across_moduli() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = study(&[
+        (
+            "model = ",
+            "model = \"axisymmetric\"\nmaterial = \"neo_hookean\"",
+        ),
+        ("retardation_time", ""),
+    ]);
+    write(dir.path(), "base.toml", &base);
+    write(
+        dir.path(),
+        "sweep.toml",
+        "[study]\nname = \"ls\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\n\n[[sweep.parameters]]\npath = \"tissue.youngs_modulus\"\nvalues = [\"50 kPa\", \"70 kPa\"]\n",
+    );
+    ok(&cuffsim(
+        &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
+        dir.path(),
+    ));
+    let text = std::fs::read_to_string(dir.path().join("res/cases.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2);
+    let manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("res/sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        manifest["large_strain"].as_array().unwrap().len(),
+        1,
+        "one model"
+    );
+    let mut worst: f64 = 0.0;
+    for row in &rows {
+        let id = row[0];
+        let single = format!("single-{id}");
+        ok(&cuffsim(
+            &[
+                "run",
+                &format!("res/cases/{id}.toml"),
+                "--out",
+                &single,
+                "--quiet",
+                "--no-rerun",
+            ],
+            dir.path(),
+        ));
+        let out = dir.path().join(&single);
+        let summary: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert!(summary["large_strain"].is_object(), "a large-strain run");
+        let (fh, flow) = flow_csv(&out);
+        let ext = fh.iter().position(|h| h == "external_pa").unwrap();
+        assert!(
+            flow.iter()
+                .all(|r| r[ext].parse::<f64>().unwrap().is_finite())
+        );
+        for figure in [
+            "expelled_volume_ml",
+            "emptied_volume_ml",
+            "peak_velocity_cm_s",
+        ] {
+            for line in ["deep", "superficial"] {
+                let name = format!("{line}.{figure}");
+                let i = header.iter().position(|h| *h == name).unwrap();
+                let got: f64 = row[i].parse().unwrap();
+                let lines = summary["venous_return"].as_array().unwrap();
+                let f = lines.iter().find(|l| l["name"] == line).unwrap();
+                let want = f[figure].as_f64().unwrap();
+                worst = worst.max((got - want).abs() / want.abs());
+            }
+        }
+    }
+    println!("sweep on the shared model against single runs: {worst:.2e} at most");
+    // Measured 1.31e-6, held to 3x.
+    assert!(worst < 4e-6, "{worst}");
+}

@@ -764,19 +764,31 @@ pub fn cauchy_at_point<M: Domain + ?Sized>(
     corner_pa: Option<(&[f64], f64)>,
 ) -> Result<[f64; 6], f64> {
     let f = mesh.point_deformation_gradient(at, element_u);
-    let det_f = cuffsim_mesh::p2::det3(&f);
-    if !(det_f > 0.0) {
-        return Err(det_f);
-    }
     let mixed = corner_pa.map(|(p, lambda)| {
         let value = (p.iter().zip(at.corner_weights)).map(|(p, w)| w * p).sum();
         (value, lambda)
     });
-    let s = cauchy(&f, det_f, mixed, material);
+    cauchy_turned(&f, mixed, material, at.angle_rad)
+}
+
+/// The Cauchy stress at deformation gradient `f` (an element's frame) with the mixed form's
+/// (pressure, lambda) there, turned by `angle_rad` about z ([`cauchy_at_point`]), Voigt, Pa.
+/// Err: det F.
+pub fn cauchy_turned(
+    f: &crate::hyperelastic::Mat3,
+    mixed: Option<(f64, f64)>,
+    material: &dyn HyperelasticMaterial,
+    angle_rad: f64,
+) -> Result<[f64; 6], f64> {
+    let det_f = cuffsim_mesh::p2::det3(f);
+    if !(det_f > 0.0) {
+        return Err(det_f);
+    }
+    let s = cauchy(f, det_f, mixed, material);
     // sigma' = R sigma R^T, R the rotation by the point's angle about z.
-    let (sin, cos) = at.angle_rad.sin_cos();
+    let (sin, cos) = angle_rad.sin_cos();
     let r = [[cos, -sin, 0.0], [sin, cos, 0.0], [0.0, 0.0, 1.0]];
-    let t: crate::hyperelastic::Mat3 = if at.angle_rad == 0.0 {
+    let t: crate::hyperelastic::Mat3 = if angle_rad == 0.0 {
         s
     } else {
         std::array::from_fn(|i| {

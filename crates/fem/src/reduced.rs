@@ -27,9 +27,10 @@
 //! 4. **Online**, Newton on the m reduced unknowns gives q(z), and
 //!    `dV/dz = -G^T T^-1 L` with `G` the volumes' gradients in q, `T` the reduced tangent and
 //!    `L = dR/dz` (the projected loads).
-//! 5. **Stress at a point** (a vein's stations, issue 19): a [`StressProbe`] keeps Phi's rows
-//!    over the element holding the point, so the Cauchy stress there at q costs one element's
-//!    deformation gradient ([`crate::load::cauchy_at_point`]), not the state on the whole mesh.
+//! 5. **Stress at a point** (a vein's stations, issue 19): F at a point is affine in the
+//!    element's displacements, so a [`StressProbe`] keeps `F(q) = F0 + dF/dq q` (9 x m, from
+//!    Phi's rows over the element) and, in the mixed form, the pressure's row there: the
+//!    Cauchy stress at q costs 10 dot products and the law, not the state on the whole mesh.
 
 use crate::domain::{Domain, PointInElement};
 use crate::hyperelastic::HyperelasticMaterial;
@@ -153,12 +154,12 @@ struct Sample {
 pub struct StressProbe {
     at: PointInElement,
     region: usize,
-    /// The element's nodal unknowns (`components()` per node).
-    nodal: usize,
-    /// The region's Lame lambda in the mixed form.
-    lambda_pa: Option<f64>,
-    /// Phi's rows over the element's unknowns (nodal, then corner pressures), m columns.
-    phi: Vec<f64>,
+    /// The deformation gradient at rest (the element's frame) and its derivative in q, row
+    /// (ij) by column j, 9 x m.
+    f0: crate::hyperelastic::Mat3,
+    df_dq: Vec<f64>,
+    /// The mixed form's pressure there as a function of q (m), and the region's Lame lambda.
+    mixed: Option<(Vec<f64>, f64)>,
 }
 
 impl StressProbe {
@@ -208,6 +209,8 @@ pub struct ReducedState {
     pub volumes_m3: Vec<f64>,
     /// dV/dz, row-major n x n, m^3/Pa.
     pub jacobian_m3_pa: Vec<f64>,
+    /// dq/dz, row-major m x n, 1/Pa (the reduced coordinates' response to the loads).
+    pub dq_dz: Vec<f64>,
     /// Newton iterations taken.
     pub iterations: usize,
 }
@@ -1129,6 +1132,11 @@ impl ReducedModel {
         self.report.range_pa
     }
 
+    /// The reduced coordinates' count m.
+    pub fn reduced_size(&self) -> usize {
+        self.m
+    }
+
     /// The state on the whole mesh at coordinates q: `Phi q`, nodal displacements (zero where
     /// a support holds them) and the mixed form's pressures.
     pub fn solution(&self, q: &[f64]) -> LoadSolution {
@@ -1172,13 +1180,43 @@ impl ReducedModel {
             .map(|&p| {
                 let at = mesh.locate(p)?;
                 let e = at.element;
-                let idx = problem.element_unknowns(e);
+                let m = self.m;
+                let phi = local_basis(&self.basis, &problem.element_unknowns(e));
+                let nodal = mesh.components() * mesh.element_nodes(e).len();
+                // F is affine in the element's displacements (the hoop stretch u_r / r too), so
+                // F(q) = F(0) + sum_j q_j dF/dq_j: each column from F of a unit displacement.
+                let mut unit = vec![0.0; nodal];
+                let f0 = mesh.point_deformation_gradient(&at, &unit);
+                let mut df_dq = vec![0.0; 9 * m];
+                for r in 0..nodal {
+                    unit[r] = 1.0;
+                    let f = mesh.point_deformation_gradient(&at, &unit);
+                    unit[r] = 0.0;
+                    for (a, (fr, f0)) in f.iter().flatten().zip(f0.iter().flatten()).enumerate() {
+                        let g = fr - f0;
+                        if g != 0.0 {
+                            axpy(g, &phi[r * m..(r + 1) * m], &mut df_dq[a * m..(a + 1) * m]);
+                        }
+                    }
+                }
+                let mixed = problem.mixed.as_ref().map(|mx| {
+                    let mut dp_dq = vec![0.0; m];
+                    for (c, w) in at
+                        .corner_weights
+                        .iter()
+                        .take(mx.pressures.corners)
+                        .enumerate()
+                    {
+                        axpy(*w, &phi[(nodal + c) * m..(nodal + c + 1) * m], &mut dp_dq);
+                    }
+                    (dp_dq, mx.lambda_pa[mesh.region(e)])
+                });
                 Some(StressProbe {
                     at,
                     region: mesh.region(e),
-                    nodal: mesh.components() * mesh.element_nodes(e).len(),
-                    lambda_pa: (problem.mixed.as_ref()).map(|m| m.lambda_pa[mesh.region(e)]),
-                    phi: local_basis(&self.basis, &idx),
+                    f0,
+                    df_dq,
+                    mixed,
                 })
             })
             .collect())
@@ -1189,19 +1227,21 @@ impl ReducedModel {
     /// [`ReducedModel::solution`]`(q)`, from the element's rows alone.
     pub fn stress_at(&self, probe: &StressProbe, q: &[f64]) -> Result<[f64; 6], ReducedError> {
         let m = self.m;
-        let local: Vec<f64> = (0..probe.phi.len() / m)
-            .map(|r| (0..m).map(|j| probe.phi[r * m + j] * q[j]).sum())
-            .collect();
-        let (nodal, corners) = local.split_at(probe.nodal);
-        let material = self.materials[probe.region].as_ref();
-        let mixed = probe.lambda_pa.map(|l| (corners, l));
-        crate::load::cauchy_at_point(self.domain.as_ref(), material, &probe.at, nodal, mixed)
-            .map_err(|det_f| {
-                ReducedError::NotConverged(format!(
-                    "element {} inverts at a stress probe (det F {det_f:.3e})",
-                    probe.at.element
-                ))
+        let dot = |row: &[f64]| row.iter().zip(q).map(|(a, b)| a * b).sum::<f64>();
+        let f = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let a = 3 * i + j;
+                probe.f0[i][j] + dot(&probe.df_dq[a * m..(a + 1) * m])
             })
+        });
+        let mixed = (probe.mixed.as_ref()).map(|(dp_dq, lambda)| (dot(dp_dq), *lambda));
+        let material = self.materials[probe.region].as_ref();
+        crate::load::cauchy_turned(&f, mixed, material, probe.at.angle_rad).map_err(|det_f| {
+            ReducedError::NotConverged(format!(
+                "element {} inverts at a stress probe (det F {det_f:.3e})",
+                probe.at.element
+            ))
+        })
     }
 
     /// The samples' projected force and (if asked) tangent at q, with the exact linear part.
@@ -1404,8 +1444,14 @@ impl ReducedModel {
                 alpha *= 0.5;
             }
             let Some(trial) = accepted else {
-                // No step lowers the residual: rounding, once it is this small.
-                if norm(&r) <= 1e-8 * scale {
+                // No step lowers the residual: rounding, once it is this small, relative to
+                // the load or, at a load near zero (a bladder lifting off), to the range's:
+                // the deformation gradient's rounding is absolute, so a strain of 1e-8 holds
+                // only 1e-7 of itself (measured: 3.3e-7 at 3.5e-4 Pa on a 20 kPa range).
+                let range_load = (0..n)
+                    .map(|k| range * norm(&self.load_c[k * m..(k + 1) * m]))
+                    .fold(0.0, f64::max);
+                if norm(&r) <= 1e-8 * scale || norm(&r) <= 1e-12 * range_load {
                     break;
                 }
                 return Err(ReducedError::NotConverged(format!(
@@ -1436,6 +1482,7 @@ impl ReducedModel {
             q,
             volumes_m3,
             jacobian_m3_pa,
+            dq_dz: dqdz,
             iterations,
         })
     }
@@ -1514,7 +1561,7 @@ impl ReducedModel {
     fn samples(
         &self,
         points: Vec<Vec<f64>>,
-    ) -> Result<Vec<crate::response_surface::Sample>, ReducedError> {
+    ) -> Result<Vec<(Vec<f64>, ReducedState)>, ReducedError> {
         points
             .into_par_iter()
             .map(|z| {
@@ -1529,7 +1576,7 @@ impl ReducedModel {
                     }
                     other => other,
                 })?;
-                Ok((z, s.volumes_m3, s.jacobian_m3_pa))
+                Ok((z, s))
             })
             .collect()
     }
@@ -1540,15 +1587,44 @@ impl ReducedModel {
         &self,
         degree: usize,
     ) -> Result<(crate::response_surface::ResponseSurface, SurfaceReport), ReducedError> {
+        self.tabulate_with_state(degree)
+            .map(|(volumes, _, report)| (volumes, report))
+    }
+
+    /// [`ReducedModel::tabulate`], with the surface of the reduced coordinates q(z) fitted to
+    /// the same equilibria (their values and dq/dz): a state at any load in microseconds,
+    /// whose stress [`ReducedModel::stress_at`] reads at a point.
+    pub fn tabulate_with_state(
+        &self,
+        degree: usize,
+    ) -> Result<
+        (
+            crate::response_surface::ResponseSurface,
+            crate::response_surface::ResponseSurface,
+            SurfaceReport,
+        ),
+        ReducedError,
+    > {
         use crate::response_surface::ResponseSurface;
         let started = std::time::Instant::now();
         let (n, range) = (self.n, self.report.range_pa);
         let terms = ResponseSurface::terms(n, degree);
         let interior = (2 * terms).div_ceil(n + 1) + 10;
-        let fit = self.samples(ResponseSurface::points(n, range, interior, 0))?;
+        let states = self.samples(ResponseSurface::points(n, range, interior, 0))?;
+        let volumes = |(z, s): &(Vec<f64>, ReducedState)| {
+            (z.clone(), s.volumes_m3.clone(), s.jacobian_m3_pa.clone())
+        };
+        let fit: Vec<_> = states.iter().map(volumes).collect();
         let at_rest = self.equilibrium(&vec![0.0; n], None)?;
         let surface = ResponseSurface::fit(n, range, degree, &at_rest.jacobian_m3_pa, &fit);
-        let checks = self.samples(ResponseSurface::points(n, range, 20, 10_000))?;
+        let of_q: Vec<_> = (states.into_iter())
+            .map(|(z, s)| (z, s.q, s.dq_dz))
+            .collect();
+        let state = ResponseSurface::fit_outputs(n, self.m, range, degree, at_rest.dq_dz, &of_q);
+        let checks: Vec<_> = (self.samples(ResponseSurface::points(n, range, 20, 10_000))?)
+            .iter()
+            .map(volumes)
+            .collect();
         let (mut dv, mut dj, mut vmax, mut jmax) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut v, mut j) = (vec![0.0; n], vec![0.0; n * n]);
         for (z, vr, jr) in &checks {
@@ -1571,7 +1647,7 @@ impl ReducedModel {
             jacobian_error: dj / jmax.max(f64::MIN_POSITIVE),
             build_s: started.elapsed().as_secs_f64(),
         };
-        Ok((surface, report))
+        Ok((surface, state, report))
     }
 }
 

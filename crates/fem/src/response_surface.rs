@@ -18,13 +18,15 @@ use faer::linalg::solvers::SolveLstsq;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResponseSurface {
     n: usize,
+    /// Quantities per load vector: n volumes, or m reduced coordinates.
+    outputs: usize,
     range_pa: f64,
     degree: usize,
     /// Each monomial's exponent per load.
     exponents: Vec<Vec<u8>>,
-    /// n x terms, row-major.
+    /// outputs x terms, row-major.
     coefficients: Vec<f64>,
-    /// The compliance at rest, n x n, m^3/Pa.
+    /// The derivative at rest (the compliance, m^3/Pa), outputs x n.
     linear: Vec<f64>,
     /// The evaluation table: every monomial of degree 0 to d in graded order, each its
     /// parent's value times one load, (parent, load); entry 0 is the constant.
@@ -34,7 +36,7 @@ pub struct ResponseSurface {
     /// Each term's derivatives: per nonzero factor (load, power, the table entry of the
     /// monomial with that power one lower).
     lower: Vec<Vec<(u8, u8, u32)>>,
-    /// The coefficients term by term, terms x n.
+    /// The coefficients term by term, terms x outputs.
     by_term: Vec<f64>,
 }
 
@@ -126,13 +128,27 @@ impl ResponseSurface {
         let linear: Vec<f64> = (0..n * n)
             .map(|ij| 0.5 * (linear[ij] + linear[(ij % n) * n + ij / n]))
             .collect();
+        Self::fit_outputs(n, n, range_pa, degree, linear, samples)
+    }
+
+    /// The same for any `outputs` quantities of the n loads (a sample's values and its
+    /// outputs x n derivatives), `linear` their derivative at rest (outputs x n, as given):
+    /// the reduced coordinates q(z) of a reduced model, whose stress a vein's stations read.
+    pub fn fit_outputs(
+        n: usize,
+        outputs: usize,
+        range_pa: f64,
+        degree: usize,
+        linear: Vec<f64>,
+        samples: &[Sample],
+    ) -> ResponseSurface {
         let exponents = monomials(n, degree);
         let table = Table::new(n, degree, &exponents);
         let t = exponents.len();
         let rows = samples.len() * (n + 1);
         // Rows: each sample's value, then its n derivatives times the range.
         let mut a = Mat::<f64>::zeros(rows, t);
-        let mut b = Mat::<f64>::zeros(rows, n);
+        let mut b = Mat::<f64>::zeros(rows, outputs);
         let (mut basis, mut grad) = (vec![0.0; t], vec![0.0; t * n]);
         for (s, (z, v, j)) in samples.iter().enumerate() {
             let x: Vec<f64> = z.iter().map(|zi| zi / range_pa).collect();
@@ -144,7 +160,7 @@ impl ResponseSurface {
                     a[(r0 + 1 + i, c)] = grad[c * n + i];
                 }
             }
-            for k in 0..n {
+            for k in 0..outputs {
                 let cz: f64 = (0..n).map(|i| linear[k * n + i] * z[i]).sum();
                 b[(r0, k)] = v[k] - cz;
                 for i in 0..n {
@@ -153,26 +169,32 @@ impl ResponseSurface {
             }
         }
         let x = a.qr().solve_lstsq(&b);
-        let mut coefficients = vec![0.0; n * t];
-        for k in 0..n {
+        let mut coefficients = vec![0.0; outputs * t];
+        for k in 0..outputs {
             for c in 0..t {
                 coefficients[k * t + c] = x[(c, k)];
             }
         }
         ResponseSurface {
             n,
+            outputs,
             range_pa,
             degree,
             table: table.table,
             term_at: table.term_at,
             lower: table.lower,
-            by_term: (0..t * n)
-                .map(|tk| coefficients[(tk % n) * t + tk / n])
+            by_term: (0..t * outputs)
+                .map(|tk| coefficients[(tk % outputs) * t + tk / outputs])
                 .collect(),
             exponents,
             coefficients,
             linear,
         }
+    }
+
+    /// Quantities it gives (n for the volumes).
+    pub fn outputs(&self) -> usize {
+        self.outputs
     }
 
     /// Its total degree.
@@ -212,7 +234,7 @@ impl ResponseSurface {
         mut volumes: Option<&mut [f64]>,
         mut jacobian: Option<&mut [f64]>,
     ) {
-        let n = self.n;
+        let (n, outputs) = (self.n, self.outputs);
         // The table on the stack for the sizes a sleeve has (six bands at degree 4: 210).
         let mut stack = [0.0f64; 256];
         let mut heap;
@@ -228,7 +250,7 @@ impl ResponseSurface {
             mono[j] = mono[parent as usize] * z[load as usize] / self.range_pa;
         }
         if let Some(v) = volumes.as_deref_mut() {
-            for k in 0..n {
+            for k in 0..outputs {
                 v[k] = (0..n).map(|i| self.linear[k * n + i] * z[i]).sum();
             }
         }
@@ -236,10 +258,10 @@ impl ResponseSurface {
             jac.copy_from_slice(&self.linear);
         }
         for (t, &at) in self.term_at.iter().enumerate() {
-            let c = &self.by_term[t * n..(t + 1) * n];
+            let c = &self.by_term[t * outputs..(t + 1) * outputs];
             if let Some(v) = volumes.as_deref_mut() {
                 let value = mono[at as usize];
-                for k in 0..n {
+                for k in 0..outputs {
                     v[k] += c[k] * value;
                 }
             }
@@ -248,7 +270,7 @@ impl ResponseSurface {
             };
             for &(i, e, below) in &self.lower[t] {
                 let g = e as f64 * mono[below as usize] / self.range_pa;
-                for k in 0..n {
+                for k in 0..outputs {
                     jac[k * n + i as usize] += c[k] * g;
                 }
             }

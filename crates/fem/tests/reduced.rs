@@ -234,6 +234,16 @@ fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
     println!("dV/dz against differences: {worst:.1e} of its largest entry");
     // Measured 5.7e-11.
     assert!(worst < 2e-10, "{worst}");
+    // A load near zero (a bladder lifting off) from the loaded state: the relative residual
+    // cannot fall below the deformation gradient's rounding over so small a strain, and the
+    // state is accepted at the range's rounding (without that, Newton failed here at a
+    // relative residual of 3.2e-5); its volumes are the ones from rest to 2.1e-6 (measured).
+    let tiny = [0.0, 0.0, 1e-7];
+    let warm = model.equilibrium(&tiny, Some(&at.q)).unwrap();
+    let cold = model.equilibrium(&tiny, None).unwrap();
+    let v = cold.volumes_m3[2];
+    let gap = (warm.volumes_m3[2] - v).abs() / v;
+    assert!(v > 0.0 && gap < 6e-6, "{gap:e}");
     let err = model.equilibrium(&[0.0, 25e3, 0.0], None).unwrap_err();
     assert!(
         matches!(err, ReducedError::OutOfRange { footprint: 2, .. }),

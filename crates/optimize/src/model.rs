@@ -257,15 +257,16 @@ impl<'a> StudyEvaluator<'a> {
             .map_err(|e| {
                 EvaluationError::Infeasible(cuffsim_study::shared_models::failure_message(&e))
             })?;
-        let venous = match (&study.veins, study.tissue.fe(), reduction) {
-            (Some(v), Some(fe), Some(unit)) if !self.problem.venous.is_empty() => {
-                let e = study.tissue.model().reference_modulus_pa();
-                cuffsim_study::venous::run_on_unit(fe, unit, e, v, &trajectory)
-                    .map_err(|e| EvaluationError::Infeasible(e.to_string()))?
-                    .into_iter()
-                    .map(|(f, _)| f)
-                    .collect()
-            }
+        // The veins run only for venous goals and limits.
+        let runs = (!self.problem.venous.is_empty())
+            .then(|| self.reductions.venous(&study, &trajectory))
+            .flatten();
+        let venous = match runs {
+            Some(runs) => runs
+                .map_err(|e| EvaluationError::Infeasible(e.to_string()))?
+                .into_iter()
+                .map(|(f, _)| f)
+                .collect(),
             _ => Vec::new(),
         };
         Ok(ScenarioRun {

@@ -26,6 +26,8 @@ pub const SURFACE_DEGREE: usize = 4;
 #[derive(Clone)]
 pub struct LargeStrainResponse {
     surface: ResponseSurface,
+    /// The reduced coordinates q(z) on the same fit (the veins' stations read their stress).
+    state: Arc<ResponseSurface>,
     retardation_s: Vec<f64>,
     load_scale: f64,
 }
@@ -37,6 +39,17 @@ impl LargeStrainResponse {
             load_scale: s,
             ..self.clone()
         }
+    }
+
+    /// E_ref / E: the load scale it reads its model at.
+    pub fn load_scale(&self) -> f64 {
+        self.load_scale
+    }
+
+    /// The model's reduced coordinates under contact pressures `z` on this tissue (its
+    /// surface at `s z`): the state [`cuffsim_fem::reduced::ReducedModel::stress_at`] reads.
+    pub fn state(&self, z: &[f64], q: &mut [f64]) {
+        self.with_scaled(z, |x| self.state.evaluate(x, q, None));
     }
 
     /// Call `f` with the loads the surface reads, `s z` (`z` itself at s = 1, bit for bit).
@@ -169,12 +182,20 @@ pub const RANGE_ATTEMPTS: usize = 3;
 /// model is built over it and a cycle that leaves it fails, naming the key. Otherwise a first
 /// run on the tangent compliance (`network`'s tissue) sets the range ([`first_range`]), and a
 /// cycle that leaves it is run again on a model over 1.4 times it, up to [`RANGE_ATTEMPTS`]
-/// models.
+/// models. With the reduced model the cycle ran on (the veins' stations read its stress).
 pub fn run(
     study: &ResolvedStudy,
     fe: &FeTissue,
     network: &Network,
-) -> Result<(Trajectory, LargeStrainSummary), RunError> {
+) -> Result<
+    (
+        Trajectory,
+        LargeStrainSummary,
+        ReducedModel,
+        LargeStrainResponse,
+    ),
+    RunError,
+> {
     let (mut range, mut from, attempts) = match fe.load_range_pa {
         Some(r) => (r, "tissue.load_range".to_string(), 1),
         None => {
@@ -197,7 +218,7 @@ pub fn run(
                 summary.cycle_s = started.elapsed().as_secs_f64();
                 summary.attempts = attempt;
                 summary.tissue = Some(tissue_at_peaks(&model, network, &traj)?);
-                return Ok((traj, summary));
+                return Ok((traj, summary, model, response));
             }
             Err(SimError::TissueRange {
                 load_pa, time_s, ..
@@ -280,8 +301,8 @@ pub fn build_response(
             "tri6_axisymmetric",
         ),
     };
-    let (surface, surface_report) = model
-        .tabulate(SURFACE_DEGREE)
+    let (surface, state, surface_report) = model
+        .tabulate_with_state(SURFACE_DEGREE)
         .map_err(|e| RunError::Load(e.to_string()))?;
     let summary = LargeStrainSummary {
         material: serde_json::to_value(laws).expect("serialises"),
@@ -297,6 +318,7 @@ pub fn build_response(
     };
     let response = LargeStrainResponse {
         surface,
+        state: Arc::new(state),
         retardation_s: vec![0.0; fe.footprints.len()],
         load_scale: 1.0,
     };

@@ -244,6 +244,7 @@ pub fn run_with(
     let reduction_s = reduction_started.elapsed().as_secs_f64();
     let started = Instant::now();
     let mut full_order_tissue = None;
+    let mut reduced_model = None;
     let (traj, large_strain) = match study.tissue.fe().filter(|f| f.large_strain.is_some()) {
         Some(fe) if full_order => {
             fe_result = None;
@@ -254,7 +255,8 @@ pub fn run_with(
         Some(fe) => {
             // Its figures and files come from the large-strain model, not the tangent.
             fe_result = None;
-            let (traj, summary) = large_strain::run(study, fe, &network)?;
+            let (traj, summary, model, response) = large_strain::run(study, fe, &network)?;
+            reduced_model = Some((model, response));
             (traj, Some(summary))
         }
         None => (simulate(&network, &study.solver)?, None),
@@ -275,9 +277,21 @@ pub fn run_with(
             100.0 * e
         ));
     }
-    let venous_return = match (&study.veins, &fe_result, study.tissue.fe()) {
-        (Some(veins), Some(r), Some(fe)) => {
-            let runs = venous::run(fe, r, veins, &traj).map_err(fe::TissueError::from)?;
+    let station_tissue = match (&fe_result, study.tissue.fe(), &reduced_model) {
+        (Some(r), Some(fe), _) => Some(venous::StationTissue::Linear {
+            fe,
+            mesh: &r.mesh,
+            fields: &r.compliance,
+        }),
+        (_, _, Some((model, response))) => {
+            Some(venous::StationTissue::LargeStrain { model, response })
+        }
+        _ => None,
+    };
+    let venous_return = match (&study.veins, &station_tissue) {
+        (Some(veins), Some(tissue)) => {
+            let runs =
+                venous::run_on_tissue(tissue, veins, &traj).map_err(fe::TissueError::from)?;
             for (f, _) in &runs {
                 if f.refill_time_s.is_none() && f.emptied_volume_ml > 0.1 * f.resting_volume_ml {
                     warns.push(format!(

@@ -10,6 +10,7 @@
 use crate::ResolvedStudy;
 use crate::fe::{FeReduction, ReductionKey, TissueError};
 use crate::shared_models::SharedModels;
+use crate::venous::{LineSeries, StationTissue, VeinFigures, VenousError};
 use cuffsim_dynamics::{SimError, Tissue, Trajectory, simulate, simulate_on};
 use std::collections::BTreeMap;
 
@@ -66,6 +67,30 @@ impl Reductions {
             None => simulate(&net, &study.solver),
             Some(response) => simulate_on(&net, &response?, &study.solver),
         })
+    }
+
+    /// The vein flow of `study`'s `[veins]` over its cycle `traj` on its prepared tissue: the
+    /// stations read the unit reduction's fields at the study's modulus (a linear tissue, the
+    /// same bits as a single run), or the shared large-strain model at its load scale. None
+    /// without `[veins]` or without a prepared tissue.
+    pub fn venous(
+        &self,
+        study: &ResolvedStudy,
+        traj: &Trajectory,
+    ) -> Option<Result<Vec<(VeinFigures, LineSeries)>, VenousError>> {
+        let veins = study.veins.as_ref()?;
+        let fe = study.tissue.fe()?;
+        if fe.large_strain.is_some() {
+            let (model, response) = self.large_strain.model(study)?;
+            let tissue = StationTissue::LargeStrain {
+                model,
+                response: &response,
+            };
+            return Some(crate::venous::run_on_tissue(&tissue, veins, traj));
+        }
+        let unit = self.get(study)?;
+        let modulus = study.tissue.model().reference_modulus_pa();
+        Some(crate::venous::run_on_unit(fe, unit, modulus, veins, traj))
     }
 
     /// [`Reductions::prepare`] for a single run, which couples a large-strain tissue itself

@@ -63,6 +63,8 @@ impl ModelKey {
 /// One model and the modulus it was trained at.
 struct Built {
     response: LargeStrainResponse,
+    /// The model behind the response (the veins' stations read its stress).
+    model: cuffsim_fem::reduced::ReducedModel,
     modulus_pa: f64,
     summary: LargeStrainSummary,
 }
@@ -150,13 +152,14 @@ impl SharedModels {
             } else {
                 w.from.clone()
             };
-            let (response, summary, _) =
-                build_response(&w.fe, w.range_per_pa * e, from).map_err(|e| match e {
+            let (response, summary, model) = build_response(&w.fe, w.range_per_pa * e, from)
+                .map_err(|e| match e {
                     RunError::Tissue(t) => t,
                     other => TissueError::LargeStrain(other.to_string()),
                 })?;
             *entry = Entry::Built(Box::new(Built {
                 response,
+                model,
                 modulus_pa: e,
                 summary,
             }));
@@ -177,6 +180,22 @@ impl SharedModels {
             ),
             _ => None,
         })
+    }
+
+    /// The reduced model behind [`SharedModels::response`], with that response (read at
+    /// `study`'s modulus). None: a linear tissue, or a model not built.
+    pub fn model(
+        &self,
+        study: &ResolvedStudy,
+    ) -> Option<(&cuffsim_fem::reduced::ReducedModel, LargeStrainResponse)> {
+        let fe = study.tissue.fe()?;
+        match self.map.get(&ModelKey::of(fe)?)? {
+            Entry::Built(b) => Some((
+                &b.model,
+                (b.response).at_load_scale(b.modulus_pa / fe.material.youngs_modulus_pa),
+            )),
+            Entry::Wanted(_) => None,
+        }
     }
 
     /// The models built, as `summary.json`'s `large_strain` block reports one (without the

@@ -60,21 +60,14 @@ pub(crate) fn resolve_veins(
             "[veins] needs at least one [[veins.lines]]",
         ));
     };
-    let linear_fe = matches!(tissue, ResolvedTissue::Fe(fe) if fe.large_strain.is_none());
-    if !linear_fe {
+    if tissue.fe().is_none() {
         return Err(cx.err(
             first.name.span(),
             "veins.lines",
             format!(
-                "the vein flow takes its external pressure from a linear finite-element tissue's \
-                 stress at the stations; this tissue is {}{} (use model = \"fe\" or \
-                 \"axisymmetric\" with the linear material)",
+                "the vein flow takes its external pressure from a finite-element tissue's stress \
+                 at the stations; this tissue is {} (use model = \"fe\" or \"axisymmetric\")",
                 tissue.model().name(),
-                if tissue.model().is_large_strain() {
-                    ", large strain"
-                } else {
-                    ""
-                }
             ),
         ));
     }

@@ -1,13 +1,18 @@
 //! Venous return over a run (issue 19): the `[veins]` lines stepped by `cuffsim_veins` under
 //! the tissue's mean pressure at their stations, after the bladders' cycle (one-way coupling:
 //! the veins' collapse does not change the tissue's stress). Then `veins_flow.csv` and the
-//! per-line figures of summary.json's `venous_return` block.
+//! per-line figures of summary.json's `venous_return` block. The stations read a linear
+//! tissue's stress from its unit-load fields, a large-strain tissue's from its reduced model
+//! ([`StationTissue`]).
 
 use crate::fe::{FeReduction, TissueError};
+use crate::large_strain::LargeStrainResponse;
 use crate::resolve::FeTissue;
 use crate::veins_section::{ResolvedVeins, VeinLine};
 use cuffsim_dynamics::Trajectory;
+use cuffsim_fem::reduced::{ReducedModel, StressProbe};
 use cuffsim_veins::{Settings, VeinError, VeinFlow};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
@@ -21,6 +26,14 @@ pub enum VenousError {
         "vein line `{0}` leaves the tissue at {1:.4} m from its distal end, at ({2:.4}, {3:.4}, {4:.4}) m"
     )]
     Outside(String, f64, f64, f64, f64),
+    /// The large-strain tissue gave no state at a sample (input: its load range or law).
+    #[error("the large-strain tissue's stress at the vein stations at t = {time_s:.6} s: {why}")]
+    Tissue {
+        /// The sample.
+        time_s: f64,
+        /// Why.
+        why: String,
+    },
     /// The flow's Newton iteration failed even on small steps.
     #[error("vein line `{line}`: the flow could not be stepped past t = {time_s:.6} s: {source}")]
     Flow {
@@ -178,6 +191,117 @@ fn external_pressures_on(
                 .collect()
         })
         .collect())
+}
+
+/// The large-strain tissue's mean pressure at every station of every line of `veins` at every
+/// sample of `traj`, Pa ([`StationTissue::LargeStrain`]): per sample the model's state under
+/// the contact pressures (tensile ones as 0: the skin is free there) from the response's
+/// surface of the reduced coordinates, then -tr(sigma)/3 at each station from that state
+/// ([`ReducedModel::stress_at`]). Per line, per sample, per station.
+fn large_strain_pressures(
+    model: &ReducedModel,
+    response: &LargeStrainResponse,
+    veins: &ResolvedVeins,
+    traj: &Trajectory,
+) -> Result<Vec<Vec<Vec<f64>>>, VenousError> {
+    let t0 = traj.time_s.first().copied().unwrap_or(0.0);
+    let probes: Vec<Vec<StressProbe>> = (veins.lines.iter())
+        .map(|line| {
+            let n = line.stations_m.len();
+            let found = (model.probes(&line.stations_m)).map_err(|e| VenousError::Tissue {
+                time_s: t0,
+                why: e.to_string(),
+            })?;
+            (found.into_iter().enumerate())
+                .map(|(i, probe)| {
+                    probe.ok_or_else(|| {
+                        let p = line.stations_m[i];
+                        let s = (i as f64 + 0.5) * line.vein.length_m / n as f64;
+                        VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
+                    })
+                })
+                .collect()
+        })
+        .collect::<Result<_, _>>()?;
+    let scale = response.load_scale();
+    // Samples are independent (each state from the surface): in parallel.
+    let per_sample: Vec<Vec<Vec<f64>>> = (0..traj.time_s.len())
+        .into_par_iter()
+        .map(|k| {
+            let loads: Vec<f64> = (traj.bladders.iter())
+                .map(|b| b.pc_pa[k].max(0.0))
+                .collect();
+            let mut q = vec![0.0; model.reduced_size()];
+            response.state(&loads, &mut q);
+            (probes.iter())
+                .map(|line_probes| {
+                    (line_probes.iter())
+                        .map(|probe| {
+                            // sigma on E is sigma on E_ref under s p, over s.
+                            let sigma = model.stress_at(probe, &q)?;
+                            Ok(cuffsim_fem::sample::mean_pressure(&sigma) / scale)
+                        })
+                        .collect::<Result<Vec<f64>, cuffsim_fem::reduced::ReducedError>>()
+                })
+                .collect::<Result<_, _>>()
+                .map_err(|e| VenousError::Tissue {
+                    time_s: traj.time_s[k],
+                    why: e.to_string(),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    // Per line, per sample.
+    let mut out: Vec<Vec<Vec<f64>>> = vec![Vec::with_capacity(per_sample.len()); probes.len()];
+    for rows in per_sample {
+        for (series, row) in out.iter_mut().zip(rows) {
+            series.push(row);
+        }
+    }
+    Ok(out)
+}
+
+/// The tissue a run's vein stations read their external pressure from: the mean pressure
+/// -tr(sigma)/3 at each station at each sample (MODEL.md section 9).
+pub enum StationTissue<'a> {
+    /// A linear finite-element tissue: the unit-load fields `fields` on `mesh`, at `fe`'s
+    /// modulus; the pressure is `sum_j pc_j(t) m_j`.
+    Linear {
+        /// The tissue (its materials).
+        fe: &'a FeTissue,
+        /// Its mesh.
+        mesh: &'a crate::fe::FeMesh,
+        /// The fields under a unit pressure on each footprint.
+        fields: &'a cuffsim_fem::TissueCompliance,
+    },
+    /// A large-strain tissue: its reduced model's state under each sample's contact
+    /// pressures, from `response`'s surface of its coordinates, read at the response's load
+    /// scale s = E_ref / E (every modulus proportional to E: the stress under p on E is the
+    /// one under s p on E_ref, over s).
+    LargeStrain {
+        /// The model, trained at E_ref.
+        model: &'a ReducedModel,
+        /// The tissue the cycle ran on: the model's surfaces at the run's load scale.
+        response: &'a LargeStrainResponse,
+    },
+}
+
+/// Steps every line of `veins` over `traj` under `tissue`'s mean pressure at its stations,
+/// from its steady state under the first sample's pressures: its series at
+/// `veins.output_interval_s` and its figures.
+pub fn run_on_tissue(
+    tissue: &StationTissue<'_>,
+    veins: &ResolvedVeins,
+    traj: &Trajectory,
+) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
+    match tissue {
+        StationTissue::Linear { fe, mesh, fields } => run_on(fe, mesh, fields, veins, traj),
+        StationTissue::LargeStrain { model, response } => {
+            let external = large_strain_pressures(model, response, veins, traj)?;
+            (veins.lines.iter().zip(&external))
+                .map(|(line, external)| run_line(veins, line, traj, external))
+                .collect()
+        }
+    }
 }
 
 /// Steps every line of `veins` over `traj`, from its steady state under the first sample's

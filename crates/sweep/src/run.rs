@@ -670,14 +670,10 @@ fn venous_metrics(
     reductions: &Reductions,
     traj: &cuffsim_dynamics::Trajectory,
 ) -> Result<Vec<(String, f64)>, String> {
-    let (Some(veins), Some(fe), Some(unit)) =
-        (&study.veins, study.tissue.fe(), reductions.get(study))
-    else {
+    let Some(runs) = reductions.venous(study, traj) else {
         return Ok(Vec::new());
     };
-    let modulus = study.tissue.model().reference_modulus_pa();
-    let runs = cuffsim_study::venous::run_on_unit(fe, unit, modulus, veins, traj)
-        .map_err(|e| e.to_string())?;
+    let runs = runs.map_err(|e| e.to_string())?;
     let mut out = Vec::new();
     for (f, _) in &runs {
         out.extend(
