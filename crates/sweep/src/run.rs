@@ -350,12 +350,25 @@ pub struct CaseResult {
     pub hash: String,
     /// Parameter values in SI, in parameter order.
     pub parameters: Vec<f64>,
-    /// Metric name (`b<k>_<figure>`) and value, in column order (empty if the case failed).
+    /// Metric name (`b<k>_<figure>`) and value, in column order (empty if the case failed). A
+    /// figure the run did not reach is NaN (a refill time), which JSON writes as null.
+    #[serde(deserialize_with = "metrics_with_nan")]
     pub metrics: Vec<(String, f64)>,
     /// Why the case has no results (a bladder squeezed flat, a step budget exhausted): a
     /// sweep records a failing design and goes on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+}
+
+/// `CaseResult::metrics` as written: a null (serde_json's NaN) read back as NaN, so that
+/// `--resume` keeps a case with a figure its run did not reach instead of running it again.
+fn metrics_with_nan<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Vec<(String, f64)>, D::Error> {
+    let read: Vec<(String, Option<f64>)> = Deserialize::deserialize(d)?;
+    Ok((read.into_iter())
+        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
+        .collect())
 }
 
 /// A failed sweep.
@@ -1043,6 +1056,28 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Report, SweepError> {
 
 #[cfg(test)]
 mod tests {
+    /// A case record with a figure its run did not reach (NaN) reads back as written, so a
+    /// resumed sweep keeps it: serde_json writes NaN as null, which a plain f64 refuses.
+    #[test]
+    fn a_record_with_a_missing_figure_reads_back() {
+        let record = super::CaseResult {
+            case: 3,
+            hash: "abc".into(),
+            parameters: vec![1.0],
+            metrics: vec![
+                ("deep.refill_time_s".into(), f64::NAN),
+                ("deep.expelled_volume_ml".into(), 9.5),
+            ],
+            error: None,
+        };
+        let text = serde_json::to_string(&record).unwrap();
+        assert!(text.contains("null"), "{text}");
+        let back: super::CaseResult = serde_json::from_str(&text).unwrap();
+        assert!(back.metrics[0].1.is_nan());
+        assert_eq!(back.metrics[1], record.metrics[1]);
+        assert_eq!((back.case, &back.hash), (3, &record.hash));
+    }
+
     /// The per-bladder metrics are the single-number figures `BladderFigures::METRIC_NAMES`
     /// names (what `[sweep] plot` is checked against), no more and no fewer.
     #[test]
