@@ -702,41 +702,7 @@ fn summarise_outcome(
     runs: &[crate::model::ScenarioRun],
     optimisation_s: f64,
 ) -> OptimizeSummary {
-    let xs = model.design(&outcome.xi);
-    let intervals = if problem.kind == Kind::Calibrate {
-        identifiability::intervals(
-            &outcome.jacobians,
-            &outcome.evaluation.residuals,
-            &problem.variables,
-            &outcome.xi,
-        )
-    } else {
-        vec![None; xs.len()]
-    };
-    let variables: Vec<VariableResult> = problem
-        .variables
-        .iter()
-        .zip(&xs)
-        .zip(&outcome.xi)
-        .zip(intervals)
-        .map(|(((v, &x), &xi), interval_95)| VariableResult {
-            name: v.name.clone(),
-            paths: v.paths.clone(),
-            unit: v.unit,
-            value: x,
-            start: v.start,
-            lower: v.lower,
-            upper: v.upper,
-            at_bound: if xi <= 1e-9 {
-                Some("lower")
-            } else if xi >= 1.0 - 1e-9 {
-                Some("upper")
-            } else {
-                None
-            },
-            interval_95,
-        })
-        .collect();
+    let variables = variable_results(problem, model, outcome);
 
     // Targets.
     let mut targets = Vec::new();
@@ -754,50 +720,10 @@ fn summarise_outcome(
     }
     let rms_all = (weighted_ms / weights.max(f64::MIN_POSITIVE)).sqrt();
 
-    // Bladders.
-    let mut bladders = Vec::new();
-    for (s, run) in runs.iter().enumerate() {
-        for f in summarise(&run.study.bladders, &run.trajectory) {
-            let mut v = serde_json::json!({
-                "scenario": problem.scenarios[s].name,
-                "bladder": f.bladder,
-                "peak_p_pa": f.peak_p_pa,
-                "peak_p_mmhg": f.peak_p_pa / PA_PER_MMHG,
-                "peak_pc_pa": f.peak_pc_pa,
-                "peak_pc_mmhg": f.peak_pc_mmhg,
-                "mean_pc_hold_mmhg": f.mean_pc_hold_mmhg,
-                "t90_p_s": f.t90_p_s,
-                "min_pc_pa": f.min_pc_pa,
-            });
-            if let Some(c) = f.cycles.last() {
-                v["t90_pc_s"] = serde_json::json!(c.t90_pc_s);
-            }
-            bladders.push(v);
-        }
-    }
+    let bladders = bladder_results(problem, runs);
 
     // Constraints.
-    let info: Vec<ConstraintInfo> = model.constraint_info();
-    let tol = problem.settings.constraint_tolerance;
-    let constraints: Vec<ConstraintResult> = info
-        .iter()
-        .zip(&outcome.evaluation.constraints)
-        .zip(&outcome.multipliers)
-        .map(|((i, &row), &lambda)| {
-            let price = lambda / i.scale;
-            ConstraintResult {
-                name: i.name.clone(),
-                scenario: i.scenario.clone(),
-                value: i.limit + row * i.scale,
-                limit: i.limit,
-                unit: i.unit,
-                relative_violation: row.max(0.0),
-                active: row >= -1e-4 || lambda > 1e-9 * outcome.objective.max(1.0),
-                multiplier_per_si: price,
-                multiplier_per_mmhg: (i.unit == "Pa").then_some(price * PA_PER_MMHG),
-            }
-        })
-        .collect();
+    let constraints = constraint_results(model, outcome);
     let violation = outcome.evaluation.max_violation();
     let active: Vec<String> = constraints
         .iter()
@@ -814,62 +740,9 @@ fn summarise_outcome(
     } else {
         active.join("; ")
     };
-    let (status, status_message) = match problem.kind {
-        Kind::Calibrate => ("fitted", outcome.stop.describe().to_string()),
-        Kind::Optimize if violation > tol => (
-            "infeasible",
-            format!(
-                "infeasible: the constraints cannot all be met within the bounds; this is the best \
-                 compromise found (largest relative violation {violation:.3e}, rms mismatch \
-                 {rms_all:.3} mmHg); active: {active_text}"
-            ),
-        ),
-        Kind::Optimize if rms_all > problem.tolerance_pa / PA_PER_MMHG => (
-            "best_compromise",
-            format!(
-                "best compromise: the targets cannot be met within the bounds and constraints \
-                 (rms mismatch {rms_all:.3} mmHg > tolerance {:.3} mmHg); active: {active_text}",
-                problem.tolerance_pa / PA_PER_MMHG
-            ),
-        ),
-        Kind::Optimize if problem.targets.is_empty() => (
-            "optimal",
-            format!(
-                "venous goals: {}; active: {active_text}",
-                outcome.stop.describe()
-            ),
-        ),
-        Kind::Optimize => (
-            "optimal",
-            format!(
-                "targets met: rms mismatch {rms_all:.3} mmHg <= tolerance {:.3} mmHg; active: {active_text}",
-                problem.tolerance_pa / PA_PER_MMHG
-            ),
-        ),
-    };
+    let (status, status_message) = status(problem, outcome, violation, rms_all, &active_text);
     let venous = venous_results(problem, model, runs);
-    let residual_rms_pa = match (&problem.record, runs.first()) {
-        (Some(rec), Some(run)) => rec
-            .columns
-            .iter()
-            .map(|(series, meas)| {
-                let x = series_values(run, series);
-                let ss: f64 = rec
-                    .time_s
-                    .iter()
-                    .zip(meas)
-                    .map(|(t, m)| {
-                        (crate::spec::interpolate(&run.trajectory.time_s, &x, *t) - m).powi(2)
-                    })
-                    .sum();
-                (
-                    series.label(&problem.veins),
-                    (ss / meas.len() as f64).sqrt(),
-                )
-            })
-            .collect(),
-        _ => Vec::new(),
-    };
+    let residual_rms_pa = residual_rms(problem, runs);
     OptimizeSummary {
         study: problem.name.clone(),
         kind: problem.kind,
@@ -903,6 +776,170 @@ fn summarise_outcome(
         identifiability: (problem.kind == Kind::Calibrate || !problem.targets.is_empty())
             .then(|| identifiability::analyse(&outcome.jacobians, &problem.variables, &outcome.xi)),
         residual_rms_pa,
+    }
+}
+
+/// The variables at the optimum, in their units, with the bounds they sit on and (a
+/// calibration's) 95 % intervals.
+fn variable_results(
+    problem: &Problem,
+    model: &StudyEvaluator,
+    outcome: &Outcome,
+) -> Vec<VariableResult> {
+    let xs = model.design(&outcome.xi);
+    let intervals = if problem.kind == Kind::Calibrate {
+        identifiability::intervals(
+            &outcome.jacobians,
+            &outcome.evaluation.residuals,
+            &problem.variables,
+            &outcome.xi,
+        )
+    } else {
+        vec![None; xs.len()]
+    };
+    problem
+        .variables
+        .iter()
+        .zip(&xs)
+        .zip(&outcome.xi)
+        .zip(intervals)
+        .map(|(((v, &x), &xi), interval_95)| VariableResult {
+            name: v.name.clone(),
+            paths: v.paths.clone(),
+            unit: v.unit,
+            value: x,
+            start: v.start,
+            lower: v.lower,
+            upper: v.upper,
+            at_bound: if xi <= 1e-9 {
+                Some("lower")
+            } else if xi >= 1.0 - 1e-9 {
+                Some("upper")
+            } else {
+                None
+            },
+            interval_95,
+        })
+        .collect()
+}
+
+/// Every scenario's bladders at the optimum, as summary.json's `bladders` rows.
+fn bladder_results(
+    problem: &Problem,
+    runs: &[crate::model::ScenarioRun],
+) -> Vec<serde_json::Value> {
+    let mut bladders = Vec::new();
+    for (s, run) in runs.iter().enumerate() {
+        for f in summarise(&run.study.bladders, &run.trajectory) {
+            let mut v = serde_json::json!({
+                "scenario": problem.scenarios[s].name,
+                "bladder": f.bladder,
+                "peak_p_pa": f.peak_p_pa,
+                "peak_p_mmhg": f.peak_p_pa / PA_PER_MMHG,
+                "peak_pc_pa": f.peak_pc_pa,
+                "peak_pc_mmhg": f.peak_pc_mmhg,
+                "mean_pc_hold_mmhg": f.mean_pc_hold_mmhg,
+                "t90_p_s": f.t90_p_s,
+                "min_pc_pa": f.min_pc_pa,
+            });
+            if let Some(c) = f.cycles.last() {
+                v["t90_pc_s"] = serde_json::json!(c.t90_pc_s);
+            }
+            bladders.push(v);
+        }
+    }
+    bladders
+}
+
+/// The constraint rows at the optimum with their prices.
+fn constraint_results(model: &StudyEvaluator, outcome: &Outcome) -> Vec<ConstraintResult> {
+    let info: Vec<ConstraintInfo> = model.constraint_info();
+    info.iter()
+        .zip(&outcome.evaluation.constraints)
+        .zip(&outcome.multipliers)
+        .map(|((i, &row), &lambda)| {
+            let price = lambda / i.scale;
+            ConstraintResult {
+                name: i.name.clone(),
+                scenario: i.scenario.clone(),
+                value: i.limit + row * i.scale,
+                limit: i.limit,
+                unit: i.unit,
+                relative_violation: row.max(0.0),
+                active: row >= -1e-4 || lambda > 1e-9 * outcome.objective.max(1.0),
+                multiplier_per_si: price,
+                multiplier_per_mmhg: (i.unit == "Pa").then_some(price * PA_PER_MMHG),
+            }
+        })
+        .collect()
+}
+
+/// summary.json's `status` and its message.
+fn status(
+    problem: &Problem,
+    outcome: &Outcome,
+    violation: f64,
+    rms_all: f64,
+    active_text: &str,
+) -> (&'static str, String) {
+    match problem.kind {
+        Kind::Calibrate => ("fitted", outcome.stop.describe().to_string()),
+        Kind::Optimize if violation > problem.settings.constraint_tolerance => (
+            "infeasible",
+            format!(
+                "infeasible: the constraints cannot all be met within the bounds; this is the best \
+                 compromise found (largest relative violation {violation:.3e}, rms mismatch \
+                 {rms_all:.3} mmHg); active: {active_text}"
+            ),
+        ),
+        Kind::Optimize if rms_all > problem.tolerance_pa / PA_PER_MMHG => (
+            "best_compromise",
+            format!(
+                "best compromise: the targets cannot be met within the bounds and constraints \
+                 (rms mismatch {rms_all:.3} mmHg > tolerance {:.3} mmHg); active: {active_text}",
+                problem.tolerance_pa / PA_PER_MMHG
+            ),
+        ),
+        Kind::Optimize if problem.targets.is_empty() => (
+            "optimal",
+            format!(
+                "venous goals: {}; active: {active_text}",
+                outcome.stop.describe()
+            ),
+        ),
+        Kind::Optimize => (
+            "optimal",
+            format!(
+                "targets met: rms mismatch {rms_all:.3} mmHg <= tolerance {:.3} mmHg; active: {active_text}",
+                problem.tolerance_pa / PA_PER_MMHG
+            ),
+        ),
+    }
+}
+
+/// A calibration's rms residual per recorded column at the fit (empty for an optimisation).
+fn residual_rms(problem: &Problem, runs: &[crate::model::ScenarioRun]) -> Vec<(String, f64)> {
+    match (&problem.record, runs.first()) {
+        (Some(rec), Some(run)) => rec
+            .columns
+            .iter()
+            .map(|(series, meas)| {
+                let x = series_values(run, series);
+                let ss: f64 = rec
+                    .time_s
+                    .iter()
+                    .zip(meas)
+                    .map(|(t, m)| {
+                        (crate::spec::interpolate(&run.trajectory.time_s, &x, *t) - m).powi(2)
+                    })
+                    .sum();
+                (
+                    series.label(&problem.veins),
+                    (ss / meas.len() as f64).sqrt(),
+                )
+            })
+            .collect(),
+        _ => Vec::new(),
     }
 }
 

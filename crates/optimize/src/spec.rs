@@ -468,52 +468,19 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         .collect();
 
     // 1. Scenarios (the base alone unless given).
-    let mut scenarios = Vec::new();
     let scenario_specs: &[ScenarioSpec] = file
         .optimize
         .as_ref()
         .map_or(&[][..], |o| o.scenarios.as_slice());
-    if scenario_specs.is_empty() {
-        scenarios.push(Scenario {
-            name: "base".into(),
-            doc: base_doc.clone(),
-            study: base_study.clone(),
-        });
-    }
-    for (i, s) in scenario_specs.iter().enumerate() {
-        let key = format!("optimize.scenarios[{}]", i + 1);
-        let mut doc = base_doc.clone();
-        for (p, v) in s.set.get_ref() {
-            cuffsim_study::document::set_path(&mut doc, p, v.clone(), n)
-                .map_err(|e| src.error_at(s.set.span(), &format!("{key}.set"), e))?;
-        }
-        let study = resolve_doc(&base_file, &doc, &assets).map_err(|e| {
-            src.error_at(
-                s.set.span(),
-                &format!("{key}.set"),
-                format!("scenario `{}`: {}", s.name.get_ref(), e.message),
-            )
-        })?;
-        scenarios.push(Scenario {
-            name: s.name.get_ref().clone(),
-            doc,
-            study,
-        });
-    }
+    let base = BaseStudy {
+        doc: &base_doc,
+        file: &base_file,
+        assets: &assets,
+    };
+    let scenarios = scenarios(&src, scenario_specs, &base, &base_study, n)?;
 
     // 2. Variables.
-    let variables = variables(
-        &src,
-        section,
-        variables_spec,
-        &BaseStudy {
-            doc: &base_doc,
-            file: &base_file,
-            assets: &assets,
-        },
-        n,
-        &scenarios,
-    )?;
+    let variables = variables(&src, section, variables_spec, &base, n, &scenarios)?;
 
     // 3. Targets or the record.
     let end = cuffsim_dynamics::simulate::schedule_end_s(&base_study.bladders);
@@ -527,71 +494,9 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
     match kind {
         Kind::Optimize => {
             let o = file.optimize.as_ref().expect("checked above");
-            venous = crate::venous::resolve(&src, &o.venous, &base_study)?;
-            let specs = o
-                .targets
-                .as_ref()
-                .map_or(&[][..], |t| t.get_ref().as_slice());
-            if specs.is_empty() && !venous.iter().any(|v| v.goal.is_some()) {
-                let span = o.targets.as_ref().map_or(0..0, |t| t.span());
-                return Err(src.error_at(
-                    span,
-                    "optimize.targets",
-                    "no targets and no venous goal: nothing to optimise",
-                ));
-            }
-            for (i, t) in specs.iter().enumerate() {
-                targets.push(target(&src, dir, i, t, n, &veins, &base_study, end)?);
-            }
-            let c = &o.constraints;
-            let positive_pressure = |p: &Option<SpQ<Pressure>>, key: &str| match p {
-                Some(p) if !(p.get_ref().si > 0.0) => {
-                    Err(src.error_at(p.span(), key, "must be a positive gauge pressure"))
-                }
-                _ => Ok(p.as_ref().map(|p| p.get_ref().si)),
-            };
-            constraints.max_pressure_pa =
-                positive_pressure(&c.max_pressure, "optimize.constraints.max_pressure")?;
-            constraints.max_contact_pressure_pa = positive_pressure(
-                &c.max_contact_pressure,
-                "optimize.constraints.max_contact_pressure",
-            )?;
-            constraints.gradient = c.gradient.as_ref().is_some_and(|g| *g.get_ref());
-            if let Some(q) = &c.pump_capacity {
-                let kg_s = q
-                    .get_ref()
-                    .mass_flow_kg_s(base_study.reference.density_kg_m3);
-                if !(kg_s > 0.0) {
-                    return Err(src.error_at(
-                        q.span(),
-                        "optimize.constraints.pump_capacity",
-                        "must be a positive flow",
-                    ));
-                }
-                constraints.pump_capacity_kg_s = Some(kg_s);
-            }
-            if let Some(t) = &o.tolerance {
-                if !(t.get_ref().si > 0.0) {
-                    return Err(src.error_at(
-                        t.span(),
-                        "optimize.tolerance",
-                        "must be a positive pressure",
-                    ));
-                }
-                tolerance_pa = t.get_ref().si;
-            }
-            if let Some(a) = &o.objective {
-                settings.aggregation = *a.get_ref();
-            }
-            if let Some(r) = &o.regularisation {
-                if !(*r.get_ref() >= 0.0) {
-                    return Err(src.error_at(r.span(), "optimize.regularisation", "must be >= 0"));
-                }
-                settings.regularisation = *r.get_ref();
-            }
-            if let Some(m) = &o.max_iterations {
-                settings.max_iterations = positive(&src, m, "optimize.max_iterations")?;
-            }
+            let terms = optimize_terms(&src, dir, o, n, &veins, &base_study, end)?;
+            (targets, venous, constraints) = (terms.targets, terms.venous, terms.constraints);
+            (tolerance_pa, settings) = (terms.tolerance_pa, terms.settings);
         }
         Kind::Calibrate => {
             let c = file.calibrate.as_ref().expect("checked above");
@@ -620,6 +525,145 @@ pub fn prepare(path: &Path) -> Result<Problem, InputError> {
         settings,
         assets,
     })
+}
+
+/// What `[optimize]` asks beyond the variables: targets, venous terms, constraints, the
+/// tolerance and the solver's settings.
+struct OptimizeTerms {
+    targets: Vec<Target>,
+    venous: Vec<crate::venous::VenousTerm>,
+    constraints: Constraints,
+    tolerance_pa: f64,
+    settings: Settings,
+}
+
+/// `[optimize]`'s targets, venous terms, constraints, tolerance and settings, checked.
+#[allow(clippy::too_many_arguments)]
+fn optimize_terms(
+    src: &Source,
+    dir: &Path,
+    o: &OptimizeSection,
+    n: usize,
+    veins: &[String],
+    base_study: &ResolvedStudy,
+    end: f64,
+) -> Result<OptimizeTerms, InputError> {
+    let mut targets = Vec::new();
+    let mut constraints = Constraints::default();
+    let mut tolerance_pa = cuffsim_pneumatics::PA_PER_MMHG;
+    let mut settings = Settings::default();
+    let venous = crate::venous::resolve(src, &o.venous, base_study)?;
+    let specs = o
+        .targets
+        .as_ref()
+        .map_or(&[][..], |t| t.get_ref().as_slice());
+    if specs.is_empty() && !venous.iter().any(|v| v.goal.is_some()) {
+        let span = o.targets.as_ref().map_or(0..0, |t| t.span());
+        return Err(src.error_at(
+            span,
+            "optimize.targets",
+            "no targets and no venous goal: nothing to optimise",
+        ));
+    }
+    for (i, t) in specs.iter().enumerate() {
+        targets.push(target(src, dir, i, t, n, veins, base_study, end)?);
+    }
+    let c = &o.constraints;
+    let positive_pressure = |p: &Option<SpQ<Pressure>>, key: &str| match p {
+        Some(p) if !(p.get_ref().si > 0.0) => {
+            Err(src.error_at(p.span(), key, "must be a positive gauge pressure"))
+        }
+        _ => Ok(p.as_ref().map(|p| p.get_ref().si)),
+    };
+    constraints.max_pressure_pa =
+        positive_pressure(&c.max_pressure, "optimize.constraints.max_pressure")?;
+    constraints.max_contact_pressure_pa = positive_pressure(
+        &c.max_contact_pressure,
+        "optimize.constraints.max_contact_pressure",
+    )?;
+    constraints.gradient = c.gradient.as_ref().is_some_and(|g| *g.get_ref());
+    if let Some(q) = &c.pump_capacity {
+        let kg_s = q
+            .get_ref()
+            .mass_flow_kg_s(base_study.reference.density_kg_m3);
+        if !(kg_s > 0.0) {
+            return Err(src.error_at(
+                q.span(),
+                "optimize.constraints.pump_capacity",
+                "must be a positive flow",
+            ));
+        }
+        constraints.pump_capacity_kg_s = Some(kg_s);
+    }
+    if let Some(t) = &o.tolerance {
+        if !(t.get_ref().si > 0.0) {
+            return Err(src.error_at(
+                t.span(),
+                "optimize.tolerance",
+                "must be a positive pressure",
+            ));
+        }
+        tolerance_pa = t.get_ref().si;
+    }
+    if let Some(a) = &o.objective {
+        settings.aggregation = *a.get_ref();
+    }
+    if let Some(r) = &o.regularisation {
+        if !(*r.get_ref() >= 0.0) {
+            return Err(src.error_at(r.span(), "optimize.regularisation", "must be >= 0"));
+        }
+        settings.regularisation = *r.get_ref();
+    }
+    if let Some(m) = &o.max_iterations {
+        settings.max_iterations = positive(src, m, "optimize.max_iterations")?;
+    }
+    Ok(OptimizeTerms {
+        targets,
+        venous,
+        constraints,
+        tolerance_pa,
+        settings,
+    })
+}
+
+/// The scenarios: the base alone, or each `[[optimize.scenarios]]` as the base document with
+/// its `set` written in.
+fn scenarios(
+    src: &Source,
+    specs: &[ScenarioSpec],
+    base: &BaseStudy<'_>,
+    base_study: &ResolvedStudy,
+    n: usize,
+) -> Result<Vec<Scenario>, InputError> {
+    let mut scenarios = Vec::new();
+    if specs.is_empty() {
+        scenarios.push(Scenario {
+            name: "base".into(),
+            doc: base.doc.clone(),
+            study: base_study.clone(),
+        });
+    }
+    for (i, s) in specs.iter().enumerate() {
+        let key = format!("optimize.scenarios[{}]", i + 1);
+        let mut doc = base.doc.clone();
+        for (p, v) in s.set.get_ref() {
+            cuffsim_study::document::set_path(&mut doc, p, v.clone(), n)
+                .map_err(|e| src.error_at(s.set.span(), &format!("{key}.set"), e))?;
+        }
+        let study = resolve_doc(base.file, &doc, base.assets).map_err(|e| {
+            src.error_at(
+                s.set.span(),
+                &format!("{key}.set"),
+                format!("scenario `{}`: {}", s.name.get_ref(), e.message),
+            )
+        })?;
+        scenarios.push(Scenario {
+            name: s.name.get_ref().clone(),
+            doc,
+            study,
+        });
+    }
+    Ok(scenarios)
 }
 
 fn positive(src: &Source, m: &Sp<i64>, key: &str) -> Result<usize, InputError> {
