@@ -2,7 +2,7 @@
 //! after a kill, and bad sweep input.
 
 mod common;
-use common::{cuffsim, ok, repo};
+use common::{cuffsim, ok, read_csv, repo};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
@@ -41,16 +41,6 @@ to = "3e6 Pa/m"
 steps = 2
 "#;
 
-fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
-    (header, rows)
-}
-
 #[test]
 fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
     let dir = sweep_dir(GRID);
@@ -79,7 +69,7 @@ fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
         ],
         d,
     ));
-    let (header, rows) = csv(&d.join("one/cases.csv"));
+    let (header, rows) = read_csv(&d.join("one/cases.csv"));
     assert_eq!(rows.len(), 6, "3 x 2 grid");
     assert_eq!(
         std::fs::read(d.join("one/cases.csv")).unwrap(),
@@ -119,7 +109,7 @@ fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
             ],
             d,
         ));
-        let (_, part) = csv(&d.join(format!("shard{i}/cases.csv")));
+        let (_, part) = read_csv(&d.join(format!("shard{i}/cases.csv")));
         assert_eq!(part.len(), 2);
     }
     ok(&cuffsim(
@@ -238,7 +228,7 @@ fn resume_after_a_kill_runs_every_case_exactly_once() {
     let out = cuffsim(&["run", "sweep.toml", "--out", "res", "--resume"], d);
     ok(&out);
     let said = String::from_utf8_lossy(&out.stdout);
-    let (_, rows) = csv(&d.join("res/cases.csv"));
+    let (_, rows) = read_csv(&d.join("res/cases.csv"));
     assert_eq!(rows.len(), 400);
     let ids: Vec<usize> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
     assert_eq!(
@@ -354,7 +344,7 @@ values = ["1e6 Pa/m", "2e6 Pa/m"]
         &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
         dir.path(),
     ));
-    let (header, rows) = csv(&dir.path().join("res/cases.csv"));
+    let (header, rows) = read_csv(&dir.path().join("res/cases.csv"));
     let col = |n: &str| header.iter().position(|h| h == n).unwrap();
     let labels: Vec<&str> = rows
         .iter()
@@ -411,7 +401,7 @@ fn ctrl_c_keeps_the_finished_cases_and_says_how_to_finish() {
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains("--resume"), "{err}");
     // The finished cases are listed in a complete cases.csv of the partial folder.
-    let (_, rows) = csv(&d.join("res.partial/cases.csv"));
+    let (_, rows) = read_csv(&d.join("res.partial/cases.csv"));
     assert!(!rows.is_empty() && rows.len() < 400);
     let n_json = records(&cases);
     assert_eq!(rows.len(), n_json);
@@ -426,7 +416,7 @@ fn a_failing_design_is_recorded_and_the_sweep_goes_on() {
     let out = cuffsim(&["run", "sweep.toml", "--out", "res"], dir.path());
     ok(&out);
     assert!(String::from_utf8_lossy(&out.stderr).contains("1 of 2 cases failed"));
-    let (header, rows) = csv(&dir.path().join("res/cases.csv"));
+    let (header, rows) = read_csv(&dir.path().join("res/cases.csv"));
     let err = header.iter().position(|h| h == "error").unwrap();
     let peak = header.iter().position(|h| h == "b1_peak_p_pa").unwrap();
     assert!(rows[0][err].is_empty() && rows[0][peak].parse::<f64>().unwrap() > 1e3);
@@ -531,7 +521,7 @@ fn fe_sweep_rows_equal_single_runs_and_case_files_run_where_they_are_written() {
             ],
             d,
         ));
-        let (header, rows) = csv(&d.join("out/deeper/sw/cases.csv"));
+        let (header, rows) = read_csv(&d.join("out/deeper/sw/cases.csv"));
         assert_eq!(rows.len(), values.matches(',').count() + 1, "{base}");
         rows_equal_single_runs(d, "out/deeper/sw", &header, &rows);
         // One factorisation over E on the homogeneous phantom; on the three-layer mesh each E

@@ -3,7 +3,7 @@
 //! with exit code 2.
 
 mod common;
-use common::{bundled_coarse, cuffsim, ok, repo, write};
+use common::{bundled_coarse, cuffsim, ok, read_csv, repo, write};
 use serde_json::Value;
 use std::path::Path;
 
@@ -15,15 +15,7 @@ fn study(edits: &[(&str, &str)]) -> String {
 
 /// `veins_flow.csv` as (header, rows).
 fn flow_csv(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(dir.join("veins_flow.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(String::from).collect();
-    (
-        header,
-        lines
-            .map(|l| l.split(',').map(String::from).collect())
-            .collect(),
-    )
+    read_csv(&dir.join("veins_flow.csv"))
 }
 
 /// The external pressure of a station is the tissue's mean pressure -tr(sigma)/3 at that
@@ -253,14 +245,11 @@ fn a_sweeps_venous_columns_equal_single_runs_of_its_cases() {
         &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
         dir.path(),
     ));
-    let text = std::fs::read_to_string(dir.path().join("res/cases.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let (header, rows) = read_csv(&dir.path().join("res/cases.csv"));
     assert_eq!(rows.len(), 2);
     let mut compared = 0;
     for row in &rows {
-        let id = row[0];
+        let id = &row[0];
         let single = format!("single-{id}");
         ok(&cuffsim(
             &[
@@ -525,10 +514,7 @@ fn veins_on_a_large_strain_tissue_share_its_model_across_moduli() {
         &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
         dir.path(),
     ));
-    let text = std::fs::read_to_string(dir.path().join("res/cases.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let (header, rows) = read_csv(&dir.path().join("res/cases.csv"));
     assert_eq!(rows.len(), 2);
     let manifest: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("res/sweep.json")).unwrap())
@@ -540,7 +526,7 @@ fn veins_on_a_large_strain_tissue_share_its_model_across_moduli() {
     );
     let mut worst: f64 = 0.0;
     for row in &rows {
-        let id = row[0];
+        let id = &row[0];
         let single = format!("single-{id}");
         ok(&cuffsim(
             &[
