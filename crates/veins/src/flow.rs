@@ -125,6 +125,9 @@ pub struct VeinFlow {
     rates: Vec<f64>,
     residual: Vec<f64>,
     scratch_pa: Vec<f64>,
+    /// Each cell's momentum flux and its derivatives, computed once per evaluation (every
+    /// face but the ends reads two cells').
+    scratch_flux: Vec<(f64, f64, f64, f64)>,
     /// The scales of Newton's test: A0, m^2, and A0 c0, m^3/s (c0 the wave speed at A0; the
     /// law does not change after construction).
     scales: (f64, f64),
@@ -185,6 +188,7 @@ impl VeinFlow {
             rates: vec![0.0; n],
             residual: vec![0.0; n],
             scratch_pa: vec![0.0; 2 * cells],
+            scratch_flux: vec![(0.0, 0.0, 0.0, 0.0); cells],
             scales,
         })
     }
@@ -518,6 +522,10 @@ impl VeinFlow {
             let d_right = 0.5 * up / a + qbar / a * ((1.0 - w) + (ql - qr) * dw);
             (f, d_left, d_right, -f / a)
         };
+        let mut fluxes = std::mem::take(&mut self.scratch_flux);
+        for (i, f) in fluxes.iter_mut().enumerate() {
+            *f = flux(i);
+        }
         for fc in 1..n {
             let (l, rr) = (fc - 1, fc);
             let r = 2 * fc;
@@ -527,8 +535,8 @@ impl VeinFlow {
                 Some(open) => self.vein.valve.drop_pa(q, open),
                 None => (0.0, 0.0),
             };
-            let (fl, fl_ql, fl_qr, fl_a) = flux(l);
-            let (fr, fr_ql, fr_qr, fr_a) = flux(rr);
+            let (fl, fl_ql, fl_qr, fl_a) = fluxes[l];
+            let (fr, fr_ql, fr_qr, fr_a) = fluxes[rr];
             let dp = pressure[rr] - pressure[l] + valve_dp;
             out[r] = -(fr - fl) / dx - af / rho * dp / dx - friction * q / af - weight * af;
             // d/dA of the terms through A_f (each cell's share 1/2).
@@ -577,5 +585,6 @@ impl VeinFlow {
         );
         self.jacobian = jac;
         self.scratch_pa = scratch;
+        self.scratch_flux = fluxes;
     }
 }

@@ -101,8 +101,10 @@ fn power(a: f64, n: f64) -> f64 {
         let p = a.powi(whole as i32);
         if n == whole {
             p
+        } else if n > 0.0 {
+            p * a.sqrt()
         } else {
-            p * a.sqrt().powf(n.signum())
+            p / a.sqrt()
         }
     } else {
         a.powf(n)
