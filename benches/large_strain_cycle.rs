@@ -12,7 +12,9 @@
 //!
 //! Prints the model's build time, each cycle's time, the ratio of the cycles (online) and of
 //! the full-order cycle to the reduced build and cycle together, the full-order solves, and
-//! the largest difference of every bladder's p, pc and y relative to its peak.
+//! per bladder where (when, and both values) its p, pc and y differ most, relative to its
+//! peak. `-- --out DIR` writes both trajectories (`reduced.csv`, `full_order.csv`, the
+//! columns of timeseries.csv) to study a difference without another run.
 
 use cuffsim_dynamics::Trajectory;
 use cuffsim_study::ResolvedTissue;
@@ -26,10 +28,24 @@ fn arg(name: &str) -> Option<String> {
         .and_then(|i| args.get(i + 1).cloned())
 }
 
-/// The largest difference of a series over the cycle, relative to the full-order series' peak,
-/// at the samples both have (the regular ones; events such as a lift-off fall microseconds
-/// apart on the two).
-fn worst(a: &Trajectory, b: &Trajectory, series: impl Fn(&Trajectory, usize) -> Vec<f64>) -> f64 {
+/// Where a series differs most: relative to the full-order peak of its bladder, the bladder
+/// (1-based), the time and both values.
+struct Worst {
+    relative: f64,
+    bladder: usize,
+    time_s: f64,
+    reduced: f64,
+    full: f64,
+}
+
+/// The largest difference of a series over the cycle per bladder, relative to the full-order
+/// series' peak, at the samples both have (the regular ones; events such as a lift-off fall
+/// microseconds apart on the two).
+fn worst(
+    a: &Trajectory,
+    b: &Trajectory,
+    series: impl Fn(&Trajectory, usize) -> Vec<f64>,
+) -> Vec<Worst> {
     let rows: Vec<(usize, usize)> = (0..a.time_s.len())
         .filter_map(|i| (b.time_s.iter().position(|t| *t == a.time_s[i])).map(|j| (i, j)))
         .collect();
@@ -37,10 +53,32 @@ fn worst(a: &Trajectory, b: &Trajectory, series: impl Fn(&Trajectory, usize) -> 
         .map(|k| {
             let (x, y) = (series(a, k), series(b, k));
             let peak = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let diff = (rows.iter()).fold(0.0f64, |m, &(i, j)| m.max((x[i] - y[j]).abs()));
-            diff / peak
+            let (mut at, mut diff) = ((0, 0), -1.0);
+            for &(i, j) in &rows {
+                if (x[i] - y[j]).abs() > diff {
+                    (at, diff) = ((i, j), (x[i] - y[j]).abs());
+                }
+            }
+            Worst {
+                relative: diff / peak,
+                bladder: k + 1,
+                time_s: a.time_s[at.0],
+                reduced: x[at.0],
+                full: y[at.1],
+            }
         })
-        .fold(0.0, f64::max)
+        .collect()
+}
+
+/// The worst bladder of `per_bladder`, and a line per bladder.
+fn report(name: &str, per_bladder: &[Worst]) -> f64 {
+    for w in per_bladder {
+        println!(
+            "  {name} bladder {}: {:.2e} of its peak at t = {:.3} s (reduced {:.6e}, full order {:.6e})",
+            w.bladder, w.relative, w.time_s, w.reduced, w.full
+        );
+    }
+    per_bladder.iter().map(|w| w.relative).fold(0.0, f64::max)
 }
 
 fn main() {
@@ -85,9 +123,26 @@ fn main() {
         reduced.time_s.len(),
         full.time_s.len()
     );
-    let p = worst(&reduced, &full, |t, k| t.bladders[k].p_pa.clone());
-    let pc = worst(&reduced, &full, |t, k| t.bladders[k].pc_pa.clone());
-    let y = worst(&reduced, &full, |t, k| t.bladders[k].y_m.clone());
+    // Both trajectories kept, so a difference can be studied without another full-order run.
+    if let Some(dir) = arg("--out") {
+        let dir = Path::new(&dir);
+        std::fs::create_dir_all(dir).unwrap();
+        cuffsim_study::output::write_timeseries(&dir.join("reduced.csv"), &reduced).unwrap();
+        cuffsim_study::output::write_timeseries(&dir.join("full_order.csv"), &full).unwrap();
+        println!("trajectories written to {}", dir.display());
+    }
+    let p = report(
+        "p",
+        &worst(&reduced, &full, |t, k| t.bladders[k].p_pa.clone()),
+    );
+    let pc = report(
+        "pc",
+        &worst(&reduced, &full, |t, k| t.bladders[k].pc_pa.clone()),
+    );
+    let y = report(
+        "y",
+        &worst(&reduced, &full, |t, k| t.bladders[k].y_m.clone()),
+    );
     println!(
         "reduced against full order, largest difference over the cycle relative to the peak: p {p:.2e}, pc {pc:.2e}, y {y:.2e}"
     );
