@@ -13,6 +13,24 @@ fn study(edits: &[(&str, &str)]) -> String {
     bundled_coarse("venous-return.toml", edits)
 }
 
+/// Run the sweep case file `res/cases/<id>.toml` in `dir` as a single run into
+/// `single-<id>`; that folder's name.
+fn run_case(dir: &Path, id: &str) -> String {
+    let single = format!("single-{id}");
+    ok(&cuffsim(
+        &[
+            "run",
+            &format!("res/cases/{id}.toml"),
+            "--out",
+            &single,
+            "--quiet",
+            "--no-rerun",
+        ],
+        dir,
+    ));
+    single
+}
+
 /// `veins_flow.csv` as (header, rows).
 fn flow_csv(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     read_csv(&dir.join("veins_flow.csv"))
@@ -250,18 +268,7 @@ fn a_sweeps_venous_columns_equal_single_runs_of_its_cases() {
     let mut compared = 0;
     for row in &rows {
         let id = &row[0];
-        let single = format!("single-{id}");
-        ok(&cuffsim(
-            &[
-                "run",
-                &format!("res/cases/{id}.toml"),
-                "--out",
-                &single,
-                "--quiet",
-                "--no-rerun",
-            ],
-            dir.path(),
-        ));
+        let single = run_case(dir.path(), id);
         let summary: Value = serde_json::from_str(
             &std::fs::read_to_string(dir.path().join(&single).join("summary.json")).unwrap(),
         )
@@ -527,18 +534,7 @@ fn veins_on_a_large_strain_tissue_share_its_model_across_moduli() {
     let mut worst: f64 = 0.0;
     for row in &rows {
         let id = &row[0];
-        let single = format!("single-{id}");
-        ok(&cuffsim(
-            &[
-                "run",
-                &format!("res/cases/{id}.toml"),
-                "--out",
-                &single,
-                "--quiet",
-                "--no-rerun",
-            ],
-            dir.path(),
-        ));
+        let single = run_case(dir.path(), id);
         let out = dir.path().join(&single);
         let summary: Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())

@@ -30,14 +30,30 @@ fn section(element_m: f64) -> AxisymMesh {
 
 /// The reduced model of the three-band section, mixed form, default settings (20 kPa).
 fn mixed_section_model() -> cuffsim_fem::reduced::ReducedModel {
+    section_model(&Arc::new(section(0.008)), Formulation::Mixed)
+}
+
+/// The reduced model of `mesh` in `form` (the ln J neo-Hookean at nu 0.45), default settings.
+fn section_model(mesh: &Arc<AxisymMesh>, form: Formulation) -> cuffsim_fem::reduced::ReducedModel {
     build(
-        Arc::new(section(0.008)),
+        mesh.clone(),
         neo_hookean(0.45),
         Supports::plane_strain(),
-        Formulation::Mixed,
+        form,
         &ReducedSettings::default(),
     )
     .unwrap()
+}
+
+/// The linear axisymmetric compliance of `mesh` in `form` (the small-strain code, an
+/// independent path from the reduced model's), with its unit-load fields.
+fn linear_compliance(mesh: &AxisymMesh, form: Formulation) -> cuffsim_fem::TissueCompliance {
+    let options = ReductionOptions {
+        formulation: form,
+        ..ReductionOptions::default()
+    };
+    cuffsim_fem::axisym::compliance(mesh, &linear(0.45), &Supports::plane_strain(), &options)
+        .unwrap()
 }
 
 fn neo_hookean(nu: f64) -> Vec<Arc<dyn HyperelasticMaterial>> {
@@ -167,26 +183,8 @@ fn against_full_order<M: cuffsim_fem::load::Domain + Send + 'static>(
 fn at_a_vanishing_load_the_jacobian_is_the_linear_compliance() {
     let mesh = Arc::new(section(0.008));
     for form in [Formulation::Displacement, Formulation::Mixed] {
-        let options = ReductionOptions {
-            formulation: form,
-            ..ReductionOptions::default()
-        };
-        let c = cuffsim_fem::axisym::compliance(
-            &mesh,
-            &linear(0.45),
-            &Supports::plane_strain(),
-            &options,
-        )
-        .unwrap()
-        .c_m3_pa;
-        let model = build(
-            mesh.clone(),
-            neo_hookean(0.45),
-            Supports::plane_strain(),
-            form,
-            &ReducedSettings::default(),
-        )
-        .unwrap();
+        let c = linear_compliance(&mesh, form).c_m3_pa;
+        let model = section_model(&mesh, form);
         // At 1e-3 Pa the law's own nonlinearity, of order z / mu, is near 6e-8; much smaller
         // loads meet the stresses' rounding (eps mu) instead.
         let z = [1e-3, 2e-3, 0.5e-3];
@@ -291,25 +289,8 @@ fn the_stress_at_a_point_is_the_linear_one_at_a_vanishing_load_and_the_full_solv
         [0.030 * angle.cos(), -0.030 * angle.sin(), 0.105],
     ];
     for form in [Formulation::Displacement, Formulation::Mixed] {
-        let options = ReductionOptions {
-            formulation: form,
-            ..ReductionOptions::default()
-        };
-        let lin = cuffsim_fem::axisym::compliance(
-            &mesh,
-            &linear(0.45),
-            &Supports::plane_strain(),
-            &options,
-        )
-        .unwrap();
-        let model = build(
-            mesh.clone(),
-            neo_hookean(0.45),
-            Supports::plane_strain(),
-            form,
-            &ReducedSettings::default(),
-        )
-        .unwrap();
+        let lin = linear_compliance(&mesh, form);
+        let model = section_model(&mesh, form);
         let probes = model.probes(&points).unwrap();
         assert!(
             model.probes(&[[0.06, 0.0, 0.05]]).unwrap()[0].is_none(),

@@ -146,6 +146,13 @@ impl VeinFigures {
     ];
 }
 
+/// Station `i` of `line` lies outside the tissue: the error naming its arc length and point.
+fn outside(line: &VeinLine, i: usize) -> VenousError {
+    let p = line.stations_m[i];
+    let s = (i as f64 + 0.5) * line.vein.length_m / line.stations_m.len() as f64;
+    VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
+}
+
 /// The external pressure at every station of `line` at every sample of `traj`, Pa:
 /// sum_j pc_j(t) m_j (MODEL.md section 9).
 pub fn external_pressures(
@@ -165,18 +172,13 @@ fn external_pressures_on(
     line: &VeinLine,
     traj: &Trajectory,
 ) -> Result<Vec<Vec<f64>>, VenousError> {
-    let length = line.vein.length_m;
-    let n = line.stations_m.len();
     let materials = fe.materials();
     // The mean tissue pressure per pascal of contact pressure on each footprint.
     let per_pa: Vec<Vec<f64>> = (line.stations_m.iter().enumerate())
         .map(|(i, &p)| {
             let stresses = crate::fe::stresses_at(mesh, &materials, fields, p);
             let mean = stresses.map(|s| s.iter().map(cuffsim_fem::sample::mean_pressure).collect());
-            mean.ok_or_else(|| {
-                let s = (i as f64 + 0.5) * length / n as f64;
-                VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
-            })
+            mean.ok_or_else(|| outside(line, i))
         })
         .collect::<Result<_, _>>()?;
     Ok((0..traj.time_s.len())
@@ -207,19 +209,12 @@ fn large_strain_pressures(
     let t0 = traj.time_s.first().copied().unwrap_or(0.0);
     let probes: Vec<Vec<StressProbe>> = (veins.lines.iter())
         .map(|line| {
-            let n = line.stations_m.len();
             let found = (model.probes(&line.stations_m)).map_err(|e| VenousError::Tissue {
                 time_s: t0,
                 why: e.to_string(),
             })?;
             (found.into_iter().enumerate())
-                .map(|(i, probe)| {
-                    probe.ok_or_else(|| {
-                        let p = line.stations_m[i];
-                        let s = (i as f64 + 0.5) * line.vein.length_m / n as f64;
-                        VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
-                    })
-                })
+                .map(|(i, probe)| probe.ok_or_else(|| outside(line, i)))
                 .collect()
         })
         .collect::<Result<_, _>>()?;
