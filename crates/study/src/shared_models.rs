@@ -69,6 +69,13 @@ struct Built {
     summary: LargeStrainSummary,
 }
 
+impl Built {
+    /// The response at `fe`'s modulus: the load scale E_ref / E.
+    fn read_at(&self, fe: &FeTissue) -> LargeStrainResponse {
+        (self.response).at_load_scale(self.modulus_pa / fe.material.youngs_modulus_pa)
+    }
+}
+
 /// The widest range asked for under one key so far.
 struct Wanted {
     fe: FeTissue,
@@ -171,15 +178,8 @@ impl SharedModels {
     /// The large-strain tissue of `study` at its modulus: None for a linear tissue, and
     /// `Some(None)` for a large-strain one whose model was not built.
     pub fn response(&self, study: &ResolvedStudy) -> Option<Option<LargeStrainResponse>> {
-        let fe = study.tissue.fe()?;
-        let key = ModelKey::of(fe)?;
-        Some(match self.map.get(&key) {
-            Some(Entry::Built(b)) => Some(
-                b.response
-                    .at_load_scale(b.modulus_pa / fe.material.youngs_modulus_pa),
-            ),
-            _ => None,
-        })
+        let (fe, built) = self.built(study)?;
+        Some(built.map(|b| b.read_at(fe)))
     }
 
     /// The reduced model behind [`SharedModels::response`], with that response (read at
@@ -188,14 +188,22 @@ impl SharedModels {
         &self,
         study: &ResolvedStudy,
     ) -> Option<(&cuffsim_fem::reduced::ReducedModel, LargeStrainResponse)> {
+        let (fe, built) = self.built(study)?;
+        built.map(|b| (&b.model, b.read_at(fe)))
+    }
+
+    /// `study`'s FE tissue and its built model, from one key (None: a linear tissue;
+    /// `Some((_, None))`: a model not built).
+    fn built<'a, 's>(
+        &'a self,
+        study: &'s ResolvedStudy,
+    ) -> Option<(&'s FeTissue, Option<&'a Built>)> {
         let fe = study.tissue.fe()?;
-        match self.map.get(&ModelKey::of(fe)?)? {
-            Entry::Built(b) => Some((
-                &b.model,
-                (b.response).at_load_scale(b.modulus_pa / fe.material.youngs_modulus_pa),
-            )),
-            Entry::Wanted(_) => None,
-        }
+        let key = ModelKey::of(fe)?;
+        Some(match self.map.get(&key) {
+            Some(Entry::Built(b)) => (fe, Some(b.as_ref())),
+            _ => (fe, None),
+        })
     }
 
     /// The models built, as `summary.json`'s `large_strain` block reports one (without the
