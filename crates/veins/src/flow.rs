@@ -16,19 +16,24 @@
 //!
 //! Time: the theta method (1 = backward Euler, the default: L-stable, no ringing where the tube
 //! collapses and the wave speed and flow change fast; 1/2 = the trapezoidal rule), each step a
-//! Newton solve of all 2N + 1 unknowns with the banded Jacobian (bandwidth 2 each side). Mass is
+//! Newton solve of all 2N + 1 unknowns. A cell's mass row couples its area only to its two
+//! faces' flows (with the constant slopes -+theta/dx), so each Newton update eliminates the areas
+//! first: the flows' N + 1 unknowns are left with a tridiagonal system (each face's momentum row
+//! reaches its neighbours through the two cells' areas), solved by elimination with partial
+//! pivoting ([`Tridiagonal`]), and the areas follow from the mass rows. Mass is
 //! conserved to Newton's tolerance: the cells' volume changes sum to the end faces' flows over
 //! the step, weighted as the scheme weights them ([`StepReport`]).
 
 use crate::VeinError;
-use crate::banded::Banded;
 use crate::blood::Blood;
 use crate::line::{Inlet, Vein};
+use crate::tridiagonal::{Singular, Tridiagonal};
 
 /// Acceleration of gravity, m/s^2.
 pub const GRAVITY_M_S2: f64 = 9.81;
 
-/// The flow, relative to A0 c0, over which the momentum flux's upstream face turns.
+/// The flow, relative to A0 c0, over which the momentum flux's upstream face turns (its weight
+/// goes from 0 to 1 between mean flows of -2 and +2 of these).
 pub const UPWIND_SWITCH: f64 = 1e-3;
 
 /// How the steps are solved.
@@ -120,7 +125,14 @@ pub struct VeinFlow {
     dx_m: f64,
     /// Per face: whether a valve there is open (None: no valve).
     valve_open: Vec<Option<bool>>,
-    jacobian: Banded,
+    /// Per face: the derivatives of its row's right-hand side (the momentum rate inside, the
+    /// end's algebraic flow at 0 and N) by Q_{f-1}, A_{f-1}, Q_f, A_f and Q_{f+1} (zero where the
+    /// neighbour does not exist).
+    derivatives: Vec<[f64; 5]>,
+    /// The flows' tridiagonal system of a Newton update (the areas eliminated).
+    faces: Tridiagonal,
+    /// Its right-hand side, one entry per face.
+    faces_rhs: Vec<f64>,
     rates_old: Vec<f64>,
     rates: Vec<f64>,
     residual: Vec<f64>,
@@ -183,7 +195,9 @@ impl VeinFlow {
             cells,
             dx_m,
             valve_open,
-            jacobian: Banded::zeros(n, 2, 2),
+            derivatives: vec![[0.0; 5]; cells + 1],
+            faces: Tridiagonal::zeros(cells + 1),
+            faces_rhs: vec![0.0; cells + 1],
             rates_old: vec![0.0; n],
             rates: vec![0.0; n],
             residual: vec![0.0; n],
@@ -320,7 +334,8 @@ impl VeinFlow {
     ) -> Result<usize, VeinError> {
         let n = self.cells;
         let theta = self.settings.theta;
-        let (a_scale, q_scale) = self.scales;
+        let (inv_a_scale, inv_q_scale) = (1.0 / self.scales.0, 1.0 / self.scales.1);
+        let inv_dt = 1.0 / dt_s;
         let mut rates = std::mem::take(&mut self.rates);
         let mut residual = std::mem::take(&mut self.residual);
         let mut result = Err(VeinError::NotConverged {
@@ -329,18 +344,15 @@ impl VeinFlow {
         });
         for iteration in 1..=self.settings.max_iterations {
             self.rates_into(y, external_pa, &mut rates, true);
-            // Differential rows: (y - y_old)/dt - theta f - (1 - theta) f_old, Jacobian
-            // identity/dt - theta df/dy; algebraic rows (the end faces): g, dg/dy.
-            for r in 0..y.len() {
-                if r == 0 || r == 2 * n {
-                    residual[r] = -rates[r];
-                } else {
-                    self.jacobian.add(r, r, 1.0 / dt_s);
-                    residual[r] =
-                        -((y[r] - old[r]) / dt_s - theta * rates[r] - (1.0 - theta) * rates_old[r]);
-                }
+            // Differential rows: -((y - y_old)/dt - theta f - (1 - theta) f_old), algebraic
+            // rows (the end faces): -g.
+            for r in 1..2 * n {
+                residual[r] =
+                    theta * rates[r] + (1.0 - theta) * rates_old[r] - (y[r] - old[r]) * inv_dt;
             }
-            if let Err(s) = self.jacobian.solve_in_place(&mut residual) {
+            residual[0] = -rates[0];
+            residual[2 * n] = -rates[2 * n];
+            if let Err(s) = self.solve_update(&mut residual, dt_s) {
                 result = Err(VeinError::Singular { column: s.column });
                 break;
             }
@@ -352,12 +364,23 @@ impl VeinFlow {
                     lambda = lambda.min(0.9 * a / -da);
                 }
             }
-            let mut update: f64 = 0.0;
-            for r in 0..y.len() {
-                y[r] += lambda * residual[r];
-                let scale = if r % 2 == 1 { a_scale } else { q_scale };
-                update = update.max((lambda * residual[r]).abs() / scale);
+            // (max drops a NaN: a non-finite step is caught on its own.)
+            let (mut update_a, mut update_q, mut finite): (f64, f64, bool) = (0.0, 0.0, true);
+            for (r, (y, d)) in y.iter_mut().zip(residual.iter()).enumerate() {
+                let step = lambda * d;
+                *y += step;
+                finite &= step.is_finite();
+                if r % 2 == 1 {
+                    update_a = update_a.max(step.abs());
+                } else {
+                    update_q = update_q.max(step.abs());
+                }
             }
+            let update = if finite {
+                (update_a * inv_a_scale).max(update_q * inv_q_scale)
+            } else {
+                f64::INFINITY
+            };
             if !update.is_finite() {
                 result = Err(VeinError::NotConverged {
                     iterations: iteration,
@@ -469,12 +492,61 @@ impl VeinFlow {
         result
     }
 
+    /// The Newton update from the step's residuals (`residual`, interleaved as the unknowns),
+    /// into `residual`, with the Jacobian rows of [`Self::rates_into`]'s derivatives: identity
+    /// / dt - theta df/dy on the differential rows, dg/dy on the two algebraic ones.
+    ///
+    /// Cell i's mass row, `dA_i / dt + (theta / dx) (dQ_{i+1} - dQ_i) = r_i`, gives
+    /// `dA_i = dt r_i + k (dQ_i - dQ_{i+1})` with k = theta dt / dx; put into face f's row
+    /// (coefficients j_q-, j_a-, j_q, j_a+, j_q+ on Q_{f-1}, A_{f-1}, Q_f, A_f, Q_{f+1}) it leaves
+    /// `(j_q- + k j_a-) dQ_{f-1} + (j_q + k (j_a+ - j_a-)) dQ_f + (j_q+ - k j_a+) dQ_{f+1}
+    /// = r_f - dt (j_a- r_{f-1} + j_a+ r_f)` (the r on the right the two cells' mass residuals).
+    fn solve_update(&mut self, residual: &mut [f64], dt_s: f64) -> Result<(), Singular> {
+        let n = self.cells;
+        let theta = self.settings.theta;
+        let (k, inv_dt) = (theta * dt_s / self.dx_m, 1.0 / dt_s);
+        for f in 0..=n {
+            let d = self.derivatives[f];
+            // The row's Jacobian: dg/dy at the ends, identity / dt - theta df/dy inside.
+            let j = if f == 0 || f == n {
+                d
+            } else {
+                let mut j = d.map(|x| -theta * x);
+                j[2] += inv_dt;
+                j
+            };
+            let (mut row, mut rhs) = ([0.0, j[2], 0.0], residual[2 * f]);
+            if f > 0 {
+                row[0] = j[0] + k * j[1];
+                row[1] -= k * j[1];
+                rhs -= dt_s * j[1] * residual[2 * f - 1];
+            }
+            if f < n {
+                row[2] = j[4] - k * j[3];
+                row[1] += k * j[3];
+                rhs -= dt_s * j[3] * residual[2 * f + 1];
+            }
+            self.faces.set_row(f, row);
+            self.faces_rhs[f] = rhs;
+        }
+        self.faces.solve_in_place(&mut self.faces_rhs)?;
+        for f in 0..=n {
+            residual[2 * f] = self.faces_rhs[f];
+        }
+        for i in 0..n {
+            let r = 2 * i + 1;
+            residual[r] = dt_s * residual[r] + k * (residual[r - 1] - residual[r + 1]);
+        }
+        Ok(())
+    }
+
     /// The right-hand sides f(y) of the differential rows and g(y) of the two algebraic ones
-    /// into `out`; with `jacobian`, the step's Jacobian into `self.jacobian` (identity / dt -
-    /// theta df/dy on differential rows, dg/dy on algebraic ones).
+    /// into `out`; with `jacobian`, each face row's derivatives into `self.derivatives` (a
+    /// mass row's are the constants -+1/dx, used where they are needed).
     fn rates_into(&mut self, y: &[f64], external_pa: &[f64], out: &mut [f64], jacobian: bool) {
         let n = self.cells;
-        let (dx, rho) = (self.dx_m, self.blood.density_kg_m3);
+        let inv_dx = 1.0 / self.dx_m;
+        let inv_rho_dx = inv_dx / self.blood.density_kg_m3;
         let friction = 8.0 * std::f64::consts::PI * self.blood.kinematic_viscosity_m2_s;
         let weight = GRAVITY_M_S2 * self.vein.incline;
         let law = self.vein.law;
@@ -486,41 +558,31 @@ impl VeinFlow {
             pressure[i] = external_pa[i] + p;
             slope[i] = dp;
         }
-        let mut jac = std::mem::replace(&mut self.jacobian, Banded::zeros(0, 0, 0));
-        jac.clear();
-        // The differential rows' derivatives enter as -theta df/dy (the caller adds the
-        // identity / dt); the algebraic rows' as dg/dy.
-        let theta = self.settings.theta;
-        let put = |jac: &mut Banded, r: usize, c: usize, d: f64| {
-            if jacobian {
-                jac.add(r, c, d);
-            }
-        };
+        let mut derivatives = std::mem::take(&mut self.derivatives);
         // Mass per cell.
         for i in 0..n {
-            let r = 2 * i + 1;
-            out[r] = -(flow(i + 1) - flow(i)) / dx;
-            put(&mut jac, r, 2 * i, -theta / dx);
-            put(&mut jac, r, 2 * i + 2, theta / dx);
+            out[2 * i + 1] = -(flow(i + 1) - flow(i)) * inv_dx;
         }
         // Momentum flux per cell, donor cell: F_i = Qbar Q_up / A_i and its derivatives, the
         // upstream face chosen smoothly (over UPWIND_SWITCH of A0 c0: a sharp switch where a
         // flow turns would leave Newton cycling between the two choices; there the flux,
-        // of order Q^2, is negligible anyway).
-        let switch = UPWIND_SWITCH * self.scales.1;
+        // of order Q^2, is negligible anyway). The weight of the left face is the cubic
+        // smoothstep w = 1/2 + s (3 - s^2) / 4 of s = Qbar / (2 switch) on [-1, 1], 0 or 1
+        // beyond: once differentiable, all Newton needs, and a fifth of tanh's cost.
+        let half_width = 2.0 * UPWIND_SWITCH * self.scales.1;
         let flux = |i: usize| {
             let (ql, qr, a) = (flow(i), flow(i + 1), area(i));
             let qbar = 0.5 * (ql + qr);
-            let x = qbar / switch;
-            // tanh is 1 to round-off beyond 19.
-            let tanh = if x.abs() > 19.0 { x.signum() } else { x.tanh() };
-            let w = 0.5 * (1.0 + tanh);
-            let dw = 0.5 * (1.0 - tanh * tanh) / switch * 0.5; // per unit of ql or qr
+            let s = (qbar / half_width).clamp(-1.0, 1.0);
+            let w = 0.5 + 0.25 * s * (3.0 - s * s);
+            // dw/dQbar, times dQbar/dq = 1/2 for either face.
+            let dw = 0.75 * (1.0 - s * s) / half_width * 0.5;
+            let inv_a = 1.0 / a;
             let up = w * ql + (1.0 - w) * qr;
-            let f = qbar * up / a;
-            let d_left = 0.5 * up / a + qbar / a * (w + (ql - qr) * dw);
-            let d_right = 0.5 * up / a + qbar / a * ((1.0 - w) + (ql - qr) * dw);
-            (f, d_left, d_right, -f / a)
+            let f = qbar * up * inv_a;
+            let d_left = (0.5 * up + qbar * (w + (ql - qr) * dw)) * inv_a;
+            let d_right = (0.5 * up + qbar * ((1.0 - w) + (ql - qr) * dw)) * inv_a;
+            (f, d_left, d_right, -f * inv_a)
         };
         let mut fluxes = std::mem::take(&mut self.scratch_flux);
         for (i, f) in fluxes.iter_mut().enumerate() {
@@ -538,53 +600,163 @@ impl VeinFlow {
             let (fl, fl_ql, fl_qr, fl_a) = fluxes[l];
             let (fr, fr_ql, fr_qr, fr_a) = fluxes[rr];
             let dp = pressure[rr] - pressure[l] + valve_dp;
-            out[r] = -(fr - fl) / dx - af / rho * dp / dx - friction * q / af - weight * af;
+            // A_f / (rho dx), the pressure gradient's factor, and friction / A_f.
+            let (push, drag) = (af * inv_rho_dx, friction / af);
+            out[r] = -(fr - fl) * inv_dx - push * dp - drag * q - weight * af;
             // d/dA of the terms through A_f (each cell's share 1/2).
-            let via_af = -0.5 / rho * dp / dx + 0.5 * friction * q / (af * af) - 0.5 * weight;
-            put(&mut jac, r, 2 * l, -theta * (fl_ql / dx));
-            put(
-                &mut jac,
-                r,
-                2 * l + 1,
-                -theta * (fl_a / dx + via_af + af / rho * slope[l] / dx),
-            );
-            put(
-                &mut jac,
-                r,
-                2 * fc,
-                -theta * ((-fr_ql + fl_qr) / dx - friction / af - af / rho * valve_slope / dx),
-            );
-            put(
-                &mut jac,
-                r,
-                2 * rr + 1,
-                -theta * (-fr_a / dx + via_af - af / rho * slope[rr] / dx),
-            );
-            put(&mut jac, r, 2 * rr + 2, -theta * (-fr_qr / dx));
+            let via_af = 0.5 * (-inv_rho_dx * dp + drag * q / af - weight);
+            if jacobian {
+                derivatives[fc] = [
+                    fl_ql * inv_dx,
+                    fl_a * inv_dx + via_af + push * slope[l],
+                    (fl_qr - fr_ql) * inv_dx - drag - push * valve_slope,
+                    -fr_a * inv_dx + via_af - push * slope[rr],
+                    -fr_qr * inv_dx,
+                ];
+            }
         }
         // The ends, algebraic, as flows (m^3/s).
-        match self.vein.inlet {
+        let inlet_slope = match self.vein.inlet {
             Inlet::Pressure {
                 pressure_pa,
                 resistance_pa_s_m3,
             } => {
                 out[0] = flow(0) - (pressure_pa - pressure[0]) / resistance_pa_s_m3;
-                put(&mut jac, 0, 1, slope[0] / resistance_pa_s_m3);
+                slope[0] / resistance_pa_s_m3
             }
-            Inlet::Flow { flow_m3_s } => out[0] = flow(0) - flow_m3_s,
-        }
-        put(&mut jac, 0, 0, 1.0);
+            Inlet::Flow { flow_m3_s } => {
+                out[0] = flow(0) - flow_m3_s;
+                0.0
+            }
+        };
         let outlet = self.vein.outlet;
         out[2 * n] = flow(n) - (pressure[n - 1] - outlet.pressure_pa) / outlet.resistance_pa_s_m3;
-        put(&mut jac, 2 * n, 2 * n, 1.0);
-        put(
-            &mut jac,
-            2 * n,
-            2 * n - 1,
-            -slope[n - 1] / outlet.resistance_pa_s_m3,
-        );
-        self.jacobian = jac;
+        if jacobian {
+            derivatives[0] = [0.0, 0.0, 1.0, inlet_slope, 0.0];
+            derivatives[n] = [
+                0.0,
+                -slope[n - 1] / outlet.resistance_pa_s_m3,
+                1.0,
+                0.0,
+                0.0,
+            ];
+        }
+        self.derivatives = derivatives;
         self.scratch_pa = scratch;
         self.scratch_flux = fluxes;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::line::{Outlet, ValveLaw};
+    use crate::tube_law::TubeLaw;
+
+    /// The step's equations G(y) (differential rows (y - y_old)/dt - theta f - (1 - theta)
+    /// f_old, algebraic rows g), evaluated through `rates_into` without its derivatives.
+    fn equations(flow: &mut VeinFlow, y: &[f64], old: &[f64], dt: f64, ext: &[f64]) -> Vec<f64> {
+        let (n, theta) = (y.len(), flow.settings.theta);
+        let (mut now, mut before) = (vec![0.0; n], vec![0.0; n]);
+        flow.rates_into(y, ext, &mut now, false);
+        flow.rates_into(old, ext, &mut before, false);
+        (0..n)
+            .map(|r| {
+                if r == 0 || r == n - 1 {
+                    now[r]
+                } else {
+                    (y[r] - old[r]) / dt - theta * now[r] - (1.0 - theta) * before[r]
+                }
+            })
+            .collect()
+    }
+
+    /// The Newton update (the areas eliminated, the flows' tridiagonal solve, the areas
+    /// recovered) solves the step's linear system: J d = -G, with J d taken by central
+    /// differences of G along d, not from the code's derivatives. Valves open and closed,
+    /// flowing and reversed faces, squeezed and distended cells, both ends' kinds, theta 1 and
+    /// 1/2.
+    #[test]
+    fn the_update_solves_the_steps_linear_system() {
+        for (theta, pressure_inlet) in [(1.0, true), (0.5, false)] {
+            let vein = Vein {
+                length_m: 0.3,
+                law: TubeLaw::shapiro(4e-3, 60.0),
+                valves_m: vec![0.1, 0.2],
+                valve: ValveLaw {
+                    open_resistance_pa_s_m3: 1e5,
+                    leak_conductance_m3_s_pa: 1e-11,
+                },
+                incline: 0.3,
+                inlet: if pressure_inlet {
+                    Inlet::Pressure {
+                        pressure_pa: 2000.0,
+                        resistance_pa_s_m3: 5e8,
+                    }
+                } else {
+                    Inlet::Flow { flow_m3_s: 4e-7 }
+                },
+                outlet: Outlet {
+                    pressure_pa: 1300.0,
+                    resistance_pa_s_m3: 2e8,
+                },
+            };
+            let cells = 30;
+            let settings = Settings {
+                theta,
+                ..Settings::default()
+            };
+            let mut flow = VeinFlow::try_new(vein, Blood::default(), cells, settings).unwrap();
+            let a0 = flow.vein.law.area0_m2;
+            let (q0, dt) = (flow.scales.1, 0.02);
+            let mut y = vec![0.0; 2 * cells + 1];
+            for (r, y) in y.iter_mut().enumerate() {
+                let x = r as f64 / (2 * cells) as f64;
+                *y = if r % 2 == 1 {
+                    a0 * (0.6 + 0.9 * (7.0 * x).sin().powi(2))
+                } else {
+                    q0 * 0.02 * (5.0 * x - 1.0).cos()
+                };
+            }
+            let old: Vec<f64> = (y.iter().enumerate())
+                .map(|(r, v)| v * (1.0 + 0.05 * ((r % 5) as f64 - 2.0)))
+                .collect();
+            let ext: Vec<f64> = (0..cells)
+                .map(|i| 3000.0 * (i as f64 * 0.4).sin().abs())
+                .collect();
+            // One valve open with forward flow, the other closed against reverse flow.
+            for f in 0..=cells {
+                if let Some(open) = flow.valve_open[f].as_mut() {
+                    *open = y[2 * f] >= 0.0;
+                }
+            }
+            assert!(flow.valve_open.iter().flatten().any(|&o| o));
+            assert!(flow.valve_open.iter().flatten().any(|&o| !o));
+            let g = equations(&mut flow, &y, &old, dt, &ext);
+            let mut rates = vec![0.0; y.len()];
+            flow.rates_into(&y, &ext, &mut rates, true);
+            let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
+            flow.solve_update(&mut d, dt).unwrap();
+            let h = 1e-6;
+            let along = |s: f64| -> Vec<f64> { y.iter().zip(&d).map(|(y, d)| y + s * d).collect() };
+            let (plus, minus) = (along(h), along(-h));
+            let (gp, gm) = (
+                equations(&mut flow, &plus, &old, dt, &ext),
+                equations(&mut flow, &minus, &old, dt, &ext),
+            );
+            // Row by row, against the row's own scale (its terms' sizes differ by decades):
+            // 1.1e-7 at most measured (the differences' truncation), held to 3e-7; a sign
+            // slip in the elimination gives 1.7.
+            for r in 0..y.len() {
+                let jd = (gp[r] - gm[r]) / (2.0 * h);
+                let scale = g[r].abs().max(jd.abs()).max(1e-300);
+                let error = (jd + g[r]).abs() / scale;
+                assert!(
+                    error < 3e-7,
+                    "theta {theta}, row {r}: J d = {jd:e}, -G = {:e}",
+                    -g[r]
+                );
+            }
+        }
     }
 }

@@ -14,10 +14,10 @@
 
 #![forbid(unsafe_code)]
 
-pub mod banded;
 pub mod blood;
 pub mod flow;
 pub mod line;
+pub mod tridiagonal;
 pub mod tube_law;
 
 pub use blood::Blood;

@@ -110,3 +110,36 @@ fn power(a: f64, n: f64) -> f64 {
         a.powf(n)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The flow's fast pair (powers by multiplication and square roots) against `powf`'s
+    /// transmural pressure and slope: whole, half and other exponents, collapsed to distended.
+    #[test]
+    fn the_fast_pair_equals_powf() {
+        for (n1, n2) in [(10.0, 1.5), (8.0, 2.0), (7.3, 1.25), (1.0, 0.5)] {
+            let law = TubeLaw {
+                area0_m2: 5e-5,
+                stiffness_pa: 40.0,
+                n1,
+                n2,
+            };
+            for ratio in [0.02, 0.3, 0.999, 1.0, 1.07, 1.6] {
+                let area = ratio * law.area0_m2;
+                let (p, dp) = law.transmural_and_slope(area);
+                let (p_ref, dp_ref) = (law.transmural_pa(area), law.slope_pa_m2(area));
+                let scale = law.stiffness_pa * (ratio.powf(n1) + ratio.powf(-n2));
+                assert!(
+                    (p - p_ref).abs() <= 1e-14 * scale,
+                    "p at {ratio}: {p} vs {p_ref}"
+                );
+                assert!(
+                    (dp - dp_ref).abs() <= 1e-14 * dp_ref,
+                    "slope at {ratio}: {dp} vs {dp_ref}"
+                );
+            }
+        }
+    }
+}
