@@ -90,12 +90,17 @@ pub struct VeinFigures {
     pub peak_velocity_time_s: f64,
     /// The least A/A0 of any station at any time.
     pub min_area_ratio: f64,
-    /// Where (arc length from the distal end, m) and when (s) it occurs.
+    /// Where it is reached (arc length from the distal end, m): the narrowest station at
+    /// `min_area_time_s`.
     pub min_area_at_m: f64,
-    /// When the least area occurs, s.
+    /// When the least area is reached, s: the first sample within [`SETTLED`] of the way from
+    /// A0 down to it (a collapsed vein under a constant pressure holds its least area for
+    /// seconds, and the sample of the very least would be decided by rounding).
     pub min_area_time_s: f64,
-    /// Time from the least volume to 90 % of the resting volume, s (None: the vein never
-    /// fell below 90 % of it, or did not regain it before the run ended).
+    /// Refill time after deflation, s: from the vein leaving its least volume (rising past
+    /// [`SETTLED`] of the way back to the resting volume, after its last visit there) to 90 %
+    /// of the resting volume, both crossings interpolated between samples (None: the vein
+    /// never fell below 90 % of it, or did not regain it before the run ended).
     pub refill_time_s: Option<f64>,
     /// The largest speed index u/c of any station at any recorded sample (1: choked).
     pub max_speed_index: f64,
@@ -434,7 +439,12 @@ fn run_line(
     Ok((figures, series))
 }
 
-/// The running extremes behind [`VeinFigures`].
+/// The fraction of the way from the rest to the least (area, volume) within which a vein counts
+/// as having reached its least: 0.1 %, far above rounding and well inside the figures' digits.
+pub const SETTLED: f64 = 1e-3;
+
+/// The running extremes behind [`VeinFigures`], and the per-sample series that locate when
+/// the least area and volume are reached and left.
 struct Track {
     density_kg_m3: f64,
     resting_volume: f64,
@@ -445,9 +455,10 @@ struct Track {
     last_velocity: Option<(f64, f64)>,
     first_time_s: f64,
     peak_velocity: (f64, f64),
-    least_area: (f64, f64, f64),
-    least_volume: (f64, f64),
-    refilled_at: Option<f64>,
+    /// Per sample: time, s, the narrowest station's A/A0 and its arc length, m.
+    narrowest: Vec<(f64, f64, f64)>,
+    /// Per sample: time, s, and volume, m^3.
+    volume: Vec<(f64, f64)>,
     max_index: f64,
 }
 
@@ -462,9 +473,8 @@ impl Track {
             last_velocity: None,
             first_time_s,
             peak_velocity: (f64::NEG_INFINITY, first_time_s),
-            least_area: (f64::INFINITY, 0.0, first_time_s),
-            least_volume: (resting_volume, first_time_s),
-            refilled_at: None,
+            narrowest: Vec::new(),
+            volume: Vec::new(),
             max_index: 0.0,
         }
     }
@@ -485,29 +495,56 @@ impl Track {
             self.velocity_integral += 0.5 * (u0 + u_end) * (t - t0);
         }
         self.last_velocity = Some((t, u_end));
+        let mut narrowest = (f64::INFINITY, 0.0);
         for i in 0..n {
             let a = state.area_m2(i);
             let ratio = a / law.area0_m2;
-            if ratio < self.least_area.0 {
-                self.least_area = (ratio, flow.centre_m(i), t);
+            if ratio < narrowest.0 {
+                narrowest = (ratio, flow.centre_m(i));
             }
             let q = 0.5 * (state.flow_m3_s(i) + state.flow_m3_s(i + 1));
             let c = law.wave_speed_m_s(a, self.density_kg_m3);
             self.max_index = self.max_index.max((q / a).abs() / c);
         }
-        let v = flow.volume_m3(state);
-        if v < self.least_volume.0 {
-            self.least_volume = (v, t);
-            self.refilled_at = None;
-        } else if self.refilled_at.is_none()
-            && self.least_volume.0 < 0.9 * self.resting_volume
-            && v >= 0.9 * self.resting_volume
-        {
-            self.refilled_at = Some(t);
+        self.narrowest.push((t, narrowest.0, narrowest.1));
+        self.volume.push((t, flow.volume_m3(state)));
+    }
+
+    /// The least A/A0, where and when it is reached ([`VeinFigures::min_area_time_s`]).
+    fn least_area(&self) -> (f64, f64, f64) {
+        let least = (self.narrowest.iter()).fold(f64::INFINITY, |m, &(_, r, _)| m.min(r));
+        let settled = least + SETTLED * (1.0 - least).max(0.0);
+        (self.narrowest.iter())
+            .find(|&&(_, r, _)| r <= settled)
+            .map_or((least, 0.0, self.first_time_s), |&(t, _, s)| (least, s, t))
+    }
+
+    /// The least volume, m^3, and the refill time ([`VeinFigures::refill_time_s`]).
+    fn least_volume_and_refill(&self) -> (f64, Option<f64>) {
+        let rest = self.resting_volume;
+        let least = (self.volume.iter()).fold(rest, |m, &(_, v)| m.min(v));
+        let full = 0.9 * rest;
+        if least >= full {
+            return (least, None);
         }
+        let settled = least + SETTLED * (rest - least);
+        // The time volume `level` is crossed between samples k - 1 and k.
+        let crossing = |k: usize, level: f64| {
+            let ((t0, v0), (t1, v1)) = (self.volume[k - 1], self.volume[k]);
+            t0 + (t1 - t0) * ((level - v0) / (v1 - v0)).clamp(0.0, 1.0)
+        };
+        let Some(last_low) = self.volume.iter().rposition(|&(_, v)| v <= settled) else {
+            return (least, None);
+        };
+        let refill = (last_low + 1..self.volume.len())
+            .find(|&k| self.volume[k].1 >= full)
+            .map(|k| crossing(k, full) - crossing(last_low + 1, settled));
+        (least, refill)
     }
 
     fn figures(&self, line: &VeinLine, steps: usize, rejected: usize, wall_s: f64) -> VeinFigures {
+        let least_area = self.least_area();
+        let (least_volume, refill) = self.least_volume_and_refill();
         let duration = self
             .last_velocity
             .map_or(0.0, |(t, _)| t - self.first_time_s);
@@ -518,7 +555,7 @@ impl Track {
             resting_volume_ml: self.resting_volume * 1e6,
             resting_flow_ml_s: self.resting_flow * 1e6,
             expelled_volume_ml: self.expelled * 1e6,
-            emptied_volume_ml: (self.resting_volume - self.least_volume.0) * 1e6,
+            emptied_volume_ml: (self.resting_volume - least_volume) * 1e6,
             peak_velocity_cm_s: self.peak_velocity.0 * 100.0,
             peak_velocity_time_s: self.peak_velocity.1,
             mean_velocity_cm_s: if duration > 0.0 {
@@ -526,10 +563,10 @@ impl Track {
             } else {
                 self.peak_velocity.0 * 100.0
             },
-            min_area_ratio: self.least_area.0,
-            min_area_at_m: self.least_area.1,
-            min_area_time_s: self.least_area.2,
-            refill_time_s: self.refilled_at.map(|t| t - self.least_volume.1),
+            min_area_ratio: least_area.0,
+            min_area_at_m: least_area.1,
+            min_area_time_s: least_area.2,
+            refill_time_s: refill,
             max_speed_index: self.max_index,
             steps,
             rejected_steps: rejected,
@@ -571,7 +608,49 @@ pub fn write_flow_csv(
 
 #[cfg(test)]
 mod tests {
-    use super::VeinFigures;
+    use super::{SETTLED, Track, VeinFigures};
+
+    /// A volume record (t, V) sampled every 10 ms: rest 10 until 1 s, falling linearly to 1 at
+    /// 3 s, a plateau at 1 (with rounding-sized wobbles) to 8 s, rising linearly to 10 at 12 s.
+    fn emptied_and_refilled(wobble: f64) -> Track {
+        let mut track = Track::new(1050.0, 10.0, 0.0, 0.0);
+        for k in 0..=1500 {
+            let t = k as f64 * 0.01;
+            let v = if t < 1.0 {
+                10.0
+            } else if t < 3.0 {
+                10.0 - 4.5 * (t - 1.0)
+            } else if t < 8.0 {
+                1.0 + wobble * ((k * 7919) % 13) as f64
+            } else {
+                (1.0 + 2.25 * (t - 8.0)).min(10.0)
+            };
+            track.volume.push((t, v));
+        }
+        track
+    }
+
+    /// The refill time runs from leaving the plateau to 90 % of rest, by hand: the rise
+    /// (2.25 per s from 1 at 8 s) passes 1 + SETTLED * 9 at 8 + 0.004 s and 9 at 8 + 8/2.25 s;
+    /// rounding-sized wobbles on the plateau move it by no more than they should (before
+    /// 2026-12-21 the figure ran from the sample of the very least and moved by seconds).
+    #[test]
+    fn the_refill_time_runs_from_leaving_the_least_volume() {
+        let by_hand = 8.0 / 2.25 - SETTLED * 9.0 / 2.25;
+        let (least, refill) = emptied_and_refilled(0.0).least_volume_and_refill();
+        assert_eq!(least, 1.0);
+        let refill = refill.unwrap();
+        assert!((refill - by_hand).abs() < 1e-9, "{refill} vs {by_hand}");
+        let (_, wobbled) = emptied_and_refilled(1e-12).least_volume_and_refill();
+        assert!(
+            (wobbled.unwrap() - refill).abs() < 1e-9,
+            "{wobbled:?} vs {refill}"
+        );
+        // A record that ends before 90 % has no refill time.
+        let mut short = emptied_and_refilled(0.0);
+        short.volume.truncate(1000);
+        assert_eq!(short.least_volume_and_refill().1, None);
+    }
 
     /// `FIGURE_NAMES` are the summary.json names of the values `physical_figures` gives, each
     /// with its own value (distinct values, so a swapped pair shows).
