@@ -14,7 +14,9 @@
 //! the full-order cycle to the reduced build and cycle together, the full-order solves, and
 //! per bladder where (when, and both values) its p, pc and y differ most, relative to its
 //! peak. `-- --out DIR` writes both trajectories (`reduced.csv`, `full_order.csv`, the
-//! columns of timeseries.csv) to study a difference without another run.
+//! columns of timeseries.csv) to study a difference without another run. `-- --online N`
+//! runs only the reduced cycle, N more times on the one model, and prints the best and median
+//! time (the online cost without the hour of the full order; what to profile).
 
 use cuffsim_dynamics::Trajectory;
 use cuffsim_study::ResolvedTissue;
@@ -96,7 +98,8 @@ fn main() {
     };
     let (tangent, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
     let network = study.network(tangent);
-    let (reduced, summary, _, _) = cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
+    let (reduced, summary, _, response) =
+        cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
     println!(
         "{model}, {mesh} mesh: reduced model over {:.1} kPa built in {:.2} s; its cycle {:.3} s ({} samples)",
         summary.range_pa * 1e-3,
@@ -104,6 +107,26 @@ fn main() {
         summary.cycle_s,
         reduced.time_s.len()
     );
+    if let Some(times) = arg("--online") {
+        let times: usize = times.parse().expect("--online N: a count");
+        let mut seconds: Vec<f64> = (0..times.max(1))
+            .map(|_| {
+                let t0 = Instant::now();
+                let traj = cuffsim_dynamics::simulate_on(&network, &response, &study.solver)
+                    .expect("the reduced cycle");
+                assert_eq!(traj.time_s, reduced.time_s, "the same cycle each time");
+                t0.elapsed().as_secs_f64()
+            })
+            .collect();
+        seconds.sort_by(f64::total_cmp);
+        println!(
+            "online: the reduced cycle {} times, best {:.4} s, median {:.4} s",
+            seconds.len(),
+            seconds[0],
+            seconds[seconds.len() / 2]
+        );
+        return;
+    }
     let t0 = Instant::now();
     let (full, stats) = cuffsim_study::large_strain::run_full_order(&study, fe, &network).unwrap();
     let full_s = t0.elapsed().as_secs_f64();

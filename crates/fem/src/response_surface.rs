@@ -231,8 +231,8 @@ impl ResponseSurface {
     fn evaluate_parts(
         &self,
         z: &[f64],
-        mut volumes: Option<&mut [f64]>,
-        mut jacobian: Option<&mut [f64]>,
+        volumes: Option<&mut [f64]>,
+        jacobian: Option<&mut [f64]>,
     ) {
         let (n, outputs) = (self.n, self.outputs);
         // The table on the stack for the sizes a sleeve has (six bands at degree 4: 210).
@@ -249,32 +249,65 @@ impl ResponseSurface {
             let (parent, load) = self.table[j];
             mono[j] = mono[parent as usize] * z[load as usize] / self.range_pa;
         }
-        if let Some(v) = volumes.as_deref_mut() {
+        if let Some(v) = volumes {
             for k in 0..outputs {
                 v[k] = (0..n).map(|i| self.linear[k * n + i] * z[i]).sum();
             }
-        }
-        if let Some(jac) = jacobian.as_deref_mut() {
-            jac.copy_from_slice(&self.linear);
-        }
-        for (t, &at) in self.term_at.iter().enumerate() {
-            let c = &self.by_term[t * outputs..(t + 1) * outputs];
-            if let Some(v) = volumes.as_deref_mut() {
-                let value = mono[at as usize];
-                for k in 0..outputs {
-                    v[k] += c[k] * value;
+            // Term by term into the outputs held in registers, each output's sum in the terms'
+            // order (the integrator's inner loop: a sleeve's bladders in one pass, so the
+            // sums' additions overlap; more outputs, the reduced coordinates, four at a time).
+            match outputs {
+                1 => self.accumulate::<1>(mono, 0, v),
+                2 => self.accumulate::<2>(mono, 0, v),
+                3 => self.accumulate::<3>(mono, 0, v),
+                4 => self.accumulate::<4>(mono, 0, v),
+                5 => self.accumulate::<5>(mono, 0, v),
+                6 => self.accumulate::<6>(mono, 0, v),
+                7 => self.accumulate::<7>(mono, 0, v),
+                8 => self.accumulate::<8>(mono, 0, v),
+                _ => {
+                    for k0 in (0..outputs).step_by(4) {
+                        if k0 + 4 <= outputs {
+                            self.accumulate::<4>(mono, k0, &mut v[k0..k0 + 4]);
+                        } else {
+                            for k in k0..outputs {
+                                self.accumulate::<1>(mono, k, &mut v[k..k + 1]);
+                            }
+                        }
+                    }
                 }
             }
-            let Some(jac) = jacobian.as_deref_mut() else {
-                continue;
-            };
-            for &(i, e, below) in &self.lower[t] {
+        }
+        let Some(jac) = jacobian else {
+            return;
+        };
+        jac.copy_from_slice(&self.linear);
+        for (t, lower) in self.lower.iter().enumerate() {
+            let c = &self.by_term[t * outputs..(t + 1) * outputs];
+            for &(i, e, below) in lower {
                 let g = e as f64 * mono[below as usize] / self.range_pa;
                 for k in 0..outputs {
                     jac[k * n + i as usize] += c[k] * g;
                 }
             }
         }
+    }
+
+    /// Adds every term's contribution to outputs k0..k0 + K (`v`, K of them) at the monomial
+    /// values `mono`.
+    #[inline(always)]
+    fn accumulate<const K: usize>(&self, mono: &[f64], k0: usize, v: &mut [f64]) {
+        let outputs = self.outputs;
+        let mut acc = [0.0; K];
+        acc.copy_from_slice(v);
+        for (t, &at) in self.term_at.iter().enumerate() {
+            let value = mono[at as usize];
+            let c = &self.by_term[t * outputs + k0..t * outputs + k0 + K];
+            for j in 0..K {
+                acc[j] += c[j] * value;
+            }
+        }
+        v.copy_from_slice(&acc);
     }
 }
 
@@ -430,6 +463,56 @@ mod tests {
             let mut alone = vec![0.0; n * n];
             surface.jacobian(&z, &mut alone);
             assert_eq!(alone, js);
+        }
+    }
+
+    /// Many outputs (the reduced coordinates' surface) and a sleeve's six: each output its
+    /// own cubic in two loads, fitted exactly and read back at points it was not fitted at,
+    /// through the evaluation's register-blocked sums (one pass up to eight outputs, four at
+    /// a time and the rest one by one beyond).
+    #[test]
+    fn every_output_of_a_wide_surface_is_reproduced() {
+        let (n, range) = (2, 3e4);
+        for outputs in [6, 11] {
+            let coefficient = |k: usize, c: usize| ((k * 5 + c * 3) % 7) as f64 - 3.0;
+            let truth = |z: &[f64]| -> (Vec<f64>, Vec<f64>) {
+                let x = [z[0] / range, z[1] / range];
+                let mut v = Vec::new();
+                let mut j = Vec::new();
+                for k in 0..outputs {
+                    let (a, b, c) = (coefficient(k, 0), coefficient(k, 1), coefficient(k, 2));
+                    v.push(a * x[0] * x[0] + b * x[0] * x[1] + c * x[1].powi(3));
+                    j.push((2.0 * a * x[0] + b * x[1]) / range);
+                    j.push((b * x[0] + 3.0 * c * x[1] * x[1]) / range);
+                }
+                (v, j)
+            };
+            let samples: Vec<Sample> = ResponseSurface::points(n, range, 20, 0)
+                .into_iter()
+                .map(|z| {
+                    let (v, j) = truth(&z);
+                    (z, v, j)
+                })
+                .collect();
+            let surface = ResponseSurface::fit_outputs(
+                n,
+                outputs,
+                range,
+                3,
+                vec![0.0; outputs * n],
+                &samples,
+            );
+            for z in ResponseSurface::points(n, range, 10, 100) {
+                let (v, _) = truth(&z);
+                let mut vs = vec![0.0; outputs];
+                surface.evaluate(&z, &mut vs, None);
+                for k in 0..outputs {
+                    assert!(
+                        (vs[k] - v[k]).abs() < 1e-12,
+                        "{outputs} outputs, {k}: {vs:?} {v:?}"
+                    );
+                }
+            }
         }
     }
 }
