@@ -125,6 +125,32 @@ fn main() {
             seconds[0],
             seconds[seconds.len() / 2]
         );
+        // The tissue's share, steadier on a busy machine: volume evaluations at the cycle's
+        // own contact pressures, best of 20 passes.
+        use cuffsim_dynamics::TissueResponse;
+        let n = reduced.bladders.len();
+        let loads: Vec<Vec<f64>> = (0..reduced.time_s.len())
+            .map(|i| {
+                (0..n)
+                    .map(|k| reduced.bladders[k].pc_pa[i].max(0.0))
+                    .collect()
+            })
+            .collect();
+        let mut dv = vec![0.0; n];
+        let best = (0..20)
+            .map(|_| {
+                let t0 = Instant::now();
+                for z in &loads {
+                    response.volumes(z, &mut dv);
+                }
+                t0.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "online: {:.2} us per volume evaluation of the surface (best of 20 passes over the cycle's {} loads)",
+            best / loads.len() as f64 * 1e6,
+            loads.len()
+        );
         return;
     }
     let t0 = Instant::now();

@@ -228,12 +228,7 @@ impl ResponseSurface {
         self.evaluate_parts(z, None, Some(jacobian));
     }
 
-    fn evaluate_parts(
-        &self,
-        z: &[f64],
-        volumes: Option<&mut [f64]>,
-        jacobian: Option<&mut [f64]>,
-    ) {
+    fn evaluate_parts(&self, z: &[f64], volumes: Option<&mut [f64]>, jacobian: Option<&mut [f64]>) {
         let (n, outputs) = (self.n, self.outputs);
         // The table on the stack for the sizes a sleeve has (six bands at degree 4: 210).
         let mut stack = [0.0f64; 256];
