@@ -568,7 +568,8 @@ impl VeinFlow {
         // flow turns would leave Newton cycling between the two choices; there the flux,
         // of order Q^2, is negligible anyway). The weight of the left face is the cubic
         // smoothstep w = 1/2 + s (3 - s^2) / 4 of s = Qbar / (2 switch) on [-1, 1], 0 or 1
-        // beyond: once differentiable, all Newton needs, and a fifth of tanh's cost.
+        // beyond: once differentiable, all Newton needs, and far cheaper than the tanh it
+        // replaced (11 % of the vein cycle).
         let half_width = 2.0 * UPWIND_SWITCH * self.scales.1;
         let flux = |i: usize| {
             let (ql, qr, a) = (flow(i), flow(i + 1), area(i));
