@@ -406,6 +406,21 @@ mod tests {
         }
     }
 
+    /// The samples a fit takes: `truth`'s values and Jacobians at the first 20 points of the
+    /// box's sequence.
+    fn samples_of(
+        n: usize,
+        range: f64,
+        truth: impl Fn(&[f64]) -> (Vec<f64>, Vec<f64>),
+    ) -> Vec<Sample> {
+        (ResponseSurface::points(n, range, 20, 0).into_iter())
+            .map(|z| {
+                let (v, j) = truth(&z);
+                (z, v, j)
+            })
+            .collect()
+    }
+
     /// A polynomial of the surface's degree is fitted exactly, values and Jacobian, at points
     /// it was not fitted at.
     #[test]
@@ -435,13 +450,7 @@ mod tests {
             .collect();
             (v, j)
         };
-        let samples: Vec<Sample> = ResponseSurface::points(n, range, 20, 0)
-            .into_iter()
-            .map(|z| {
-                let (v, j) = truth(&z);
-                (z, v, j)
-            })
-            .collect();
+        let samples = samples_of(n, range, truth);
         // The linear part, dV/dz at rest (symmetric, as a compliance is).
         let linear = truth(&[0.0; 3]).1;
         let surface = ResponseSurface::fit(n, range, 3, &linear, &samples);
@@ -482,13 +491,7 @@ mod tests {
                 }
                 (v, j)
             };
-            let samples: Vec<Sample> = ResponseSurface::points(n, range, 20, 0)
-                .into_iter()
-                .map(|z| {
-                    let (v, j) = truth(&z);
-                    (z, v, j)
-                })
-                .collect();
+            let samples = samples_of(n, range, truth);
             let surface = ResponseSurface::fit_outputs(
                 n,
                 outputs,

@@ -6,8 +6,8 @@
 /// An n x n tridiagonal matrix, row by row.
 #[derive(Debug, Clone)]
 pub struct Tridiagonal {
-    /// Row i's entry left of the diagonal (column i - 1; `lower[0]` unused), then the
-    /// elimination's multipliers' rows' fill (column i + 2 of row i after an interchange).
+    /// Row i's entry left of the diagonal (column i - 1; `lower[0]` unused); after a solve,
+    /// the fill of row i in column i + 2 where rows i and i + 1 were interchanged (else 0).
     lower: Vec<f64>,
     diagonal: Vec<f64>,
     /// Row i's entry right of the diagonal (column i + 1; the last unused).
@@ -42,17 +42,6 @@ impl Tridiagonal {
         self.lower[i] = left;
         self.diagonal[i] = diagonal;
         self.upper[i] = right;
-    }
-
-    /// Entry (i, j) as set (before a solve).
-    pub fn get(&self, i: usize, j: usize) -> f64 {
-        let n = self.order();
-        match j as isize - i as isize {
-            -1 => self.lower[i],
-            0 => self.diagonal[i],
-            1 if j < n => self.upper[i],
-            _ => 0.0,
-        }
     }
 
     /// Solves `A x = b` in place (b becomes x), overwriting A with its factors.
@@ -154,7 +143,7 @@ mod tests {
                     ];
                     m.set_row(i, row);
                     for j in i.saturating_sub(1)..=(i + 1).min(n - 1) {
-                        dense[i][j] = m.get(i, j);
+                        dense[i][j] = row[j + 1 - i];
                     }
                 }
                 if n == 1 && !dominant {
