@@ -504,9 +504,10 @@ mod tests {
                 let (v, _) = truth(&z);
                 let mut vs = vec![0.0; outputs];
                 surface.evaluate(&z, &mut vs, None);
+                // 1.6e-15 at most measured (values of order 1), held to 5e-15.
                 for k in 0..outputs {
                     assert!(
-                        (vs[k] - v[k]).abs() < 1e-12,
+                        (vs[k] - v[k]).abs() < 5e-15,
                         "{outputs} outputs, {k}: {vs:?} {v:?}"
                     );
                 }

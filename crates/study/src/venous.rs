@@ -640,10 +640,11 @@ mod tests {
         let (least, refill) = emptied_and_refilled(0.0).least_volume_and_refill();
         assert_eq!(least, 1.0);
         let refill = refill.unwrap();
-        assert!((refill - by_hand).abs() < 1e-9, "{refill} vs {by_hand}");
+        // 4.4e-16 measured (one rounding of 3.55 s), held to 2e-15; the wobbled record 0.
+        assert!((refill - by_hand).abs() < 2e-15, "{refill} vs {by_hand}");
         let (_, wobbled) = emptied_and_refilled(1e-12).least_volume_and_refill();
         assert!(
-            (wobbled.unwrap() - refill).abs() < 1e-9,
+            (wobbled.unwrap() - refill).abs() < 2e-15,
             "{wobbled:?} vs {refill}"
         );
         // A record that ends before 90 % has no refill time.

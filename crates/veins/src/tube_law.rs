@@ -131,12 +131,13 @@ mod tests {
                 let (p, dp) = law.transmural_and_slope(area);
                 let (p_ref, dp_ref) = (law.transmural_pa(area), law.slope_pa_m2(area));
                 let scale = law.stiffness_pa * (ratio.powf(n1) + ratio.powf(-n2));
+                // 6.5e-16 at most measured, held to 2e-15.
                 assert!(
-                    (p - p_ref).abs() <= 1e-14 * scale,
+                    (p - p_ref).abs() <= 2e-15 * scale,
                     "p at {ratio}: {p} vs {p_ref}"
                 );
                 assert!(
-                    (dp - dp_ref).abs() <= 1e-14 * dp_ref,
+                    (dp - dp_ref).abs() <= 2e-15 * dp_ref,
                     "slope at {ratio}: {dp} vs {dp_ref}"
                 );
             }
