@@ -14,6 +14,7 @@ pub mod finite_axisym;
 pub mod hyperelastic;
 pub mod load;
 pub mod mixed;
+mod nnls;
 pub mod quadrature;
 pub mod reduced;
 pub mod response_surface;

@@ -38,10 +38,10 @@ use crate::load::{
     Discrete, LargeStrainTissue, LoadError, LoadSolution, NodalFields, TangentSystem, nodal_fields,
     problem_fill,
 };
+use crate::nnls::nnls;
 use crate::solid::{Supports, factorize_with};
 use crate::system::assemble_system;
 use crate::{FemError, Formulation};
-use faer::linalg::solvers::SolveLstsq;
 use faer::{Mat, Par};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -1001,126 +1001,6 @@ struct Trained {
     states: Vec<Vec<f64>>,
 }
 
-/// Lawson and Hanson's active-set non-negative least squares, `min |G w - b|, w >= 0`, over the
-/// columns `g`, stopped once `|G w - b| <= tolerance |b|`: the nonzero weights by column.
-/// `a . b` in four independent sums (the compiler vectorises them; one running sum it cannot).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut lanes = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = (ca.remainder().iter())
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            lanes[l] += x[l] * y[l];
-        }
-    }
-    lanes.iter().sum::<f64>() + tail
-}
-
-/// Lawson-Hanson non-negative least squares, `min |G w - b|, w >= 0` (columns `g`), to a
-/// residual of `tolerance |b|`: the weights and the relative residual. It may start from the
-/// columns `start` (a previous fit's): their least-squares solution, less the columns it
-/// makes non-positive, until all are positive; Lawson-Hanson goes on from that feasible point
-/// and meets the same optimality conditions.
-fn nnls(g: &[Vec<f64>], b: &[f64], tolerance: f64, start: &[usize]) -> (Vec<(usize, f64)>, f64) {
-    let rows = b.len();
-    let bnorm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let mut w = vec![0.0; g.len()];
-    let mut active: Vec<usize> = Vec::new();
-    // Membership of `active`, kept beside it: a scan over every column per step.
-    let mut is_active = vec![false; g.len()];
-    let residual_of = |w: &[f64], active: &[usize]| -> Vec<f64> {
-        let mut r = b.to_vec();
-        for &j in active {
-            axpy(-w[j], &g[j], &mut r);
-        }
-        r
-    };
-    let mut r = b.to_vec();
-    let lstsq = |active: &[usize]| -> Vec<f64> {
-        let a = Mat::<f64>::from_fn(rows, active.len(), |i, j| g[active[j]][i]);
-        let rhs = Mat::<f64>::from_fn(rows, 1, |i, _| b[i]);
-        let x = a.qr().solve_lstsq(&rhs);
-        (0..active.len()).map(|i| x[(i, 0)]).collect()
-    };
-    let mut warm: Vec<usize> = start.iter().copied().filter(|&j| j < g.len()).collect();
-    warm.truncate(rows.saturating_sub(1));
-    while !warm.is_empty() {
-        let z = lstsq(&warm);
-        if z.iter().all(|&x| x > 0.0) {
-            for (&j, &x) in warm.iter().zip(&z) {
-                w[j] = x;
-                is_active[j] = true;
-            }
-            active = warm;
-            r = residual_of(&w, &active);
-            break;
-        }
-        warm = (warm.iter().zip(&z))
-            .filter(|(_, x)| **x > 0.0)
-            .map(|(j, _)| *j)
-            .collect();
-    }
-    for _outer in 0..3 * rows.max(1) {
-        let rnorm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if rnorm <= tolerance * bnorm || active.len() >= rows {
-            break;
-        }
-        // The gradient over every inactive column: the fit's inner loop (31 500 columns of
-        // 2592 rows on the 3D default), in parallel and in four lanes.
-        let best = (0..g.len())
-            .into_par_iter()
-            .filter(|&j| !is_active[j])
-            .map(|j| (j, dot(&g[j], &r)))
-            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
-        let Some((j, gradient)) = best else { break };
-        if gradient <= 0.0 {
-            break;
-        }
-        active.push(j);
-        is_active[j] = true;
-        loop {
-            let z = lstsq(&active);
-            if z.iter().all(|&x| x > 0.0) {
-                for (&j, &x) in active.iter().zip(&z) {
-                    w[j] = x;
-                }
-                break;
-            }
-            // Step from w toward z until a weight reaches zero; drop it.
-            let mut alpha = f64::INFINITY;
-            for (&j, &x) in active.iter().zip(&z) {
-                if x <= 0.0 {
-                    alpha = alpha.min(w[j] / (w[j] - x));
-                }
-            }
-            for (&j, &x) in active.iter().zip(&z) {
-                w[j] += alpha * (x - w[j]);
-            }
-            active.retain(|&j| w[j] > 1e-14);
-            is_active.iter_mut().for_each(|a| *a = false);
-            for &j in &active {
-                is_active[j] = true;
-            }
-            for j in 0..w.len() {
-                if !is_active[j] {
-                    w[j] = 0.0;
-                }
-            }
-            if active.is_empty() {
-                break;
-            }
-        }
-        r = residual_of(&w, &active);
-    }
-    let rnorm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let mut out: Vec<(usize, f64)> = active.iter().map(|&j| (j, w[j])).collect();
-    out.sort_by_key(|x| x.0);
-    (out, if bnorm > 0.0 { rnorm / bnorm } else { 0.0 })
-}
-
 impl ReducedModel {
     /// Footprints.
     pub fn footprints(&self) -> usize {
@@ -1648,60 +1528,5 @@ impl ReducedModel {
             build_s: started.elapsed().as_secs_f64(),
         };
         Ok((surface, state, report))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// NNLS run to optimality meets the Karush-Kuhn-Tucker conditions of `min |G w - b|^2,
-    /// w >= 0`: the gradient `G^T (b - G w)` vanishes on the positive weights and is not
-    /// positive on the zero ones; and a b inside the cone of two columns is met exactly.
-    #[test]
-    fn nnls_meets_the_optimality_conditions() {
-        let (rows, cols) = (30, 80);
-        let mut x: u64 = 7;
-        let mut next = || {
-            x = x
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let g: Vec<Vec<f64>> = (0..cols)
-            .map(|_| (0..rows).map(|_| next()).collect())
-            .collect();
-        let b: Vec<f64> = (0..rows).map(|_| next()).collect();
-        let (weights, _) = nnls(&g, &b, 0.0, &[]);
-        let mut w = vec![0.0; cols];
-        for (j, wj) in &weights {
-            assert!(*wj > 0.0);
-            w[*j] = *wj;
-        }
-        let mut r = b.clone();
-        for j in 0..cols {
-            axpy(-w[j], &g[j], &mut r);
-        }
-        let scale = norm(&b) * g.iter().map(|c| norm(c)).fold(0.0, f64::max);
-        for j in 0..cols {
-            let gradient: f64 = g[j].iter().zip(&r).map(|(a, b)| a * b).sum();
-            if w[j] > 0.0 {
-                assert!(gradient.abs() < 1e-10 * scale, "{j}: {gradient}");
-            } else {
-                assert!(gradient < 1e-10 * scale, "{j}: {gradient}");
-            }
-        }
-        // b = 2 g_3 + 0.5 g_17: met to rounding.
-        let b: Vec<f64> = (0..rows).map(|i| 2.0 * g[3][i] + 0.5 * g[17][i]).collect();
-        let (_, residual) = nnls(&g, &b, 0.0, &[]);
-        assert!(residual < 1e-10, "{residual}");
-        // Started from columns that are not the answer, the same answer.
-        let (warm, residual) = nnls(&g, &b, 0.0, &[1, 3, 5, 8]);
-        assert!(residual < 1e-10, "{residual}");
-        let cold = nnls(&g, &b, 0.0, &[]).0;
-        assert_eq!(
-            warm.iter().map(|w| w.0).collect::<Vec<_>>(),
-            cold.iter().map(|w| w.0).collect::<Vec<_>>()
-        );
     }
 }
