@@ -239,10 +239,23 @@ impl ResponseSurface {
             heap = vec![0.0; self.table.len()];
             &mut heap
         };
+        // x = z / range once per load: a division per monomial was a third of an evaluation's
+        // time (divisions do not pipeline as products do).
+        let mut x_stack = [0.0f64; 16];
+        let x_heap: Vec<f64>;
+        let x: &[f64] = if n <= x_stack.len() {
+            for (xi, zi) in x_stack.iter_mut().zip(z) {
+                *xi = zi / self.range_pa;
+            }
+            &x_stack[..n]
+        } else {
+            x_heap = z.iter().map(|zi| zi / self.range_pa).collect();
+            &x_heap
+        };
         mono[0] = 1.0;
         for j in 1..self.table.len() {
             let (parent, load) = self.table[j];
-            mono[j] = mono[parent as usize] * z[load as usize] / self.range_pa;
+            mono[j] = mono[parent as usize] * x[load as usize];
         }
         if let Some(v) = volumes {
             for k in 0..outputs {
@@ -277,10 +290,11 @@ impl ResponseSurface {
             return;
         };
         jac.copy_from_slice(&self.linear);
+        let per_pa = 1.0 / self.range_pa;
         for (t, lower) in self.lower.iter().enumerate() {
             let c = &self.by_term[t * outputs..(t + 1) * outputs];
             for &(i, e, below) in lower {
-                let g = e as f64 * mono[below as usize] / self.range_pa;
+                let g = e as f64 * mono[below as usize] * per_pa;
                 for k in 0..outputs {
                     jac[k * n + i as usize] += c[k] * g;
                 }
@@ -293,16 +307,35 @@ impl ResponseSurface {
     #[inline(always)]
     fn accumulate<const K: usize>(&self, mono: &[f64], k0: usize, v: &mut [f64]) {
         let outputs = self.outputs;
-        let mut acc = [0.0; K];
-        acc.copy_from_slice(v);
-        for (t, &at) in self.term_at.iter().enumerate() {
-            let value = mono[at as usize];
-            let c = &self.by_term[t * outputs + k0..t * outputs + k0 + K];
+        // Two sums per output, the even terms' and the odd terms': each addition waits for
+        // the one before it in its sum, so two halve the chain (the inner loop's bound).
+        let (mut even, mut odd) = ([0.0; K], [0.0; K]);
+        even.copy_from_slice(v);
+        let pairs = self.term_at.len() / 2;
+        for p in 0..pairs {
+            let (t, u) = (2 * p, 2 * p + 1);
+            let (a, b) = (
+                mono[self.term_at[t] as usize],
+                mono[self.term_at[u] as usize],
+            );
+            let ct = &self.by_term[t * outputs + k0..t * outputs + k0 + K];
+            let cu = &self.by_term[u * outputs + k0..u * outputs + k0 + K];
             for j in 0..K {
-                acc[j] += c[j] * value;
+                even[j] += ct[j] * a;
+                odd[j] += cu[j] * b;
             }
         }
-        v.copy_from_slice(&acc);
+        if self.term_at.len() % 2 == 1 {
+            let t = self.term_at.len() - 1;
+            let a = mono[self.term_at[t] as usize];
+            let ct = &self.by_term[t * outputs + k0..t * outputs + k0 + K];
+            for j in 0..K {
+                even[j] += ct[j] * a;
+            }
+        }
+        for j in 0..K {
+            v[j] = even[j] + odd[j];
+        }
     }
 }
 
