@@ -16,7 +16,8 @@
 //! peak. `-- --out DIR` writes both trajectories (`reduced.csv`, `full_order.csv`, the
 //! columns of timeseries.csv) to study a difference without another run. `-- --online N`
 //! runs only the reduced cycle, N more times on the one model, and prints the best and median
-//! time (the online cost without the hour of the full order; what to profile).
+//! time (the online cost without the hour of the full order; what to profile); with `--out`
+//! it writes `reduced.csv` alone, to set beside a `full_order.csv` written before.
 
 use cuffsim_dynamics::Trajectory;
 use cuffsim_study::ResolvedTissue;
@@ -109,6 +110,12 @@ fn main() {
     );
     if let Some(times) = arg("--online") {
         let times: usize = times.parse().expect("--online N: a count");
+        if let Some(dir) = arg("--out") {
+            let dir = Path::new(&dir);
+            std::fs::create_dir_all(dir).unwrap();
+            cuffsim_study::output::write_timeseries(&dir.join("reduced.csv"), &reduced).unwrap();
+            println!("the reduced trajectory written to {}", dir.display());
+        }
         let mut seconds: Vec<f64> = (0..times.max(1))
             .map(|_| {
                 let t0 = Instant::now();

@@ -40,6 +40,15 @@ use serde::{Deserialize, Serialize};
 /// walls (MODEL.md section 1's contact event, module docs); any other one stops the run.
 pub const FLAT_FRACTION: f64 = 1e-3;
 
+/// The chord method keeps its factored Jacobian while each iteration shrinks the step by this
+/// factor or more. Measured on the bundled large-strain cycle (coarse section, its response
+/// surface; `cargo test --release --bench large_strain_cycle -- --mesh coarse --online 10`):
+/// at 0.2 the stale Jacobians contracted by only 0.15 per iteration, up to 12 iterations a
+/// solve, 61 100 iterations and 684 Jacobians a cycle; at 0.01, 33 900 and 2 850, and the
+/// cycle 27 % faster (0.1: 14 %, 0.005 the same, 0.002 and below slower again: a surface's
+/// Jacobian costs about six volume evaluations).
+const CHORD_CONTRACTION: f64 = 0.01;
+
 /// How far the contact variable w must cross zero before a lift-off or touch-down event
 /// fires, Pa.
 const CONTACT_MARGIN_PA: f64 = 1e-6;
@@ -560,10 +569,16 @@ impl<'a> Model<'a> {
     /// Where a unilateral bladder is lifted (w_j < 0) its load is 0, so column j loses its C
     /// term, and its own gas volume moves with the gap: J_jj = dp_j/dV_j A_j / K_w,j - 1 (the
     /// generalised Jacobian of the semismooth equations; at w = 0 the contact side).
+    /// True when the algebraic loads are found by the chord method: a nonlinear tissue whose
+    /// Jacobian costs several volume evaluations ([`TissueResponse::reuse_jacobian`]).
+    fn chord(&self) -> bool {
+        !self.tissue.is_linear() && self.tissue.reuse_jacobian() && self.algebraic_coupled
+    }
+
     fn newton_step(&mut self) -> Result<(), ModelError> {
         let na = self.algebraic.len();
         let n = self.n;
-        if !self.tissue.is_linear() && self.tissue.reuse_jacobian() && self.algebraic_coupled {
+        if self.chord() {
             let same_set = (0..n).all(|k| self.chord_set[k] == (self.is_lifted(k), self.flat[k]));
             if self.chord_valid && !self.chord_fresh && same_set {
                 for r in self.resid.iter_mut() {
@@ -670,13 +685,17 @@ impl<'a> Model<'a> {
                 self.step = step;
                 self.z_old = z_old;
                 // Quadratic convergence: a step of 1e-13 of the scale leaves round-off behind it.
+                // (Stopping the chord once theta / (1 - theta) of its step, theta its last
+                // contraction, is below that, as Hairer and Wanner's simplified Newton does,
+                // saves 15 % of its iterations but moves events by 4e-5 s: the loads it leaves
+                // are 1e-8 Pa off, and a slow event function turns that into time.)
                 if lambda == 1.0 && rel <= 1e-13 {
                     converged = true;
                     break;
                 }
-                // A chord step that needed damping or contracted by less than 5x: the next
-                // iteration takes a fresh Jacobian.
-                if lambda < 1.0 || rel > 0.2 * last_rel {
+                // A chord step that needed damping or contracted by less than CHORD_CONTRACTION:
+                // the next iteration takes a fresh Jacobian.
+                if lambda < 1.0 || rel > CHORD_CONTRACTION * last_rel {
                     self.chord_fresh = true;
                 }
                 last_rel = rel;

@@ -31,8 +31,8 @@ pub trait TissueResponse: Sync {
     }
     /// True when reading the Jacobian costs several volume evaluations (a response surface's
     /// derivatives): the integrator's Newton iteration then keeps the factored Jacobian while
-    /// it contracts by 5x or more per iteration (a chord method; the residual is exact, so the
-    /// loads agree with full Newton's to its tolerance, not bit for bit).
+    /// it contracts by 100x or more per iteration (a chord method; the residual is exact, so
+    /// the loads agree with full Newton's to its tolerance, not bit for bit).
     fn reuse_jacobian(&self) -> bool {
         false
     }

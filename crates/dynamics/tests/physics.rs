@@ -676,8 +676,9 @@ fn a_linear_tissue_through_the_nonlinear_path_is_the_same_run() {
         }
     }
     println!("chord iteration: {worst:.1e} of each series' largest value, times {times:.1e} s");
-    // Measured 1.0e-8 (rtol 1e-9) and 2.2e-6 s; held to 3x.
-    assert!(worst < 3e-8 && times < 6.6e-6, "{worst} {times}");
+    // Measured 2.9e-9 (rtol 1e-9) and 2.0e-6 s (1.0e-8 and 2.2e-6 s when the chord kept its
+    // Jacobian down to a contraction of 5x per iteration instead of 100x); held to 3x.
+    assert!(worst < 9e-9 && times < 6e-6, "{worst} {times}");
 }
 
 /// A stiffening tissue, `y(z) = (z / K_s) / (1 + z / z0)` under one bladder (z0 = 20 kPa): the
