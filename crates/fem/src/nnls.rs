@@ -130,6 +130,52 @@ impl ActiveQr {
 /// are of order one and more; a rounding-sized one would cost an element's evaluation).
 const WEIGHT_FLOOR: f64 = 1e-14;
 
+/// The active columns in their QR's order, with membership by column (a scan over every
+/// column per step reads it).
+struct Active {
+    qr: ActiveQr,
+    columns: Vec<usize>,
+    member: Vec<bool>,
+}
+
+impl Active {
+    /// Take column j: false, and nothing changed, when it lies in the span of the others.
+    fn take(&mut self, j: usize, g: &[Vec<f64>], b: &[f64]) -> bool {
+        if !self.qr.push(&g[j], b) {
+            return false;
+        }
+        self.columns.push(j);
+        self.member[j] = true;
+        true
+    }
+
+    /// The least-squares weights on the active columns, written into `w` when every one is
+    /// above the floor (`Ok`); otherwise `w` is left and the solution returned (`Err`).
+    fn feasible(&self, w: &mut [f64]) -> Result<(), Vec<f64>> {
+        let z = self.qr.solve();
+        if !z.iter().all(|&x| x > WEIGHT_FLOOR) {
+            return Err(z);
+        }
+        for (&j, &x) in self.columns.iter().zip(&z) {
+            w[j] = x;
+        }
+        Ok(())
+    }
+
+    /// Drop the columns `pick(position, weight)` picks, their weights set to zero.
+    fn drop_where(&mut self, w: &mut [f64], pick: impl Fn(usize, f64) -> bool) {
+        for pos in (0..self.columns.len()).rev() {
+            let j = self.columns[pos];
+            if pick(pos, w[j]) {
+                self.qr.remove(pos);
+                self.columns.remove(pos);
+                self.member[j] = false;
+                w[j] = 0.0;
+            }
+        }
+    }
+}
+
 /// Lawson-Hanson non-negative least squares, `min |G w - b|, w >= 0` (columns `g`), to a
 /// residual of `tolerance |b|`: the weights and the relative residual. It may start from the
 /// columns `start` (a previous fit's): their least-squares solution, less the columns it
@@ -144,15 +190,16 @@ pub(crate) fn nnls(
     let rows = b.len();
     let bnorm = norm(b);
     let mut w = vec![0.0; g.len()];
-    let mut active: Vec<usize> = Vec::new();
-    let mut qr = ActiveQr::new();
-    // Membership of `active`, kept beside it: a scan over every column per step. A column
-    // in the span of the active ones is never taken again.
-    let mut is_active = vec![false; g.len()];
+    let mut active = Active {
+        qr: ActiveQr::new(),
+        columns: Vec::new(),
+        member: vec![false; g.len()],
+    };
+    // A column in the span of the active ones is never taken again.
     let mut in_span = vec![false; g.len()];
-    let residual_of = |w: &[f64], active: &[usize]| -> Vec<f64> {
+    let residual_of = |w: &[f64], active: &Active| -> Vec<f64> {
         let mut r = b.to_vec();
-        for &j in active {
+        for &j in &active.columns {
             axpy(-w[j], &g[j], &mut r);
         }
         r
@@ -163,87 +210,57 @@ pub(crate) fn nnls(
         .filter(|&&j| j < g.len())
         .take(rows.saturating_sub(1))
     {
-        if !is_active[j] && qr.push(&g[j], b) {
-            active.push(j);
-            is_active[j] = true;
+        if !active.member[j] {
+            active.take(j, g, b);
         }
     }
-    loop {
-        let z = qr.solve();
-        if z.iter().all(|&x| x > WEIGHT_FLOOR) {
-            for (&j, &x) in active.iter().zip(&z) {
-                w[j] = x;
-            }
-            break;
-        }
-        for pos in (0..active.len()).rev() {
-            if !(z[pos] > WEIGHT_FLOOR) {
-                qr.remove(pos);
-                is_active[active.remove(pos)] = false;
-            }
-        }
+    while let Err(z) = active.feasible(&mut w) {
+        active.drop_where(&mut w, |pos, _| !(z[pos] > WEIGHT_FLOOR));
     }
     let mut r = residual_of(&w, &active);
     for _outer in 0..3 * rows.max(1) {
-        if norm(&r) <= tolerance * bnorm || active.len() >= rows {
+        if norm(&r) <= tolerance * bnorm || active.columns.len() >= rows {
             break;
         }
         // The gradient over every inactive column: the fit's inner loop (31 500 columns of
         // 2592 rows on the 3D default), in parallel and in four lanes.
         let best = (0..g.len())
             .into_par_iter()
-            .filter(|&j| !is_active[j] && !in_span[j])
+            .filter(|&j| !active.member[j] && !in_span[j])
             .map(|j| (j, dot(&g[j], &r)))
             .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
         let Some((j, gradient)) = best else { break };
         if gradient <= 0.0 {
             break;
         }
-        if !qr.push(&g[j], b) {
+        if !active.take(j, g, b) {
             in_span[j] = true;
             continue;
         }
-        active.push(j);
-        is_active[j] = true;
-        loop {
-            let z = qr.solve();
-            if z.iter().all(|&x| x > WEIGHT_FLOOR) {
-                for (&j, &x) in active.iter().zip(&z) {
-                    w[j] = x;
-                }
-                break;
-            }
+        while let Err(z) = active.feasible(&mut w) {
             // Step from w toward z until a weight reaches zero; drop it.
             let mut alpha = f64::INFINITY;
-            for (&j, &x) in active.iter().zip(&z) {
+            for (&j, &x) in active.columns.iter().zip(&z) {
                 if x <= WEIGHT_FLOOR {
                     alpha = alpha.min(if w[j] > x { w[j] / (w[j] - x) } else { 0.0 });
                 }
             }
-            for (&j, &x) in active.iter().zip(&z) {
+            for (&j, &x) in active.columns.iter().zip(&z) {
                 w[j] += alpha * (x - w[j]);
             }
-            for pos in (0..active.len()).rev() {
-                let j = active[pos];
-                if !(w[j] > WEIGHT_FLOOR) {
-                    qr.remove(pos);
-                    active.remove(pos);
-                    is_active[j] = false;
-                    w[j] = 0.0;
-                }
-            }
-            if active.is_empty() {
+            active.drop_where(&mut w, |_, wj| !(wj > WEIGHT_FLOOR));
+            if active.columns.is_empty() {
                 break;
             }
         }
         // A column that leaves in the step it entered adds nothing (Lawson and Hanson show
         // it cannot in exact arithmetic); it is not taken again, so the fit cannot cycle.
-        if !is_active[j] {
+        if !active.member[j] {
             in_span[j] = true;
         }
         r = residual_of(&w, &active);
     }
-    let mut out: Vec<(usize, f64)> = active.iter().map(|&j| (j, w[j])).collect();
+    let mut out: Vec<(usize, f64)> = active.columns.iter().map(|&j| (j, w[j])).collect();
     out.sort_by_key(|x| x.0);
     (out, if bnorm > 0.0 { norm(&r) / bnorm } else { 0.0 })
 }
