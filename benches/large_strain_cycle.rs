@@ -108,14 +108,16 @@ fn main() {
         summary.cycle_s,
         reduced.time_s.len()
     );
+    // Both trajectories kept, so a difference can be studied without another full-order run:
+    // the reduced one now (the full order's, after its hour, below).
+    let out = arg("--out").map(std::path::PathBuf::from);
+    if let Some(dir) = &out {
+        std::fs::create_dir_all(dir).unwrap();
+        cuffsim_study::output::write_timeseries(&dir.join("reduced.csv"), &reduced).unwrap();
+        println!("the reduced trajectory written to {}", dir.display());
+    }
     if let Some(times) = arg("--online") {
         let times: usize = times.parse().expect("--online N: a count");
-        if let Some(dir) = arg("--out") {
-            let dir = Path::new(&dir);
-            std::fs::create_dir_all(dir).unwrap();
-            cuffsim_study::output::write_timeseries(&dir.join("reduced.csv"), &reduced).unwrap();
-            println!("the reduced trajectory written to {}", dir.display());
-        }
         let mut seconds: Vec<f64> = (0..times.max(1))
             .map(|_| {
                 let t0 = Instant::now();
@@ -179,13 +181,9 @@ fn main() {
         reduced.time_s.len(),
         full.time_s.len()
     );
-    // Both trajectories kept, so a difference can be studied without another full-order run.
-    if let Some(dir) = arg("--out") {
-        let dir = Path::new(&dir);
-        std::fs::create_dir_all(dir).unwrap();
-        cuffsim_study::output::write_timeseries(&dir.join("reduced.csv"), &reduced).unwrap();
+    if let Some(dir) = &out {
         cuffsim_study::output::write_timeseries(&dir.join("full_order.csv"), &full).unwrap();
-        println!("trajectories written to {}", dir.display());
+        println!("the full-order trajectory written to {}", dir.display());
     }
     let p = report(
         "p",

@@ -564,17 +564,17 @@ impl<'a> Model<'a> {
         Ok(())
     }
 
-    /// The Newton step for the algebraic loads (into `resid`), from the residuals in `resid`.
-    /// J_ij = (dp_i/dV_i - K_w,i/A_i) C_ij - delta_ij is -(I + D C) with D > 0, never singular.
-    /// Where a unilateral bladder is lifted (w_j < 0) its load is 0, so column j loses its C
-    /// term, and its own gas volume moves with the gap: J_jj = dp_j/dV_j A_j / K_w,j - 1 (the
-    /// generalised Jacobian of the semismooth equations; at w = 0 the contact side).
     /// True when the algebraic loads are found by the chord method: a nonlinear tissue whose
     /// Jacobian costs several volume evaluations ([`TissueResponse::reuse_jacobian`]).
     fn chord(&self) -> bool {
         !self.tissue.is_linear() && self.tissue.reuse_jacobian() && self.algebraic_coupled
     }
 
+    /// The Newton step for the algebraic loads (into `resid`), from the residuals in `resid`.
+    /// J_ij = (dp_i/dV_i - K_w,i/A_i) C_ij - delta_ij is -(I + D C) with D > 0, never singular.
+    /// Where a unilateral bladder is lifted (w_j < 0) its load is 0, so column j loses its C
+    /// term, and its own gas volume moves with the gap: J_jj = dp_j/dV_j A_j / K_w,j - 1 (the
+    /// generalised Jacobian of the semismooth equations; at w = 0 the contact side).
     fn newton_step(&mut self) -> Result<(), ModelError> {
         let na = self.algebraic.len();
         let n = self.n;
