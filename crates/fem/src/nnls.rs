@@ -176,6 +176,67 @@ impl Active {
     }
 }
 
+/// Steps between two scans of every column's gradient.
+const SCAN_EVERY: usize = 8;
+/// Columns a scan keeps as the next steps' candidates.
+const CANDIDATES: usize = 64;
+
+/// The choice of the column to take: the largest gradient `G_j^T r` among the inactive ones.
+///
+/// Lawson and Hanson scan every column at every step. On the 3D default phantom that scan
+/// (31 500 columns of up to 2592 rows, 0.3-0.65 GB read per step, memory-bound) was most of
+/// the fits' time, and the gradients are flat: the largest is 1e-3 to 0.2 of `|G_j| |r|`,
+/// and Cauchy-Schwarz bounds on its change from step to step prune nothing. So a scan keeps
+/// its `CANDIDATES` largest, and the next `SCAN_EVERY - 1` steps take the best of those at
+/// their own residual (cheap: 64 dot products). Any column with a positive gradient is a
+/// valid Lawson-Hanson step, so this changes which columns are taken, not what the fit
+/// meets: it stops at the residual tolerance, or when a full scan finds no positive
+/// gradient (the optimality conditions), never on the candidates alone.
+#[derive(Default)]
+struct Screen {
+    candidates: Vec<usize>,
+    steps_since_scan: usize,
+}
+
+impl Screen {
+    fn best(
+        &mut self,
+        g: &[Vec<f64>],
+        r: &[f64],
+        active: &Active,
+        in_span: &[bool],
+    ) -> Option<(usize, f64)> {
+        let open = |j: usize| !active.member[j] && !in_span[j];
+        // The largest gradient, ties to the lower column.
+        let larger = |a: &(usize, f64), b: &(usize, f64)| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0));
+        if self.steps_since_scan + 1 < SCAN_EVERY {
+            self.steps_since_scan += 1;
+            let best = (self.candidates.iter().copied())
+                .filter(|&j| open(j))
+                .map(|j| (j, dot(&g[j], r)))
+                .max_by(larger);
+            if best.is_some_and(|b| b.1 > 0.0) {
+                return best;
+            }
+        }
+        // The full scan, in parallel and in four lanes.
+        self.steps_since_scan = 0;
+        let mut all: Vec<(usize, f64)> = (0..g.len())
+            .into_par_iter()
+            .filter(|&j| open(j))
+            .map(|j| (j, dot(&g[j], r)))
+            .collect();
+        let keep = CANDIDATES.min(all.len());
+        if keep == 0 {
+            return None;
+        }
+        all.select_nth_unstable_by(keep - 1, |a, b| larger(b, a));
+        all.truncate(keep);
+        self.candidates = all.iter().map(|c| c.0).collect();
+        all.into_iter().max_by(larger)
+    }
+}
+
 /// Lawson-Hanson non-negative least squares, `min |G w - b|, w >= 0` (columns `g`), to a
 /// residual of `tolerance |b|`: the weights and the relative residual. It may start from the
 /// columns `start` (a previous fit's): their least-squares solution, less the columns it
@@ -218,18 +279,14 @@ pub(crate) fn nnls(
         active.drop_where(&mut w, |pos, _| !(z[pos] > WEIGHT_FLOOR));
     }
     let mut r = residual_of(&w, &active);
+    let mut screen = Screen::default();
     for _outer in 0..3 * rows.max(1) {
         if norm(&r) <= tolerance * bnorm || active.columns.len() >= rows {
             break;
         }
-        // The gradient over every inactive column: the fit's inner loop (31 500 columns of
-        // 2592 rows on the 3D default), in parallel and in four lanes.
-        let best = (0..g.len())
-            .into_par_iter()
-            .filter(|&j| !active.member[j] && !in_span[j])
-            .map(|j| (j, dot(&g[j], &r)))
-            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
-        let Some((j, gradient)) = best else { break };
+        let Some((j, gradient)) = screen.best(g, &r, &active, &in_span) else {
+            break;
+        };
         if gradient <= 0.0 {
             break;
         }
@@ -328,6 +385,45 @@ mod tests {
     /// NNLS run to optimality meets the Karush-Kuhn-Tucker conditions of `min |G w - b|^2,
     /// w >= 0`: the gradient `G^T (b - G w)` vanishes on the positive weights and is not
     /// positive on the zero ones; and a b inside the cone of two columns is met exactly.
+    /// With far more columns than the screen's candidates (3000 against 64), so most steps
+    /// choose among candidates: the fit still ends at the optimality conditions (a full scan
+    /// finds no positive gradient), and at a tolerance it stops at that residual.
+    #[test]
+    fn the_screened_fit_meets_the_optimality_conditions() {
+        let (rows, cols) = (40, 3000);
+        let mut next = random(11);
+        let g: Vec<Vec<f64>> = (0..cols)
+            .map(|_| (0..rows).map(|_| next()).collect())
+            .collect();
+        let b: Vec<f64> = (0..rows).map(|_| next() + 0.5).collect();
+        let (weights, residual) = nnls(&g, &b, 0.0, &[]);
+        assert!(weights.len() > SCAN_EVERY, "{} columns", weights.len());
+        let mut w = vec![0.0; cols];
+        for (j, wj) in &weights {
+            assert!(*wj > 0.0);
+            w[*j] = *wj;
+        }
+        let mut r = b.clone();
+        for j in 0..cols {
+            axpy(-w[j], &g[j], &mut r);
+        }
+        assert!((norm(&r) / norm(&b) - residual).abs() < 1e-12);
+        let scale = norm(&b) * g.iter().map(|c| norm(c)).fold(0.0, f64::max);
+        for j in 0..cols {
+            let gradient = dot(&g[j], &r);
+            if w[j] > 0.0 {
+                assert!(gradient.abs() < 1e-10 * scale, "{j}: {gradient}");
+            } else {
+                assert!(gradient < 1e-10 * scale, "{j}: {gradient}");
+            }
+        }
+        let (_, at_tolerance) = nnls(&g, &b, 0.1, &[]);
+        assert!(
+            at_tolerance <= 0.1 && at_tolerance > residual,
+            "{at_tolerance}"
+        );
+    }
+
     #[test]
     fn nnls_meets_the_optimality_conditions() {
         let (rows, cols) = (30, 80);
