@@ -169,6 +169,15 @@ impl StressProbe {
     }
 }
 
+/// The relative residual (to the load's) at which a reduced equilibrium stops.
+const EQUILIBRIUM_TOLERANCE: f64 = 1e-11;
+/// The same for the response surface's samples and checks. The surface is 7e-3 of the
+/// largest volume from the model (its polynomial's error), so a sample 1e-7 from equilibrium
+/// (its volumes about as near) changes nothing it reports; and Newton reaches 1e-8 to 1e-9
+/// one iteration before 1e-14 on most samples (3D default phantom, 2026-12-22: 5-9
+/// iterations a sample, the last from 1e-8), so this spares about one in six.
+const SAMPLE_TOLERANCE: f64 = 1e-7;
+
 /// The reduced model of one large-strain tissue.
 pub struct ReducedModel {
     domain: Arc<dyn Domain + Send>,
@@ -179,6 +188,9 @@ pub struct ReducedModel {
     /// `Phi^T K0 Phi - sum_e w_e Phi_e^T K0_e Phi_e`, m x m: the exact linear part less the
     /// samples' own linear part (the samples carry the full element force).
     linear: Vec<f64>,
+    /// `Phi^T K0 Phi`, m x m: the reduced tangent at rest, exactly (the samples' tangents
+    /// there are their linear part), so a solve from rest needs no evaluation of them first.
+    tangent_at_rest: Vec<f64>,
     samples: Vec<Sample>,
     /// Projected loads: c (n x m), D (n x m x m, [k][i][l]), E (n x m x m x m, [k][i][l][j]).
     load_c: Vec<f64>,
@@ -274,7 +286,8 @@ pub fn build<M: Domain + Send + 'static>(
             basis.coordinates(&basis.taylor_state(&third))
         })
         .collect();
-    let first = hyper_reduce(&problem, phi, m, &taylor, settings.ecsw_tolerance, &[])?;
+    let mut columns = Columns::new(&problem, phi, &taylor)?;
+    let first = hyper_reduce(&problem, phi, &columns, settings.ecsw_tolerance, &[]);
     stages.first_fit_s = lap();
     let domain: Arc<dyn Domain + Send> = mesh.clone();
     let mut model = ReducedModel {
@@ -283,8 +296,9 @@ pub fn build<M: Domain + Send + 'static>(
         m,
         n,
         nodal_len: problem.nodal_len(),
-        linear: first.fit.linear,
-        samples: first.fit.samples,
+        linear: first.linear,
+        tangent_at_rest: columns.linear.clone(),
+        samples: first.samples,
         load_c,
         load_d,
         load_e,
@@ -304,7 +318,7 @@ pub fn build<M: Domain + Send + 'static>(
             elements: mesh.element_count(),
             sampled_elements: 0,
             training_states: 0,
-            ecsw_residual: first.fit.residual,
+            ecsw_residual: first.residual,
             range_pa: settings.range_pa,
             full_unknowns: problem.unknowns(),
             offline_s: 0.0,
@@ -322,18 +336,17 @@ pub fn build<M: Domain + Send + 'static>(
         })
         .collect();
     stages.training_s = lap();
-    let mut states: Vec<Vec<f64>> = first.states;
-    states.extend(own);
     // From the first fit's elements: most of them stay, so most of the active-set changes
     // (a least-squares solve each) are not repeated.
     let start: Vec<usize> = model.samples.iter().map(|s| s.element).collect();
-    let last = hyper_reduce(&problem, phi, m, &states, settings.ecsw_tolerance, &start)?;
+    columns.extend(&problem, phi, &own, false);
+    let last = hyper_reduce(&problem, phi, &columns, settings.ecsw_tolerance, &start);
     stages.final_fit_s = lap();
-    model.linear = last.fit.linear;
-    model.samples = last.fit.samples;
+    model.linear = last.linear;
+    model.samples = last.samples;
     model.report.sampled_elements = model.samples.len();
-    model.report.training_states = last.states.len();
-    model.report.ecsw_residual = last.fit.residual;
+    model.report.training_states = columns.states.len();
+    model.report.ecsw_residual = last.residual;
     model.report.offline_s = started.elapsed().as_secs_f64();
     model.report.offline_stages = stages;
     model.basis = basis.phi;
@@ -390,7 +403,7 @@ impl Basis {
             })
             .collect();
         let psi = solve(rhs);
-        let rhs = derivative_loads(problem, &psi);
+        let rhs = derivative_loads(problem, &psi)?;
         let theta = solve(rhs);
         let weight = problem.mixed.as_ref().map_or(1.0, |m| m.weight);
         let weights: Vec<f64> = (0..problem.unknowns())
@@ -505,61 +518,85 @@ fn orthonormalise<'a>(
     out
 }
 
-/// An element's unknowns and `D2 f_e[psi_i, psi_j]` over them for each i (one j).
+/// An element's unknowns and `D2 f_e[psi_i, psi_j]` over them, at `j * n + i`.
 type ElementDerivatives = (Vec<Option<usize>>, Vec<Vec<f64>>);
 
 /// The right-hand sides of the static derivatives, `-(D2 f_int[psi_i, psi_j] + Db_i psi_j +
 /// Db_j psi_i)` for i <= j, over the unknowns.
-fn derivative_loads<M: Domain + ?Sized>(problem: &Discrete<M>, psi: &[Vec<f64>]) -> Vec<Vec<f64>> {
+fn derivative_loads<M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+    psi: &[Vec<f64>],
+) -> Result<Vec<Vec<f64>>, LoadError> {
     let mesh = problem.tissue.mesh;
     let n = psi.len();
     let len = problem.unknowns();
     let rest = vec![0.0; problem.state_len()];
-    // d2[j][i] = D2 f_int[psi_i, psi_j] = (K(eps psi_j) - K(-eps psi_j)) psi_i / (2 eps).
+    // d2[j][i] = D2 f_int[psi_i, psi_j] = (K(eps psi_j) - K(0)) psi_i / eps + O(eps): one
+    // tangent per element and direction, not two, beside the one at rest (measured on the 3D
+    // default phantom: central differences were 11.6 s of the basis' 22). A step that moves
+    // the skin by 1e-5 of an element leaves 1e-5 of truncation (a strain's worth) and about
+    // 1e-11 of rounding; the basis spans the derivatives' directions, which that moves by as
+    // little.
     let size = (mesh.volume_m3() / mesh.element_count().max(1) as f64).cbrt();
-    let mut d2 = vec![vec![vec![0.0; len]; n]; n];
-    for j in 0..n {
-        // A step that moves the skin by 1e-4 of an element: central differences then carry
-        // 1e-8 of truncation and far less rounding.
-        let largest = psi[j][..problem.dofs.free]
-            .iter()
-            .fold(0.0f64, |a, b| a.max(b.abs()));
-        let eps = 1e-4 * size / largest.max(f64::MIN_POSITIVE);
-        let plus = problem.expand(&psi[j], eps, &rest);
-        let minus = problem.expand(&psi[j], -eps, &rest);
-        let parts: Vec<ElementDerivatives> = (0..mesh.element_count())
-            .into_par_iter()
-            .map(|e| {
-                let idx = problem.element_unknowns(e);
-                let kp = problem.element(e, &plus, true).map(|r| r.1);
-                let km = problem.element(e, &minus, true).map(|r| r.1);
-                let (Ok(kp), Ok(km)) = (kp, km) else {
-                    unreachable!("a 1e-4 strain inverts no element")
-                };
-                let d = idx.len();
-                let local: Vec<Vec<f64>> = (0..n)
-                    .map(|i| {
-                        let v: Vec<f64> =
-                            idx.iter().map(|g| g.map_or(0.0, |g| psi[i][g])).collect();
+    let states: Vec<(f64, Vec<f64>)> = psi
+        .iter()
+        .map(|p| {
+            let largest = p[..problem.dofs.free]
+                .iter()
+                .fold(0.0f64, |a, b| a.max(b.abs()));
+            let eps = 1e-5 * size / largest.max(f64::MIN_POSITIVE);
+            (eps, problem.expand(p, eps, &rest))
+        })
+        .collect();
+    let parts: Vec<ElementDerivatives> = (0..mesh.element_count())
+        .into_par_iter()
+        .map(|e| {
+            let idx = problem.element_unknowns(e);
+            let d = idx.len();
+            // A 1e-5 strain inverts no sound element; one that inverts is reported, not assumed.
+            let tangent = |state: &[f64]| {
+                problem
+                    .element(e, state, true)
+                    .map(|(_, k)| k)
+                    .map_err(|inv| LoadError::Inverted {
+                        element: e,
+                        point: inv.point,
+                        det_f: inv.det_f,
+                        attempted: 0.0,
+                        converged: 0.0,
+                    })
+            };
+            let k0 = tangent(&rest)?;
+            let v: Vec<Vec<f64>> = (0..n)
+                .map(|i| idx.iter().map(|g| g.map_or(0.0, |g| psi[i][g])).collect())
+                .collect();
+            // local[j * n + i] = D2 f_e[psi_i, psi_j].
+            let mut local = Vec::with_capacity(n * n);
+            for (eps, state) in &states {
+                let kj = tangent(state)?;
+                for vi in &v {
+                    local.push(
                         (0..d)
                             .map(|r| {
                                 (0..d)
-                                    .map(|c| (kp[r * d + c] - km[r * d + c]) * v[c])
+                                    .map(|c| (kj[r * d + c] - k0[r * d + c]) * vi[c])
                                     .sum::<f64>()
-                                    / (2.0 * eps)
+                                    / eps
                             })
-                            .collect()
-                    })
-                    .collect();
-                (idx, local)
-            })
-            .collect();
-        for (idx, local) in parts {
-            for (i, li) in local.iter().enumerate() {
-                for (g, x) in idx.iter().zip(li) {
-                    if let Some(g) = g {
-                        d2[j][i][*g] += x;
-                    }
+                            .collect(),
+                    );
+                }
+            }
+            Ok::<_, LoadError>((idx, local))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut d2 = vec![vec![vec![0.0; len]; n]; n];
+    for (idx, local) in parts {
+        for (ji, li) in local.iter().enumerate() {
+            let (j, i) = (ji / n, ji % n);
+            for (g, x) in idx.iter().zip(li) {
+                if let Some(g) = g {
+                    d2[j][i][*g] += x;
                 }
             }
         }
@@ -585,7 +622,7 @@ fn derivative_loads<M: Domain + ?Sized>(problem: &Discrete<M>, psi: &[Vec<f64>])
     let mut rhs = Vec::new();
     for i in 0..n {
         for j in i..n {
-            // D2 f_int is symmetric; the mean of the two differences halves their error.
+            // D2 f_int is symmetric; the mean of the two differences.
             rhs.push(
                 (0..len)
                     .map(|g| -(0.5 * (d2[j][i][g] + d2[i][j][g]) + db[i][j][g] + db[j][i][g]))
@@ -593,7 +630,7 @@ fn derivative_loads<M: Domain + ?Sized>(problem: &Discrete<M>, psi: &[Vec<f64>])
             );
         }
     }
-    rhs
+    Ok(rhs)
 }
 
 /// Phi's rows over the unknowns `idx` (zero where a support holds one), row-major, m columns.
@@ -610,31 +647,83 @@ fn local_basis(phi: &[Vec<f64>], idx: &[Option<usize>]) -> Vec<f64> {
     out
 }
 
-/// `P^T K P` for a d x m basis P and a d x d matrix K (row-major), added into `out` (m x m) with
-/// `scale`.
-fn project_matrix(p: &[f64], k: &[f64], d: usize, m: usize, scale: f64, out: &mut [f64]) {
-    // kp = K P (d x m), then P^T kp.
+/// Each row's span of columns `[lo, hi)` outside which a d x m basis P is zero. In the mixed
+/// form a row is a displacement's or a pressure's, and only that kind of mode has entries in
+/// it: half of each row, which the projections below skip.
+fn row_spans(p: &[f64], d: usize, m: usize) -> Vec<(usize, usize)> {
+    (0..d)
+        .map(|r| {
+            let row = &p[r * m..(r + 1) * m];
+            match row.iter().position(|x| *x != 0.0) {
+                Some(lo) => (
+                    lo,
+                    m - row.iter().rev().position(|x| *x != 0.0).unwrap_or(0),
+                ),
+                None => (0, 0),
+            }
+        })
+        .collect()
+}
+
+/// `K P` (d x m) for a d x m basis P and a d x d matrix K (row-major), over P's row spans.
+fn times_basis(p: &[f64], k: &[f64], d: usize, m: usize, spans: &[(usize, usize)]) -> Vec<f64> {
     let mut kp = vec![0.0; d * m];
     for r in 0..d {
-        for c in 0..d {
+        let out = &mut kp[r * m..(r + 1) * m];
+        for (c, &(lo, hi)) in spans.iter().enumerate() {
             let krc = k[r * d + c];
             if krc == 0.0 {
                 continue;
             }
-            for j in 0..m {
-                kp[r * m + j] += krc * p[c * m + j];
+            for (o, x) in out[lo..hi].iter_mut().zip(&p[c * m + lo..c * m + hi]) {
+                *o += krc * x;
             }
         }
     }
-    for r in 0..d {
-        for i in 0..m {
+    kp
+}
+
+/// `P^T K P` for a d x m basis P and a d x d matrix K (row-major), added into `out` (m x m) with
+/// `scale`.
+fn project_matrix(p: &[f64], k: &[f64], d: usize, m: usize, scale: f64, out: &mut [f64]) {
+    let spans = row_spans(p, d, m);
+    let kp = times_basis(p, k, d, m, &spans);
+    for (r, &(lo, hi)) in spans.iter().enumerate() {
+        for i in lo..hi {
             let pri = scale * p[r * m + i];
             if pri == 0.0 {
                 continue;
             }
-            for j in 0..m {
-                out[i * m + j] += pri * kp[r * m + j];
+            axpy(pri, &kp[r * m..(r + 1) * m], &mut out[i * m..(i + 1) * m]);
+        }
+    }
+}
+
+/// [`project_matrix`] for a symmetric K (an element's tangent: the Hessian of its energy, in
+/// the mixed form too): the upper triangle, mirrored, at about half the cost of the second
+/// product.
+fn project_symmetric(p: &[f64], k: &[f64], d: usize, m: usize, scale: f64, out: &mut [f64]) {
+    let spans = row_spans(p, d, m);
+    let kp = times_basis(p, k, d, m, &spans);
+    let mut upper = vec![0.0; m * m];
+    for (r, &(lo, hi)) in spans.iter().enumerate() {
+        for i in lo..hi {
+            let pri = scale * p[r * m + i];
+            if pri == 0.0 {
+                continue;
             }
+            axpy(
+                pri,
+                &kp[r * m + i..(r + 1) * m],
+                &mut upper[i * m + i..(i + 1) * m],
+            );
+        }
+    }
+    for i in 0..m {
+        out[i * m + i] += upper[i * m + i];
+        for j in i + 1..m {
+            out[i * m + j] += upper[i * m + j];
+            out[j * m + i] += upper[i * m + j];
         }
     }
 }
@@ -863,87 +952,132 @@ struct Fit {
     residual: f64,
 }
 
-/// ECSW: the elements' projected force remainders `Phi_e^T (f_e(Phi_e q_s) - K0_e Phi_e q_s)`
-/// at the training states, each state's block scaled by its sum's size, fitted by non-negative
-/// least squares to their sum. A state that inverts an element of the full mesh is left out
-/// (a reduced equilibrium is one only in the reduced sense); the states kept are returned.
-/// The fit starts from the elements `start` ([`nnls`]).
+/// ECSW's columns: each element's projected force remainders `Phi_e^T (f_e(Phi_e q_s) - K0_e
+/// Phi_e q_s)` over the training states kept so far (block s of m rows for state s), and the
+/// exact linear part `Phi^T K0 Phi`. Built once and extended by later states, so a refit
+/// evaluates no element force twice.
+struct Columns {
+    m: usize,
+    /// The training states kept (none inverts an element of the full mesh).
+    states: Vec<Vec<f64>>,
+    per_element: Vec<Vec<f64>>,
+    linear: Vec<f64>,
+}
+
+impl Columns {
+    /// The columns over `training`. A state that inverts an element of the full mesh is left
+    /// out (a reduced equilibrium is one only in the reduced sense).
+    fn new<M: Domain + ?Sized>(
+        problem: &Discrete<M>,
+        phi: &[Vec<f64>],
+        training: &[Vec<f64>],
+    ) -> Result<Columns, LoadError> {
+        let m = phi.len();
+        let mut columns = Columns {
+            m,
+            states: Vec::new(),
+            per_element: vec![Vec::new(); problem.tissue.mesh.element_count()],
+            linear: vec![0.0; m * m],
+        };
+        let linear = columns.extend(problem, phi, training, true);
+        columns.linear = linear;
+        if columns.states.is_empty() {
+            return Err(FemError::Solver(
+                "every training state of the reduced model inverts an element; lower its range"
+                    .into(),
+            )
+            .into());
+        }
+        Ok(columns)
+    }
+
+    /// Append the rows of `training`'s states that invert no element; with `linear`, also
+    /// return the exact linear part (else zeros).
+    fn extend<M: Domain + ?Sized>(
+        &mut self,
+        problem: &Discrete<M>,
+        phi: &[Vec<f64>],
+        training: &[Vec<f64>],
+        linear: bool,
+    ) -> Vec<f64> {
+        let m = self.m;
+        let rest = vec![0.0; problem.state_len()];
+        let full_state = |q: &[f64]| {
+            let mut s = rest.clone();
+            for (j, qj) in q.iter().enumerate() {
+                s = problem.expand(&phi[j], *qj, &s);
+            }
+            s
+        };
+        let states: Vec<Vec<f64>> = training.iter().map(|q| full_state(q)).collect();
+        let rows = training.len() * m;
+        // Column e over the new states (NaN where it inverts), and its linear part.
+        let new: Vec<(Vec<f64>, Vec<f64>)> = (0..self.per_element.len())
+            .into_par_iter()
+            .map(|e| {
+                let idx = problem.element_unknowns(e);
+                let p = local_basis(phi, &idx);
+                let d = idx.len();
+                let (_, k0) = (problem.element(e, &rest, true))
+                    .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
+                let mut lin = vec![0.0; if linear { m * m } else { 0 }];
+                if linear {
+                    project_symmetric(&p, &k0, d, m, 1.0, &mut lin);
+                }
+                let mut col = vec![0.0; rows];
+                for (s, (q, state)) in training.iter().zip(&states).enumerate() {
+                    let Ok((f, _)) = problem.element(e, state, false) else {
+                        col[s * m] = f64::NAN;
+                        continue;
+                    };
+                    // f - K0 u_e, with u_e = P q.
+                    let ue: Vec<f64> = (0..d)
+                        .map(|r| (0..m).map(|j| p[r * m + j] * q[j]).sum())
+                        .collect();
+                    let rem: Vec<f64> = (0..d)
+                        .map(|r| f[r] - (0..d).map(|c| k0[r * d + c] * ue[c]).sum::<f64>())
+                        .collect();
+                    project_vector(&p, &rem, m, 1.0, &mut col[s * m..(s + 1) * m]);
+                }
+                (col, lin)
+            })
+            .collect();
+        let kept: Vec<usize> = (0..training.len())
+            .filter(|&s| new.iter().all(|(c, _)| !c[s * m].is_nan()))
+            .collect();
+        let mut sum = vec![0.0; if linear { m * m } else { 0 }];
+        for ((col, lin), out) in new.iter().zip(&mut self.per_element) {
+            for &s in &kept {
+                out.extend_from_slice(&col[s * m..(s + 1) * m]);
+            }
+            axpy(1.0, lin, &mut sum);
+        }
+        self.states
+            .extend(kept.iter().map(|&s| training[s].clone()));
+        sum
+    }
+}
+
+/// ECSW's fit of element weights to the columns: each state's block scaled by its sum's size,
+/// fitted by non-negative least squares to their sum, from the elements `start` ([`nnls`]).
 fn hyper_reduce<M: Domain + ?Sized>(
     problem: &Discrete<M>,
     phi: &[Vec<f64>],
-    m: usize,
-    training: &[Vec<f64>],
+    columns: &Columns,
     tolerance: f64,
     start: &[usize],
-) -> Result<Trained, LoadError> {
+) -> Fit {
     let mesh = problem.tissue.mesh;
+    let m = columns.m;
     let rest = vec![0.0; problem.state_len()];
-    let full_state = |q: &[f64]| {
-        let mut s = rest.clone();
-        for (j, qj) in q.iter().enumerate() {
-            s = problem.expand(&phi[j], *qj, &s);
-        }
-        s
-    };
-    let states: Vec<Vec<f64>> = training.iter().map(|q| full_state(q)).collect();
-    let rows = training.len() * m;
-    // Column e: the element's remainders over the states (NaN where it inverts); and its
-    // exact linear part.
-    let columns: Vec<(Vec<f64>, Vec<f64>)> = (0..mesh.element_count())
-        .into_par_iter()
-        .map(|e| {
-            let idx = problem.element_unknowns(e);
-            let p = local_basis(phi, &idx);
-            let d = idx.len();
-            let (_, k0) = (problem.element(e, &rest, true))
-                .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
-            let mut lin = vec![0.0; m * m];
-            project_matrix(&p, &k0, d, m, 1.0, &mut lin);
-            let mut col = vec![0.0; rows];
-            for (s, (q, state)) in training.iter().zip(&states).enumerate() {
-                let Ok((f, _)) = problem.element(e, state, false) else {
-                    col[s * m] = f64::NAN;
-                    continue;
-                };
-                // f - K0 u_e, with u_e = P q.
-                let ue: Vec<f64> = (0..d)
-                    .map(|r| (0..m).map(|j| p[r * m + j] * q[j]).sum())
-                    .collect();
-                let rem: Vec<f64> = (0..d)
-                    .map(|r| f[r] - (0..d).map(|c| k0[r * d + c] * ue[c]).sum::<f64>())
-                    .collect();
-                project_vector(&p, &rem, m, 1.0, &mut col[s * m..(s + 1) * m]);
-            }
-            (col, lin)
-        })
-        .collect();
-    let kept: Vec<usize> = (0..training.len())
-        .filter(|&s| columns.iter().all(|(c, _)| !c[s * m].is_nan()))
-        .collect();
-    if kept.is_empty() {
-        return Err(FemError::Solver(
-            "every training state of the reduced model inverts an element; lower its range".into(),
-        )
-        .into());
-    }
-    let keep_rows = |c: &[f64]| -> Vec<f64> {
-        kept.iter()
-            .flat_map(|&s| c[s * m..(s + 1) * m].iter().copied())
-            .collect()
-    };
-    let columns: Vec<(Vec<f64>, Vec<f64>)> = columns
-        .into_iter()
-        .map(|(c, lin)| (keep_rows(&c), lin))
-        .collect();
-    let rows = kept.len() * m;
+    let rows = columns.states.len() * m;
     let mut target = vec![0.0; rows];
-    let mut linear = vec![0.0; m * m];
-    for (col, lin) in &columns {
+    for col in &columns.per_element {
         axpy(1.0, col, &mut target);
-        axpy(1.0, lin, &mut linear);
     }
+    let mut linear = columns.linear.clone();
     // Each state counts alike: scale its block by its target's size.
-    let scales: Vec<f64> = (0..kept.len())
+    let scales: Vec<f64> = (0..columns.states.len())
         .map(|s| {
             let b = &target[s * m..(s + 1) * m];
             let norm = b.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -956,7 +1090,7 @@ fn hyper_reduce<M: Domain + ?Sized>(
             .map(|(r, x)| x * scales[r / m])
             .collect()
     };
-    let g: Vec<Vec<f64>> = columns.iter().map(|(c, _)| scaled(c)).collect();
+    let g: Vec<Vec<f64>> = columns.per_element.iter().map(|c| scaled(c)).collect();
     let b = scaled(&target);
     let (weights, residual) = nnls(&g, &b, tolerance, start);
     let mut samples = Vec::new();
@@ -966,7 +1100,7 @@ fn hyper_reduce<M: Domain + ?Sized>(
         // The samples carry the whole element force; take their linear part back out.
         let (_, k0) = (problem.element(e, &rest, true))
             .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
-        project_matrix(&p, &k0, idx.len(), m, -w, &mut linear);
+        project_symmetric(&p, &k0, idx.len(), m, -w, &mut linear);
         let c = mesh.components();
         let nodal_rows = mesh
             .element_nodes(e)
@@ -985,20 +1119,11 @@ fn hyper_reduce<M: Domain + ?Sized>(
             phi: p,
         });
     }
-    Ok(Trained {
-        fit: Fit {
-            samples,
-            linear,
-            residual,
-        },
-        states: kept.iter().map(|&s| training[s].clone()).collect(),
-    })
-}
-
-/// A fit and the training states it kept.
-struct Trained {
-    fit: Fit,
-    states: Vec<Vec<f64>>,
+    Fit {
+        samples,
+        linear,
+        residual,
+    }
 }
 
 impl ReducedModel {
@@ -1162,7 +1287,7 @@ impl ReducedModel {
                 project_vector(&s.phi, &f, m, s.weight, &mut fr);
                 let mut kr = vec![0.0; if with_tangent { m * m } else { 0 }];
                 if with_tangent {
-                    project_matrix(&s.phi, &k, d, m, s.weight, &mut kr);
+                    project_symmetric(&s.phi, &k, d, m, s.weight, &mut kr);
                 }
                 Ok((fr, kr))
             })
@@ -1236,7 +1361,17 @@ impl ReducedModel {
         z_pa: &[f64],
         start: Option<&[f64]>,
     ) -> Result<ReducedState, ReducedError> {
-        let first = self.newton(z_pa, start);
+        self.equilibrium_within(z_pa, start, EQUILIBRIUM_TOLERANCE)
+    }
+
+    /// [`ReducedModel::equilibrium`] to a relative residual of `tolerance`.
+    fn equilibrium_within(
+        &self,
+        z_pa: &[f64],
+        start: Option<&[f64]>,
+        tolerance: f64,
+    ) -> Result<ReducedState, ReducedError> {
+        let first = self.newton(z_pa, start, tolerance);
         if start.is_some() || !matches!(first, Err(ReducedError::NotConverged(_))) {
             return first;
         }
@@ -1247,7 +1382,7 @@ impl ReducedModel {
             for s in 1..=steps {
                 let f = s as f64 / steps as f64;
                 let part: Vec<f64> = z_pa.iter().map(|z| z * f).collect();
-                match self.newton(&part, q.as_deref()) {
+                match self.newton(&part, q.as_deref(), tolerance) {
                     Ok(state) => {
                         q = Some(state.q.clone());
                         reached = Some(state);
@@ -1267,7 +1402,12 @@ impl ReducedModel {
     }
 
     /// [`ReducedModel::equilibrium`]'s Newton iteration, from `start` or rest.
-    fn newton(&self, z_pa: &[f64], start: Option<&[f64]>) -> Result<ReducedState, ReducedError> {
+    fn newton(
+        &self,
+        z_pa: &[f64],
+        start: Option<&[f64]>,
+        tolerance: f64,
+    ) -> Result<ReducedState, ReducedError> {
         let (m, n) = (self.m, self.n);
         let range = self.report.range_pa;
         for (k, &z) in z_pa.iter().enumerate() {
@@ -1300,9 +1440,21 @@ impl ReducedModel {
             }
             Ok((r, t, loads))
         };
-        let (mut r, mut t, mut loads) = residual(&q, true).map_err(ReducedError::NotConverged)?;
+        let (mut r, mut t, mut loads) = match start {
+            Some(_) => residual(&q, true).map_err(ReducedError::NotConverged)?,
+            // At rest the internal force is zero and its tangent Phi^T K0 Phi: the loads alone.
+            None => {
+                let (mut t, mut loads) = (self.tangent_at_rest.clone(), Vec::with_capacity(n));
+                for k in 0..n {
+                    let (l, dl) = self.load(k, &q);
+                    axpy(z_pa[k], &dl, &mut t);
+                    loads.push(l);
+                }
+                (at_rest.clone(), t, loads)
+            }
+        };
         let mut iterations = 0;
-        while norm(&r) > 1e-11 * scale {
+        while norm(&r) > tolerance * scale {
             if iterations == 40 {
                 return Err(ReducedError::NotConverged(format!(
                     "relative residual {:.2e} after 40 iterations",
@@ -1313,17 +1465,21 @@ impl ReducedModel {
             dense_solve(&t, m, &mut dq, 1).map_err(ReducedError::NotConverged)?;
             let mut alpha = 1.0;
             let mut accepted = None;
-            for _ in 0..10 {
+            for attempt in 0..10 {
                 let trial: Vec<f64> = q.iter().zip(&dq).map(|(a, b)| a + alpha * b).collect();
-                if let Ok((rt, _, _)) = residual(&trial, false)
-                    && norm(&rt) < norm(&r)
+                // The full step is nearly always taken: it is evaluated with the tangent the
+                // next iteration needs (one evaluation of the samples, not two; the force is
+                // the same either way), a shortened one without.
+                let full = attempt == 0;
+                if let Ok(evaluated) = residual(&trial, full)
+                    && norm(&evaluated.0) < norm(&r)
                 {
-                    accepted = Some(trial);
+                    accepted = Some((trial, full.then_some(evaluated)));
                     break;
                 }
                 alpha *= 0.5;
             }
-            let Some(trial) = accepted else {
+            let Some((trial, evaluated)) = accepted else {
                 // No step lowers the residual: rounding, once it is this small, relative to
                 // the load or, at a load near zero (a bladder lifting off), to the range's:
                 // the deformation gradient's rounding is absolute, so a strain of 1e-8 holds
@@ -1340,7 +1496,10 @@ impl ReducedModel {
                 )));
             };
             q = trial;
-            (r, t, loads) = residual(&q, true).map_err(ReducedError::NotConverged)?;
+            (r, t, loads) = match evaluated {
+                Some(evaluated) => evaluated,
+                None => residual(&q, true).map_err(ReducedError::NotConverged)?,
+            };
             iterations += 1;
         }
         // dV/dz = G^T dq/dz, with T dq/dz_k = -L_k.
@@ -1437,7 +1596,7 @@ pub struct SurfaceReport {
 }
 
 impl ReducedModel {
-    /// The reduced equilibria at `points`, each from rest.
+    /// The reduced equilibria at `points`, each from rest, to [`SAMPLE_TOLERANCE`].
     fn samples(
         &self,
         points: Vec<Vec<f64>>,
@@ -1445,17 +1604,18 @@ impl ReducedModel {
         points
             .into_par_iter()
             .map(|z| {
-                let s = self.equilibrium(&z, None).map_err(|e| match e {
-                    ReducedError::NotConverged(why) => {
-                        let kpa: Vec<String> =
-                            z.iter().map(|p| format!("{:.2}", p * 1e-3)).collect();
-                        ReducedError::NotConverged(format!(
-                            "{why}, at loads [{}] kPa",
-                            kpa.join(", ")
-                        ))
-                    }
-                    other => other,
-                })?;
+                let s =
+                    (self.equilibrium_within(&z, None, SAMPLE_TOLERANCE)).map_err(|e| match e {
+                        ReducedError::NotConverged(why) => {
+                            let kpa: Vec<String> =
+                                z.iter().map(|p| format!("{:.2}", p * 1e-3)).collect();
+                            ReducedError::NotConverged(format!(
+                                "{why}, at loads [{}] kPa",
+                                kpa.join(", ")
+                            ))
+                        }
+                        other => other,
+                    })?;
                 Ok((z, s))
             })
             .collect()
@@ -1528,5 +1688,80 @@ impl ReducedModel {
             build_s: started.elapsed().as_secs_f64(),
         };
         Ok((surface, state, report))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `P^T K P` by its definition, one entry at a time.
+    fn by_definition(p: &[f64], k: &[f64], d: usize, m: usize) -> Vec<f64> {
+        let mut out = vec![0.0; m * m];
+        for i in 0..m {
+            for j in 0..m {
+                for r in 0..d {
+                    for c in 0..d {
+                        out[i * m + j] += p[r * m + i] * k[r * d + c] * p[c * m + j];
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The projections, which skip P's zero blocks (a mixed element's displacement rows have
+    /// no pressure modes and its pressure rows no displacement modes) and, for a symmetric K,
+    /// the lower triangle, against the product by its definition.
+    #[test]
+    fn the_projections_skip_only_zeros() {
+        let (d, m, split_row, split_col) = (34, 10, 30, 6);
+        let mut next = crate::finite::tests::sequence(3);
+        let mut p = vec![0.0; d * m];
+        for r in 0..d {
+            // A held unknown's row is zero.
+            if r == 4 {
+                continue;
+            }
+            for j in 0..m {
+                if (r < split_row) == (j < split_col) {
+                    p[r * m + j] = next();
+                }
+            }
+        }
+        let mut k = vec![0.0; d * d];
+        for r in 0..d {
+            for c in 0..=r {
+                let v = next();
+                k[r * d + c] = v;
+                k[c * d + r] = v;
+            }
+        }
+        let exact = by_definition(&p, &k, d, m);
+        let scale = exact.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        for (name, f) in [
+            (
+                "general",
+                project_matrix as fn(&[f64], &[f64], usize, usize, f64, &mut [f64]),
+            ),
+            ("symmetric", project_symmetric),
+        ] {
+            let mut out = vec![1.0; m * m];
+            f(&p, &k, d, m, 2.0, &mut out);
+            for (o, e) in out.iter().zip(&exact) {
+                assert!(
+                    (o - 1.0 - 2.0 * e).abs() <= 1e-13 * scale,
+                    "{name}: {o} {e}"
+                );
+            }
+        }
+        // A non-symmetric K through the general one.
+        k[3 * d + 7] += 0.5;
+        let exact = by_definition(&p, &k, d, m);
+        let mut out = vec![0.0; m * m];
+        project_matrix(&p, &k, d, m, 1.0, &mut out);
+        for (o, e) in out.iter().zip(&exact) {
+            assert!((o - e).abs() <= 1e-13 * scale, "{o} {e}");
+        }
     }
 }

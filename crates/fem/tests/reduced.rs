@@ -235,13 +235,18 @@ fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
     // A load near zero (a bladder lifting off) from the loaded state: the relative residual
     // cannot fall below the deformation gradient's rounding over so small a strain, and the
     // state is accepted at the range's rounding (without that, Newton failed here at a
-    // relative residual of 3.2e-5); its volumes are the ones from rest to 2.1e-6 (measured).
+    // relative residual of 3.2e-5). Its volume is the linear one, the compliance at rest
+    // times the load, to that rounding: 1e-7 Pa on 50 kPa is a strain of 2e-12, which F - I
+    // holds to 1.1e-16 / 2e-12 = 5.5e-5 of itself. Measured 3.6e-5 from the loaded state and
+    // 2.8e-5 from rest (2026-12-22; the two differ by rounding alone, 2.1e-6 to 8.8e-6).
     let tiny = [0.0, 0.0, 1e-7];
-    let warm = model.equilibrium(&tiny, Some(&at.q)).unwrap();
-    let cold = model.equilibrium(&tiny, None).unwrap();
-    let v = cold.volumes_m3[2];
-    let gap = (warm.volumes_m3[2] - v).abs() / v;
-    assert!(v > 0.0 && gap < 6e-6, "{gap:e}");
+    let rest = model.equilibrium(&[0.0; 3], None).unwrap();
+    let linear = rest.jacobian_m3_pa[8] * tiny[2];
+    for start in [Some(at.q.as_slice()), None] {
+        let v = model.equilibrium(&tiny, start).unwrap().volumes_m3[2];
+        let gap = (v - linear).abs() / linear;
+        assert!(linear > 0.0 && gap < 1.1e-4, "{gap:e}");
+    }
     let err = model.equilibrium(&[0.0, 25e3, 0.0], None).unwrap_err();
     assert!(
         matches!(err, ReducedError::OutOfRange { footprint: 2, .. }),
