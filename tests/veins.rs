@@ -563,6 +563,9 @@ fn veins_on_a_large_strain_tissue_share_its_model_across_moduli() {
         }
     }
     println!("sweep on the shared model against single runs: {worst:.2e} at most");
-    // Measured 1.31e-6, held to 3x.
-    assert!(worst < 4e-6, "{worst}");
+    // Measured 1.31e-6 with every NNLS step scanning all columns, 4.88e-6 since the steps
+    // between scans choose among the last scan's largest (2026-12-22): the two models are
+    // separate fits (another range, other sampled elements, each within 1e-4 of its
+    // training forces), so this is their difference, not the scaling's; held to 3x.
+    assert!(worst < 1.5e-5, "{worst}");
 }
