@@ -385,6 +385,31 @@ mod tests {
     /// NNLS run to optimality meets the Karush-Kuhn-Tucker conditions of `min |G w - b|^2,
     /// w >= 0`: the gradient `G^T (b - G w)` vanishes on the positive weights and is not
     /// positive on the zero ones; and a b inside the cone of two columns is met exactly.
+    /// Assert the Karush-Kuhn-Tucker conditions of `min |G w - b|, w >= 0` at `weights`
+    /// (positive weights, the gradient `G^T (b - G w)` zero on them and not positive
+    /// elsewhere, to rounding); the residual `b - G w`.
+    fn assert_optimal(g: &[Vec<f64>], b: &[f64], weights: &[(usize, f64)]) -> Vec<f64> {
+        let mut w = vec![0.0; g.len()];
+        for (j, wj) in weights {
+            assert!(*wj > 0.0);
+            w[*j] = *wj;
+        }
+        let mut r = b.to_vec();
+        for (wj, gj) in w.iter().zip(g) {
+            axpy(-wj, gj, &mut r);
+        }
+        let scale = norm(b) * g.iter().map(|c| norm(c)).fold(0.0, f64::max);
+        for (j, gj) in g.iter().enumerate() {
+            let gradient: f64 = gj.iter().zip(&r).map(|(a, b)| a * b).sum();
+            if w[j] > 0.0 {
+                assert!(gradient.abs() < 1e-10 * scale, "{j}: {gradient}");
+            } else {
+                assert!(gradient < 1e-10 * scale, "{j}: {gradient}");
+            }
+        }
+        r
+    }
+
     /// With far more columns than the screen's candidates (3000 against 64), so most steps
     /// choose among candidates: the fit still ends at the optimality conditions (a full scan
     /// finds no positive gradient), and at a tolerance it stops at that residual.
@@ -398,25 +423,8 @@ mod tests {
         let b: Vec<f64> = (0..rows).map(|_| next() + 0.5).collect();
         let (weights, residual) = nnls(&g, &b, 0.0, &[]);
         assert!(weights.len() > SCAN_EVERY, "{} columns", weights.len());
-        let mut w = vec![0.0; cols];
-        for (j, wj) in &weights {
-            assert!(*wj > 0.0);
-            w[*j] = *wj;
-        }
-        let mut r = b.clone();
-        for j in 0..cols {
-            axpy(-w[j], &g[j], &mut r);
-        }
+        let r = assert_optimal(&g, &b, &weights);
         assert!((norm(&r) / norm(&b) - residual).abs() < 1e-12);
-        let scale = norm(&b) * g.iter().map(|c| norm(c)).fold(0.0, f64::max);
-        for j in 0..cols {
-            let gradient = dot(&g[j], &r);
-            if w[j] > 0.0 {
-                assert!(gradient.abs() < 1e-10 * scale, "{j}: {gradient}");
-            } else {
-                assert!(gradient < 1e-10 * scale, "{j}: {gradient}");
-            }
-        }
         let (_, at_tolerance) = nnls(&g, &b, 0.1, &[]);
         assert!(
             at_tolerance <= 0.1 && at_tolerance > residual,
@@ -433,24 +441,7 @@ mod tests {
             .collect();
         let b: Vec<f64> = (0..rows).map(|_| next()).collect();
         let (weights, _) = nnls(&g, &b, 0.0, &[]);
-        let mut w = vec![0.0; cols];
-        for (j, wj) in &weights {
-            assert!(*wj > 0.0);
-            w[*j] = *wj;
-        }
-        let mut r = b.clone();
-        for j in 0..cols {
-            axpy(-w[j], &g[j], &mut r);
-        }
-        let scale = norm(&b) * g.iter().map(|c| norm(c)).fold(0.0, f64::max);
-        for j in 0..cols {
-            let gradient: f64 = g[j].iter().zip(&r).map(|(a, b)| a * b).sum();
-            if w[j] > 0.0 {
-                assert!(gradient.abs() < 1e-10 * scale, "{j}: {gradient}");
-            } else {
-                assert!(gradient < 1e-10 * scale, "{j}: {gradient}");
-            }
-        }
+        assert_optimal(&g, &b, &weights);
         // b = 2 g_3 + 0.5 g_17: met to rounding.
         let b: Vec<f64> = (0..rows).map(|i| 2.0 * g[3][i] + 0.5 * g[17][i]).collect();
         let (_, residual) = nnls(&g, &b, 0.0, &[]);

@@ -1427,8 +1427,8 @@ impl ReducedModel {
             axpy(z_pa[k], &self.load_c[k * m..(k + 1) * m], &mut at_rest);
         }
         let scale = norm(&at_rest).max(f64::MIN_POSITIVE);
-        let residual = |q: &[f64], with_tangent: bool| -> Result<Evaluated, String> {
-            let (mut r, mut t) = self.internal(q, with_tangent)?;
+        // The internal force (and tangent) `r`, `t` at q with the loads added.
+        let with_loads = |q: &[f64], mut r: Vec<f64>, mut t: Vec<f64>, with_tangent: bool| {
             let mut loads = Vec::with_capacity(n);
             for k in 0..n {
                 let (l, dl) = self.load(k, q);
@@ -1438,20 +1438,16 @@ impl ReducedModel {
                 }
                 loads.push(l);
             }
-            Ok((r, t, loads))
+            (r, t, loads)
+        };
+        let residual = |q: &[f64], with_tangent: bool| -> Result<Evaluated, String> {
+            let (r, t) = self.internal(q, with_tangent)?;
+            Ok(with_loads(q, r, t, with_tangent))
         };
         let (mut r, mut t, mut loads) = match start {
             Some(_) => residual(&q, true).map_err(ReducedError::NotConverged)?,
             // At rest the internal force is zero and its tangent Phi^T K0 Phi: the loads alone.
-            None => {
-                let (mut t, mut loads) = (self.tangent_at_rest.clone(), Vec::with_capacity(n));
-                for k in 0..n {
-                    let (l, dl) = self.load(k, &q);
-                    axpy(z_pa[k], &dl, &mut t);
-                    loads.push(l);
-                }
-                (at_rest.clone(), t, loads)
-            }
+            None => with_loads(&q, vec![0.0; m], self.tangent_at_rest.clone(), true),
         };
         let mut iterations = 0;
         while norm(&r) > tolerance * scale {
