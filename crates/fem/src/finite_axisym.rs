@@ -127,16 +127,10 @@ fn response(
         let l = [1.0 - xi[0] - xi[1], xi[0], xi[1]];
         // The point's density, stress dPi/dF, tangent, and the mixed couplings.
         let (density, stress, tangent, pressure) = match mixed {
-            None => (
-                material.energy(&f),
-                material.first_piola(&f),
-                if with_tangent {
-                    material.tangent(&f)
-                } else {
-                    [[0.0; 9]; 9]
-                },
-                None,
-            ),
+            None => {
+                let (energy, stress, tangent) = material.evaluate(&f, with_tangent);
+                (energy, stress, tangent, None)
+            }
             Some((p, lambda)) => {
                 let pq: f64 = (0..3).map(|c| l[c] * p[c]).sum();
                 let point = mixed_point(&f, pq, material, lambda, with_tangent);

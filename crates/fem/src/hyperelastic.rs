@@ -83,6 +83,18 @@ pub trait HyperelasticMaterial: MaterialLaw {
     fn first_piola(&self, f: &Mat3) -> Mat3;
     /// The tangent A = dP/dF, Pa.
     fn tangent(&self, f: &Mat3) -> Tangent;
+    /// W, P and (with `with_tangent`, else zeros) A at once: what an element needs at a
+    /// quadrature point. A law overrides it to do the work the three share once (the
+    /// invariants, the eigen-decomposition); P and A are the two methods' to the bit, W theirs to
+    /// rounding.
+    fn evaluate(&self, f: &Mat3, with_tangent: bool) -> (f64, Mat3, Tangent) {
+        let tangent = if with_tangent {
+            self.tangent(f)
+        } else {
+            [[0.0; 9]; 9]
+        };
+        (self.energy(f), self.first_piola(f), tangent)
+    }
     /// The Cauchy stress sigma = P F^T / J, Pa.
     fn cauchy(&self, f: &Mat3) -> Mat3 {
         let p = self.first_piola(f);
@@ -123,7 +135,9 @@ struct Invariants {
     hessians: [Tangent; 3],
 }
 
-fn invariants(f: &Mat3, with_hessians: bool) -> Invariants {
+/// The invariants, their gradients and the Hessians of those `decide` marks, given the
+/// invariants' values (the others are left zero); with what `decide` returned beside them.
+fn invariants<T>(f: &Mat3, decide: impl FnOnce([f64; 3]) -> ([bool; 3], T)) -> (Invariants, T) {
     let c = mul_tn(f, f);
     let b = mul_nt(f, f);
     let fc = mul(f, &c);
@@ -136,6 +150,7 @@ fn invariants(f: &Mat3, with_hessians: bool) -> Invariants {
     let j = det3(f);
     let finv = inv3(f, j);
     let fit = transpose(&finv);
+    let (hessians_of, decided) = decide([i1, i2, j]);
     let mut gradients = [[[0.0; 3]; 3]; 3];
     for i in 0..3 {
         for m in 0..3 {
@@ -145,24 +160,31 @@ fn invariants(f: &Mat3, with_hessians: bool) -> Invariants {
         }
     }
     let mut hessians = [[[0.0; 9]; 9]; 3];
-    if with_hessians {
+    if hessians_of.iter().any(|h| *h) {
         let d = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
         for (i, jj, k, l) in indices() {
             let (r, s) = (3 * i + jj, 3 * k + l);
-            hessians[0][r][s] = 2.0 * d(i, k) * d(jj, l);
-            hessians[1][r][s] = 2.0
-                * (2.0 * f[k][l] * f[i][jj] + i1 * d(i, k) * d(jj, l)
-                    - d(i, k) * c[l][jj]
-                    - f[i][l] * f[k][jj]
-                    - b[i][k] * d(jj, l));
-            hessians[2][r][s] = j * (fit[i][jj] * fit[k][l] - finv[jj][k] * finv[l][i]);
+            if hessians_of[0] {
+                hessians[0][r][s] = 2.0 * d(i, k) * d(jj, l);
+            }
+            if hessians_of[1] {
+                hessians[1][r][s] = 2.0
+                    * (2.0 * f[k][l] * f[i][jj] + i1 * d(i, k) * d(jj, l)
+                        - d(i, k) * c[l][jj]
+                        - f[i][l] * f[k][jj]
+                        - b[i][k] * d(jj, l));
+            }
+            if hessians_of[2] {
+                hessians[2][r][s] = j * (fit[i][jj] * fit[k][l] - finv[jj][k] * finv[l][i]);
+            }
         }
     }
-    Invariants {
+    let out = Invariants {
         values: [i1, i2, j],
         gradients,
         hessians,
-    }
+    };
+    (out, decided)
 }
 
 /// Every (i, J, k, L) in 0..3.
@@ -172,14 +194,28 @@ fn indices() -> impl Iterator<Item = (usize, usize, usize, usize)> {
 
 impl<M: InvariantEnergy> HyperelasticMaterial for M {
     fn energy(&self, f: &Mat3) -> f64 {
-        let [i1, i2, j] = invariants(f, false).values;
+        let [i1, i2, j] = invariants(f, |_| ([false; 3], ())).0.values;
         self.invariant_energy(i1, i2, j).0
     }
 
     fn first_piola(&self, f: &Mat3) -> Mat3 {
-        let inv = invariants(f, false);
-        let [i1, i2, j] = inv.values;
-        let (_, w, _) = self.invariant_energy(i1, i2, j);
+        self.evaluate(f, false).1
+    }
+
+    fn tangent(&self, f: &Mat3) -> Tangent {
+        self.evaluate(f, true).2
+    }
+
+    /// `P = sum_a W_a dI_a/dF` and `A = sum_a W_a d2I_a/dF2 + sum_ab W_ab dI_a/dF dI_b/dF`
+    /// from one evaluation of the invariants. The terms of an invariant the law does not use
+    /// (zero W_a and W_ab, as I2 for neo-Hooke) are exact zeros and skipped.
+    fn evaluate(&self, f: &Mat3, with_tangent: bool) -> (f64, Mat3, Tangent) {
+        let (inv, (energy, w, h, used)) = invariants(f, |[i1, i2, j]| {
+            let (energy, w, h) = self.invariant_energy(i1, i2, j);
+            let used: [bool; 3] =
+                std::array::from_fn(|a| w[a] != 0.0 || h[a].iter().any(|x| *x != 0.0));
+            (used.map(|u| u && with_tangent), (energy, w, h, used))
+        });
         let mut p = [[0.0; 3]; 3];
         for (a, g) in inv.gradients.iter().enumerate() {
             for i in 0..3 {
@@ -188,29 +224,25 @@ impl<M: InvariantEnergy> HyperelasticMaterial for M {
                 }
             }
         }
-        p
-    }
-
-    fn tangent(&self, f: &Mat3) -> Tangent {
-        let inv = invariants(f, true);
-        let [i1, i2, j] = inv.values;
-        let (_, w, h) = self.invariant_energy(i1, i2, j);
-        let flat = |m: &Mat3| -> [f64; 9] { std::array::from_fn(|r| m[r / 3][r % 3]) };
-        let g: [[f64; 9]; 3] = std::array::from_fn(|a| flat(&inv.gradients[a]));
         let mut t = [[0.0; 9]; 9];
-        for r in 0..9 {
-            for s in 0..9 {
-                let mut v = 0.0;
-                for a in 0..3 {
-                    v += w[a] * inv.hessians[a][r][s];
-                    for b in 0..3 {
-                        v += h[a][b] * g[a][r] * g[b][s];
+        if with_tangent {
+            let used: Vec<usize> = (0..3).filter(|&a| used[a]).collect();
+            let flat = |m: &Mat3| -> [f64; 9] { std::array::from_fn(|r| m[r / 3][r % 3]) };
+            let g: [[f64; 9]; 3] = std::array::from_fn(|a| flat(&inv.gradients[a]));
+            for r in 0..9 {
+                for s in 0..9 {
+                    let mut v = 0.0;
+                    for &a in &used {
+                        v += w[a] * inv.hessians[a][r][s];
+                        for &b in &used {
+                            v += h[a][b] * g[a][r] * g[b][s];
+                        }
                     }
+                    t[r][s] = v;
                 }
-                t[r][s] = v;
             }
         }
-        t
+        (energy, p, t)
     }
 }
 
@@ -483,9 +515,9 @@ impl Ogden {
     }
 
     /// W, P and (if asked) A at F.
-    fn evaluate(&self, f: &Mat3, with_tangent: bool) -> (f64, Mat3, Tangent) {
+    fn evaluate_all(&self, f: &Mat3, with_tangent: bool) -> (f64, Mat3, Tangent) {
         let (eig, q) = symmetric_eigen(&mul_tn(f, f));
-        let inv = invariants(f, with_tangent);
+        let (inv, ()) = invariants(f, |_| ([false, false, with_tangent], ()));
         let (j, dj, d2j) = (inv.values[2], inv.gradients[2], inv.hessians[2]);
         let terms: Vec<(f64, Mat3, Tangent)> = self
             .terms
@@ -532,10 +564,13 @@ impl HyperelasticMaterial for Ogden {
         self.partials(&t, det3(f)).0
     }
     fn first_piola(&self, f: &Mat3) -> Mat3 {
-        self.evaluate(f, false).1
+        self.evaluate_all(f, false).1
     }
     fn tangent(&self, f: &Mat3) -> Tangent {
-        self.evaluate(f, true).2
+        self.evaluate_all(f, true).2
+    }
+    fn evaluate(&self, f: &Mat3, with_tangent: bool) -> (f64, Mat3, Tangent) {
+        self.evaluate_all(f, with_tangent)
     }
 }
 
@@ -880,6 +915,25 @@ mod tests {
                         assert!((a[r][s] - a[s][r]).abs() < 1e-12 * scale, "{name}");
                     }
                 }
+            }
+        }
+    }
+
+    /// The one-call evaluation elements use returns the separate methods' W, P and A (P and A
+    /// are computed by the same code, so to the bit; Ogden's W by another path, to rounding),
+    /// and zeros for A when no tangent is asked for.
+    #[test]
+    fn evaluate_returns_the_energy_stress_and_tangent() {
+        for (name, m) in materials(0.45) {
+            for f in random_deformations(5) {
+                let (w, p, a) = m.evaluate(&f, true);
+                let (w0, p0, a0) = m.evaluate(&f, false);
+                assert!((w - m.energy(&f)).abs() <= 1e-13 * w.abs(), "{name}: {w}");
+                assert_eq!(w, w0, "{name}");
+                assert_eq!(p, m.first_piola(&f), "{name}");
+                assert_eq!(p0, p, "{name}");
+                assert_eq!(a, m.tangent(&f), "{name}");
+                assert!(a0.iter().flatten().all(|x| *x == 0.0), "{name}");
             }
         }
     }
