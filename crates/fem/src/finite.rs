@@ -38,6 +38,43 @@ pub struct TetResponse {
     pub tangent: Vec<f64>,
 }
 
+/// A 10-node tetrahedron's reference geometry at its quadrature points (the linear
+/// element's rule, [`element::rule_for`]): what its responses at any displacement share, so
+/// that a caller evaluating one element at many states ([`crate::domain::Domain::element_responses`])
+/// computes it once.
+#[derive(Debug, Clone)]
+pub struct TetGeometry {
+    points: Vec<GeometryPoint>,
+}
+
+#[derive(Debug, Clone)]
+struct GeometryPoint {
+    /// The shape functions' reference gradients dN_a/dX.
+    gradients: [[f64; 3]; 10],
+    /// The weight times det J, m^3.
+    dv: f64,
+    /// The corners' linear (barycentric) weights, for the mixed form's pressure.
+    corners: [f64; 4],
+}
+
+impl TetGeometry {
+    /// The geometry of the element with reference nodes `x`.
+    pub fn new(x: &[[f64; 3]; 10]) -> TetGeometry {
+        let rule = element::rule_for(x);
+        let points = (rule.points.iter().zip(&rule.weights))
+            .map(|(xi, w)| {
+                let (gradients, det_j) = gradients(x, *xi);
+                GeometryPoint {
+                    gradients,
+                    dv: w * det_j,
+                    corners: cuffsim_mesh::p2::barycentric(*xi),
+                }
+            })
+            .collect();
+        TetGeometry { points }
+    }
+}
+
 /// The total-Lagrangian response of the 10-node tetrahedron with reference nodes `x` and
 /// nodal displacements `u`; an [`Inversion`] where det F <= 0 at a quadrature point.
 pub fn tet10(
@@ -46,7 +83,16 @@ pub fn tet10(
     material: &dyn HyperelasticMaterial,
     with_tangent: bool,
 ) -> Result<TetResponse, Inversion> {
-    let rule = element::rule_for(x);
+    tet10_on(&TetGeometry::new(x), u, material, with_tangent)
+}
+
+/// [`tet10`] on the element's precomputed geometry.
+pub fn tet10_on(
+    geometry: &TetGeometry,
+    u: &[[f64; 3]; 10],
+    material: &dyn HyperelasticMaterial,
+    with_tangent: bool,
+) -> Result<TetResponse, Inversion> {
     let mut out = TetResponse {
         energy_j: 0.0,
         force_n: [0.0; 30],
@@ -56,16 +102,15 @@ pub fn tet10(
             Vec::new()
         },
     };
-    for (q, (p, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
-        let (g, det_j) = gradients(x, *p);
-        let f = with_gradients(&g, u);
+    for (q, point) in geometry.points.iter().enumerate() {
+        let (g, dv) = (&point.gradients, point.dv);
+        let f = with_gradients(g, u);
         crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
         })?;
-        let dv = w * det_j;
-        out.energy_j += dv * material.energy(&f);
-        let stress = material.first_piola(&f);
+        let (energy, stress, tangent) = material.evaluate(&f, with_tangent);
+        out.energy_j += dv * energy;
         for a in 0..10 {
             for i in 0..3 {
                 out.force_n[3 * a + i] +=
@@ -73,8 +118,11 @@ pub fn tet10(
             }
         }
         if with_tangent {
-            add_tangent(&mut out.tangent, &material.tangent(&f), &g, dv);
+            add_tangent(&mut out.tangent, &tangent, g, dv);
         }
+    }
+    if with_tangent {
+        mirror_node_blocks(&mut out.tangent, 30, 3);
     }
     Ok(out)
 }
@@ -112,7 +160,25 @@ pub fn tet10_mixed(
     lambda_pa: f64,
     with_tangent: bool,
 ) -> Result<MixedResponse, Inversion> {
-    let rule = element::rule_for(x);
+    tet10_mixed_on(
+        &TetGeometry::new(x),
+        u,
+        p,
+        material,
+        lambda_pa,
+        with_tangent,
+    )
+}
+
+/// [`tet10_mixed`] on the element's precomputed geometry.
+pub fn tet10_mixed_on(
+    geometry: &TetGeometry,
+    u: &[[f64; 3]; 10],
+    p: &[f64; 4],
+    material: &dyn HyperelasticMaterial,
+    lambda_pa: f64,
+    with_tangent: bool,
+) -> Result<MixedResponse, Inversion> {
     let mut out = MixedResponse {
         energy_j: 0.0,
         force: vec![0.0; 34],
@@ -128,17 +194,15 @@ pub fn tet10_mixed(
     } else {
         Vec::new()
     };
-    for (q, (xi, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
-        let (g, det_j) = gradients(x, *xi);
-        let f = with_gradients(&g, u);
+    for (q, at) in geometry.points.iter().enumerate() {
+        let (g, dv, l) = (&at.gradients, at.dv, &at.corners);
+        let f = with_gradients(g, u);
         crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
         })?;
-        let l = cuffsim_mesh::p2::barycentric(*xi);
         let pq: f64 = (0..4).map(|c| l[c] * p[c]).sum();
         let point = mixed_point(&f, pq, material, lambda_pa, with_tangent);
-        let dv = w * det_j;
         out.energy_j += dv * point.density;
         for a in 0..10 {
             for i in 0..3 {
@@ -152,7 +216,7 @@ pub fn tet10_mixed(
         if !with_tangent {
             continue;
         }
-        add_tangent(&mut kuu, &point.tangent, &g, dv);
+        add_tangent(&mut kuu, &point.tangent, g, dv);
         for a in 0..10 {
             for i in 0..3 {
                 let dn: f64 = (0..3).map(|jj| point.coupling[i][jj] * g[a][jj]).sum();
@@ -170,6 +234,7 @@ pub fn tet10_mixed(
         }
     }
     if with_tangent {
+        mirror_node_blocks(&mut kuu, 30, 3);
         for r in 0..30 {
             out.tangent[r * 34..r * 34 + 30].copy_from_slice(&kuu[r * 30..r * 30 + 30]);
         }
@@ -207,17 +272,14 @@ pub(crate) fn mixed_point(
     // D_iJ = J F^-T_iJ = J F^-1_Ji.
     let d: Mat3 = std::array::from_fn(|i| std::array::from_fn(|jj| j * f_inv[jj][i]));
     let [gv, g1, g2] = material.volume_measure().eval(j);
-    let density =
-        material.energy(f) - 0.5 * lambda_pa * gv * gv + pq * gv - 0.5 * pq * pq / lambda_pa;
-    let first_piola = material.first_piola(f);
+    let (energy, first_piola, mut tangent) = material.evaluate(f, with_tangent);
+    let density = energy - 0.5 * lambda_pa * gv * gv + pq * gv - 0.5 * pq * pq / lambda_pa;
     let coef_d = -lambda_pa * gv * g1 + pq * g1;
     let stress =
         std::array::from_fn(|i| std::array::from_fn(|jj| first_piola[i][jj] + coef_d * d[i][jj]));
     let coupling = std::array::from_fn(|i| std::array::from_fn(|jj| g1 * d[i][jj]));
-    let mut tangent = [[0.0; 9]; 9];
     if with_tangent {
         // A plus the D D and H terms.
-        tangent = material.tangent(f);
         let coef_dd = -lambda_pa * (g1 * g1 + gv * g2) + pq * g2;
         let coef_h = coef_d;
         for i in 0..3 {
@@ -261,23 +323,38 @@ fn with_gradients(g: &[[f64; 3]; 10], u: &[[f64; 3]; 10]) -> Mat3 {
     f
 }
 
-/// K_(ai)(bk) += dv sum_JL A_iJkL g_aJ g_bL.
+/// K_(ai)(bk) += dv sum_JL A_iJkL g_aJ g_bL for the node pairs b >= a; A's major symmetry
+/// (A_iJkL = A_kLiJ, A being d2W/dF2) gives the rest, which [`mirror_node_blocks`] copies in
+/// once the points are summed (half the work of the full sum, 6 % of a 3D reduced build).
 fn add_tangent(k: &mut [f64], a: &crate::hyperelastic::Tangent, g: &[[f64; 3]; 10], dv: f64) {
     for na in 0..10 {
+        let ga = g[na];
         for i in 0..3 {
-            // h_(k, L) = sum_J A_iJkL g_aJ, then contracted with g_bL.
+            // h_(k, L) = dv sum_J A_iJkL g_aJ, then contracted with g_bL.
             let mut h = [[0.0; 3]; 3];
             for (kk, row) in h.iter_mut().enumerate() {
                 for (l, v) in row.iter_mut().enumerate() {
-                    *v = (0..3).map(|jj| a[3 * i + jj][3 * kk + l] * g[na][jj]).sum();
+                    let c = 3 * kk + l;
+                    *v = dv
+                        * (a[3 * i][c] * ga[0] + a[3 * i + 1][c] * ga[1] + a[3 * i + 2][c] * ga[2]);
                 }
             }
             let r = (3 * na + i) * 30;
-            for nb in 0..10 {
+            for (nb, gb) in g.iter().enumerate().skip(na) {
                 for (kk, row) in h.iter().enumerate() {
-                    k[r + 3 * nb + kk] += dv * (0..3).map(|l| row[l] * g[nb][l]).sum::<f64>();
+                    k[r + 3 * nb + kk] += row[0] * gb[0] + row[1] * gb[1] + row[2] * gb[2];
                 }
             }
+        }
+    }
+}
+
+/// Fill the node blocks below the diagonal of a `size` x `size` row-major tangent over nodes
+/// of `per_node` unknowns from those above it ([`add_tangent`]).
+fn mirror_node_blocks(k: &mut [f64], size: usize, per_node: usize) {
+    for r in 0..size {
+        for c in 0..(r / per_node) * per_node {
+            k[r * size + c] = k[c * size + r];
         }
     }
 }
