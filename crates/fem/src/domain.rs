@@ -8,7 +8,7 @@
 
 use crate::FemError;
 use crate::element::{self, Material};
-use crate::finite::{Inversion, face_normal_stiffness, tet10, tet10_mixed};
+use crate::finite::{Inversion, TetGeometry, face_normal_stiffness, tet10_mixed_on, tet10_on};
 use crate::finite_axisym::{
     edge_normal_integrals, edge_normal_stiffness, edge_r2_dz, tri6, tri6_mixed,
 };
@@ -55,6 +55,13 @@ impl PressureNumbering {
     }
 }
 
+/// One state an element is evaluated at: the whole state and, in the mixed form, the
+/// element's corner pressures (Pa) with its region's Lame lambda.
+pub type ElementState<'a> = (&'a [f64], Option<(&'a [f64], f64)>);
+
+/// An element's residual and tangent ([`Domain::element_response`]), or where it inverted.
+pub type ElementResponse = Result<(Vec<f64>, Vec<f64>), Inversion>;
+
 /// A discretised tissue for the large-strain problem.
 pub trait Domain: Sync {
     /// Displacement components per node: 3 in 3D, 2 (u_r, u_z) axisymmetric.
@@ -90,6 +97,20 @@ pub trait Domain: Sync {
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
     ) -> Result<(Vec<f64>, Vec<f64>), Inversion>;
+    /// [`Domain::element_response`] of element `e` at each of `states` (the state and its
+    /// `mixed` part), in order: a mesh overrides it to compute what the states share (the
+    /// element's geometry at its quadrature points) once.
+    fn element_responses(
+        &self,
+        e: usize,
+        states: &[ElementState],
+        material: &dyn HyperelasticMaterial,
+        with_tangent: bool,
+    ) -> Vec<ElementResponse> {
+        (states.iter())
+            .map(|&(state, mixed)| self.element_response(e, state, mixed, material, with_tangent))
+            .collect()
+    }
     /// The skin's boundary pieces (faces, edges) under a footprint with a nonzero pressure, with
     /// that pressure.
     fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)>;
@@ -178,17 +199,33 @@ impl Domain for TetMesh {
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
     ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+        self.element_responses(e, &[(state, mixed)], material, with_tangent)
+            .pop()
+            .unwrap_or_else(|| unreachable!("one response per state"))
+    }
+    fn element_responses(
+        &self,
+        e: usize,
+        states: &[ElementState],
+        material: &dyn HyperelasticMaterial,
+        with_tangent: bool,
+    ) -> Vec<ElementResponse> {
         let t = &self.tets[e];
-        let x = std::array::from_fn(|a| self.nodes[t[a]]);
-        let u = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
-        match mixed {
-            None => tet10(&x, &u, material, with_tangent).map(|r| (r.force_n.to_vec(), r.tangent)),
-            Some((p, lambda)) => {
-                let p = std::array::from_fn(|c| p[c]);
-                tet10_mixed(&x, &u, &p, material, lambda, with_tangent)
-                    .map(|r| (r.force, r.tangent))
-            }
-        }
+        let geometry = TetGeometry::new(&std::array::from_fn(|a| self.nodes[t[a]]));
+        (states.iter())
+            .map(|&(state, mixed)| {
+                let u = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
+                match mixed {
+                    None => tet10_on(&geometry, &u, material, with_tangent)
+                        .map(|r| (r.force_n.to_vec(), r.tangent)),
+                    Some((p, lambda)) => {
+                        let p = std::array::from_fn(|c| p[c]);
+                        tet10_mixed_on(&geometry, &u, &p, material, lambda, with_tangent)
+                            .map(|r| (r.force, r.tangent))
+                    }
+                }
+            })
+            .collect()
     }
     fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
         (self.faces.iter().enumerate())

@@ -248,13 +248,36 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
         let mesh = self.tissue.mesh;
         let region = mesh.region(e);
         let material = self.tissue.materials[region].as_ref();
-        let base = self.nodal_len();
-        let corners: Option<(Vec<f64>, f64)> = self.mixed.as_ref().map(|m| {
-            let p = m.pressures.of(e).iter().map(|&k| state[base + k]).collect();
-            (p, m.lambda_pa[region])
-        });
+        let corners = self.corners(e, state);
         let mixed = corners.as_ref().map(|(p, l)| (p.as_slice(), *l));
         mesh.element_response(e, state, mixed, material, with_tangent)
+    }
+
+    /// [`Discrete::element`] at each of `states`, the element's geometry computed once
+    /// ([`Domain::element_responses`]).
+    pub(crate) fn element_at(
+        &self,
+        e: usize,
+        states: &[&[f64]],
+        with_tangent: bool,
+    ) -> Vec<crate::domain::ElementResponse> {
+        let mesh = self.tissue.mesh;
+        let material = self.tissue.materials[mesh.region(e)].as_ref();
+        let corners: Vec<_> = states.iter().map(|s| self.corners(e, s)).collect();
+        let inputs: Vec<crate::domain::ElementState> = (states.iter().zip(&corners))
+            .map(|(s, c)| (*s, c.as_ref().map(|(p, l)| (p.as_slice(), *l))))
+            .collect();
+        mesh.element_responses(e, &inputs, material, with_tangent)
+    }
+
+    /// Element `e`'s corner pressures in `state` and its region's lambda (mixed form only).
+    fn corners(&self, e: usize, state: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let base = self.nodal_len();
+        let region = self.tissue.mesh.region(e);
+        self.mixed.as_ref().map(|m| {
+            let p = m.pressures.of(e).iter().map(|&k| state[base + k]).collect();
+            (p, m.lambda_pa[region])
+        })
     }
 
     /// The residual norm: displacement rows in N, pressure rows weighted into N.

@@ -477,6 +477,34 @@ impl Basis {
     }
 }
 
+/// `sum_i a_i b_i`, in order.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The state `sum_j q_j phi_j` (free displacements scattered to the nodes, then the
+/// pressures): expanding rest by each `q_j phi_j` in turn, in one pass.
+fn state_of<M: Domain + ?Sized>(problem: &Discrete<M>, phi: &[Vec<f64>], q: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; problem.state_len()];
+    let combine = |f: usize| {
+        let mut v = 0.0;
+        for (p, qj) in phi.iter().zip(q) {
+            v += qj * p[f];
+        }
+        v
+    };
+    for (g, f) in problem.dofs.map.iter().enumerate() {
+        if let Some(f) = f {
+            out[g] = combine(*f);
+        }
+    }
+    let (base, free) = (problem.nodal_len(), problem.dofs.free);
+    for (k, f) in (free..problem.unknowns()).enumerate() {
+        out[base + k] = combine(f);
+    }
+    out
+}
+
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += a * xi;
@@ -548,32 +576,38 @@ fn derivative_loads<M: Domain + ?Sized>(
             (eps, problem.expand(p, eps, &rest))
         })
         .collect();
+    // Rest, then each direction's state.
+    let at: Vec<&[f64]> = std::iter::once(rest.as_slice())
+        .chain(states.iter().map(|(_, s)| s.as_slice()))
+        .collect();
     let parts: Vec<ElementDerivatives> = (0..mesh.element_count())
         .into_par_iter()
         .map(|e| {
             let idx = problem.element_unknowns(e);
             let d = idx.len();
             // A 1e-5 strain inverts no sound element; one that inverts is reported, not assumed.
-            let tangent = |state: &[f64]| {
-                problem
-                    .element(e, state, true)
-                    .map(|(_, k)| k)
-                    .map_err(|inv| LoadError::Inverted {
-                        element: e,
-                        point: inv.point,
-                        det_f: inv.det_f,
-                        attempted: 0.0,
-                        converged: 0.0,
-                    })
+            let mut tangents = (problem.element_at(e, &at, true).into_iter()).map(|response| {
+                response.map(|(_, k)| k).map_err(|inv| LoadError::Inverted {
+                    element: e,
+                    point: inv.point,
+                    det_f: inv.det_f,
+                    attempted: 0.0,
+                    converged: 0.0,
+                })
+            });
+            let mut tangent = || {
+                tangents
+                    .next()
+                    .unwrap_or_else(|| unreachable!("one per state"))
             };
-            let k0 = tangent(&rest)?;
+            let k0 = tangent()?;
             let v: Vec<Vec<f64>> = (0..n)
                 .map(|i| idx.iter().map(|g| g.map_or(0.0, |g| psi[i][g])).collect())
                 .collect();
             // local[j * n + i] = D2 f_e[psi_i, psi_j].
             let mut local = Vec::with_capacity(n * n);
-            for (eps, state) in &states {
-                let kj = tangent(state)?;
+            for (eps, _) in &states {
+                let kj = tangent()?;
                 for vi in &v {
                     local.push(
                         (0..d)
@@ -821,7 +855,6 @@ fn volume_cubic<M: Domain + ?Sized>(
     let mesh = problem.tissue.mesh;
     let n = mesh.footprints();
     let h = step_along(problem, phi);
-    let rest = vec![0.0; problem.state_len()];
     let mut points = Vec::new();
     // The volumes depend on the displacement modes alone (the pressure modes' coefficients
     // are zero).
@@ -833,16 +866,35 @@ fn volume_cubic<M: Domain + ?Sized>(
             }
         }
     }
+    // The volumes read the displacements of the footprints' nodes alone: only those are
+    // set (as `problem.expand` would, in the same order), in one buffer per thread rather
+    // than three copies of the whole state per point (4060 points in 3D).
+    let c = mesh.components();
+    let all = vec![1.0; n];
+    let skin: std::collections::BTreeSet<usize> = (mesh.loaded(&all).iter())
+        .flat_map(|&(piece, _)| mesh.boundary_nodes(piece).iter().copied())
+        .collect();
+    let touched: Vec<(usize, usize)> = (skin.iter())
+        .flat_map(|&node| {
+            (c * node..c * (node + 1)).filter_map(|g| Some((g, problem.dofs.map[g]?)))
+        })
+        .collect();
     let nodal = problem.nodal_len();
     let values: Vec<Vec<f64>> = points
         .par_iter()
-        .map(|abc| {
-            let mut state = rest.clone();
-            for &a in abc.iter().filter(|&&a| a > 0) {
-                state = problem.expand(&phi[a - 1], h, &state);
-            }
-            mesh.footprint_volumes(&state[..nodal])
-        })
+        .map_init(
+            || vec![0.0; nodal],
+            |u, abc| {
+                for &(g, f) in &touched {
+                    let mut v = 0.0;
+                    for &a in abc.iter().filter(|&&a| a > 0) {
+                        v += h * phi[a - 1][f];
+                    }
+                    u[g] = v;
+                }
+                mesh.footprint_volumes(u)
+            },
+        )
         .collect();
     let index: std::collections::HashMap<[usize; 3], usize> =
         points.iter().enumerate().map(|(i, p)| (*p, i)).collect();
@@ -1002,14 +1054,8 @@ impl Columns {
     ) -> Vec<f64> {
         let m = self.m;
         let rest = vec![0.0; problem.state_len()];
-        let full_state = |q: &[f64]| {
-            let mut s = rest.clone();
-            for (j, qj) in q.iter().enumerate() {
-                s = problem.expand(&phi[j], *qj, &s);
-            }
-            s
-        };
-        let states: Vec<Vec<f64>> = training.iter().map(|q| full_state(q)).collect();
+        let states: Vec<Vec<f64>> = training.iter().map(|q| state_of(problem, phi, q)).collect();
+        let state_refs: Vec<&[f64]> = states.iter().map(|s| s.as_slice()).collect();
         let rows = training.len() * m;
         // Column e over the new states (NaN where it inverts), and its linear part.
         let new: Vec<(Vec<f64>, Vec<f64>)> = (0..self.per_element.len())
@@ -1025,17 +1071,16 @@ impl Columns {
                     project_symmetric(&p, &k0, d, m, 1.0, &mut lin);
                 }
                 let mut col = vec![0.0; rows];
-                for (s, (q, state)) in training.iter().zip(&states).enumerate() {
-                    let Ok((f, _)) = problem.element(e, state, false) else {
+                let responses = problem.element_at(e, &state_refs, false);
+                for (s, (q, response)) in training.iter().zip(responses).enumerate() {
+                    let Ok((f, _)) = response else {
                         col[s * m] = f64::NAN;
                         continue;
                     };
                     // f - K0 u_e, with u_e = P q.
-                    let ue: Vec<f64> = (0..d)
-                        .map(|r| (0..m).map(|j| p[r * m + j] * q[j]).sum())
-                        .collect();
-                    let rem: Vec<f64> = (0..d)
-                        .map(|r| f[r] - (0..d).map(|c| k0[r * d + c] * ue[c]).sum::<f64>())
+                    let ue: Vec<f64> = p.chunks_exact(m).map(|row| dot(row, q)).collect();
+                    let rem: Vec<f64> = (k0.chunks_exact(d).zip(&f))
+                        .map(|(row, fr)| fr - dot(row, &ue))
                         .collect();
                     project_vector(&p, &rem, m, 1.0, &mut col[s * m..(s + 1) * m]);
                 }
