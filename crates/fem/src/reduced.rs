@@ -178,6 +178,10 @@ const EQUILIBRIUM_TOLERANCE: f64 = 1e-11;
 /// iterations a sample, the last from 1e-8), so this spares about one in six.
 const SAMPLE_TOLERANCE: f64 = 1e-7;
 
+/// Of the response surface's sample points, one in this many is solved from rest; the others
+/// start from the nearest of those.
+const SEED_EVERY: usize = 3;
+
 /// The reduced model of one large-strain tissue.
 pub struct ReducedModel {
     domain: Arc<dyn Domain + Send>,
@@ -1637,29 +1641,77 @@ pub struct SurfaceReport {
 }
 
 impl ReducedModel {
-    /// The reduced equilibria at `points`, each from rest, to [`SAMPLE_TOLERANCE`].
+    /// The reduced equilibria at `points` to [`SAMPLE_TOLERANCE`]. Without `known` solutions,
+    /// every [`SEED_EVERY`]th point is solved from rest first; each other point starts from the
+    /// nearest solved one (of `known`, else of those seeds), moved along its dq/dz to the
+    /// point's loads, and from rest again if Newton fails from there.
     fn samples(
         &self,
         points: Vec<Vec<f64>>,
+        known: &[(Vec<f64>, ReducedState)],
     ) -> Result<Vec<(Vec<f64>, ReducedState)>, ReducedError> {
-        points
-            .into_par_iter()
-            .map(|z| {
-                let s =
-                    (self.equilibrium_within(&z, None, SAMPLE_TOLERANCE)).map_err(|e| match e {
-                        ReducedError::NotConverged(why) => {
-                            let kpa: Vec<String> =
-                                z.iter().map(|p| format!("{:.2}", p * 1e-3)).collect();
-                            ReducedError::NotConverged(format!(
-                                "{why}, at loads [{}] kPa",
-                                kpa.join(", ")
-                            ))
-                        }
-                        other => other,
-                    })?;
-                Ok((z, s))
+        let at_loads = |z: &[f64], e: ReducedError| match e {
+            ReducedError::NotConverged(why) => {
+                let kpa: Vec<String> = z.iter().map(|p| format!("{:.2}", p * 1e-3)).collect();
+                ReducedError::NotConverged(format!("{why}, at loads [{}] kPa", kpa.join(", ")))
+            }
+            other => other,
+        };
+        let cold = |z: &[f64]| {
+            (self.equilibrium_within(z, None, SAMPLE_TOLERANCE)).map_err(|e| at_loads(z, e))
+        };
+        let seeds: Vec<(Vec<f64>, ReducedState)> = if known.is_empty() {
+            (points
+                .iter()
+                .step_by(SEED_EVERY)
+                .collect::<Vec<_>>()
+                .into_par_iter())
+            .map(|z| Ok((z.clone(), cold(z)?)))
+            .collect::<Result<_, ReducedError>>()?
+        } else {
+            Vec::new()
+        };
+        let from: &[(Vec<f64>, ReducedState)] = if known.is_empty() { &seeds } else { known };
+        let (m, n) = (self.m, self.n);
+        let solved: Vec<Option<ReducedState>> = (points.par_iter().enumerate())
+            .map(|(i, z)| {
+                if known.is_empty() && i % SEED_EVERY == 0 {
+                    return Ok(None);
+                }
+                let distance = |(z0, _): &&(Vec<f64>, ReducedState)| -> f64 {
+                    z.iter().zip(z0).map(|(a, b)| (a - b) * (a - b)).sum()
+                };
+                let nearest = from
+                    .iter()
+                    .min_by(|a, b| distance(a).total_cmp(&distance(b)));
+                let Some((z0, s0)) = nearest else {
+                    return cold(z).map(Some);
+                };
+                let q: Vec<f64> = (0..m)
+                    .map(|r| {
+                        let row = &s0.dq_dz[r * n..(r + 1) * n];
+                        s0.q[r]
+                            + (row.iter().zip(z.iter().zip(z0)))
+                                .map(|(d, (a, b))| d * (a - b))
+                                .sum::<f64>()
+                    })
+                    .collect();
+                match self.newton(z, Some(&q), SAMPLE_TOLERANCE) {
+                    Ok(state) => Ok(Some(state)),
+                    Err(_) => cold(z).map(Some),
+                }
             })
-            .collect()
+            .collect::<Result<_, ReducedError>>()?;
+        let mut seeded = seeds.into_iter().map(|(_, s)| s);
+        Ok((points.into_iter().zip(solved))
+            .map(|(z, s)| {
+                let s = s.or_else(|| seeded.next());
+                (
+                    z,
+                    s.unwrap_or_else(|| unreachable!("a seed for every point left")),
+                )
+            })
+            .collect())
     }
 
     /// Fit a response surface of total degree `degree` over the model's range to its
@@ -1691,21 +1743,22 @@ impl ReducedModel {
         let (n, range) = (self.n, self.report.range_pa);
         let terms = ResponseSurface::terms(n, degree);
         let interior = (2 * terms).div_ceil(n + 1) + 10;
-        let states = self.samples(ResponseSurface::points(n, range, interior, 0))?;
+        let states = self.samples(ResponseSurface::points(n, range, interior, 0), &[])?;
         let volumes = |(z, s): &(Vec<f64>, ReducedState)| {
             (z.clone(), s.volumes_m3.clone(), s.jacobian_m3_pa.clone())
         };
         let fit: Vec<_> = states.iter().map(volumes).collect();
         let at_rest = self.equilibrium(&vec![0.0; n], None)?;
         let surface = ResponseSurface::fit(n, range, degree, &at_rest.jacobian_m3_pa, &fit);
+        let checks: Vec<_> = (self
+            .samples(ResponseSurface::points(n, range, 20, 10_000), &states)?)
+        .iter()
+        .map(volumes)
+        .collect();
         let of_q: Vec<_> = (states.into_iter())
             .map(|(z, s)| (z, s.q, s.dq_dz))
             .collect();
         let state = ResponseSurface::fit_outputs(n, self.m, range, degree, at_rest.dq_dz, &of_q);
-        let checks: Vec<_> = (self.samples(ResponseSurface::points(n, range, 20, 10_000))?)
-            .iter()
-            .map(volumes)
-            .collect();
         let (mut dv, mut dj, mut vmax, mut jmax) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut v, mut j) = (vec![0.0; n], vec![0.0; n * n]);
         for (z, vr, jr) in &checks {

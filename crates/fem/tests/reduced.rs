@@ -258,7 +258,9 @@ fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
 /// The response surface against the reduced model it stands for, at points it was not fitted
 /// to: the error falls with the degree (measured on the three-band section, mixed form, 20 kPa:
 /// 5.5e-3, 2.6e-4, 9.8e-5, 1.4e-5, 1.1e-6 of the largest volume for degrees 2 to 6); the
-/// runs' degree 4 is held to 3e-4.
+/// runs' degree 4 is held to 3e-4. The surface's own samples and checks mostly start from a
+/// solved neighbour; here degree 4 is also held to 3e-4 against equilibria each solved from
+/// rest to the default tolerance, at 8 other points (measured 1.21e-4).
 #[test]
 fn the_response_surface_stands_for_the_reduced_model() {
     let model = mixed_section_model();
@@ -271,6 +273,23 @@ fn the_response_surface_stands_for_the_reduced_model() {
         .collect();
     assert!(errors[2] < 3e-4, "{errors:?}");
     assert!(errors[4] < errors[2] && errors[2] < errors[0], "{errors:?}");
+    let (surface, _) = model.tabulate(4).unwrap();
+    let n = model.footprints();
+    let (mut worst, mut largest) = (0.0f64, 0.0f64);
+    for z in random_pressures(8, n, model.range_pa()) {
+        let from_rest = model.equilibrium(&z, None).unwrap();
+        let mut v = vec![0.0; n];
+        surface.evaluate(&z, &mut v, None);
+        for (a, b) in v.iter().zip(&from_rest.volumes_m3) {
+            worst = worst.max((a - b).abs());
+            largest = largest.max(b.abs());
+        }
+    }
+    println!(
+        "surface against equilibria from rest: {:.2e}",
+        worst / largest
+    );
+    assert!(worst < 3e-4 * largest, "{:.2e}", worst / largest);
 }
 
 /// The stress the reduced model gives at a point (a vein's station, issue 19), three ways:
