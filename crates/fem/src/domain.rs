@@ -199,9 +199,8 @@ impl Domain for TetMesh {
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
     ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
-        self.element_responses(e, &[(state, mixed)], material, with_tangent)
-            .pop()
-            .unwrap_or_else(|| unreachable!("one response per state"))
+        let geometry = tet_geometry(self, e);
+        tet_response(self, e, &geometry, (state, mixed), material, with_tangent)
     }
     fn element_responses(
         &self,
@@ -210,21 +209,9 @@ impl Domain for TetMesh {
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
     ) -> Vec<ElementResponse> {
-        let t = &self.tets[e];
-        let geometry = TetGeometry::new(&std::array::from_fn(|a| self.nodes[t[a]]));
+        let geometry = tet_geometry(self, e);
         (states.iter())
-            .map(|&(state, mixed)| {
-                let u = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
-                match mixed {
-                    None => tet10_on(&geometry, &u, material, with_tangent)
-                        .map(|r| (r.force_n.to_vec(), r.tangent)),
-                    Some((p, lambda)) => {
-                        let p = std::array::from_fn(|c| p[c]);
-                        tet10_mixed_on(&geometry, &u, &p, material, lambda, with_tangent)
-                            .map(|r| (r.force, r.tangent))
-                    }
-                }
-            })
+            .map(|&at| tet_response(self, e, &geometry, at, material, with_tangent))
             .collect()
     }
     fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
@@ -448,6 +435,34 @@ impl Domain for AxisymMesh {
         let x: [[f64; 2]; 6] = std::array::from_fn(|a| self.nodes[t[a]]);
         let u: [[f64; 2]; 6] = std::array::from_fn(|a| [element_u[2 * a], element_u[2 * a + 1]]);
         section_deformation_gradient(&x, &u, [at.local[0], at.local[1]])
+    }
+}
+
+/// Tetrahedron `e`'s geometry at its quadrature points.
+fn tet_geometry(mesh: &TetMesh, e: usize) -> TetGeometry {
+    TetGeometry::new(&std::array::from_fn(|a| mesh.nodes[mesh.tets[e][a]]))
+}
+
+/// [`Domain::element_response`] of tetrahedron `e` on its `geometry`.
+fn tet_response(
+    mesh: &TetMesh,
+    e: usize,
+    geometry: &TetGeometry,
+    (state, mixed): ElementState,
+    material: &dyn HyperelasticMaterial,
+    with_tangent: bool,
+) -> ElementResponse {
+    let t = &mesh.tets[e];
+    let u = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
+    match mixed {
+        None => {
+            tet10_on(geometry, &u, material, with_tangent).map(|r| (r.force_n.to_vec(), r.tangent))
+        }
+        Some((p, lambda)) => {
+            let p = std::array::from_fn(|c| p[c]);
+            tet10_mixed_on(geometry, &u, &p, material, lambda, with_tangent)
+                .map(|r| (r.force, r.tangent))
+        }
     }
 }
 

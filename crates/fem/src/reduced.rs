@@ -481,7 +481,8 @@ impl Basis {
     }
 }
 
-/// `sum_i a_i b_i`, in order.
+/// `sum_i a_i b_i`, in order (not [`crate::nnls::dot`]'s four sums: the ECSW columns keep
+/// the rounding they had).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -590,28 +591,24 @@ fn derivative_loads<M: Domain + ?Sized>(
             let idx = problem.element_unknowns(e);
             let d = idx.len();
             // A 1e-5 strain inverts no sound element; one that inverts is reported, not assumed.
-            let mut tangents = (problem.element_at(e, &at, true).into_iter()).map(|response| {
-                response.map(|(_, k)| k).map_err(|inv| LoadError::Inverted {
-                    element: e,
-                    point: inv.point,
-                    det_f: inv.det_f,
-                    attempted: 0.0,
-                    converged: 0.0,
+            let tangents: Vec<Vec<f64>> = (problem.element_at(e, &at, true).into_iter())
+                .map(|response| {
+                    response.map(|(_, k)| k).map_err(|inv| LoadError::Inverted {
+                        element: e,
+                        point: inv.point,
+                        det_f: inv.det_f,
+                        attempted: 0.0,
+                        converged: 0.0,
+                    })
                 })
-            });
-            let mut tangent = || {
-                tangents
-                    .next()
-                    .unwrap_or_else(|| unreachable!("one per state"))
-            };
-            let k0 = tangent()?;
+                .collect::<Result<_, _>>()?;
+            let (k0, along) = tangents.split_first().expect("rest is among the states");
             let v: Vec<Vec<f64>> = (0..n)
                 .map(|i| idx.iter().map(|g| g.map_or(0.0, |g| psi[i][g])).collect())
                 .collect();
             // local[j * n + i] = D2 f_e[psi_i, psi_j].
             let mut local = Vec::with_capacity(n * n);
-            for (eps, _) in &states {
-                let kj = tangent()?;
+            for ((eps, _), kj) in states.iter().zip(along) {
                 for vi in &v {
                     local.push(
                         (0..d)
