@@ -74,12 +74,30 @@ fn every_monomial(n: usize, degree: usize) -> Vec<Vec<u8>> {
     out
 }
 
-/// The k-th point of the Halton sequence in n dimensions (bases the first n primes).
+/// The first `n` primes, by trial division (a sleeve has at most 64 bladders: 311 is the
+/// 64th).
+fn first_primes(n: usize) -> Vec<usize> {
+    let mut primes: Vec<usize> = Vec::with_capacity(n);
+    let mut candidate = 2;
+    while primes.len() < n {
+        if primes
+            .iter()
+            .take_while(|&&p| p * p <= candidate)
+            .all(|&p| candidate % p != 0)
+        {
+            primes.push(candidate);
+        }
+        candidate += 1;
+    }
+    primes
+}
+
+/// The k-th point of the Halton sequence in n dimensions (bases the first n primes: a base
+/// shared by two dimensions would repeat one coordinate in the other at every point, and a
+/// fit over them would be rank-deficient).
 pub fn halton(k: usize, n: usize) -> Vec<f64> {
-    const PRIMES: [usize; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
-    (0..n)
-        .map(|i| {
-            let base = PRIMES[i % PRIMES.len()];
+    (first_primes(n).into_iter())
+        .map(|base| {
             let (mut f, mut r, mut j) = (1.0, 0.0, k + 1);
             while j > 0 {
                 f /= base as f64;
@@ -423,6 +441,27 @@ fn evaluate_basis(exponents: &[Vec<u8>], x: &[f64], basis: &mut [f64], grad: Opt
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sleeve of 64 bladders (the most `bladders.count` allows) gets 64 distinct bases: the
+    /// 17th is 59 and the 64th 311 (tables of primes), and no coordinate of the first 200
+    /// points repeats another's at every point (with 16 bases, the 17th repeated the 1st).
+    #[test]
+    fn every_dimension_of_the_sequence_has_its_own_base() {
+        let primes = first_primes(64);
+        assert_eq!((primes[15], primes[16], primes[63]), (53, 59, 311));
+        let points: Vec<Vec<f64>> = (0..200).map(|k| halton(k, 64)).collect();
+        for i in 0..64 {
+            for j in 0..i {
+                assert!(
+                    points.iter().any(|p| p[i] != p[j]),
+                    "dimensions {i} and {j} coincide"
+                );
+            }
+        }
+        // The one-dimensional sequence in base 2, by hand: 1/2, 1/4, 3/4, 1/8.
+        let base2: Vec<f64> = (0..4).map(|k| halton(k, 1)[0]).collect();
+        assert_eq!(base2, [0.5, 0.25, 0.75, 0.125]);
+    }
 
     /// Counting: C(n + d, d) monomials of degree at most d, each once; 1 + n of them below 2.
     #[test]
