@@ -174,7 +174,12 @@ pub fn mixed_blocks(x: &[[f64; 3]; 10], lam: f64) -> ([f64; 120], [f64; 16]) {
 /// Strain (Voigt, engineering shears) at a local point of an element with nodal
 /// displacements `u`.
 pub fn strain(x: &[[f64; 3]; 10], u: &[[f64; 3]; 10], xi: [f64; 3]) -> [f64; 6] {
-    let (g, _) = gradients(x, xi);
+    strain_from_gradients(&gradients(x, xi).0, u)
+}
+
+/// [`strain`] from the shape gradients `g` at the point ([`gradients`]): one point's
+/// gradients serve every displacement field there.
+pub fn strain_from_gradients(g: &[[f64; 3]; 10], u: &[[f64; 3]; 10]) -> [f64; 6] {
     let mut du = [[0.0; 3]; 3]; // du[i][j] = d u_i / d x_j
     for n in 0..10 {
         for i in 0..3 {

@@ -13,6 +13,8 @@
 use crate::element;
 use cuffsim_mesh::TetMesh;
 use cuffsim_mesh::axisym::AxisymMesh;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// One sample point: where it is and its strain (Voigt, engineering shears: xx, yy, zz, yz,
 /// xz, xy) per unit load on each footprint.
@@ -75,9 +77,14 @@ pub fn tet_samples(mesh: &TetMesh, phi: &[Vec<f64>], element_index: usize) -> Ve
     cuffsim_mesh::p2::NODES
         .iter()
         .zip(&x)
-        .map(|(xi, pos)| StrainSample {
-            position_m: *pos,
-            per_load: ue.iter().map(|u| element::strain(&x, u, *xi)).collect(),
+        .map(|(xi, pos)| {
+            let (g, _) = element::gradients(&x, *xi);
+            StrainSample {
+                position_m: *pos,
+                per_load: (ue.iter())
+                    .map(|u| element::strain_from_gradients(&g, u))
+                    .collect(),
+            }
         })
         .collect()
 }
@@ -109,53 +116,111 @@ pub fn axisym_samples(
         .collect()
 }
 
+/// A bound computed in floating point is raised by this factor before it prunes, so that its
+/// rounding (and the eigenvalues') can never drop a candidate that reaches the peak.
+const BOUND_MARGIN: f64 = 1.0 + 1e-12;
+
+/// The best candidate so far: its strain and its place in the search order (element, sample,
+/// load set), the first in that order among equal strains.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    strain: f64,
+    order: (usize, usize, usize),
+    position_m: [f64; 3],
+}
+
+impl Candidate {
+    /// True when `self` beats `other`: a larger strain, or an equal one earlier in the order.
+    fn beats(&self, other: &Option<Candidate>) -> bool {
+        other.is_none_or(|o| {
+            self.strain > o.strain || (self.strain == o.strain && self.order < o.order)
+        })
+    }
+}
+
+/// The better of two candidates ([`Candidate::beats`]).
+fn better(a: Option<Candidate>, b: Option<Candidate>) -> Option<Candidate> {
+    match b {
+        Some(c) if c.beats(&a) => b,
+        _ => a,
+    }
+}
+
+/// The largest strain found so far by any thread (non-negative: its bits order as the
+/// values do).
+struct Found(AtomicU64);
+
+impl Found {
+    fn get(&self) -> f64 {
+        f64::from_bits(self.0.load(Ordering::Relaxed))
+    }
+    fn raise(&self, strain: f64) {
+        self.0.fetch_max(strain.to_bits(), Ordering::Relaxed);
+    }
+}
+
 /// The largest |principal strain| over `elements` elements' samples (`samples_of(e)`) and the
-/// load sets `loads` (each a load per footprint, Pa). A sample is combined with every load
-/// set only where a bound (the sum of each footprint's largest |load| times its tensor norm)
-/// could beat the largest found so far, so the search is exact and costs little more than one
-/// pass over the samples. `None` when there are no samples or no loads.
+/// load sets `loads` (each a load per footprint, Pa): the first in the order (element,
+/// sample, load set) among equal ones, whichever order the threads take. Exact, with the
+/// work pruned by bounds that cannot fall below the strain they stand for: a sample's
+/// strain under load set i is at most `sum_j |z_ij| |eps_j|` (the tensors' Frobenius norms),
+/// and a tensor's eigenvalues at most its Frobenius norm; a sample or a load set whose bound
+/// is below the largest strain found so far (by any thread) is passed over, and the
+/// eigenvalues are computed only for the rest. `None` when there are no samples or no loads.
 pub fn peak_strain(
     elements: usize,
-    samples_of: impl Fn(usize) -> Vec<StrainSample>,
+    samples_of: impl Fn(usize) -> Vec<StrainSample> + Sync,
     loads: &[Vec<f64>],
 ) -> Option<StrainPeak> {
     let footprints = loads.first()?.len();
-    let z_max: Vec<f64> = (0..footprints)
-        .map(|j| loads.iter().map(|z| z[j].abs()).fold(0.0, f64::max))
-        .collect();
-    let mut best: Option<StrainPeak> = None;
-    for e in 0..elements {
-        for s in samples_of(e) {
-            let bound: f64 = s
-                .per_load
-                .iter()
-                .zip(&z_max)
-                .map(|(ej, zj)| zj * tensor_norm(ej))
-                .sum();
-            if best.is_some_and(|b| bound <= b.strain) {
-                continue;
-            }
-            for (i, z) in loads.iter().enumerate() {
-                let mut eps = [0.0; 6];
-                for (ej, zj) in s.per_load.iter().zip(z) {
-                    for q in 0..6 {
-                        eps[q] += zj * ej[q];
+    let abs_loads: Vec<f64> = loads.iter().flatten().map(|z| z.abs()).collect();
+    let found = Found(AtomicU64::new(0f64.to_bits()));
+    let best = (0..elements)
+        .into_par_iter()
+        .with_min_len(64)
+        .fold(
+            || None,
+            |mut best: Option<Candidate>, e| {
+                for (s_index, s) in samples_of(e).iter().enumerate() {
+                    let norms: Vec<f64> = s.per_load.iter().map(tensor_norm).collect();
+                    for (i, z) in loads.iter().enumerate() {
+                        let abs_z = &abs_loads[i * footprints..(i + 1) * footprints];
+                        let bound: f64 = abs_z.iter().zip(&norms).map(|(z, n)| z * n).sum();
+                        if bound * BOUND_MARGIN < found.get() {
+                            continue;
+                        }
+                        let mut eps = [0.0; 6];
+                        for (ej, zj) in s.per_load.iter().zip(z) {
+                            for q in 0..6 {
+                                eps[q] += zj * ej[q];
+                            }
+                        }
+                        if tensor_norm(&eps) * BOUND_MARGIN < found.get() {
+                            continue;
+                        }
+                        let m = principal_strains(&eps)
+                            .iter()
+                            .fold(0.0f64, |m, v| m.max(v.abs()));
+                        let candidate = Candidate {
+                            strain: m,
+                            order: (e, s_index, i),
+                            position_m: s.position_m,
+                        };
+                        if candidate.beats(&best) {
+                            best = Some(candidate);
+                            found.raise(m);
+                        }
                     }
                 }
-                let m = principal_strains(&eps)
-                    .iter()
-                    .fold(0.0f64, |m, v| m.max(v.abs()));
-                if best.is_none_or(|b| m > b.strain) {
-                    best = Some(StrainPeak {
-                        strain: m,
-                        position_m: s.position_m,
-                        load_index: i,
-                    });
-                }
-            }
-        }
-    }
-    best
+                best
+            },
+        )
+        .reduce(|| None, better)?;
+    Some(StrainPeak {
+        strain: best.strain,
+        position_m: best.position_m,
+        load_index: best.order.2,
+    })
 }
 
 #[cfg(test)]
