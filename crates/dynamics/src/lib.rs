@@ -18,4 +18,4 @@ pub use simulate::{
     simulate, simulate_on,
 };
 pub use summary::{BladderFigures, CycleFigures, summarise};
-pub use tissue::TissueResponse;
+pub use tissue::{LoadRange, TissueResponse};

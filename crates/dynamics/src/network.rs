@@ -193,6 +193,21 @@ impl Network {
         let algebraic = |k: usize| {
             tissue.retardation_s()[k] == 0.0 && self.bladders[k].wall_damping_pa_s_m == 0.0
         };
+        // Unilateral contact reads the skin's gap from the wall's spring, -w / K_w: without a
+        // wall stiffness a lifted bladder has no gap, and its contact pressure would stay its
+        // gas pressure, tensile, where the skin pulls away (MODEL.md section 5, contact).
+        for k in (0..n).filter(|&k| algebraic(k)) {
+            if !(self.bladders[k].wall_stiffness_pa_m > 0.0)
+                && let Some(j) = (0..n).find(|&j| j != k && algebraic(j) && compliance(k, j) != 0.0)
+            {
+                return Err(NetworkError::Unsupported(format!(
+                    "bladder {} has no wall stiffness (K_w = {} Pa/m) and is coupled through the                      tissue to bladder {}: unilateral contact (the skin lifting off a bladder its                      neighbours' loads pull away from) needs a positive K_w, bladders.wall_stiffness                      (+ shell_stiffness in the laminated reading)",
+                    k + 1,
+                    self.bladders[k].wall_stiffness_pa_m,
+                    j + 1
+                )));
+            }
+        }
         for k in 0..n {
             if self.bladders[k].wall_damping_pa_s_m > 0.0 {
                 for j in 0..n {

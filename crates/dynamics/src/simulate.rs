@@ -114,8 +114,9 @@ pub enum SimError {
     /// A footprint's load left the range the tissue model answers for (a reduced model's
     /// training range).
     #[error(
-        "bladder {bladder} at t = {time_s:.6} s: its tissue load reached {load_pa:.0} Pa, beyond the \
-         {range_pa:.0} Pa the tissue model was trained and checked to; build it with a larger range"
+        "bladder {bladder} at t = {time_s:.6} s: its tissue load reached {load_pa:.0} Pa, outside the \
+         0 to {range_pa:.0} Pa the tissue model was trained and checked on (a load above it needs a \
+         larger range; one below 0 pulls the skin outward, where the model does not answer)"
     )]
     TissueRange {
         /// Bladder number, 1-based.
@@ -143,6 +144,11 @@ pub struct EventRecord {
     pub pressure_pa: f64,
     /// What the event was.
     pub kind: EventKind,
+    /// The gas mass vented at once at a `squeezed_flat` event, kg (None at the others): the
+    /// mass column steps down by it between the event's two rows, where the flow column has
+    /// no share, so `mass = m0 + integral(flow) - sum(vented)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vented_mass_kg: Option<f64>,
 }
 
 /// Kinds of events.
@@ -264,7 +270,7 @@ impl std::fmt::Display for ModelError {
                 range_pa,
             } => write!(
                 f,
-                "bladder {}'s tissue load {load_pa:.0} Pa is beyond the tissue model's range ({range_pa:.0} Pa)",
+                "bladder {}'s tissue load {load_pa:.0} Pa is outside the tissue model's range (0 to {range_pa:.0} Pa)",
                 bladder + 1
             ),
         }
@@ -501,13 +507,13 @@ impl<'a> Model<'a> {
     /// The converged loads against the tissue's range (Newton's iterates may pass beyond it on
     /// their way; the tissue model answers there, less accurately, and the state is checked).
     fn check_range(&self) -> Result<(), ModelError> {
-        if let Some(range_pa) = self.tissue.range_pa()
-            && let Some(bladder) = (0..self.n).find(|&k| self.loads[k] > range_pa)
+        if let Some(range) = self.tissue.load_range()
+            && let Some(bladder) = (0..self.n).find(|&k| !range.contains(self.loads[k]))
         {
             return Err(ModelError::Range {
                 bladder,
                 load_pa: self.loads[bladder],
-                range_pa,
+                range_pa: range.top_pa,
             });
         }
         Ok(())
@@ -1099,12 +1105,14 @@ pub fn simulate_on(
             match end_of_call {
                 End::Reached => break,
                 End::Event { index, t: te } => {
+                    let before = y.clone();
                     let (k, kind) = model.fire(index, &mut lifted, &mut y);
                     traj.events.push(EventRecord {
                         bladder: k + 1,
                         time_s: te,
                         pressure_pa: *traj.bladders[k].p_pa.last().unwrap(),
                         kind,
+                        vented_mass_kg: (kind == EventKind::SqueezedFlat).then(|| before[k] - y[k]),
                     });
                     t = te;
                     if b - t <= 1e-12 * b.max(1.0) {

@@ -10,6 +10,22 @@
 
 use crate::network::Tissue;
 
+/// The loads a tissue model was trained and checked on: each footprint's elastic load in
+/// `[0, top_pa]`, rounding (1e-9 of the top) counted inside at both ends. The one definition
+/// the integrator's check and the reduced model's own refusal share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoadRange {
+    /// The largest load, Pa.
+    pub top_pa: f64,
+}
+
+impl LoadRange {
+    /// True when the load `z_pa` lies in the range.
+    pub fn contains(&self, z_pa: f64) -> bool {
+        z_pa >= -1e-9 * self.top_pa && z_pa <= self.top_pa * (1.0 + 1e-9)
+    }
+}
+
 /// A tissue under the bladders' footprints.
 pub trait TissueResponse: Sync {
     /// Footprints (one per bladder).
@@ -23,10 +39,10 @@ pub trait TissueResponse: Sync {
     fn jacobian(&self, z: &[f64], jac: &mut [f64]);
     /// True when the Jacobian does not depend on z (dV = C z): the integrator reads it once.
     fn is_linear(&self) -> bool;
-    /// The largest elastic load it answers for, Pa (None: any). A reduced model is trained
-    /// over a range of loads; a run that takes a footprint beyond it stops with an error
+    /// The elastic loads it answers for (None: any). A reduced model is trained over a range
+    /// of loads; a run that takes a footprint outside it, above or below, stops with an error
     /// naming the bladder, the time and the range ([`crate::SimError::TissueRange`]).
-    fn range_pa(&self) -> Option<f64> {
+    fn load_range(&self) -> Option<LoadRange> {
         None
     }
     /// True when reading the Jacobian costs several volume evaluations (a response surface's

@@ -857,3 +857,92 @@ fn contact_is_unilateral_and_the_loads_solve_the_complementarity_problem() {
         "{kinds:?}"
     );
 }
+
+/// Unilateral contact reads the skin's gap from the wall's spring, so a bladder coupled to a
+/// neighbour through the tissue and without a wall stiffness is refused, naming it and the
+/// neighbour, where it used to run with contact left bilateral (its contact pressure followed
+/// its gas below atmospheric with no lift-off). The same pair with K_w > 0 runs, and a single
+/// bladder (nothing to lift it) runs with K_w = 0.
+#[test]
+fn a_coupled_bladder_without_wall_stiffness_is_refused() {
+    let mut spec = paper(ShellReading::Series);
+    spec.ka = 0.0;
+    let mut net = network(&[spec, spec], Air::default());
+    let c11 = net.tissue.compliance_m3_pa[0];
+    net.tissue.compliance_m3_pa[1] = 0.4 * c11;
+    net.tissue.compliance_m3_pa[2] = 0.4 * c11;
+    let err = simulate(&net, &solver(1e-8)).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        matches!(err, SimError::Network(_))
+            && text.contains("bladder 1 has no wall stiffness")
+            && text.contains("to bladder 2"),
+        "{text}"
+    );
+    for b in &mut net.bladders {
+        b.wall_stiffness_pa_m = 1.5e6;
+    }
+    simulate(&net, &solver(1e-8)).unwrap();
+    let (single, _) = run(spec, 1e-8);
+    assert_eq!(single.bladders[0].wall_stiffness_pa_m, 0.0);
+}
+
+/// The integrator holds a tissue's loads to the range it answers for at both ends, as the
+/// reduced model does: a tissue that answers for [0, 1 MPa] and holds its footprint 0.1 mm in
+/// at zero load, so that at rest the gas, expanded into it, and the wall's spring pull the skin
+/// with a negative load, stops at its first sample, naming the bladder and the load (a check
+/// of the top alone let it run).
+#[test]
+fn a_load_below_the_tissues_range_stops_the_run() {
+    struct Ranged {
+        area_m2: f64,
+        ks: f64,
+        tau: Vec<f64>,
+    }
+    const D0_M: f64 = 1e-4;
+    impl TissueResponse for Ranged {
+        fn footprints(&self) -> usize {
+            1
+        }
+        fn retardation_s(&self) -> &[f64] {
+            &self.tau
+        }
+        fn volumes(&self, z: &[f64], dv: &mut [f64]) {
+            dv[0] = self.area_m2 * (z[0] / self.ks + D0_M);
+        }
+        fn jacobian(&self, _z: &[f64], jac: &mut [f64]) {
+            jac[0] = self.area_m2 / self.ks;
+        }
+        fn is_linear(&self) -> bool {
+            false
+        }
+        fn load_range(&self) -> Option<cuffsim_dynamics::LoadRange> {
+            Some(cuffsim_dynamics::LoadRange { top_pa: 1e6 })
+        }
+    }
+    let s = paper(ShellReading::Series);
+    let net = network(&[s], Air::default());
+    let tissue = Ranged {
+        area_m2: s.area,
+        ks: s.ks,
+        tau: vec![0.0],
+    };
+    let err = simulate_on(&net, &tissue, &solver(1e-8)).unwrap_err();
+    let text = err.to_string();
+    match err {
+        SimError::TissueRange {
+            bladder,
+            load_pa,
+            time_s,
+            ..
+        } => {
+            assert_eq!((bladder, time_s), (1, 0.0), "{text}");
+            assert!(load_pa < -100.0, "{text}");
+            assert!(text.contains("outside the 0 to 1000000 Pa"), "{text}");
+        }
+        other => panic!("{other}"),
+    }
+    let range = cuffsim_dynamics::LoadRange { top_pa: 1e3 };
+    assert!(range.contains(0.0) && range.contains(1e3) && range.contains(-1e-7));
+    assert!(!range.contains(-1e-5) && !range.contains(1e3 + 1e-5));
+}

@@ -1183,6 +1183,13 @@ impl ReducedModel {
         self.report.range_pa
     }
 
+    /// The loads it answers for: each footprint's in `[0, range_pa]`.
+    pub fn load_range(&self) -> cuffsim_dynamics::LoadRange {
+        cuffsim_dynamics::LoadRange {
+            top_pa: self.report.range_pa,
+        }
+    }
+
     /// The reduced coordinates' count m.
     pub fn reduced_size(&self) -> usize {
         self.m
@@ -1457,8 +1464,7 @@ impl ReducedModel {
         let (m, n) = (self.m, self.n);
         let range = self.report.range_pa;
         for (k, &z) in z_pa.iter().enumerate() {
-            // Rounding above the top is inside.
-            if !(z >= -1e-9 * range && z <= range * (1.0 + 1e-9)) {
+            if !self.load_range().contains(z) {
                 return Err(ReducedError::OutOfRange {
                     footprint: k + 1,
                     load_pa: z,

@@ -129,8 +129,10 @@ impl TissueResponse for Surface {
     fn is_linear(&self) -> bool {
         false
     }
-    fn range_pa(&self) -> Option<f64> {
-        Some(self.surface.range_pa())
+    fn load_range(&self) -> Option<cuffsim_dynamics::LoadRange> {
+        Some(cuffsim_dynamics::LoadRange {
+            top_pa: self.surface.range_pa(),
+        })
     }
 }
 

@@ -19,6 +19,28 @@ use std::sync::Arc;
 /// --release -p cuffsim-fem --test reduced`).
 pub const SURFACE_DEGREE: usize = 4;
 
+/// The largest volume error of the response surface against its reduced model (over the
+/// largest volume, at the check points) a run accepts without a warning: 1 %. On the bundled
+/// phantoms it is 7e-3 over their chosen ranges; a wider range (a given `tissue.load_range`, or
+/// a retrained one) bends the volumes more than a degree-4 surface follows.
+pub const SURFACE_TOLERANCE: f64 = 1e-2;
+
+/// The warning for a surface less accurate than [`SURFACE_TOLERANCE`], None within it.
+pub fn surface_warning(report: &SurfaceReport, range_pa: f64) -> Option<String> {
+    (report.volume_error > SURFACE_TOLERANCE).then(|| {
+        format!(
+            "the large-strain tissue's response surface stands for its reduced model within {:.2e} \
+             of the largest volume (Jacobian {:.2e}) over its 0 to {:.1} kPa range, beyond the \
+             {SURFACE_TOLERANCE:e} it is held to: the run's volumes and pressures are that much less \
+             certain; a narrower tissue.load_range (the cycle's peak contact pressure and a margin) \
+             is fitted more closely",
+            report.volume_error,
+            report.jacobian_error,
+            range_pa * 1e-3
+        )
+    })
+}
+
 /// The large-strain tissue as the integrator reads it: the surface of a model trained at
 /// modulus E_ref, read at modulus E through the load scale s = E_ref / E (every modulus of the
 /// tissue proportional to E: the deformation under p on E is that under s p on E_ref, so
@@ -93,8 +115,10 @@ impl TissueResponse for LargeStrainResponse {
     fn is_linear(&self) -> bool {
         false
     }
-    fn range_pa(&self) -> Option<f64> {
-        Some(self.surface.range_pa() / self.load_scale)
+    fn load_range(&self) -> Option<cuffsim_dynamics::LoadRange> {
+        Some(cuffsim_dynamics::LoadRange {
+            top_pa: self.surface.range_pa() / self.load_scale,
+        })
     }
     /// The surface's Jacobian costs about six of its volume evaluations.
     fn reuse_jacobian(&self) -> bool {
@@ -126,6 +150,9 @@ pub struct LargeStrainSummary {
     pub attempts: usize,
     /// The tissue at each bladder's peak contact pressure (None until the cycle has run).
     pub tissue: Option<TissueAtPeaks>,
+    /// What the build found doubtful (a surface less accurate than [`SURFACE_TOLERANCE`]);
+    /// a run repeats these among its own warnings.
+    pub warnings: Vec<String>,
 }
 
 /// The large-strain tissue at the bladders' peaks: each state is the reduced model's
@@ -222,7 +249,7 @@ pub fn run(
             }
             Err(SimError::TissueRange {
                 load_pa, time_s, ..
-            }) if attempt < attempts => {
+            }) if attempt < attempts && load_pa > range => {
                 from = format!(
                     "{from}; the cycle left {:.2} kPa ({:.2} kPa at t = {time_s:.2} s), so 1.4 x that",
                     range * 1e-3,
@@ -230,11 +257,24 @@ pub fn run(
                 );
                 range *= 1.4;
             }
+            Err(e @ SimError::TissueRange { load_pa, .. }) if load_pa < 0.0 => {
+                return Err(RunError::Load(format!(
+                    "{e}: the skin under that bladder is pulled outward (a tensile contact \
+                     pressure), which no load range of the large-strain model covers"
+                )));
+            }
             Err(e @ SimError::TissueRange { .. }) if fe.load_range_pa.is_some() => {
                 return Err(RunError::Load(format!(
                     "{e} (tissue.load_range = {:.1} kPa: raise it, or leave it out and the run \
                      chooses one)",
                     range * 1e-3
+                )));
+            }
+            Err(e @ SimError::TissueRange { load_pa, .. }) => {
+                return Err(RunError::Load(format!(
+                    "{e} (the run built {attempts} models, each over 1.4 x the range the cycle \
+                     before it left; set tissue.load_range to at least {:.1} kPa)",
+                    1.4 * load_pa * 1e-3
                 )));
             }
             Err(e) => return Err(e.into()),
@@ -304,7 +344,11 @@ pub fn build_response(
     let (surface, state, surface_report) = model
         .tabulate_with_state(SURFACE_DEGREE)
         .map_err(|e| RunError::Load(e.to_string()))?;
+    let warnings = surface_warning(&surface_report, range_pa)
+        .into_iter()
+        .collect();
     let summary = LargeStrainSummary {
+        warnings,
         material: serde_json::to_value(laws).expect("serialises"),
         element,
         range_pa,

@@ -484,6 +484,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
         bladders.push(bladder_from_input(&input, reading, schedule, valving));
         inputs.push(input);
     }
+    check_wall_stiffness(&cx, &raw.bladders, &tissue, &bladders)?;
     // 8. The output, and the checks across tables.
     let frame_interval_s = crate::sections::resolve_output(&cx, &raw.output, tissue.model())?;
     let veins = crate::veins_section::resolve_veins(&cx, &raw.veins, &tissue)?;
@@ -527,6 +528,40 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
         .validate_lumped_network()
         .map_err(|e| src.error("tissue", e))?;
     Ok(study)
+}
+
+/// On a finite-element tissue every footprint's load reaches its neighbours, and the skin
+/// lifts off a bladder its neighbours' loads pull away from: unilateral contact, whose gap is
+/// read from the wall's spring (-w / K_w, MODEL.md section 5). A bladder without a rate term
+/// needs K_w > 0 there; the network refuses it too ([`Network::validate`]), this names the key.
+fn check_wall_stiffness(
+    cx: &Ctx<'_>,
+    b: &crate::schema::BladdersSection,
+    tissue: &ResolvedTissue,
+    bladders: &[Bladder],
+) -> Result<(), InputError> {
+    let ResolvedTissue::Fe(fe) = tissue else {
+        return Ok(());
+    };
+    if bladders.len() < 2 || fe.retardation_s > 0.0 {
+        return Ok(());
+    }
+    let Some(k) = (0..bladders.len()).find(|&k| {
+        bladders[k].wall_damping_pa_s_m == 0.0 && !(bladders[k].wall_stiffness_pa_m > 0.0)
+    }) else {
+        return Ok(());
+    };
+    Err(cx.err(
+        b.wall_stiffness.span(),
+        "bladders.wall_stiffness",
+        format!(
+            "bladder {} has no wall stiffness on a finite-element tissue (K_w = 0 Pa/m, with \
+             shell_stiffness in the laminated reading): the skin lifts off a bladder where its \
+             neighbours pull it away, and that contact needs the wall's spring to give the gap; \
+             give a positive value (the paper's range is 1e5 to 1e7 Pa/m)",
+            k + 1
+        ),
+    ))
 }
 
 /// The output grid must stay below 2e7 samples over the run.
