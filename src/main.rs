@@ -710,12 +710,16 @@ fn print_summary(report: &cuffsim_study::RunReport) {
             println!(
                 "{:>12} {:>13.2} {:>16} {:>15.1} {:>15.2} {:>11.3} {:>10}",
                 v.name,
-                v.expelled_volume_ml,
-                format!("{:.2} of {:.2}", v.emptied_volume_ml, v.resting_volume_ml),
-                v.peak_velocity_cm_s,
-                v.mean_velocity_cm_s,
-                v.min_area_ratio,
-                v.refill_time_s
+                v.last_cycle.expelled_volume_ml,
+                format!(
+                    "{:.2} of {:.2}",
+                    v.last_cycle.emptied_volume_ml, v.resting_volume_ml
+                ),
+                v.last_cycle.peak_velocity_cm_s,
+                v.last_cycle.mean_velocity_cm_s,
+                v.last_cycle.min_area_ratio,
+                v.last_cycle
+                    .refill_time_s
                     .map_or("-".to_string(), |t| format!("{t:.1}"))
             );
         }

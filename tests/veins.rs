@@ -169,6 +169,85 @@ fn the_venous_return_study_empties_and_refills_its_veins() {
     }));
 }
 
+/// The venous figures are a cycle's, not the run's: with `cycles = 2` each cycle has its own
+/// figures, the top level is the last complete cycle's, and a second cycle expels about what
+/// the first does (the veins refill between them) instead of the run's total (9.50 mL and
+/// 18.89 mL when the figures were the run's). The cycles meet without a gap, and each
+/// figure's time lies inside its own cycle.
+#[test]
+fn the_venous_figures_are_per_cycle_with_the_last_complete_one_on_top() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = |name: &str, edits: &[(&str, &str)]| -> Value {
+        let file = write(dir.path(), &format!("{name}.toml"), &study(edits));
+        ok(&cuffsim(
+            &["run", &file, "--no-rerun", "--quiet", "--out", name],
+            dir.path(),
+        ));
+        serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(name).join("summary.json")).unwrap(),
+        )
+        .unwrap()
+    };
+    let one = summary("one", &[]);
+    let two = summary("two", &[("cycles", "cycles = 2")]);
+    for (a, b) in one["venous_return"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(two["venous_return"].as_array().unwrap())
+    {
+        let name = a["name"].as_str().unwrap();
+        let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{name} {k}: {v}"));
+        let cycles = b["cycles"].as_array().unwrap();
+        assert_eq!(cycles.len(), 2, "{name}");
+        assert!(b.get("incomplete_cycle").is_none(), "{name}: both complete");
+        assert_eq!(a["cycles"].as_array().unwrap().len(), 1, "{name}");
+        // The top level is the last complete cycle's, every figure of it.
+        for (k, v) in cycles[1].as_object().unwrap() {
+            assert_eq!(&b[k], v, "{name} {k}");
+        }
+        assert_eq!(b["cycle"], 2, "{name}: cycles are numbered from 1");
+        // A one-cycle run's figures are its only cycle's.
+        for (k, v) in a["cycles"][0].as_object().unwrap() {
+            assert_eq!(&a[k], v, "{name} {k}");
+        }
+        let first = f(&cycles[0], "expelled_volume_ml");
+        let second = f(b, "expelled_volume_ml");
+        println!(
+            "{name}: one-cycle run {:.6} mL; two cycles {first:.6} + {second:.6} mL",
+            f(a, "expelled_volume_ml")
+        );
+        // The second cycle expels about as much as the first (1.2 % less for the deep vein,
+        // 0.7 % for the superficial: the first starts from rest; held to 3x), not twice it.
+        assert!(
+            (second / first - 1.0).abs() < 0.036,
+            "{name}: {first} {second}"
+        );
+        // The first cycle of two is a one-cycle run's, but for what that run expels after the
+        // second cycle would have begun.
+        let one_cycle = f(a, "expelled_volume_ml");
+        assert!(
+            (first / one_cycle - 1.0).abs() < 1e-3,
+            "{name}: {first} {one_cycle}"
+        );
+        assert!(f(&cycles[0], "end_s") == f(&cycles[1], "start_s"), "{name}");
+        for c in cycles {
+            let (start, end) = (f(c, "start_s"), f(c, "end_s"));
+            for k in ["peak_velocity_time_s", "min_area_time_s"] {
+                let t = f(c, k);
+                assert!(
+                    start <= t && t <= end,
+                    "{name} {k} {t} not in [{start}, {end}]"
+                );
+            }
+        }
+        assert!(
+            f(b, "peak_velocity_time_s") > f(&cycles[0], "end_s"),
+            "{name}"
+        );
+    }
+}
+
 /// Bad `[veins]` input exits 2 naming the key, and writes nothing.
 #[test]
 fn bad_vein_input_is_refused_by_key() {

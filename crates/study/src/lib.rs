@@ -158,19 +158,39 @@ impl Recording {
 }
 
 /// Physics warnings worth a user's attention (MODEL.md section 5: lift-off).
-fn warnings(summary: &[cuffsim_dynamics::BladderFigures]) -> Vec<String> {
+fn warnings(study: &ResolvedStudy, summary: &[cuffsim_dynamics::BladderFigures]) -> Vec<String> {
     summary
         .iter()
         // Round-off at rest gives -1e-10 Pa; a real lift-off is a fraction of the peak.
         .filter(|b| b.min_pc_pa < -1e-6 * b.peak_p_pa.abs().max(1.0))
         .map(|b| {
             format!(
-                "bladder {}: contact pressure turns tensile (min {:.1} Pa): the bladder would lift off the skin; \
-                 unilateral contact is modelled only where neither the tissue nor the wall has a rate term",
-                b.bladder, b.min_pc_pa
+                "bladder {}: contact pressure turns tensile (min {:.1} Pa): the bladder would lift off the skin; {}",
+                b.bladder,
+                b.min_pc_pa,
+                tensile_contact_reason(study, b.bladder - 1)
             )
         })
         .collect()
+}
+
+/// Why bladder `k`'s contact was not unilateral (the integrator's rule, MODEL.md section 5):
+/// its mechanics has a rate term, or no other bladder's load reaches its footprint.
+fn tensile_contact_reason(study: &ResolvedStudy, k: usize) -> &'static str {
+    let input = &study.bladder_inputs[k];
+    let tissue_rate = match study.tissue.fe() {
+        Some(fe) => fe.retardation_s > 0.0,
+        None => input.tissue_damping_pa_s_m.is_some_and(|c| c > 0.0),
+    };
+    if tissue_rate || input.wall_damping_pa_s_m > 0.0 {
+        "its mechanics has a rate term (tissue retardation or wall damping), and unilateral \
+         contact is modelled only for bladders without one"
+    } else if study.tissue.fe().is_none() || study.bladders.len() < 2 {
+        "no other bladder's load reaches its footprint (a lumped tissue or a single bladder), \
+         and unilateral contact is modelled only for bladders coupled through the tissue"
+    } else {
+        "its contact is not unilateral"
+    }
 }
 
 /// `resolved.json` of a run: the study as resolved, and the reduced network it integrated.
@@ -263,7 +283,10 @@ pub fn run_with(
     };
     let wall = started.elapsed().as_secs_f64();
     let figures = summarise(&network.bladders, &traj);
-    let mut warns = warnings(&figures);
+    let mut warns = warnings(study, &figures);
+    if let Some(ls) = &large_strain {
+        warns.extend(ls.warnings.iter().cloned());
+    }
     let areas = study.areas_m2();
     let model = study.tissue.model();
     let tissue_figures = fe_result
@@ -290,13 +313,17 @@ pub fn run_with(
     };
     let venous_return = match (&study.veins, &station_tissue) {
         (Some(veins), Some(tissue)) => {
-            let runs =
-                venous::run_on_tissue(tissue, veins, &traj).map_err(fe::TissueError::from)?;
+            let cycles = venous::sleeve_cycles(&network.bladders, &traj.time_s);
+            let runs = venous::run_on_tissue(tissue, veins, &traj, &cycles)
+                .map_err(fe::TissueError::from)?;
             for (f, _) in &runs {
-                if f.refill_time_s.is_none() && f.emptied_volume_ml > 0.1 * f.resting_volume_ml {
+                let last = &f.last_cycle;
+                if last.refill_time_s.is_none()
+                    && last.emptied_volume_ml > 0.1 * f.resting_volume_ml
+                {
                     warns.push(format!(
-                        "vein `{}` did not refill to 90 % of its resting volume before the run ended",
-                        f.name
+                        "vein `{}` did not refill to 90 % of its resting volume before cycle {} ended",
+                        f.name, last.cycle
                     ));
                 }
             }
@@ -420,7 +447,7 @@ fn run_direct(
     let figures = summarise(&study.bladders, &traj);
     let summary = RunSummary {
         study: study.name.clone(),
-        warnings: warnings(&figures),
+        warnings: warnings(study, &figures),
         tissue: None,
         large_strain: None,
         full_order_tissue: None,

@@ -219,13 +219,14 @@ fn summary_markdown(study: &ResolvedStudy, summary: &RunSummary) -> String {
             s.push_str(&format!(
                 "| {} | {:.2} | {:.2} / {:.2} | {:.1} / {:.1} | {:.3} | {} |\n",
                 v.name,
-                v.expelled_volume_ml,
-                v.emptied_volume_ml,
+                v.last_cycle.expelled_volume_ml,
+                v.last_cycle.emptied_volume_ml,
                 v.resting_volume_ml,
-                v.peak_velocity_cm_s,
-                v.mean_velocity_cm_s,
-                v.min_area_ratio,
-                v.refill_time_s
+                v.last_cycle.peak_velocity_cm_s,
+                v.last_cycle.mean_velocity_cm_s,
+                v.last_cycle.min_area_ratio,
+                v.last_cycle
+                    .refill_time_s
                     .map_or("-".to_string(), |t| format!("{t:.1}"))
             ));
         }

@@ -80,17 +80,20 @@ impl Reductions {
     ) -> Option<Result<Vec<(VeinFigures, LineSeries)>, VenousError>> {
         let veins = study.veins.as_ref()?;
         let fe = study.tissue.fe()?;
+        let cycles = crate::venous::sleeve_cycles(&study.bladders, &traj.time_s);
         if fe.large_strain.is_some() {
             let (model, response) = self.large_strain.model(study)?;
             let tissue = StationTissue::LargeStrain {
                 model,
                 response: &response,
             };
-            return Some(crate::venous::run_on_tissue(&tissue, veins, traj));
+            return Some(crate::venous::run_on_tissue(&tissue, veins, traj, &cycles));
         }
         let unit = self.get(study)?;
         let modulus = study.tissue.model().reference_modulus_pa();
-        Some(crate::venous::run_on_unit(fe, unit, modulus, veins, traj))
+        Some(crate::venous::run_on_unit(
+            fe, unit, modulus, veins, traj, &cycles,
+        ))
     }
 
     /// [`Reductions::prepare`] for a single run, which couples a large-strain tissue itself

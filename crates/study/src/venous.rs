@@ -64,7 +64,9 @@ pub struct LineSeries {
     pub rows: Vec<Vec<[f64; 4]>>,
 }
 
-/// The figures of one line over the run (summary.json `venous_return`).
+/// The figures of one line (summary.json `venous_return`): the resting state, then the
+/// figures of the last complete cycle of the sleeve at the top level (the periodic steady
+/// state's nearest; the first cycle starts from rest and is a transient), then every cycle's.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VeinFigures {
     /// The line.
@@ -77,33 +79,16 @@ pub struct VeinFigures {
     pub resting_volume_ml: f64,
     /// Its resting flow towards the heart, mL/s.
     pub resting_flow_ml_s: f64,
-    /// Volume pushed towards the heart beyond the resting flow: the integral of the proximal
-    /// flow's excess over the resting flow where it exceeds it, mL.
-    pub expelled_volume_ml: f64,
-    /// The resting volume less the least volume, mL.
-    pub emptied_volume_ml: f64,
-    /// Peak blood velocity at the proximal end, cm/s.
-    pub peak_velocity_cm_s: f64,
-    /// Mean blood velocity at the proximal end over the run, cm/s.
-    pub mean_velocity_cm_s: f64,
-    /// When the peak velocity occurs, s.
-    pub peak_velocity_time_s: f64,
-    /// The least A/A0 of any station at any time.
-    pub min_area_ratio: f64,
-    /// Where it is reached (arc length from the distal end, m): the narrowest station at
-    /// `min_area_time_s`.
-    pub min_area_at_m: f64,
-    /// When the least area is reached, s: the first sample within [`SETTLED`] of the way from
-    /// A0 down to it (a collapsed vein under a constant pressure holds its least area for
-    /// seconds, and the sample of the very least would be decided by rounding).
-    pub min_area_time_s: f64,
-    /// Refill time after deflation, s: from the vein leaving its least volume (rising past
-    /// [`SETTLED`] of the way back to the resting volume, after its last visit there) to 90 %
-    /// of the resting volume, both crossings interpolated between samples (None: the vein
-    /// never fell below 90 % of it, or did not regain it before the run ended).
-    pub refill_time_s: Option<f64>,
-    /// The largest speed index u/c of any station at any recorded sample (1: choked).
-    pub max_speed_index: f64,
+    /// The figures of the last complete cycle (of the cut-off cycle when none is complete:
+    /// then `incomplete_cycle` says so).
+    #[serde(flatten)]
+    pub last_cycle: VenousCycleFigures,
+    /// Every cycle's figures, the sleeve's cycles as [`sleeve_cycles`] splits the run.
+    pub cycles: Vec<VenousCycleFigures>,
+    /// The cycle `solver.end_time` cut off before the sleeve's deflation ended, if any: its
+    /// figures are in `cycles`, not at the top level (unless no cycle is complete).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub incomplete_cycle: Option<u32>,
     /// Steps of the flow's integrator, halvings included.
     pub steps: usize,
     /// Steps Newton refused, halved.
@@ -112,24 +97,65 @@ pub struct VeinFigures {
     pub wall_s: f64,
 }
 
+/// The venous figures of one cycle of the sleeve ([`SleeveCycle`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VenousCycleFigures {
+    /// The cycle, 1-based.
+    pub cycle: u32,
+    /// Its start, s.
+    pub start_s: f64,
+    /// Its end, s: the next cycle's start, or the run's end for the last.
+    pub end_s: f64,
+    /// Volume pushed towards the heart beyond the resting flow in the cycle: the integral of
+    /// the proximal flow's excess over the resting flow where it exceeds it, mL.
+    pub expelled_volume_ml: f64,
+    /// The resting volume less the cycle's least volume, mL.
+    pub emptied_volume_ml: f64,
+    /// Peak blood velocity at the proximal end in the cycle, cm/s.
+    pub peak_velocity_cm_s: f64,
+    /// Mean blood velocity at the proximal end over the cycle, cm/s.
+    pub mean_velocity_cm_s: f64,
+    /// When the peak velocity occurs, s.
+    pub peak_velocity_time_s: f64,
+    /// The least A/A0 of any station at any time of the cycle.
+    pub min_area_ratio: f64,
+    /// Where it is reached (arc length from the distal end, m): the narrowest station at
+    /// `min_area_time_s`.
+    pub min_area_at_m: f64,
+    /// When the least area is reached, s: the first sample within [`SETTLED`] of the way from
+    /// A0 down to it (a collapsed vein under a constant pressure holds its least area for
+    /// seconds, and the sample of the very least would be decided by rounding).
+    pub min_area_time_s: f64,
+    /// Refill time after deflation, s: from the vein leaving the cycle's least volume (rising
+    /// past [`SETTLED`] of the way back to the resting volume, after its last visit there) to
+    /// 90 % of the resting volume, both crossings interpolated between samples (None: the
+    /// vein never fell below 90 % of it in the cycle, or did not regain it before the cycle
+    /// ended).
+    pub refill_time_s: Option<f64>,
+    /// The largest speed index u/c of any station at any recorded sample of the cycle (1:
+    /// choked).
+    pub max_speed_index: f64,
+}
+
 impl VeinFigures {
     /// The figures that describe the flow (not its cost), by their summary.json names, in a
     /// fixed order: a sweep's columns and an optimiser's objectives. A refill time the run did
     /// not reach is NaN.
     pub fn physical_figures(&self) -> impl Iterator<Item = (&'static str, f64)> {
+        let c = &self.last_cycle;
         let values = [
             self.resting_volume_ml,
             self.resting_flow_ml_s,
-            self.expelled_volume_ml,
-            self.emptied_volume_ml,
-            self.peak_velocity_cm_s,
-            self.mean_velocity_cm_s,
-            self.peak_velocity_time_s,
-            self.min_area_ratio,
-            self.min_area_at_m,
-            self.min_area_time_s,
-            self.refill_time_s.unwrap_or(f64::NAN),
-            self.max_speed_index,
+            c.expelled_volume_ml,
+            c.emptied_volume_ml,
+            c.peak_velocity_cm_s,
+            c.mean_velocity_cm_s,
+            c.peak_velocity_time_s,
+            c.min_area_ratio,
+            c.min_area_at_m,
+            c.min_area_time_s,
+            c.refill_time_s.unwrap_or(f64::NAN),
+            c.max_speed_index,
         ];
         Self::FIGURE_NAMES.into_iter().zip(values)
     }
@@ -292,27 +318,29 @@ pub fn run_on_tissue(
     tissue: &StationTissue<'_>,
     veins: &ResolvedVeins,
     traj: &Trajectory,
+    cycles: &[SleeveCycle],
 ) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
     match tissue {
-        StationTissue::Linear { fe, mesh, fields } => run_on(fe, mesh, fields, veins, traj),
+        StationTissue::Linear { fe, mesh, fields } => run_on(fe, mesh, fields, veins, traj, cycles),
         StationTissue::LargeStrain { model, response } => {
             let external = large_strain_pressures(model, response, veins, traj)?;
             (veins.lines.iter().zip(&external))
-                .map(|(line, external)| run_line(veins, line, traj, external))
+                .map(|(line, external)| run_line(veins, line, traj, external, cycles))
                 .collect()
         }
     }
 }
 
 /// Steps every line of `veins` over `traj`, from its steady state under the first sample's
-/// pressures: its series at `veins.output_interval_s` and its figures.
+/// pressures: its series at `veins.output_interval_s` and its figures per cycle of `cycles`.
 pub fn run(
     fe: &FeTissue,
     r: &FeReduction,
     veins: &ResolvedVeins,
     traj: &Trajectory,
+    cycles: &[SleeveCycle],
 ) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
-    run_on(fe, &r.mesh, &r.compliance, veins, traj)
+    run_on(fe, &r.mesh, &r.compliance, veins, traj, cycles)
 }
 
 /// [`run`] from a reduction at unit modulus (a sweep's or an optimiser's shared one), its
@@ -324,6 +352,7 @@ pub fn run_on_unit(
     youngs_modulus_pa: f64,
     veins: &ResolvedVeins,
     traj: &Trajectory,
+    cycles: &[SleeveCycle],
 ) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
     let c = &unit.compliance;
     let fields = cuffsim_fem::TissueCompliance {
@@ -333,7 +362,7 @@ pub fn run_on_unit(
         matrix: None,
         pressure: c.pressure.clone(),
     };
-    run_on(fe, &unit.mesh, &fields, veins, traj)
+    run_on(fe, &unit.mesh, &fields, veins, traj, cycles)
 }
 
 fn run_on(
@@ -342,23 +371,26 @@ fn run_on(
     fields: &cuffsim_fem::TissueCompliance,
     veins: &ResolvedVeins,
     traj: &Trajectory,
+    cycles: &[SleeveCycle],
 ) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
     veins
         .lines
         .iter()
         .map(|line| {
             let external = external_pressures_on(fe, mesh, fields, line, traj)?;
-            run_line(veins, line, traj, &external)
+            run_line(veins, line, traj, &external, cycles)
         })
         .collect()
 }
 
-/// One line stepped over `traj` under `external` (Pa, per sample and station).
+/// One line stepped over `traj` under `external` (Pa, per sample and station), its figures
+/// per cycle of `cycles`.
 fn run_line(
     veins: &ResolvedVeins,
     line: &VeinLine,
     traj: &Trajectory,
     external: &[Vec<f64>],
+    cycles: &[SleeveCycle],
 ) -> Result<(VeinFigures, LineSeries), VenousError> {
     let started = Instant::now();
     let n = line.stations_m.len();
@@ -387,12 +419,7 @@ fn run_line(
         .map_err(failed(traj.time_s[0]))?;
     let resting_volume = flow.volume_m3(&state);
     let resting_flow = state.flow_m3_s(n);
-    let mut track = Track::new(
-        veins.blood.density_kg_m3,
-        resting_volume,
-        resting_flow,
-        traj.time_s[0],
-    );
+    let mut track = Track::new(veins.blood.density_kg_m3, resting_volume, resting_flow);
     let mut series = LineSeries {
         s_m: (0..n).map(|i| flow.centre_m(i)).collect(),
         time_s: Vec::new(),
@@ -435,7 +462,8 @@ fn run_line(
             next_row = t + veins.output_interval_s;
         }
     }
-    let figures = track.figures(line, steps, rejected, started.elapsed().as_secs_f64());
+    let wall_s = started.elapsed().as_secs_f64();
+    let figures = track.figures(line, cycles, steps, rejected, wall_s);
     Ok((figures, series))
 }
 
@@ -443,59 +471,115 @@ fn run_line(
 /// as having reached its least: 0.1 %, far above rounding and well inside the figures' digits.
 pub const SETTLED: f64 = 1e-3;
 
-/// The running extremes behind [`VeinFigures`], and the per-sample series that locate when
-/// the least area and volume are reached and left.
+/// One cycle of the sleeve, as the venous figures split a run: from the start of the cycle's
+/// first inflation (of whichever bladder starts first; the run's start for the first cycle)
+/// to the next cycle's, the last cycle to the run's end. A cycle is complete when the run
+/// reached the end of its last bladder's deflation (the next cycle's start for all but the
+/// last: the deflations of a sequential sleeve's proximal bladders then overlap the next
+/// cycle's first inflations, and their outflow counts in that cycle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SleeveCycle {
+    /// 1-based.
+    pub cycle: u32,
+    /// Its start, s.
+    pub start_s: f64,
+    /// Its end, s.
+    pub end_s: f64,
+    /// The run reached its end.
+    pub complete: bool,
+}
+
+/// The cycles of `bladders`' schedules over a run sampled at `time_s`.
+pub fn sleeve_cycles(bladders: &[cuffsim_dynamics::Bladder], time_s: &[f64]) -> Vec<SleeveCycle> {
+    let run_start_s = time_s.first().copied().unwrap_or(0.0);
+    let run_end_s = time_s.last().copied().unwrap_or(0.0);
+    let tol = 1e-9 * run_end_s.abs().max(1.0);
+    let count = (bladders.iter())
+        .map(|b| b.schedule.cycles)
+        .max()
+        .unwrap_or(1);
+    let start = |c: u32| {
+        (bladders.iter())
+            .map(|b| b.schedule.cycle_start_s(c))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let last_end = |c: u32| {
+        (bladders.iter())
+            .map(|b| b.schedule.cycle_start_s(c) + b.schedule.period_s())
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let mut out = Vec::new();
+    for c in 0..count {
+        let start_s = if c == 0 { run_start_s } else { start(c) };
+        if c > 0 && start_s >= run_end_s - tol {
+            break;
+        }
+        let (end_s, complete) = if c + 1 < count && start(c + 1) < run_end_s - tol {
+            (start(c + 1), true)
+        } else {
+            (run_end_s, run_end_s + tol >= last_end(c))
+        };
+        out.push(SleeveCycle {
+            cycle: c + 1,
+            start_s,
+            end_s,
+            complete,
+        });
+        if end_s >= run_end_s - tol {
+            break;
+        }
+    }
+    out
+}
+
+/// One recorded sample of a line, as the figures read it.
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    time_s: f64,
+    /// Blood velocity at the proximal end, m/s.
+    velocity_m_s: f64,
+    /// The narrowest station's A/A0 and its arc length, m.
+    narrowest: (f64, f64),
+    /// The line's volume, m^3.
+    volume_m3: f64,
+    /// The largest speed index u/c of its stations.
+    speed_index: f64,
+    /// The volume expelled beyond the resting flow over the interval that ends here, m^3.
+    expelled_m3: f64,
+}
+
+/// The per-sample record behind [`VeinFigures`]: each cycle's figures are read from the
+/// samples inside it.
 struct Track {
     density_kg_m3: f64,
     resting_volume: f64,
     resting_flow: f64,
-    expelled: f64,
-    /// The integral of the proximal velocity over time, m, and the last sample (t, u).
-    velocity_integral: f64,
-    last_velocity: Option<(f64, f64)>,
-    first_time_s: f64,
-    peak_velocity: (f64, f64),
-    /// Per sample: time, s, the narrowest station's A/A0 and its arc length, m.
-    narrowest: Vec<(f64, f64, f64)>,
-    /// Per sample: time, s, and volume, m^3.
-    volume: Vec<(f64, f64)>,
-    max_index: f64,
+    samples: Vec<Sample>,
+    /// The expelled volume over the interval ending at the next sample, m^3.
+    pending_expelled: f64,
 }
 
 impl Track {
-    fn new(density_kg_m3: f64, resting_volume: f64, resting_flow: f64, first_time_s: f64) -> Self {
+    fn new(density_kg_m3: f64, resting_volume: f64, resting_flow: f64) -> Self {
         Track {
             density_kg_m3,
             resting_volume,
             resting_flow,
-            expelled: 0.0,
-            velocity_integral: 0.0,
-            last_velocity: None,
-            first_time_s,
-            peak_velocity: (f64::NEG_INFINITY, first_time_s),
-            narrowest: Vec::new(),
-            volume: Vec::new(),
-            max_index: 0.0,
+            samples: Vec::new(),
+            pending_expelled: 0.0,
         }
     }
 
     /// Over an interval of `dt` the proximal end passed `outflow_m3`.
     fn interval(&mut self, dt: f64, outflow_m3: f64) {
-        self.expelled += (outflow_m3 - self.resting_flow * dt).max(0.0);
+        self.pending_expelled += (outflow_m3 - self.resting_flow * dt).max(0.0);
     }
 
     fn sample(&mut self, flow: &VeinFlow, state: &cuffsim_veins::State, t: f64) {
         let n = state.cells();
         let law = flow.vein().law;
-        let u_end = state.flow_m3_s(n) / state.area_m2(n - 1);
-        if u_end > self.peak_velocity.0 {
-            self.peak_velocity = (u_end, t);
-        }
-        if let Some((t0, u0)) = self.last_velocity {
-            self.velocity_integral += 0.5 * (u0 + u_end) * (t - t0);
-        }
-        self.last_velocity = Some((t, u_end));
         let mut narrowest = (f64::INFINITY, 0.0);
+        let mut speed_index = 0.0f64;
         for i in 0..n {
             let a = state.area_m2(i);
             let ratio = a / law.area0_m2;
@@ -504,75 +588,142 @@ impl Track {
             }
             let q = 0.5 * (state.flow_m3_s(i) + state.flow_m3_s(i + 1));
             let c = law.wave_speed_m_s(a, self.density_kg_m3);
-            self.max_index = self.max_index.max((q / a).abs() / c);
+            speed_index = speed_index.max((q / a).abs() / c);
         }
-        self.narrowest.push((t, narrowest.0, narrowest.1));
-        self.volume.push((t, flow.volume_m3(state)));
+        self.samples.push(Sample {
+            time_s: t,
+            velocity_m_s: state.flow_m3_s(n) / state.area_m2(n - 1),
+            narrowest,
+            volume_m3: flow.volume_m3(state),
+            speed_index,
+            expelled_m3: std::mem::take(&mut self.pending_expelled),
+        });
     }
 
-    /// The least A/A0, where and when it is reached ([`VeinFigures::min_area_time_s`]).
-    fn least_area(&self) -> (f64, f64, f64) {
-        let least = (self.narrowest.iter()).fold(f64::INFINITY, |m, &(_, r, _)| m.min(r));
-        let settled = least + SETTLED * (1.0 - least).max(0.0);
-        (self.narrowest.iter())
-            .find(|&&(_, r, _)| r <= settled)
-            .map_or((least, 0.0, self.first_time_s), |&(t, _, s)| (least, s, t))
+    /// The samples of `cycle` (both ends included, with a tolerance of round-off).
+    fn window(&self, cycle: &SleeveCycle) -> &[Sample] {
+        let tol = 1e-9 * cycle.end_s.abs().max(1.0);
+        let lo = (self.samples).partition_point(|s| s.time_s < cycle.start_s - tol);
+        let hi = (self.samples).partition_point(|s| s.time_s <= cycle.end_s + tol);
+        &self.samples[lo..hi.max(lo)]
     }
 
-    /// The least volume, m^3, and the refill time ([`VeinFigures::refill_time_s`]).
-    fn least_volume_and_refill(&self) -> (f64, Option<f64>) {
-        let rest = self.resting_volume;
-        let least = (self.volume.iter()).fold(rest, |m, &(_, v)| m.min(v));
-        let full = 0.9 * rest;
-        if least >= full {
-            return (least, None);
+    /// The figures of `cycle` from its samples.
+    fn cycle_figures(&self, cycle: &SleeveCycle) -> VenousCycleFigures {
+        let w = self.window(cycle);
+        let first_time_s = w.first().map_or(cycle.start_s, |s| s.time_s);
+        // The intervals inside the cycle: those ending at its second sample onwards.
+        let expelled: f64 = w.iter().skip(1).fold(0.0, |a, s| a + s.expelled_m3);
+        let mut peak_velocity = (f64::NEG_INFINITY, first_time_s);
+        let mut velocity_integral = 0.0;
+        for (k, s) in w.iter().enumerate() {
+            if s.velocity_m_s > peak_velocity.0 {
+                peak_velocity = (s.velocity_m_s, s.time_s);
+            }
+            if k > 0 {
+                let p = &w[k - 1];
+                velocity_integral +=
+                    0.5 * (p.velocity_m_s + s.velocity_m_s) * (s.time_s - p.time_s);
+            }
         }
-        let settled = least + SETTLED * (rest - least);
-        // The time volume `level` is crossed between samples k - 1 and k.
-        let crossing = |k: usize, level: f64| {
-            let ((t0, v0), (t1, v1)) = (self.volume[k - 1], self.volume[k]);
-            t0 + (t1 - t0) * ((level - v0) / (v1 - v0)).clamp(0.0, 1.0)
-        };
-        let Some(last_low) = self.volume.iter().rposition(|&(_, v)| v <= settled) else {
-            return (least, None);
-        };
-        let refill = (last_low + 1..self.volume.len())
-            .find(|&k| self.volume[k].1 >= full)
-            .map(|k| crossing(k, full) - crossing(last_low + 1, settled));
-        (least, refill)
+        let duration = w.last().map_or(0.0, |s| s.time_s - first_time_s);
+        let (min_area_ratio, min_area_at_m, min_area_time_s) = least_area(w, first_time_s);
+        let (least_volume, refill) = least_volume_and_refill(w, self.resting_volume);
+        VenousCycleFigures {
+            cycle: cycle.cycle,
+            start_s: cycle.start_s,
+            end_s: cycle.end_s,
+            expelled_volume_ml: expelled * 1e6,
+            emptied_volume_ml: (self.resting_volume - least_volume) * 1e6,
+            peak_velocity_cm_s: peak_velocity.0 * 100.0,
+            peak_velocity_time_s: peak_velocity.1,
+            mean_velocity_cm_s: if duration > 0.0 {
+                velocity_integral / duration * 100.0
+            } else {
+                peak_velocity.0 * 100.0
+            },
+            min_area_ratio,
+            min_area_at_m,
+            min_area_time_s,
+            refill_time_s: refill,
+            max_speed_index: w.iter().fold(0.0, |m, s| m.max(s.speed_index)),
+        }
     }
 
-    fn figures(&self, line: &VeinLine, steps: usize, rejected: usize, wall_s: f64) -> VeinFigures {
-        let least_area = self.least_area();
-        let (least_volume, refill) = self.least_volume_and_refill();
-        let duration = self
-            .last_velocity
-            .map_or(0.0, |(t, _)| t - self.first_time_s);
+    fn figures(
+        &self,
+        line: &VeinLine,
+        cycles: &[SleeveCycle],
+        steps: usize,
+        rejected: usize,
+        wall_s: f64,
+    ) -> VeinFigures {
+        let whole = [SleeveCycle {
+            cycle: 1,
+            start_s: self.samples.first().map_or(0.0, |s| s.time_s),
+            end_s: self.samples.last().map_or(0.0, |s| s.time_s),
+            complete: false,
+        }];
+        let cycles = if cycles.is_empty() {
+            &whole[..]
+        } else {
+            cycles
+        };
+        let per_cycle: Vec<VenousCycleFigures> =
+            cycles.iter().map(|c| self.cycle_figures(c)).collect();
+        let last = (cycles.iter().zip(&per_cycle))
+            .rfind(|(c, _)| c.complete)
+            .map_or(&per_cycle[0], |(_, f)| f);
         VeinFigures {
             name: line.name.clone(),
             stations: line.stations_m.len(),
             length_m: line.vein.length_m,
             resting_volume_ml: self.resting_volume * 1e6,
             resting_flow_ml_s: self.resting_flow * 1e6,
-            expelled_volume_ml: self.expelled * 1e6,
-            emptied_volume_ml: (self.resting_volume - least_volume) * 1e6,
-            peak_velocity_cm_s: self.peak_velocity.0 * 100.0,
-            peak_velocity_time_s: self.peak_velocity.1,
-            mean_velocity_cm_s: if duration > 0.0 {
-                self.velocity_integral / duration * 100.0
-            } else {
-                self.peak_velocity.0 * 100.0
-            },
-            min_area_ratio: least_area.0,
-            min_area_at_m: least_area.1,
-            min_area_time_s: least_area.2,
-            refill_time_s: refill,
-            max_speed_index: self.max_index,
+            last_cycle: last.clone(),
+            incomplete_cycle: cycles.iter().find(|c| !c.complete).map(|c| c.cycle),
+            cycles: per_cycle,
             steps,
             rejected_steps: rejected,
             wall_s,
         }
     }
+}
+
+/// The least A/A0 of samples `w`, where and when it is reached
+/// ([`VenousCycleFigures::min_area_time_s`]); at `first_time_s` when there are none.
+fn least_area(w: &[Sample], first_time_s: f64) -> (f64, f64, f64) {
+    let least = w.iter().fold(f64::INFINITY, |m, s| m.min(s.narrowest.0));
+    let settled = least + SETTLED * (1.0 - least).max(0.0);
+    (w.iter())
+        .find(|s| s.narrowest.0 <= settled)
+        .map_or((least, 0.0, first_time_s), |s| {
+            (least, s.narrowest.1, s.time_s)
+        })
+}
+
+/// The least volume of samples `w`, m^3, and the refill time to 90 % of `rest`
+/// ([`VenousCycleFigures::refill_time_s`]).
+fn least_volume_and_refill(w: &[Sample], rest: f64) -> (f64, Option<f64>) {
+    let least = w.iter().fold(rest, |m, s| m.min(s.volume_m3));
+    let full = 0.9 * rest;
+    if least >= full {
+        return (least, None);
+    }
+    let settled = least + SETTLED * (rest - least);
+    // The time volume `level` is crossed between samples k - 1 and k.
+    let crossing = |k: usize, level: f64| {
+        let (a, b) = (&w[k - 1], &w[k]);
+        let (v0, v1) = (a.volume_m3, b.volume_m3);
+        a.time_s + (b.time_s - a.time_s) * ((level - v0) / (v1 - v0)).clamp(0.0, 1.0)
+    };
+    let Some(last_low) = w.iter().rposition(|s| s.volume_m3 <= settled) else {
+        return (least, None);
+    };
+    let refill = (last_low + 1..w.len())
+        .find(|&k| w[k].volume_m3 >= full)
+        .map(|k| crossing(k, full) - crossing(last_low + 1, settled));
+    (least, refill)
 }
 
 /// `veins_flow.csv`: one row per recorded sample, line and station: time, line, station
@@ -608,61 +759,182 @@ pub fn write_flow_csv(
 
 #[cfg(test)]
 mod tests {
-    use super::{SETTLED, Track, VeinFigures};
+    use super::{
+        SETTLED, Sample, SleeveCycle, Track, VeinFigures, VenousCycleFigures,
+        least_volume_and_refill, sleeve_cycles,
+    };
+
+    /// A sample at `t` of volume `v` (the other figures at rest).
+    fn at(t: f64, v: f64) -> Sample {
+        Sample {
+            time_s: t,
+            velocity_m_s: 0.0,
+            narrowest: (1.0, 0.0),
+            volume_m3: v,
+            speed_index: 0.0,
+            expelled_m3: 0.0,
+        }
+    }
 
     /// A volume record (t, V) sampled every 10 ms: rest 10 until 1 s, falling linearly to 1 at
     /// 3 s, a plateau at 1 (with rounding-sized wobbles) to 8 s, rising linearly to 10 at 12 s.
-    fn emptied_and_refilled(wobble: f64) -> Track {
-        let mut track = Track::new(1050.0, 10.0, 0.0, 0.0);
-        for k in 0..=1500 {
-            let t = k as f64 * 0.01;
-            let v = if t < 1.0 {
-                10.0
-            } else if t < 3.0 {
-                10.0 - 4.5 * (t - 1.0)
-            } else if t < 8.0 {
-                1.0 + wobble * ((k * 7919) % 13) as f64
-            } else {
-                (1.0 + 2.25 * (t - 8.0)).min(10.0)
-            };
-            track.volume.push((t, v));
-        }
-        track
+    fn emptied_and_refilled(wobble: f64) -> Vec<Sample> {
+        (0..=1500)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                let v = if t < 1.0 {
+                    10.0
+                } else if t < 3.0 {
+                    10.0 - 4.5 * (t - 1.0)
+                } else if t < 8.0 {
+                    1.0 + wobble * ((k * 7919) % 13) as f64
+                } else {
+                    (1.0 + 2.25 * (t - 8.0)).min(10.0)
+                };
+                at(t, v)
+            })
+            .collect()
     }
 
     /// The refill time runs from leaving the plateau to 90 % of rest, by hand: the rise
     /// (2.25 per s from 1 at 8 s) passes 1 + SETTLED * 9 at 8 + 0.004 s and 9 at 8 + 8/2.25 s;
-    /// rounding-sized wobbles on the plateau move it by no more than they should (before
-    /// 2026-12-21 the figure ran from the sample of the very least and moved by seconds).
+    /// rounding-sized wobbles on the plateau move it by no more than they should (a figure
+    /// counted from the sample of the very least would move by seconds).
     #[test]
     fn the_refill_time_runs_from_leaving_the_least_volume() {
         let by_hand = 8.0 / 2.25 - SETTLED * 9.0 / 2.25;
-        let (least, refill) = emptied_and_refilled(0.0).least_volume_and_refill();
+        let (least, refill) = least_volume_and_refill(&emptied_and_refilled(0.0), 10.0);
         assert_eq!(least, 1.0);
         let refill = refill.unwrap();
         // 4.4e-16 measured (one rounding of 3.55 s), held to 2e-15; the wobbled record 0.
         assert!((refill - by_hand).abs() < 2e-15, "{refill} vs {by_hand}");
-        let (_, wobbled) = emptied_and_refilled(1e-12).least_volume_and_refill();
+        let (_, wobbled) = least_volume_and_refill(&emptied_and_refilled(1e-12), 10.0);
         assert!(
             (wobbled.unwrap() - refill).abs() < 2e-15,
             "{wobbled:?} vs {refill}"
         );
         // A record that ends before 90 % has no refill time.
-        let mut short = emptied_and_refilled(0.0);
-        short.volume.truncate(1000);
-        assert_eq!(short.least_volume_and_refill().1, None);
+        let short = &emptied_and_refilled(0.0)[..1000];
+        assert_eq!(least_volume_and_refill(short, 10.0).1, None);
+    }
+
+    /// Three bladders 1 s apart, cycles of 10 + 5 + 5 s: the sleeve's cycles start when
+    /// bladder 1 starts its own (0, 20, 40 s) and the last runs to the run's end; a run cut at
+    /// 50 s leaves the third incomplete (bladder 3 deflates until 62 s), one of 100 s has all
+    /// three complete, the last to 100 s.
+    #[test]
+    fn the_sleeve_cycles_split_at_the_first_bladders_starts() {
+        let bladders: Vec<cuffsim_dynamics::Bladder> = (0..3)
+            .map(|k| {
+                let mut b = crate::resolve_str(
+                    std::path::Path::new("t.toml"),
+                    include_str!("../../../studies/paper-phantom-lumped.toml"),
+                )
+                .unwrap()
+                .bladders[0]
+                    .clone();
+                b.schedule = cuffsim_pneumatics::Schedule {
+                    inflate_s: 10.0,
+                    hold_s: 5.0,
+                    deflate_s: 5.0,
+                    cycles: 3,
+                    delay_s: k as f64,
+                };
+                b
+            })
+            .collect();
+        let cycle = |cycle, start_s, end_s, complete| SleeveCycle {
+            cycle,
+            start_s,
+            end_s,
+            complete,
+        };
+        let times = |end: f64| vec![0.0, 0.5 * end, end];
+        assert_eq!(
+            sleeve_cycles(&bladders, &times(50.0)),
+            [
+                cycle(1, 0.0, 20.0, true),
+                cycle(2, 20.0, 40.0, true),
+                cycle(3, 40.0, 50.0, false)
+            ]
+        );
+        assert_eq!(
+            sleeve_cycles(&bladders, &times(100.0)),
+            [
+                cycle(1, 0.0, 20.0, true),
+                cycle(2, 20.0, 40.0, true),
+                cycle(3, 40.0, 100.0, true)
+            ]
+        );
+        // Cut inside the first cycle: one incomplete cycle.
+        assert_eq!(
+            sleeve_cycles(&bladders, &times(12.0)),
+            [cycle(1, 0.0, 12.0, false)]
+        );
+    }
+
+    /// Each cycle's figures come from its own samples: a record whose proximal flow expels
+    /// 1 mL in each of two cycles (0-10 s, 10-20 s) and peaks at 12 s gives 1 mL per cycle
+    /// (not the run's 2 mL) and the second cycle's peak at the top level.
+    #[test]
+    fn each_cycles_figures_come_from_its_samples() {
+        let mut track = Track::new(1050.0, 10e-6, 0.0);
+        track.samples = (0..=200)
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                Sample {
+                    velocity_m_s: if k == 120 {
+                        0.5
+                    } else if k == 30 {
+                        0.4
+                    } else {
+                        0.1
+                    },
+                    // 1 mL over the 100 intervals of each cycle.
+                    expelled_m3: if k == 0 { 0.0 } else { 1e-8 },
+                    ..at(t, 10e-6)
+                }
+            })
+            .collect();
+        let cycles = [
+            SleeveCycle {
+                cycle: 1,
+                start_s: 0.0,
+                end_s: 10.0,
+                complete: true,
+            },
+            SleeveCycle {
+                cycle: 2,
+                start_s: 10.0,
+                end_s: 20.0,
+                complete: true,
+            },
+        ];
+        let study = crate::resolve_str(
+            std::path::Path::new("v.toml"),
+            include_str!("../../../studies/venous-return.toml"),
+        )
+        .unwrap();
+        let line = study.veins.unwrap().lines[0].clone();
+        let f = track.figures(&line, &cycles, 0, 0, 0.0);
+        assert_eq!(f.cycles.len(), 2);
+        for c in &f.cycles {
+            assert!((c.expelled_volume_ml - 1.0).abs() < 1e-12, "{c:?}");
+        }
+        assert_eq!(f.last_cycle, f.cycles[1]);
+        assert_eq!(f.cycles[0].peak_velocity_time_s, 3.0);
+        assert_eq!(f.last_cycle.peak_velocity_time_s, 12.0);
+        assert_eq!(f.incomplete_cycle, None);
     }
 
     /// `FIGURE_NAMES` are the summary.json names of the values `physical_figures` gives, each
     /// with its own value (distinct values, so a swapped pair shows).
     #[test]
     fn the_named_figures_are_the_summary_fields() {
-        let f = VeinFigures {
-            name: "deep".into(),
-            stations: 100,
-            length_m: 0.2,
-            resting_volume_ml: 1.0,
-            resting_flow_ml_s: 2.0,
+        let cycle = VenousCycleFigures {
+            cycle: 1,
+            start_s: 0.0,
+            end_s: 1.0,
             expelled_volume_ml: 3.0,
             emptied_volume_ml: 4.0,
             peak_velocity_cm_s: 5.0,
@@ -673,6 +945,16 @@ mod tests {
             min_area_time_s: 10.0,
             refill_time_s: Some(11.0),
             max_speed_index: 12.0,
+        };
+        let f = VeinFigures {
+            name: "deep".into(),
+            stations: 100,
+            length_m: 0.2,
+            resting_volume_ml: 1.0,
+            resting_flow_ml_s: 2.0,
+            last_cycle: cycle.clone(),
+            cycles: vec![cycle.clone()],
+            incomplete_cycle: None,
             steps: 13,
             rejected_steps: 14,
             wall_s: 15.0,
@@ -684,7 +966,10 @@ mod tests {
             assert_eq!(json[name].as_f64(), Some(value), "{name}");
         }
         let none = VeinFigures {
-            refill_time_s: None,
+            last_cycle: VenousCycleFigures {
+                refill_time_s: None,
+                ..cycle
+            },
             ..f
         };
         assert!(

@@ -6,7 +6,7 @@
 //! unknowns, `ReducedModel::equilibrium`, no surface) and compares. The stress at a point
 //! against full-order static solves is `cuffsim-fem`'s `tests/reduced.rs`.
 
-use cuffsim_study::venous::{StationTissue, run_on_tissue};
+use cuffsim_study::venous::{StationTissue, run_on_tissue, sleeve_cycles};
 use cuffsim_study::{resolve_str, veins_section::ResolvedVeins};
 use std::path::Path;
 
@@ -40,7 +40,13 @@ fn a_stations_external_pressure_is_the_large_strain_models_mean_pressure_there()
         model: &model,
         response: &response,
     };
-    let runs = run_on_tissue(&tissue, veins, &traj).unwrap();
+    let runs = run_on_tissue(
+        &tissue,
+        veins,
+        &traj,
+        &sleeve_cycles(&study.bladders, &traj.time_s),
+    )
+    .unwrap();
     let (mut worst, mut peak, mut checked) = (0.0f64, 0.0f64, 0);
     for (line, (_, series)) in veins.lines.iter().zip(&runs) {
         let probes: Vec<_> = (model.probes(&line.stations_m).unwrap())
