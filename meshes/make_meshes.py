@@ -109,7 +109,7 @@ def calf_stl(path, length=300.0, around=240, rings=61):
             f.write(struct.pack("<H", 0))
 
 
-def three_layer_msh(path):
+def three_layer_msh(path, size_max=0.008, size_min=0.004):
     import gmsh
 
     R, RB, L, N = 0.055, 0.015, 0.2, 6
@@ -160,8 +160,8 @@ def three_layer_msh(path):
     for k in range(N):
         gmsh.model.addPhysicalGroup(2, bands[k], name="bladder_%d" % (k + 1))
     # 5. Mesh: 10-node tetrahedra, mid-side nodes on the curved surfaces.
-    gmsh.option.setNumber("Mesh.MeshSizeMax", 0.008)
-    gmsh.option.setNumber("Mesh.MeshSizeMin", 0.004)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", size_max)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", size_min)
     gmsh.option.setNumber("Mesh.ElementOrder", 2)
     gmsh.option.setNumber("Mesh.HighOrderOptimize", 0)
     gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
@@ -181,4 +181,6 @@ if __name__ == "__main__":
         print("gmsh is not installed: three-layer-limb.msh not made (see the docstring)")
     else:
         three_layer_msh(os.path.join(HERE, "three-layer-limb.msh"))
+        # The same limb coarse, for tests that need several full-order solves of it.
+        three_layer_msh(os.path.join(HERE, "three-layer-limb-coarse.msh"), 0.018, 0.009)
     print("made the meshes in", HERE)

@@ -252,6 +252,15 @@ fn bad_material_keys_are_located_errors() {
             "tissue.load_range",
             "pressure",
         ),
+        // Unilateral contact needs the wall's spring (the laminated reading sums both).
+        (
+            vec![
+                ("wall_stiffness", "wall_stiffness = \"0 Pa/m\""),
+                ("shell_stiffness", "shell_stiffness = \"0 Pa/m\""),
+            ],
+            "bladders.wall_stiffness",
+            "bladder 1 has no wall stiffness on a finite-element tissue",
+        ),
     ];
     for (i, (edits, key, what)) in cases.iter().enumerate() {
         let path = write(dir.path(), &format!("bad{i}.toml"), &phantom(edits));
@@ -289,10 +298,94 @@ fn a_given_load_range_is_kept_and_a_cycle_beyond_it_fails() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("tissue.load_range = 20.0 kPa") && err.contains("beyond the 20000 Pa"),
+        err.contains("tissue.load_range = 20.0 kPa") && err.contains("outside the 0 to 20000 Pa"),
         "{err}"
     );
     assert!(!dir.path().join("never").exists());
+}
+
+/// The response surface is held to 1e-2 of the largest volume: over a 105 kPa range on the
+/// coarse section its degree-4 fit misses the reduced model by 1.66e-2 at its check points,
+/// and the run says so (in summary.json's warnings and the large-strain block's, naming
+/// `tissue.load_range`), where it was silent before.
+#[test]
+fn a_surface_beyond_its_tolerance_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(
+        dir.path(),
+        "wide.toml",
+        &phantom(&[
+            ("model", "model = \"axisymmetric\""),
+            (
+                "material",
+                "material = \"neo_hookean\"\nload_range = \"105 kPa\"",
+            ),
+        ]),
+    );
+    let out = cuffsim(&["run", &file, "--no-rerun", "--out", "wide"], dir.path());
+    ok(&out);
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("wide/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let block = &summary["large_strain"];
+    let error = block["response_surface"]["volume_error"].as_f64().unwrap();
+    println!("surface volume error over 0-105 kPa: {error:.3e}");
+    assert!(error > 1e-2 && error < 3e-2, "{error}");
+    let warnings = block["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    let text = warnings[0].as_str().unwrap();
+    assert!(
+        text.contains(&format!("{error:.2e}")) && text.contains("tissue.load_range"),
+        "{text}"
+    );
+    let run_warnings = summary["warnings"].as_array().unwrap();
+    assert!(run_warnings.contains(&warnings[0]), "{run_warnings:?}");
+    assert!(stderr(&out).contains(text), "the terminal shows it too");
+}
+
+/// The mass column is the trapezoid rule over the flow column but at a squeezed-flat event,
+/// where the neighbours squeeze the bladder's last gas out through the wall contact at once:
+/// the event writes that mass (`vented_mass_kg`), and timeseries.csv's two rows at the
+/// event's time (before and after) differ by exactly it. On the coarse neo-Hookean section
+/// bladder 1 is squeezed flat at 31.28 s, venting 2.5e-10 kg.
+#[test]
+fn a_squeezed_flat_event_writes_the_mass_it_vents() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(
+        dir.path(),
+        "nh.toml",
+        &phantom(&[("model", "model = \"axisymmetric\"")]),
+    );
+    ok(&cuffsim(
+        &["run", &file, "--no-rerun", "--quiet", "--out", "out"],
+        dir.path(),
+    ));
+    let out = dir.path().join("out");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let series = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let time = column(&series, "time_s");
+    let mut vented = 0;
+    for e in summary["events"].as_array().unwrap() {
+        let Some(mass_kg) = e["vented_mass_kg"].as_f64() else {
+            assert_ne!(e["kind"], "squeezed_flat", "{e}");
+            continue;
+        };
+        assert_eq!(e["kind"], "squeezed_flat", "{e}");
+        let k = e["bladder"].as_u64().unwrap();
+        let t = e["time_s"].as_f64().unwrap();
+        let mass = column(&series, &format!("mass{k}_kg"));
+        let flow = column(&series, &format!("flow{k}_kg_s"));
+        let i = time.iter().position(|x| *x == t).expect("a row at the event");
+        assert_eq!(time[i + 1], t, "a row before and after the event");
+        println!("bladder {k} at {t} s: vents {mass_kg:.4e} kg");
+        assert!(mass_kg > 0.0 && mass_kg < mass[i], "{mass_kg} of {}", mass[i]);
+        assert_eq!(mass[i] - mass[i + 1], mass_kg, "the step is the vented mass");
+        assert_eq!(flow[i + 1], 0.0, "a flat bladder's valve is shut");
+        vented += 1;
+    }
+    assert!(vented >= 1, "the study squeezes a bladder flat");
 }
 
 /// What `load` refuses, before any work: exit 2 and nothing written. `check` names the law
@@ -704,4 +797,81 @@ fn the_reduced_cycle_follows_the_full_order_tissue() {
         );
         assert!(worst.0 < held_p && worst.1 < held_y, "{flow}: {worst:?}");
     }
+}
+
+/// `studies/three-layer-limb.toml` (skin, fat and muscle from a Gmsh mesh) on its coarse mesh
+/// and the neo-Hookean law, its base modulus and the three regions' moduli in kPa.
+fn three_layer(base_kpa: f64, regions_kpa: [f64; 3]) -> String {
+    let text = std::fs::read_to_string(repo().join("studies/three-layer-limb.toml")).unwrap();
+    let text = text.replace(
+        "../meshes/three-layer-limb.msh",
+        &format!("{}/meshes/three-layer-limb-coarse.msh", repo().display()),
+    );
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let region = ["skin", "fat", "muscle"]
+            .iter()
+            .position(|r| line.trim_start().starts_with(&format!("{{ name = \"{r}\"")));
+        if line.starts_with("youngs_modulus = \"50 kPa\"") {
+            out.push(format!(
+                "youngs_modulus = \"{base_kpa} kPa\"\nmaterial = \"neo_hookean\""
+            ));
+        } else if let Some(r) = region {
+            let name = ["skin", "fat", "muscle"][r];
+            out.push(format!(
+                "  {{ name = \"{name}\", youngs_modulus = \"{} kPa\", poisson_ratio = 0.45 }},",
+                regions_kpa[r]
+            ));
+        } else {
+            out.push(line.to_string());
+        }
+    }
+    out.join("\n") + "\n"
+}
+
+/// Why a shared large-strain model over a multi-region mesh may serve every study whose
+/// regions keep their ratios to the base modulus, and no other (the key of
+/// `cuffsim_study::shared_models`, unit-tested there): full-order single solves of
+/// `cuffsim load` on the three-layer limb. Every modulus 1.5 times larger under 1.5 times the
+/// pressure takes the same volume (the equilibrium scales, to Newton's tolerance: the two
+/// solves share no arithmetic but the mesh); the fat alone doubled does not (the key that
+/// tells them apart is needed).
+#[test]
+fn a_multi_region_tissue_scales_with_its_moduli_only_in_fixed_ratios() {
+    let dir = tempfile::tempdir().unwrap();
+    let volume = |name: &str, base: f64, regions: [f64; 3], pressure: &str| -> f64 {
+        let file = write(
+            dir.path(),
+            &format!("{name}.toml"),
+            &three_layer(base, regions),
+        );
+        ok(&cuffsim(
+            &[
+                "load",
+                &file,
+                "--pressure",
+                pressure,
+                "--bladders",
+                "3",
+                "--steps",
+                "1",
+                "--out",
+                name,
+                "--quiet",
+            ],
+            dir.path(),
+        ));
+        let curve = std::fs::read_to_string(dir.path().join(name).join("load_curve.csv")).unwrap();
+        *column(&curve, "v3_m3").last().unwrap()
+    };
+    let base = volume("base", 50.0, [150.0, 20.0, 50.0], "8 kPa");
+    let scaled = volume("scaled", 75.0, [225.0, 30.0, 75.0], "12 kPa");
+    let fat = volume("fat", 50.0, [150.0, 40.0, 50.0], "8 kPa");
+    let (scaled, apart) = ((scaled / base - 1.0).abs(), (fat / base - 1.0).abs());
+    println!(
+        "band 3 at 8 kPa: {base:.6e} m^3; x1.5 at 12 kPa {scaled:.1e} from it; fat doubled {apart:.1e}"
+    );
+    // Measured 0 (the two solves land on the same bits); held to Newton's tolerance.
+    assert!(scaled < 1e-9, "{scaled:e}");
+    assert!(apart > 0.05, "{apart:e}");
 }

@@ -229,3 +229,101 @@ pub fn failure_message(e: &SimError) -> String {
         _ => e.to_string(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    /// `studies/three-layer-limb.toml` (skin, fat and muscle from a Gmsh mesh, the coarse one) on
+    /// the neo-Hookean law with base modulus `base_kpa` and the regions' moduli `regions_kpa`
+    /// (None: the region is not listed and takes the base modulus), its mesh from `assets` as
+    /// a sweep's cases take it.
+    fn three_layer(
+        assets: &crate::Assets,
+        base_kpa: f64,
+        regions_kpa: [Option<f64>; 3],
+    ) -> ResolvedStudy {
+        let file =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies/three-layer-limb.toml");
+        let text = std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("three-layer-limb.msh", "three-layer-limb-coarse.msh");
+        let mut out = Vec::new();
+        for line in text.lines() {
+            let region = ["skin", "fat", "muscle"]
+                .iter()
+                .position(|r| line.trim_start().starts_with(&format!("{{ name = \"{r}\"")));
+            if line.starts_with("youngs_modulus = \"50 kPa\"") {
+                out.push(format!(
+                    "youngs_modulus = \"{base_kpa} kPa\"\nmaterial = \"neo_hookean\""
+                ));
+            } else if let Some(r) = region {
+                if let Some(e) = regions_kpa[r] {
+                    let name = ["skin", "fat", "muscle"][r];
+                    out.push(format!(
+                        "  {{ name = \"{name}\", youngs_modulus = \"{e} kPa\", poisson_ratio = 0.45 }},"
+                    ));
+                }
+            } else {
+                out.push(line.to_string());
+            }
+        }
+        crate::resolve::resolve_str_with(&file, &out.join("\n"), assets)
+            .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn key(study: &ResolvedStudy) -> ModelKey {
+        ModelKey::of(study.tissue.fe().expect("an FE tissue")).expect("a large-strain law")
+    }
+
+    /// A shared large-strain model over a multi-region mesh is keyed by every region's law at
+    /// unit base modulus: the same ratios between the regions and the base (every modulus
+    /// doubled, or a region that takes the base modulus) are one model read at another load
+    /// scale; another ratio, or the same regions under another base, is another model (the
+    /// load scale E_ref / E is the base's, so it would read the wrong tissue).
+    #[test]
+    fn a_multi_region_model_is_keyed_by_every_regions_ratio_to_the_base() {
+        let assets = crate::Assets::default();
+        let base = key(&three_layer(
+            &assets,
+            50.0,
+            [Some(150.0), Some(20.0), Some(50.0)],
+        ));
+        let doubled = key(&three_layer(
+            &assets,
+            100.0,
+            [Some(300.0), Some(40.0), Some(100.0)],
+        ));
+        assert!(base == doubled, "equal ratios share one model");
+        let muscle_at_base = key(&three_layer(
+            &assets,
+            100.0,
+            [Some(300.0), Some(40.0), None],
+        ));
+        assert!(
+            base == muscle_at_base,
+            "an unlisted region follows the base"
+        );
+        let fat = key(&three_layer(
+            &assets,
+            50.0,
+            [Some(150.0), Some(40.0), Some(50.0)],
+        ));
+        assert!(base != fat, "another fat-to-base ratio");
+        let other_base = key(&three_layer(
+            &assets,
+            80.0,
+            [Some(150.0), Some(20.0), Some(50.0)],
+        ));
+        assert!(
+            base != other_base,
+            "the same regions under another base modulus"
+        );
+        let muscle_follows = key(&three_layer(&assets, 80.0, [Some(150.0), Some(20.0), None]));
+        assert!(
+            base != muscle_follows,
+            "the muscle follows the base, the others do not"
+        );
+    }
+}
