@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 /// The response surface's total degree in the loads: on the three-band section it stands for
 /// the reduced model within 9e-5 of the largest volume (degree 3: 4e-4; `cargo test
-/// --release -p cuffsim-fem --test reduced`).
+/// --release -p cuffsim-fem --test fem reduced::`).
 pub const SURFACE_DEGREE: usize = 4;
 
 /// The largest volume error of the response surface against its reduced model (over the
@@ -162,7 +162,7 @@ pub struct TissueAtPeaks {
     /// The principal Green-Lagrange strain of largest magnitude, with its sign (negative:
     /// compression), over the whole mesh and the bladders' peak states. On the bundled
     /// phantoms' section the reduced state gives it within 6 % of a full solve's (`cargo test
-    /// --release -p cuffsim-fem --test reduced`).
+    /// --release -p cuffsim-fem --test fem reduced::`).
     pub peak_green_lagrange_strain: f64,
     /// Its principal stretch, `sqrt(1 + 2 E)` (below 1 in compression).
     pub peak_stretch: f64,

@@ -10,8 +10,7 @@ use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind, mesh_axisym};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
 use std::f64::consts::PI;
 
-mod common;
-use common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
+use crate::common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
 
 /// The phantom's half-section (bone A, skin B) over `length_m` with `bands` equal bands.
 fn section(length_m: f64, bands: usize, element_m: f64) -> AxisymMesh {

@@ -2,8 +2,7 @@
 //! relative in h0, Q and each shell reading's determined stiffness, on the lumped and on the FE
 //! tissue; calibration recovers K_s and the orifice's b, m from a synthetic record.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 fn q(s: &str) -> toml::Value {
     s.into()

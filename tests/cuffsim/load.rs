@@ -2,8 +2,7 @@
 //! pressure, its files checked from the files alone; and the study keys of the hyperelastic
 //! materials, each bad input a located error with exit code 2.
 
-mod common;
-use common::{bundled_coarse, cuffsim, ok, repo, write};
+use crate::common::{bundled_coarse, cuffsim, ok, repo, write};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Output;
@@ -119,7 +118,7 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
     println!("V4(30 kPa) / C p = {ratio:.6}");
     // 0.80581: the plane-strain neo-Hookean cylinder (R 55 mm, core 15 mm, E 50 kPa, nu 0.45)
     // against its linear (Lame) solution at 30 kPa, from the shooting solution of the radial
-    // equilibrium in crates/fem/tests/large_strain.rs (it prints "-19.419 %"). Measured here
+    // equilibrium in crates/fem/tests/fem/large_strain.rs (it prints "-19.419 %"). Measured here
     // on the coarse mesh: 0.805805; held to 1e-4 (the reference has five digits).
     assert!((ratio - 0.80581).abs() < 1e-4, "{ratio}");
     let summary: Value =
@@ -377,11 +376,22 @@ fn a_squeezed_flat_event_writes_the_mass_it_vents() {
         let t = e["time_s"].as_f64().unwrap();
         let mass = column(&series, &format!("mass{k}_kg"));
         let flow = column(&series, &format!("flow{k}_kg_s"));
-        let i = time.iter().position(|x| *x == t).expect("a row at the event");
+        let i = time
+            .iter()
+            .position(|x| *x == t)
+            .expect("a row at the event");
         assert_eq!(time[i + 1], t, "a row before and after the event");
         println!("bladder {k} at {t} s: vents {mass_kg:.4e} kg");
-        assert!(mass_kg > 0.0 && mass_kg < mass[i], "{mass_kg} of {}", mass[i]);
-        assert_eq!(mass[i] - mass[i + 1], mass_kg, "the step is the vented mass");
+        assert!(
+            mass_kg > 0.0 && mass_kg < mass[i],
+            "{mass_kg} of {}",
+            mass[i]
+        );
+        assert_eq!(
+            mass[i] - mass[i + 1],
+            mass_kg,
+            "the step is the vented mass"
+        );
         assert_eq!(flow[i + 1], 0.0, "a flat bladder's valve is shut");
         vented += 1;
     }

@@ -1,8 +1,7 @@
 //! Sweeps through the binary: rows against single runs, threads and shards, merge, resume
 //! after a kill, and bad sweep input.
 
-mod common;
-use common::{cuffsim, ok, read_csv, repo};
+use crate::common::{cuffsim, ok, read_csv, repo};
 use std::path::Path;
 use std::process::{Command, Stdio};
 

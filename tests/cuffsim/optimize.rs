@@ -1,8 +1,7 @@
 //! Optimize and calibrate studies through the binary: a run's files, the optimum as a runnable
 //! study, `check`, and bad input rejected with its place in the file and nothing written.
 
-mod common;
-use common::{cuffsim, repo};
+use crate::common::{cuffsim, repo};
 
 /// A folder with the lumped paper study as `base.toml` and an optimize study over it whose
 /// `[optimize]` body is `body`.

@@ -1,8 +1,8 @@
-//! Shared by the large-strain test binaries: the phantom's dimensions, and the plane-strain
+//! Shared by the large-strain test modules: the phantom's dimensions, and the plane-strain
 //! radial equilibrium ODE of a hollow cylinder on a rigid core, solved by shooting, with the
 //! laws' energies written out by hand.
 
-// Each test binary uses its own part of this module.
+// Each test module uses its own part of this module.
 #![allow(dead_code)]
 
 use cuffsim_fem::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean};

@@ -10,8 +10,7 @@ use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{Bone, FaceKind, Footprint, LimbGeometry, Sector, TetMesh, mesh_limb};
 use std::f64::consts::PI;
 
-mod common;
-use common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
+use crate::common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
 
 /// The phantom's cross-section (bone A, skin B) over `length_m`, with these footprints and
 /// element size.

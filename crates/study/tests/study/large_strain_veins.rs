@@ -4,7 +4,7 @@
 //! reduced coordinates (a cycle's thousands of samples in a second); this test solves the
 //! model's equilibrium itself at recorded samples across the cycle (Newton on the reduced
 //! unknowns, `ReducedModel::equilibrium`, no surface) and compares. The stress at a point
-//! against full-order static solves is `cuffsim-fem`'s `tests/reduced.rs`.
+//! against full-order static solves is `cuffsim-fem`s `tests/fem/reduced.rs`.
 
 use cuffsim_study::venous::{StationTissue, run_on_tissue, sleeve_cycles};
 use cuffsim_study::{resolve_str, veins_section::ResolvedVeins};

@@ -2,8 +2,7 @@
 //! files checked from the files alone, and the `[veins]` keys' bad input, each a located error
 //! with exit code 2.
 
-mod common;
-use common::{bundled_coarse, cuffsim, ok, read_csv, repo, write};
+use crate::common::{bundled_coarse, cuffsim, ok, read_csv, repo, write};
 use serde_json::Value;
 use std::path::Path;
 

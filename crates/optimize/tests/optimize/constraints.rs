@@ -1,7 +1,6 @@
 //! Constraints, multipliers, a grid search, infeasible targets and robust scenarios.
 
-mod common;
-use common::*;
+use crate::common::*;
 use cuffsim_optimize::trust_region::Evaluator;
 
 /// The lumped phantom with a 5 s pump stroke and a 25 s hold (so a trapezoid target is

@@ -2,11 +2,10 @@
 //! and the logged pressures against `timeseries.csv`; a viewer that cannot be reached; no
 //! recording on request; the optimiser's and a sweep's timelines.
 
+use crate::common::{cuffsim, ok, repo};
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::external::re_log_types::StoreKind;
 use rerun::log::{Chunk, LogMsg};
-mod common;
-use common::{cuffsim, ok, repo};
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -112,7 +112,7 @@ fn the_shipped_gmsh_mesh_matches_the_builtin_mesh_within_2_percent() {
 /// A smoke test: three layers of one material are the one-region problem by construction
 /// (the same elements, and equal materials share their pressures), so this checks only that
 /// the region bookkeeping of an imported mesh adds nothing. The real multi-material check is
-/// `two_material_cylinder_matches_the_layered_lame_solution` (crates/fem/tests/lame.rs).
+/// `two_material_cylinder_matches_the_layered_lame_solution` (crates/fem/tests/fem/lame.rs).
 #[test]
 fn smoke_three_layers_of_one_material_equal_the_one_region_limb() {
     let layered = gmsh_phantom();

@@ -19,8 +19,7 @@ use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Schedule, Valvin
 use std::f64::consts::PI;
 use std::sync::Arc;
 
-mod common;
-use common::{A, B, cylinder_ode, lame_alpha, linear, materials};
+use crate::common::{A, B, cylinder_ode, lame_alpha, linear, materials};
 
 /// The band's length (the section's), m.
 const LENGTH: f64 = 0.02;

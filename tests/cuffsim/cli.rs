@@ -1,8 +1,7 @@
 //! The `cuffsim` binary end to end: the bundled paper study, its output files checked against
 //! the gas law and mass conservation from the files alone, and every class of bad input.
 
-mod common;
-use common::{cuffsim, ok, repo};
+use crate::common::{cuffsim, ok, repo};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Output;

@@ -11,8 +11,7 @@ use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
 use std::sync::Arc;
 
-mod common;
-use common::{A, B, linear};
+use crate::common::{A, B, linear};
 
 /// The phantom's half-section (bone A, skin B), 120 mm long with three bands.
 fn section(element_m: f64) -> AxisymMesh {
