@@ -11,8 +11,9 @@
 //!
 //! Run: `cargo bench --bench factor_tuning [-- ROUNDS]` (3 rounds by default).
 
-use cuffsim_fem::solid::{Fill, Method, SolidSystem, factorize_relaxed, fill_for};
-use cuffsim_fem::system::{ElementSystem, assemble_system};
+use cuffsim_fem::assembly::system::{ElementSystem, assemble_system};
+use cuffsim_fem::assembly::{Fill, Method, factorize_relaxed, fill_for};
+use cuffsim_fem::small_strain::solid::SolidSystem;
 use cuffsim_fem::{Ordering, ReductionOptions, Supports};
 use cuffsim_mesh::Preset;
 use std::time::Instant;

@@ -9,8 +9,8 @@
 //! Run: `cargo bench --bench large_strain [-- coarse|default|fine] [-- PRESSURE_KPA]
 //! [-- displacement]` (default preset, 30 kPa, the mixed form).
 
-use cuffsim_fem::hyperelastic::NeoHookean;
-use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::finite_strain::hyperelastic::NeoHookean;
+use cuffsim_fem::finite_strain::newton::{LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::Preset;
 use std::time::Instant;

@@ -8,8 +8,8 @@
 //! Run: `cargo bench --bench large_strain_convergence [-- coarse|default|fine ...]` (all three
 //! when none is named).
 
-use cuffsim_fem::hyperelastic::NeoHookean;
-use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::finite_strain::hyperelastic::NeoHookean;
+use cuffsim_fem::finite_strain::newton::{LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::{Formulation, Supports};
 use cuffsim_mesh::axisym::mesh_axisym;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset};
@@ -20,7 +20,7 @@ use common::{PHANTOM_LENGTH_M, PHANTOM_MATERIAL, PHANTOM_RADIUS_M, peak_rss_mb, 
 
 const PRESSURES_PA: [f64; 6] = [0.0, 0.0, 0.0, 30e3, 0.0, 0.0];
 
-fn tissue<M: cuffsim_fem::load::Domain>(mesh: &M) -> LargeStrainTissue<'_, M> {
+fn tissue<M: cuffsim_fem::finite_strain::newton::Domain>(mesh: &M) -> LargeStrainTissue<'_, M> {
     LargeStrainTissue {
         mesh,
         materials: vec![std::sync::Arc::new(NeoHookean::from_linear(

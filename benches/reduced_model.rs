@@ -7,8 +7,8 @@
 //! Run: `cargo bench --bench reduced_model [-- coarse|default|fine] [-- RANGE_KPA]
 //! [-- CHECKS]` (default preset, 20 kPa, two full-order checks).
 
-use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
-use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::finite_strain::newton::{LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::reduced::{ReducedSettings, build};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::Preset;

@@ -515,7 +515,7 @@ fn load(
     out: Option<&Path>,
     quiet: bool,
 ) -> Result<(), Failure> {
-    use cuffsim_fem::load::Progress;
+    use cuffsim_fem::finite_strain::newton::Progress;
     let resolved = cuffsim_study::resolve_file(study).map_err(|e| Failure::Input(e.to_string()))?;
     if bladders.contains(&0) {
         return Err(Failure::Input(

@@ -10,7 +10,7 @@
 //! (each evaluation converged) solve the same discrete equations as one Newton on both.
 //!
 //! Each solve starts from the last converged state (the integrator asks at nearby loads), by
-//! load steps from its loads to the new ones ([`cuffsim_fem::load::solve_between`]), or from
+//! load steps from its loads to the new ones ([`cuffsim_fem::finite_strain::newton::solve_between`]), or from
 //! rest where the new loads are nearer to none; below [`LINEAR_BELOW_PA`] the tissue is its
 //! tangent at rest. The
 //! Jacobian dV/dz is central differences of 2n more solves from the state at z (at rest it is
@@ -19,10 +19,12 @@
 
 use cuffsim_dynamics::TissueResponse;
 use cuffsim_fem::Formulation;
-use cuffsim_fem::domain::Domain;
-use cuffsim_fem::hyperelastic::HyperelasticMaterial;
-use cuffsim_fem::load::{LargeStrainTissue, LoadSolution, NewtonSettings, solve_between};
-use cuffsim_fem::solid::Supports;
+use cuffsim_fem::assembly::Supports;
+use cuffsim_fem::finite_strain::domain::Domain;
+use cuffsim_fem::finite_strain::hyperelastic::HyperelasticMaterial;
+use cuffsim_fem::finite_strain::newton::{
+    LargeStrainTissue, LoadSolution, NewtonSettings, solve_between,
+};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 

@@ -5,9 +5,8 @@ use crate::sdirk::{self, GAMMA, STAGES};
 use cuffsim_dynamics::Bladder;
 use cuffsim_dynamics::simulate::{BladderSeries, RunStats, Trajectory};
 use cuffsim_dynamics::simulate::{FLAT_FRACTION, breakpoints, schedule_end_s};
-use cuffsim_fem::solid::{
-    Factorization, Ordering, assemble, factorize, fill_for, footprint_vectors, number_dofs,
-};
+use cuffsim_fem::assembly::{Factorization, Ordering, factorize, fill_for};
+use cuffsim_fem::small_strain::solid::{assemble, footprint_vectors, number_dofs};
 use cuffsim_fem::{FemError, Material, Supports};
 use cuffsim_mesh::TetMesh;
 use cuffsim_pneumatics::{Air, GasError, IsoReference, Phase};
@@ -427,7 +426,7 @@ pub fn simulate_direct(
     }
     let t_setup = Instant::now();
     // 1. Element assembly (the only part shared with the reduced path) and the preconditioner.
-    cuffsim_fem::solid::check_materials(problem.mesh, problem.materials)?;
+    cuffsim_fem::small_strain::solid::check_materials(problem.mesh, problem.materials)?;
     let dofs = number_dofs(problem.mesh, problem.supports)?;
     let k = assemble(problem.mesh, problem.materials, &dofs)?;
     let elements: Vec<Vec<usize>> = problem.mesh.tets.iter().map(|t| t.to_vec()).collect();

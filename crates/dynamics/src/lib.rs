@@ -12,10 +12,10 @@ mod small_dense;
 pub mod summary;
 pub mod tissue;
 
-pub use network::{Bladder, Network, NetworkError, ShellReading, Tissue, WallAndShell};
+pub use network::{Bladder, Network, NetworkError, ShellReading, WallAndShell};
 pub use simulate::{
     BladderSeries, EventKind, EventRecord, IntegrationSettings, RunStats, SimError, Trajectory,
     simulate, simulate_on,
 };
 pub use summary::{BladderFigures, CycleFigures, summarise};
-pub use tissue::{LoadRange, TissueResponse};
+pub use tissue::{LoadRange, Tissue, TissueResponse};

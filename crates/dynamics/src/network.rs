@@ -4,7 +4,7 @@
 //! The lumped tissue of MODEL.md section 4 is the case `C = diag(A_k / K_s,k)`,
 //! `tau_k = C_s,k / K_s,k`; a finite-element tissue supplies a full, symmetric C and one tau.
 
-use crate::tissue::TissueResponse;
+use crate::tissue::{Tissue, TissueResponse};
 use cuffsim_pneumatics::{Air, IsoReference, Schedule, Valving};
 use serde::{Deserialize, Serialize};
 
@@ -64,32 +64,6 @@ pub struct Bladder {
     pub schedule: Schedule,
     /// Pump, supply and valves.
     pub valving: Valving,
-}
-
-/// The tissue as the bladders see it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Tissue {
-    /// C, row-major n x n, m^3/Pa: inward volume swept under footprint i per pascal on footprint j.
-    pub compliance_m3_pa: Vec<f64>,
-    /// tau_k of `tau dz/dt + z = pc`, s (0: the tissue follows the load at once).
-    pub retardation_s: Vec<f64>,
-}
-
-impl Tissue {
-    /// The lumped tissue of MODEL.md section 4: `C = diag(A_k / K_s,k)`, `tau_k = C_s,k / K_s,k`.
-    pub fn lumped(areas_m2: &[f64], stiffness_pa_m: &[f64], damping_pa_s_m: &[f64]) -> Tissue {
-        let n = areas_m2.len();
-        let mut c = vec![0.0; n * n];
-        for k in 0..n {
-            c[k * n + k] = areas_m2[k] / stiffness_pa_m[k];
-        }
-        Tissue {
-            compliance_m3_pa: c,
-            retardation_s: (0..n)
-                .map(|k| damping_pa_s_m[k] / stiffness_pa_m[k])
-                .collect(),
-        }
-    }
 }
 
 /// A structural problem with a network, found before any integration.

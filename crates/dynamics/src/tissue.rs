@@ -8,7 +8,7 @@
 //! schedule, events and the integrator stay one code path for all of them
 //! ([`crate::simulate::simulate_on`]).
 
-use crate::network::Tissue;
+use serde::{Deserialize, Serialize};
 
 /// The loads a tissue model was trained and checked on: each footprint's elastic load in
 /// `[0, top_pa]`, rounding (1e-9 of the top) counted inside at both ends. The one definition
@@ -23,6 +23,32 @@ impl LoadRange {
     /// True when the load `z_pa` lies in the range.
     pub fn contains(&self, z_pa: f64) -> bool {
         z_pa >= -1e-9 * self.top_pa && z_pa <= self.top_pa * (1.0 + 1e-9)
+    }
+}
+
+/// The tissue as the bladders see it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Tissue {
+    /// C, row-major n x n, m^3/Pa: inward volume swept under footprint i per pascal on footprint j.
+    pub compliance_m3_pa: Vec<f64>,
+    /// tau_k of `tau dz/dt + z = pc`, s (0: the tissue follows the load at once).
+    pub retardation_s: Vec<f64>,
+}
+
+impl Tissue {
+    /// The lumped tissue of MODEL.md section 4: `C = diag(A_k / K_s,k)`, `tau_k = C_s,k / K_s,k`.
+    pub fn lumped(areas_m2: &[f64], stiffness_pa_m: &[f64], damping_pa_s_m: &[f64]) -> Tissue {
+        let n = areas_m2.len();
+        let mut c = vec![0.0; n * n];
+        for k in 0..n {
+            c[k * n + k] = areas_m2[k] / stiffness_pa_m[k];
+        }
+        Tissue {
+            compliance_m3_pa: c,
+            retardation_s: (0..n)
+                .map(|k| damping_pa_s_m[k] / stiffness_pa_m[k])
+                .collect(),
+        }
     }
 }
 

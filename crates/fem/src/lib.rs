@@ -1,32 +1,34 @@
-//! Small-strain linear elasticity of the limb tissue (MODEL.md section 5) on 10-node
-//! tetrahedra: element matrices, assembly in parallel, supports, footprint loads, one sparse
-//! Cholesky factorisation with faer, and the compliance matrix C of the bladder footprints.
+//! The limb tissue by finite elements (MODEL.md section 5), in layers, each using only those
+//! listed before it:
+//!
+//! - [`quadrature`]: integration rules;
+//! - [`assembly`]: unknowns and supports, node ordering, one sparse Cholesky factorisation
+//!   with faer, and the one driver from an element system to the footprints' compliance
+//!   `C = B K^-1 B^T`;
+//! - [`small_strain`]: linear elasticity on 10-node tetrahedra and axisymmetric 6-node
+//!   triangles, displacement and mixed forms, and the fields' strains and stresses;
+//! - [`finite_strain`]: hyperelastic laws, the same elements at large strain with follower
+//!   pressure, and Newton's method for the static load;
+//! - [`reduced`]: the reduced-order large-strain model (basis, hyper-reduction, exact volumes,
+//!   the response surface over the loads) that the bladder integrator runs on.
 //!
 //! Units: SI (m, Pa, m^3/Pa).
 
 #![forbid(unsafe_code)]
 
-pub mod axisym;
-pub mod domain;
-pub mod element;
-pub mod finite;
-pub mod finite_axisym;
-pub mod hyperelastic;
-pub mod load;
-pub mod mixed;
-mod nnls;
+pub mod assembly;
+mod axisym_geometry;
+pub mod finite_strain;
+pub mod material;
 pub mod quadrature;
 pub mod reduced;
-pub mod response_surface;
-pub mod sample;
-pub mod solid;
-pub mod strain;
-pub mod system;
+pub mod small_strain;
 
-pub use element::Material;
-pub use solid::{
-    EndCondition, Formulation, Ordering, ReductionOptions, Supports, TissueCompliance, compliance,
+pub use assembly::{
+    EndCondition, Formulation, Ordering, ReductionOptions, Supports, TissueCompliance,
 };
+pub use material::Material;
+pub use small_strain::compliance::compliance;
 
 /// Why a tissue problem could not be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -15,8 +15,8 @@
 //! recording would not fit. The viewer plots every view against the one timeline selected in
 //! its time panel, so an optimisation (two timelines) gets a tab per timeline.
 
+use crate::error::RecordError;
 use crate::paths;
-use crate::sink::RecordError;
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, DataframeView, Grid, Horizontal, SelectionPanel,

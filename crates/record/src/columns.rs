@@ -4,7 +4,7 @@
 //! exactly the Arrow type of its component (taken from the component itself), so the viewer
 //! reads it as if the builder had made it; `tests` compare the two.
 
-use crate::sink::RecordError;
+use crate::error::RecordError;
 use rerun::external::arrow::array::{
     ArrayRef, FixedSizeListArray, Float32Array, Float64Array, UInt32Array,
 };

@@ -20,9 +20,11 @@
 pub mod blueprint;
 pub mod colour;
 pub mod columns;
+mod error;
 pub mod paths;
 pub mod scene;
 pub mod series;
 pub mod sink;
 
-pub use sink::{RecordError, Recorder, Viewer};
+pub use error::RecordError;
+pub use sink::{Recorder, Viewer};

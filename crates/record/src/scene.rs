@@ -16,8 +16,8 @@
 
 use crate::colour::viridis;
 use crate::columns;
+use crate::error::RecordError;
 use crate::paths;
-use crate::sink::RecordError;
 use rerun::{
     Image, LineStrips3D, Mesh3D, Points2D, Points3D, RecordingStream, TextDocument, TimeColumn,
     ViewCoordinates,

@@ -7,7 +7,7 @@
 //!   per sample for the whole group instead of per line: a 3800-sample cycle of six bladders
 //!   and four quantities is four sends of 3800 rows, not 24.
 
-use crate::sink::RecordError;
+use crate::error::RecordError;
 use rerun::{RecordingStream, Scalars, SeriesLines, TimeColumn};
 
 /// The index a series is logged against.

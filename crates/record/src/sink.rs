@@ -2,9 +2,10 @@
 //! (`--connect [URL]`), or a viewer spawned for it (`--spawn`). A viewer that cannot be reached
 //! is a warning, never a failure: the file is still written.
 
+use crate::error::RecordError;
 use rerun::RecordingStream;
 use rerun::sink::{FileSink, GrpcSink, LogSink};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 /// The default address of a Rerun viewer's gRPC proxy.
@@ -24,29 +25,6 @@ pub enum Viewer {
     Connect(String),
     /// Start the `rerun` viewer and stream to it.
     Spawn,
-}
-
-/// A recording that could not be opened or written.
-#[derive(Debug, thiserror::Error)]
-pub enum RecordError {
-    /// The `.rrd` file could not be created.
-    #[error("cannot write the recording {path}: {message}")]
-    File {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        message: String,
-    },
-    /// The SDK refused the stream.
-    #[error("cannot start the recording: {0}")]
-    Stream(String),
-}
-
-impl RecordError {
-    /// The SDK's error `e` as a [`RecordError::Stream`].
-    pub(crate) fn stream(e: impl std::fmt::Display) -> RecordError {
-        RecordError::Stream(e.to_string())
-    }
 }
 
 /// An open recording.

@@ -3,7 +3,8 @@
 
 use crate::resolve::{FeTissue, ResolvedStudy};
 use cuffsim_dynamics::Tissue;
-use cuffsim_fem::{ReductionOptions, TissueCompliance, strain};
+use cuffsim_fem::small_strain::strain;
+use cuffsim_fem::{ReductionOptions, TissueCompliance};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
 use cuffsim_mesh::{MeshError, Quality, TetMesh};
 use serde::Serialize;
@@ -101,11 +102,11 @@ pub fn stresses_at(
     let pressure = c.pressure.as_deref();
     match mesh {
         FeMesh::Axisym(m) => {
-            cuffsim_fem::axisym::stresses_at(m, &materials[0], &c.phi, pressure, p)
+            cuffsim_fem::small_strain::axisym::stresses_at(m, &materials[0], &c.phi, pressure, p)
         }
         FeMesh::Tet(m) => {
-            let at = cuffsim_fem::sample::locate(m, p)?;
-            Some(cuffsim_fem::sample::stresses(
+            let at = cuffsim_fem::small_strain::sample::locate(m, p)?;
+            Some(cuffsim_fem::small_strain::sample::stresses(
                 m, materials, &c.phi, pressure, &at,
             ))
         }
@@ -127,7 +128,7 @@ fn sample_veins(
                 position_m: *p,
                 mean_pressure_per_pa: stress
                     .iter()
-                    .map(cuffsim_fem::sample::mean_pressure)
+                    .map(cuffsim_fem::small_strain::sample::mean_pressure)
                     .collect(),
                 stress_per_pa: stress,
             })
@@ -292,8 +293,12 @@ pub fn reduce_at_unit_modulus(
     if fe.axisymmetric {
         let mesh = mesh_axisym(&fe.geometry, &fe.footprints, fe.element_size_m)?;
         let mesh_s = t0.elapsed().as_secs_f64();
-        let compliance =
-            cuffsim_fem::axisym::compliance(&mesh, &fe.material, &fe.supports, &options)?;
+        let compliance = cuffsim_fem::small_strain::axisym::compliance(
+            &mesh,
+            &fe.material,
+            &fe.supports,
+            &options,
+        )?;
         let mesh = FeMesh::Axisym(mesh);
         let materials = fe.materials();
         let veins = sample_veins(fe, |p| stresses_at(&mesh, &materials, &compliance, p))?;
@@ -410,7 +415,7 @@ pub struct MeshReport<'a> {
     /// Elements.
     pub elements: usize,
     /// Sizes, ordering and timings of the solve.
-    pub solve: &'a cuffsim_fem::solid::SolveStats,
+    pub solve: &'a cuffsim_fem::assembly::SolveStats,
     /// Mesh generation, s.
     pub mesh_s: f64,
     /// Quality (3D).
@@ -637,14 +642,14 @@ pub fn tissue_summary(
                     name: v.name.clone(),
                     peak_mean_tissue_pressure_pa: series
                         .iter()
-                        .map(cuffsim_fem::sample::mean_pressure)
+                        .map(cuffsim_fem::small_strain::sample::mean_pressure)
                         .fold(f64::NEG_INFINITY, f64::max),
                     bladder_above: above.map(|k| k + 1),
                     transmission_ratio: above.map(|k| v.mean_pressure_per_pa[k]),
                 }
             })
             .collect();
-    // Strains at up to 200 of the output samples, at every element's nodes (cuffsim_fem::strain).
+    // Strains at up to 200 of the output samples, at every element's nodes (cuffsim_fem::small_strain::strain).
     let step = (traj.time_s.len() / 200).max(1);
     let loads: Vec<Vec<f64>> = elastic_loads(c, areas, traj)
         .into_iter()
@@ -708,7 +713,7 @@ pub fn write_vein_series(
                 v[3],
                 v[4],
                 v[5],
-                cuffsim_fem::sample::mean_pressure(&v)
+                cuffsim_fem::small_strain::sample::mean_pressure(&v)
             )?;
         }
         writeln!(w)?;

@@ -8,9 +8,9 @@ use crate::resolve::FeTissue;
 use crate::{ResolvedStudy, RunError};
 use cuffsim_direct::large_strain::{FullOrderStats, FullOrderTissue};
 use cuffsim_dynamics::{Network, SimError, TissueResponse, Trajectory, simulate, simulate_on};
-use cuffsim_fem::load::Domain;
+use cuffsim_fem::finite_strain::newton::Domain;
+use cuffsim_fem::reduced::response_surface::ResponseSurface;
 use cuffsim_fem::reduced::{ReducedModel, ReducedReport, ReducedSettings, SurfaceReport};
-use cuffsim_fem::response_surface::ResponseSurface;
 use serde::Serialize;
 use std::sync::Arc;
 

@@ -11,7 +11,7 @@ use crate::RunError;
 use crate::fe::{FeMesh, TissueError, peak_memory_mb};
 use crate::output::{self, Staging};
 use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
-use cuffsim_fem::load::{
+use cuffsim_fem::finite_strain::newton::{
     Domain, LargeStrainTissue, LoadSolution, NewtonSettings, NodalFields, Progress, linear_volumes,
     nodal_fields, solve_observed,
 };
@@ -302,9 +302,11 @@ fn write_tissue(path: &Path, mesh: &FeMesh, solved: &Solved) -> io::Result<()> {
 /// A load error as a run error: an element that inverts, a step that does not converge or a
 /// tangent that loses definiteness is a failed run (exit 1); a problem that cannot be set up
 /// keeps its own kind.
-pub(crate) fn load_error(e: cuffsim_fem::load::LoadError) -> RunError {
+pub(crate) fn load_error(e: cuffsim_fem::finite_strain::newton::LoadError) -> RunError {
     match e {
-        cuffsim_fem::load::LoadError::Fem(e) => RunError::Tissue(TissueError::Fem(e)),
+        cuffsim_fem::finite_strain::newton::LoadError::Fem(e) => {
+            RunError::Tissue(TissueError::Fem(e))
+        }
         other => RunError::Load(other.to_string()),
     }
 }

@@ -284,7 +284,9 @@ fn log_veins(
         .iter()
         .map(|s| {
             s.iter()
-                .map(|sigma| cuffsim_fem::sample::mean_pressure(sigma) * paths::MMHG_PER_PA)
+                .map(|sigma| {
+                    cuffsim_fem::small_strain::sample::mean_pressure(sigma) * paths::MMHG_PER_PA
+                })
                 .collect()
         })
         .collect();

@@ -12,7 +12,9 @@ use crate::resolve::{Bound, Ctx};
 use crate::schema::{MaterialKeys, MaterialKind};
 use crate::sections::bounds;
 use cuffsim_fem::Material;
-use cuffsim_fem::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean, Ogden};
+use cuffsim_fem::finite_strain::hyperelastic::{
+    HyperelasticMaterial, MooneyRivlin, NeoHookean, Ogden,
+};
 use serde::ser::SerializeSeq;
 use std::ops::Range;
 use std::sync::Arc;
@@ -279,7 +281,7 @@ fn from_small_strain(
             };
             Arc::new(Ogden {
                 terms: vec![(m.mu(), alpha)],
-                kappa_pa: cuffsim_fem::hyperelastic::bulk_modulus(m),
+                kappa_pa: cuffsim_fem::finite_strain::hyperelastic::bulk_modulus(m),
             })
         }
         MaterialKind::Linear => unreachable!("the linear material has no law"),

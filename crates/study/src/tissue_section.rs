@@ -244,7 +244,7 @@ fn resolve_fe(
         let all = imported
             .as_ref()
             .map_or_else(|| vec![material], |i| i.materials.clone());
-        cuffsim_fem::mixed::check_mixed_materials(&all)
+        cuffsim_fem::small_strain::mixed::check_mixed_materials(&all)
             .map_err(|e| cx.err(f.span(), "tissue.formulation", e.to_string()))?;
     }
     let mut veins = Vec::new();

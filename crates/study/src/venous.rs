@@ -208,7 +208,11 @@ fn external_pressures_on(
     let per_pa: Vec<Vec<f64>> = (line.stations_m.iter().enumerate())
         .map(|(i, &p)| {
             let stresses = crate::fe::stresses_at(mesh, &materials, fields, p);
-            let mean = stresses.map(|s| s.iter().map(cuffsim_fem::sample::mean_pressure).collect());
+            let mean = stresses.map(|s| {
+                s.iter()
+                    .map(cuffsim_fem::small_strain::sample::mean_pressure)
+                    .collect()
+            });
             mean.ok_or_else(|| outside(line, i))
         })
         .collect::<Result<_, _>>()?;
@@ -265,7 +269,7 @@ fn large_strain_pressures(
                         .map(|probe| {
                             // sigma on E is sigma on E_ref under s p, over s.
                             let sigma = model.stress_at(probe, &q)?;
-                            Ok(cuffsim_fem::sample::mean_pressure(&sigma) / scale)
+                            Ok(cuffsim_fem::small_strain::sample::mean_pressure(&sigma) / scale)
                         })
                         .collect::<Result<Vec<f64>, cuffsim_fem::reduced::ReducedError>>()
                 })

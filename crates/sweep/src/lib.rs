@@ -10,9 +10,9 @@
 #![forbid(unsafe_code)]
 
 pub mod plot;
+pub mod records;
 pub mod run;
 pub mod spec;
 
-pub use run::{
-    CaseResult, Manifest, Prepared, Report, SweepError, SweepOptions, merge, prepare, run,
-};
+pub use records::{CaseResult, Manifest};
+pub use run::{Prepared, Report, SweepError, SweepOptions, merge, prepare, run};

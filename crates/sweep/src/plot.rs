@@ -6,7 +6,7 @@
 //! first value, a bladder figure averaged over the bladders and each vein on a plot of its own.
 //! A list or Latin hypercube: points, one colour per bladder or vein.
 
-use crate::run::{CaseResult, Manifest};
+use crate::records::{CaseResult, Manifest};
 use crate::spec::Mode;
 use cuffsim_plot::{Figure, tick, write_figure};
 use std::collections::BTreeMap;

@@ -1,7 +1,7 @@
 //! The axisymmetric solver: the Lame cylinder, and the 3D solver against it on the six-band
 //! phantom (R = 55 mm, L = 200 mm, bone 15 mm, sliding ends).
 
-use cuffsim_fem::axisym;
+use cuffsim_fem::small_strain::axisym;
 use cuffsim_fem::{Formulation, Material, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::axisym::mesh_axisym;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, mesh_limb};

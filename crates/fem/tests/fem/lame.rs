@@ -79,7 +79,7 @@ fn stress_at_a_sample_point_matches_lame() {
         .unwrap();
         assert_eq!(
             c.pressure.is_some(),
-            nu >= cuffsim_fem::mixed::MIXED_FROM_NU
+            nu >= cuffsim_fem::assembly::MIXED_FROM_NU
         );
         let (l, mu) = (m.lambda(), m.mu());
         let alpha = -1.0 / (2.0 * (l + mu) + 2.0 * mu * A * A / (B * B));
@@ -88,8 +88,14 @@ fn stress_at_a_sample_point_matches_lame() {
         let srr = 2.0 * (l + mu) * alpha - 2.0 * mu * beta / (r * r);
         let stt = 2.0 * (l + mu) * alpha + 2.0 * mu * beta / (r * r);
         let szz = 2.0 * l * alpha;
-        let at = cuffsim_fem::sample::locate(&mesh, [r, 0.0, 0.02]).expect("inside");
-        let sig = cuffsim_fem::sample::stresses(&mesh, &[m], &c.phi, c.pressure.as_deref(), &at)[0];
+        let at = cuffsim_fem::small_strain::sample::locate(&mesh, [r, 0.0, 0.02]).expect("inside");
+        let sig = cuffsim_fem::small_strain::sample::stresses(
+            &mesh,
+            &[m],
+            &c.phi,
+            c.pressure.as_deref(),
+            &at,
+        )[0];
         // On the x axis: xx is radial, yy is hoop.
         for (got, want) in [(sig[0], srr), (sig[1], stt), (sig[2], szz)] {
             println!("nu {nu}: stress {got:.5} vs Lame {want:.5} per unit pressure");
@@ -99,11 +105,11 @@ fn stress_at_a_sample_point_matches_lame() {
                 "nu {nu}: {got} vs {want} (stress per unit pressure)"
             );
         }
-        let p_mean = cuffsim_fem::sample::mean_pressure(&sig);
+        let p_mean = cuffsim_fem::small_strain::sample::mean_pressure(&sig);
         assert!((p_mean + (srr + stt + szz) / 3.0).abs() < 5e-3);
-        assert!(cuffsim_fem::sample::locate(&mesh, [0.06, 0.0, 0.02]).is_none());
+        assert!(cuffsim_fem::small_strain::sample::locate(&mesh, [0.06, 0.0, 0.02]).is_none());
         assert!(
-            cuffsim_fem::sample::locate(&mesh, [0.01, 0.0, 0.02]).is_none(),
+            cuffsim_fem::small_strain::sample::locate(&mesh, [0.01, 0.0, 0.02]).is_none(),
             "a point in the bone"
         );
     }
@@ -226,15 +232,16 @@ fn two_material_cylinder_matches_the_layered_lame_solution() {
         let mut err_p = 0.0f64;
         let jump = (mean(c + 1e-9) - mean(c - 1e-9)).abs();
         for r in [c - 0.15 * h, c + 0.15 * h] {
-            let at = cuffsim_fem::sample::locate(&mesh, [r, 0.0, length / 2.0]).expect("inside");
-            let s = cuffsim_fem::sample::stresses(
+            let at = cuffsim_fem::small_strain::sample::locate(&mesh, [r, 0.0, length / 2.0])
+                .expect("inside");
+            let s = cuffsim_fem::small_strain::sample::stresses(
                 &mesh,
                 &[inner, outer],
                 &cmp.phi,
                 cmp.pressure.as_deref(),
                 &at,
             )[0];
-            let got = cuffsim_fem::sample::mean_pressure(&s);
+            let got = cuffsim_fem::small_strain::sample::mean_pressure(&s);
             err_p = err_p.max((got - mean(r)).abs() / jump);
         }
         println!(

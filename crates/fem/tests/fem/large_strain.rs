@@ -3,9 +3,11 @@
 //! pressure, solved here by shooting; the linear compliance at a vanishing load; exact swept
 //! volumes; and Newton's quadratic convergence. Each test prints what it measured.
 
-use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
-use cuffsim_fem::load::{LargeStrainTissue, LoadError, NewtonSettings, footprint_volumes, solve};
-use cuffsim_fem::solid::footprint_vectors;
+use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::finite_strain::newton::{
+    LargeStrainTissue, LoadError, NewtonSettings, footprint_volumes, solve,
+};
+use cuffsim_fem::small_strain::solid::footprint_vectors;
 use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{Bone, FaceKind, Footprint, LimbGeometry, Sector, TetMesh, mesh_limb};
 use std::f64::consts::PI;

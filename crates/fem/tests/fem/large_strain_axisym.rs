@@ -3,8 +3,8 @@
 //! cylinder's radial equilibrium ODE in both forms, the linear axisymmetric compliance at a
 //! vanishing load, exact swept volumes of revolution, and Newton's quadratic convergence.
 
-use cuffsim_fem::hyperelastic::NeoHookean;
-use cuffsim_fem::load::{Domain, LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::finite_strain::hyperelastic::NeoHookean;
+use cuffsim_fem::finite_strain::newton::{Domain, LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind, mesh_axisym};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
@@ -95,9 +95,14 @@ fn at_a_vanishing_load_the_volumes_are_the_linear_axisymmetric_compliance() {
             formulation,
             ..ReductionOptions::default()
         };
-        let c = cuffsim_fem::axisym::compliance(&mesh, &m, &Supports::plane_strain(), &options)
-            .unwrap()
-            .c_m3_pa;
+        let c = cuffsim_fem::small_strain::axisym::compliance(
+            &mesh,
+            &m,
+            &Supports::plane_strain(),
+            &options,
+        )
+        .unwrap()
+        .c_m3_pa;
         let worst = vanishing_load_error(&mesh, &c, formulation);
         println!("vanishing load, {formulation:?}: largest |V - C p| {worst:.1e} of the largest");
         assert!(worst < 1e-5, "{worst}");
@@ -195,7 +200,7 @@ fn the_skin_stress_is_the_applied_pressure() {
                 formulation,
             };
             let solution = solve(&t, &[p], &NewtonSettings::default()).unwrap();
-            let fields = cuffsim_fem::load::nodal_fields(&t, &solution).unwrap();
+            let fields = cuffsim_fem::finite_strain::newton::nodal_fields(&t, &solution).unwrap();
             let error = skin.iter().fold(0.0f64, |w, &n| {
                 let s = fields.cauchy_pa[n];
                 assert!(s[3].abs() + s[5].abs() < 1e-9 * p, "{s:?}");
@@ -247,7 +252,8 @@ fn the_band_volume_converges_under_refinement() {
             };
             let pressures = [0.0, 0.0, 0.0, 30e3, 0.0, 0.0];
             let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();
-            let linear = cuffsim_fem::load::linear_volumes(&t, &pressures).unwrap();
+            let linear =
+                cuffsim_fem::finite_strain::newton::linear_volumes(&t, &pressures).unwrap();
             (solution.steps.last().unwrap().volumes_m3[3], linear[3])
         })
         .collect();

@@ -10,9 +10,9 @@ use cuffsim_dynamics::{
 };
 use cuffsim_fem::Formulation;
 use cuffsim_fem::Supports;
-use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::reduced::response_surface::ResponseSurface;
 use cuffsim_fem::reduced::{ReducedSettings, build};
-use cuffsim_fem::response_surface::ResponseSurface;
 use cuffsim_mesh::axisym::mesh_axisym;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
 use cuffsim_pneumatics::{Air, Inflation, IsoReference, Orifice, Schedule, Valving};

@@ -3,8 +3,10 @@
 //! combinations inside its range, the Jacobian against differences of its own volumes, and
 //! the refusal outside the range.
 
-use cuffsim_fem::hyperelastic::{HyperelasticMaterial, NeoHookean};
-use cuffsim_fem::load::{LargeStrainTissue, NewtonSettings, nodal_fields, solve, stress_at};
+use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, NeoHookean};
+use cuffsim_fem::finite_strain::newton::{
+    LargeStrainTissue, NewtonSettings, nodal_fields, solve, stress_at,
+};
 use cuffsim_fem::reduced::{ReducedError, ReducedSettings, build};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
 use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
@@ -51,8 +53,13 @@ fn linear_compliance(mesh: &AxisymMesh, form: Formulation) -> cuffsim_fem::Tissu
         formulation: form,
         ..ReductionOptions::default()
     };
-    cuffsim_fem::axisym::compliance(mesh, &linear(0.45), &Supports::plane_strain(), &options)
-        .unwrap()
+    cuffsim_fem::small_strain::axisym::compliance(
+        mesh,
+        &linear(0.45),
+        &Supports::plane_strain(),
+        &options,
+    )
+    .unwrap()
 }
 
 fn neo_hookean(nu: f64) -> Vec<Arc<dyn HyperelasticMaterial>> {
@@ -128,7 +135,7 @@ const STRAIN_MEASURED_3D: f64 = 2.8e-2;
 /// The largest footprint-volume error of the reduced model (range 20 kPa, the ln J
 /// neo-Hookean at nu 0.45) against [`solve`] at `count` random pressure combinations, over the
 /// largest volume; and the largest relative error of the peak principal strain.
-fn against_full_order<M: cuffsim_fem::load::Domain + Send + 'static>(
+fn against_full_order<M: cuffsim_fem::finite_strain::newton::Domain + Send + 'static>(
     mesh: Arc<M>,
     form: Formulation,
     count: usize,
@@ -323,7 +330,7 @@ fn the_stress_at_a_point_is_the_linear_one_at_a_vanishing_load_and_the_full_solv
         let q = model.equilibrium(&z, None).unwrap().q;
         let mut worst: f64 = 0.0;
         for (p, probe) in points.iter().zip(&probes) {
-            let per_pa = cuffsim_fem::axisym::stresses_at(
+            let per_pa = cuffsim_fem::small_strain::axisym::stresses_at(
                 &mesh,
                 &linear(0.45),
                 &lin.phi,

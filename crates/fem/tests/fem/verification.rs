@@ -2,9 +2,10 @@
 //! displacement under refinement against the Lame solution, properties of C (symmetry,
 //! positivity), force balance under a sector load, and independence of the thread count.
 
-use cuffsim_fem::element::Material;
+use cuffsim_fem::assembly::{Dofs, Fill, factorize};
 use cuffsim_fem::quadrature::tet_collapsed;
-use cuffsim_fem::solid::{Dofs, Fill, assemble, factorize, footprint_vectors, internal_forces};
+use cuffsim_fem::small_strain::element::Material;
+use cuffsim_fem::small_strain::solid::{assemble, footprint_vectors, internal_forces};
 use cuffsim_fem::{Formulation, Ordering, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::{
     Bone, FaceKind, Footprint, LimbGeometry, Sector, TET_EDGES, TetMesh, mesh_limb, p2,
@@ -281,7 +282,7 @@ fn sector_balance(formulation: Formulation, ordering: Ordering) {
     let b = &footprint_vectors(&mesh)[0];
     let f = match &c.pressure {
         None => internal_forces(&mesh, &m, &c.phi[0]),
-        Some(p) => cuffsim_fem::mixed::internal_forces(&mesh, &m, &c.phi[0], &p[0]),
+        Some(p) => cuffsim_fem::small_strain::mixed::internal_forces(&mesh, &m, &c.phi[0], &p[0]),
     };
     let mut bone = vec![false; mesh.nodes.len()];
     for face in &mesh.faces {
@@ -374,7 +375,7 @@ fn footprint_vectors_integrate_to_the_exact_band_areas() {
 /// (the mean of eps_ee along a segment, never above the largest |principal strain| on it).
 #[test]
 fn peak_strain_bounds_every_half_edge_strain_and_exceeds_the_centroids() {
-    use cuffsim_fem::strain::{peak_strain, principal_strains, tet_samples};
+    use cuffsim_fem::small_strain::strain::{peak_strain, principal_strains, tet_samples};
     let length = 0.2;
     let mesh = bone_cylinder(
         length,
@@ -396,11 +397,11 @@ fn peak_strain_bounds_every_half_edge_strain_and_exceeds_the_centroids() {
         let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
         let ue: [[f64; 3]; 10] =
             std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]);
-        let eps = cuffsim_fem::element::strain(&x, &ue, [0.25; 3]);
+        let eps = cuffsim_fem::small_strain::element::strain(&x, &ue, [0.25; 3]);
         centroid = principal_strains(&eps)
             .iter()
             .fold(centroid, |m, v| m.max(v.abs()));
-        if !cuffsim_fem::element::is_straight(&x) {
+        if !cuffsim_fem::small_strain::element::is_straight(&x) {
             continue;
         }
         for (e, (a, b)) in TET_EDGES.iter().enumerate() {

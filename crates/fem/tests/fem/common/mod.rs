@@ -5,8 +5,8 @@
 // Each test module uses its own part of this module.
 #![allow(dead_code)]
 
-use cuffsim_fem::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean};
-use cuffsim_fem::load::{Domain, LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean};
+use cuffsim_fem::finite_strain::newton::{Domain, LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::{Formulation, Material, Supports};
 
 /// Core (bone) radius and outer radius of the phantom, m.

@@ -14,9 +14,9 @@
 //! ([`solid::face_normal_integrals`] at x = X + u), and its load stiffness is
 //! `-p db/dx` ([`face_normal_stiffness`]).
 
-use crate::element::{self, gradients};
-use crate::hyperelastic::{HyperelasticMaterial, Mat3};
+use crate::finite_strain::hyperelastic::{HyperelasticMaterial, Mat3};
 use crate::quadrature::tri_collapsed;
+use crate::small_strain::element::{self, gradients};
 
 /// Where an element inverted: its quadrature point and det F there.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,7 +40,7 @@ pub struct TetResponse {
 
 /// A 10-node tetrahedron's reference geometry at its quadrature points (the linear
 /// element's rule, [`element::rule_for`]): what its responses at any displacement share, so
-/// that a caller evaluating one element at many states ([`crate::domain::Domain::element_responses`])
+/// that a caller evaluating one element at many states ([`crate::finite_strain::domain::Domain::element_responses`])
 /// computes it once.
 #[derive(Debug, Clone)]
 pub struct TetGeometry {
@@ -105,7 +105,7 @@ pub fn tet10_on(
     for (q, point) in geometry.points.iter().enumerate() {
         let (g, dv) = (&point.gradients, point.dv);
         let f = with_gradients(g, u);
-        crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
+        crate::finite_strain::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
         })?;
@@ -148,7 +148,7 @@ pub struct MixedResponse {
 /// W; at F = I it is the linear mixed element (`element::stiffness_lame(x, 0, mu)`,
 /// `element::mixed_blocks`), so at a vanishing load the form has the linear mixed compliance.
 ///
-/// With D = dJ/dF = J F^-T and H = d2J/dF2 (module docs of [`crate::hyperelastic`]):
+/// With D = dJ/dF = J F^-T and H = d2J/dF2 (module docs of [`crate::finite_strain::hyperelastic`]):
 /// `dPi/dF = P - lambda g g' D + p g' D`,
 /// `d2Pi/dF2 = A - lambda ((g'^2 + g g'') D D + g g' H) + p (g'' D D + g' H)`,
 /// `d2Pi/dF dp_c = L_c g' D`, `d2Pi/dp_c dp_d = -L_c L_d / lambda`.
@@ -197,7 +197,7 @@ pub fn tet10_mixed_on(
     for (q, at) in geometry.points.iter().enumerate() {
         let (g, dv, l) = (&at.gradients, at.dv, &at.corners);
         let f = with_gradients(g, u);
-        crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
+        crate::finite_strain::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
         })?;
@@ -244,7 +244,7 @@ pub fn tet10_mixed_on(
 
 /// The mixed functional at one point, from F and the interpolated pressure p: what every
 /// element of the mixed form contracts with its own shape functions ([`tet10_mixed`], the
-/// axisymmetric [`crate::finite_axisym::tri6_mixed`]).
+/// axisymmetric [`crate::finite_strain::axisym::tri6_mixed`]).
 pub(crate) struct MixedPoint {
     /// `W_r(F) + p g(J) - p^2 / (2 lambda)`, J/m^3.
     pub density: f64,
@@ -255,7 +255,7 @@ pub(crate) struct MixedPoint {
     /// d2Pi/dF dp = `g' D` (times L_c).
     pub coupling: Mat3,
     /// d2Pi/dF2 (zero unless asked for).
-    pub tangent: crate::hyperelastic::Tangent,
+    pub tangent: crate::finite_strain::hyperelastic::Tangent,
 }
 
 /// [`MixedPoint`] at F (det F > 0, checked by the caller) and pressure `pq`; the formulas are
@@ -326,7 +326,12 @@ fn with_gradients(g: &[[f64; 3]; 10], u: &[[f64; 3]; 10]) -> Mat3 {
 /// K_(ai)(bk) += dv sum_JL A_iJkL g_aJ g_bL for the node pairs b >= a; A's major symmetry
 /// (A_iJkL = A_kLiJ, A being d2W/dF2) gives the rest, which [`mirror_node_blocks`] copies in
 /// once the points are summed (half the work of the full sum, 6 % of a 3D reduced build).
-fn add_tangent(k: &mut [f64], a: &crate::hyperelastic::Tangent, g: &[[f64; 3]; 10], dv: f64) {
+fn add_tangent(
+    k: &mut [f64],
+    a: &crate::finite_strain::hyperelastic::Tangent,
+    g: &[[f64; 3]; 10],
+    dv: f64,
+) {
     for na in 0..10 {
         let ga = g[na];
         for i in 0..3 {
@@ -359,7 +364,7 @@ fn mirror_node_blocks(k: &mut [f64], size: usize, per_node: usize) {
     }
 }
 
-/// d b_(a i) / d x_(b k) of [`crate::solid::face_normal_integrals`] at the face's current
+/// d b_(a i) / d x_(b k) of [`crate::small_strain::solid::face_normal_integrals`] at the face's current
 /// nodes `x`, row-major 18 x 18. With n = x_xi cross x_eta, moving node b by delta changes n by
 /// dN_b/dxi (delta cross x_eta) + dN_b/deta (x_xi cross delta).
 pub fn face_normal_stiffness(x: &[[f64; 3]; 6]) -> Vec<f64> {
@@ -402,9 +407,9 @@ fn skew(v: [f64; 3]) -> Mat3 {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::element::Material;
-    use crate::hyperelastic::{MooneyRivlin, NeoHookean, Ogden};
-    use crate::solid::face_normal_integrals;
+    use crate::finite_strain::hyperelastic::{MooneyRivlin, NeoHookean, Ogden};
+    use crate::small_strain::element::Material;
+    use crate::small_strain::solid::face_normal_integrals;
 
     /// A fixed pseudo-random sequence in [-1, 1].
     pub(crate) fn sequence(seed: u64) -> impl FnMut() -> f64 {
@@ -563,8 +568,8 @@ pub(crate) mod tests {
             // J as the ratio of the deformed to the reference volume element.
             let j = det1 / det0;
             let g = match m.volume_measure() {
-                crate::hyperelastic::VolumeMeasure::LnJ => j.ln(),
-                crate::hyperelastic::VolumeMeasure::JMinusOne => j - 1.0,
+                crate::finite_strain::hyperelastic::VolumeMeasure::LnJ => j.ln(),
+                crate::finite_strain::hyperelastic::VolumeMeasure::JMinusOne => j - 1.0,
             };
             let b = [1.0 - xi[0] - xi[1] - xi[2], xi[0], xi[1], xi[2]];
             let pq: f64 = (0..4).map(|c| b[c] * p[c]).sum();
@@ -666,7 +671,7 @@ pub(crate) mod tests {
             let x = tet(curved);
             let a = element::stiffness_lame(&x, 0.0, m.mu());
             let (b, mm) = element::mixed_blocks(&x, m.lambda());
-            let linear = crate::mixed::saddle_element(&a, &b, &mm, 30, 4);
+            let linear = crate::small_strain::mixed::saddle_element(&a, &b, &mm, 30, 4);
             let scale = linear.iter().fold(0.0f64, |s, v| s.max(v.abs()));
             for (name, law) in materials() {
                 let law = law.with_small_strain(&m);

@@ -7,18 +7,11 @@
 //! Same outputs as the displacement form: C_ij = -b_i . phi_j with phi_j the displacement part.
 
 use crate::FemError;
-use crate::element::{self, Material};
-use crate::solid::{
-    Dofs, Formulation, ReductionOptions, Supports, TissueCompliance, footprint_vectors, number_dofs,
-};
-use crate::system::ElementSystem;
+use crate::assembly::system::ElementSystem;
+use crate::assembly::{Dofs, Formulation, ReductionOptions, Supports, TissueCompliance};
+use crate::small_strain::element::{self, Material};
+use crate::small_strain::solid::{footprint_vectors, number_dofs};
 use cuffsim_mesh::TetMesh;
-
-/// Poisson's ratio from which `compliance` uses the mixed form by default: soft tissue (0.45 to
-/// 0.49) always gets it. On the six-band phantom at nu = 0.45 the displacement form is 0.6 %
-/// off the converged band compliance and 6.7 % off the cross-talk, the mixed form 0.08 % and
-/// 1 %, for 25 % more factorisation time.
-pub const MIXED_FROM_NU: f64 = 0.4;
 
 /// Refuse materials the mixed form cannot take: its pressure block is `-M / lambda`, and
 /// lambda = E nu / ((1 + nu)(1 - 2 nu)) is 0 at nu = 0 and negative below, where the system is
@@ -153,7 +146,7 @@ impl<'a> MixedSystem<'a> {
         materials: &'a [Material],
         supports: &Supports,
     ) -> Result<Self, FemError> {
-        crate::solid::check_materials(mesh, materials)?;
+        crate::small_strain::solid::check_materials(mesh, materials)?;
         check_mixed_materials(materials)?;
         Ok(MixedSystem {
             mesh,
@@ -227,7 +220,7 @@ pub fn compliance(
     supports: &Supports,
     options: &ReductionOptions,
 ) -> Result<TissueCompliance, FemError> {
-    crate::system::reduce(&MixedSystem::new(mesh, materials, supports)?, options)
+    crate::assembly::system::reduce(&MixedSystem::new(mesh, materials, supports)?, options)
 }
 
 /// Internal nodal forces `A u + B^T p` (3 x nodes) of a mixed solution (displacement `u`, 3 x

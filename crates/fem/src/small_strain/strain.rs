@@ -10,7 +10,7 @@
 //! Sampling only the centroids under-reported it: 1.24e-5 /Pa against 1.71e-5 /Pa at the nodes
 //! on the coarse phantom under a unit pressure on band 4.
 
-use crate::element;
+use crate::small_strain::element;
 use cuffsim_mesh::TetMesh;
 use cuffsim_mesh::axisym::AxisymMesh;
 use rayon::prelude::*;
@@ -96,7 +96,7 @@ pub fn axisym_samples(
     phi: &[Vec<f64>],
     element_index: usize,
 ) -> Vec<StrainSample> {
-    const LOCAL: [[f64; 2]; 6] = crate::axisym::TRI6_NODES;
+    const LOCAL: [[f64; 2]; 6] = crate::small_strain::axisym::TRI6_NODES;
     let t = &mesh.tris[element_index];
     let x: [[f64; 2]; 6] = std::array::from_fn(|i| mesh.nodes[t[i]]);
     LOCAL
@@ -108,7 +108,7 @@ pub fn axisym_samples(
                 .iter()
                 .map(|u| {
                     let ue: [[f64; 2]; 6] = std::array::from_fn(|a| [u[2 * t[a]], u[2 * t[a] + 1]]);
-                    let [err, ezz, ett, grz] = crate::axisym::strain_at(&x, &ue, *p);
+                    let [err, ezz, ett, grz] = crate::small_strain::axisym::strain_at(&x, &ue, *p);
                     [err, ett, ezz, 0.0, grz, 0.0]
                 })
                 .collect(),

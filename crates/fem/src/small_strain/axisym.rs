@@ -6,48 +6,22 @@
 //! (du_r/dr, du_z/dz, u_r/r, du_r/dz + du_z/dr); integrals carry the 2 pi r of the revolution.
 
 use crate::FemError;
-use crate::element::Material;
+use crate::assembly::system::ElementSystem;
+use crate::assembly::{
+    Dofs, EndCondition, Formulation, ReductionOptions, Supports, TissueCompliance,
+};
+use crate::axisym_geometry::{edge_point, geometry_at};
 use crate::quadrature::tri_collapsed;
-use crate::solid::{Dofs, EndCondition, Formulation, ReductionOptions, Supports, TissueCompliance};
-use crate::system::ElementSystem;
+use crate::small_strain::element::Material;
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use std::f64::consts::PI;
-
-use cuffsim_mesh::p2::tri6;
 
 /// Element stiffness, 12 x 12 row-major (dof 2 n + i, i = 0 for r, 1 for z).
 pub fn stiffness(x: &[[f64; 2]; 6], m: &Material) -> [f64; 144] {
     stiffness_lame(x, m.lambda(), m.mu())
 }
 
-/// Radius, det J and the (r, z) gradients of the 6 shape functions at a local point.
-pub(crate) fn geometry_at(x: &[[f64; 2]; 6], p: [f64; 2]) -> ([f64; 6], [[f64; 2]; 6], f64, f64) {
-    let (n, dn) = tri6(p[0], p[1]);
-    let mut j = [[0.0; 2]; 2];
-    let mut r = 0.0;
-    for a in 0..6 {
-        r += n[a] * x[a][0];
-        for i in 0..2 {
-            for k in 0..2 {
-                j[i][k] += x[a][i] * dn[a][k];
-            }
-        }
-    }
-    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-    let inv = [
-        [j[1][1] / det, -j[0][1] / det],
-        [-j[1][0] / det, j[0][0] / det],
-    ];
-    let g: [[f64; 2]; 6] = std::array::from_fn(|a| {
-        [
-            dn[a][0] * inv[0][0] + dn[a][1] * inv[1][0],
-            dn[a][0] * inv[0][1] + dn[a][1] * inv[1][1],
-        ]
-    });
-    (n, g, r, det)
-}
-
-/// The Taylor-Hood blocks in (r, z), as [`crate::element::mixed_blocks`] in 3D: the coupling
+/// The Taylor-Hood blocks in (r, z), as [`crate::small_strain::element::mixed_blocks`] in 3D: the coupling
 /// `B[c][2 a + i] = int L_c div(N_a e_i) 2 pi r dA` (div u = du_r/dr + u_r/r + du_z/dz) and
 /// `M[c][d] = int L_c L_d / lambda 2 pi r dA`.
 pub fn mixed_blocks(x: &[[f64; 2]; 6], lam: f64) -> ([f64; 36], [f64; 9]) {
@@ -117,7 +91,7 @@ pub fn footprint_vectors(mesh: &AxisymMesh) -> Vec<Vec<f64>> {
             mesh.nodes[e.nodes[2]],
         ];
         for (s, w) in gx.iter().zip(&gw) {
-            let (n, _, r, t) = crate::finite_axisym::edge_point(&x, *s);
+            let (n, _, r, t) = edge_point(&x, *s);
             // Counter-clockwise boundary: outward normal = tangent turned clockwise.
             let nds = [t[1], -t[0]];
             for a in 0..3 {
@@ -156,7 +130,7 @@ pub fn number_dofs(mesh: &AxisymMesh, supports: &Supports) -> Result<Dofs, FemEr
 
 /// The axisymmetric tissue on 6-node triangles: (u_r, u_z) per node, the displacement form
 /// (L L^T) or, with corner pressures numbered by node after the displacements, the mixed form
-/// of [`crate::mixed`] in (r, z) (L D L^T).
+/// of [`crate::small_strain::mixed`] in (r, z) (L D L^T).
 pub struct AxisymSystem<'a> {
     /// The half-section mesh.
     pub mesh: &'a AxisymMesh,
@@ -183,7 +157,7 @@ impl<'a> AxisymSystem<'a> {
         let dofs = number_dofs(mesh, supports)?;
         let mixed = formulation.is_mixed(std::slice::from_ref(m));
         if mixed {
-            crate::mixed::check_mixed_materials(std::slice::from_ref(m))?;
+            crate::small_strain::mixed::check_mixed_materials(std::slice::from_ref(m))?;
         }
         // Corner nodes carry the pressure of the mixed form; the mesher numbers them first.
         let nv = if mixed {
@@ -253,7 +227,7 @@ impl ElementSystem for AxisymSystem<'_> {
         }
         let a = stiffness_lame(&x, 0.0, m.mu());
         let (b, mm) = mixed_blocks(&x, m.lambda());
-        let k = crate::mixed::saddle_element(&a, &b, &mm, 12, 3);
+        let k = crate::small_strain::mixed::saddle_element(&a, &b, &mm, 12, 3);
         let free = self.dofs.free;
         let idx = (0..15)
             .map(|d| {
@@ -285,7 +259,7 @@ pub fn compliance(
     supports: &Supports,
     options: &ReductionOptions,
 ) -> Result<TissueCompliance, FemError> {
-    crate::system::reduce(
+    crate::assembly::system::reduce(
         &AxisymSystem::new(mesh, m, supports, options.formulation)?,
         options,
     )

@@ -1,5 +1,5 @@
 //! Total-Lagrangian finite strain on the axisymmetric 6-node triangle, and the follower
-//! pressure on its 3-node skin edges (issue 17; [`crate::axisym`] is the small-strain case).
+//! pressure on its 3-node skin edges (issue 17; [`crate::small_strain::axisym`] is the small-strain case).
 //!
 //! A torsion-free axisymmetric motion maps (R, Z) to (R + u_r, Z + u_z); in the frame
 //! (r, z, theta) its deformation gradient is
@@ -10,20 +10,21 @@
 //!     | 0             0             1 + u_r / R |
 //! ```
 //!
-//! so the laws of [`crate::hyperelastic`] apply unchanged. Each nodal unknown moves a few
+//! so the laws of [`crate::finite_strain::hyperelastic`] apply unchanged. Each nodal unknown moves a few
 //! entries of F (`dF/du_(a r)`: g_aR at rr, g_aZ at rz, N_a / R at theta-theta;
 //! `dF/du_(a z)`: g_aR at zr, g_aZ at zz); the force is `f = int P : dF/du dV` and the tangent
 //! `int dF/du : A : dF/du dV`, with `dV = 2 pi R dA` (the full revolution, as the linear
 //! element's). The rule is the linear element's (`tri_collapsed(4)`), so at rest the tangent
-//! is [`crate::axisym::stiffness`] and, in the mixed form, the linear Taylor-Hood element.
+//! is [`crate::small_strain::axisym::stiffness`] and, in the mixed form, the linear Taylor-Hood element.
 //!
 //! A pressure p on a skin edge that follows the skin does the work -p dV: its nodal load is
 //! `-p b(x)`, `b_a(x) = int N_a (dz/ds, -dr/ds) 2 pi r ds` on the deformed edge (the linear
-//! [`crate::axisym::footprint_vectors`] at x = X + u), and its load stiffness `-p db/dx`
+//! [`crate::small_strain::axisym::footprint_vectors`] at x = X + u), and its load stiffness `-p db/dx`
 //! ([`edge_normal_stiffness`]).
 
-use crate::finite::{Inversion, mixed_point};
-use crate::hyperelastic::{HyperelasticMaterial, Mat3};
+use crate::axisym_geometry::{edge_point, geometry_at};
+use crate::finite_strain::hyperelastic::{HyperelasticMaterial, Mat3};
+use crate::finite_strain::tet::{Inversion, mixed_point};
 use crate::quadrature::{gauss_legendre_01, tri_collapsed};
 use std::f64::consts::PI;
 
@@ -68,7 +69,7 @@ fn deformation(moves: &[[(usize, f64); 3]; 12], u: &[[f64; 2]; 6]) -> Mat3 {
 /// The deformation gradient, in (r, z, theta), of the triangle with reference nodes `x` and
 /// nodal displacements `u` at the local point `p`.
 pub fn deformation_gradient(x: &[[f64; 2]; 6], u: &[[f64; 2]; 6], p: [f64; 2]) -> Mat3 {
-    let (n, g, r, _) = crate::axisym::geometry_at(x, p);
+    let (n, g, r, _) = geometry_at(x, p);
     deformation(&moves(&n, &g, r), u)
 }
 
@@ -85,7 +86,7 @@ pub fn tri6(
 
 /// The mixed (Taylor-Hood P2-P1) form of [`tri6`] with corner pressures `p`, Pa, and the
 /// law's small-strain Lame `lambda_pa`: `Pi = int W_r(F) + p g(J) - p^2 / (2 lambda) dV`, as
-/// [`crate::finite::tet10_mixed`].
+/// [`crate::finite_strain::tet::tet10_mixed`].
 pub fn tri6_mixed(
     x: &[[f64; 2]; 6],
     u: &[[f64; 2]; 6],
@@ -116,10 +117,10 @@ fn response(
     };
     let rule = tri_collapsed(4);
     for (q, (xi, w)) in rule.points.iter().zip(&rule.weights).enumerate() {
-        let (n, g, r, det) = crate::axisym::geometry_at(x, *xi);
+        let (n, g, r, det) = geometry_at(x, *xi);
         let mv = moves(&n, &g, r);
         let f = deformation(&mv, u);
-        crate::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
+        crate::finite_strain::hyperelastic::check_deformation(&f).map_err(|_| Inversion {
             point: q,
             det_f: cuffsim_mesh::p2::det3(&f),
         })?;
@@ -185,28 +186,6 @@ fn response(
     Ok(out)
 }
 
-/// The 3-node line's shape functions and their derivatives at s in [0, 1], in the edge's
-/// node order (end, end, middle), as [`crate::axisym::footprint_vectors`].
-fn line3(s: f64) -> ([f64; 3], [f64; 3]) {
-    (
-        [
-            (1.0 - s) * (1.0 - 2.0 * s),
-            s * (2.0 * s - 1.0),
-            4.0 * s * (1.0 - s),
-        ],
-        [4.0 * s - 3.0, 4.0 * s - 1.0, 4.0 - 8.0 * s],
-    )
-}
-
-/// A point s of a 3-node edge with nodes `x`: the shape functions, their derivatives, the
-/// radius r and the tangent (dr/ds, dz/ds).
-pub(crate) fn edge_point(x: &[[f64; 2]; 3], s: f64) -> ([f64; 3], [f64; 3], f64, [f64; 2]) {
-    let (n, dn) = line3(s);
-    let r: f64 = (0..3).map(|a| n[a] * x[a][0]).sum();
-    let t: [f64; 2] = std::array::from_fn(|i| (0..3).map(|a| dn[a] * x[a][i]).sum());
-    (n, dn, r, t)
-}
-
 /// `b_(2 a + i) = int N_a (dz/ds, -dr/ds)_i 2 pi r ds` over a skin edge with current nodes `x`
 /// ((r, z); the boundary counter-clockwise, so the normal points out).
 pub fn edge_normal_integrals(x: &[[f64; 2]; 3]) -> [f64; 6] {
@@ -259,9 +238,9 @@ pub fn edge_r2_dz(x: &[[f64; 2]; 3]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::element::Material;
-    use crate::finite::tests::{materials, sequence};
-    use crate::hyperelastic::{NeoHookean, VolumeMeasure};
+    use crate::finite_strain::hyperelastic::{NeoHookean, VolumeMeasure};
+    use crate::finite_strain::tet::tests::{materials, sequence};
+    use crate::small_strain::element::Material;
 
     /// A 6-node triangle of about 2 cm at a radius of 3-5 cm, straight or with its mid-side
     /// nodes moved by 10 % of a side.
@@ -427,10 +406,10 @@ mod tests {
         };
         for curved in [false, true] {
             let x = tri(curved);
-            let stiff = crate::axisym::stiffness(&x, &m);
-            let (b, mm) = crate::axisym::mixed_blocks(&x, m.lambda());
-            let a = crate::axisym::stiffness_lame(&x, 0.0, m.mu());
-            let saddle = crate::mixed::saddle_element(&a, &b, &mm, 12, 3);
+            let stiff = crate::small_strain::axisym::stiffness(&x, &m);
+            let (b, mm) = crate::small_strain::axisym::mixed_blocks(&x, m.lambda());
+            let a = crate::small_strain::axisym::stiffness_lame(&x, 0.0, m.mu());
+            let saddle = crate::small_strain::mixed::saddle_element(&a, &b, &mm, 12, 3);
             let largest = |v: &[f64]| v.iter().fold(0.0f64, |s, v| s.max(v.abs()));
             let (sk, sb, sm) = (largest(&stiff), largest(&b), largest(&mm));
             for (name, law) in materials() {

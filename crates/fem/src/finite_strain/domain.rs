@@ -1,25 +1,27 @@
-//! The meshes the large-strain problem ([`crate::load`]) runs on: what Newton's method needs
+//! The meshes the large-strain problem ([`crate::finite_strain::newton`]) runs on: what Newton's method needs
 //! of a discretisation, behind one trait. The 3D 10-node tetrahedra ([`TetMesh`],
-//! [`crate::finite`]) and the axisymmetric 6-node triangles ([`AxisymMesh`],
-//! [`crate::finite_axisym`]) implement it; the load steps, the line search, the assembly, the
+//! [`crate::finite_strain::tet`]) and the axisymmetric 6-node triangles ([`AxisymMesh`],
+//! [`crate::finite_strain::axisym`]) implement it; the load steps, the line search, the assembly, the
 //! factorisation and the GMRES step are the same code for both.
 //!
 //! The state is `components()` displacements per node, then the mixed form's pressures.
 
 use crate::FemError;
-use crate::element::{self, Material};
-use crate::finite::{Inversion, TetGeometry, face_normal_stiffness, tet10_mixed_on, tet10_on};
-use crate::finite_axisym::{
+use crate::assembly::{Dofs, Supports};
+use crate::finite_strain::axisym::{
     edge_normal_integrals, edge_normal_stiffness, edge_r2_dz, tri6, tri6_mixed,
 };
-use crate::hyperelastic::{HyperelasticMaterial, Mat3};
-use crate::solid::{Dofs, Supports};
+use crate::finite_strain::hyperelastic::{HyperelasticMaterial, Mat3};
+use crate::finite_strain::tet::{
+    Inversion, TetGeometry, face_normal_stiffness, tet10_mixed_on, tet10_on,
+};
+use crate::small_strain::element::{self, Material};
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};
 use cuffsim_mesh::{FaceKind, TetMesh};
 use std::f64::consts::PI;
 
 /// The mixed form's pressure unknowns: continuous inside a material, discontinuous across
-/// materials ([`crate::mixed::PressureDofs`]).
+/// materials ([`crate::small_strain::mixed::PressureDofs`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PressureNumbering {
     /// Each element's corner unknowns, `corners` per element in a row.
@@ -168,10 +170,10 @@ impl Domain for TetMesh {
         self.footprints
     }
     fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError> {
-        crate::solid::number_dofs(self, supports)
+        crate::small_strain::solid::number_dofs(self, supports)
     }
     fn pressure_dofs(&self, materials: &[Material]) -> PressureNumbering {
-        let p = crate::mixed::pressure_dofs(self, materials);
+        let p = crate::small_strain::mixed::pressure_dofs(self, materials);
         PressureNumbering {
             per_corner: p.corner.iter().flatten().copied().collect(),
             corners: 4,
@@ -228,31 +230,31 @@ impl Domain for TetMesh {
         &self.faces[b].nodes
     }
     fn boundary_load(&self, b: usize, state: &[f64]) -> Vec<f64> {
-        let x = crate::load::deformed_face(self, &self.faces[b].nodes, state);
-        crate::solid::face_normal_integrals(&x).concat()
+        let x = crate::finite_strain::skin_volume::deformed_face(self, &self.faces[b].nodes, state);
+        crate::small_strain::solid::face_normal_integrals(&x).concat()
     }
     fn boundary_stiffness(&self, b: usize, state: &[f64]) -> Vec<f64> {
-        face_normal_stiffness(&crate::load::deformed_face(
+        face_normal_stiffness(&crate::finite_strain::skin_volume::deformed_face(
             self,
             &self.faces[b].nodes,
             state,
         ))
     }
     fn footprint_vectors(&self) -> Vec<Vec<f64>> {
-        crate::solid::footprint_vectors(self)
+        crate::small_strain::solid::footprint_vectors(self)
     }
     fn footprint_volumes(&self, u: &[f64]) -> Vec<f64> {
-        crate::load::footprint_volumes(self, u)
+        crate::finite_strain::skin_volume::footprint_volumes(self, u)
     }
     fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
         let t = &self.tets[e];
         let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
         let u: [[f64; 3]; 10] =
             std::array::from_fn(|b| std::array::from_fn(|i| state[3 * t[b] + i]));
-        crate::finite::deformation_gradient(&x, &u, cuffsim_mesh::p2::NODES[a])
+        crate::finite_strain::tet::deformation_gradient(&x, &u, cuffsim_mesh::p2::NODES[a])
     }
     fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
-        let at = crate::sample::locate(self, p)?;
+        let at = crate::small_strain::sample::locate(self, p)?;
         Some(PointInElement {
             element: at.element,
             local: at.local,
@@ -265,7 +267,7 @@ impl Domain for TetMesh {
         let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
         let u: [[f64; 3]; 10] =
             std::array::from_fn(|b| std::array::from_fn(|i| element_u[3 * b + i]));
-        crate::finite::deformation_gradient(&x, &u, at.local)
+        crate::finite_strain::tet::deformation_gradient(&x, &u, at.local)
     }
 }
 
@@ -304,7 +306,7 @@ impl Domain for AxisymMesh {
         &self.tris[e]
     }
     fn mid_edges(&self) -> &'static [(usize, usize)] {
-        &crate::axisym::TRI6_EDGES
+        &crate::small_strain::axisym::TRI6_EDGES
     }
     fn region(&self, _e: usize) -> usize {
         0
@@ -316,9 +318,9 @@ impl Domain for AxisymMesh {
         self.footprints
     }
     fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError> {
-        crate::axisym::number_dofs(self, supports)
+        crate::small_strain::axisym::number_dofs(self, supports)
     }
-    /// One material: unknown v at corner node v, as the linear [`crate::axisym::AxisymSystem`]
+    /// One material: unknown v at corner node v, as the linear [`crate::small_strain::axisym::AxisymSystem`]
     /// (the mesher numbers the corners first).
     fn pressure_dofs(&self, _materials: &[Material]) -> PressureNumbering {
         let count = (self.tris.iter().flat_map(|t| t[..3].iter().copied()))
@@ -338,7 +340,7 @@ impl Domain for AxisymMesh {
                 let x: [[f64; 2]; 6] = std::array::from_fn(|a| self.nodes[self.tris[e][a]]);
                 (rule.points.iter().zip(&rule.weights))
                     .map(|(p, w)| {
-                        let (_, _, r, det) = crate::axisym::geometry_at(&x, *p);
+                        let (_, _, r, det) = crate::axisym_geometry::geometry_at(&x, *p);
                         w * det * 2.0 * PI * r
                     })
                     .sum::<f64>()
@@ -382,7 +384,7 @@ impl Domain for AxisymMesh {
         edge_normal_stiffness(&deformed_edge(self, b, state)).to_vec()
     }
     fn footprint_vectors(&self) -> Vec<Vec<f64>> {
-        crate::axisym::footprint_vectors(self)
+        crate::small_strain::axisym::footprint_vectors(self)
     }
     /// The volume of revolution between the rest and the deformed skin of each band, closed at
     /// its two ends by the straight paths X -> X + u of the end nodes: by Green's theorem,
@@ -416,13 +418,14 @@ impl Domain for AxisymMesh {
         volumes
     }
     /// In (x, y, z) = (r, theta, z); on the axis the hoop stretch is taken at its limit
-    /// du_r/dr, as [`crate::axisym::strain_at`] does.
+    /// du_r/dr, as [`crate::small_strain::axisym::strain_at`] does.
     fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
         let (x, u) = tri_state(self, e, state);
-        section_deformation_gradient(&x, &u, crate::axisym::TRI6_NODES[a])
+        section_deformation_gradient(&x, &u, crate::small_strain::axisym::TRI6_NODES[a])
     }
     fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
-        let (element, [xi, eta]) = crate::axisym::locate(self, p[0].hypot(p[1]), p[2])?;
+        let (element, [xi, eta]) =
+            crate::small_strain::axisym::locate(self, p[0].hypot(p[1]), p[2])?;
         Some(PointInElement {
             element,
             local: [xi, eta, 0.0],
@@ -467,11 +470,11 @@ fn tet_response(
 }
 
 /// A triangle's deformation gradient at local point `p` in (x, y, z) = (r, theta, z); on the
-/// axis the hoop stretch is taken at its limit du_r/dr, as [`crate::axisym::strain_at`] does.
+/// axis the hoop stretch is taken at its limit du_r/dr, as [`crate::small_strain::axisym::strain_at`] does.
 fn section_deformation_gradient(x: &[[f64; 2]; 6], u: &[[f64; 2]; 6], p: [f64; 2]) -> Mat3 {
-    let rz = crate::finite_axisym::deformation_gradient(x, u, p);
+    let rz = crate::finite_strain::axisym::deformation_gradient(x, u, p);
     let size = x.iter().map(|q| q[0].abs()).fold(0.0, f64::max);
-    let (_, _, r, _) = crate::axisym::geometry_at(x, p);
+    let (_, _, r, _) = crate::axisym_geometry::geometry_at(x, p);
     let hoop = if r.abs() <= 1e-12 * size.max(f64::MIN_POSITIVE) {
         rz[0][0]
     } else {

@@ -1,6 +1,6 @@
 //! A reduced-order model of the large-strain tissue (issue 18; MODEL.md section 5): the
 //! footprint volumes V(z) under elastic loads z and their Jacobian dV/dz at the cost of a small
-//! dense Newton solve, built once per tissue from the full-order problem of [`crate::load`].
+//! dense Newton solve, built once per tissue from the full-order problem of [`crate::finite_strain::newton`].
 //!
 //! 1. **Basis.** The linear responses `psi_k = K0^-1 (-b_k(X))` to a unit pressure on each
 //!    footprint, and their static derivatives `theta_ij`, the second-order terms of the static
@@ -32,17 +32,20 @@
 //!    Phi's rows over the element) and, in the mixed form, the pressure's row there: the
 //!    Cauchy stress at q costs 10 dot products and the law, not the state on the whole mesh.
 
-use crate::domain::{Domain, PointInElement};
-use crate::hyperelastic::HyperelasticMaterial;
-use crate::load::{
+mod nnls;
+pub mod response_surface;
+
+use crate::assembly::system::assemble_system;
+use crate::assembly::{Supports, factorize_with};
+use crate::finite_strain::domain::{Domain, PointInElement};
+use crate::finite_strain::hyperelastic::HyperelasticMaterial;
+use crate::finite_strain::newton::{
     Discrete, LargeStrainTissue, LoadError, LoadSolution, NodalFields, TangentSystem, nodal_fields,
     problem_fill,
 };
-use crate::nnls::nnls;
-use crate::solid::{Supports, factorize_with};
-use crate::system::assemble_system;
 use crate::{FemError, Formulation};
 use faer::{Mat, Par};
+use nnls::nnls;
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -156,7 +159,7 @@ pub struct StressProbe {
     region: usize,
     /// The deformation gradient at rest (the element's frame) and its derivative in q, row
     /// (ij) by column j, 9 x m.
-    f0: crate::hyperelastic::Mat3,
+    f0: crate::finite_strain::hyperelastic::Mat3,
     df_dq: Vec<f64>,
     /// The mixed form's pressure there as a function of q (m), and the region's Lame lambda.
     mixed: Option<(Vec<f64>, f64)>,
@@ -481,7 +484,7 @@ impl Basis {
     }
 }
 
-/// `sum_i a_i b_i`, in order (not [`crate::nnls::dot`]'s four sums: the ECSW columns keep
+/// `sum_i a_i b_i`, in order (not [`crate::reduced::nnls::dot`]'s four sums: the ECSW columns keep
 /// the rounding they had).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -1212,7 +1215,7 @@ impl ReducedModel {
         }
     }
 
-    /// Strain and stress over the whole mesh at coordinates q ([`crate::load::nodal_fields`]).
+    /// Strain and stress over the whole mesh at coordinates q ([`crate::finite_strain::newton::nodal_fields`]).
     pub fn fields(&self, q: &[f64]) -> Result<NodalFields, LoadError> {
         let tissue = LargeStrainTissue {
             mesh: self.domain.as_ref(),
@@ -1281,7 +1284,7 @@ impl ReducedModel {
     }
 
     /// The Cauchy stress (Voigt xx, yy, zz, yz, xz, xy, Pa) at `probe`'s point in the state at
-    /// reduced coordinates q: the same value as [`crate::load::stress_at`] on
+    /// reduced coordinates q: the same value as [`crate::finite_strain::newton::stress_at`] on
     /// [`ReducedModel::solution`]`(q)`, from the element's rows alone.
     pub fn stress_at(&self, probe: &StressProbe, q: &[f64]) -> Result<[f64; 6], ReducedError> {
         let m = self.m;
@@ -1294,12 +1297,13 @@ impl ReducedModel {
         });
         let mixed = (probe.mixed.as_ref()).map(|(dp_dq, lambda)| (dot(dp_dq), *lambda));
         let material = self.materials[probe.region].as_ref();
-        crate::load::cauchy_turned(&f, mixed, material, probe.at.angle_rad).map_err(|det_f| {
-            ReducedError::NotConverged(format!(
-                "element {} inverts at a stress probe (det F {det_f:.3e})",
-                probe.at.element
-            ))
-        })
+        crate::finite_strain::newton::cauchy_turned(&f, mixed, material, probe.at.angle_rad)
+            .map_err(|det_f| {
+                ReducedError::NotConverged(format!(
+                    "element {} inverts at a stress probe (det F {det_f:.3e})",
+                    probe.at.element
+                ))
+            })
     }
 
     /// The samples' projected force and (if asked) tangent at q, with the exact linear part.
@@ -1722,7 +1726,13 @@ impl ReducedModel {
     pub fn tabulate(
         &self,
         degree: usize,
-    ) -> Result<(crate::response_surface::ResponseSurface, SurfaceReport), ReducedError> {
+    ) -> Result<
+        (
+            crate::reduced::response_surface::ResponseSurface,
+            SurfaceReport,
+        ),
+        ReducedError,
+    > {
         self.tabulate_with_state(degree)
             .map(|(volumes, _, report)| (volumes, report))
     }
@@ -1735,13 +1745,13 @@ impl ReducedModel {
         degree: usize,
     ) -> Result<
         (
-            crate::response_surface::ResponseSurface,
-            crate::response_surface::ResponseSurface,
+            crate::reduced::response_surface::ResponseSurface,
+            crate::reduced::response_surface::ResponseSurface,
             SurfaceReport,
         ),
         ReducedError,
     > {
-        use crate::response_surface::ResponseSurface;
+        use crate::reduced::response_surface::ResponseSurface;
         let started = std::time::Instant::now();
         let (n, range) = (self.n, self.report.range_pa);
         let terms = ResponseSurface::terms(n, degree);
@@ -1813,7 +1823,7 @@ mod tests {
     #[test]
     fn the_projections_skip_only_zeros() {
         let (d, m, split_row, split_col) = (34, 10, 30, 6);
-        let mut next = crate::finite::tests::sequence(3);
+        let mut next = crate::finite_strain::tet::tests::sequence(3);
         let mut p = vec![0.0; d * m];
         for r in 0..d {
             // A held unknown's row is zero.

@@ -18,7 +18,7 @@
 //! A against finite differences of W and P, frame indifference, and closed forms.
 
 use crate::FemError;
-use crate::element::Material;
+use crate::small_strain::element::Material;
 use cuffsim_mesh::p2::{det3, inv3};
 
 /// A 3 x 3 matrix, row-major: `m[i][j]`.
@@ -40,7 +40,7 @@ pub trait MaterialLaw: Send + Sync + std::fmt::Debug {
     /// Refuse constants outside the law's range.
     fn check(&self) -> Result<(), FemError>;
     /// The volumetric measure g(J) of the law's own volumetric term, which the mixed form's
-    /// pressure is conjugate to ([`crate::finite::tet10_mixed`]): ln J for FEBio's
+    /// pressure is conjugate to ([`crate::finite_strain::tet::tet10_mixed`]): ln J for FEBio's
     /// neo-Hookean, J - 1 for the split laws.
     fn volume_measure(&self) -> VolumeMeasure {
         VolumeMeasure::JMinusOne

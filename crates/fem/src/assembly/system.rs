@@ -5,13 +5,13 @@
 //! footprints' load vectors. [`reduce`] does the rest, the same for all of them: assemble the
 //! lower triangle in parallel, order the node graph (each node's unknowns together), factorise
 //! once (L L^T, or L D L^T for a saddle-point form), solve every footprint at once and form
-//! `C_ij = -b_i . phi_j`. The 10-node tetrahedron ([`crate::solid::SolidSystem`]), its
-//! Taylor-Hood mixed form ([`crate::mixed::MixedSystem`]) and the axisymmetric triangle in both
-//! forms ([`crate::axisym::AxisymSystem`]) implement it; a new element or formulation is one
+//! `C_ij = -b_i . phi_j`. The 10-node tetrahedron ([`crate::small_strain::solid::SolidSystem`]), its
+//! Taylor-Hood mixed form ([`crate::small_strain::mixed::MixedSystem`]) and the axisymmetric triangle in both
+//! forms ([`crate::small_strain::axisym::AxisymSystem`]) implement it; a new element or formulation is one
 //! more implementation, not a copy of this driver.
 
 use crate::FemError;
-use crate::solid::{
+use crate::assembly::{
     Dofs, Factorization, Formulation, Method, ReductionOptions, SolveStats, TissueCompliance,
     factorize_with, fill_for,
 };
@@ -30,7 +30,7 @@ pub trait ElementSystem: Sync {
     fn element_nodes(&self, e: usize) -> &[usize];
     /// For quadratic elements, the corners (local indices) of each mid-edge node, which follow
     /// the corners in `element_nodes`: the ordering then works on the corner graph
-    /// ([`crate::solid::node_order`]). Empty (the default): on the whole node graph.
+    /// ([`crate::assembly::node_order`]). Empty (the default): on the whole node graph.
     fn mid_edges(&self) -> &[(usize, usize)] {
         &[]
     }
@@ -57,7 +57,9 @@ pub trait ElementSystem: Sync {
 
 /// Each lower-triangle entry (row >= column) of an element matrix at the free unknowns `idx`
 /// (`None`: held by a support), as (row, column, local index into the row-major matrix).
-fn lower_entries(idx: &[Option<usize>]) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+pub(crate) fn lower_entries(
+    idx: &[Option<usize>],
+) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
     let n = idx.len();
     (0..n).flat_map(move |a| {
         (0..n).filter_map(move |b| match (idx[a], idx[b]) {
@@ -125,7 +127,7 @@ pub fn assemble_system(system: &impl ElementSystem) -> Result<SparseColMat<usize
 }
 
 /// Elements per assembly block.
-const ELEMENT_BLOCK: usize = 512;
+pub(crate) const ELEMENT_BLOCK: usize = 512;
 
 /// The unknowns and matrices of consecutive elements, each in one buffer.
 struct ElementBlock {
@@ -260,99 +262,4 @@ pub fn reduce(
             solve_s,
         },
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::Material;
-    use crate::mixed::MixedSystem;
-    use crate::solid::{SolidSystem, Supports};
-    use cuffsim_mesh::{Bone, Footprint, LimbGeometry, mesh_limb};
-    use faer::sparse::Triplet;
-
-    fn small_limb() -> cuffsim_mesh::TetMesh {
-        let bone = Some(Bone {
-            radius_m: 0.012,
-            offset_m: [0.0, 0.0],
-        });
-        let g = LimbGeometry::cylinder(0.05, 0.1, bone);
-        mesh_limb(&g, &Footprint::tile(0.1, 2), 0.015).unwrap()
-    }
-
-    /// faer's general triplet assembly of the same element matrices, as the reference.
-    fn by_triplets(system: &impl ElementSystem) -> SparseColMat<usize, f64> {
-        let total = system.dofs().free + system.extra_unknowns();
-        let triplets: Vec<Triplet<usize, usize, f64>> = (0..system.element_count())
-            .flat_map(|e| {
-                let (idx, k) = system.element_matrix(e);
-                lower_entries(&idx)
-                    .map(|(r, c, local)| Triplet::new(r, c, k[local]))
-                    .collect::<Vec<_>>()
-            })
-            .collect();
-        SparseColMat::try_new_from_triplets(total, total, &triplets).unwrap()
-    }
-
-    fn assert_same(a: &SparseColMat<usize, f64>, b: &SparseColMat<usize, f64>) {
-        assert_eq!(a.symbolic().col_ptr(), b.symbolic().col_ptr());
-        assert_eq!(a.symbolic().row_idx(), b.symbolic().row_idx());
-        let scale = b.val().iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for (x, y) in a.val().iter().zip(b.val()) {
-            // The two sum an entry's element contributions in different orders.
-            assert!((x - y).abs() <= 1e-13 * scale, "{x} vs {y}");
-        }
-    }
-
-    /// The block assembly builds the same pattern and values as faer's triplet assembly, for
-    /// the displacement form and the mixed form (whose pressures couple only within a region).
-    #[test]
-    fn the_block_assembly_equals_faers_triplet_assembly() {
-        let mesh = small_limb();
-        let m = [Material {
-            youngs_modulus_pa: 50e3,
-            poisson_ratio: 0.45,
-        }];
-        let s = Supports::plane_strain();
-        let solid = SolidSystem::new(&mesh, &m, &s).unwrap();
-        assert!(
-            solid.element_count() > ELEMENT_BLOCK,
-            "the test must span blocks"
-        );
-        assert_same(&assemble_system(&solid).unwrap(), &by_triplets(&solid));
-        let mixed = MixedSystem::new(&mesh, &m, &s).unwrap();
-        assert_same(&assemble_system(&mixed).unwrap(), &by_triplets(&mixed));
-    }
-
-    /// The corner-graph ordering is a permutation of all nodes in which every mid-edge node
-    /// comes before the earlier of its two corners, with no other corner in between.
-    #[test]
-    fn each_mid_edge_node_is_ordered_just_before_its_earlier_corner() {
-        let mesh = small_limb();
-        let elements: Vec<Vec<usize>> = mesh.tets.iter().map(|t| t.to_vec()).collect();
-        let n = mesh.nodes.len();
-        let perm = crate::solid::node_order(&elements, n, &cuffsim_mesh::TET_EDGES).unwrap();
-        let mut position = vec![usize::MAX; n];
-        for (new, &old) in perm.iter().enumerate() {
-            assert_eq!(position[old], usize::MAX, "node {old} twice");
-            position[old] = new;
-        }
-        let mut corner = vec![false; n];
-        for t in &mesh.tets {
-            for &a in &t[..4] {
-                corner[a] = true;
-            }
-        }
-        for t in &mesh.tets {
-            for (i, &(a, b)) in cuffsim_mesh::TET_EDGES.iter().enumerate() {
-                let mid = position[t[4 + i]];
-                let first = position[t[a]].min(position[t[b]]);
-                assert!(mid < first, "mid-edge node after its corners");
-                assert!(
-                    perm[mid + 1..first].iter().all(|&v| !corner[v]),
-                    "a corner between a mid-edge node and its corner"
-                );
-            }
-        }
-    }
 }

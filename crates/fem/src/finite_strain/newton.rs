@@ -3,23 +3,23 @@
 //! load steps, and the inward volume under each footprint on the deformed skin.
 //!
 //! Equilibrium is `R(u) = f_int(u) + sum_j p_j b_j(x) = 0` over the free unknowns, with the
-//! element forces of [`crate::finite::tet10`] and the follower loads `-p_j b_j(x)` on the
-//! deformed footprints ([`crate::solid::face_normal_integrals`]). Its Jacobian is
+//! element forces of [`crate::finite_strain::tet::tet10`] and the follower loads `-p_j b_j(x)` on the
+//! deformed footprints ([`crate::small_strain::solid::face_normal_integrals`]). Its Jacobian is
 //! `K_T = K_int + sum_j p_j db_j/dx`. The load stiffness is unsymmetric where a footprint's
 //! edge is free; the step solves `K_T d = -R` by GMRES preconditioned with the factorisation
 //! of K_T's symmetric part (L L^T, or L D L^T in the mixed form; the symbolic analysis made
 //! once, reused by every iteration), so Newton keeps its quadratic convergence with a
 //! symmetric factorisation.
 
-pub use crate::domain::Domain;
-use crate::domain::PressureNumbering;
-use crate::finite::Inversion;
-use crate::hyperelastic::HyperelasticMaterial;
-use crate::quadrature::{gauss_legendre_01, tri_collapsed};
-use crate::solid::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
-use crate::system::{ElementSystem, assemble_system};
+use crate::assembly::system::{ElementSystem, assemble_system};
+use crate::assembly::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
+pub use crate::finite_strain::domain::Domain;
+use crate::finite_strain::domain::PressureNumbering;
+use crate::finite_strain::hyperelastic::HyperelasticMaterial;
+pub use crate::finite_strain::skin_volume::footprint_volumes;
+use crate::finite_strain::tet::Inversion;
 use crate::{FemError, Formulation};
-use cuffsim_mesh::{FaceKind, TetMesh};
+use cuffsim_mesh::TetMesh;
 use faer::{Mat, Par};
 use rayon::prelude::*;
 
@@ -147,7 +147,7 @@ pub(crate) struct TangentSystem<'a, M: Domain + ?Sized> {
     pub(crate) loaded: &'a [(usize, f64)],
 }
 
-/// The mixed form's pressure unknowns ([`crate::mixed::pressure_dofs`], the linear mixed
+/// The mixed form's pressure unknowns ([`crate::small_strain::mixed::pressure_dofs`], the linear mixed
 /// form's numbering) and each region's Lame lambda.
 pub(crate) struct MixedPart {
     pub(crate) pressures: PressureNumbering,
@@ -173,7 +173,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
         let small: Vec<crate::Material> =
             tissue.materials.iter().map(|m| m.small_strain()).collect();
         let mixed = if tissue.formulation.is_mixed(&small) {
-            crate::mixed::check_mixed_materials(&small)?;
+            crate::small_strain::mixed::check_mixed_materials(&small)?;
             // A typical element size for the norm's weight: the cube root of the mean element
             // volume (of revolution, in axisymmetry; any consistent length serves).
             let size = (mesh.volume_m3() / mesh.element_count().max(1) as f64).cbrt();
@@ -260,11 +260,11 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
         e: usize,
         states: &[&[f64]],
         with_tangent: bool,
-    ) -> Vec<crate::domain::ElementResponse> {
+    ) -> Vec<crate::finite_strain::domain::ElementResponse> {
         let mesh = self.tissue.mesh;
         let material = self.tissue.materials[mesh.region(e)].as_ref();
         let corners: Vec<_> = states.iter().map(|s| self.corners(e, s)).collect();
-        let inputs: Vec<crate::domain::ElementState> = (states.iter().zip(&corners))
+        let inputs: Vec<crate::finite_strain::domain::ElementState> = (states.iter().zip(&corners))
             .map(|(s, c)| (*s, c.as_ref().map(|(p, l)| (p.as_slice(), *l))))
             .collect();
         mesh.element_responses(e, &inputs, material, with_tangent)
@@ -367,11 +367,6 @@ impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
             crate::Formulation::Displacement
         }
     }
-}
-
-/// The current coordinates of a face's six nodes.
-pub(crate) fn deformed_face(mesh: &TetMesh, nodes: &[usize; 6], u: &[f64]) -> [[f64; 3]; 6] {
-    std::array::from_fn(|a| std::array::from_fn(|i| mesh.nodes[nodes[a]][i] + u[3 * nodes[a] + i]))
 }
 
 /// The residual R over the free unknowns at the state `u`, and |f_ext|; the first element
@@ -553,88 +548,6 @@ fn refined_solve(
     x
 }
 
-/// The footprints' inward volumes at displacement `u`, m^3: for each footprint, the volume
-/// between its rest and deformed skin, closed along the footprint's edge by the ruled surface
-/// swept by the edge's straight path from X to X + u, by the divergence theorem
-/// (`V = 1/3 oint y . n dA` over the closed surface). To first order it is `-b_j . u`, the
-/// linear code's footprint volume.
-pub fn footprint_volumes(mesh: &TetMesh, u: &[f64]) -> Vec<f64> {
-    let rule = tri_collapsed(3);
-    let mut volumes = vec![0.0; mesh.footprints];
-    // Edges of each footprint's faces, by (footprint, sorted corner pair): (count, oriented edge).
-    // Ordered, so that the lateral strips are summed in the same order in every run (a hash
-    // map's order changed the volumes' last bits from run to run).
-    let mut edges: std::collections::BTreeMap<(usize, usize, usize), (usize, [usize; 3])> =
-        std::collections::BTreeMap::new();
-    for f in &mesh.faces {
-        let FaceKind::Skin { footprint: Some(j) } = f.kind else {
-            continue;
-        };
-        let x0: [[f64; 3]; 6] = std::array::from_fn(|a| mesh.nodes[f.nodes[a]]);
-        let x1 = deformed_face(mesh, &f.nodes, u);
-        let mut flux = 0.0;
-        for (p, w) in rule.points.iter().zip(&rule.weights) {
-            let (n0, s) = cuffsim_mesh::p2::tri6_normal(&x0, p[0], p[1]);
-            let (n1, _) = cuffsim_mesh::p2::tri6_normal(&x1, p[0], p[1]);
-            let at = |x: &[[f64; 3]; 6], i: usize| (0..6).map(|a| s[a] * x[a][i]).sum::<f64>();
-            flux += w
-                * (0..3)
-                    .map(|i| at(&x0, i) * n0[i] - at(&x1, i) * n1[i])
-                    .sum::<f64>();
-        }
-        volumes[j] += flux / 3.0;
-        for (e, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
-            let (na, nb) = (f.nodes[a], f.nodes[b]);
-            let entry = edges
-                .entry((j, na.min(nb), na.max(nb)))
-                .or_insert((0, [na, f.nodes[3 + e], nb]));
-            entry.0 += 1;
-        }
-    }
-    let (s_points, s_weights) = gauss_legendre_01(3);
-    let (t_points, t_weights) = gauss_legendre_01(2);
-    for (&(j, _, _), &(count, [a, m, b])) in &edges {
-        if count != 1 {
-            continue;
-        }
-        // The lateral strip y(s, t) = X(s) + t u(s) along the boundary edge a -> m -> b; its
-        // outward normal is -(y_s x y_t) (the module's derivation: the edge runs
-        // counter-clockwise seen from outside).
-        let node = |n: usize| (mesh.nodes[n], [u[3 * n], u[3 * n + 1], u[3 * n + 2]]);
-        let [(xa, ua), (xm, um), (xb, ub)] = [node(a), node(m), node(b)];
-        let mut lateral = 0.0;
-        for (s, ws) in s_points.iter().zip(&s_weights) {
-            let n = [
-                (1.0 - s) * (1.0 - 2.0 * s),
-                4.0 * s * (1.0 - s),
-                s * (2.0 * s - 1.0),
-            ];
-            let dn = [4.0 * s - 3.0, 4.0 - 8.0 * s, 4.0 * s - 1.0];
-            let mix = |w: &[f64; 3], p: [f64; 3], q: [f64; 3], r: [f64; 3]| -> [f64; 3] {
-                std::array::from_fn(|i| w[0] * p[i] + w[1] * q[i] + w[2] * r[i])
-            };
-            let (x, xs) = (mix(&n, xa, xm, xb), mix(&dn, xa, xm, xb));
-            let (uu, us) = (mix(&n, ua, um, ub), mix(&dn, ua, um, ub));
-            for (t, wt) in t_points.iter().zip(&t_weights) {
-                let y: [f64; 3] = std::array::from_fn(|i| x[i] + t * uu[i]);
-                let ys: [f64; 3] = std::array::from_fn(|i| xs[i] + t * us[i]);
-                let c = cross(ys, uu);
-                lateral -= ws * wt * (y[0] * c[0] + y[1] * c[1] + y[2] * c[2]);
-            }
-        }
-        volumes[j] += lateral / 3.0;
-    }
-    volumes
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
 /// Strain and stress at the nodes of a deformed tissue, each the mean over the elements that
 /// share the node of the element's own value there. Voigt order xx, yy, zz, yz, xz, xy; the
 /// strain's shear entries are tensor components (E_yz, not 2 E_yz).
@@ -655,7 +568,7 @@ pub struct NodalFields {
 ///
 /// The Cauchy stress is `sigma = J^-1 (dPi/dF) F^T`: from the law alone in the displacement
 /// form; in the mixed form with the solved pressure field in place of the law's volumetric
-/// stress ([`crate::finite::mixed_point`]), as the linear mixed form takes its stresses from
+/// stress ([`crate::finite_strain::tet::mixed_point`]), as the linear mixed form takes its stresses from
 /// its pressures: near incompressibility lambda g(J) is lambda times a small, noisy volume
 /// change, while the pressure unknowns carry the converged value.
 pub fn nodal_fields<M: Domain + ?Sized>(
@@ -678,8 +591,9 @@ pub fn nodal_fields<M: Domain + ?Sized>(
         };
         Some((value, m.lambda_pa[mesh.region(e)]))
     };
-    let voigt =
-        |m: &crate::hyperelastic::Mat3| [m[0][0], m[1][1], m[2][2], m[1][2], m[0][2], m[0][1]];
+    let voigt = |m: &crate::finite_strain::hyperelastic::Mat3| {
+        [m[0][0], m[1][1], m[2][2], m[1][2], m[0][2], m[0][1]]
+    };
     // Per element, per node: (strain, stress).
     type NodeValues = Vec<([f64; 6], [f64; 6])>;
     let per_element: Vec<Result<NodeValues, LoadError>> = (0..mesh.element_count())
@@ -733,7 +647,7 @@ pub fn nodal_fields<M: Domain + ?Sized>(
                 2.0 * eps[4],
                 2.0 * eps[5],
             ];
-            for principal in crate::strain::principal_strains(&engineering) {
+            for principal in crate::small_strain::strain::principal_strains(&engineering) {
                 if principal.abs() > peak.0.abs() {
                     peak = (principal, e);
                 }
@@ -758,15 +672,15 @@ pub fn nodal_fields<M: Domain + ?Sized>(
 /// the law alone, or with `mixed` = (the mixed form's pressure there, the region's Lame
 /// lambda) that pressure in place of the law's volumetric stress ([`nodal_fields`]).
 fn cauchy(
-    f: &crate::hyperelastic::Mat3,
+    f: &crate::finite_strain::hyperelastic::Mat3,
     det_f: f64,
     mixed: Option<(f64, f64)>,
     material: &dyn HyperelasticMaterial,
-) -> crate::hyperelastic::Mat3 {
+) -> crate::finite_strain::hyperelastic::Mat3 {
     match mixed {
         None => material.cauchy(f),
         Some((p, lambda)) => {
-            let s = crate::finite::mixed_point(f, p, material, lambda, false).stress;
+            let s = crate::finite_strain::tet::mixed_point(f, p, material, lambda, false).stress;
             std::array::from_fn(|i| {
                 std::array::from_fn(|j| (0..3).map(|k| s[i][k] * f[j][k]).sum::<f64>() / det_f)
             })
@@ -782,7 +696,7 @@ fn cauchy(
 pub fn cauchy_at_point<M: Domain + ?Sized>(
     mesh: &M,
     material: &dyn HyperelasticMaterial,
-    at: &crate::domain::PointInElement,
+    at: &crate::finite_strain::domain::PointInElement,
     element_u: &[f64],
     corner_pa: Option<(&[f64], f64)>,
 ) -> Result<[f64; 6], f64> {
@@ -798,7 +712,7 @@ pub fn cauchy_at_point<M: Domain + ?Sized>(
 /// (pressure, lambda) there, turned by `angle_rad` about z ([`cauchy_at_point`]), Voigt, Pa.
 /// Err: det F.
 pub fn cauchy_turned(
-    f: &crate::hyperelastic::Mat3,
+    f: &crate::finite_strain::hyperelastic::Mat3,
     mixed: Option<(f64, f64)>,
     material: &dyn HyperelasticMaterial,
     angle_rad: f64,
@@ -811,7 +725,7 @@ pub fn cauchy_turned(
     // sigma' = R sigma R^T, R the rotation by the point's angle about z.
     let (sin, cos) = angle_rad.sin_cos();
     let r = [[cos, -sin, 0.0], [sin, cos, 0.0], [0.0, 0.0, 1.0]];
-    let t: crate::hyperelastic::Mat3 = if angle_rad == 0.0 {
+    let t: crate::finite_strain::hyperelastic::Mat3 = if angle_rad == 0.0 {
         s
     } else {
         std::array::from_fn(|i| {
@@ -908,7 +822,7 @@ pub fn linear_volumes<M: Domain + ?Sized>(
 /// node's displacements then its pressures together (the linear solver's, `system::reduce`).
 pub(crate) fn problem_fill<M: Domain + ?Sized>(
     problem: &Discrete<M>,
-) -> Result<crate::solid::Fill, FemError> {
+) -> Result<crate::assembly::Fill, FemError> {
     let mesh = problem.tissue.mesh;
     let elements: Vec<Vec<usize>> = (0..mesh.element_count())
         .map(|e| mesh.element_nodes(e).to_vec())
@@ -1120,7 +1034,7 @@ enum Failure {
 /// Returns the converged displacement and the relative residuals.
 fn newton<M: Domain + ?Sized>(
     problem: &Discrete<M>,
-    fill: &crate::solid::Fill,
+    fill: &crate::assembly::Fill,
     fact: &mut Option<Factorization>,
     u0: &[f64],
     loaded: &[(usize, f64)],
@@ -1187,12 +1101,13 @@ fn newton<M: Domain + ?Sized>(
                 None => Failure::Stalled(norm(&r) / scale),
             });
         };
-        let du = alpha * crate::load::norm(&d[..problem.dofs.free]);
+        let du = alpha * crate::finite_strain::newton::norm(&d[..problem.dofs.free]);
         u = u_new;
         r = r_new;
         residuals.push(norm(&r) / scale);
         observe(residuals.len() - 1, norm(&r) / scale);
-        let u_norm = crate::load::norm(&u[..problem.nodal_len()]).max(f64::MIN_POSITIVE);
+        let u_norm =
+            crate::finite_strain::newton::norm(&u[..problem.nodal_len()]).max(f64::MIN_POSITIVE);
         let (before, now) = (
             residuals[residuals.len() - 2],
             residuals[residuals.len() - 1],
@@ -1215,7 +1130,7 @@ fn newton<M: Domain + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hyperelastic::NeoHookean;
+    use crate::finite_strain::hyperelastic::NeoHookean;
     use cuffsim_mesh::{Bone, Footprint, LimbGeometry, mesh_limb};
 
     /// The residual names the element that inverts: squash one element's apex through its

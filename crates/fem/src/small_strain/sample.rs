@@ -6,7 +6,7 @@
 //! elements; a point on a shared face takes the first element found. The mean pressure
 //! -tr(sigma)/3 is a tissue stress, not a transmural venous pressure.
 
-use crate::element::{self, Material};
+use crate::small_strain::element::{self, Material};
 use cuffsim_mesh::{TetMesh, p2};
 use serde::Serialize;
 
@@ -69,7 +69,7 @@ pub fn locate(mesh: &TetMesh, p: [f64; 3]) -> Option<Location> {
 
 /// Stress (Voigt: xx, yy, zz, yz, xz, xy; Pa per Pa of footprint pressure) at a located point
 /// for each unit-load field `phi[j]` (3 x nodes). With the mixed formulation's pressures
-/// (numbered by [`crate::mixed::pressure_dofs`])
+/// (numbered by [`crate::small_strain::mixed::pressure_dofs`])
 /// the volumetric part is taken from them (`sigma = 2 mu eps + p I`), not from lambda div u,
 /// which is what the mixed form leaves inaccurate near nu = 0.5.
 pub fn stresses(
@@ -83,8 +83,8 @@ pub fn stresses(
     let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
     let m = &materials[mesh.regions[at.element] as usize];
     // The element's own corner pressures (discontinuous across regions).
-    let corner_p =
-        pressure.map(|_| crate::mixed::pressure_dofs(mesh, materials).corner[at.element]);
+    let corner_p = pressure
+        .map(|_| crate::small_strain::mixed::pressure_dofs(mesh, materials).corner[at.element]);
     let l = cuffsim_mesh::p2::barycentric(at.local);
     phi.iter()
         .enumerate()
