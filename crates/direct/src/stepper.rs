@@ -391,12 +391,9 @@ struct State {
     u: Vec<f64>,
 }
 
-/// Simulate the bladders on the FE tissue by direct coupled stepping.
-pub fn simulate_direct(
-    problem: &DirectProblem<'_>,
-    settings: &DirectSettings,
-) -> Result<DirectRun, DirectError> {
-    let n = problem.bladders.len();
+/// Refuse what the direct stepper does not integrate: a polytropic gas, set pressures
+/// (events), a mesh whose footprints are not the bladders, a negative retardation time.
+fn check_supported(problem: &DirectProblem<'_>) -> Result<(), DirectError> {
     if problem.air.polytropic_index != 1.0 {
         return Err(DirectError::Unsupported(format!(
             "polytropic index {} (it integrates the isothermal gas, n = 1)",
@@ -412,9 +409,10 @@ pub fn simulate_direct(
             "pressure-controlled inflation (set pressure): it does not locate events".into(),
         ));
     }
-    if problem.mesh.footprints != n {
+    if problem.mesh.footprints != problem.bladders.len() {
         return Err(DirectError::Unsupported(format!(
-            "{n} bladders on a mesh with {} footprints",
+            "{} bladders on a mesh with {} footprints",
+            problem.bladders.len(),
             problem.mesh.footprints
         )));
     }
@@ -424,6 +422,39 @@ pub fn simulate_direct(
             problem.retardation_s
         )));
     }
+    Ok(())
+}
+
+impl Scales {
+    /// The error weights of a problem at relative tolerance `rtol`, the masses' absolute
+    /// scale from the rest masses.
+    fn new(problem: &DirectProblem<'_>, rtol: f64, rest_masses: &[f64]) -> Scales {
+        Scales {
+            rtol,
+            m_abs: rest_masses.iter().map(|m| rtol * m).collect(),
+            v_abs: problem
+                .bladders
+                .iter()
+                .map(|b| rtol * b.initial_volume_m3)
+                .collect(),
+            // A displacement scale for Newton's increments: the thinnest bladder's thickness V0/A.
+            u_abs: rtol
+                * problem
+                    .bladders
+                    .iter()
+                    .map(|b| b.initial_volume_m3 / b.area_m2)
+                    .fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
+/// Simulate the bladders on the FE tissue by direct coupled stepping.
+pub fn simulate_direct(
+    problem: &DirectProblem<'_>,
+    settings: &DirectSettings,
+) -> Result<DirectRun, DirectError> {
+    let n = problem.bladders.len();
+    check_supported(problem)?;
     let t_setup = Instant::now();
     // 1. Element assembly (the only part shared with the reduced path) and the preconditioner.
     cuffsim_fem::small_strain::solid::check_materials(problem.mesh, problem.materials)?;
@@ -467,22 +498,7 @@ pub fn simulate_direct(
             )
         })
         .collect();
-    let scales = Scales {
-        rtol: settings.rtol,
-        m_abs: rest_masses.iter().map(|m| settings.rtol * m).collect(),
-        v_abs: problem
-            .bladders
-            .iter()
-            .map(|b| settings.rtol * b.initial_volume_m3)
-            .collect(),
-        // A displacement scale for Newton's increments: the thinnest bladder's thickness V0/A.
-        u_abs: settings.rtol
-            * problem
-                .bladders
-                .iter()
-                .map(|b| b.initial_volume_m3 / b.area_m2)
-                .fold(f64::INFINITY, f64::min),
-    };
+    let scales = Scales::new(problem, settings.rtol, &rest_masses);
     let setup = Setup {
         problem,
         k: sym,
@@ -539,6 +555,158 @@ struct Scales {
     u_abs: f64,
 }
 
+/// Append the state `y` (with rate `rate`, in phases `phase`) at `t` to the trajectory.
+fn record(
+    s: &Setup<'_>,
+    traj: &mut Trajectory,
+    t: f64,
+    (y, rate): (&State, &State),
+    phase: &[Phase],
+) {
+    traj.time_s.push(t);
+    for k in 0..s.n {
+        let g = s.gas(k, y.m[k], &y.u).unwrap_or_default();
+        let ddv = -dot(&s.b[k], &rate.u);
+        let bl = &s.problem.bladders[k];
+        let series = &mut traj.bladders[k];
+        series.p_pa.push(g.p);
+        series.pc_pa.push(if g.lifted {
+            0.0
+        } else {
+            g.p - s.w[k] * g.dv - s.c[k] * ddv
+        });
+        series.y_m.push(g.dv / bl.area_m2);
+        series.mass_kg.push(y.m[k]);
+        series.flow_kg_s.push(s.flow(k, phase[k], g.p));
+        series.volume_m3.push(g.volume);
+    }
+}
+
+/// The stepper between output targets: the state, its rate, the time and the step size.
+struct Stepping {
+    y: State,
+    /// The rate of the state at the last accepted point (for pc's damping terms and the
+    /// predictor).
+    rate: State,
+    t: f64,
+    h: f64,
+    /// Why the last trial step was rejected.
+    reason: String,
+    /// The last failure of a trial step: reported if the step size runs out on it.
+    last_failure: Option<StepFailure>,
+}
+
+impl Stepping {
+    /// The error when the step size has run out at the current time.
+    fn step_too_small(&self) -> DirectError {
+        let t = self.t;
+        match &self.last_failure {
+            Some(StepFailure::Flat(k)) => DirectError::SqueezedFlat {
+                bladder: k + 1,
+                time_s: t,
+            },
+            Some(StepFailure::Gas(k, source)) => DirectError::Gas {
+                bladder: k + 1,
+                time_s: t,
+                source: source.clone(),
+            },
+            _ => DirectError::StepTooSmall {
+                time_s: t,
+                reason: self.reason.clone(),
+            },
+        }
+    }
+
+    /// Step to `target` in the phases `phase`, choosing each step's size from the last
+    /// one's error.
+    fn advance(
+        &mut self,
+        s: &Setup<'_>,
+        settings: &DirectSettings,
+        stats: &mut DirectStats,
+        (target, end): (f64, f64),
+        phase: &[Phase],
+    ) -> Result<(), DirectError> {
+        // No one-iteration stages on the first step after a switching point.
+        let mut contraction = 1.0;
+        while self.t < target {
+            // Land on the target; avoid leaving a sliver by halving the rest instead.
+            let (t, h) = (self.t, self.h);
+            let remaining = target - t;
+            let step = if h >= remaining * (1.0 - 1e-9) {
+                remaining
+            } else if h > 0.5 * remaining {
+                0.5 * remaining
+            } else {
+                h
+            };
+            let last = step == remaining;
+            if stats.steps + stats.rejected_steps >= settings.max_steps {
+                return Err(DirectError::TooManySteps(settings.max_steps));
+            }
+            if step <= 1e-12 * end.max(1.0) {
+                return Err(self.step_too_small());
+            }
+            let res = try_step(s, phase, &self.y, &self.rate, step, &mut contraction, stats);
+            match res {
+                Ok((y_new, rate_new, err)) if err <= 1.0 => {
+                    self.t = if last { target } else { t + step };
+                    self.y = y_new;
+                    self.rate = rate_new;
+                    stats.steps += 1;
+                    let grow = (0.9 * err.max(1e-10).powf(-0.25)).clamp(0.2, 4.0);
+                    let proposed = step * grow;
+                    // A step shortened to land on a target says nothing against the longer h.
+                    self.h = if last && step < h && grow >= 1.0 {
+                        h
+                    } else if last && step < h {
+                        proposed.min(h)
+                    } else {
+                        proposed
+                    };
+                }
+                Ok((_, _, err)) => {
+                    stats.rejected_steps += 1;
+                    self.h = step * (0.9 * err.powf(-0.25)).clamp(0.2, 0.9);
+                    self.reason = format!("local error {err:.2} times the tolerance");
+                    self.last_failure = None;
+                }
+                Err(StepFailure::Pcg(e)) => {
+                    return Err(DirectError::Pcg {
+                        time_s: t,
+                        source: e,
+                    });
+                }
+                Err(f) => {
+                    stats.rejected_steps += 1;
+                    self.h = 0.25 * step;
+                    self.reason = f.describe();
+                    self.last_failure = Some(f);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The accepted end state's gas is physical (`record` falls back to defaults otherwise).
+fn check_gas(s: &Setup<'_>, y: &State, t: f64) -> Result<(), DirectError> {
+    for k in 0..s.n {
+        s.gas(k, y.m[k], &y.u).map_err(|f| match f {
+            StepFailure::Gas(_, source) => DirectError::Gas {
+                bladder: k + 1,
+                time_s: t,
+                source,
+            },
+            _ => DirectError::SqueezedFlat {
+                bladder: k + 1,
+                time_s: t,
+            },
+        })?;
+    }
+    Ok(())
+}
+
 fn integrate(
     s: &Setup<'_>,
     settings: &DirectSettings,
@@ -554,16 +722,19 @@ fn integrate(
             "a zero-length schedule or output interval".into(),
         ));
     }
-    let rest = &s.rest_kg;
-    let mut y = State {
-        m: rest.clone(),
-        u: vec![0.0; s.dofs],
-    };
-    // The rate of the displacement at the last accepted point (for pc's damping terms and the
-    // predictor), and of the masses.
-    let mut rate = State {
-        m: vec![0.0; n],
-        u: vec![0.0; s.dofs],
+    let mut run = Stepping {
+        y: State {
+            m: s.rest_kg.clone(),
+            u: vec![0.0; s.dofs],
+        },
+        rate: State {
+            m: vec![0.0; n],
+            u: vec![0.0; s.dofs],
+        },
+        t: 0.0,
+        h: (1e-3 * settings.output_interval_s).min(1e-3),
+        reason: String::new(),
+        last_failure: None,
     };
     let mut traj = Trajectory {
         bladders: vec![BladderSeries::default(); n],
@@ -575,32 +746,14 @@ fn integrate(
             .map(|b| b.schedule.phase_at(t).0)
             .collect()
     };
-    let record = |traj: &mut Trajectory, t: f64, y: &State, rate: &State, phase: &[Phase]| {
-        traj.time_s.push(t);
-        for k in 0..n {
-            let g = s.gas(k, y.m[k], &y.u).unwrap_or_default();
-            let ddv = -dot(&s.b[k], &rate.u);
-            let bl = &pr.bladders[k];
-            let series = &mut traj.bladders[k];
-            series.p_pa.push(g.p);
-            series.pc_pa.push(if g.lifted {
-                0.0
-            } else {
-                g.p - s.w[k] * g.dv - s.c[k] * ddv
-            });
-            series.y_m.push(g.dv / bl.area_m2);
-            series.mass_kg.push(y.m[k]);
-            series.flow_kg_s.push(s.flow(k, phase[k], g.p));
-            series.volume_m3.push(g.volume);
-        }
-    };
     let tgt = targets(pr, end, settings.output_interval_s);
-    record(&mut traj, 0.0, &y, &rate, &phase_at(0.5 * tgt[0]));
-    let mut t = 0.0;
-    let mut h = (1e-3 * settings.output_interval_s).min(1e-3);
-    let mut reason = String::new();
-    // The last failure of a trial step: reported if the step size runs out on it.
-    let mut last_failure: Option<StepFailure> = None;
+    record(
+        s,
+        &mut traj,
+        0.0,
+        (&run.y, &run.rate),
+        &phase_at(0.5 * tgt[0]),
+    );
     // Valve switchings inside the run: there the flow jumps, and the output has a second row
     // of the same time with the values after it, as the reduced path writes.
     let switchings: Vec<f64> = breakpoints(pr.bladders, end)
@@ -609,99 +762,17 @@ fn integrate(
         .collect();
     let tol = 1e-9 * settings.output_interval_s;
     for (i, &target) in tgt.iter().enumerate() {
-        let phase = phase_at(0.5 * (t + target));
-        // No one-iteration stages on the first step after a switching point.
-        let mut contraction = 1.0;
-        while t < target {
-            // Land on the target; avoid leaving a sliver by halving the rest instead.
-            let remaining = target - t;
-            let step = if h >= remaining * (1.0 - 1e-9) {
-                remaining
-            } else if h > 0.5 * remaining {
-                0.5 * remaining
-            } else {
-                h
-            };
-            let last = step == remaining;
-            if stats.steps + stats.rejected_steps >= settings.max_steps {
-                return Err(DirectError::TooManySteps(settings.max_steps));
-            }
-            if step <= 1e-12 * end.max(1.0) {
-                return Err(match last_failure {
-                    Some(StepFailure::Flat(k)) => DirectError::SqueezedFlat {
-                        bladder: k + 1,
-                        time_s: t,
-                    },
-                    Some(StepFailure::Gas(k, source)) => DirectError::Gas {
-                        bladder: k + 1,
-                        time_s: t,
-                        source,
-                    },
-                    _ => DirectError::StepTooSmall {
-                        time_s: t,
-                        reason: reason.clone(),
-                    },
-                });
-            }
-            let res = try_step(s, &phase, &y, &rate, step, &mut contraction, stats);
-            match res {
-                Ok((y_new, rate_new, err)) if err <= 1.0 => {
-                    t = if last { target } else { t + step };
-                    y = y_new;
-                    rate = rate_new;
-                    stats.steps += 1;
-                    let grow = (0.9 * err.max(1e-10).powf(-0.25)).clamp(0.2, 4.0);
-                    let proposed = step * grow;
-                    // A step shortened to land on a target says nothing against the longer h.
-                    h = if last && step < h && grow >= 1.0 {
-                        h
-                    } else if last && step < h {
-                        proposed.min(h)
-                    } else {
-                        proposed
-                    };
-                }
-                Ok((_, _, err)) => {
-                    stats.rejected_steps += 1;
-                    h = step * (0.9 * err.powf(-0.25)).clamp(0.2, 0.9);
-                    reason = format!("local error {err:.2} times the tolerance");
-                    last_failure = None;
-                }
-                Err(StepFailure::Pcg(e)) => {
-                    return Err(DirectError::Pcg {
-                        time_s: t,
-                        source: e,
-                    });
-                }
-                Err(f) => {
-                    stats.rejected_steps += 1;
-                    h = 0.25 * step;
-                    reason = f.describe();
-                    last_failure = Some(f);
-                }
-            }
-        }
-        record(&mut traj, t, &y, &rate, &phase);
+        let phase = phase_at(0.5 * (run.t + target));
+        run.advance(s, settings, stats, (target, end), &phase)?;
+        record(s, &mut traj, run.t, (&run.y, &run.rate), &phase);
         if let Some(&next) = tgt.get(i + 1)
             && switchings.iter().any(|b| (b - target).abs() <= tol)
         {
-            record(&mut traj, t, &y, &rate, &phase_at(0.5 * (target + next)));
+            let after = phase_at(0.5 * (target + next));
+            record(s, &mut traj, run.t, (&run.y, &run.rate), &after);
         }
     }
-    // Check the accepted points had physical gas (record falls back to defaults otherwise).
-    for k in 0..n {
-        s.gas(k, y.m[k], &y.u).map_err(|f| match f {
-            StepFailure::Gas(_, source) => DirectError::Gas {
-                bladder: k + 1,
-                time_s: t,
-                source,
-            },
-            _ => DirectError::SqueezedFlat {
-                bladder: k + 1,
-                time_s: t,
-            },
-        })?;
-    }
+    check_gas(s, &run.y, run.t)?;
     traj.stats = RunStats {
         steps: stats.steps,
         rejected_steps: stats.rejected_steps,
@@ -713,6 +784,202 @@ fn integrate(
 
 /// Newton stops when its remaining error is this fraction of the integration tolerance.
 const NEWTON_KAPPA: f64 = 1e-2;
+
+/// Work vectors of a step's Newton iterations, one displacement length each.
+struct StageWork {
+    ku: Vec<f64>,
+    gu: Vec<f64>,
+    rhs: Vec<f64>,
+    du: Vec<f64>,
+    diff: Vec<f64>,
+}
+
+impl StageWork {
+    fn new(nd: usize) -> StageWork {
+        StageWork {
+            ku: vec![0.0; nd],
+            gu: vec![0.0; nd],
+            rhs: vec![0.0; nd],
+            du: vec![0.0; nd],
+            diff: vec![0.0; nd],
+        }
+    }
+}
+
+/// One Newton iteration on a stage's `G(Y) = M (Y - Z) - h gamma F(Y) = 0` from `yi`: the
+/// Schur-complement system for the displacement update solved by PCG, the masses' update
+/// from it (the crate docs' blocks). Updates `yi` and returns the update's weighted norm.
+fn newton_update(
+    s: &Setup<'_>,
+    phase: &[Phase],
+    z: &State,
+    yi: &mut State,
+    (hg, alpha): (f64, f64),
+    w: &mut StageWork,
+    stats: &mut DirectStats,
+) -> Result<f64, StepFailure> {
+    let (n, nd) = (s.n, s.dofs);
+    let sc = &s.scales;
+    stats.newton_iterations += 1;
+    let gas: Vec<GasState> = (0..n)
+        .map(|k| s.gas(k, yi.m[k], &yi.u))
+        .collect::<Result<_, _>>()?;
+    for q in 0..nd {
+        w.diff[q] = yi.u[q] - z.u[q];
+        w.ku[q] = s.tau * w.diff[q] + hg * yi.u[q];
+    }
+    s.k.apply(&w.ku, &mut w.gu);
+    let mut gm = vec![0.0; n];
+    let mut sigma = vec![0.0; n];
+    let mut dk = vec![0.0; n];
+    let mut qp = vec![0.0; n];
+    for k in 0..n {
+        let g = gas[k];
+        let q = s.flow(k, phase[k], g.p);
+        gm[k] = yi.m[k] - z.m[k] - hg * q;
+        qp[k] = s.flow_slope(k, phase[k], g.p);
+        // Newton matrix blocks (crate docs): D_k, and sigma_k of the Schur operator.
+        dk[k] = 1.0 - hg * qp[k] * g.dp_dm;
+        if g.lifted {
+            // No load on the tissue, and a gas that does not feel it.
+            continue;
+        }
+        sigma[k] = s.c[k] + hg * (s.w[k] - g.dp_dv) - hg * hg * g.dp_dm * qp[k] * g.dp_dv / dk[k];
+        let coef = s.c[k] * dot(&s.b[k], &w.diff) + hg * (g.p + s.w[k] * dot(&s.b[k], &yi.u));
+        let bk = &s.b[k];
+        for q in 0..nd {
+            w.gu[q] += coef * bk[q];
+        }
+    }
+    for q in 0..nd {
+        w.rhs[q] = -w.gu[q];
+    }
+    for k in (0..n).filter(|&k| !gas[k].lifted) {
+        let coef = hg * gas[k].dp_dm * gm[k] / dk[k];
+        for q in 0..nd {
+            w.rhs[q] += coef * s.b[k][q];
+        }
+    }
+    w.du.fill(0.0);
+    let (mut t_pre, mut t_op) = (0.0, 0.0);
+    let out = pcg(
+        |v, o| {
+            let t0 = Instant::now();
+            s.k.apply(v, o);
+            t_op += t0.elapsed().as_secs_f64();
+            for x in o.iter_mut() {
+                *x *= alpha;
+            }
+            for k in 0..n {
+                let d = sigma[k] * dot(&s.b[k], v);
+                for q in 0..nd {
+                    o[q] += d * s.b[k][q];
+                }
+            }
+        },
+        |v, o| {
+            let t0 = Instant::now();
+            s.precondition(alpha, v, o);
+            t_pre += t0.elapsed().as_secs_f64();
+        },
+        &w.rhs,
+        &mut w.du,
+        s.pcg_tolerance,
+        200,
+    )
+    .map_err(StepFailure::Pcg)?;
+    stats.pcg_iterations += out.iterations;
+    stats.precondition_s += t_pre;
+    stats.stiffness_products_s += t_op;
+    let mut norm: f64 = 0.0;
+    for k in 0..n {
+        let dm = (-gm[k] - hg * qp[k] * gas[k].dp_dv * dot(&s.b[k], &w.du)) / dk[k];
+        yi.m[k] += dm;
+        norm = norm.max(dm.abs() / (sc.m_abs[k] + sc.rtol * yi.m[k].abs()));
+    }
+    let mut umax: f64 = 0.0;
+    let mut dmax: f64 = 0.0;
+    for q in 0..nd {
+        yi.u[q] += w.du[q];
+        umax = umax.max(yi.u[q].abs());
+        dmax = dmax.max(w.du[q].abs());
+    }
+    Ok(norm.max(dmax / (sc.u_abs + sc.rtol * umax)))
+}
+
+/// Newton's method on stage `stage` (from 0) from the predictor `yi`: its solution Y_i. The
+/// contraction rate theta of the last stage lets a stage stop after one iteration when the
+/// remaining error theta / (1 - theta) |dY| is already negligible (Hairer and Wanner, IV.8).
+#[allow(clippy::too_many_arguments)]
+fn solve_stage(
+    s: &Setup<'_>,
+    phase: &[Phase],
+    z: &State,
+    mut yi: State,
+    (hg, alpha, stage): (f64, f64, usize),
+    contraction: &mut f64,
+    w: &mut StageWork,
+    stats: &mut DirectStats,
+) -> Result<State, StepFailure> {
+    let mut last_norm = f64::INFINITY;
+    for iter in 0..12 {
+        let norm = newton_update(s, phase, z, &mut yi, (hg, alpha), w, stats)?;
+        // Accept when the remaining error, estimated from the contraction rate, is 1 % of
+        // the tolerance.
+        let theta = if iter == 0 {
+            *contraction
+        } else {
+            norm / last_norm
+        };
+        if iter > 0 {
+            *contraction = theta;
+        }
+        if norm <= NEWTON_KAPPA || (theta < 0.5 && theta / (1.0 - theta) * norm <= NEWTON_KAPPA) {
+            return Ok(yi);
+        }
+        if iter > 0 && theta >= 1.0 {
+            break;
+        }
+        last_norm = norm;
+    }
+    Err(StepFailure::Newton(format!(
+        "Newton's method did not converge in stage {}",
+        stage + 1
+    )))
+}
+
+/// The weighted local error of a step of size `h` from `y` to `yi` with stage derivatives
+/// `kst`, from the embedded solution (accept when <= 1).
+fn local_error(s: &Setup<'_>, y: &State, yi: &State, kst: &[State], h: f64) -> f64 {
+    let (n, nd) = (s.n, s.dofs);
+    let sc = &s.scales;
+    let mut err: f64 = 0.0;
+    let mut eu = vec![0.0; nd];
+    let mut em = vec![0.0; n];
+    for (j, kj) in kst.iter().enumerate() {
+        let e = h * (sdirk::B[j] - sdirk::B_HAT[j]);
+        for q in 0..n {
+            em[q] += e * kj.m[q];
+        }
+        for q in 0..nd {
+            eu[q] += e * kj.u[q];
+        }
+    }
+    for k in 0..n {
+        err = err.max(em[k].abs() / (sc.m_abs[k] + sc.rtol * yi.m[k].abs().max(y.m[k].abs())));
+        // A volume without a rate term (tau = 0, C_a = 0) is algebraic: fixed by the masses at
+        // every stage of a stiffly accurate method, while the embedded solution (not stiffly
+        // accurate) is only of stage order there, so its estimate would measure the embedded
+        // method, not the solution.
+        if s.tau == 0.0 && s.c[k] == 0.0 {
+            continue;
+        }
+        let dv_err = dot(&s.b[k], &eu).abs();
+        let dv = dot(&s.b[k], &yi.u).abs().max(dot(&s.b[k], &y.u).abs());
+        err = err.max(dv_err / (sc.v_abs[k] + sc.rtol * dv));
+    }
+    err
+}
 
 /// One SDIRK step of size h from `y`: the new state, its rate (the last stage derivative),
 /// and the weighted local error estimate (accept when <= 1).
@@ -726,15 +993,10 @@ fn try_step(
     stats: &mut DirectStats,
 ) -> Result<(State, State, f64), StepFailure> {
     let (n, nd) = (s.n, s.dofs);
-    let sc = &s.scales;
     let hg = h * GAMMA;
     let alpha = s.tau + hg;
     let mut kst: Vec<State> = Vec::with_capacity(STAGES);
-    let mut ku = vec![0.0; nd];
-    let mut gu = vec![0.0; nd];
-    let mut rhs = vec![0.0; nd];
-    let mut du = vec![0.0; nd];
-    let mut diff = vec![0.0; nd];
+    let mut work = StageWork::new(nd);
     for i in 0..STAGES {
         // Z_i = y_n + h sum_{j<i} a_ij K_j.
         let mut z = y.clone();
@@ -756,124 +1018,16 @@ fn try_step(
         for q in 0..nd {
             yi.u[q] += hg * guess_rate.u[q];
         }
-        // Newton on G(Y) = M (Y - Z) - h gamma F(Y) = 0. The contraction rate theta of the
-        // last stage lets a stage stop after one iteration when the remaining error
-        // theta / (1 - theta) |dY| is already negligible (Hairer and Wanner, IV.8).
-        let mut converged = false;
-        let mut last_norm = f64::INFINITY;
-        for iter in 0..12 {
-            stats.newton_iterations += 1;
-            let gas: Vec<GasState> = (0..n)
-                .map(|k| s.gas(k, yi.m[k], &yi.u))
-                .collect::<Result<_, _>>()?;
-            for q in 0..nd {
-                diff[q] = yi.u[q] - z.u[q];
-                ku[q] = s.tau * diff[q] + hg * yi.u[q];
-            }
-            s.k.apply(&ku, &mut gu);
-            let mut gm = vec![0.0; n];
-            let mut sigma = vec![0.0; n];
-            let mut dk = vec![0.0; n];
-            let mut qp = vec![0.0; n];
-            for k in 0..n {
-                let g = gas[k];
-                let q = s.flow(k, phase[k], g.p);
-                gm[k] = yi.m[k] - z.m[k] - hg * q;
-                qp[k] = s.flow_slope(k, phase[k], g.p);
-                // Newton matrix blocks (crate docs): D_k, and sigma_k of the Schur operator.
-                dk[k] = 1.0 - hg * qp[k] * g.dp_dm;
-                if g.lifted {
-                    // No load on the tissue, and a gas that does not feel it.
-                    continue;
-                }
-                sigma[k] =
-                    s.c[k] + hg * (s.w[k] - g.dp_dv) - hg * hg * g.dp_dm * qp[k] * g.dp_dv / dk[k];
-                let coef = s.c[k] * dot(&s.b[k], &diff) + hg * (g.p + s.w[k] * dot(&s.b[k], &yi.u));
-                let bk = &s.b[k];
-                for q in 0..nd {
-                    gu[q] += coef * bk[q];
-                }
-            }
-            for q in 0..nd {
-                rhs[q] = -gu[q];
-            }
-            for k in (0..n).filter(|&k| !gas[k].lifted) {
-                let coef = hg * gas[k].dp_dm * gm[k] / dk[k];
-                for q in 0..nd {
-                    rhs[q] += coef * s.b[k][q];
-                }
-            }
-            du.fill(0.0);
-            let (mut t_pre, mut t_op) = (0.0, 0.0);
-            let out = pcg(
-                |v, o| {
-                    let t0 = Instant::now();
-                    s.k.apply(v, o);
-                    t_op += t0.elapsed().as_secs_f64();
-                    for x in o.iter_mut() {
-                        *x *= alpha;
-                    }
-                    for k in 0..n {
-                        let d = sigma[k] * dot(&s.b[k], v);
-                        for q in 0..nd {
-                            o[q] += d * s.b[k][q];
-                        }
-                    }
-                },
-                |v, o| {
-                    let t0 = Instant::now();
-                    s.precondition(alpha, v, o);
-                    t_pre += t0.elapsed().as_secs_f64();
-                },
-                &rhs,
-                &mut du,
-                s.pcg_tolerance,
-                200,
-            )
-            .map_err(StepFailure::Pcg)?;
-            stats.pcg_iterations += out.iterations;
-            stats.precondition_s += t_pre;
-            stats.stiffness_products_s += t_op;
-            let mut norm: f64 = 0.0;
-            for k in 0..n {
-                let dm = (-gm[k] - hg * qp[k] * gas[k].dp_dv * dot(&s.b[k], &du)) / dk[k];
-                yi.m[k] += dm;
-                norm = norm.max(dm.abs() / (sc.m_abs[k] + sc.rtol * yi.m[k].abs()));
-            }
-            let mut umax: f64 = 0.0;
-            let mut dmax: f64 = 0.0;
-            for q in 0..nd {
-                yi.u[q] += du[q];
-                umax = umax.max(yi.u[q].abs());
-                dmax = dmax.max(du[q].abs());
-            }
-            norm = norm.max(dmax / (sc.u_abs + sc.rtol * umax));
-            // Accept when the remaining error, estimated from the contraction rate, is 1 % of
-            // the tolerance.
-            let theta = if iter == 0 {
-                *contraction
-            } else {
-                norm / last_norm
-            };
-            if iter > 0 {
-                *contraction = theta;
-            }
-            if norm <= NEWTON_KAPPA || (theta < 0.5 && theta / (1.0 - theta) * norm <= NEWTON_KAPPA)
-            {
-                converged = true;
-                break;
-            }
-            if iter > 0 && theta >= 1.0 {
-                break;
-            }
-            last_norm = norm;
-        }
-        if !converged {
-            return Err(StepFailure::Newton(format!(
-                "Newton's method did not converge in stage {}",
-                i + 1
-            )));
-        }
+        let yi = solve_stage(
+            s,
+            phase,
+            &z,
+            yi,
+            (hg, alpha, i),
+            contraction,
+            &mut work,
+            stats,
+        )?;
         // K_i = (Y_i - Z_i) / (h gamma).
         let ki = State {
             m: (0..n).map(|q| (yi.m[q] - z.m[q]) / hg).collect(),
@@ -882,32 +1036,7 @@ fn try_step(
         kst.push(ki);
         if i == STAGES - 1 {
             // Stiffly accurate: the last stage is the solution.
-            let mut err: f64 = 0.0;
-            let mut eu = vec![0.0; nd];
-            let mut em = vec![0.0; n];
-            for (j, kj) in kst.iter().enumerate() {
-                let e = h * (sdirk::B[j] - sdirk::B_HAT[j]);
-                for q in 0..n {
-                    em[q] += e * kj.m[q];
-                }
-                for q in 0..nd {
-                    eu[q] += e * kj.u[q];
-                }
-            }
-            for k in 0..n {
-                err = err
-                    .max(em[k].abs() / (sc.m_abs[k] + sc.rtol * yi.m[k].abs().max(y.m[k].abs())));
-                // A volume without a rate term (tau = 0, C_a = 0) is algebraic: fixed by the
-                // masses at every stage of a stiffly accurate method, while the embedded
-                // solution (not stiffly accurate) is only of stage order there, so its
-                // estimate would measure the embedded method, not the solution.
-                if s.tau == 0.0 && s.c[k] == 0.0 {
-                    continue;
-                }
-                let dv_err = dot(&s.b[k], &eu).abs();
-                let dv = dot(&s.b[k], &yi.u).abs().max(dot(&s.b[k], &y.u).abs());
-                err = err.max(dv_err / (sc.v_abs[k] + sc.rtol * dv));
-            }
+            let err = local_error(s, y, &yi, &kst, h);
             let rate_new = kst.pop().expect("five stages");
             return Ok((yi, rate_new, err));
         }

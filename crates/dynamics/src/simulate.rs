@@ -937,6 +937,208 @@ pub fn simulate(net: &Network, solver: &IntegrationSettings) -> Result<Trajector
     simulate_on(net, &net.tissue, solver)
 }
 
+/// The integrator's error `e` in a segment starting at `t` as the run's error, the bladder
+/// numbered from 1.
+fn sim_error(t: f64, e: cuffsim_ode::Error<ModelError>) -> SimError {
+    match e {
+        cuffsim_ode::Error::System {
+            t,
+            source: ModelError::Gas { bladder, source },
+        } => SimError::Gas {
+            bladder: bladder + 1,
+            time_s: t,
+            source,
+        },
+        cuffsim_ode::Error::System {
+            t,
+            source: ModelError::Flat { bladder, volume_m3 },
+        } => SimError::SqueezedFlat {
+            bladder: bladder + 1,
+            time_s: t,
+            volume_m3,
+        },
+        cuffsim_ode::Error::System {
+            t,
+            source:
+                ModelError::Range {
+                    bladder,
+                    load_pa,
+                    range_pa,
+                },
+        } => SimError::TissueRange {
+            bladder: bladder + 1,
+            time_s: t,
+            load_pa,
+            range_pa,
+        },
+        other => SimError::Integration(format!("{other} (segment starting at t = {t:.6} s)")),
+    }
+}
+
+/// The model's error at time `t` as the run's error.
+fn model_error(t: f64, e: ModelError) -> SimError {
+    sim_error(t, cuffsim_ode::Error::System { t, source: e })
+}
+
+/// The initial state, every bladder at rest at atmospheric pressure with no load on the
+/// tissue, and the absolute tolerances of its components.
+fn initial_state(net: &Network, model: &Model, rtol: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = net.len();
+    let dim = model.dim();
+    let mut y = vec![0.0; dim];
+    let mut atol = vec![0.0; dim];
+    for k in 0..n {
+        let m0 = net.rest_mass_kg(k);
+        y[k] = m0;
+        atol[k] = rtol * m0;
+        if model.polytropic {
+            let th = net.air.theta(0.0, net.bladders[k].initial_volume_m3);
+            y[n + k] = th;
+            atol[n + k] = rtol * th;
+        }
+    }
+    for a in 0..model.differential.len() {
+        // Loads are pressures: an absolute scale of 1 kPa.
+        atol[model.z_offset + a] = rtol * 1e3;
+    }
+    (y, atol)
+}
+
+/// A run in progress: the model, the integrator, the state and what has been recorded.
+struct Run<'n, 'm> {
+    net: &'n Network,
+    model: Model<'m>,
+    ig: Dopri5,
+    solver: &'n IntegrationSettings,
+    y: Vec<f64>,
+    traj: Trajectory,
+    /// Output interval, s, and the rounding allowed at a sample time.
+    dt: f64,
+    eps: f64,
+    /// The next output sample (sample 0 is t = 0).
+    next_sample: u64,
+    /// Each bladder's inflation cycle whose supply has been opened.
+    inflation_cycle: Vec<Option<u32>>,
+    /// Which unilateral bladders the skin has left, as the events found (all touch at rest).
+    lifted: Vec<bool>,
+}
+
+impl Run<'_, '_> {
+    /// Append the state `y` at `t` to the trajectory.
+    fn record(&mut self, t: f64, y: &[f64]) -> Result<(), SimError> {
+        let model = &mut self.model;
+        model.evaluate(y).map_err(|e| model_error(t, e))?;
+        self.traj.time_s.push(t);
+        for k in 0..model.n {
+            let b = &mut self.traj.bladders[k];
+            b.p_pa.push(model.p[k]);
+            b.pc_pa.push(model.contact_pressure(k));
+            b.y_m.push(model.dv[k] / self.net.bladders[k].area_m2);
+            b.mass_kg.push(y[k]);
+            b.flow_kg_s.push(model.q[k]);
+            b.volume_m3.push(model.volume[k]);
+        }
+        Ok(())
+    }
+
+    /// Set each bladder's phase for the segment around `mid`; a new inflation opens the
+    /// supply again.
+    fn enter_phases(&mut self, mid: f64) {
+        for k in 0..self.net.len() {
+            let (phase, cycle) = self.net.bladders[k].schedule.phase_at(mid);
+            self.model.phase[k] = phase;
+            if phase == Phase::Inflate && self.inflation_cycle[k] != Some(cycle) {
+                self.inflation_cycle[k] = Some(cycle);
+                self.model.supplying[k] = true;
+            }
+        }
+    }
+
+    /// Integrate from `t` towards `b` until `b` or the first event, recording the output
+    /// samples passed and the state where it stopped.
+    fn integrate_to(&mut self, t: f64, b: f64) -> Result<End, SimError> {
+        let used = self.ig.stats.steps + self.ig.stats.rejected;
+        self.ig
+            .set_max_steps(self.solver.max_steps.saturating_sub(used).max(1));
+        let (dt, eps, dim) = (self.dt, self.eps, self.model.dim());
+        let mut buffered: Vec<(f64, Vec<f64>)> = Vec::new();
+        let next_sample = &mut self.next_sample;
+        let end_of_call = self
+            .ig
+            .integrate(&mut self.model, t, b, &mut self.y, |step| {
+                loop {
+                    let ts = *next_sample as f64 * dt;
+                    if ts >= step.t1 - eps {
+                        break;
+                    }
+                    let mut ys = vec![0.0; dim];
+                    step.interpolate(ts, &mut ys);
+                    buffered.push((ts, ys));
+                    *next_sample += 1;
+                }
+            })
+            .map_err(|e| sim_error(t, e))?;
+        self.traj.stats.segments += 1;
+        let t_stop = match end_of_call {
+            End::Reached => b,
+            End::Event { t, .. } => t,
+        };
+        for (ts, ys) in buffered {
+            self.record(ts, &ys)?;
+        }
+        let y = self.y.clone();
+        self.record(t_stop, &y)?;
+        while (self.next_sample as f64 * dt) <= t_stop + eps {
+            self.next_sample += 1;
+        }
+        Ok(end_of_call)
+    }
+
+    /// One segment between valve switchings `a` and `b`: integrate, and at each event fire
+    /// it, record it and go on from it.
+    fn segment(&mut self, a: f64, b: f64) -> Result<(), SimError> {
+        self.enter_phases(0.5 * (a + b));
+        if a == 0.0 {
+            let y = self.y.clone();
+            self.record(0.0, &y)?;
+        }
+        let mut t = a;
+        loop {
+            // Arm the set-pressure events; a bladder already at its set pressure stops at once.
+            self.model
+                .solve_state(&self.y)
+                .map_err(|e| model_error(t, e))?;
+            self.model.arm(&self.lifted);
+            // At a valve switching or an event the flow jumps: the row just recorded at t holds
+            // the values before it, this one those after (Modelica and FMI result files do the
+            // same), so integrating the flow column with the trapezoid rule is exact there.
+            if t > 0.0 {
+                let y = self.y.clone();
+                self.record(t, &y)?;
+            }
+            match self.integrate_to(t, b)? {
+                End::Reached => return Ok(()),
+                End::Event { index, t: te } => {
+                    let before = self.y.clone();
+                    let (k, kind) = self.model.fire(index, &mut self.lifted, &mut self.y);
+                    self.traj.events.push(EventRecord {
+                        bladder: k + 1,
+                        time_s: te,
+                        pressure_pa: *self.traj.bladders[k].p_pa.last().unwrap(),
+                        kind,
+                        vented_mass_kg: (kind == EventKind::SqueezedFlat)
+                            .then(|| before[k] - self.y[k]),
+                    });
+                    t = te;
+                    if b - t <= 1e-12 * b.max(1.0) {
+                        return Ok(());
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// [`simulate`] with the bladders on `tissue` in place of [`Network::tissue`]: the same gas,
 /// valves, schedule, events and integrator on any [`TissueResponse`].
 pub fn simulate_on(
@@ -944,7 +1146,7 @@ pub fn simulate_on(
     tissue: &dyn TissueResponse,
     solver: &IntegrationSettings,
 ) -> Result<Trajectory, SimError> {
-    let mut model = Model::new(net, tissue)?;
+    let model = Model::new(net, tissue)?;
     let n = net.len();
     let end = solver
         .end_time_s
@@ -952,181 +1154,39 @@ pub fn simulate_on(
     if !(end > 0.0) {
         return Err(SimError::Integration("the schedule has zero length".into()));
     }
-    let dim = model.dim();
-    let mut y = vec![0.0; dim];
-    let mut atol = vec![0.0; dim];
-    // Initial state: every bladder at rest at atmospheric pressure, no load on the tissue.
-    for k in 0..n {
-        let m0 = net.rest_mass_kg(k);
-        y[k] = m0;
-        atol[k] = solver.rtol * m0;
-        if model.polytropic {
-            let th = net.air.theta(0.0, net.bladders[k].initial_volume_m3);
-            y[n + k] = th;
-            atol[n + k] = solver.rtol * th;
-        }
-    }
-    for a in 0..model.differential.len() {
-        // Loads are pressures: an absolute scale of 1 kPa.
-        atol[model.z_offset + a] = solver.rtol * 1e3;
-    }
-    let mut ig = Dopri5::new(Settings {
+    let (y, atol) = initial_state(net, &model, solver.rtol);
+    let ig = Dopri5::new(Settings {
         rtol: solver.rtol,
         atol,
         max_step: solver.max_step_s,
         max_steps: solver.max_steps,
     });
-
-    let mut traj = Trajectory {
-        bladders: vec![BladderSeries::default(); n],
-        ..Trajectory::default()
-    };
     let dt = solver.output_interval_s;
-    let eps = 1e-9 * dt;
-    let mut next_sample = 1u64; // sample 0 is t = 0, recorded below
-    let mut buffered: Vec<(f64, Vec<f64>)> = Vec::new();
-    let fail = |t: f64, e: cuffsim_ode::Error<ModelError>| -> SimError {
-        match e {
-            cuffsim_ode::Error::System {
-                t,
-                source: ModelError::Gas { bladder, source },
-            } => SimError::Gas {
-                bladder: bladder + 1,
-                time_s: t,
-                source,
-            },
-            cuffsim_ode::Error::System {
-                t,
-                source: ModelError::Flat { bladder, volume_m3 },
-            } => SimError::SqueezedFlat {
-                bladder: bladder + 1,
-                time_s: t,
-                volume_m3,
-            },
-            cuffsim_ode::Error::System {
-                t,
-                source:
-                    ModelError::Range {
-                        bladder,
-                        load_pa,
-                        range_pa,
-                    },
-            } => SimError::TissueRange {
-                bladder: bladder + 1,
-                time_s: t,
-                load_pa,
-                range_pa,
-            },
-            other => SimError::Integration(format!("{other} (segment starting at t = {t:.6} s)")),
-        }
+    let mut run = Run {
+        net,
+        model,
+        ig,
+        solver,
+        y,
+        traj: Trajectory {
+            bladders: vec![BladderSeries::default(); n],
+            ..Trajectory::default()
+        },
+        dt,
+        eps: 1e-9 * dt,
+        next_sample: 1,
+        inflation_cycle: vec![None; n],
+        lifted: vec![false; n],
     };
-    let record =
-        |model: &mut Model<'_>, traj: &mut Trajectory, t: f64, y: &[f64]| -> Result<(), SimError> {
-            model
-                .evaluate(y)
-                .map_err(|e| fail(t, cuffsim_ode::Error::System { t, source: e }))?;
-            traj.time_s.push(t);
-            for k in 0..model.n {
-                let b = &mut traj.bladders[k];
-                b.p_pa.push(model.p[k]);
-                b.pc_pa.push(model.contact_pressure(k));
-                b.y_m.push(model.dv[k] / net.bladders[k].area_m2);
-                b.mass_kg.push(y[k]);
-                b.flow_kg_s.push(model.q[k]);
-                b.volume_m3.push(model.volume[k]);
-            }
-            Ok(())
-        };
-
-    let bps = breakpoints(&net.bladders, end);
-    let mut inflation_cycle: Vec<Option<u32>> = vec![None; n];
-    // Which unilateral bladders the skin has left, as the events found (all touch at rest).
-    let mut lifted = vec![false; n];
-    for seg in bps.windows(2) {
-        let (a, b) = (seg[0], seg[1]);
-        let mid = 0.5 * (a + b);
-        for k in 0..n {
-            let (phase, cycle) = net.bladders[k].schedule.phase_at(mid);
-            model.phase[k] = phase;
-            if phase == Phase::Inflate && inflation_cycle[k] != Some(cycle) {
-                // A new inflation opens the supply again.
-                inflation_cycle[k] = Some(cycle);
-                model.supplying[k] = true;
-            }
-        }
-        if a == 0.0 {
-            record(&mut model, &mut traj, 0.0, &y)?;
-        }
-        let mut t = a;
-        loop {
-            // Arm the set-pressure events; a bladder already at its set pressure stops at once.
-            model
-                .solve_state(&y)
-                .map_err(|e| fail(t, cuffsim_ode::Error::System { t, source: e }))?;
-            model.arm(&lifted);
-            // At a valve switching or an event the flow jumps: the row just recorded at t holds
-            // the values before it, this one those after (Modelica and FMI result files do the
-            // same), so integrating the flow column with the trapezoid rule is exact there.
-            if t > 0.0 {
-                record(&mut model, &mut traj, t, &y)?;
-            }
-            buffered.clear();
-            let used = ig.stats.steps + ig.stats.rejected;
-            ig.set_max_steps(solver.max_steps.saturating_sub(used).max(1));
-            let end_of_call = {
-                let buffered = &mut buffered;
-                let next_sample = &mut next_sample;
-                ig.integrate(&mut model, t, b, &mut y, |step| {
-                    loop {
-                        let ts = *next_sample as f64 * dt;
-                        if ts >= step.t1 - eps {
-                            break;
-                        }
-                        let mut ys = vec![0.0; dim];
-                        step.interpolate(ts, &mut ys);
-                        buffered.push((ts, ys));
-                        *next_sample += 1;
-                    }
-                })
-                .map_err(|e| fail(t, e))?
-            };
-            traj.stats.segments += 1;
-            let t_stop = match end_of_call {
-                End::Reached => b,
-                End::Event { t, .. } => t,
-            };
-            for (ts, ys) in std::mem::take(&mut buffered) {
-                record(&mut model, &mut traj, ts, &ys)?;
-            }
-            record(&mut model, &mut traj, t_stop, &y)?;
-            while (next_sample as f64 * dt) <= t_stop + eps {
-                next_sample += 1;
-            }
-            match end_of_call {
-                End::Reached => break,
-                End::Event { index, t: te } => {
-                    let before = y.clone();
-                    let (k, kind) = model.fire(index, &mut lifted, &mut y);
-                    traj.events.push(EventRecord {
-                        bladder: k + 1,
-                        time_s: te,
-                        pressure_pa: *traj.bladders[k].p_pa.last().unwrap(),
-                        kind,
-                        vented_mass_kg: (kind == EventKind::SqueezedFlat).then(|| before[k] - y[k]),
-                    });
-                    t = te;
-                    if b - t <= 1e-12 * b.max(1.0) {
-                        break;
-                    }
-                }
-            }
-        }
+    for seg in breakpoints(&net.bladders, end).windows(2) {
+        run.segment(seg[0], seg[1])?;
     }
     let Stats {
         steps,
         rejected,
         rhs_evals,
-    } = ig.stats;
+    } = run.ig.stats;
+    let mut traj = run.traj;
     traj.stats.steps = steps;
     traj.stats.rejected_steps = rejected;
     traj.stats.rhs_evaluations = rhs_evals;

@@ -139,24 +139,19 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// Read a Gmsh MSH 4.1 ASCII mesh of 10-node tetrahedra; coordinates times `unit_m`.
-pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
-    let text = std::fs::read(path).map_err(|e| {
-        MeshError::Geometry(format!("Gmsh mesh {}: cannot read: {e}", path.display()))
-    })?;
-    let text = String::from_utf8(text).map_err(|_| {
-        MeshError::Geometry(format!(
-            "Gmsh mesh {}: not an ASCII file: save it with Mesh.Binary = 0 (File > Export, ASCII)",
-            path.display()
-        ))
-    })?;
-    let s = Sections { text: &text, path };
+/// Group names by (dimension, physical tag).
+type Names = HashMap<(u32, i64), String>;
+/// Physical tags by (dimension, entity tag).
+type Physical = HashMap<(u32, i64), Vec<i64>>;
+/// Tetrahedra's and triangles' node tags, each with its entity tag.
+type Elements = (Vec<([u64; 10], i64)>, Vec<([u64; 3], i64)>);
 
-    // 1. Format: 4.1, ASCII.
+/// `$MeshFormat`: version 4.1, ASCII.
+fn check_format(s: &Sections) -> Result<(), MeshError> {
     let Some((fmt, line)) = s.body("MeshFormat")? else {
         return Err(s.err(1, "no $MeshFormat section: not a Gmsh mesh".into()));
     };
-    let mut t = Tokens::new(fmt, line, &s, "MeshFormat");
+    let mut t = Tokens::new(fmt, line, s, "MeshFormat");
     let version: String = t.take("the version")?;
     let file_type: u32 = t.take("the file type")?;
     if version != "4.1" {
@@ -171,9 +166,12 @@ pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
             "binary MSH: save it as ASCII (Mesh.Binary = 0)".into(),
         ));
     }
+    Ok(())
+}
 
-    // 2. Physical names: (dim, tag) -> name.
-    let mut names: HashMap<(u32, i64), String> = HashMap::new();
+/// `$PhysicalNames`: (dim, tag) -> name.
+fn physical_names(s: &Sections) -> Result<Names, MeshError> {
+    let mut names: Names = HashMap::new();
     if let Some((body, line)) = s.body("PhysicalNames")? {
         for (k, l) in body.lines().enumerate().skip(1) {
             let l = l.trim();
@@ -197,22 +195,25 @@ pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
             }
         }
     }
+    Ok(names)
+}
 
-    // 3. Entities: (dim, entity tag) -> physical tags.
+/// `$Entities`: (dim, entity tag) -> physical tags.
+fn entities(s: &Sections) -> Result<Physical, MeshError> {
     let Some((body, line)) = s.body("Entities")? else {
         return Err(s.err(
             1,
             "no $Entities section: physical groups cannot be read".into(),
         ));
     };
-    let mut t = Tokens::new(body, line, &s, "Entities");
+    let mut t = Tokens::new(body, line, s, "Entities");
     let counts: [usize; 4] = [
         t.take("the number of points")?,
         t.take("the number of curves")?,
         t.take("the number of surfaces")?,
         t.take("the number of volumes")?,
     ];
-    let mut physical: HashMap<(u32, i64), Vec<i64>> = HashMap::new();
+    let mut physical: Physical = HashMap::new();
     for (dim, &n) in counts.iter().enumerate() {
         for _ in 0..n {
             let tag: i64 = t.take("an entity tag")?;
@@ -233,12 +234,15 @@ pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
             physical.insert((dim as u32, tag), tags);
         }
     }
+    Ok(physical)
+}
 
-    // 4. Nodes: tag -> position.
+/// `$Nodes`: tag -> position, m.
+fn node_positions(s: &Sections, unit_m: f64) -> Result<HashMap<u64, [f64; 3]>, MeshError> {
     let Some((body, line)) = s.body("Nodes")? else {
         return Err(s.err(1, "no $Nodes section".into()));
     };
-    let mut t = Tokens::new(body, line, &s, "Nodes");
+    let mut t = Tokens::new(body, line, s, "Nodes");
     let blocks: usize = t.take("the number of node blocks")?;
     let total: usize = t.take("the number of nodes")?;
     t.take::<u64>("the smallest node tag")?;
@@ -267,12 +271,15 @@ pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
             position.insert(tag, p);
         }
     }
+    Ok(position)
+}
 
-    // 5. Elements: tetrahedra with their volume entity, triangles with their surface entity.
+/// `$Elements`: tetrahedra with their volume entity, triangles with their surface entity.
+fn elements(s: &Sections) -> Result<Elements, MeshError> {
     let Some((body, line)) = s.body("Elements")? else {
         return Err(s.err(1, "no $Elements section".into()));
     };
-    let mut t = Tokens::new(body, line, &s, "Elements");
+    let mut t = Tokens::new(body, line, s, "Elements");
     let blocks: usize = t.take("the number of element blocks")?;
     for _ in 0..3 {
         t.take::<u64>("the element counts")?;
@@ -320,64 +327,163 @@ pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
     if tets.is_empty() {
         return Err(s.err(1, "no 10-node tetrahedra in the mesh".into()));
     }
+    Ok((tets, tris))
+}
+
+/// Read a Gmsh MSH 4.1 ASCII mesh of 10-node tetrahedra; coordinates times `unit_m`.
+pub fn read_gmsh(path: &Path, unit_m: f64) -> Result<ImportedMesh, MeshError> {
+    let text = std::fs::read(path).map_err(|e| {
+        MeshError::Geometry(format!("Gmsh mesh {}: cannot read: {e}", path.display()))
+    })?;
+    let text = String::from_utf8(text).map_err(|_| {
+        MeshError::Geometry(format!(
+            "Gmsh mesh {}: not an ASCII file: save it with Mesh.Binary = 0 (File > Export, ASCII)",
+            path.display()
+        ))
+    })?;
+    let s = Sections { text: &text, path };
+    check_format(&s)?;
+    let names = physical_names(&s)?;
+    let physical = entities(&s)?;
+    let position = node_positions(&s, unit_m)?;
+    let (tets, tris) = elements(&s)?;
     build(path, &names, &physical, &position, &tets, &tris)
 }
 
-fn build(
-    path: &Path,
-    names: &HashMap<(u32, i64), String>,
-    physical: &HashMap<(u32, i64), Vec<i64>>,
-    position: &HashMap<u64, [f64; 3]>,
-    tets: &[([u64; 10], i64)],
-    tris: &[([u64; 3], i64)],
-) -> Result<ImportedMesh, MeshError> {
-    let bad = |what: String| MeshError::Geometry(format!("Gmsh mesh {}: {what}", path.display()));
-    // The group name of an entity, from its one physical group of that dimension.
-    let group_of = |dim: u32, entity: i64| -> Result<Option<String>, MeshError> {
-        let tags = physical.get(&(dim, entity)).cloned().unwrap_or_default();
+/// An error about the mesh file `path`.
+fn bad(path: &Path, what: String) -> MeshError {
+    MeshError::Geometry(format!("Gmsh mesh {}: {what}", path.display()))
+}
+
+/// The file's physical groups, looked up by entity.
+struct Groups<'a> {
+    path: &'a Path,
+    names: &'a Names,
+    physical: &'a Physical,
+}
+
+impl Groups<'_> {
+    /// The group name of an entity, from its one physical group of that dimension.
+    fn group_of(&self, dim: u32, entity: i64) -> Result<Option<String>, MeshError> {
+        let tags = self
+            .physical
+            .get(&(dim, entity))
+            .cloned()
+            .unwrap_or_default();
         match tags.as_slice() {
             [] => Ok(None),
             [t] => Ok(Some(
-                names
+                self.names
                     .get(&(dim, *t))
                     .cloned()
                     .unwrap_or_else(|| format!("group {t}")),
             )),
-            more => Err(bad(format!(
-                "entity {entity} (dimension {dim}) is in {} physical groups: give each one group",
-                more.len()
-            ))),
+            more => Err(bad(
+                self.path,
+                format!(
+                    "entity {entity} (dimension {dim}) is in {} physical groups: give each one group",
+                    more.len()
+                ),
+            )),
         }
-    };
-
-    // Regions: physical volume groups in order of their first element.
-    let mut region_names: Vec<String> = Vec::new();
-    let mut regions = Vec::with_capacity(tets.len());
-    let mut region_of_entity: HashMap<i64, u32> = HashMap::new();
-    for (_, entity) in tets {
-        let r = match region_of_entity.get(entity) {
-            Some(r) => *r,
-            None => {
-                let name = group_of(3, *entity)?.ok_or_else(|| {
-                    bad(format!(
-                        "volume {entity} is in no physical group: name every tissue region (Physical Volume(\"muscle\") = ...)"
-                    ))
-                })?;
-                let r = match region_names.iter().position(|n| *n == name) {
-                    Some(r) => r,
-                    None => {
-                        region_names.push(name);
-                        region_names.len() - 1
-                    }
-                } as u32;
-                region_of_entity.insert(*entity, r);
-                r
-            }
-        };
-        regions.push(r);
     }
 
-    // Nodes: corners first (the mixed form's pressure lives on them), then mid-side nodes.
+    /// Each tetrahedron's region, the physical volume groups numbered in order of their first
+    /// element, and the regions' names.
+    fn regions(&self, tets: &[([u64; 10], i64)]) -> Result<(Vec<u32>, Vec<String>), MeshError> {
+        let mut region_names: Vec<String> = Vec::new();
+        let mut regions = Vec::with_capacity(tets.len());
+        let mut region_of_entity: HashMap<i64, u32> = HashMap::new();
+        for (_, entity) in tets {
+            let r = match region_of_entity.get(entity) {
+                Some(r) => *r,
+                None => {
+                    let name = self.group_of(3, *entity)?.ok_or_else(|| {
+                        bad(self.path, format!(
+                            "volume {entity} is in no physical group: name every tissue region (Physical Volume(\"muscle\") = ...)"
+                        ))
+                    })?;
+                    let r = match region_names.iter().position(|n| *n == name) {
+                        Some(r) => r,
+                        None => {
+                            region_names.push(name);
+                            region_names.len() - 1
+                        }
+                    } as u32;
+                    region_of_entity.insert(*entity, r);
+                    r
+                }
+            };
+            regions.push(r);
+        }
+        Ok((regions, region_names))
+    }
+
+    /// The kind of face each labelled triangle is, by its sorted corner indices, and the
+    /// number of footprints (the largest `bladder_k`).
+    fn face_labels(
+        &self,
+        tris: &[([u64; 3], i64)],
+        index: &HashMap<u64, usize>,
+    ) -> Result<(HashMap<[usize; 3], FaceKind>, usize), MeshError> {
+        let mut label: HashMap<[usize; 3], FaceKind> = HashMap::new();
+        let mut footprints = 0usize;
+        for (t, entity) in tris {
+            let Some(name) = self.group_of(2, *entity)? else {
+                continue;
+            };
+            let kind = match name.as_str() {
+                "bone" => FaceKind::Bone,
+                "bottom_end" => FaceKind::EndBottom,
+                "top_end" => FaceKind::EndTop,
+                "skin" => FaceKind::Skin { footprint: None },
+                other => match other
+                    .strip_prefix("bladder_")
+                    .and_then(|k| k.parse::<usize>().ok())
+                {
+                    Some(k) if k >= 1 => {
+                        footprints = footprints.max(k);
+                        FaceKind::Skin {
+                            footprint: Some(k - 1),
+                        }
+                    }
+                    _ => {
+                        return Err(bad(
+                            self.path,
+                            format!(
+                                "surface group `{other}` is not one cuffsim knows: use bone, skin, bottom_end, top_end or bladder_1 ... bladder_n"
+                            ),
+                        ));
+                    }
+                },
+            };
+            let mut key = [0usize; 3];
+            for i in 0..3 {
+                key[i] = *index.get(&t[i]).ok_or_else(|| {
+                    bad(
+                        self.path,
+                        format!(
+                            "surface group `{name}` has a triangle on node {}, which no tetrahedron uses",
+                            t[i]
+                        ),
+                    )
+                })?;
+            }
+            key.sort_unstable();
+            label.insert(key, kind);
+        }
+        Ok((label, footprints))
+    }
+}
+
+/// The nodes in cuffsim's numbering, corners first (the mixed form's pressure lives on them),
+/// then mid-side nodes; the elements over them; the node tags' indices; and the corner count.
+#[allow(clippy::type_complexity)]
+fn numbered_nodes(
+    path: &Path,
+    position: &HashMap<u64, [f64; 3]>,
+    tets: &[([u64; 10], i64)],
+) -> Result<(Vec<[f64; 3]>, Vec<[usize; 10]>, HashMap<u64, usize>, usize), MeshError> {
     let mut index: HashMap<u64, usize> = HashMap::new();
     let mut nodes: Vec<[f64; 3]> = Vec::new();
     let mut node = |tag: u64, nodes: &mut Vec<[f64; 3]>| -> Result<usize, MeshError> {
@@ -385,9 +491,10 @@ fn build(
             return Ok(i);
         }
         let p = *position.get(&tag).ok_or_else(|| {
-            bad(format!(
-                "an element uses node {tag}, which $Nodes does not list"
-            ))
+            bad(
+                path,
+                format!("an element uses node {tag}, which $Nodes does not list"),
+            )
         })?;
         nodes.push(p);
         index.insert(tag, nodes.len() - 1);
@@ -405,56 +512,39 @@ fn build(
         for i in 0..10 {
             e[i] = node(t[i], &mut nodes)?;
             if i >= 4 && e[i] < vertices {
-                return Err(bad(format!(
-                    "node {} is a corner of one tetrahedron and a mid-side node of another",
-                    t[i]
-                )));
+                return Err(bad(
+                    path,
+                    format!(
+                        "node {} is a corner of one tetrahedron and a mid-side node of another",
+                        t[i]
+                    ),
+                ));
             }
         }
         elems.push(e);
     }
+    Ok((nodes, elems, index, vertices))
+}
 
+/// The mesh from the file's sections: regions by volume group, nodes renumbered, boundary
+/// faces labelled by surface group, and the mesh's quality checked.
+fn build(
+    path: &Path,
+    names: &Names,
+    physical: &Physical,
+    position: &HashMap<u64, [f64; 3]>,
+    tets: &[([u64; 10], i64)],
+    tris: &[([u64; 3], i64)],
+) -> Result<ImportedMesh, MeshError> {
+    let groups = Groups {
+        path,
+        names,
+        physical,
+    };
+    let (regions, region_names) = groups.regions(tets)?;
+    let (nodes, elems, index, vertices) = numbered_nodes(path, position, tets)?;
     // Boundary faces (faces of one element only), outward, labelled by their surface group.
-    let mut label: HashMap<[usize; 3], FaceKind> = HashMap::new();
-    let mut footprints = 0usize;
-    for (t, entity) in tris {
-        let Some(name) = group_of(2, *entity)? else {
-            continue;
-        };
-        let kind = match name.as_str() {
-            "bone" => FaceKind::Bone,
-            "bottom_end" => FaceKind::EndBottom,
-            "top_end" => FaceKind::EndTop,
-            "skin" => FaceKind::Skin { footprint: None },
-            other => match other
-                .strip_prefix("bladder_")
-                .and_then(|k| k.parse::<usize>().ok())
-            {
-                Some(k) if k >= 1 => {
-                    footprints = footprints.max(k);
-                    FaceKind::Skin {
-                        footprint: Some(k - 1),
-                    }
-                }
-                _ => {
-                    return Err(bad(format!(
-                        "surface group `{other}` is not one cuffsim knows: use bone, skin, bottom_end, top_end or bladder_1 ... bladder_n"
-                    )));
-                }
-            },
-        };
-        let mut key = [0usize; 3];
-        for i in 0..3 {
-            key[i] = *index.get(&t[i]).ok_or_else(|| {
-                bad(format!(
-                    "surface group `{name}` has a triangle on node {}, which no tetrahedron uses",
-                    t[i]
-                ))
-            })?;
-        }
-        key.sort_unstable();
-        label.insert(key, kind);
-    }
+    let (label, footprints) = groups.face_labels(tris, &index)?;
     let boundary = crate::boundary::boundary_faces(&elems);
     let mut faces = Vec::with_capacity(boundary.len());
     let mut used = vec![false; footprints];
@@ -474,10 +564,13 @@ fn build(
         });
     }
     if let Some(j) = used.iter().position(|u| !u) {
-        return Err(bad(format!(
-            "bladder_{} has no face on the boundary of the mesh (the groups go up to bladder_{footprints})",
-            j + 1
-        )));
+        return Err(bad(
+            path,
+            format!(
+                "bladder_{} has no face on the boundary of the mesh (the groups go up to bladder_{footprints})",
+                j + 1
+            ),
+        ));
     }
     let mesh = TetMesh {
         nodes,
@@ -487,7 +580,7 @@ fn build(
         footprints,
         vertices,
     };
-    crate::quality::check(&mesh).map_err(|e| bad(e.to_string()))?;
+    crate::quality::check(&mesh).map_err(|e| bad(path, e.to_string()))?;
     Ok(ImportedMesh {
         source: path.file_name().map_or_else(
             || path.display().to_string(),

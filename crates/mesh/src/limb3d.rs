@@ -255,28 +255,12 @@ fn volume6(x: &[[f64; 3]], t: &[usize; 4]) -> f64 {
         + a[2] * (b[0] * c[1] - b[1] * c[0])
 }
 
-/// Mesh a limb with 10-node tetrahedra of size about `element_size_m`, conforming to every
-/// footprint edge. See the crate documentation for the construction.
-pub fn mesh_limb(
-    g: &LimbGeometry,
-    footprints: &[Footprint],
-    element_size_m: f64,
-) -> Result<TetMesh, MeshError> {
-    g.validate()?;
-    for (i, f) in footprints.iter().enumerate() {
-        f.validate(i, g)?;
-    }
-    let h = element_size_m;
-    if !(h > 0.0 && h < g.length_m.max(g.max_radius()) * 2.0) {
-        return Err(MeshError::Geometry(format!(
-            "element size {h} m is not usable"
-        )));
-    }
-    let zs = z_layers_for(g, footprints, h);
-    let edges = sector_edges(footprints);
+/// The cross-section the layers repeat, with counter-clockwise triangles (the prisms then
+/// split with positive volumes mostly; checked when they are split).
+fn cross_section(g: &LimbGeometry, edges: &[f64], h: f64) -> Result<Section, MeshError> {
     let r_max = g.max_radius();
-    let section = match &g.bone {
-        None => core_section(((r_max / h).ceil() as usize).max(2), &edges)?,
+    let mut section = match &g.bone {
+        None => core_section(((r_max / h).ceil() as usize).max(2), edges)?,
         Some(_) => {
             // Radial layers graded towards the skin, sized on the thinnest wall so that no
             // element there is flatter than the grading intends.
@@ -287,11 +271,9 @@ pub fn mesh_limb(
             // degrees): grade towards the skin only where the wall is thick.
             let ts = graded(thin, h * thin / thick, (false, thin >= h));
             let nt = ((2.0 * PI * r_max / h).ceil() as usize).max(12);
-            annulus_section(&ts, nt, &edges)?
+            annulus_section(&ts, nt, edges)?
         }
     };
-    let mut section = section;
-    // Counter-clockwise triangles (prisms then split with positive volumes mostly; checked below).
     let tris: Vec<[usize; 3]> = section
         .tris
         .iter()
@@ -304,12 +286,14 @@ pub fn mesh_limb(
         })
         .collect();
     section.tris = tris;
+    Ok(section)
+}
 
-    // Vertices: layer by layer.
-    let n2 = section.nodes.len();
-    let nl = zs.len();
-    let mut nodes: Vec<[f64; 3]> = Vec::with_capacity(n2 * nl);
-    for &z in &zs {
+/// The corner vertices, layer by layer: each section node at its fraction `t` of the way from
+/// the bone (or the axis) to the skin at its angle.
+fn layer_vertices(g: &LimbGeometry, section: &Section, zs: &[f64]) -> Vec<[f64; 3]> {
+    let mut nodes: Vec<[f64; 3]> = Vec::with_capacity(section.nodes.len() * zs.len());
+    for &z in zs {
         for sn in &section.nodes {
             let (c, s) = (sn.theta.cos(), sn.theta.sin());
             let r = g.skin_radius(sn.theta, z);
@@ -329,13 +313,14 @@ pub fn mesh_limb(
             nodes.push([xy[0], xy[1], z]);
         }
     }
-    let vertices = nodes.len();
-    let is_skin = |v: usize| section.nodes[v % n2].t == 1.0;
-    let is_bone = |v: usize| g.bone.is_some() && section.nodes[v % n2].t == 0.0;
+    nodes
+}
 
-    // Tetrahedra.
-    let mut corners: Vec<[usize; 4]> = Vec::with_capacity(3 * section.tris.len() * (nl - 1));
-    for k in 0..nl - 1 {
+/// The corner tetrahedra: each prism between layers split in three, positively oriented.
+fn prism_tets(section: &Section, nodes: &[[f64; 3]], layers: usize) -> Vec<[usize; 4]> {
+    let n2 = section.nodes.len();
+    let mut corners: Vec<[usize; 4]> = Vec::with_capacity(3 * section.tris.len() * (layers - 1));
+    for k in 0..layers - 1 {
         for t in &section.tris {
             let v = [
                 t[0] + k * n2,
@@ -346,18 +331,21 @@ pub fn mesh_limb(
                 t[2] + (k + 1) * n2,
             ];
             for mut tet in split_prism(v) {
-                if volume6(&nodes, &tet) < 0.0 {
+                if volume6(nodes, &tet) < 0.0 {
                     tet.swap(1, 2);
                 }
                 corners.push(tet);
             }
         }
     }
+    corners
+}
 
-    // Mid-side nodes, one per edge.
+/// The 10-node tetrahedra: one mid-side node per edge, appended to `nodes`.
+fn with_mid_edge_nodes(nodes: &mut Vec<[f64; 3]>, corners: &[[usize; 4]]) -> Vec<[usize; 10]> {
     let mut edge_node: HashMap<(usize, usize), usize> = HashMap::with_capacity(corners.len() * 2);
     let mut tets = Vec::with_capacity(corners.len());
-    for c in &corners {
+    for c in corners {
         let mut t = [0usize; 10];
         t[..4].copy_from_slice(c);
         for (e, (a, b)) in TET_EDGES.iter().enumerate() {
@@ -375,10 +363,23 @@ pub fn mesh_limb(
         }
         tets.push(t);
     }
+    tets
+}
 
-    // Boundary faces: faces of exactly one element, oriented outward.
-    let boundary = crate::boundary::boundary_faces(&tets);
-    let z_last = nl - 1;
+/// The boundary faces (faces of exactly one element, oriented outward), each named by the
+/// surface it lies on: an end, the skin (with the footprint holding its centre) or the bone.
+fn named_boundary_faces(
+    g: &LimbGeometry,
+    footprints: &[Footprint],
+    (section, layers): (&Section, usize),
+    nodes: &[[f64; 3]],
+    tets: &[[usize; 10]],
+) -> Result<Vec<BoundaryFace>, MeshError> {
+    let n2 = section.nodes.len();
+    let is_skin = |v: usize| section.nodes[v % n2].t == 1.0;
+    let is_bone = |v: usize| g.bone.is_some() && section.nodes[v % n2].t == 0.0;
+    let boundary = crate::boundary::boundary_faces(tets);
+    let z_last = layers - 1;
     let mut faces = Vec::with_capacity(boundary.len());
     for nodes6 in boundary {
         let f = [nodes6[0], nodes6[1], nodes6[2]];
@@ -406,9 +407,12 @@ pub fn mesh_limb(
             kind,
         });
     }
+    Ok(faces)
+}
 
-    // Curved boundaries: mid-side nodes of skin and bone edges onto the exact surfaces.
-    for f in &faces {
+/// Curved boundaries: the mid-side nodes of skin and bone edges moved onto the exact surfaces.
+fn snap_to_surfaces(g: &LimbGeometry, faces: &[BoundaryFace], nodes: &mut [[f64; 3]]) {
+    for f in faces {
         for &m in &f.nodes[3..] {
             let p = nodes[m];
             match f.kind {
@@ -427,7 +431,33 @@ pub fn mesh_limb(
             }
         }
     }
+}
 
+/// Mesh a limb with 10-node tetrahedra of size about `element_size_m`, conforming to every
+/// footprint edge. See the crate documentation for the construction.
+pub fn mesh_limb(
+    g: &LimbGeometry,
+    footprints: &[Footprint],
+    element_size_m: f64,
+) -> Result<TetMesh, MeshError> {
+    g.validate()?;
+    for (i, f) in footprints.iter().enumerate() {
+        f.validate(i, g)?;
+    }
+    let h = element_size_m;
+    if !(h > 0.0 && h < g.length_m.max(g.max_radius()) * 2.0) {
+        return Err(MeshError::Geometry(format!(
+            "element size {h} m is not usable"
+        )));
+    }
+    let zs = z_layers_for(g, footprints, h);
+    let section = cross_section(g, &sector_edges(footprints), h)?;
+    let mut nodes = layer_vertices(g, &section, &zs);
+    let vertices = nodes.len();
+    let corners = prism_tets(&section, &nodes, zs.len());
+    let tets = with_mid_edge_nodes(&mut nodes, &corners);
+    let faces = named_boundary_faces(g, footprints, (&section, zs.len()), &nodes, &tets)?;
+    snap_to_surfaces(g, &faces, &mut nodes);
     let mesh = TetMesh {
         regions: vec![0; tets.len()],
         nodes,

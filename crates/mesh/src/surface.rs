@@ -390,25 +390,24 @@ fn moments(s: &Surface) -> (f64, [f64; 3], [[f64; 3]; 3]) {
     (vol, c, cov)
 }
 
-/// Read, check and sample a limb surface into the radius map the mesher uses.
-pub fn limb_from_surface(
+/// The limb's axis, a unit direction and a point on it: as given, or the surface's principal
+/// axis of largest spread through its centroid (which must stand out from the other two).
+fn limb_axis(
     path: &Path,
-    unit_m: f64,
     axis: AxisChoice,
-) -> Result<(RadiusMap, SurfaceReport), MeshError> {
-    let s = read_surface(path, unit_m)?;
-    let mesh = check_closed_outward(path, &s)?;
-    let (volume, centroid, cov) = moments(&s);
-    let (dir, point) = match axis {
+    centroid: [f64; 3],
+    cov: &[[f64; 3]; 3],
+) -> Result<([f64; 3], [f64; 3]), MeshError> {
+    match axis {
         AxisChoice::Given { direction, point_m } => {
             let n = norm(direction);
             if !(n > 0.0) {
                 return Err(err(path, "the axis direction is zero".into()));
             }
-            (direction.map(|c| c / n), point_m.unwrap_or(centroid))
+            Ok((direction.map(|c| c / n), point_m.unwrap_or(centroid)))
         }
         AxisChoice::Principal => {
-            let m = Matrix::from_cols_array_2d(&cov);
+            let m = Matrix::from_cols_array_2d(cov);
             let e = SymmetricEigen3::new(m);
             let ev = [e.eigenvalues.x, e.eigenvalues.y, e.eigenvalues.z];
             // Ascending: the long axis is the last; it must stand out from the other two.
@@ -430,94 +429,124 @@ pub fn limb_from_surface(
                 d = d.map(|c| -c);
             }
             let n = norm(d);
-            (d.map(|c| c / n), centroid)
+            Ok((d.map(|c| c / n), centroid))
         }
-    };
-    // Limb frame: z along the axis, x the file's x (or y) made normal to it, y = z cross x.
-    let ez = dir;
-    let pick = if dir[0].abs() < 0.9 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let ex = {
-        let p = sub(pick, ez.map(|c| c * dot(pick, ez)));
-        let n = norm(p);
-        p.map(|c| c / n)
-    };
-    let ey = cross(ez, ex);
-    let local: Vec<[f64; 3]> = s
-        .vertices
-        .iter()
-        .map(|p| {
-            let d = sub(*p, point);
-            [dot(d, ex), dot(d, ey), dot(d, ez)]
-        })
-        .collect();
-    let z0 = local.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
-    let z1 = local.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
-    let length = z1 - z0;
-    let reach = 10.0 * (length + local.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max));
-    // The first crossing of the skin by the ray from the axis at (theta, z), with the normal
-    // of the face it crossed, and whether the ray crosses again further out. A ray through an
-    // edge or vertex of the triangulation can slip between the two faces: then the angle is
-    // nudged by 1e-7 rad either way. The rays are cast in the file's coordinates, where the
-    // mesh was checked: the point of the axis at local height z, towards local angle theta.
-    let (axis_v, ex_v, ey_v) = (v3(ez), v3(ex), v3(ey));
-    let cast = |theta: f64, z: f64| -> Option<(f64, f64, bool)> {
+    }
+}
+
+/// Rays from the limb's axis to its skin, in the file's coordinates (where the mesh was
+/// checked): the point of the axis at local height z, towards local angle theta. The limb
+/// frame has z along the axis, x the file's x (or y) made normal to it, y = z cross x.
+struct AxisRays<'a> {
+    mesh: &'a TriMesh,
+    point: [f64; 3],
+    ex: [f64; 3],
+    ey: [f64; 3],
+    ez: [f64; 3],
+    /// Longer than any ray inside the limb, m.
+    reach: f64,
+}
+
+impl<'a> AxisRays<'a> {
+    fn new(mesh: &'a TriMesh, dir: [f64; 3], point: [f64; 3]) -> AxisRays<'a> {
+        let ez = dir;
+        let pick = if dir[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let ex = {
+            let p = sub(pick, ez.map(|c| c * dot(pick, ez)));
+            let n = norm(p);
+            p.map(|c| c / n)
+        };
+        let ey = cross(ez, ex);
+        AxisRays {
+            mesh,
+            point,
+            ex,
+            ey,
+            ez,
+            reach: 0.0,
+        }
+    }
+
+    /// `p` in the limb frame.
+    fn local(&self, p: [f64; 3]) -> [f64; 3] {
+        let d = sub(p, self.point);
+        [dot(d, self.ex), dot(d, self.ey), dot(d, self.ez)]
+    }
+
+    /// The first crossing of the skin by the ray from the axis at (theta, z): its distance,
+    /// the axial component of the face's normal there, and whether the ray crosses again
+    /// further out. A ray through an edge or vertex of the triangulation can slip between the
+    /// two faces: then the angle is nudged by 1e-7 rad either way.
+    fn cast(&self, theta: f64, z: f64) -> Option<(f64, f64, bool)> {
+        let (axis_v, ex_v, ey_v) = (v3(self.ez), v3(self.ex), v3(self.ey));
+        let reach = self.reach;
         for nudge in [0.0, 1e-7, -1e-7] {
             let d = ex_v * (theta + nudge).cos() + ey_v * (theta + nudge).sin();
-            let ray = Ray::new(v3(point) + axis_v * z, d);
-            if let Some(hit) = mesh.cast_local_ray_and_get_normal(&ray, reach, false) {
+            let ray = Ray::new(v3(self.point) + axis_v * z, d);
+            if let Some(hit) = self.mesh.cast_local_ray_and_get_normal(&ray, reach, false) {
                 let t = hit.time_of_impact;
                 let again = Ray::new(ray.point_at(t + 1e-7 * reach), d);
-                let crosses_again = mesh.cast_local_ray(&again, reach, false).is_some();
+                let crosses_again = self.mesh.cast_local_ray(&again, reach, false).is_some();
                 return Some((t, hit.normal.dot(axis_v).abs(), crosses_again));
             }
         }
         None
-    };
-    // Where an end is not cut square to the axis (a scan's cut, a tilted principal axis),
-    // the rays near it meet the cap, not the side: the limb starts where every ray of a
-    // 5-degree fan meets the side (its face within 60 degrees of parallel to the axis).
-    let side_everywhere = |z: f64| {
-        (0..72).all(|k| {
-            let theta = 2.0 * PI * k as f64 / 72.0;
-            matches!(cast(theta, z), Some((_, nz, false)) if nz < 0.5)
-        })
-    };
-    // Star-shaped from the axis at all? Ask at mid-length first, so that a limb that is not
-    // hears that rather than a complaint about its ends.
-    let mid = 0.5 * (z0 + z1);
-    for k in 0..72 {
-        let theta = 2.0 * PI * k as f64 / 72.0;
-        let at = format!("at {:.1} degrees, mid-length", theta.to_degrees());
-        match cast(theta, mid) {
-            None => {
-                return Err(err(
-                    path,
-                    format!(
-                        "a ray from the axis {at} meets no skin: the axis leaves the limb (give `axis` through it)"
-                    ),
-                ));
-            }
-            Some((_, _, true)) => {
-                return Err(err(
-                    path,
-                    format!(
-                        "is not star-shaped from the limb axis: the ray {at} crosses the skin more than once"
-                    ),
-                ));
-            }
-            Some(_) => {}
+    }
+
+    /// The skin's distance from the axis at (theta, z), or the error saying why there is no
+    /// one distance (`at` names the place).
+    fn radius(
+        &self,
+        path: &Path,
+        theta: f64,
+        z: f64,
+        at: &dyn Fn() -> String,
+    ) -> Result<f64, MeshError> {
+        match self.cast(theta, z) {
+            None => Err(err(
+                path,
+                format!(
+                    "a ray from the axis {} meets no skin: the axis leaves the limb (give `axis` through it)",
+                    at()
+                ),
+            )),
+            Some((_, _, true)) => Err(err(
+                path,
+                format!(
+                    "is not star-shaped from the limb axis: the ray {} crosses the skin more than once",
+                    at()
+                ),
+            )),
+            Some((t, _, false)) => Ok(t),
         }
     }
+
+    /// Whether every ray of a 5-degree fan at height z meets the side (its face within 60
+    /// degrees of parallel to the axis), not a cap.
+    fn side_everywhere(&self, z: f64) -> bool {
+        (0..72).all(|k| {
+            let theta = 2.0 * PI * k as f64 / 72.0;
+            matches!(self.cast(theta, z), Some((_, nz, false)) if nz < 0.5)
+        })
+    }
+}
+
+/// Where the limb starts and ends along its axis, between the surface's extremes `z0` and
+/// `z1`: where an end is not cut square to the axis (a scan's cut, a tilted principal axis),
+/// the rays near it meet the cap, not the side, and the limb starts where every ray of a
+/// fan meets the side ([`AxisRays::side_everywhere`]), within a quarter of the length.
+fn trimmed_ends(path: &Path, rays: &AxisRays, z0: f64, z1: f64) -> Result<(f64, f64), MeshError> {
+    let length = z1 - z0;
     let step = (length / 2000.0).max(1e-5);
     let inset = 1e-4 * length;
     let end = |from: f64, dir: f64| -> Result<f64, MeshError> {
         let mut z = from;
         while (z - from).abs() < 0.25 * length {
-            if side_everywhere(z) {
+            if rays.side_everywhere(z) {
                 return Ok(z);
             }
             z += dir * step;
@@ -534,6 +563,48 @@ pub fn limb_from_surface(
     let hi = end(z1 - inset, -1.0)?;
     let trim_lo = if lo > z0 + inset { lo } else { z0 };
     let trim_hi = if hi < z1 - inset { hi } else { z1 };
+    Ok((trim_lo, trim_hi))
+}
+
+/// The surface's area, m^2.
+fn surface_area(s: &Surface) -> f64 {
+    s.triangles
+        .iter()
+        .map(|t| {
+            0.5 * norm(cross(
+                sub(s.vertices[t[1]], s.vertices[t[0]]),
+                sub(s.vertices[t[2]], s.vertices[t[0]]),
+            ))
+        })
+        .sum()
+}
+
+/// Read, check and sample a limb surface into the radius map the mesher uses.
+pub fn limb_from_surface(
+    path: &Path,
+    unit_m: f64,
+    axis: AxisChoice,
+) -> Result<(RadiusMap, SurfaceReport), MeshError> {
+    let s = read_surface(path, unit_m)?;
+    let mesh = check_closed_outward(path, &s)?;
+    let (volume, centroid, cov) = moments(&s);
+    let (dir, point) = limb_axis(path, axis, centroid, &cov)?;
+    let mut rays = AxisRays::new(&mesh, dir, point);
+    let local: Vec<[f64; 3]> = s.vertices.iter().map(|p| rays.local(*p)).collect();
+    let z0 = local.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
+    let z1 = local.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
+    let length = z1 - z0;
+    rays.reach = 10.0 * (length + local.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max));
+    // Star-shaped from the axis at all? Ask at mid-length first, so that a limb that is not
+    // hears that rather than a complaint about its ends.
+    let mid = 0.5 * (z0 + z1);
+    for k in 0..72 {
+        let theta = 2.0 * PI * k as f64 / 72.0;
+        let at = || format!("at {:.1} degrees, mid-length", theta.to_degrees());
+        rays.radius(path, theta, mid, &at)?;
+    }
+    let inset = 1e-4 * length;
+    let (trim_lo, trim_hi) = trimmed_ends(path, &rays, z0, z1)?;
     let length = trim_hi - trim_lo;
     let n_z = ((length / MAP_DZ_M).ceil() as usize).max(2) + 1;
     let radius: Result<Vec<f64>, MeshError> = (0..n_z * MAP_ANGLES)
@@ -549,39 +620,13 @@ pub fn limb_from_surface(
                     (z - trim_lo) * 1e3
                 )
             };
-            match cast(theta, z) {
-                None => Err(err(
-                    path,
-                    format!(
-                        "a ray from the axis {} meets no skin: the axis leaves the limb (give `axis` through it)",
-                        at()
-                    ),
-                )),
-                Some((_, _, true)) => Err(err(
-                    path,
-                    format!(
-                        "is not star-shaped from the limb axis: the ray {} crosses the skin more than once",
-                        at()
-                    ),
-                )),
-                Some((t, _, false)) => Ok(t),
-            }
+            rays.radius(path, theta, z, &at)
         })
         .collect();
     let radius_m = radius?;
     let r_lo = radius_m.iter().copied().fold(f64::INFINITY, f64::min);
     let r_hi = radius_m.iter().copied().fold(0.0, f64::max);
-    let area = s
-        .triangles
-        .iter()
-        .map(|t| {
-            0.5 * norm(cross(
-                sub(s.vertices[t[1]], s.vertices[t[0]]),
-                sub(s.vertices[t[2]], s.vertices[t[0]]),
-            ))
-        })
-        .sum();
-    let origin = [0, 1, 2].map(|i| point[i] + ez[i] * trim_lo);
+    let origin = [0, 1, 2].map(|i| point[i] + dir[i] * trim_lo);
     let source = path.file_name().map_or_else(
         || path.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
@@ -597,7 +642,7 @@ pub fn limb_from_surface(
             triangles: s.triangles.len(),
             vertices: s.vertices.len(),
             volume_m3: volume,
-            area_m2: area,
+            area_m2: surface_area(&s),
             axis: dir,
             origin_m: origin,
             length_m: length,

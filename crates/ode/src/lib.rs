@@ -300,22 +300,17 @@ impl Dopri5 {
         Ok((100.0 * h0).min(h1).min(span).min(self.settings.max_step))
     }
 
-    /// Integrate `y` from `t0` to `t1` (forward, `t1 > t0`), calling `observer` after every
-    /// accepted step. The right-hand side is assumed smooth inside `(t0, t1)`: put every
-    /// discontinuity of the model at a segment end. Returns at `t1` or at the first event.
-    ///
-    /// On return `y` holds the state at the end time (or event time).
-    pub fn integrate<S: System, F: FnMut(&StepView<'_>)>(
+    /// Ready a call of [`Dopri5::integrate`] at `(t0, y)`: the events' values and the first
+    /// stage there. Returns the number of events and the first step size.
+    fn start<S: System>(
         &mut self,
         sys: &mut S,
         t0: f64,
         t1: f64,
-        y: &mut [f64],
-        mut observer: F,
-    ) -> Result<End, Error<S::Error>> {
-        let n = y.len();
+        y: &[f64],
+    ) -> Result<(usize, f64), Error<S::Error>> {
         assert_eq!(
-            n,
+            y.len(),
             self.settings.atol.len(),
             "state dimension differs from atol"
         );
@@ -331,8 +326,44 @@ impl Dopri5 {
         sys.rhs(t0, y, &mut self.k[0])
             .map_err(|source| Error::System { t: t0, source })?;
         self.stats.rhs_evals += 1;
+        let h = self.initial_step(sys, t0, y, t1 - t0)?;
+        Ok((n_events, h))
+    }
+
+    /// The RMS norm of the embedded error estimate of the step of size `h` from `y` to
+    /// `y_new`, weighted by the tolerances.
+    fn error_norm(&self, h: f64, y: &[f64]) -> f64 {
+        let n = y.len();
+        let mut err = 0.0f64;
+        for i in 0..n {
+            let e = h
+                * (E1 * self.k[0][i]
+                    + E3 * self.k[2][i]
+                    + E4 * self.k[3][i]
+                    + E5 * self.k[4][i]
+                    + E6 * self.k[5][i]
+                    + E7 * self.k[6][i]);
+            let sc = self.scale(i, y[i], self.y_new[i]);
+            err += (e / sc).powi(2);
+        }
+        (err / n as f64).sqrt()
+    }
+
+    /// Integrate `y` from `t0` to `t1` (forward, `t1 > t0`), calling `observer` after every
+    /// accepted step. The right-hand side is assumed smooth inside `(t0, t1)`: put every
+    /// discontinuity of the model at a segment end. Returns at `t1` or at the first event.
+    ///
+    /// On return `y` holds the state at the end time (or event time).
+    pub fn integrate<S: System, F: FnMut(&StepView<'_>)>(
+        &mut self,
+        sys: &mut S,
+        t0: f64,
+        t1: f64,
+        y: &mut [f64],
+        mut observer: F,
+    ) -> Result<End, Error<S::Error>> {
+        let (n_events, mut h) = self.start(sys, t0, t1, y)?;
         let mut t = t0;
-        let mut h = self.initial_step(sys, t, y, t1 - t0)?;
         let mut last_rejected = false;
         let mut attempts = 0usize;
         self.facold = 1e-4;
@@ -366,20 +397,7 @@ impl Dopri5 {
                 }
                 continue;
             }
-            // Error estimate (RMS norm).
-            let mut err = 0.0f64;
-            for i in 0..n {
-                let e = h
-                    * (E1 * self.k[0][i]
-                        + E3 * self.k[2][i]
-                        + E4 * self.k[3][i]
-                        + E5 * self.k[4][i]
-                        + E6 * self.k[5][i]
-                        + E7 * self.k[6][i]);
-                let sc = self.scale(i, y[i], self.y_new[i]);
-                err += (e / sc).powi(2);
-            }
-            let err = (err / n as f64).sqrt();
+            let err = self.error_norm(h, y);
             if !err.is_finite() {
                 // A non-finite stage: shrink hard and retry, the state itself is still finite.
                 self.stats.rejected += 1;

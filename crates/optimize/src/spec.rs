@@ -402,34 +402,32 @@ fn si(src: &Source, v: &Sp<toml::Value>, key: &str) -> Result<(f64, &'static str
     to_si_any(&text).map_err(|e| src.error_at(v.span(), key, e))
 }
 
+/// The file's kind (optimize or calibrate) and the name of its table.
+fn file_kind(src: &Source, file: &OptimizeFile) -> Result<(Kind, &'static str), InputError> {
+    use cuffsim_study::schema::StudyKind;
+    match file.study.kind.as_ref().map(|k| *k.get_ref()) {
+        Some(StudyKind::Optimize) => Ok((Kind::Optimize, "optimize")),
+        Some(StudyKind::Calibrate) => Ok((Kind::Calibrate, "calibrate")),
+        _ => Err(src.error_at(
+            file.study.kind.as_ref().map_or(0..0, |k| k.span()),
+            "study.kind",
+            "expected \"optimize\" or \"calibrate\"",
+        )),
+    }
+}
+
 /// Read and resolve an optimize or calibrate file; every input error surfaces here.
 pub fn prepare(path: &Path) -> Result<Problem, InputError> {
     let text = cuffsim_study::error::read_study_text(path)?;
     let src = Source::new(path, text.clone());
     let file: OptimizeFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
-    use cuffsim_study::schema::StudyKind;
-    let kind_span = file.study.kind.as_ref().map_or(0..0, |k| k.span());
-    let kind = match file.study.kind.as_ref().map(|k| *k.get_ref()) {
-        Some(StudyKind::Optimize) => Kind::Optimize,
-        Some(StudyKind::Calibrate) => Kind::Calibrate,
-        _ => {
-            return Err(src.error_at(
-                kind_span,
-                "study.kind",
-                "expected \"optimize\" or \"calibrate\"",
-            ));
-        }
-    };
-    let section = match kind {
-        Kind::Optimize => "optimize",
-        Kind::Calibrate => "calibrate",
-    };
+    let (kind, section) = file_kind(&src, &file)?;
     let (base, set, variables_spec) = match (&file.optimize, &file.calibrate, kind) {
         (Some(o), None, Kind::Optimize) => (&o.base, &o.set, &o.variables),
         (None, Some(c), Kind::Calibrate) => (&c.base, &c.set, &c.variables),
         _ => {
             return Err(src.error_at(
-                kind_span,
+                file.study.kind.as_ref().map_or(0..0, |k| k.span()),
                 "study.kind",
                 format!("a `{section}` study needs a `[{section}]` table, and no other"),
             ));
@@ -752,6 +750,192 @@ fn indexed(path: &str, k: usize) -> String {
     format!("{path}[{k}]")
 }
 
+/// A variable's bounds in SI, their unit, and its scale (log by default for positive bounds).
+fn variable_bounds(
+    src: &Source,
+    key: &str,
+    spec: &VariableSpec,
+) -> Result<(f64, f64, &'static str, Scale), InputError> {
+    let (lo, lo_unit) = si(src, &spec.from, &format!("{key}.from"))?;
+    let (hi, hi_unit) = si(src, &spec.to, &format!("{key}.to"))?;
+    let span = spec.from.span().start..spec.to.span().end;
+    if lo_unit != hi_unit {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.from"),
+            format!("`from` is in {lo_unit:?} and `to` in {hi_unit:?}: give both in one dimension"),
+        ));
+    }
+    if !(lo < hi) {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.from"),
+            "need from < to (a fixed value belongs in the base study)",
+        ));
+    }
+    let scale = match &spec.scale {
+        Some(s) => {
+            if *s.get_ref() == Scale::Log && !(lo > 0.0) {
+                return Err(src.error_at(
+                    s.span(),
+                    &format!("{key}.scale"),
+                    "a log scale needs positive bounds",
+                ));
+            }
+            *s.get_ref()
+        }
+        None if lo > 0.0 => Scale::Log,
+        None => Scale::Linear,
+    };
+    Ok((lo, hi, lo_unit, scale))
+}
+
+/// One variable of a spec: its name, the paths it writes, and the bladder whose base value
+/// it starts from.
+type Member = (String, Vec<String>, Option<usize>);
+
+/// The variables one spec stands for: the path itself, or one per group of bladders
+/// (`table[1,2].key`).
+fn variable_members(
+    src: &Source,
+    key: &str,
+    spec: &VariableSpec,
+    path: &str,
+    n: usize,
+) -> Result<Vec<Member>, InputError> {
+    Ok(match groups(src, key, spec, n)? {
+        None => {
+            let k = cuffsim_study::document::bladder_index(path)
+                .map_err(|e| src.error_at(spec.path.span(), &format!("{key}.path"), e))?;
+            vec![(path.to_string(), vec![path.to_string()], k.or(Some(1)))]
+        }
+        Some(groups) => groups
+            .iter()
+            .map(|g| {
+                let (table, name) = path.rsplit_once('.').unwrap_or(("", path));
+                let label = format!(
+                    "{table}[{}].{name}",
+                    g.iter()
+                        .map(|k| k.to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                );
+                (
+                    label,
+                    g.iter().map(|&k| indexed(path, k)).collect(),
+                    Some(g[0]),
+                )
+            })
+            .collect(),
+    })
+}
+
+/// A variable's start: `start` in the bounds' unit, or the base study's one value for all the
+/// bladders it writes.
+#[allow(clippy::too_many_arguments)]
+fn start_value(
+    src: &Source,
+    key: &str,
+    spec: &VariableSpec,
+    base_doc: &toml::Table,
+    (path, n): (&str, usize),
+    (name, paths, first): (&str, &[String], Option<usize>),
+    lo_unit: &str,
+) -> Result<f64, InputError> {
+    if let Some(s) = &spec.start {
+        let (x, unit) = si(src, s, &format!("{key}.start"))?;
+        if unit != lo_unit {
+            return Err(src.error_at(
+                s.span(),
+                &format!("{key}.start"),
+                format!("`start` is in {unit:?}, the bounds in {lo_unit:?}"),
+            ));
+        }
+        return Ok(x);
+    }
+    let plain = cuffsim_study::document::without_index(path);
+    let bladders_of = paths
+        .iter()
+        .map(|p| cuffsim_study::document::bladder_index(p).ok().flatten())
+        .collect::<Vec<_>>();
+    let mut values = Vec::new();
+    let indices: Vec<Option<usize>> = if bladders_of.iter().all(Option::is_none) {
+        (1..=n).map(Some).collect()
+    } else {
+        bladders_of
+    };
+    for k in indices {
+        let v = get_path(base_doc, &plain, k.or(first));
+        let x = v
+            .as_ref()
+            .and_then(value_text)
+            .and_then(|t| to_si_any(&t).ok())
+            .map(|(x, _)| x);
+        values.push(x);
+    }
+    let first_value = values.first().copied().flatten();
+    match first_value {
+        Some(x) if values.iter().all(|v| *v == Some(x)) => Ok(x),
+        Some(_) => Err(src.error_at(
+            spec.path.span(),
+            &format!("{key}.start"),
+            format!("`{name}`: the base study gives its bladders different values; give `start`"),
+        )),
+        None => Err(src.error_at(
+            spec.path.span(),
+            &format!("{key}.start"),
+            format!("`{name}`: the base study gives no number for it; give `start`"),
+        )),
+    }
+}
+
+/// Every variable at each bound (the others at their start) must give a valid study, and
+/// must leave the FE tissue's factorisation alone.
+fn check_variables_resolve(
+    src: &Source,
+    out: &[(Variable, Range<usize>, String)],
+    base: &BaseStudy<'_>,
+    n: usize,
+    scenarios: &[Scenario],
+) -> Result<Vec<Variable>, InputError> {
+    let vars: Vec<Variable> = out.iter().map(|(v, _, _)| v.clone()).collect();
+    let starts: Vec<f64> = vars.iter().map(|v| v.start).collect();
+    for (i, (v, span, key)) in out.iter().enumerate() {
+        for x in [v.lower, v.start, v.upper] {
+            let mut xs = starts.clone();
+            xs[i] = x;
+            for sc in scenarios {
+                let mut doc = sc.doc.clone();
+                crate::variables::apply(&mut doc, &vars, &xs, n)
+                    .map_err(|e| src.error_at(span.clone(), &format!("{key}.path"), e))?;
+                let study = resolve_doc(base.file, &doc, base.assets).map_err(|e| {
+                    src.error_at(
+                        span.clone(),
+                        &format!("{key}.path"),
+                        format!(
+                            "`{}` = {x:e} {}: {} (at {})",
+                            v.name, v.unit, e.message, e.key
+                        ),
+                    )
+                })?;
+                if study.tissue.model().reduction_key() != sc.study.tissue.model().reduction_key() {
+                    return Err(src.error_at(
+                        span.clone(),
+                        &format!("{key}.path"),
+                        format!(
+                            "`{}` changes the FE tissue beyond its Young's modulus: every evaluation \
+                             would need a new factorisation (only E, and keys outside the tissue, can vary; on an \
+                             imported mesh, E only when every region takes the tissue's E)",
+                            v.name
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(vars)
+}
+
 fn variables(
     src: &Source,
     section: &str,
@@ -760,7 +944,6 @@ fn variables(
     n: usize,
     scenarios: &[Scenario],
 ) -> Result<Vec<Variable>, InputError> {
-    let (base_doc, base_file) = (base.doc, base.file);
     if specs.get_ref().is_empty() {
         return Err(src.error_at(
             specs.span(),
@@ -772,123 +955,17 @@ fn variables(
     for (i, spec) in specs.get_ref().iter().enumerate() {
         let key = format!("{section}.variables[{}]", i + 1);
         let path = spec.path.get_ref().trim().to_string();
-        let (lo, lo_unit) = si(src, &spec.from, &format!("{key}.from"))?;
-        let (hi, hi_unit) = si(src, &spec.to, &format!("{key}.to"))?;
-        let span = spec.from.span().start..spec.to.span().end;
-        if lo_unit != hi_unit {
-            return Err(src.error_at(
-                span,
-                &format!("{key}.from"),
-                format!(
-                    "`from` is in {lo_unit:?} and `to` in {hi_unit:?}: give both in one dimension"
-                ),
-            ));
-        }
-        if !(lo < hi) {
-            return Err(src.error_at(
-                span,
-                &format!("{key}.from"),
-                "need from < to (a fixed value belongs in the base study)",
-            ));
-        }
-        let scale = match &spec.scale {
-            Some(s) => {
-                if *s.get_ref() == Scale::Log && !(lo > 0.0) {
-                    return Err(src.error_at(
-                        s.span(),
-                        &format!("{key}.scale"),
-                        "a log scale needs positive bounds",
-                    ));
-                }
-                *s.get_ref()
-            }
-            None if lo > 0.0 => Scale::Log,
-            None => Scale::Linear,
-        };
-        let group_list = groups(src, &key, spec, n)?;
-        let members: Vec<(String, Vec<String>, Option<usize>)> = match group_list {
-            None => {
-                let k = cuffsim_study::document::bladder_index(&path)
-                    .map_err(|e| src.error_at(spec.path.span(), &format!("{key}.path"), e))?;
-                vec![(path.clone(), vec![path.clone()], k.or(Some(1)))]
-            }
-            Some(groups) => groups
-                .iter()
-                .map(|g| {
-                    let (table, name) = path.rsplit_once('.').unwrap_or(("", &path));
-                    let label = format!(
-                        "{table}[{}].{name}",
-                        g.iter()
-                            .map(|k| k.to_string())
-                            .collect::<Vec<_>>()
-                            .join(",")
-                    );
-                    (
-                        label,
-                        g.iter().map(|&k| indexed(&path, k)).collect(),
-                        Some(g[0]),
-                    )
-                })
-                .collect(),
-        };
-        for (name, paths, first) in members {
-            let start = match &spec.start {
-                Some(s) => {
-                    let (x, unit) = si(src, s, &format!("{key}.start"))?;
-                    if unit != lo_unit {
-                        return Err(src.error_at(
-                            s.span(),
-                            &format!("{key}.start"),
-                            format!("`start` is in {unit:?}, the bounds in {lo_unit:?}"),
-                        ));
-                    }
-                    x
-                }
-                None => {
-                    let plain = cuffsim_study::document::without_index(&path);
-                    let bladders_of = paths
-                        .iter()
-                        .map(|p| cuffsim_study::document::bladder_index(p).ok().flatten())
-                        .collect::<Vec<_>>();
-                    let mut values = Vec::new();
-                    let indices: Vec<Option<usize>> = if bladders_of.iter().all(Option::is_none) {
-                        (1..=n).map(Some).collect()
-                    } else {
-                        bladders_of
-                    };
-                    for k in indices {
-                        let v = get_path(base_doc, &plain, k.or(first));
-                        let x = v
-                            .as_ref()
-                            .and_then(value_text)
-                            .and_then(|t| to_si_any(&t).ok())
-                            .map(|(x, _)| x);
-                        values.push(x);
-                    }
-                    let first_value = values.first().copied().flatten();
-                    match first_value {
-                        Some(x) if values.iter().all(|v| *v == Some(x)) => x,
-                        Some(_) => {
-                            return Err(src.error_at(
-                                spec.path.span(),
-                                &format!("{key}.start"),
-                                format!(
-                                    "`{name}`: the base study gives its bladders different values; give `start`"
-                                ),
-                            ));
-                        }
-                        None => {
-                            return Err(src.error_at(
-                                spec.path.span(),
-                                &format!("{key}.start"),
-                                format!(
-                                    "`{name}`: the base study gives no number for it; give `start`"
-                                ),
-                            ));
-                        }
-                    }
-                }
-            };
+        let (lo, hi, lo_unit, scale) = variable_bounds(src, &key, spec)?;
+        for (name, paths, first) in variable_members(src, &key, spec, &path, n)? {
+            let start = start_value(
+                src,
+                &key,
+                spec,
+                base.doc,
+                (&path, n),
+                (&name, &paths, first),
+                lo_unit,
+            )?;
             if !(lo <= start && start <= hi) {
                 return Err(src.error_at(
                     spec.start.as_ref().map_or(spec.path.span(), |s| s.span()),
@@ -923,59 +1000,18 @@ fn variables(
             ));
         }
     }
-    // Every variable at each bound (the others at their start) must give a valid study, and
-    // must leave the FE tissue's factorisation alone.
-    let vars: Vec<Variable> = out.iter().map(|(v, _, _)| v.clone()).collect();
-    let starts: Vec<f64> = vars.iter().map(|v| v.start).collect();
-    for (i, (v, span, key)) in out.iter().enumerate() {
-        for x in [v.lower, v.start, v.upper] {
-            let mut xs = starts.clone();
-            xs[i] = x;
-            for sc in scenarios {
-                let mut doc = sc.doc.clone();
-                crate::variables::apply(&mut doc, &vars, &xs, n)
-                    .map_err(|e| src.error_at(span.clone(), &format!("{key}.path"), e))?;
-                let study = resolve_doc(base_file, &doc, base.assets).map_err(|e| {
-                    src.error_at(
-                        span.clone(),
-                        &format!("{key}.path"),
-                        format!(
-                            "`{}` = {x:e} {}: {} (at {})",
-                            v.name, v.unit, e.message, e.key
-                        ),
-                    )
-                })?;
-                if study.tissue.model().reduction_key() != sc.study.tissue.model().reduction_key() {
-                    return Err(src.error_at(
-                        span.clone(),
-                        &format!("{key}.path"),
-                        format!(
-                            "`{}` changes the FE tissue beyond its Young's modulus: every evaluation \
-                             would need a new factorisation (only E, and keys outside the tissue, can vary; on an \
-                             imported mesh, E only when every region takes the tissue's E)",
-                            v.name
-                        ),
-                    ));
-                }
-            }
-        }
-    }
-    Ok(vars)
+    check_variables_resolve(src, &out, base, n, scenarios)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn target(
+/// A target's series: a bladder's contact pressure or a vein point's mean tissue pressure.
+fn target_series(
     src: &Source,
-    dir: &Path,
-    i: usize,
+    key: &str,
     t: &TargetSpec,
     n: usize,
     veins: &[String],
-    base: &ResolvedStudy,
-    end_s: f64,
-) -> Result<Target, InputError> {
-    let key = format!("optimize.targets[{}]", i + 1);
-    let series = match (&t.bladder, &t.vein) {
+) -> Result<Series, InputError> {
+    match (&t.bladder, &t.vein) {
         (Some(b), None) => {
             let k = *b.get_ref();
             if k < 1 || k as usize > n {
@@ -985,7 +1021,7 @@ fn target(
                     format!("bladder numbers run from 1 to {n}"),
                 ));
             }
-            Series::ContactPressure(k as usize - 1)
+            Ok(Series::ContactPressure(k as usize - 1))
         }
         (None, Some(v)) => {
             let i = veins.iter().position(|x| x == v.get_ref()).ok_or_else(|| {
@@ -1002,15 +1038,129 @@ fn target(
                     },
                 )
             })?;
-            Series::VeinPressure(i)
+            Ok(Series::VeinPressure(i))
         }
-        _ => {
-            return Err(src.error(
-                &key,
-                "give `bladder = k` (contact pressure) or `vein = \"name\"` (mean tissue pressure), one of them",
-            ));
-        }
+        _ => Err(src.error(
+            key,
+            "give `bladder = k` (contact pressure) or `vein = \"name\"` (mean tissue pressure), one of them",
+        )),
+    }
+}
+
+/// A trapezoid target curve: `plateau` reached after `rise` from `start`, released at
+/// `release` (by default the first bladder's end of hold) over `fall`.
+fn trapezoid(
+    src: &Source,
+    key: &str,
+    t: &TargetSpec,
+    base: &ResolvedStudy,
+) -> Result<Curve, InputError> {
+    let plateau = t
+        .plateau
+        .as_ref()
+        .ok_or_else(|| src.error(&format!("{key}.plateau"), "a trapezoid needs `plateau`"))?;
+    let rise = t
+        .rise
+        .as_ref()
+        .ok_or_else(|| src.error(&format!("{key}.rise"), "a trapezoid needs `rise`"))?;
+    let start_s = t.start.as_ref().map_or(0.0, |s| s.get_ref().si);
+    let sch = &base.bladders[0].schedule;
+    let release_s = t
+        .release
+        .as_ref()
+        .map_or(sch.delay_s + sch.inflate_s + sch.hold_s, |r| r.get_ref().si);
+    let fall_s = t.fall.as_ref().map_or(1.0, |f| f.get_ref().si);
+    if !(rise.get_ref().si > 0.0) || !(fall_s > 0.0) {
+        return Err(src.error_at(
+            rise.span(),
+            &format!("{key}.rise"),
+            "rise and fall times must be positive",
+        ));
+    }
+    if !(release_s >= start_s + rise.get_ref().si) {
+        return Err(src.error_at(
+            t.release.as_ref().map_or(rise.span(), |r| r.span()),
+            &format!("{key}.release"),
+            "the release must come after the rise",
+        ));
+    }
+    Ok(Curve::Trapezoid {
+        start_s,
+        rise_s: rise.get_ref().si,
+        plateau_pa: plateau.get_ref().si,
+        release_s,
+        fall_s,
+    })
+}
+
+/// A sampled target curve given in the file (`time`, `pressure`).
+fn sampled(src: &Source, key: &str, t: &TargetSpec) -> Result<Curve, InputError> {
+    let (Some(time), Some(pressure)) = (&t.time, &t.pressure) else {
+        return Err(src.error(key, "a sampled target needs `time` and `pressure`"));
     };
+    let time_s: Vec<f64> = time.get_ref().iter().map(|q| q.si).collect();
+    let pressure_pa: Vec<f64> = pressure.get_ref().iter().map(|q| q.si).collect();
+    if time_s.len() != pressure_pa.len() || time_s.len() < 2 {
+        return Err(src.error_at(
+            pressure.span(),
+            &format!("{key}.pressure"),
+            "`time` and `pressure` need the same number of samples, at least 2",
+        ));
+    }
+    if time_s.windows(2).any(|w| !(w[1] > w[0])) {
+        return Err(src.error_at(time.span(), &format!("{key}.time"), "times must increase"));
+    }
+    Ok(Curve::Sampled {
+        time_s,
+        pressure_pa,
+    })
+}
+
+/// A sampled target curve read from a CSV file beside the study: `column`, by default the
+/// series' own column of timeseries.csv.
+fn curve_from_file(
+    src: &Source,
+    (dir, key): (&Path, &str),
+    (t, f): (&TargetSpec, &Sp<String>),
+    series: &Series,
+    veins: &[String],
+) -> Result<Curve, InputError> {
+    let column = t.column.as_ref().map_or_else(
+        || match series {
+            Series::ContactPressure(k) => format!("pc{}_pa", k + 1),
+            Series::BladderPressure(k) => format!("p{}_pa", k + 1),
+            Series::VeinPressure(i) => format!("{}_mean_tissue_pressure_pa", veins[*i]),
+        },
+        |c| c.get_ref().clone(),
+    );
+    let (time_s, cols) = read_csv_columns(&dir.join(f.get_ref()), std::slice::from_ref(&column))
+        .map_err(|e| src.error_at(f.span(), &format!("{key}.file"), e))?;
+    let pressure_pa = cols.into_iter().next().flatten().ok_or_else(|| {
+        src.error_at(
+            f.span(),
+            &format!("{key}.column"),
+            format!("{} has no column `{column}`", f.get_ref()),
+        )
+    })?;
+    Ok(Curve::Sampled {
+        time_s,
+        pressure_pa,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn target(
+    src: &Source,
+    dir: &Path,
+    i: usize,
+    t: &TargetSpec,
+    n: usize,
+    veins: &[String],
+    base: &ResolvedStudy,
+    end_s: f64,
+) -> Result<Target, InputError> {
+    let key = format!("optimize.targets[{}]", i + 1);
+    let series = target_series(src, &key, t, n, veins)?;
     let weight = match &t.weight {
         Some(w) if !(*w.get_ref() > 0.0) => {
             return Err(src.error_at(w.span(), &format!("{key}.weight"), "must be positive"));
@@ -1018,95 +1168,12 @@ fn target(
         Some(w) => *w.get_ref(),
         None => 1.0,
     };
-    let trapezoid = t.plateau.is_some() || t.rise.is_some() || t.release.is_some();
-    let sampled = t.time.is_some() || t.pressure.is_some();
-    let curve = match (trapezoid, sampled, &t.file) {
-        (true, false, None) => {
-            let plateau = t.plateau.as_ref().ok_or_else(|| {
-                src.error(&format!("{key}.plateau"), "a trapezoid needs `plateau`")
-            })?;
-            let rise = t
-                .rise
-                .as_ref()
-                .ok_or_else(|| src.error(&format!("{key}.rise"), "a trapezoid needs `rise`"))?;
-            let start_s = t.start.as_ref().map_or(0.0, |s| s.get_ref().si);
-            let sch = &base.bladders[0].schedule;
-            let release_s = t
-                .release
-                .as_ref()
-                .map_or(sch.delay_s + sch.inflate_s + sch.hold_s, |r| r.get_ref().si);
-            let fall_s = t.fall.as_ref().map_or(1.0, |f| f.get_ref().si);
-            if !(rise.get_ref().si > 0.0) || !(fall_s > 0.0) {
-                return Err(src.error_at(
-                    rise.span(),
-                    &format!("{key}.rise"),
-                    "rise and fall times must be positive",
-                ));
-            }
-            if !(release_s >= start_s + rise.get_ref().si) {
-                return Err(src.error_at(
-                    t.release.as_ref().map_or(rise.span(), |r| r.span()),
-                    &format!("{key}.release"),
-                    "the release must come after the rise",
-                ));
-            }
-            Curve::Trapezoid {
-                start_s,
-                rise_s: rise.get_ref().si,
-                plateau_pa: plateau.get_ref().si,
-                release_s,
-                fall_s,
-            }
-        }
-        (false, true, None) => {
-            let (Some(time), Some(pressure)) = (&t.time, &t.pressure) else {
-                return Err(src.error(&key, "a sampled target needs `time` and `pressure`"));
-            };
-            let time_s: Vec<f64> = time.get_ref().iter().map(|q| q.si).collect();
-            let pressure_pa: Vec<f64> = pressure.get_ref().iter().map(|q| q.si).collect();
-            if time_s.len() != pressure_pa.len() || time_s.len() < 2 {
-                return Err(src.error_at(
-                    pressure.span(),
-                    &format!("{key}.pressure"),
-                    "`time` and `pressure` need the same number of samples, at least 2",
-                ));
-            }
-            if time_s.windows(2).any(|w| !(w[1] > w[0])) {
-                return Err(src.error_at(
-                    time.span(),
-                    &format!("{key}.time"),
-                    "times must increase",
-                ));
-            }
-            Curve::Sampled {
-                time_s,
-                pressure_pa,
-            }
-        }
-        (false, false, Some(f)) => {
-            let column = t.column.as_ref().map_or_else(
-                || match &series {
-                    Series::ContactPressure(k) => format!("pc{}_pa", k + 1),
-                    Series::BladderPressure(k) => format!("p{}_pa", k + 1),
-                    Series::VeinPressure(i) => format!("{}_mean_tissue_pressure_pa", veins[*i]),
-                },
-                |c| c.get_ref().clone(),
-            );
-            let (time_s, cols) =
-                read_csv_columns(&dir.join(f.get_ref()), std::slice::from_ref(&column))
-                    .map_err(|e| src.error_at(f.span(), &format!("{key}.file"), e))?;
-            let pressure_pa = cols.into_iter().next().flatten().ok_or_else(|| {
-                src.error_at(
-                    f.span(),
-                    &format!("{key}.column"),
-                    format!("{} has no column `{column}`", f.get_ref()),
-                )
-            })?;
-            Curve::Sampled {
-                time_s,
-                pressure_pa,
-            }
-        }
+    let trapezoid_given = t.plateau.is_some() || t.rise.is_some() || t.release.is_some();
+    let sampled_given = t.time.is_some() || t.pressure.is_some();
+    let curve = match (trapezoid_given, sampled_given, &t.file) {
+        (true, false, None) => trapezoid(src, &key, t, base)?,
+        (false, true, None) => sampled(src, &key, t)?,
+        (false, false, Some(f)) => curve_from_file(src, (dir, &key), (t, f), &series, veins)?,
         _ => {
             return Err(src.error(
                 &key,

@@ -190,16 +190,11 @@ pub fn aggregate(a: Aggregation, f: &[f64]) -> f64 {
     }
 }
 
-/// Solve the subproblem. Variables, in order: d (n), the slacks v (one per constraint), and for
-/// worst-case aggregation the epigraph variable t.
-pub fn solve(input: &SubproblemInput) -> Step {
+/// The objective `1/2 x^T P x + q^T x` over the `nv` variables: P's upper triangle and q.
+fn objective(input: &SubproblemInput, nv: usize, worst: bool) -> (CscMatrix<f64>, Vec<f64>) {
     let n = input.offset.len();
     let nc = input.constraints.len();
-    let worst = input.aggregation == Aggregation::Worst && input.scenarios.len() > 1;
-    let nv = n + nc + usize::from(worst);
     let s_count = input.scenarios.len().max(1) as f64;
-
-    // Objective 1/2 x^T P x + q^T x (P: upper triangle).
     let mut p = vec![0.0; n * n];
     let mut q = vec![0.0; nv];
     if !worst {
@@ -233,68 +228,100 @@ pub fn solve(input: &SubproblemInput) -> Step {
             }
         }
     }
-    let pm = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
+    (CscMatrix::new_from_triplets(nv, nv, pi, pj, pv), q)
+}
 
-    // Constraints b - A x in K.
-    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut row = 0;
-    let mut push = |r: usize, c: usize, v: f64, ai: &mut Vec<usize>, aj: &mut Vec<usize>| {
+/// The constraints `b - A x in K` in triplets, row by row.
+#[derive(Default)]
+struct ConstraintRows {
+    ai: Vec<usize>,
+    aj: Vec<usize>,
+    av: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl ConstraintRows {
+    /// The next row's index.
+    fn row(&self) -> usize {
+        self.b.len()
+    }
+    /// An entry of the current row (zeros are not stored).
+    fn push(&mut self, c: usize, v: f64) {
         if v != 0.0 {
-            ai.push(r);
-            aj.push(c);
-            av.push(v);
+            self.ai.push(self.b.len());
+            self.aj.push(c);
+            self.av.push(v);
         }
-    };
-    // Linearised constraints: G d - v <= -c.
+    }
+    /// End the current row with its right-hand side.
+    fn end(&mut self, b: f64) {
+        self.b.push(b);
+    }
+}
+
+/// The constraints and their cones: the linearised constraints `G d - v <= -c`, the slacks
+/// `-v <= 0`, the bounds and trust region, and for worst-case aggregation one second-order
+/// cone per scenario. Returns them with the first rows of the upper and lower bounds.
+fn constraints(
+    input: &SubproblemInput,
+    worst: bool,
+) -> (ConstraintRows, Vec<SupportedConeT<f64>>, usize, usize) {
+    let n = input.offset.len();
+    let nc = input.constraints.len();
+    let mut a = ConstraintRows::default();
     for (i, g) in input.constraint_jacobian.iter().enumerate() {
         for k in 0..n {
-            push(row, k, g[k], &mut ai, &mut aj);
+            a.push(k, g[k]);
         }
-        push(row, n + i, -1.0, &mut ai, &mut aj);
-        b.push(-input.constraints[i]);
-        row += 1;
+        a.push(n + i, -1.0);
+        a.end(-input.constraints[i]);
     }
-    // Slacks: -v <= 0.
     for i in 0..nc {
-        push(row, n + i, -1.0, &mut ai, &mut aj);
-        b.push(0.0);
-        row += 1;
+        a.push(n + i, -1.0);
+        a.end(0.0);
     }
     // Bounds and trust region: d <= min(upper, radius), -d <= min(-lower, radius).
-    let upper_rows = row;
+    let upper_rows = a.row();
     for k in 0..n {
-        push(row, k, 1.0, &mut ai, &mut aj);
-        b.push(input.upper[k].min(input.radius).max(0.0));
-        row += 1;
+        a.push(k, 1.0);
+        a.end(input.upper[k].min(input.radius).max(0.0));
     }
-    let lower_rows = row;
+    let lower_rows = a.row();
     for k in 0..n {
-        push(row, k, -1.0, &mut ai, &mut aj);
-        b.push((-input.lower[k]).min(input.radius).max(0.0));
-        row += 1;
+        a.push(k, -1.0);
+        a.end((-input.lower[k]).min(input.radius).max(0.0));
     }
-    let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(row)];
+    let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(a.row())];
     if worst {
         let t = n + nc;
         for s in input.scenarios {
             // (t - rest/2 + 1/2, rho + R d, t - rest/2 - 1/2) in SOC.
-            push(row, t, -1.0, &mut ai, &mut aj);
-            b.push(0.5 - 0.5 * s.rest);
-            row += 1;
+            a.push(t, -1.0);
+            a.end(0.5 - 0.5 * s.rest);
             for i in 0..n {
                 for k in 0..n {
-                    push(row, k, -s.r_factor[i * n + k], &mut ai, &mut aj);
+                    a.push(k, -s.r_factor[i * n + k]);
                 }
-                b.push(s.rho[i]);
-                row += 1;
+                a.end(s.rho[i]);
             }
-            push(row, t, -1.0, &mut ai, &mut aj);
-            b.push(-0.5 - 0.5 * s.rest);
-            row += 1;
+            a.push(t, -1.0);
+            a.end(-0.5 - 0.5 * s.rest);
             cones.push(SecondOrderConeT(n + 2));
         }
     }
-    let am = CscMatrix::new_from_triplets(row, nv, ai, aj, av);
+    (a, cones, upper_rows, lower_rows)
+}
+
+/// Solve the subproblem. Variables, in order: d (n), the slacks v (one per constraint), and for
+/// worst-case aggregation the epigraph variable t.
+pub fn solve(input: &SubproblemInput) -> Step {
+    let n = input.offset.len();
+    let nc = input.constraints.len();
+    let worst = input.aggregation == Aggregation::Worst && input.scenarios.len() > 1;
+    let nv = n + nc + usize::from(worst);
+    let (pm, q) = objective(input, nv, worst);
+    let (rows, cones, upper_rows, lower_rows) = constraints(input, worst);
+    let am = CscMatrix::new_from_triplets(rows.row(), nv, rows.ai, rows.aj, rows.av);
     let settings = DefaultSettings {
         verbose: false,
         ..DefaultSettings::default()
@@ -306,7 +333,7 @@ pub fn solve(input: &SubproblemInput) -> Step {
         bound_multipliers: (vec![0.0; n], vec![0.0; n]),
         status,
     };
-    let Ok(mut solver) = DefaultSolver::new(&pm, &q, &am, &b, &cones, settings) else {
+    let Ok(mut solver) = DefaultSolver::new(&pm, &q, &am, &rows.b, &cones, settings) else {
         return failed(SolverStatus::NumericalError);
     };
     solver.solve();

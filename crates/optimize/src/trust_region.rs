@@ -474,6 +474,375 @@ fn pays_penalty(
         })
 }
 
+/// The subproblem's step at penalty `mu`, the penalty steered: while the step pays the full
+/// penalty for a violation, a tenfold mu is tried and kept if the step then reduces the
+/// linearised violation (mu was too small); if it does not, the linearised constraints cannot
+/// be met in this region and mu stays. Returns the step and the penalty it was solved at.
+fn steered_step(
+    frame: &Frame,
+    e: &Evaluation,
+    radius: f64,
+    mut mu: f64,
+    mu_max: f64,
+) -> (subproblem::Step, f64) {
+    let (lin, settings) = (frame.lin, frame.settings);
+    let solve_at = |mu: f64| subproblem::solve(&frame.input(&e.constraints, radius, mu));
+    let mut step = solve_at(mu);
+    while mu < mu_max && step.model_merit.is_finite() && pays_penalty(e, lin, &step, mu, settings) {
+        let stronger = solve_at(10.0 * mu);
+        if !stronger.model_merit.is_finite()
+            || linear_violation(e, lin, &stronger.d) > 0.99 * linear_violation(e, lin, &step.d)
+        {
+            break;
+        }
+        mu *= 10.0;
+        step = stronger;
+    }
+    (step, mu)
+}
+
+/// The step to try and the model's decrease it is judged against. Geodesic acceleration
+/// (Transtrum and Sethna): in a narrow curved valley the Gauss-Newton step leaves the valley,
+/// and the trust region then crawls. The residuals' second derivative along d, from one extra
+/// evaluation (counted in `evaluations`), gives the correction a with J a = -r''; the step
+/// d + a/2 follows the valley's curve. Kept only while small (|a| <= 0.75 |d|), as the
+/// second-order term of a series should be.
+#[allow(clippy::too_many_arguments)]
+fn accelerated_step(
+    model: &dyn Evaluator,
+    frame: &Frame,
+    xi: &[f64],
+    e: &Evaluation,
+    step: &subproblem::Step,
+    (radius, mu): (f64, f64),
+    (phi_now, predicted): (f64, f64),
+    evaluations: &mut usize,
+) -> (Vec<f64>, f64) {
+    let settings = frame.settings;
+    let mut d = step.d.clone();
+    if settings.geodesic_acceleration
+        && let Some(a) = acceleration(model, xi, e, frame.lin, &step.d, settings)
+    {
+        *evaluations += 1;
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm(&a) <= 0.75 * norm(&step.d) {
+            for k in 0..d.len() {
+                d[k] = (step.d[k] + 0.5 * a[k])
+                    .clamp(frame.lower[k].max(-radius), frame.upper[k].min(radius));
+            }
+        }
+    }
+    if d == step.d {
+        return (d, predicted);
+    }
+    let at = subproblem::model_merit(&frame.input(&e.constraints, radius, mu), &d);
+    // The accelerated step is judged against the model's decrease at the plain step (the
+    // model cannot see the curvature it corrects for).
+    (d, (phi_now - at).max(predicted))
+}
+
+/// `xi + d` kept in the box.
+fn moved(xi: &[f64], d: &[f64]) -> Vec<f64> {
+    xi.iter()
+        .zip(d)
+        .map(|(x, d)| (x + d).clamp(0.0, 1.0))
+        .collect()
+}
+
+/// Second-order correction (the Maratos effect): a step along a curved active constraint
+/// violates it by O(|d|^2), which the l1 merit punishes though the step is good. Re-solve with
+/// the constraints' values at the trial point `te`, shifted back by the linear part, and try
+/// the corrected step once (its evaluation counted in `evaluations`). Returns its ratio,
+/// point and evaluation when it is accepted.
+#[allow(clippy::too_many_arguments)]
+fn second_order_correction(
+    model: &dyn Evaluator,
+    frame: &Frame,
+    (xi, xi0): (&[f64], &[f64]),
+    e: &Evaluation,
+    te: &Evaluation,
+    step: &subproblem::Step,
+    (radius, mu, phi_now): (f64, f64, f64),
+    evaluations: &mut usize,
+) -> Option<(f64, Vec<f64>, Evaluation)> {
+    let shifted: Vec<f64> = te
+        .constraints
+        .iter()
+        .zip(&frame.lin.cjac)
+        .map(|(c, g)| c - g.iter().zip(&step.d).map(|(a, b)| a * b).sum::<f64>())
+        .collect();
+    let corrected = subproblem::solve(&frame.input(&shifted, radius, mu));
+    if !corrected.model_merit.is_finite() {
+        return None;
+    }
+    let model_at = subproblem::model_merit(&frame.input(&e.constraints, radius, mu), &corrected.d);
+    let predicted = phi_now - model_at;
+    let second = moved(xi, &corrected.d);
+    *evaluations += 1;
+    if predicted <= 0.0 {
+        return None;
+    }
+    let se = model.evaluate(&second).ok()?;
+    let (_, phi2) = merit(&se, &second, xi0, frame.settings, mu);
+    let ratio = (phi_now - phi2) / predicted;
+    (ratio > 1e-4).then_some((ratio, second, se))
+}
+
+/// The trust radius after a step of length `step_norm` with agreement `ratio`.
+fn next_radius(radius: f64, ratio: f64, step_norm: f64, settings: &Settings) -> f64 {
+    if ratio < 0.25 {
+        0.25 * step_norm
+    } else if ratio > 0.75 && step_norm >= 0.9 * radius {
+        (2.0 * radius).min(settings.max_radius)
+    } else {
+        radius
+    }
+}
+
+/// Why the loop stops at the current point before taking a step, if it does.
+fn convergence(
+    feasible: bool,
+    pg: f64,
+    f_now: f64,
+    (step_norm, radius): (f64, f64),
+    (predicted, phi_now): (f64, f64),
+    settings: &Settings,
+) -> Option<StopReason> {
+    if feasible && pg <= settings.gradient_tolerance * (1.0 + f_now) {
+        Some(StopReason::ProjectedGradient)
+    } else if step_norm <= settings.step_tolerance
+        || radius <= settings.step_tolerance
+        || predicted <= 1e-13 * phi_now.abs().max(1e-300)
+    {
+        Some(StopReason::SmallStep)
+    } else {
+        None
+    }
+}
+
+/// The trial point of a step and its agreement ratio (actual over predicted decrease of the
+/// merit; -inf where the model cannot evaluate it), after the geodesic acceleration and, when
+/// the ratio is poor because the step violates a curved constraint, the second-order
+/// correction. Counts its evaluations in `evaluations`.
+#[allow(clippy::too_many_arguments)]
+fn trial_step(
+    model: &dyn Evaluator,
+    frame: &Frame,
+    (xi, xi0, e): (&[f64], &[f64], &Evaluation),
+    step: &subproblem::Step,
+    (radius, mu): (f64, f64),
+    (phi_now, predicted): (f64, f64),
+    evaluations: &mut usize,
+) -> Result<(f64, Vec<f64>, Option<Evaluation>), LoopError> {
+    let settings = frame.settings;
+    let (d, predicted) = accelerated_step(
+        model,
+        frame,
+        xi,
+        e,
+        step,
+        (radius, mu),
+        (phi_now, predicted),
+        evaluations,
+    );
+    let mut trial = moved(xi, &d);
+    let trial_eval = model.evaluate(&trial);
+    *evaluations += 1;
+    let (mut ratio, mut trial_pair) = match trial_eval {
+        Ok(te) => {
+            let (_, phi_trial) = merit(&te, &trial, xi0, settings, mu);
+            ((phi_now - phi_trial) / predicted, Some(te))
+        }
+        // A design the model cannot evaluate (a bladder squeezed flat): shrink.
+        Err(EvaluationError::Infeasible(_)) => (f64::NEG_INFINITY, None),
+        Err(fatal) => return Err(LoopError::Fatal(fatal)),
+    };
+    if ratio <= 1e-4
+        && let Some(te) = &trial_pair
+        && te.max_violation() > 0.5 * settings.constraint_tolerance
+        && let Some((r2, second, se)) = second_order_correction(
+            model,
+            frame,
+            (xi, xi0),
+            e,
+            te,
+            step,
+            (radius, mu, phi_now),
+            evaluations,
+        )
+    {
+        ratio = r2;
+        trial = second;
+        trial_pair = Some(se);
+    }
+    Ok((ratio, trial, trial_pair))
+}
+
+/// The penalty at the current point. At a feasible point it only needs to exceed the
+/// multipliers: bring it down to ten times the last ones (but not below the current objective,
+/// so a violation of the constraints' own scale never pays), so that the constraints'
+/// evaluation noise (the integrator's tolerance) is not amplified by a penalty set by the
+/// start.
+fn lowered_penalty(
+    mu: f64,
+    multipliers: &[f64],
+    (e, xi, xi0): (&Evaluation, &[f64], &[f64]),
+    scale: f64,
+    settings: &Settings,
+) -> f64 {
+    if e.max_violation() > settings.constraint_tolerance {
+        return mu;
+    }
+    let largest = multipliers.iter().copied().fold(0.0, f64::max);
+    let f_here = merit(e, xi, xi0, settings, 0.0).0;
+    mu.min((10.0 * largest).max(f_here).max(1e-6 * scale))
+}
+
+/// The state of the loop between iterations.
+struct Iterate {
+    xi: Vec<f64>,
+    e: Evaluation,
+    lin: Linearisation,
+    /// Whether `lin` belongs to `xi`.
+    linearised_here: bool,
+    radius: f64,
+    mu: f64,
+    multipliers: Vec<f64>,
+    pg: f64,
+    evaluations: usize,
+    history: Vec<IterationRecord>,
+}
+
+/// How one iteration ended.
+enum Turn {
+    /// Go on from the (possibly new) iterate.
+    Continue,
+    /// Stop for this reason.
+    Stop(StopReason),
+}
+
+/// One iteration of [`minimise`]: the subproblem's step, its trial and the decision, the
+/// iteration's record pushed to the history and shown to `progress`.
+fn iterate(
+    model: &dyn Evaluator,
+    it: &mut Iterate,
+    (iteration, xi0, scale): (usize, &[f64], f64),
+    settings: &Settings,
+    progress: &mut dyn FnMut(&IterationRecord),
+) -> Result<Turn, LoopError> {
+    if !it.linearised_here {
+        let used;
+        (it.lin, used) = linearise(model, &it.xi, &it.e, settings.fd_step)?;
+        it.evaluations += used;
+        it.linearised_here = true;
+    }
+    let (xi, e, radius) = (&it.xi, &it.e, it.radius);
+    let frame = Frame::new(e, &it.lin, xi, xi0, settings);
+    it.mu = lowered_penalty(it.mu, &it.multipliers, (e, xi, xi0), scale, settings);
+    let step;
+    (step, it.mu) = steered_step(&frame, e, radius, it.mu, 1e8 * scale);
+    let mu = it.mu;
+    let status = format!("{:?}", step.status);
+    if !step.model_merit.is_finite() {
+        let failed = IterationRecord {
+            iteration,
+            clarabel_status: status,
+            accepted: false,
+            ratio: f64::NAN,
+            step: 0.0,
+            ..it.history.last().cloned().expect("the start is recorded")
+        };
+        progress(&failed);
+        it.history.push(failed);
+        return Ok(Turn::Stop(StopReason::SubproblemFailed));
+    }
+    it.multipliers = step.multipliers.clone();
+    it.pg = projected_gradient(e, &it.lin, &it.multipliers, xi, xi0, settings);
+    let (f_now, phi_now) = merit(e, xi, xi0, settings, mu);
+    let feasible = e.max_violation() <= settings.constraint_tolerance;
+    let step_norm = step.d.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
+    let predicted = phi_now - step.model_merit;
+    let record = |objective, merit, ratio, accepted, radius, violation, evaluations, at: &[f64]| {
+        IterationRecord {
+            xi: at.to_vec(),
+            iteration,
+            objective,
+            merit,
+            step: step_norm,
+            trust_radius: radius,
+            max_violation: violation,
+            projected_gradient: it.pg,
+            ratio,
+            accepted,
+            penalty: mu,
+            clarabel_status: status.clone(),
+            evaluations,
+        }
+    };
+    let converged = convergence(
+        feasible,
+        it.pg,
+        f_now,
+        (step_norm, radius),
+        (predicted, phi_now),
+        settings,
+    );
+    if let Some(reason) = converged {
+        let r = record(
+            f_now,
+            phi_now,
+            f64::NAN,
+            false,
+            radius,
+            e.max_violation(),
+            it.evaluations,
+            xi,
+        );
+        it.history.push(r);
+        progress(it.history.last().expect("just pushed"));
+        return Ok(Turn::Stop(reason));
+    }
+    let mut evaluations = it.evaluations;
+    let (ratio, trial, trial_pair) = trial_step(
+        model,
+        &frame,
+        (xi, xi0, e),
+        &step,
+        (radius, mu),
+        (phi_now, predicted),
+        &mut evaluations,
+    )?;
+    let accepted = ratio > 1e-4;
+    let radius = next_radius(radius, ratio, step_norm, settings);
+    let r = accepted.then(|| (trial, trial_pair.expect("an accepted trial was evaluated")));
+    let (at_xi, at_e) = match &r {
+        Some((x, te)) => (x.as_slice(), te),
+        None => (xi.as_slice(), e),
+    };
+    let (f_new, phi_new) = merit(at_e, at_xi, xi0, settings, mu);
+    let rec = record(
+        f_new,
+        phi_new,
+        ratio,
+        accepted,
+        radius,
+        at_e.max_violation(),
+        evaluations,
+        at_xi,
+    );
+    drop(frame);
+    it.history.push(rec);
+    it.radius = radius;
+    it.evaluations = evaluations;
+    if let Some((x, te)) = r {
+        it.xi = x;
+        it.e = te;
+        it.linearised_here = false;
+    }
+    progress(it.history.last().expect("just pushed"));
+    Ok(Turn::Continue)
+}
+
 /// Minimise from `start` (xi). `progress` sees every iteration's record.
 pub fn minimise(
     model: &dyn Evaluator,
@@ -481,17 +850,14 @@ pub fn minimise(
     settings: &Settings,
     progress: &mut dyn FnMut(&IterationRecord),
 ) -> Result<Outcome, LoopError> {
-    let n = model.dimension();
     let xi0: Vec<f64> = start.iter().map(|x| x.clamp(0.0, 1.0)).collect();
-    let mut xi = xi0.clone();
-    let mut e = model.evaluate(&xi).map_err(LoopError::Start)?;
-    let mut evaluations = 1;
+    let xi = xi0.clone();
+    let e = model.evaluate(&xi).map_err(LoopError::Start)?;
     let (f_start, _) = merit(&e, &xi, &xi0, settings, 0.0);
     let scale = f_start.max(1.0);
-    let mut mu = 10.0 * scale;
-    let mu_max = 1e8 * scale;
-    let mut radius = settings.initial_radius;
-    let mut history = vec![IterationRecord {
+    let mu = 10.0 * scale;
+    let radius = settings.initial_radius;
+    let start_record = IterationRecord {
         iteration: 0,
         objective: f_start,
         merit: merit(&e, &xi, &xi0, settings, mu).1,
@@ -503,245 +869,54 @@ pub fn minimise(
         accepted: true,
         penalty: mu,
         clarabel_status: String::new(),
-        evaluations,
+        evaluations: 1,
         xi: xi.clone(),
-    }];
-    progress(&history[0]);
-    let (mut lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
-    evaluations += used;
-    let mut multipliers = vec![0.0; e.constraints.len()];
-    let mut pg = f64::NAN;
+    };
+    progress(&start_record);
+    let (lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
+    let mut it = Iterate {
+        multipliers: vec![0.0; e.constraints.len()],
+        xi,
+        e,
+        lin,
+        linearised_here: true,
+        radius,
+        mu,
+        pg: f64::NAN,
+        evaluations: 1 + used,
+        history: vec![start_record],
+    };
     let mut stop = StopReason::IterationLimit;
-    let mut linearised_here = true;
     for iteration in 1..=settings.max_iterations {
-        if !linearised_here {
-            let used;
-            (lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
-            evaluations += used;
-            linearised_here = true;
-        }
-        let frame = Frame::new(&e, &lin, &xi, &xi0, settings);
-        let (lower, upper) = (&frame.lower, &frame.upper);
-        // At a feasible point the penalty only needs to exceed the multipliers: bring it down
-        // to ten times the last ones (but not below the current objective, so a violation of
-        // the constraints' own scale never pays), so that the constraints' evaluation noise
-        // (the integrator's tolerance) is not amplified by a penalty set by the start.
-        if e.max_violation() <= settings.constraint_tolerance {
-            let largest = multipliers.iter().copied().fold(0.0, f64::max);
-            let f_here = merit(&e, &xi, &xi0, settings, 0.0).0;
-            mu = mu.min((10.0 * largest).max(f_here).max(1e-6 * scale));
-        }
-        let solve_with =
-            |mu: f64, constraints: &[f64]| subproblem::solve(&frame.input(constraints, radius, mu));
-        let solve_at = |mu: f64| solve_with(mu, &e.constraints);
-        let mut step = solve_at(mu);
-        // Steering: while the step pays the full penalty for a violation, try a tenfold mu, and
-        // keep it if the step then reduces the linearised violation (mu was too small); if it
-        // does not, the linearised constraints cannot be met in this region and mu stays.
-        while mu < mu_max
-            && step.model_merit.is_finite()
-            && pays_penalty(&e, &lin, &step, mu, settings)
+        if let Turn::Stop(reason) =
+            iterate(model, &mut it, (iteration, &xi0, scale), settings, progress)?
         {
-            let stronger = solve_at(10.0 * mu);
-            if !stronger.model_merit.is_finite()
-                || linear_violation(&e, &lin, &stronger.d)
-                    > 0.99 * linear_violation(&e, &lin, &step.d)
-            {
-                break;
-            }
-            mu *= 10.0;
-            step = stronger;
-        }
-        let status = format!("{:?}", step.status);
-        if !step.model_merit.is_finite() {
-            history.push(IterationRecord {
-                iteration,
-                clarabel_status: status,
-                accepted: false,
-                ratio: f64::NAN,
-                step: 0.0,
-                ..history.last().cloned().expect("the start is recorded")
-            });
-            progress(history.last().expect("just pushed"));
-            stop = StopReason::SubproblemFailed;
-            break;
-        }
-        multipliers = step.multipliers.clone();
-        pg = projected_gradient(&e, &lin, &multipliers, &xi, &xi0, settings);
-        let (f_now, phi_now) = merit(&e, &xi, &xi0, settings, mu);
-        let feasible = e.max_violation() <= settings.constraint_tolerance;
-        let step_norm = step.d.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
-        let predicted = phi_now - step.model_merit;
-        let record =
-            |objective, merit, ratio, accepted, radius, violation, evaluations, at: &[f64]| {
-                IterationRecord {
-                    xi: at.to_vec(),
-                    iteration,
-                    objective,
-                    merit,
-                    step: step_norm,
-                    trust_radius: radius,
-                    max_violation: violation,
-                    projected_gradient: pg,
-                    ratio,
-                    accepted,
-                    penalty: mu,
-                    clarabel_status: status.clone(),
-                    evaluations,
-                }
-            };
-        let converged = if feasible && pg <= settings.gradient_tolerance * (1.0 + f_now) {
-            Some(StopReason::ProjectedGradient)
-        } else if step_norm <= settings.step_tolerance
-            || radius <= settings.step_tolerance
-            || predicted <= 1e-13 * phi_now.abs().max(1e-300)
-        {
-            Some(StopReason::SmallStep)
-        } else {
-            None
-        };
-        if let Some(reason) = converged {
-            history.push(record(
-                f_now,
-                phi_now,
-                f64::NAN,
-                false,
-                radius,
-                e.max_violation(),
-                evaluations,
-                &xi,
-            ));
-            progress(history.last().expect("just pushed"));
             stop = reason;
             break;
         }
-        // Geodesic acceleration (Transtrum and Sethna): in a narrow curved valley the
-        // Gauss-Newton step leaves the valley, and the trust region then crawls. The residuals'
-        // second derivative along d, from one extra evaluation, gives the correction a with
-        // J a = -r''; the step d + a/2 follows the valley's curve. Kept only while small
-        // (|a| <= 0.75 |d|), as the second-order term of a series should be.
-        let mut d = step.d.clone();
-        if settings.geodesic_acceleration
-            && let Some(a) = acceleration(model, &xi, &e, &lin, &step.d, settings)
-        {
-            evaluations += 1;
-            let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if norm(&a) <= 0.75 * norm(&step.d) {
-                for k in 0..n {
-                    d[k] =
-                        (step.d[k] + 0.5 * a[k]).clamp(lower[k].max(-radius), upper[k].min(radius));
-                }
-            }
-        }
-        let predicted = if d == step.d {
-            predicted
-        } else {
-            let at = subproblem::model_merit(&frame.input(&e.constraints, radius, mu), &d);
-            // The accelerated step is judged against the model's decrease at the plain step
-            // (the model cannot see the curvature it corrects for).
-            (phi_now - at).max(predicted)
-        };
-        let trial: Vec<f64> = xi
-            .iter()
-            .zip(&d)
-            .map(|(x, d)| (x + d).clamp(0.0, 1.0))
-            .collect();
-        let trial_eval = model.evaluate(&trial);
-        evaluations += 1;
-        let (mut ratio, mut trial_pair) = match trial_eval {
-            Ok(te) => {
-                let (_, phi_trial) = merit(&te, &trial, &xi0, settings, mu);
-                ((phi_now - phi_trial) / predicted, Some(te))
-            }
-            // A design the model cannot evaluate (a bladder squeezed flat): shrink.
-            Err(EvaluationError::Infeasible(_)) => (f64::NEG_INFINITY, None),
-            Err(fatal) => return Err(LoopError::Fatal(fatal)),
-        };
-        let mut trial = trial;
-        // Second-order correction (the Maratos effect): a step along a curved active
-        // constraint violates it by O(|d|^2), which the l1 merit punishes though the step is
-        // good. Re-solve with the constraints' values at the trial point, shifted back by the
-        // linear part, and try the corrected step once.
-        if ratio <= 1e-4
-            && let Some(te) = &trial_pair
-            && te.max_violation() > 0.5 * settings.constraint_tolerance
-        {
-            let shifted: Vec<f64> = te
-                .constraints
-                .iter()
-                .zip(&lin.cjac)
-                .map(|(c, g)| c - g.iter().zip(&step.d).map(|(a, b)| a * b).sum::<f64>())
-                .collect();
-            let corrected = solve_with(mu, &shifted);
-            if corrected.model_merit.is_finite() {
-                let model_at =
-                    subproblem::model_merit(&frame.input(&e.constraints, radius, mu), &corrected.d);
-                let pred2 = phi_now - model_at;
-                let second: Vec<f64> = xi
-                    .iter()
-                    .zip(&corrected.d)
-                    .map(|(x, d)| (x + d).clamp(0.0, 1.0))
-                    .collect();
-                evaluations += 1;
-                if pred2 > 0.0
-                    && let Ok(se) = model.evaluate(&second)
-                {
-                    let (_, phi2) = merit(&se, &second, &xi0, settings, mu);
-                    let r2 = (phi_now - phi2) / pred2;
-                    if r2 > 1e-4 {
-                        ratio = r2;
-                        trial = second;
-                        trial_pair = Some(se);
-                    }
-                }
-            }
-        }
-        let accepted = ratio > 1e-4;
-        if ratio < 0.25 {
-            radius = 0.25 * step_norm;
-        } else if ratio > 0.75 && step_norm >= 0.9 * radius {
-            radius = (2.0 * radius).min(settings.max_radius);
-        }
-        if accepted {
-            xi = trial;
-            e = trial_pair.expect("an accepted trial was evaluated");
-            linearised_here = false;
-        }
-        let (f_new, phi_new) = merit(&e, &xi, &xi0, settings, mu);
-        history.push(record(
-            f_new,
-            phi_new,
-            ratio,
-            accepted,
-            radius,
-            e.max_violation(),
-            evaluations,
-            &xi,
-        ));
-        progress(history.last().expect("just pushed"));
     }
     // The multipliers and Jacobians belong to the final point.
-    if !linearised_here {
+    if !it.linearised_here {
         let used;
-        (lin, used) = linearise(model, &xi, &e, settings.fd_step)?;
-        evaluations += used;
-        let frame = Frame::new(&e, &lin, &xi, &xi0, settings);
-        let step = subproblem::solve(&frame.input(&e.constraints, radius, mu));
-        multipliers = step.multipliers;
-        pg = projected_gradient(&e, &lin, &multipliers, &xi, &xi0, settings);
+        (it.lin, used) = linearise(model, &it.xi, &it.e, settings.fd_step)?;
+        it.evaluations += used;
+        let frame = Frame::new(&it.e, &it.lin, &it.xi, &xi0, settings);
+        let step = subproblem::solve(&frame.input(&it.e.constraints, it.radius, it.mu));
+        it.multipliers = step.multipliers;
+        it.pg = projected_gradient(&it.e, &it.lin, &it.multipliers, &it.xi, &xi0, settings);
     }
-    let (objective, _) = merit(&e, &xi, &xi0, settings, 0.0);
+    let (objective, _) = merit(&it.e, &it.xi, &xi0, settings, 0.0);
     Ok(Outcome {
-        xi,
-        evaluation: e,
+        xi: it.xi,
+        evaluation: it.e,
         objective,
-        history,
+        history: it.history,
         stop,
-        multipliers,
-        jacobians: lin.jac,
-        constraint_jacobian: lin.cjac,
-        evaluations,
-        projected_gradient: pg,
+        multipliers: it.multipliers,
+        jacobians: it.lin.jac,
+        constraint_jacobian: it.lin.cjac,
+        evaluations: it.evaluations,
+        projected_gradient: it.pg,
     })
 }
 

@@ -254,10 +254,6 @@ pub fn run_with(
     if study.stepper == Stepper::Direct && !full_order {
         return run_direct(study, out_dir, recording);
     }
-    let io_err = |source| RunError::Io {
-        path: out_dir.to_path_buf(),
-        source,
-    };
     let reduction_started = Instant::now();
     let (tissue, mut fe_result) = fe::reduced_tissue(study, false)?;
     let network = study.network(tissue);
@@ -312,23 +308,12 @@ pub fn run_with(
         _ => None,
     };
     let venous_return = match (&study.veins, &station_tissue) {
-        (Some(veins), Some(tissue)) => {
-            let cycles = venous::sleeve_cycles(&network.bladders, &traj.time_s);
-            let runs = venous::run_on_tissue(tissue, veins, &traj, &cycles)
-                .map_err(fe::TissueError::from)?;
-            for (f, _) in &runs {
-                let last = &f.last_cycle;
-                if last.refill_time_s.is_none()
-                    && last.emptied_volume_ml > 0.1 * f.resting_volume_ml
-                {
-                    warns.push(format!(
-                        "vein `{}` did not refill to 90 % of its resting volume before cycle {} ended",
-                        f.name, last.cycle
-                    ));
-                }
-            }
-            Some(runs)
-        }
+        (Some(veins), Some(tissue)) => Some(venous_figures(
+            (veins, tissue),
+            &network,
+            &traj,
+            &mut warns,
+        )?),
         _ => None,
     };
     let summary = RunSummary {
@@ -344,6 +329,72 @@ pub fn run_with(
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, None),
     };
+    let outputs = RunOutputs {
+        network: &network,
+        traj: &traj,
+        summary: &summary,
+        fe_result: fe_result.as_ref(),
+        tissue_figures: tissue_figures.as_ref(),
+        venous_return: venous_return.as_deref(),
+        areas_m2: &areas,
+    };
+    let (out_dir, recording_warnings, recording_s) =
+        write_run_folder(study, out_dir, recording, &outputs)?;
+    Ok(RunReport {
+        out_dir,
+        summary,
+        recording_warnings,
+        recording_s,
+        reduction_s,
+    })
+}
+
+/// Each vein line stepped over the run under its stations' tissue, and a warning for each
+/// vein that did not refill before its last cycle ended.
+fn venous_figures(
+    (veins, tissue): (&veins_section::ResolvedVeins, &venous::StationTissue),
+    network: &Network,
+    traj: &cuffsim_dynamics::Trajectory,
+    warns: &mut Vec<String>,
+) -> Result<Vec<(venous::VeinFigures, venous::LineSeries)>, RunError> {
+    let cycles = venous::sleeve_cycles(&network.bladders, &traj.time_s);
+    let runs =
+        venous::run_on_tissue(tissue, veins, traj, &cycles).map_err(fe::TissueError::from)?;
+    for (f, _) in &runs {
+        let last = &f.last_cycle;
+        if last.refill_time_s.is_none() && last.emptied_volume_ml > 0.1 * f.resting_volume_ml {
+            warns.push(format!(
+                "vein `{}` did not refill to 90 % of its resting volume before cycle {} ended",
+                f.name, last.cycle
+            ));
+        }
+    }
+    Ok(runs)
+}
+
+/// What a reduced-path run hands to its output folder.
+struct RunOutputs<'a> {
+    network: &'a Network,
+    traj: &'a cuffsim_dynamics::Trajectory,
+    summary: &'a RunSummary,
+    fe_result: Option<&'a fe::FeReduction>,
+    tissue_figures: Option<&'a tissue::TissueFigures>,
+    venous_return: Option<&'a [(venous::VeinFigures, venous::LineSeries)]>,
+    areas_m2: &'a [f64],
+}
+
+/// Write a run's folder, all files or none, with its recording: the folder, the recording's
+/// warnings and the time spent recording, s.
+fn write_run_folder(
+    study: &ResolvedStudy,
+    out_dir: &Path,
+    recording: &Recording,
+    o: &RunOutputs,
+) -> Result<(PathBuf, Vec<String>, f64), RunError> {
+    let io_err = |source| RunError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    };
     let staging = Staging::new(out_dir).map_err(io_err)?;
     // The recording is logged first and closed last: its encoder thread writes the file while
     // this one writes the others.
@@ -356,26 +407,28 @@ pub fn run_with(
         recording::log_run(
             rec,
             study,
-            &traj,
-            &summary,
-            fe_result.as_ref(),
-            tissue_figures.as_ref().map(|f| f.vein_series.as_slice()),
-            study.veins.as_ref().zip(venous_return.as_deref()),
+            o.traj,
+            o.summary,
+            o.fe_result,
+            o.tissue_figures.map(|f| f.vein_series.as_slice()),
+            study.veins.as_ref().zip(o.venous_return),
         )?;
     }
     recording_s += started.elapsed().as_secs_f64();
-    write_results(&staging, study, Some(&network), &traj, &summary).map_err(io_err)?;
-    if let (Some(veins), Some(runs)) = (&study.veins, &venous_return) {
+    write_results(&staging, study, Some(o.network), o.traj, o.summary).map_err(io_err)?;
+    if let (Some(veins), Some(runs)) = (&study.veins, o.venous_return) {
         venous::write_flow_csv(&staging.path("veins_flow.csv"), veins, runs).map_err(io_err)?;
     }
-    if let (Some(r), Some(figures)) = (&fe_result, &tissue_figures) {
+    if let (Some(r), Some(figures)) = (o.fe_result, o.tissue_figures) {
         let run = tissue::RunFields {
-            trajectory: &traj,
-            areas_m2: &areas,
+            trajectory: o.traj,
+            areas_m2: o.areas_m2,
             figures,
             frame_interval_s: study.frame_interval_s,
         };
-        model
+        study
+            .tissue
+            .model()
             .write_outputs(&|f| staging.path(f), r, Some(run))
             .map_err(io_err)?;
     }
@@ -385,13 +438,7 @@ pub fn run_with(
     }
     recording_s += started.elapsed().as_secs_f64();
     let out_dir = staging.commit().map_err(io_err)?;
-    Ok(RunReport {
-        out_dir,
-        summary,
-        recording_warnings,
-        recording_s,
-        reduction_s,
-    })
+    Ok((out_dir, recording_warnings, recording_s))
 }
 
 /// Mesh an FE tissue and step `bladders` on it (bladder k on footprint k) with the direct

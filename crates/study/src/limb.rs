@@ -10,6 +10,84 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
+/// The limb surface's axis: its principal axis, or `axis` (and `axis_point`) as given.
+fn surface_axis(cx: &Ctx<'_>, l: &LimbSection) -> Result<AxisChoice, crate::InputError> {
+    match (&l.axis, &l.axis_point) {
+        (None, None) => Ok(AxisChoice::Principal),
+        (None, Some(p)) => Err(cx.err(
+            p.span(),
+            "limb.axis_point",
+            "given without `axis` (the principal axis runs through the centroid)",
+        )),
+        (Some(a), p) => {
+            let d = a.get_ref();
+            if d.len() != 3 || !d.iter().all(|c| c.is_finite()) || d.iter().all(|c| *c == 0.0) {
+                return Err(cx.err(
+                    a.span(),
+                    "limb.axis",
+                    "expected a nonzero direction [x, y, z] in the file's coordinates",
+                ));
+            }
+            let point_m = match p {
+                None => None,
+                Some(p) if p.get_ref().len() == 3 => {
+                    let v = p.get_ref();
+                    Some([v[0].si, v[1].si, v[2].si])
+                }
+                Some(p) => {
+                    return Err(cx.err(
+                        p.span(),
+                        "limb.axis_point",
+                        "expected three lengths [x, y, z]",
+                    ));
+                }
+            };
+            Ok(AxisChoice::Given {
+                direction: [d[0], d[1], d[2]],
+                point_m,
+            })
+        }
+    }
+}
+
+/// The parametric limb's radius profile, [z, r] pairs in m: one radius (a cylinder) or
+/// `radius_profile`.
+fn radius_profile(cx: &Ctx<'_>, l: &LimbSection) -> Result<Vec<[f64; 2]>, crate::InputError> {
+    match (&l.radius, &l.radius_profile) {
+        (Some(r), None) => Ok(vec![[0.0, cx.check(r, "limb.radius", Bound::Positive)?]]),
+        (None, Some(p)) => {
+            let pts: Vec<[f64; 2]> = p
+                .get_ref()
+                .iter()
+                .map(|pair| match pair.as_slice() {
+                    [z, r] => Ok([z.si, r.si]),
+                    _ => Err(cx.err(p.span(), "limb.radius_profile", "expected [z, r] pairs, e.g. [[\"0 mm\", \"40 mm\"], [\"200 mm\", \"55 mm\"]]")),
+                })
+                .collect::<Result<_, _>>()?;
+            let ok = !pts.is_empty()
+                && pts.iter().all(|q| q[1] > 0.0 && q[0].is_finite())
+                && pts.windows(2).all(|w| w[1][0] > w[0][0]);
+            if !ok {
+                return Err(cx.err(
+                    p.span(),
+                    "limb.radius_profile",
+                    "needs z increasing and every radius > 0",
+                ));
+            }
+            Ok(pts)
+        }
+        (Some(_), Some(p)) => Err(cx.err(
+            p.span(),
+            "limb.radius_profile",
+            "give `radius` (a cylinder) or `radius_profile`, not both",
+        )),
+        (None, None) => Err(cx.src.error(
+            "limb.radius",
+            "missing: give the limb's `radius`, a `radius_profile`, or a `surface` file",
+        )),
+    }
+}
+
 /// The limb geometry (no bone yet) and, for a surface, what was read.
 pub(crate) fn resolve_limb(
     cx: &Ctx<'_>,
@@ -42,44 +120,7 @@ pub(crate) fn resolve_limb(
             "limb.surface_unit",
             "OBJ and STL files carry no unit; say what their coordinates are in, e.g. surface_unit = \"mm\"",
         )?;
-        let axis = match (&l.axis, &l.axis_point) {
-            (None, None) => AxisChoice::Principal,
-            (None, Some(p)) => {
-                return Err(cx.err(
-                    p.span(),
-                    "limb.axis_point",
-                    "given without `axis` (the principal axis runs through the centroid)",
-                ));
-            }
-            (Some(a), p) => {
-                let d = a.get_ref();
-                if d.len() != 3 || !d.iter().all(|c| c.is_finite()) || d.iter().all(|c| *c == 0.0) {
-                    return Err(cx.err(
-                        a.span(),
-                        "limb.axis",
-                        "expected a nonzero direction [x, y, z] in the file's coordinates",
-                    ));
-                }
-                let point_m = match p {
-                    None => None,
-                    Some(p) if p.get_ref().len() == 3 => {
-                        let v = p.get_ref();
-                        Some([v[0].si, v[1].si, v[2].si])
-                    }
-                    Some(p) => {
-                        return Err(cx.err(
-                            p.span(),
-                            "limb.axis_point",
-                            "expected three lengths [x, y, z]",
-                        ));
-                    }
-                };
-                AxisChoice::Given {
-                    direction: [d[0], d[1], d[2]],
-                    point_m,
-                }
-            }
-        };
+        let axis = surface_axis(cx, l)?;
         let path = relative_to_study(&cx.src.file, surface.get_ref());
         let (map, report) = (cx.assets.surface(&path, unit_m, axis))
             .map_err(|e| cx.err(surface.span(), "limb.surface", e))?;
@@ -103,43 +144,7 @@ pub(crate) fn resolve_limb(
         ));
     };
     let length = cx.check(length, "limb.length", Bound::Positive)?;
-    let profile: Vec<[f64; 2]> = match (&l.radius, &l.radius_profile) {
-        (Some(r), None) => vec![[0.0, cx.check(r, "limb.radius", Bound::Positive)?]],
-        (None, Some(p)) => {
-            let pts: Vec<[f64; 2]> = p
-                .get_ref()
-                .iter()
-                .map(|pair| match pair.as_slice() {
-                    [z, r] => Ok([z.si, r.si]),
-                    _ => Err(cx.err(p.span(), "limb.radius_profile", "expected [z, r] pairs, e.g. [[\"0 mm\", \"40 mm\"], [\"200 mm\", \"55 mm\"]]")),
-                })
-                .collect::<Result<_, _>>()?;
-            let ok = !pts.is_empty()
-                && pts.iter().all(|q| q[1] > 0.0 && q[0].is_finite())
-                && pts.windows(2).all(|w| w[1][0] > w[0][0]);
-            if !ok {
-                return Err(cx.err(
-                    p.span(),
-                    "limb.radius_profile",
-                    "needs z increasing and every radius > 0",
-                ));
-            }
-            pts
-        }
-        (Some(_), Some(p)) => {
-            return Err(cx.err(
-                p.span(),
-                "limb.radius_profile",
-                "give `radius` (a cylinder) or `radius_profile`, not both",
-            ));
-        }
-        (None, None) => {
-            return Err(cx.src.error(
-                "limb.radius",
-                "missing: give the limb's `radius`, a `radius_profile`, or a `surface` file",
-            ));
-        }
-    };
+    let profile = radius_profile(cx, l)?;
     let mut g = LimbGeometry::tapered(profile, length, None);
     if let Some(t) = &l.section {
         g.section = section(cx, t)?;

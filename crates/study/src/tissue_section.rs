@@ -144,6 +144,71 @@ fn lengths(
     }
 }
 
+/// Refuse the keys of the other kind of material: a retardation time on a large-strain
+/// tissue, a load range on the linear one.
+fn refuse_other_materials_keys(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    kind: MaterialKind,
+) -> Result<(), InputError> {
+    if kind != MaterialKind::Linear
+        && let Some(r) = &t.retardation_time
+    {
+        return Err(cx.err(
+            r.span(),
+            "tissue.retardation_time",
+            "belongs to the linear material: the large-strain tissue is elastic",
+        ));
+    }
+    if kind == MaterialKind::Linear
+        && let Some(r) = &t.load_range
+    {
+        return Err(cx.err(
+            r.span(),
+            "tissue.load_range",
+            "belongs to a large-strain material (neo_hookean, mooney_rivlin, ogden): the linear tissue answers any load",
+        ));
+    }
+    Ok(())
+}
+
+/// The axisymmetric model needs a round limb, full bands and a centred bone.
+fn check_axisymmetric(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    shape: &LimbGeometry,
+    bands: &[Band],
+    bone: Option<cuffsim_mesh::Bone>,
+) -> Result<(), InputError> {
+    if !shape.is_round() {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.model",
+            "the axisymmetric model needs a round limb (no [limb.section], no surface): use model = \"fe\"",
+        ));
+    }
+    if bands.iter().any(|b| b.sector_rad.is_some())
+        || bone.is_some_and(|b| b.offset_m != [0.0, 0.0])
+    {
+        return Err(cx.err(
+            t.model.span(),
+            "tissue.model",
+            "the axisymmetric model needs full bands and a centred bone: use model = \"fe\"",
+        ));
+    }
+    Ok(())
+}
+
+/// The named vein points, m.
+fn vein_points(cx: &Ctx<'_>, t: &TissueSection) -> Result<Vec<(String, [f64; 3])>, InputError> {
+    let mut veins = Vec::new();
+    for v in &t.veins {
+        let p = lengths(cx, &v.position, "tissue.veins.position", 3)?;
+        veins.push((v.name.get_ref().clone(), [p[0], p[1], p[2]]));
+    }
+    Ok(veins)
+}
+
 /// The finite-element tissue.
 fn resolve_fe(
     cx: &Ctx<'_>,
@@ -166,24 +231,7 @@ fn resolve_fe(
         None,
     )?;
     let material = base.0;
-    if kind != MaterialKind::Linear
-        && let Some(r) = &t.retardation_time
-    {
-        return Err(cx.err(
-            r.span(),
-            "tissue.retardation_time",
-            "belongs to the linear material: the large-strain tissue is elastic",
-        ));
-    }
-    if kind == MaterialKind::Linear
-        && let Some(r) = &t.load_range
-    {
-        return Err(cx.err(
-            r.span(),
-            "tissue.load_range",
-            "belongs to a large-strain material (neo_hookean, mooney_rivlin, ogden): the linear tissue answers any load",
-        ));
-    }
+    refuse_other_materials_keys(cx, t, kind)?;
     let load_range_pa = (t.load_range.as_ref())
         .map(|r| cx.check(r, "tissue.load_range", Bound::Positive))
         .transpose()?;
@@ -207,22 +255,8 @@ fn resolve_fe(
     let (geometry, supports) = bone_and_supports(cx, t, shape, imported.as_deref())?;
     let bone = geometry.bone;
     let axisymmetric = model == TissueKind::Axisymmetric;
-    if axisymmetric && !shape.is_round() {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.model",
-            "the axisymmetric model needs a round limb (no [limb.section], no surface): use model = \"fe\"",
-        ));
-    }
-    if axisymmetric
-        && (bands.iter().any(|b| b.sector_rad.is_some())
-            || bone.is_some_and(|b| b.offset_m != [0.0, 0.0]))
-    {
-        return Err(cx.err(
-            t.model.span(),
-            "tissue.model",
-            "the axisymmetric model needs full bands and a centred bone: use model = \"fe\"",
-        ));
+    if axisymmetric {
+        check_axisymmetric(cx, t, shape, bands, bone)?;
     }
     let footprints = footprints(cx, bands, imported.as_deref());
     let (imported, laws) = match imported {
@@ -247,11 +281,7 @@ fn resolve_fe(
         cuffsim_fem::small_strain::mixed::check_mixed_materials(&all)
             .map_err(|e| cx.err(f.span(), "tissue.formulation", e.to_string()))?;
     }
-    let mut veins = Vec::new();
-    for v in &t.veins {
-        let p = lengths(cx, &v.position, "tissue.veins.position", 3)?;
-        veins.push((v.name.get_ref().clone(), [p[0], p[1], p[2]]));
-    }
+    let veins = vein_points(cx, t)?;
     Ok(FeTissue {
         axisymmetric,
         geometry,

@@ -240,36 +240,13 @@ fn stiffness(cx: &Ctx<'_>, line: &VeinLineInput, radius_m: f64) -> Result<f64, I
     }
 }
 
-fn resolve_line(
+/// A line's valves: their law (open resistance and closed leak) and their positions along
+/// the line, m of arc length.
+fn valves(
     cx: &Ctx<'_>,
     line: &VeinLineInput,
-    stations: usize,
-    limb_angle_rad: f64,
-) -> Result<VeinLine, InputError> {
-    let name = line.name.get_ref().trim().to_string();
-    if name.is_empty() || name.contains([',', '"', '\n', '.']) {
-        return Err(cx.err(
-            line.name.span(),
-            "veins.lines.name",
-            "a name of letters, digits, spaces, - or _",
-        ));
-    }
-    let points_m = polyline(cx, line)?;
-    let length_m: f64 = points_m.windows(2).map(|w| dist(w[0], w[1])).sum();
-    let radius_m = cx.check(&line.radius, "veins.lines.radius", Bound::Positive)?;
-    let mut law = TubeLaw::shapiro(radius_m, stiffness(cx, line, radius_m)?);
-    law.n1 = cx.opt(
-        &line.distension_exponent,
-        "veins.lines.distension_exponent",
-        Bound::Positive,
-        law.n1,
-    )?;
-    law.n2 = cx.opt(
-        &line.collapse_exponent,
-        "veins.lines.collapse_exponent",
-        Bound::Positive,
-        law.n2,
-    )?;
+    length_m: f64,
+) -> Result<(ValveLaw, Vec<f64>), InputError> {
     let mmhg_s_ml = PA_PER_MMHG * 1e6;
     let valve = ValveLaw {
         open_resistance_pa_s_m3: cx.opt(
@@ -307,6 +284,43 @@ fn resolve_line(
             valves_m.push(q.si);
         }
     }
+    Ok((valve, valves_m))
+}
+
+/// One `[[veins.lines]]`: its polyline, tube law, valves and ends, checked by the flow model
+/// itself, and its `stations` stations at the centres of equal lengths.
+fn resolve_line(
+    cx: &Ctx<'_>,
+    line: &VeinLineInput,
+    stations: usize,
+    limb_angle_rad: f64,
+) -> Result<VeinLine, InputError> {
+    let name = line.name.get_ref().trim().to_string();
+    if name.is_empty() || name.contains([',', '"', '\n', '.']) {
+        return Err(cx.err(
+            line.name.span(),
+            "veins.lines.name",
+            "a name of letters, digits, spaces, - or _",
+        ));
+    }
+    let points_m = polyline(cx, line)?;
+    let length_m: f64 = points_m.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let radius_m = cx.check(&line.radius, "veins.lines.radius", Bound::Positive)?;
+    let mut law = TubeLaw::shapiro(radius_m, stiffness(cx, line, radius_m)?);
+    law.n1 = cx.opt(
+        &line.distension_exponent,
+        "veins.lines.distension_exponent",
+        Bound::Positive,
+        law.n1,
+    )?;
+    law.n2 = cx.opt(
+        &line.collapse_exponent,
+        "veins.lines.collapse_exponent",
+        Bound::Positive,
+        law.n2,
+    )?;
+    let mmhg_s_ml = PA_PER_MMHG * 1e6;
+    let (valve, valves_m) = valves(cx, line, length_m)?;
     let vein = Vein {
         length_m,
         law,

@@ -613,16 +613,14 @@ fn runnable_case_file(document: &str, base_file: &Path, case_file: &Path) -> Str
     toml::to_string(&doc).expect("a TOML table serialises")
 }
 
-/// Run a prepared sweep into `out_dir` (through `<out_dir>.partial` until complete).
-pub fn run(
+/// The working folder of a run into `out_dir`: fresh, or resumed from an interrupted or
+/// finished run of the same sweep.
+fn open_work_dir(
     prepared: &Prepared,
     out_dir: &Path,
     options: &SweepOptions,
-) -> Result<Report, SweepError> {
-    let started = Instant::now();
+) -> Result<PathBuf, SweepError> {
     let work = work_dir(out_dir);
-    let total = prepared.cases.len();
-    // 1. The working folder: fresh, or resumed from an interrupted or finished run.
     if options.resume {
         if !work.exists() && out_dir.exists() {
             std::fs::rename(out_dir, &work).map_err(io(out_dir))?;
@@ -641,21 +639,15 @@ pub fn run(
         std::fs::remove_dir_all(&work).map_err(io(&work))?;
     }
     std::fs::create_dir_all(work.join("cases")).map_err(io(&work))?;
-    let mine: Vec<&Case> = prepared
-        .cases
-        .iter()
-        .filter(|c| options.shard.is_none_or(|(i, n)| (c.id - 1) % n == i))
-        .collect();
-    let done = read_records(&work);
-    let todo: Vec<&Case> = mine
-        .iter()
-        .copied()
-        .filter(|c| done.get(&c.id).is_none_or(|r| r.hash != c.hash))
-        .collect();
-    let mut manifest = Manifest {
+    Ok(work)
+}
+
+/// The manifest of a run that starts with `done` of its cases already done.
+fn initial_manifest(prepared: &Prepared, options: &SweepOptions, done: usize) -> Manifest {
+    Manifest {
         study: prepared.name.clone(),
         sweep_hash: prepared.sweep_hash.clone(),
-        total_cases: total,
+        total_cases: prepared.cases.len(),
         parameters: prepared.parameters.iter().map(|p| p.path.clone()).collect(),
         parameter_units: prepared
             .parameters
@@ -672,7 +664,7 @@ pub fn run(
         mode: prepared.mode,
         plot: prepared.plot.clone(),
         shard: options.shard.map(|(i, n)| [i, n]),
-        cases_done: mine.len() - todo.len(),
+        cases_done: done,
         cases_run: 0,
         factorisations: 0,
         complete: false,
@@ -680,10 +672,16 @@ pub fn run(
         factorisation_s: 0.0,
         cases_s: 0.0,
         large_strain: Vec::new(),
-    };
-    write_manifest(&work, &manifest)?;
-    // 2. One FE factorisation at unit E per distinct tissue, and one reduced model per
-    // distinct large-strain tissue at unit E.
+    }
+}
+
+/// One FE factorisation at unit E per distinct tissue of the cases to run, and one reduced
+/// model per distinct large-strain tissue at unit E, noted in the manifest.
+fn prepare_tissues(
+    prepared: &Prepared,
+    todo: &[&Case],
+    manifest: &mut Manifest,
+) -> Result<Reductions, SweepError> {
     let t_fact = Instant::now();
     let mut reductions = Reductions::new();
     let large_strain = |c: &Case| (c.study.tissue.fe()).is_some_and(|f| f.large_strain.is_some());
@@ -715,25 +713,35 @@ pub fn run(
         .collect();
     manifest.factorisations = reductions.len();
     manifest.factorisation_s = t_fact.elapsed().as_secs_f64();
-    // 3. The cases, in parallel; each finished case is one atomic file.
-    let bar = if options.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(todo.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} cases  {per_sec}  ETA {eta}  {msg}",
-            )
-            .expect("a valid template"),
-        );
-        b
-    };
+    Ok(reductions)
+}
+
+/// The progress bar of the cases (hidden when quiet).
+fn cases_bar(cases: usize, quiet: bool) -> indicatif::ProgressBar {
+    if quiet {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(cases as u64);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} cases  {per_sec}  ETA {eta}  {msg}",
+        )
+        .expect("a valid template"),
+    );
+    b
+}
+
+/// Run the cases `todo` in parallel on `pool`, each finished case one atomic file in
+/// `work/cases`; stops early (without error) when the run is cancelled. Returns how many ran.
+fn run_cases(
+    pool: &rayon::ThreadPool,
+    prepared: &Prepared,
+    todo: &[&Case],
+    (work, reductions): (&Path, &Reductions),
+    options: &SweepOptions,
+) -> (usize, Result<(), SweepError>) {
+    let bar = cases_bar(todo.len(), options.quiet);
     let ran = AtomicUsize::new(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| SweepError::Mismatch(format!("cannot start the case threads: {e}")))?;
-    let t_cases = Instant::now();
     let result: Result<(), SweepError> = pool.install(|| {
         todo.par_iter().try_for_each(|c| {
             if options.cancel.load(Ordering::Relaxed) {
@@ -743,7 +751,7 @@ pub fn run(
             let ts = options
                 .timeseries
                 .then(|| work.join("cases").join(format!("{}-timeseries.csv", c.id)));
-            let record = run_case(c, &reductions, ts.as_deref())?;
+            let record = run_case(c, reductions, ts.as_deref())?;
             let dir = work.join("cases");
             // The case file is for people (resume reads only the records): a plain write.
             let toml_path = dir.join(format!("{}.toml", c.id));
@@ -757,8 +765,42 @@ pub fn run(
         })
     });
     bar.finish_and_clear();
+    (ran.load(Ordering::Relaxed), result)
+}
+
+/// Run a prepared sweep into `out_dir` (through `<out_dir>.partial` until complete).
+pub fn run(
+    prepared: &Prepared,
+    out_dir: &Path,
+    options: &SweepOptions,
+) -> Result<Report, SweepError> {
+    let started = Instant::now();
+    // 1. The working folder and the cases left to run in it.
+    let work = open_work_dir(prepared, out_dir, options)?;
+    let mine: Vec<&Case> = prepared
+        .cases
+        .iter()
+        .filter(|c| options.shard.is_none_or(|(i, n)| (c.id - 1) % n == i))
+        .collect();
+    let done = read_records(&work);
+    let todo: Vec<&Case> = mine
+        .iter()
+        .copied()
+        .filter(|c| done.get(&c.id).is_none_or(|r| r.hash != c.hash))
+        .collect();
+    let mut manifest = initial_manifest(prepared, options, mine.len() - todo.len());
+    write_manifest(&work, &manifest)?;
+    // 2. The tissues' reductions.
+    let reductions = prepare_tissues(prepared, &todo, &mut manifest)?;
+    // 3. The cases, in parallel; each finished case is one atomic file.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| SweepError::Mismatch(format!("cannot start the case threads: {e}")))?;
+    let t_cases = Instant::now();
+    let (ran, result) = run_cases(&pool, prepared, &todo, (&work, &reductions), options);
     manifest.cases_s = t_cases.elapsed().as_secs_f64();
-    manifest.cases_run = ran.load(Ordering::Relaxed);
+    manifest.cases_run = ran;
     let records = read_records(&work);
     manifest.cases_done = mine
         .iter()

@@ -275,6 +275,127 @@ fn number_choices(
     Ok(())
 }
 
+/// A parameter's explicit `values`: numbers or strings with units, words of a choice, or
+/// per-bladder lists with their labels.
+fn listed_values(
+    src: &Source,
+    (key, path): (&str, &str),
+    p: &ParameterSpec,
+    vals: &Sp<Vec<toml::Value>>,
+    mode: Mode,
+) -> Result<Vec<Value>, InputError> {
+    if mode == Mode::LatinHypercube {
+        return Err(src.error_at(
+            vals.span(),
+            &format!("{key}.values"),
+            "a Latin hypercube draws from a range: give `from` and `to` instead of `values`",
+        ));
+    }
+    if vals.get_ref().is_empty() {
+        return Err(src.error_at(
+            vals.span(),
+            &format!("{key}.values"),
+            format!("`{path}`: an empty list of values"),
+        ));
+    }
+    if let Some(lists) = list_values(src, key, vals, p.labels.as_ref())? {
+        return Ok(lists);
+    }
+    let mut values = vals
+        .get_ref()
+        .iter()
+        .map(|v| to_value(src, &vals.span(), &format!("{key}.values"), v))
+        .collect::<Result<Vec<_>, _>>()?;
+    number_choices(src, &vals.span(), &format!("{key}.values"), &mut values)?;
+    Ok(values)
+}
+
+/// A parameter given as a range `from`..`to`: its `steps` values (grid, list), or, for a
+/// Latin hypercube, no values and the range with its unit.
+#[allow(clippy::type_complexity)]
+fn ranged_values(
+    src: &Source,
+    (key, path): (&str, &str),
+    p: &ParameterSpec,
+    (from, to): (&Sp<toml::Value>, &Sp<toml::Value>),
+    mode: Mode,
+) -> Result<(Vec<Value>, Option<(f64, f64, String)>), InputError> {
+    let span = from.span().start..to.span().end;
+    if let Some(l) = &p.labels {
+        return Err(src.error_at(
+            l.span(),
+            &format!("{key}.labels"),
+            "labels name list values; a range's values are numbers",
+        ));
+    }
+    let (Some((a, ua)), Some((b, ub))) = (number_unit(from.get_ref()), number_unit(to.get_ref()))
+    else {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.from"),
+            "expected numbers or strings with units",
+        ));
+    };
+    if ua != ub {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.to"),
+            format!("`from` is in \"{ua}\" and `to` in \"{ub}\": give both ends in one unit"),
+        ));
+    }
+    if !(a.is_finite() && b.is_finite()) || a == b {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.to"),
+            format!("`{path}`: an empty range ({a} to {b})"),
+        ));
+    }
+    let spacing = p.spacing.as_ref().map_or(Spacing::Linear, |s| *s.get_ref());
+    if spacing == Spacing::Log && !(a > 0.0 && b > 0.0) {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.spacing"),
+            "log spacing needs both ends positive",
+        ));
+    }
+    if mode == Mode::LatinHypercube {
+        if let Some(steps) = &p.steps {
+            return Err(src.error_at(
+                steps.span(),
+                &format!("{key}.steps"),
+                "a Latin hypercube takes `sweep.samples`, not per-parameter steps",
+            ));
+        }
+        return Ok((Vec::new(), Some((a, b, ua))));
+    }
+    let Some(steps) = &p.steps else {
+        return Err(src.error_at(
+            span,
+            &format!("{key}.steps"),
+            "a range needs `steps` (>= 2)",
+        ));
+    };
+    let n = *steps.get_ref();
+    if n < 2 {
+        return Err(src.error_at(
+            steps.span(),
+            &format!("{key}.steps"),
+            format!("must be >= 2, found {n}"),
+        ));
+    }
+    let values = (0..n)
+        .map(|k| {
+            let f = k as f64 / (n - 1) as f64;
+            let v = match spacing {
+                Spacing::Linear => a + f * (b - a),
+                Spacing::Log => a * (b / a).powf(f),
+            };
+            to_value(src, &span, &format!("{key}.from"), &with_unit(v, &ua))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((values, None))
+}
+
 /// Read the parameters, with their values, checking what can be checked without the base
 /// study (empty ranges, missing ends, mismatched units).
 pub fn parameters(src: &Source, file: &SweepFile) -> Result<(Mode, Vec<Parameter>), InputError> {
@@ -295,125 +416,15 @@ pub fn parameters(src: &Source, file: &SweepFile) -> Result<(Mode, Vec<Parameter
         if path.is_empty() {
             return Err(src.error_at(path_span, &format!("{key}.path"), "empty path"));
         }
-        let parameter = |values, values_span, range| Parameter {
-            path: path.clone(),
-            path_span: path_span.clone(),
-            values_span,
-            values,
-            range,
-        };
-        match (&p.values, &p.from, &p.to) {
-            (Some(vals), None, None) => {
-                if mode == Mode::LatinHypercube {
-                    return Err(src.error_at(
-                        vals.span(),
-                        &format!("{key}.values"),
-                        "a Latin hypercube draws from a range: give `from` and `to` instead of `values`",
-                    ));
-                }
-                if vals.get_ref().is_empty() {
-                    return Err(src.error_at(
-                        vals.span(),
-                        &format!("{key}.values"),
-                        format!("`{path}`: an empty list of values"),
-                    ));
-                }
-                let values = match list_values(src, &key, vals, p.labels.as_ref())? {
-                    Some(lists) => lists,
-                    None => {
-                        let mut values = vals
-                            .get_ref()
-                            .iter()
-                            .map(|v| to_value(src, &vals.span(), &format!("{key}.values"), v))
-                            .collect::<Result<Vec<_>, _>>()?;
-                        number_choices(src, &vals.span(), &format!("{key}.values"), &mut values)?;
-                        values
-                    }
-                };
-                out.push(parameter(values, vals.span(), None));
-            }
+        let (values, values_span, range) = match (&p.values, &p.from, &p.to) {
+            (Some(vals), None, None) => (
+                listed_values(src, (&key, &path), p, vals, mode)?,
+                vals.span(),
+                None,
+            ),
             (None, Some(from), Some(to)) => {
-                let span = from.span().start..to.span().end;
-                if let Some(l) = &p.labels {
-                    return Err(src.error_at(
-                        l.span(),
-                        &format!("{key}.labels"),
-                        "labels name list values; a range's values are numbers",
-                    ));
-                }
-                let (Some((a, ua)), Some((b, ub))) =
-                    (number_unit(from.get_ref()), number_unit(to.get_ref()))
-                else {
-                    return Err(src.error_at(
-                        span,
-                        &format!("{key}.from"),
-                        "expected numbers or strings with units",
-                    ));
-                };
-                if ua != ub {
-                    return Err(src.error_at(
-                        span,
-                        &format!("{key}.to"),
-                        format!(
-                            "`from` is in \"{ua}\" and `to` in \"{ub}\": give both ends in one unit"
-                        ),
-                    ));
-                }
-                if !(a.is_finite() && b.is_finite()) || a == b {
-                    return Err(src.error_at(
-                        span,
-                        &format!("{key}.to"),
-                        format!("`{path}`: an empty range ({a} to {b})"),
-                    ));
-                }
-                let spacing = p.spacing.as_ref().map_or(Spacing::Linear, |s| *s.get_ref());
-                if spacing == Spacing::Log && !(a > 0.0 && b > 0.0) {
-                    return Err(src.error_at(
-                        span,
-                        &format!("{key}.spacing"),
-                        "log spacing needs both ends positive",
-                    ));
-                }
-                match mode {
-                    Mode::LatinHypercube => {
-                        if let Some(steps) = &p.steps {
-                            return Err(src.error_at(
-                                steps.span(),
-                                &format!("{key}.steps"),
-                                "a Latin hypercube takes `sweep.samples`, not per-parameter steps",
-                            ));
-                        }
-                        out.push(parameter(Vec::new(), span, Some((a, b, ua))));
-                    }
-                    Mode::Grid | Mode::List => {
-                        let Some(steps) = &p.steps else {
-                            return Err(src.error_at(
-                                span,
-                                &format!("{key}.steps"),
-                                "a range needs `steps` (>= 2)",
-                            ));
-                        };
-                        let n = *steps.get_ref();
-                        if n < 2 {
-                            return Err(src.error_at(
-                                steps.span(),
-                                &format!("{key}.steps"),
-                                format!("must be >= 2, found {n}"),
-                            ));
-                        }
-                        let values = (0..n)
-                            .map(|k| {
-                                let f = k as f64 / (n - 1) as f64;
-                                let v = match spacing {
-                                    Spacing::Linear => a + f * (b - a),
-                                    Spacing::Log => a * (b / a).powf(f),
-                                };
-                                to_value(src, &span, &format!("{key}.from"), &with_unit(v, &ua))
-                            })
-                            .collect::<Result<Vec<_>, _>>()?;
-                        out.push(parameter(values, span, None));
-                    }
-                }
+                let (values, range) = ranged_values(src, (&key, &path), p, (from, to), mode)?;
+                (values, from.span().start..to.span().end, range)
             }
             _ => {
                 return Err(src.error_at(
@@ -422,7 +433,14 @@ pub fn parameters(src: &Source, file: &SweepFile) -> Result<(Mode, Vec<Parameter
                     format!("`{path}`: give either `values` or both `from` and `to`"),
                 ));
             }
-        }
+        };
+        out.push(Parameter {
+            path,
+            path_span,
+            values_span,
+            values,
+            range,
+        });
     }
     if mode == Mode::List {
         let n = out[0].values.len();

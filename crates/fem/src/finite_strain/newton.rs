@@ -11,13 +11,14 @@
 //! once, reused by every iteration), so Newton keeps its quadratic convergence with a
 //! symmetric factorisation.
 
-use crate::assembly::system::{ElementSystem, assemble_system};
-use crate::assembly::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
 pub use crate::finite_strain::domain::Domain;
 use crate::finite_strain::domain::PressureNumbering;
 use crate::finite_strain::hyperelastic::HyperelasticMaterial;
 pub use crate::finite_strain::skin_volume::footprint_volumes;
 use crate::finite_strain::tet::Inversion;
+
+use crate::assembly::system::{ElementSystem, assemble_system};
+use crate::assembly::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
 use crate::{FemError, Formulation};
 use cuffsim_mesh::TetMesh;
 use faer::{Mat, Par};
@@ -887,6 +888,25 @@ pub fn solve_observed<M: Domain + ?Sized>(
     solve_between(tissue, None, pressures_pa, settings, observe)
 }
 
+/// The state Newton's method starts from, and the pressures it holds, Pa: `start`'s, or rest
+/// under `zero`.
+fn starting_state<'a, M: Domain + ?Sized>(
+    problem: &Discrete<M>,
+    start: Option<(&LoadSolution, &'a [f64])>,
+    zero: &'a [f64],
+) -> Result<(Vec<f64>, &'a [f64]), LoadError> {
+    let mut u = vec![0.0; problem.state_len()];
+    let Some((solution, p)) = start else {
+        return Ok((u, zero));
+    };
+    if solution.u_m.len() + solution.pressures_pa.len() != u.len() {
+        return Err(FemError::Solver("the start state is of another problem".into()).into());
+    }
+    u[..solution.u_m.len()].copy_from_slice(&solution.u_m);
+    u[solution.u_m.len()..].copy_from_slice(&solution.pressures_pa);
+    Ok((u, p))
+}
+
 /// [`solve_observed`] from the equilibrium `start` (its solution and its pressures, Pa) in
 /// place of the undeformed state: the load steps go from `start`'s pressures to
 /// `pressures_pa` (a load factor t is the load `p_start + t (p - p_start)`). A full-order
@@ -915,17 +935,8 @@ pub fn solve_between<M: Domain + ?Sized>(
     }
     let problem = Discrete::new(tissue)?;
     let fill = problem_fill(&problem)?;
-    let mut u = vec![0.0; problem.state_len()];
     let zero = vec![0.0; pressures_pa.len()];
-    let mut from_pa: &[f64] = &zero;
-    if let Some((solution, p)) = start {
-        if solution.u_m.len() + solution.pressures_pa.len() != u.len() {
-            return Err(FemError::Solver("the start state is of another problem".into()).into());
-        }
-        u[..solution.u_m.len()].copy_from_slice(&solution.u_m);
-        u[solution.u_m.len()..].copy_from_slice(&solution.pressures_pa);
-        from_pa = p;
-    }
+    let (mut u, from_pa) = starting_state(&problem, start, &zero)?;
     if pressures_pa.iter().all(|p| *p == 0.0) {
         // Unloaded, the tissue is at rest (Newton's relative test has no load to measure by).
         let pressures_pa = u.split_off(problem.nodal_len());
@@ -991,25 +1002,7 @@ pub fn solve_between<M: Domain + ?Sized>(
                 });
                 step *= 0.5;
                 if step < settings.min_step {
-                    return Err(match failure {
-                        Failure::Inverted(element, inv) => LoadError::Inverted {
-                            element,
-                            point: inv.point,
-                            det_f: inv.det_f,
-                            attempted: target,
-                            converged: done,
-                        },
-                        Failure::Stalled(residual) => LoadError::NotConverged {
-                            attempted: target,
-                            converged: done,
-                            residual,
-                        },
-                        Failure::Indefinite => LoadError::Unstable {
-                            attempted: target,
-                            converged: done,
-                        },
-                        Failure::Fem(e) => LoadError::Fem(e),
-                    });
+                    return Err(failure.at(target, done));
                 }
             }
         }
@@ -1028,6 +1021,32 @@ enum Failure {
     Stalled(f64),
     Indefinite,
     Fem(FemError),
+}
+
+impl Failure {
+    /// The error of a solve that failed this way at load factor `attempted`, the last
+    /// converged one being `converged`.
+    fn at(self, attempted: f64, converged: f64) -> LoadError {
+        match self {
+            Failure::Inverted(element, inv) => LoadError::Inverted {
+                element,
+                point: inv.point,
+                det_f: inv.det_f,
+                attempted,
+                converged,
+            },
+            Failure::Stalled(residual) => LoadError::NotConverged {
+                attempted,
+                converged,
+                residual,
+            },
+            Failure::Indefinite => LoadError::Unstable {
+                attempted,
+                converged,
+            },
+            Failure::Fem(e) => LoadError::Fem(e),
+        }
+    }
 }
 
 /// Newton's method for one load level from `u0`, with a backtracking line search on |R|.
