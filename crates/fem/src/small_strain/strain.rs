@@ -65,16 +65,21 @@ fn tensor_norm(e: &[f64; 6]) -> f64 {
         .sqrt()
 }
 
-/// The strain samples of one 10-node tetrahedron: its ten nodes, each with the element's own
-/// strain there, for every unit-load field `phi` (3 per node).
+/// The strain samples of one 10-node tetrahedron, each with the element's own strain there,
+/// for every unit-load field `phi` (3 per node): its ten nodes, or for a straight-sided
+/// element ([`element::is_straight`]) its four corners. A straight P2 element's strain is
+/// linear, so at a mid-edge node it is the mean of the edge's corners', and the largest
+/// principal magnitude (convex in the tensor) there is at most the larger corner's: the
+/// corners give the element's largest strain for a quarter of the mid-edge nodes' work.
 pub fn tet_samples(mesh: &TetMesh, phi: &[Vec<f64>], element_index: usize) -> Vec<StrainSample> {
     let t = &mesh.tets[element_index];
     let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+    let nodes = if element::is_straight(&x) { 4 } else { 10 };
     let ue: Vec<[[f64; 3]; 10]> = phi
         .iter()
         .map(|u| std::array::from_fn(|a| [u[3 * t[a]], u[3 * t[a] + 1], u[3 * t[a] + 2]]))
         .collect();
-    cuffsim_mesh::p2::NODES
+    cuffsim_mesh::p2::NODES[..nodes]
         .iter()
         .zip(&x)
         .map(|(xi, pos)| {
@@ -240,6 +245,67 @@ mod tests {
         for (a, b) in p.iter().zip([-2.0, 1.0, 3.0]) {
             assert!((a - b).abs() < 1e-12, "{p:?}");
         }
+    }
+
+    /// A straight element's corners hold its largest strain: on a mesh of straight and curved
+    /// (skin) elements under random unit-load fields, the peak over the samples
+    /// [`tet_samples`] keeps equals the peak over all ten nodes of every element, computed
+    /// here from the element's gradients at each node.
+    #[test]
+    fn the_corners_of_a_straight_element_hold_its_largest_strain() {
+        let bone = Some(cuffsim_mesh::Bone {
+            radius_m: 0.012,
+            offset_m: [0.0, 0.0],
+        });
+        let g = cuffsim_mesh::LimbGeometry::cylinder(0.05, 0.1, bone);
+        let mesh =
+            cuffsim_mesh::mesh_limb(&g, &cuffsim_mesh::Footprint::tile(0.1, 2), 0.02).unwrap();
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let phi: Vec<Vec<f64>> = (0..2)
+            .map(|_| (0..3 * mesh.nodes.len()).map(|_| 1e-3 * rnd()).collect())
+            .collect();
+        let loads: Vec<Vec<f64>> = (0..5).map(|_| vec![rnd(), rnd()]).collect();
+        let straight = (0..mesh.tets.len())
+            .filter(|&e| {
+                element::is_straight(&std::array::from_fn(|i| mesh.nodes[mesh.tets[e][i]]))
+            })
+            .count();
+        assert!(
+            straight > 0 && straight < mesh.tets.len(),
+            "{straight} of {}",
+            mesh.tets.len()
+        );
+        let kept = peak_strain(mesh.tets.len(), |e| tet_samples(&mesh, &phi, e), &loads).unwrap();
+        let mut every_node = 0.0f64;
+        for t in &mesh.tets {
+            let x: [[f64; 3]; 10] = std::array::from_fn(|i| mesh.nodes[t[i]]);
+            for xi in &cuffsim_mesh::p2::NODES {
+                let (g, _) = element::gradients(&x, *xi);
+                for z in &loads {
+                    let u: [[f64; 3]; 10] = std::array::from_fn(|a| {
+                        std::array::from_fn(|c| {
+                            (0..2).map(|j| z[j] * phi[j][3 * t[a] + c]).sum::<f64>()
+                        })
+                    });
+                    let eps = element::strain_from_gradients(&g, &u);
+                    every_node = principal_strains(&eps)
+                        .iter()
+                        .fold(every_node, |m, v| m.max(v.abs()));
+                }
+            }
+        }
+        // The two sum the loads before and after the strain: equal to rounding.
+        assert!(
+            (kept.strain - every_node).abs() <= 1e-12 * every_node,
+            "{} against {every_node}",
+            kept.strain
+        );
     }
 
     #[test]
