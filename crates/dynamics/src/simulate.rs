@@ -1004,7 +1004,29 @@ fn initial_state(net: &Network, model: &Model, rtol: f64) -> (Vec<f64>, Vec<f64>
     (y, atol)
 }
 
-/// A run in progress: the model, the integrator, the state and what has been recorded.
+/// Append the state `y` at `t` to the trajectory, the model evaluated there.
+fn record_state(
+    model: &mut Model<'_>,
+    net: &Network,
+    traj: &mut Trajectory,
+    t: f64,
+    y: &[f64],
+) -> Result<(), SimError> {
+    model.evaluate(y).map_err(|e| model_error(t, e))?;
+    traj.time_s.push(t);
+    for k in 0..model.n {
+        let b = &mut traj.bladders[k];
+        b.p_pa.push(model.p[k]);
+        b.pc_pa.push(model.contact_pressure(k));
+        b.y_m.push(model.dv[k] / net.bladders[k].area_m2);
+        b.mass_kg.push(y[k]);
+        b.flow_kg_s.push(model.q[k]);
+        b.volume_m3.push(model.volume[k]);
+    }
+    Ok(())
+}
+
+/// A run while it integrates: the model, the integrator, the state and what has been recorded.
 struct Run<'n, 'm> {
     net: &'n Network,
     model: Model<'m>,
@@ -1026,19 +1048,12 @@ struct Run<'n, 'm> {
 impl Run<'_, '_> {
     /// Append the state `y` at `t` to the trajectory.
     fn record(&mut self, t: f64, y: &[f64]) -> Result<(), SimError> {
-        let model = &mut self.model;
-        model.evaluate(y).map_err(|e| model_error(t, e))?;
-        self.traj.time_s.push(t);
-        for k in 0..model.n {
-            let b = &mut self.traj.bladders[k];
-            b.p_pa.push(model.p[k]);
-            b.pc_pa.push(model.contact_pressure(k));
-            b.y_m.push(model.dv[k] / self.net.bladders[k].area_m2);
-            b.mass_kg.push(y[k]);
-            b.flow_kg_s.push(model.q[k]);
-            b.volume_m3.push(model.volume[k]);
-        }
-        Ok(())
+        record_state(&mut self.model, self.net, &mut self.traj, t, y)
+    }
+
+    /// Append the current state at `t` to the trajectory.
+    fn record_current(&mut self, t: f64) -> Result<(), SimError> {
+        record_state(&mut self.model, self.net, &mut self.traj, t, &self.y)
     }
 
     /// Set each bladder's phase for the segment around `mid`; a new inflation opens the
@@ -1086,8 +1101,7 @@ impl Run<'_, '_> {
         for (ts, ys) in buffered {
             self.record(ts, &ys)?;
         }
-        let y = self.y.clone();
-        self.record(t_stop, &y)?;
+        self.record_current(t_stop)?;
         while (self.next_sample as f64 * dt) <= t_stop + eps {
             self.next_sample += 1;
         }
@@ -1099,8 +1113,7 @@ impl Run<'_, '_> {
     fn segment(&mut self, a: f64, b: f64) -> Result<(), SimError> {
         self.enter_phases(0.5 * (a + b));
         if a == 0.0 {
-            let y = self.y.clone();
-            self.record(0.0, &y)?;
+            self.record_current(0.0)?;
         }
         let mut t = a;
         loop {
@@ -1113,8 +1126,7 @@ impl Run<'_, '_> {
             // the values before it, this one those after (Modelica and FMI result files do the
             // same), so integrating the flow column with the trapezoid rule is exact there.
             if t > 0.0 {
-                let y = self.y.clone();
-                self.record(t, &y)?;
+                self.record_current(t)?;
             }
             match self.integrate_to(t, b)? {
                 End::Reached => return Ok(()),

@@ -443,6 +443,8 @@ struct AxisRays<'a> {
     ex: [f64; 3],
     ey: [f64; 3],
     ez: [f64; 3],
+    /// The frame's x, y and z as parry's vectors, for casting.
+    frame_v: (Vector, Vector, Vector),
     /// Longer than any ray inside the limb, m.
     reach: f64,
 }
@@ -467,6 +469,7 @@ impl<'a> AxisRays<'a> {
             ex,
             ey,
             ez,
+            frame_v: (v3(ex), v3(ey), v3(ez)),
             reach: 0.0,
         }
     }
@@ -482,7 +485,7 @@ impl<'a> AxisRays<'a> {
     /// further out. A ray through an edge or vertex of the triangulation can slip between the
     /// two faces: then the angle is nudged by 1e-7 rad either way.
     fn cast(&self, theta: f64, z: f64) -> Option<(f64, f64, bool)> {
-        let (axis_v, ex_v, ey_v) = (v3(self.ez), v3(self.ex), v3(self.ey));
+        let (ex_v, ey_v, axis_v) = self.frame_v;
         let reach = self.reach;
         for nudge in [0.0, 1e-7, -1e-7] {
             let d = ex_v * (theta + nudge).cos() + ey_v * (theta + nudge).sin();
