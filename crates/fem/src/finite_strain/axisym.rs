@@ -1,5 +1,5 @@
 //! Total-Lagrangian finite strain on the axisymmetric 6-node triangle, and the follower
-//! pressure on its 3-node skin edges (issue 17; [`crate::small_strain::axisym`] is the small-strain case).
+//! pressure on its 3-node skin edges ([`crate::small_strain::axisym`] is the small-strain case).
 //!
 //! A torsion-free axisymmetric motion maps (R, Z) to (R + u_r, Z + u_z); in the frame
 //! (r, z, theta) its deformation gradient is
