@@ -144,14 +144,17 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
     assert!(strain < -0.05 && strain > -0.5, "{strain}");
 }
 
-/// The hyperelastic keys: every bad input names file, line and key, and exits 2.
-#[test]
-fn bad_material_keys_are_located_errors() {
-    let dir = tempfile::tempdir().unwrap();
+/// A bad study edit: (edits of the phantom, the key the error names, what its message says).
+type BadCase = (
+    Vec<(&'static str, &'static str)>,
+    &'static str,
+    &'static str,
+);
+
+/// The hyperelastic (and contact) keys' bad inputs.
+fn bad_material_cases() -> Vec<BadCase> {
     let without_e = [("youngs_modulus", "# no E"), ("poisson_ratio", "# no nu")];
-    // (edits, the key named, what the message says)
-    type Case<'a> = (Vec<(&'a str, &'a str)>, &'a str, &'a str);
-    let cases: Vec<Case> = vec![
+    vec![
         (
             vec![("material", "material = \"rubber\"")],
             "tissue.material",
@@ -260,7 +263,14 @@ fn bad_material_keys_are_located_errors() {
             "bladders.wall_stiffness",
             "bladder 1 has no wall stiffness on a finite-element tissue",
         ),
-    ];
+    ]
+}
+
+/// The hyperelastic keys: every bad input names file, line and key, and exits 2.
+#[test]
+fn bad_material_keys_are_located_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = bad_material_cases();
     for (i, (edits, key, what)) in cases.iter().enumerate() {
         let path = write(dir.path(), &format!("bad{i}.toml"), &phantom(edits));
         let out = cuffsim(&["check", &path], dir.path());
