@@ -16,7 +16,7 @@ use cuffsim_mesh::Preset;
 use std::time::Instant;
 
 mod common;
-use common::{PHANTOM_MATERIAL, peak_rss_mb, phantom_mesh};
+use common::{PHANTOM_MATERIAL, large_strain_phantom_mesh, peak_rss_mb};
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -43,7 +43,7 @@ fn main() {
         .find_map(|a| a.parse::<f64>().ok())
         .unwrap_or(30.0)
         * 1e3;
-    let mesh = phantom_mesh(preset);
+    let mesh = large_strain_phantom_mesh(preset);
     let m = PHANTOM_MATERIAL;
     let supports = Supports::plane_strain();
     let t0 = Instant::now();

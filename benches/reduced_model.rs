@@ -16,7 +16,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 mod common;
-use common::{PHANTOM_MATERIAL, peak_rss_mb, phantom_mesh};
+use common::{PHANTOM_MATERIAL, large_strain_phantom_mesh, peak_rss_mb};
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -36,7 +36,7 @@ fn main() {
     let numbers: Vec<f64> = args.iter().filter_map(|a| a.parse().ok()).collect();
     let range_pa = numbers.first().copied().unwrap_or(20.0) * 1e3;
     let checks = numbers.get(1).copied().unwrap_or(2.0) as usize;
-    let mesh = Arc::new(phantom_mesh(preset));
+    let mesh = Arc::new(large_strain_phantom_mesh(preset));
     let m = PHANTOM_MATERIAL;
     let supports = Supports::plane_strain();
     let t0 = Instant::now();

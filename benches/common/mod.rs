@@ -4,22 +4,34 @@
 #![allow(dead_code)]
 
 use cuffsim_fem::Material;
-use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, TetMesh, mesh_limb};
+use cuffsim_mesh::{Bone, EdgeGrading, Footprint, LimbGeometry, Preset, TetMesh, mesh_limb_graded};
 
 /// Skin radius and length of the phantom, m.
 pub const PHANTOM_RADIUS_M: f64 = 0.055;
 pub const PHANTOM_LENGTH_M: f64 = 0.2;
 
-/// The phantom meshed at a preset: six equal bands tiling its length, a centred 15 mm bone.
+/// The phantom meshed at a preset for the linear compliance: six equal bands tiling its
+/// length, a centred 15 mm bone.
 pub fn phantom_mesh(preset: Preset) -> TetMesh {
+    phantom_mesh_graded(preset, EdgeGrading::Linear)
+}
+
+/// The phantom meshed at a preset, graded towards the band edges as a large-strain tissue
+/// is (what `cuffsim` meshes for a hyperelastic `tissue.material`).
+pub fn large_strain_phantom_mesh(preset: Preset) -> TetMesh {
+    phantom_mesh_graded(preset, EdgeGrading::LargeStrain)
+}
+
+fn phantom_mesh_graded(preset: Preset, edge_grading: EdgeGrading) -> TetMesh {
     let bone = Some(Bone {
         radius_m: 0.015,
         offset_m: [0.0, 0.0],
     });
-    mesh_limb(
+    mesh_limb_graded(
         &LimbGeometry::cylinder(PHANTOM_RADIUS_M, PHANTOM_LENGTH_M, bone),
         &Footprint::tile(PHANTOM_LENGTH_M, 6),
         preset.element_size_m(PHANTOM_RADIUS_M),
+        edge_grading,
     )
     .unwrap()
 }

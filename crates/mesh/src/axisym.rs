@@ -4,6 +4,7 @@
 
 use crate::MeshError;
 use crate::geometry::{Footprint, LimbGeometry};
+use crate::limb3d::EdgeGrading;
 use serde::Serialize;
 use std::collections::HashMap;
 
@@ -49,21 +50,24 @@ pub struct AxisymMesh {
     pub footprints: usize,
 }
 
-/// Mesh the half-section with element size about `h` (m). Footprints must be full bands.
+/// Mesh the half-section with element size about `h` (m), graded at the footprints' edges for
+/// the linear compliance. Footprints must be full bands.
 pub fn mesh_axisym(
     g: &LimbGeometry,
     footprints: &[Footprint],
     h: f64,
 ) -> Result<AxisymMesh, MeshError> {
-    mesh_axisym_sized(g, footprints, h, h)
+    mesh_axisym_sized(g, footprints, h, h, EdgeGrading::Linear)
 }
 
-/// Mesh the half-section with radial size `h_r` and axial size `h_z` (m).
+/// Mesh the half-section with radial size `h_r` and axial size `h_z` (m), the layers graded
+/// towards the footprints' edges as `edge_grading` says.
 pub fn mesh_axisym_sized(
     g: &LimbGeometry,
     footprints: &[Footprint],
     h_r: f64,
     h_z: f64,
+    edge_grading: EdgeGrading,
 ) -> Result<AxisymMesh, MeshError> {
     g.validate()?;
     for (i, f) in footprints.iter().enumerate() {
@@ -84,8 +88,14 @@ pub fn mesh_axisym_sized(
             ));
         }
     };
-    let zs = crate::limb3d::z_layers_for(g, footprints, h_z);
-    let ts = crate::limb3d::graded(g.min_radius() - a, h_r, (false, true));
+    let zs = crate::limb3d::z_layers_for(g, footprints, h_z, edge_grading);
+    use crate::limb3d::{Grading, graded};
+    let ts = graded(
+        g.min_radius() - a,
+        h_r,
+        (Grading::None, Grading::Surface),
+        h_r,
+    );
     let nr = ts.len() - 1;
     let id = |i: usize, k: usize| k * (nr + 1) + i;
     let mut nodes = Vec::with_capacity((nr + 1) * zs.len());

@@ -24,7 +24,7 @@ pub mod surface;
 pub mod vtk;
 
 pub use geometry::{Bone, CrossSection, Footprint, LimbGeometry, Preset, Sector};
-pub use limb3d::mesh_limb;
+pub use limb3d::{EdgeGrading, mesh_limb, mesh_limb_graded};
 pub use quality::{Quality, quality};
 
 use serde::Serialize;

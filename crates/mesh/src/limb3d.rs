@@ -18,28 +18,100 @@ struct Section {
     tris: Vec<[usize; 3]>,
 }
 
-/// Band edges, taper knots and the ends, with layers of at most `h` between them.
-pub(crate) fn z_layers_for(g: &LimbGeometry, footprints: &[Footprint], h: f64) -> Vec<f64> {
-    let l = g.length_m;
-    let mut breaks = vec![0.0, l];
-    for f in footprints {
-        breaks.push(f.z_center_m - 0.5 * f.width_m);
-        breaks.push(f.z_center_m + 0.5 * f.width_m);
+/// How the layers of an interval grade towards one of its ends, weakest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Grading {
+    /// Uniform layers up to the end.
+    None,
+    /// The skin, the limb's ends and taper knots: layers of h/2 there growing by 1.5 up to h.
+    Surface,
+    /// A footprint's edge inside the limb under [`EdgeGrading::LargeStrain`]: layers of 0.15 h
+    /// there growing by 3 up to h.
+    BandEdge,
+}
+
+/// How the layers grade towards a footprint's edge inside the limb, where the pressure jumps
+/// and the displacement is singular along the edge's circle on the skin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EdgeGrading {
+    /// Layers of h/2 at the edge growing by 1.5, as at the limb's ends: the linear compliance
+    /// of the paper phantom at the default preset is then 0.11 % below its converged value on
+    /// the diagonal and 1.2 % on neighbouring bands' entries (`LargeStrain` grading leaves the
+    /// edges' elements flat, which costs it: 0.18 % and 2.1 %).
+    #[default]
+    Linear,
+    /// Layers of 0.15 h at the edge growing by 3, the middle of a band up to 1.1 h: the tissue
+    /// beside a band is drawn in and strained most at its edges, and at large strain the volume
+    /// converges only as h^0.6 under `Linear` grading (the default preset 0.9 % low for one band
+    /// at 30 kPa on the paper phantom, split neo-Hooke form). Graded so, it is within 0.1 %,
+    /// for one more layer per band (`benches/large_strain_convergence.rs`; the section's
+    /// refinement test `the_band_volume_converges_under_refinement` holds it).
+    LargeStrain,
+}
+
+impl Grading {
+    /// (first layer / h, growth from layer to layer), or None for uniform layers.
+    fn first_and_growth(self) -> Option<(f64, f64)> {
+        match self {
+            Grading::None => None,
+            Grading::Surface => Some((0.5, 1.5)),
+            Grading::BandEdge => Some((0.15, 3.0)),
+        }
     }
-    breaks.extend(g.z_knots());
-    breaks.iter_mut().for_each(|z| *z = z.clamp(0.0, l));
-    breaks.sort_by(f64::total_cmp);
+}
+
+/// Band edges, taper knots and the ends, with layers of at most `h` between them.
+pub(crate) fn z_layers_for(
+    g: &LimbGeometry,
+    footprints: &[Footprint],
+    h: f64,
+    edge_grading: EdgeGrading,
+) -> Vec<f64> {
+    let l = g.length_m;
+    let edge = match edge_grading {
+        EdgeGrading::Linear => Grading::Surface,
+        EdgeGrading::LargeStrain => Grading::BandEdge,
+    };
+    let mut breaks: Vec<(f64, Grading)> = vec![(0.0, Grading::Surface), (l, Grading::Surface)];
+    for f in footprints {
+        breaks.push((f.z_center_m - 0.5 * f.width_m, edge));
+        breaks.push((f.z_center_m + 0.5 * f.width_m, edge));
+    }
+    breaks.extend(g.z_knots().into_iter().map(|z| (z, Grading::Surface)));
+    // A band edge at an end of the limb is the end itself: the pressure does not jump along
+    // the skin there.
+    breaks.iter_mut().for_each(|(z, grading)| {
+        *z = z.clamp(0.0, l);
+        if *z <= 1e-6 * l || *z >= l * (1.0 - 1e-6) {
+            *grading = Grading::Surface;
+        }
+    });
+    breaks.sort_by(|a, b| a.0.total_cmp(&b.0));
     // Edges closer than a micrometre per metre of limb are one edge (a band width written
-    // with six digits must not leave a sliver layer).
-    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-6 * l);
+    // with six digits must not leave a sliver layer), graded as the stronger of the two.
+    breaks.dedup_by(|later, kept| {
+        let same = (later.0 - kept.0).abs() <= 1e-6 * l;
+        if same && later.1 > kept.1 {
+            kept.1 = later.1;
+        }
+        same
+    });
     let mut z = vec![0.0];
     for w in breaks.windows(2) {
-        let f = graded(w[1] - w[0], h, (true, true));
+        let (z0, z1) = (w[0].0, w[1].0);
+        // The middle of a band, away from its edges, is smooth: its layers may be a tenth
+        // coarser.
+        let interior_h = if w[0].1 == Grading::BandEdge || w[1].1 == Grading::BandEdge {
+            1.1 * h
+        } else {
+            h
+        };
+        let f = graded(z1 - z0, h, (w[0].1, w[1].1), interior_h);
         z.extend(f[1..].iter().enumerate().map(|(i, t)| {
             if i + 2 == f.len() {
-                w[1]
+                z1
             } else {
-                w[0] + (w[1] - w[0]) * t
+                z0 + (z1 - z0) * t
             }
         }));
     }
@@ -47,29 +119,33 @@ pub(crate) fn z_layers_for(g: &LimbGeometry, footprints: &[Footprint], h: f64) -
 }
 
 /// Layer boundaries (fractions of an interval of length `len`, from 0 to 1) for element size
-/// `h`, refined towards the ends marked in `refine` = (start, end): layers of h/2 there growing
-/// by 1.5 up to h. A pressure that jumps at a band edge makes the displacement singular along
-/// the edge's circle on the skin, and the finer layers at the edges and under the skin are what
+/// `h`, graded towards its (start, end) as `ends` say, uniform layers of at most `interior_h`
+/// between. A pressure that jumps at a band edge makes the displacement singular along the
+/// edge's circle on the skin, and the finer layers at the edges and under the skin are what
 /// makes the band compliance and its cross-talk converge. The smallest layer stays a fixed
 /// fraction of h, so refinement never makes slivers.
-pub(crate) fn graded(len: f64, h: f64, refine: (bool, bool)) -> Vec<f64> {
-    const FIRST: f64 = 0.5;
-    const GROWTH: f64 = 1.5;
+pub(crate) fn graded(len: f64, h: f64, ends: (Grading, Grading), interior_h: f64) -> Vec<f64> {
+    let grades = [ends.0.first_and_growth(), ends.1.first_and_growth()];
+    let mut s: [f64; 2] = std::array::from_fn(|k| grades[k].map_or(h, |(first, _)| first * h));
     let (mut head, mut tail) = (Vec::new(), Vec::new());
     let mut remaining = len;
-    let mut s = FIRST * h;
-    let sides = usize::from(refine.0) + usize::from(refine.1);
-    while sides > 0 && s < h && remaining > sides as f64 * s + h {
-        if refine.0 {
-            head.push(s);
+    loop {
+        let active: Vec<usize> = (0..2).filter(|&k| s[k] < h).collect();
+        let step: f64 = active.iter().map(|&k| s[k]).sum();
+        if active.is_empty() || remaining <= step + h {
+            break;
         }
-        if refine.1 {
-            tail.push(s);
+        for &k in &active {
+            if k == 0 {
+                head.push(s[k])
+            } else {
+                tail.push(s[k])
+            }
+            s[k] = (s[k] * grades[k].map_or(1.0, |(_, growth)| growth)).min(h);
         }
-        remaining -= sides as f64 * s;
-        s = (s * GROWTH).min(h);
+        remaining -= step;
     }
-    let n_mid = (remaining / h - 1e-9).ceil().max(1.0) as usize;
+    let n_mid = (remaining / interior_h - 1e-9).ceil().max(1.0) as usize;
     let mut sizes = head;
     sizes.extend(std::iter::repeat_n(remaining / n_mid as f64, n_mid));
     sizes.extend(tail.into_iter().rev());
@@ -269,7 +345,17 @@ fn cross_section(g: &LimbGeometry, edges: &[f64], h: f64) -> Result<Section, Mes
             // are already finer than the skin grading would make them, and grading it again
             // would leave layers a twentieth of h thick there (dihedral angles near 3
             // degrees): grade towards the skin only where the wall is thick.
-            let ts = graded(thin, h * thin / thick, (false, thin >= h));
+            let skin = if thin >= h {
+                Grading::Surface
+            } else {
+                Grading::None
+            };
+            let ts = graded(
+                thin,
+                h * thin / thick,
+                (Grading::None, skin),
+                h * thin / thick,
+            );
             let nt = ((2.0 * PI * r_max / h).ceil() as usize).max(12);
             annulus_section(&ts, nt, edges)?
         }
@@ -434,11 +520,22 @@ fn snap_to_surfaces(g: &LimbGeometry, faces: &[BoundaryFace], nodes: &mut [[f64;
 }
 
 /// Mesh a limb with 10-node tetrahedra of size about `element_size_m`, conforming to every
-/// footprint edge. See the crate documentation for the construction.
+/// footprint edge, graded there for the linear compliance. See the crate documentation for
+/// the construction.
 pub fn mesh_limb(
     g: &LimbGeometry,
     footprints: &[Footprint],
     element_size_m: f64,
+) -> Result<TetMesh, MeshError> {
+    mesh_limb_graded(g, footprints, element_size_m, EdgeGrading::Linear)
+}
+
+/// [`mesh_limb`] with the layers graded towards the footprints' edges as `edge_grading` says.
+pub fn mesh_limb_graded(
+    g: &LimbGeometry,
+    footprints: &[Footprint],
+    element_size_m: f64,
+    edge_grading: EdgeGrading,
 ) -> Result<TetMesh, MeshError> {
     g.validate()?;
     for (i, f) in footprints.iter().enumerate() {
@@ -450,7 +547,7 @@ pub fn mesh_limb(
             "element size {h} m is not usable"
         )));
     }
-    let zs = z_layers_for(g, footprints, h);
+    let zs = z_layers_for(g, footprints, h, edge_grading);
     let section = cross_section(g, &sector_edges(footprints), h)?;
     let mut nodes = layer_vertices(g, &section, &zs);
     let vertices = nodes.len();
@@ -474,6 +571,55 @@ pub fn mesh_limb(
 mod tests {
     use super::*;
     use crate::geometry::{Bone, Sector};
+
+    /// The layers beside each footprint edge inside the limb: 0.15 h thick under
+    /// `LargeStrain` grading, growing by at most 3, the rest no thicker than 1.1 h; h/2 under
+    /// `Linear` grading and at the limb's ends under either (the end is no pressure jump).
+    #[test]
+    fn layers_grade_towards_band_edges_as_the_physics_asks() {
+        let g = LimbGeometry::cylinder(0.055, 0.2, None);
+        let bands = Footprint::tile(0.2, 6);
+        let h = 0.01;
+        // (grading, the layers beside an edge, the thickest layer, layers in all)
+        for (grading, first_at_edge, largest, count) in [
+            (EdgeGrading::Linear, 0.5 * h, h, 30),
+            (EdgeGrading::LargeStrain, 0.15 * h, 1.1 * h, 36),
+        ] {
+            let z = z_layers_for(&g, &bands, h, grading);
+            let thickness: Vec<f64> = z.windows(2).map(|w| w[1] - w[0]).collect();
+            let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+            assert!(
+                close(thickness[0], 0.5 * h),
+                "{grading:?}: {}",
+                thickness[0]
+            );
+            assert!(close(*thickness.last().unwrap(), 0.5 * h));
+            for edge in 1..6 {
+                let z_edge = 0.2 * edge as f64 / 6.0;
+                let k = z
+                    .iter()
+                    .position(|&zk| close(zk, z_edge))
+                    .expect("edge on a layer");
+                assert!(
+                    close(thickness[k - 1], first_at_edge),
+                    "{grading:?}, edge {edge}"
+                );
+                assert!(
+                    close(thickness[k], first_at_edge),
+                    "{grading:?}, edge {edge}"
+                );
+            }
+            for w in thickness.windows(2) {
+                assert!(
+                    w[1] / w[0] <= 3.0 + 1e-9 && w[0] / w[1] <= 3.0 + 1e-9,
+                    "{w:?}"
+                );
+            }
+            assert!(thickness.iter().all(|&t| t <= largest + 1e-12));
+            // One more layer a band for the large-strain grading, as its documentation says.
+            assert_eq!(thickness.len(), count, "{grading:?}");
+        }
+    }
 
     /// Twice the area vector of a face's straight corner triangle.
     fn flat_normal(m: &TetMesh, f: &crate::BoundaryFace) -> [f64; 3] {

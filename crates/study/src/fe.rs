@@ -5,7 +5,7 @@ use crate::resolve::{FeTissue, ResolvedStudy};
 use cuffsim_dynamics::Tissue;
 use cuffsim_fem::small_strain::strain;
 use cuffsim_fem::{ReductionOptions, TissueCompliance};
-use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
+use cuffsim_mesh::axisym::AxisymMesh;
 use cuffsim_mesh::{MeshError, Quality, TetMesh};
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
@@ -291,7 +291,7 @@ pub fn reduce_at_unit_modulus(
     };
     let t0 = Instant::now();
     if fe.axisymmetric {
-        let mesh = mesh_axisym(&fe.geometry, &fe.footprints, fe.element_size_m)?;
+        let mesh = fe.axisym_mesh()?;
         let mesh_s = t0.elapsed().as_secs_f64();
         let compliance = cuffsim_fem::small_strain::axisym::compliance(
             &mesh,

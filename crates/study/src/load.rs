@@ -216,10 +216,7 @@ pub fn load(
 /// The FE tissue's mesh: the half-section or the tetrahedra.
 pub(crate) fn fe_mesh(fe: &FeTissue) -> Result<FeMesh, TissueError> {
     Ok(if fe.axisymmetric {
-        FeMesh::Axisym(
-            cuffsim_mesh::axisym::mesh_axisym(&fe.geometry, &fe.footprints, fe.element_size_m)
-                .map_err(TissueError::Mesh)?,
-        )
+        FeMesh::Axisym(fe.axisym_mesh().map_err(TissueError::Mesh)?)
     } else {
         FeMesh::Tet(fe.tet_mesh().map_err(TissueError::Mesh)?)
     })

@@ -83,8 +83,34 @@ impl FeTissue {
     pub fn tet_mesh(&self) -> Result<cuffsim_mesh::TetMesh, cuffsim_mesh::MeshError> {
         match &self.imported {
             Some(i) => Ok(i.mesh.mesh.clone()),
-            None => cuffsim_mesh::mesh_limb(&self.geometry, &self.footprints, self.element_size_m),
+            None => cuffsim_mesh::mesh_limb_graded(
+                &self.geometry,
+                &self.footprints,
+                self.element_size_m,
+                self.edge_grading(),
+            ),
         }
+    }
+
+    /// How cuffsim's mesher grades the layers towards the footprints' edges: finely for a
+    /// large-strain law, whose volume the strain concentration beside a band's edge sets.
+    pub fn edge_grading(&self) -> cuffsim_mesh::EdgeGrading {
+        if self.large_strain.is_some() {
+            cuffsim_mesh::EdgeGrading::LargeStrain
+        } else {
+            cuffsim_mesh::EdgeGrading::Linear
+        }
+    }
+
+    /// The half-section's mesh (`axisymmetric`), graded as [`FeTissue::edge_grading`] says.
+    pub fn axisym_mesh(&self) -> Result<cuffsim_mesh::axisym::AxisymMesh, cuffsim_mesh::MeshError> {
+        cuffsim_mesh::axisym::mesh_axisym_sized(
+            &self.geometry,
+            &self.footprints,
+            self.element_size_m,
+            self.element_size_m,
+            self.edge_grading(),
+        )
     }
 
     /// One material per region of [`FeTissue::tet_mesh`].

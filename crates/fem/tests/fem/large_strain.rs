@@ -9,22 +9,25 @@ use cuffsim_fem::finite_strain::newton::{
 };
 use cuffsim_fem::small_strain::solid::footprint_vectors;
 use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
-use cuffsim_mesh::{Bone, FaceKind, Footprint, LimbGeometry, Sector, TetMesh, mesh_limb};
+use cuffsim_mesh::{
+    Bone, EdgeGrading, FaceKind, Footprint, LimbGeometry, Sector, TetMesh, mesh_limb_graded,
+};
 use std::f64::consts::PI;
 
 use crate::common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
 
 /// The phantom's cross-section (bone A, skin B) over `length_m`, with these footprints and
-/// element size.
+/// element size, graded as a large-strain tissue is.
 fn phantom(length_m: f64, footprints: &[Footprint], element_m: f64) -> TetMesh {
     let bone = Some(Bone {
         radius_m: A,
         offset_m: [0.0, 0.0],
     });
-    mesh_limb(
+    mesh_limb_graded(
         &LimbGeometry::cylinder(B, length_m, bone),
         footprints,
         element_m,
+        EdgeGrading::LargeStrain,
     )
     .unwrap()
 }
@@ -249,7 +252,9 @@ fn quadratic(mesh: &TetMesh, formulation: Formulation) {
             show(&ratios)
         );
         for w in r.windows(2) {
-            if w[0] < 1e-2 && w[1] > 1e-14 {
+            // Below 1e-13 the residual is at rounding (3e-14 on these meshes, whose
+            // band-edge layers are 0.15 h thick).
+            if w[0] < 1e-2 && w[1] > 1e-13 {
                 assert!(w[1] < 10.0 * w[0] * w[0], "not quadratic: {r:?}");
                 checked += 1;
             }

@@ -3,25 +3,34 @@
 //! cylinder's radial equilibrium ODE in both forms, the linear axisymmetric compliance at a
 //! vanishing load, exact swept volumes of revolution, and Newton's quadratic convergence.
 
-use cuffsim_fem::finite_strain::hyperelastic::NeoHookean;
+use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean};
 use cuffsim_fem::finite_strain::newton::{Domain, LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
-use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind, mesh_axisym};
+use cuffsim_mesh::EdgeGrading;
+use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind, mesh_axisym_sized};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
 use std::f64::consts::PI;
 
 use crate::common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
 
-/// The phantom's half-section (bone A, skin B) over `length_m` with `bands` equal bands.
+/// The phantom's half-section (bone A, skin B) over `length_m` with `bands` equal bands,
+/// graded as a large-strain tissue is.
 fn section(length_m: f64, bands: usize, element_m: f64) -> AxisymMesh {
     let bone = Some(Bone {
         radius_m: A,
         offset_m: [0.0, 0.0],
     });
-    mesh_axisym(
-        &LimbGeometry::cylinder(B, length_m, bone),
-        &Footprint::tile(length_m, bands),
+    graded(&LimbGeometry::cylinder(B, length_m, bone), bands, element_m)
+}
+
+fn graded(g: &LimbGeometry, bands: usize, element_m: f64) -> AxisymMesh {
+    let footprints = Footprint::tile(g.length_m, bands);
+    mesh_axisym_sized(
+        g,
+        &footprints,
         element_m,
+        element_m,
+        EdgeGrading::LargeStrain,
     )
     .unwrap()
 }
@@ -170,7 +179,9 @@ fn newton_converges_quadratically_on_the_section() {
                 step.load_factor, r
             );
             for w in r.windows(2) {
-                if w[0] < 1e-2 && w[1] > 1e-14 {
+                // Below 1e-13 the residual is at rounding (3e-14 on these meshes, whose
+                // band-edge layers are 0.15 h thick).
+                if w[0] < 1e-2 && w[1] > 1e-13 {
                     assert!(w[1] < 10.0 * w[0] * w[0], "not quadratic: {r:?}");
                     checked += 1;
                 }
@@ -222,13 +233,18 @@ fn the_skin_stress_is_the_applied_pressure() {
     }
 }
 
+type Law = std::sync::Arc<dyn HyperelasticMaterial>;
+
 /// Mesh convergence of the band volume at about 20 % strain: the paper phantom (six 33.3 mm
 /// bands over 200 mm) with band 4 alone at 30 kPa, which presses its 40 mm of tissue in by
 /// 8 mm on average (20 %), in the mixed form at the presets' element sizes (R / 3.5, R / 5.5,
-/// R / 7) and at R / 14 and R / 28. The pressure jumps at the band's edges, where the tissue
-/// beside the band is drawn in and strained most (62 % there at R / 5.5): the large-strain
-/// volume converges as h^0.6, from 0.9 % at the coarse preset, while the linear C p of the
-/// same meshes is within 0.2 % at every size.
+/// R / 7) and at R / 14 and R / 28, for the neo-Hookean law in FEBio's form and in the
+/// isochoric/volumetric split. The pressure jumps at the band's edges, where the tissue beside
+/// the band is drawn in and strained most; the layers graded towards the edges (0.15 h growing
+/// by 3) resolve it. Measured: the split form 0.27, 0.095 and 0.033 % from R / 28 at the
+/// presets and 0.004 % between R / 14 and R / 28; FEBio's form 0.30, 0.008 and 0.024 %, and
+/// 0.02 %; the linear C p 0.47, 0.12 and 0.09 %. Graded at the band edges as at the ends
+/// (h/2 growing by 1.5), the split form's default preset is 1.0 % low.
 #[test]
 fn the_band_volume_converges_under_refinement() {
     let bone = Some(Bone {
@@ -236,63 +252,73 @@ fn the_band_volume_converges_under_refinement() {
         offset_m: [0.0, 0.0],
     });
     let g = LimbGeometry::cylinder(B, 0.2, bone);
-    let footprints = Footprint::tile(0.2, 6);
-    let law = NeoHookean::from_linear(&linear(0.45));
+    let m = linear(0.45);
+    // (name, law, measured errors at the presets, measured change from R / 14 to R / 28)
+    let laws: [(&str, Law, [f64; 3], f64); 2] = [
+        (
+            "split",
+            std::sync::Arc::new(MooneyRivlin::from_linear(&m, 0.0)),
+            [0.27e-2, 0.095e-2, 0.033e-2],
+            0.004e-2,
+        ),
+        (
+            "FEBio",
+            std::sync::Arc::new(NeoHookean::from_linear(&m)),
+            [0.30e-2, 0.008e-2, 0.024e-2],
+            0.02e-2,
+        ),
+    ];
     let sizes = [3.5, 5.5, 7.0, 14.0, 28.0];
-    // (large strain, linear C p) of band 4 at each size.
-    let volumes: Vec<(f64, f64)> = sizes
+    let meshes: Vec<AxisymMesh> = sizes
         .iter()
-        .map(|per_radius| {
-            let mesh = mesh_axisym(&g, &footprints, B / per_radius).unwrap();
-            let t = LargeStrainTissue {
-                mesh: &mesh,
-                materials: vec![std::sync::Arc::new(law)],
-                supports: Supports::plane_strain(),
-                formulation: Formulation::Auto,
-            };
-            let pressures = [0.0, 0.0, 0.0, 30e3, 0.0, 0.0];
-            let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();
-            let linear =
-                cuffsim_fem::finite_strain::newton::linear_volumes(&t, &pressures).unwrap();
-            (solution.steps.last().unwrap().volumes_m3[3], linear[3])
-        })
+        .map(|per_radius| graded(&g, 6, B / per_radius))
         .collect();
-    // Richardson from the three finest: each halving shrinks the change by r = h^rate.
-    let extrapolate = |v: &[f64]| {
-        let (d1, d2) = (v[3] - v[2], v[4] - v[3]);
-        let r = d2 / d1;
-        (v[4] + d2 * r / (1.0 - r), -r.log2())
+    let pressures = [0.0, 0.0, 0.0, 30e3, 0.0, 0.0];
+    let band_4 = |mesh: &AxisymMesh, law: &Law| {
+        let t = LargeStrainTissue {
+            mesh,
+            materials: vec![law.clone()],
+            supports: Supports::plane_strain(),
+            formulation: Formulation::Auto,
+        };
+        let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();
+        let linear = cuffsim_fem::finite_strain::newton::linear_volumes(&t, &pressures).unwrap();
+        (solution.steps.last().unwrap().volumes_m3[3], linear[3])
     };
-    let large: Vec<f64> = volumes.iter().map(|v| v.0).collect();
-    let linear: Vec<f64> = volumes.iter().map(|v| v.1).collect();
-    let (limit, rate) = extrapolate(&large);
-    // The linear volume has converged to rounding of the mesh's alignment by R / 7 (its
-    // changes alternate in sign): against the finest.
-    let linear_limit = linear[4];
-    println!(
-        "band 4 at 30 kPa: extrapolated {:.4} mL (changes shrink as h^{rate:.2}); linear C p {:.4} mL at R / 28",
-        limit * 1e6,
-        linear_limit * 1e6
-    );
-    let mut errors = Vec::new();
-    for (k, per_radius) in sizes.iter().enumerate() {
-        let error = (large[k] - limit).abs() / limit;
-        println!(
-            "h = R / {per_radius}: {:.4} mL, {:.2} % from the limit; linear {:.4} mL, {:.2} %",
-            large[k] * 1e6,
-            error * 100.0,
-            linear[k] * 1e6,
-            (linear[k] - linear_limit).abs() / linear_limit * 100.0
+    for (name, law, measured, finest_change) in &laws {
+        let (large, linear): (Vec<f64>, Vec<f64>) =
+            meshes.iter().map(|mesh| band_4(mesh, law)).unzip();
+        let error = |v: &[f64], k: usize| (v[k] - v[4]).abs() / v[4];
+        for (k, per_radius) in sizes.iter().enumerate() {
+            println!(
+                "{name}, h = R / {per_radius}: {:.4} mL, {:.3} % from R / 28; linear {:.4} mL, {:.3} %",
+                large[k] * 1e6,
+                error(&large, k) * 100.0,
+                linear[k] * 1e6,
+                error(&linear, k) * 100.0
+            );
+        }
+        // Converged: the last halving changes the volume by a few parts in 1e5.
+        assert!(
+            error(&large, 3) < 3.0 * finest_change,
+            "{name}: R / 14 to R / 28 changes {}",
+            error(&large, 3)
         );
-        errors.push(error);
-    }
-    assert!(
-        errors.windows(2).all(|w| w[1] < w[0]),
-        "not converging: {volumes:?}"
-    );
-    // Measured: rate 0.60, and the presets 0.90, 0.66 and 0.47 % from the limit; held to 3x.
-    assert!(rate > 0.2, "rate {rate}");
-    for (k, measured) in [0.90e-2, 0.66e-2, 0.47e-2].iter().enumerate() {
-        assert!(errors[k] < 3.0 * measured, "preset {k}: {}", errors[k]);
+        for (k, measured) in measured.iter().enumerate() {
+            assert!(
+                error(&large, k) < 3.0 * measured,
+                "{name}, preset {k}: {}",
+                error(&large, k)
+            );
+        }
+        // The default preset within 0.3 % of the converged volume, the grading's purpose.
+        assert!(error(&large, 1) < 0.3e-2, "{name}: {}", error(&large, 1));
+        for (k, measured) in [0.47e-2, 0.12e-2, 0.09e-2].iter().enumerate() {
+            assert!(
+                error(&linear, k) < 3.0 * measured,
+                "{name}, linear, preset {k}: {}",
+                error(&linear, k)
+            );
+        }
     }
 }

@@ -9,7 +9,8 @@ use cuffsim_fem::finite_strain::newton::{
 };
 use cuffsim_fem::reduced::{ReducedError, ReducedSettings, build};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
-use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym};
+use cuffsim_mesh::EdgeGrading;
+use cuffsim_mesh::axisym::{AxisymMesh, mesh_axisym_sized};
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
 use std::sync::Arc;
 
@@ -21,10 +22,12 @@ fn section(element_m: f64) -> AxisymMesh {
         radius_m: A,
         offset_m: [0.0, 0.0],
     });
-    mesh_axisym(
+    mesh_axisym_sized(
         &LimbGeometry::cylinder(B, 0.12, bone),
         &Footprint::tile(0.12, 3),
         element_m,
+        element_m,
+        EdgeGrading::LargeStrain,
     )
     .unwrap()
 }
@@ -82,7 +85,7 @@ fn random_pressures(count: usize, n: usize, top: f64) -> Vec<Vec<f64>> {
 
 /// The reduced volumes against full-order static solves at 20 random pressure combinations on
 /// every band inside the range (the issue's count), both forms, on the section, and at 3 on a
-/// 3D slice; measured at most 1.01e-3 of the largest volume on the section, held to 3e-3 (the
+/// 3D slice; measured at most 1.12e-3 of the largest volume on the section, held to 3e-3 (the
 /// issue asks 1e-2).
 #[test]
 fn the_reduced_model_matches_full_order_static_solves() {
@@ -102,18 +105,19 @@ fn the_reduced_model_matches_full_order_static_solves() {
 }
 
 /// The same on the 3D tetrahedra (a 40 mm slice with two bands, the mixed form): the skin's
-/// curved faces and the footprints' lateral strips in the volume cubic. Measured 8.8e-5, held
-/// to 3e-4.
+/// curved faces and the footprints' lateral strips in the volume cubic. Measured 1.8e-5, held
+/// to 6e-5.
 #[test]
 fn the_reduced_model_matches_full_order_static_solves_in_3d() {
     let bone = Some(Bone {
         radius_m: A,
         offset_m: [0.0, 0.0],
     });
-    let mesh = cuffsim_mesh::mesh_limb(
+    let mesh = cuffsim_mesh::mesh_limb_graded(
         &LimbGeometry::cylinder(B, 0.04, bone),
         &Footprint::tile(0.04, 2),
         0.012,
+        EdgeGrading::LargeStrain,
     )
     .unwrap();
     let (worst, strain) = against_full_order(Arc::new(mesh), Formulation::Mixed, 3);
@@ -121,16 +125,15 @@ fn the_reduced_model_matches_full_order_static_solves_in_3d() {
         "3D slice, mixed: largest volume error {worst:.2e} of the largest volume, peak strain \
          {strain:.2e} of itself"
     );
-    // Measured 8.8e-5.
-    assert!(worst < 3e-4, "{worst}");
+    assert!(worst < 6e-5, "{worst}");
     assert!(strain < 3.0 * STRAIN_MEASURED_3D, "{strain}");
 }
 
 /// The peak principal Green-Lagrange strain's largest relative error, measured (section: 1.1e-2
-/// displacement form, 5.9e-2 mixed; 3D slice 2.7e-2): a local peak at a band's edge, which the
+/// displacement form, 3.4e-2 mixed; 3D slice 3.5e-3): a local peak at a band's edge, which the
 /// basis of footprint responses resolves less well than the volumes it integrates.
-const STRAIN_MEASURED_SECTION: f64 = 5.9e-2;
-const STRAIN_MEASURED_3D: f64 = 2.8e-2;
+const STRAIN_MEASURED_SECTION: f64 = 3.4e-2;
+const STRAIN_MEASURED_3D: f64 = 3.5e-3;
 
 /// The largest footprint-volume error of the reduced model (range 20 kPa, the ln J
 /// neo-Hookean at nu 0.45) against [`solve`] at `count` random pressure combinations, over the
@@ -177,7 +180,10 @@ fn against_full_order<M: cuffsim_fem::finite_strain::newton::Domain + Send + 'st
             .peak_principal_strain
             .0;
         let e_reduced = model.fields(&reduced.q).unwrap().peak_principal_strain.0;
-        strain = strain.max((e_reduced - e_full).abs() / e_full.abs());
+        // The peak is the principal strain of largest magnitude, with its sign: where a
+        // stretch and a compression of nearly the same size meet at a band's edge, the two
+        // solutions may pick either, so their magnitudes are compared.
+        strain = strain.max((e_reduced.abs() - e_full.abs()).abs() / e_full.abs());
     }
     (worst, strain)
 }
