@@ -4,7 +4,7 @@
 
 use crate::MeshError;
 use crate::geometry::{Footprint, LimbGeometry};
-use crate::limb3d::EdgeGrading;
+use crate::limb3d::{EdgeGrading, Grading, graded};
 use serde::Serialize;
 use std::collections::HashMap;
 
@@ -89,7 +89,6 @@ pub fn mesh_axisym_sized(
         }
     };
     let zs = crate::limb3d::z_layers_for(g, footprints, h_z, edge_grading);
-    use crate::limb3d::{Grading, graded};
     let ts = graded(
         g.min_radius() - a,
         h_r,

@@ -23,7 +23,8 @@ struct Section {
 pub(crate) enum Grading {
     /// Uniform layers up to the end.
     None,
-    /// The skin, the limb's ends and taper knots: layers of h/2 there growing by 1.5 up to h.
+    /// The skin, the limb's ends, taper knots and footprint edges under
+    /// [`EdgeGrading::Linear`]: layers of h/2 there growing by 1.5 up to h.
     Surface,
     /// A footprint's edge inside the limb under [`EdgeGrading::LargeStrain`]: layers of 0.15 h
     /// there growing by 3 up to h.
