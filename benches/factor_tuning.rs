@@ -20,6 +20,7 @@ use std::time::Instant;
 
 mod common;
 use common::{PHANTOM_MATERIAL, phantom_mesh};
+use cuffsim_fem::assembly::Topology;
 
 struct Variant {
     name: &'static str,

@@ -7,6 +7,7 @@ pub mod factor;
 pub mod ordering;
 pub mod reduction;
 pub mod system;
+pub mod topology;
 
 pub use dofs::{Dofs, EndCondition, Supports};
 pub use factor::{
@@ -15,3 +16,4 @@ pub use factor::{
 pub use ordering::{Fill, Ordering, fill_for, node_order};
 pub use reduction::{Formulation, MIXED_FROM_NU, ReductionOptions, SolveStats, TissueCompliance};
 pub use system::{ElementSystem, assemble_system, reduce};
+pub use topology::{OnMesh, Topology};

@@ -11,6 +11,7 @@
 //! more implementation, not a copy of this driver.
 
 use crate::FemError;
+use crate::assembly::topology::Topology;
 use crate::assembly::{
     Dofs, Factorization, Formulation, Method, ReductionOptions, SolveStats, TissueCompliance,
     factorize_with, fill_for,
@@ -20,24 +21,12 @@ use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// A discretised tissue problem, as the compliance driver needs it.
-pub trait ElementSystem: Sync {
-    /// Nodes of the mesh.
-    fn node_count(&self) -> usize;
-    /// Elements of the mesh.
-    fn element_count(&self) -> usize;
-    /// The nodes of element `e` (its connectivity: the ordering works on the node graph).
-    fn element_nodes(&self, e: usize) -> &[usize];
-    /// For quadratic elements, the corners (local indices) of each mid-edge node, which follow
-    /// the corners in `element_nodes`: the ordering then works on the corner graph
-    /// ([`crate::assembly::node_order`]). Empty (the default): on the whole node graph.
-    fn mid_edges(&self) -> &[(usize, usize)] {
-        &[]
-    }
+/// A discretised tissue problem, as the compliance driver needs it: its mesh's connectivity
+/// ([`Topology`]; for quadratic elements the mid-edge nodes' corners, which the ordering
+/// works on, [`crate::assembly::node_order`]) and what is assembled on it.
+pub trait ElementSystem: Topology {
     /// The numbering of the nodal unknowns (`components()` per node).
     fn dofs(&self) -> &Dofs;
-    /// Nodal unknowns per node: 3 in 3D, 2 (u_r, u_z) axisymmetric.
-    fn components(&self) -> usize;
     /// Unknowns after the free nodal ones that carry no load (the mixed form's pressures).
     fn extra_unknowns(&self) -> usize {
         0

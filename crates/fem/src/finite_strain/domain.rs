@@ -1,12 +1,16 @@
-//! The meshes the large-strain problem ([`crate::finite_strain::newton`]) runs on: what Newton's method needs
-//! of a discretisation, behind one trait. The 3D 10-node tetrahedra ([`TetMesh`],
-//! [`crate::finite_strain::tet`]) and the axisymmetric 6-node triangles ([`AxisymMesh`],
-//! [`crate::finite_strain::axisym`]) implement it; the load steps, the line search, the assembly, the
-//! factorisation and the GMRES step are the same code for both.
+//! The meshes the large-strain problem ([`crate::finite_strain::newton`]) runs on: what Newton's
+//! method needs of a discretisation, [`Domain`], in three parts: the connectivity the
+//! small-strain systems share ([`Topology`]), the [`Elements`] (regions, numbering, each
+//! element's [`ElementForces`], the deformation at points) and the [`SkinLoads`] (the follower
+//! pressure's pieces, the footprints' vectors and volumes). The 3D 10-node tetrahedra
+//! ([`TetMesh`], [`crate::finite_strain::tet`]) and the axisymmetric 6-node triangles
+//! ([`AxisymMesh`], [`crate::finite_strain::axisym`]) implement them; the load steps, the line
+//! search, the assembly, the factorisation and the GMRES step are the same code for both.
 //!
 //! The state is `components()` displacements per node, then the mixed form's pressures.
 
 use crate::FemError;
+use crate::assembly::topology::Topology;
 use crate::assembly::{Dofs, Supports};
 use crate::finite_strain::axisym::{
     edge_normal_integrals, edge_normal_stiffness, edge_r2_dz, tri6, tri6_mixed,
@@ -61,27 +65,25 @@ impl PressureNumbering {
 /// element's corner pressures (Pa) with its region's Lame lambda.
 pub type ElementState<'a> = (&'a [f64], Option<(&'a [f64], f64)>);
 
-/// An element's residual and tangent ([`Domain::element_response`]), or where it inverted.
-pub type ElementResponse = Result<(Vec<f64>, Vec<f64>), Inversion>;
+/// An element's internal force (its residual) and tangent over its unknowns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElementForces {
+    /// The internal force, N (the mixed form's pressure rows in their own units).
+    pub residual: Vec<f64>,
+    /// The tangent, row-major (empty when it was not asked for).
+    pub tangent: Vec<f64>,
+}
 
-/// A discretised tissue for the large-strain problem.
-pub trait Domain: Sync {
-    /// Displacement components per node: 3 in 3D, 2 (u_r, u_z) axisymmetric.
-    fn components(&self) -> usize;
-    /// Nodes.
-    fn node_count(&self) -> usize;
-    /// Elements.
-    fn element_count(&self) -> usize;
-    /// Element `e`'s nodes, corners first.
-    fn element_nodes(&self, e: usize) -> &[usize];
-    /// The corners (local indices) of each mid-edge node, in order after the corners.
-    fn mid_edges(&self) -> &'static [(usize, usize)];
+/// An element's forces ([`Elements::element_response`]), or where it inverted.
+pub type ElementResponse = Result<ElementForces, Inversion>;
+
+/// The elements of a discretised tissue as the large-strain problem needs them: their regions
+/// and numbering, each element's residual and tangent, and the deformation at points.
+pub trait Elements: Topology {
     /// Element `e`'s region (its material).
     fn region(&self, e: usize) -> usize;
     /// Regions: one more than the largest region index.
     fn regions(&self) -> usize;
-    /// Footprints.
-    fn footprints(&self) -> usize;
     /// The free unknowns under `supports`, or which constraint is missing.
     fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError>;
     /// The mixed form's pressure numbering for the regions' small-strain `materials`.
@@ -98,7 +100,7 @@ pub trait Domain: Sync {
         mixed: Option<(&[f64], f64)>,
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
-    ) -> Result<(Vec<f64>, Vec<f64>), Inversion>;
+    ) -> ElementResponse;
     /// [`Domain::element_response`] of element `e` at each of `states` (the state and its
     /// `mixed` part), in order: a mesh overrides it to compute what the states share (the
     /// element's geometry at its quadrature points) once.
@@ -113,6 +115,23 @@ pub trait Domain: Sync {
             .map(|&(state, mixed)| self.element_response(e, state, mixed, material, with_tangent))
             .collect()
     }
+    /// The deformation gradient at element `e`'s local node `a`, in Cartesian (x, y, z); an
+    /// axisymmetric section lies in the x-z plane (x = r, y = theta).
+    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3;
+    /// Where the reference point `p` (Cartesian, m) lies, or None outside the tissue; an
+    /// axisymmetric section reads (hypot(x, y), z) and notes the angle.
+    fn locate(&self, p: [f64; 3]) -> Option<PointInElement>;
+    /// The deformation gradient at a located point from its element's nodal displacements
+    /// `element_u` (`components()` per node, in node order), in the element's frame (an
+    /// axisymmetric section's x-z plane, as [`Domain::nodal_deformation_gradient`]).
+    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3;
+}
+
+/// The skin of a discretised tissue: the pieces a footprint's pressure follows, their loads
+/// and load stiffness, and the footprints' vectors and swept volumes.
+pub trait SkinLoads: Topology {
+    /// Footprints.
+    fn footprints(&self) -> usize;
     /// The skin's boundary pieces (faces, edges) under a footprint with a nonzero pressure, with
     /// that pressure.
     fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)>;
@@ -128,34 +147,16 @@ pub trait Domain: Sync {
     /// The inward volume under each footprint on the deformed skin, m^3 (first order:
     /// `-b_j . u`).
     fn footprint_volumes(&self, u: &[f64]) -> Vec<f64>;
-    /// The deformation gradient at element `e`'s local node `a`, in Cartesian (x, y, z); an
-    /// axisymmetric section lies in the x-z plane (x = r, y = theta).
-    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3;
-    /// Where the reference point `p` (Cartesian, m) lies, or None outside the tissue; an
-    /// axisymmetric section reads (hypot(x, y), z) and notes the angle.
-    fn locate(&self, p: [f64; 3]) -> Option<PointInElement>;
-    /// The deformation gradient at a located point from its element's nodal displacements
-    /// `element_u` (`components()` per node, in node order), in the element's frame (an
-    /// axisymmetric section's x-z plane, as [`Domain::nodal_deformation_gradient`]).
-    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3;
 }
 
-impl Domain for TetMesh {
-    fn components(&self) -> usize {
-        3
-    }
-    fn node_count(&self) -> usize {
-        self.nodes.len()
-    }
-    fn element_count(&self) -> usize {
-        self.tets.len()
-    }
-    fn element_nodes(&self, e: usize) -> &[usize] {
-        &self.tets[e]
-    }
-    fn mid_edges(&self) -> &'static [(usize, usize)] {
-        &cuffsim_mesh::TET_EDGES
-    }
+/// A discretised tissue for the large-strain problem: its connectivity ([`Topology`], shared
+/// with the small-strain systems), its [`Elements`] and its [`SkinLoads`]. Every mesh with
+/// the three is one.
+pub trait Domain: Topology + Elements + SkinLoads {}
+
+impl<T: Topology + Elements + SkinLoads + ?Sized> Domain for T {}
+
+impl Elements for TetMesh {
     fn region(&self, e: usize) -> usize {
         self.regions[e] as usize
     }
@@ -165,9 +166,6 @@ impl Domain for TetMesh {
             .copied()
             .max()
             .map_or(0, |r| r as usize + 1)
-    }
-    fn footprints(&self) -> usize {
-        self.footprints
     }
     fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError> {
         crate::small_strain::solid::number_dofs(self, supports)
@@ -200,7 +198,7 @@ impl Domain for TetMesh {
         mixed: Option<(&[f64], f64)>,
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
-    ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+    ) -> ElementResponse {
         let geometry = tet_geometry(self, e);
         tet_response(self, e, &geometry, (state, mixed), material, with_tangent)
     }
@@ -215,6 +213,35 @@ impl Domain for TetMesh {
         (states.iter())
             .map(|&at| tet_response(self, e, &geometry, at, material, with_tangent))
             .collect()
+    }
+    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
+        let t = &self.tets[e];
+        let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
+        let u: [[f64; 3]; 10] =
+            std::array::from_fn(|b| std::array::from_fn(|i| state[3 * t[b] + i]));
+        crate::finite_strain::tet::deformation_gradient(&x, &u, cuffsim_mesh::p2::NODES[a])
+    }
+    fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
+        let at = crate::small_strain::sample::locate(self, p)?;
+        Some(PointInElement {
+            element: at.element,
+            local: at.local,
+            corner_weights: cuffsim_mesh::p2::barycentric(at.local),
+            angle_rad: 0.0,
+        })
+    }
+    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3 {
+        let t = &self.tets[at.element];
+        let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
+        let u: [[f64; 3]; 10] =
+            std::array::from_fn(|b| std::array::from_fn(|i| element_u[3 * b + i]));
+        crate::finite_strain::tet::deformation_gradient(&x, &u, at.local)
+    }
+}
+
+impl SkinLoads for TetMesh {
+    fn footprints(&self) -> usize {
+        self.footprints
     }
     fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
         (self.faces.iter().enumerate())
@@ -246,29 +273,6 @@ impl Domain for TetMesh {
     fn footprint_volumes(&self, u: &[f64]) -> Vec<f64> {
         crate::finite_strain::skin_volume::footprint_volumes(self, u)
     }
-    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
-        let t = &self.tets[e];
-        let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
-        let u: [[f64; 3]; 10] =
-            std::array::from_fn(|b| std::array::from_fn(|i| state[3 * t[b] + i]));
-        crate::finite_strain::tet::deformation_gradient(&x, &u, cuffsim_mesh::p2::NODES[a])
-    }
-    fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
-        let at = crate::small_strain::sample::locate(self, p)?;
-        Some(PointInElement {
-            element: at.element,
-            local: at.local,
-            corner_weights: cuffsim_mesh::p2::barycentric(at.local),
-            angle_rad: 0.0,
-        })
-    }
-    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3 {
-        let t = &self.tets[at.element];
-        let x: [[f64; 3]; 10] = std::array::from_fn(|b| self.nodes[t[b]]);
-        let u: [[f64; 3]; 10] =
-            std::array::from_fn(|b| std::array::from_fn(|i| element_u[3 * b + i]));
-        crate::finite_strain::tet::deformation_gradient(&x, &u, at.local)
-    }
 }
 
 /// Triangle `e`'s reference nodes and its nodal displacements in `state`.
@@ -292,30 +296,12 @@ fn deformed_edge(mesh: &AxisymMesh, b: usize, state: &[f64]) -> [[f64; 2]; 3] {
     })
 }
 
-impl Domain for AxisymMesh {
-    fn components(&self) -> usize {
-        2
-    }
-    fn node_count(&self) -> usize {
-        self.nodes.len()
-    }
-    fn element_count(&self) -> usize {
-        self.tris.len()
-    }
-    fn element_nodes(&self, e: usize) -> &[usize] {
-        &self.tris[e]
-    }
-    fn mid_edges(&self) -> &'static [(usize, usize)] {
-        &crate::small_strain::axisym::TRI6_EDGES
-    }
+impl Elements for AxisymMesh {
     fn region(&self, _e: usize) -> usize {
         0
     }
     fn regions(&self) -> usize {
         1
-    }
-    fn footprints(&self) -> usize {
-        self.footprints
     }
     fn number_dofs(&self, supports: &Supports) -> Result<Dofs, FemError> {
         crate::small_strain::axisym::number_dofs(self, supports)
@@ -354,7 +340,7 @@ impl Domain for AxisymMesh {
         mixed: Option<(&[f64], f64)>,
         material: &dyn HyperelasticMaterial,
         with_tangent: bool,
-    ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+    ) -> ElementResponse {
         let (x, u) = tri_state(self, e, state);
         let r = match mixed {
             None => tri6(&x, &u, material, with_tangent)?,
@@ -362,7 +348,38 @@ impl Domain for AxisymMesh {
                 tri6_mixed(&x, &u, &[p[0], p[1], p[2]], material, lambda, with_tangent)?
             }
         };
-        Ok((r.force, r.tangent))
+        Ok(ElementForces {
+            residual: r.force,
+            tangent: r.tangent,
+        })
+    }
+    /// In (x, y, z) = (r, theta, z); on the axis the hoop stretch is taken at its limit
+    /// du_r/dr, as [`crate::small_strain::axisym::strain_at`] does.
+    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
+        let (x, u) = tri_state(self, e, state);
+        section_deformation_gradient(&x, &u, crate::small_strain::axisym::TRI6_NODES[a])
+    }
+    fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
+        let (element, [xi, eta]) =
+            crate::small_strain::axisym::locate(self, p[0].hypot(p[1]), p[2])?;
+        Some(PointInElement {
+            element,
+            local: [xi, eta, 0.0],
+            corner_weights: [1.0 - xi - eta, xi, eta, 0.0],
+            angle_rad: p[1].atan2(p[0]),
+        })
+    }
+    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3 {
+        let t = &self.tris[at.element];
+        let x: [[f64; 2]; 6] = std::array::from_fn(|a| self.nodes[t[a]]);
+        let u: [[f64; 2]; 6] = std::array::from_fn(|a| [element_u[2 * a], element_u[2 * a + 1]]);
+        section_deformation_gradient(&x, &u, [at.local[0], at.local[1]])
+    }
+}
+
+impl SkinLoads for AxisymMesh {
+    fn footprints(&self) -> usize {
+        self.footprints
     }
     fn loaded(&self, pressures_pa: &[f64]) -> Vec<(usize, f64)> {
         (self.edges.iter().enumerate())
@@ -417,28 +434,6 @@ impl Domain for AxisymMesh {
         }
         volumes
     }
-    /// In (x, y, z) = (r, theta, z); on the axis the hoop stretch is taken at its limit
-    /// du_r/dr, as [`crate::small_strain::axisym::strain_at`] does.
-    fn nodal_deformation_gradient(&self, e: usize, a: usize, state: &[f64]) -> Mat3 {
-        let (x, u) = tri_state(self, e, state);
-        section_deformation_gradient(&x, &u, crate::small_strain::axisym::TRI6_NODES[a])
-    }
-    fn locate(&self, p: [f64; 3]) -> Option<PointInElement> {
-        let (element, [xi, eta]) =
-            crate::small_strain::axisym::locate(self, p[0].hypot(p[1]), p[2])?;
-        Some(PointInElement {
-            element,
-            local: [xi, eta, 0.0],
-            corner_weights: [1.0 - xi - eta, xi, eta, 0.0],
-            angle_rad: p[1].atan2(p[0]),
-        })
-    }
-    fn point_deformation_gradient(&self, at: &PointInElement, element_u: &[f64]) -> Mat3 {
-        let t = &self.tris[at.element];
-        let x: [[f64; 2]; 6] = std::array::from_fn(|a| self.nodes[t[a]]);
-        let u: [[f64; 2]; 6] = std::array::from_fn(|a| [element_u[2 * a], element_u[2 * a + 1]]);
-        section_deformation_gradient(&x, &u, [at.local[0], at.local[1]])
-    }
 }
 
 /// Tetrahedron `e`'s geometry at its quadrature points.
@@ -458,13 +453,18 @@ fn tet_response(
     let t = &mesh.tets[e];
     let u = std::array::from_fn(|a| std::array::from_fn(|i| state[3 * t[a] + i]));
     match mixed {
-        None => {
-            tet10_on(geometry, &u, material, with_tangent).map(|r| (r.force_n.to_vec(), r.tangent))
-        }
+        None => tet10_on(geometry, &u, material, with_tangent).map(|r| ElementForces {
+            residual: r.force_n.to_vec(),
+            tangent: r.tangent,
+        }),
         Some((p, lambda)) => {
             let p = std::array::from_fn(|c| p[c]);
-            tet10_mixed_on(geometry, &u, &p, material, lambda, with_tangent)
-                .map(|r| (r.force, r.tangent))
+            tet10_mixed_on(geometry, &u, &p, material, lambda, with_tangent).map(|r| {
+                ElementForces {
+                    residual: r.force,
+                    tangent: r.tangent,
+                }
+            })
         }
     }
 }

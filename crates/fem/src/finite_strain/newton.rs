@@ -18,6 +18,7 @@ pub use crate::finite_strain::skin_volume::footprint_volumes;
 use crate::finite_strain::tet::Inversion;
 
 use crate::assembly::system::{ElementSystem, assemble_system};
+use crate::assembly::topology::Topology;
 use crate::assembly::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
 use crate::{FemError, Formulation};
 use cuffsim_mesh::TetMesh;
@@ -245,7 +246,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
         e: usize,
         state: &[f64],
         with_tangent: bool,
-    ) -> Result<(Vec<f64>, Vec<f64>), Inversion> {
+    ) -> crate::finite_strain::domain::ElementResponse {
         let mesh = self.tissue.mesh;
         let region = mesh.region(e);
         let material = self.tissue.materials[region].as_ref();
@@ -305,7 +306,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
     }
 }
 
-impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
+impl<M: Domain + ?Sized> Topology for TangentSystem<'_, M> {
     fn node_count(&self) -> usize {
         self.problem.tissue.mesh.node_count()
     }
@@ -324,11 +325,14 @@ impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
     fn mid_edges(&self) -> &[(usize, usize)] {
         self.problem.tissue.mesh.mid_edges()
     }
-    fn dofs(&self) -> &Dofs {
-        &self.problem.dofs
-    }
     fn components(&self) -> usize {
         self.problem.tissue.mesh.components()
+    }
+}
+
+impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
+    fn dofs(&self) -> &Dofs {
+        &self.problem.dofs
     }
     fn extra_unknowns(&self) -> usize {
         self.problem.mixed.as_ref().map_or(0, |m| m.pressures.count)
@@ -345,8 +349,9 @@ impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
         let elements = mesh.element_count();
         if e < elements {
             // The residual pass checked every element at this state, so none inverts.
-            let (_, tangent) = (self.problem.element(e, self.state, true))
-                .unwrap_or_else(|_| unreachable!("checked by the residual pass"));
+            let tangent = (self.problem.element(e, self.state, true))
+                .unwrap_or_else(|_| unreachable!("checked by the residual pass"))
+                .tangent;
             return (self.problem.element_unknowns(e), tangent);
         }
         let (piece, p) = self.loaded[e - elements];
@@ -382,7 +387,7 @@ fn residual<M: Domain + ?Sized>(
         .into_par_iter()
         .map(|e| {
             (problem.element(e, u, false))
-                .map(|(f, _)| f)
+                .map(|f| f.residual)
                 .map_err(|inv| (e, inv))
         })
         .collect::<Result<_, _>>()?;

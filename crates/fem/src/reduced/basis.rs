@@ -243,13 +243,15 @@ pub(super) fn derivative_loads<M: Domain + ?Sized>(
             // A 1e-5 strain inverts no sound element; one that inverts is reported, not assumed.
             let tangents: Vec<Vec<f64>> = (problem.element_at(e, &at, true).into_iter())
                 .map(|response| {
-                    response.map(|(_, k)| k).map_err(|inv| LoadError::Inverted {
-                        element: e,
-                        point: inv.point,
-                        det_f: inv.det_f,
-                        attempted: 0.0,
-                        converged: 0.0,
-                    })
+                    response
+                        .map(|f| f.tangent)
+                        .map_err(|inv| LoadError::Inverted {
+                            element: e,
+                            point: inv.point,
+                            det_f: inv.det_f,
+                            attempted: 0.0,
+                            converged: 0.0,
+                        })
                 })
                 .collect::<Result<_, _>>()?;
             let (k0, along) = tangents.split_first().expect("rest is among the states");

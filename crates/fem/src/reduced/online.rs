@@ -12,6 +12,7 @@ use super::model::ReducedError;
 use super::model::ReducedModel;
 use super::model::ReducedState;
 use super::model::StressProbe;
+use crate::finite_strain::domain::ElementForces;
 use crate::finite_strain::newton::Discrete;
 use crate::finite_strain::newton::LargeStrainTissue;
 use crate::finite_strain::newton::LoadError;
@@ -179,7 +180,10 @@ impl ReducedModel {
                 let material = self.materials[self.domain.region(s.element)].as_ref();
                 let nodal = s.nodal_rows.len();
                 let mixed = s.corners.map(|(_, lambda)| (&local[nodal..], lambda));
-                let (f, k) = self
+                let ElementForces {
+                    residual: f,
+                    tangent: k,
+                } = self
                     .domain
                     .element_response(s.element, &state, mixed, material, with_tangent)
                     .map_err(|inv| {

@@ -11,6 +11,7 @@ use super::model::Sample;
 use super::nnls::nnls;
 use crate::FemError;
 use crate::finite_strain::domain::Domain;
+use crate::finite_strain::domain::ElementForces;
 use crate::finite_strain::newton::Discrete;
 use crate::finite_strain::newton::LoadError;
 use rayon::prelude::*;
@@ -113,8 +114,9 @@ impl Columns {
                 let idx = problem.element_unknowns(e);
                 let p = local_basis(phi, &idx);
                 let d = idx.len();
-                let (_, k0) = (problem.element(e, &rest, true))
-                    .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
+                let k0 = (problem.element(e, &rest, true))
+                    .unwrap_or_else(|_| unreachable!("no element inverts at rest"))
+                    .tangent;
                 let mut lin = vec![0.0; if linear { m * m } else { 0 }];
                 if linear {
                     project_symmetric(&p, &k0, d, m, 1.0, &mut lin);
@@ -122,7 +124,7 @@ impl Columns {
                 let mut col = vec![0.0; rows];
                 let responses = problem.element_at(e, &state_refs, false);
                 for (s, (q, response)) in training.iter().zip(responses).enumerate() {
-                    let Ok((f, _)) = response else {
+                    let Ok(ElementForces { residual: f, .. }) = response else {
                         col[s * m] = f64::NAN;
                         continue;
                     };
@@ -192,8 +194,9 @@ pub(super) fn hyper_reduce<M: Domain + ?Sized>(
         let idx = problem.element_unknowns(e);
         let p = local_basis(phi, &idx);
         // The samples carry the whole element force; take their linear part back out.
-        let (_, k0) = (problem.element(e, &rest, true))
-            .unwrap_or_else(|_| unreachable!("no element inverts at rest"));
+        let k0 = (problem.element(e, &rest, true))
+            .unwrap_or_else(|_| unreachable!("no element inverts at rest"))
+            .tangent;
         project_symmetric(&p, &k0, idx.len(), m, -w, &mut linear);
         let c = mesh.components();
         let nodal_rows = mesh

@@ -7,6 +7,7 @@
 
 use crate::FemError;
 use crate::assembly::system::ElementSystem;
+use crate::assembly::topology::OnMesh;
 use crate::assembly::{
     Dofs, EndCondition, Formulation, ReductionOptions, Supports, TissueCompliance,
 };
@@ -178,9 +179,6 @@ impl<'a> AxisymSystem<'a> {
     }
 }
 
-/// The corners of a 6-node triangle's mid-side nodes 3, 4, 5 ([`AxisymMesh::tris`]).
-pub(crate) const TRI6_EDGES: [(usize, usize); 3] = [(0, 1), (1, 2), (2, 0)];
-
 /// The local coordinates of a 6-node triangle's nodes ([`AxisymMesh::tris`]' order).
 pub(crate) const TRI6_NODES: [[f64; 2]; 6] = [
     [0.0, 0.0],
@@ -191,24 +189,16 @@ pub(crate) const TRI6_NODES: [[f64; 2]; 6] = [
     [0.0, 0.5],
 ];
 
+impl OnMesh for AxisymSystem<'_> {
+    type Mesh = AxisymMesh;
+    fn mesh(&self) -> &AxisymMesh {
+        self.mesh
+    }
+}
+
 impl ElementSystem for AxisymSystem<'_> {
-    fn node_count(&self) -> usize {
-        self.mesh.nodes.len()
-    }
-    fn element_count(&self) -> usize {
-        self.mesh.tris.len()
-    }
-    fn element_nodes(&self, e: usize) -> &[usize] {
-        &self.mesh.tris[e]
-    }
-    fn mid_edges(&self) -> &[(usize, usize)] {
-        &TRI6_EDGES
-    }
     fn dofs(&self) -> &Dofs {
         &self.dofs
-    }
-    fn components(&self) -> usize {
-        2
     }
     fn extra_unknowns(&self) -> usize {
         self.pressures.len()

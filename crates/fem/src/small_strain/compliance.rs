@@ -31,6 +31,7 @@ pub fn compliance(
 mod tests {
     use super::*;
     use crate::assembly::system::{ELEMENT_BLOCK, ElementSystem, assemble_system, lower_entries};
+    use crate::assembly::topology::Topology;
     use cuffsim_mesh::{Bone, Footprint, LimbGeometry, mesh_limb};
     use faer::sparse::SparseColMat;
     use faer::sparse::Triplet;

@@ -8,6 +8,7 @@
 
 use crate::FemError;
 use crate::assembly::system::ElementSystem;
+use crate::assembly::topology::OnMesh;
 use crate::assembly::{Dofs, Formulation, ReductionOptions, Supports, TissueCompliance};
 use crate::small_strain::element::{self, Material};
 use crate::small_strain::solid::{footprint_vectors, number_dofs};
@@ -157,24 +158,16 @@ impl<'a> MixedSystem<'a> {
     }
 }
 
+impl OnMesh for MixedSystem<'_> {
+    type Mesh = TetMesh;
+    fn mesh(&self) -> &TetMesh {
+        self.mesh
+    }
+}
+
 impl ElementSystem for MixedSystem<'_> {
-    fn node_count(&self) -> usize {
-        self.mesh.nodes.len()
-    }
-    fn element_count(&self) -> usize {
-        self.mesh.tets.len()
-    }
-    fn element_nodes(&self, e: usize) -> &[usize] {
-        &self.mesh.tets[e]
-    }
-    fn mid_edges(&self) -> &[(usize, usize)] {
-        &cuffsim_mesh::TET_EDGES
-    }
     fn dofs(&self) -> &Dofs {
         &self.dofs
-    }
-    fn components(&self) -> usize {
-        3
     }
     fn extra_unknowns(&self) -> usize {
         self.pressures.count

@@ -5,6 +5,7 @@ use crate::FemError;
 use crate::assembly::dofs::{Dofs, EndCondition, Supports};
 use crate::assembly::reduction::Formulation;
 use crate::assembly::system::{ElementSystem, assemble_system};
+use crate::assembly::topology::OnMesh;
 use crate::quadrature::tri_collapsed;
 use crate::small_strain::element::{self, Material};
 use cuffsim_mesh::{FaceKind, TetMesh};
@@ -73,24 +74,16 @@ impl<'a> SolidSystem<'a> {
     }
 }
 
+impl OnMesh for SolidSystem<'_> {
+    type Mesh = TetMesh;
+    fn mesh(&self) -> &TetMesh {
+        self.mesh
+    }
+}
+
 impl ElementSystem for SolidSystem<'_> {
-    fn node_count(&self) -> usize {
-        self.mesh.nodes.len()
-    }
-    fn element_count(&self) -> usize {
-        self.mesh.tets.len()
-    }
-    fn element_nodes(&self, e: usize) -> &[usize] {
-        &self.mesh.tets[e]
-    }
-    fn mid_edges(&self) -> &[(usize, usize)] {
-        &cuffsim_mesh::TET_EDGES
-    }
     fn dofs(&self) -> &Dofs {
         &self.dofs
-    }
-    fn components(&self) -> usize {
-        3
     }
     fn element_matrix(&self, e: usize) -> (Vec<Option<usize>>, Vec<f64>) {
         let t = &self.mesh.tets[e];

@@ -4,7 +4,7 @@
 //! vanishing load, exact swept volumes of revolution, and Newton's quadratic convergence.
 
 use cuffsim_fem::finite_strain::hyperelastic::{HyperelasticMaterial, MooneyRivlin, NeoHookean};
-use cuffsim_fem::finite_strain::newton::{Domain, LargeStrainTissue, NewtonSettings, solve};
+use cuffsim_fem::finite_strain::newton::{LargeStrainTissue, NewtonSettings, solve};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports};
 use cuffsim_mesh::EdgeGrading;
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind, mesh_axisym_sized};
@@ -12,6 +12,7 @@ use cuffsim_mesh::{Bone, Footprint, LimbGeometry};
 use std::f64::consts::PI;
 
 use crate::common::{A, B, cylinder_ode, lame_alpha, linear, materials, vanishing_load_error};
+use cuffsim_fem::finite_strain::domain::SkinLoads;
 
 /// The phantom's half-section (bone A, skin B) over `length_m` with `bands` equal bands,
 /// graded as a large-strain tissue is.
