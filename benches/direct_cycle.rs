@@ -12,7 +12,7 @@
 
 use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{IntegrationSettings, simulate};
-use cuffsim_study::ResolvedTissue;
+use cuffsim_tissue::ResolvedTissue;
 use std::path::Path;
 use std::time::Instant;
 
@@ -38,7 +38,7 @@ fn main() {
         panic!("an FE study")
     };
     let t0 = Instant::now();
-    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&fe_study, false).expect("compliance");
+    let (tissue, _) = cuffsim_tissue::reduced_tissue(&fe_study, false).expect("compliance");
     let reduction_s = t0.elapsed().as_secs_f64();
     // The lumped study's bladders and schedule (all six together, one 38 s cycle).
     let net = lumped.network(tissue);

@@ -1,7 +1,7 @@
 //! The reduced large-strain model against the full-order tissue on one cycle (issue 18): the
 //! bundled `paper-phantom-neo-hookean.toml` on the section (its whole 38 s six-bladder cycle at
 //! 7 mg/s, rtol 1e-8, output every 10 ms), once on its reduced model's response surface and once
-//! with every volume a full static solve of the mesh (`cuffsim_direct::large_strain`), in the
+//! with every volume a full static solve of the mesh (`cuffsim_tissue::large_strain::full_order`), in the
 //! same integrator at the same tolerance.
 //!
 //! Run: `cargo test --release --bench large_strain_cycle -- --mesh coarse` (about an hour on
@@ -20,7 +20,7 @@
 //! it writes `reduced.csv` alone, to set beside a `full_order.csv` written before.
 
 use cuffsim_dynamics::Trajectory;
-use cuffsim_study::ResolvedTissue;
+use cuffsim_tissue::ResolvedTissue;
 use std::path::Path;
 use std::time::Instant;
 
@@ -97,10 +97,10 @@ fn main() {
     let ResolvedTissue::Fe(fe) = &study.tissue else {
         panic!("an FE study")
     };
-    let (tangent, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let (tangent, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let network = study.network(tangent);
     let (reduced, summary, _, response) =
-        cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
+        cuffsim_tissue::large_strain::cycle::run(fe, &network, &study.solver).unwrap();
     println!(
         "{model}, {mesh} mesh: reduced model over {:.1} kPa built in {:.2} s; its cycle {:.3} s ({} samples)",
         summary.range_pa * 1e-3,
@@ -163,7 +163,8 @@ fn main() {
         return;
     }
     let t0 = Instant::now();
-    let (full, stats) = cuffsim_study::large_strain::run_full_order(&study, fe, &network).unwrap();
+    let (full, stats) =
+        cuffsim_tissue::large_strain::cycle::run_full_order(fe, &network, &study.solver).unwrap();
     let full_s = t0.elapsed().as_secs_f64();
     println!(
         "full order: {full_s:.1} s; {} volume solves and {} for Jacobians of {} unknowns, {} Newton iterations",

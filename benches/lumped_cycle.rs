@@ -32,7 +32,7 @@ fn fe_network() -> cuffsim_dynamics::Network {
         .unwrap()
         .replace("mesh = \"default\"", "mesh = \"coarse\"");
     let fe_study = cuffsim_study::resolve_str(&path, &text).expect("bundled FE study");
-    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&fe_study, false).expect("compliance");
+    let (tissue, _) = cuffsim_tissue::reduced_tissue(&fe_study, false).expect("compliance");
     // Same schedule as the lumped benchmark: all bladders together, one 38 s cycle.
     study().network(tissue)
 }

@@ -427,7 +427,7 @@ fn check(study: &Path) -> Result<(), Failure> {
     // A large-strain law is named, with what runs it (runs, sweeps and the optimiser on a
     // reduced model, `load` and the direct stepper in full).
     let law = match &resolved.tissue {
-        cuffsim_study::ResolvedTissue::Fe(fe) => fe.large_strain.as_ref().map(|m| {
+        cuffsim_tissue::ResolvedTissue::Fe(fe) => fe.large_strain.as_ref().map(|m| {
             let mut names: Vec<&str> = m.regions.iter().map(|r| r.name()).collect();
             names.dedup();
             format!(

@@ -594,7 +594,7 @@ fn run_couples_the_bladders_to_the_large_strain_section() {
 }
 
 /// A sweep over E on the large-strain section shares one reduced model (E-scaling,
-/// `cuffsim_study::shared_models`): it is trained at the case of the widest range per unit
+/// `cuffsim_tissue::large_strain::shared`): it is trained at the case of the widest range per unit
 /// modulus (here 50 kPa), and the 80 kPa case reads it at loads scaled by 50/80. That case
 /// against a single run at 80 kPa, which trains its own model at 80 kPa over its own range:
 /// the two agree only as far as the scaling law holds (and the two surfaces' errors allow).
@@ -851,7 +851,7 @@ fn three_layer(base_kpa: f64, regions_kpa: [f64; 3]) -> String {
 
 /// Why a shared large-strain model over a multi-region mesh may serve every study whose
 /// regions keep their ratios to the base modulus, and no other (the key of
-/// `cuffsim_study::shared_models`, unit-tested there): full-order single solves of
+/// `cuffsim_tissue::large_strain::shared`, unit-tested there): full-order single solves of
 /// `cuffsim load` on the three-layer limb. Every modulus 1.5 times larger under 1.5 times the
 /// pressure takes the same volume (the equilibrium scales, to Newton's tolerance: the two
 /// solves share no arithmetic but the mesh); the fat alone doubled does not (the key that

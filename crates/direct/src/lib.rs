@@ -30,7 +30,6 @@
 
 #![forbid(unsafe_code)]
 
-pub mod large_strain;
 pub mod pcg;
 pub mod sdirk;
 mod stepper;

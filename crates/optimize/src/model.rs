@@ -23,8 +23,8 @@ use crate::trust_region::{Evaluation, EvaluationError, Evaluator};
 use cuffsim_dynamics::{Trajectory, summarise};
 use cuffsim_pneumatics::{Inflation, PA_PER_MMHG};
 use cuffsim_study::ResolvedStudy;
-use cuffsim_study::fe::VeinStress;
-use cuffsim_study::reductions::Reductions;
+use cuffsim_tissue::linear::VeinStress;
+use cuffsim_tissue::reductions::Reductions;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Pressure unit of the optimize residuals, Pa.
@@ -139,7 +139,7 @@ impl<'a> StudyEvaluator<'a> {
         }
         // A large-strain tissue: one reduced model per distinct tissue at unit modulus, over
         // the widest range the scenarios' starting designs ask for; every design reads it at
-        // its own E (`cuffsim_study::shared_models`).
+        // its own E (`cuffsim_tissue::large_strain::shared`).
         reductions
             .build_large_strain()
             .map_err(|source| crate::OptimizeError::Tissue {
@@ -255,11 +255,13 @@ impl<'a> StudyEvaluator<'a> {
                 EvaluationError::Fatal("the design's large-strain model was not built".into())
             })?
             .map_err(|e| {
-                EvaluationError::Infeasible(cuffsim_study::shared_models::failure_message(&e))
+                EvaluationError::Infeasible(cuffsim_tissue::large_strain::shared::failure_message(
+                    &e,
+                ))
             })?;
         // The veins run only for venous goals and limits.
         let runs = (!self.problem.venous.is_empty())
-            .then(|| self.reductions.venous(&study, &trajectory))
+            .then(|| cuffsim_study::venous::on_prepared(&self.reductions, &study, &trajectory))
             .flatten();
         let venous = match runs {
             Some(runs) => runs

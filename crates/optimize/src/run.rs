@@ -35,7 +35,7 @@ pub enum OptimizeError {
         /// The scenario.
         scenario: String,
         /// Why.
-        source: cuffsim_study::fe::TissueError,
+        source: cuffsim_tissue::TissueError,
     },
     /// The loop stopped without an outcome (the start design cannot be evaluated, ...).
     #[error("{0}")]

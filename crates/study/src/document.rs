@@ -125,8 +125,8 @@ pub fn apply_set(
     base_file: &std::path::Path,
     base_doc: &mut toml::Table,
     bladders: usize,
-    assets: &crate::Assets,
-) -> Result<crate::ResolvedStudy, crate::InputError> {
+    assets: &crate::assets::Assets,
+) -> Result<crate::resolve::ResolvedStudy, crate::error::InputError> {
     for (p, v) in set.get_ref() {
         set_path(base_doc, p, v.clone(), bladders).map_err(|e| src.error_at(set.span(), key, e))?;
     }

@@ -14,14 +14,16 @@
 //! change of the study's structure (E on a mesh whose regions set their own moduli). The caller
 //! then resolves the edited document, which gives the located error or the new study.
 
-use crate::ResolvedStudy;
+use crate::context::Bound;
 use crate::document::{bladder_index, without_index};
-use crate::resolve::{Bound, ResolvedTissue, bladder_from_input};
+use crate::resolve::ResolvedStudy;
+use crate::resolve::bladder_from_input;
 use crate::schema::PerBladder;
 use crate::units::{
     DampingPerArea, Dimension, Flow, Length, Pressure, Quantity, StiffnessPerArea, Time, Volume,
 };
 use cuffsim_pneumatics::Inflation;
+use cuffsim_tissue::ResolvedTissue;
 use serde::de::DeserializeOwned;
 
 /// Why a value was not set in place: resolve the edited document instead.

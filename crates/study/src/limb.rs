@@ -1,17 +1,16 @@
 //! `[limb]` to a [`LimbGeometry`]: a parametric limb (radius or radius profile, and a
 //! cross-section shape) or a limb surface file (OBJ/STL) sampled into a radius map.
 
-use crate::resolve::{Bound, Ctx};
+use crate::assets::MeshEntry;
+use crate::context::{Bound, Ctx};
 use crate::schema::{LimbSection, SectionShape, SectionTable};
 use crate::units::{Length, parse_with_unit};
-use cuffsim_mesh::surface::{AxisChoice, RadiusMap, SurfaceReport, limb_from_surface};
+use cuffsim_mesh::surface::{AxisChoice, SurfaceReport};
 use cuffsim_mesh::{CrossSection, LimbGeometry};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 /// The limb surface's axis: its principal axis, or `axis` (and `axis_point`) as given.
-fn surface_axis(cx: &Ctx<'_>, l: &LimbSection) -> Result<AxisChoice, crate::InputError> {
+fn surface_axis(cx: &Ctx<'_>, l: &LimbSection) -> Result<AxisChoice, crate::error::InputError> {
     match (&l.axis, &l.axis_point) {
         (None, None) => Ok(AxisChoice::Principal),
         (None, Some(p)) => Err(cx.err(
@@ -52,7 +51,10 @@ fn surface_axis(cx: &Ctx<'_>, l: &LimbSection) -> Result<AxisChoice, crate::Inpu
 
 /// The parametric limb's radius profile, [z, r] pairs in m: one radius (a cylinder) or
 /// `radius_profile`.
-fn radius_profile(cx: &Ctx<'_>, l: &LimbSection) -> Result<Vec<[f64; 2]>, crate::InputError> {
+fn radius_profile(
+    cx: &Ctx<'_>,
+    l: &LimbSection,
+) -> Result<Vec<[f64; 2]>, crate::error::InputError> {
     match (&l.radius, &l.radius_profile) {
         (Some(r), None) => Ok(vec![[0.0, cx.check(r, "limb.radius", Bound::Positive)?]]),
         (None, Some(p)) => {
@@ -92,7 +94,7 @@ fn radius_profile(cx: &Ctx<'_>, l: &LimbSection) -> Result<Vec<[f64; 2]>, crate:
 pub(crate) fn resolve_limb(
     cx: &Ctx<'_>,
     l: &LimbSection,
-) -> Result<(LimbGeometry, Option<SurfaceReport>), crate::InputError> {
+) -> Result<(LimbGeometry, Option<SurfaceReport>), crate::error::InputError> {
     if let Some(surface) = &l.surface {
         cx.refuse_given(
             "limb",
@@ -153,7 +155,7 @@ pub(crate) fn resolve_limb(
 }
 
 /// `[limb.section]` to rho(theta).
-fn section(cx: &Ctx<'_>, t: &SectionTable) -> Result<CrossSection, crate::InputError> {
+fn section(cx: &Ctx<'_>, t: &SectionTable) -> Result<CrossSection, crate::error::InputError> {
     let shape = *t.shape.get_ref();
     let base = CrossSection::circle();
     let need = |v: &Option<_>, key: &str, what: &str| {
@@ -251,7 +253,7 @@ fn file_unit(
     unit: &Option<crate::schema::Sp<String>>,
     key: &str,
     why: &str,
-) -> Result<f64, crate::InputError> {
+) -> Result<f64, crate::error::InputError> {
     let Some(unit) = unit else {
         return Err(cx.err(file_span, key, format!("missing: {why}")));
     };
@@ -272,85 +274,11 @@ pub(crate) fn relative_to_study(study_file: &Path, p: &str) -> PathBuf {
     }
 }
 
-/// The geometry files of studies, each read once and shared: a sweep's cases and an
-/// optimiser's evaluations resolve the same files, and sampling a scan casts a few hundred
-/// thousand rays. Entries are keyed by the file's path, size and modification time and by how
-/// it is read (unit, axis). Owned by whoever resolves related studies (a sweep, an
-/// optimisation); a single run reads its files into a fresh one.
-#[derive(Debug, Default)]
-pub struct Assets {
-    surfaces: Mutex<HashMap<String, SurfaceEntry>>,
-    meshes: Mutex<HashMap<String, MeshEntry>>,
-}
-
-/// The entry of `path` read as `how` in `cache`, loaded on first use.
-fn cached<T: Clone>(
-    cache: &Mutex<HashMap<String, T>>,
-    path: &Path,
-    how: String,
-    load: impl FnOnce() -> Result<T, String>,
-) -> Result<T, String> {
-    let meta =
-        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let key = format!(
-        "{}|{}|{:?}|{how}",
-        path.display(),
-        meta.len(),
-        meta.modified().ok()
-    );
-    if let Some(e) = cache.lock().expect("cache").get(&key) {
-        return Ok(e.clone());
-    }
-    let value = load()?;
-    cache.lock().expect("cache").insert(key, value.clone());
-    Ok(value)
-}
-
-type SurfaceEntry = Arc<(RadiusMap, SurfaceReport)>;
-
-impl Assets {
-    /// A surface's radius map and report, read and sampled once.
-    fn surface(
-        &self,
-        path: &Path,
-        unit_m: f64,
-        axis: AxisChoice,
-    ) -> Result<(RadiusMap, SurfaceReport), String> {
-        let e = cached(&self.surfaces, path, format!("{unit_m:e}|{axis:?}"), || {
-            limb_from_surface(path, unit_m, axis)
-                .map(Arc::new)
-                .map_err(|e| e.to_string())
-        })?;
-        Ok((e.0.clone(), e.1.clone()))
-    }
-
-    /// A Gmsh mesh, read once.
-    fn gmsh(&self, path: &Path, unit_m: f64) -> Result<MeshEntry, String> {
-        cached(&self.meshes, path, format!("{unit_m:e}"), || {
-            cuffsim_mesh::gmsh::read_gmsh(path, unit_m)
-                .map(Arc::new)
-                .map_err(|e| e.to_string())
-        })
-    }
-}
-
-/// A Gmsh mesh as a study uses it: the mesh, shared between the cases of a sweep, and the
-/// material of each of its regions.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct ImportedTissue {
-    /// The mesh and its region names.
-    pub mesh: Arc<cuffsim_mesh::gmsh::ImportedMesh>,
-    /// One material per region, in the mesh's region order.
-    pub materials: Vec<cuffsim_fem::Material>,
-}
-
-type MeshEntry = Arc<cuffsim_mesh::gmsh::ImportedMesh>;
-
 /// `tissue.mesh_file` and `tissue.mesh_unit`, read (no materials yet).
 pub(crate) fn imported_mesh(
     cx: &Ctx<'_>,
     t: &crate::schema::TissueSection,
-) -> Result<Option<MeshEntry>, crate::InputError> {
+) -> Result<Option<MeshEntry>, crate::error::InputError> {
     let Some(file) = &t.mesh_file else {
         if let Some(u) = &t.mesh_unit {
             return Err(cx.err(u.span(), "tissue.mesh_unit", "belongs to a `mesh_file`"));

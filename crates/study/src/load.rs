@@ -1,20 +1,22 @@
 //! `cuffsim load`: the large-strain tissue of a study under a static pressure on some of its
-//! footprints (issue 17). The tissue's law comes from `tissue.material`; the pressure follows
-//! the deformed skin, and the volume under each footprint is measured on the deformed skin
-//! (`fem::load`). Writes, all or nothing: `load_curve.csv` (one row per converged load step,
+//! footprints. The tissue's law comes from `tissue.material`; the pressure follows the deformed
+//! skin, and the volume under each footprint is measured on the deformed skin
+//! (`fem::finite_strain::newton`). Writes, all or nothing: `load_curve.csv` (one row per converged load step,
 //! with the linear volumes C p beside the large-strain ones), `load_curve.svg`/`.png` (the
 //! loaded footprints' volume against pressure, large strain and linear), `tissue.vtu` (the
 //! deformed state: displacement, Green-Lagrange strain, Cauchy stress), `summary.json` and
 //! `resolved.json`.
 
-use crate::RunError;
-use crate::fe::{FeMesh, TissueError, peak_memory_mb};
 use crate::output::{self, Staging};
-use crate::resolve::{FeTissue, ResolvedStudy, ResolvedTissue};
+use crate::resolve::ResolvedStudy;
+use crate::run_error::RunError;
 use cuffsim_fem::finite_strain::newton::{
-    Domain, LargeStrainTissue, LoadSolution, NewtonSettings, NodalFields, Progress, linear_volumes,
+    LargeStrainTissue, LoadSolution, NewtonSettings, NodalFields, Progress, linear_volumes,
     nodal_fields, solve_observed,
 };
+use cuffsim_tissue::files::peak_memory_mb;
+use cuffsim_tissue::mesh::{FeMesh, LimbMesh};
+use cuffsim_tissue::{CycleError, FeTissue, ResolvedTissue, TissueError};
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -159,21 +161,15 @@ pub fn load(
     let pressures = check_request(study, request)?;
     let laws = fe.large_strain.as_ref().expect("checked above");
     let started = Instant::now();
-    let mesh = fe_mesh(fe)?;
+    let mesh = FeMesh::of(fe)?;
     let mesh_s = started.elapsed().as_secs_f64();
-    let solved = match &mesh {
-        FeMesh::Tet(m) => solve_on(m, fe, &pressures, request, observe)?,
-        FeMesh::Axisym(m) => solve_on(m, fe, &pressures, request, observe)?,
-    };
+    let solved = solve_on(&*mesh, fe, &pressures, request, observe)?;
     let steps = load_steps(&solved.solution, request.pressure_pa, &solved.linear);
     let small: Vec<_> = laws.regions.iter().map(|m| m.small_strain()).collect();
     let summary = LoadSummary {
         study: study.name.clone(),
         material: serde_json::to_value(laws).expect("serialises"),
-        element: match mesh {
-            FeMesh::Tet(_) => "tet10",
-            FeMesh::Axisym(_) => "tri6_axisymmetric",
-        },
+        element: mesh.element_name(),
         formulation: if fe.formulation.is_mixed(&small) {
             "mixed"
         } else {
@@ -208,18 +204,14 @@ pub fn load(
     let plot_dir = plot_dir.parent().expect("a file in the folder");
     cuffsim_plot::write_figure(plot_dir, "load_curve", &load_figure(&summary))
         .map_err(|e| io_err(io::Error::other(e)))?;
-    write_tissue(&staging.path("tissue.vtu"), &mesh, &solved).map_err(io_err)?;
+    (mesh.write_state(
+        &staging.path("tissue.vtu"),
+        &solved.solution.u_m,
+        &solved.fields,
+    ))
+    .map_err(io_err)?;
     let out_dir = staging.commit().map_err(io_err)?;
     Ok(LoadReport { out_dir, summary })
-}
-
-/// The FE tissue's mesh: the half-section or the tetrahedra.
-pub(crate) fn fe_mesh(fe: &FeTissue) -> Result<FeMesh, TissueError> {
-    Ok(if fe.axisymmetric {
-        FeMesh::Axisym(fe.axisym_mesh().map_err(TissueError::Mesh)?)
-    } else {
-        FeMesh::Tet(fe.tet_mesh().map_err(TissueError::Mesh)?)
-    })
 }
 
 /// A solved load: the solution, its nodal fields, the linear volumes beside it and the
@@ -234,8 +226,8 @@ struct Solved {
 }
 
 /// Solve the large-strain tissue on `mesh` (3D or the half-section: one code path).
-fn solve_on<M: Domain>(
-    mesh: &M,
+fn solve_on(
+    mesh: &dyn LimbMesh,
     fe: &FeTissue,
     pressures: &[f64],
     request: &LoadRequest,
@@ -270,42 +262,10 @@ fn solve_on<M: Domain>(
     })
 }
 
-/// `tissue.vtu`: the deformed state's displacement, Green-Lagrange strain and Cauchy stress
-/// at the nodes; the half-section in the x-z plane (x = r, y = theta).
-fn write_tissue(path: &Path, mesh: &FeMesh, solved: &Solved) -> io::Result<()> {
-    let u = &solved.solution.u_m;
-    let fields = |displacement| {
-        [
-            cuffsim_mesh::vtk::PointField::Vector("displacement", displacement),
-            cuffsim_mesh::vtk::PointField::Tensor(
-                "green_lagrange_strain",
-                &solved.fields.green_lagrange,
-            ),
-            cuffsim_mesh::vtk::PointField::Tensor("cauchy_stress_pa", &solved.fields.cauchy_pa),
-        ]
-    };
-    match mesh {
-        FeMesh::Tet(m) => {
-            let d: Vec<[f64; 3]> = u.chunks_exact(3).map(|u| [u[0], u[1], u[2]]).collect();
-            cuffsim_mesh::vtk::write_vtu(path, m, &fields(&d))
-        }
-        FeMesh::Axisym(m) => {
-            let d: Vec<[f64; 3]> = u.chunks_exact(2).map(|u| [u[0], 0.0, u[1]]).collect();
-            cuffsim_mesh::vtk::write_vtu_section(path, m, &fields(&d))
-        }
-    }
-}
-
-/// A load error as a run error: an element that inverts, a step that does not converge or a
-/// tangent that loses definiteness is a failed run (exit 1); a problem that cannot be set up
-/// keeps its own kind.
-pub(crate) fn load_error(e: cuffsim_fem::finite_strain::newton::LoadError) -> RunError {
-    match e {
-        cuffsim_fem::finite_strain::newton::LoadError::Fem(e) => {
-            RunError::Tissue(TissueError::Fem(e))
-        }
-        other => RunError::Load(other.to_string()),
-    }
+/// A load error as a run error ([`CycleError`]'s rule: a failed solve is a failed run, a
+/// problem that cannot be set up keeps its own kind).
+fn load_error(e: cuffsim_fem::finite_strain::newton::LoadError) -> RunError {
+    CycleError::from(e).into()
 }
 
 /// The rows of `load_curve.csv`, the unloaded state first; `linear_m3` the linear volumes

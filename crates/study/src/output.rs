@@ -141,13 +141,7 @@ impl Drop for Staging {
     }
 }
 
-/// Write a value as pretty JSON.
-pub fn write_json<T: Serialize>(path: &Path, value: &T) -> io::Result<()> {
-    let mut w = BufWriter::new(fs::File::create(path)?);
-    serde_json::to_writer_pretty(&mut w, value).map_err(io::Error::other)?;
-    w.write_all(b"\n")?;
-    w.flush()
-}
+pub use cuffsim_tissue::files::write_json;
 
 /// The header of `timeseries.csv`: `time_s`, then per bladder k = 1..n `p{k}_pa`, `pc{k}_pa`,
 /// `y{k}_m`, `mass{k}_kg`, `flow{k}_kg_s`.
@@ -220,14 +214,14 @@ pub struct RunSummary {
     pub run: RunFacts,
     /// What the finite-element tissue adds (absent for a lumped tissue).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub tissue: Option<crate::fe::TissueSummary>,
+    pub tissue: Option<cuffsim_tissue::linear::figures::TissueSummary>,
     /// The large-strain tissue's reduced model (absent for a linear tissue).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub large_strain: Option<crate::large_strain::LargeStrainSummary>,
+    pub large_strain: Option<cuffsim_tissue::large_strain::LargeStrainSummary>,
     /// `solver.stepper = "direct"` on a large-strain tissue: what the full-order tissue's
     /// static solves cost (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub full_order_tissue: Option<cuffsim_direct::large_strain::FullOrderStats>,
+    pub full_order_tissue: Option<cuffsim_tissue::large_strain::full_order::FullOrderStats>,
     /// `[veins]`: each line's venous-return figures (absent without veins).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub venous_return: Option<Vec<crate::venous::VeinFigures>>,

@@ -5,7 +5,6 @@
 //! undeformed outline and colour bar; the bands in their bladders' colours, widening with their
 //! pressure; the veins' mean tissue pressure as series and as named points; the summary.
 
-use crate::fe::{FeMesh, FeReduction};
 use crate::output::RunSummary;
 use crate::resolve::ResolvedStudy;
 use cuffsim_dynamics::Trajectory;
@@ -13,28 +12,10 @@ use cuffsim_record::paths;
 use cuffsim_record::scene::{self, Band, Surface, SurfaceFrame};
 use cuffsim_record::series::{Group, Index, log_group};
 use cuffsim_record::{RecordError, Recorder};
-
-/// The sample indices nearest to every multiple of `interval_s` over the run (the frames).
-pub fn frame_indices(t: &[f64], interval_s: f64) -> Vec<usize> {
-    let end = *t.last().unwrap_or(&0.0);
-    let mut out = Vec::new();
-    let mut k = 0usize;
-    loop {
-        let target = k as f64 * interval_s;
-        if target > end + 1e-9 || t.is_empty() {
-            break;
-        }
-        let i = t.partition_point(|&x| x < target).min(t.len() - 1);
-        let i = if i > 0 && (t[i] - target).abs() > (target - t[i - 1]).abs() {
-            i - 1
-        } else {
-            i
-        };
-        out.push(i);
-        k += 1;
-    }
-    out
-}
+use cuffsim_tissue::ResolvedTissue;
+use cuffsim_tissue::files::frame_indices;
+use cuffsim_tissue::linear::FeReduction;
+use cuffsim_tissue::linear::figures::{displacement_at, elastic_loads};
 
 /// Frames of the recording's limb when the study gives no frame interval, s.
 pub const DEFAULT_FRAME_INTERVAL_S: f64 = 1.0;
@@ -99,7 +80,7 @@ fn in_sector(theta: f64, sector: Option<[f64; 2]>) -> bool {
 /// other, each band's rows (at its edges) moved in along the radius by its y_k where it covers,
 /// the rows between bands at rest. A band's edge is a row at rest and a row moved in at the
 /// same height, so the step where the band presses in is drawn.
-pub(crate) fn lumped_limb(
+fn lumped_limb(
     study: &ResolvedStudy,
     traj: &Trajectory,
     frames: &[usize],
@@ -163,17 +144,15 @@ pub(crate) fn lumped_limb(
 
 /// The FE skin (corner nodes of its quadratic triangles) and its displacement
 /// `u = sum_j z_j phi_j` at the frames.
-pub(crate) fn fe_skin(
+fn fe_skin(
     r: &FeReduction,
     areas: &[f64],
     traj: &Trajectory,
     frames: &[usize],
 ) -> Option<(Surface, Vec<SurfaceFrame>)> {
-    let FeMesh::Tet(mesh) = &r.mesh else {
-        return None;
-    };
+    let mesh = r.mesh.skin()?;
     let (pts, tris, orig, _) = cuffsim_mesh::vtk::skin_surface(mesh);
-    let z = crate::fe::elastic_loads(&r.compliance.c_m3_pa, areas, traj);
+    let z = elastic_loads(&r.compliance.c_m3_pa, areas, traj);
     // Each 6-node triangle as four linear ones through its mid-side nodes.
     let mut triangles = Vec::new();
     for t in &tris {
@@ -184,7 +163,7 @@ pub(crate) fn fe_skin(
         .iter()
         .map(|&i| SurfaceFrame {
             time_s: traj.time_s[i],
-            displacement_m: crate::fe::displacement_at(r, &orig, &z[i]),
+            displacement_m: displacement_at(r, &orig, &z[i]),
         })
         .collect();
     Some((
@@ -194,6 +173,21 @@ pub(crate) fn fe_skin(
         },
         frames,
     ))
+}
+
+/// The limb's surface and its displacement at the output samples `frames`: the FE tissue's
+/// skin from its reduction (none without one: the direct stepper's run), or the lumped
+/// tissue's limb shape with its bands moving in.
+fn limb_surface(
+    study: &ResolvedStudy,
+    fe: Option<&FeReduction>,
+    traj: &Trajectory,
+    frames: &[usize],
+) -> Option<(Surface, Vec<SurfaceFrame>)> {
+    match &study.tissue {
+        ResolvedTissue::Lumped(_) => Some(lumped_limb(study, traj, frames)),
+        ResolvedTissue::Fe(_) => fe_skin(fe?, &study.areas_m2(), traj, frames),
+    }
 }
 
 /// The summary as markdown.
@@ -406,7 +400,7 @@ pub fn log_run(
 ) -> Result<(), RecordError> {
     let interval = study.frame_interval_s.unwrap_or(DEFAULT_FRAME_INTERVAL_S);
     let frames = frame_indices(&traj.time_s, interval);
-    let surface = study.tissue.model().limb_surface(study, fe, traj, &frames);
+    let surface = limb_surface(study, fe, traj, &frames);
     let veins = match (fe, vein_series) {
         (Some(r), Some(series)) if !r.veins.is_empty() => Some((r, series)),
         _ => None,

@@ -1,17 +1,16 @@
 //! From a study file as written to a validated, fully resolved study in SI.
 
+use crate::assets::Assets;
+use crate::context::Ctx;
 use crate::error::{InputError, Source};
-use crate::limb::Assets;
 use crate::schema::*;
-use crate::tissue::{LumpedTissue, TissueModel};
-use crate::units::{Dimension, Quantity};
+use crate::sections::OrificeInput;
 use cuffsim_dynamics::{Bladder, IntegrationSettings, Network, ShellReading, Tissue};
-use cuffsim_fem::{Material, Supports};
-use cuffsim_mesh::{Footprint, LimbGeometry, Preset};
-use cuffsim_pneumatics::orifice::GeometryEstimate;
-use cuffsim_pneumatics::{Air, IsoReference, Orifice};
+
+use cuffsim_mesh::LimbGeometry;
+use cuffsim_pneumatics::{Air, IsoReference};
+use cuffsim_tissue::{ResolvedTissue, TissueCase, TissueModel};
 use serde::Serialize;
-use std::ops::Range;
 use std::path::Path;
 
 /// The inputs of one bladder as given (SI), before they are combined into the network.
@@ -41,133 +40,6 @@ pub struct BladderInput {
     pub tissue_damping_pa_s_m: Option<f64>,
     /// Angular sector of the footprint: centre and half-angle, rad (None: all round).
     pub sector_rad: Option<[f64; 2]>,
-}
-
-/// The finite-element tissue as resolved.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FeTissue {
-    /// True for the axisymmetric (r, z) model, false for 3D.
-    pub axisymmetric: bool,
-    /// The limb.
-    pub geometry: LimbGeometry,
-    /// The bladders' footprints, in bladder order.
-    pub footprints: Vec<Footprint>,
-    /// The tissue material.
-    pub material: Material,
-    /// Kelvin-Voigt retardation time tau, s.
-    pub retardation_s: f64,
-    /// Element size, m.
-    pub element_size_m: f64,
-    /// The finite-element formulation (3D).
-    pub formulation: cuffsim_fem::Formulation,
-    /// The preset it came from, if any.
-    pub preset: Option<Preset>,
-    /// Supports.
-    pub supports: Supports,
-    /// Named sample points (veins), m.
-    pub veins: Vec<(String, [f64; 3])>,
-    /// A mesh from a Gmsh file (then `geometry` and `element_size_m` only describe the limb).
-    pub imported: Option<crate::limb::ImportedTissue>,
-    /// The hyperelastic law of each region (None: the linear material). `material` and the
-    /// imported regions' materials are then its small-strain linearisation.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub large_strain: Option<crate::tissue_material::LargeStrainMaterial>,
-    /// `tissue.load_range`, Pa: the large-strain reduced model's load range as given (None:
-    /// chosen by the run, `study::large_strain::run`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub load_range_pa: Option<f64>,
-}
-
-impl FeTissue {
-    /// The 3D mesh: the imported one, or cuffsim's mesher on the geometry.
-    pub fn tet_mesh(&self) -> Result<cuffsim_mesh::TetMesh, cuffsim_mesh::MeshError> {
-        match &self.imported {
-            Some(i) => Ok(i.mesh.mesh.clone()),
-            None => cuffsim_mesh::mesh_limb_graded(
-                &self.geometry,
-                &self.footprints,
-                self.element_size_m,
-                self.edge_grading(),
-            ),
-        }
-    }
-
-    /// How cuffsim's mesher grades the layers towards the footprints' edges: finely for a
-    /// large-strain law, whose volume the strain concentration beside a band's edge sets.
-    pub fn edge_grading(&self) -> cuffsim_mesh::EdgeGrading {
-        if self.large_strain.is_some() {
-            cuffsim_mesh::EdgeGrading::LargeStrain
-        } else {
-            cuffsim_mesh::EdgeGrading::Linear
-        }
-    }
-
-    /// The half-section's mesh (`axisymmetric`), graded as [`FeTissue::edge_grading`] says.
-    pub fn axisym_mesh(&self) -> Result<cuffsim_mesh::axisym::AxisymMesh, cuffsim_mesh::MeshError> {
-        cuffsim_mesh::axisym::mesh_axisym_sized(
-            &self.geometry,
-            &self.footprints,
-            self.element_size_m,
-            self.element_size_m,
-            self.edge_grading(),
-        )
-    }
-
-    /// One material per region of [`FeTissue::tet_mesh`].
-    pub fn materials(&self) -> Vec<Material> {
-        match &self.imported {
-            Some(i) => i.materials.clone(),
-            None => vec![self.material],
-        }
-    }
-}
-
-/// The tissue model a study chose, as `resolved.json` writes it (`model = "lumped"` or
-/// `"fe"`). Use it through [`ResolvedTissue::model`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(rename_all = "snake_case", tag = "model")]
-pub enum ResolvedTissue {
-    /// A spring and dashpot per bladder.
-    Lumped(LumpedTissue),
-    /// Finite elements (boxed: the FE tissue carries its geometry and meshes' summaries).
-    Fe(Box<FeTissue>),
-}
-
-impl ResolvedTissue {
-    /// The model, as runs, sweeps and the optimiser use it: the one place the variants are
-    /// told apart after resolution.
-    pub fn model(&self) -> &dyn TissueModel {
-        match self {
-            ResolvedTissue::Lumped(l) => l,
-            ResolvedTissue::Fe(fe) => fe.as_ref(),
-        }
-    }
-
-    /// The finite-element tissue, if the study has one (for what only it has: its mesh, for
-    /// the direct stepper and `cuffsim compliance`).
-    pub fn fe(&self) -> Option<&FeTissue> {
-        match self {
-            ResolvedTissue::Lumped(_) => None,
-            ResolvedTissue::Fe(fe) => Some(fe),
-        }
-    }
-}
-
-/// How the orifice was obtained.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct OrificeInput {
-    /// Bore diameter, m, if given.
-    pub diameter_m: Option<f64>,
-    /// Bore length, m, if given.
-    pub length_m: Option<f64>,
-    /// The geometry estimate, if one was made.
-    pub geometry_estimate: Option<GeometryEstimate>,
-    /// Where C came from: "given" or "geometry estimate".
-    pub sonic_conductance_source: &'static str,
-    /// Where b came from.
-    pub critical_ratio_source: &'static str,
-    /// The orifice as used.
-    pub orifice: Orifice,
 }
 
 /// A study ready to run: every value in SI, every range checked.
@@ -219,179 +91,6 @@ pub struct ResolvedStudy {
     pub cuffsim_version: &'static str,
 }
 
-/// Admissible ranges of a value.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum Bound {
-    Positive,
-    NonNegative,
-    /// lo < v < hi
-    Open(f64, f64),
-    /// lo < v <= hi
-    OpenClosed(f64, f64),
-    /// lo <= v <= hi
-    Closed(f64, f64),
-}
-
-impl Bound {
-    pub(crate) fn admits(self, v: f64) -> bool {
-        v.is_finite()
-            && match self {
-                Bound::Positive => v > 0.0,
-                Bound::NonNegative => v >= 0.0,
-                Bound::Open(a, b) => v > a && v < b,
-                Bound::OpenClosed(a, b) => v > a && v <= b,
-                Bound::Closed(a, b) => v >= a && v <= b,
-            }
-    }
-
-    fn describe(self, unit: &str) -> String {
-        let u = if unit.is_empty() {
-            String::new()
-        } else {
-            format!(" {unit}")
-        };
-        match self {
-            Bound::Positive => format!("> 0{u}"),
-            Bound::NonNegative => format!(">= 0{u}"),
-            Bound::Open(a, b) => format!("in ({a}, {b}){u}"),
-            Bound::OpenClosed(a, b) => format!("in ({a}, {b}]{u}"),
-            Bound::Closed(a, b) => format!("in [{a}, {b}]{u}"),
-        }
-    }
-}
-
-fn with_unit(x: f64, unit: &str) -> String {
-    if unit.is_empty() {
-        format!("{x}")
-    } else {
-        format!("{x} {unit}")
-    }
-}
-
-pub(crate) struct Ctx<'a> {
-    pub(crate) src: &'a Source,
-    pub(crate) n: usize,
-    pub(crate) assets: &'a Assets,
-}
-
-impl Ctx<'_> {
-    pub(crate) fn err(&self, span: Range<usize>, key: &str, msg: impl Into<String>) -> InputError {
-        self.src.error_at(span, key, msg)
-    }
-
-    /// Refuse the first of `keys` (name, and its span when given) that the file gives: the
-    /// error names `table.name` at its value and says `why`.
-    pub(crate) fn refuse_given(
-        &self,
-        table: &str,
-        keys: &[(&str, Option<Range<usize>>)],
-        why: &str,
-    ) -> Result<(), InputError> {
-        match keys
-            .iter()
-            .find_map(|(k, span)| span.clone().map(|s| (k, s)))
-        {
-            Some((key, span)) => Err(self.err(span, &format!("{table}.{key}"), why)),
-            None => Ok(()),
-        }
-    }
-
-    pub(crate) fn check<D: Dimension>(
-        &self,
-        v: &SpQ<D>,
-        key: &str,
-        bound: Bound,
-    ) -> Result<f64, InputError> {
-        let x = v.get_ref().si;
-        if bound.admits(x) {
-            Ok(x)
-        } else {
-            Err(self.err(
-                v.span(),
-                key,
-                format!(
-                    "must be {}, found {}",
-                    bound.describe(D::SI_UNIT),
-                    with_unit(x, D::SI_UNIT)
-                ),
-            ))
-        }
-    }
-
-    pub(crate) fn opt<D: Dimension>(
-        &self,
-        v: &Option<SpQ<D>>,
-        key: &str,
-        bound: Bound,
-        default: f64,
-    ) -> Result<f64, InputError> {
-        v.as_ref()
-            .map_or(Ok(default), |v| self.check(v, key, bound))
-    }
-
-    /// Expand a per-bladder value to n entries, checking each.
-    pub(crate) fn per<T: Clone>(
-        &self,
-        v: &Sp<PerBladder<T>>,
-        key: &str,
-    ) -> Result<Vec<T>, InputError> {
-        match v.get_ref() {
-            PerBladder::All(x) => Ok(vec![x.clone(); self.n]),
-            PerBladder::Each(xs) if xs.len() == self.n => Ok(xs.clone()),
-            PerBladder::Each(xs) => Err(self.err(
-                v.span(),
-                key,
-                format!(
-                    "expected one value or a list of {} (one per bladder), found a list of {}",
-                    self.n,
-                    xs.len()
-                ),
-            )),
-        }
-    }
-
-    pub(crate) fn per_q<D: Dimension>(
-        &self,
-        v: &PerQ<D>,
-        key: &str,
-        bound: Bound,
-    ) -> Result<Vec<f64>, InputError> {
-        let xs: Vec<Quantity<D>> = self.per(v, key)?;
-        xs.iter()
-            .enumerate()
-            .map(|(k, q)| {
-                if bound.admits(q.si) {
-                    Ok(q.si)
-                } else {
-                    let which = if self.n > 1 && matches!(v.get_ref(), PerBladder::Each(_)) {
-                        format!(" (bladder {})", k + 1)
-                    } else {
-                        String::new()
-                    };
-                    Err(self.err(
-                        v.span(),
-                        key,
-                        format!(
-                            "must be {}, found {}{which}",
-                            bound.describe(D::SI_UNIT),
-                            with_unit(q.si, D::SI_UNIT)
-                        ),
-                    ))
-                }
-            })
-            .collect()
-    }
-
-    pub(crate) fn opt_per_q<D: Dimension>(
-        &self,
-        v: &Option<PerQ<D>>,
-        key: &str,
-        bound: Bound,
-    ) -> Result<Option<Vec<f64>>, InputError> {
-        v.as_ref().map(|v| self.per_q(v, key, bound)).transpose()
-    }
-}
-
 /// Parse and resolve a study file's text (its geometry files read afresh).
 pub fn resolve_str(file: &Path, text: &str) -> Result<ResolvedStudy, InputError> {
     resolve_str_with(file, text, &Assets::default())
@@ -400,7 +99,7 @@ pub fn resolve_str(file: &Path, text: &str) -> Result<ResolvedStudy, InputError>
 /// [`resolve_str`] with the geometry files taken from `assets` (read into it on first use):
 /// a sweep's cases and an optimiser's evaluations share one copy of each surface and mesh,
 /// which is also what lets their FE tissues share one factorisation
-/// ([`crate::fe::ReductionKey`] knows an imported mesh by its shared copy).
+/// ([`cuffsim_tissue::linear::ReductionKey`] knows an imported mesh by its shared copy).
 pub fn resolve_str_with(
     file: &Path,
     text: &str,
@@ -423,7 +122,7 @@ pub fn resolve_str_with(
     let raw: StudyFile = match toml::from_str(text) {
         Ok(raw) => raw,
         Err(e) => {
-            return Err(match crate::declared_kind(&src, text) {
+            return Err(match crate::kind::declared_kind(&src, text) {
                 Ok(Some(kind)) if *kind.get_ref() != StudyKind::Simulate => not_simulate(&kind),
                 _ => src.from_toml(&e),
             });
@@ -716,21 +415,18 @@ impl ResolvedStudy {
     }
 }
 
-/// Lateral skin area between heights z0 and z1 of a limb (exact for its piecewise-linear radius).
-pub(crate) fn band_area(g: &LimbGeometry, z0: f64, z1: f64) -> f64 {
-    let mut knots: Vec<f64> = vec![z0, z1];
-    knots.extend(
-        g.radius_profile_m
-            .iter()
-            .map(|p| p[0])
-            .filter(|&z| z > z0 && z < z1),
-    );
-    knots.sort_by(f64::total_cmp);
-    knots
-        .windows(2)
-        .map(|w| {
-            let (ra, rb) = (g.radius_at(w[0]), g.radius_at(w[1]));
-            std::f64::consts::PI * (ra + rb) * ((w[1] - w[0]).powi(2) + (rb - ra).powi(2)).sqrt()
-        })
-        .sum()
+/// A study as the tissue layer sees it.
+impl TissueCase for ResolvedStudy {
+    fn tissue(&self) -> &ResolvedTissue {
+        &self.tissue
+    }
+    fn areas_m2(&self) -> Vec<f64> {
+        ResolvedStudy::areas_m2(self)
+    }
+    fn network(&self, tissue: Tissue) -> Network {
+        ResolvedStudy::network(self, tissue)
+    }
+    fn solver(&self) -> &IntegrationSettings {
+        &self.solver
+    }
 }

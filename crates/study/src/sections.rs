@@ -3,25 +3,25 @@
 //! defaults and checks its ranges, naming the key of any error. `resolve::resolve` calls them
 //! in the order of the file's tables, so the first error of a file is the same as before.
 
+use crate::context::{Bound, Ctx};
 use crate::error::InputError;
-use crate::resolve::{Bound, Ctx, OrificeInput};
 use crate::schema::*;
 use cuffsim_dynamics::{IntegrationSettings, ShellReading};
 use cuffsim_mesh::gmsh::ImportedMesh;
 use cuffsim_mesh::{LimbGeometry, Sector};
+use cuffsim_pneumatics::orifice::GeometryEstimate;
 use cuffsim_pneumatics::orifice::GeometryModel;
 use cuffsim_pneumatics::{
     Air, Inflation, IsoReference, Orifice, Relief, Schedule, Valving,
     sonic_conductance_from_geometry,
 };
+use serde::Serialize;
 use std::sync::Arc;
 
-/// `[air]`: the gas and the ambient, and the ISO 6358 reference. Its defaults are
-/// `Air::default()`'s and `IsoReference::default()`'s (MODEL.md), declared once there.
 /// The admissible ranges of the keys that sweeps and the optimiser set in place
 /// ([`crate::in_place`]), declared once for resolution and for setting in place.
 pub(crate) mod bounds {
-    use crate::resolve::Bound;
+    use crate::context::Bound;
     use cuffsim_dynamics::ShellReading;
 
     /// `bladders.initial_thickness`, m.
@@ -54,6 +54,8 @@ pub(crate) mod bounds {
     }
 }
 
+/// `[air]`: the gas and the ambient, and the ISO 6358 reference. Its defaults are
+/// `Air::default()`'s and `IsoReference::default()`'s (MODEL.md), declared once there.
 pub(crate) fn resolve_air(cx: &Ctx<'_>, a: &AirSection) -> Result<(Air, IsoReference), InputError> {
     let (d, r) = (Air::default(), IsoReference::default());
     let air = Air {
@@ -424,7 +426,7 @@ pub(crate) fn resolve_bands(
                 .map(|k| {
                     let (z0, z1) = (centres[k] - widths[k] / 2.0, centres[k] + widths[k] / 2.0);
                     if shape.is_round() {
-                        crate::resolve::band_area(shape, z0, z1)
+                        band_area(shape, z0, z1)
                             * sectors[k].map_or(1.0, |s| s[1] / std::f64::consts::PI)
                     } else {
                         shape.skin_area_m2(
@@ -572,7 +574,7 @@ pub(crate) fn resolve_solver(
 pub(crate) fn resolve_output(
     cx: &Ctx<'_>,
     o: &OutputSection,
-    tissue: &dyn crate::tissue::TissueModel,
+    tissue: &dyn cuffsim_tissue::TissueModel,
 ) -> Result<Option<f64>, InputError> {
     Ok(match (&o.frame_interval, tissue.has_field()) {
         (Some(v), false) => {
@@ -687,6 +689,42 @@ pub(crate) fn resolve_orifice(
             laminar_ratio: r_lam,
         },
     })
+}
+
+/// How the orifice was obtained.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OrificeInput {
+    /// Bore diameter, m, if given.
+    pub diameter_m: Option<f64>,
+    /// Bore length, m, if given.
+    pub length_m: Option<f64>,
+    /// The geometry estimate, if one was made.
+    pub geometry_estimate: Option<GeometryEstimate>,
+    /// Where C came from: "given" or "geometry estimate".
+    pub sonic_conductance_source: &'static str,
+    /// Where b came from.
+    pub critical_ratio_source: &'static str,
+    /// The orifice as used.
+    pub orifice: Orifice,
+}
+
+/// Lateral skin area between heights z0 and z1 of a limb (exact for its piecewise-linear radius).
+fn band_area(g: &LimbGeometry, z0: f64, z1: f64) -> f64 {
+    let mut knots: Vec<f64> = vec![z0, z1];
+    knots.extend(
+        g.radius_profile_m
+            .iter()
+            .map(|p| p[0])
+            .filter(|&z| z > z0 && z < z1),
+    );
+    knots.sort_by(f64::total_cmp);
+    knots
+        .windows(2)
+        .map(|w| {
+            let (ra, rb) = (g.radius_at(w[0]), g.radius_at(w[1]));
+            std::f64::consts::PI * (ra + rb) * ((w[1] - w[0]).powi(2) + (rb - ra).powi(2)).sqrt()
+        })
+        .sum()
 }
 
 #[cfg(test)]

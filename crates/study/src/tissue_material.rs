@@ -7,80 +7,131 @@
 //! undeformed state) and the choice of the mixed form use it, so a neo-Hookean study has the
 //! linear study's compliance.
 
+use crate::context::{Bound, Ctx};
 use crate::error::InputError;
-use crate::resolve::{Bound, Ctx};
 use crate::schema::{MaterialKeys, MaterialKind};
 use crate::sections::bounds;
 use cuffsim_fem::Material;
 use cuffsim_fem::finite_strain::hyperelastic::{
     HyperelasticMaterial, MooneyRivlin, NeoHookean, Ogden,
 };
-use serde::ser::SerializeSeq;
 use std::ops::Range;
 use std::sync::Arc;
-
-/// The large-strain material of an FE tissue: one law per region (one for cuffsim's own mesh,
-/// in the imported mesh's region order otherwise).
-#[derive(Debug, Clone)]
-pub struct LargeStrainMaterial {
-    /// The law of each region.
-    pub regions: Vec<Arc<dyn HyperelasticMaterial>>,
-}
-
-impl LargeStrainMaterial {
-    /// Each region's law name and constants, as resolved.json writes them.
-    fn described(&self) -> Vec<(&'static str, Vec<(String, f64)>)> {
-        self.regions
-            .iter()
-            .map(|m| (m.name(), m.constants()))
-            .collect()
-    }
-}
-
-impl PartialEq for LargeStrainMaterial {
-    fn eq(&self, other: &Self) -> bool {
-        self.described() == other.described()
-    }
-}
-
-impl serde::Serialize for LargeStrainMaterial {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut seq = s.serialize_seq(Some(self.regions.len()))?;
-        for (name, constants) in self.described() {
-            let mut map = serde_json::Map::new();
-            map.insert("material".into(), name.into());
-            for (k, v) in constants {
-                map.insert(k, v.into());
-            }
-            seq.serialize_element(&map)?;
-        }
-        seq.end()
-    }
-}
 
 /// A resolved material: the small-strain one, and the hyperelastic law (None: linear).
 pub(crate) type Resolved = (Material, Option<Arc<dyn HyperelasticMaterial>>);
 
-/// The keys each law may be given by: (its small-strain shape keys, its own constants).
-fn law_keys(kind: MaterialKind) -> (&'static [&'static str], &'static [&'static str]) {
-    match kind {
-        MaterialKind::Linear => (&[], &[]),
-        MaterialKind::NeoHookean => (&[], &["shear_modulus", "lame_lambda"]),
-        MaterialKind::MooneyRivlin => (&["c01_share"], &["c10", "c01", "bulk_modulus"]),
-        MaterialKind::Ogden => (
-            &["ogden_alpha"],
-            &["ogden_mu", "ogden_alpha", "bulk_modulus"],
-        ),
-    }
+/// A hyperelastic law as a study file gives it: its keys, and how it is built from them. A
+/// new law is its `HyperelasticMaterial` (`fem::finite_strain::hyperelastic`), its
+/// `MaterialKind` and its constants' keys (`schema.rs`), and one entry of [`LAWS`].
+struct Law {
+    /// Its `tissue.material` value.
+    kind: MaterialKind,
+    /// The keys that shape the law when it is given by its small-strain `youngs_modulus` and
+    /// `poisson_ratio`.
+    shape_keys: &'static [&'static str],
+    /// Its own constants (a shape key may be one too).
+    own_keys: &'static [&'static str],
+    /// The law that linearises to the small-strain material, with its shape keys.
+    from_small_strain: fn(&Given<'_>, &Material) -> LawResult,
+    /// The law from its own constants.
+    from_own: fn(&Given<'_>) -> LawResult,
 }
 
-/// Which law a constant belongs to, for the error that names it.
-fn owner(key: &str) -> &'static str {
-    match key {
-        "shear_modulus" | "lame_lambda" => "neo_hookean",
-        "c10" | "c01" | "c01_share" => "mooney_rivlin",
-        "ogden_mu" | "ogden_alpha" => "ogden",
-        _ => "mooney_rivlin\" or \"ogden",
+type LawResult = Result<Arc<dyn HyperelasticMaterial>, InputError>;
+
+/// The hyperelastic laws a study can name, each with its keys and builders.
+const LAWS: [Law; 3] = [
+    Law {
+        kind: MaterialKind::NeoHookean,
+        shape_keys: &[],
+        own_keys: &["shear_modulus", "lame_lambda"],
+        from_small_strain: |_, m| Ok(Arc::new(NeoHookean::from_linear(m))),
+        from_own: neo_hookean_own,
+    },
+    Law {
+        kind: MaterialKind::MooneyRivlin,
+        shape_keys: &["c01_share"],
+        own_keys: &["c10", "c01", "bulk_modulus"],
+        from_small_strain: mooney_rivlin_from_small_strain,
+        from_own: mooney_rivlin_own,
+    },
+    Law {
+        kind: MaterialKind::Ogden,
+        shape_keys: &["ogden_alpha"],
+        own_keys: &["ogden_mu", "ogden_alpha", "bulk_modulus"],
+        from_small_strain: ogden_from_small_strain,
+        from_own: ogden_own,
+    },
+];
+
+/// The entry of `kind` (None: the linear material, which has no law).
+fn law_of(kind: MaterialKind) -> Option<&'static Law> {
+    LAWS.iter().find(|l| l.kind == kind)
+}
+
+/// The keys each law may be given by: (its small-strain shape keys, its own constants).
+fn law_keys(kind: MaterialKind) -> (&'static [&'static str], &'static [&'static str]) {
+    law_of(kind).map_or((&[], &[]), |l| (l.shape_keys, l.own_keys))
+}
+
+/// Which law a constant belongs to, for the error that names it (every law that takes it:
+/// `mooney_rivlin" or "ogden`).
+fn owner(key: &str) -> String {
+    let owners: Vec<String> = (LAWS.iter())
+        .filter(|l| l.shape_keys.contains(&key) || l.own_keys.contains(&key))
+        .map(|l| snake(&format!("{:?}", l.kind)))
+        .collect();
+    owners.join("\" or \"")
+}
+
+/// A material table's constants as one law reads them, with where its errors point.
+struct Given<'a> {
+    cx: &'a Ctx<'a>,
+    keys: &'a MaterialKeys<'a>,
+    /// `tissue` or `tissue.regions`.
+    table: &'a str,
+    /// Where an error about the whole material points.
+    at: Range<usize>,
+    /// The law's `tissue.material` value.
+    name: String,
+}
+
+impl Given<'_> {
+    fn key(&self, k: &str) -> String {
+        format!("{}.{k}", self.table)
+    }
+
+    /// A constant the law needs: missing is an error naming `what`.
+    fn required(&self, v: Option<f64>, k: &str, what: &str) -> Result<f64, InputError> {
+        v.ok_or_else(|| {
+            self.cx.err(
+                self.at.clone(),
+                &self.key(k),
+                format!("missing: material = \"{}\" needs {what}", self.name),
+            )
+        })
+    }
+
+    /// A pressure constant, if given, held to `bound`.
+    fn pressure(
+        &self,
+        v: &Option<crate::schema::SpQ<crate::units::Pressure>>,
+        k: &str,
+        bound: Bound,
+    ) -> Result<Option<f64>, InputError> {
+        v.as_ref()
+            .map(|v| self.cx.check(v, &self.key(k), bound))
+            .transpose()
+    }
+
+    /// `bulk_modulus`, required.
+    fn kappa(&self) -> Result<f64, InputError> {
+        self.required(
+            self.pressure(self.keys.bulk_modulus, "bulk_modulus", Bound::Positive)?,
+            "bulk_modulus",
+            "the bulk modulus kappa",
+        )
     }
 }
 
@@ -161,20 +212,28 @@ pub(crate) fn resolve_material(
         ));
     }
     let linear = |cx: &Ctx<'_>| small_strain(cx, keys, table, at.clone(), base.map(|b| b.0));
+    let Some(entry) = law_of(kind) else {
+        return Ok((linear(cx)?, None));
+    };
+    let given = Given {
+        cx,
+        keys,
+        table,
+        at: at.clone(),
+        name: snake(&law_name),
+    };
     // The small-strain material as given (so the compliance is the linear study's to the
     // bit), or the linearisation of the law's own constants.
-    let (law, given_small): (Arc<dyn HyperelasticMaterial>, Option<Material>) = match kind {
-        MaterialKind::Linear => return Ok((linear(cx)?, None)),
-        _ if own_given => (own_constants(cx, kind, keys, table, at.clone())?, None),
-        _ => {
-            let m = linear(cx)?;
-            let law = match base.and_then(|b| b.1.clone()) {
-                // A region of the tissue's law without shape keys: the tissue's shape.
-                Some(b) if constants.is_empty() => b.with_small_strain(&m),
-                _ => from_small_strain(cx, kind, keys, table, &m)?,
-            };
-            (law, Some(m))
-        }
+    let (law, given_small): (Arc<dyn HyperelasticMaterial>, Option<Material>) = if own_given {
+        ((entry.from_own)(&given)?, None)
+    } else {
+        let m = linear(cx)?;
+        let law = match base.and_then(|b| b.1.clone()) {
+            // A region of the tissue's law without shape keys: the tissue's shape.
+            Some(b) if constants.is_empty() => b.with_small_strain(&m),
+            _ => (entry.from_small_strain)(&given, &m)?,
+        };
+        (law, Some(m))
     };
     law.check()
         .map_err(|e| cx.err(at.clone(), &key("material"), e.to_string()))?;
@@ -243,144 +302,99 @@ fn small_strain(
     })
 }
 
-/// The law that linearises to `m`, with its shape keys (`c01_share`, one `ogden_alpha`).
-fn from_small_strain(
-    cx: &Ctx<'_>,
-    kind: MaterialKind,
-    keys: &MaterialKeys<'_>,
-    table: &str,
-    m: &Material,
-) -> Result<Arc<dyn HyperelasticMaterial>, InputError> {
-    let key = |k: &str| format!("{table}.{k}");
-    Ok(match kind {
-        MaterialKind::NeoHookean => Arc::new(NeoHookean::from_linear(m)),
-        MaterialKind::MooneyRivlin => {
-            let share = cx.opt(
-                keys.c01_share,
-                &key("c01_share"),
-                Bound::Closed(0.0, 0.999),
-                0.0,
-            )?;
-            Arc::new(MooneyRivlin::from_linear(m, share))
-        }
-        MaterialKind::Ogden => {
-            let alpha = match keys.ogden_alpha {
-                None => 2.0,
-                Some(a) if a.get_ref().len() == 1 => a.get_ref()[0],
-                Some(a) => {
-                    return Err(cx.err(
-                        a.span(),
-                        &key("ogden_alpha"),
-                        format!(
-                            "with youngs_modulus, give one exponent (found {}): the split of the \
-                             shear modulus between terms needs `ogden_mu` and `bulk_modulus`",
-                            a.get_ref().len()
-                        ),
-                    ));
-                }
-            };
-            Arc::new(Ogden {
-                terms: vec![(m.mu(), alpha)],
-                kappa_pa: cuffsim_fem::finite_strain::hyperelastic::bulk_modulus(m),
-            })
-        }
-        MaterialKind::Linear => unreachable!("the linear material has no law"),
-    })
+/// Mooney-Rivlin linearising to `m`, c01 carrying `c01_share` of the shear modulus.
+fn mooney_rivlin_from_small_strain(g: &Given<'_>, m: &Material) -> LawResult {
+    let share = g.cx.opt(
+        g.keys.c01_share,
+        &g.key("c01_share"),
+        Bound::Closed(0.0, 0.999),
+        0.0,
+    )?;
+    Ok(Arc::new(MooneyRivlin::from_linear(m, share)))
 }
 
-/// The law from its own constants.
-fn own_constants(
-    cx: &Ctx<'_>,
-    kind: MaterialKind,
-    keys: &MaterialKeys<'_>,
-    table: &str,
-    at: Range<usize>,
-) -> Result<Arc<dyn HyperelasticMaterial>, InputError> {
-    let key = |k: &str| format!("{table}.{k}");
-    let required = |v: Option<f64>, k: &str, what: &str| {
-        v.ok_or_else(|| {
-            cx.err(
-                at.clone(),
-                &key(k),
+/// A one-term Ogden law linearising to `m`, with exponent `ogden_alpha` (default 2).
+fn ogden_from_small_strain(g: &Given<'_>, m: &Material) -> LawResult {
+    let alpha = match g.keys.ogden_alpha {
+        None => 2.0,
+        Some(a) if a.get_ref().len() == 1 => a.get_ref()[0],
+        Some(a) => {
+            return Err(g.cx.err(
+                a.span(),
+                &g.key("ogden_alpha"),
                 format!(
-                    "missing: material = \"{}\" needs {what}",
-                    snake(&format!("{kind:?}"))
+                    "with youngs_modulus, give one exponent (found {}): the split of the \
+                     shear modulus between terms needs `ogden_mu` and `bulk_modulus`",
+                    a.get_ref().len()
                 ),
-            )
-        })
-    };
-    let value = |v: &Option<crate::schema::SpQ<crate::units::Pressure>>, k: &str, b: Bound| {
-        v.as_ref().map(|v| cx.check(v, &key(k), b)).transpose()
-    };
-    let kappa = || {
-        required(
-            value(keys.bulk_modulus, "bulk_modulus", Bound::Positive)?,
-            "bulk_modulus",
-            "the bulk modulus kappa",
-        )
-    };
-    Ok(match kind {
-        MaterialKind::NeoHookean => Arc::new(NeoHookean {
-            mu_pa: required(
-                value(keys.shear_modulus, "shear_modulus", Bound::Positive)?,
-                "shear_modulus",
-                "the shear modulus mu",
-            )?,
-            lambda_pa: required(
-                value(
-                    keys.lame_lambda,
-                    "lame_lambda",
-                    Bound::Open(f64::MIN, f64::MAX),
-                )?,
-                "lame_lambda",
-                "Lame's lambda",
-            )?,
-        }),
-        MaterialKind::MooneyRivlin => Arc::new(MooneyRivlin {
-            c10_pa: required(
-                value(keys.c10, "c10", Bound::Open(f64::MIN, f64::MAX))?,
-                "c10",
-                "c10",
-            )?,
-            c01_pa: value(keys.c01, "c01", Bound::Open(f64::MIN, f64::MAX))?.unwrap_or(0.0),
-            kappa_pa: kappa()?,
-        }),
-        MaterialKind::Ogden => {
-            let mu = keys.ogden_mu.as_ref().ok_or_else(|| {
-                cx.err(
-                    at.clone(),
-                    &key("ogden_mu"),
-                    "missing: material = \"ogden\" with its own constants needs ogden_mu",
-                )
-            })?;
-            let alpha = keys.ogden_alpha.as_ref().ok_or_else(|| {
-                cx.err(
-                    mu.span(),
-                    &key("ogden_alpha"),
-                    "missing: one exponent per ogden_mu term",
-                )
-            })?;
-            if mu.get_ref().len() != alpha.get_ref().len() {
-                return Err(cx.err(
-                    alpha.span(),
-                    &key("ogden_alpha"),
-                    format!(
-                        "{} exponents for {} ogden_mu terms",
-                        alpha.get_ref().len(),
-                        mu.get_ref().len()
-                    ),
-                ));
-            }
-            Arc::new(Ogden {
-                terms: mu
-                    .get_ref()
-                    .iter()
-                    .zip(alpha.get_ref())
-                    .map(|(m, a)| (m.si, *a))
-                    .collect(),
-                kappa_pa: kappa()?,
-            })
+            ));
         }
-        MaterialKind::Linear => unreachable!("the linear material has no constants of its own"),
-    })
+    };
+    Ok(Arc::new(Ogden {
+        terms: vec![(m.mu(), alpha)],
+        kappa_pa: cuffsim_fem::finite_strain::hyperelastic::bulk_modulus(m),
+    }))
+}
+
+/// Neo-Hooke from `shear_modulus` and `lame_lambda`.
+fn neo_hookean_own(g: &Given<'_>) -> LawResult {
+    let any = Bound::Open(f64::MIN, f64::MAX);
+    Ok(Arc::new(NeoHookean {
+        mu_pa: g.required(
+            g.pressure(g.keys.shear_modulus, "shear_modulus", Bound::Positive)?,
+            "shear_modulus",
+            "the shear modulus mu",
+        )?,
+        lambda_pa: g.required(
+            g.pressure(g.keys.lame_lambda, "lame_lambda", any)?,
+            "lame_lambda",
+            "Lame's lambda",
+        )?,
+    }))
+}
+
+/// Mooney-Rivlin from `c10`, `c01` (default 0) and `bulk_modulus`.
+fn mooney_rivlin_own(g: &Given<'_>) -> LawResult {
+    let any = Bound::Open(f64::MIN, f64::MAX);
+    Ok(Arc::new(MooneyRivlin {
+        c10_pa: g.required(g.pressure(g.keys.c10, "c10", any)?, "c10", "c10")?,
+        c01_pa: g.pressure(g.keys.c01, "c01", any)?.unwrap_or(0.0),
+        kappa_pa: g.kappa()?,
+    }))
+}
+
+/// Ogden from `ogden_mu`, `ogden_alpha` (one per term) and `bulk_modulus`.
+fn ogden_own(g: &Given<'_>) -> LawResult {
+    let mu = g.keys.ogden_mu.as_ref().ok_or_else(|| {
+        g.cx.err(
+            g.at.clone(),
+            &g.key("ogden_mu"),
+            "missing: material = \"ogden\" with its own constants needs ogden_mu",
+        )
+    })?;
+    let alpha = g.keys.ogden_alpha.as_ref().ok_or_else(|| {
+        g.cx.err(
+            mu.span(),
+            &g.key("ogden_alpha"),
+            "missing: one exponent per ogden_mu term",
+        )
+    })?;
+    if mu.get_ref().len() != alpha.get_ref().len() {
+        return Err(g.cx.err(
+            alpha.span(),
+            &g.key("ogden_alpha"),
+            format!(
+                "{} exponents for {} ogden_mu terms",
+                alpha.get_ref().len(),
+                mu.get_ref().len()
+            ),
+        ));
+    }
+    Ok(Arc::new(Ogden {
+        terms: (mu.get_ref().iter())
+            .zip(alpha.get_ref())
+            .map(|(m, a)| (m.si, *a))
+            .collect(),
+        kappa_pa: g.kappa()?,
+    }))
 }

@@ -1,15 +1,15 @@
 //! `[tissue]`: the lumped springs, or the finite-element limb (3D or axisymmetric, cuffsim's
 //! mesh or a Gmsh file), each key checked where it belongs.
 
+use crate::context::{Bound, Ctx};
 use crate::error::InputError;
-use crate::resolve::{Bound, Ctx, FeTissue, ResolvedTissue};
 use crate::schema::*;
 use crate::sections::{Band, bounds};
-use crate::tissue::LumpedTissue;
-use crate::tissue_material::{LargeStrainMaterial, Resolved, resolve_material};
+use crate::tissue_material::{Resolved, resolve_material};
 use cuffsim_fem::{EndCondition, Supports};
 use cuffsim_mesh::gmsh::ImportedMesh;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
+use cuffsim_tissue::{FeTissue, ImportedTissue, LargeStrainMaterial, LumpedTissue, ResolvedTissue};
 use std::sync::Arc;
 
 fn end_support(v: &Option<Sp<EndSupport>>) -> EndCondition {
@@ -265,7 +265,7 @@ fn resolve_fe(
             let regions = region_materials(cx, t, kind, &mesh.region_names, &base)?;
             let materials = regions.iter().map(|r| r.0).collect();
             let laws = regions.into_iter().map(|r| r.1).collect();
-            (Some(crate::limb::ImportedTissue { materials, mesh }), laws)
+            (Some(ImportedTissue { materials, mesh }), laws)
         }
     };
     let large_strain = laws

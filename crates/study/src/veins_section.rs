@@ -10,10 +10,11 @@
 //! - valves: open 0.01 mmHg s/mL, closed leaking 1e-3 mL/(s mmHg): assumed, a valve that
 //!   costs nothing open and passes a thousandth of the flow closed.
 
+use crate::context::{Bound, Ctx};
 use crate::error::InputError;
-use crate::resolve::{Bound, Ctx, ResolvedTissue};
 use crate::schema::*;
 use cuffsim_pneumatics::PA_PER_MMHG;
+use cuffsim_tissue::ResolvedTissue;
 use cuffsim_veins::{Blood, Inlet, Outlet, TubeLaw, ValveLaw, Vein};
 use serde::Serialize;
 

@@ -1,18 +1,16 @@
-//! Venous return over a run (issue 19): the `[veins]` lines stepped by `cuffsim_veins` under
+//! Venous return over a run: the `[veins]` lines stepped by `cuffsim_veins` under
 //! the tissue's mean pressure at their stations, after the bladders' cycle (one-way coupling:
 //! the veins' collapse does not change the tissue's stress). Then `veins_flow.csv` and the
 //! per-line figures of summary.json's `venous_return` block. The stations read a linear
 //! tissue's stress from its unit-load fields, a large-strain tissue's from its reduced model
 //! ([`StationTissue`]).
 
-use crate::fe::{FeReduction, TissueError};
-use crate::large_strain::LargeStrainResponse;
-use crate::resolve::FeTissue;
+use crate::resolve::ResolvedStudy;
 use crate::veins_section::{ResolvedVeins, VeinLine};
 use cuffsim_dynamics::Trajectory;
-use cuffsim_fem::reduced::{ReducedModel, StressProbe};
+use cuffsim_tissue::Reductions;
+use cuffsim_tissue::stations::{StationError, StationTissue};
 use cuffsim_veins::{Settings, VeinError, VeinFlow};
-use rayon::prelude::*;
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
@@ -44,12 +42,6 @@ pub enum VenousError {
         /// Why.
         source: VeinError,
     },
-}
-
-impl From<VenousError> for TissueError {
-    fn from(e: VenousError) -> Self {
-        TissueError::Veins(e)
-    }
 }
 
 /// One line's series at the recorded samples.
@@ -184,207 +176,39 @@ fn outside(line: &VeinLine, i: usize) -> VenousError {
     VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
 }
 
-/// The external pressure at every station of `line` at every sample of `traj`, Pa:
-/// sum_j pc_j(t) m_j (MODEL.md section 9).
-pub fn external_pressures(
-    fe: &FeTissue,
-    r: &FeReduction,
-    line: &VeinLine,
-    traj: &Trajectory,
-) -> Result<Vec<Vec<f64>>, VenousError> {
-    external_pressures_on(fe, &r.mesh, &r.compliance, line, traj)
-}
-
-/// [`external_pressures`] from the unit-load fields `fields` on `mesh` at `fe`'s modulus.
-fn external_pressures_on(
-    fe: &FeTissue,
-    mesh: &crate::fe::FeMesh,
-    fields: &cuffsim_fem::TissueCompliance,
-    line: &VeinLine,
-    traj: &Trajectory,
-) -> Result<Vec<Vec<f64>>, VenousError> {
-    let materials = fe.materials();
-    // The mean tissue pressure per pascal of contact pressure on each footprint.
-    let per_pa: Vec<Vec<f64>> = (line.stations_m.iter().enumerate())
-        .map(|(i, &p)| {
-            let stresses = crate::fe::stresses_at(mesh, &materials, fields, p);
-            let mean = stresses.map(|s| {
-                s.iter()
-                    .map(cuffsim_fem::small_strain::sample::mean_pressure)
-                    .collect()
-            });
-            mean.ok_or_else(|| outside(line, i))
-        })
-        .collect::<Result<_, _>>()?;
-    Ok((0..traj.time_s.len())
-        .map(|k| {
-            per_pa
-                .iter()
-                .map(|m| {
-                    (m.iter().zip(&traj.bladders))
-                        .map(|(mj, b)| mj * b.pc_pa[k])
-                        .sum()
-                })
-                .collect()
-        })
-        .collect())
-}
-
-/// The large-strain tissue's mean pressure at every station of every line of `veins` at every
-/// sample of `traj`, Pa ([`StationTissue::LargeStrain`]): per sample the model's state under
-/// the contact pressures (tensile ones as 0: the skin is free there) from the response's
-/// surface of the reduced coordinates, then -tr(sigma)/3 at each station from that state
-/// ([`ReducedModel::stress_at`]). Per line, per sample, per station.
-fn large_strain_pressures(
-    model: &ReducedModel,
-    response: &LargeStrainResponse,
-    veins: &ResolvedVeins,
-    traj: &Trajectory,
-) -> Result<Vec<Vec<Vec<f64>>>, VenousError> {
-    let t0 = traj.time_s.first().copied().unwrap_or(0.0);
-    let probes: Vec<Vec<StressProbe>> = (veins.lines.iter())
-        .map(|line| {
-            let found = (model.probes(&line.stations_m)).map_err(|e| VenousError::Tissue {
-                time_s: t0,
-                why: e.to_string(),
-            })?;
-            (found.into_iter().enumerate())
-                .map(|(i, probe)| probe.ok_or_else(|| outside(line, i)))
-                .collect()
-        })
-        .collect::<Result<_, _>>()?;
-    let scale = response.load_scale();
-    // Samples are independent (each state from the surface): in parallel.
-    let per_sample: Vec<Vec<Vec<f64>>> = (0..traj.time_s.len())
-        .into_par_iter()
-        .map(|k| {
-            let loads: Vec<f64> = (traj.bladders.iter())
-                .map(|b| b.pc_pa[k].max(0.0))
-                .collect();
-            let mut q = vec![0.0; model.reduced_size()];
-            response.state(&loads, &mut q);
-            (probes.iter())
-                .map(|line_probes| {
-                    (line_probes.iter())
-                        .map(|probe| {
-                            // sigma on E is sigma on E_ref under s p, over s.
-                            let sigma = model.stress_at(probe, &q)?;
-                            Ok(cuffsim_fem::small_strain::sample::mean_pressure(&sigma) / scale)
-                        })
-                        .collect::<Result<Vec<f64>, cuffsim_fem::reduced::ReducedError>>()
-                })
-                .collect::<Result<_, _>>()
-                .map_err(|e| VenousError::Tissue {
-                    time_s: traj.time_s[k],
-                    why: e.to_string(),
-                })
-        })
-        .collect::<Result<_, _>>()?;
-    // Per line, per sample.
-    let mut out: Vec<Vec<Vec<f64>>> = vec![Vec::with_capacity(per_sample.len()); probes.len()];
-    for rows in per_sample {
-        for (series, row) in out.iter_mut().zip(rows) {
-            series.push(row);
-        }
-    }
-    Ok(out)
-}
-
-/// The tissue a run's vein stations read their external pressure from: the mean pressure
-/// -tr(sigma)/3 at each station at each sample (MODEL.md section 9).
-pub enum StationTissue<'a> {
-    /// A linear finite-element tissue: the unit-load fields `fields` on `mesh`, at `fe`'s
-    /// modulus; the pressure is `sum_j pc_j(t) m_j`.
-    Linear {
-        /// The tissue (its materials).
-        fe: &'a FeTissue,
-        /// Its mesh.
-        mesh: &'a crate::fe::FeMesh,
-        /// The fields under a unit pressure on each footprint.
-        fields: &'a cuffsim_fem::TissueCompliance,
-    },
-    /// A large-strain tissue: its reduced model's state under each sample's contact
-    /// pressures, from `response`'s surface of its coordinates, read at the response's load
-    /// scale s = E_ref / E (every modulus proportional to E: the stress under p on E is the
-    /// one under s p on E_ref, over s).
-    LargeStrain {
-        /// The model, trained at E_ref.
-        model: &'a ReducedModel,
-        /// The tissue the cycle ran on: the model's surfaces at the run's load scale.
-        response: &'a LargeStrainResponse,
-    },
-}
-
-/// Steps every line of `veins` over `traj` under `tissue`'s mean pressure at its stations,
-/// from its steady state under the first sample's pressures: its series at
-/// `veins.output_interval_s` and its figures.
+/// Steps every line of `veins` over `traj` under `tissue`'s mean pressure at its stations
+/// ([`StationTissue::mean_pressures`]), from its steady state under the first sample's
+/// pressures: its series at `veins.output_interval_s` and its figures per cycle of `cycles`.
 pub fn run_on_tissue(
     tissue: &StationTissue<'_>,
     veins: &ResolvedVeins,
     traj: &Trajectory,
     cycles: &[SleeveCycle],
 ) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
-    match tissue {
-        StationTissue::Linear { fe, mesh, fields } => run_on(fe, mesh, fields, veins, traj, cycles),
-        StationTissue::LargeStrain { model, response } => {
-            let external = large_strain_pressures(model, response, veins, traj)?;
-            (veins.lines.iter().zip(&external))
-                .map(|(line, external)| run_line(veins, line, traj, external, cycles))
-                .collect()
-        }
-    }
-}
-
-/// Steps every line of `veins` over `traj`, from its steady state under the first sample's
-/// pressures: its series at `veins.output_interval_s` and its figures per cycle of `cycles`.
-pub fn run(
-    fe: &FeTissue,
-    r: &FeReduction,
-    veins: &ResolvedVeins,
-    traj: &Trajectory,
-    cycles: &[SleeveCycle],
-) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
-    run_on(fe, &r.mesh, &r.compliance, veins, traj, cycles)
-}
-
-/// [`run`] from a reduction at unit modulus (a sweep's or an optimiser's shared one), its
-/// fields scaled to `fe`'s modulus `youngs_modulus_pa` as [`FeReduction::scale_to_modulus`]
-/// scales a single run's: the same bits as that run.
-pub fn run_on_unit(
-    fe: &FeTissue,
-    unit: &FeReduction,
-    youngs_modulus_pa: f64,
-    veins: &ResolvedVeins,
-    traj: &Trajectory,
-    cycles: &[SleeveCycle],
-) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
-    let c = &unit.compliance;
-    let fields = cuffsim_fem::TissueCompliance {
-        c_m3_pa: Vec::new(),
-        phi: crate::fe::fields_at_modulus(&c.phi, youngs_modulus_pa),
-        stats: c.stats,
-        matrix: None,
-        pressure: c.pressure.clone(),
-    };
-    run_on(fe, &unit.mesh, &fields, veins, traj, cycles)
-}
-
-fn run_on(
-    fe: &FeTissue,
-    mesh: &crate::fe::FeMesh,
-    fields: &cuffsim_fem::TissueCompliance,
-    veins: &ResolvedVeins,
-    traj: &Trajectory,
-    cycles: &[SleeveCycle],
-) -> Result<Vec<(VeinFigures, LineSeries)>, VenousError> {
-    veins
-        .lines
-        .iter()
-        .map(|line| {
-            let external = external_pressures_on(fe, mesh, fields, line, traj)?;
-            run_line(veins, line, traj, &external, cycles)
-        })
+    let lines: Vec<&[[f64; 3]]> = (veins.lines.iter())
+        .map(|l| l.stations_m.as_slice())
+        .collect();
+    let external = tissue.mean_pressures(&lines, traj).map_err(|e| match e {
+        StationError::Outside { line, station } => outside(&veins.lines[line], station),
+        StationError::Tissue { time_s, why } => VenousError::Tissue { time_s, why },
+    })?;
+    (veins.lines.iter().zip(&external))
+        .map(|(line, external)| run_line(veins, line, traj, external, cycles))
         .collect()
+}
+
+/// The vein flow of `study`'s `[veins]` over its cycle `traj` on the tissue `reductions`
+/// prepared for it (a sweep's case, an optimiser's evaluation): the same figures as a single
+/// run's. None without `[veins]` or without a prepared FE tissue.
+pub fn on_prepared(
+    reductions: &Reductions,
+    study: &ResolvedStudy,
+    traj: &Trajectory,
+) -> Option<Result<Vec<(VeinFigures, LineSeries)>, VenousError>> {
+    let veins = study.veins.as_ref()?;
+    let tissue = reductions.stations(study)?;
+    let cycles = sleeve_cycles(&study.bladders, &traj.time_s);
+    Some(run_on_tissue(&tissue, veins, traj, &cycles))
 }
 
 /// One line stepped over `traj` under `external` (Pa, per sample and station), its figures

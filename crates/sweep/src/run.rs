@@ -7,9 +7,9 @@ use crate::spec::{self, Mode, Parameter, SweepFile, Value};
 use cuffsim_dynamics::summarise;
 use cuffsim_study::document::set_path;
 use cuffsim_study::error::Source;
-use cuffsim_study::reductions::Reductions;
 use cuffsim_study::schema::{Stepper, StudyKind};
 use cuffsim_study::{Assets, InputError, ResolvedStudy, resolve_str_with};
+use cuffsim_tissue::reductions::Reductions;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -291,7 +291,7 @@ pub enum SweepError {
         /// Case number.
         case: usize,
         /// Why.
-        source: cuffsim_study::fe::TissueError,
+        source: cuffsim_tissue::TissueError,
     },
     /// A case failed.
     #[error("case {case}: {message}")]
@@ -561,7 +561,7 @@ fn run_case(
                 hash: case.hash.clone(),
                 parameters: case.values.iter().map(|v| v.si).collect(),
                 metrics: Vec::new(),
-                error: Some(cuffsim_study::shared_models::failure_message(&e)),
+                error: Some(cuffsim_tissue::large_strain::shared::failure_message(&e)),
             });
         }
     };
@@ -591,7 +591,7 @@ fn venous_metrics(
     reductions: &Reductions,
     traj: &cuffsim_dynamics::Trajectory,
 ) -> Result<Vec<(String, f64)>, String> {
-    let Some(runs) = reductions.venous(study, traj) else {
+    let Some(runs) = cuffsim_study::venous::on_prepared(reductions, study, traj) else {
         return Ok(Vec::new());
     };
     let runs = runs.map_err(|e| e.to_string())?;

@@ -3,7 +3,7 @@
 //! axisymmetric, [`FeTissue`]). A run, a sweep and the optimiser ask the model, not the enum,
 //! for everything below, so a new tissue model is one more implementation and one more variant
 //! of [`crate::ResolvedTissue`] (which only says which model a study file chose and writes it to
-//! `resolved.json`). docs/ARCHITECTURE.md, "A new tissue model".
+//! `resolved.json`). docs/ARCHITECTURE.md, "To add X, touch Y".
 //!
 //! The steps, in the order a run takes them:
 //! 1. [`TissueModel::reduction_key`]: what its reduction depends on (None: it needs none);
@@ -11,14 +11,14 @@
 //!    [`crate::reductions::Reductions`], the one cache of single runs, sweeps and the optimiser;
 //! 3. [`TissueModel::bladder_tissue`]: the bladders' tissue (`dynamics::Tissue`, C and the
 //!    retardation times), from the cached reduction;
-//! 4. [`TissueModel::figures`], [`TissueModel::write_outputs`], [`TissueModel::limb_surface`]:
-//!    what the run reports of the tissue, from the reduction at the study's modulus.
+//! 4. [`TissueModel::figures`], [`TissueModel::write_outputs`]: what the run reports of the
+//!    tissue, from the reduction at the study's modulus.
 
-use crate::fe::{self, FeReduction, ReductionKey, TissueError, TissueSummary};
-use crate::resolve::FeTissue;
+use crate::error::TissueError;
+use crate::linear::figures::TissueSummary;
+use crate::linear::{FeReduction, ReductionKey, figures, files, reduction};
+use crate::resolved::{FeTissue, LumpedTissue};
 use cuffsim_dynamics::{Tissue, Trajectory};
-use cuffsim_record::scene::{Surface, SurfaceFrame};
-use serde::Serialize;
 use std::io;
 use std::path::PathBuf;
 
@@ -96,16 +96,6 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
         Ok(())
     }
 
-    /// The limb's surface and its displacement at the output samples `frames`, for the
-    /// recording (None: the model has no surface to show).
-    fn limb_surface(
-        &self,
-        study: &crate::ResolvedStudy,
-        reduction: Option<&FeReduction>,
-        trajectory: &Trajectory,
-        frames: &[usize],
-    ) -> Option<(Surface, Vec<SurfaceFrame>)>;
-
     /// Named sample points (veins), m.
     fn veins(&self) -> &[(String, [f64; 3])] {
         &[]
@@ -128,16 +118,6 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
     }
 }
 
-/// The lumped tissue: a spring K_s and a dashpot C_s under each bladder (MODEL.md section 2),
-/// C = diag(A / K_s).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct LumpedTissue {
-    /// K_s per bladder, Pa/m.
-    pub stiffness_pa_m: Vec<f64>,
-    /// C_s per bladder, Pa s/m.
-    pub damping_pa_s_m: Vec<f64>,
-}
-
 impl TissueModel for LumpedTissue {
     fn name(&self) -> &'static str {
         "lumped"
@@ -147,16 +127,6 @@ impl TissueModel for LumpedTissue {
         Tissue::lumped(areas_m2, &self.stiffness_pa_m, &self.damping_pa_s_m)
     }
 
-    fn limb_surface(
-        &self,
-        study: &crate::ResolvedStudy,
-        _reduction: Option<&FeReduction>,
-        trajectory: &Trajectory,
-        frames: &[usize],
-    ) -> Option<(Surface, Vec<SurfaceFrame>)> {
-        Some(crate::recording::lumped_limb(study, trajectory, frames))
-    }
-
     fn direct_stepper_refusal(&self) -> Option<String> {
         Some("`direct` steps a finite-element tissue: set tissue.model = \"fe\"".into())
     }
@@ -164,19 +134,15 @@ impl TissueModel for LumpedTissue {
 
 impl TissueModel for FeTissue {
     fn name(&self) -> &'static str {
-        if self.axisymmetric {
-            "axisymmetric"
-        } else {
-            "fe"
-        }
+        self.model_name()
     }
 
     fn reduction_key(&self) -> Option<ReductionKey> {
-        Some(fe::reduction_key(self))
+        Some(reduction::reduction_key(self))
     }
 
     fn reduce_at_unit_modulus(&self, keep_matrix: bool) -> Result<FeReduction, TissueError> {
-        fe::reduce_at_unit_modulus(self, keep_matrix)
+        reduction::reduce_at_unit_modulus(self, keep_matrix)
     }
 
     fn reference_modulus_pa(&self) -> f64 {
@@ -185,7 +151,7 @@ impl TissueModel for FeTissue {
 
     fn bladder_tissue(&self, areas_m2: &[f64], unit: Option<&FeReduction>) -> Tissue {
         let unit = unit.expect("an FE tissue's bladder tissue comes from its reduction");
-        fe::network_tissue(
+        reduction::network_tissue(
             self,
             unit.compliance_at_modulus(self.material.youngs_modulus_pa),
             areas_m2.len(),
@@ -198,7 +164,7 @@ impl TissueModel for FeTissue {
         areas_m2: &[f64],
         trajectory: &Trajectory,
     ) -> Option<TissueFigures> {
-        let (summary, vein_series) = fe::tissue_summary(self, reduction, areas_m2, trajectory);
+        let (summary, vein_series) = figures::tissue_summary(self, reduction, areas_m2, trajectory);
         Some(TissueFigures {
             summary,
             vein_series,
@@ -211,12 +177,12 @@ impl TissueModel for FeTissue {
         reduction: &FeReduction,
         run: Option<RunFields<'_>>,
     ) -> io::Result<()> {
-        fe::write_outputs(path, self, reduction, None)?;
+        files::write_outputs(path, self, reduction, None)?;
         let Some(run) = run else {
             return Ok(());
         };
         if !reduction.veins.is_empty() {
-            fe::write_vein_series(
+            files::write_vein_series(
                 &path("veins_timeseries.csv"),
                 run.trajectory,
                 &reduction.veins,
@@ -224,19 +190,9 @@ impl TissueModel for FeTissue {
             )?;
         }
         if let Some(dt) = run.frame_interval_s {
-            fe::write_frames(path, reduction, run.areas_m2, run.trajectory, dt)?;
+            files::write_frames(path, reduction, run.areas_m2, run.trajectory, dt)?;
         }
         Ok(())
-    }
-
-    fn limb_surface(
-        &self,
-        study: &crate::ResolvedStudy,
-        reduction: Option<&FeReduction>,
-        trajectory: &Trajectory,
-        frames: &[usize],
-    ) -> Option<(Surface, Vec<SurfaceFrame>)> {
-        crate::recording::fe_skin(reduction?, &study.areas_m2(), trajectory, frames)
     }
 
     fn veins(&self) -> &[(String, [f64; 3])] {

@@ -106,7 +106,7 @@ impl TissueResponse for Curve {
     }
 }
 
-/// The reduced model's response surface as a tissue (what `study::large_strain` reads).
+/// The reduced model's response surface as a tissue (what `tissue::large_strain` reads).
 struct Surface {
     surface: ResponseSurface,
     tau: Vec<f64>,

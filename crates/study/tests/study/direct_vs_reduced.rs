@@ -4,7 +4,8 @@
 
 use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{IntegrationSettings, simulate};
-use cuffsim_study::{ResolvedTissue, resolve_str};
+use cuffsim_study::resolve_str;
+use cuffsim_tissue::ResolvedTissue;
 use std::path::Path;
 
 /// The bundled phantom with the lines of the given keys replaced (`key = value`, comments and
@@ -37,7 +38,7 @@ fn compare(edits: &[(&str, String)], rtol: f64) -> f64 {
     let ResolvedTissue::Fe(fe) = &study.tissue else {
         panic!("the phantom has an FE tissue")
     };
-    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let net = study.network(tissue);
     let interval = study.solver.output_interval_s;
     let t0 = std::time::Instant::now();

@@ -66,12 +66,12 @@ fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
     // The bundled regression study: one band over a 50 mm slice on a 15 mm bone, sliding ends.
     let (path, text) = bundled("lumped-vs-fe.toml");
     let study = cuffsim_study::resolve_str(&path, &text).unwrap();
-    let cuffsim_study::ResolvedTissue::Fe(fe) = &study.tissue else {
+    let cuffsim_tissue::ResolvedTissue::Fe(fe) = &study.tissue else {
         panic!("an FE study")
     };
     let m = fe.material;
     let k_lame = 2.0 * ((m.lambda() + m.mu()) * B * B + m.mu() * A * A) / (B * (B * B - A * A));
-    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let area = study.bladders[0].area_m2;
     let lumped = study.network(Tissue::lumped(&[area], &[k_lame], &[0.0]));
     let fe_net = study.network(tissue);
@@ -97,7 +97,7 @@ fn damped_fe_tissue_settles_on_its_static_equilibrium() {
         .replace("retardation_time = \"0 s\"", "retardation_time = \"0.5 s\"")
         .replace("hold = \"10 s\"", "hold = \"60 s\"");
     let study = cuffsim_study::resolve_str(&path, &text).unwrap();
-    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let c = tissue.compliance_m3_pa.clone();
     let net = study.network(tissue);
     let tr = simulate(

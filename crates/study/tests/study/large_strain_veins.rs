@@ -6,8 +6,9 @@
 //! unknowns, `ReducedModel::equilibrium`, no surface) and compares. The stress at a point
 //! against full-order static solves is `cuffsim-fem`s `tests/fem/reduced.rs`.
 
-use cuffsim_study::venous::{StationTissue, run_on_tissue, sleeve_cycles};
+use cuffsim_study::venous::{run_on_tissue, sleeve_cycles};
 use cuffsim_study::{resolve_str, veins_section::ResolvedVeins};
+use cuffsim_tissue::stations::StationTissue;
 use std::path::Path;
 
 /// `studies/venous-return.toml` on the coarse section with the neo-Hookean law of the same
@@ -31,14 +32,14 @@ fn study() -> cuffsim_study::ResolvedStudy {
 fn a_stations_external_pressure_is_the_large_strain_models_mean_pressure_there() {
     let study = study();
     let fe = study.tissue.fe().unwrap();
-    let (tissue, _) = cuffsim_study::fe::reduced_tissue(&study, false).unwrap();
+    let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let network = study.network(tissue);
     let (traj, _, model, response) =
-        cuffsim_study::large_strain::run(&study, fe, &network).unwrap();
+        cuffsim_tissue::large_strain::cycle::run(fe, &network, &study.solver).unwrap();
     let veins: &ResolvedVeins = study.veins.as_ref().unwrap();
     let tissue = StationTissue::LargeStrain {
         model: &model,
-        response: &response,
+        response: std::borrow::Cow::Borrowed(&response),
     };
     let runs = run_on_tissue(
         &tissue,

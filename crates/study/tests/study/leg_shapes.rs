@@ -2,9 +2,10 @@
 //! mesh, and as three identical tissue layers must reproduce the compliance of cuffsim's own
 //! one-region mesh (issue 8's acceptance figures; each test prints what it measured).
 
-use cuffsim_study::ResolvedTissue;
-use cuffsim_study::resolve::{FeTissue, resolve_str};
-use cuffsim_study::tissue::TissueModel;
+use cuffsim_study::resolve::resolve_str;
+use cuffsim_tissue::FeTissue;
+use cuffsim_tissue::ResolvedTissue;
+use cuffsim_tissue::TissueModel;
 use std::path::{Path, PathBuf};
 
 fn studies() -> PathBuf {
@@ -122,7 +123,7 @@ fn smoke_three_layers_of_one_material_equal_the_one_region_limb() {
     one.mesh.regions.iter_mut().for_each(|r| *r = 0);
     one.region_names = vec!["tissue".into()];
     let single = FeTissue {
-        imported: Some(cuffsim_study::limb::ImportedTissue {
+        imported: Some(cuffsim_tissue::ImportedTissue {
             mesh: std::sync::Arc::new(one),
             materials: vec![layered.material],
         }),

@@ -8,3 +8,4 @@ mod fe_vs_lumped;
 mod large_strain_veins;
 mod leg_shapes;
 mod resolve;
+mod tissue_cache;

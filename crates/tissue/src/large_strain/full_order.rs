@@ -1,10 +1,10 @@
-//! The full-order large-strain tissue (issue 18's reference for the reduced model): every
+//! The full-order large-strain tissue (the reference of the reduced model): every
 //! footprint volume the integrator asks for is a static equilibrium of the whole mesh, solved
 //! by Newton's method on every displacement (and, in the mixed form, pressure) unknown.
 //!
 //! It is a [`TissueResponse`], so the bladders' gas, valves, schedule, events and the
 //! integrator are the reduced path's own, step for step: a cycle on it against the same cycle
-//! on the reduced model (`cuffsim_study::large_strain`) measures the reduction's error alone.
+//! on the reduced model ([`super::cycle::run`]) measures the reduction's error alone.
 //! The large-strain tissue is elastic (no retardation), so its displacement is algebraic in
 //! the contact pressures: Newton on the gas states outside and on the displacements inside
 //! (each evaluation converged) solve the same discrete equations as one Newton on both.
@@ -62,7 +62,7 @@ struct Last {
 }
 
 /// The large-strain tissue of a mesh, solved in full at every evaluation.
-pub struct FullOrderTissue<M: Domain + Send + Sync> {
+pub struct FullOrderTissue<M: Domain + Send + Sync + ?Sized> {
     mesh: Arc<M>,
     materials: Vec<Arc<dyn HyperelasticMaterial>>,
     supports: Supports,
@@ -79,7 +79,7 @@ pub struct FullOrderTissue<M: Domain + Send + Sync> {
     newton_iterations: AtomicUsize,
 }
 
-impl<M: Domain + Send + Sync> FullOrderTissue<M> {
+impl<M: Domain + Send + Sync + ?Sized> FullOrderTissue<M> {
     /// The tissue of `mesh` with one law per region, held by `supports`.
     pub fn new(
         mesh: Arc<M>,
@@ -228,7 +228,7 @@ fn volumes(l: &Last) -> Vec<f64> {
     (l.solution.steps.last()).map_or_else(|| vec![0.0; l.loads_pa.len()], |s| s.volumes_m3.clone())
 }
 
-impl<M: Domain + Send + Sync> TissueResponse for FullOrderTissue<M> {
+impl<M: Domain + Send + Sync + ?Sized> TissueResponse for FullOrderTissue<M> {
     fn footprints(&self) -> usize {
         self.retardation_s.len()
     }

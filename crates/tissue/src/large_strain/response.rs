@@ -1,14 +1,12 @@
-//! The bladders on a large-strain tissue (issue 18): the tissue the integrator sees is the
-//! reduced large-strain model of `fem::reduced`, read through its response surface
-//! (`fem::response_surface`), so a cycle costs what a lumped one does. Built once per run from
-//! the study's mesh and laws, over a load range chosen before it (see [`run`]).
+//! The large-strain tissue as the integrator reads it: the reduced large-strain model of
+//! `fem::reduced`, read through its response surface (`fem::reduced::response_surface`), so a
+//! cycle costs what a lumped one does. Built from the tissue's mesh and laws over a load range
+//! chosen before the cycle ([`super::cycle::run`]).
 
-use crate::fe::{FeMesh, TissueError};
-use crate::resolve::FeTissue;
-use crate::{ResolvedStudy, RunError};
-use cuffsim_direct::large_strain::{FullOrderStats, FullOrderTissue};
-use cuffsim_dynamics::{Network, SimError, TissueResponse, Trajectory, simulate, simulate_on};
-use cuffsim_fem::finite_strain::newton::Domain;
+use crate::error::{CycleError, TissueError};
+use crate::mesh::FeMesh;
+use crate::resolved::FeTissue;
+use cuffsim_dynamics::{Network, TissueResponse, Trajectory};
 use cuffsim_fem::reduced::response_surface::ResponseSurface;
 use cuffsim_fem::reduced::{ReducedModel, ReducedReport, ReducedSettings, SurfaceReport};
 use serde::Serialize;
@@ -191,140 +189,12 @@ pub struct BladderAtPeak {
     pub cross_talk: Option<f64>,
 }
 
-/// The first load range of a run over the largest contact pressure of the same cycle on the
-/// tissue's tangent (linear) compliance: the large-strain tissue takes less volume, so the gas
-/// and contact pressures run higher (on the paper's phantom by 13 % at 3 mg/s and 27 % at the
-/// study's 7 mg/s, whose cycle left a range of 1.25 times it).
-pub const FIRST_RANGE_FACTOR: f64 = 1.4;
-
-/// The first load range: [`FIRST_RANGE_FACTOR`] times the linear peak, at least 1 kPa.
-pub fn first_range(linear_peak_pc_pa: f64) -> f64 {
-    (FIRST_RANGE_FACTOR * linear_peak_pc_pa).max(1e3)
-}
-
-/// Runs a large-strain study tries: each range is 1.4 times the one its cycle left.
-pub const RANGE_ATTEMPTS: usize = 3;
-
-/// Simulate `study`'s cycle on its large-strain tissue. With `tissue.load_range` the reduced
-/// model is built over it and a cycle that leaves it fails, naming the key. Otherwise a first
-/// run on the tangent compliance (`network`'s tissue) sets the range ([`first_range`]), and a
-/// cycle that leaves it is run again on a model over 1.4 times it, up to [`RANGE_ATTEMPTS`]
-/// models. With the reduced model the cycle ran on (the veins' stations read its stress).
-pub fn run(
-    study: &ResolvedStudy,
-    fe: &FeTissue,
-    network: &Network,
-) -> Result<
-    (
-        Trajectory,
-        LargeStrainSummary,
-        ReducedModel,
-        LargeStrainResponse,
-    ),
-    RunError,
-> {
-    let (mut range, mut from, attempts) = match fe.load_range_pa {
-        Some(r) => (r, "tissue.load_range".to_string(), 1),
-        None => {
-            let linear = simulate(network, &study.solver)?;
-            let peak = (linear.bladders.iter())
-                .flat_map(|b| b.pc_pa.iter())
-                .fold(0.0f64, |a, b| a.max(*b));
-            let from = format!(
-                "{FIRST_RANGE_FACTOR} x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa)",
-                peak * 1e-3
-            );
-            (first_range(peak), from, RANGE_ATTEMPTS)
-        }
-    };
-    for attempt in 1..=attempts {
-        let (response, mut summary, model) = build_response(fe, range, from.clone())?;
-        let started = std::time::Instant::now();
-        match simulate_on(network, &response, &study.solver) {
-            Ok(traj) => {
-                summary.cycle_s = started.elapsed().as_secs_f64();
-                summary.attempts = attempt;
-                summary.tissue = Some(tissue_at_peaks(&model, network, &traj)?);
-                return Ok((traj, summary, model, response));
-            }
-            Err(SimError::TissueRange {
-                load_pa, time_s, ..
-            }) if attempt < attempts && load_pa > range => {
-                from = format!(
-                    "{from}; the cycle left {:.2} kPa ({:.2} kPa at t = {time_s:.2} s), so 1.4 x that",
-                    range * 1e-3,
-                    load_pa * 1e-3
-                );
-                range *= 1.4;
-            }
-            Err(e @ SimError::TissueRange { load_pa, .. }) if load_pa < 0.0 => {
-                return Err(RunError::Load(format!(
-                    "{e}: the skin under that bladder is pulled outward (a tensile contact \
-                     pressure), which no load range of the large-strain model covers"
-                )));
-            }
-            Err(e @ SimError::TissueRange { .. }) if fe.load_range_pa.is_some() => {
-                return Err(RunError::Load(format!(
-                    "{e} (tissue.load_range = {:.1} kPa: raise it, or leave it out and the run \
-                     chooses one)",
-                    range * 1e-3
-                )));
-            }
-            Err(e @ SimError::TissueRange { load_pa, .. }) => {
-                return Err(RunError::Load(format!(
-                    "{e} (the run built {attempts} models, each over 1.4 x the range the cycle \
-                     before it left; set tissue.load_range to at least {:.1} kPa)",
-                    1.4 * load_pa * 1e-3
-                )));
-            }
-            Err(e) => return Err(e.into()),
-        }
-    }
-    unreachable!("the last attempt returns")
-}
-
-/// Simulate `study`'s cycle on its large-strain tissue in full (`solver.stepper = "direct"`):
-/// every volume the integrator asks for is a static equilibrium of the whole mesh
-/// (`cuffsim_direct::large_strain`). The reference of the reduced model, and its speed's
-/// baseline.
-pub fn run_full_order(
-    study: &ResolvedStudy,
-    fe: &FeTissue,
-    network: &Network,
-) -> Result<(Trajectory, FullOrderStats), RunError> {
-    let laws = fe
-        .large_strain
-        .as_ref()
-        .ok_or_else(|| TissueError::Unsupported("the tissue has no large-strain law".into()))?;
-    match crate::load::fe_mesh(fe)? {
-        FeMesh::Tet(m) => full_order_cycle(Arc::new(m), fe, laws, network, study),
-        FeMesh::Axisym(m) => full_order_cycle(Arc::new(m), fe, laws, network, study),
-    }
-}
-
-fn full_order_cycle<M: Domain + Send + Sync>(
-    mesh: Arc<M>,
-    fe: &FeTissue,
-    laws: &crate::tissue_material::LargeStrainMaterial,
-    network: &Network,
-    study: &ResolvedStudy,
-) -> Result<(Trajectory, FullOrderStats), RunError> {
-    let tissue = FullOrderTissue::new(mesh, laws.regions.clone(), fe.supports, fe.formulation);
-    match simulate_on(network, &tissue, &study.solver) {
-        Ok(traj) => Ok((traj, tissue.stats())),
-        Err(e) => Err(match tissue.failure() {
-            Some(why) => RunError::Load(format!("{why} ({e})")),
-            None => e.into(),
-        }),
-    }
-}
-
 /// Build the integrator's tissue for `fe`'s large-strain law over `[0, range_pa]`.
 pub fn build_response(
     fe: &FeTissue,
     range_pa: f64,
     range_from: String,
-) -> Result<(LargeStrainResponse, LargeStrainSummary, ReducedModel), RunError> {
+) -> Result<(LargeStrainResponse, LargeStrainSummary, ReducedModel), CycleError> {
     let started = std::time::Instant::now();
     let laws = fe
         .large_strain
@@ -334,16 +204,14 @@ pub fn build_response(
         range_pa,
         ..ReducedSettings::default()
     };
-    let (model, element) = match crate::load::fe_mesh(fe)? {
-        FeMesh::Tet(m) => (reduce(Arc::new(m), fe, laws, &settings)?, "tet10"),
-        FeMesh::Axisym(m) => (
-            reduce(Arc::new(m), fe, laws, &settings)?,
-            "tri6_axisymmetric",
-        ),
-    };
+    let mesh = FeMesh::of(fe)?;
+    let element = mesh.element_name();
+    let model = (mesh.shared())
+        .reduced_model(laws.regions.clone(), fe.supports, fe.formulation, &settings)
+        .map_err(CycleError::from)?;
     let (surface, state, surface_report) = model
         .tabulate_with_state(SURFACE_DEGREE)
-        .map_err(|e| RunError::Load(e.to_string()))?;
+        .map_err(|e| CycleError::Load(e.to_string()))?;
     let warnings = surface_warning(&surface_report, range_pa)
         .into_iter()
         .collect();
@@ -375,10 +243,10 @@ pub fn tissue_at_peaks(
     model: &ReducedModel,
     network: &Network,
     traj: &Trajectory,
-) -> Result<TissueAtPeaks, RunError> {
+) -> Result<TissueAtPeaks, CycleError> {
     let n = traj.bladders.len();
     let fail = |e: &dyn std::fmt::Display| {
-        RunError::Load(format!(
+        CycleError::Load(format!(
             "the large-strain tissue at the bladders' peaks: {e}"
         ))
     };
@@ -418,20 +286,4 @@ pub fn tissue_at_peaks(
         peak_time_s: t,
         bladders,
     })
-}
-
-fn reduce<M: Domain + Send + 'static>(
-    mesh: Arc<M>,
-    fe: &FeTissue,
-    laws: &crate::tissue_material::LargeStrainMaterial,
-    settings: &ReducedSettings,
-) -> Result<ReducedModel, RunError> {
-    cuffsim_fem::reduced::build(
-        mesh,
-        laws.regions.clone(),
-        fe.supports,
-        fe.formulation,
-        settings,
-    )
-    .map_err(crate::load::load_error)
 }

@@ -1,4 +1,4 @@
-//! Reduced large-strain models shared by many runs (issue 18): a sweep's cases and an
+//! Reduced large-strain models shared by many runs: a sweep's cases and an
 //! optimiser's or a calibration's evaluations that differ only outside the tissue, or in its
 //! modulus E, run on one model.
 //!
@@ -7,30 +7,33 @@
 //! the equilibrium under contact pressures p on modulus E is the one under p E_ref / E on
 //! E_ref (the first Piola stress is linear in the moduli at a given deformation). So a model
 //! trained at E_ref over [0, R] serves every E whose loads stay within R E / E_ref
-//! ([`crate::large_strain::LargeStrainResponse`] reads it through that load scale). Studies
+//! ([`LargeStrainResponse`] reads it through that load scale). Studies
 //! share a model when their tangent problems share a reduction at unit modulus and their laws
 //! are equal at unit base modulus ([`ModelKey`]); anything else (another mesh, support, law,
 //! or ratio between regions) is another key and another model.
 //!
 //! The range: each study asks for the range a single run would choose
-//! ([`crate::large_strain::first_range`] over its cycle on the tangent compliance, or its
+//! ([`first_range`] over its cycle on the tangent compliance, or its
 //! `tissue.load_range`), per unit modulus; one model per key is built over the widest of them.
 //! A run that leaves it fails (its message names `tissue.load_range`), the others go on. So a
 //! sweep's large-strain row equals a single run's to the surface's error, not bit for bit (a
 //! single run trains over its own range).
 
-use crate::fe::TissueError;
-use crate::large_strain::{LargeStrainResponse, LargeStrainSummary, build_response, first_range};
-use crate::resolve::FeTissue;
-use crate::{ResolvedStudy, RunError};
-use cuffsim_dynamics::{Network, SimError};
+use super::cycle::{FIRST_RANGE_FACTOR, first_range};
+use super::response::{LargeStrainResponse, LargeStrainSummary, build_response};
+use crate::error::{CycleError, TissueError};
+use crate::linear::ReductionKey;
+use crate::linear::reduction::reduction_key;
+use crate::resolved::FeTissue;
+use cuffsim_dynamics::{IntegrationSettings, Network, SimError};
+use cuffsim_fem::reduced::ReducedModel;
 use std::collections::BTreeMap;
 
 /// What two studies must share to run on one model: the tangent problem's reduction key at
 /// unit modulus, and each region's law at unit base modulus.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 pub struct ModelKey {
-    tangent: crate::fe::ReductionKey,
+    tangent: ReductionKey,
     laws: String,
 }
 
@@ -54,7 +57,7 @@ impl ModelKey {
             })
             .collect();
         Some(ModelKey {
-            tangent: crate::fe::reduction_key(fe),
+            tangent: reduction_key(fe),
             laws: unit.join(";"),
         })
     }
@@ -64,7 +67,7 @@ impl ModelKey {
 struct Built {
     response: LargeStrainResponse,
     /// The model behind the response (the veins' stations read its stress).
-    model: cuffsim_fem::reduced::ReducedModel,
+    model: ReducedModel,
     modulus_pa: f64,
     summary: LargeStrainSummary,
 }
@@ -98,14 +101,16 @@ pub struct SharedModels {
 }
 
 impl SharedModels {
-    /// Note the range `study` needs (its cycle on `network`, the tangent compliance, sets it
-    /// unless `tissue.load_range` does). Nothing for a linear tissue. A study that needs more
-    /// than a model already built under its key has that model rebuilt by the next
-    /// [`SharedModels::build`].
-    pub fn want(&mut self, study: &ResolvedStudy, network: &Network) -> Result<(), SimError> {
-        let Some(fe) = study.tissue.fe() else {
-            return Ok(());
-        };
+    /// Note the range `fe` needs (the cycle of `network`, on the tangent compliance, with
+    /// `solver` sets it unless `tissue.load_range` does). Nothing for a linear tissue. A run
+    /// that needs more than a model already built under its key has that model rebuilt by the
+    /// next [`SharedModels::build`].
+    pub fn want(
+        &mut self,
+        fe: &FeTissue,
+        network: &Network,
+        solver: &IntegrationSettings,
+    ) -> Result<(), SimError> {
         let Some(key) = ModelKey::of(fe) else {
             return Ok(());
         };
@@ -113,13 +118,13 @@ impl SharedModels {
         let (range_pa, from) = match fe.load_range_pa {
             Some(r) => (r, "tissue.load_range".to_string()),
             None => {
-                let linear = cuffsim_dynamics::simulate(network, &study.solver)?;
+                let linear = cuffsim_dynamics::simulate(network, solver)?;
                 let peak = (linear.bladders.iter())
                     .flat_map(|b| b.pc_pa.iter())
                     .fold(0.0f64, |a, b| a.max(*b));
                 let from = format!(
                     "{} x the peak contact pressure of the cycle on the tangent compliance ({:.2} kPa at E = {:.1} kPa)",
-                    crate::large_strain::FIRST_RANGE_FACTOR,
+                    FIRST_RANGE_FACTOR,
                     peak * 1e-3,
                     e * 1e-3
                 );
@@ -161,7 +166,7 @@ impl SharedModels {
             };
             let (response, summary, model) = build_response(&w.fe, w.range_per_pa * e, from)
                 .map_err(|e| match e {
-                    RunError::Tissue(t) => t,
+                    CycleError::Tissue(t) => t,
                     other => TissueError::LargeStrain(other.to_string()),
                 })?;
             *entry = Entry::Built(Box::new(Built {
@@ -175,34 +180,27 @@ impl SharedModels {
         Ok(built)
     }
 
-    /// The large-strain tissue of `study` at its modulus: None for a linear tissue, and
-    /// `Some(None)` for a large-strain one whose model was not built.
-    pub fn response(&self, study: &ResolvedStudy) -> Option<Option<LargeStrainResponse>> {
-        let (fe, built) = self.built(study)?;
+    /// `fe`'s large-strain tissue at its modulus: None for a linear tissue, and `Some(None)`
+    /// for a large-strain one whose model was not built.
+    pub fn response(&self, fe: &FeTissue) -> Option<Option<LargeStrainResponse>> {
+        let built = self.built(fe)?;
         Some(built.map(|b| b.read_at(fe)))
     }
 
     /// The reduced model behind [`SharedModels::response`], with that response (read at
-    /// `study`'s modulus). None: a linear tissue, or a model not built.
-    pub fn model(
-        &self,
-        study: &ResolvedStudy,
-    ) -> Option<(&cuffsim_fem::reduced::ReducedModel, LargeStrainResponse)> {
-        let (fe, built) = self.built(study)?;
+    /// `fe`'s modulus). None: a linear tissue, or a model not built.
+    pub fn model(&self, fe: &FeTissue) -> Option<(&ReducedModel, LargeStrainResponse)> {
+        let built = self.built(fe)?;
         built.map(|b| (&b.model, b.read_at(fe)))
     }
 
-    /// `study`'s FE tissue and its built model, from one key (None: a linear tissue;
-    /// `Some((_, None))`: a model not built).
-    fn built<'a, 's>(
-        &'a self,
-        study: &'s ResolvedStudy,
-    ) -> Option<(&'s FeTissue, Option<&'a Built>)> {
-        let fe = study.tissue.fe()?;
+    /// `fe`'s built model, from its key (None: a linear tissue; `Some(None)`: a model not
+    /// built).
+    fn built(&self, fe: &FeTissue) -> Option<Option<&Built>> {
         let key = ModelKey::of(fe)?;
         Some(match self.map.get(&key) {
-            Some(Entry::Built(b)) => (fe, Some(b.as_ref())),
-            _ => (fe, None),
+            Some(Entry::Built(b)) => Some(b.as_ref()),
+            _ => None,
         })
     }
 
@@ -227,103 +225,5 @@ pub fn failure_message(e: &SimError) -> String {
              the tangent compliance asked for: set tissue.load_range to one that covers this run)"
         ),
         _ => e.to_string(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use std::path::Path;
-
-    /// `studies/three-layer-limb.toml` (skin, fat and muscle from a Gmsh mesh, the coarse one) on
-    /// the neo-Hookean law with base modulus `base_kpa` and the regions' moduli `regions_kpa`
-    /// (None: the region is not listed and takes the base modulus), its mesh from `assets` as
-    /// a sweep's cases take it.
-    fn three_layer(
-        assets: &crate::Assets,
-        base_kpa: f64,
-        regions_kpa: [Option<f64>; 3],
-    ) -> ResolvedStudy {
-        let file =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies/three-layer-limb.toml");
-        let text = std::fs::read_to_string(&file)
-            .unwrap()
-            .replace("three-layer-limb.msh", "three-layer-limb-coarse.msh");
-        let mut out = Vec::new();
-        for line in text.lines() {
-            let region = ["skin", "fat", "muscle"]
-                .iter()
-                .position(|r| line.trim_start().starts_with(&format!("{{ name = \"{r}\"")));
-            if line.starts_with("youngs_modulus = \"50 kPa\"") {
-                out.push(format!(
-                    "youngs_modulus = \"{base_kpa} kPa\"\nmaterial = \"neo_hookean\""
-                ));
-            } else if let Some(r) = region {
-                if let Some(e) = regions_kpa[r] {
-                    let name = ["skin", "fat", "muscle"][r];
-                    out.push(format!(
-                        "  {{ name = \"{name}\", youngs_modulus = \"{e} kPa\", poisson_ratio = 0.45 }},"
-                    ));
-                }
-            } else {
-                out.push(line.to_string());
-            }
-        }
-        crate::resolve::resolve_str_with(&file, &out.join("\n"), assets)
-            .unwrap_or_else(|e| panic!("{e}"))
-    }
-
-    fn key(study: &ResolvedStudy) -> ModelKey {
-        ModelKey::of(study.tissue.fe().expect("an FE tissue")).expect("a large-strain law")
-    }
-
-    /// A shared large-strain model over a multi-region mesh is keyed by every region's law at
-    /// unit base modulus: the same ratios between the regions and the base (every modulus
-    /// doubled, or a region that takes the base modulus) are one model read at another load
-    /// scale; another ratio, or the same regions under another base, is another model (the
-    /// load scale E_ref / E is the base's, so it would read the wrong tissue).
-    #[test]
-    fn a_multi_region_model_is_keyed_by_every_regions_ratio_to_the_base() {
-        let assets = crate::Assets::default();
-        let base = key(&three_layer(
-            &assets,
-            50.0,
-            [Some(150.0), Some(20.0), Some(50.0)],
-        ));
-        let doubled = key(&three_layer(
-            &assets,
-            100.0,
-            [Some(300.0), Some(40.0), Some(100.0)],
-        ));
-        assert!(base == doubled, "equal ratios share one model");
-        let muscle_at_base = key(&three_layer(
-            &assets,
-            100.0,
-            [Some(300.0), Some(40.0), None],
-        ));
-        assert!(
-            base == muscle_at_base,
-            "an unlisted region follows the base"
-        );
-        let fat = key(&three_layer(
-            &assets,
-            50.0,
-            [Some(150.0), Some(40.0), Some(50.0)],
-        ));
-        assert!(base != fat, "another fat-to-base ratio");
-        let other_base = key(&three_layer(
-            &assets,
-            80.0,
-            [Some(150.0), Some(20.0), Some(50.0)],
-        ));
-        assert!(
-            base != other_base,
-            "the same regions under another base modulus"
-        );
-        let muscle_follows = key(&three_layer(&assets, 80.0, [Some(150.0), Some(20.0), None]));
-        assert!(
-            base != muscle_follows,
-            "the muscle follows the base, the others do not"
-        );
     }
 }

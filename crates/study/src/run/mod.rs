@@ -1,0 +1,7 @@
+//! `cuffsim run`: a simulate study's cycle, its figures and its output folder. Every run
+//! takes one of two paths: the reduced one ([`reduced`], every tissue model), or the direct
+//! coupled stepper on a linear FE tissue ([`direct`]); both write what [`report`] says.
+
+pub mod direct;
+pub mod reduced;
+pub mod report;

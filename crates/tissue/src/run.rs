@@ -1,0 +1,106 @@
+//! A single run's cycle on its study's tissue, whatever the model: the one path `cuffsim run`
+//! takes. The tissue is reduced (the unit reduction at the study's modulus), the bladders'
+//! network is built on it, and the cycle runs on the tissue the model calls for: the
+//! compliance itself (the lumped and the linear tissue), the large-strain reduced model, or
+//! the large-strain tissue in full. What the run reports of its tissue (figures, files, the
+//! veins' stations) comes from the [`TissueRun`].
+
+use crate::error::CycleError;
+use crate::large_strain::LargeStrainResponse;
+use crate::large_strain::cycle;
+use crate::large_strain::full_order::FullOrderStats;
+use crate::large_strain::response::LargeStrainSummary;
+use crate::linear::FeReduction;
+use crate::reductions::{TissueCase, reduced_tissue};
+use crate::stations::StationTissue;
+use cuffsim_dynamics::{Network, Trajectory, simulate};
+use cuffsim_fem::reduced::ReducedModel;
+use std::borrow::Cow;
+use std::time::Instant;
+
+/// The large-strain tissue a cycle ran on: its reduced model, the response surface the
+/// integrator read, and what the run reports of them.
+pub struct LargeStrainRun {
+    /// `summary.json`'s `large_strain` block.
+    pub summary: LargeStrainSummary,
+    /// The reduced model (the veins' stations read its stress).
+    pub model: ReducedModel,
+    /// The tissue the integrator read.
+    pub response: LargeStrainResponse,
+}
+
+/// A cycle on a study's tissue.
+pub struct TissueRun {
+    /// The bladders' network, on the tissue's compliance (for a large-strain tissue its
+    /// tangent at rest, which sets the load range).
+    pub network: Network,
+    /// The cycle.
+    pub trajectory: Trajectory,
+    /// A linear FE tissue's reduction at the study's modulus, for its figures, files and
+    /// stations (None: a lumped or a large-strain tissue, whose figures come from elsewhere).
+    pub reduction: Option<FeReduction>,
+    /// The large-strain reduced model the cycle ran on.
+    pub large_strain: Option<LargeStrainRun>,
+    /// What the cycle on the full-order large-strain tissue cost.
+    pub full_order: Option<FullOrderStats>,
+    /// Reducing the tissue (meshing, assembling, factorising, the unit loads), s.
+    pub reduction_s: f64,
+    /// The cycle, with a large-strain model's build, s.
+    pub cycle_s: f64,
+}
+
+/// Run `case`'s cycle on its tissue; `full_order` asks for a large-strain tissue in full
+/// (`solver.stepper = "direct"`), not through its reduced model.
+pub fn run(case: &impl TissueCase, full_order: bool) -> Result<TissueRun, CycleError> {
+    let started = Instant::now();
+    let (tissue, reduction) = reduced_tissue(case, false)?;
+    let network = case.network(tissue);
+    let reduction_s = started.elapsed().as_secs_f64();
+    let started = Instant::now();
+    let large_strain_fe = case.tissue().fe().filter(|f| f.large_strain.is_some());
+    let solver = case.solver();
+    let (trajectory, reduction, large_strain, full_order) = match large_strain_fe {
+        Some(fe) if full_order => {
+            let (traj, stats) = cycle::run_full_order(fe, &network, solver)?;
+            (traj, None, None, Some(stats))
+        }
+        // Its figures and files come from the large-strain model, not the tangent.
+        Some(fe) => {
+            let (traj, summary, model, response) = cycle::run(fe, &network, solver)?;
+            let large_strain = LargeStrainRun {
+                summary,
+                model,
+                response,
+            };
+            (traj, None, Some(large_strain), None)
+        }
+        None => (simulate(&network, solver)?, reduction, None, None),
+    };
+    Ok(TissueRun {
+        network,
+        trajectory,
+        reduction,
+        large_strain,
+        full_order,
+        reduction_s,
+        cycle_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+impl TissueRun {
+    /// The tissue `case`'s vein stations read over this cycle: the linear reduction's fields,
+    /// or the large-strain model the cycle ran on (None: a lumped tissue, or a full-order
+    /// cycle, which keeps no model to read).
+    pub fn stations<'a>(&'a self, case: &'a impl TissueCase) -> Option<StationTissue<'a>> {
+        if let Some(ls) = &self.large_strain {
+            return Some(StationTissue::LargeStrain {
+                model: &ls.model,
+                response: Cow::Borrowed(&ls.response),
+            });
+        }
+        Some(StationTissue::linear(
+            case.tissue().fe()?,
+            self.reduction.as_ref()?,
+        ))
+    }
+}
