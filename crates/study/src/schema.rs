@@ -341,54 +341,6 @@ pub enum MaterialKind {
     Ogden,
 }
 
-/// The material constants a `[tissue]` table and a `[[tissue.regions]]` entry share.
-pub struct MaterialKeys<'a> {
-    /// `youngs_modulus`.
-    pub youngs_modulus: &'a Option<SpQ<Pressure>>,
-    /// `poisson_ratio`.
-    pub poisson_ratio: &'a Option<SpQ<Dimensionless>>,
-    /// `shear_modulus`.
-    pub shear_modulus: &'a Option<SpQ<Pressure>>,
-    /// `lame_lambda`.
-    pub lame_lambda: &'a Option<SpQ<Pressure>>,
-    /// `c10`.
-    pub c10: &'a Option<SpQ<Pressure>>,
-    /// `c01`.
-    pub c01: &'a Option<SpQ<Pressure>>,
-    /// `c01_share`.
-    pub c01_share: &'a Option<SpQ<Dimensionless>>,
-    /// `bulk_modulus`.
-    pub bulk_modulus: &'a Option<SpQ<Pressure>>,
-    /// `ogden_mu`.
-    pub ogden_mu: &'a Option<Sp<Vec<Quantity<Pressure>>>>,
-    /// `ogden_alpha`.
-    pub ogden_alpha: &'a Option<Sp<Vec<f64>>>,
-}
-
-macro_rules! material_keys {
-    ($t:ty) => {
-        impl $t {
-            /// Its material constants.
-            pub fn material_keys(&self) -> MaterialKeys<'_> {
-                MaterialKeys {
-                    youngs_modulus: &self.youngs_modulus,
-                    poisson_ratio: &self.poisson_ratio,
-                    shear_modulus: &self.shear_modulus,
-                    lame_lambda: &self.lame_lambda,
-                    c10: &self.c10,
-                    c01: &self.c01,
-                    c01_share: &self.c01_share,
-                    bulk_modulus: &self.bulk_modulus,
-                    ogden_mu: &self.ogden_mu,
-                    ogden_alpha: &self.ogden_alpha,
-                }
-            }
-        }
-    };
-}
-material_keys!(TissueSection);
-material_keys!(RegionMaterial);
-
 /// A named mesh resolution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -423,6 +375,84 @@ pub struct VeinPoint {
     pub position: Sp<Vec<Quantity<Length>>>,
 }
 
+/// The material constants a `[tissue]` table and a `[[tissue.regions]]` entry share, as the
+/// resolvers read them ([`crate::tissue_material`]).
+pub struct MaterialKeys<'a> {
+    /// `youngs_modulus`.
+    pub youngs_modulus: &'a Option<SpQ<Pressure>>,
+    /// `poisson_ratio`.
+    pub poisson_ratio: &'a Option<SpQ<Dimensionless>>,
+    /// `shear_modulus`.
+    pub shear_modulus: &'a Option<SpQ<Pressure>>,
+    /// `lame_lambda`.
+    pub lame_lambda: &'a Option<SpQ<Pressure>>,
+    /// `c10`.
+    pub c10: &'a Option<SpQ<Pressure>>,
+    /// `c01`.
+    pub c01: &'a Option<SpQ<Pressure>>,
+    /// `c01_share`.
+    pub c01_share: &'a Option<SpQ<Dimensionless>>,
+    /// `bulk_modulus`.
+    pub bulk_modulus: &'a Option<SpQ<Pressure>>,
+    /// `ogden_mu`.
+    pub ogden_mu: &'a Option<Sp<Vec<Quantity<Pressure>>>>,
+    /// `ogden_alpha`.
+    pub ogden_alpha: &'a Option<Sp<Vec<f64>>>,
+}
+
+/// A study table that takes the material constants: its own fields, then the constants,
+/// declared once here for `[tissue]` and `[[tissue.regions]]`, and its `material_keys()`. (A
+/// `#[serde(flatten)]` table would be the plain form, but serde cannot flatten into a struct
+/// that denies unknown fields, and a flattened value loses its place in the file.)
+macro_rules! material_table {
+    ($(#[$meta:meta])* pub struct $name:ident { $($(#[$fmeta:meta])* pub $field:ident: $ty:ty,)* }) => {
+        $(#[$meta])*
+        pub struct $name {
+            $($(#[$fmeta])* pub $field: $ty,)*
+            /// Young's modulus E (FE; a region's default: the tissue's).
+            pub youngs_modulus: Option<SpQ<Pressure>>,
+            /// Poisson's ratio nu, in (-1, 0.5) (FE; a region's default: the tissue's).
+            pub poisson_ratio: Option<SpQ<Dimensionless>>,
+            /// neo_hookean: shear modulus mu.
+            pub shear_modulus: Option<SpQ<Pressure>>,
+            /// neo_hookean: Lame's first parameter lambda.
+            pub lame_lambda: Option<SpQ<Pressure>>,
+            /// mooney_rivlin: c10.
+            pub c10: Option<SpQ<Pressure>>,
+            /// mooney_rivlin: c01 (default 0: the split neo-Hooke).
+            pub c01: Option<SpQ<Pressure>>,
+            /// mooney_rivlin from `youngs_modulus`: the share of the shear modulus carried by c01, in
+            /// [0, 1) (default 0).
+            pub c01_share: Option<SpQ<Dimensionless>>,
+            /// mooney_rivlin, ogden: the bulk modulus kappa of the volumetric term kappa/2 (J - 1)^2.
+            pub bulk_modulus: Option<SpQ<Pressure>>,
+            /// ogden: mu_p of each term (1 to 3).
+            pub ogden_mu: Option<Sp<Vec<Quantity<Pressure>>>>,
+            /// ogden: alpha_p of each term (default [2]: with `youngs_modulus`, one term).
+            pub ogden_alpha: Option<Sp<Vec<f64>>>,
+        }
+
+        impl $name {
+            /// Its material constants.
+            pub fn material_keys(&self) -> MaterialKeys<'_> {
+                MaterialKeys {
+                    youngs_modulus: &self.youngs_modulus,
+                    poisson_ratio: &self.poisson_ratio,
+                    shear_modulus: &self.shear_modulus,
+                    lame_lambda: &self.lame_lambda,
+                    c10: &self.c10,
+                    c01: &self.c01,
+                    c01_share: &self.c01_share,
+                    bulk_modulus: &self.bulk_modulus,
+                    ogden_mu: &self.ogden_mu,
+                    ogden_alpha: &self.ogden_alpha,
+                }
+            }
+        }
+    };
+}
+
+material_table! {
 /// `[tissue]`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -433,23 +463,6 @@ pub struct TissueSection {
     /// `ogden`), given by its small-strain `youngs_modulus` and `poisson_ratio` or by its own
     /// constants below.
     pub material: Option<Sp<MaterialKind>>,
-    /// neo_hookean: shear modulus mu.
-    pub shear_modulus: Option<SpQ<Pressure>>,
-    /// neo_hookean: Lame's first parameter lambda.
-    pub lame_lambda: Option<SpQ<Pressure>>,
-    /// mooney_rivlin: c10.
-    pub c10: Option<SpQ<Pressure>>,
-    /// mooney_rivlin: c01 (default 0: the split neo-Hooke).
-    pub c01: Option<SpQ<Pressure>>,
-    /// mooney_rivlin from `youngs_modulus`: the share of the shear modulus carried by c01, in
-    /// [0, 1) (default 0).
-    pub c01_share: Option<SpQ<Dimensionless>>,
-    /// mooney_rivlin, ogden: the bulk modulus kappa of the volumetric term kappa/2 (J - 1)^2.
-    pub bulk_modulus: Option<SpQ<Pressure>>,
-    /// ogden: mu_p of each term (1 to 3).
-    pub ogden_mu: Option<Sp<Vec<Quantity<Pressure>>>>,
-    /// ogden: alpha_p of each term (default [2]: with `youngs_modulus`, one term).
-    pub ogden_alpha: Option<Sp<Vec<f64>>>,
     /// Large strain, `cuffsim run`: the contact pressures the reduced model is trained and
     /// checked over, each footprint from 0 (default: 1.4 x the peak of a first cycle on the
     /// tangent compliance, widened if the cycle leaves it).
@@ -458,10 +471,6 @@ pub struct TissueSection {
     pub stiffness: Option<PerQ<StiffnessPerArea>>,
     /// Lumped: tissue damping C_s per area (default 0).
     pub damping: Option<PerQ<DampingPerArea>>,
-    /// FE: Young's modulus of the tissue.
-    pub youngs_modulus: Option<SpQ<Pressure>>,
-    /// FE: Poisson's ratio, in (-1, 0.5).
-    pub poisson_ratio: Option<SpQ<Dimensionless>>,
     /// FE: Kelvin-Voigt retardation time tau (default 0).
     pub retardation_time: Option<SpQ<Time>>,
     /// FE: mesh resolution (default `default`).
@@ -491,34 +500,16 @@ pub struct TissueSection {
     #[serde(default)]
     pub regions: Vec<RegionMaterial>,
 }
+}
 
+material_table! {
 /// `[[tissue.regions]]`: one named tissue region's material.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RegionMaterial {
     /// The region's name: a physical volume group of the mesh file.
     pub name: Sp<String>,
-    /// Young's modulus (default: the tissue's).
-    pub youngs_modulus: Option<SpQ<Pressure>>,
-    /// Poisson's ratio (default: the tissue's).
-    pub poisson_ratio: Option<SpQ<Dimensionless>>,
-    /// neo_hookean: shear modulus mu.
-    pub shear_modulus: Option<SpQ<Pressure>>,
-    /// neo_hookean: Lame's first parameter lambda.
-    pub lame_lambda: Option<SpQ<Pressure>>,
-    /// mooney_rivlin: c10.
-    pub c10: Option<SpQ<Pressure>>,
-    /// mooney_rivlin: c01 (default 0: the split neo-Hooke).
-    pub c01: Option<SpQ<Pressure>>,
-    /// mooney_rivlin from `youngs_modulus`: the share of the shear modulus carried by c01, in
-    /// [0, 1) (default 0).
-    pub c01_share: Option<SpQ<Dimensionless>>,
-    /// mooney_rivlin, ogden: the bulk modulus kappa of the volumetric term kappa/2 (J - 1)^2.
-    pub bulk_modulus: Option<SpQ<Pressure>>,
-    /// ogden: mu_p of each term (1 to 3).
-    pub ogden_mu: Option<Sp<Vec<Quantity<Pressure>>>>,
-    /// ogden: alpha_p of each term (default [2]: with `youngs_modulus`, one term).
-    pub ogden_alpha: Option<Sp<Vec<f64>>>,
+}
 }
 
 /// `[orifice]`.
