@@ -1,7 +1,8 @@
 //! The limb tissue by finite elements (MODEL.md section 5), in layers, each using only those
 //! listed before it:
 //!
-//! - [`quadrature`]: integration rules;
+//! - [`error`], [`material`] and [`quadrature`]: the failures, the small-strain material and
+//!   the integration rules every layer shares;
 //! - [`assembly`]: unknowns and supports, node ordering, one sparse Cholesky factorisation
 //!   with faer, and the one driver from an element system to the footprints' compliance
 //!   `C = B K^-1 B^T`;
@@ -18,6 +19,7 @@
 
 pub mod assembly;
 mod axisym_geometry;
+pub mod error;
 pub mod finite_strain;
 pub mod material;
 pub mod quadrature;
@@ -27,22 +29,6 @@ pub mod small_strain;
 pub use assembly::{
     EndCondition, Formulation, Ordering, ReductionOptions, Supports, TissueCompliance,
 };
+pub use error::FemError;
 pub use material::Material;
 pub use small_strain::compliance::compliance;
-
-/// Why a tissue problem could not be solved.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum FemError {
-    /// A support is missing: the problem is singular.
-    #[error("the tissue problem is singular: {0}")]
-    Unconstrained(String),
-    /// The factorisation found the matrix indefinite.
-    #[error("{0}")]
-    NotPositiveDefinite(String),
-    /// A material is not physical.
-    #[error("invalid material: {0}")]
-    Material(String),
-    /// The sparse solver failed otherwise.
-    #[error("sparse solver: {0}")]
-    Solver(String),
-}

@@ -14,11 +14,11 @@ pub struct Material {
 
 impl Material {
     /// Refuse a non-physical material: E > 0 and -1 < nu < 0.5 are needed.
-    pub fn check(&self) -> Result<(), crate::FemError> {
+    pub fn check(&self) -> Result<(), crate::error::FemError> {
         if self.youngs_modulus_pa > 0.0 && self.poisson_ratio > -1.0 && self.poisson_ratio < 0.5 {
             Ok(())
         } else {
-            Err(crate::FemError::Material(format!(
+            Err(crate::error::FemError::Material(format!(
                 "E = {} Pa, nu = {}: need E > 0 and -1 < nu < 0.5",
                 self.youngs_modulus_pa, self.poisson_ratio
             )))

@@ -1,7 +1,7 @@
 //! The unknowns of a tissue problem: how the limb is held ([`Supports`]) and which nodal
 //! components are free ([`Dofs`]).
 
-use crate::FemError;
+use crate::error::FemError;
 use serde::{Deserialize, Serialize};
 
 /// How an end face of the limb is held.

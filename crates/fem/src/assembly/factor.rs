@@ -1,8 +1,8 @@
 //! One sparse Cholesky factorisation with faer, L L^T or L D L^T, symbolic and numeric, its
 //! flop count, and solves with it.
 
-use crate::FemError;
 use crate::assembly::ordering::Fill;
+use crate::error::FemError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;

@@ -1,7 +1,7 @@
 //! The fill-reducing ordering of the factorisation: METIS or AMD on the node graph, each
 //! node's unknowns kept together, mid-edge nodes next to their corners.
 
-use crate::FemError;
+use crate::error::FemError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -10,12 +10,12 @@
 //! forms ([`crate::small_strain::axisym::AxisymSystem`]) implement it; a new element or formulation is one
 //! more implementation, not a copy of this driver.
 
-use crate::FemError;
 use crate::assembly::topology::Topology;
 use crate::assembly::{
     Dofs, Factorization, Formulation, Method, ReductionOptions, SolveStats, TissueCompliance,
     factorize_with, fill_for,
 };
+use crate::error::FemError;
 use faer::Mat;
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use rayon::prelude::*;

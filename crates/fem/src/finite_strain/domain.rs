@@ -9,9 +9,9 @@
 //!
 //! The state is `components()` displacements per node, then the mixed form's pressures.
 
-use crate::FemError;
 use crate::assembly::topology::Topology;
 use crate::assembly::{Dofs, Supports};
+use crate::error::FemError;
 use crate::finite_strain::axisym::{
     edge_normal_integrals, edge_normal_stiffness, edge_r2_dz, tri6, tri6_mixed,
 };

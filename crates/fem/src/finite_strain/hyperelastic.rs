@@ -17,7 +17,7 @@
 //! ([`NeoHookean::from_linear`], [`MooneyRivlin::from_linear`]); the tests check it, and P and
 //! A against finite differences of W and P, frame indifference, and closed forms.
 
-use crate::FemError;
+use crate::error::FemError;
 use crate::small_strain::element::Material;
 use cuffsim_mesh::p2::{det3, inv3};
 

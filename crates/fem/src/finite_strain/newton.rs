@@ -17,10 +17,11 @@ use crate::finite_strain::hyperelastic::HyperelasticMaterial;
 pub use crate::finite_strain::skin_volume::footprint_volumes;
 use crate::finite_strain::tet::Inversion;
 
+use crate::assembly::Formulation;
 use crate::assembly::system::{ElementSystem, assemble_system};
 use crate::assembly::topology::Topology;
 use crate::assembly::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
-use crate::{FemError, Formulation};
+use crate::error::FemError;
 use cuffsim_mesh::TetMesh;
 use faer::{Mat, Par};
 use rayon::prelude::*;
@@ -172,7 +173,7 @@ impl<'a, M: Domain + ?Sized> Discrete<'a, M> {
     pub(crate) fn new(tissue: &'a LargeStrainTissue<'a, M>) -> Result<Self, FemError> {
         let mesh = tissue.mesh;
         let dofs = mesh.number_dofs(&tissue.supports)?;
-        let small: Vec<crate::Material> =
+        let small: Vec<crate::material::Material> =
             tissue.materials.iter().map(|m| m.small_strain()).collect();
         let mixed = if tissue.formulation.is_mixed(&small) {
             crate::small_strain::mixed::check_mixed_materials(&small)?;
@@ -366,11 +367,11 @@ impl<M: Domain + ?Sized> ElementSystem for TangentSystem<'_, M> {
     fn footprint_vectors(&self) -> Vec<Vec<f64>> {
         Vec::new()
     }
-    fn formulation(&self) -> crate::Formulation {
+    fn formulation(&self) -> crate::assembly::Formulation {
         if self.problem.mixed.is_some() {
-            crate::Formulation::Mixed
+            crate::assembly::Formulation::Mixed
         } else {
-            crate::Formulation::Displacement
+            crate::assembly::Formulation::Displacement
         }
     }
 }

@@ -2,7 +2,7 @@
 //! report, its errors, and the model itself, built by [`super::build`] and solved by
 //! [`super::online`].
 
-use crate::Formulation;
+use crate::assembly::Formulation;
 use crate::assembly::Supports;
 use crate::finite_strain::domain::Domain;
 use crate::finite_strain::domain::PointInElement;

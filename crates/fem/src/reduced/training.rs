@@ -9,7 +9,7 @@ use super::linalg::project_symmetric;
 use super::linalg::project_vector;
 use super::model::Sample;
 use super::nnls::nnls;
-use crate::FemError;
+use crate::error::FemError;
 use crate::finite_strain::domain::Domain;
 use crate::finite_strain::domain::ElementForces;
 use crate::finite_strain::newton::Discrete;

@@ -5,13 +5,13 @@
 //! Unknowns (u_r, u_z) per node; strains (e_rr, e_zz, e_tt, g_rz) =
 //! (du_r/dr, du_z/dz, u_r/r, du_r/dz + du_z/dr); integrals carry the 2 pi r of the revolution.
 
-use crate::FemError;
 use crate::assembly::system::ElementSystem;
 use crate::assembly::topology::OnMesh;
 use crate::assembly::{
     Dofs, EndCondition, Formulation, ReductionOptions, Supports, TissueCompliance,
 };
 use crate::axisym_geometry::{edge_point, geometry_at};
+use crate::error::FemError;
 use crate::quadrature::tri_collapsed;
 use crate::small_strain::element::Material;
 use cuffsim_mesh::axisym::{AxisymMesh, EdgeKind};

@@ -1,10 +1,10 @@
 //! The 3D tissue from the mesh to its compliance matrix, in the formulation the materials
 //! call for (MODEL.md section 5).
 
-use crate::FemError;
 use crate::assembly::dofs::Supports;
 use crate::assembly::reduction::{ReductionOptions, TissueCompliance};
 use crate::assembly::system::reduce;
+use crate::error::FemError;
 use crate::small_strain::element::Material;
 use crate::small_strain::mixed::MixedSystem;
 use crate::small_strain::solid::{SolidSystem, check_materials};

@@ -6,10 +6,10 @@
 //! (faer's sparse LDL^T, same METIS ordering, each vertex's pressure next to its displacement).
 //! Same outputs as the displacement form: C_ij = -b_i . phi_j with phi_j the displacement part.
 
-use crate::FemError;
 use crate::assembly::system::ElementSystem;
 use crate::assembly::topology::OnMesh;
 use crate::assembly::{Dofs, Formulation, ReductionOptions, Supports, TissueCompliance};
+use crate::error::FemError;
 use crate::small_strain::element::{self, Material};
 use crate::small_strain::solid::{footprint_vectors, number_dofs};
 use cuffsim_mesh::TetMesh;

@@ -1,11 +1,11 @@
 //! The displacement form of the 3D tissue on 10-node tetrahedra ([`SolidSystem`]): its
 //! numbering, assembly, internal forces and footprint loads (MODEL.md section 5).
 
-use crate::FemError;
 use crate::assembly::dofs::{Dofs, EndCondition, Supports};
 use crate::assembly::reduction::Formulation;
 use crate::assembly::system::{ElementSystem, assemble_system};
 use crate::assembly::topology::OnMesh;
+use crate::error::FemError;
 use crate::quadrature::tri_collapsed;
 use crate::small_strain::element::{self, Material};
 use cuffsim_mesh::{FaceKind, TetMesh};
