@@ -72,7 +72,7 @@ pub struct ScenarioRun {
     /// Vein stresses per unit pressure (FE tissue with veins).
     pub veins: Vec<VeinStress>,
     /// The `[veins]` lines' figures (only when the problem has venous terms).
-    pub venous: Vec<cuffsim_study::venous::VeinFigures>,
+    pub venous: Vec<cuffsim_tissue::venous::VeinFigures>,
 }
 
 /// The largest value of a sampled smooth series, located between samples: the vertex of the

@@ -27,7 +27,7 @@ use cuffsim_study::InputError;
 use cuffsim_study::ResolvedStudy;
 use cuffsim_study::error::Source;
 use cuffsim_study::schema::Sp;
-use cuffsim_study::venous::VeinFigures;
+use cuffsim_tissue::venous::VeinFigures;
 use serde::{Deserialize, Serialize};
 
 /// One `[[optimize.venous]]` entry.

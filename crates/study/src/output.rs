@@ -224,7 +224,7 @@ pub struct RunSummary {
     pub full_order_tissue: Option<cuffsim_tissue::large_strain::full_order::FullOrderStats>,
     /// `[veins]`: each line's venous-return figures (absent without veins).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub venous_return: Option<Vec<crate::venous::VeinFigures>>,
+    pub venous_return: Option<Vec<cuffsim_tissue::venous::VeinFigures>>,
 }
 
 #[cfg(test)]

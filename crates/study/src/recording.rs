@@ -325,8 +325,11 @@ fn log_veins(
 /// vein, at the rows of `veins_flow.csv`, and its proximal blood velocity (cm/s) as a series.
 fn log_vein_lines(
     rec: &Recorder,
-    veins: &crate::veins_section::ResolvedVeins,
-    runs: &[(crate::venous::VeinFigures, crate::venous::LineSeries)],
+    veins: &cuffsim_tissue::venous::ResolvedVeins,
+    runs: &[(
+        cuffsim_tissue::venous::VeinFigures,
+        cuffsim_tissue::venous::LineSeries,
+    )],
 ) -> Result<(), RecordError> {
     let names: Vec<String> = veins.lines.iter().map(|l| l.name.clone()).collect();
     let stations: Vec<Vec<[f64; 3]>> = veins.lines.iter().map(|l| l.stations_m.clone()).collect();
@@ -383,8 +386,11 @@ fn log_vein_lines(
 
 /// The `[veins]` lines of a run and their series, for the recording.
 pub type VenousRecording<'a> = (
-    &'a crate::veins_section::ResolvedVeins,
-    &'a [(crate::venous::VeinFigures, crate::venous::LineSeries)],
+    &'a cuffsim_tissue::venous::ResolvedVeins,
+    &'a [(
+        cuffsim_tissue::venous::VeinFigures,
+        cuffsim_tissue::venous::LineSeries,
+    )],
 );
 
 /// Log a whole simulate run, with its layout. `vein_series[i][j]` is the Voigt stress at vein

@@ -86,7 +86,7 @@ pub struct ResolvedStudy {
     pub frame_interval_s: Option<f64>,
     /// `[veins]`: the vein lines and their blood (None: no vein flow).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub veins: Option<crate::veins_section::ResolvedVeins>,
+    pub veins: Option<cuffsim_tissue::venous::ResolvedVeins>,
     /// cuffsim version that resolved it.
     pub cuffsim_version: &'static str,
 }

@@ -1,8 +1,8 @@
 //! Why a run, a load or a compliance produced no results, and whether the input is at fault
 //! (exit code 2) or the computation (exit code 1).
 
-use crate::venous;
 use cuffsim_dynamics::SimError;
+use cuffsim_tissue::venous;
 use cuffsim_tissue::{CycleError, TissueError};
 use std::path::PathBuf;
 

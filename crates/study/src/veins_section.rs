@@ -15,37 +15,11 @@ use crate::error::InputError;
 use crate::schema::*;
 use cuffsim_pneumatics::PA_PER_MMHG;
 use cuffsim_tissue::ResolvedTissue;
+use cuffsim_tissue::venous::{ResolvedVeins, VeinLine};
 use cuffsim_veins::{Blood, Inlet, Outlet, TubeLaw, ValveLaw, Vein};
-use serde::Serialize;
 
 /// Cells per line when `veins.stations` is not given.
 pub const DEFAULT_STATIONS: usize = 100;
-
-/// One vein line: its points, its stations (the flow's cell centres) and its tube.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct VeinLine {
-    /// Name, as in the output rows.
-    pub name: String,
-    /// The line's points, distal to proximal, m.
-    pub points_m: Vec<[f64; 3]>,
-    /// The stations: cell centres at equal arc lengths, m.
-    pub stations_m: Vec<[f64; 3]>,
-    /// The tube, its valves and its ends as the flow model takes them.
-    pub vein: Vein,
-}
-
-/// `[veins]` resolved.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ResolvedVeins {
-    /// Blood.
-    pub blood: Blood,
-    /// The limb axis' angle above the horizontal, rad.
-    pub limb_angle_rad: f64,
-    /// Interval of `veins_flow.csv`'s rows, s.
-    pub output_interval_s: f64,
-    /// The lines.
-    pub lines: Vec<VeinLine>,
-}
 
 /// `[veins]` on `tissue` (None when the file has no `[veins]`).
 pub(crate) fn resolve_veins(

@@ -238,7 +238,7 @@ fn check_plot(src: &Source, file: &SweepFile, base: &ResolvedStudy) -> Result<()
     };
     let figures = cuffsim_dynamics::BladderFigures::METRIC_NAMES;
     let veins = base.veins.is_some();
-    let venous = cuffsim_study::venous::VeinFigures::FIGURE_NAMES;
+    let venous = cuffsim_tissue::venous::VeinFigures::FIGURE_NAMES;
     for name in plot.get_ref() {
         if figures.contains(&name.as_str()) || (veins && venous.contains(&name.as_str())) {
             continue;

@@ -33,6 +33,7 @@ pub mod registry;
 pub mod resolved;
 pub mod run;
 pub mod stations;
+pub mod venous;
 
 pub use error::{CycleError, TissueError};
 pub use model::{RunFields, TissueFigures, TissueModel};

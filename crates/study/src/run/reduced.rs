@@ -4,13 +4,14 @@
 use super::direct::run_direct;
 use super::report::{Recording, RunReport, run_facts, warnings, write_results};
 use crate::output::{RunSummary, Staging};
+use crate::recording;
 use crate::resolve::ResolvedStudy;
 use crate::run_error::RunError;
 use crate::schema::Stepper;
-use crate::{recording, veins_section, venous};
 use cuffsim_dynamics::{Network, summarise};
 use cuffsim_tissue::linear::FeReduction;
 use cuffsim_tissue::stations::StationTissue;
+use cuffsim_tissue::venous::{self, ResolvedVeins};
 use cuffsim_tissue::{RunFields, TissueFigures, TissueRun};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -116,7 +117,7 @@ fn run_summary(
 /// Each vein line stepped over the run under its stations' tissue, and a warning for each
 /// vein that did not refill before its last cycle ended.
 fn venous_figures(
-    (veins, tissue): (&veins_section::ResolvedVeins, &StationTissue),
+    (veins, tissue): (&ResolvedVeins, &StationTissue),
     network: &Network,
     traj: &cuffsim_dynamics::Trajectory,
     warns: &mut Vec<String>,
@@ -180,7 +181,8 @@ fn write_run_folder(
     recording_s += started.elapsed().as_secs_f64();
     write_results(&staging, study, Some(o.network), o.traj, o.summary).map_err(io_err)?;
     if let (Some(veins), Some(runs)) = (&study.veins, o.venous_return) {
-        venous::write_flow_csv(&staging.path("veins_flow.csv"), veins, runs).map_err(io_err)?;
+        venous::files::write_flow_csv(&staging.path("veins_flow.csv"), veins, runs)
+            .map_err(io_err)?;
     }
     if let (Some(r), Some(figures)) = (o.fe_result, o.tissue_figures) {
         let run = RunFields {

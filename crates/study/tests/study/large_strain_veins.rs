@@ -6,9 +6,10 @@
 //! unknowns, `ReducedModel::equilibrium`, no surface) and compares. The stress at a point
 //! against full-order static solves is `cuffsim-fem`s `tests/fem/reduced.rs`.
 
-use cuffsim_study::venous::{run_on_tissue, sleeve_cycles};
-use cuffsim_study::{resolve_str, veins_section::ResolvedVeins};
+use cuffsim_study::resolve_str;
 use cuffsim_tissue::stations::StationTissue;
+use cuffsim_tissue::venous::ResolvedVeins;
+use cuffsim_tissue::venous::{run_on_tissue, sleeve_cycles};
 use std::path::Path;
 
 /// `studies/venous-return.toml` on the coarse section with the neo-Hookean law of the same

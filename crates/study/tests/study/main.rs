@@ -8,4 +8,5 @@ mod fe_vs_lumped;
 mod large_strain_veins;
 mod leg_shapes;
 mod resolve;
+mod sleeve_cycles;
 mod tissue_cache;
