@@ -227,23 +227,7 @@ pub fn reduce_at_unit_modulus(
             &fe.supports,
             &options,
         )?;
-        let mesh = FeMesh::new(mesh);
-        let materials = fe.materials();
-        let veins = sample_veins(fe, |p| {
-            mesh.stresses_at(
-                &materials,
-                &compliance.phi,
-                compliance.pressure.as_deref(),
-                p,
-            )
-        })?;
-        return Ok(FeReduction {
-            mesh,
-            compliance,
-            mesh_s,
-            quality: None,
-            veins,
-        });
+        return with_veins(fe, FeMesh::new(mesh), compliance, (mesh_s, None));
     }
     progress(format_args!(
         "meshing the limb (element size {:.1} mm)",
@@ -252,31 +236,37 @@ pub fn reduce_at_unit_modulus(
     let mesh = fe.tet_mesh()?;
     let mesh_s = t0.elapsed().as_secs_f64();
     let quality = cuffsim_mesh::quality(&mesh);
-    let materials = fe.materials();
     progress(format_args!(
         "assembling and factorising the tissue: {} elements, {} nodes",
         mesh.tets.len(),
         mesh.nodes.len()
     ));
-    let compliance = cuffsim_fem::compliance(&mesh, &materials, &fe.supports, &options)?;
+    let compliance = cuffsim_fem::compliance(&mesh, &fe.materials(), &fe.supports, &options)?;
     progress(format_args!(
         "tissue reduced: {} unknowns, {:?} form, numeric factorisation {:.1} s",
         compliance.stats.free_dofs, compliance.stats.formulation, compliance.stats.numeric_s
     ));
-    let mesh = FeMesh::new(mesh);
+    with_veins(fe, FeMesh::new(mesh), compliance, (mesh_s, Some(quality)))
+}
+
+/// The reduction on `mesh` with its vein points sampled; `(mesh_s, quality)` its meshing
+/// time, s, and (3D) the mesh's quality.
+fn with_veins(
+    fe: &FeTissue,
+    mesh: FeMesh,
+    compliance: TissueCompliance,
+    (mesh_s, quality): (f64, Option<Quality>),
+) -> Result<FeReduction, TissueError> {
+    let materials = fe.materials();
+    let pressure = compliance.pressure.as_deref();
     let veins = sample_veins(fe, |p| {
-        mesh.stresses_at(
-            &materials,
-            &compliance.phi,
-            compliance.pressure.as_deref(),
-            p,
-        )
+        mesh.stresses_at(&materials, &compliance.phi, pressure, p)
     })?;
     Ok(FeReduction {
         mesh,
         compliance,
         mesh_s,
-        quality: Some(quality),
+        quality,
         veins,
     })
 }
