@@ -99,8 +99,9 @@ fn main() {
     };
     let (tangent, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let network = study.network(tangent);
-    let (reduced, summary, _, response) =
+    let (reduced, run) =
         cuffsim_tissue::large_strain::cycle::run(fe, &network, &study.solver).unwrap();
+    let (summary, response) = (run.summary, run.response);
     println!(
         "{model}, {mesh} mesh: reduced model over {:.1} kPa built in {:.2} s; its cycle {:.3} s ({} samples)",
         summary.range_pa * 1e-3,

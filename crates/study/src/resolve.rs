@@ -9,7 +9,7 @@ use cuffsim_dynamics::{Bladder, IntegrationSettings, Network, ShellReading, Tiss
 
 use cuffsim_mesh::LimbGeometry;
 use cuffsim_pneumatics::{Air, IsoReference};
-use cuffsim_tissue::{ResolvedTissue, TissueCase, TissueModel};
+use cuffsim_tissue::{DirectStepper, ResolvedTissue, TissueCase, TissueModel};
 use serde::Serialize;
 use std::path::Path;
 
@@ -328,13 +328,12 @@ fn resolve_stepper(
     if stepper == Stepper::Direct {
         let span = sv.stepper.as_ref().map_or(0..0, |v| v.span());
         let refuse = |why: String| Err(cx.err(span.clone(), "solver.stepper", why));
-        if let Some(why) = tissue.direct_stepper_refusal() {
-            return refuse(why);
-        }
-        // A large-strain tissue is solved in full inside the reduced path's integrator,
-        // which has none of the direct stepper's limits below.
-        if tissue.is_large_strain() {
-            return Ok(stepper);
+        match tissue.direct_stepper() {
+            DirectStepper::Refused(why) => return refuse(why),
+            // Solved in full inside the reduced path's integrator, which has none of the
+            // monolithic stepper's limits below.
+            DirectStepper::FullOrder => return Ok(stepper),
+            DirectStepper::Monolithic => {}
         }
         if air.polytropic_index != 1.0 {
             return refuse(

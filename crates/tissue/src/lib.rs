@@ -36,7 +36,7 @@ pub mod stations;
 pub mod venous;
 
 pub use error::{CycleError, TissueError};
-pub use model::{RunFields, TissueFigures, TissueModel};
+pub use model::{Cycle, DirectStepper, RunFields, TissueFigures, TissueModel};
 pub use reductions::{Reductions, TissueCase, reduced_tissue};
 pub use registry::ResolvedTissue;
 pub use resolved::{FeTissue, ImportedTissue, LargeStrainMaterial, LumpedTissue};

@@ -14,13 +14,55 @@
 //! 4. [`TissueModel::figures`], [`TissueModel::write_outputs`]: what the run reports of the
 //!    tissue, from the reduction at the study's modulus.
 
-use crate::error::TissueError;
+use crate::error::{CycleError, TissueError};
+use crate::large_strain;
+use crate::large_strain::cycle::LargeStrainRun;
+use crate::large_strain::full_order::FullOrderStats;
 use crate::linear::figures::TissueSummary;
 use crate::linear::{FeReduction, ReductionKey, figures, files, reduction};
 use crate::resolved::{FeTissue, LumpedTissue};
-use cuffsim_dynamics::{Tissue, Trajectory};
+use cuffsim_dynamics::{IntegrationSettings, Network, Tissue, Trajectory, simulate};
 use std::io;
 use std::path::PathBuf;
+
+/// How `solver.stepper = "direct"` steps a tissue.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DirectStepper {
+    /// The monolithic coupled stepper on the whole linear FE field (`cuffsim_direct`).
+    Monolithic,
+    /// The reduced path's integrator on the full-order large-strain tissue
+    /// ([`crate::large_strain::full_order`]); the monolithic stepper's limits do not apply.
+    FullOrder,
+    /// It cannot: why, as the study file should be changed.
+    Refused(String),
+}
+
+/// A cycle on a tissue, as its model ran it ([`TissueModel::cycle`]).
+pub struct Cycle {
+    /// The cycle.
+    pub trajectory: Trajectory,
+    /// A linear FE tissue's reduction at the study's modulus, for its figures, files and
+    /// stations (None: a lumped or a large-strain tissue).
+    pub reduction: Option<FeReduction>,
+    /// The large-strain reduced model the cycle ran on.
+    pub large_strain: Option<LargeStrainRun>,
+    /// What the cycle on the full-order large-strain tissue cost.
+    pub full_order: Option<FullOrderStats>,
+}
+
+/// The cycle on the compliance itself (`dynamics::simulate`), `reduction` kept.
+fn on_compliance(
+    network: &Network,
+    solver: &IntegrationSettings,
+    reduction: Option<FeReduction>,
+) -> Result<Cycle, CycleError> {
+    Ok(Cycle {
+        trajectory: simulate(network, solver)?,
+        reduction,
+        large_strain: None,
+        full_order: None,
+    })
+}
 
 /// What a run computed of its tissue beyond the bladders' figures.
 pub struct TissueFigures {
@@ -101,15 +143,22 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
         &[]
     }
 
-    /// Why the direct coupled stepper cannot step this tissue, as the study file should be
-    /// changed (None: it can).
-    fn direct_stepper_refusal(&self) -> Option<String>;
+    /// How `solver.stepper = "direct"` steps this tissue, or why it cannot (as the study file
+    /// should be changed).
+    fn direct_stepper(&self) -> DirectStepper;
 
-    /// Whether the tissue is large-strain: `solver.stepper = "direct"` then solves it in full
-    /// inside the reduced path's integrator (`large_strain::run_full_order`), and the direct
-    /// stepper's own limits do not apply.
-    fn is_large_strain(&self) -> bool {
-        false
+    /// The cycle of `network` (its tissue this model's bladder tissue) with `solver`:
+    /// `reduction` is the model's reduction at the study's modulus (None without one), and
+    /// `full_order` asks for the tissue in full where it has a full-order form
+    /// ([`DirectStepper::FullOrder`]). The default: the cycle on the compliance itself.
+    fn cycle(
+        &self,
+        network: &Network,
+        solver: &IntegrationSettings,
+        reduction: Option<FeReduction>,
+        _full_order: bool,
+    ) -> Result<Cycle, CycleError> {
+        on_compliance(network, solver, reduction)
     }
 
     /// Whether the tissue has a displacement field inside the limb to write as frames.
@@ -127,8 +176,10 @@ impl TissueModel for LumpedTissue {
         Tissue::lumped(areas_m2, &self.stiffness_pa_m, &self.damping_pa_s_m)
     }
 
-    fn direct_stepper_refusal(&self) -> Option<String> {
-        Some("`direct` steps a finite-element tissue: set tissue.model = \"fe\"".into())
+    fn direct_stepper(&self) -> DirectStepper {
+        DirectStepper::Refused(
+            "`direct` steps a finite-element tissue: set tissue.model = \"fe\"".into(),
+        )
     }
 }
 
@@ -199,16 +250,14 @@ impl TissueModel for FeTissue {
         &self.veins
     }
 
-    fn is_large_strain(&self) -> bool {
-        self.large_strain.is_some()
-    }
-
-    fn direct_stepper_refusal(&self) -> Option<String> {
+    /// A large-strain tissue is solved in full inside the reduced path's integrator; a
+    /// linear one by the monolithic stepper, which steps the 3D displacement form only.
+    fn direct_stepper(&self) -> DirectStepper {
         if self.large_strain.is_some() {
-            return None;
+            return DirectStepper::FullOrder;
         }
         if self.axisymmetric {
-            return Some(
+            return DirectStepper::Refused(
                 "`direct` steps the 3D tissue: set tissue.model = \"fe\" (not axisymmetric)".into(),
             );
         }
@@ -220,13 +269,49 @@ impl TissueModel for FeTissue {
                 .iter()
                 .map(|m| m.poisson_ratio)
                 .fold(f64::NEG_INFINITY, f64::max);
-            return Some(format!(
+            return DirectStepper::Refused(format!(
                 "`direct` solves the displacement form with preconditioned CG (it needs a positive definite \
                  operator), but nu = {nu} selects the mixed form: set tissue.formulation = \"displacement\" \
                  (the reduced path then uses the same form, so the two compare)"
             ));
         }
-        None
+        DirectStepper::Monolithic
+    }
+
+    /// A linear tissue cycles on its compliance; a large-strain one on its reduced model, or in
+    /// full (`full_order`). Its figures and files then come from the large-strain model, not
+    /// the tangent, so the linear reduction is not kept.
+    fn cycle(
+        &self,
+        network: &Network,
+        solver: &IntegrationSettings,
+        reduction: Option<FeReduction>,
+        full_order: bool,
+    ) -> Result<Cycle, CycleError> {
+        if self.large_strain.is_none() {
+            return on_compliance(network, solver, reduction);
+        }
+        let none = Cycle {
+            trajectory: Trajectory::default(),
+            reduction: None,
+            large_strain: None,
+            full_order: None,
+        };
+        Ok(if full_order {
+            let (trajectory, stats) = large_strain::cycle::run_full_order(self, network, solver)?;
+            Cycle {
+                trajectory,
+                full_order: Some(stats),
+                ..none
+            }
+        } else {
+            let (trajectory, run) = large_strain::cycle::run(self, network, solver)?;
+            Cycle {
+                trajectory,
+                large_strain: Some(run),
+                ..none
+            }
+        })
     }
 
     fn has_field(&self) -> bool {

@@ -1,33 +1,19 @@
 //! A single run's cycle on its study's tissue, whatever the model: the one path `cuffsim run`
 //! takes. The tissue is reduced (the unit reduction at the study's modulus), the bladders'
-//! network is built on it, and the cycle runs on the tissue the model calls for: the
-//! compliance itself (the lumped and the linear tissue), the large-strain reduced model, or
-//! the large-strain tissue in full. What the run reports of its tissue (figures, files, the
+//! network is built on it, and the model runs the cycle on what it calls for
+//! ([`crate::TissueModel::cycle`]): the compliance itself (the lumped and the linear tissue),
+//! the large-strain reduced model, or the large-strain tissue in full. What the run reports of its tissue (figures, files, the
 //! veins' stations) comes from the [`TissueRun`].
 
 use crate::error::CycleError;
-use crate::large_strain::LargeStrainResponse;
-use crate::large_strain::cycle;
+use crate::large_strain::cycle::LargeStrainRun;
 use crate::large_strain::full_order::FullOrderStats;
-use crate::large_strain::response::LargeStrainSummary;
 use crate::linear::FeReduction;
 use crate::reductions::{TissueCase, reduced_tissue};
 use crate::stations::StationTissue;
-use cuffsim_dynamics::{Network, Trajectory, simulate};
-use cuffsim_fem::reduced::ReducedModel;
+use cuffsim_dynamics::{Network, Trajectory};
 use std::borrow::Cow;
 use std::time::Instant;
-
-/// The large-strain tissue a cycle ran on: its reduced model, the response surface the
-/// integrator read, and what the run reports of them.
-pub struct LargeStrainRun {
-    /// `summary.json`'s `large_strain` block.
-    pub summary: LargeStrainSummary,
-    /// The reduced model (the veins' stations read its stress).
-    pub model: ReducedModel,
-    /// The tissue the integrator read.
-    pub response: LargeStrainResponse,
-}
 
 /// A cycle on a study's tissue.
 pub struct TissueRun {
@@ -57,31 +43,13 @@ pub fn run(case: &impl TissueCase, full_order: bool) -> Result<TissueRun, CycleE
     let network = case.network(tissue);
     let reduction_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
-    let large_strain_fe = case.tissue().fe().filter(|f| f.large_strain.is_some());
-    let solver = case.solver();
-    let (trajectory, reduction, large_strain, full_order) = match large_strain_fe {
-        Some(fe) if full_order => {
-            let (traj, stats) = cycle::run_full_order(fe, &network, solver)?;
-            (traj, None, None, Some(stats))
-        }
-        // Its figures and files come from the large-strain model, not the tangent.
-        Some(fe) => {
-            let (traj, summary, model, response) = cycle::run(fe, &network, solver)?;
-            let large_strain = LargeStrainRun {
-                summary,
-                model,
-                response,
-            };
-            (traj, None, Some(large_strain), None)
-        }
-        None => (simulate(&network, solver)?, reduction, None, None),
-    };
+    let cycle = (case.tissue().model()).cycle(&network, case.solver(), reduction, full_order)?;
     Ok(TissueRun {
         network,
-        trajectory,
-        reduction,
-        large_strain,
-        full_order,
+        trajectory: cycle.trajectory,
+        reduction: cycle.reduction,
+        large_strain: cycle.large_strain,
+        full_order: cycle.full_order,
         reduction_s,
         cycle_s: started.elapsed().as_secs_f64(),
     })

@@ -12,7 +12,7 @@ use cuffsim_dynamics::{Network, summarise};
 use cuffsim_tissue::linear::FeReduction;
 use cuffsim_tissue::stations::StationTissue;
 use cuffsim_tissue::venous::{self, ResolvedVeins};
-use cuffsim_tissue::{RunFields, TissueFigures, TissueRun};
+use cuffsim_tissue::{DirectStepper, RunFields, TissueFigures, TissueRun};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -29,7 +29,8 @@ pub fn run_with(
     out_dir: &Path,
     recording: &Recording,
 ) -> Result<RunReport, RunError> {
-    let full_order = study.stepper == Stepper::Direct && study.tissue.model().is_large_strain();
+    let full_order = study.stepper == Stepper::Direct
+        && study.tissue.model().direct_stepper() == DirectStepper::FullOrder;
     if study.stepper == Stepper::Direct && !full_order {
         return run_direct(study, out_dir, recording);
     }

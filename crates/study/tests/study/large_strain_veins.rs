@@ -35,8 +35,9 @@ fn a_stations_external_pressure_is_the_large_strain_models_mean_pressure_there()
     let fe = study.tissue.fe().unwrap();
     let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let network = study.network(tissue);
-    let (traj, _, model, response) =
+    let (traj, run) =
         cuffsim_tissue::large_strain::cycle::run(fe, &network, &study.solver).unwrap();
+    let (model, response) = (run.model, run.response);
     let veins: &ResolvedVeins = study.veins.as_ref().unwrap();
     let tissue = StationTissue::LargeStrain {
         model: &model,

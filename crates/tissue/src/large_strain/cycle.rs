@@ -22,6 +22,17 @@ pub fn first_range(linear_peak_pc_pa: f64) -> f64 {
     (FIRST_RANGE_FACTOR * linear_peak_pc_pa).max(1e3)
 }
 
+/// The large-strain tissue a cycle ran on: its reduced model, the response surface the
+/// integrator read, and what the run reports of them.
+pub struct LargeStrainRun {
+    /// `summary.json`'s `large_strain` block.
+    pub summary: LargeStrainSummary,
+    /// The reduced model (the veins' stations read its stress).
+    pub model: ReducedModel,
+    /// The tissue the integrator read.
+    pub response: LargeStrainResponse,
+}
+
 /// Runs a large-strain study tries: each range is 1.4 times the one its cycle left.
 pub const RANGE_ATTEMPTS: usize = 3;
 
@@ -35,15 +46,7 @@ pub fn run(
     fe: &FeTissue,
     network: &Network,
     solver: &IntegrationSettings,
-) -> Result<
-    (
-        Trajectory,
-        LargeStrainSummary,
-        ReducedModel,
-        LargeStrainResponse,
-    ),
-    CycleError,
-> {
+) -> Result<(Trajectory, LargeStrainRun), CycleError> {
     let (mut range, mut from, attempts) = match fe.load_range_pa {
         Some(r) => (r, "tissue.load_range".to_string(), 1),
         None => {
@@ -66,7 +69,12 @@ pub fn run(
                 summary.cycle_s = started.elapsed().as_secs_f64();
                 summary.attempts = attempt;
                 summary.tissue = Some(tissue_at_peaks(&model, network, &traj)?);
-                return Ok((traj, summary, model, response));
+                let run = LargeStrainRun {
+                    summary,
+                    model,
+                    response,
+                };
+                return Ok((traj, run));
             }
             Err(SimError::TissueRange {
                 load_pa, time_s, ..
