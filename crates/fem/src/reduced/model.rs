@@ -137,8 +137,8 @@ pub(super) const EQUILIBRIUM_TOLERANCE: f64 = 1e-11;
 /// The same for the response surface's samples and checks. The surface is 7e-3 of the
 /// largest volume from the model (its polynomial's error), so a sample 1e-7 from equilibrium
 /// (its volumes about as near) changes nothing it reports; and Newton reaches 1e-8 to 1e-9
-/// one iteration before 1e-14 on most samples (3D default phantom, 2026-12-22: 5-9
-/// iterations a sample, the last from 1e-8), so this spares about one in six.
+/// one iteration before 1e-14 on most samples (3D default phantom: 5-9 iterations a sample,
+/// the last from 1e-8), so this spares about one in six.
 pub(super) const SAMPLE_TOLERANCE: f64 = 1e-7;
 
 /// Of the response surface's sample points, one in this many is solved from rest; the others

@@ -1,7 +1,7 @@
 //! The footprint volumes V(z) of a reduced large-strain model ([`crate::reduced`]) as a
 //! polynomial in the loads, fitted to the model's values and Jacobians over its range, so the
-//! bladders' integrator reads the tissue in microseconds instead of a Newton solve (issue 18's
-//! lumped-model speed).
+//! bladders' integrator reads the tissue in microseconds instead of a Newton solve (the
+//! lumped model's speed).
 //!
 //! `V_k(z) = sum_j C_kj z_j + sum_t c_kt prod_i x_i^e_ti` with C the model's compliance at rest
 //! (symmetrised), `x = z / range` in `[0, 1]^n` and every monomial of total degree 2 to d: at a
