@@ -11,7 +11,9 @@
 //!    [`crate::reductions::Reductions`], the one cache of single runs, sweeps and the optimiser;
 //! 3. [`TissueModel::bladder_tissue`]: the bladders' tissue (`dynamics::Tissue`, C and the
 //!    retardation times), from the cached reduction;
-//! 4. [`TissueModel::figures`], [`TissueModel::write_outputs`]: what the run reports of the
+//! 4. [`TissueModel::cycle`]: the run's cycle on that tissue, the model's way (the compliance
+//!    itself, or a large-strain law's reduced model or full-order tissue);
+//! 5. [`TissueModel::figures`], [`TissueModel::write_outputs`]: what the run reports of the
 //!    tissue, from the reduction at the study's modulus.
 
 use crate::error::{CycleError, TissueError};
