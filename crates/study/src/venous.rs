@@ -1,9 +1,11 @@
-//! The vein flow of a study prepared by a sweep or an optimiser: its `[veins]` stepped on the
-//! tissue the shared cache prepared for it (`cuffsim_tissue::venous` does the stepping).
+//! The vein flow of a study: its `[veins]` stepped over its cycle on the tissue its stations
+//! read, a single run's or the one the shared cache prepared for a sweep's case or an
+//! optimiser's evaluation (`cuffsim_tissue::venous` does the stepping).
 
 use crate::resolve::ResolvedStudy;
 use cuffsim_dynamics::Trajectory;
 use cuffsim_tissue::Reductions;
+use cuffsim_tissue::stations::StationTissue;
 use cuffsim_tissue::venous::{LineSeries, VeinFigures, VenousError, run_on_tissue, sleeve_cycles};
 
 /// The vein flow of `study`'s `[veins]` over its cycle `traj` on the tissue `reductions`
@@ -14,8 +16,19 @@ pub fn on_prepared(
     study: &ResolvedStudy,
     traj: &Trajectory,
 ) -> Option<Result<Vec<(VeinFigures, LineSeries)>, VenousError>> {
+    // Veins first: the stations scale the unit fields, which a study without veins skips.
+    study.veins.as_ref()?;
+    on_tissue(study, &reductions.stations(study)?, traj)
+}
+
+/// The vein flow of `study`'s `[veins]` over its cycle `traj` under `tissue`'s mean pressure
+/// at the stations, split by the sleeve's cycles of its bladders. None without `[veins]`.
+pub fn on_tissue(
+    study: &ResolvedStudy,
+    tissue: &StationTissue<'_>,
+    traj: &Trajectory,
+) -> Option<Result<Vec<(VeinFigures, LineSeries)>, VenousError>> {
     let veins = study.veins.as_ref()?;
-    let tissue = reductions.stations(study)?;
     let cycles = sleeve_cycles(&study.bladders, &traj.time_s);
-    Some(run_on_tissue(&tissue, veins, traj, &cycles))
+    Some(run_on_tissue(tissue, veins, traj, &cycles))
 }

@@ -293,26 +293,18 @@ impl TissueModel for FeTissue {
         if self.large_strain.is_none() {
             return on_compliance(network, solver, reduction);
         }
-        let none = Cycle {
-            trajectory: Trajectory::default(),
-            reduction: None,
-            large_strain: None,
-            full_order: None,
-        };
-        Ok(if full_order {
+        let (trajectory, large_strain, full_order) = if full_order {
             let (trajectory, stats) = large_strain::cycle::run_full_order(self, network, solver)?;
-            Cycle {
-                trajectory,
-                full_order: Some(stats),
-                ..none
-            }
+            (trajectory, None, Some(stats))
         } else {
             let (trajectory, run) = large_strain::cycle::run(self, network, solver)?;
-            Cycle {
-                trajectory,
-                large_strain: Some(run),
-                ..none
-            }
+            (trajectory, Some(run), None)
+        };
+        Ok(Cycle {
+            trajectory,
+            reduction: None,
+            large_strain,
+            full_order,
         })
     }
 

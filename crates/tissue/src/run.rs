@@ -6,12 +6,10 @@
 //! veins' stations) comes from the [`TissueRun`].
 
 use crate::error::CycleError;
-use crate::large_strain::cycle::LargeStrainRun;
-use crate::large_strain::full_order::FullOrderStats;
-use crate::linear::FeReduction;
+use crate::model::Cycle;
 use crate::reductions::{TissueCase, reduced_tissue};
 use crate::stations::StationTissue;
-use cuffsim_dynamics::{Network, Trajectory};
+use cuffsim_dynamics::Network;
 use std::borrow::Cow;
 use std::time::Instant;
 
@@ -20,15 +18,8 @@ pub struct TissueRun {
     /// The bladders' network, on the tissue's compliance (for a large-strain tissue its
     /// tangent at rest, which sets the load range).
     pub network: Network,
-    /// The cycle.
-    pub trajectory: Trajectory,
-    /// A linear FE tissue's reduction at the study's modulus, for its figures, files and
-    /// stations (None: a lumped or a large-strain tissue, whose figures come from elsewhere).
-    pub reduction: Option<FeReduction>,
-    /// The large-strain reduced model the cycle ran on.
-    pub large_strain: Option<LargeStrainRun>,
-    /// What the cycle on the full-order large-strain tissue cost.
-    pub full_order: Option<FullOrderStats>,
+    /// The cycle, as the model ran it.
+    pub cycle: Cycle,
     /// Reducing the tissue (meshing, assembling, factorising, the unit loads), s.
     pub reduction_s: f64,
     /// The cycle, with a large-strain model's build, s.
@@ -46,10 +37,7 @@ pub fn run(case: &impl TissueCase, full_order: bool) -> Result<TissueRun, CycleE
     let cycle = (case.tissue().model()).cycle(&network, case.solver(), reduction, full_order)?;
     Ok(TissueRun {
         network,
-        trajectory: cycle.trajectory,
-        reduction: cycle.reduction,
-        large_strain: cycle.large_strain,
-        full_order: cycle.full_order,
+        cycle,
         reduction_s,
         cycle_s: started.elapsed().as_secs_f64(),
     })
@@ -60,7 +48,7 @@ impl TissueRun {
     /// or the large-strain model the cycle ran on (None: a lumped tissue, or a full-order
     /// cycle, which keeps no model to read).
     pub fn stations<'a>(&'a self, case: &'a impl TissueCase) -> Option<StationTissue<'a>> {
-        if let Some(ls) = &self.large_strain {
+        if let Some(ls) = &self.cycle.large_strain {
             return Some(StationTissue::LargeStrain {
                 model: &ls.model,
                 response: Cow::Borrowed(&ls.response),
@@ -68,7 +56,7 @@ impl TissueRun {
         }
         Some(StationTissue::linear(
             case.tissue().fe()?,
-            self.reduction.as_ref()?,
+            self.cycle.reduction.as_ref()?,
         ))
     }
 }

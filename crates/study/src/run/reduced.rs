@@ -11,7 +11,7 @@ use crate::schema::Stepper;
 use cuffsim_dynamics::{Network, summarise};
 use cuffsim_tissue::linear::FeReduction;
 use cuffsim_tissue::stations::StationTissue;
-use cuffsim_tissue::venous::{self, ResolvedVeins};
+use cuffsim_tissue::venous;
 use cuffsim_tissue::{DirectStepper, RunFields, TissueFigures, TissueRun};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -35,19 +35,15 @@ pub fn run_with(
         return run_direct(study, out_dir, recording);
     }
     let tissue_run = cuffsim_tissue::run::run(study, full_order)?;
-    let traj = &tissue_run.trajectory;
+    let cycle = &tissue_run.cycle;
+    let traj = &cycle.trajectory;
     let areas = study.areas_m2();
     let tissue_figures =
-        (tissue_run.reduction.as_ref()).and_then(|r| study.tissue.model().figures(r, &areas, traj));
+        (cycle.reduction.as_ref()).and_then(|r| study.tissue.model().figures(r, &areas, traj));
     let mut warns = Vec::new();
-    let venous_return = match (&study.veins, tissue_run.stations(study)) {
-        (Some(veins), Some(tissue)) => Some(venous_figures(
-            (veins, &tissue),
-            &tissue_run.network,
-            traj,
-            &mut warns,
-        )?),
-        _ => None,
+    let venous_return = match tissue_run.stations(study) {
+        Some(tissue) => venous_figures(study, &tissue, traj, &mut warns)?,
+        None => None,
     };
     let summary = run_summary(
         study,
@@ -60,7 +56,7 @@ pub fn run_with(
         network: &tissue_run.network,
         traj,
         summary: &summary,
-        fe_result: tissue_run.reduction.as_ref(),
+        fe_result: cycle.reduction.as_ref(),
         tissue_figures: tissue_figures.as_ref(),
         venous_return: venous_return.as_deref(),
         areas_m2: &areas,
@@ -86,10 +82,11 @@ fn run_summary(
     venous_return: Option<&[(venous::VeinFigures, venous::LineSeries)]>,
     venous_warnings: Vec<String>,
 ) -> RunSummary {
-    let traj = &tissue_run.trajectory;
+    let cycle = &tissue_run.cycle;
+    let traj = &cycle.trajectory;
     let figures = summarise(&tissue_run.network.bladders, traj);
     let mut warns = warnings(study, &figures);
-    let large_strain = tissue_run.large_strain.as_ref().map(|l| l.summary.clone());
+    let large_strain = cycle.large_strain.as_ref().map(|l| l.summary.clone());
     if let Some(ls) = &large_strain {
         warns.extend(ls.warnings.iter().cloned());
     }
@@ -107,7 +104,7 @@ fn run_summary(
         warnings: warns,
         tissue: tissue_figures.map(|f| f.summary.clone()),
         large_strain,
-        full_order_tissue: tissue_run.full_order.clone(),
+        full_order_tissue: cycle.full_order.clone(),
         venous_return: venous_return.map(|runs| runs.iter().map(|(f, _)| f.clone()).collect()),
         bladders: figures,
         events: traj.events.clone(),
@@ -115,16 +112,17 @@ fn run_summary(
     }
 }
 
-/// Each vein line stepped over the run under its stations' tissue, and a warning for each
-/// vein that did not refill before its last cycle ended.
+/// Each vein line stepped over the run under its stations' tissue (None without `[veins]`),
+/// and a warning for each vein that did not refill before its last cycle ended.
 fn venous_figures(
-    (veins, tissue): (&ResolvedVeins, &StationTissue),
-    network: &Network,
+    study: &ResolvedStudy,
+    tissue: &StationTissue,
     traj: &cuffsim_dynamics::Trajectory,
     warns: &mut Vec<String>,
-) -> Result<Vec<(venous::VeinFigures, venous::LineSeries)>, RunError> {
-    let cycles = venous::sleeve_cycles(&network.bladders, &traj.time_s);
-    let runs = venous::run_on_tissue(tissue, veins, traj, &cycles)?;
+) -> Result<Option<Vec<(venous::VeinFigures, venous::LineSeries)>>, RunError> {
+    let Some(runs) = crate::venous::on_tissue(study, tissue, traj).transpose()? else {
+        return Ok(None);
+    };
     for (f, _) in &runs {
         let last = &f.last_cycle;
         if last.refill_time_s.is_none() && last.emptied_volume_ml > 0.1 * f.resting_volume_ml {
@@ -134,7 +132,7 @@ fn venous_figures(
             ));
         }
     }
-    Ok(runs)
+    Ok(Some(runs))
 }
 
 /// What a reduced-path run hands to its output folder.
