@@ -12,7 +12,6 @@
 
 use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{IntegrationSettings, simulate};
-use cuffsim_tissue::ResolvedTissue;
 use std::path::Path;
 use std::time::Instant;
 
@@ -34,7 +33,7 @@ fn main() {
         &format!("mesh = \"{preset}\"\nformulation = \"displacement\""),
     );
     let fe_study = cuffsim_study::resolve_str(&fe_path, &text).expect("bundled FE study");
-    let ResolvedTissue::Fe(fe) = &fe_study.tissue else {
+    let Some(fe) = fe_study.tissue.fe() else {
         panic!("an FE study")
     };
     let t0 = Instant::now();

@@ -20,7 +20,6 @@
 //! it writes `reduced.csv` alone, to set beside a `full_order.csv` written before.
 
 use cuffsim_dynamics::Trajectory;
-use cuffsim_tissue::ResolvedTissue;
 use std::path::Path;
 use std::time::Instant;
 
@@ -94,13 +93,13 @@ fn main() {
         .replace("model = \"fe\"", &format!("model = \"{model}\""))
         .replace("mesh = \"default\"", &format!("mesh = \"{mesh}\""));
     let study = cuffsim_study::resolve_str(&path, &text).expect("the bundled study");
-    let ResolvedTissue::Fe(fe) = &study.tissue else {
-        panic!("an FE study")
+    let Some(tissue) = study.tissue.large_strain() else {
+        panic!("a large-strain study")
     };
     let (tangent, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let network = study.network(tangent);
     let (reduced, run) =
-        cuffsim_tissue::large_strain::cycle::run(fe, &network, &study.solver).unwrap();
+        cuffsim_tissue::large_strain::cycle::run(tissue, &network, &study.solver).unwrap();
     let (summary, response) = (run.summary, run.response);
     println!(
         "{model}, {mesh} mesh: reduced model over {:.1} kPa built in {:.2} s; its cycle {:.3} s ({} samples)",
@@ -165,7 +164,8 @@ fn main() {
     }
     let t0 = Instant::now();
     let (full, stats) =
-        cuffsim_tissue::large_strain::cycle::run_full_order(fe, &network, &study.solver).unwrap();
+        cuffsim_tissue::large_strain::cycle::run_full_order(tissue, &network, &study.solver)
+            .unwrap();
     let full_s = t0.elapsed().as_secs_f64();
     println!(
         "full order: {full_s:.1} s; {} volume solves and {} for Jacobians of {} unknowns, {} Newton iterations",

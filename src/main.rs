@@ -426,17 +426,14 @@ fn check(study: &Path) -> Result<(), Failure> {
     let tissue = resolved.tissue.model().name();
     // A large-strain law is named, with what runs it (runs, sweeps and the optimiser on a
     // reduced model, `load` and the direct stepper in full).
-    let law = match &resolved.tissue {
-        cuffsim_tissue::ResolvedTissue::Fe(fe) => fe.large_strain.as_ref().map(|m| {
-            let mut names: Vec<&str> = m.regions.iter().map(|r| r.name()).collect();
-            names.dedup();
-            format!(
-                " ({}, large strain: `cuffsim run`, sweeps, optimize and calibrate on a reduced model; `cuffsim load` and the direct stepper in full)",
-                names.join(", ")
-            )
-        }),
-        _ => None,
-    };
+    let law = resolved.tissue.large_strain().map(|ls| {
+        let mut names: Vec<&str> = ls.law().regions.iter().map(|r| r.name()).collect();
+        names.dedup();
+        format!(
+            " ({}, large strain: `cuffsim run`, sweeps, optimize and calibrate on a reduced model; `cuffsim load` and the direct stepper in full)",
+            names.join(", ")
+        )
+    });
     eprintln!(
         "{}: valid; {} bladders, {tissue} tissue{}, {:?} shell reading",
         study.display(),

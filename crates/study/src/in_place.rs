@@ -245,7 +245,7 @@ impl ResolvedStudy {
                 }
             }
             "tissue.youngs_modulus" | "tissue.retardation_time" => {
-                let ResolvedTissue::Fe(fe) = &mut self.tissue else {
+                let Some(fe) = self.tissue.fe_mut() else {
                     return Err(NotInPlace::Key(path.to_string()));
                 };
                 if index.is_some() {

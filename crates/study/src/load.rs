@@ -16,7 +16,7 @@ use cuffsim_fem::finite_strain::newton::{
 };
 use cuffsim_tissue::files::peak_memory_mb;
 use cuffsim_tissue::mesh::{FeMesh, LimbMesh};
-use cuffsim_tissue::{CycleError, FeTissue, ResolvedTissue, TissueError};
+use cuffsim_tissue::{CycleError, LargeStrainFe, ResolvedTissue, TissueError};
 use serde::Serialize;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -101,21 +101,19 @@ pub struct LoadReport {
 }
 
 /// The large-strain tissue of a study, or why the study has none (an input problem).
-fn large_strain_tissue(study: &ResolvedStudy) -> Result<&FeTissue, TissueError> {
-    let ResolvedTissue::Fe(fe) = &study.tissue else {
-        return Err(TissueError::Unsupported(
-            "`load` solves a finite-element tissue: set tissue.model = \"fe\" and tissue.material"
-                .into(),
-        ));
-    };
-    if fe.large_strain.is_none() {
-        return Err(TissueError::Unsupported(
+fn large_strain_tissue(study: &ResolvedStudy) -> Result<&LargeStrainFe, TissueError> {
+    match &study.tissue {
+        ResolvedTissue::LargeStrain(ls) => Ok(ls),
+        ResolvedTissue::Fe(_) => Err(TissueError::Unsupported(
             "tissue.material = \"linear\": its load response is C p (`cuffsim compliance`); \
              `load` needs a large-strain material (neo_hookean, mooney_rivlin, ogden)"
                 .into(),
-        ));
+        )),
+        ResolvedTissue::Lumped(_) => Err(TissueError::Unsupported(
+            "`load` solves a finite-element tissue: set tissue.model = \"fe\" and tissue.material"
+                .into(),
+        )),
     }
-    Ok(fe)
 }
 
 /// Check a request against the study (an input problem when it does not fit).
@@ -157,13 +155,13 @@ pub fn load(
     out_dir: &Path,
     observe: &mut dyn FnMut(Progress),
 ) -> Result<LoadReport, RunError> {
-    let fe = large_strain_tissue(study)?;
+    let large_strain = large_strain_tissue(study)?;
+    let (fe, laws) = (large_strain.tissue(), large_strain.law());
     let pressures = check_request(study, request)?;
-    let laws = fe.large_strain.as_ref().expect("checked above");
     let started = Instant::now();
     let mesh = FeMesh::of(fe)?;
     let mesh_s = started.elapsed().as_secs_f64();
-    let solved = solve_on(&*mesh, fe, &pressures, request, observe)?;
+    let solved = solve_on(&*mesh, large_strain, &pressures, request, observe)?;
     let steps = load_steps(&solved.solution, request.pressure_pa, &solved.linear);
     let small: Vec<_> = laws.regions.iter().map(|m| m.small_strain()).collect();
     let summary = LoadSummary {
@@ -228,15 +226,12 @@ struct Solved {
 /// Solve the large-strain tissue on `mesh` (3D or the half-section: one code path).
 fn solve_on(
     mesh: &dyn LimbMesh,
-    fe: &FeTissue,
+    large_strain: &LargeStrainFe,
     pressures: &[f64],
     request: &LoadRequest,
     observe: &mut dyn FnMut(Progress),
 ) -> Result<Solved, RunError> {
-    let laws = fe
-        .large_strain
-        .as_ref()
-        .expect("checked by large_strain_tissue");
+    let (fe, laws) = (large_strain.tissue(), large_strain.law());
     let tissue = LargeStrainTissue {
         mesh,
         materials: laws.regions.clone(),

@@ -186,7 +186,9 @@ fn limb_surface(
 ) -> Option<(Surface, Vec<SurfaceFrame>)> {
     match &study.tissue {
         ResolvedTissue::Lumped(_) => Some(lumped_limb(study, traj, frames)),
-        ResolvedTissue::Fe(_) => fe_skin(fe?, &study.areas_m2(), traj, frames),
+        ResolvedTissue::Fe(_) | ResolvedTissue::LargeStrain(_) => {
+            fe_skin(fe?, &study.areas_m2(), traj, frames)
+        }
     }
 }
 

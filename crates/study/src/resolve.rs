@@ -171,7 +171,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
     let tissue = crate::tissue_section::resolve_tissue(&cx, &raw.tissue, &shape, &bands, imported)?;
     let lumped = match &tissue {
         ResolvedTissue::Lumped(l) => Some(l),
-        ResolvedTissue::Fe(_) => None,
+        _ => None,
     };
 
     // 4. The orifice.
@@ -265,7 +265,7 @@ fn check_wall_stiffness(
     tissue: &ResolvedTissue,
     bladders: &[Bladder],
 ) -> Result<(), InputError> {
-    let ResolvedTissue::Fe(fe) = tissue else {
+    let Some(fe) = tissue.fe() else {
         return Ok(());
     };
     if bladders.len() < 2 || fe.retardation_s > 0.0 {
@@ -361,7 +361,7 @@ pub(crate) fn study_name(name: &str) -> Result<String, &'static str> {
 }
 
 /// Bladder k as the reduced system sees it, from its inputs as given: V0 = A h0 + V_dead, and
-/// the wall and shell as `reading` combines them (MODEL.md section 2). Resolution and
+/// the wall and shell as `reading` combines them (MODEL.md section 4). Resolution and
 /// [`ResolvedStudy::set_in_place`] both build the bladders with it.
 pub(crate) fn bladder_from_input(
     input: &BladderInput,

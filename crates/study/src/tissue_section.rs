@@ -34,7 +34,7 @@ pub(crate) fn resolve_tissue(
     if model == TissueKind::Lumped {
         return resolve_lumped(cx, t).map(ResolvedTissue::Lumped);
     }
-    resolve_fe(cx, t, model, shape, bands, imported).map(|fe| ResolvedTissue::Fe(Box::new(fe)))
+    resolve_fe(cx, t, model, shape, bands, imported).map(ResolvedTissue::finite_element)
 }
 
 /// Refuse the keys that belong to another model than `model` (and cuffsim's mesher's keys

@@ -684,7 +684,7 @@ fn prepare_tissues(
 ) -> Result<Reductions, SweepError> {
     let t_fact = Instant::now();
     let mut reductions = Reductions::new();
-    let large_strain = |c: &Case| (c.study.tissue.fe()).is_some_and(|f| f.large_strain.is_some());
+    let large_strain = |c: &Case| c.study.tissue.large_strain().is_some();
     // A large-strain model's range is the widest of every case of the sweep, so that each
     // shard, and a resumed run, trains the same model as the whole sweep at once.
     let for_models: Vec<&Case> = if todo.iter().any(|c| large_strain(c)) {

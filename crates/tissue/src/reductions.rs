@@ -14,9 +14,7 @@ use crate::large_strain::shared::SharedModels;
 use crate::linear::{FeReduction, ReductionKey};
 use crate::registry::ResolvedTissue;
 use crate::stations::StationTissue;
-use cuffsim_dynamics::{
-    IntegrationSettings, Network, SimError, Tissue, Trajectory, simulate, simulate_on,
-};
+use cuffsim_dynamics::{IntegrationSettings, Network, SimError, Tissue, Trajectory};
 use std::collections::BTreeMap;
 
 /// What the tissue layer needs of a run's study: its tissue, its footprints, and the network
@@ -54,15 +52,9 @@ impl Reductions {
     /// compliance): [`Reductions::build_large_strain`] builds it.
     pub fn prepare(&mut self, study: &impl TissueCase) -> Result<bool, TissueError> {
         let reduced = self.prepare_tangent(study)?;
-        if let Some(fe) = study.tissue().fe().filter(|f| f.large_strain.is_some()) {
-            let tissue = self.tissue(study).expect("prepared just now");
-            let network = study.network(tissue);
-            (self.large_strain.want(fe, &network, study.solver())).map_err(|e| {
-                TissueError::LargeStrain(format!(
-                    "the cycle on the tangent compliance, which sets the model's load range: {e}"
-                ))
-            })?;
-        }
+        let tissue = self.tissue(study).expect("prepared just now");
+        let network = study.network(tissue);
+        (study.tissue().model()).want_shared(&mut self.large_strain, &network, study.solver())?;
         Ok(reduced)
     }
 
@@ -83,14 +75,7 @@ impl Reductions {
     /// bladders' tissue. None when its tissue (or its large-strain model) was not prepared.
     pub fn cycle(&self, study: &impl TissueCase) -> Option<Result<Trajectory, SimError>> {
         let net = study.network(self.tissue(study)?);
-        let response = study
-            .tissue()
-            .fe()
-            .and_then(|fe| self.large_strain.response(fe));
-        Some(match response {
-            None => simulate(&net, study.solver()),
-            Some(response) => simulate_on(&net, &response?, study.solver()),
-        })
+        (study.tissue().model()).shared_cycle(&self.large_strain, &net, study.solver())
     }
 
     /// The tissue `study`'s vein stations read over its cycle on its prepared tissue: the unit
@@ -98,17 +83,7 @@ impl Reductions {
     /// run), or the shared large-strain model at its load scale. None without an FE tissue or
     /// without a prepared one.
     pub fn stations<'a>(&'a self, study: &'a impl TissueCase) -> Option<StationTissue<'a>> {
-        let fe = study.tissue().fe()?;
-        if fe.large_strain.is_some() {
-            let (model, response) = self.large_strain.model(fe)?;
-            return Some(StationTissue::LargeStrain {
-                model,
-                response: std::borrow::Cow::Owned(response),
-            });
-        }
-        let unit = self.get(study)?;
-        let modulus = study.tissue().model().reference_modulus_pa();
-        Some(StationTissue::linear_at_modulus(fe, unit, modulus))
+        (study.tissue().model()).shared_stations(&self.large_strain, self.get(study))
     }
 
     /// [`Reductions::prepare`] for a single run, which couples a large-strain tissue itself

@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde::ser::SerializeSeq;
 use std::sync::Arc;
 
-/// The lumped tissue: a spring K_s and a dashpot C_s under each bladder (MODEL.md section 2),
+/// The lumped tissue: a spring K_s and a dashpot C_s under each bladder (MODEL.md section 4),
 /// C = diag(A / K_s).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LumpedTissue {
@@ -104,6 +104,47 @@ impl FeTissue {
             Some(i) => i.materials.clone(),
             None => vec![self.material],
         }
+    }
+}
+
+/// A finite-element tissue with a large-strain law: a model of its own
+/// ([`crate::ResolvedTissue::LargeStrain`]), run on its reduced model or in full. Its data is
+/// the FE tissue's, the law in [`FeTissue::large_strain`] (the mesher grades towards the bands'
+/// edges for it, and `resolved.json` writes it as the tissue's `large_strain` block), which
+/// [`LargeStrainFe::new`] makes sure is there.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct LargeStrainFe {
+    tissue: FeTissue,
+}
+
+impl LargeStrainFe {
+    /// The large-strain model of `tissue`, or `tissue` back when it has no law.
+    pub fn new(tissue: Box<FeTissue>) -> Result<Box<Self>, Box<FeTissue>> {
+        if tissue.large_strain.is_some() {
+            Ok(Box::new(Self { tissue: *tissue }))
+        } else {
+            Err(tissue)
+        }
+    }
+
+    /// The FE tissue (its tangent problem: geometry, footprints, the small-strain material).
+    pub fn tissue(&self) -> &FeTissue {
+        &self.tissue
+    }
+
+    /// The FE tissue, to change in place; its law stays ([`FeTissue::large_strain`] is read
+    /// through [`LargeStrainFe::law`]).
+    pub fn tissue_mut(&mut self) -> &mut FeTissue {
+        &mut self.tissue
+    }
+
+    /// The law of each region.
+    pub fn law(&self) -> &LargeStrainMaterial {
+        self.tissue
+            .large_strain
+            .as_ref()
+            .expect("LargeStrainFe::new keeps only tissues with a law")
     }
 }
 

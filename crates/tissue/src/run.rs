@@ -10,7 +10,6 @@ use crate::model::Cycle;
 use crate::reductions::{TissueCase, reduced_tissue};
 use crate::stations::StationTissue;
 use cuffsim_dynamics::Network;
-use std::borrow::Cow;
 use std::time::Instant;
 
 /// A cycle on a study's tissue.
@@ -48,15 +47,6 @@ impl TissueRun {
     /// or the large-strain model the cycle ran on (None: a lumped tissue, or a full-order
     /// cycle, which keeps no model to read).
     pub fn stations<'a>(&'a self, case: &'a impl TissueCase) -> Option<StationTissue<'a>> {
-        if let Some(ls) = &self.cycle.large_strain {
-            return Some(StationTissue::LargeStrain {
-                model: &ls.model,
-                response: Cow::Borrowed(&ls.response),
-            });
-        }
-        Some(StationTissue::linear(
-            case.tissue().fe()?,
-            self.cycle.reduction.as_ref()?,
-        ))
+        case.tissue().model().stations(&self.cycle)
     }
 }

@@ -5,7 +5,6 @@
 use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{IntegrationSettings, simulate};
 use cuffsim_study::resolve_str;
-use cuffsim_tissue::ResolvedTissue;
 use std::path::Path;
 
 /// The bundled phantom with the lines of the given keys replaced (`key = value`, comments and
@@ -35,7 +34,7 @@ fn phantom(edits: &[(&str, String)]) -> cuffsim_study::ResolvedStudy {
 /// |p_direct - p_reduced| over the run, relative to each bladder's peak p.
 fn compare(edits: &[(&str, String)], rtol: f64) -> f64 {
     let study = phantom(edits);
-    let ResolvedTissue::Fe(fe) = &study.tissue else {
+    let Some(fe) = study.tissue.fe() else {
         panic!("the phantom has an FE tissue")
     };
     let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();

@@ -66,7 +66,7 @@ fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
     // The bundled regression study: one band over a 50 mm slice on a 15 mm bone, sliding ends.
     let (path, text) = bundled("lumped-vs-fe.toml");
     let study = cuffsim_study::resolve_str(&path, &text).unwrap();
-    let cuffsim_tissue::ResolvedTissue::Fe(fe) = &study.tissue else {
+    let Some(fe) = study.tissue.fe() else {
         panic!("an FE study")
     };
     let m = fe.material;

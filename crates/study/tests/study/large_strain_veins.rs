@@ -32,11 +32,11 @@ fn study() -> cuffsim_study::ResolvedStudy {
 #[test]
 fn a_stations_external_pressure_is_the_large_strain_models_mean_pressure_there() {
     let study = study();
-    let fe = study.tissue.fe().unwrap();
+    let large_strain = study.tissue.large_strain().unwrap();
     let (tissue, _) = cuffsim_tissue::reduced_tissue(&study, false).unwrap();
     let network = study.network(tissue);
     let (traj, run) =
-        cuffsim_tissue::large_strain::cycle::run(fe, &network, &study.solver).unwrap();
+        cuffsim_tissue::large_strain::cycle::run(large_strain, &network, &study.solver).unwrap();
     let (model, response) = (run.model, run.response);
     let veins: &ResolvedVeins = study.veins.as_ref().unwrap();
     let tissue = StationTissue::LargeStrain {

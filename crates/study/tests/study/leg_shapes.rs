@@ -4,7 +4,6 @@
 
 use cuffsim_study::resolve::resolve_str;
 use cuffsim_tissue::FeTissue;
-use cuffsim_tissue::ResolvedTissue;
 use cuffsim_tissue::TissueModel;
 use std::path::{Path, PathBuf};
 
@@ -21,9 +20,10 @@ fn study(name: &str, edits: &[(&str, &str)]) -> FeTissue {
         assert!(text.contains(old), "{name} has no `{old}`");
         text = text.replacen(old, new, 1);
     }
-    match resolve_str(&path, &text).unwrap().tissue {
-        ResolvedTissue::Fe(fe) => *fe,
-        other => panic!("{name}: not an FE tissue: {other:?}"),
+    let tissue = resolve_str(&path, &text).unwrap().tissue;
+    match tissue.fe() {
+        Some(fe) => fe.clone(),
+        None => panic!("{name}: not an FE tissue: {tissue:?}"),
     }
 }
 

@@ -114,7 +114,7 @@ fn three_layer(
 }
 
 fn key(study: &ResolvedStudy) -> ModelKey {
-    ModelKey::of(study.tissue.fe().expect("an FE tissue")).expect("a large-strain law")
+    ModelKey::of(study.tissue.large_strain().expect("a large-strain tissue"))
 }
 
 /// A shared large-strain model over a multi-region mesh is keyed by every region's law at

@@ -4,9 +4,9 @@
 
 use super::full_order::{FullOrderStats, FullOrderTissue};
 use super::response::{LargeStrainResponse, LargeStrainSummary, build_response, tissue_at_peaks};
-use crate::error::{CycleError, TissueError};
+use crate::error::CycleError;
 use crate::mesh::{FeMesh, LimbMesh};
-use crate::resolved::{FeTissue, LargeStrainMaterial};
+use crate::resolved::{FeTissue, LargeStrainFe, LargeStrainMaterial};
 use cuffsim_dynamics::{IntegrationSettings, Network, SimError, Trajectory, simulate, simulate_on};
 use cuffsim_fem::reduced::ReducedModel;
 use std::sync::Arc;
@@ -43,11 +43,11 @@ pub const RANGE_ATTEMPTS: usize = 3;
 /// cycle that leaves it is run again on a model over 1.4 times it, up to [`RANGE_ATTEMPTS`]
 /// models. With the reduced model the cycle ran on (the veins' stations read its stress).
 pub fn run(
-    fe: &FeTissue,
+    tissue: &LargeStrainFe,
     network: &Network,
     solver: &IntegrationSettings,
 ) -> Result<(Trajectory, LargeStrainRun), CycleError> {
-    let (mut range, mut from, attempts) = match fe.load_range_pa {
+    let (mut range, mut from, attempts) = match tissue.tissue().load_range_pa {
         Some(r) => (r, "tissue.load_range".to_string(), 1),
         None => {
             let linear = simulate(network, solver)?;
@@ -62,7 +62,7 @@ pub fn run(
         }
     };
     for attempt in 1..=attempts {
-        let (response, mut summary, model) = build_response(fe, range, from.clone())?;
+        let (response, mut summary, model) = build_response(tissue, range, from.clone())?;
         let started = std::time::Instant::now();
         match simulate_on(network, &response, solver) {
             Ok(traj) => {
@@ -92,7 +92,7 @@ pub fn run(
                      pressure), which no load range of the large-strain model covers"
                 )));
             }
-            Err(e @ SimError::TissueRange { .. }) if fe.load_range_pa.is_some() => {
+            Err(e @ SimError::TissueRange { .. }) if tissue.tissue().load_range_pa.is_some() => {
                 return Err(CycleError::Load(format!(
                     "{e} (tissue.load_range = {:.1} kPa: raise it, or leave it out and the run \
                      chooses one)",
@@ -117,14 +117,11 @@ pub fn run(
 /// ([`FullOrderTissue`]). The reference of the reduced model, and its speed's
 /// baseline.
 pub fn run_full_order(
-    fe: &FeTissue,
+    tissue: &LargeStrainFe,
     network: &Network,
     solver: &IntegrationSettings,
 ) -> Result<(Trajectory, FullOrderStats), CycleError> {
-    let laws = fe
-        .large_strain
-        .as_ref()
-        .ok_or_else(|| TissueError::Unsupported("the tissue has no large-strain law".into()))?;
+    let (fe, laws) = (tissue.tissue(), tissue.law());
     full_order_cycle(FeMesh::of(fe)?.shared(), fe, laws, network, solver)
 }
 

@@ -3,9 +3,9 @@
 //! cycle costs what a lumped one does. Built from the tissue's mesh and laws over a load range
 //! chosen before the cycle ([`super::cycle::run`]).
 
-use crate::error::{CycleError, TissueError};
+use crate::error::CycleError;
 use crate::mesh::FeMesh;
-use crate::resolved::FeTissue;
+use crate::resolved::LargeStrainFe;
 use cuffsim_dynamics::{Network, TissueResponse, Trajectory};
 use cuffsim_fem::reduced::response_surface::ResponseSurface;
 use cuffsim_fem::reduced::{ReducedModel, ReducedReport, ReducedSettings, SurfaceReport};
@@ -189,17 +189,14 @@ pub struct BladderAtPeak {
     pub cross_talk: Option<f64>,
 }
 
-/// Build the integrator's tissue for `fe`'s large-strain law over `[0, range_pa]`.
+/// Build the integrator's tissue for `tissue`'s large-strain law over `[0, range_pa]`.
 pub fn build_response(
-    fe: &FeTissue,
+    tissue: &LargeStrainFe,
     range_pa: f64,
     range_from: String,
 ) -> Result<(LargeStrainResponse, LargeStrainSummary, ReducedModel), CycleError> {
     let started = std::time::Instant::now();
-    let laws = fe
-        .large_strain
-        .as_ref()
-        .ok_or_else(|| TissueError::Unsupported("the tissue has no large-strain law".into()))?;
+    let (fe, laws) = (tissue.tissue(), tissue.law());
     let settings = ReducedSettings {
         range_pa,
         ..ReducedSettings::default()

@@ -2,12 +2,9 @@
 //! optimiser's or a calibration's evaluations that differ only outside the tissue, or in its
 //! modulus E, run on one model.
 //!
-//! Why E does not need a new model: when every modulus of the tissue is proportional to E (one
-//! law, or regions in fixed ratios, each law's shape constants such as Ogden's alpha fixed),
-//! the equilibrium under contact pressures p on modulus E is the one under p E_ref / E on
-//! E_ref (the first Piola stress is linear in the moduli at a given deformation). So a model
-//! trained at E_ref over [0, R] serves every E whose loads stay within R E / E_ref
-//! ([`LargeStrainResponse`] reads it through that load scale). Studies
+//! Why E does not need a new model: a model trained at E_ref over [0, R] serves every E whose
+//! loads stay within R E / E_ref, read at the load scale E_ref / E ([`crate::modulus`]; the
+//! first Piola stress is linear in the moduli at a given deformation). Studies
 //! share a model when their tangent problems share a reduction at unit modulus and their laws
 //! are equal at unit base modulus ([`ModelKey`]); anything else (another mesh, support, law,
 //! or ratio between regions) is another key and another model.
@@ -24,7 +21,8 @@ use super::response::{LargeStrainResponse, LargeStrainSummary, build_response};
 use crate::error::{CycleError, TissueError};
 use crate::linear::ReductionKey;
 use crate::linear::reduction::reduction_key;
-use crate::resolved::FeTissue;
+use crate::modulus;
+use crate::resolved::LargeStrainFe;
 use cuffsim_dynamics::{IntegrationSettings, Network, SimError};
 use cuffsim_fem::reduced::ReducedModel;
 use std::collections::BTreeMap;
@@ -38,9 +36,9 @@ pub struct ModelKey {
 }
 
 impl ModelKey {
-    /// The key of `fe`'s large-strain model (None: the tissue is linear).
-    pub fn of(fe: &FeTissue) -> Option<ModelKey> {
-        let laws = fe.large_strain.as_ref()?;
+    /// The key of `tissue`'s large-strain model.
+    pub fn of(tissue: &LargeStrainFe) -> ModelKey {
+        let (fe, laws) = (tissue.tissue(), tissue.law());
         let base_pa = fe.material.youngs_modulus_pa;
         let unit: Vec<String> = (laws.regions.iter())
             .map(|law| {
@@ -56,10 +54,10 @@ impl ModelKey {
                 format!("{}({})", at_unit.name(), constants.join(","))
             })
             .collect();
-        Some(ModelKey {
+        ModelKey {
             tangent: reduction_key(fe),
             laws: unit.join(";"),
-        })
+        }
     }
 }
 
@@ -73,15 +71,16 @@ struct Built {
 }
 
 impl Built {
-    /// The response at `fe`'s modulus: the load scale E_ref / E.
-    fn read_at(&self, fe: &FeTissue) -> LargeStrainResponse {
-        (self.response).at_load_scale(self.modulus_pa / fe.material.youngs_modulus_pa)
+    /// The response at `tissue`'s modulus, at the load scale E_ref / E ([`crate::modulus`]).
+    fn read_at(&self, tissue: &LargeStrainFe) -> LargeStrainResponse {
+        let e = tissue.tissue().material.youngs_modulus_pa;
+        (self.response).at_load_scale(modulus::load_scale(self.modulus_pa, e))
     }
 }
 
 /// The widest range asked for under one key so far.
 struct Wanted {
-    fe: FeTissue,
+    tissue: LargeStrainFe,
     /// The range per unit modulus, R / E.
     range_per_pa: f64,
     from: String,
@@ -101,19 +100,18 @@ pub struct SharedModels {
 }
 
 impl SharedModels {
-    /// Note the range `fe` needs (the cycle of `network`, on the tangent compliance, with
-    /// `solver` sets it unless `tissue.load_range` does). Nothing for a linear tissue. A run
-    /// that needs more than a model already built under its key has that model rebuilt by the
-    /// next [`SharedModels::build`].
+    /// Note the range `tissue` needs (the cycle of `network`, on the tangent compliance, with
+    /// `solver` sets it unless `tissue.load_range` does). A run that needs more than a model
+    /// already built under its key has that model rebuilt by the next
+    /// [`SharedModels::build`].
     pub fn want(
         &mut self,
-        fe: &FeTissue,
+        tissue: &LargeStrainFe,
         network: &Network,
         solver: &IntegrationSettings,
     ) -> Result<(), SimError> {
-        let Some(key) = ModelKey::of(fe) else {
-            return Ok(());
-        };
+        let key = ModelKey::of(tissue);
+        let fe = tissue.tissue();
         let e = fe.material.youngs_modulus_pa;
         let (range_pa, from) = match fe.load_range_pa {
             Some(r) => (r, "tissue.load_range".to_string()),
@@ -137,12 +135,12 @@ impl SharedModels {
             Some(Entry::Wanted(w)) => {
                 w.studies += 1;
                 if range_per_pa > w.range_per_pa {
-                    (w.fe, w.range_per_pa, w.from) = (fe.clone(), range_per_pa, from);
+                    (w.tissue, w.range_per_pa, w.from) = (tissue.clone(), range_per_pa, from);
                 }
             }
             _ => {
                 let wanted = Wanted {
-                    fe: fe.clone(),
+                    tissue: tissue.clone(),
                     range_per_pa,
                     from,
                     studies: 1,
@@ -158,13 +156,13 @@ impl SharedModels {
         let mut built = 0;
         for entry in self.map.values_mut() {
             let Entry::Wanted(w) = entry else { continue };
-            let e = w.fe.material.youngs_modulus_pa;
+            let e = w.tissue.tissue().material.youngs_modulus_pa;
             let from = if w.studies > 1 {
                 format!("the widest of {} runs: {}", w.studies, w.from)
             } else {
                 w.from.clone()
             };
-            let (response, summary, model) = build_response(&w.fe, w.range_per_pa * e, from)
+            let (response, summary, model) = build_response(&w.tissue, w.range_per_pa * e, from)
                 .map_err(|e| match e {
                     CycleError::Tissue(t) => t,
                     other => TissueError::LargeStrain(other.to_string()),
@@ -180,28 +178,24 @@ impl SharedModels {
         Ok(built)
     }
 
-    /// `fe`'s large-strain tissue at its modulus: None for a linear tissue, and `Some(None)`
-    /// for a large-strain one whose model was not built.
-    pub fn response(&self, fe: &FeTissue) -> Option<Option<LargeStrainResponse>> {
-        let built = self.built(fe)?;
-        Some(built.map(|b| b.read_at(fe)))
+    /// `tissue`'s large-strain tissue at its modulus (None: its model was not built).
+    pub fn response(&self, tissue: &LargeStrainFe) -> Option<LargeStrainResponse> {
+        Some(self.built(tissue)?.read_at(tissue))
     }
 
     /// The reduced model behind [`SharedModels::response`], with that response (read at
-    /// `fe`'s modulus). None: a linear tissue, or a model not built.
-    pub fn model(&self, fe: &FeTissue) -> Option<(&ReducedModel, LargeStrainResponse)> {
-        let built = self.built(fe)?;
-        built.map(|b| (&b.model, b.read_at(fe)))
+    /// `tissue`'s modulus). None: a model not built.
+    pub fn model(&self, tissue: &LargeStrainFe) -> Option<(&ReducedModel, LargeStrainResponse)> {
+        let built = self.built(tissue)?;
+        Some((&built.model, built.read_at(tissue)))
     }
 
-    /// `fe`'s built model, from its key (None: a linear tissue; `Some(None)`: a model not
-    /// built).
-    fn built(&self, fe: &FeTissue) -> Option<Option<&Built>> {
-        let key = ModelKey::of(fe)?;
-        Some(match self.map.get(&key) {
+    /// `tissue`'s built model, from its key (None: not built).
+    fn built(&self, tissue: &LargeStrainFe) -> Option<&Built> {
+        match self.map.get(&ModelKey::of(tissue)) {
             Some(Entry::Built(b)) => Some(b.as_ref()),
             _ => None,
-        })
+        }
     }
 
     /// The models built, as `summary.json`'s `large_strain` block reports one (without the

@@ -6,6 +6,7 @@
 
 use crate::error::TissueError;
 use crate::mesh::FeMesh;
+use crate::modulus;
 use crate::resolved::{FeTissue, ImportedTissue};
 use cuffsim_dynamics::Tissue;
 use cuffsim_fem::{ReductionOptions, TissueCompliance};
@@ -74,11 +75,9 @@ fn progress(msg: std::fmt::Arguments<'_>) {
 }
 
 impl FeReduction {
-    /// C of this unit-modulus reduction at `youngs_modulus_pa` (C / E). The one place the
-    /// scaling is done, so a sweep's shared reduction and a single run give the same bits.
+    /// C of this unit-modulus reduction at `youngs_modulus_pa` (C / E, [`crate::modulus`]).
     pub fn compliance_at_modulus(&self, youngs_modulus_pa: f64) -> Vec<f64> {
-        let inv = 1.0 / youngs_modulus_pa;
-        self.compliance.c_m3_pa.iter().map(|x| x * inv).collect()
+        modulus::at_modulus(&self.compliance.c_m3_pa, youngs_modulus_pa)
     }
 
     /// Turn a reduction at E = 1 Pa into the one at `youngs_modulus_pa` (homogeneous, linear
@@ -93,12 +92,10 @@ impl FeReduction {
     }
 }
 
-/// Unit-modulus displacement fields `phi` at `youngs_modulus_pa` (phi / E): the one scaling a
-/// single run's fields and a shared reduction's both go through, so they agree bit for bit.
+/// Unit-modulus displacement fields `phi` at `youngs_modulus_pa` (phi / E, [`crate::modulus`]).
 pub fn fields_at_modulus(phi: &[Vec<f64>], youngs_modulus_pa: f64) -> Vec<Vec<f64>> {
-    let inv = 1.0 / youngs_modulus_pa;
     (phi.iter())
-        .map(|p| p.iter().map(|x| x * inv).collect())
+        .map(|p| modulus::at_modulus(p, youngs_modulus_pa))
         .collect()
 }
 

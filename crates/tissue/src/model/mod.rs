@@ -1,8 +1,10 @@
 //! The tissue as a run sees it, whatever the model: [`TissueModel`], with one implementation
-//! per model (the lumped springs, [`LumpedTissue`]; the finite-element limb, 3D or
-//! axisymmetric, [`FeTissue`]). A run, a sweep and the optimiser ask the model, not the enum,
-//! for everything below, so a new tissue model is one more implementation and one more variant
-//! of [`crate::ResolvedTissue`] (which only says which model a study file chose and writes it to
+//! per model, each in a module of its own: the lumped springs ([`lumped`], on
+//! [`LumpedTissue`]), the linear finite-element limb, 3D or axisymmetric ([`linear_fe`], on
+//! [`FeTissue`]), and the finite-element limb with a large-strain law ([`large_strain_fe`], on
+//! [`LargeStrainFe`]). A run, a sweep and the optimiser ask the model, not the enum, for
+//! everything below, so a new tissue model is one more module and one more variant of
+//! [`crate::ResolvedTissue`] (which only says which model a study file chose and writes it to
 //! `resolved.json`). docs/ARCHITECTURE.md, "To add X, touch Y".
 //!
 //! The steps, in the order a run takes them:
@@ -13,17 +15,28 @@
 //!    retardation times), from the cached reduction;
 //! 4. [`TissueModel::cycle`]: the run's cycle on that tissue, the model's way (the compliance
 //!    itself, or a large-strain law's reduced model or full-order tissue);
-//! 5. [`TissueModel::figures`], [`TissueModel::write_outputs`]: what the run reports of the
-//!    tissue, from the reduction at the study's modulus.
+//! 5. [`TissueModel::figures`], [`TissueModel::write_outputs`], [`TissueModel::stations`]:
+//!    what the run reports of the tissue, from the reduction at the study's modulus or the
+//!    model its cycle ran on.
+//!
+//! Sweeps and the optimiser share one model between their cases where the model has one to
+//! share (the large-strain reduced model): [`TissueModel::want_shared`] for each case, one
+//! build, then [`TissueModel::shared_cycle`] and [`TissueModel::shared_stations`] per case.
+
+pub mod large_strain_fe;
+pub mod linear_fe;
+pub mod lumped;
 
 use crate::error::{CycleError, TissueError};
-use crate::large_strain;
 use crate::large_strain::cycle::LargeStrainRun;
 use crate::large_strain::full_order::FullOrderStats;
+use crate::large_strain::shared::SharedModels;
 use crate::linear::figures::TissueSummary;
-use crate::linear::{FeReduction, ReductionKey, figures, files, reduction};
-use crate::resolved::{FeTissue, LumpedTissue};
-use cuffsim_dynamics::{IntegrationSettings, Network, Tissue, Trajectory, simulate};
+use crate::linear::{FeReduction, ReductionKey};
+#[cfg(doc)]
+use crate::resolved::{FeTissue, LargeStrainFe, LumpedTissue};
+use crate::stations::StationTissue;
+use cuffsim_dynamics::{IntegrationSettings, Network, SimError, Tissue, Trajectory, simulate};
 use std::io;
 use std::path::PathBuf;
 
@@ -53,7 +66,7 @@ pub struct Cycle {
 }
 
 /// The cycle on the compliance itself (`dynamics::simulate`), `reduction` kept.
-fn on_compliance(
+pub(crate) fn on_compliance(
     network: &Network,
     solver: &IntegrationSettings,
     reduction: Option<FeReduction>,
@@ -167,148 +180,44 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
     fn has_field(&self) -> bool {
         false
     }
-}
 
-impl TissueModel for LumpedTissue {
-    fn name(&self) -> &'static str {
-        "lumped"
+    /// The tissue the veins' stations read over a single run's `cycle` (None: a tissue
+    /// without stress inside it, or a cycle that kept nothing to read).
+    fn stations<'a>(&'a self, _cycle: &'a Cycle) -> Option<StationTissue<'a>> {
+        None
     }
 
-    fn bladder_tissue(&self, areas_m2: &[f64], _unit: Option<&FeReduction>) -> Tissue {
-        Tissue::lumped(areas_m2, &self.stiffness_pa_m, &self.damping_pa_s_m)
-    }
-
-    fn direct_stepper(&self) -> DirectStepper {
-        DirectStepper::Refused(
-            "`direct` steps a finite-element tissue: set tissue.model = \"fe\"".into(),
-        )
-    }
-}
-
-impl TissueModel for FeTissue {
-    fn name(&self) -> &'static str {
-        self.model_name()
-    }
-
-    fn reduction_key(&self) -> Option<ReductionKey> {
-        Some(reduction::reduction_key(self))
-    }
-
-    fn reduce_at_unit_modulus(&self, keep_matrix: bool) -> Result<FeReduction, TissueError> {
-        reduction::reduce_at_unit_modulus(self, keep_matrix)
-    }
-
-    fn reference_modulus_pa(&self) -> f64 {
-        self.material.youngs_modulus_pa
-    }
-
-    fn bladder_tissue(&self, areas_m2: &[f64], unit: Option<&FeReduction>) -> Tissue {
-        let unit = unit.expect("an FE tissue's bladder tissue comes from its reduction");
-        reduction::network_tissue(
-            self,
-            unit.compliance_at_modulus(self.material.youngs_modulus_pa),
-            areas_m2.len(),
-        )
-    }
-
-    fn figures(
+    /// Note in `shared` what the model shared by a sweep's or an optimiser's cases must cover,
+    /// from this case's bladders' `network` on the reduction's compliance. Default: the model
+    /// shares nothing beyond its reduction.
+    fn want_shared(
         &self,
-        reduction: &FeReduction,
-        areas_m2: &[f64],
-        trajectory: &Trajectory,
-    ) -> Option<TissueFigures> {
-        let (summary, vein_series) = figures::tissue_summary(self, reduction, areas_m2, trajectory);
-        Some(TissueFigures {
-            summary,
-            vein_series,
-        })
-    }
-
-    fn write_outputs(
-        &self,
-        path: &dyn Fn(&str) -> PathBuf,
-        reduction: &FeReduction,
-        run: Option<RunFields<'_>>,
-    ) -> io::Result<()> {
-        files::write_outputs(path, self, reduction, None)?;
-        let Some(run) = run else {
-            return Ok(());
-        };
-        if !reduction.veins.is_empty() {
-            files::write_vein_series(
-                &path("veins_timeseries.csv"),
-                run.trajectory,
-                &reduction.veins,
-                &run.figures.vein_series,
-            )?;
-        }
-        if let Some(dt) = run.frame_interval_s {
-            files::write_frames(path, reduction, run.areas_m2, run.trajectory, dt)?;
-        }
+        _shared: &mut SharedModels,
+        _network: &Network,
+        _solver: &IntegrationSettings,
+    ) -> Result<(), TissueError> {
         Ok(())
     }
 
-    fn veins(&self) -> &[(String, [f64; 3])] {
-        &self.veins
-    }
-
-    /// A large-strain tissue is solved in full inside the reduced path's integrator; a
-    /// linear one by the monolithic stepper, which steps the 3D displacement form only.
-    fn direct_stepper(&self) -> DirectStepper {
-        if self.large_strain.is_some() {
-            return DirectStepper::FullOrder;
-        }
-        if self.axisymmetric {
-            return DirectStepper::Refused(
-                "`direct` steps the 3D tissue: set tissue.model = \"fe\" (not axisymmetric)".into(),
-            );
-        }
-        // Every region's nu: one of them at 0.4 or more selects the mixed form on the reduced
-        // path, and the cross-check must compare one discretisation.
-        let materials = self.materials();
-        if self.formulation.is_mixed(&materials) {
-            let nu = materials
-                .iter()
-                .map(|m| m.poisson_ratio)
-                .fold(f64::NEG_INFINITY, f64::max);
-            return DirectStepper::Refused(format!(
-                "`direct` solves the displacement form with preconditioned CG (it needs a positive definite \
-                 operator), but nu = {nu} selects the mixed form: set tissue.formulation = \"displacement\" \
-                 (the reduced path then uses the same form, so the two compare)"
-            ));
-        }
-        DirectStepper::Monolithic
-    }
-
-    /// A linear tissue cycles on its compliance; a large-strain one on its reduced model, or in
-    /// full (`full_order`). Its figures and files then come from the large-strain model, not
-    /// the tangent, so the linear reduction is not kept.
-    fn cycle(
+    /// A case's cycle of `network` (its tissue this model's bladder tissue) once the shared
+    /// models are built. Default: the cycle on the compliance itself. None: the shared model
+    /// this case needs was not built.
+    fn shared_cycle(
         &self,
+        _shared: &SharedModels,
         network: &Network,
         solver: &IntegrationSettings,
-        reduction: Option<FeReduction>,
-        full_order: bool,
-    ) -> Result<Cycle, CycleError> {
-        if self.large_strain.is_none() {
-            return on_compliance(network, solver, reduction);
-        }
-        let (trajectory, large_strain, full_order) = if full_order {
-            let (trajectory, stats) = large_strain::cycle::run_full_order(self, network, solver)?;
-            (trajectory, None, Some(stats))
-        } else {
-            let (trajectory, run) = large_strain::cycle::run(self, network, solver)?;
-            (trajectory, Some(run), None)
-        };
-        Ok(Cycle {
-            trajectory,
-            reduction: None,
-            large_strain,
-            full_order,
-        })
+    ) -> Option<Result<Trajectory, SimError>> {
+        Some(simulate(network, solver))
     }
 
-    fn has_field(&self) -> bool {
-        true
+    /// The tissue a case's veins' stations read, from `unit` (the cached reduction at unit
+    /// modulus) or the shared model. None: nothing to read, or not prepared.
+    fn shared_stations<'a>(
+        &'a self,
+        _shared: &'a SharedModels,
+        _unit: Option<&'a FeReduction>,
+    ) -> Option<StationTissue<'a>> {
+        None
     }
 }
