@@ -3,9 +3,9 @@
 //! E = 50 kPa, nu = 0.45, default preset, 126 700 unknowns). For each variant it prints the
 //! ordering's time, the factor's stored values, its flops (CHOLMOD's definition, on the stored
 //! pattern) and the numeric factorisation's time in interleaved rounds with their median, so
-//! a slow moment of this shared machine falls on every variant alike (issue 20).
+//! a slow moment of this shared machine falls on every variant alike.
 //!
-//! Variants: METIS on the whole node graph (the ordering before issue 20) and on the corner
+//! Variants: METIS on the whole node graph (the earlier ordering) and on the corner
 //! graph (today's), then faer's supernode relaxation (`relax`, see faer's
 //! `SymbolicSupernodalParams`) looser and tighter than its default, which is CHOLMOD's.
 //!

@@ -1,7 +1,7 @@
 //! From geometry to the compliance matrix of the six-band phantom (R = 55 mm, L = 200 mm, bone
 //! 15 mm, sliding ends, E = 50 kPa, nu = 0.45) at the three mesh presets, with AMD and METIS
 //! orderings (METIS on the corner graph, the default; `--nodes`: also on the whole node graph,
-//! the ordering before issue 20). Prints unknowns, nonzeros of K and L, the factorisation's flops (on the stored
+//! the earlier ordering). Prints unknowns, nonzeros of K and L, the factorisation's flops (on the stored
 //! pattern, CHOLMOD's definition) and the GFLOP/s its numeric phase achieved, and the time of
 //! every stage.
 //!

@@ -3,7 +3,7 @@
 //! nu = 0.45, so the mixed form as `cuffsim load` takes it) under a follower pressure on
 //! every band, against the linear compliance of the same mesh and form. Prints each load
 //! step's Newton residuals, the footprint volumes against the linear C p, the times and the
-//! peak memory (issue 17's benchmark: what `cuffsim load studies/paper-phantom-neo-hookean.toml
+//! peak memory (what `cuffsim load studies/paper-phantom-neo-hookean.toml
 //! --pressure "30 kPa"` solves).
 //!
 //! Run: `cargo bench --bench large_strain [-- coarse|default|fine] [-- PRESSURE_KPA]

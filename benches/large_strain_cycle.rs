@@ -1,4 +1,4 @@
-//! The reduced large-strain model against the full-order tissue on one cycle (issue 18): the
+//! The reduced large-strain model against the full-order tissue on one cycle: the
 //! bundled `paper-phantom-neo-hookean.toml` on the section (its whole 38 s six-bladder cycle at
 //! 7 mg/s, rtol 1e-8, output every 10 ms), once on its reduced model's response surface and once
 //! with every volume a full static solve of the mesh (`cuffsim_tissue::large_strain::full_order`), in the

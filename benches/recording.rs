@@ -2,7 +2,7 @@
 //! `recording.rrd`, interleaved, and the difference of the medians against the run without it,
 //! after the tissue's reduction (which the run times itself); also the recording's own time in
 //! the run (opening and logging it, and waiting for its file after the others) and its size.
-//! Targets (README): <= 25 % for the lumped study, <= 10 % for the FE phantom. The paper's
+//! Targets: <= 25 % for the lumped study, <= 10 % for the FE phantom. The paper's
 //! lumped study, and the FE phantom at the default and the fine preset (the fine one: the size
 //! bound of a 38 s cycle at fine resolution).
 //!

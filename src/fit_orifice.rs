@@ -1,4 +1,4 @@
-//! `cuffsim fit-orifice`: identify C, b, m from a charge or discharge record (MODEL.md section 3).
+//! `cuffsim fit-orifice`: identify C, b, m from a charge or discharge record (docs/model.md section 3).
 
 use crate::Failure;
 use cuffsim_identify::{DischargeRecord, OrificeFit, Setup};

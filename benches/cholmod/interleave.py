@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """faer's numeric factorisation against CHOLMOD's on the same matrix, in interleaved pairs, and
-the median ratio (issue 20's measure; this machine's speed drifts, so the two alternate).
+the median ratio (this machine's speed drifts, so the two alternate).
 
     cc -O2 -I/usr/include/suitesparse benches/cholmod/compare.c -lcholmod -lsuitesparseconfig \
        -o /tmp/cholmod-compare                       # Debian: libsuitesparse-dev, and

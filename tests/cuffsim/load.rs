@@ -1,4 +1,4 @@
-//! `cuffsim load` end to end (issue 17): the large-strain tissue of a study file under a static
+//! `cuffsim load` end to end: the large-strain tissue of a study file under a static
 //! pressure, its files checked from the files alone; and the study keys of the hyperelastic
 //! materials, each bad input a located error with exit code 2.
 
@@ -510,7 +510,7 @@ fn load_runs_on_the_axisymmetric_section() {
     assert!(!vtu.contains("NaN") && !vtu.contains("inf"));
 }
 
-/// `cuffsim run` couples the bladders to the large-strain tissue (issue 18) through its reduced
+/// `cuffsim run` couples the bladders to the large-strain tissue through its reduced
 /// model: the bundled study on the section (peak pc about 49 kPa) runs, reports the model
 /// (range, size, the response surface's error against the reduced model) and the tissue at
 /// the peaks, and its contact pressures run above the linear tissue's: the neo-Hookean band

@@ -1,4 +1,4 @@
-//! Venous return end to end (issue 19): `studies/venous-return.toml` on the coarse section, its
+//! Venous return end to end: `studies/venous-return.toml` on the coarse section, its
 //! files checked from the files alone, and the `[veins]` keys' bad input, each a located error
 //! with exit code 2.
 
@@ -495,13 +495,13 @@ fn a_venous_goal_beats_a_scan_and_meets_its_contact_pressure_limit() {
     );
 }
 
-/// studies/venous-timing.toml as bundled, against what the README reports of it and compares
+/// studies/venous-timing.toml as bundled, against what docs/guide/veins.md reports of it and compares
 /// with Kamm et al. 1986 and Dai et al. 1999: uniform compression (every chamber at once, no
 /// gradient) expels clearly less from the deep vein than the best sequential cycle (at least
 /// 8 % less; 12 % when measured); the best onset interval lies in 0.25-0.5 s (Kamm: 0-0.5 s);
 /// longer intervals expel less and less; with the gradient the best cycle expels more than
 /// without; and uniform compression gives a higher peak velocity than graded sequential
-/// compression at the same intervals (Dai: slightly higher; here far higher, README says why).
+/// compression at the same intervals (Dai: slightly higher; here far higher, docs/guide/veins.md says why).
 #[test]
 fn the_timing_study_orders_uniform_and_sequential_compression_as_the_readme_says() {
     let dir = tempfile::tempdir().unwrap();
@@ -642,7 +642,7 @@ fn veins_on_a_large_strain_tissue_share_its_model_across_moduli() {
     }
     println!("sweep on the shared model against single runs: {worst:.2e} at most");
     // Measured 1.31e-6 with every NNLS step scanning all columns, 4.88e-6 since the steps
-    // between scans choose among the last scan's largest (2026-12-22): the two models are
+    // between scans choose among the last scan's largest: the two models are
     // separate fits (another range, other sampled elements, each within 1e-4 of its
     // training forces), so this is their difference, not the scaling's; held to 3x.
     assert!(worst < 1.5e-5, "{worst}");

@@ -7,7 +7,7 @@ a fit that recovers the parameters checks the fit, not an integrator against its
 
 The test: a rigid chamber of V = 0.25 L, isothermal at 293.15 K, discharging through the
 orifice to the atmosphere (101325 Pa). The orifice: C = 1.2e-9 m^3/(s Pa), b = 0.42, m = 0.55,
-laminar branch above r = 0.999 (MODEL.md section 2), rho0 = 1.185 kg/m^3, K_T = 1.
+laminar branch above r = 0.999 (docs/model.md section 2), rho0 = 1.185 kg/m^3, K_T = 1.
 
 Records (1 kHz samples, columns time_s and p1_pa = chamber gauge pressure in Pa):
 - orifice-discharge-300kpa.csv        from 300 kPa gauge, 6 s, no noise (choked phase present)

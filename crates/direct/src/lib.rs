@@ -1,4 +1,4 @@
-//! The direct coupled time-stepper (MODEL.md section 5, last paragraph): the whole FE
+//! The direct coupled time-stepper (docs/model.md section 5, last paragraph): the whole FE
 //! displacement field and every bladder's gas advanced together, as a general FE code would run
 //! it, with nothing shared with the reduced path (compliance matrix, reduced integrator) but the
 //! element assembly. It is the independent cross-check of the reduced path and the honest
@@ -12,7 +12,7 @@
 //! ```text
 //!     dm_k/dt                               = q_k(t, p_k)
 //!     (tau K + sum_k c_k b_k b_k^T) du/dt   = -K u - sum_k (p_k + w_k b_k^T u) b_k
-//!     p_k = p(m_k, V0_k + dV_k)             (ideal gas with the shell, MODEL.md section 1)
+//!     p_k = p(m_k, V0_k + dV_k)             (ideal gas with the shell, docs/model.md section 1)
 //! ```
 //!
 //! a system `M y' = F(t, y)` with a constant, possibly singular M (tau = 0 and no wall

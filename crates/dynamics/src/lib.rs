@@ -1,4 +1,4 @@
-//! The reduced system of cuffsim (MODEL.md sections 4 and 5): bladders with gas, wall and shell
+//! The reduced system of cuffsim (docs/model.md sections 4 and 5): bladders with gas, wall and shell
 //! on a tissue known only through its compliance matrix, integrated over the valve schedule.
 //!
 //! One integrator serves the lumped tissue (C diagonal) and the finite-element tissue (C full):

@@ -1,14 +1,14 @@
-//! The reduced chamber network of MODEL.md section 5: n bladders (gas, wall, shell, valves) on a
+//! The reduced chamber network of docs/model.md section 5: n bladders (gas, wall, shell, valves) on a
 //! tissue described only by its compliance matrix C and retardation times.
 //!
-//! The lumped tissue of MODEL.md section 4 is the case `C = diag(A_k / K_s,k)`,
+//! The lumped tissue of docs/model.md section 4 is the case `C = diag(A_k / K_s,k)`,
 //! `tau_k = C_s,k / K_s,k`; a finite-element tissue supplies a full, symmetric C and one tau.
 
 use crate::tissue::{Tissue, TissueResponse};
 use cuffsim_pneumatics::{Air, IsoReference, Schedule, Valving};
 use serde::{Deserialize, Serialize};
 
-/// How the textile shell enters the structure (MODEL.md section 4).
+/// How the textile shell enters the structure (docs/model.md section 4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ShellReading {
@@ -169,7 +169,7 @@ impl Network {
         };
         // Unilateral contact reads the skin's gap from the wall's spring, -w / K_w: without a
         // wall stiffness a lifted bladder has no gap, and its contact pressure would stay its
-        // gas pressure, tensile, where the skin pulls away (MODEL.md section 5, contact).
+        // gas pressure, tensile, where the skin pulls away (docs/model.md section 5, contact).
         for k in (0..n).filter(|&k| algebraic(k)) {
             if !(self.bladders[k].wall_stiffness_pa_m > 0.0)
                 && let Some(j) = (0..n).find(|&j| j != k && algebraic(j) && compliance(k, j) != 0.0)

@@ -1,9 +1,9 @@
-//! Time integration of a [`Network`] over its schedule (MODEL.md sections 4 and 5).
+//! Time integration of a [`Network`] over its schedule (docs/model.md sections 4 and 5).
 //!
 //! State per bladder k: the gas mass m_k; for a polytropic gas also theta_k = P_k V_k^n; and,
 //! where the mechanics has a rate term (tau_k > 0 or C_a,k > 0), the tissue load z_k. Writing
 //! `r = p - z - D_w dV(z)` (D_w = diag(K_w/A); dV = C z for a linear tissue, any
-//! [`TissueResponse`] otherwise), the mechanics of MODEL.md section 5 is
+//! [`TissueResponse`] otherwise), the mechanics of docs/model.md section 5 is
 //!
 //! ```text
 //!     (T + D_a C) dz/dt = r          for the differential bladders  (T = diag tau, D_a = diag C_a/A)
@@ -15,7 +15,7 @@
 //! `dV = dV(z)`, `y = dV / A`, and the gas law gives p from (m or theta, dV). A nonlinear
 //! tissue gives its Jacobian dV/dz at every Newton iteration; its bladders must be algebraic.
 //!
-//! Contact (issue 18), for the algebraic bladders coupled to others through the tissue:
+//! Contact (docs/model.md section 8), for the algebraic bladders coupled to others through the tissue:
 //! - unilateral: the unknown is a contact variable w, the contact pressure max(w, 0); where
 //!   w < 0 the skin has left the wall by the gap -w / K_w (lift-off and touch-down events);
 //! - wall contact: a venting bladder whose base volume V0 + dV falls to its contact volume
@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 /// A bladder whose base volume V0 + dV falls to this fraction of its rest volume V0 is flat:
 /// its walls touch (the fraction is the gap textures and seams leave, 3 um of a 3 mm bladder).
 /// A bladder coupled to its neighbours through the tissue then carries the skin's load on its
-/// walls (MODEL.md section 1's contact event, module docs); any other one stops the run.
+/// walls (docs/model.md section 1's contact event, module docs); any other one stops the run.
 pub const FLAT_FRACTION: f64 = 1e-3;
 
 /// The chord method keeps its factored Jacobian while each iteration shrinks the step by this

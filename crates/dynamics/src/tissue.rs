@@ -1,10 +1,10 @@
-//! The tissue as the integrator sees it (issue 18): given the elastic loads z on the footprints
-//! (Pa; the contact pressure is `pc = z + tau dz/dt`, MODEL.md section 5), the footprints'
+//! The tissue as the integrator sees it: given the elastic loads z on the footprints
+//! (Pa; the contact pressure is `pc = z + tau dz/dt`, docs/model.md section 5), the footprints'
 //! inward volumes dV(z) and their Jacobian dV/dz.
 //!
 //! [`Tissue`], a compliance matrix, is the linear case `dV = C z`: the lumped tissue (C
 //! diagonal, `C_kk = A_k / K_s,k`) and the linear finite-element tissue (C full). A nonlinear
-//! tissue (issue 18's large-strain reduced model) is one more implementation; the gas, valves,
+//! tissue (the large-strain reduced model) is one more implementation; the gas, valves,
 //! schedule, events and the integrator stay one code path for all of them
 //! ([`crate::simulate::simulate_on`]).
 
@@ -36,7 +36,7 @@ pub struct Tissue {
 }
 
 impl Tissue {
-    /// The lumped tissue of MODEL.md section 4: `C = diag(A_k / K_s,k)`, `tau_k = C_s,k / K_s,k`.
+    /// The lumped tissue of docs/model.md section 4: `C = diag(A_k / K_s,k)`, `tau_k = C_s,k / K_s,k`.
     pub fn lumped(areas_m2: &[f64], stiffness_pa_m: &[f64], damping_pa_s_m: &[f64]) -> Tissue {
         let n = areas_m2.len();
         let mut c = vec![0.0; n * n];

@@ -1,4 +1,4 @@
-//! Physics checks of the reduced system with lumped tissue (MODEL.md section 4): conservation,
+//! Physics checks of the reduced system with lumped tissue (docs/model.md section 4): conservation,
 //! equilibria found by an independent root finder, the paper's Fig 10 trends and the valves.
 
 use cuffsim_dynamics::{
@@ -157,7 +157,7 @@ fn gas_law_holds_on_every_sample() {
     }
 }
 
-/// Gauge pressure of mass m at equilibrium, by bisection on the scalar gas law (MODEL.md
+/// Gauge pressure of mass m at equilibrium, by bisection on the scalar gas law (docs/model.md
 /// section 4): (p_atm + p) A (h0 + p / (K_w + K_s) + V_shell / A) = m R T.
 fn equilibrium_pressure(air: &Air, s: &Spec, m: f64) -> f64 {
     let ws = s.reading.wall_and_shell(s.ka, s.ksh, s.area);
@@ -436,7 +436,7 @@ fn squeezed_pair() -> Network {
     net
 }
 
-/// Wall contact (MODEL.md section 1, issue 18): bladder 1 inflates and pushes the skin under
+/// Wall contact (docs/model.md section 8): bladder 1 inflates and pushes the skin under
 /// bladder 2 outward until bladder 2's walls touch; its walls then carry the skin and its gas
 /// is at atmospheric pressure, and they part again as bladder 1 deflates. At every sample the
 /// run's contact pressures and displacements are the complementarity solution of the same C
@@ -608,7 +608,7 @@ impl TissueResponse for AsNonlinear<'_> {
     }
 }
 
-/// Issue 18's first check: the tissue interface changes nothing. Six paper bladders, inflated
+/// The tissue interface changes nothing. Six paper bladders, inflated
 /// one after another, on a coupled C (neighbours' cross-talk -0.1 of the diagonal), run as
 /// today and through the nonlinear path of the interface: every series equal to 1e-12 of its
 /// largest value.
@@ -767,7 +767,7 @@ fn a_nonlinear_tissue_holds_at_its_own_equilibrium() {
     assert!(err.to_string().contains("no rate term"), "{err}");
 }
 
-/// Unilateral contact (issue 18): two bladders on a tissue where loading one draws the skin
+/// Unilateral contact (docs/model.md section 8): two bladders on a tissue where loading one draws the skin
 /// under the other inward (C_12 = 0.4 C_11). Bladder 2 waits 10 s at rest, so the skin leaves
 /// it (pc would otherwise turn tensile), then inflates until its wall meets the skin again,
 /// and lifts off once more as bladder 1's load persists while it deflates. At every sample the

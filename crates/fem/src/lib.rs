@@ -1,4 +1,4 @@
-//! The limb tissue by finite elements (MODEL.md section 5), in layers, each using only those
+//! The limb tissue by finite elements (docs/model.md section 5), in layers, each using only those
 //! listed before it:
 //!
 //! - [`error`], [`material`] and [`quadrature`]: the failures, the small-strain material and

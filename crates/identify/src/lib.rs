@@ -1,5 +1,5 @@
 //! Identification of an orifice's ISO 6358 characteristics from a charge or discharge record of
-//! a rigid, known volume (paper Eqs 10-13, MODEL.md section 3).
+//! a rigid, known volume (paper Eqs 10-13, docs/model.md section 3).
 //!
 //! Two estimates, the second started from the first:
 //! 1. the paper's conductance-ratio fit: the flow is differentiated from the measured pressure,

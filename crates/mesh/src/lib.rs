@@ -1,4 +1,4 @@
-//! Limb geometry and its meshes (MODEL.md section 5): a cylinder or tapered limb, with or without
+//! Limb geometry and its meshes (docs/model.md section 5): a cylinder or tapered limb, with or without
 //! a rigid bone, bladder footprints on the skin as bands or angular sectors.
 //!
 //! The 3D mesher is deterministic and structured: a triangulated cross-section (concentric rings

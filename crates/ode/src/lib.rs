@@ -15,7 +15,7 @@
 //!
 //! The system is explicit, so a very stiff right-hand side costs steps, never accuracy: the step
 //! controller keeps the step inside the stability region. The stiffest part of cuffsim's models,
-//! the orifice near pressure ratio 1, is regularised by a laminar branch (MODEL.md section 2).
+//! the orifice near pressure ratio 1, is regularised by a laminar branch (docs/model.md section 2).
 
 #![forbid(unsafe_code)]
 

@@ -1,4 +1,4 @@
-//! The trust-region Gauss-Newton / SQP loop (MODEL.md section 6), over any model that maps the
+//! The trust-region Gauss-Newton / SQP loop (docs/model.md section 6), over any model that maps the
 //! scaled design xi in [0, 1]^n to residuals (one vector per scenario) and constraint values
 //! (`c <= 0` feasible).
 //!

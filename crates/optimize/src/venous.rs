@@ -1,4 +1,4 @@
-//! Objectives and limits on the venous figures (issue 19): `[[optimize.venous]]` entries name a
+//! Objectives and limits on the venous figures: `[[optimize.venous]]` entries name a
 //! `[veins]` line of the base study and one of its figures (summary.json's `venous_return`:
 //! `expelled_volume_ml`, `peak_velocity_cm_s`, ...), and either a goal or limits:
 //!

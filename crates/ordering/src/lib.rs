@@ -1,6 +1,6 @@
 //! Nested-dissection orderings by METIS (`METIS_NodeND`, METIS 5 built from source by
 //! `metis-sys`). For 3D finite-element matrices nested dissection gives far less fill than
-//! minimum degree (`../shared/STACK.md`: CHOLMOD with METIS needed 116 M factor entries where AMD
+//! minimum degree (CHOLMOD with METIS needed 116 M factor entries where AMD
 //! needed 213 M on the same 144 k-unknown matrix), and the fill decides the factorisation time.
 //!
 //! The safe `metis` crate wraps only the partitioners, so this crate makes the one foreign call

@@ -1,8 +1,8 @@
-//! The gas in one bladder: ideal gas, isothermal or polytropic (MODEL.md section 1).
+//! The gas in one bladder: ideal gas, isothermal or polytropic (docs/model.md section 1).
 //!
 //! The state of the gas is carried as `theta = P V^n` (Pa m^(3n)). For the isothermal case
 //! (n = 1) `theta = m R T`, so the mass is the state and mass conservation is exact to round-off.
-//! For n != 1, `d theta/dt = n V^(n-1) R (T_in q_in - T_gas q_out)`, which follows from MODEL.md's
+//! For n != 1, `d theta/dt = n V^(n-1) R (T_in q_in - T_gas q_out)`, which follows from docs/model.md's
 //! `dP/dt = n (R T_in q_in - R T_gas q_out - P dV/dt) / V` multiplied by `V^n` and has no
 //! `dV/dt` term: the mechanics can then stay algebraic.
 
@@ -78,7 +78,7 @@ impl Air {
         p_abs_pa * volume_m3 / (self.gas_constant_j_kg_k * t_k)
     }
 
-    /// Solve `P (V_base + s (P - p_atm))^n = theta` for the gauge pressure (MODEL.md Eq 1 with
+    /// Solve `P (V_base + s (P - p_atm))^n = theta` for the gauge pressure (docs/model.md Eq 1 with
     /// the series shell's volume `V_shell = s p`, `s = A / K_sh` in m^3/Pa; `s = 0` without it).
     ///
     /// For n = 1 the equation is a quadratic solved in closed form (the stable root); for

@@ -1,5 +1,5 @@
 //! The pneumatic half of cuffsim: the gas in a bladder, the ISO 6358 orifice, the pump, the valves
-//! and the inflate / hold / deflate schedule (MODEL.md sections 1 and 2).
+//! and the inflate / hold / deflate schedule (docs/model.md sections 1 and 2).
 //!
 //! Everything is SI: pressures in Pa (gauge `p`, absolute `P = p_atm + p`), volumes in m^3,
 //! masses in kg, mass flows in kg/s, temperatures in K, sonic conductances in m^3/(s Pa).

@@ -1,4 +1,4 @@
-//! Flow through an orifice after ISO 6358 (paper Eq 8, MODEL.md section 2), with a regularised
+//! Flow through an orifice after ISO 6358 (paper Eq 8, docs/model.md section 2), with a regularised
 //! laminar branch near pressure ratio 1, reverse flow, the temperature factor K_T, and an
 //! estimate of the sonic conductance from the orifice's diameter and length (paper Eq 9).
 
@@ -97,7 +97,7 @@ impl Orifice {
 }
 
 /// The model behind [`sonic_conductance_from_geometry`]; its defaults are the estimate of
-/// MODEL.md section 2.
+/// docs/model.md section 2.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GeometryModel {
     /// Discharge coefficient of the sharp entry (dimensionless). Default 0.82, the textbook
@@ -133,7 +133,7 @@ pub struct GeometryEstimate {
 }
 
 /// Estimate the sonic conductance of a cylindrical orifice of diameter `diameter_m` and length
-/// `length_m` (the paper's Eq 9 is lost in the text; this is the honest estimate of MODEL.md):
+/// `length_m` (the paper's Eq 9 is lost in the text; this is the honest estimate of docs/model.md):
 ///
 /// - entry: ideal isentropic nozzle of the bore area A_o, times a discharge coefficient:
 ///   `C_entry = Cd A_o sqrt(gamma / (R T0)) (2/(gamma+1))^((gamma+1)/(2(gamma-1))) / rho0`;
@@ -295,7 +295,7 @@ mod tests {
             &IsoReference::default(),
             &GeometryModel::default(),
         );
-        // MODEL.md: about 1.2e-9 m^3/(s Pa), b about 0.5.
+        // docs/model.md: about 1.2e-9 m^3/(s Pa), b about 0.5.
         assert!(
             (1.1e-9..1.3e-9).contains(&e.sonic_conductance_m3_s_pa),
             "{e:?}"

@@ -1,4 +1,4 @@
-//! The inflate / hold / deflate cycle of one bladder (MODEL.md section 2; the paper's 20-10-8 s).
+//! The inflate / hold / deflate cycle of one bladder (docs/model.md section 2; the paper's 20-10-8 s).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,5 @@
 //! What fills and empties a bladder in each phase: pump or supply, set pressure, relief valve,
-//! leak, exhaust (MODEL.md section 2).
+//! leak, exhaust (docs/model.md section 2).
 
 use crate::gas::Air;
 use crate::orifice::{IsoReference, Orifice};

@@ -257,7 +257,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
 
 /// On a finite-element tissue every footprint's load reaches its neighbours, and the skin
 /// lifts off a bladder its neighbours' loads pull away from: unilateral contact, whose gap is
-/// read from the wall's spring (-w / K_w, MODEL.md section 5). A bladder without a rate term
+/// read from the wall's spring (-w / K_w, docs/model.md section 5). A bladder without a rate term
 /// needs K_w > 0 there; the network refuses it too ([`Network::validate`]), this names the key.
 fn check_wall_stiffness(
     cx: &Ctx<'_>,
@@ -361,7 +361,7 @@ pub(crate) fn study_name(name: &str) -> Result<String, &'static str> {
 }
 
 /// Bladder k as the reduced system sees it, from its inputs as given: V0 = A h0 + V_dead, and
-/// the wall and shell as `reading` combines them (MODEL.md section 4). Resolution and
+/// the wall and shell as `reading` combines them (docs/model.md section 4). Resolution and
 /// [`ResolvedStudy::set_in_place`] both build the bladders with it.
 pub(crate) fn bladder_from_input(
     input: &BladderInput,

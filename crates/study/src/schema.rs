@@ -105,7 +105,7 @@ pub enum Posture {
     Standing,
 }
 
-/// `[veins]`: blood flow in collapsible veins (MODEL.md section 9).
+/// `[veins]`: blood flow in collapsible veins (docs/model.md section 9).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VeinsSection {
@@ -267,7 +267,7 @@ pub enum SectionShape {
     TwoLobe,
 }
 
-/// `[limb.section]`: rho(theta) of MODEL.md's limb (the skin radius relative to r(z), which is
+/// `[limb.section]`: rho(theta) of docs/model.md's limb (the skin radius relative to r(z), which is
 /// the half-width along x).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -318,9 +318,9 @@ pub struct BladdersSection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TissueKind {
-    /// A spring (and dashpot) per bladder: MODEL.md section 4.
+    /// A spring (and dashpot) per bladder: docs/model.md section 4.
     Lumped,
-    /// 3D finite elements (quadratic tetrahedra): MODEL.md section 5.
+    /// 3D finite elements (quadratic tetrahedra): docs/model.md section 5.
     Fe,
     /// Axisymmetric finite elements (quadratic triangles in r, z): circumferential bands only.
     Axisymmetric,
@@ -330,7 +330,7 @@ pub enum TissueKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum MaterialKind {
-    /// Small-strain isotropic elasticity (MODEL.md section 5).
+    /// Small-strain isotropic elasticity (docs/model.md section 5).
     #[default]
     Linear,
     /// FEBio's compressible neo-Hookean, `mu/2 (I1 - 3) - mu ln J + lambda/2 (ln J)^2`.
@@ -612,7 +612,7 @@ pub struct SolverSection {
     pub stepper: Option<Sp<Stepper>>,
 }
 
-/// How an FE study is stepped in time (MODEL.md section 5).
+/// How an FE study is stepped in time (docs/model.md section 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stepper {

@@ -55,7 +55,7 @@ pub(crate) mod bounds {
 }
 
 /// `[air]`: the gas and the ambient, and the ISO 6358 reference. Its defaults are
-/// `Air::default()`'s and `IsoReference::default()`'s (MODEL.md), declared once there.
+/// `Air::default()`'s and `IsoReference::default()`'s (docs/model.md), declared once there.
 pub(crate) fn resolve_air(cx: &Ctx<'_>, a: &AirSection) -> Result<(Air, IsoReference), InputError> {
     let (d, r) = (Air::default(), IsoReference::default());
     let air = Air {

@@ -1,5 +1,5 @@
 //! `tissue.material` and its constants: the linear material, or a hyperelastic law given by its
-//! small-strain `youngs_modulus` and `poisson_ratio` or by its own constants (issue 17). The
+//! small-strain `youngs_modulus` and `poisson_ratio` or by its own constants. The
 //! same keys in `[tissue]` and in each `[[tissue.regions]]` entry, resolved by one function.
 //!
 //! Every law also yields its small-strain material (the same initial shear and bulk moduli,

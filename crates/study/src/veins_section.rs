@@ -1,9 +1,9 @@
 //! `[veins]`: the veins as lines through the limb, each a collapsible tube for
-//! `cuffsim_veins` (MODEL.md section 9), checked key by key.
+//! `cuffsim_veins` (docs/model.md section 9), checked key by key.
 //!
 //! Defaults, where a key is left out (the bundled `studies/venous-return.toml` writes each
 //! with its source):
-//! - blood: 1050 kg/m^3 and 3.5 mPa s (MODEL.md section 9);
+//! - blood: 1050 kg/m^3 and 3.5 mPa s (docs/model.md section 9);
 //! - venules behind the distal end at 15 mmHg through 11 mmHg s/mL, and the popliteal vein
 //!   beyond the proximal end at 8 mmHg through 3 mmHg s/mL: assumed, a resting flow of about
 //!   0.5 mL/s (30 mL/min) through a deep calf vein;

@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde::ser::SerializeSeq;
 use std::sync::Arc;
 
-/// The lumped tissue: a spring K_s and a dashpot C_s under each bladder (MODEL.md section 4),
+/// The lumped tissue: a spring K_s and a dashpot C_s under each bladder (docs/model.md section 4),
 /// C = diag(A / K_s).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LumpedTissue {

@@ -1,5 +1,5 @@
 //! The stress a vein reads from the tissue around it: the mean tissue pressure -tr(sigma)/3 at
-//! each station of each vein line at each sample of a run (MODEL.md section 9), from a linear
+//! each station of each vein line at each sample of a run (docs/model.md section 9), from a linear
 //! tissue's unit-load fields or a large-strain tissue's reduced model. One-way coupling: the
 //! veins' collapse does not change the tissue's stress.
 

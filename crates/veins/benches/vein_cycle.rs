@@ -1,4 +1,4 @@
-//! The vein model's cost per 38 s cycle (issue 19's target: <= 20 ms with 100 stations per
+//! The vein model's cost per 38 s cycle (the target: <= 20 ms with 100 stations per
 //! line). A 0.4 m deep calf vein on 100 cells, squeezed along its middle by an IPC-like
 //! external pressure (6 kPa, 11 s inflation ramp, 6 s hold, 1 s release, 20 s refill), stepped
 //! by backward Euler at 10 ms. Prints the time per cycle (best of 5), the steps, the Newton

@@ -12,7 +12,7 @@ pub struct Blood {
 }
 
 impl Default for Blood {
-    /// Whole blood at body temperature: 1050 kg/m^3 and 3.5 mPa s (MODEL.md section 9).
+    /// Whole blood at body temperature: 1050 kg/m^3 and 3.5 mPa s (docs/model.md section 9).
     fn default() -> Self {
         Blood {
             density_kg_m3: 1050.0,

@@ -1,4 +1,4 @@
-//! The vein's flow on a staggered finite-volume grid, stepped implicitly (MODEL.md section 9).
+//! The vein's flow on a staggered finite-volume grid, stepped implicitly (docs/model.md section 9).
 //!
 //! N cells of length dx carry the areas A_i (cell centres s_i = (i + 1/2) dx), the N + 1 faces
 //! the flows Q_f (s_f = f dx). Per cell, mass: `dA_i/dt = -(Q_{i+1} - Q_i) / dx`. Per interior

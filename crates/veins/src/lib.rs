@@ -1,4 +1,4 @@
-//! Venous return (MODEL.md section 9): one-dimensional flow of blood in collapsible veins,
+//! Venous return (docs/model.md section 9): one-dimensional flow of blood in collapsible veins,
 //! squeezed by the tissue pressure a sleeve produces.
 //!
 //! A vein is a line through the limb from its distal to its proximal end ([`Vein`]): a tube

@@ -1,4 +1,4 @@
-//! Shapiro's tube law (MODEL.md section 9): the transmural pressure of a collapsible tube as a
+//! Shapiro's tube law (docs/model.md section 9): the transmural pressure of a collapsible tube as a
 //! function of its area, through distension and collapse.
 //!
 //! `p - p_ext = K_p [ (A/A0)^n1 - (A/A0)^(-n2) ]`
@@ -35,7 +35,7 @@ impl TubeLaw {
 
     /// K_p = E_w h^3 / (12 (1 - nu_w^2) R0^3): the bending stiffness of a wall of modulus
     /// `modulus_pa`, thickness `thickness_m`, Poisson's ratio `poisson` and radius `radius_m`
-    /// (MODEL.md section 9).
+    /// (docs/model.md section 9).
     pub fn bending_stiffness_pa(
         modulus_pa: f64,
         thickness_m: f64,

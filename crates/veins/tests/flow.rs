@@ -1,5 +1,5 @@
 //! The vein flow against analytic solutions, conservation and an independent steady solution
-//! (issue 19's tests). The by-hand formulas here are written from MODEL.md section 9, not
+//! The by-hand formulas here are written from docs/model.md section 9, not
 //! called from the crate.
 
 use cuffsim_veins::{Blood, Inlet, Outlet, Settings, State, TubeLaw, ValveLaw, Vein, VeinFlow};
@@ -193,7 +193,7 @@ fn flow_through_a_collapsible_tube_limits_where_u_reaches_c() {
     let (inlet_pa, r_in) = (external_pa + 10.0, 1e5);
     let blood = Blood::default();
     let area0 = PI * RADIUS_M * RADIUS_M;
-    // The tube law and its wave speed, from MODEL.md section 9.
+    // The tube law and its wave speed, from docs/model.md section 9.
     let transmural = |alpha: f64| stiffness_pa * (alpha.powf(10.0) - alpha.powf(-1.5));
     let c2 = |alpha: f64| {
         stiffness_pa / blood.density_kg_m3 * (10.0 * alpha.powf(10.0) + 1.5 * alpha.powf(-1.5))
@@ -418,7 +418,7 @@ fn a_standing_vein_at_rest_holds_the_hydrostatic_column() {
     let mut flow = VeinFlow::try_new(v, blood, cells, Settings::default()).unwrap();
     // From the area of the outlet's pressure (relax does not reach this state from A0: the
     // first steps' inflow through the small outlet resistance overshoots the stiff distension
-    // branch; noted in issue 19).
+    // branch).
     let law = flow.vein().law;
     let mut state = flow.uniform(law.area_m2(2000.0), 0.0);
     flow.relax(&mut state, &vec![0.0; cells]).unwrap();

@@ -42,7 +42,7 @@ pub enum Fill {
 /// subdomain and one on its separator is eliminated with the subdomain, and its elements hold
 /// only nodes of the subdomain and the separator. An edge on the separator goes with the
 /// separator. The price is 5-7 % more factor values than ordering the node graph, and no
-/// measurable numeric time (README, "Ordering and assembly").
+/// measurable numeric time (docs/benchmarks.md, "Ordering and assembly").
 pub fn node_order(
     elements: &[Vec<usize>],
     nodes: usize,

@@ -1,4 +1,4 @@
-//! One compliance driver for every discretisation of the tissue (MODEL.md section 5).
+//! One compliance driver for every discretisation of the tissue (docs/model.md section 5).
 //!
 //! An [`ElementSystem`] says what its elements are: their nodes, their unknowns and element
 //! matrix, any unknowns beyond the nodal displacements (the mixed form's pressures), and the
@@ -64,7 +64,7 @@ pub(crate) fn lower_entries(
 /// they touch, sorted once as packed 64-bit keys; the values are then summed into it element
 /// by element, in element order, so the result does not depend on the thread count. This
 /// takes a third of the time of faer's general `try_new_from_triplets` on the same entries
-/// (0.5 s against 1.7 s for 13 M entries on the default phantom; issue 20).
+/// (0.5 s against 1.7 s for 13 M entries on the default phantom).
 pub fn assemble_system(system: &impl ElementSystem) -> Result<SparseColMat<usize, f64>, FemError> {
     let total = system.dofs().free + system.extra_unknowns();
     if u32::try_from(total).is_err() {

@@ -1,4 +1,4 @@
-//! Hyperelastic materials for the large-strain tissue (issue 17): the strain energy per unit
+//! Hyperelastic materials for the large-strain tissue (docs/model.md section 7): the strain energy per unit
 //! reference volume W(F), the first Piola-Kirchhoff stress P = dW/dF and the tangent
 //! A = dP/dF, for the total-Lagrangian elements to come.
 //!

@@ -1,4 +1,4 @@
-//! The large-strain static problem of the 3D tissue (issue 17): pressures on the footprints
+//! The large-strain static problem of the 3D tissue (docs/model.md section 7): pressures on the footprints
 //! as follower loads on the deformed skin, Newton's method with a line search and adaptive
 //! load steps, and the inward volume under each footprint on the deformed skin.
 //!
@@ -819,7 +819,7 @@ pub fn linear_volumes<M: Domain + ?Sized>(
     fact.solve_in_place(&mut m);
     let d: Vec<f64> = (0..rhs.len()).map(|i| m[(i, 0)]).collect();
     let u = problem.expand(&d, 1.0, &rest);
-    // The linear footprint volume -b_j . u (MODEL.md section 5).
+    // The linear footprint volume -b_j . u (docs/model.md section 5).
     Ok(b.iter()
         .map(|bj| -bj.iter().zip(&u).map(|(a, x)| a * x).sum::<f64>())
         .collect())

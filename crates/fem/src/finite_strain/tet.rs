@@ -1,5 +1,5 @@
 //! Total-Lagrangian finite-strain elasticity on the 10-node tetrahedron, and the follower
-//! pressure on 6-node faces (issue 17; MODEL.md section 5 is the small-strain case).
+//! pressure on 6-node faces (docs/model.md section 7; section 5 is the small-strain case).
 //!
 //! With reference coordinates X, nodal displacements u_a and the reference shape-function
 //! gradients g_a = dN_a/dX, the deformation gradient at a quadrature point is

@@ -1,4 +1,4 @@
-//! A reduced-order model of the large-strain tissue (MODEL.md section 5): the
+//! A reduced-order model of the large-strain tissue (docs/model.md section 5): the
 //! footprint volumes V(z) under elastic loads z and their Jacobian dV/dz at the cost of a small
 //! dense Newton solve, built once per tissue from the full-order problem of [`crate::finite_strain::newton`].
 //!

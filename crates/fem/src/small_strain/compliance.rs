@@ -1,5 +1,5 @@
 //! The 3D tissue from the mesh to its compliance matrix, in the formulation the materials
-//! call for (MODEL.md section 5).
+//! call for (docs/model.md section 5).
 
 use crate::assembly::dofs::Supports;
 use crate::assembly::reduction::{ReductionOptions, TissueCompliance};

@@ -89,7 +89,7 @@ pub fn stiffness_lame(x: &[[f64; 3]; 10], lam: f64, mu: f64) -> [f64; 900] {
 }
 
 /// The blocks of the Taylor-Hood (P2 displacement, P1 pressure) element with the pressure
-/// p = lambda div u (MODEL.md section 5: nearly incompressible tissue): the coupling
+/// p = lambda div u (docs/model.md section 5: nearly incompressible tissue): the coupling
 /// `B[c][3 a + j] = int L_c dN_a/dx_j` (4 x 30) and `M[c][d] = int L_c L_d / lambda` (4 x 4),
 /// L_c the linear (corner) shape functions. The element system is
 /// `[[K(lambda = 0), B^T], [B, -M]]`; eliminating p gives back the displacement element.

@@ -1,4 +1,4 @@
-//! Stress at sample points (the superficial and deep veins of MODEL.md section 5).
+//! Stress at sample points (the superficial and deep veins of docs/model.md section 5).
 //!
 //! A point is located in the element whose isoparametric map reaches it (bounding-box test,
 //! then Newton's method on x(xi) = p); the stress is D eps(u_h) of that element's quadratic

@@ -1,5 +1,5 @@
 //! The displacement form of the 3D tissue on 10-node tetrahedra ([`SolidSystem`]): its
-//! numbering, assembly, internal forces and footprint loads (MODEL.md section 5).
+//! numbering, assembly, internal forces and footprint loads (docs/model.md section 5).
 
 use crate::assembly::dofs::{Dofs, EndCondition, Supports};
 use crate::assembly::reduction::Formulation;
@@ -134,7 +134,7 @@ pub fn face_normal_integrals(x: &[[f64; 3]; 6]) -> [[f64; 3]; 6] {
     out
 }
 
-/// The vectors b_j = int over footprint j of N^T n dS, full length 3 x nodes (MODEL.md
+/// The vectors b_j = int over footprint j of N^T n dS, full length 3 x nodes (docs/model.md
 /// section 5: a unit pressure on footprint j is the load -b_j).
 pub fn footprint_vectors(mesh: &TetMesh) -> Vec<Vec<f64>> {
     let mut b = vec![vec![0.0; 3 * mesh.nodes.len()]; mesh.footprints];

@@ -1,5 +1,5 @@
 //! The largest principal strain of a reduced tissue over a run: where the small-strain model
-//! stops being trustworthy (MODEL.md section 5; a study warns above 10 %).
+//! stops being trustworthy (docs/model.md section 5; a study warns above 10 %).
 //!
 //! The strain of the run is `eps(x, t) = sum_j z_j(t) eps_j(x)`, with `eps_j` the strain of the
 //! unit load on footprint j and `z(t)` the elastic loads. It is sampled at every node of every

@@ -1,4 +1,4 @@
-//! The analytic check of MODEL.md section 5: a hollow cylinder on a fixed bone (a = 15 mm,
+//! The analytic check of docs/model.md section 5: a hollow cylinder on a fixed bone (a = 15 mm,
 //! b = 55 mm), sliding ends (plane strain), uniform pressure on the whole skin. The inward skin
 //! displacement is y = p / K_lame, K_lame = 2 [(lambda + mu) b^2 + mu a^2] / (b (b^2 - a^2)).
 
@@ -54,7 +54,7 @@ fn lame_cylinder_matches_the_analytic_stiffness_at_the_default_preset() {
         println!(
             "nu = {nu}: y/p = {y:e} m/Pa, Lame {exact:e}, relative error {err:e}, {dofs} unknowns"
         );
-        // README: within 1.1e-4 (measured 1.1e-4 at nu = 0.3, 1.9e-5 at nu = 0.45).
+        // docs/verification.md: within 1.1e-4 (measured 1.1e-4 at nu = 0.3, 1.9e-5 at nu = 0.45).
         assert!(err < 3.3e-4, "nu = {nu}: relative error {err}");
     }
 }
@@ -125,7 +125,7 @@ fn mixed_form_matches_lame_near_incompressibility() {
         let (y, _) = fe_displacement(m, 0.05, Preset::Default.element_size_m(B));
         let err = (y * k_lame(&m) - 1.0).abs();
         println!("mixed form, nu = {nu}: relative error {err:.2e}");
-        // README: within 6e-6 (measured 5.6e-6 at nu = 0.49).
+        // docs/verification.md: within 6e-6 (measured 5.6e-6 at nu = 0.49).
         assert!(err < 1.7e-5, "nu = {nu}: relative error {err}");
     }
 }

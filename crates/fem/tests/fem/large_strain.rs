@@ -1,4 +1,4 @@
-//! The large-strain static solver (issue 17) against independent solutions: the radial
+//! The large-strain static solver against independent solutions: the radial
 //! equilibrium ODE of a plane-strain hollow cylinder on a rigid core under a follower
 //! pressure, solved here by shooting; the linear compliance at a vanishing load; exact swept
 //! volumes; and Newton's quadratic convergence. Each test prints what it measured.

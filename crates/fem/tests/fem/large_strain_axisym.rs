@@ -1,4 +1,4 @@
-//! The large-strain static solver on the axisymmetric 6-node triangles (issue 17), against
+//! The large-strain static solver on the axisymmetric 6-node triangles, against
 //! the same independent solutions as the 3D one (`large_strain.rs`): the plane-strain
 //! cylinder's radial equilibrium ODE in both forms, the linear axisymmetric compliance at a
 //! vanishing load, exact swept volumes of revolution, and Newton's quadratic convergence.

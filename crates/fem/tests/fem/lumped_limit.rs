@@ -1,4 +1,4 @@
-//! Issue 18's lumped limit: one band over the whole of a plane-strain phantom (the section with
+//! The lumped limit of the large-strain tissue: one band over the whole of a plane-strain phantom (the section with
 //! sliding ends, so every cross-section deforms alike) is a lumped bladder whose tissue spring
 //! is the neo-Hookean cylinder's pressure-volume curve. The curve comes from the radial
 //! equilibrium ODE solved by shooting (`common::cylinder_ode`, the law's energy written out by
@@ -270,7 +270,7 @@ fn one_band_on_the_plane_strain_phantom_is_the_lumped_neo_hookean_cylinder() {
         100.0 * strain
     );
     // Measured 3.0e-4 at 48.6 kPa and 20 % strain at the core (the surface's own error
-    // against the model is 3.8e-4 of the volume), the linear tissue 0.21 away; held to 3x.
+    // against the model is 3.8e-4 of the volume), the linear tissue is 0.21 away; held to 3x.
     assert!(error < 9e-4, "{error}");
     assert!(apart > 30.0 * error, "{apart} against {error}");
 }

@@ -1,4 +1,4 @@
-//! The reduced large-strain model (issue 18) against the full-order static solver it reduces:
+//! The reduced large-strain model against the full-order static solver it reduces:
 //! the linear compliance at a vanishing load, the footprint volumes at random pressure
 //! combinations inside its range, the Jacobian against differences of its own volumes, and
 //! the refusal outside the range.
@@ -250,7 +250,7 @@ fn the_jacobian_is_the_derivative_of_the_volumes_and_the_range_is_enforced() {
     // relative residual of 3.2e-5). Its volume is the linear one, the compliance at rest
     // times the load, to that rounding: 1e-7 Pa on 50 kPa is a strain of 2e-12, which F - I
     // holds to 1.1e-16 / 2e-12 = 5.5e-5 of itself. Measured 3.6e-5 from the loaded state and
-    // 2.8e-5 from rest (2026-12-22; the two differ by rounding alone, 2.1e-6 to 8.8e-6).
+    // 2.8e-5 from rest (the two differ by rounding alone, 2.1e-6 to 8.8e-6).
     let tiny = [0.0, 0.0, 1e-7];
     let rest = model.equilibrium(&[0.0; 3], None).unwrap();
     let linear = rest.jacobian_m3_pa[8] * tiny[2];
@@ -304,7 +304,7 @@ fn the_response_surface_stands_for_the_reduced_model() {
     assert!(worst < 3e-4 * largest, "{:.2e}", worst / largest);
 }
 
-/// The stress the reduced model gives at a point (a vein's station, issue 19), three ways:
+/// The stress the reduced model gives at a point (a vein's station), three ways:
 /// - at a vanishing load it is the linear stress `sum_j z_j s_j` of the small-strain
 ///   axisymmetric code (`axisym::stresses_at` on `axisym::compliance`'s unit fields, an
 ///   independent code path: the linear element's strain and D, not the hyperelastic law), all

@@ -363,7 +363,7 @@ fn calibrate_recovers_tissue_stiffness_and_orifice() {
     }
 }
 
-/// Calibration on the large-strain section (issue 18's E-scaling): E fitted to a record made
+/// Calibration on the large-strain section (its E scaling): E fitted to a record made
 /// by a single run at 60 kPa, which trains its own reduced model at 60 kPa. The calibration
 /// trains one model at its start, 45 kPa, and reads it at every trial E through the load scale
 /// 45 / E: no retraining, and the truth back as far as the two models agree.

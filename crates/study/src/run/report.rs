@@ -64,7 +64,7 @@ impl Recording {
     }
 }
 
-/// Physics warnings worth a user's attention (MODEL.md section 5: lift-off).
+/// Physics warnings worth a user's attention (docs/model.md section 5: lift-off).
 pub(super) fn warnings(
     study: &ResolvedStudy,
     summary: &[cuffsim_dynamics::BladderFigures],
@@ -84,7 +84,7 @@ pub(super) fn warnings(
         .collect()
 }
 
-/// Why bladder `k`'s contact was not unilateral (the integrator's rule, MODEL.md section 5):
+/// Why bladder `k`'s contact was not unilateral (the integrator's rule, docs/model.md section 5):
 /// its mechanics has a rate term, or no other bladder's load reaches its footprint.
 fn tensile_contact_reason(study: &ResolvedStudy, k: usize) -> &'static str {
     let input = &study.bladder_inputs[k];

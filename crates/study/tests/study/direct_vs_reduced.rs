@@ -1,6 +1,6 @@
 //! The reduced path (compliance matrix + the shared integrator) against the direct coupled
 //! stepper (the whole displacement field and the gas in one implicit step, Newton and PCG), on
-//! the six-band phantom at the coarse preset (MODEL.md section 5).
+//! the six-band phantom at the coarse preset (docs/model.md section 5).
 
 use cuffsim_direct::DirectSettings;
 use cuffsim_dynamics::{IntegrationSettings, simulate};

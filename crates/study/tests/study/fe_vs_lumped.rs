@@ -1,5 +1,5 @@
 //! The FE tissue against the lumped model, through the one integrator they share
-//! (MODEL.md section 5: the lumped model is the reduced system with C = diag(A_k / K_s,k)).
+//! (docs/model.md section 5: the lumped model is the reduced system with C = diag(A_k / K_s,k)).
 
 use cuffsim_dynamics::{IntegrationSettings, Tissue, Trajectory, simulate};
 use cuffsim_fem::{Material, ReductionOptions, Supports, compliance};
@@ -83,7 +83,7 @@ fn one_band_on_a_plane_strain_cylinder_matches_the_lumped_model_with_k_lame() {
         "FE vs lumped (K_s = K_lame): max relative difference p {:e}, pc {:e}, y {:e}",
         d[0], d[1], d[2]
     );
-    // README: within 1.5e-5 of the peaks (measured 1.4e-5 in pc); held to about 3x that.
+    // docs/verification.md: within 1.5e-5 of the peaks (measured 1.4e-5 in pc); held to about 3x that.
     assert!(d.iter().all(|&x| x < 4.5e-5), "{d:?}");
 }
 
@@ -180,7 +180,7 @@ fn six_bands_cross_talk_changes_the_paper_study_as_the_readme_says() {
         "cross-talk: max relative change of p {:.3e}, pc {:.3e}, y {:.3e}",
         x[0], x[1], x[2]
     );
-    // README: 27.5 % and 43.5 % (measured 0.2754 and 0.4345).
+    // docs/verification.md: 27.5 % and 43.5 % (measured 0.2754 and 0.4345).
     assert!((x[0] - 0.275).abs() < 0.005, "p changed by {:.4}", x[0]);
     assert!((x[1] - 0.435).abs() < 0.005, "pc changed by {:.4}", x[1]);
 }

@@ -1,4 +1,4 @@
-//! Veins on a large-strain tissue (issue 19): a station's external pressure is the reduced
+//! Veins on a large-strain tissue: a station's external pressure is the reduced
 //! model's mean pressure -tr(sigma)/3 at the station, in the model's equilibrium under the
 //! sample's contact pressures. The run reads the state from the response's surface of the
 //! reduced coordinates (a cycle's thousands of samples in a second); this test solves the

@@ -1,6 +1,6 @@
 //! Leg shapes against the built-in cylinder: the phantom given as an OBJ surface, as a Gmsh
 //! mesh, and as three identical tissue layers must reproduce the compliance of cuffsim's own
-//! one-region mesh (issue 8's acceptance figures; each test prints what it measured).
+//! one-region mesh (each test prints what it measured).
 
 use cuffsim_study::resolve::resolve_str;
 use cuffsim_tissue::FeTissue;
@@ -159,7 +159,7 @@ fn compliance_ordered(fe: &FeTissue, ordering: cuffsim_fem::Ordering) -> (Vec<f6
     (c.c_m3_pa, c.stats.factor_values)
 }
 
-/// Issue 20: ordering the corner graph instead of the node graph permutes the same linear
+/// Ordering the corner graph instead of the node graph permutes the same linear
 /// system, so C must not change beyond rounding; and the factor must stay within 15 % of the
 /// node graph's (measured: +6.7 % on the phantom, displacement form; a regression to AMD-like
 /// fill would be +60 %).

@@ -84,7 +84,7 @@ pub fn elastic_loads(
 }
 
 /// Summary figures of an FE tissue over a run, and the vein stresses over time (total stress
-/// sum_j pc_j sigma_j, MODEL.md section 5). Strains are checked at up to 200 sample times.
+/// sum_j pc_j sigma_j, docs/model.md section 5). Strains are checked at up to 200 sample times.
 pub fn tissue_summary(
     fe: &FeTissue,
     r: &FeReduction,

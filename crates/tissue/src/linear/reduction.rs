@@ -1,6 +1,6 @@
 //! The linear finite-element tissue reduced to its footprints: mesh it, assemble and factorise
 //! it at unit modulus, solve a unit pressure on each footprint (the compliance C and the
-//! fields phi), sample the vein points, and scale the result to the tissue's modulus (MODEL.md
+//! fields phi), sample the vein points, and scale the result to the tissue's modulus (docs/model.md
 //! section 5). The reduction is the expensive step; [`crate::Reductions`] keeps one per
 //! [`ReductionKey`].
 

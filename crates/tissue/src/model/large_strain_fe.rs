@@ -1,6 +1,6 @@
 //! The finite-element limb with a large-strain law as a model: its tangent at rest is the
 //! linear tissue's reduction (which sets the load range), and its cycle runs on a reduced
-//! model trained over that range (MODEL.md section 7), or on the whole mesh in full
+//! model trained over that range (docs/model.md section 7), or on the whole mesh in full
 //! (`solver.stepper = "direct"`). Its figures come from the model the cycle ran on, not from
 //! the tangent, so the linear reduction is not kept past the network.
 

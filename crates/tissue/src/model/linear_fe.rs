@@ -1,5 +1,5 @@
 //! The linear finite-element limb as a model, 3D or axisymmetric: reduced at unit modulus to
-//! the bladders' compliance C = B K^-1 B^T (MODEL.md section 5), scaled to the tissue's E, its
+//! the bladders' compliance C = B K^-1 B^T (docs/model.md section 5), scaled to the tissue's E, its
 //! figures, files and vein stations from the unit-load fields.
 
 use super::{DirectStepper, RunFields, TissueFigures, TissueModel};

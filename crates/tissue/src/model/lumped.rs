@@ -1,4 +1,4 @@
-//! The lumped tissue as a model: a spring and a dashpot under each bladder (MODEL.md section
+//! The lumped tissue as a model: a spring and a dashpot under each bladder (docs/model.md section
 //! 4), no reduction to build and no field inside the limb.
 
 use super::{DirectStepper, TissueModel};
