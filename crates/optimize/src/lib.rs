@@ -1,6 +1,6 @@
 //! Design optimisation (study kind `optimize`) and calibration (study kind `calibrate`)
 //! over study-file parameters: a trust-region Gauss-Newton / SQP loop whose convex subproblems
-//! Clarabel solves (MODEL.md section 6).
+//! Clarabel solves (docs/model.md section 6).
 //!
 //! The pieces, in the order data flows through them:
 //! - [`spec`]: the study file, resolved into a [`Problem`] (variables, targets or a measured
@@ -25,6 +25,15 @@ pub mod subproblem;
 pub mod trust_region;
 pub mod variables;
 pub mod venous;
+
+/// The sources of the optimize and calibrate files' schema, for the study-file reference
+/// (`cuffsim_study::keys`).
+pub const SCHEMA: &[&str] = &[
+    include_str!("spec.rs"),
+    include_str!("venous.rs"),
+    include_str!("variables.rs"),
+    include_str!("subproblem.rs"),
+];
 
 pub use run::{OptimizeError, OptimizeOptions, OptimizeSummary, Report, run};
 pub use spec::{Kind, Problem, prepare};

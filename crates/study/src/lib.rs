@@ -19,6 +19,7 @@ pub mod document;
 pub mod error;
 pub mod files;
 pub mod in_place;
+pub mod keys;
 mod kind;
 pub mod limb;
 pub mod load;
