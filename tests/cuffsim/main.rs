@@ -6,6 +6,7 @@
 mod common;
 
 mod cli;
+mod docs;
 mod keys;
 mod load;
 mod optimize;
