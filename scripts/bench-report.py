@@ -80,7 +80,13 @@ def run(name):
     if out.returncode != 0:
         sys.exit(f"bench-report: {cmd} failed:\n{out.stderr[-2000:]}")
     commit = sh("git rev-parse --short HEAD").stdout.strip()
-    dirty = " (with local changes)" if sh("git status --porcelain").stdout.strip() else ""
+    # The results and the page are this script's own output, not changes to what was measured.
+    changed = [
+        line
+        for line in sh("git status --porcelain").stdout.splitlines()
+        if not line[3:].startswith(("benches/results/", "docs/benchmarks.md"))
+    ]
+    dirty = " (with local changes)" if changed else ""
     header = {
         "what": what,
         "command": cmd,
