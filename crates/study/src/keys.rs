@@ -15,6 +15,9 @@ use std::fmt::Write;
 /// The schema sources of the study crate (the sweep and optimize crates pass their own too).
 pub const STUDY_SCHEMA: &str = include_str!("schema.rs");
 
+/// A line that closes a struct or an enum.
+const CLOSE: &str = "}";
+
 /// One key of a table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Key {
@@ -78,7 +81,7 @@ impl Schema {
                 in_macro = true;
                 continue;
             }
-            if line.starts_with("material_table! {") {
+            if line.starts_with("material_table!") {
                 in_macro_table = true;
                 continue;
             }
@@ -98,9 +101,9 @@ impl Schema {
             }
             if let Some(rest) = line.strip_prefix("pub struct ") {
                 let name = rest
-                    .trim_end_matches(" {")
-                    .trim_end_matches('{')
-                    .trim()
+                    .split_whitespace()
+                    .next()
+                    .unwrap_or_default()
                     .to_string();
                 // Only what a file is read into is a table (not the resolved types beside it).
                 let name = if deserialized {
@@ -122,7 +125,7 @@ impl Schema {
                     .unwrap_or_default()
                     .to_string();
                 in_enum = Some((name, Vec::new()));
-            } else if line.starts_with('}') {
+            } else if line.starts_with(CLOSE) {
                 if let Some((name, mut table)) = current.take() {
                     if in_macro_table {
                         table.keys.extend(macro_fields.iter().cloned());
@@ -151,7 +154,9 @@ impl Schema {
                     }
                 }
             } else if let Some((_, variants)) = in_enum.as_mut() {
-                let variant = line.split(['(', ',', ' ', '{']).next().unwrap_or_default();
+                let variant = (line.split(|c: char| !c.is_alphanumeric() && c != '_'))
+                    .next()
+                    .unwrap_or_default();
                 if variant
                     .chars()
                     .next()
