@@ -87,6 +87,23 @@ impl State {
     pub fn flows_m3_s(&self) -> impl Iterator<Item = f64> + '_ {
         self.unknowns.iter().step_by(2).copied()
     }
+
+    /// Add `lambda` times the update `d` (interleaved as the unknowns); the largest change
+    /// relative to `scales` (A0, m^2; A0 c0, m^3/s), infinite when it is not finite.
+    pub(crate) fn add(&mut self, d: &[f64], lambda: f64, (a_scale, q_scale): (f64, f64)) -> f64 {
+        let mut largest: f64 = 0.0;
+        for (r, (y, d)) in self.unknowns.iter_mut().zip(d).enumerate() {
+            let step = lambda * d;
+            *y += step;
+            let scaled = step.abs() / if r % 2 == 1 { a_scale } else { q_scale };
+            largest = if scaled.is_finite() {
+                largest.max(scaled)
+            } else {
+                f64::INFINITY
+            };
+        }
+        largest
+    }
 }
 
 /// What a step did.
@@ -120,11 +137,15 @@ pub struct Advance {
 pub struct VeinFlow {
     vein: Vein,
     blood: Blood,
-    settings: Settings,
+    pub(crate) settings: Settings,
     cells: usize,
     dx_m: f64,
     /// Per face: whether a valve there is open (None: no valve).
-    valve_open: Vec<Option<bool>>,
+    pub(crate) valve_open: Vec<Option<bool>>,
+    /// The distal and the proximal end when it is joined to a node of a network
+    /// ([`crate::network`]): the node's pressure, Pa, and the resistance between it and the end
+    /// cell's centre, Pa s/m^3 (None: the vein's own inlet or outlet).
+    pub(crate) node_ends: [Option<(f64, f64)>; 2],
     /// Per face: the derivatives of its row's right-hand side (the momentum rate inside, the
     /// end's algebraic flow at 0 and N) by Q_{f-1}, A_{f-1}, Q_f, A_f and Q_{f+1} (zero where the
     /// neighbour does not exist).
@@ -142,7 +163,7 @@ pub struct VeinFlow {
     scratch_flux: Vec<(f64, f64, f64, f64)>,
     /// The scales of Newton's test: A0, m^2, and A0 c0, m^3/s (c0 the wave speed at A0; the
     /// law does not change after construction).
-    scales: (f64, f64),
+    pub(crate) scales: (f64, f64),
 }
 
 impl VeinFlow {
@@ -195,6 +216,7 @@ impl VeinFlow {
             cells,
             dx_m,
             valve_open,
+            node_ends: [None, None],
             derivatives: vec![[0.0; 5]; cells + 1],
             faces: Tridiagonal::zeros(cells + 1),
             faces_rhs: vec![0.0; cells + 1],
@@ -322,9 +344,31 @@ impl VeinFlow {
         Ok(report)
     }
 
+    /// The backward-Euler step's residual at `y` from `old`, negated (the right-hand side of
+    /// [`Self::solve_update`]), with the row derivatives left for that solve: on the
+    /// differential rows `f(y) - (y - y_old) / dt`, on the two algebraic ones `-g(y)`.
+    pub(crate) fn residual(
+        &mut self,
+        old: &State,
+        y: &State,
+        dt_s: f64,
+        external_pa: &[f64],
+    ) -> Vec<f64> {
+        let rows = 2 * self.cells + 1;
+        let mut out = vec![0.0; rows];
+        self.rates_into(&y.unknowns, external_pa, &mut out, true);
+        let inv_dt = 1.0 / dt_s;
+        for r in 1..rows - 1 {
+            out[r] -= (y.unknowns[r] - old.unknowns[r]) * inv_dt;
+        }
+        out[0] = -out[0];
+        out[rows - 1] = -out[rows - 1];
+        out
+    }
+
     /// Newton's method on the step's equations from `y` (the valves as they are), into `y`;
     /// the iterations it took.
-    fn newton(
+    pub(crate) fn newton(
         &mut self,
         old: &[f64],
         y: &mut [f64],
@@ -501,7 +545,7 @@ impl VeinFlow {
     /// (coefficients j_q-, j_a-, j_q, j_a+, j_q+ on Q_{f-1}, A_{f-1}, Q_f, A_f, Q_{f+1}) it leaves
     /// `(j_q- + k j_a-) dQ_{f-1} + (j_q + k (j_a+ - j_a-)) dQ_f + (j_q+ - k j_a+) dQ_{f+1}
     /// = r_f - dt (j_a- r_{f-1} + j_a+ r_f)` (the r on the right the two cells' mass residuals).
-    fn solve_update(&mut self, residual: &mut [f64], dt_s: f64) -> Result<(), Singular> {
+    pub(crate) fn solve_update(&mut self, residual: &mut [f64], dt_s: f64) -> Result<(), Singular> {
         let n = self.cells;
         let theta = self.settings.theta;
         let (k, inv_dt) = (theta * dt_s / self.dx_m, 1.0 / dt_s);
@@ -543,7 +587,13 @@ impl VeinFlow {
     /// The right-hand sides f(y) of the differential rows and g(y) of the two algebraic ones
     /// into `out`; with `jacobian`, each face row's derivatives into `self.derivatives` (a
     /// mass row's are the constants -+1/dx, used where they are needed).
-    fn rates_into(&mut self, y: &[f64], external_pa: &[f64], out: &mut [f64], jacobian: bool) {
+    pub(crate) fn rates_into(
+        &mut self,
+        y: &[f64],
+        external_pa: &[f64],
+        out: &mut [f64],
+        jacobian: bool,
+    ) {
         let n = self.cells;
         let inv_dx = 1.0 / self.dx_m;
         let inv_rho_dx = inv_dx / self.blood.density_kg_m3;
@@ -616,7 +666,25 @@ impl VeinFlow {
                 ];
             }
         }
-        // The ends, algebraic, as flows (m^3/s).
+        self.end_rows(y, (pressure, slope), out, &mut derivatives, jacobian);
+        self.derivatives = derivatives;
+        self.scratch_pa = scratch;
+        self.scratch_flux = fluxes;
+    }
+
+    /// The two end faces' rows into `out` (and their derivatives with `jacobian`), from the
+    /// end cells' `pressure` and its `slope` dp/dA: the ends are algebraic, as flows (m^3/s)
+    /// at the vein's own inlet and outlet, as pressures (Pa) where a network's node joins.
+    fn end_rows(
+        &self,
+        y: &[f64],
+        (pressure, slope): (&[f64], &[f64]),
+        out: &mut [f64],
+        derivatives: &mut [[f64; 5]],
+        jacobian: bool,
+    ) {
+        let n = self.cells;
+        let flow = |f: usize| y[2 * f];
         let inlet_slope = match self.vein.inlet {
             Inlet::Pressure {
                 pressure_pa,
@@ -642,9 +710,22 @@ impl VeinFlow {
                 0.0,
             ];
         }
-        self.derivatives = derivatives;
-        self.scratch_pa = scratch;
-        self.scratch_flux = fluxes;
+        // An end joined to a network's node, as a pressure (Pa): the node's pressure less the
+        // end cell's is the resistance's drop, so a resistance of zero (static pressure
+        // continuity) is allowed. The node's pressure is a constant of these rows; the network
+        // linearises in it (its derivative is +1 at the distal end, -1 at the proximal).
+        if let Some((p_node, r)) = self.node_ends[0] {
+            out[0] = p_node - pressure[0] - r * flow(0);
+            if jacobian {
+                derivatives[0] = [0.0, 0.0, -r, -slope[0], 0.0];
+            }
+        }
+        if let Some((p_node, r)) = self.node_ends[1] {
+            out[2 * n] = pressure[n - 1] - p_node - r * flow(n);
+            if jacobian {
+                derivatives[n] = [0.0, slope[n - 1], -r, 0.0, 0.0];
+            }
+        }
     }
 }
 

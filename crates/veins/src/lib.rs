@@ -17,12 +17,14 @@
 pub mod blood;
 pub mod flow;
 pub mod line;
+pub mod network;
 pub mod tridiagonal;
 pub mod tube_law;
 
 pub use blood::Blood;
 pub use flow::{Advance, Settings, State, StepReport, VeinFlow};
 pub use line::{Inlet, Outlet, ValveLaw, Vein};
+pub use network::{End, Joint, NetworkFlow, NetworkReport, NetworkState, NodeKind, SinusLaw};
 pub use tube_law::TubeLaw;
 
 /// Why a vein could not be set up or stepped.

@@ -1,6 +1,9 @@
-//! The vein flow against analytic solutions, conservation and an independent steady solution
-//! The by-hand formulas here are written from docs/model.md section 9, not
-//! called from the crate.
+//! The vein flow against analytic solutions, conservation and an independent steady
+//! solution; the network's numerics in `network`. The by-hand formulas here are written from
+//! docs/model.md section 9, not called from the crate.
+
+#[path = "flow/network.rs"]
+mod network;
 
 use cuffsim_veins::{Blood, Inlet, Outlet, Settings, State, TubeLaw, ValveLaw, Vein, VeinFlow};
 use std::f64::consts::PI;
