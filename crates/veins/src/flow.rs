@@ -263,6 +263,28 @@ impl VeinFlow {
         State { unknowns }
     }
 
+    /// A state of the given areas, one per cell (m^2), and flows, one per face (m^3/s).
+    pub fn state(&self, areas_m2: &[f64], flows_m3_s: &[f64]) -> Result<State, VeinError> {
+        if areas_m2.len() != self.cells || flows_m3_s.len() != self.cells + 1 {
+            return Err(VeinError::Invalid(format!(
+                "a state of {} cells takes {} areas and {} flows, got {} and {}",
+                self.cells,
+                self.cells,
+                self.cells + 1,
+                areas_m2.len(),
+                flows_m3_s.len()
+            )));
+        }
+        let mut unknowns = vec![0.0; 2 * self.cells + 1];
+        for (f, q) in flows_m3_s.iter().enumerate() {
+            unknowns[2 * f] = *q;
+        }
+        for (i, a) in areas_m2.iter().enumerate() {
+            unknowns[2 * i + 1] = *a;
+        }
+        Ok(State { unknowns })
+    }
+
     /// The blood volume of the vein, m^3.
     pub fn volume_m3(&self, state: &State) -> f64 {
         state.areas_m2().sum::<f64>() * self.dx_m

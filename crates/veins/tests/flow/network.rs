@@ -318,3 +318,115 @@ fn a_network_that_cannot_be_solved_is_refused_with_what_is_wrong() {
     );
     assert!(e.contains("do not exist"), "{e}");
 }
+
+#[test]
+fn a_pressure_wave_is_reflected_at_a_junction_as_the_tubes_admittances_say() {
+    // Linear acoustics of three tubes meeting at a point, with mass conserved and the pressure
+    // continuous there (e.g. Formaggia, Quarteroni and Veneziani 2009, chapter 10): a pressure
+    // wave in the parent is reflected by R = (Y1 - Y2 - Y3) / (Y1 + Y2 + Y3) and transmitted by
+    // T = 1 + R, each tube's admittance Y = A / (rho c) with c = sqrt(K (n1 + n2) / rho) its
+    // wave speed at rest. The wave starts as a right-going 20 Pa Gaussian (dQ = c dA, small
+    // against the tubes' K, so linear); inviscid blood, so nothing but the scheme damps it.
+    let blood = Blood {
+        density_kg_m3: 1050.0,
+        kinematic_viscosity_m2_s: 0.0,
+    };
+    let rho = blood.density_kg_m3;
+    let tubes = [(3e-3, 300.0), (2.5e-3, 500.0), (2e-3, 800.0)];
+    let speed = |k: f64| (k * (10.0 + 1.5) / rho).sqrt();
+    let y: Vec<f64> = (tubes.iter())
+        .map(|&(r, k)| PI * r * r / (rho * speed(k)))
+        .collect();
+    let r_theory = (y[0] - y[1] - y[2]) / (y[0] + y[1] + y[2]);
+    let cells = 400;
+    let mut lines = Vec::new();
+    for (i, &(r, k)) in tubes.iter().enumerate() {
+        // Each far end closed by its tube's own impedance, so nothing comes back from it.
+        let mut v = line(1.0, law(PI * r * r, k), vec![], 1.0 / y[i]);
+        v.inlet = Inlet::Flow { flow_m3_s: 0.0 };
+        v.outlet.pressure_pa = 0.0;
+        lines.push(flow(v, blood, cells));
+    }
+    let nodes = vec![NodeKind::Junction];
+    let joints = vec![
+        joint(0, End::Proximal, 0),
+        joint(1, End::Distal, 0),
+        joint(2, End::Distal, 0),
+    ];
+    let mut net = NetworkFlow::try_new(lines, nodes.clone(), joints).unwrap();
+    let mut state = rest(&net, &nodes, 0.0);
+    let (sigma, x0, dp) = (0.05, 0.4, 20.0);
+    let (a0, c0) = (PI * 9e-6, speed(300.0));
+    let da = dp * a0 / (300.0 * 11.5);
+    let g = |x: f64| (-((x - x0) / sigma).powi(2)).exp();
+    let parent = &net.lines()[0];
+    let areas: Vec<f64> = (0..cells)
+        .map(|i| a0 + da * g(parent.centre_m(i)))
+        .collect();
+    let flows: Vec<f64> = (0..=cells)
+        .map(|f| c0 * da * g(f as f64 * parent.dx_m()))
+        .collect();
+    state.lines[0] = parent.state(&areas, &flows).unwrap();
+    let dt = 1e-4;
+    let probe = |line: &VeinFlow, s: &cuffsim_veins::State, x: f64| {
+        line.pressure_pa(s, (x / line.dx_m()) as usize, 0.0)
+    };
+    let (mut incident, mut reflected) = (0.0f64, 0.0f64);
+    let mut transmitted = [0.0f64; 2];
+    let ext: Vec<Vec<f64>> = net.lines().iter().map(|l| vec![0.0; l.cells()]).collect();
+    for k in 1..=(0.5 / dt) as usize {
+        let t = k as f64 * dt;
+        net.step(&mut state, dt, &ext, &[0.0]).unwrap();
+        let lines = net.lines();
+        // The probe 0.3 m before the junction: the incident wave passes by 0.25 s, its
+        // reflection from 0.3 s.
+        let p = probe(&lines[0], &state.lines[0], 0.7);
+        if t < 0.25 {
+            incident = incident.max(p);
+        } else {
+            reflected = reflected.max(p);
+        }
+        for d in 0..2 {
+            transmitted[d] = transmitted[d].max(probe(&lines[d + 1], &state.lines[d + 1], 0.3));
+        }
+    }
+    let r_measured = reflected / incident;
+    let t_measured = [transmitted[0] / incident, transmitted[1] / incident];
+    let ratio_theory = r_theory / (1.0 + r_theory);
+    let ratios = t_measured.map(|t| r_measured / t);
+    println!(
+        "junction: R {r_measured:.4} against {r_theory:.4}; T {:.4} and {:.4} against {:.4}; \
+         R / T {:.4} and {:.4} against {ratio_theory:.4}",
+        t_measured[0],
+        t_measured[1],
+        1.0 + r_theory,
+        ratios[0],
+        ratios[1]
+    );
+    assert!(
+        incident > 0.9 * dp,
+        "the wave reaches the probe: {incident}"
+    );
+    // The scheme damps a wave as it travels (backward Euler): the reflected and transmitted
+    // waves, 0.3 m further on than the incident one at its probe, arrive 3-4 % low (measured R
+    // 0.1014 against 0.1049, T 1.065 and 1.068 against 1.105; held to 0.01 and 0.06). Their
+    // ratio, damped alike, holds the junction's physics: measured within 0.3 % and 0.0 % of
+    // R / T, held to 3 %. A junction that lost mass or pressure continuity fails all three.
+    assert!(
+        (r_measured - r_theory).abs() < 0.01,
+        "R {r_measured} against {r_theory}"
+    );
+    for t in t_measured {
+        assert!(
+            (t - (1.0 + r_theory)).abs() < 0.06,
+            "T {t} against {}",
+            1.0 + r_theory
+        );
+    }
+    for ratio in ratios {
+        assert!(
+            (ratio / ratio_theory - 1.0).abs() < 0.03,
+            "R / T {ratio} against {ratio_theory}"
+        );
+    }
+}
