@@ -4,7 +4,7 @@
 //! (`solver.stepper = "direct"`). Its figures come from the model the cycle ran on, not from
 //! the tangent, so the linear reduction is not kept past the network.
 
-use super::{Cycle, DirectStepper, TissueModel};
+use super::{Cycle, DirectStepper, RunFields, TissueModel};
 use crate::error::{CycleError, TissueError};
 use crate::large_strain;
 use crate::large_strain::shared::SharedModels;
@@ -13,6 +13,8 @@ use crate::resolved::LargeStrainFe;
 use crate::stations::StationTissue;
 use cuffsim_dynamics::{IntegrationSettings, Network, SimError, Tissue, Trajectory, simulate_on};
 use std::borrow::Cow;
+use std::io;
+use std::path::PathBuf;
 
 impl TissueModel for LargeStrainFe {
     fn name(&self) -> &'static str {
@@ -35,6 +37,17 @@ impl TissueModel for LargeStrainFe {
     /// The tangent compliance at rest.
     fn bladder_tissue(&self, areas_m2: &[f64], unit: Option<&FeReduction>) -> Tissue {
         self.tissue().bladder_tissue(areas_m2, unit)
+    }
+
+    /// The tangent's files (`cuffsim compliance`: its compliance at rest, mesh and unit-load
+    /// fields). A run keeps no linear reduction, so it writes none of them.
+    fn write_outputs(
+        &self,
+        path: &dyn Fn(&str) -> PathBuf,
+        reduction: &FeReduction,
+        run: Option<RunFields<'_>>,
+    ) -> io::Result<()> {
+        self.tissue().write_outputs(path, reduction, run)
     }
 
     fn veins(&self) -> &[(String, [f64; 3])] {
