@@ -33,6 +33,10 @@ BENCHES = {
         "the vein model's cost per 38 s cycle: a 0.4 m vein on 100 cells squeezed to 6 kPa, at 50 ms steps",
         "cargo bench -p cuffsim-veins --bench vein_cycle -- --dt-ms 50",
     ),
+    "network_cycle": (
+        "a calf-like vein network (12 veins x 100 cells, 5 nodes) through one 60 s sleeve cycle, at 50 ms steps",
+        "cargo bench -p cuffsim-veins --bench network_cycle",
+    ),
     "fe_compliance_coarse": (
         "the 3D phantom's compliance at the coarse preset, mixed form: unknowns, factor size, GFLOP/s, time of each stage, peak memory",
         "cargo bench --bench fe_compliance -- coarse --mixed",

@@ -24,7 +24,9 @@ pub mod tube_law;
 pub use blood::Blood;
 pub use flow::{Advance, Settings, State, StepReport, VeinFlow};
 pub use line::{Inlet, Outlet, ValveLaw, Vein};
-pub use network::{End, Joint, NetworkFlow, NetworkReport, NetworkState, NodeKind, SinusLaw};
+pub use network::{
+    End, Joint, NetworkAdvance, NetworkFlow, NetworkReport, NetworkState, NodeKind, SinusLaw,
+};
 pub use tube_law::TubeLaw;
 
 /// Why a vein could not be set up or stepped.

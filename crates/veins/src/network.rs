@@ -119,6 +119,28 @@ pub struct NetworkFlow {
     node_scales: Vec<f64>,
 }
 
+/// Writes, at a time (s), each line's external pressure per cell and each node's, Pa.
+pub type ExternalPressures<'a> = dyn FnMut(f64, &mut [Vec<f64>], &mut [f64]) + 'a;
+
+/// Each line's sensitivities of its Newton update to its joined ends' node pressures: (joint
+/// index, the update per pascal) per joined end.
+type Sensitivities = Vec<Vec<(usize, Vec<f64>)>>;
+
+/// What [`NetworkFlow::advance`] did over its interval.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NetworkAdvance {
+    /// Steps accepted.
+    pub steps: usize,
+    /// Steps refused by Newton and halved.
+    pub rejected: usize,
+    /// Newton iterations of the accepted steps.
+    pub iterations: usize,
+    /// Volume in through the lines' own inlets, m^3.
+    pub inflow_m3: f64,
+    /// Volume out through the lines' own outlets, m^3.
+    pub outflow_m3: f64,
+}
+
 /// What a network step did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NetworkReport {
@@ -287,6 +309,112 @@ impl NetworkFlow {
         Err(VeinError::ValvesUnsettled)
     }
 
+    /// From `state` at `t0_s` to `t1_s` in steps of at most the interval: a step Newton
+    /// refuses is halved (down to 1e-6 of the interval) and the step grows back by doubling
+    /// after one that converged in a few iterations. `external` writes, at a time, each line's
+    /// external pressure per cell and each node's. On failure the state is where the last
+    /// accepted step left it.
+    pub fn advance(
+        &mut self,
+        state: &mut NetworkState,
+        t0_s: f64,
+        t1_s: f64,
+        external: &mut ExternalPressures<'_>,
+    ) -> Result<NetworkAdvance, VeinError> {
+        let interval = t1_s - t0_s;
+        let mut report = NetworkAdvance::default();
+        let mut lines: Vec<Vec<f64>> = self.lines.iter().map(|l| vec![0.0; l.cells()]).collect();
+        let mut nodes = vec![0.0; self.nodes.len()];
+        let (mut t, mut dt) = (t0_s, interval);
+        while t < t1_s {
+            let h = dt.min(t1_s - t);
+            let end = if h == t1_s - t { t1_s } else { t + h };
+            external(end, &mut lines, &mut nodes);
+            match self.step(state, end - t, &lines, &nodes) {
+                Ok(r) => {
+                    report.steps += 1;
+                    report.iterations += r.iterations;
+                    report.inflow_m3 += r.inflow_m3;
+                    report.outflow_m3 += r.outflow_m3;
+                    t = end;
+                    if r.iterations <= 4 {
+                        dt = (2.0 * h).min(interval);
+                    }
+                }
+                Err(e) => {
+                    report.rejected += 1;
+                    dt = 0.5 * h;
+                    if dt < 1e-6 * interval {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+        Ok(report)
+    }
+
+    /// The steady state under constant external pressures (each line's per cell, each
+    /// node's), from `state`: steps doubling from 1 ms (a refused one halved, growing again
+    /// after three that converged) until a step of at least 1000 s changes nothing beyond
+    /// Newton's tolerance. Returns the steps.
+    pub fn relax(
+        &mut self,
+        state: &mut NetworkState,
+        external_pa: &[Vec<f64>],
+        node_external_pa: &[f64],
+    ) -> Result<usize, VeinError> {
+        let tolerance = self.lines.first().map_or(1e-9, |l| l.settings.tolerance);
+        let mut dt_s = 1e-3;
+        let mut settled = 3;
+        let mut last = Err(VeinError::NotConverged {
+            iterations: 0,
+            update: f64::INFINITY,
+        });
+        for steps in 1..=400 {
+            let before = state.clone();
+            match self.step(state, dt_s, external_pa, node_external_pa) {
+                Ok(_) => {
+                    settled += 1;
+                    if dt_s >= 1e3 && self.change(&before, state) < 10.0 * tolerance {
+                        return Ok(steps);
+                    }
+                    if settled >= 3 {
+                        dt_s = (2.0 * dt_s).min(1e6);
+                    }
+                }
+                Err(e) => {
+                    last = Err(e);
+                    settled = 0;
+                    dt_s *= 0.5;
+                    if dt_s < 1e-9 {
+                        break;
+                    }
+                }
+            }
+        }
+        last
+    }
+
+    /// The largest change between two states, each unknown against its scale.
+    fn change(&self, a: &NetworkState, b: &NetworkState) -> f64 {
+        let mut largest: f64 = 0.0;
+        for (l, line) in self.lines.iter().enumerate() {
+            let (a_scale, q_scale) = line.scales;
+            for i in 0..line.cells() {
+                let d = (a.lines[l].area_m2(i) - b.lines[l].area_m2(i)).abs();
+                largest = largest.max(d / a_scale);
+            }
+            for f in 0..=line.cells() {
+                let d = (a.lines[l].flow_m3_s(f) - b.lines[l].flow_m3_s(f)).abs();
+                largest = largest.max(d / q_scale);
+            }
+        }
+        for (k, scale) in self.node_scales.iter().enumerate() {
+            largest = largest.max((a.nodes[k] - b.nodes[k]).abs() / scale);
+        }
+        largest
+    }
+
     fn is_joined(&self, line: usize, end: End) -> bool {
         self.joints.iter().any(|j| j.line == line && j.end == end)
     }
@@ -368,7 +496,6 @@ impl NetworkFlow {
 
     /// Each line's Newton update at the nodes' present `pressures` (Pa, with dp/dx), and its
     /// sensitivity to each joined end's node pressure (by joint index).
-    #[allow(clippy::type_complexity)]
     fn linearise(
         &mut self,
         old: &NetworkState,
@@ -376,9 +503,9 @@ impl NetworkFlow {
         dt_s: f64,
         external_pa: &[Vec<f64>],
         pressures: &[(f64, f64)],
-    ) -> Result<(Vec<Vec<f64>>, Vec<Vec<(usize, Vec<f64>)>>), VeinError> {
+    ) -> Result<(Vec<Vec<f64>>, Sensitivities), VeinError> {
         let mut updates = Vec::with_capacity(self.lines.len());
-        let mut sensitivities: Vec<Vec<(usize, Vec<f64>)>> = vec![Vec::new(); self.lines.len()];
+        let mut sensitivities: Sensitivities = vec![Vec::new(); self.lines.len()];
         for (l, line) in self.lines.iter_mut().enumerate() {
             line.node_ends = [None, None];
             for j in self.joints.iter().filter(|j| j.line == l) {
