@@ -27,6 +27,7 @@
 use crate::VeinError;
 use crate::blood::Blood;
 use crate::line::{Inlet, Vein};
+use crate::stepping;
 use crate::tridiagonal::{Singular, Tridiagonal};
 
 /// Acceleration of gravity, m/s^2.
@@ -479,36 +480,19 @@ impl VeinFlow {
         t1_s: f64,
         external: &mut dyn FnMut(f64, &mut [f64]),
     ) -> Result<Advance, VeinError> {
-        let interval = t1_s - t0_s;
         let mut report = Advance::default();
         let (mut old, mut new) = (vec![0.0; self.cells], vec![0.0; self.cells]);
         external(t0_s, &mut old);
-        let (mut t, mut dt) = (t0_s, interval);
-        while t < t1_s {
-            let h = dt.min(t1_s - t);
-            let end = if h == t1_s - t { t1_s } else { t + h };
+        let (steps, rejected) = stepping::over_interval(t0_s, t1_s, &mut |t, end| {
             external(end, &mut new);
-            match self.step(state, end - t, &old, &new) {
-                Ok(r) => {
-                    report.steps += 1;
-                    report.iterations += r.iterations;
-                    report.inflow_m3 += r.inflow_m3;
-                    report.outflow_m3 += r.outflow_m3;
-                    t = end;
-                    std::mem::swap(&mut old, &mut new);
-                    if r.iterations <= 4 {
-                        dt = (2.0 * h).min(interval);
-                    }
-                }
-                Err(e) => {
-                    report.rejected += 1;
-                    dt = 0.5 * h;
-                    if dt < 1e-6 * interval {
-                        return Err(e);
-                    }
-                }
-            }
-        }
+            let r = self.step(state, end - t, &old, &new)?;
+            report.iterations += r.iterations;
+            report.inflow_m3 += r.inflow_m3;
+            report.outflow_m3 += r.outflow_m3;
+            std::mem::swap(&mut old, &mut new);
+            Ok(r.iterations)
+        })?;
+        (report.steps, report.rejected) = (steps, rejected);
         Ok(report)
     }
 
@@ -519,41 +503,14 @@ impl VeinFlow {
     pub fn relax(&mut self, state: &mut State, external_pa: &[f64]) -> Result<usize, VeinError> {
         let theta = std::mem::replace(&mut self.settings.theta, 1.0);
         let (a_scale, q_scale) = self.scales;
-        let mut dt_s = 1e-3;
-        let mut result = Err(VeinError::NotConverged {
-            iterations: 0,
-            update: f64::INFINITY,
-        });
-        // Successes since the last refusal: the step grows again only after three.
-        let mut settled = 3;
-        for steps in 1..=400 {
+        let tolerance = self.settings.tolerance;
+        let result = stepping::to_rest(tolerance, &mut |dt_s| {
             let before = state.clone();
-            match self.step(state, dt_s, external_pa, external_pa) {
-                Ok(_) => {
-                    settled += 1;
-                    let change = (before.unknowns.iter().zip(&state.unknowns).enumerate())
-                        .map(|(r, (a, b))| {
-                            (a - b).abs() / if r % 2 == 1 { a_scale } else { q_scale }
-                        })
-                        .fold(0.0, f64::max);
-                    if dt_s >= 1e3 && change < 10.0 * self.settings.tolerance {
-                        result = Ok(steps);
-                        break;
-                    }
-                    if settled >= 3 {
-                        dt_s = (2.0 * dt_s).min(1e6);
-                    }
-                }
-                Err(e) => {
-                    result = Err(e);
-                    settled = 0;
-                    dt_s *= 0.5;
-                    if dt_s < 1e-9 {
-                        break;
-                    }
-                }
-            }
-        }
+            self.step(state, dt_s, external_pa, external_pa)?;
+            Ok((before.unknowns.iter().zip(&state.unknowns).enumerate())
+                .map(|(r, (a, b))| (a - b).abs() / if r % 2 == 1 { a_scale } else { q_scale })
+                .fold(0.0, f64::max))
+        });
         self.settings.theta = theta;
         result
     }

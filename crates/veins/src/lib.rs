@@ -18,6 +18,7 @@ pub mod blood;
 pub mod flow;
 pub mod line;
 pub mod network;
+mod stepping;
 pub mod tridiagonal;
 pub mod tube_law;
 

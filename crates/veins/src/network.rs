@@ -22,6 +22,7 @@
 
 use crate::VeinError;
 use crate::flow::{State, VeinFlow};
+use crate::stepping;
 
 /// The pressure-volume law of a sinus: `p - p_ext = K [(V/V0)^n1 - (V/V0)^(-n2)]`, Shapiro's
 /// tube law with the volume in place of the area (a compartment that distends stiffly and
@@ -321,35 +322,18 @@ impl NetworkFlow {
         t1_s: f64,
         external: &mut ExternalPressures<'_>,
     ) -> Result<NetworkAdvance, VeinError> {
-        let interval = t1_s - t0_s;
         let mut report = NetworkAdvance::default();
         let mut lines: Vec<Vec<f64>> = self.lines.iter().map(|l| vec![0.0; l.cells()]).collect();
         let mut nodes = vec![0.0; self.nodes.len()];
-        let (mut t, mut dt) = (t0_s, interval);
-        while t < t1_s {
-            let h = dt.min(t1_s - t);
-            let end = if h == t1_s - t { t1_s } else { t + h };
+        let (steps, rejected) = stepping::over_interval(t0_s, t1_s, &mut |t, end| {
             external(end, &mut lines, &mut nodes);
-            match self.step(state, end - t, &lines, &nodes) {
-                Ok(r) => {
-                    report.steps += 1;
-                    report.iterations += r.iterations;
-                    report.inflow_m3 += r.inflow_m3;
-                    report.outflow_m3 += r.outflow_m3;
-                    t = end;
-                    if r.iterations <= 4 {
-                        dt = (2.0 * h).min(interval);
-                    }
-                }
-                Err(e) => {
-                    report.rejected += 1;
-                    dt = 0.5 * h;
-                    if dt < 1e-6 * interval {
-                        return Err(e);
-                    }
-                }
-            }
-        }
+            let r = self.step(state, end - t, &lines, &nodes)?;
+            report.iterations += r.iterations;
+            report.inflow_m3 += r.inflow_m3;
+            report.outflow_m3 += r.outflow_m3;
+            Ok(r.iterations)
+        })?;
+        (report.steps, report.rejected) = (steps, rejected);
         Ok(report)
     }
 
@@ -364,35 +348,11 @@ impl NetworkFlow {
         node_external_pa: &[f64],
     ) -> Result<usize, VeinError> {
         let tolerance = self.lines.first().map_or(1e-9, |l| l.settings.tolerance);
-        let mut dt_s = 1e-3;
-        let mut settled = 3;
-        let mut last = Err(VeinError::NotConverged {
-            iterations: 0,
-            update: f64::INFINITY,
-        });
-        for steps in 1..=400 {
+        stepping::to_rest(tolerance, &mut |dt_s| {
             let before = state.clone();
-            match self.step(state, dt_s, external_pa, node_external_pa) {
-                Ok(_) => {
-                    settled += 1;
-                    if dt_s >= 1e3 && self.change(&before, state) < 10.0 * tolerance {
-                        return Ok(steps);
-                    }
-                    if settled >= 3 {
-                        dt_s = (2.0 * dt_s).min(1e6);
-                    }
-                }
-                Err(e) => {
-                    last = Err(e);
-                    settled = 0;
-                    dt_s *= 0.5;
-                    if dt_s < 1e-9 {
-                        break;
-                    }
-                }
-            }
-        }
-        last
+            self.step(state, dt_s, external_pa, node_external_pa)?;
+            Ok(self.change(&before, state))
+        })
     }
 
     /// The largest change between two states, each unknown against its scale.
