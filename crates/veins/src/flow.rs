@@ -24,8 +24,8 @@
 //! conserved to Newton's tolerance: the cells' volume changes sum to the end faces' flows over
 //! the step, weighted as the scheme weights them ([`StepReport`]).
 
-use crate::VeinError;
 use crate::blood::Blood;
+use crate::error::VeinError;
 use crate::line::{Inlet, Vein};
 use crate::stepping;
 use crate::tridiagonal::{Singular, Tridiagonal};

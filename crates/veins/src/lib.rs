@@ -15,6 +15,7 @@
 #![forbid(unsafe_code)]
 
 pub mod blood;
+pub mod error;
 pub mod flow;
 pub mod line;
 pub mod network;
@@ -23,36 +24,10 @@ pub mod tridiagonal;
 pub mod tube_law;
 
 pub use blood::Blood;
+pub use error::VeinError;
 pub use flow::{Advance, Settings, State, StepReport, VeinFlow};
 pub use line::{Inlet, Outlet, ValveLaw, Vein};
 pub use network::{
     End, Joint, NetworkAdvance, NetworkFlow, NetworkReport, NetworkState, NodeKind, SinusLaw,
 };
 pub use tube_law::TubeLaw;
-
-/// Why a vein could not be set up or stepped.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum VeinError {
-    /// A non-physical vein, blood or discretisation: the sentence names the field.
-    #[error("{0}")]
-    Invalid(String),
-    /// Newton did not converge within the step (a smaller step may).
-    #[error(
-        "Newton did not converge in {iterations} iterations (last update {update:.1e} of the scales)"
-    )]
-    NotConverged {
-        /// Iterations taken.
-        iterations: usize,
-        /// The last scaled update.
-        update: f64,
-    },
-    /// The valves kept turning: each state tried was contradicted by its solution.
-    #[error("the valves did not settle open or closed within the step")]
-    ValvesUnsettled,
-    /// The step's Jacobian had no pivot in a column.
-    #[error("the step's Jacobian is singular at unknown {column}")]
-    Singular {
-        /// The column.
-        column: usize,
-    },
-}

@@ -20,7 +20,7 @@
 //! volume per sinus); its solution gives every line its update. Valves turn as in a single
 //! line: fixed through a solve, turned where the solution contradicts them, and solved again.
 
-use crate::VeinError;
+use crate::error::VeinError;
 use crate::flow::{State, VeinFlow};
 use crate::stepping;
 

@@ -2,7 +2,7 @@
 //! refuses is halved and the step grows back after easy ones; to rest, steps double until a long
 //! one changes nothing.
 
-use crate::VeinError;
+use crate::error::VeinError;
 
 /// Step from `t0_s` to `t1_s`: `step(t, end)` tries one step from t to end and gives its Newton
 /// iterations. A refused step is halved (down to 1e-6 of the interval, where its error is
