@@ -33,6 +33,10 @@ BENCHES = {
         "the vein model's cost per 38 s cycle: a 0.4 m vein on 100 cells squeezed to 6 kPa, at 50 ms steps",
         "cargo bench -p cuffsim-veins --bench vein_cycle -- --dt-ms 50",
     ),
+    "mixed_precision": (
+        "the default phantom's K (displacement form, AMD ordering) factorised in f64 and in f32, and its six solves refined to double precision on the f32 factor",
+        "cargo bench --bench mixed_precision",
+    ),
     "network_cycle": (
         "a calf-like vein network (12 veins x 100 cells, 5 nodes) through one 60 s sleeve cycle, at 50 ms steps",
         "cargo bench -p cuffsim-veins --bench network_cycle",
