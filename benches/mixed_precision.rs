@@ -22,6 +22,7 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky,
 };
 use faer::{Conj, Mat, Par, Side};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// y = K x for the symmetric K stored as its lower triangle, in f64.
@@ -154,10 +155,20 @@ fn main() {
             for i in 0..n {
                 x[(i, j)] += d[(i, j)] as f64;
             }
-            let xj: Vec<f64> = (0..n).map(|i| x[(i, j)]).collect();
-            symmetric_product(&k, &xj, &mut y);
+        }
+        // The residuals in f64, a right-hand side per thread.
+        let residuals: Vec<Vec<f64>> = (0..columns)
+            .into_par_iter()
+            .map(|j| {
+                let xj: Vec<f64> = (0..n).map(|i| x[(i, j)]).collect();
+                let mut kx = vec![0.0; n];
+                symmetric_product(&k, &xj, &mut kx);
+                (0..n).map(|i| b[(i, j)] - kx[i]).collect()
+            })
+            .collect();
+        for (j, rj) in residuals.iter().enumerate() {
             for i in 0..n {
-                r[(i, j)] = b[(i, j)] - y[i];
+                r[(i, j)] = rj[i];
             }
         }
         let worst = (0..columns)
