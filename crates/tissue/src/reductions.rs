@@ -52,8 +52,11 @@ impl Reductions {
     /// compliance): [`Reductions::build_large_strain`] builds it.
     pub fn prepare(&mut self, study: &impl TissueCase) -> Result<bool, TissueError> {
         let reduced = self.prepare_tangent(study)?;
-        let tissue = self.tissue(study).expect("prepared just now");
-        let network = study.network(tissue);
+        let map = &self.map;
+        let network = || {
+            let (tissue, _) = tissue_and_reduction(map, study).expect("prepared just now");
+            study.network(tissue)
+        };
         (study.tissue().model()).want_shared(&mut self.large_strain, &network, study.solver())?;
         Ok(reduced)
     }
@@ -134,12 +137,7 @@ impl Reductions {
         &self,
         study: &impl TissueCase,
     ) -> Option<(Tissue, Option<&FeReduction>)> {
-        let model = study.tissue().model();
-        let unit = match model.reduction_key() {
-            None => None,
-            Some(key) => Some(self.map.get(&key)?),
-        };
-        Some((model.bladder_tissue(&study.areas_m2(), unit), unit))
+        tissue_and_reduction(&self.map, study)
     }
 
     /// A single run's tissue: prepare `study`'s reduction, and give its bladders' tissue with
@@ -159,6 +157,19 @@ impl Reductions {
         });
         Ok((tissue, reduction))
     }
+}
+
+/// [`Reductions::tissue_and_reduction`] from the cache's map.
+fn tissue_and_reduction<'a>(
+    map: &'a BTreeMap<ReductionKey, FeReduction>,
+    study: &impl TissueCase,
+) -> Option<(Tissue, Option<&'a FeReduction>)> {
+    let model = study.tissue().model();
+    let unit = match model.reduction_key() {
+        None => None,
+        Some(key) => Some(map.get(&key)?),
+    };
+    Some((model.bladder_tissue(&study.areas_m2(), unit), unit))
 }
 
 /// The tissue of a study in reduced form, with its reduction at the study's modulus if it has

@@ -99,10 +99,10 @@ impl TissueModel for LargeStrainFe {
     fn want_shared(
         &self,
         shared: &mut SharedModels,
-        network: &Network,
+        network: &dyn Fn() -> Network,
         solver: &IntegrationSettings,
     ) -> Result<(), TissueError> {
-        (shared.want(self, network, solver)).map_err(|e| {
+        (shared.want(self, &network(), solver)).map_err(|e| {
             TissueError::LargeStrain(format!(
                 "the cycle on the tangent compliance, which sets the model's load range: {e}"
             ))

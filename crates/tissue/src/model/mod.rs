@@ -188,12 +188,12 @@ pub trait TissueModel: std::fmt::Debug + Send + Sync {
     }
 
     /// Note in `shared` what the model shared by a sweep's or an optimiser's cases must cover,
-    /// from this case's bladders' `network` on the reduction's compliance. Default: the model
-    /// shares nothing beyond its reduction.
+    /// from this case's bladders' network on the reduction's compliance (`network` builds it,
+    /// for a model that needs it). Default: the model shares nothing beyond its reduction.
     fn want_shared(
         &self,
         _shared: &mut SharedModels,
-        _network: &Network,
+        _network: &dyn Fn() -> Network,
         _solver: &IntegrationSettings,
     ) -> Result<(), TissueError> {
         Ok(())
