@@ -48,23 +48,6 @@ impl SinusLaw {
         let dp = self.stiffness_pa * (self.n1 * a + self.n2 * b) / v_m3;
         (p, dp)
     }
-
-    /// The volume at transmural pressure `p_pa`, m^3 (bisection on the monotone law).
-    pub fn volume_m3(&self, p_pa: f64) -> f64 {
-        let (mut lo, mut hi) = (1e-12 * self.volume0_m3, self.volume0_m3);
-        while self.transmural_and_slope(hi).0 < p_pa {
-            hi *= 2.0;
-        }
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if self.transmural_and_slope(mid).0 < p_pa {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        0.5 * (lo + hi)
-    }
 }
 
 /// What a node is.
