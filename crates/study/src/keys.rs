@@ -8,6 +8,7 @@
 //! `pub field: Type,` lines under their `///` docs, `#[serde(default)]`, snake_case enums, and
 //! the fields the `material_table!` macro adds.
 
+use crate::tissue_material::snake;
 use crate::units::{self, Dimension};
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -162,7 +163,7 @@ impl Schema {
                     .next()
                     .is_some_and(|c| c.is_ascii_uppercase())
                 {
-                    variants.push(snake_case(variant));
+                    variants.push(snake(variant));
                 }
             } else if in_macro && line.starts_with("impl $name") {
                 in_macro = false;
@@ -316,17 +317,6 @@ fn strip_path(ty: &str) -> &str {
 
 fn last_segment(ty: &str) -> &str {
     ty.rsplit("::").next().unwrap_or(ty)
-}
-
-fn snake_case(camel: &str) -> String {
-    let mut s = String::new();
-    for (i, c) in camel.chars().enumerate() {
-        if c.is_ascii_uppercase() && i > 0 {
-            s.push('_');
-        }
-        s.push(c.to_ascii_lowercase());
-    }
-    s
 }
 
 /// A dimension by its type's name: what it is, its SI unit and the units a string may carry.

@@ -252,7 +252,7 @@ pub(crate) fn resolve_material(
 }
 
 /// `NeoHookean` as `neo_hookean`.
-fn snake(camel: &str) -> String {
+pub(crate) fn snake(camel: &str) -> String {
     let mut out = String::new();
     for (i, c) in camel.chars().enumerate() {
         if c.is_uppercase() && i > 0 {
