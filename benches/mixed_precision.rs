@@ -12,10 +12,10 @@
 mod common;
 
 use common::{PHANTOM_MATERIAL, phantom_mesh};
+use cuffsim_fem::assembly::factor::{Method, factor_flops, factorize_numeric};
 use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::Preset;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::SparseColMat;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
@@ -40,28 +40,17 @@ fn symmetric_product(k: &SparseColMat<usize, f64>, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// The numeric L L^T of `k` (values of type T) on `symbolic`, its time, s.
+/// The numeric L L^T of `k` (values of type T) on `symbolic` by the library's factorisation,
+/// its time, s.
 fn factor<T: faer::traits::ComplexField>(
     symbolic: &SymbolicCholesky<usize>,
     k: &SparseColMat<usize, T>,
     par: Par,
 ) -> (Vec<T>, f64) {
     let mut values = vec![T::zero_impl(); symbolic.len_val()];
-    let mut mem =
-        MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<T>(par, Default::default()));
-    let t0 = Instant::now();
-    symbolic
-        .factorize_numeric_llt(
-            &mut values,
-            k.as_ref(),
-            Side::Lower,
-            LltRegularization::default(),
-            par,
-            MemStack::new(&mut mem),
-            Default::default(),
-        )
+    let seconds = factorize_numeric(symbolic, &mut values, k, par, Method::Llt)
         .expect("the phantom's K is positive definite");
-    (values, t0.elapsed().as_secs_f64())
+    (values, seconds)
 }
 
 fn solve<T: faer::traits::ComplexField>(
@@ -75,6 +64,114 @@ fn solve<T: faer::traits::ComplexField>(
     llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), par, MemStack::new(&mut mem));
 }
 
+/// The phantom's stiffness matrix at `preset` (displacement form, free unknowns, lower
+/// triangle).
+fn phantom_matrix(preset: Preset) -> SparseColMat<usize, f64> {
+    let options = ReductionOptions {
+        formulation: Formulation::Displacement,
+        keep_matrix: true,
+        ..ReductionOptions::default()
+    };
+    let mesh = phantom_mesh(preset);
+    let c = compliance(
+        &mesh,
+        &[PHANTOM_MATERIAL],
+        &Supports::plane_strain(),
+        &options,
+    )
+    .unwrap();
+    c.matrix.expect("kept")
+}
+
+/// Six right-hand sides: smooth fields through K, so each answer is known to rounding.
+fn right_hand_sides(k: &SparseColMat<usize, f64>, columns: usize) -> Mat<f64> {
+    let n = k.nrows();
+    let mut b = Mat::<f64>::zeros(n, columns);
+    let mut y = vec![0.0; n];
+    for j in 0..columns {
+        let x: Vec<f64> = (0..n)
+            .map(|i| ((i * (j + 1)) as f64 * 1e-3).sin() * 1e-3)
+            .collect();
+        symmetric_product(k, &x, &mut y);
+        for i in 0..n {
+            b[(i, j)] = y[i];
+        }
+    }
+    b
+}
+
+/// The largest 2-norm of the columns of `m`.
+fn largest_norm(m: &Mat<f64>) -> f64 {
+    (0..m.ncols())
+        .map(|j| {
+            (0..m.nrows())
+                .map(|i| m[(i, j)].powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The refinement: x = 0, r = b; repeat dx = L^-T L^-1 r on the f32 factor, x += dx,
+/// r = b - K x in f64 (a right-hand side per thread), until r is 1e-13 of b. The answer and
+/// its steps.
+fn refine(
+    symbolic: &SymbolicCholesky<usize>,
+    factor32: &[f32],
+    k: &SparseColMat<usize, f64>,
+    b: &Mat<f64>,
+    par: Par,
+) -> (Mat<f64>, usize) {
+    let (n, columns) = (b.nrows(), b.ncols());
+    let mut x = Mat::<f64>::zeros(n, columns);
+    let mut r = b.clone();
+    let norm_b = largest_norm(b);
+    let mut steps = 0;
+    for _ in 0..30 {
+        steps += 1;
+        let mut d = Mat::<f32>::from_fn(n, columns, |i, j| r[(i, j)] as f32);
+        solve(symbolic, factor32, &mut d, par);
+        for j in 0..columns {
+            for i in 0..n {
+                x[(i, j)] += d[(i, j)] as f64;
+            }
+        }
+        let residuals: Vec<Vec<f64>> = (0..columns)
+            .into_par_iter()
+            .map(|j| {
+                let xj: Vec<f64> = (0..n).map(|i| x[(i, j)]).collect();
+                let mut kx = vec![0.0; n];
+                symmetric_product(k, &xj, &mut kx);
+                (0..n).map(|i| b[(i, j)] - kx[i]).collect()
+            })
+            .collect();
+        for (j, rj) in residuals.iter().enumerate() {
+            for i in 0..n {
+                r[(i, j)] = rj[i];
+            }
+        }
+        if largest_norm(&r) < 1e-13 * norm_b {
+            break;
+        }
+    }
+    (x, steps)
+}
+
+/// The largest difference between `x` and `reference`, per column relative to its largest
+/// entry, over the columns.
+fn largest_error(x: &Mat<f64>, reference: &Mat<f64>) -> f64 {
+    (0..x.ncols())
+        .map(|j| {
+            let (mut e, mut s) = (0.0f64, 0.0f64);
+            for i in 0..x.nrows() {
+                e = e.max((x[(i, j)] - reference[(i, j)]).abs());
+                s = s.max(reference[(i, j)].abs());
+            }
+            e / s
+        })
+        .fold(0.0, f64::max)
+}
+
 fn main() {
     let preset = match std::env::args()
         .skip(1)
@@ -86,20 +183,7 @@ fn main() {
         _ => Preset::Default,
     };
     let par = Par::rayon(0);
-    let mesh = phantom_mesh(preset);
-    let options = ReductionOptions {
-        formulation: Formulation::Displacement,
-        keep_matrix: true,
-        ..ReductionOptions::default()
-    };
-    let c = compliance(
-        &mesh,
-        &[PHANTOM_MATERIAL],
-        &Supports::plane_strain(),
-        &options,
-    )
-    .unwrap();
-    let k = c.matrix.expect("kept");
+    let k = phantom_matrix(preset);
     let n = k.nrows();
     let symbolic = factorize_symbolic_cholesky(
         k.symbolic(),
@@ -112,20 +196,8 @@ fn main() {
         k.symbolic().to_owned().unwrap(),
         k.val().iter().map(|&v| v as f32).collect(),
     );
-    let flops = cuffsim_fem::assembly::factor::factor_flops(symbolic.raw());
-    // Six right-hand sides: smooth fields through K, so each answer is known to rounding.
-    let columns = 6;
-    let mut b = Mat::<f64>::zeros(n, columns);
-    let mut y = vec![0.0; n];
-    for j in 0..columns {
-        let x: Vec<f64> = (0..n)
-            .map(|i| ((i * (j + 1)) as f64 * 1e-3).sin() * 1e-3)
-            .collect();
-        symmetric_product(&k, &x, &mut y);
-        for i in 0..n {
-            b[(i, j)] = y[i];
-        }
-    }
+    let flops = factor_flops(symbolic.raw());
+    let b = right_hand_sides(&k, 6);
     let (mut best64, mut best32) = (f64::INFINITY, f64::INFINITY);
     let (mut v64, mut v32) = (Vec::new(), Vec::new());
     for _ in 0..3 {
@@ -134,61 +206,14 @@ fn main() {
         let (v, t) = factor(&symbolic, &k32, par);
         (v32, best32) = (v, best32.min(t));
     }
-    // The f64 reference solve, and the refinement: x = 0, r = b; repeat dx = L^-T L^-1 r in f32,
-    // x += dx, r = b - K x in f64, until r is 1e-13 of b.
     let t0 = Instant::now();
     let mut x64 = b.clone();
     solve(&symbolic, &v64, &mut x64, par);
     let solve64 = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let mut x = Mat::<f64>::zeros(n, columns);
-    let mut r = b.clone();
-    let norm_b = (0..columns)
-        .map(|j| (0..n).map(|i| b[(i, j)].powi(2)).sum::<f64>().sqrt())
-        .fold(0.0, f64::max);
-    let mut steps = 0;
-    for _ in 0..30 {
-        steps += 1;
-        let mut d = Mat::<f32>::from_fn(n, columns, |i, j| r[(i, j)] as f32);
-        solve(&symbolic, &v32, &mut d, par);
-        for j in 0..columns {
-            for i in 0..n {
-                x[(i, j)] += d[(i, j)] as f64;
-            }
-        }
-        // The residuals in f64, a right-hand side per thread.
-        let residuals: Vec<Vec<f64>> = (0..columns)
-            .into_par_iter()
-            .map(|j| {
-                let xj: Vec<f64> = (0..n).map(|i| x[(i, j)]).collect();
-                let mut kx = vec![0.0; n];
-                symmetric_product(&k, &xj, &mut kx);
-                (0..n).map(|i| b[(i, j)] - kx[i]).collect()
-            })
-            .collect();
-        for (j, rj) in residuals.iter().enumerate() {
-            for i in 0..n {
-                r[(i, j)] = rj[i];
-            }
-        }
-        let worst = (0..columns)
-            .map(|j| (0..n).map(|i| r[(i, j)].powi(2)).sum::<f64>().sqrt())
-            .fold(0.0, f64::max);
-        if worst < 1e-13 * norm_b {
-            break;
-        }
-    }
-    let refine = t0.elapsed().as_secs_f64();
-    let error = (0..columns)
-        .map(|j| {
-            let (mut e, mut s) = (0.0f64, 0.0f64);
-            for i in 0..n {
-                e = e.max((x[(i, j)] - x64[(i, j)]).abs());
-                s = s.max(x64[(i, j)].abs());
-            }
-            e / s
-        })
-        .fold(0.0, f64::max);
+    let (x, steps) = refine(&symbolic, &v32, &k, &b, par);
+    let refine_s = t0.elapsed().as_secs_f64();
+    let error = largest_error(&x, &x64);
     println!(
         "{preset:?} phantom, displacement form, AMD: {n} unknowns, factor {} values ({:.0} MB in f64, {:.0} MB in f32), {:.1} GFLOP",
         v64.len(),
@@ -203,12 +228,12 @@ fn main() {
         best32 / best64
     );
     println!(
-        "six solves: f64 {solve64:.3} s; f32 with refinement in f64 {refine:.3} s, {steps} steps, largest difference from the f64 solve {error:.1e} of its largest entry"
+        "six solves: f64 {solve64:.3} s; f32 with refinement in f64 {refine_s:.3} s, {steps} steps, largest difference from the f64 solve {error:.1e} of its largest entry"
     );
     println!(
         "factor and solves: f64 {:.3} s, f32 refined {:.3} s: {:.2}",
         best64 + solve64,
-        best32 + refine,
-        (best32 + refine) / (best64 + solve64)
+        best32 + refine_s,
+        (best32 + refine_s) / (best64 + solve64)
     );
 }

@@ -50,9 +50,8 @@ fn vein(length_m: f64, radius_m: f64, valves: usize) -> Vein {
     }
 }
 
-fn main() {
-    let cells = arg("--cells", 100.0) as usize;
-    let dt_s = arg("--dt-ms", 50.0) * 1e-3;
+/// The calf-like network on `cells` cells per vein, and its nodes.
+fn calf_network(cells: usize) -> (NetworkFlow, Vec<NodeKind>) {
     let blood = Blood::default();
     let sinus = |volume_ml: f64| {
         NodeKind::Sinus(SinusLaw {
@@ -92,43 +91,40 @@ fn main() {
         sinus(30.0),
         sinus(20.0),
     ];
-    let j = |line, end, node| Joint {
+    use End::{Distal, Proximal};
+    // (line, end, node) of each joint.
+    let joints = [
+        (0, Proximal, 0),
+        (1, Distal, 0),
+        (9, Proximal, 0),
+        (8, Proximal, 1),
+        (9, Distal, 1),
+        (10, Distal, 1),
+        (1, Proximal, 2),
+        (2, Proximal, 2),
+        (3, Proximal, 2),
+        (4, Proximal, 2),
+        (7, Proximal, 2),
+        (11, Distal, 2),
+        (5, Proximal, 3),
+        (3, Distal, 3),
+        (4, Distal, 3),
+        (6, Proximal, 4),
+        (7, Distal, 4),
+    ]
+    .map(|(line, end, node)| Joint {
         line,
         end,
         node,
         resistance_pa_s_m3: 0.0,
-    };
-    use End::{Distal, Proximal};
-    let joints = vec![
-        j(0, Proximal, 0),
-        j(1, Distal, 0),
-        j(9, Proximal, 0),
-        j(8, Proximal, 1),
-        j(9, Distal, 1),
-        j(10, Distal, 1),
-        j(1, Proximal, 2),
-        j(2, Proximal, 2),
-        j(3, Proximal, 2),
-        j(4, Proximal, 2),
-        j(7, Proximal, 2),
-        j(11, Distal, 2),
-        j(5, Proximal, 3),
-        j(3, Distal, 3),
-        j(4, Distal, 3),
-        j(6, Proximal, 4),
-        j(7, Distal, 4),
-    ];
-    let mut net = NetworkFlow::try_new(lines, nodes.clone(), joints).unwrap();
-    // The calf is squeezed (every line but the GSV above the knee and the popliteal vein).
-    let calf = |l: usize| l != 10 && l != 11;
-    // 1 s to inflate, 10 s held, 1 s to vent (a sleeve's valves take about that).
-    let level = |t: f64| 6000.0 * t.min(1.0) * (12.0 - t).clamp(0.0, 1.0);
-    let fill = |t: f64, ext: &mut [Vec<f64>], node: &mut [f64]| {
-        for (l, e) in ext.iter_mut().enumerate() {
-            e.fill(if calf(l) { level(t) } else { 0.0 });
-        }
-        node.fill(level(t));
-    };
+    });
+    let net = NetworkFlow::try_new(lines, nodes.clone(), joints.to_vec()).unwrap();
+    (net, nodes)
+}
+
+/// The network's steady state with no sleeve on it, from rest areas and 6 mmHg at the
+/// junctions; with the steps it took.
+fn resting_state(net: &mut NetworkFlow, nodes: &[NodeKind]) -> (NetworkState, usize) {
     let mut rest = NetworkState {
         lines: (net.lines().iter())
             .map(|l| l.uniform(l.vein().law.area0_m2, 0.0))
@@ -141,9 +137,28 @@ fn main() {
             .collect(),
     };
     let ext0: Vec<Vec<f64>> = net.lines().iter().map(|l| vec![0.0; l.cells()]).collect();
-    let relax_steps = net
+    let steps = net
         .relax(&mut rest, &ext0, &vec![0.0; nodes.len()])
         .unwrap();
+    (rest, steps)
+}
+
+/// The sleeve's external pressure at `t`: on every line but the GSV above the knee and the
+/// popliteal vein, and on the sinuses; 1 s to inflate, 10 s held, 1 s to vent (a sleeve's
+/// valves take about that).
+fn sleeve(t: f64, ext: &mut [Vec<f64>], node: &mut [f64]) {
+    let level = 6000.0 * t.min(1.0) * (12.0 - t).clamp(0.0, 1.0);
+    for (l, e) in ext.iter_mut().enumerate() {
+        e.fill(if l != 10 && l != 11 { level } else { 0.0 });
+    }
+    node.fill(level);
+}
+
+fn main() {
+    let cells = arg("--cells", 100.0) as usize;
+    let dt_s = arg("--dt-ms", 50.0) * 1e-3;
+    let (mut net, nodes) = calf_network(cells);
+    let (rest, relax_steps) = resting_state(&mut net, &nodes);
     let resting = rest.lines[11].flow_m3_s(cells);
     let steps = (60.0 / dt_s).round() as usize;
     let (mut best, mut iterations, mut rejected, mut expelled) = (f64::INFINITY, 0, 0, 0.0);
@@ -154,7 +169,7 @@ fn main() {
         for k in 0..steps {
             let (t0, t1) = (k as f64 * dt_s, (k + 1) as f64 * dt_s);
             let r = net
-                .advance(&mut state, t0, t1, &mut |t, e, n| fill(t, e, n))
+                .advance(&mut state, t0, t1, &mut sleeve)
                 .unwrap_or_else(|e| panic!("at t = {t0} s: {e}"));
             iterations += r.iterations;
             rejected += r.rejected;
@@ -162,7 +177,7 @@ fn main() {
         }
         best = best.min(start.elapsed().as_secs_f64());
     }
-    let stations = cells * shapes.len();
+    let stations = cells * net.lines().len();
     println!(
         "network cycle: 60 s, 12 veins x {cells} cells ({stations} stations), 5 nodes, {steps} intervals of {:.0} ms ({rejected} steps halved), {iterations} Newton iterations: {:.1} ms (best of 3); popliteal expelled {:.2} mL above its resting {:.3} mL/s (rest reached in {relax_steps} steps)",
         dt_s * 1e3,

@@ -11,6 +11,7 @@ use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
     SymmetricOrdering, factorize_symbolic_cholesky,
 };
+use faer::traits::ComplexField;
 use faer::{Conj, Mat, Par, Side};
 use serde::Serialize;
 use std::time::Instant;
@@ -115,12 +116,13 @@ pub fn factorize_relaxed(
     })
 }
 
-/// The numeric factorisation of `k` into `values` on a symbolic analysis of its pattern;
-/// returns its time, s.
-fn factorize_numeric(
+/// The numeric factorisation of `k` into `values` on a symbolic analysis of its pattern, in
+/// the precision of `T` (f64 for every solve of the library; f32 for the mixed-precision
+/// benchmark); returns its time, s.
+pub fn factorize_numeric<T: ComplexField>(
     symbolic: &SymbolicCholesky<usize>,
-    values: &mut [f64],
-    k: &SparseColMat<usize, f64>,
+    values: &mut [T],
+    k: &SparseColMat<usize, T>,
     par: Par,
     method: Method,
 ) -> Result<f64, FemError> {
@@ -129,7 +131,7 @@ fn factorize_numeric(
     match method {
         Method::Llt => {
             let mut mem = MemBuffer::try_new(
-                symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+                symbolic.factorize_numeric_llt_scratch::<T>(par, Default::default()),
             )
             .map_err(oom)?;
             symbolic
@@ -151,7 +153,7 @@ fn factorize_numeric(
         }
         Method::Ldlt => {
             let mut mem = MemBuffer::try_new(
-                symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+                symbolic.factorize_numeric_ldlt_scratch::<T>(par, Default::default()),
             )
             .map_err(oom)?;
             symbolic
