@@ -16,6 +16,25 @@ pub struct ComplianceReport {
     pub reduction: FeReduction,
 }
 
+/// The FE tissue of a study reduced to its bladders, in memory: the tangent compliance at the
+/// undeformed state, the unit reduction every run takes (`Reductions::single`) scaled to the
+/// study's modulus, without the bladders' tissue a large-strain law cannot give yet.
+/// `keep_matrix` keeps the stiffness matrix. A lumped tissue has nothing to reduce: an error.
+pub fn reduction(study: &ResolvedStudy, keep_matrix: bool) -> Result<FeReduction, RunError> {
+    let model = study.tissue.model();
+    if model.reduction_key().is_none() {
+        return Err(RunError::Tissue(TissueError::Fem(
+            cuffsim_fem::FemError::Solver(format!(
+                "the study's tissue is {}: its compliance is diag(A / K_s), there is nothing to solve",
+                model.name()
+            )),
+        )));
+    }
+    let mut r = model.reduce_at_unit_modulus(keep_matrix)?;
+    r.scale_to_modulus(model.reference_modulus_pa());
+    Ok(r)
+}
+
 /// Reduce the FE tissue of a study and write `compliance.csv`, `mesh.json`, `tissue.vtu`,
 /// `veins.csv` into `out_dir` (atomically), and the stiffness matrix to `matrix` if given.
 pub fn compliance(
@@ -27,26 +46,7 @@ pub fn compliance(
         path: out_dir.to_path_buf(),
         source,
     };
-    // The tangent compliance at the undeformed state: the unit reduction every run takes
-    // (`Reductions::single`), scaled to the study's modulus, without the bladders' tissue a
-    // large-strain law cannot give yet.
-    let model = study.tissue.model();
-    let reduction = match model.reduction_key() {
-        Some(_) => {
-            let mut r = model.reduce_at_unit_modulus(matrix.is_some())?;
-            r.scale_to_modulus(model.reference_modulus_pa());
-            Some(r)
-        }
-        None => None,
-    };
-    let Some(reduction) = reduction else {
-        return Err(RunError::Tissue(TissueError::Fem(
-            cuffsim_fem::FemError::Solver(format!(
-                "the study's tissue is {}: its compliance is diag(A / K_s), there is nothing to solve",
-                study.tissue.model().name()
-            )),
-        )));
-    };
+    let reduction = reduction(study, matrix.is_some())?;
     let staging = Staging::new(out_dir).map_err(io_err)?;
     output::write_json(&staging.path("resolved.json"), study).map_err(io_err)?;
     // The matrix goes where the user asked, written last so a failure leaves no stray file.

@@ -104,6 +104,30 @@ pub fn set_path(
     Ok(())
 }
 
+/// The value at `path` in the study table, as [`set_path`] addresses it: `table.key`, or
+/// bladder k's entry (`table.key[k]`, `table[k].key`) of a per-bladder list or the single value
+/// every bladder shares. None: the document does not give the key (its default applies).
+pub fn get_path<'a>(doc: &'a toml::Table, path: &str) -> Result<Option<&'a toml::Value>, String> {
+    let segs = segments(path)?;
+    if segs.len() < 2 {
+        return Err(format!("`{path}`: a path is `table.key`"));
+    }
+    let index = bladder_index(path)?;
+    let mut table = doc;
+    for (name, _) in &segs[..segs.len() - 1] {
+        match table.get(name) {
+            None => return Ok(None),
+            Some(toml::Value::Table(t)) => table = t,
+            Some(_) => return Err(format!("`{path}`: `{name}` is not a table")),
+        }
+    }
+    let value = table.get(&segs[segs.len() - 1].0);
+    Ok(match (value, index) {
+        (Some(toml::Value::Array(list)), Some(k)) => list.get(k - 1),
+        (value, _) => value,
+    })
+}
+
 /// The text of a number or a string value (as the units parser reads it); None for other
 /// kinds.
 pub fn value_text(v: &toml::Value) -> Option<String> {

@@ -43,6 +43,7 @@ pub use error::InputError;
 pub use kind::study_kind;
 pub use resolve::{ResolvedStudy, resolve_file, resolve_str, resolve_str_with};
 pub use run::direct::simulate_direct;
-pub use run::reduced::{run, run_with};
+pub use run::reduced::{run, run_with, simulate};
 pub use run::report::{Recording, RunReport};
+pub use run::simulation::Simulation;
 pub use run_error::RunError;

@@ -161,19 +161,38 @@ pub fn timeseries_header(n: usize) -> Vec<String> {
     h
 }
 
+/// The columns of `timeseries.csv` in its order ([`timeseries_header`]), each the run's own
+/// buffer: what the file is written from, and what the Python package hands out without a copy.
+pub fn timeseries_columns(traj: &Trajectory) -> Vec<(String, &[f64])> {
+    let mut series: Vec<&[f64]> = vec![&traj.time_s];
+    for b in &traj.bladders {
+        series.extend([
+            b.p_pa.as_slice(),
+            &b.pc_pa,
+            &b.y_m,
+            &b.mass_kg,
+            &b.flow_kg_s,
+        ]);
+    }
+    timeseries_header(traj.bladders.len())
+        .into_iter()
+        .zip(series)
+        .collect()
+}
+
 /// Write `timeseries.csv`. Numbers are written in the shortest form that reads back to the
 /// same f64, so files rebuild the run's values exactly.
 pub fn write_timeseries(path: &Path, traj: &Trajectory) -> io::Result<()> {
     let mut w = BufWriter::new(fs::File::create(path)?);
-    writeln!(w, "{}", timeseries_header(traj.bladders.len()).join(","))?;
-    for (i, t) in traj.time_s.iter().enumerate() {
-        write!(w, "{t}")?;
-        for b in &traj.bladders {
-            write!(
-                w,
-                ",{},{},{},{},{}",
-                b.p_pa[i], b.pc_pa[i], b.y_m[i], b.mass_kg[i], b.flow_kg_s[i]
-            )?;
+    let columns = timeseries_columns(traj);
+    let names: Vec<&str> = columns.iter().map(|(n, _)| n.as_str()).collect();
+    writeln!(w, "{}", names.join(","))?;
+    for i in 0..traj.time_s.len() {
+        for (j, (_, column)) in columns.iter().enumerate() {
+            if j > 0 {
+                write!(w, ",")?;
+            }
+            write!(w, "{}", column[i])?;
         }
         writeln!(w)?;
     }

@@ -1,14 +1,13 @@
 //! A run on the direct coupled stepper: the whole FE field stepped with the gas
 //! (`cuffsim_direct`), the reduced path's independent cross-check.
 
-use super::report::{Recording, RunReport, run_facts, warnings, write_results};
-use crate::output::{RunSummary, Staging};
-use crate::recording;
+use super::report::{run_facts, warnings};
+use super::simulation::Simulation;
+use crate::output::RunSummary;
 use crate::resolve::ResolvedStudy;
 use crate::run_error::RunError;
 use cuffsim_dynamics::summarise;
 use cuffsim_tissue::TissueError;
-use std::path::Path;
 use std::time::Instant;
 
 /// Mesh an FE tissue and step `bladders` on it (bladder k on footprint k) with the direct
@@ -34,19 +33,13 @@ pub fn simulate_direct(
     Ok(cuffsim_direct::simulate_direct(&problem, settings)?)
 }
 
-/// The direct coupled stepper on a study's FE tissue: mesh, assemble, step the whole field with
-/// the gas, and write `resolved.json`, `timeseries.csv` (the same columns as the reduced path)
-/// and `summary.json`. No compliance matrix exists on this path, so the tissue block of the
-/// summary, the vein series and the frames are not written.
-pub(super) fn run_direct(
-    study: &ResolvedStudy,
-    out_dir: &Path,
-    recording: &Recording,
-) -> Result<RunReport, RunError> {
-    let io_err = |source| RunError::Io {
-        path: out_dir.to_path_buf(),
-        source,
-    };
+/// The direct coupled stepper on a study's FE tissue: mesh, assemble and step the whole field
+/// with the gas. Its folder holds `resolved.json`, `timeseries.csv` (the same columns as the
+/// reduced path) and `summary.json`: no compliance matrix exists on this path, so the tissue
+/// block of the summary, the vein series and the frames are absent, and the recording holds the
+/// bladders' series and the summary, not the limb (the FE tissue draws its skin from the
+/// reduction).
+pub(super) fn simulate_study_direct(study: &ResolvedStudy) -> Result<Simulation, RunError> {
     let Some(fe_t) = study.tissue.fe() else {
         unreachable!("resolution refuses `direct` without an FE tissue")
     };
@@ -75,24 +68,14 @@ pub(super) fn run_direct(
         events: traj.events.clone(),
         run: run_facts(study, &traj, wall, Some(result.stats)),
     };
-    let staging = Staging::new(out_dir).map_err(io_err)?;
-    write_results(&staging, study, None, &traj, &summary).map_err(io_err)?;
-    // No compliance matrix on this path: the recording holds the bladders' series and the
-    // summary, not the limb (the FE tissue draws its skin from the reduction).
-    let mut recording_warnings = Vec::new();
-    let recording_started = Instant::now();
-    if let Some(rec) = recording.open(&study.name, &staging)? {
-        recording_warnings = rec.warnings.clone();
-        recording::log_run(&rec, study, &traj, &summary, None, None, None)?;
-        rec.finish()?;
-    }
-    let recording_s = recording_started.elapsed().as_secs_f64();
-    let out_dir = staging.commit().map_err(io_err)?;
-    Ok(RunReport {
-        out_dir,
+    Ok(Simulation {
+        study: study.clone(),
+        network: None,
+        trajectory: traj,
         summary,
-        recording_warnings,
-        recording_s,
+        reduction: None,
+        tissue_figures: None,
+        venous: None,
         reduction_s: 0.0,
     })
 }
