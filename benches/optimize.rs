@@ -31,6 +31,7 @@ fn main() {
                 threads: Some(t),
                 quiet: true,
                 recording: cuffsim_study::Recording::off(),
+                ..cuffsim_optimize::OptimizeOptions::default()
             },
         )
         .expect("the optimisation runs");

@@ -196,6 +196,7 @@ fn main() -> ExitCode {
                         threads,
                         quiet,
                         recording,
+                        ..cuffsim_optimize::OptimizeOptions::default()
                     },
                 ),
                 Ok(StudyKind::Sweep) => sweep(

@@ -25,7 +25,8 @@ use cuffsim_pneumatics::{Inflation, PA_PER_MMHG};
 use cuffsim_study::ResolvedStudy;
 use cuffsim_tissue::linear::VeinStress;
 use cuffsim_tissue::reductions::Reductions;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Pressure unit of the optimize residuals, Pa.
 pub const OBJECTIVE_PA: f64 = PA_PER_MMHG;
@@ -50,6 +51,9 @@ pub struct ConstraintInfo {
     pub unit: &'static str,
 }
 
+/// The message of an evaluation refused because the run was stopped ([`StudyEvaluator::cancel`]).
+pub const STOPPED: &str = "the optimisation was stopped";
+
 /// The problem with its FE reductions, counting simulated cycles.
 pub struct StudyEvaluator<'a> {
     /// The problem.
@@ -61,6 +65,9 @@ pub struct StudyEvaluator<'a> {
     pub factorisation_s: f64,
     /// Each venous term's figure at the start design, per scenario (the goals' f0).
     pub venous_start: Vec<Vec<f64>>,
+    /// Set to stop the loop at its next evaluation (Ctrl-C from the Python package): the
+    /// evaluation fails as fatal, so nothing is written.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 /// What one scenario's simulation gives.
@@ -155,6 +162,7 @@ impl<'a> StudyEvaluator<'a> {
             simulations: AtomicUsize::new(0),
             factorisation_s: started.elapsed().as_secs_f64(),
             venous_start: Vec::new(),
+            cancel: None,
         };
         model.venous_start = model.venous_start_values()?;
         Ok(model)
@@ -457,6 +465,9 @@ impl Evaluator for StudyEvaluator<'_> {
     }
 
     fn evaluate(&self, xi: &[f64]) -> Result<Evaluation, EvaluationError> {
+        if (self.cancel.as_ref()).is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(EvaluationError::Fatal(STOPPED.into()));
+        }
         let mut residuals = Vec::new();
         let mut constraints = Vec::new();
         let scenarios = &self.problem.scenarios;

@@ -12,6 +12,8 @@ use cuffsim_study::output::{Staging, write_json};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// How a run is carried out.
@@ -24,6 +26,10 @@ pub struct OptimizeOptions {
     /// Where the Rerun recording goes (the iterations on an `iteration` timeline, the optimum's
     /// curves on `sim_time`).
     pub recording: cuffsim_study::Recording,
+    /// Set to stop at the next evaluation, writing nothing (None: runs to its end).
+    pub cancel: Option<Arc<AtomicBool>>,
+    /// The latest finished iteration (a caller's own progress display; None: none).
+    pub iteration: Option<Arc<AtomicUsize>>,
 }
 
 /// A failed run.
@@ -243,13 +249,17 @@ fn run_inner(
     started: Instant,
 ) -> Result<Report, OptimizeError> {
     // 1. The model (one FE factorisation per distinct tissue).
-    let model = StudyEvaluator::new(problem)?;
+    let mut model = StudyEvaluator::new(problem)?;
+    model.cancel = options.cancel.clone();
     let t_opt = Instant::now();
     let start: Vec<f64> = problem.variables.iter().map(|v| v.to_xi(v.start)).collect();
 
     // 2. The loop, with a progress bar on a terminal.
     let bar = progress_bar(problem, options.quiet);
     let mut on_iteration = |r: &IterationRecord| {
+        if let Some(i) = &options.iteration {
+            i.store(r.iteration, Ordering::Relaxed);
+        }
         if let Some(b) = &bar {
             b.set_position(r.iteration as u64);
             b.set_message(format!(

@@ -19,4 +19,4 @@ pub use records::{CaseResult, Manifest};
 /// The sources of the sweep file's schema, for the study-file reference
 /// (`cuffsim_study::keys`).
 pub const SCHEMA: &[&str] = &[include_str!("spec.rs")];
-pub use run::{Prepared, Report, SweepError, SweepOptions, merge, prepare, run};
+pub use run::{Prepared, Report, SweepError, SweepOptions, merge, prepare, prepare_text, run};

@@ -120,8 +120,19 @@ fn resolve_case(
 /// runs).
 pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
     let text = cuffsim_study::error::read_study_text(path)?;
-    let src = Source::new(path, text.clone());
-    let file: SweepFile = toml::from_str(&text).map_err(|e| src.from_toml(&e))?;
+    prepare_text(path, &text, None)
+}
+
+/// [`prepare`] of a sweep file's `text` (errors name `path`), with its base study given as
+/// (file, text) rather than read from `sweep.base` (a study held in memory, the Python
+/// package's), when `base` is given.
+pub fn prepare_text(
+    path: &Path,
+    text: &str,
+    base: Option<(PathBuf, String)>,
+) -> Result<Prepared, InputError> {
+    let src = Source::new(path, text.to_string());
+    let file: SweepFile = toml::from_str(text).map_err(|e| src.from_toml(&e))?;
     match &file.study.kind {
         Some(k) if *k.get_ref() == StudyKind::Sweep => {}
         Some(k) => return Err(src.error_at(k.span(), "study.kind", "expected \"sweep\"")),
@@ -130,7 +141,10 @@ pub fn prepare(path: &Path) -> Result<Prepared, InputError> {
     let (mode, parameters) = spec::parameters(&src, &file)?;
     let values = spec::cases(&src, &file, mode, &parameters)?;
     // The base study, itself a valid study.
-    let (base_path, base_text) = src.read_base(&file.sweep.base, "sweep.base")?;
+    let (base_path, base_text) = match base {
+        Some(given) => given,
+        None => src.read_base(&file.sweep.base, "sweep.base")?,
+    };
     // Every case reads the base study's geometry files from one copy.
     let assets = Assets::default();
     let mut base_study = resolve_str_with(&base_path, &base_text, &assets)?;
@@ -274,6 +288,8 @@ pub struct SweepOptions {
     pub timeseries: bool,
     /// Set to stop after the cases under way (Ctrl-C).
     pub cancel: Arc<AtomicBool>,
+    /// Counts the cases as they finish (a caller's own progress display; None: none).
+    pub finished: Option<Arc<AtomicUsize>>,
     /// Where the sweep's Rerun recording goes (every case's parameters and metrics on a `case`
     /// timeline).
     pub recording: cuffsim_study::Recording,
@@ -763,6 +779,9 @@ fn run_cases(
             let json = serde_json::to_string(&record).expect("serialises");
             write_atomic(&dir.join(format!("{}.json", c.id)), json.as_bytes())?;
             ran.fetch_add(1, Ordering::Relaxed);
+            if let Some(finished) = &options.finished {
+                finished.fetch_add(1, Ordering::Relaxed);
+            }
             bar.inc(1);
             Ok(())
         })
