@@ -6,7 +6,7 @@ use crate::convert;
 use crate::errors::{run_error, study_error, study_error_in};
 use crate::study::{Study, folder};
 use crate::wait::{Watch, wait};
-use cuffsim_study::{InputError, Recording};
+use cuffsim_study::InputError;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -90,11 +90,7 @@ pub fn sweep(
         quiet: true,
         cancel: cancel.clone(),
         finished: Some(finished.clone()),
-        recording: if recording {
-            Recording::default()
-        } else {
-            Recording::off()
-        },
+        recording: crate::run::recording(recording),
         ..cuffsim_sweep::SweepOptions::default()
     };
     let watch = Watch {
@@ -142,11 +138,7 @@ pub fn optimise(
     let options = cuffsim_optimize::OptimizeOptions {
         threads,
         quiet: true,
-        recording: if recording {
-            Recording::default()
-        } else {
-            Recording::off()
-        },
+        recording: crate::run::recording(recording),
         cancel: Some(cancel.clone()),
         iteration: Some(iteration.clone()),
     };

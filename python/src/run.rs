@@ -17,6 +17,15 @@ pub struct Run {
     simulation: Arc<Simulation>,
 }
 
+/// The recording a Python call asks for: `recording.rrd` in its folder, or none.
+pub fn recording(file: bool) -> Recording {
+    if file {
+        Recording::default()
+    } else {
+        Recording::off()
+    }
+}
+
 impl Run {
     /// Wrap a finished run.
     pub fn new(simulation: Simulation) -> Run {
@@ -92,11 +101,7 @@ impl Run {
     #[pyo3(signature = (folder, recording = true))]
     fn write(&self, py: Python<'_>, folder: PathBuf, recording: bool) -> PyResult<String> {
         let sim = self.simulation.clone();
-        let rec = if recording {
-            Recording::default()
-        } else {
-            Recording::off()
-        };
+        let rec = self::recording(recording);
         let target = folder.clone();
         let report = wait(py, Watch::default(), move || sim.write(&target, &rec))?;
         let report = report.map_err(|e| {

@@ -28,15 +28,21 @@ STUDIES = REPO / "studies"
 CLI = pathlib.Path(os.environ.get("CUFFSIM_BIN", REPO / "target" / "release" / "cuffsim"))
 LUMPED = STUDIES / "paper-phantom-lumped.toml"
 
-# Timings, memory and the version: what differs between two runs of one study whatever the
-# code (the keys scripts/output-digest.py leaves out).
-VOLATILE = {
-    "wall_time_s", "version", "cuffsim_version", "assemble_s", "ordering_s", "symbolic_s",
-    "numeric_s", "solve_s", "mesh_s", "peak_memory_mb", "factorisation_s", "cases_s", "wall_s",
-    "stepping_s", "optimisation_s", "setup_s", "evaluation_s", "recording_s", "build_s",
-    "offline_s", "basis_s", "first_fit_s", "final_fit_s", "projection_s", "training_s",
-    "cycle_s",
-}
+
+
+def _digest_module():
+    """scripts/output-digest.py, whose VOLATILE keys (timings, memory, the version) are what
+    differs between two runs of one study whatever the code."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("output_digest", REPO / "scripts" / "output-digest.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+#: A JSON value without its VOLATILE keys, at any depth.
+without_volatile = _digest_module().scrub
 
 
 def exact_csv(path: pathlib.Path) -> pd.DataFrame:
@@ -49,14 +55,6 @@ def cli(*args: str, cwd: pathlib.Path) -> subprocess.CompletedProcess:
     out = subprocess.run([str(CLI), *args], cwd=cwd, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     return out
-
-
-def without_volatile(v):
-    if isinstance(v, dict):
-        return {k: without_volatile(x) for k, x in v.items() if k not in VOLATILE}
-    if isinstance(v, list):
-        return [without_volatile(x) for x in v]
-    return v
 
 
 def axisymmetric(tmp: pathlib.Path) -> pathlib.Path:
