@@ -27,7 +27,7 @@ pub mod reduced;
 pub mod small_strain;
 
 pub use assembly::{
-    EndCondition, Formulation, Ordering, ReductionOptions, Supports, TissueCompliance,
+    EndCondition, Formulation, Ordering, Precision, ReductionOptions, Supports, TissueCompliance,
 };
 pub use error::FemError;
 pub use material::Material;

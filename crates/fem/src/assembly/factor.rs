@@ -76,6 +76,37 @@ pub fn factorize_relaxed(
     method: Method,
     relax: Option<&[(usize, f64)]>,
 ) -> Result<Factorization, FemError> {
+    let (symbolic, symbolic_s) = symbolic_for(k, fill, relax)?;
+    let mut values = vec![0.0; symbolic.len_val()];
+    let numeric_s = factorize_numeric(&symbolic, &mut values, k, par, method)?;
+    Ok(Factorization {
+        factor_values: values.len(),
+        factor_flops: factor_flops(symbolic.raw()),
+        method,
+        kind: kind_of(&symbolic),
+        symbolic,
+        values,
+        par,
+        symbolic_s,
+        numeric_s,
+    })
+}
+
+/// "supernodal" or "simplicial".
+pub(crate) fn kind_of(symbolic: &SymbolicCholesky<usize>) -> &'static str {
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
+        SymbolicCholeskyRaw::Supernodal(_) => "supernodal",
+    }
+}
+
+/// The symbolic analysis of `k`'s pattern under `fill` (and supernode relaxation `relax`), and
+/// its time, s: what a factorisation in either precision starts from.
+pub(crate) fn symbolic_for(
+    k: &SparseColMat<usize, f64>,
+    fill: &Fill,
+    relax: Option<&[(usize, f64)]>,
+) -> Result<(SymbolicCholesky<usize>, f64), FemError> {
     let t0 = Instant::now();
     let n = k.nrows();
     let inverse: Vec<usize>;
@@ -96,29 +127,11 @@ pub fn factorize_relaxed(
     }
     let symbolic = factorize_symbolic_cholesky(k.symbolic(), Side::Lower, ord, params)
         .map_err(|e| FemError::Solver(format!("symbolic factorisation: {e:?}")))?;
-    let symbolic_s = t0.elapsed().as_secs_f64();
-    let mut values = vec![0.0; symbolic.len_val()];
-    let numeric_s = factorize_numeric(&symbolic, &mut values, k, par, method)?;
-    let kind = match symbolic.raw() {
-        SymbolicCholeskyRaw::Simplicial(_) => "simplicial",
-        SymbolicCholeskyRaw::Supernodal(_) => "supernodal",
-    };
-    Ok(Factorization {
-        factor_values: values.len(),
-        factor_flops: factor_flops(symbolic.raw()),
-        method,
-        symbolic,
-        values,
-        par,
-        kind,
-        symbolic_s,
-        numeric_s,
-    })
+    Ok((symbolic, t0.elapsed().as_secs_f64()))
 }
 
 /// The numeric factorisation of `k` into `values` on a symbolic analysis of its pattern, in
-/// the precision of `T` (f64 for every solve of the library; f32 for the mixed-precision
-/// benchmark); returns its time, s.
+/// the precision of `T` (f64, or f32 for [`crate::assembly::mixed`]); returns its time, s.
 pub fn factorize_numeric<T: ComplexField>(
     symbolic: &SymbolicCholesky<usize>,
     values: &mut [T],

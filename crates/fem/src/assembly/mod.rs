@@ -4,6 +4,7 @@
 
 pub mod dofs;
 pub mod factor;
+pub mod mixed;
 pub mod ordering;
 pub mod reduction;
 pub mod system;
@@ -14,6 +15,9 @@ pub use factor::{
     Factorization, Method, factor_flops, factorize, factorize_relaxed, factorize_with,
 };
 pub use ordering::{Fill, Ordering, fill_for, node_order};
-pub use reduction::{Formulation, MIXED_FROM_NU, ReductionOptions, SolveStats, TissueCompliance};
+pub use reduction::{
+    Formulation, MIXED_FROM_NU, MixedPrecisionStats, Precision, ReductionOptions, SolveStats,
+    TissueCompliance,
+};
 pub use system::{ElementSystem, assemble_system, reduce};
 pub use topology::{OnMesh, Topology};

@@ -49,6 +49,43 @@ pub struct SolveStats {
     pub numeric_s: f64,
     /// Solves for all footprints, s.
     pub solve_s: f64,
+    /// How the f32 factor did, when the reduction asked for [`Precision::Mixed`] (absent for
+    /// the f64 factor).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mixed_precision: Option<MixedPrecisionStats>,
+}
+
+/// Which precision the stiffness matrix is factorised in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// f64 factor and solves.
+    #[default]
+    Double,
+    /// f32 factor, solves refined to f64 (`assembly::mixed`); an f64 factor if the refinement
+    /// stalls.
+    Mixed,
+}
+
+impl Precision {
+    /// Whether this is the default, f64 (`mesh.json` and `resolved.json` then omit it).
+    pub fn is_double(&self) -> bool {
+        *self == Precision::Double
+    }
+}
+
+/// What the f32 factor of a [`Precision::Mixed`] reduction did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MixedPrecisionStats {
+    /// Refinement steps of the footprints' solve (0 when it stalled).
+    pub refinement_steps: usize,
+    /// The refinement stalled (K too ill-conditioned for f32) and K was factorised in f64:
+    /// then `numeric_s` and `factor_values` are the f64 factor's.
+    pub fell_back_to_double: bool,
+    /// The f32 numeric factorisation, s.
+    pub f32_numeric_s: f64,
+    /// Stored values of the f32 factor (4 bytes each).
+    pub f32_factor_values: usize,
 }
 
 /// The reduced tissue: compliance matrix and unit-load displacement fields.
@@ -91,6 +128,8 @@ pub struct ReductionOptions {
     pub par: Par,
     /// Keep the stiffness matrix in the result (for export).
     pub keep_matrix: bool,
+    /// The factor's precision.
+    pub precision: Precision,
 }
 
 impl Default for ReductionOptions {
@@ -100,6 +139,7 @@ impl Default for ReductionOptions {
             formulation: Formulation::Auto,
             par: Par::rayon(0),
             keep_matrix: false,
+            precision: Precision::Double,
         }
     }
 }

@@ -5,19 +5,22 @@
 //! footprints' load vectors. [`reduce`] does the rest, the same for all of them: assemble the
 //! lower triangle in parallel, order the node graph (each node's unknowns together), factorise
 //! once (L L^T, or L D L^T for a saddle-point form), solve every footprint at once and form
-//! `C_ij = -b_i . phi_j`. The 10-node tetrahedron ([`crate::small_strain::solid::SolidSystem`]), its
+//! `C_ij = -b_i . phi_j`; in f64, or on an f32 factor refined to f64 answers
+//! (`assembly::mixed`, [`Precision::Mixed`]). The 10-node tetrahedron ([`crate::small_strain::solid::SolidSystem`]), its
 //! Taylor-Hood mixed form ([`crate::small_strain::mixed::MixedSystem`]) and the axisymmetric triangle in both
 //! forms ([`crate::small_strain::axisym::AxisymSystem`]) implement it; a new element or formulation is one
 //! more implementation, not a copy of this driver.
 
+use crate::assembly::mixed::factorize_mixed;
+use crate::assembly::reduction::{MixedPrecisionStats, Precision};
 use crate::assembly::topology::Topology;
 use crate::assembly::{
-    Dofs, Factorization, Formulation, Method, ReductionOptions, SolveStats, TissueCompliance,
+    Dofs, Factorization, Fill, Formulation, Method, ReductionOptions, SolveStats, TissueCompliance,
     factorize_with, fill_for,
 };
 use crate::error::FemError;
-use faer::Mat;
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use faer::{Mat, Par};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -153,6 +156,20 @@ impl ElementBlock {
     }
 }
 
+/// The right-hand sides `-b_j` of every footprint vector over the free unknowns (with `extra`
+/// unloaded unknowns after the free nodal ones).
+fn footprint_loads(dofs: &Dofs, extra: usize, b: &[Vec<f64>]) -> Mat<f64> {
+    let mut rhs = Mat::<f64>::zeros(dofs.free + extra, b.len());
+    for (j, bj) in b.iter().enumerate() {
+        for (g, f) in dofs.map.iter().enumerate() {
+            if let Some(f) = f {
+                rhs[(*f, j)] = -bj[g];
+            }
+        }
+    }
+    rhs
+}
+
 /// Solve `K phi_j = -b_j` for every footprint vector at once (with `extra` unloaded unknowns
 /// after the free nodal ones) and form `C_ij = -b_i . phi_j`. Returns C, phi full length over
 /// the nodal unknowns (zero at supports), and the extra unknowns' values per footprint.
@@ -162,19 +179,22 @@ pub(crate) fn solve_footprints(
     extra: usize,
     b: &[Vec<f64>],
 ) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let mut rhs = footprint_loads(dofs, extra, b);
+    fact.solve_in_place(&mut rhs);
+    footprint_compliance(rhs, dofs, extra, b)
+}
+
+/// C, phi and the extra unknowns' values from the solved footprint loads `rhs`.
+fn footprint_compliance(
+    rhs: Mat<f64>,
+    dofs: &Dofs,
+    extra: usize,
+    b: &[Vec<f64>],
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let n = b.len();
     let mut map = dofs.map.clone();
     let n_nodal = map.len();
     map.extend((0..extra).map(|v| Some(dofs.free + v)));
-    let mut rhs = Mat::<f64>::zeros(dofs.free + extra, n);
-    for (j, bj) in b.iter().enumerate() {
-        for (g, f) in dofs.map.iter().enumerate() {
-            if let Some(f) = f {
-                rhs[(*f, j)] = -bj[g];
-            }
-        }
-    }
-    fact.solve_in_place(&mut rhs);
     let mut phi: Vec<Vec<f64>> = (0..n)
         .map(|j| map.iter().map(|f| f.map_or(0.0, |f| rhs[(f, j)])).collect())
         .collect();
@@ -223,10 +243,24 @@ pub fn reduce(
         Formulation::Mixed => Method::Ldlt,
         _ => Method::Llt,
     };
-    let fact = factorize_with(&k, &fill, options.par, method)?;
-    let t1 = Instant::now();
-    let (c, phi, extra_values) = solve_footprints(&fact, dofs, extra, &system.footprint_vectors());
-    let solve_s = t1.elapsed().as_secs_f64();
+    let footprints = system.footprint_vectors();
+    let solved = match options.precision {
+        Precision::Double => {
+            let fact = factorize_with(&k, &fill, options.par, method)?;
+            let t1 = Instant::now();
+            let solution = solve_footprints(&fact, dofs, extra, &footprints);
+            (
+                fact.factor_summary(),
+                t1.elapsed().as_secs_f64(),
+                solution,
+                None,
+            )
+        }
+        Precision::Mixed => {
+            solve_mixed(&k, &fill, options.par, method, (dofs, extra, &footprints))?
+        }
+    };
+    let (factor, solve_s, (c, phi, extra_values), mixed_precision) = solved;
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {
         c_m3_pa: c,
@@ -239,16 +273,93 @@ pub fn reduce(
             dofs: comps * system.node_count() + extra,
             free_dofs: free + extra,
             nnz_k_lower,
-            factor_values: fact.factor_values,
-            factor_flops: fact.factor_flops,
+            factor_values: factor.values,
+            factor_flops: factor.flops,
             ordering: options.ordering,
             formulation,
-            factor_kind: fact.kind,
+            factor_kind: factor.kind,
             assemble_s,
             ordering_s,
-            symbolic_s: fact.symbolic_s,
-            numeric_s: fact.numeric_s,
+            symbolic_s: factor.symbolic_s,
+            numeric_s: factor.numeric_s,
             solve_s,
+            mixed_precision,
         },
     })
+}
+
+/// What a reduction reports of the factor it solved with.
+struct FactorSummary {
+    values: usize,
+    flops: f64,
+    kind: &'static str,
+    symbolic_s: f64,
+    numeric_s: f64,
+}
+
+impl Factorization {
+    fn factor_summary(&self) -> FactorSummary {
+        FactorSummary {
+            values: self.factor_values,
+            flops: self.factor_flops,
+            kind: self.kind,
+            symbolic_s: self.symbolic_s,
+            numeric_s: self.numeric_s,
+        }
+    }
+}
+
+/// C, phi and the extra unknowns' values, the factor's summary and the solve's time.
+type Solved = (
+    FactorSummary,
+    f64,
+    (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>),
+    Option<MixedPrecisionStats>,
+);
+
+/// The footprints solved on an f32 factor refined to f64 (`assembly::mixed`), or on an f64
+/// factor when the refinement stalls.
+fn solve_mixed(
+    k: &SparseColMat<usize, f64>,
+    fill: &Fill,
+    par: Par,
+    method: Method,
+    (dofs, extra, footprints): (&Dofs, usize, &[Vec<f64>]),
+) -> Result<Solved, FemError> {
+    let mixed = factorize_mixed(k, fill, par, method)?;
+    let t1 = Instant::now();
+    let mut rhs = footprint_loads(dofs, extra, footprints);
+    let mut stats = MixedPrecisionStats {
+        refinement_steps: 0,
+        fell_back_to_double: false,
+        f32_numeric_s: mixed.numeric_s,
+        f32_factor_values: mixed.factor_values,
+    };
+    match mixed.solve_in_place(&mut rhs) {
+        Ok(steps) => {
+            stats.refinement_steps = steps;
+            let summary = FactorSummary {
+                values: mixed.factor_values,
+                flops: mixed.factor_flops,
+                kind: mixed.kind,
+                symbolic_s: mixed.symbolic_s,
+                numeric_s: mixed.numeric_s,
+            };
+            let solution = footprint_compliance(rhs, dofs, extra, footprints);
+            Ok((summary, t1.elapsed().as_secs_f64(), solution, Some(stats)))
+        }
+        Err(_) => {
+            drop(mixed);
+            stats.fell_back_to_double = true;
+            let fact = factorize_with(k, fill, par, method)?;
+            let t2 = Instant::now();
+            let solution = solve_footprints(&fact, dofs, extra, footprints);
+            Ok((
+                fact.factor_summary(),
+                t2.elapsed().as_secs_f64(),
+                solution,
+                Some(stats),
+            ))
+        }
+    }
 }

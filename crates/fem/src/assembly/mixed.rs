@@ -1,0 +1,249 @@
+//! A single-precision factor of K with double-precision answers (docs/model.md section 5,
+//! "Mixed precision"): K is factorised in f32 (half the factor's memory, twice the vector
+//! lanes), and each solve is refined in f64: x_0 = 0, r_k = b - K x_k with K in f64,
+//! x_{k+1} = x_k + (L L^T)_{f32}^{-1} r_k. Each step multiplies the error by about
+//! kappa(K) eps_f32, so refinement converges to the f64 answer when kappa(K) < 1 / eps_f32 ~
+//! 1e7 and stalls otherwise; a stalled solve is reported, and the caller factorises in f64.
+
+use crate::assembly::factor::{Method, factor_flops, factorize_numeric, kind_of, symbolic_for};
+use crate::assembly::ordering::Fill;
+use crate::error::FemError;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::SparseColMat;
+use faer::sparse::linalg::cholesky::{LdltRef, LltRef, SymbolicCholesky};
+use faer::{Conj, Mat, Par};
+use rayon::prelude::*;
+
+/// Refinement steps at most before a solve counts as stalled.
+pub const MAX_REFINEMENT_STEPS: usize = 12;
+
+/// Refinement stops when the last correction is at most this fraction of the answer (the
+/// largest entry of each column): the f64 rounding of the answer itself.
+pub const REFINED: f64 = 4.0 * f64::EPSILON;
+
+/// Or when the corrections stop shrinking below this fraction: the f64 residual's own rounding
+/// (about kappa(K) eps_f64, the accuracy of an f64 solve too) has been reached. Larger, when
+/// the corrections stop shrinking, is a stall.
+pub const ROUNDING_FLOOR: f64 = 1e-10;
+
+/// A solve whose refinement did not converge: K is too ill-conditioned for an f32 factor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stalled {
+    /// Steps taken.
+    pub steps: usize,
+    /// The last correction relative to the answer.
+    pub last_change: f64,
+}
+
+/// K factorised in f32, with K in f64 kept for the residuals.
+pub struct MixedFactorization<'k> {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f32>,
+    k: &'k SparseColMat<usize, f64>,
+    method: Method,
+    par: Par,
+    /// Stored values of the factor L (f32).
+    pub factor_values: usize,
+    /// Flops of the numeric factorisation on the stored pattern.
+    pub factor_flops: f64,
+    /// "supernodal" or "simplicial".
+    pub kind: &'static str,
+    /// Symbolic analysis time, s.
+    pub symbolic_s: f64,
+    /// Numeric factorisation time (f32), s.
+    pub numeric_s: f64,
+}
+
+/// Factorise the lower-triangle matrix `k` in f32 with `method`.
+pub fn factorize_mixed<'k>(
+    k: &'k SparseColMat<usize, f64>,
+    fill: &Fill,
+    par: Par,
+    method: Method,
+) -> Result<MixedFactorization<'k>, FemError> {
+    let (symbolic, symbolic_s) = symbolic_for(k, fill, None)?;
+    let k32 = SparseColMat::<usize, f32>::new(
+        k.symbolic()
+            .to_owned()
+            .map_err(|_| FemError::Solver("out of memory".into()))?,
+        k.val().iter().map(|&v| v as f32).collect(),
+    );
+    let mut values = vec![0.0f32; symbolic.len_val()];
+    let numeric_s = factorize_numeric(&symbolic, &mut values, &k32, par, method)?;
+    Ok(MixedFactorization {
+        factor_values: values.len(),
+        factor_flops: factor_flops(symbolic.raw()),
+        kind: kind_of(&symbolic),
+        symbolic,
+        values,
+        k,
+        method,
+        par,
+        symbolic_s,
+        numeric_s,
+    })
+}
+
+impl MixedFactorization<'_> {
+    /// Solve K X = B for every column of `rhs` in place, refined to f64: the steps taken, or
+    /// [`Stalled`] (then `rhs` is unchanged).
+    pub fn solve_in_place(&self, rhs: &mut Mat<f64>) -> Result<usize, Stalled> {
+        let (n, m) = (rhs.nrows(), rhs.ncols());
+        let mut x = Mat::<f64>::zeros(n, m);
+        let mut r = rhs.clone();
+        let mut last = f64::INFINITY;
+        for step in 1..=MAX_REFINEMENT_STEPS {
+            // Each residual column scaled to a largest entry of 1: the f32 solve sees numbers
+            // far from its under- and overflow whatever the units.
+            let scale: Vec<f64> = (0..m)
+                .map(|j| column_max(&r, j).max(f64::MIN_POSITIVE))
+                .collect();
+            let mut d = Mat::<f32>::from_fn(n, m, |i, j| (r[(i, j)] / scale[j]) as f32);
+            self.solve_f32(&mut d);
+            let mut change: f64 = 0.0;
+            for j in 0..m {
+                let mut dx_max: f64 = 0.0;
+                for i in 0..n {
+                    let dx = d[(i, j)] as f64 * scale[j];
+                    x[(i, j)] += dx;
+                    dx_max = dx_max.max(dx.abs());
+                }
+                change = change.max(dx_max / column_max(&x, j).max(f64::MIN_POSITIVE));
+            }
+            // Converging corrections shrink by kappa eps_f32 a step; once they shrink by less
+            // than half, either the f64 rounding floor is reached or the refinement stalls.
+            let contracting = change <= 0.5 * last;
+            if change <= REFINED || (!contracting && change <= ROUNDING_FLOOR) {
+                *rhs = x;
+                return Ok(step);
+            }
+            if !contracting {
+                return Err(Stalled {
+                    steps: step,
+                    last_change: change,
+                });
+            }
+            residual(self.k, &x, rhs, &mut r);
+            last = change;
+        }
+        Err(Stalled {
+            steps: MAX_REFINEMENT_STEPS,
+            last_change: last,
+        })
+    }
+
+    fn solve_f32(&self, d: &mut Mat<f32>) {
+        let mut mem = MemBuffer::new(
+            self.symbolic
+                .solve_in_place_scratch::<f32>(d.ncols(), self.par),
+        );
+        let stack = MemStack::new(&mut mem);
+        match self.method {
+            Method::Llt => LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+                Conj::No,
+                d.as_mut(),
+                self.par,
+                stack,
+            ),
+            Method::Ldlt => LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+                Conj::No,
+                d.as_mut(),
+                self.par,
+                stack,
+            ),
+        }
+    }
+}
+
+fn column_max(a: &Mat<f64>, j: usize) -> f64 {
+    (0..a.nrows()).map(|i| a[(i, j)].abs()).fold(0.0, f64::max)
+}
+
+/// r = b - K x, K symmetric and stored as its lower triangle: a column per thread, each in a
+/// fixed order (the same bits on any number of threads).
+fn residual(k: &SparseColMat<usize, f64>, x: &Mat<f64>, b: &Mat<f64>, r: &mut Mat<f64>) {
+    let n = x.nrows();
+    let columns: Vec<Vec<f64>> = (0..x.ncols())
+        .into_par_iter()
+        .map(|c| {
+            let xc: Vec<f64> = (0..n).map(|i| x[(i, c)]).collect();
+            let mut rc: Vec<f64> = (0..n).map(|i| b[(i, c)]).collect();
+            for j in 0..k.ncols() {
+                let mut below = 0.0;
+                for (&i, &a) in k.row_idx_of_col_raw(j).iter().zip(k.val_of_col(j)) {
+                    rc[i] -= a * xc[j];
+                    if i != j {
+                        below += a * xc[i];
+                    }
+                }
+                rc[j] -= below;
+            }
+            rc
+        })
+        .collect();
+    for (c, rc) in columns.iter().enumerate() {
+        for (i, v) in rc.iter().enumerate() {
+            r[(i, c)] = *v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assembly::factor::factorize_with;
+    use faer::sparse::Triplet;
+
+    /// A 1D Laplacian with a spring to ground, lower triangle: kappa grows as (n / pi)^2 /
+    /// ground, so `ground` sets how hard it is for an f32 factor.
+    fn laplacian(n: usize, ground: f64) -> SparseColMat<usize, f64> {
+        let mut t = Vec::new();
+        for i in 0..n {
+            t.push(Triplet::new(i, i, 2.0 + ground));
+            if i + 1 < n {
+                t.push(Triplet::new(i + 1, i, -1.0));
+            }
+        }
+        SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
+    }
+
+    /// A well-conditioned matrix refines to the f64 solve within a few ulps of its largest
+    /// entry, in a handful of steps.
+    #[test]
+    fn refinement_reaches_the_double_precision_solve() {
+        let n = 400;
+        let k = laplacian(n, 1e-2);
+        let fill = Fill::Permutation((0..n).collect());
+        let exact = factorize_with(&k, &fill, Par::Seq, Method::Llt).unwrap();
+        let mixed = factorize_mixed(&k, &fill, Par::Seq, Method::Llt).unwrap();
+        let b = Mat::<f64>::from_fn(n, 3, |i, j| ((i * (j + 3)) % 17) as f64 - 8.0);
+        let (mut x64, mut x32) = (b.clone(), b.clone());
+        exact.solve_in_place(&mut x64);
+        let steps = mixed
+            .solve_in_place(&mut x32)
+            .unwrap_or_else(|s| panic!("{s:?}"));
+        assert!((2..=6).contains(&steps), "{steps} steps");
+        for j in 0..3 {
+            let scale = column_max(&x64, j);
+            for i in 0..n {
+                let e = (x32[(i, j)] - x64[(i, j)]).abs() / scale;
+                assert!(e < 1e-13, "column {j} row {i}: {e:e}");
+            }
+        }
+    }
+
+    /// kappa beyond 1 / eps_f32 (here 4 n^2 / pi^2 = 1.6e9): the refinement stalls and says
+    /// so, leaving the right-hand side as it was.
+    #[test]
+    fn refinement_of_an_ill_conditioned_matrix_stalls() {
+        let n = 20_000;
+        let k = laplacian(n, 1e-14);
+        let fill = Fill::Permutation((0..n).collect());
+        let mixed = factorize_mixed(&k, &fill, Par::Seq, Method::Llt).unwrap();
+        let b = Mat::<f64>::from_fn(n, 1, |i, _| (i % 5) as f64);
+        let mut x = b.clone();
+        let stalled = mixed.solve_in_place(&mut x).unwrap_err();
+        assert!(stalled.steps <= MAX_REFINEMENT_STEPS);
+        assert!(x == b);
+    }
+}
