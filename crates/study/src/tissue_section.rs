@@ -63,7 +63,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("stiffness", t.stiffness.is_some()),
         ("damping", t.damping.is_some()),
     ];
-    let fe_only: [(&str, bool); 20] = [
+    let fe_only: [(&str, bool); 21] = [
         ("material", t.material.is_some()),
         ("shear_modulus", t.shear_modulus.is_some()),
         ("lame_lambda", t.lame_lambda.is_some()),
@@ -79,6 +79,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("retardation_time", t.retardation_time.is_some()),
         ("mesh", t.mesh.is_some()),
         ("formulation", t.formulation.is_some()),
+        ("factor_precision", t.factor_precision.is_some()),
         ("element_size", t.element_size.is_some()),
         ("bone_radius", t.bone_radius.is_some()),
         ("bone_offset", t.bone_offset.is_some()),
@@ -293,6 +294,8 @@ fn resolve_fe(
             .formulation
             .as_ref()
             .map_or(cuffsim_fem::Formulation::Auto, |f| *f.get_ref()),
+        factor_precision: (t.factor_precision.as_ref())
+            .map_or_else(Default::default, |p| *p.get_ref()),
         preset: if t.element_size.is_some() {
             None
         } else {

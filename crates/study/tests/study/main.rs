@@ -7,6 +7,7 @@ mod direct_vs_reduced;
 mod fe_vs_lumped;
 mod large_strain_veins;
 mod leg_shapes;
+mod mixed_precision;
 mod resolve;
 mod sleeve_cycles;
 mod tissue_cache;

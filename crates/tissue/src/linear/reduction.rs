@@ -212,6 +212,7 @@ pub fn reduce_at_unit_modulus(
     let options = ReductionOptions {
         keep_matrix,
         formulation: fe.formulation,
+        precision: fe.factor_precision,
         ..ReductionOptions::default()
     };
     let t0 = Instant::now();
