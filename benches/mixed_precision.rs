@@ -1,10 +1,10 @@
 //! A single-precision factor of the phantom's stiffness matrix against the double-precision
 //! one: the numeric factorisation's time and GFLOP/s in f64 and in f32 on the same matrix and
 //! symbolic analysis, the factor's memory, and the six solves of the compliance in double
-//! precision by iterative refinement on the f32 factor (residuals in f64): its steps and its
-//! error against the f64 solve. The measurement the mixed-precision design starts from; both
-//! factorisations use faer's AMD ordering here (the library's METIS ordering needs the mesh's
-//! numbering), so compare the two columns with each other, not with `fe_compliance`.
+//! precision by the library's refinement on the f32 factor (`fem::assembly::mixed`, residuals
+//! in f64): its steps and its error against the f64 solve. Both factorisations use faer's AMD
+//! ordering here on the displacement form; the last line is the library's compliance as
+//! `cuffsim compliance` computes it (mixed form, METIS) in both precisions.
 //!
 //! Run: `cargo bench --bench mixed_precision [-- coarse|default|fine]`.
 
@@ -12,8 +12,10 @@
 mod common;
 
 use common::{PHANTOM_MATERIAL, phantom_mesh};
+use cuffsim_fem::assembly::Fill;
 use cuffsim_fem::assembly::factor::{Method, factor_flops, factorize_numeric};
-use cuffsim_fem::{Formulation, ReductionOptions, Supports, compliance};
+use cuffsim_fem::assembly::mixed::factorize_mixed;
+use cuffsim_fem::{Formulation, Precision, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::Preset;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::SparseColMat;
@@ -22,7 +24,6 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky,
 };
 use faer::{Conj, Mat, Par, Side};
-use rayon::prelude::*;
 use std::time::Instant;
 
 /// y = K x for the symmetric K stored as its lower triangle, in f64.
@@ -100,63 +101,6 @@ fn right_hand_sides(k: &SparseColMat<usize, f64>, columns: usize) -> Mat<f64> {
     b
 }
 
-/// The largest 2-norm of the columns of `m`.
-fn largest_norm(m: &Mat<f64>) -> f64 {
-    (0..m.ncols())
-        .map(|j| {
-            (0..m.nrows())
-                .map(|i| m[(i, j)].powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .fold(0.0, f64::max)
-}
-
-/// The refinement: x = 0, r = b; repeat dx = L^-T L^-1 r on the f32 factor, x += dx,
-/// r = b - K x in f64 (a right-hand side per thread), until r is 1e-13 of b. The answer and
-/// its steps.
-fn refine(
-    symbolic: &SymbolicCholesky<usize>,
-    factor32: &[f32],
-    k: &SparseColMat<usize, f64>,
-    b: &Mat<f64>,
-    par: Par,
-) -> (Mat<f64>, usize) {
-    let (n, columns) = (b.nrows(), b.ncols());
-    let mut x = Mat::<f64>::zeros(n, columns);
-    let mut r = b.clone();
-    let norm_b = largest_norm(b);
-    let mut steps = 0;
-    for _ in 0..30 {
-        steps += 1;
-        let mut d = Mat::<f32>::from_fn(n, columns, |i, j| r[(i, j)] as f32);
-        solve(symbolic, factor32, &mut d, par);
-        for j in 0..columns {
-            for i in 0..n {
-                x[(i, j)] += d[(i, j)] as f64;
-            }
-        }
-        let residuals: Vec<Vec<f64>> = (0..columns)
-            .into_par_iter()
-            .map(|j| {
-                let xj: Vec<f64> = (0..n).map(|i| x[(i, j)]).collect();
-                let mut kx = vec![0.0; n];
-                symmetric_product(k, &xj, &mut kx);
-                (0..n).map(|i| b[(i, j)] - kx[i]).collect()
-            })
-            .collect();
-        for (j, rj) in residuals.iter().enumerate() {
-            for i in 0..n {
-                r[(i, j)] = rj[i];
-            }
-        }
-        if largest_norm(&r) < 1e-13 * norm_b {
-            break;
-        }
-    }
-    (x, steps)
-}
-
 /// The largest difference between `x` and `reference`, per column relative to its largest
 /// entry, over the columns.
 fn largest_error(x: &Mat<f64>, reference: &Mat<f64>) -> f64 {
@@ -170,6 +114,61 @@ fn largest_error(x: &Mat<f64>, reference: &Mat<f64>) -> f64 {
             e / s
         })
         .fold(0.0, f64::max)
+}
+
+/// The compliance of the phantom at `preset` in its default (mixed) form with METIS, as
+/// `cuffsim compliance` computes it, in `precision`: C and its stats.
+fn phantom_compliance(
+    preset: Preset,
+    precision: Precision,
+) -> (Vec<f64>, cuffsim_fem::assembly::SolveStats) {
+    let options = ReductionOptions {
+        precision,
+        ..ReductionOptions::default()
+    };
+    let c = compliance(
+        &phantom_mesh(preset),
+        &[PHANTOM_MATERIAL],
+        &Supports::plane_strain(),
+        &options,
+    )
+    .unwrap();
+    (c.c_m3_pa, c.stats)
+}
+
+/// The library's compliance in both precisions on the same matrix: factor and solve times,
+/// the factor's memory, the refinement's steps and C's difference.
+fn library_compliance(preset: Preset) {
+    let (c64, s64) = phantom_compliance(preset, Precision::Double);
+    let (c32, s32) = phantom_compliance(preset, Precision::Mixed);
+    let m = s32.mixed_precision.expect("a mixed reduction reports");
+    let scale = c64.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let diff = c32
+        .iter()
+        .zip(&c64)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / scale;
+    println!(
+        "compliance ({:?} form, METIS, {} unknowns): f64 factor {:.3} s + solve {:.3} s, {:.0} MB; \
+         f32 factor {:.3} s + refined solve {:.3} s ({} steps{}), {:.0} MB: {:.2} of the time; \
+         |C_mixed - C_double| {diff:.1e} of C_max",
+        s64.formulation,
+        s64.free_dofs,
+        s64.numeric_s,
+        s64.solve_s,
+        s64.factor_values as f64 * 8e-6,
+        m.f32_numeric_s,
+        s32.solve_s,
+        m.refinement_steps,
+        if m.fell_back_to_double {
+            ", fell back to f64"
+        } else {
+            ""
+        },
+        m.f32_factor_values as f64 * 4e-6,
+        (m.f32_numeric_s + s32.solve_s) / (s64.numeric_s + s64.solve_s),
+    );
 }
 
 fn main() {
@@ -210,8 +209,12 @@ fn main() {
     let mut x64 = b.clone();
     solve(&symbolic, &v64, &mut x64, par);
     let solve64 = t0.elapsed().as_secs_f64();
+    let mixed = factorize_mixed(&k, &Fill::Amd, par, Method::Llt).unwrap();
     let t0 = Instant::now();
-    let (x, steps) = refine(&symbolic, &v32, &k, &b, par);
+    let mut x = b.clone();
+    let steps = mixed
+        .solve_in_place(&mut x)
+        .expect("the phantom's K refines");
     let refine_s = t0.elapsed().as_secs_f64();
     let error = largest_error(&x, &x64);
     println!(
@@ -236,4 +239,5 @@ fn main() {
         best32 + refine_s,
         (best32 + refine_s) / (best64 + solve64)
     );
+    library_compliance(preset);
 }
