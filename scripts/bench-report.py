@@ -25,6 +25,10 @@ PAGE = REPO / "docs" / "benchmarks.md"
 
 # name -> (what it measures, command run from the repository root)
 BENCHES = {
+    "python_overhead": (
+        "the Python package against the CLI: a lumped run (best of 7), a 3D FE run and a 1,500-case lumped sweep (best of 3), the wheel's size",
+        "target/python-venv/bin/python python/benches/overhead.py",
+    ),
     "lumped_cycle": (
         "one six-bladder 38 s cycle of the paper study: lumped tissue, and the FE phantom's 6 x 6 compliance after its factorisation",
         "cargo bench --bench lumped_cycle",
