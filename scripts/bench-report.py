@@ -26,7 +26,7 @@ PAGE = REPO / "docs" / "benchmarks.md"
 # name -> (what it measures, command run from the repository root)
 BENCHES = {
     "python_overhead": (
-        "the Python package against the CLI: a lumped run (best of 7), a 3D FE run and a 1,500-case lumped sweep (best of 3), the wheel's size",
+        "the Python package against the CLI, interleaved pairs: a lumped run (15), a 3D FE run (7), a 1,500-case lumped sweep (3), the wheel's size",
         "target/python-venv/bin/python python/benches/overhead.py",
     ),
     "lumped_cycle": (

@@ -14,13 +14,16 @@ builds the release CLI):
 
     target/python-venv/bin/python python/benches/overhead.py
 
-Best of 7 runs for the lumped run, of 3 for the FE run and the sweep.
+Each pair of the CLI and Python runs back to back (interleaved, so a slow minute on a shared
+machine slows both): 15 pairs for the lumped run, 7 for the FE run, 3 for the sweep; the
+figures are medians, and the overhead the median of the pairs' ratios.
 """
 
 from __future__ import annotations
 
 import pathlib
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -36,28 +39,33 @@ CLI = REPO / "target" / "release" / "cuffsim"
 LUMPED = REPO / "studies" / "paper-phantom-lumped.toml"
 
 
-def best(f, n: int) -> float:
-    times = []
+def pairs(a, b, n: int) -> tuple[float, float, float]:
+    """`a` and `b` run back to back `n` times: their median times, s, and the median of b / a."""
+    ta, tb = [], []
     for _ in range(n):
-        t = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        for f, times in ((a, ta), (b, tb)):
+            t = time.perf_counter()
+            f()
+            times.append(time.perf_counter() - t)
+    ratio = statistics.median(y / x for x, y in zip(ta, tb))
+    return statistics.median(ta), statistics.median(tb), ratio
 
 
-def run_pair(study_file: pathlib.Path, tmp: pathlib.Path, n: int) -> tuple[float, float]:
-    """The best CLI process and the best Python call of `n`, s."""
+def run_pair(study_file: pathlib.Path, tmp: pathlib.Path, n: int) -> tuple[float, float, float]:
+    """The CLI process and the Python call on `study_file`, interleaved `n` times."""
+
     def cli() -> None:
         subprocess.run(
             [str(CLI), "run", str(study_file), "--out", str(tmp / "cli"), "--no-rerun", "--quiet"],
             check=True,
+            stderr=subprocess.DEVNULL,
         )
 
     def py() -> None:
         cuffsim.Study.from_file(study_file).run().write(tmp / "py", recording=False)
 
     cli(), py()  # warm the file cache
-    return best(cli, n), best(py, n)
+    return pairs(cli, py, n)
 
 
 def main() -> None:
@@ -69,13 +77,13 @@ def main() -> None:
         fe_file.write_text(fe.to_toml())
         for label, study_file, target, n in [
             ("lumped run", LUMPED, 5.0, 7),
-            ("FE run (3D phantom, coarse mesh)", fe_file, 1.0, 3),
+            ("FE run (3D phantom, coarse mesh)", fe_file, 1.0, 7),
         ]:
-            c, p = run_pair(study_file, tmp, n)
-            overhead = 100.0 * (p - c) / c
+            c, p, ratio = run_pair(study_file, tmp, n)
+            overhead = 100.0 * (ratio - 1.0)
             verdict = "meets" if overhead <= target else "misses"
             print(
-                f"{label}: CLI process {1e3 * c:.1f} ms, from Python {1e3 * p:.1f} ms: "
+                f"{label}: CLI process {1e3 * c:.1f} ms, from Python {1e3 * p:.1f} ms (medians): "
                 f"overhead {overhead:+.1f} % (target <= {target:.0f} %: {verdict})"
             )
 
@@ -95,13 +103,14 @@ def main() -> None:
                 [str(CLI), "run", str(sweep_file), "--out", str(tmp / "cli-sweep"),
                  "--no-rerun", "--quiet"],
                 check=True,
+                stderr=subprocess.DEVNULL,
             )
 
         def py_sweep() -> None:
             cuffsim.sweep(study, table, progress=False)
 
-        c, p = best(cli_sweep, 3), best(py_sweep, 3)
-        ratio = 100.0 * (p - c) / c
+        c, p, ratio = pairs(cli_sweep, py_sweep, 3)
+        ratio = 100.0 * (ratio - 1.0)
         verdict = "meets" if ratio <= 10.0 else "misses"
         print(
             f"1500-case lumped sweep: CLI {c:.2f} s, from Python {p:.2f} s: "
