@@ -18,8 +18,11 @@ use rayon::prelude::*;
 pub const MAX_REFINEMENT_STEPS: usize = 12;
 
 /// Refinement stops when the last correction is at most this fraction of the answer (the
-/// largest entry of each column): the f64 rounding of the answer itself.
-pub const REFINED: f64 = 4.0 * f64::EPSILON;
+/// largest entry of each column). Each step costs a read of the whole factor (a solve with a
+/// few right-hand sides is bound by memory), and each gains about three digits, so this stops
+/// a step or two before the f64 rounding: a thousand times inside the 1e-9 of C_max the
+/// compliance is held to, where the f64 answer itself is good to about kappa(K) eps_f64.
+pub const REFINED: f64 = 1e-12;
 
 /// Or when the corrections stop shrinking below this fraction: the f64 residual's own rounding
 /// (about kappa(K) eps_f64, the accuracy of an f64 solve too) has been reached. Larger, when

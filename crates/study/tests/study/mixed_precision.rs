@@ -71,7 +71,7 @@ fn check(label: &str, name: &str, edits: &[(&str, &str)]) {
         mixed.refinement_steps,
         "{label}"
     );
-    // Measured 0.8e-15 to 4.6e-15 (the largest with the stiff skin); the aim is 1e-9.
+    // Measured 0.5e-15 to 8.1e-15 (the largest with the stiff skin); the aim is 1e-9.
     assert!(e <= 2e-14, "{label}: C differs by {e:e} of C_max");
     if !mixed.fell_back_to_double {
         assert!((1..=12).contains(&mixed.refinement_steps), "{label}");
