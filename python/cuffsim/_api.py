@@ -106,7 +106,7 @@ class Study:
         return self._inner.bladders
 
     def get(self, path: str) -> Any:
-        """The value at a study path (``bladders.initial_thickness``, ``schedule.target[2]``)
+        """The value at a study path (``bladders.initial_thickness``, ``schedule.mass_flow[2]``)
         as the document gives it (``"3 mm"``), or None where the default applies. The SI
         value is in :meth:`check`."""
         return self._inner.get(path)

@@ -1,5 +1,6 @@
-"""The guide's example (docs/guide/python.md, its last Python block) runs as written: from a
-folder that has the repository's studies, it writes its three plots."""
+"""The guide's Python (docs/guide/python.md) runs as written: every block in order, as one
+script, from a folder that has the repository's studies; the last, the notebook example,
+writes its three plots."""
 
 from __future__ import annotations
 
@@ -13,10 +14,11 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 GUIDE = REPO / "docs" / "guide" / "python.md"
 
 
-def test_the_guide_example_runs_and_writes_its_plots(tmp_path):
+def test_the_guide_s_python_runs_and_the_example_writes_its_plots(tmp_path):
     blocks = re.findall(r"```python\n(.*?)```", GUIDE.read_text(), re.S)
+    assert len(blocks) >= 4
     example = tmp_path / "example.py"
-    example.write_text(blocks[-1])
+    example.write_text("\n".join(blocks))
     (tmp_path / "studies").symlink_to(REPO / "studies")
     env = dict(os.environ, MPLBACKEND="Agg")
     out = subprocess.run(
