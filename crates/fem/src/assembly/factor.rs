@@ -239,24 +239,28 @@ impl Factorization {
 
     /// Solve K X = B in place for all columns of `rhs`.
     pub fn solve_in_place(&self, rhs: &mut Mat<f64>) {
-        let mut mem = MemBuffer::new(
-            self.symbolic
-                .solve_in_place_scratch::<f64>(rhs.ncols(), self.par),
-        );
-        let stack = MemStack::new(&mut mem);
-        match self.method {
-            Method::Llt => LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-                Conj::No,
-                rhs.as_mut(),
-                self.par,
-                stack,
-            ),
-            Method::Ldlt => LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-                Conj::No,
-                rhs.as_mut(),
-                self.par,
-                stack,
-            ),
+        solve_numeric(&self.symbolic, &self.values, self.method, rhs, self.par);
+    }
+}
+
+/// Solve K X = B in place for all columns of `rhs` with the numeric factor `values` (of
+/// either precision) on `symbolic`.
+pub(crate) fn solve_numeric<T: ComplexField>(
+    symbolic: &SymbolicCholesky<usize>,
+    values: &[T],
+    method: Method,
+    rhs: &mut Mat<T>,
+    par: Par,
+) {
+    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<T>(rhs.ncols(), par));
+    let stack = MemStack::new(&mut mem);
+    let rhs = rhs.as_mut();
+    match method {
+        Method::Llt => {
+            LltRef::new(symbolic, values).solve_in_place_with_conj(Conj::No, rhs, par, stack)
+        }
+        Method::Ldlt => {
+            LdltRef::new(symbolic, values).solve_in_place_with_conj(Conj::No, rhs, par, stack)
         }
     }
 }

@@ -5,13 +5,14 @@
 //! kappa(K) eps_f32, so refinement converges to the f64 answer when kappa(K) < 1 / eps_f32 ~
 //! 1e7 and stalls otherwise; a stalled solve is reported, and the caller factorises in f64.
 
-use crate::assembly::factor::{Method, factor_flops, factorize_numeric, kind_of, symbolic_for};
+use crate::assembly::factor::{
+    Method, factor_flops, factorize_numeric, kind_of, solve_numeric, symbolic_for,
+};
 use crate::assembly::ordering::Fill;
 use crate::error::FemError;
-use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::SparseColMat;
-use faer::sparse::linalg::cholesky::{LdltRef, LltRef, SymbolicCholesky};
-use faer::{Conj, Mat, Par};
+use faer::sparse::linalg::cholesky::SymbolicCholesky;
+use faer::{Mat, Par};
 use rayon::prelude::*;
 
 /// Refinement steps at most before a solve counts as stalled.
@@ -136,25 +137,7 @@ impl MixedFactorization<'_> {
     }
 
     fn solve_f32(&self, d: &mut Mat<f32>) {
-        let mut mem = MemBuffer::new(
-            self.symbolic
-                .solve_in_place_scratch::<f32>(d.ncols(), self.par),
-        );
-        let stack = MemStack::new(&mut mem);
-        match self.method {
-            Method::Llt => LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-                Conj::No,
-                d.as_mut(),
-                self.par,
-                stack,
-            ),
-            Method::Ldlt => LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-                Conj::No,
-                d.as_mut(),
-                self.par,
-                stack,
-            ),
-        }
+        solve_numeric(&self.symbolic, &self.values, self.method, d, self.par);
     }
 }
 
