@@ -12,6 +12,7 @@ import _thread
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import threading
 import time
@@ -212,13 +213,22 @@ def test_the_gil_is_released_during_a_run():
 
 
 def test_ctrl_c_stops_a_sweep_and_writes_nothing(tmp_path):
+    # Python raises KeyboardInterrupt on SIGINT only where SIGINT was not ignored when it
+    # started (a job started in the background with `&` has it ignored): install the handler
+    # an interactive session has, so `interrupt_main` is Ctrl-C whatever started the tests.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     study = cuffsim.Study.from_file(LUMPED)
     values = [f"{x:.3f} mm" for x in np.linspace(2, 4, 400)]
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        cuffsim.sweep(study, {"bladders.initial_thickness": values}, out=tmp_path / "s", threads=1)
-    timer.cancel()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            cuffsim.sweep(
+                study, {"bladders.initial_thickness": values}, out=tmp_path / "s", threads=1
+            )
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     # The finished cases are kept in the working folder (for --resume), the folder is not made.
     assert not (tmp_path / "s").exists()
     assert (tmp_path / "s.partial").exists()
