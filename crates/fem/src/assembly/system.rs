@@ -244,23 +244,24 @@ pub fn reduce(
         _ => Method::Llt,
     };
     let footprints = system.footprint_vectors();
-    let solved = match options.precision {
-        Precision::Double => {
-            let fact = factorize_with(&k, &fill, options.par, method)?;
-            let t1 = Instant::now();
-            let solution = solve_footprints(&fact, dofs, extra, &footprints);
-            (
-                fact.factor_summary(),
-                t1.elapsed().as_secs_f64(),
-                solution,
-                None,
-            )
-        }
-        Precision::Mixed => {
-            solve_mixed(&k, &fill, options.par, method, (dofs, extra, &footprints))?
-        }
+    let problem = FootprintProblem {
+        k: &k,
+        fill: &fill,
+        par: options.par,
+        method,
+        dofs,
+        extra,
+        footprints: &footprints,
     };
-    let (factor, solve_s, (c, phi, extra_values), mixed_precision) = solved;
+    let Solved {
+        factor,
+        solve_s,
+        compliance: (c, phi, extra_values),
+        mixed_precision,
+    } = match options.precision {
+        Precision::Double => problem.solve_double(None)?,
+        Precision::Mixed => problem.solve_mixed()?,
+    };
     let nnz_k_lower = k.compute_nnz();
     Ok(TissueCompliance {
         c_m3_pa: c,
@@ -309,57 +310,77 @@ impl Factorization {
     }
 }
 
-/// C, phi and the extra unknowns' values, the factor's summary and the solve's time.
-type Solved = (
-    FactorSummary,
-    f64,
-    (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>),
-    Option<MixedPrecisionStats>,
-);
+/// The footprints' solve: the factor's summary, the solve's time, s, C with phi and the extra
+/// unknowns' values, and how an f32 factor did.
+struct Solved {
+    factor: FactorSummary,
+    solve_s: f64,
+    compliance: (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>),
+    mixed_precision: Option<MixedPrecisionStats>,
+}
 
-/// The footprints solved on an f32 factor refined to f64 (`assembly::mixed`), or on an f64
-/// factor when the refinement stalls.
-fn solve_mixed(
-    k: &SparseColMat<usize, f64>,
-    fill: &Fill,
+/// What the factorisation and the footprints' solve of a reduction take.
+struct FootprintProblem<'a> {
+    k: &'a SparseColMat<usize, f64>,
+    fill: &'a Fill,
     par: Par,
     method: Method,
-    (dofs, extra, footprints): (&Dofs, usize, &[Vec<f64>]),
-) -> Result<Solved, FemError> {
-    let mixed = factorize_mixed(k, fill, par, method)?;
-    let t1 = Instant::now();
-    let mut rhs = footprint_loads(dofs, extra, footprints);
-    let mut stats = MixedPrecisionStats {
-        refinement_steps: 0,
-        fell_back_to_double: false,
-        f32_numeric_s: mixed.numeric_s,
-        f32_factor_values: mixed.factor_values,
-    };
-    match mixed.solve_in_place(&mut rhs) {
-        Ok(steps) => {
-            stats.refinement_steps = steps;
-            let summary = FactorSummary {
-                values: mixed.factor_values,
-                flops: mixed.factor_flops,
-                kind: mixed.kind,
-                symbolic_s: mixed.symbolic_s,
-                numeric_s: mixed.numeric_s,
-            };
-            let solution = footprint_compliance(rhs, dofs, extra, footprints);
-            Ok((summary, t1.elapsed().as_secs_f64(), solution, Some(stats)))
-        }
-        Err(_) => {
-            drop(mixed);
-            stats.fell_back_to_double = true;
-            let fact = factorize_with(k, fill, par, method)?;
-            let t2 = Instant::now();
-            let solution = solve_footprints(&fact, dofs, extra, footprints);
-            Ok((
-                fact.factor_summary(),
-                t2.elapsed().as_secs_f64(),
-                solution,
-                Some(stats),
-            ))
+    dofs: &'a Dofs,
+    extra: usize,
+    footprints: &'a [Vec<f64>],
+}
+
+impl FootprintProblem<'_> {
+    /// The footprints solved on an f64 factor; `mixed_precision`: what an f32 factor that
+    /// stalled did first.
+    fn solve_double(
+        &self,
+        mixed_precision: Option<MixedPrecisionStats>,
+    ) -> Result<Solved, FemError> {
+        let fact = factorize_with(self.k, self.fill, self.par, self.method)?;
+        let t1 = Instant::now();
+        let compliance = solve_footprints(&fact, self.dofs, self.extra, self.footprints);
+        Ok(Solved {
+            factor: fact.factor_summary(),
+            solve_s: t1.elapsed().as_secs_f64(),
+            compliance,
+            mixed_precision,
+        })
+    }
+
+    /// The footprints solved on an f32 factor refined to f64 (`assembly::mixed`), or on an f64
+    /// factor when the refinement stalls.
+    fn solve_mixed(&self) -> Result<Solved, FemError> {
+        let mixed = factorize_mixed(self.k, self.fill, self.par, self.method)?;
+        let t1 = Instant::now();
+        let mut rhs = footprint_loads(self.dofs, self.extra, self.footprints);
+        let mut stats = MixedPrecisionStats {
+            refinement_steps: 0,
+            fell_back_to_double: false,
+            f32_numeric_s: mixed.numeric_s,
+            f32_factor_values: mixed.factor_values,
+        };
+        match mixed.solve_in_place(&mut rhs) {
+            Ok(steps) => {
+                stats.refinement_steps = steps;
+                Ok(Solved {
+                    factor: FactorSummary {
+                        values: mixed.factor_values,
+                        flops: mixed.factor_flops,
+                        kind: mixed.kind,
+                        symbolic_s: mixed.symbolic_s,
+                        numeric_s: mixed.numeric_s,
+                    },
+                    compliance: footprint_compliance(rhs, self.dofs, self.extra, self.footprints),
+                    solve_s: t1.elapsed().as_secs_f64(),
+                    mixed_precision: Some(stats),
+                })
+            }
+            Err(_) => {
+                drop(mixed);
+                stats.fell_back_to_double = true;
+                self.solve_double(Some(stats))
+            }
         }
     }
 }
