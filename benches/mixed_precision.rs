@@ -13,17 +13,15 @@ mod common;
 
 use common::{PHANTOM_MATERIAL, phantom_mesh};
 use cuffsim_fem::assembly::Fill;
-use cuffsim_fem::assembly::factor::{Method, factor_flops, factorize_numeric};
+use cuffsim_fem::assembly::factor::{Method, factor_flops, factorize_numeric, solve_numeric};
 use cuffsim_fem::assembly::mixed::factorize_mixed;
 use cuffsim_fem::{Formulation, Precision, ReductionOptions, Supports, compliance};
 use cuffsim_mesh::Preset;
-use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::SparseColMat;
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
-    factorize_symbolic_cholesky,
+    CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
 };
-use faer::{Conj, Mat, Par, Side};
+use faer::{Mat, Par, Side};
 use std::time::Instant;
 
 /// y = K x for the symmetric K stored as its lower triangle, in f64.
@@ -52,17 +50,6 @@ fn factor<T: faer::traits::ComplexField>(
     let seconds = factorize_numeric(symbolic, &mut values, k, par, Method::Llt)
         .expect("the phantom's K is positive definite");
     (values, seconds)
-}
-
-fn solve<T: faer::traits::ComplexField>(
-    symbolic: &SymbolicCholesky<usize>,
-    values: &[T],
-    rhs: &mut Mat<T>,
-    par: Par,
-) {
-    let llt = LltRef::new(symbolic, values);
-    let mut mem = MemBuffer::new(symbolic.solve_in_place_scratch::<T>(rhs.ncols(), par));
-    llt.solve_in_place_with_conj(Conj::No, rhs.as_mut(), par, MemStack::new(&mut mem));
 }
 
 /// The phantom's stiffness matrix at `preset` (displacement form, free unknowns, lower
@@ -207,7 +194,7 @@ fn main() {
     }
     let t0 = Instant::now();
     let mut x64 = b.clone();
-    solve(&symbolic, &v64, &mut x64, par);
+    solve_numeric(&symbolic, &v64, Method::Llt, &mut x64, par);
     let solve64 = t0.elapsed().as_secs_f64();
     let mixed = factorize_mixed(&k, &Fill::Amd, par, Method::Llt).unwrap();
     let t0 = Instant::now();

@@ -245,7 +245,7 @@ impl Factorization {
 
 /// Solve K X = B in place for all columns of `rhs` with the numeric factor `values` (of
 /// either precision) on `symbolic`.
-pub(crate) fn solve_numeric<T: ComplexField>(
+pub fn solve_numeric<T: ComplexField>(
     symbolic: &SymbolicCholesky<usize>,
     values: &[T],
     method: Method,
