@@ -9,8 +9,6 @@ use crate::wait::{Watch, wait};
 use cuffsim_study::InputError;
 use pyo3::prelude::*;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 /// The sweep file of `study` over the parameters `paths`, case i taking the i-th value of each
 /// column (`mode = "list"`).
@@ -83,19 +81,14 @@ pub fn sweep(
     let total = prepared.cases.len();
     let kept = out.as_ref().map(|o| o.display().to_string());
     let (scratch, out_dir) = folder(out, "sweep")?;
-    let cancel = Arc::new(AtomicBool::new(false));
-    let finished = Arc::new(AtomicUsize::new(0));
+    let (watch, finished, cancel) = Watch::stoppable(progress, total);
     let options = cuffsim_sweep::SweepOptions {
         threads,
         quiet: true,
-        cancel: cancel.clone(),
-        finished: Some(finished.clone()),
+        cancel,
+        finished: Some(finished),
         recording: crate::run::recording(recording),
         ..cuffsim_sweep::SweepOptions::default()
-    };
-    let watch = Watch {
-        cancel: Some(cancel),
-        progress: progress.map(|cb| (cb, finished, total)),
     };
     let outcome = wait(py, watch, move || {
         let report = cuffsim_sweep::run(&prepared, &out_dir, &options);
@@ -133,19 +126,13 @@ pub fn optimise(
     let problem = cuffsim_optimize::prepare(&path).map_err(|e| study_error(py, &e, true))?;
     let kept = out.as_ref().map(|o| o.display().to_string());
     let (scratch, out_dir) = folder(out, "optimise")?;
-    let cancel = Arc::new(AtomicBool::new(false));
-    let iteration = Arc::new(AtomicUsize::new(0));
+    let (watch, iteration, cancel) = Watch::stoppable(progress, problem.settings.max_iterations);
     let options = cuffsim_optimize::OptimizeOptions {
         threads,
         quiet: true,
         recording: crate::run::recording(recording),
-        cancel: Some(cancel.clone()),
-        iteration: Some(iteration.clone()),
-    };
-    let total = problem.settings.max_iterations;
-    let watch = Watch {
         cancel: Some(cancel),
-        progress: progress.map(|cb| (cb, iteration, total)),
+        iteration: Some(iteration),
     };
     let outcome = wait(py, watch, move || {
         let report = cuffsim_optimize::run(&problem, &out_dir, &options)?;

@@ -23,6 +23,22 @@ pub struct Watch<'py> {
     pub progress: Option<(Bound<'py, PyAny>, Arc<AtomicUsize>, usize)>,
 }
 
+impl<'py> Watch<'py> {
+    /// The watch of work that stops when asked and counts its progress to `total`, with the
+    /// counter the work advances and the flag it stops at.
+    pub fn stoppable(
+        progress: Option<Bound<'py, PyAny>>,
+        total: usize,
+    ) -> (Watch<'py>, Arc<AtomicUsize>, Arc<AtomicBool>) {
+        let (counter, cancel) = (Arc::<AtomicUsize>::default(), Arc::<AtomicBool>::default());
+        let watch = Watch {
+            cancel: Some(cancel.clone()),
+            progress: progress.map(|cb| (cb, counter.clone(), total)),
+        };
+        (watch, counter, cancel)
+    }
+}
+
 /// Run `work` on its own thread and wait for it under `watch`.
 pub fn wait<T: Send + 'static>(
     py: Python<'_>,
