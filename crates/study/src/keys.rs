@@ -255,6 +255,7 @@ impl Schema {
             }
             "ShellReading" => "`\"series\"` or `\"laminated\"`".into(),
             "Formulation" => "`\"auto\"`, `\"displacement\"` or `\"mixed\"`".into(),
+            "Precision" => "`\"double\"` or `\"mixed\"`".into(),
             other => format!("`{other}`"),
         }
     }
