@@ -116,7 +116,8 @@ fn main() {
             let t = tissue(&mesh, law);
             let solution = solve(&t, &PRESSURES_PA, &NewtonSettings::default()).unwrap();
             let seconds = t0.elapsed().as_secs_f64();
-            let linear = linear_volumes(&t, &PRESSURES_PA).unwrap()[3];
+            let linear =
+                linear_volumes(&t, &PRESSURES_PA, cuffsim_fem::Precision::Double).unwrap()[3];
             let iterations: usize = solution.steps.iter().map(|s| s.residuals.len() - 1).sum();
             let volume = solution.steps.last().unwrap().volumes_m3[3];
             println!(

@@ -5,7 +5,8 @@ use crate::sdirk::{self, GAMMA, STAGES};
 use cuffsim_dynamics::Bladder;
 use cuffsim_dynamics::simulate::{BladderSeries, RunStats, Trajectory};
 use cuffsim_dynamics::simulate::{FLAT_FRACTION, breakpoints, schedule_end_s};
-use cuffsim_fem::assembly::{Factorization, Ordering, factorize, fill_for};
+use cuffsim_fem::assembly::mixed::Factor;
+use cuffsim_fem::assembly::{Method, Ordering, Precision, fill_for};
 use cuffsim_fem::small_strain::solid::{assemble, footprint_vectors, number_dofs};
 use cuffsim_fem::{FemError, Material, Supports};
 use cuffsim_mesh::TetMesh;
@@ -50,6 +51,9 @@ pub struct DirectSettings {
     pub pcg_tolerance: f64,
     /// Parallelism of assembly, factorisation and triangular solves.
     pub par: Par,
+    /// The precision K is factorised in for the preconditioner: f64, or f32 (half the
+    /// factor's memory; PCG reaches the same tolerance in a few more iterations).
+    pub precision: Precision,
 }
 
 impl Default for DirectSettings {
@@ -61,6 +65,7 @@ impl Default for DirectSettings {
             max_steps: 1_000_000,
             pcg_tolerance: 1e-10,
             par: Par::rayon(0),
+            precision: Precision::Double,
         }
     }
 }
@@ -248,7 +253,7 @@ struct GasState {
 struct Setup<'a> {
     problem: &'a DirectProblem<'a>,
     k: Csr,
-    fact: Factorization,
+    fact: Factor,
     /// Footprint vectors over the free unknowns, dense.
     b: Vec<Vec<f64>>,
     w: Vec<f64>,
@@ -377,7 +382,7 @@ impl Setup<'_> {
     /// out = P^-1 v with P = alpha K (the factorised stiffness).
     fn precondition(&self, alpha: f64, v: &[f64], out: &mut [f64]) {
         let mut rhs = Mat::<f64>::from_fn(self.dofs, 1, |i, _| v[i]);
-        self.fact.solve_in_place(&mut rhs);
+        self.fact.solve_approx(&mut rhs);
         for i in 0..self.dofs {
             out[i] = rhs[(i, 0)] / alpha;
         }
@@ -469,10 +474,10 @@ pub fn simulate_direct(
         &cuffsim_mesh::TET_EDGES,
         |nd| (0..3).filter_map(move |c| map[3 * nd + c]),
     )?;
-    let mut fact = factorize(&k, &fill, settings.par)?;
+    let mut fact = Factor::new(&k, &fill, settings.par, Method::Llt, settings.precision)?;
     // One right-hand side at a time: sequential triangular solves were faster here than
     // threaded ones (5.3 ms against 9 ms at 12 000 unknowns, 2 cores).
-    fact.par = Par::Seq;
+    fact.set_par(Par::Seq);
     let b_full = footprint_vectors(problem.mesh);
     let b: Vec<Vec<f64>> = b_full
         .iter()

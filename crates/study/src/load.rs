@@ -240,13 +240,14 @@ fn solve_on(
     };
     let settings = NewtonSettings {
         steps: request.steps,
+        precision: fe.factor_precision,
         ..NewtonSettings::default()
     };
     let started = Instant::now();
     let solution = solve_observed(&tissue, pressures, &settings, observe).map_err(load_error)?;
     let fields = nodal_fields(&tissue, &solution).map_err(load_error)?;
     let solve_s = started.elapsed().as_secs_f64();
-    let linear = linear_volumes(&tissue, pressures).map_err(load_error)?;
+    let linear = linear_volumes(&tissue, pressures, fe.factor_precision).map_err(load_error)?;
     Ok(Solved {
         solution,
         fields,

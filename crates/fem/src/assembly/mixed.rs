@@ -6,9 +6,11 @@
 //! 1e7 and stalls otherwise; a stalled solve is reported, and the caller factorises in f64.
 
 use crate::assembly::factor::{
-    Method, factor_flops, factorize_numeric, kind_of, solve_numeric, symbolic_for,
+    Factorization, Method, factor_flops, factorize_numeric, factorize_with, kind_of, solve_numeric,
+    symbolic_for,
 };
 use crate::assembly::ordering::Fill;
+use crate::assembly::reduction::Precision;
 use crate::error::FemError;
 use faer::sparse::SparseColMat;
 use faer::sparse::linalg::cholesky::SymbolicCholesky;
@@ -39,11 +41,12 @@ pub struct Stalled {
     pub last_change: f64,
 }
 
-/// K factorised in f32, with K in f64 kept for the residuals.
-pub struct MixedFactorization<'k> {
+/// K factorised in f32: half the f64 factor's memory. Its solves are good to about
+/// kappa(K) eps_f32 of the answer: a preconditioner as it stands ([`Self::solve_approx`],
+/// the large-strain Newton's GMRES), or refined to f64 ([`MixedFactorization`]).
+pub struct SingleFactorization {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f32>,
-    k: &'k SparseColMat<usize, f64>,
     method: Method,
     par: Par,
     /// Stored values of the factor L (f32).
@@ -58,6 +61,85 @@ pub struct MixedFactorization<'k> {
     pub numeric_s: f64,
 }
 
+impl SingleFactorization {
+    /// Factorise the lower-triangle matrix `k` in f32 with `method`.
+    pub fn new(
+        k: &SparseColMat<usize, f64>,
+        fill: &Fill,
+        par: Par,
+        method: Method,
+    ) -> Result<SingleFactorization, FemError> {
+        let (symbolic, symbolic_s) = symbolic_for(k, fill, None)?;
+        let mut values = vec![0.0f32; symbolic.len_val()];
+        let numeric_s = factorize_numeric(&symbolic, &mut values, &single(k)?, par, method)?;
+        Ok(SingleFactorization {
+            factor_values: values.len(),
+            factor_flops: factor_flops(symbolic.raw()),
+            kind: kind_of(&symbolic),
+            symbolic,
+            values,
+            method,
+            par,
+            symbolic_s,
+            numeric_s,
+        })
+    }
+
+    /// Factorise a new matrix of the first one's pattern on its symbolic analysis (the
+    /// Newton iterations' tangents); the numeric factorisation's time, s.
+    pub fn refactor(&mut self, k: &SparseColMat<usize, f64>) -> Result<f64, FemError> {
+        if k.nrows() != self.symbolic.nrows() {
+            return Err(FemError::Solver(format!(
+                "refactor: a {} x {} matrix for a factorisation of size {}",
+                k.nrows(),
+                k.ncols(),
+                self.symbolic.nrows()
+            )));
+        }
+        factorize_numeric(
+            &self.symbolic,
+            &mut self.values,
+            &single(k)?,
+            self.par,
+            self.method,
+        )
+    }
+
+    /// X ~ K^-1 B for every column of `rhs`, in place, to about kappa(K) eps_f32 of each
+    /// column's answer: each column is scaled to a largest entry of 1 first, so that the f32
+    /// solve sees numbers far from its under- and overflow whatever the units.
+    pub fn solve_approx(&self, rhs: &mut Mat<f64>) {
+        let (n, m) = (rhs.nrows(), rhs.ncols());
+        let scale: Vec<f64> = (0..m)
+            .map(|j| column_max(rhs, j).max(f64::MIN_POSITIVE))
+            .collect();
+        let mut d = Mat::<f32>::from_fn(n, m, |i, j| (rhs[(i, j)] / scale[j]) as f32);
+        solve_numeric(&self.symbolic, &self.values, self.method, &mut d, self.par);
+        for j in 0..m {
+            for i in 0..n {
+                rhs[(i, j)] = d[(i, j)] as f64 * scale[j];
+            }
+        }
+    }
+}
+
+/// `k` rounded to f32, on a copy of its pattern.
+fn single(k: &SparseColMat<usize, f64>) -> Result<SparseColMat<usize, f32>, FemError> {
+    Ok(SparseColMat::<usize, f32>::new(
+        k.symbolic()
+            .to_owned()
+            .map_err(|_| FemError::Solver("out of memory".into()))?,
+        k.val().iter().map(|&v| v as f32).collect(),
+    ))
+}
+
+/// K factorised in f32, with K in f64 kept for the residuals.
+pub struct MixedFactorization<'k> {
+    /// The f32 factor.
+    pub factor: SingleFactorization,
+    k: &'k SparseColMat<usize, f64>,
+}
+
 /// Factorise the lower-triangle matrix `k` in f32 with `method`.
 pub fn factorize_mixed<'k>(
     k: &'k SparseColMat<usize, f64>,
@@ -65,26 +147,9 @@ pub fn factorize_mixed<'k>(
     par: Par,
     method: Method,
 ) -> Result<MixedFactorization<'k>, FemError> {
-    let (symbolic, symbolic_s) = symbolic_for(k, fill, None)?;
-    let k32 = SparseColMat::<usize, f32>::new(
-        k.symbolic()
-            .to_owned()
-            .map_err(|_| FemError::Solver("out of memory".into()))?,
-        k.val().iter().map(|&v| v as f32).collect(),
-    );
-    let mut values = vec![0.0f32; symbolic.len_val()];
-    let numeric_s = factorize_numeric(&symbolic, &mut values, &k32, par, method)?;
     Ok(MixedFactorization {
-        factor_values: values.len(),
-        factor_flops: factor_flops(symbolic.raw()),
-        kind: kind_of(&symbolic),
-        symbolic,
-        values,
+        factor: SingleFactorization::new(k, fill, par, method)?,
         k,
-        method,
-        par,
-        symbolic_s,
-        numeric_s,
     })
 }
 
@@ -97,18 +162,13 @@ impl MixedFactorization<'_> {
         let mut r = rhs.clone();
         let mut last = f64::INFINITY;
         for step in 1..=MAX_REFINEMENT_STEPS {
-            // Each residual column scaled to a largest entry of 1: the f32 solve sees numbers
-            // far from its under- and overflow whatever the units.
-            let scale: Vec<f64> = (0..m)
-                .map(|j| column_max(&r, j).max(f64::MIN_POSITIVE))
-                .collect();
-            let mut d = Mat::<f32>::from_fn(n, m, |i, j| (r[(i, j)] / scale[j]) as f32);
-            self.solve_f32(&mut d);
+            let mut d = r.clone();
+            self.factor.solve_approx(&mut d);
             let mut change: f64 = 0.0;
             for j in 0..m {
                 let mut dx_max: f64 = 0.0;
                 for i in 0..n {
-                    let dx = d[(i, j)] as f64 * scale[j];
+                    let dx = d[(i, j)];
                     x[(i, j)] += dx;
                     dx_max = dx_max.max(dx.abs());
                 }
@@ -135,9 +195,111 @@ impl MixedFactorization<'_> {
             last_change: last,
         })
     }
+}
 
-    fn solve_f32(&self, d: &mut Mat<f32>) {
-        solve_numeric(&self.symbolic, &self.values, self.method, d, self.par);
+/// A factor of K in the precision asked for, as a solver that needs only an approximate
+/// inverse uses it: a preconditioner (the large-strain Newton's GMRES, which reaches the f64
+/// answer on either, in a few more iterations on the f32 one).
+pub enum Factor {
+    /// f64.
+    Double(Factorization),
+    /// f32.
+    Single(SingleFactorization),
+}
+
+impl Factor {
+    /// Factorise the lower-triangle matrix `k` with `method` in `precision`.
+    pub fn new(
+        k: &SparseColMat<usize, f64>,
+        fill: &Fill,
+        par: Par,
+        method: Method,
+        precision: Precision,
+    ) -> Result<Factor, FemError> {
+        Ok(match precision {
+            Precision::Double => Factor::Double(factorize_with(k, fill, par, method)?),
+            Precision::Mixed => Factor::Single(SingleFactorization::new(k, fill, par, method)?),
+        })
+    }
+
+    /// Factorise a new matrix of the first one's pattern; the numeric factorisation's time, s.
+    pub fn refactor(&mut self, k: &SparseColMat<usize, f64>) -> Result<f64, FemError> {
+        match self {
+            Factor::Double(f) => f.refactor(k),
+            Factor::Single(f) => f.refactor(k),
+        }
+    }
+
+    /// The parallelism of its solves from now on.
+    pub fn set_par(&mut self, par: Par) {
+        match self {
+            Factor::Double(f) => f.par = par,
+            Factor::Single(f) => f.par = par,
+        }
+    }
+
+    /// X ~ K^-1 B in place: exact to rounding on the f64 factor, to about kappa(K) eps_f32 on
+    /// the f32 one.
+    pub fn solve_approx(&self, rhs: &mut Mat<f64>) {
+        match self {
+            Factor::Double(f) => f.solve_in_place(rhs),
+            Factor::Single(f) => f.solve_approx(rhs),
+        }
+    }
+}
+
+/// Solves with K to the f64 answer on a factor in the precision asked for: an f32 factor
+/// refined, replaced by an f64 factor the first time its refinement stalls (the rule the
+/// compliance follows too, `system::reduce`).
+pub struct DoubleAnswers<'k> {
+    k: &'k SparseColMat<usize, f64>,
+    fill: &'k Fill,
+    par: Par,
+    method: Method,
+    mixed: Option<MixedFactorization<'k>>,
+    double: Option<Factorization>,
+}
+
+impl<'k> DoubleAnswers<'k> {
+    /// Factorise the lower-triangle matrix `k` with `method` in `precision`.
+    pub fn new(
+        k: &'k SparseColMat<usize, f64>,
+        fill: &'k Fill,
+        par: Par,
+        method: Method,
+        precision: Precision,
+    ) -> Result<DoubleAnswers<'k>, FemError> {
+        let (mixed, double) = match precision {
+            Precision::Mixed => (Some(factorize_mixed(k, fill, par, method)?), None),
+            Precision::Double => (None, Some(factorize_with(k, fill, par, method)?)),
+        };
+        Ok(DoubleAnswers {
+            k,
+            fill,
+            par,
+            method,
+            mixed,
+            double,
+        })
+    }
+
+    /// Solve K X = B for every column of `rhs` in place: the refinement steps taken on the
+    /// f32 factor, or None when the f64 factor solved.
+    pub fn solve_in_place(&mut self, rhs: &mut Mat<f64>) -> Result<Option<usize>, FemError> {
+        if let Some(mixed) = &self.mixed {
+            match mixed.solve_in_place(rhs) {
+                Ok(steps) => return Ok(Some(steps)),
+                Err(_) => self.mixed = None,
+            }
+        }
+        if self.double.is_none() {
+            self.double = Some(factorize_with(self.k, self.fill, self.par, self.method)?);
+        }
+        self.double
+            .as_ref()
+            .expect("factorised")
+            .solve_in_place(rhs);
+        Ok(None)
     }
 }
 
@@ -214,6 +376,40 @@ mod tests {
             for i in 0..n {
                 let e = (x32[(i, j)] - x64[(i, j)]).abs() / scale;
                 assert!(e < 1e-13, "column {j} row {i}: {e:e}");
+            }
+        }
+    }
+
+    /// `DoubleAnswers` on a matrix an f32 factor cannot refine falls back to an f64 factor and
+    /// gives its answer to the bit; on one it can, the refined answer, with its steps.
+    #[test]
+    fn double_answers_fall_back_to_an_f64_factor_when_refinement_stalls() {
+        for (n, ground, refines) in [(400, 1e-2, true), (20_000, 1e-14, false)] {
+            let k = laplacian(n, ground);
+            let fill = Fill::Permutation((0..n).collect());
+            let b = Mat::<f64>::from_fn(n, 2, |i, j| ((i + 7 * j) % 5) as f64 - 2.0);
+            let mut exact = b.clone();
+            factorize_with(&k, &fill, Par::Seq, Method::Llt)
+                .unwrap()
+                .solve_in_place(&mut exact);
+            let mut answers =
+                DoubleAnswers::new(&k, &fill, Par::Seq, Method::Llt, Precision::Mixed).unwrap();
+            let mut x = b.clone();
+            let steps = answers.solve_in_place(&mut x).unwrap();
+            assert_eq!(steps.is_some(), refines, "n {n}: {steps:?}");
+            if refines {
+                let scale = column_max(&exact, 0).max(column_max(&exact, 1));
+                let e = (0..2)
+                    .flat_map(|j| (0..n).map(move |i| (i, j)))
+                    .map(|(i, j)| (x[(i, j)] - exact[(i, j)]).abs())
+                    .fold(0.0, f64::max);
+                assert!(e < 1e-13 * scale, "n {n}: {e:e}");
+            } else {
+                assert!(x == exact, "the fall-back is the f64 solve itself");
+                // Once fallen back, it stays on the f64 factor.
+                let mut again = b.clone();
+                assert_eq!(answers.solve_in_place(&mut again).unwrap(), None);
+                assert!(again == exact);
             }
         }
     }

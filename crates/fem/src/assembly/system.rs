@@ -357,19 +357,19 @@ impl FootprintProblem<'_> {
         let mut stats = MixedPrecisionStats {
             refinement_steps: 0,
             fell_back_to_double: false,
-            f32_numeric_s: mixed.numeric_s,
-            f32_factor_values: mixed.factor_values,
+            f32_numeric_s: mixed.factor.numeric_s,
+            f32_factor_values: mixed.factor.factor_values,
         };
         match mixed.solve_in_place(&mut rhs) {
             Ok(steps) => {
                 stats.refinement_steps = steps;
                 Ok(Solved {
                     factor: FactorSummary {
-                        values: mixed.factor_values,
-                        flops: mixed.factor_flops,
-                        kind: mixed.kind,
-                        symbolic_s: mixed.symbolic_s,
-                        numeric_s: mixed.numeric_s,
+                        values: mixed.factor.factor_values,
+                        flops: mixed.factor.factor_flops,
+                        kind: mixed.factor.kind,
+                        symbolic_s: mixed.factor.symbolic_s,
+                        numeric_s: mixed.factor.numeric_s,
                     },
                     compliance: footprint_compliance(rhs, self.dofs, self.extra, self.footprints),
                     solve_s: t1.elapsed().as_secs_f64(),

@@ -18,9 +18,10 @@ pub use crate::finite_strain::skin_volume::footprint_volumes;
 use crate::finite_strain::tet::Inversion;
 
 use crate::assembly::Formulation;
+use crate::assembly::mixed::{DoubleAnswers, Factor};
 use crate::assembly::system::{ElementSystem, assemble_system};
 use crate::assembly::topology::Topology;
-use crate::assembly::{Dofs, Factorization, Method, Ordering, Supports, factorize_with, fill_for};
+use crate::assembly::{Dofs, Method, Ordering, Precision, Supports, fill_for};
 use crate::error::FemError;
 use cuffsim_mesh::TetMesh;
 use faer::{Mat, Par};
@@ -53,6 +54,9 @@ pub struct NewtonSettings {
     pub tolerance: f64,
     /// The smallest load step, as a fraction of the load, before giving up.
     pub min_step: f64,
+    /// The precision the tangent is factorised in: f64, or f32 (half the factor's memory; the
+    /// GMRES it preconditions reaches the same Newton step, docs/model.md section 5).
+    pub precision: Precision,
 }
 
 impl Default for NewtonSettings {
@@ -62,6 +66,7 @@ impl Default for NewtonSettings {
             max_iterations: 20,
             tolerance: 1e-10,
             min_step: 1.0 / 256.0,
+            precision: Precision::Double,
         }
     }
 }
@@ -470,15 +475,11 @@ fn full_tangent_product<M: Domain + ?Sized>(
 /// part is small; where it is not (one band bulging its free edges at tens of kPa) plain
 /// iterative refinement, x += M^-1 (rhs - K_T x), stalls or diverges, and Newton falls to a
 /// linear rate, while GMRES still converges.
-fn refined_solve(
-    fact: &Factorization,
-    product: impl Fn(&[f64]) -> Vec<f64>,
-    rhs: &[f64],
-) -> Vec<f64> {
+fn refined_solve(fact: &Factor, product: impl Fn(&[f64]) -> Vec<f64>, rhs: &[f64]) -> Vec<f64> {
     let n = rhs.len();
     let precondition = |b: &[f64]| {
         let mut m = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
-        fact.solve_in_place(&mut m);
+        fact.solve_approx(&mut m);
         (0..n).map(|i| m[(i, 0)]).collect::<Vec<f64>>()
     };
     let scale = norm(rhs);
@@ -793,6 +794,7 @@ pub fn stress_at<M: Domain + ?Sized>(
 pub fn linear_volumes<M: Domain + ?Sized>(
     tissue: &LargeStrainTissue<M>,
     pressures_pa: &[f64],
+    precision: Precision,
 ) -> Result<Vec<f64>, LoadError> {
     let mesh = tissue.mesh;
     let problem = Discrete::new(tissue)?;
@@ -804,7 +806,6 @@ pub fn linear_volumes<M: Domain + ?Sized>(
     };
     let k = assemble_system(&system)?;
     let fill = problem_fill(&problem)?;
-    let fact = factorize_with(&k, &fill, Par::rayon(0), problem.method())?;
     // The load at rest, -sum_j p_j b_j(X), over the free displacements.
     let b = mesh.footprint_vectors();
     let mut rhs = vec![0.0; problem.unknowns()];
@@ -816,7 +817,8 @@ pub fn linear_volumes<M: Domain + ?Sized>(
         }
     }
     let mut m = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
-    fact.solve_in_place(&mut m);
+    DoubleAnswers::new(&k, &fill, Par::rayon(0), problem.method(), precision)?
+        .solve_in_place(&mut m)?;
     let d: Vec<f64> = (0..rhs.len()).map(|i| m[(i, 0)]).collect();
     let u = problem.expand(&d, 1.0, &rest);
     // The linear footprint volume -b_j . u (docs/model.md section 5).
@@ -956,7 +958,7 @@ pub fn solve_between<M: Domain + ?Sized>(
             }],
         });
     }
-    let mut fact: Option<Factorization> = None;
+    let mut fact: Option<Factor> = None;
     let mut steps = Vec::new();
     let (mut done, mut step) = (0.0f64, 1.0 / settings.steps.max(1) as f64);
     while done < 1.0 {
@@ -1060,7 +1062,7 @@ impl Failure {
 fn newton<M: Domain + ?Sized>(
     problem: &Discrete<M>,
     fill: &crate::assembly::Fill,
-    fact: &mut Option<Factorization>,
+    fact: &mut Option<Factor>,
     u0: &[f64],
     loaded: &[(usize, f64)],
     settings: &NewtonSettings,
@@ -1090,7 +1092,8 @@ fn newton<M: Domain + ?Sized>(
                 f.refactor(&k).map_err(indefinite)?;
                 f
             }
-            None => factorize_with(&k, fill, Par::rayon(0), method).map_err(indefinite)?,
+            None => Factor::new(&k, fill, Par::rayon(0), method, settings.precision)
+                .map_err(indefinite)?,
         };
         let minus_r: Vec<f64> = r.iter().map(|v| -v).collect();
         let d = refined_solve(

@@ -2,8 +2,10 @@
 //! static derivatives, orthonormalised.
 
 use super::linalg::axpy;
-use crate::assembly::factorize_with;
+use crate::assembly::Precision;
+use crate::assembly::mixed::DoubleAnswers;
 use crate::assembly::system::assemble_system;
+use crate::error::FemError;
 use crate::finite_strain::domain::Domain;
 use crate::finite_strain::newton::Discrete;
 use crate::finite_strain::newton::LoadError;
@@ -29,7 +31,10 @@ pub(super) struct Basis {
 }
 
 impl Basis {
-    pub(super) fn new<M: Domain + ?Sized>(problem: &Discrete<M>) -> Result<Basis, LoadError> {
+    pub(super) fn new<M: Domain + ?Sized>(
+        problem: &Discrete<M>,
+        precision: Precision,
+    ) -> Result<Basis, LoadError> {
         let mesh = problem.tissue.mesh;
         let n = mesh.footprints();
         let rest = vec![0.0; problem.state_len()];
@@ -40,14 +45,15 @@ impl Basis {
         };
         let k = assemble_system(&system)?;
         let fill = problem_fill(problem)?;
-        let fact = factorize_with(&k, &fill, Par::rayon(0), problem.method())?;
-        let solve = |rhs: Vec<Vec<f64>>| -> Vec<Vec<f64>> {
+        let mut answers =
+            DoubleAnswers::new(&k, &fill, Par::rayon(0), problem.method(), precision)?;
+        let mut solve = |rhs: Vec<Vec<f64>>| -> Result<Vec<Vec<f64>>, FemError> {
             let len = problem.unknowns();
             let mut b = Mat::<f64>::from_fn(len, rhs.len(), |i, j| rhs[j][i]);
-            fact.solve_in_place(&mut b);
-            (0..rhs.len())
+            answers.solve_in_place(&mut b)?;
+            Ok((0..rhs.len())
                 .map(|j| (0..len).map(|i| b[(i, j)]).collect())
-                .collect()
+                .collect())
         };
         // psi_k: the load -b_k(X) over the free displacements.
         let b = mesh.footprint_vectors();
@@ -62,9 +68,9 @@ impl Basis {
                 r
             })
             .collect();
-        let psi = solve(rhs);
+        let psi = solve(rhs)?;
         let rhs = derivative_loads(problem, &psi)?;
-        let theta = solve(rhs);
+        let theta = solve(rhs)?;
         let weight = problem.mixed.as_ref().map_or(1.0, |m| m.weight);
         let weights: Vec<f64> = (0..problem.unknowns())
             .map(|i| {

@@ -57,7 +57,7 @@ pub fn build<M: Domain + Send + 'static>(
         clock = std::time::Instant::now();
         s
     };
-    let basis = Basis::new(&problem)?;
+    let basis = Basis::new(&problem, settings.precision)?;
     stages.basis_s = lap();
     let phi = &basis.phi;
     let m = basis.m;

@@ -20,6 +20,9 @@ pub struct ReducedSettings {
     /// The hyper-reduction's tolerance: the sampled elements' projected forces match their
     /// sum over all elements to this fraction over the training states.
     pub ecsw_tolerance: f64,
+    /// The precision the tangent at rest is factorised in for the basis (each solve refined
+    /// to the f64 answer on an f32 factor).
+    pub precision: crate::assembly::Precision,
 }
 
 impl Default for ReducedSettings {
@@ -28,6 +31,7 @@ impl Default for ReducedSettings {
             range_pa: 20e3,
             training_states: 24,
             ecsw_tolerance: 1e-4,
+            precision: crate::assembly::Precision::Double,
         }
     }
 }

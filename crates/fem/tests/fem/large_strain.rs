@@ -264,6 +264,55 @@ fn quadratic(mesh: &TetMesh, formulation: Formulation) {
     assert!(checked >= 1, "no iteration in the quadratic range");
 }
 
+/// The tangent factorised in f32 (`Precision::Mixed`, the preconditioner of the Newton step's
+/// GMRES) gives the f64 answer: the same Newton iterations and the footprint volumes within
+/// 1e-14 of the largest (measured: 3.3e-16), in the mixed form of a nearly incompressible law
+/// (nu = 0.49, the quasi-definite L D L^T in f32, the harder case: the displacement form at nu
+/// = 0.45 gave 4.3e-16); and the linear volumes beside them, refined to f64 on the f32 factor,
+/// likewise (2.2e-16; 2.7e-15 in the displacement form).
+#[test]
+fn an_f32_tangent_gives_the_f64_newton_answer() {
+    use cuffsim_fem::Precision;
+    use cuffsim_fem::finite_strain::newton::linear_volumes;
+    let mesh = three_bands();
+    let load = [20e3, 0.0, 8e3];
+    let t = tissue_in(
+        &mesh,
+        Box::new(NeoHookean::from_linear(&linear(0.49))),
+        Formulation::Mixed,
+    );
+    let run = |precision| {
+        let settings = NewtonSettings {
+            precision,
+            ..NewtonSettings::default()
+        };
+        let solution = solve(&t, &load, &settings).unwrap();
+        let iterations: Vec<usize> = solution.steps.iter().map(|s| s.residuals.len()).collect();
+        let volumes = solution.steps.last().unwrap().volumes_m3.clone();
+        let linear = linear_volumes(&t, &load, precision).unwrap();
+        (iterations, volumes, linear)
+    };
+    let (it64, v64, l64) = run(Precision::Double);
+    let (it32, v32, l32) = run(Precision::Mixed);
+    let largest_difference = |a: &[f64], b: &[f64]| {
+        let top = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+            / top
+    };
+    let (dv, dl) = (
+        largest_difference(&v64, &v32),
+        largest_difference(&l64, &l32),
+    );
+    println!(
+        "mixed form, nu 0.49: iterations {it64:?} (f64) {it32:?} (f32); volumes differ by {dv:.1e}, linear volumes by {dl:.1e} of the largest"
+    );
+    assert_eq!(it64, it32);
+    assert!(dv < 1e-14 && dl < 1e-14, "{dv:e} {dl:e}");
+}
+
 /// A load step the tissue cannot carry is refused with the load level named, and so is one
 /// that does not converge; nothing is returned as a result. The materials' energies grow
 /// without bound as J -> 0, so under pressure the tangent loses definiteness before an element

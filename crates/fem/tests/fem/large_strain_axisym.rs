@@ -283,7 +283,12 @@ fn the_band_volume_converges_under_refinement() {
             formulation: Formulation::Auto,
         };
         let solution = solve(&t, &pressures, &NewtonSettings::default()).unwrap();
-        let linear = cuffsim_fem::finite_strain::newton::linear_volumes(&t, &pressures).unwrap();
+        let linear = cuffsim_fem::finite_strain::newton::linear_volumes(
+            &t,
+            &pressures,
+            cuffsim_fem::Precision::Double,
+        )
+        .unwrap();
         (solution.steps.last().unwrap().volumes_m3[3], linear[3])
     };
     for (name, law, measured, finest_change) in &laws {

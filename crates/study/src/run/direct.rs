@@ -48,6 +48,7 @@ pub(super) fn simulate_study_direct(study: &ResolvedStudy) -> Result<Simulation,
         output_interval_s: study.solver.output_interval_s,
         end_time_s: study.solver.end_time_s,
         max_steps: study.solver.max_steps,
+        precision: fe_t.factor_precision,
         ..cuffsim_direct::DirectSettings::default()
     };
     let started = Instant::now();

@@ -132,7 +132,8 @@ fn full_order_cycle(
     network: &Network,
     solver: &IntegrationSettings,
 ) -> Result<(Trajectory, FullOrderStats), CycleError> {
-    let tissue = FullOrderTissue::new(mesh, laws.regions.clone(), fe.supports, fe.formulation);
+    let tissue = FullOrderTissue::new(mesh, laws.regions.clone(), fe.supports, fe.formulation)
+        .with_precision(fe.factor_precision);
     match simulate_on(network, &tissue, solver) {
         Ok(traj) => Ok((traj, tissue.stats())),
         Err(e) => Err(match tissue.failure() {

@@ -104,6 +104,12 @@ impl<M: Domain + Send + Sync + ?Sized> FullOrderTissue<M> {
         }
     }
 
+    /// The same tissue with its tangents factorised in `precision` (f64 by default).
+    pub fn with_precision(mut self, precision: cuffsim_fem::Precision) -> Self {
+        self.newton.precision = precision;
+        self
+    }
+
     /// The cost so far.
     pub fn stats(&self) -> FullOrderStats {
         let unknowns = (self.last.lock().expect("not poisoned").as_ref())

@@ -199,6 +199,7 @@ pub fn build_response(
     let (fe, laws) = (tissue.tissue(), tissue.law());
     let settings = ReducedSettings {
         range_pa,
+        precision: fe.factor_precision,
         ..ReducedSettings::default()
     };
     let mesh = FeMesh::of(fe)?;
