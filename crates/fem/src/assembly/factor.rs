@@ -221,6 +221,30 @@ pub fn factor_flops(symbolic: &SymbolicCholeskyRaw<usize>) -> f64 {
 }
 
 impl Factorization {
+    /// Factorise `k` in f64 on a symbolic analysis already made of its pattern (an f32
+    /// factor's that could not factorise it, [`crate::assembly::mixed::Factor`]).
+    pub(crate) fn on_symbolic(
+        symbolic: SymbolicCholesky<usize>,
+        k: &SparseColMat<usize, f64>,
+        par: Par,
+        method: Method,
+        symbolic_s: f64,
+    ) -> Result<Factorization, FemError> {
+        let mut values = vec![0.0; symbolic.len_val()];
+        let numeric_s = factorize_numeric(&symbolic, &mut values, k, par, method)?;
+        Ok(Factorization {
+            factor_values: values.len(),
+            factor_flops: factor_flops(symbolic.raw()),
+            method,
+            kind: kind_of(&symbolic),
+            symbolic,
+            values,
+            par,
+            symbolic_s,
+            numeric_s,
+        })
+    }
+
     /// Factorise a new matrix with the pattern of the first one, reusing the symbolic
     /// analysis (the Newton iterations of the large-strain tissue). Returns the numeric
     /// factorisation's time, s.

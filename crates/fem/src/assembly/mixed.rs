@@ -70,8 +70,25 @@ impl SingleFactorization {
         method: Method,
     ) -> Result<SingleFactorization, FemError> {
         let (symbolic, symbolic_s) = symbolic_for(k, fill, None)?;
+        Self::on_symbolic(symbolic, symbolic_s, k, par, method).map_err(|failed| failed.0)
+    }
+
+    /// Factorise `k` in f32 on its symbolic analysis; on failure the error, and the analysis
+    /// back for an f64 factor.
+    fn on_symbolic(
+        symbolic: SymbolicCholesky<usize>,
+        symbolic_s: f64,
+        k: &SparseColMat<usize, f64>,
+        par: Par,
+        method: Method,
+    ) -> Result<SingleFactorization, Box<(FemError, SymbolicCholesky<usize>)>> {
         let mut values = vec![0.0f32; symbolic.len_val()];
-        let numeric_s = factorize_numeric(&symbolic, &mut values, &single(k)?, par, method)?;
+        let numeric_s = match single(k)
+            .and_then(|k32| factorize_numeric(&symbolic, &mut values, &k32, par, method))
+        {
+            Ok(s) => s,
+            Err(e) => return Err(Box::new((e, symbolic))),
+        };
         Ok(SingleFactorization {
             factor_values: values.len(),
             factor_flops: factor_flops(symbolic.raw()),
@@ -216,17 +233,53 @@ impl Factor {
         method: Method,
         precision: Precision,
     ) -> Result<Factor, FemError> {
-        Ok(match precision {
-            Precision::Double => Factor::Double(factorize_with(k, fill, par, method)?),
-            Precision::Mixed => Factor::Single(SingleFactorization::new(k, fill, par, method)?),
-        })
+        if precision == Precision::Double {
+            return Ok(Factor::Double(factorize_with(k, fill, par, method)?));
+        }
+        let (symbolic, symbolic_s) = symbolic_for(k, fill, None)?;
+        Ok(
+            match SingleFactorization::on_symbolic(symbolic, symbolic_s, k, par, method) {
+                Ok(f) => Factor::Single(f),
+                // f32 cannot factorise what is definite in f64 when K is too ill-conditioned.
+                Err(failed) => Factor::Double(Factorization::on_symbolic(
+                    failed.1, k, par, method, symbolic_s,
+                )?),
+            },
+        )
     }
 
-    /// Factorise a new matrix of the first one's pattern; the numeric factorisation's time, s.
-    pub fn refactor(&mut self, k: &SparseColMat<usize, f64>) -> Result<f64, FemError> {
+    /// Whether this is the f32 factor.
+    pub fn is_single(&self) -> bool {
+        matches!(self, Factor::Single(_))
+    }
+
+    /// A new matrix of the first one's pattern factorised on its symbolic analysis. An f32
+    /// factor that cannot factorise it becomes an f64 one.
+    pub fn refactor(self, k: &SparseColMat<usize, f64>) -> Result<Factor, FemError> {
         match self {
-            Factor::Double(f) => f.refactor(k),
-            Factor::Single(f) => f.refactor(k),
+            Factor::Double(mut f) => {
+                f.refactor(k)?;
+                Ok(Factor::Double(f))
+            }
+            Factor::Single(mut f) => match f.refactor(k) {
+                Ok(_) => Ok(Factor::Single(f)),
+                Err(_) => Factor::Single(f).to_double(k),
+            },
+        }
+    }
+
+    /// `k` factorised in f64 on this factor's symbolic analysis (a Krylov method that did not
+    /// converge on the f32 factor); an f64 factor stays as it is.
+    pub fn to_double(self, k: &SparseColMat<usize, f64>) -> Result<Factor, FemError> {
+        match self {
+            Factor::Single(f) => Ok(Factor::Double(Factorization::on_symbolic(
+                f.symbolic,
+                k,
+                f.par,
+                f.method,
+                f.symbolic_s,
+            )?)),
+            double => Ok(double),
         }
     }
 
@@ -411,6 +464,43 @@ mod tests {
                 assert_eq!(answers.solve_in_place(&mut again).unwrap(), None);
                 assert!(again == exact);
             }
+        }
+    }
+
+    /// A matrix definite in f64 whose f32 rounding is singular, [[1, 1], [1, 1 + 1e-9]]: the
+    /// f32 factorisation fails, and `Factor` (at its first factorisation and at a refactor
+    /// of a matrix that f32 handled) falls back to an f64 factor, whose solve is exact.
+    #[test]
+    fn a_factor_f32_cannot_make_is_made_in_f64() {
+        let matrix = |corner: f64| {
+            let t = [
+                Triplet::new(0, 0, 1.0),
+                Triplet::new(1, 0, 1.0),
+                Triplet::new(1, 1, corner),
+            ];
+            SparseColMat::try_new_from_triplets(2, 2, &t).unwrap()
+        };
+        let (good, bad) = (matrix(2.0), matrix(1.0 + 1e-9));
+        let fill = Fill::Permutation(vec![0, 1]);
+        assert!(SingleFactorization::new(&bad, &fill, Par::Seq, Method::Llt).is_err());
+        let solve = |f: &Factor| {
+            let mut x = Mat::<f64>::from_fn(2, 1, |i, _| [2.0, 2.0 + 1e-9][i]);
+            f.solve_approx(&mut x);
+            (x[(0, 0)], x[(1, 0)])
+        };
+        let first = Factor::new(&bad, &fill, Par::Seq, Method::Llt, Precision::Mixed).unwrap();
+        assert!(!first.is_single());
+        let later = Factor::new(&good, &fill, Par::Seq, Method::Llt, Precision::Mixed).unwrap();
+        assert!(later.is_single());
+        let later = later.refactor(&bad).unwrap();
+        assert!(!later.is_single());
+        // x = (1, 1) solves it; the f64 factor of a matrix of condition 4e9 gets it to ~1e-7.
+        for f in [&first, &later] {
+            let (x0, x1) = solve(f);
+            assert!(
+                (x0 - 1.0).abs() < 1e-6 && (x1 - 1.0).abs() < 1e-6,
+                "{x0} {x1}"
+            );
         }
     }
 

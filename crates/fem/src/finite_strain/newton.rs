@@ -66,7 +66,7 @@ impl Default for NewtonSettings {
             max_iterations: 20,
             tolerance: 1e-10,
             min_step: 1.0 / 256.0,
-            precision: Precision::Double,
+            precision: Precision::default(),
         }
     }
 }
@@ -474,8 +474,12 @@ fn full_tangent_product<M: Domain + ?Sized>(
 /// stiffness's antisymmetric part through M^-1, so a few iterations reach rounding where that
 /// part is small; where it is not (one band bulging its free edges at tens of kPa) plain
 /// iterative refinement, x += M^-1 (rhs - K_T x), stalls or diverges, and Newton falls to a
-/// linear rate, while GMRES still converges.
-fn refined_solve(fact: &Factor, product: impl Fn(&[f64]) -> Vec<f64>, rhs: &[f64]) -> Vec<f64> {
+/// linear rate, while GMRES still converges. Also returns whether it reached 1e-13 of |rhs|.
+fn refined_solve(
+    fact: &Factor,
+    product: impl Fn(&[f64]) -> Vec<f64>,
+    rhs: &[f64],
+) -> (Vec<f64>, bool) {
     let n = rhs.len();
     let precondition = |b: &[f64]| {
         let mut m = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
@@ -485,14 +489,16 @@ fn refined_solve(fact: &Factor, product: impl Fn(&[f64]) -> Vec<f64>, rhs: &[f64
     let scale = norm(rhs);
     let mut x = vec![0.0; n];
     if scale == 0.0 {
-        return x;
+        return (x, true);
     }
     const KRYLOV: usize = 30;
+    let mut converged = false;
     for _restart in 0..4 {
         let kx = product(&x);
         let r: Vec<f64> = rhs.iter().zip(&kx).map(|(b, k)| b - k).collect();
         let beta = norm(&r);
         if beta <= 1e-13 * scale {
+            converged = true;
             break;
         }
         // Arnoldi with modified Gram-Schmidt; Givens rotations keep the least-squares problem
@@ -550,10 +556,11 @@ fn refined_solve(fact: &Factor, product: impl Fn(&[f64]) -> Vec<f64>, rhs: &[f64
             }
         }
         if g[k_used].abs() <= 1e-13 * scale {
+            converged = true;
             break;
         }
     }
-    x
+    (x, converged)
 }
 
 /// Strain and stress at the nodes of a deformed tissue, each the mean over the elements that
@@ -1087,20 +1094,19 @@ fn newton<M: Domain + ?Sized>(
             FemError::NotPositiveDefinite(_) => Failure::Indefinite,
             other => Failure::Fem(other),
         };
-        let f = match fact.take() {
-            Some(mut f) => {
-                f.refactor(&k).map_err(indefinite)?;
-                f
-            }
+        let mut f = match fact.take() {
+            Some(f) => f.refactor(&k).map_err(indefinite)?,
             None => Factor::new(&k, fill, Par::rayon(0), method, settings.precision)
                 .map_err(indefinite)?,
         };
         let minus_r: Vec<f64> = r.iter().map(|v| -v).collect();
-        let d = refined_solve(
-            &f,
-            |x| full_tangent_product(&k, problem, &u, loaded, x),
-            &minus_r,
-        );
+        let product = |x: &[f64]| full_tangent_product(&k, problem, &u, loaded, x);
+        let (mut d, converged) = refined_solve(&f, product, &minus_r);
+        if !converged && f.is_single() {
+            // The f32 preconditioner is too coarse for this tangent: f64 from here on.
+            f = f.to_double(&k).map_err(indefinite)?;
+            d = refined_solve(&f, product, &minus_r).0;
+        }
         *fact = Some(f);
         // Backtracking: the full step unless it inverts an element or raises |R|; halved
         // at most six times. A step none of whose trials is better fails, as an inversion if
