@@ -65,7 +65,7 @@ impl Default for DirectSettings {
             max_steps: 1_000_000,
             pcg_tolerance: 1e-10,
             par: Par::rayon(0),
-            precision: Precision::Double,
+            precision: Precision::default(),
         }
     }
 }

@@ -531,8 +531,8 @@ pub struct TissueSection {
     /// FE: `auto` (default: mixed from nu = 0.4), `displacement` or `mixed`.
     pub formulation: Option<Sp<cuffsim_fem::Formulation>>,
     /// FE: the precision the stiffness matrix (and the large-strain tangent) is factorised in:
-    /// `double` (default) or `mixed` (an f32 factor, half the memory, each solve refined to
-    /// the f64 answer; an f64 factor when the refinement stalls; `mesh.json` says which ran).
+    /// `mixed` (default: an f32 factor, half the memory, each solve refined to the f64 answer;
+    /// an f64 factor when the refinement stalls; `mesh.json` says which ran) or `double`.
     pub factor_precision: Option<Sp<cuffsim_fem::Precision>>,
     /// FE: element size, overriding the preset.
     pub element_size: Option<SpQ<Length>>,

@@ -37,8 +37,8 @@ pub struct FeTissue {
     /// The finite-element formulation (3D).
     pub formulation: cuffsim_fem::Formulation,
     /// The precision K is factorised in (`tissue.factor_precision`; absent from
-    /// `resolved.json` when f64, the default).
-    #[serde(default, skip_serializing_if = "cuffsim_fem::Precision::is_double")]
+    /// `resolved.json` when it is the default, mixed).
+    #[serde(default, skip_serializing_if = "cuffsim_fem::Precision::is_default")]
     pub factor_precision: cuffsim_fem::Precision,
     /// The preset it came from, if any.
     pub preset: Option<Preset>,

@@ -56,21 +56,26 @@ pub struct SolveStats {
 }
 
 /// Which precision the stiffness matrix is factorised in.
+///
+/// The default is `Mixed`, with the rule of docs/model.md section 5: the f32 factor wherever
+/// it gives the f64 answer, which the refinement's (or the Krylov method's) contraction tells
+/// at every solve; f64 where it does not (the refinement stalls, the f32 factorisation fails,
+/// GMRES does not converge on it: kappa(K) beyond about 1e7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Precision {
     /// f64 factor and solves.
-    #[default]
     Double,
     /// f32 factor, solves refined to f64 (`assembly::mixed`); an f64 factor if the refinement
     /// stalls.
+    #[default]
     Mixed,
 }
 
 impl Precision {
-    /// Whether this is the default, f64 (`mesh.json` and `resolved.json` then omit it).
-    pub fn is_double(&self) -> bool {
-        *self == Precision::Double
+    /// Whether this is the default (`resolved.json` then omits it; `mesh.json` says what ran).
+    pub fn is_default(&self) -> bool {
+        *self == Precision::default()
     }
 }
 
@@ -139,7 +144,7 @@ impl Default for ReductionOptions {
             formulation: Formulation::Auto,
             par: Par::rayon(0),
             keep_matrix: false,
-            precision: Precision::Double,
+            precision: Precision::default(),
         }
     }
 }

@@ -31,7 +31,7 @@ impl Default for ReducedSettings {
             range_pa: 20e3,
             training_states: 24,
             ecsw_tolerance: 1e-4,
-            precision: crate::assembly::Precision::Double,
+            precision: crate::assembly::Precision::default(),
         }
     }
 }

@@ -2,7 +2,9 @@
 //! against the f64 factor of the same matrix: C within 1e-9 of C_max on the phantom (mixed
 //! form, L D L^T), the three-layer mesh with a skin 300 times stiffer than the fat (regions of
 //! very different E are the hard case for refinement), and a nearly incompressible tissue
-//! (nu = 0.49); the stats say which precision ran and how many refinement steps it took.
+//! (nu = 0.49); the stats say which precision ran and how many refinement steps it took. And a
+//! whole run: the f32 factor moves its series no more than a change of E in its sixteenth
+//! digit does in f64 alone.
 
 use cuffsim_study::resolve::resolve_str;
 use std::path::{Path, PathBuf};
@@ -108,4 +110,63 @@ fn mixed_precision_gives_the_double_precision_compliance_when_nearly_incompressi
             ("poisson_ratio = 0.45", "poisson_ratio = 0.49"),
         ],
     );
+}
+
+/// The phantom's run (coarse mesh) in f64, in mixed precision, and in f64 with E changed by
+/// one part in 1e15: each series' largest difference from the f64 run, over its peak. C moves
+/// by about 1e-15 either way; the run's series move by much more near the contact events
+/// (lift-off at the end of deflation), where the integrator's step and event decisions amplify
+/// any rounding-sized change of C to its own tolerance (rtol 1e-8). The f32 factor's change is
+/// held to at most 3x the f64 perturbation's (measured here: 4.2e-10 against 3.0e-10; on the
+/// default mesh both 4-6e-8, in the flows at lift-off), and both far inside rtol.
+#[test]
+fn a_run_on_the_f32_factor_moves_no_more_than_a_rounding_change_of_e() {
+    let path = studies().join("paper-phantom.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "mesh = \"default\"",
+        "mesh = \"coarse\"",
+        1,
+    );
+    let run = |precision: &str, modulus: &str| {
+        let text = text
+            .replacen(
+                "[tissue]\n",
+                &format!("[tissue]\nfactor_precision = \"{precision}\"\n"),
+                1,
+            )
+            .replacen(
+                "youngs_modulus = \"50 kPa\"",
+                &format!("youngs_modulus = \"{modulus}\""),
+                1,
+            );
+        let study = resolve_str(&path, &text).unwrap();
+        cuffsim_study::simulate(&study).unwrap().trajectory
+    };
+    let double = run("double", "50 kPa");
+    let mixed = run("mixed", "50 kPa");
+    let perturbed = run("double", "50.00000000000005 kPa");
+    let worst = |other: &cuffsim_dynamics::simulate::Trajectory| {
+        assert_eq!(other.time_s.len(), double.time_s.len());
+        let mut worst = 0.0f64;
+        for (a, b) in double.bladders.iter().zip(&other.bladders) {
+            for (x, y) in [
+                (&a.p_pa, &b.p_pa),
+                (&a.flow_kg_s, &b.flow_kg_s),
+                (&a.volume_m3, &b.volume_m3),
+            ] {
+                let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (u, v) in x.iter().zip(y) {
+                    worst = worst.max((u - v).abs() / peak);
+                }
+            }
+        }
+        worst
+    };
+    let (by_f32, by_e) = (worst(&mixed), worst(&perturbed));
+    println!(
+        "largest change of a series over its peak: f32 factor {by_f32:.2e}, E + 1e-15 E {by_e:.2e}"
+    );
+    assert!(by_e > 0.0, "the perturbation reaches the run");
+    assert!(by_f32 <= 3.0 * by_e, "{by_f32:e} against {by_e:e}");
+    assert!(by_f32 < 1e-6, "{by_f32:e}");
 }
