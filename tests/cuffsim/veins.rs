@@ -319,8 +319,8 @@ fn bad_vein_input_is_refused_by_key() {
 
 /// A sweep over a study with `[veins]` gives every line's figures as columns `<line>.<figure>`,
 /// each equal bit for bit to summary.json's `venous_return` of a single run of its case file
-/// (the sweep's shared unit-modulus reduction is scaled as a single run's), and plots a vein
-/// figure with a line per vein.
+/// (the sweep's shared unit-modulus reduction is scaled as a single run's), plots a vein
+/// figure with a line per vein, and a clinical figure of the veins with its line.
 #[test]
 fn a_sweeps_venous_columns_equal_single_runs_of_its_cases() {
     let dir = tempfile::tempdir().unwrap();
@@ -328,7 +328,7 @@ fn a_sweeps_venous_columns_equal_single_runs_of_its_cases() {
     write(
         dir.path(),
         "sweep.toml",
-        "[study]\nname = \"vs\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\nplot = [\"expelled_volume_ml\"]\n\n[[sweep.parameters]]\npath = \"schedule.onset_interval\"\nvalues = [\"0 s\", \"2 s\"]\n",
+        "[study]\nname = \"vs\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\nplot = [\"expelled_volume_ml\", \"expelled_per_hour_ml\"]\n\n[[sweep.parameters]]\npath = \"schedule.onset_interval\"\nvalues = [\"0 s\", \"2 s\"]\n",
     );
     ok(&cuffsim(
         &["run", "sweep.toml", "--out", "res", "--quiet", "--no-rerun"],
@@ -382,6 +382,15 @@ fn a_sweeps_venous_columns_equal_single_runs_of_its_cases() {
     assert!(
         svg.contains("vein deep") && svg.contains("vein superficial"),
         "a line per vein"
+    );
+    let clinical = std::fs::read_to_string(
+        dir.path()
+            .join("res/plots/expelled_per_hour_ml-vs-schedule_onset_interval.svg"),
+    )
+    .unwrap();
+    assert!(
+        clinical.contains("clinical figure") && !clinical.contains("vein deep"),
+        "the clinical column alone"
     );
 }
 

@@ -40,7 +40,8 @@ fn file_stem(metric: &str, path: &str) -> String {
 }
 
 /// The columns a plotted figure is drawn from: every bladder's `b<k>_<figure>` (a bladder
-/// figure) or every vein line's `<line>.<figure>` (a venous figure), with their legend names.
+/// figure) or every vein line's `<line>.<figure>` (a venous figure) and the network's
+/// `clinical.<figure>` (a clinical one), with their legend names.
 fn columns_of(first: &CaseResult, figure: &str) -> (Vec<(String, String)>, bool) {
     let bladders: Vec<(String, String)> = (first.metrics.iter())
         .filter_map(|(n, _)| {
@@ -55,7 +56,12 @@ fn columns_of(first: &CaseResult, figure: &str) -> (Vec<(String, String)>, bool)
     let veins = (first.metrics.iter())
         .filter_map(|(n, _)| {
             let (line, rest) = n.rsplit_once('.')?;
-            (rest == figure).then(|| (format!("vein {line}"), n.clone()))
+            let legend = if line == cuffsim_study::veins_network::NETWORK_FIGURES {
+                "the veins' clinical figure".to_string()
+            } else {
+                format!("vein {line}")
+            };
+            (rest == figure).then_some((legend, n.clone()))
         })
         .collect();
     (veins, false)

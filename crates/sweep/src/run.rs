@@ -245,21 +245,26 @@ pub fn prepare_text(
     })
 }
 
-/// Every plotted metric is a bladder figure, or a vein figure of a base study with `[veins]`.
+/// Every plotted metric is a bladder figure, or, of a base study with `[veins]`, a vein
+/// figure or a clinical figure of its network.
 fn check_plot(src: &Source, file: &SweepFile, base: &ResolvedStudy) -> Result<(), InputError> {
     let Some(plot) = &file.sweep.plot else {
         return Ok(());
     };
-    let figures = cuffsim_dynamics::BladderFigures::METRIC_NAMES;
-    let veins = base.veins.is_some();
-    let venous = cuffsim_tissue::venous::VeinFigures::FIGURE_NAMES;
+    let mut known: Vec<&str> = cuffsim_dynamics::BladderFigures::METRIC_NAMES.to_vec();
+    if base.veins.is_some() {
+        known.extend(cuffsim_tissue::venous::VeinFigures::FIGURE_NAMES);
+        let clinical = cuffsim_tissue::venous::ClinicalFigures::FIGURE_NAMES;
+        known.extend(
+            clinical
+                .iter()
+                .filter(|c| !known.contains(c))
+                .collect::<Vec<_>>(),
+        );
+    }
     for name in plot.get_ref() {
-        if figures.contains(&name.as_str()) || (veins && venous.contains(&name.as_str())) {
+        if known.contains(&name.as_str()) {
             continue;
-        }
-        let mut known: Vec<&str> = figures.to_vec();
-        if veins {
-            known.extend(venous);
         }
         return Err(src.error_at(
             plot.span(),

@@ -87,7 +87,8 @@ pub struct SweepSection {
     /// Latin hypercube: seed of the draw (default 1).
     pub seed: Option<Sp<i64>>,
     /// Metrics to plot: a bladder figure (the per-bladder columns without the `b<k>_`
-    /// prefix) or a vein figure (the `[veins]` lines' columns without the `<line>.` prefix).
+    /// prefix), a vein figure (the `[veins]` lines' columns without the `<line>.` prefix) or a
+    /// clinical figure (`clinical.<figure>` without the prefix).
     pub plot: Option<Sp<Vec<String>>>,
     /// Keys of the base study set in every case, path = value (fixed overrides).
     pub set: Option<Sp<toml::Table>>,
