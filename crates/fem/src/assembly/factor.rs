@@ -77,19 +77,24 @@ pub fn factorize_relaxed(
     relax: Option<&[(usize, f64)]>,
 ) -> Result<Factorization, FemError> {
     let (symbolic, symbolic_s) = symbolic_for(k, fill, relax)?;
-    let mut values = vec![0.0; symbolic.len_val()];
-    let numeric_s = factorize_numeric(&symbolic, &mut values, k, par, method)?;
-    Ok(Factorization {
-        factor_values: values.len(),
-        factor_flops: factor_flops(symbolic.raw()),
-        method,
-        kind: kind_of(&symbolic),
-        symbolic,
-        values,
-        par,
-        symbolic_s,
-        numeric_s,
-    })
+    Factorization::on_symbolic(symbolic, k, par, method, symbolic_s)
+}
+
+/// A matrix to refactorise must be of the size (and, the caller's part, the pattern) the
+/// symbolic analysis was made for.
+pub(crate) fn check_refactor(
+    symbolic: &SymbolicCholesky<usize>,
+    k: &SparseColMat<usize, f64>,
+) -> Result<(), FemError> {
+    if k.nrows() == symbolic.nrows() {
+        return Ok(());
+    }
+    Err(FemError::Solver(format!(
+        "refactor: a {} x {} matrix for a factorisation of size {}",
+        k.nrows(),
+        k.ncols(),
+        symbolic.nrows()
+    )))
 }
 
 /// "supernodal" or "simplicial".
@@ -221,8 +226,8 @@ pub fn factor_flops(symbolic: &SymbolicCholeskyRaw<usize>) -> f64 {
 }
 
 impl Factorization {
-    /// Factorise `k` in f64 on a symbolic analysis already made of its pattern (an f32
-    /// factor's that could not factorise it, [`crate::assembly::mixed::Factor`]).
+    /// Factorise `k` in f64 on a symbolic analysis already made of its pattern (its own, or an
+    /// f32 factor's that could not factorise it, [`crate::assembly::mixed::Factor`]).
     pub(crate) fn on_symbolic(
         symbolic: SymbolicCholesky<usize>,
         k: &SparseColMat<usize, f64>,
@@ -250,14 +255,7 @@ impl Factorization {
     /// factorisation's time, s.
     pub fn refactor(&mut self, k: &SparseColMat<usize, f64>) -> Result<f64, FemError> {
         // The pattern must be the first matrix's (the caller assembles the same elements).
-        if k.nrows() != self.symbolic.nrows() {
-            return Err(FemError::Solver(format!(
-                "refactor: a {} x {} matrix for a factorisation of size {}",
-                k.nrows(),
-                k.ncols(),
-                self.symbolic.nrows()
-            )));
-        }
+        check_refactor(&self.symbolic, k)?;
         factorize_numeric(&self.symbolic, &mut self.values, k, self.par, self.method)
     }
 

@@ -6,8 +6,8 @@
 //! 1e7 and stalls otherwise; a stalled solve is reported, and the caller factorises in f64.
 
 use crate::assembly::factor::{
-    Factorization, Method, factor_flops, factorize_numeric, factorize_with, kind_of, solve_numeric,
-    symbolic_for,
+    Factorization, Method, check_refactor, factor_flops, factorize_numeric, factorize_with,
+    kind_of, solve_numeric, symbolic_for,
 };
 use crate::assembly::ordering::Fill;
 use crate::assembly::reduction::Precision;
@@ -105,14 +105,7 @@ impl SingleFactorization {
     /// Factorise a new matrix of the first one's pattern on its symbolic analysis (the
     /// Newton iterations' tangents); the numeric factorisation's time, s.
     pub fn refactor(&mut self, k: &SparseColMat<usize, f64>) -> Result<f64, FemError> {
-        if k.nrows() != self.symbolic.nrows() {
-            return Err(FemError::Solver(format!(
-                "refactor: a {} x {} matrix for a factorisation of size {}",
-                k.nrows(),
-                k.ncols(),
-                self.symbolic.nrows()
-            )));
-        }
+        check_refactor(&self.symbolic, k)?;
         factorize_numeric(
             &self.symbolic,
             &mut self.values,
