@@ -133,6 +133,8 @@ fn load_writes_its_files_and_meets_the_compliance_at_small_load() {
         assert!(vtu.contains(&format!("Name=\"{field}\"")), "{field}");
     }
     assert_eq!(summary["formulation"], "mixed");
+    // The default precision, the f32 factor, carried every Newton step (no fall-back).
+    assert_eq!(summary["factor_precision"], "mixed");
     for plot in ["load_curve.svg", "load_curve.png"] {
         assert!(
             std::fs::metadata(full.join(plot)).unwrap().len() > 1000,

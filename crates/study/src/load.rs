@@ -75,6 +75,10 @@ pub struct LoadSummary {
     pub steps: Vec<LoadStep>,
     /// Newton iterations in all.
     pub newton_iterations: usize,
+    /// The precision the tangent was factorised in at the end: `mixed` (the f32 factor, as
+    /// `tissue.factor_precision` asks by default) or `double` (asked for, or the f64 factor
+    /// the f32 one fell back to, docs/model.md section 5).
+    pub factor_precision: Option<cuffsim_fem::Precision>,
     /// The inward volume under each footprint at the full load, m^3 (bladder order).
     pub volumes_m3: Vec<f64>,
     /// The linear material's C p at the full load, m^3 (bladder order).
@@ -181,6 +185,7 @@ pub fn load(
             .map(|k| k + 1)
             .collect(),
         newton_iterations: steps.iter().map(|s| s.newton_iterations).sum(),
+        factor_precision: solved.solution.factor_precision,
         volumes_m3: steps.last().map_or_else(Vec::new, |s| s.volumes_m3.clone()),
         linear_volumes_m3: solved.linear.clone(),
         peak_green_lagrange_strain: solved.fields.peak_principal_strain.0,

@@ -92,6 +92,10 @@ pub struct LoadSolution {
     pub pressures_pa: Vec<f64>,
     /// The converged load steps, in order of load.
     pub steps: Vec<StepReport>,
+    /// The precision the last tangent was factorised in: the one asked for, or f64 after a
+    /// fall-back ([`crate::assembly::mixed::Factor`]); None when nothing was factorised
+    /// (unloaded, or a reduced model's state).
+    pub factor_precision: Option<Precision>,
 }
 
 /// Why a load could not be carried.
@@ -963,6 +967,7 @@ pub fn solve_between<M: Domain + ?Sized>(
                 residuals: vec![0.0],
                 volumes_m3: vec![0.0; mesh.footprints()],
             }],
+            factor_precision: None,
         });
     }
     let mut fact: Option<Factor> = None;
@@ -1027,6 +1032,13 @@ pub fn solve_between<M: Domain + ?Sized>(
         u_m: u,
         pressures_pa,
         steps,
+        factor_precision: fact.map(|f| {
+            if f.is_single() {
+                Precision::Mixed
+            } else {
+                Precision::Double
+            }
+        }),
     })
 }
 

@@ -58,6 +58,7 @@ impl ReducedModel {
             u_m,
             pressures_pa: unknowns[self.free..].to_vec(),
             steps: Vec::new(),
+            factor_precision: None,
         }
     }
 

@@ -287,6 +287,8 @@ fn an_f32_tangent_gives_the_f64_newton_answer() {
             ..NewtonSettings::default()
         };
         let solution = solve(&t, &load, &settings).unwrap();
+        // The f32 factor preconditioned every step: no fall-back to f64.
+        assert_eq!(solution.factor_precision, Some(precision));
         let iterations: Vec<usize> = solution.steps.iter().map(|s| s.residuals.len()).collect();
         let volumes = solution.steps.last().unwrap().volumes_m3.clone();
         let linear = linear_volumes(&t, &load, precision).unwrap();
