@@ -176,6 +176,11 @@ pub struct VeinFlow {
     faces: Tridiagonal,
     /// Its right-hand side, one entry per face.
     faces_rhs: Vec<f64>,
+    /// Three right-hand sides of it side by side ([`Self::apply_updates`]).
+    faces_lanes: Vec<[f64; 3]>,
+    /// Per face, its row's Jacobian entries on the areas of the cells left and right of it
+    /// (the right-hand side's terms in the cells' mass residuals).
+    area_coefficients: Vec<(f64, f64)>,
     rates_old: Vec<f64>,
     rates: Vec<f64>,
     residual: Vec<f64>,
@@ -241,7 +246,9 @@ impl VeinFlow {
             node_ends: [None, None],
             derivatives: vec![[0.0; 5]; cells + 1],
             faces: Tridiagonal::zeros(cells + 1),
+            area_coefficients: vec![(0.0, 0.0); cells + 1],
             faces_rhs: vec![0.0; cells + 1],
+            faces_lanes: vec![[0.0; 3]; cells + 1],
             rates_old: vec![0.0; n],
             rates: vec![0.0; n],
             residual: vec![0.0; n],
@@ -546,6 +553,14 @@ impl VeinFlow {
     /// `(j_q- + k j_a-) dQ_{f-1} + (j_q + k (j_a+ - j_a-)) dQ_f + (j_q+ - k j_a+) dQ_{f+1}
     /// = r_f - dt (j_a- r_{f-1} + j_a+ r_f)` (the r on the right the two cells' mass residuals).
     pub(crate) fn solve_update(&mut self, residual: &mut [f64], dt_s: f64) -> Result<(), Singular> {
+        self.factor_update(dt_s)?;
+        self.apply_update(residual, dt_s);
+        Ok(())
+    }
+
+    /// The flows' tridiagonal matrix of [`Self::solve_update`], built from the present row
+    /// derivatives and factored, with the coefficients its right-hand sides need.
+    pub(crate) fn factor_update(&mut self, dt_s: f64) -> Result<(), Singular> {
         let n = self.cells;
         let theta = self.settings.theta;
         let (k, inv_dt) = (theta * dt_s / self.dx_m, 1.0 / dt_s);
@@ -559,29 +574,84 @@ impl VeinFlow {
                 j[2] += inv_dt;
                 j
             };
-            let (mut row, mut rhs) = ([0.0, j[2], 0.0], residual[2 * f]);
+            let mut row = [0.0, j[2], 0.0];
             if f > 0 {
                 row[0] = j[0] + k * j[1];
                 row[1] -= k * j[1];
-                rhs -= dt_s * j[1] * residual[2 * f - 1];
             }
             if f < n {
                 row[2] = j[4] - k * j[3];
                 row[1] += k * j[3];
-                rhs -= dt_s * j[3] * residual[2 * f + 1];
             }
             self.faces.set_row(f, row);
-            self.faces_rhs[f] = rhs;
+            self.area_coefficients[f] = (j[1], j[3]);
         }
-        self.faces.solve_in_place(&mut self.faces_rhs)?;
-        for f in 0..=n {
+        self.faces.factor()
+    }
+
+    /// The Newton update for `residual` (into it) with the matrix of the last
+    /// [`Self::factor_update`] at the same `dt_s`.
+    pub(crate) fn apply_update(&mut self, residual: &mut [f64], dt_s: f64) {
+        for f in 0..=self.cells {
+            self.faces_rhs[f] = self.face_rhs(residual, f, dt_s);
+        }
+        self.faces.solve(&mut self.faces_rhs);
+        for f in 0..=self.cells {
             residual[2 * f] = self.faces_rhs[f];
         }
-        for i in 0..n {
+        self.areas_from_flows(residual, dt_s);
+    }
+
+    /// [`Self::apply_update`] for three residuals at once, solved side by side (a network's
+    /// line: its residual and its two ends' sensitivities).
+    pub(crate) fn apply_updates(&mut self, residuals: [&mut [f64]; 3], dt_s: f64) {
+        let n = self.cells;
+        let mut lanes = std::mem::take(&mut self.faces_lanes);
+        for (f, lane) in lanes.iter_mut().enumerate() {
+            let (j_left, j_right) = self.area_coefficients[f];
+            for (x, residual) in lane.iter_mut().zip(&residuals) {
+                // As face_rhs, term by term.
+                let mut rhs = residual[2 * f];
+                if f > 0 {
+                    rhs -= dt_s * j_left * residual[2 * f - 1];
+                }
+                if f < n {
+                    rhs -= dt_s * j_right * residual[2 * f + 1];
+                }
+                *x = rhs;
+            }
+        }
+        self.faces.solve_lanes(&mut lanes);
+        for (c, residual) in residuals.into_iter().enumerate() {
+            for (f, lane) in lanes.iter().enumerate() {
+                residual[2 * f] = lane[c];
+            }
+            self.areas_from_flows(residual, dt_s);
+        }
+        self.faces_lanes = lanes;
+    }
+
+    /// Face f's right-hand side in the flows' system: its residual less the two cells' mass
+    /// residuals through its row's area entries.
+    fn face_rhs(&self, residual: &[f64], f: usize, dt_s: f64) -> f64 {
+        let (j_left, j_right) = self.area_coefficients[f];
+        let mut rhs = residual[2 * f];
+        if f > 0 {
+            rhs -= dt_s * j_left * residual[2 * f - 1];
+        }
+        if f < self.cells {
+            rhs -= dt_s * j_right * residual[2 * f + 1];
+        }
+        rhs
+    }
+
+    /// The areas' updates from the cells' mass residuals and the flows' updates (in place).
+    fn areas_from_flows(&self, residual: &mut [f64], dt_s: f64) {
+        let k = self.settings.theta * dt_s / self.dx_m;
+        for i in 0..self.cells {
             let r = 2 * i + 1;
             residual[r] = dt_s * residual[r] + k * (residual[r - 1] - residual[r + 1]);
         }
-        Ok(())
     }
 
     /// The right-hand sides f(y) of the differential rows and g(y) of the two algebraic ones

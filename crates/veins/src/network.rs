@@ -14,8 +14,8 @@
 //!
 //! One Newton iteration of a step: each line linearises its equations at its nodes' present
 //! pressures and solves for its update and for the update's sensitivity to each of its end
-//! nodes' pressures (its own tridiagonal system, [`VeinFlow::solve_update`], one more right-hand
-//! side per joined end); the nodes' mass balances, with the end flows written through those
+//! nodes' pressures (its own tridiagonal system, [`VeinFlow::solve_update`], factored once, one
+//! more right-hand side per joined end); the nodes' mass balances, with the end flows written through those
 //! sensitivities, are a small dense system in the nodes' unknowns (a pressure per junction, a
 //! volume per sinus); its solution gives every line its update. Valves turn as in a single
 //! line: fixed through a solve, turned where the solution contradicts them, and solved again.
@@ -497,22 +497,30 @@ impl NetworkFlow {
             }
             let y = &trial.lines[l];
             let mut residual = line.residual(&old.lines[l], y, dt_s, &external_pa[l]);
-            line.solve_update(&mut residual, dt_s)
+            // One factorisation for the update and every joined end's sensitivity, solved
+            // side by side.
+            line.factor_update(dt_s)
                 .map_err(|s| VeinError::Singular { column: s.column })?;
-            updates.push(residual);
             let rows = 2 * line.cells() + 1;
-            for (ji, j) in self.joints.iter().enumerate().filter(|(_, j)| j.line == l) {
-                // d g / d p_node is +1 at a distal end's row, -1 at a proximal one's; the
-                // update's sensitivity is -J^-1 of it.
-                let (row, dg) = match j.end {
-                    End::Distal => (0, 1.0),
-                    End::Proximal => (rows - 1, -1.0),
-                };
-                let mut e = vec![0.0; rows];
-                e[row] = -dg;
-                line.solve_update(&mut e, dt_s)
-                    .map_err(|s| VeinError::Singular { column: s.column })?;
-                sensitivities[l].push((ji, e));
+            let mut ends = [vec![0.0; rows], vec![0.0; rows]];
+            let joined: Vec<(usize, usize)> = (self.joints.iter().enumerate())
+                .filter(|(_, j)| j.line == l)
+                .map(|(ji, j)| {
+                    // d g / d p_node is +1 at a distal end's row, -1 at a proximal one's; the
+                    // update's sensitivity is -J^-1 of it.
+                    let (row, dg) = match j.end {
+                        End::Distal => (0, 1.0),
+                        End::Proximal => (rows - 1, -1.0),
+                    };
+                    ends[j.end as usize][row] = -dg;
+                    (ji, j.end as usize)
+                })
+                .collect();
+            let [distal, proximal] = &mut ends;
+            line.apply_updates([&mut residual, distal, proximal], dt_s);
+            updates.push(residual);
+            for (ji, end) in joined {
+                sensitivities[l].push((ji, std::mem::take(&mut ends[end])));
             }
         }
         Ok((updates, sensitivities))

@@ -12,6 +12,9 @@ pub struct Tridiagonal {
     diagonal: Vec<f64>,
     /// Row i's entry right of the diagonal (column i + 1; the last unused).
     upper: Vec<f64>,
+    /// After [`Tridiagonal::factor`], column k's elimination: its multiplier, and whether
+    /// rows k and k + 1 were interchanged.
+    multipliers: Vec<(f64, bool)>,
 }
 
 /// A zero pivot: the matrix is singular (to working precision).
@@ -29,6 +32,7 @@ impl Tridiagonal {
             lower: vec![0.0; n],
             diagonal: vec![0.0; n],
             upper: vec![0.0; n],
+            multipliers: vec![(0.0, false); n],
         }
     }
 
@@ -44,14 +48,24 @@ impl Tridiagonal {
         self.upper[i] = right;
     }
 
-    /// Solves `A x = b` in place (b becomes x), overwriting A with its factors.
+    /// Solves `A x = b` in place (b becomes x), overwriting A with its factors: [`Self::factor`]
+    /// then [`Self::solve`].
+    pub fn solve_in_place(&mut self, b: &mut [f64]) -> Result<(), Singular> {
+        self.factor()?;
+        self.solve(b);
+        Ok(())
+    }
+
+    /// Factors A in place, so that [`Self::solve`] solves for any number of right-hand sides
+    /// at the cost of one substitution each (a network's line solves for its residual and for
+    /// one sensitivity per joined end with one factorisation).
     ///
     /// Column k's pivot is the larger of rows k and k + 1 (only they reach it). After an
     /// interchange row k reaches column k + 2, kept in `lower[k]` (free by then); the pivots'
-    /// reciprocals replace the diagonal so the back substitution multiplies.
-    pub fn solve_in_place(&mut self, b: &mut [f64]) -> Result<(), Singular> {
+    /// reciprocals replace the diagonal so the back substitution multiplies; each column's
+    /// multiplier and interchange are kept for the forward substitution.
+    pub fn factor(&mut self) -> Result<(), Singular> {
         let n = self.order();
-        assert_eq!(b.len(), n, "one right-hand side entry per row");
         let (lower, diagonal, upper) = (&mut self.lower, &mut self.diagonal, &mut self.upper);
         for k in 0..n - 1 {
             let below = lower[k + 1];
@@ -63,8 +77,8 @@ impl Tridiagonal {
                 let inverse = 1.0 / diagonal[k];
                 let l = below * inverse;
                 diagonal[k + 1] -= l * upper[k];
-                b[k + 1] -= l * b[k];
                 (diagonal[k], lower[k]) = (inverse, 0.0);
+                self.multipliers[k] = (l, false);
             } else {
                 // Rows k and k + 1 interchanged: the old row k + 1 (below, its diagonal, its
                 // right) becomes the pivot row, reaching column k + 2.
@@ -82,8 +96,7 @@ impl Tridiagonal {
                 if k + 2 < n {
                     upper[k + 1] = -l * far;
                 }
-                b.swap(k, k + 1);
-                b[k + 1] -= l * b[k];
+                self.multipliers[k] = (l, true);
             }
         }
         let last = diagonal[n - 1];
@@ -91,14 +104,46 @@ impl Tridiagonal {
             return Err(Singular { column: n - 1 });
         }
         diagonal[n - 1] = 1.0 / last;
-        b[n - 1] *= diagonal[n - 1];
+        Ok(())
+    }
+
+    /// Solves `A x = b` in place (b becomes x) with the factors of the last [`Self::factor`].
+    pub fn solve(&self, b: &mut [f64]) {
+        self.solve_lanes(b.as_chunks_mut::<1>().0);
+    }
+
+    /// Solves `A X = B` in place for `L` right-hand sides side by side (row i of every one in
+    /// `b[i]`), with the factors of the last [`Self::factor`]. The substitutions are chains of
+    /// dependent multiply-adds, so solving the lanes together costs about what one costs; each
+    /// lane's arithmetic is exactly a lone solve's.
+    pub fn solve_lanes<const L: usize>(&self, b: &mut [[f64; L]]) {
+        let n = self.order();
+        assert_eq!(b.len(), n, "one right-hand side row per matrix row");
+        let (lower, diagonal, upper) = (&self.lower, &self.diagonal, &self.upper);
+        for (k, &(l, interchanged)) in self.multipliers[..n - 1].iter().enumerate() {
+            if interchanged {
+                b.swap(k, k + 1);
+            }
+            let pivot_row = b[k];
+            for (x, p) in b[k + 1].iter_mut().zip(pivot_row) {
+                *x -= l * p;
+            }
+        }
+        for x in b[n - 1].iter_mut() {
+            *x *= diagonal[n - 1];
+        }
         if n >= 2 {
-            b[n - 2] = (b[n - 2] - upper[n - 2] * b[n - 1]) * diagonal[n - 2];
+            let next = b[n - 1];
+            for (x, x1) in b[n - 2].iter_mut().zip(next) {
+                *x = (*x - upper[n - 2] * x1) * diagonal[n - 2];
+            }
         }
         for k in (0..n.saturating_sub(2)).rev() {
-            b[k] = (b[k] - upper[k] * b[k + 1] - lower[k] * b[k + 2]) * diagonal[k];
+            let (next, far) = (b[k + 1], b[k + 2]);
+            for ((x, x1), x2) in b[k].iter_mut().zip(next).zip(far) {
+                *x = (*x - upper[k] * x1 - lower[k] * x2) * diagonal[k];
+            }
         }
-        Ok(())
     }
 }
 
@@ -155,6 +200,40 @@ mod tests {
                 let r = dense_residual(&dense, &x, &b);
                 assert!(r < 1e-12, "order {n}, dominant {dominant}: residual {r}");
             }
+        }
+    }
+
+    /// One factorisation serves several right-hand sides: three solved side by side are
+    /// each, bit for bit, a lone solve's answer, and each satisfies the dense system.
+    #[test]
+    fn side_by_side_solves_are_lone_solves() {
+        let n = 7;
+        let mut m = Tridiagonal::zeros(n);
+        let mut dense = vec![vec![0.0; n]; n];
+        for i in 0..n {
+            // Off-diagonals larger than the diagonal on odd rows: interchanges happen.
+            let d = if i % 2 == 1 { 0.3 } else { 4.0 + i as f64 };
+            let row = [1.0 + 0.1 * i as f64, d, -2.0 + 0.2 * i as f64];
+            m.set_row(i, row);
+            for j in i.saturating_sub(1)..=(i + 1).min(n - 1) {
+                dense[i][j] = row[j + 1 - i];
+            }
+        }
+        m.factor().unwrap();
+        let columns: Vec<Vec<f64>> = (0..3)
+            .map(|c| (0..n).map(|i| ((i + 3 * c) as f64).cos()).collect())
+            .collect();
+        let mut lanes: Vec<[f64; 3]> = (0..n)
+            .map(|i| [columns[0][i], columns[1][i], columns[2][i]])
+            .collect();
+        m.solve_lanes(&mut lanes);
+        for (c, b) in columns.iter().enumerate() {
+            let mut x = b.clone();
+            m.solve(&mut x);
+            for i in 0..n {
+                assert_eq!(x[i].to_bits(), lanes[i][c].to_bits(), "lane {c}, row {i}");
+            }
+            assert!(dense_residual(&dense, &x, b) < 1e-12, "lane {c}");
         }
     }
 
