@@ -420,7 +420,7 @@ impl NetworkFlow {
             let pressures: Vec<(f64, f64)> = (0..nodes)
                 .map(|k| self.node_pressure(k, trial.nodes[k], node_external_pa[k]))
                 .collect();
-            let (updates, sensitivities) =
+            let (mut updates, sensitivities) =
                 self.linearise(old, trial, dt_s, external_pa, &pressures)?;
             let (mut m, mut rhs) =
                 self.node_system(old, trial, dt_s, &pressures, &updates, &sensitivities);
@@ -430,7 +430,7 @@ impl NetworkFlow {
             let mut lambda: f64 = 1.0;
             let mut line_updates = Vec::with_capacity(self.lines.len());
             for (l, line) in self.lines.iter().enumerate() {
-                let mut d = updates[l].clone();
+                let mut d = std::mem::take(&mut updates[l]);
                 for (ji, s) in &sensitivities[l] {
                     let k = self.joints[*ji].node;
                     let dp = pressures[k].1 * dx[k];
