@@ -67,18 +67,20 @@ impl Tridiagonal {
     pub fn factor(&mut self) -> Result<(), Singular> {
         let n = self.order();
         let (lower, diagonal, upper) = (&mut self.lower, &mut self.diagonal, &mut self.upper);
+        // Column k's pivot candidate, carried in a register from the elimination that made it.
+        let mut pivot = diagonal[0];
         for k in 0..n - 1 {
-            let below = lower[k + 1];
-            if diagonal[k].abs() >= below.abs() {
+            let (below, diagonal_next) = (lower[k + 1], diagonal[k + 1]);
+            if pivot.abs() >= below.abs() {
                 // No interchange: row k + 1 -= l row k.
-                if diagonal[k] == 0.0 || !diagonal[k].is_finite() {
+                if pivot == 0.0 || !pivot.is_finite() {
                     return Err(Singular { column: k });
                 }
-                let inverse = 1.0 / diagonal[k];
+                let inverse = 1.0 / pivot;
                 let l = below * inverse;
-                diagonal[k + 1] -= l * upper[k];
                 (diagonal[k], lower[k]) = (inverse, 0.0);
                 self.multipliers[k] = (l, false);
+                pivot = diagonal_next - l * upper[k];
             } else {
                 // Rows k and k + 1 interchanged: the old row k + 1 (below, its diagonal, its
                 // right) becomes the pivot row, reaching column k + 2.
@@ -86,24 +88,23 @@ impl Tridiagonal {
                     return Err(Singular { column: k });
                 }
                 let inverse = 1.0 / below;
-                let l = diagonal[k] * inverse;
-                let (right_k, diagonal_next) = (upper[k], diagonal[k + 1]);
+                let l = pivot * inverse;
+                let right_k = upper[k];
                 let far = if k + 2 < n { upper[k + 1] } else { 0.0 };
                 diagonal[k] = inverse;
                 upper[k] = diagonal_next;
                 lower[k] = far;
-                diagonal[k + 1] = right_k - l * diagonal_next;
                 if k + 2 < n {
                     upper[k + 1] = -l * far;
                 }
                 self.multipliers[k] = (l, true);
+                pivot = right_k - l * diagonal_next;
             }
         }
-        let last = diagonal[n - 1];
-        if last == 0.0 || !last.is_finite() {
+        if pivot == 0.0 || !pivot.is_finite() {
             return Err(Singular { column: n - 1 });
         }
-        diagonal[n - 1] = 1.0 / last;
+        diagonal[n - 1] = 1.0 / pivot;
         Ok(())
     }
 
@@ -120,29 +121,34 @@ impl Tridiagonal {
         let n = self.order();
         assert_eq!(b.len(), n, "one right-hand side row per matrix row");
         let (lower, diagonal, upper) = (&self.lower, &self.diagonal, &self.upper);
+        // Forward: row k's value is carried in registers to the next column (through memory,
+        // the store and reload would lengthen the dependent chain).
+        let mut carry = b[0];
         for (k, &(l, interchanged)) in self.multipliers[..n - 1].iter().enumerate() {
-            if interchanged {
-                b.swap(k, k + 1);
-            }
-            let pivot_row = b[k];
-            for (x, p) in b[k + 1].iter_mut().zip(pivot_row) {
-                *x -= l * p;
-            }
+            let next = b[k + 1];
+            let (top, bottom) = if interchanged {
+                (next, carry)
+            } else {
+                (carry, next)
+            };
+            b[k] = top;
+            carry = std::array::from_fn(|c| bottom[c] - l * top[c]);
         }
-        for x in b[n - 1].iter_mut() {
-            *x *= diagonal[n - 1];
+        // Back: x_k = (b_k - upper_k x_{k+1} - lower_k x_{k+2}) / pivot_k, the two carried.
+        let mut x1 = std::array::from_fn(|c| carry[c] * diagonal[n - 1]);
+        b[n - 1] = x1;
+        if n < 2 {
+            return;
         }
-        if n >= 2 {
-            let next = b[n - 1];
-            for (x, x1) in b[n - 2].iter_mut().zip(next) {
-                *x = (*x - upper[n - 2] * x1) * diagonal[n - 2];
-            }
-        }
-        for k in (0..n.saturating_sub(2)).rev() {
-            let (next, far) = (b[k + 1], b[k + 2]);
-            for ((x, x1), x2) in b[k].iter_mut().zip(next).zip(far) {
-                *x = (*x - upper[k] * x1 - lower[k] * x2) * diagonal[k];
-            }
+        let mut x2 = x1;
+        x1 = std::array::from_fn(|c| (b[n - 2][c] - upper[n - 2] * x2[c]) * diagonal[n - 2]);
+        b[n - 2] = x1;
+        for k in (0..n - 2).rev() {
+            let x = std::array::from_fn(|c| {
+                (b[k][c] - upper[k] * x1[c] - lower[k] * x2[c]) * diagonal[k]
+            });
+            b[k] = x;
+            (x2, x1) = (x1, x);
         }
     }
 }
