@@ -37,6 +37,8 @@ VOLATILE = {
     # the large-strain model's offline stages (sweep.json and summary.json `large_strain`)
     "build_s", "offline_s", "basis_s", "first_fit_s", "final_fit_s", "projection_s",
     "training_s", "cycle_s",
+    # mesh.json `mixed_precision`: the f32 factorisation's time
+    "f32_numeric_s",
 }
 
 
