@@ -122,7 +122,8 @@ impl Tridiagonal {
         assert_eq!(b.len(), n, "one right-hand side row per matrix row");
         let (lower, diagonal, upper) = (&self.lower, &self.diagonal, &self.upper);
         // Forward: row k's value is carried in registers to the next column (through memory,
-        // the store and reload would lengthen the dependent chain).
+        // the store and reload would lengthen the dependent chain). The lanes are plain loops
+        // over `L`: `array::from_fn`'s closure was not inlined.
         let mut carry = b[0];
         for (k, &(l, interchanged)) in self.multipliers[..n - 1].iter().enumerate() {
             let next = b[k + 1];
@@ -132,21 +133,29 @@ impl Tridiagonal {
                 (carry, next)
             };
             b[k] = top;
-            carry = std::array::from_fn(|c| bottom[c] - l * top[c]);
+            for c in 0..L {
+                carry[c] = bottom[c] - l * top[c];
+            }
         }
         // Back: x_k = (b_k - upper_k x_{k+1} - lower_k x_{k+2}) / pivot_k, the two carried.
-        let mut x1 = std::array::from_fn(|c| carry[c] * diagonal[n - 1]);
+        let mut x1 = carry;
+        for x in &mut x1 {
+            *x *= diagonal[n - 1];
+        }
         b[n - 1] = x1;
         if n < 2 {
             return;
         }
         let mut x2 = x1;
-        x1 = std::array::from_fn(|c| (b[n - 2][c] - upper[n - 2] * x2[c]) * diagonal[n - 2]);
+        for c in 0..L {
+            x1[c] = (b[n - 2][c] - upper[n - 2] * x2[c]) * diagonal[n - 2];
+        }
         b[n - 2] = x1;
         for k in (0..n - 2).rev() {
-            let x = std::array::from_fn(|c| {
-                (b[k][c] - upper[k] * x1[c] - lower[k] * x2[c]) * diagonal[k]
-            });
+            let mut x = b[k];
+            for c in 0..L {
+                x[c] = (x[c] - upper[k] * x1[c] - lower[k] * x2[c]) * diagonal[k];
+            }
             b[k] = x;
             (x2, x1) = (x1, x);
         }
