@@ -272,16 +272,37 @@ impl Track {
         let n = state.cells();
         let law = flow.vein().law;
         let mut narrowest = (f64::INFINITY, 0.0);
-        let mut speed_index = 0.0f64;
-        for i in 0..n {
+        // The speed index max |u| / c, with c from the tube law's powf (as it is reported):
+        // first ranked by the fast pair's c (`TubeLaw::transmural_and_slope`, within 2e-15 of
+        // it), then computed exactly at the cells within 1e-12 of the fastest, so the figure is
+        // bit for bit the exact maximum at a fraction of the powf calls (a sample a step).
+        let speed = |i: usize, c: f64| {
+            let q = 0.5 * (state.flow_m3_s(i) + state.flow_m3_s(i + 1));
+            (q / state.area_m2(i)).abs() / c
+        };
+        let fast = |i: usize| {
             let a = state.area_m2(i);
-            let ratio = a / law.area0_m2;
+            speed(
+                i,
+                (a / self.density_kg_m3 * law.transmural_and_slope(a).1).sqrt(),
+            )
+        };
+        let mut fastest = 0.0f64;
+        for i in 0..n {
+            let ratio = state.area_m2(i) / law.area0_m2;
             if ratio < narrowest.0 {
                 narrowest = (ratio, flow.centre_m(i));
             }
-            let q = 0.5 * (state.flow_m3_s(i) + state.flow_m3_s(i + 1));
-            let c = law.wave_speed_m_s(a, self.density_kg_m3);
-            speed_index = speed_index.max((q / a).abs() / c);
+            fastest = fastest.max(fast(i));
+        }
+        let mut speed_index = 0.0f64;
+        let near = |i: usize| {
+            let f = fast(i);
+            f >= fastest * (1.0 - 1e-12) || f.is_nan()
+        };
+        for i in (0..n).filter(|&i| near(i)) {
+            let c = law.wave_speed_m_s(state.area_m2(i), self.density_kg_m3);
+            speed_index = speed_index.max(speed(i, c));
         }
         self.samples.push(Sample {
             time_s: t,
@@ -453,6 +474,49 @@ mod tests {
                 },
             },
             outside_tissue: false,
+        }
+    }
+
+    /// The sampled speed index is the exact max |u| / c over the stations (c from
+    /// `TubeLaw::wave_speed_m_s`), bit for bit, on states from collapsed to distended with
+    /// flows either way, ties between stations included.
+    #[test]
+    fn the_speed_index_is_the_exact_maximum() {
+        let line = a_line();
+        let flow = cuffsim_veins::VeinFlow::try_new(
+            line.vein.clone(),
+            cuffsim_veins::Blood::default(),
+            10,
+            cuffsim_veins::Settings::default(),
+        )
+        .unwrap();
+        let law = line.vein.law;
+        let density = cuffsim_veins::Blood::default().density_kg_m3;
+        let mut track = Track::new(density, 0.0, 0.0);
+        for case in 0..200 {
+            let areas: Vec<f64> = (0..10)
+                .map(|i| law.area0_m2 * (0.05 + 1.5 * (((case * 31 + i * 17) % 97) as f64 / 97.0)))
+                .collect();
+            let flows: Vec<f64> = (0..=10)
+                .map(|f| match case % 3 {
+                    // Equal speeds at every station: a tie.
+                    0 => 1e-6,
+                    _ => 1e-6 * ((((case * 13 + f * 7) % 23) as f64) - 11.0),
+                })
+                .collect();
+            let areas = if case % 3 == 0 {
+                vec![law.area0_m2; 10]
+            } else {
+                areas
+            };
+            let state = flow.state(&areas, &flows).unwrap();
+            track.sample(&flow, &state, case as f64);
+            let exact = (0..10).fold(0.0f64, |m, i| {
+                let (a, q) = (areas[i], 0.5 * (flows[i] + flows[i + 1]));
+                m.max((q / a).abs() / law.wave_speed_m_s(a, density))
+            });
+            let sampled = track.samples.last().unwrap().speed_index;
+            assert_eq!(sampled.to_bits(), exact.to_bits(), "case {case}");
         }
     }
 
