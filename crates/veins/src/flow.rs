@@ -605,20 +605,10 @@ impl VeinFlow {
     /// [`Self::apply_update`] for three residuals at once, solved side by side (a network's
     /// line: its residual and its two ends' sensitivities).
     pub(crate) fn apply_updates(&mut self, residuals: [&mut [f64]; 3], dt_s: f64) {
-        let n = self.cells;
         let mut lanes = std::mem::take(&mut self.faces_lanes);
         for (f, lane) in lanes.iter_mut().enumerate() {
-            let (j_left, j_right) = self.area_coefficients[f];
             for (x, residual) in lane.iter_mut().zip(&residuals) {
-                // As face_rhs, term by term.
-                let mut rhs = residual[2 * f];
-                if f > 0 {
-                    rhs -= dt_s * j_left * residual[2 * f - 1];
-                }
-                if f < n {
-                    rhs -= dt_s * j_right * residual[2 * f + 1];
-                }
-                *x = rhs;
+                *x = self.face_rhs(residual, f, dt_s);
             }
         }
         self.faces.solve_lanes(&mut lanes);
@@ -633,6 +623,7 @@ impl VeinFlow {
 
     /// Face f's right-hand side in the flows' system: its residual less the two cells' mass
     /// residuals through its row's area entries.
+    #[inline]
     fn face_rhs(&self, residual: &[f64], f: usize, dt_s: f64) -> f64 {
         let (j_left, j_right) = self.area_coefficients[f];
         let mut rhs = residual[2 * f];
