@@ -16,9 +16,10 @@
 //! pressures and solves for its update and for the update's sensitivity to each of its end
 //! nodes' pressures (its own tridiagonal system, [`VeinFlow::solve_update`], factored once, one
 //! more right-hand side per joined end); the nodes' mass balances, with the end flows written
-//! through those sensitivities, are a small dense system in the nodes' unknowns (a pressure per junction, a
-//! volume per sinus); its solution gives every line its update. Valves turn as in a single
-//! line: fixed through a solve, turned where the solution contradicts them, and solved again.
+//! through those sensitivities, are a small dense system in the nodes' unknowns (a pressure per
+//! junction, a volume per sinus); its solution gives every line its update. Valves turn as in a
+//! single line: fixed through a solve, turned where the solution contradicts them, and solved
+//! again.
 
 use crate::error::VeinError;
 use crate::flow::{State, VeinFlow};
