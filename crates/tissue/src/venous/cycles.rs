@@ -250,6 +250,8 @@ pub(super) struct Track {
     samples: Vec<Sample>,
     /// The expelled volume over the interval ending at the next sample, m^3.
     pending_expelled: f64,
+    /// Scratch of [`Track::sample`]: each station's speed index by the tube law's fast pair.
+    fast_speeds: Vec<f64>,
 }
 
 impl Track {
@@ -260,6 +262,7 @@ impl Track {
             resting_flow,
             samples: Vec::new(),
             pending_expelled: 0.0,
+            fast_speeds: Vec::new(),
         }
     }
 
@@ -287,23 +290,24 @@ impl Track {
                 (a / self.density_kg_m3 * law.transmural_and_slope(a).1).sqrt(),
             )
         };
+        let mut fast_speeds = std::mem::take(&mut self.fast_speeds);
+        fast_speeds.clear();
         let mut fastest = 0.0f64;
         for i in 0..n {
             let ratio = state.area_m2(i) / law.area0_m2;
             if ratio < narrowest.0 {
                 narrowest = (ratio, flow.centre_m(i));
             }
-            fastest = fastest.max(fast(i));
+            fast_speeds.push(fast(i));
+            fastest = fastest.max(fast_speeds[i]);
         }
         let mut speed_index = 0.0f64;
-        let near = |i: usize| {
-            let f = fast(i);
-            f >= fastest * (1.0 - 1e-12) || f.is_nan()
-        };
-        for i in (0..n).filter(|&i| near(i)) {
+        let near = |&(_, f): &(usize, &f64)| *f >= fastest * (1.0 - 1e-12) || f.is_nan();
+        for (i, _) in fast_speeds.iter().enumerate().filter(near) {
             let c = law.wave_speed_m_s(state.area_m2(i), self.density_kg_m3);
             speed_index = speed_index.max(speed(i, c));
         }
+        self.fast_speeds = fast_speeds;
         self.samples.push(Sample {
             time_s: t,
             velocity_m_s: state.flow_m3_s(n) / state.area_m2(n - 1),
