@@ -241,9 +241,13 @@ impl Factor {
         )
     }
 
-    /// Whether this is the f32 factor.
-    pub fn is_single(&self) -> bool {
-        matches!(self, Factor::Single(_))
+    /// The precision this factor is in: `Mixed` for the f32 factor (its solves refined to
+    /// f64), `Double` for an f64 one (asked for, or fallen back to).
+    pub fn precision(&self) -> Precision {
+        match self {
+            Factor::Single(_) => Precision::Mixed,
+            Factor::Double(_) => Precision::Double,
+        }
     }
 
     /// A new matrix of the first one's pattern factorised on its symbolic analysis. An f32
@@ -482,11 +486,11 @@ mod tests {
             (x[(0, 0)], x[(1, 0)])
         };
         let first = Factor::new(&bad, &fill, Par::Seq, Method::Llt, Precision::Mixed).unwrap();
-        assert!(!first.is_single());
+        assert_eq!(first.precision(), Precision::Double);
         let later = Factor::new(&good, &fill, Par::Seq, Method::Llt, Precision::Mixed).unwrap();
-        assert!(later.is_single());
+        assert_eq!(later.precision(), Precision::Mixed);
         let later = later.refactor(&bad).unwrap();
-        assert!(!later.is_single());
+        assert_eq!(later.precision(), Precision::Double);
         // x = (1, 1) solves it; the f64 factor of a matrix of condition 4e9 gets it to ~1e-7.
         for f in [&first, &later] {
             let (x0, x1) = solve(f);

@@ -1032,13 +1032,7 @@ pub fn solve_between<M: Domain + ?Sized>(
         u_m: u,
         pressures_pa,
         steps,
-        factor_precision: fact.map(|f| {
-            if f.is_single() {
-                Precision::Mixed
-            } else {
-                Precision::Double
-            }
-        }),
+        factor_precision: fact.map(|f| f.precision()),
     })
 }
 
@@ -1114,7 +1108,7 @@ fn newton<M: Domain + ?Sized>(
         let minus_r: Vec<f64> = r.iter().map(|v| -v).collect();
         let product = |x: &[f64]| full_tangent_product(&k, problem, &u, loaded, x);
         let (mut d, converged) = refined_solve(&f, product, &minus_r);
-        if !converged && f.is_single() {
+        if !converged && f.precision() == Precision::Mixed {
             // The f32 preconditioner is too coarse for this tangent: f64 from here on.
             f = f.to_double(&k).map_err(indefinite)?;
             d = refined_solve(&f, product, &minus_r).0;
