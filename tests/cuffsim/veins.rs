@@ -303,7 +303,8 @@ fn bad_vein_input_is_refused_by_key() {
         let file = write(dir.path(), &format!("bad{k}.toml"), &study(&edits));
         refused_run(dir.path(), &file, key, message, &format!("case {k}"));
     }
-    // The lumped phantom with the bundled [veins]: no stress field to take the pressure from.
+    // The lumped phantom with the bundled [veins]: no stress field to take the pressure from,
+    // and no bladder pressing a sinus (veins.sinuses.bladder) to take it from instead.
     let bundled = std::fs::read_to_string(repo().join("studies/venous-return.toml")).unwrap();
     let veins = &bundled[bundled.find("[veins]").unwrap()..];
     let lumped = std::fs::read_to_string(repo().join("studies/paper-phantom-lumped.toml")).unwrap();
@@ -312,7 +313,9 @@ fn bad_vein_input_is_refused_by_key() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("veins.lines") && err.contains("this tissue is lumped"),
+        err.contains("veins.sinuses.bladder")
+            && err.contains("the lumped tissue has no stress inside the limb")
+            && err.contains("bladder 1 presses none"),
         "{err}"
     );
 }

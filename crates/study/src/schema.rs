@@ -151,14 +151,20 @@ pub struct VeinJunctionInput {
 }
 
 /// `[[veins.sinuses]]`: a compliant compartment whose volume sets its transmural pressure,
-/// p - p_ext = K [(V/V0)^n1 - (V/V0)^(-n2)], the external pressure the tissue's at its centre.
+/// p - p_ext = K [(V/V0)^n1 - (V/V0)^(-n2)], the external pressure the tissue's at its centre
+/// or the contact pressure of the bladder that presses it.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VeinSinusInput {
     /// Name, which lines' `from` and `to` give.
     pub name: Sp<String>,
-    /// Its centre (x, y, z) in the limb frame, where the tissue's pressure is read.
-    pub point: Sp<Vec<Quantity<Length>>>,
+    /// Its centre (x, y, z) in the limb frame, where the tissue's pressure is read (give this
+    /// or `bladder`).
+    pub point: Option<Sp<Vec<Quantity<Length>>>>,
+    /// The bladder, numbered from 1, whose contact pressure is its external pressure, instead
+    /// of the tissue's at a `point`: a sinus under a bladder beyond the modelled limb (the
+    /// plantar veins under a foot pump's pad).
+    pub bladder: Option<Sp<i64>>,
     /// V0: its volume at zero transmural pressure.
     pub volume: SpQ<Volume>,
     /// K: the pressure scale of its law.

@@ -31,6 +31,7 @@ pub(crate) fn resolve_network(
             name,
             kind: NodeKind::Junction,
             point_m: None,
+            bladder: None,
         };
         nodes.push((node, j.name.span()));
         outlet_resistance.push(0.0);
@@ -112,16 +113,9 @@ fn node_name(
     Ok(n)
 }
 
-/// One `[[veins.sinuses]]`: its law and centre.
+/// One `[[veins.sinuses]]`: its law, and its centre or the bladder pressing it.
 fn sinus(cx: &Ctx<'_>, s: &VeinSinusInput, name: String) -> Result<VeinNode, InputError> {
-    let p = s.point.get_ref();
-    if p.len() != 3 {
-        return Err(cx.err(
-            s.point.span(),
-            "veins.sinuses.point",
-            format!("{} lengths: expected (x, y, z)", p.len()),
-        ));
-    }
+    let (point_m, bladder) = pressed_by(cx, s, &name)?;
     let law = SinusLaw {
         volume0_m3: cx.check(&s.volume, "veins.sinuses.volume", Bound::Positive)?,
         stiffness_pa: cx.check(
@@ -145,8 +139,60 @@ fn sinus(cx: &Ctx<'_>, s: &VeinSinusInput, name: String) -> Result<VeinNode, Inp
     Ok(VeinNode {
         name,
         kind: NodeKind::Sinus(law),
-        point_m: Some([p[0].si, p[1].si, p[2].si]),
+        point_m,
+        bladder,
     })
+}
+
+/// Where sinus `name`'s external pressure comes from: the tissue at its centre (`point`) or a
+/// bladder's contact pressure (`bladder`, stored 0-based), exactly one of them.
+fn pressed_by(
+    cx: &Ctx<'_>,
+    s: &VeinSinusInput,
+    name: &str,
+) -> Result<(Option<[f64; 3]>, Option<usize>), InputError> {
+    match (&s.point, &s.bladder) {
+        (Some(point), None) => {
+            let p = point.get_ref();
+            if p.len() != 3 {
+                return Err(cx.err(
+                    point.span(),
+                    "veins.sinuses.point",
+                    format!("{} lengths: expected (x, y, z)", p.len()),
+                ));
+            }
+            Ok((Some([p[0].si, p[1].si, p[2].si]), None))
+        }
+        (None, Some(b)) => {
+            let k = *b.get_ref();
+            if k < 1 || k > cx.n as i64 {
+                return Err(cx.err(
+                    b.span(),
+                    "veins.sinuses.bladder",
+                    format!(
+                        "bladder {k} is not one of the study's {} (numbered from 1)",
+                        cx.n
+                    ),
+                ));
+            }
+            Ok((None, Some(k as usize - 1)))
+        }
+        (Some(point), Some(_)) => Err(cx.err(
+            point.span(),
+            "veins.sinuses.point",
+            format!(
+                "sinus `{name}` takes the tissue's pressure at a `point` or a `bladder`'s \
+                 contact pressure, not both"
+            ),
+        )),
+        (None, None) => Err(cx.err(
+            s.name.span(),
+            "veins.sinuses.point",
+            format!(
+                "sinus `{name}` needs a `point` in the tissue, or the `bladder` that presses it"
+            ),
+        )),
+    }
 }
 
 /// A line end joined to a node takes its pressure from the node: its own inlet (outlet) keys

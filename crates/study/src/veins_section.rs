@@ -31,22 +31,11 @@ pub(crate) fn resolve_veins(
     if let Some(file) = &v.file {
         return from_file(cx, v, file, tissue).map(Some);
     }
-    let Some(first) = v.lines.first() else {
+    if v.lines.is_empty() {
         return Err(cx.err(
             0..0,
             "veins.lines",
             "[veins] needs at least one [[veins.lines]]",
-        ));
-    };
-    if tissue.fe().is_none() {
-        return Err(cx.err(
-            first.name.span(),
-            "veins.lines",
-            format!(
-                "the vein flow takes its external pressure from a finite-element tissue's stress \
-                 at the stations; this tissue is {} (use model = \"fe\" or \"axisymmetric\")",
-                tissue.model().name(),
-            ),
         ));
     }
     // The defaults are the flow model's own (`Blood::default`).
@@ -120,6 +109,7 @@ pub(crate) fn resolve_veins(
     }
     let (nodes, joints, measured_line) = crate::veins_network::resolve_network(cx, v, &lines)?;
     in_the_tissue(cx, v, &lines, &nodes, tissue)?;
+    pressed_without_a_field(cx, v, &nodes, tissue)?;
     Ok(Some(ResolvedVeins {
         blood,
         limb_angle_rad,
@@ -180,7 +170,7 @@ fn in_the_tissue(
             .and_then(|n| n.point_m);
         if let Some(p) = point.filter(|&p| !fe.geometry.contains_m(p)) {
             return Err(cx.err(
-                given.point.span(),
+                given.point.as_ref().map_or(given.name.span(), |p| p.span()),
                 "veins.sinuses.point",
                 format!(
                     "sinus `{}`'s centre {} lies outside the tissue: keep it inside the skin, \
@@ -192,6 +182,37 @@ fn in_the_tissue(
         }
     }
     Ok(())
+}
+
+/// On a tissue without a field inside the limb (the lumped springs), which gives the lines and
+/// the sinus' centres no pressure, every bladder must press a sinus of its own
+/// (`veins.sinuses.bladder`): a bladder that squeezed the veins through the tissue would
+/// otherwise be left out without a word.
+fn pressed_without_a_field(
+    cx: &Ctx<'_>,
+    v: &VeinsSection,
+    nodes: &[VeinNode],
+    tissue: &ResolvedTissue,
+) -> Result<(), InputError> {
+    if tissue.fe().is_some() {
+        return Ok(());
+    }
+    let Some(b) = (0..cx.n).find(|&b| !nodes.iter().any(|n| n.bladder == Some(b))) else {
+        return Ok(());
+    };
+    let span = (v.sinuses.first()).map_or(v.lines[0].name.span(), |s| s.name.span());
+    Err(cx.err(
+        span,
+        "veins.sinuses.bladder",
+        format!(
+            "the {} tissue has no stress inside the limb for the veins to read, so each bladder \
+             must press a sinus directly (`bladder = {}`); bladder {} presses none (use model = \
+             \"fe\" or \"axisymmetric\" for a sleeve on the limb)",
+            tissue.model().name(),
+            b + 1,
+            b + 1
+        ),
+    ))
 }
 
 /// The table `[veins]` is in its own file: that file's `[veins]`, read and resolved there (its

@@ -1,7 +1,8 @@
 //! The stress a vein reads from the tissue around it: the mean tissue pressure -tr(sigma)/3 at
 //! each station of each vein line at each sample of a run (docs/model.md section 9), from a linear
-//! tissue's unit-load fields or a large-strain tissue's reduced model. One-way coupling: the
-//! veins' collapse does not change the tissue's stress.
+//! tissue's unit-load fields or a large-strain tissue's reduced model; zero in a tissue without
+//! a field (the lumped springs). One-way coupling: the veins' collapse does not change the
+//! tissue's stress.
 
 use crate::large_strain::LargeStrainResponse;
 use crate::linear::reduction::{FeReduction, fields_at_modulus};
@@ -58,6 +59,9 @@ pub enum StationTissue<'a> {
         /// The tissue the cycle ran on: the model's surfaces at the run's load scale.
         response: Cow<'a, LargeStrainResponse>,
     },
+    /// A tissue without a field inside the limb (the lumped springs under the bladders): every
+    /// station reads 0, and the veins feel a bladder only through a sinus it presses.
+    Unloaded,
 }
 
 impl<'a> StationTissue<'a> {
@@ -108,6 +112,9 @@ impl<'a> StationTissue<'a> {
             StationTissue::LargeStrain { model, response } => {
                 large_strain_pressures(model, response, lines, traj)
             }
+            StationTissue::Unloaded => Ok((lines.iter())
+                .map(|stations| vec![vec![0.0; stations.len()]; traj.time_s.len()])
+                .collect()),
         }
     }
 }

@@ -29,7 +29,8 @@ pub struct VenousRun {
 }
 
 /// Steps every line of `veins` over `traj` under `tissue`'s mean pressure at its stations
-/// ([`StationTissue::mean_pressures`]), and each sinus under the pressure at its centre, from
+/// ([`StationTissue::mean_pressures`]), and each sinus under the pressure at its centre or its
+/// bladder's contact pressure, from
 /// the steady state under the first sample's pressures: each line's series at
 /// `veins.output_interval_s` and figures per cycle of `cycles` (each with its compression's
 /// end, s), and the network's clinical figures. Lines joined by no node are stepped each on
@@ -75,9 +76,9 @@ pub fn run_on_tissue(
     Ok(VenousRun { lines, clinical })
 }
 
-/// The tissue's mean pressure at every line's stations, then at every sinus' centre: per
-/// line (sinus), per sample, per station (one for a sinus), Pa; zero on a line outside the
-/// tissue.
+/// The tissue's mean pressure at every line's stations, then every sinus' external pressure
+/// in node order (the tissue's at its centre, or its bladder's contact pressure): per line
+/// (sinus), per sample, per station (one for a sinus), Pa; zero on a line outside the tissue.
 fn external_pressures(
     tissue: &StationTissue<'_>,
     veins: &ResolvedVeins,
@@ -101,7 +102,7 @@ fn external_pressures(
         StationError::Outside { line, station } => outside(&veins.lines[inside[line]], station),
         StationError::Tissue { time_s, why } => VenousError::Tissue { time_s, why },
     })?;
-    let at_centres = asked.split_off(inside.len());
+    let mut at_centres = asked.split_off(inside.len()).into_iter();
     let mut asked = asked.into_iter();
     let mut out: Vec<Vec<Vec<f64>>> = (veins.lines.iter())
         .map(|l| match l.outside_tissue {
@@ -109,7 +110,15 @@ fn external_pressures(
             false => asked.next().expect("a series per line inside"),
         })
         .collect();
-    out.extend(at_centres);
+    for node in veins.nodes.iter().filter(|n| n.is_pressed()) {
+        out.push(match node.bladder {
+            // A pad pushes and never pulls: a tensile contact pressure (a bonded reading) is 0.
+            Some(b) => (traj.bladders[b].pc_pa.iter())
+                .map(|&pc| vec![pc.max(0.0)])
+                .collect(),
+            None => at_centres.next().expect("a series per sinus centre"),
+        });
+    }
     Ok(out)
 }
 

@@ -62,4 +62,16 @@ pub struct VeinNode {
     /// A sinus' centre, where its external pressure is the tissue's, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point_m: Option<[f64; 3]>,
+    /// The bladder (0-based) whose contact pressure is a sinus' external pressure, for a sinus
+    /// without a centre in the tissue.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bladder: Option<usize>,
+}
+
+impl VeinNode {
+    /// Whether the node is a sinus, with an external pressure of its own (a junction has
+    /// none).
+    pub fn is_pressed(&self) -> bool {
+        self.point_m.is_some() || self.bladder.is_some()
+    }
 }

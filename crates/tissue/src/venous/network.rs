@@ -30,7 +30,7 @@ pub(super) fn run_network(
     let failed = |time_s: f64| move |source| VenousError::Network { time_s, source };
     let stations = |l: usize| veins.lines[l].stations_m.len();
     let mut net = network_of(veins).map_err(failed(t0))?;
-    // Each node's external pressure at sample k: a sinus' centre's, 0 at a junction.
+    // Each node's external pressure at sample k: a sinus' own, 0 at a junction.
     let sinus_index = sinus_indices(veins);
     let node_external = |k: usize| -> Vec<f64> {
         (sinus_index.iter())
@@ -147,7 +147,7 @@ fn sinus_indices(veins: &ResolvedVeins) -> Vec<Option<usize>> {
     let mut next = 0;
     (veins.nodes.iter())
         .map(|n| {
-            n.point_m.map(|_| {
+            n.is_pressed().then(|| {
                 next += 1;
                 next - 1
             })
