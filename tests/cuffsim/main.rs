@@ -8,6 +8,7 @@ mod common;
 mod calf;
 mod cli;
 mod docs;
+mod foot;
 mod keys;
 mod load;
 mod optimize;

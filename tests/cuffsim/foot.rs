@@ -1,0 +1,271 @@
+//! The foot pump end to end (`studies/foot-pump.toml` on `studies/networks/foot.toml`): a
+//! pad under the sole, on a lumped sole, pressing the plantar veins (a sinus pressed by a
+//! bladder, `veins.sinuses.bladder`) below the calf's network. Its clinical figures against
+//! docs/validation.md, the published orderings of Br J Surg 1993;80:198 (pressure, rate and
+//! duration of the compression), and the new keys' bad input. Each run takes about 2.5 s.
+
+use crate::common::{cuffsim, ok, refused_run, repo, write};
+use serde_json::Value;
+use std::path::Path;
+
+/// `studies/foot-pump.toml` with each (line prefix, replacement) applied to the first line
+/// starting with it, its network file named by its absolute path (`network`).
+fn foot(network: &Path, edits: &[(&str, &str)]) -> String {
+    let text = std::fs::read_to_string(repo().join("studies/foot-pump.toml")).unwrap();
+    let file = format!("file = \"{}\"", network.display());
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for (prefix, new) in [("file = ", file.as_str())].iter().chain(edits) {
+        let i = (lines.iter().position(|l| l.starts_with(prefix)))
+            .unwrap_or_else(|| panic!("no line starting with {prefix}"));
+        lines[i] = new.to_string();
+    }
+    lines.join("\n") + "\n"
+}
+
+fn network() -> std::path::PathBuf {
+    repo().join("studies/networks/foot.toml")
+}
+
+/// The summary of `edits` on the bundled foot pump, on `network`.
+fn summary_on(dir: &Path, name: &str, network: &Path, edits: &[(&str, &str)]) -> Value {
+    let file = write(dir, name, &foot(network, edits));
+    let out = dir.join(format!("out-{name}"));
+    let args = ["run", &file, "--no-rerun", "--quiet", "--out"];
+    ok(&cuffsim(
+        &[&args[..], &[out.to_str().unwrap()]].concat(),
+        dir,
+    ));
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The clinical figures of the last cycle of `edits` on the bundled foot pump.
+fn clinical(dir: &Path, name: &str, edits: &[(&str, &str)]) -> Value {
+    summary_on(dir, name, &network(), edits)["venous_clinical"].clone()
+}
+
+/// The bundled network with `from` replaced by `to` in the `[[veins.*]]` entry named `entry`.
+fn network_with(dir: &Path, entry: &str, from: &str, to: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(network()).unwrap();
+    let at = text.find(&format!("name = \"{entry}\"")).unwrap();
+    let i = at + text[at..].find(from).unwrap();
+    let path = dir.join(format!("{entry}.toml"));
+    std::fs::write(
+        &path,
+        format!("{}{to}{}", &text[..i], &text[i + from.len()..]),
+    )
+    .unwrap();
+    path
+}
+
+/// `a` within `tol` (relative) of `b`.
+fn near(a: f64, b: f64, tol: f64, what: &str) {
+    assert!((a / b - 1.0).abs() < tol, "{what}: {a} against {b}");
+}
+
+fn f(c: &Value, k: &str) -> f64 {
+    c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"))
+}
+
+/// The rise of the measured vein's flow at its peak over its resting flow, mL/s: (peak -
+/// resting velocity) x the resting area, the area from the resting flow over the resting
+/// velocity. The common femoral vein's area moves by under 0.1 % through a cycle (its least
+/// area ratio 1.192 against 1.193 at rest), so this is the peak flow rise the duplex studies
+/// report to that.
+fn peak_flow_rise_ml_s(c: &Value) -> f64 {
+    let area_cm2 = f(c, "resting_outflow_ml_s") / f(c, "resting_velocity_cm_s");
+    (f(c, "peak_velocity_cm_s") - f(c, "resting_velocity_cm_s")) * area_cm2
+}
+
+/// The foot pump lands where docs/validation.md says, and its figures move with the pad's
+/// pressure, the rate and the duration of the compression as Br J Surg 1993;80:198 found in
+/// 20 legs: the peak flow rise grows from 50 to 125 to 200 mmHg (published 9.1, 13.4 and
+/// 15.1 mL/s; the model 5.3, 17.9 and 29.9), is higher at 3 compressions a minute than at 6
+/// (published 14.8 against 10.1 mL/s; the model 18.8 against 14.6), and does not change from
+/// 3 s of compression to 1 s (published: no significant change; the model -1.5 %, held to
+/// 4.5 %). If the pad's pressure did not reach the plantar veins, the three pressures would
+/// give one figure and the ordering would fail.
+#[test]
+fn the_foot_pump_lands_where_the_validation_page_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = summary_on(dir.path(), "base.toml", &network(), &[]);
+    let base = &summary["venous_clinical"];
+    // The figures docs/validation.md gives (10 cycles, 10 ms samples), each held to 3x its
+    // change from 10 to 5 ms samples or 50 to 100 stations, whichever is larger (0.6 % for
+    // the volumes, 1.5 % for the peak).
+    for (k, v, tol) in [
+        ("expelled_volume_ml", 8.32, 0.018),
+        ("emptied_volume_ml", 21.36, 0.018),
+        ("peak_velocity_cm_s", 17.87, 0.045),
+        ("peak_velocity_ratio", 4.55, 0.045),
+        ("resting_velocity_cm_s", 3.93, 0.003),
+        ("ejection_fraction", 0.198, 0.018),
+        ("resting_volume_ml", 107.9, 0.003),
+        ("volume_refill_time_s", 15.49, 0.006),
+    ] {
+        near(f(base, k), v, tol, k);
+    }
+    assert_eq!(f(base, "refill_time_s"), 0.0, "{base}");
+    let pc = summary["bladders"][0]["mean_pc_hold_mmhg"]
+        .as_f64()
+        .unwrap();
+    near(pc, 86.7, 1e-3, "the pad's contact pressure, mmHg");
+    // Br J Surg 1993: the peak flow rise against the pad's pressure, ordered as published.
+    let pressure = |p: &str| format!("set_pressure = \"{p}\"");
+    let rise_at = |name: &str, p: &str| {
+        let c = clinical(dir.path(), name, &[("set_pressure", &pressure(p))]);
+        peak_flow_rise_ml_s(&c)
+    };
+    let rises = [
+        rise_at("p50.toml", "50 mmHg"),
+        rise_at("p125.toml", "125 mmHg"),
+        rise_at("p200.toml", "200 mmHg"),
+    ];
+    for (got, page) in rises.iter().zip([5.3, 17.9, 29.9]) {
+        near(*got, page, 0.045, "peak flow rise, mL/s");
+    }
+    assert!(rises[0] < rises[1] && rises[1] < rises[2], "{rises:?}");
+    // Three a minute against six, and 1 s of compression against 3 s.
+    let six = clinical(
+        dir.path(),
+        "six.toml",
+        &[("deflate", "deflate = \"7 s\""), ("cycles", "cycles = 20")],
+    );
+    let (r3, r6) = (peak_flow_rise_ml_s(base), peak_flow_rise_ml_s(&six));
+    near(r3, 18.8, 0.045, "3 a minute, mL/s");
+    near(r6, 14.6, 0.045, "6 a minute, mL/s");
+    assert!(r3 > 1.1 * r6, "3 a minute {r3} mL/s, 6 a minute {r6} mL/s");
+    let short = clinical(
+        dir.path(),
+        "short.toml",
+        &[
+            ("hold", "hold = \"0.6 s\""),
+            ("deflate", "deflate = \"19 s\""),
+        ],
+    );
+    let r1 = peak_flow_rise_ml_s(&short);
+    assert!(
+        (r1 / r3 - 1.0).abs() < 0.045,
+        "1 s {r1} mL/s, 3 s {r3} mL/s"
+    );
+    // Delis et al.: the foot pump at 180 mmHg, against the calf devices' volumes on the page.
+    let at180 = clinical(
+        dir.path(),
+        "p180.toml",
+        &[("set_pressure", &pressure("180 mmHg"))],
+    );
+    near(f(&at180, "expelled_volume_ml"), 8.96, 0.018, "180 mmHg, mL");
+    // What the page says hinges on assumed values: the plantar veins' outlet resistance
+    // (3 -> 6 mmHg s/mL: at 125 mmHg +11.1 mL/s) and the venules' stiffness (1000 -> 600
+    // Pa: the expelled volume 2.7 % lower).
+    let slower = network_with(
+        dir.path(),
+        "plantar_veins",
+        "\"3 mmHg s/mL\"",
+        "\"6 mmHg s/mL\"",
+    );
+    let c = &summary_on(
+        dir.path(),
+        "r6.toml",
+        &slower,
+        &[("set_pressure", &pressure("125 mmHg"))],
+    )["venous_clinical"];
+    near(
+        peak_flow_rise_ml_s(c),
+        11.1,
+        0.045,
+        "6 mmHg s/mL at 125 mmHg, mL/s",
+    );
+    let softer = network_with(dir.path(), "plantar_venules", "\"1000 Pa\"", "\"600 Pa\"");
+    let c = &summary_on(dir.path(), "k600.toml", &softer, &[])["venous_clinical"];
+    near(
+        f(c, "expelled_volume_ml"),
+        8.32 * (1.0 - 0.027),
+        0.006,
+        "600 Pa venules, mL",
+    );
+}
+
+/// `networks/foot.toml` is `networks/calf.toml` but for the foot: the plantar veins' sinus,
+/// the foot's venules filling it, and the posterior tibial veins drawing from it instead of
+/// from venules of their own. Every other key of every line, junction and sinus is the same.
+#[test]
+fn the_foot_network_is_the_calf_network_above_the_ankle() {
+    let read = |name: &str| -> toml::Table {
+        let text = std::fs::read_to_string(repo().join("studies/networks").join(name)).unwrap();
+        let mut t: toml::Table = toml::from_str(&text).unwrap();
+        t.remove("veins").unwrap().as_table().unwrap().clone()
+    };
+    let (calf, foot) = (read("calf.toml"), read("foot.toml"));
+    for key in calf.keys().filter(|k| *k != "lines" && *k != "sinuses") {
+        assert_eq!(calf[key], foot[key], "veins.{key}");
+    }
+    let named = |t: &toml::Table, list: &str, skip: &[&str]| -> Vec<toml::Value> {
+        (t[list].as_array().unwrap().iter())
+            .filter(|l| !skip.contains(&l["name"].as_str().unwrap()))
+            .cloned()
+            .collect()
+    };
+    let foot_only = ["plantar_veins", "plantar_venules"];
+    assert_eq!(
+        named(&calf, "sinuses", &[]),
+        named(&foot, "sinuses", &foot_only)
+    );
+    let tibial = ["posterior_tibial_1_lower", "posterior_tibial_2"];
+    let lines = |t: &toml::Table| named(t, "lines", &foot_only);
+    let (calf_lines, foot_lines) = (lines(&calf), lines(&foot));
+    assert_eq!(calf_lines.len(), foot_lines.len());
+    for (c, f) in calf_lines.iter().zip(&foot_lines) {
+        let (mut c, mut f) = (c.as_table().unwrap().clone(), f.as_table().unwrap().clone());
+        if tibial.contains(&c["name"].as_str().unwrap()) {
+            assert_eq!(f.remove("from").unwrap().as_str(), Some("plantar_veins"));
+            assert!(c.remove("inlet_pressure").is_some() && c.remove("inlet_resistance").is_some());
+        }
+        assert_eq!(c, f);
+    }
+}
+
+/// The sinus' `bladder` key and veins on a lumped tissue: each bad input a located error
+/// (exit 2, nothing written).
+#[test]
+fn a_sinus_pressed_by_a_bladder_is_checked_by_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundled = std::fs::read_to_string(network()).unwrap();
+    let sinus = "name = \"plantar_veins\"\nbladder = 1 ";
+    assert!(bundled.contains(sinus));
+    // (the sinus' line in the network becomes), the key, a word of the message.
+    let cases = [
+        (
+            "name = \"plantar_veins\"\nbladder = 2 ",
+            "veins.sinuses.bladder",
+            "bladder 2 is not one of the study's 1",
+        ),
+        (
+            "name = \"plantar_veins\"\nbladder = 0 ",
+            "veins.sinuses.bladder",
+            "numbered from 1",
+        ),
+        (
+            "name = \"plantar_veins\"\nbladder = 1\npoint = [\"0 mm\", \"0 mm\", \"0 mm\"] ",
+            "veins.sinuses.point",
+            "not both",
+        ),
+        (
+            "name = \"plantar_veins\"\n#",
+            "veins.sinuses.point",
+            "needs a `point` in the tissue, or the `bladder`",
+        ),
+        // On a lumped tissue a bladder that presses no sinus would press nothing.
+        (
+            "name = \"plantar_veins\"\npoint = [\"0 mm\", \"-24 mm\", \"60 mm\"] ",
+            "veins.sinuses.bladder",
+            "bladder 1 presses none",
+        ),
+    ];
+    for (k, (to, key, message)) in cases.into_iter().enumerate() {
+        let net = dir.path().join(format!("net{k}.toml"));
+        std::fs::write(&net, bundled.replacen(sinus, to, 1)).unwrap();
+        let file = write(dir.path(), &format!("bad{k}.toml"), &foot(&net, &[]));
+        let err = refused_run(dir.path(), &file, key, message, &format!("case {k}"));
+        assert!(err.contains(&format!("net{k}.toml:")), "case {k}: {err}");
+    }
+}
