@@ -269,3 +269,29 @@ fn a_sinus_pressed_by_a_bladder_is_checked_by_key() {
         assert!(err.contains(&format!("net{k}.toml:")), "case {k}: {err}");
     }
 }
+
+/// A vein that chokes (u/c > 1, past the 1D model's range) makes the network's Newton step
+/// fail: the run exits 1, writes nothing, and names the vein, how collapsed it was and how
+/// fast its blood ran. The foot's venules at the calf veins' 200 Pa do so as the plantar veins
+/// refill after a 50 mmHg squeeze (docs/validation.md, the foot pump).
+#[test]
+fn a_vein_that_chokes_is_named_when_the_flow_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let soft = network_with(dir.path(), "plantar_venules", "\"1000 Pa\"", "\"200 Pa\"");
+    let file = write(
+        dir.path(),
+        "soft.toml",
+        &foot(&soft, &[("set_pressure", "set_pressure = \"50 mmHg\"")]),
+    );
+    let out = cuffsim(&["run", &file, "--no-rerun", "--out", "never"], dir.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(!dir.path().join("never").exists());
+    for said in [
+        "the vein network could not be stepped past t = 20.0",
+        "line `plantar_venules` had collapsed to 0.000 of its rest area",
+        "a choked vein (u/c > 1) is past the 1D model's range",
+    ] {
+        assert!(err.contains(said), "{said}: {err}");
+    }
+}

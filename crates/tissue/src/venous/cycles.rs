@@ -266,6 +266,16 @@ impl Track {
         }
     }
 
+    /// The line as `name`, if its last sample had choked (u/c > 1).
+    pub(super) fn choked(&self, name: &str) -> Option<super::error::Choked> {
+        let last = self.samples.last().filter(|s| s.speed_index > 1.0)?;
+        Some(super::error::Choked {
+            line: name.to_string(),
+            speed_index: last.speed_index,
+            area_ratio: last.narrowest.0,
+        })
+    }
+
     /// Over an interval of `dt` the proximal end passed `outflow_m3`.
     pub(super) fn interval(&mut self, dt: f64, outflow_m3: f64) {
         self.pending_expelled += (outflow_m3 - self.resting_flow * dt).max(0.0);

@@ -25,12 +25,17 @@ pub enum VenousError {
     #[error("sinus `{0}`: its point lies outside the tissue")]
     SinusOutside(String),
     /// The network's flow failed even on small steps.
-    #[error("the vein network could not be stepped past t = {time_s:.6} s: {source}")]
+    #[error(
+        "the vein network could not be stepped past t = {time_s:.6} s: {source}{}",
+        choked_note(.choked)
+    )]
     Network {
         /// Where it stopped.
         time_s: f64,
         /// Why.
         source: VeinError,
+        /// The vein that had choked before it, if one had.
+        choked: Option<Choked>,
     },
     /// The large-strain tissue gave no state at a sample (input: its load range or law).
     #[error("the large-strain tissue's stress at the vein stations at t = {time_s:.6} s: {why}")]
@@ -41,7 +46,10 @@ pub enum VenousError {
         why: String,
     },
     /// The flow's Newton iteration failed even on small steps.
-    #[error("vein line `{line}`: the flow could not be stepped past t = {time_s:.6} s: {source}")]
+    #[error(
+        "vein line `{line}`: the flow could not be stepped past t = {time_s:.6} s: {source}{}",
+        choked_note(.choked)
+    )]
     Flow {
         /// The line.
         line: String,
@@ -49,5 +57,32 @@ pub enum VenousError {
         time_s: f64,
         /// Why.
         source: VeinError,
+        /// The line, if it had choked before it.
+        choked: Option<Choked>,
     },
+}
+
+/// A vein whose blood outran its wave speed (u/c > 1) at the last state the flow reached:
+/// choked, past the range of the 1D model (docs/model.md section 9), which is why its Newton
+/// step failed next. Said with the failure, so the study can be changed where it matters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choked {
+    /// The line.
+    pub line: String,
+    /// Its largest speed index u/c.
+    pub speed_index: f64,
+    /// Its narrowest station's A/A0.
+    pub area_ratio: f64,
+}
+
+fn choked_note(choked: &Option<Choked>) -> String {
+    match choked {
+        None => String::new(),
+        Some(c) => format!(
+            "; before it, line `{}` had collapsed to {:.3} of its rest area with its blood at \
+             {:.1} times its wave speed: a choked vein (u/c > 1) is past the 1D model's range, \
+             and a stiffer or wider vein, or a gentler squeeze, keeps it open",
+            c.line, c.area_ratio, c.speed_index
+        ),
+    }
 }

@@ -139,6 +139,7 @@ fn run_line(
             line: name,
             time_s,
             source,
+            choked: None,
         }
     };
     let mut flow = VeinFlow::try_new(line.vein.clone(), veins.blood, n, Settings::default())
@@ -175,7 +176,12 @@ fn run_line(
                 };
                 let done = flow
                     .advance(&mut state, t0, t1, &mut at)
-                    .map_err(failed(t0))?;
+                    .map_err(|source| VenousError::Flow {
+                        line: line.name.clone(),
+                        time_s: t0,
+                        source,
+                        choked: track.choked(&line.name),
+                    })?;
                 steps += done.steps + done.rejected;
                 rejected += done.rejected;
                 track.interval(t1 - t0, done.outflow_m3);

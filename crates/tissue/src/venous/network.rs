@@ -27,7 +27,13 @@ pub(super) fn run_network(
 ) -> Result<NetworkRun, VenousError> {
     let started = Instant::now();
     let t0 = traj.time_s[0];
-    let failed = |time_s: f64| move |source| VenousError::Network { time_s, source };
+    let failed = |time_s: f64| {
+        move |source| VenousError::Network {
+            time_s,
+            source,
+            choked: None,
+        }
+    };
     let stations = |l: usize| veins.lines[l].stations_m.len();
     let mut net = network_of(veins).map_err(failed(t0))?;
     // Each node's external pressure at sample k: a sinus' own, 0 at a junction.
@@ -92,7 +98,11 @@ pub(super) fn run_network(
                 (external, a, k),
                 (&node_external(a), &node_external(k)),
             )
-            .map_err(failed(time[a]))?;
+            .map_err(|source| VenousError::Network {
+                time_s: time[a],
+                source,
+                choked: most_choked(veins, &tracks),
+            })?;
             steps += done.steps + done.rejected;
             rejected += done.rejected;
             let rate = net.change(&before, &state) / (time[k] - time[a]);
@@ -127,6 +137,13 @@ pub(super) fn run_network(
         .map(|((line, track), s)| (track.figures(line, cycles, steps, rejected, wall_s), s))
         .collect();
     Ok((lines, trace, resting_outflow))
+}
+
+/// The line that had choked the most at its last sample, if any had.
+fn most_choked(veins: &ResolvedVeins, tracks: &[Track]) -> Option<super::error::Choked> {
+    (veins.lines.iter().zip(tracks))
+        .filter_map(|(line, track)| track.choked(&line.name))
+        .max_by(|a, b| a.speed_index.total_cmp(&b.speed_index))
 }
 
 /// The network of `veins`: each line discretised at its stations, its nodes and joints.
