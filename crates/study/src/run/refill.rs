@@ -39,7 +39,7 @@ pub fn timed_by_refill(
         .expect("the probe's tissue was prepared")
         .map_err(RunError::Simulation)?;
     let veins = probe.veins.as_ref().expect("resolve requires [veins]");
-    let stations = (cache.stations(&probe)).expect("an FE tissue with veins has stations");
+    let stations = (cache.stations(&probe)).expect("a tissue with veins has stations");
     let cycles = sleeve_cycles_with_compression(&probe.bladders, &traj.time_s);
     let run = run_on_tissue(&stations, veins, &traj, &cycles)?;
     let first = &run.clinical.cycles[0];

@@ -62,9 +62,10 @@ pub struct VeinNode {
     /// A sinus' centre, where its external pressure is the tissue's, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point_m: Option<[f64; 3]>,
-    /// The bladder (0-based) whose contact pressure is a sinus' external pressure, for a sinus
-    /// without a centre in the tissue.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// The bladder, 0-based (`bladder_index` in `resolved.json`; the study file numbers them
+    /// from 1), whose contact pressure is a sinus' external pressure, for a sinus without a
+    /// centre in the tissue.
+    #[serde(rename = "bladder_index", skip_serializing_if = "Option::is_none")]
     pub bladder: Option<usize>,
 }
 
