@@ -154,26 +154,38 @@ fn the_foot_pump_lands_where_the_validation_page_says() {
         &[("set_pressure", &pressure("180 mmHg"))],
     );
     near(f(&at180, "expelled_volume_ml"), 8.96, 0.018, "180 mmHg, mL");
-    // What the page says hinges on assumed values: the plantar veins' outlet resistance
-    // (3 -> 6 mmHg s/mL: at 125 mmHg +11.1 mL/s) and the venules' stiffness (1000 -> 600
-    // Pa: the expelled volume 2.7 % lower).
+}
+
+/// What the page says the foot pump hinges on moves it as the page says: the plantar veins'
+/// outlet resistance (3 -> 6 mmHg s/mL: the peak flow rise at 50, 125 and 200 mmHg +3.3,
+/// +11.1 and +19.4 mL/s, still growing 5.9x) and the foot's venules' stiffness (1000 -> 600
+/// Pa: the expelled volume 2.7 % lower).
+#[test]
+fn what_the_foot_pump_hinges_on_moves_it_as_the_page_says() {
+    let dir = tempfile::tempdir().unwrap();
     let slower = network_with(
         dir.path(),
         "plantar_veins",
         "\"3 mmHg s/mL\"",
         "\"6 mmHg s/mL\"",
     );
-    let c = &summary_on(
-        dir.path(),
-        "r6.toml",
-        &slower,
-        &[("set_pressure", &pressure("125 mmHg"))],
-    )["venous_clinical"];
+    let rises: Vec<f64> = ["50 mmHg", "125 mmHg", "200 mmHg"]
+        .iter()
+        .map(|p| {
+            let edit = format!("set_pressure = \"{p}\"");
+            let name = format!("r6-{}.toml", &p[..3]);
+            let c = &summary_on(dir.path(), &name, &slower, &[("set_pressure", &edit)]);
+            peak_flow_rise_ml_s(&c["venous_clinical"])
+        })
+        .collect();
+    for (got, page) in rises.iter().zip([3.3, 11.1, 19.4]) {
+        near(*got, page, 0.045, "peak flow rise at 6 mmHg s/mL, mL/s");
+    }
     near(
-        peak_flow_rise_ml_s(c),
-        11.1,
+        rises[2] / rises[0],
+        5.9,
         0.045,
-        "6 mmHg s/mL at 125 mmHg, mL/s",
+        "its growth from 50 to 200 mmHg",
     );
     let softer = network_with(dir.path(), "plantar_venules", "\"1000 Pa\"", "\"600 Pa\"");
     let c = &summary_on(dir.path(), "k600.toml", &softer, &[])["venous_clinical"];
