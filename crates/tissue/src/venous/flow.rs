@@ -110,7 +110,7 @@ fn external_pressures(
             false => asked.next().expect("a series per line inside"),
         })
         .collect();
-    for node in veins.nodes.iter().filter(|n| n.is_pressed()) {
+    for node in veins.nodes.iter().filter(|n| n.is_sinus()) {
         out.push(match node.bladder {
             // A pad pushes and never pulls: a tensile contact pressure (a bonded reading) is 0.
             Some(b) => (traj.bladders[b].pc_pa.iter())

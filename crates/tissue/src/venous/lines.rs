@@ -70,9 +70,9 @@ pub struct VeinNode {
 }
 
 impl VeinNode {
-    /// Whether the node is a sinus, with an external pressure of its own (a junction has
-    /// none).
-    pub fn is_pressed(&self) -> bool {
-        self.point_m.is_some() || self.bladder.is_some()
+    /// Whether the node is a sinus, with an external pressure of its own (its centre's or its
+    /// bladder's; a junction has none).
+    pub fn is_sinus(&self) -> bool {
+        matches!(self.kind, NodeKind::Sinus(_))
     }
 }

@@ -164,7 +164,7 @@ fn sinus_indices(veins: &ResolvedVeins) -> Vec<Option<usize>> {
     let mut next = 0;
     (veins.nodes.iter())
         .map(|n| {
-            n.is_pressed().then(|| {
+            n.is_sinus().then(|| {
                 next += 1;
                 next - 1
             })
