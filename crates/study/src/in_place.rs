@@ -311,14 +311,25 @@ mod tests {
         crate::resolve_str(file, &toml::to_string(&doc).unwrap()).ok()
     }
 
-    /// (study, path, value, set in place) of the test below.
+    /// A study-file string value.
+    fn s(x: &str) -> toml::Value {
+        toml::Value::String(x.into())
+    }
+
+    /// (study, path, value, set in place) of the test below: on the lumped phantom (its
+    /// bladders' keys, then its tissue's and schedule's), then on the FE tissues.
     fn cases() -> Vec<(&'static str, &'static str, toml::Value, bool)> {
-        let s = |x: &str| toml::Value::String(x.into());
+        (bladder_cases().into_iter())
+            .chain(tissue_and_schedule_cases())
+            .chain(fe_cases())
+            .collect()
+    }
+
+    /// The lumped phantom's bladder keys: in range, out of range, or not a key set in place
+    /// (the area).
+    fn bladder_cases() -> Vec<(&'static str, &'static str, toml::Value, bool)> {
         let list = |xs: &[&str]| toml::Value::Array(xs.iter().map(|x| s(x)).collect());
         let six = |x: &str| list(&[x; 6]);
-        // (study, path, value, set in place): out of range, not a key set in place (E of a
-        // lumped tissue, K_s of an FE one, the area), or E on a mesh whose regions may set their own
-        // (a mesh file's, or the layers under the skin of cuffsim's own).
         vec![
             (
                 "paper-phantom-lumped.toml",
@@ -412,6 +423,19 @@ mod tests {
             ),
             (
                 "paper-phantom-lumped.toml",
+                "bladders.area",
+                s("0.02 m^2"),
+                false,
+            ),
+        ]
+    }
+
+    /// The lumped phantom's tissue and schedule keys: in range, out of range, or not a key set
+    /// in place (E of a lumped tissue).
+    fn tissue_and_schedule_cases() -> Vec<(&'static str, &'static str, toml::Value, bool)> {
+        vec![
+            (
+                "paper-phantom-lumped.toml",
                 "tissue.stiffness",
                 s("1.2e7 Pa/m"),
                 true,
@@ -458,6 +482,14 @@ mod tests {
                 s("30 kPa"),
                 false,
             ),
+        ]
+    }
+
+    /// The FE tissues': in range, out of range, not a key set in place (K_s of an FE tissue),
+    /// or E on a mesh whose regions may set their own (a mesh file's, or the layers under the
+    /// skin of cuffsim's own).
+    fn fe_cases() -> Vec<(&'static str, &'static str, toml::Value, bool)> {
+        vec![
             (
                 "paper-phantom.toml",
                 "tissue.youngs_modulus",
@@ -498,12 +530,6 @@ mod tests {
                 "calf-sequential-layered.toml",
                 "tissue.youngs_modulus",
                 s("40 kPa"),
-                false,
-            ),
-            (
-                "paper-phantom-lumped.toml",
-                "bladders.area",
-                s("0.02 m^2"),
                 false,
             ),
         ]
