@@ -6,7 +6,7 @@
 //! 0.7 % of the bundled studies' (the default mesh, ten cycles; docs/validation.md's table),
 //! and the published comparisons hold on either.
 
-use crate::common::{bundled_coarse, cuffsim, ok, refused_run, repo, write};
+use crate::common::{bundled_coarse, cuffsim, network_table, ok, refused_run, repo, run, write};
 use serde_json::Value;
 use std::path::Path;
 
@@ -22,27 +22,6 @@ fn calf(name: &str, network: &Path, edits: &[(&str, &str)]) -> String {
 /// The bundled network file.
 fn network() -> std::path::PathBuf {
     repo().join("studies/networks/calf.toml")
-}
-
-/// Run `text` as `name` in `dir`: its summary.json and resolved.json.
-fn run(dir: &Path, name: &str, text: &str) -> (Value, Value) {
-    let file = write(dir, name, text);
-    let out = dir.join(format!("out-{name}"));
-    ok(&cuffsim(
-        &[
-            "run",
-            &file,
-            "--no-rerun",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        dir,
-    ));
-    let read = |f: &str| -> Value {
-        serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap()
-    };
-    (read("summary.json"), read("resolved.json"))
 }
 
 /// The calf's venous volume (the lines inside the tissue and the sinuses) with every vein at
@@ -490,12 +469,7 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
 /// and every line but the four of the thigh the same, key for key.
 #[test]
 fn the_leg_network_is_the_calf_network_below_the_knee() {
-    let read = |name: &str| -> toml::Table {
-        let text = std::fs::read_to_string(repo().join("studies/networks").join(name)).unwrap();
-        let mut t: toml::Table = toml::from_str(&text).unwrap();
-        t.remove("veins").unwrap().as_table().unwrap().clone()
-    };
-    let (calf, leg) = (read("calf.toml"), read("leg.toml"));
+    let (calf, leg) = (network_table("calf.toml"), network_table("leg.toml"));
     let thigh = [
         "femoral",
         "great_saphenous_thigh",

@@ -4,22 +4,17 @@
 //! docs/validation.md, the published orderings of Br J Surg 1993;80:198 (pressure, rate and
 //! duration of the compression), and the new keys' bad input. Each run takes about 2.5 s.
 
-use crate::common::{cuffsim, ok, refused_run, repo, write};
+use crate::common::{bundled_coarse, cuffsim, network_table, refused_run, repo, run, write};
 use serde_json::Value;
 use std::path::Path;
 
-/// `studies/foot-pump.toml` with each (line prefix, replacement) applied to the first line
-/// starting with it, its network file named by its absolute path (`network`).
+/// `studies/foot-pump.toml` with `edits` as `bundled_coarse` takes them (the lumped sole has
+/// no mesh to coarsen), its network file named by its absolute path (`network`).
 fn foot(network: &Path, edits: &[(&str, &str)]) -> String {
-    let text = std::fs::read_to_string(repo().join("studies/foot-pump.toml")).unwrap();
     let file = format!("file = \"{}\"", network.display());
-    let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    for (prefix, new) in [("file = ", file.as_str())].iter().chain(edits) {
-        let i = (lines.iter().position(|l| l.starts_with(prefix)))
-            .unwrap_or_else(|| panic!("no line starting with {prefix}"));
-        lines[i] = new.to_string();
-    }
-    lines.join("\n") + "\n"
+    let mut all: Vec<(&str, &str)> = vec![("file = ", &file)];
+    all.extend_from_slice(edits);
+    bundled_coarse("foot-pump.toml", &all)
 }
 
 fn network() -> std::path::PathBuf {
@@ -28,14 +23,7 @@ fn network() -> std::path::PathBuf {
 
 /// The summary of `edits` on the bundled foot pump, on `network`.
 fn summary_on(dir: &Path, name: &str, network: &Path, edits: &[(&str, &str)]) -> Value {
-    let file = write(dir, name, &foot(network, edits));
-    let out = dir.join(format!("out-{name}"));
-    let args = ["run", &file, "--no-rerun", "--quiet", "--out"];
-    ok(&cuffsim(
-        &[&args[..], &[out.to_str().unwrap()]].concat(),
-        dir,
-    ));
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    run(dir, name, &foot(network, edits)).0
 }
 
 /// The clinical figures of the last cycle of `edits` on the bundled foot pump.
@@ -202,12 +190,7 @@ fn what_the_foot_pump_hinges_on_moves_it_as_the_page_says() {
 /// from venules of their own. Every other key of every line, junction and sinus is the same.
 #[test]
 fn the_foot_network_is_the_calf_network_above_the_ankle() {
-    let read = |name: &str| -> toml::Table {
-        let text = std::fs::read_to_string(repo().join("studies/networks").join(name)).unwrap();
-        let mut t: toml::Table = toml::from_str(&text).unwrap();
-        t.remove("veins").unwrap().as_table().unwrap().clone()
-    };
-    let (calf, foot) = (read("calf.toml"), read("foot.toml"));
+    let (calf, foot) = (network_table("calf.toml"), network_table("foot.toml"));
     for key in calf.keys().filter(|k| *k != "lines" && *k != "sinuses") {
         assert_eq!(calf[key], foot[key], "veins.{key}");
     }

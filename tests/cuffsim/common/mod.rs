@@ -75,3 +75,32 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
         .collect();
     (header, rows)
 }
+
+/// Run `text` as `name` in `dir` (`cuffsim run`, quiet, no recording): its summary.json and
+/// resolved.json.
+pub fn run(dir: &Path, name: &str, text: &str) -> (serde_json::Value, serde_json::Value) {
+    let file = write(dir, name, text);
+    let out = dir.join(format!("out-{name}"));
+    ok(&cuffsim(
+        &[
+            "run",
+            &file,
+            "--no-rerun",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir,
+    ));
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap()
+    };
+    (read("summary.json"), read("resolved.json"))
+}
+
+/// The `[veins]` table of the bundled network file `studies/networks/NAME`.
+pub fn network_table(name: &str) -> toml::Table {
+    let text = std::fs::read_to_string(repo().join("studies/networks").join(name)).unwrap();
+    let mut t: toml::Table = toml::from_str(&text).unwrap();
+    t.remove("veins").unwrap().as_table().unwrap().clone()
+}
