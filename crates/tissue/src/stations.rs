@@ -117,6 +117,103 @@ impl<'a> StationTissue<'a> {
                 .collect()),
         }
     }
+
+    /// The mean tissue pressure at every station of every line of `lines` per pascal of
+    /// contact pressure on each of the `footprints` footprints, about the unloaded limb, Pa/Pa:
+    /// per line, per station, per footprint. By reciprocity it is also the volume the skin
+    /// under a footprint is pushed out by per unit of volume a vein gains at the station (a
+    /// point dilatation's work against the footprint's load; docs/model.md section 9). Linear
+    /// tissue: its unit fields; large strain: the secant to 1 mmHg; lumped: 0.
+    pub fn per_pascal(
+        &self,
+        lines: &[&[[f64; 3]]],
+        footprints: usize,
+    ) -> Result<Vec<Vec<Vec<f64>>>, StationError> {
+        match self {
+            StationTissue::Linear {
+                fe,
+                mesh,
+                phi,
+                pressure,
+            } => (lines.iter().enumerate())
+                .map(|(l, stations)| linear_per_pascal(fe, mesh, (phi, *pressure), (l, stations)))
+                .collect(),
+            StationTissue::LargeStrain { model, response } => {
+                large_strain_per_pascal(model, response, lines, footprints)
+            }
+            StationTissue::Unloaded => Ok((lines.iter())
+                .map(|stations| vec![vec![0.0; footprints]; stations.len()])
+                .collect()),
+        }
+    }
+}
+
+/// The contact pressure the large-strain tissue's per-pascal fields are read at, Pa (1 mmHg):
+/// small against the loads its response surface is trained on, as large as the pressures a
+/// sealed bladder senses.
+const UNIT_LOAD_PA: f64 = 133.322;
+
+/// One line's mean tissue pressure per pascal of contact pressure on each footprint on a
+/// linear tissue: per station, per footprint.
+fn linear_per_pascal(
+    fe: &FeTissue,
+    mesh: &FeMesh,
+    (phi, pressure): (&[Vec<f64>], Option<&[Vec<f64>]>),
+    (line, stations): (usize, &[[f64; 3]]),
+) -> Result<Vec<Vec<f64>>, StationError> {
+    let materials = fe.materials();
+    (stations.iter().enumerate())
+        .map(|(station, &p)| {
+            let stresses = mesh.stresses_at(&materials, phi, pressure, p);
+            let mean = stresses.map(|s| s.iter().map(mean_pressure).collect());
+            mean.ok_or(StationError::Outside { line, station })
+        })
+        .collect()
+}
+
+/// The large-strain tissue's mean pressure per pascal about the unloaded limb: the secant
+/// from no load to [`UNIT_LOAD_PA`] on each footprint alone. Per line, per station, per
+/// footprint.
+fn large_strain_per_pascal(
+    model: &ReducedModel,
+    response: &LargeStrainResponse,
+    lines: &[&[[f64; 3]]],
+    footprints: usize,
+) -> Result<Vec<Vec<Vec<f64>>>, StationError> {
+    fn tissue(e: impl std::fmt::Display) -> StationError {
+        StationError::Tissue {
+            time_s: 0.0,
+            why: e.to_string(),
+        }
+    }
+    let scale = response.load_scale();
+    let states: Vec<Vec<f64>> = (0..=footprints)
+        .map(|j| {
+            let loads: Vec<f64> = (0..footprints)
+                .map(|i| if i + 1 == j { UNIT_LOAD_PA } else { 0.0 })
+                .collect();
+            let mut q = vec![0.0; model.reduced_size()];
+            response.state(&loads, &mut q);
+            q
+        })
+        .collect();
+    (lines.iter().enumerate())
+        .map(|(line, stations)| {
+            let found = model.probes(stations).map_err(tissue)?;
+            (found.into_iter().enumerate())
+                .map(|(station, probe)| {
+                    let probe = probe.ok_or(StationError::Outside { line, station })?;
+                    let at = |q: &[f64]| -> Result<f64, StationError> {
+                        Ok(mean_pressure(&model.stress_at(&probe, q).map_err(tissue)?) / scale)
+                    };
+                    let unloaded = at(&states[0])?;
+                    (1..=footprints)
+                        .map(|j| Ok((at(&states[j])? - unloaded) / UNIT_LOAD_PA))
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// One line's pressures on a linear tissue: sum_j pc_j(t) m_j, with m_j the mean tissue
@@ -124,18 +221,11 @@ impl<'a> StationTissue<'a> {
 fn linear_pressures(
     fe: &FeTissue,
     mesh: &FeMesh,
-    (phi, pressure): (&[Vec<f64>], Option<&[Vec<f64>]>),
-    (line, stations): (usize, &[[f64; 3]]),
+    fields: (&[Vec<f64>], Option<&[Vec<f64>]>),
+    line: (usize, &[[f64; 3]]),
     traj: &Trajectory,
 ) -> Result<Vec<Vec<f64>>, StationError> {
-    let materials = fe.materials();
-    let per_pa: Vec<Vec<f64>> = (stations.iter().enumerate())
-        .map(|(station, &p)| {
-            let stresses = mesh.stresses_at(&materials, phi, pressure, p);
-            let mean = stresses.map(|s| s.iter().map(mean_pressure).collect());
-            mean.ok_or(StationError::Outside { line, station })
-        })
-        .collect::<Result<_, _>>()?;
+    let per_pa = linear_per_pascal(fe, mesh, fields, line)?;
     Ok((0..traj.time_s.len())
         .map(|k| {
             per_pa

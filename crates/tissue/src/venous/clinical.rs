@@ -37,6 +37,35 @@ pub struct NetworkTrace {
     pub outflow_m3: Vec<f64>,
     /// The measured line's proximal velocity, m/s.
     pub velocity_m_s: Vec<f64>,
+    /// The blood volume a sensing bladder's footprint sees ([`SenseWeights`]), m^3: empty
+    /// when no bladder senses.
+    pub sensed_m3: Vec<f64>,
+}
+
+/// What a bladder's footprint sees of the veins' blood: the share of a volume a vein gains at
+/// each cell (and each sinus) that pushes the skin out under the footprint, by reciprocity the
+/// mean tissue pressure there per pascal on the footprint (docs/model.md section 9).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SenseWeights {
+    /// Per line, per cell (0 on a line outside the tissue).
+    pub lines: Vec<Vec<f64>>,
+    /// Per node (0 at a junction).
+    pub nodes: Vec<f64>,
+}
+
+impl SenseWeights {
+    /// The volume the footprint sees of one line in `state`, m^3: sum of m_i A_i dx.
+    pub(crate) fn line_m3(
+        &self,
+        line: usize,
+        flow: &cuffsim_veins::VeinFlow,
+        state: &State,
+    ) -> f64 {
+        let dx = flow.dx_m();
+        (self.lines[line].iter().enumerate())
+            .map(|(i, m)| m * state.area_m2(i) * dx)
+            .sum()
+    }
 }
 
 /// The clinical figures of the network, summary.json's `venous_clinical`: the resting state,

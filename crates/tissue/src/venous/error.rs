@@ -21,6 +21,25 @@ pub enum VenousError {
         /// The probe's rest after the compression, s.
         rest_s: f64,
     },
+    /// A refill sensor's bladder that cannot sense the refill (input: the schedule or
+    /// `schedule.sensing_bladder`).
+    #[error("refill-timed schedule: bladder {bladder} cannot sense the veins' refill: {why}")]
+    Sensing {
+        /// The bladder, 1-based.
+        bladder: usize,
+        /// Why.
+        why: String,
+    },
+    /// The sensing bladder's pressure and the veins it presses did not settle together.
+    #[error(
+        "refill-timed schedule: bladder {bladder}'s sealed pressure and the veins' refill under it did not converge in {iterations} iterations"
+    )]
+    SensingDiverged {
+        /// The bladder, 1-based.
+        bladder: usize,
+        /// The iterations taken.
+        iterations: usize,
+    },
     /// A sinus' centre outside the tissue (input: its point).
     #[error("sinus `{0}`: its point lies outside the tissue")]
     SinusOutside(String),

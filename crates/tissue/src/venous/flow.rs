@@ -2,7 +2,7 @@
 //! ([`crate::stations`]), from its steady state under the first sample's pressures (one-way
 //! coupling: the veins' collapse does not change the tissue's stress).
 
-use super::clinical::{ClinicalFigures, NetworkTrace, clinical_figures};
+use super::clinical::{ClinicalFigures, NetworkTrace, SenseWeights, clinical_figures};
 use super::cycles::{SleeveCycle, TimedCycle, Track, VeinFigures};
 pub use super::error::VenousError;
 use super::lines::{ResolvedVeins, VeinLine};
@@ -41,24 +41,43 @@ pub fn run_on_tissue(
     traj: &Trajectory,
     cycles: &[TimedCycle],
 ) -> Result<VenousRun, VenousError> {
-    let mut external = external_pressures(tissue, veins, traj)?;
+    let external = external_pressures(tissue, veins, traj)?;
+    Ok(run_on_external(veins, traj, external, cycles, None)?.0)
+}
+
+/// [`run_on_tissue`] under `external` ([`external_pressures`]'s), with the network's trace;
+/// its `sensed_m3` is what `weights` see, when given.
+pub(super) fn run_on_external(
+    veins: &ResolvedVeins,
+    traj: &Trajectory,
+    mut external: Vec<Vec<Vec<f64>>>,
+    cycles: &[TimedCycle],
+    weights: Option<&SenseWeights>,
+) -> Result<(VenousRun, NetworkTrace), VenousError> {
     let sleeve: Vec<SleeveCycle> = cycles.iter().map(|c| c.cycle).collect();
     let (lines, trace, resting_outflow) = if veins.nodes.is_empty() {
         let mut runs = Vec::with_capacity(veins.lines.len());
+        let samples = traj.time_s.len();
         let mut trace = NetworkTrace {
             time_s: traj.time_s.clone(),
-            volume_m3: vec![0.0; traj.time_s.len()],
-            outflow_m3: vec![0.0; traj.time_s.len()],
+            volume_m3: vec![0.0; samples],
+            outflow_m3: vec![0.0; samples],
             velocity_m_s: Vec::new(),
+            sensed_m3: vec![0.0; if weights.is_some() { samples } else { 0 }],
         };
         let mut resting_outflow = 0.0;
         for (l, (line, external)) in veins.lines.iter().zip(&external).enumerate() {
-            let (figures, series, line_trace) = run_line(veins, line, traj, external, &sleeve)?;
+            let seen = weights.map(|w| (w, l));
+            let (figures, series, line_trace) =
+                run_line(veins, (line, seen), traj, external, &sleeve)?;
             for k in 0..trace.time_s.len() {
                 if !line.outside_tissue {
                     trace.volume_m3[k] += line_trace.volume_m3[k];
                 }
                 trace.outflow_m3[k] += line_trace.outflow_m3[k];
+            }
+            for (total, seen) in trace.sensed_m3.iter_mut().zip(&line_trace.sensed_m3) {
+                *total += seen;
             }
             resting_outflow += figures.resting_flow_ml_s * 1e-6;
             if l == veins.measured_line {
@@ -69,17 +88,18 @@ pub fn run_on_tissue(
         (runs, trace, resting_outflow)
     } else {
         let node_external = external.split_off(veins.lines.len());
-        super::network::run_network(veins, traj, &external, &node_external, &sleeve)?
+        let external = (&external[..], &node_external[..]);
+        super::network::run_network(veins, traj, external, &sleeve, weights)?
     };
     let measured = &veins.lines[veins.measured_line].name;
     let clinical = clinical_figures(&trace, cycles, resting_outflow, measured);
-    Ok(VenousRun { lines, clinical })
+    Ok((VenousRun { lines, clinical }, trace))
 }
 
 /// The tissue's mean pressure at every line's stations, then every sinus' external pressure
 /// in node order (the tissue's at its centre, or its bladder's contact pressure): per line
 /// (sinus), per sample, per station (one for a sinus), Pa; zero on a line outside the tissue.
-fn external_pressures(
+pub(super) fn external_pressures(
     tissue: &StationTissue<'_>,
     veins: &ResolvedVeins,
     traj: &Trajectory,
@@ -126,7 +146,7 @@ fn external_pressures(
 /// per cycle of `cycles` and its record at every sample.
 fn run_line(
     veins: &ResolvedVeins,
-    line: &VeinLine,
+    (line, seen): (&VeinLine, Option<(&SenseWeights, usize)>),
     traj: &Trajectory,
     external: &[Vec<f64>],
     cycles: &[SleeveCycle],
@@ -191,6 +211,9 @@ fn run_line(
         let t = traj.time_s[k];
         track.sample(&flow, &state, t);
         trace.push(t, flow.volume_m3(&state), outflow_m3, &state);
+        if let Some((weights, l)) = seen {
+            trace.sensed_m3.push(weights.line_m3(l, &flow, &state));
+        }
         if t >= next_row - 1e-12 {
             series.push_row(t, &state, &external[k], &law);
             next_row = t + veins.output_interval_s;

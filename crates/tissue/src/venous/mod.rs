@@ -10,12 +10,14 @@ pub mod files;
 pub mod flow;
 pub mod lines;
 mod network;
+pub mod sensing;
 pub mod series;
 
-pub use clinical::{ClinicalCycle, ClinicalFigures};
+pub use clinical::{ClinicalCycle, ClinicalFigures, SenseWeights};
 pub use cycles::{
     SleeveCycle, TimedCycle, VeinFigures, VenousCycleFigures, sleeve_cycles,
     sleeve_cycles_with_compression,
 };
 pub use flow::{LineSeries, VenousError, VenousRun, run_on_tissue};
 pub use lines::{ResolvedVeins, VeinLine, VeinNode};
+pub use sensing::{SensedRefill, sense_refill};

@@ -4,7 +4,7 @@
 //! figures and series are read as a single line's are; the network's record feeds the
 //! clinical figures.
 
-use super::clinical::NetworkTrace;
+use super::clinical::{NetworkTrace, SenseWeights};
 use super::cycles::{SleeveCycle, Track, VeinFigures};
 use super::error::VenousError;
 use super::lines::ResolvedVeins;
@@ -13,17 +13,21 @@ use cuffsim_dynamics::Trajectory;
 use cuffsim_veins::{NetworkFlow, NetworkState, NodeKind, Settings, VeinFlow};
 use std::time::Instant;
 
+/// An external pressure over a run: per sample, per station (one for a sinus), Pa.
+type PressureSeries = Vec<Vec<f64>>;
+
 /// Each line's figures and series, the network's record and its resting outflow (m^3/s).
 pub(super) type NetworkRun = (Vec<(VeinFigures, LineSeries)>, NetworkTrace, f64);
 
 /// The network of `veins` over `traj`: `external[l][k]` line l's pressure per station at
-/// sample k, `sinus_external[s][k]` sinus s's (one value), Pa.
+/// sample k, `sinus_external[s][k]` sinus s's (one value), Pa; the trace's `sensed_m3` what
+/// `weights` see, when given.
 pub(super) fn run_network(
     veins: &ResolvedVeins,
     traj: &Trajectory,
-    external: &[Vec<Vec<f64>>],
-    sinus_external: &[Vec<Vec<f64>>],
+    (external, sinus_external): (&[PressureSeries], &[PressureSeries]),
     cycles: &[SleeveCycle],
+    weights: Option<&SenseWeights>,
 ) -> Result<NetworkRun, VenousError> {
     let started = Instant::now();
     let t0 = traj.time_s[0];
@@ -110,18 +114,17 @@ pub(super) fn run_network(
             for (track, ends) in tracks.iter_mut().zip(&done.ends_m3) {
                 track.interval(time[k] - time[a], ends[1]);
             }
+            let at = (time[k], done.outflow_m3);
+            record(&mut tracks, &mut trace, (veins, &net, weights), &state, at);
+            a = k;
+        } else {
             record(
                 &mut tracks,
                 &mut trace,
-                veins,
-                &net,
+                (veins, &net, weights),
                 &state,
-                time[k],
-                done.outflow_m3,
+                (time[k], 0.0),
             );
-            a = k;
-        } else {
-            record(&mut tracks, &mut trace, veins, &net, &state, time[k], 0.0);
         }
         let t = time[k];
         if t >= next_row - 1e-12 {
@@ -217,17 +220,22 @@ fn step_between(
 fn record(
     tracks: &mut [Track],
     trace: &mut NetworkTrace,
-    veins: &ResolvedVeins,
-    net: &NetworkFlow,
+    (veins, net, weights): (&ResolvedVeins, &NetworkFlow, Option<&SenseWeights>),
     state: &NetworkState,
-    t: f64,
-    outflow_m3: f64,
+    (t, outflow_m3): (f64, f64),
 ) {
     for (l, track) in tracks.iter_mut().enumerate() {
         track.sample(&net.lines()[l], &state.lines[l], t);
     }
     let measured = &state.lines[veins.measured_line];
     trace.push(t, calf_volume_m3(veins, net, state), outflow_m3, measured);
+    if let Some(w) = weights {
+        let lines: f64 = (0..veins.lines.len())
+            .map(|l| w.line_m3(l, &net.lines()[l], &state.lines[l]))
+            .sum();
+        let nodes: f64 = w.nodes.iter().zip(&state.nodes).map(|(m, v)| m * v).sum();
+        trace.sensed_m3.push(lines + nodes);
+    }
 }
 
 /// The blood in the veins inside the tissue and in the sinuses, m^3 (the calf's, whose
