@@ -265,6 +265,53 @@ pub struct RefillTiming {
     pub period_s: f64,
     /// Compressions an hour at that period.
     pub cycles_per_hour: f64,
+    /// What the pressure sensor's bladder read (absent for the other sensors).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<SensingReport>,
+}
+
+/// What a sealed bladder read over the probe cycle's rest (summary.json's
+/// `refill_timed.sensing`; docs/guide/veins.md).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensingReport {
+    /// The sensing bladder, numbered from 1.
+    pub bladder: usize,
+    /// When its valve closed after venting (below 1 mmHg), s.
+    pub sealed_s: f64,
+    /// Its pressure's rise from the seal to its plateau, mmHg.
+    pub rise_mmhg: f64,
+    /// The rise were it not to press back on the veins (the one-way coupling's), mmHg.
+    pub one_way_rise_mmhg: f64,
+    /// The sealed bladder's compliance, its air's and its structure's, mL/mmHg.
+    pub compliance_ml_mmhg: f64,
+    /// Its contact pressure per unit of its pressure.
+    pub contact_per_pressure: f64,
+    /// The two-way iterations it took.
+    pub iterations: usize,
+    /// The blood volume its footprint lies over (each vein's volume weighted by the share of
+    /// a change in it the footprint feels) at rest, at the seal and at the probe's end, mL.
+    pub seen_volume_ml: [f64; 3],
+    /// Its contact pressure on the skin at the plateau, with which the sensing presses the
+    /// veins it reads, mmHg.
+    pub plateau_contact_mmhg: f64,
+}
+
+impl SensingReport {
+    /// The report of `sensed`.
+    pub fn of(sensed: &cuffsim_tissue::venous::SensedRefill) -> Self {
+        let mmhg = cuffsim_pneumatics::PA_PER_MMHG;
+        SensingReport {
+            bladder: sensed.bladder + 1,
+            sealed_s: sensed.sealed_s,
+            rise_mmhg: sensed.rise_pa / mmhg,
+            one_way_rise_mmhg: sensed.one_way_rise_pa / mmhg,
+            compliance_ml_mmhg: sensed.compliance_m3_pa * 1e6 * mmhg,
+            contact_per_pressure: sensed.contact_per_pa,
+            iterations: sensed.iterations,
+            seen_volume_ml: sensed.seen_m3.map(|v| v * 1e6),
+            plateau_contact_mmhg: sensed.plateau_contact_pa / mmhg,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -92,6 +92,12 @@ pub struct ResolvedStudy {
     /// cycle of the schedule).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub refill_timed: Option<crate::schema::RefillSensor>,
+    /// `schedule.sensing_bladder`, 0-based (`sensing_bladder_index`; None: the default).
+    #[serde(
+        rename = "sensing_bladder_index",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub sensing_bladder: Option<usize>,
     /// cuffsim version that resolved it.
     pub cuffsim_version: &'static str,
 }
@@ -233,6 +239,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
     }
     let stepper = resolve_stepper(&cx, sv, tissue.model(), &air, &bladders)?;
     let refill_timed = refill_sensor(&cx, &raw.schedule, veins.is_some())?;
+    let sensing_bladder = sensing_bladder(&cx, &raw.schedule, refill_timed, bladders.len())?;
     let study = ResolvedStudy {
         name,
         stepper,
@@ -252,6 +259,7 @@ fn resolve(src: &Source, raw: &StudyFile, assets: &Assets) -> Result<ResolvedStu
         frame_interval_s,
         veins,
         refill_timed,
+        sensing_bladder,
         tissue,
         solver,
         cuffsim_version: env!("CARGO_PKG_VERSION"),
@@ -275,6 +283,33 @@ fn refill_sensor(
             "a refill-timed schedule reads the veins' refill: the study needs a [veins] table",
         )),
         r => Ok(r.as_ref().map(|r| *r.get_ref())),
+    }
+}
+
+/// `schedule.sensing_bladder`: a bladder of the study, read only by the pressure sensor.
+fn sensing_bladder(
+    cx: &Ctx<'_>,
+    schedule: &ScheduleSection,
+    sensor: Option<crate::schema::RefillSensor>,
+    bladders: usize,
+) -> Result<Option<usize>, InputError> {
+    let Some(n) = &schedule.sensing_bladder else {
+        return Ok(None);
+    };
+    if sensor != Some(crate::schema::RefillSensor::Pressure) {
+        return Err(cx.err(
+            n.span(),
+            "schedule.sensing_bladder",
+            "only the pressure sensor reads a bladder: set refill_timed = \"pressure\" or remove sensing_bladder",
+        ));
+    }
+    match usize::try_from(*n.get_ref()) {
+        Ok(k) if (1..=bladders).contains(&k) => Ok(Some(k - 1)),
+        _ => Err(cx.err(
+            n.span(),
+            "schedule.sensing_bladder",
+            format!("expected a bladder of the study, 1 to {bladders}"),
+        )),
     }
 }
 

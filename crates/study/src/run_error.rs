@@ -52,6 +52,7 @@ impl RunError {
                 venous::VenousError::Outside(..)
                     | venous::VenousError::SinusOutside(..)
                     | venous::VenousError::NotRefilled { .. }
+                    | venous::VenousError::Sensing { .. }
             ),
             _ => false,
         }

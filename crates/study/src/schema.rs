@@ -638,9 +638,14 @@ pub struct ScheduleSection {
     /// is shortened and its deflation lengthened by its delay, so every period is the same).
     pub release: Option<Sp<Release>>,
     /// Start each compression when the veins have refilled, as a sensor reads it: `velocity`
-    /// (the measured vein's velocity back within 10 % of rest) or `volume` (the calf veins'
-    /// volume); `deflate` is then the longest rest, the probe cycle's (needs `[veins]`).
+    /// (the measured vein's velocity back within 10 % of rest), `volume` (the calf veins'
+    /// volume) or `pressure` (a sealed bladder's pressure, as a device senses the limb
+    /// swelling under its cuff); `deflate` is then the longest rest, the probe cycle's (needs
+    /// `[veins]`).
     pub refill_timed: Option<Sp<RefillSensor>>,
+    /// The bladder whose pressure senses the refill, numbered from 1 (`refill_timed =
+    /// "pressure"`; default: the one whose footprint lies over the most vein volume).
+    pub sensing_bladder: Option<Sp<i64>>,
     /// `pump` (default) or `supply`.
     pub inflation: Option<Sp<InflationKind>>,
     /// Pump mass flow Q per bladder (pump mode).
@@ -667,6 +672,10 @@ pub enum RefillSensor {
     /// The calf veins' volume back within 10 % of rest (an ideal plethysmograph;
     /// `venous_clinical.volume_refill_time_s`).
     Volume,
+    /// The pressure of a bladder sealed after it vents, its rise within 10 % of its plateau
+    /// as the veins under it refill (the device's own sensor; summary.json's
+    /// `refill_timed.sensing`).
+    Pressure,
 }
 
 /// When a sequence's bladders vent ([`ScheduleSection::release`]).

@@ -9,17 +9,21 @@
 //! the refill, and every bladder's deflation is what is left of it. The tissue is reduced once,
 //! for the probe, and the run takes the same reduction.
 //!
-//! What a device senses is not modelled: a controller that reads the refill from its bladders'
-//! pressure sees the limb's swelling through the cuff, which the one-way coupling leaves out
-//! (and which Morris, Griffiths and Woodcock, J Med Eng Technol 2002;26:111, found swamped by
-//! the cuff air's temperature); the two sensors here are ideal ones.
+//! Two sensors are ideal ones (a Doppler probe's velocity, a plethysmograph's volume); the
+//! third is the device's own: a bladder sealed after it vents, whose pressure rises as the
+//! limb swells under it ([`cuffsim_tissue::venous::sensing`]). That rise presses back on the
+//! veins over the probe's rest; the cycles after it vent fully, as a device does between its
+//! sensing cycles.
 
-use crate::output::RefillTiming;
+use crate::output::{RefillTiming, SensingReport};
 use crate::resolve::ResolvedStudy;
 use crate::run_error::RunError;
 use crate::schema::RefillSensor;
 use cuffsim_tissue::Reductions;
-use cuffsim_tissue::venous::{VenousError, run_on_tissue, sleeve_cycles_with_compression};
+use cuffsim_tissue::venous::sensing::SealedStructure;
+use cuffsim_tissue::venous::{
+    VenousError, run_on_tissue, sense_refill, sleeve_cycles_with_compression,
+};
 
 /// `study` with every bladder's cycle timed by the refill its probe cycle shows, the
 /// reductions the probe prepared, and the timing.
@@ -41,11 +45,21 @@ pub fn timed_by_refill(
     let veins = probe.veins.as_ref().expect("resolve requires [veins]");
     let stations = (cache.stations(&probe)).expect("a tissue with veins has stations");
     let cycles = sleeve_cycles_with_compression(&probe.bladders, &traj.time_s);
-    let run = run_on_tissue(&stations, veins, &traj, &cycles)?;
-    let first = &run.clinical.cycles[0];
-    let refill = match sensor {
-        RefillSensor::Velocity => first.refill_time_s,
-        RefillSensor::Volume => first.volume_refill_time_s,
+    let (refill, sensing) = match sensor {
+        RefillSensor::Velocity | RefillSensor::Volume => {
+            let run = run_on_tissue(&stations, veins, &traj, &cycles)?;
+            let first = &run.clinical.cycles[0];
+            match sensor {
+                RefillSensor::Velocity => (first.refill_time_s, None),
+                _ => (first.volume_refill_time_s, None),
+            }
+        }
+        RefillSensor::Pressure => {
+            let structures = sealed_structures(&probe, &cache);
+            let how = (study.sensing_bladder, study.air.p_atm_pa);
+            let sensed = sense_refill(&stations, veins, &traj, &cycles[0], &structures, how)?;
+            (sensed.refill_time_s, Some(SensingReport::of(&sensed)))
+        }
     };
     let start_s = cycles[0].cycle.start_s;
     let compression_s = cycles[0].compression_end_s - start_s;
@@ -64,10 +78,31 @@ pub fn timed_by_refill(
     drop(stations);
     let timing = RefillTiming {
         sensor,
+        sensing,
         refill_time_s,
         compression_s,
         period_s,
         cycles_per_hour: 3600.0 / period_s,
     };
     Ok((timed, cache, timing))
+}
+
+/// Each bladder's structure as its sealed air sees it ([`SealedStructure`]), on the probe's
+/// tissue: its footprint's own compliance (the lumped spring's, or the FE tissue's C_bb;
+/// a large-strain tissue's tangent at rest, its small-strain reduction).
+fn sealed_structures(probe: &ResolvedStudy, cache: &Reductions) -> Vec<SealedStructure> {
+    let tissue = (cache.tissue(probe)).expect("the probe's tissue was prepared");
+    let n = tissue.retardation_s.len();
+    let network = probe.network(tissue);
+    (network.bladders.iter().enumerate())
+        .map(|(k, b)| {
+            let c_kk = network.tissue.compliance_m3_pa[k * n + k];
+            SealedStructure::of(
+                c_kk,
+                b.wall_stiffness_pa_m,
+                b.area_m2,
+                b.shell_compliance_m3_pa,
+            )
+        })
+        .collect()
 }
