@@ -308,9 +308,96 @@ fn bad_network_input_is_refused_by_key() {
     }
 }
 
+/// The sleeve timed by its own sensing chamber (`calf-refill-sensed.toml`,
+/// `refill_timed = "pressure"`) lands where docs/validation.md says, held to 2 % (the rise to
+/// 3 %: the coarse mesh's is 1.7 % below the default's): by default the lower-calf chamber,
+/// over the soleal sinus, whose sealed pressure rises by 17.6 mmHg and would rise by 27.4
+/// without pressing the veins back; the upper-calf chamber (`sensing_bladder = 3`) senses a
+/// later refill. The device's own period in volunteers, 45 s (PMID 16355089: 121 mL a
+/// compression, 9 685 mL an hour), lies between the two chambers' (41.9 and 46.3 s).
+#[test]
+fn the_sleeve_senses_the_refill_where_the_validation_page_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let net = network();
+    let (lower, _) = run(
+        dir.path(),
+        "lower.toml",
+        &calf("calf-refill-sensed.toml", &net, &[]),
+    );
+    let upper_key = "refill_timed = \"pressure\"\nsensing_bladder = 3";
+    let (upper, _) = run(
+        dir.path(),
+        "upper.toml",
+        &calf(
+            "calf-refill-sensed.toml",
+            &net,
+            &[("refill_timed", upper_key)],
+        ),
+    );
+    let f = |c: &Value, k: &str| c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"));
+    let (lt, ut) = (&lower["refill_timed"], &upper["refill_timed"]);
+    let (ls, us) = (&lt["sensing"], &ut["sensing"]);
+    assert_eq!((&ls["bladder"], &us["bladder"]), (&2.into(), &3.into()));
+    near(
+        "lower chamber's refill",
+        f(lt, "refill_time_s"),
+        30.88,
+        0.02,
+    );
+    near("lower chamber's period", f(lt, "period_s"), 41.88, 0.02);
+    near("lower chamber's rise", f(ls, "rise_mmhg"), 17.62, 0.03);
+    near("its one-way rise", f(ls, "one_way_rise_mmhg"), 27.40, 0.03);
+    near("its compliance", f(ls, "compliance_ml_mmhg"), 1.109, 0.02);
+    near(
+        "upper chamber's refill",
+        f(ut, "refill_time_s"),
+        35.29,
+        0.02,
+    );
+    near("upper chamber's rise", f(us, "rise_mmhg"), 9.81, 0.03);
+    let clinical = &lower["venous_clinical"];
+    near(
+        "expelled an hour",
+        f(clinical, "expelled_per_hour_ml"),
+        2342.0,
+        0.02,
+    );
+    // The device's period in volunteers between the two chambers'.
+    let device_s = 3600.0 / (9685.0 / 121.0);
+    assert!(f(lt, "period_s") < device_s && device_s < f(ut, "period_s"));
+}
+
+/// The cuff's sensor on the large-strain tissue (`material = "neo_hookean"`): the sealed
+/// chamber reads the veins through the reduced model's field about the unloaded limb (the
+/// secant to 1 mmHg), and lands beside the linear tissue's (measured 0.3-0.8 % apart on the
+/// refill, the rise and the compliance; held to the page's figures at 2 % and 3 %).
+#[test]
+fn the_sleeve_senses_the_refill_on_the_large_strain_tissue() {
+    let dir = tempfile::tempdir().unwrap();
+    let neo = "model = \"fe\"\nmaterial = \"neo_hookean\"";
+    let text = calf(
+        "calf-refill-sensed.toml",
+        &network(),
+        &[("model = \"fe\"", neo)],
+    );
+    let (summary, _) = run(dir.path(), "ls.toml", &text);
+    assert!(summary["large_strain"].is_object(), "a large-strain run");
+    let timing = &summary["refill_timed"];
+    let f = |c: &Value, k: &str| c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"));
+    near("refill", f(timing, "refill_time_s"), 30.88, 0.02);
+    near("rise", f(&timing["sensing"], "rise_mmhg"), 17.62, 0.03);
+    near(
+        "compliance",
+        f(&timing["sensing"], "compliance_ml_mmhg"),
+        1.109,
+        0.02,
+    );
+}
+
 /// Bad keys around the network in the study file itself, each refused with its key and
 /// nothing written: other `[veins]` keys beside `file`, a probe rest too short for the
-/// refill, and a refill-timed schedule on a study without veins.
+/// refill, a sensing bladder for a sensor that reads none or one the study lacks, and a
+/// refill-timed schedule on a study without veins.
 #[test]
 fn bad_keys_around_the_network_are_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -327,6 +414,18 @@ fn bad_keys_around_the_network_are_refused() {
             "deflate = \"5 s\"".to_string(),
             "refill-timed schedule",
             "lengthen schedule.deflate",
+        ),
+        (
+            "refill_timed",
+            "refill_timed = \"volume\"\nsensing_bladder = 2".to_string(),
+            "schedule.sensing_bladder",
+            "only the pressure sensor reads a bladder",
+        ),
+        (
+            "refill_timed",
+            "refill_timed = \"pressure\"\nsensing_bladder = 4".to_string(),
+            "schedule.sensing_bladder",
+            "expected a bladder of the study, 1 to 3",
         ),
     ];
     for (k, (prefix, new, key, message)) in study_cases.into_iter().enumerate() {

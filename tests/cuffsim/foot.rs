@@ -290,3 +290,69 @@ fn a_vein_that_chokes_is_named_when_the_flow_fails() {
         assert!(err.contains(said), "{said}: {err}");
     }
 }
+
+/// The pad as a refill sensor (`refill_timed = "pressure"`), sealed once it has vented: its
+/// pressure rises as the plantar veins refill under it, and presses them back. After a long
+/// rest (60 s) the flow through the plantar veins is steady, and a steady flow through
+/// resistances sets the same pressures whatever presses a compartment: the plantar veins are
+/// back at their resting pressure p_rest, and hold the volume their law gives against the
+/// pad's plateau contact pressure, K [x^n1 - x^-n2] = p_rest - pc, x = V / V0. Both sides by
+/// hand from the resolved law and summary.json's `refill_timed.sensing` (the footprint sees
+/// the plantar veins alone, whole: at rest it sees their resting volume). Measured 4.4e-6 off;
+/// held to 2e-5. Without the pressing back the plateau is not a two-way one: the pad's
+/// rise would be 73 mmHg, not 20.
+#[test]
+fn a_sealed_pad_and_the_plantar_veins_settle_where_the_sinus_law_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let (summary, resolved) = run(
+        dir.path(),
+        "sensed.toml",
+        &foot(
+            &network(),
+            &[
+                (
+                    "deflate = ",
+                    "deflate = \"60 s\"\nrefill_timed = \"pressure\"",
+                ),
+                ("cycles = ", "cycles = 1"),
+            ],
+        ),
+    );
+    let sensing = &summary["refill_timed"]["sensing"];
+    let law = (resolved["veins"]["nodes"].as_array().unwrap().iter())
+        .find(|n| n["name"] == "plantar_veins")
+        .map(|n| n["kind"]["Sinus"].clone())
+        .unwrap();
+    let (k, n1, n2, v0) = (
+        f(&law, "stiffness_pa"),
+        f(&law, "n1"),
+        f(&law, "n2"),
+        f(&law, "volume0_m3") * 1e6,
+    );
+    let transmural = |v: f64| k * ((v / v0).powf(n1) - (v / v0).powf(-n2));
+    let seen: Vec<f64> = (sensing["seen_volume_ml"].as_array().unwrap().iter())
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let p_rest = transmural(seen[0]);
+    let pc = f(sensing, "plateau_contact_mmhg") * 133.322_387_415;
+    let (mut lo, mut hi) = (1e-3 * v0, 10.0 * v0);
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if transmural(mid) < p_rest - pc {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    near(
+        seen[2],
+        (lo * hi).sqrt(),
+        2e-5,
+        "the plantar veins at the plateau",
+    );
+    assert_eq!(sensing["bladder"], 1);
+    assert!(
+        f(sensing, "rise_mmhg") < 0.5 * f(sensing, "one_way_rise_mmhg"),
+        "{sensing}"
+    );
+}
