@@ -314,7 +314,8 @@ fn bad_network_input_is_refused_by_key() {
 /// over the soleal sinus, whose sealed pressure rises by 17.6 mmHg and would rise by 27.4
 /// without pressing the veins back; the upper-calf chamber (`sensing_bladder = 3`) senses a
 /// later refill. The device's own period in volunteers, 45 s (PMID 16355089: 121 mL a
-/// compression, 9 685 mL an hour), lies between the two chambers' (41.9 and 46.3 s).
+/// compression, 9 685 mL an hour), lies between the two chambers' (41.9 and 46.3 s). The
+/// sensor's record, `refill_sensor.csv`, gives the summary's rise and refill read by hand.
 #[test]
 fn the_sleeve_senses_the_refill_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
@@ -365,6 +366,28 @@ fn the_sleeve_senses_the_refill_where_the_validation_page_says() {
     // The device's period in volunteers between the two chambers'.
     let device_s = 3600.0 / (9685.0 / 121.0);
     assert!(f(lt, "period_s") < device_s && device_s < f(ut, "period_s"));
+    // refill_sensor.csv: its rise ends at the summary's, and re-reading the refill from it by
+    // hand (the last sample outside 10 % of the plateau, the crossing interpolated, from the
+    // compression's end at 11 s) gives the summary's refill time.
+    let csv = std::fs::read_to_string(dir.path().join("out-lower.toml/refill_sensor.csv")).unwrap();
+    let mut rows = csv.lines();
+    assert_eq!(
+        rows.next(),
+        Some("time_s,pressure_mmhg,rise_mmhg,seen_volume_ml")
+    );
+    let rows: Vec<Vec<f64>> = rows
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let plateau = rows.last().unwrap()[2];
+    near("the record's plateau", plateau, f(ls, "rise_mmhg"), 1e-12);
+    let out = rows
+        .iter()
+        .rposition(|r| (r[2] - plateau).abs() > 0.1 * plateau)
+        .unwrap();
+    let (a, b) = (&rows[out], &rows[out + 1]);
+    let w = (0.9 * plateau - a[2]) / (b[2] - a[2]);
+    let refill = a[0] + w * (b[0] - a[0]) - 11.0;
+    near("the record's refill", refill, f(lt, "refill_time_s"), 1e-9);
 }
 
 /// The cuff's sensor on the large-strain tissue (`material = "neo_hookean"`): the sealed

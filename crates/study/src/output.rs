@@ -294,6 +294,9 @@ pub struct SensingReport {
     /// Its contact pressure on the skin at the plateau, with which the sensing presses the
     /// veins it reads, mmHg.
     pub plateau_contact_mmhg: f64,
+    /// The whole record, written as `refill_sensor.csv`.
+    #[serde(skip)]
+    pub record: cuffsim_tissue::venous::SensedRefill,
 }
 
 impl SensingReport {
@@ -310,6 +313,7 @@ impl SensingReport {
             iterations: sensed.iterations,
             seen_volume_ml: sensed.seen_m3.map(|v| v * 1e6),
             plateau_contact_mmhg: sensed.plateau_contact_pa / mmhg,
+            record: sensed.clone(),
         }
     }
 }

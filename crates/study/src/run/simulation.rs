@@ -76,6 +76,12 @@ impl Simulation {
             venous::files::write_flow_csv(&staging.path("veins_flow.csv"), veins, runs)
                 .map_err(io_err)?;
         }
+        if let Some(sensing) = (self.summary.refill_timed.as_ref()).and_then(|t| t.sensing.as_ref())
+        {
+            (sensing.record)
+                .write_csv(&staging.path("refill_sensor.csv"))
+                .map_err(io_err)?;
+        }
         if let (Some(r), Some(figures)) = (&self.reduction, &self.tissue_figures) {
             let areas_m2 = study.areas_m2();
             let run = RunFields {

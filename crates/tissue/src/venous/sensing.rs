@@ -63,6 +63,24 @@ pub struct SensedRefill {
     pub time_s: Vec<f64>,
     /// Gauge pressure at each of `time_s`, Pa.
     pub pressure_pa: Vec<f64>,
+    /// The blood volume the footprint sees at each of `time_s`, m^3.
+    pub seen_record_m3: Vec<f64>,
+}
+
+impl SensedRefill {
+    /// Write the record as CSV (`refill_sensor.csv`): `time_s`, `pressure_mmhg` (the sealed
+    /// bladder's gauge pressure), `rise_mmhg` (since the seal) and `seen_volume_ml`.
+    pub fn write_csv(&self, path: &std::path::Path) -> std::io::Result<()> {
+        use std::io::Write;
+        let mmhg = 133.322_387_415;
+        let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(w, "time_s,pressure_mmhg,rise_mmhg,seen_volume_ml")?;
+        let sealed = self.pressure_pa.first().copied().unwrap_or(0.0);
+        for ((t, p), v) in (self.time_s.iter().zip(&self.pressure_pa)).zip(&self.seen_record_m3) {
+            writeln!(w, "{t},{},{},{}", p / mmhg, (p - sealed) / mmhg, v * 1e6)?;
+        }
+        w.flush()
+    }
 }
 
 /// Why a bladder could not sense: an input error, naming the bladder (1-based).
@@ -233,6 +251,7 @@ pub fn sense_refill(
                 .for_each(|p| *p += series.p_pa[seal]);
             sensed.iterations = iteration;
             sensed.seen_m3 = seen_m3;
+            sensed.seen_record_m3 = (seal..time.len()).map(|k| seen(time[k])).collect();
             sensed.plateau_contact_pa = series.pc_pa[seal] + g * sensed.rise_pa;
             return Ok(sensed);
         }
@@ -335,6 +354,7 @@ fn finish(
         plateau_contact_pa: 0.0,
         time_s: t.to_vec(),
         pressure_pa: rise,
+        seen_record_m3: Vec::new(),
     })
 }
 
