@@ -356,3 +356,49 @@ fn a_sealed_pad_and_the_plantar_veins_settle_where_the_sinus_law_says() {
         "{sensing}"
     );
 }
+
+/// An optimisation of a refill-timed study times each design by its own probe: maximising
+/// the volume an hour over the pad's pressure (50-200 mmHg) with the cycle timed by the
+/// plethysmograph, the optimum's figure is a single run's of its optimized.toml, bit for bit.
+#[test]
+fn a_refill_timed_optimisation_is_a_single_run_of_its_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = foot(
+        &network(),
+        &[(
+            "deflate = ",
+            "deflate = \"40 s\"\nrefill_timed = \"volume\"",
+        )],
+    );
+    write(d, "base.toml", &base);
+    let opt = "[study]\nname = \"o\"\nkind = \"optimize\"\n\n[optimize]\nbase = \"base.toml\"\n\
+               set = { \"schedule.cycles\" = 2 }\nmax_iterations = 4\n\n\
+               [[optimize.variables]]\npath = \"schedule.set_pressure\"\nfrom = \"50 mmHg\"\n\
+               to = \"200 mmHg\"\nstart = \"100 mmHg\"\n\n[[optimize.venous]]\n\
+               vein = \"clinical\"\nfigure = \"expelled_per_hour_ml\"\ngoal = \"maximise\"\n";
+    write(d, "opt.toml", opt);
+    crate::common::ok(&cuffsim(&["run", "opt.toml", "--out", "res", "--quiet"], d));
+    let read = |p: &str| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(p)).unwrap()).unwrap()
+    };
+    let best = f(&read("res/summary.json")["venous"][0], "value");
+    crate::common::ok(&cuffsim(
+        &[
+            "run",
+            "res/optimized.toml",
+            "--out",
+            "single",
+            "--quiet",
+            "--no-rerun",
+        ],
+        d,
+    ));
+    let single = read("single/summary.json");
+    assert!(
+        single["refill_timed"].is_object(),
+        "the optimum is refill-timed"
+    );
+    let again = f(&single["venous_clinical"], "expelled_per_hour_ml");
+    assert_eq!(again.to_bits(), best.to_bits(), "{again} vs {best}");
+}

@@ -546,3 +546,70 @@ fn fe_sweep_rows_equal_single_runs_and_case_files_run_where_they_are_written() {
         }
     }
 }
+
+/// A sweep of a refill-timed study times each case by its own probe, as `cuffsim run` does:
+/// every case's volume an hour (which its period sets) and its bladders' figures equal a
+/// single run of its case file, bit for bit, for the plethysmograph and the cuff's sensor
+/// (the foot pump with a 40 s probe rest, two cycles; `refill_timed` the swept choice). Before
+/// the sweep timed its cases, a case ran the probe's fixed 43 s cycle (1 293 mL an hour at
+/// 130 mmHg against the timed 1 498 mL).
+#[test]
+fn a_refill_timed_sweep_times_every_case_as_a_single_run_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let network = repo().join("studies/networks/foot.toml");
+    let base = std::fs::read_to_string(repo().join("studies/foot-pump.toml"))
+        .unwrap()
+        .replace(
+            "deflate = \"17 s\"",
+            "deflate = \"40 s\"\nrefill_timed = \"volume\"",
+        )
+        .replace("cycles = 10", "cycles = 2")
+        .replace(
+            "file = \"networks/foot.toml\"",
+            &format!("file = \"{}\"", network.display()),
+        );
+    std::fs::write(d.join("base.toml"), base).unwrap();
+    let sweep = "[study]\nname = \"timed\"\nkind = \"sweep\"\n\n[sweep]\nbase = \"base.toml\"\n\
+                 mode = \"grid\"\n[[sweep.parameters]]\npath = \"schedule.refill_timed\"\n\
+                 values = [\"volume\", \"pressure\"]\n";
+    std::fs::write(d.join("sweep.toml"), sweep).unwrap();
+    ok(&cuffsim(
+        &["run", "sweep.toml", "--out", "sw", "--quiet", "--no-rerun"],
+        d,
+    ));
+    let (header, rows) = read_csv(&d.join("sw/cases.csv"));
+    let column = header
+        .iter()
+        .position(|h| h == "clinical.expelled_per_hour_ml")
+        .unwrap();
+    let mut per_hour = Vec::new();
+    for row in &rows {
+        let id = &row[0];
+        let single = format!("single-{id}");
+        let case = format!("sw/cases/{id}.toml");
+        ok(&cuffsim(
+            &["run", &case, "--out", &single, "--quiet", "--no-rerun"],
+            d,
+        ));
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join(&single).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let want = summary["venous_clinical"]["expelled_per_hour_ml"]
+            .as_f64()
+            .unwrap();
+        let got: f64 = row[column].parse().unwrap();
+        assert_eq!(got.to_bits(), want.to_bits(), "case {id}: {got} vs {want}");
+        per_hour.push(got);
+        for (i, name) in header.iter().enumerate() {
+            if let Some(figure) = name.strip_prefix("b1_") {
+                let want = summary["bladders"][0][figure].as_f64().unwrap();
+                let got: f64 = row[i].parse().unwrap();
+                assert_eq!(got.to_bits(), want.to_bits(), "case {id} {name}");
+            }
+        }
+    }
+    // Each case timed: the fixed 43 s cycle's 1 293 mL an hour is 13-14 % below either.
+    assert!(per_hour.iter().all(|&v| v > 1.1 * 1293.0), "{per_hour:?}");
+}

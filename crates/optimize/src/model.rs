@@ -257,6 +257,16 @@ impl<'a> StudyEvaluator<'a> {
                 EvaluationError::Fatal("the design changed the FE tissue's mesh or supports".into())
             })?;
         let veins = reduction.map_or_else(Vec::new, |r| r.veins.clone());
+        // A refill-timed design's cycle is its probe's, as `cuffsim run` times it.
+        let study = match study.refill_timed {
+            Some(sensor) => {
+                let timed = cuffsim_study::run::refill::timed_on(&study, sensor, &self.reductions);
+                timed
+                    .map_err(|e| EvaluationError::Infeasible(e.to_string()))?
+                    .0
+            }
+            None => study,
+        };
         self.simulations.fetch_add(1, Ordering::Relaxed);
         let trajectory = (self.reductions.cycle(&study))
             .ok_or_else(|| {

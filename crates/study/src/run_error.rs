@@ -30,6 +30,12 @@ pub enum RunError {
     /// element.
     #[error("large-strain load: {0}")]
     Load(String),
+    /// A refill-timed probe asked for a tissue its caller had not prepared (a reduction or a
+    /// large-strain model a sweep's or an optimiser's design left out).
+    #[error(
+        "the refill-timed probe's tissue was not prepared (its reduction or large-strain model)"
+    )]
+    Unprepared,
     /// Writing the output failed.
     #[error("cannot write the results to {path}: {source}")]
     Io {

@@ -569,7 +569,23 @@ fn run_case(
     reductions: &Reductions,
     timeseries: Option<&Path>,
 ) -> Result<CaseResult, SweepError> {
-    let study = &case.study;
+    let failed = |error: String| CaseResult {
+        case: case.id,
+        hash: case.hash.clone(),
+        parameters: case.values.iter().map(|v| v.si).collect(),
+        metrics: Vec::new(),
+        error: Some(error),
+    };
+    // A refill-timed case's cycle is its probe's, as `cuffsim run` times it.
+    let timed = match case.study.refill_timed {
+        Some(sensor) => match cuffsim_study::run::refill::timed_on(&case.study, sensor, reductions)
+        {
+            Ok((timed, _)) => Some(timed),
+            Err(e) => return Ok(failed(e.to_string())),
+        },
+        None => None,
+    };
+    let study = timed.as_ref().unwrap_or(&case.study);
     let cycle = reductions.cycle(study).ok_or_else(|| SweepError::Case {
         case: case.id,
         message: "no tissue reduction".into(),
@@ -577,13 +593,8 @@ fn run_case(
     let traj = match cycle {
         Ok(t) => t,
         Err(e) => {
-            return Ok(CaseResult {
-                case: case.id,
-                hash: case.hash.clone(),
-                parameters: case.values.iter().map(|v| v.si).collect(),
-                metrics: Vec::new(),
-                error: Some(cuffsim_tissue::large_strain::shared::failure_message(&e)),
-            });
+            let why = cuffsim_tissue::large_strain::shared::failure_message(&e);
+            return Ok(failed(why));
         }
     };
     if let Some(path) = timeseries {

@@ -31,19 +31,30 @@ pub fn timed_by_refill(
     study: &ResolvedStudy,
     sensor: RefillSensor,
 ) -> Result<(ResolvedStudy, Reductions, RefillTiming), RunError> {
+    let mut cache = Reductions::new();
+    cache.prepare(study)?;
+    cache.build_large_strain()?;
+    let (timed, timing) = timed_on(study, sensor, &cache)?;
+    Ok((timed, cache, timing))
+}
+
+/// [`timed_by_refill`] on reductions already prepared for `study`'s tissue (a sweep's shared
+/// ones): the timed study and its timing.
+pub fn timed_on(
+    study: &ResolvedStudy,
+    sensor: RefillSensor,
+    cache: &Reductions,
+) -> Result<(ResolvedStudy, RefillTiming), RunError> {
     let mut probe = study.clone();
     for b in &mut probe.bladders {
         b.schedule.cycles = 1;
     }
     probe.solver.end_time_s = None;
-    let mut cache = Reductions::new();
-    cache.prepare(&probe)?;
-    cache.build_large_strain()?;
     let traj = (cache.cycle(&probe))
-        .expect("the probe's tissue was prepared")
+        .ok_or(RunError::Unprepared)?
         .map_err(RunError::Simulation)?;
     let veins = probe.veins.as_ref().expect("resolve requires [veins]");
-    let stations = (cache.stations(&probe)).expect("a tissue with veins has stations");
+    let stations = (cache.stations(&probe)).ok_or(RunError::Unprepared)?;
     let cycles = sleeve_cycles_with_compression(&probe.bladders, &traj.time_s);
     let (refill, sensing) = match sensor {
         RefillSensor::Velocity | RefillSensor::Volume => {
@@ -55,7 +66,7 @@ pub fn timed_by_refill(
             }
         }
         RefillSensor::Pressure => {
-            let structures = sealed_structures(&probe, &cache);
+            let structures = sealed_structures(&probe, cache)?;
             let how = (study.sensing_bladder, study.air.p_atm_pa);
             let sensed = sense_refill(&stations, veins, &traj, &cycles[0], &structures, how)?;
             (sensed.refill_time_s, Some(SensingReport::of(&sensed)))
@@ -75,7 +86,6 @@ pub fn timed_by_refill(
         // Every bladder's period is the cycle's: its vent starts by the compression's end.
         s.deflate_s = period_s - s.inflate_s - s.hold_s;
     }
-    drop(stations);
     let timing = RefillTiming {
         sensor,
         sensing,
@@ -84,17 +94,20 @@ pub fn timed_by_refill(
         period_s,
         cycles_per_hour: 3600.0 / period_s,
     };
-    Ok((timed, cache, timing))
+    Ok((timed, timing))
 }
 
 /// Each bladder's structure as its sealed air sees it ([`SealedStructure`]), on the probe's
 /// tissue: its footprint's own compliance (the lumped spring's, or the FE tissue's C_bb;
 /// a large-strain tissue's tangent at rest, its small-strain reduction).
-fn sealed_structures(probe: &ResolvedStudy, cache: &Reductions) -> Vec<SealedStructure> {
-    let tissue = (cache.tissue(probe)).expect("the probe's tissue was prepared");
+fn sealed_structures(
+    probe: &ResolvedStudy,
+    cache: &Reductions,
+) -> Result<Vec<SealedStructure>, RunError> {
+    let tissue = (cache.tissue(probe)).ok_or(RunError::Unprepared)?;
     let n = tissue.retardation_s.len();
     let network = probe.network(tissue);
-    (network.bladders.iter().enumerate())
+    Ok((network.bladders.iter().enumerate())
         .map(|(k, b)| {
             let c_kk = network.tissue.compliance_m3_pa[k * n + k];
             SealedStructure::of(
@@ -104,5 +117,5 @@ fn sealed_structures(probe: &ResolvedStudy, cache: &Reductions) -> Vec<SealedStr
                 b.shell_compliance_m3_pa,
             )
         })
-        .collect()
+        .collect())
 }
