@@ -96,6 +96,30 @@ pub(super) fn run_on_external(
     Ok((VenousRun { lines, clinical }, trace))
 }
 
+/// What the tissue is asked for: the lines inside it (their indices) and the sinus centres.
+pub(super) fn asked_of_tissue(veins: &ResolvedVeins) -> (Vec<usize>, Vec<[f64; 3]>) {
+    let inside = (0..veins.lines.len())
+        .filter(|&l| !veins.lines[l].outside_tissue)
+        .collect();
+    (
+        inside,
+        veins.nodes.iter().filter_map(|n| n.point_m).collect(),
+    )
+}
+
+/// The points of [`asked_of_tissue`]'s answer, as the tissue takes them: each line's
+/// stations, then each centre alone.
+pub(super) fn tissue_points<'a>(
+    veins: &'a ResolvedVeins,
+    inside: &[usize],
+    centres: &'a [[f64; 3]],
+) -> Vec<&'a [[f64; 3]]> {
+    let lines = inside.iter().map(|&l| veins.lines[l].stations_m.as_slice());
+    lines
+        .chain(centres.iter().map(std::slice::from_ref))
+        .collect()
+}
+
 /// The tissue's mean pressure at every line's stations, then every sinus' external pressure
 /// in node order (the tissue's at its centre, or its bladder's contact pressure): per line
 /// (sinus), per sample, per station (one for a sinus), Pa; zero on a line outside the tissue.
@@ -104,17 +128,10 @@ pub(super) fn external_pressures(
     veins: &ResolvedVeins,
     traj: &Trajectory,
 ) -> Result<Vec<Vec<Vec<f64>>>, VenousError> {
-    // What the tissue is asked for: the lines inside it, then the sinus' centres.
-    let inside: Vec<usize> = (0..veins.lines.len())
-        .filter(|&l| !veins.lines[l].outside_tissue)
-        .collect();
-    let mut points: Vec<&[[f64; 3]]> = (inside.iter())
-        .map(|&l| veins.lines[l].stations_m.as_slice())
-        .collect();
+    let (inside, centres) = asked_of_tissue(veins);
+    let points = tissue_points(veins, &inside, &centres);
     let sinuses: Vec<&super::lines::VeinNode> =
         veins.nodes.iter().filter(|n| n.point_m.is_some()).collect();
-    let centres: Vec<[f64; 3]> = sinuses.iter().filter_map(|n| n.point_m).collect();
-    points.extend(centres.iter().map(std::slice::from_ref));
     let mut asked = tissue.mean_pressures(&points, traj).map_err(|e| match e {
         StationError::Outside { line, .. } if line >= inside.len() => {
             VenousError::SinusOutside(sinuses[line - inside.len()].name.clone())

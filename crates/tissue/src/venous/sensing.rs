@@ -23,7 +23,7 @@
 use super::clinical::{SenseWeights, back_to_rest};
 use super::cycles::TimedCycle;
 use super::error::VenousError;
-use super::flow::{external_pressures, run_on_external};
+use super::flow::{asked_of_tissue, external_pressures, run_on_external, tissue_points};
 use super::lines::ResolvedVeins;
 use crate::stations::{StationError, StationTissue};
 use cuffsim_dynamics::{BladderSeries, Trajectory};
@@ -97,14 +97,8 @@ pub fn sense_weights(
     veins: &ResolvedVeins,
     bladders: usize,
 ) -> Result<Vec<SenseWeights>, VenousError> {
-    let inside: Vec<usize> = (0..veins.lines.len())
-        .filter(|&l| !veins.lines[l].outside_tissue)
-        .collect();
-    let mut points: Vec<&[[f64; 3]]> = (inside.iter())
-        .map(|&l| veins.lines[l].stations_m.as_slice())
-        .collect();
-    let centres: Vec<[f64; 3]> = veins.nodes.iter().filter_map(|n| n.point_m).collect();
-    points.extend(centres.iter().map(std::slice::from_ref));
+    let (inside, centres) = asked_of_tissue(veins);
+    let points = tissue_points(veins, &inside, &centres);
     let per_pa = tissue.per_pascal(&points, bladders).map_err(|e| match e {
         StationError::Outside { .. } => VenousError::Tissue {
             time_s: 0.0,
