@@ -76,8 +76,13 @@ impl SensedRefill {
         let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
         writeln!(w, "time_s,pressure_mmhg,rise_mmhg,seen_volume_ml")?;
         let sealed = self.pressure_pa.first().copied().unwrap_or(0.0);
+        let mut last = f64::NEG_INFINITY;
         for ((t, p), v) in (self.time_s.iter().zip(&self.pressure_pa)).zip(&self.seen_record_m3) {
-            writeln!(w, "{t},{},{},{}", p / mmhg, (p - sealed) / mmhg, v * 1e6)?;
+            // A switching's sample is held twice (its left and right limits): one row.
+            if *t > last {
+                writeln!(w, "{t},{},{},{}", p / mmhg, (p - sealed) / mmhg, v * 1e6)?;
+            }
+            last = *t;
         }
         w.flush()
     }
