@@ -10,10 +10,9 @@
 //! pressure rises by dp = dW / C_b, where C_b is the sealed bladder's compliance: its gas's,
 //! V / P (isothermal: the refill takes seconds, the air lies on the skin), and its structure's
 //! ([`SealedStructure`]). That rise presses back on the veins (g dp of contact pressure),
-//! slowing their refill: the coupling is
-//! two-way here, solved by fixed-point iteration over the probe's rest with Aitken's
-//! relaxation (Irons and Tuck 1969; as partitioned fluid-structure solvers do, Kuttler and
-//! Wall, Comput Mech 2008;43:61). The sensor's refill is when the rise is within 10 % of its
+//! slowing their refill: the coupling is two-way here, solved by fixed-point iteration over
+//! the probe's rest with Aitken's relaxation (Irons and Tuck 1969; as partitioned
+//! fluid-structure solvers do, Kuttler and Wall, Comput Mech 2008;43:61). The sensor's refill is when the rise is within 10 % of its
 //! plateau (the rise at the probe's end), the band the other sensors use.
 //!
 //! Left out: the air's temperature. Morris, Griffiths and Woodcock (J Med Eng Technol
