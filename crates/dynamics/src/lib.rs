@@ -7,6 +7,7 @@
 #![forbid(unsafe_code)]
 
 pub mod network;
+pub mod series;
 pub mod simulate;
 mod small_dense;
 pub mod summary;

@@ -268,23 +268,7 @@ impl Curve {
 }
 
 /// Linear interpolation in sorted samples, flat outside.
-pub fn interpolate(t: &[f64], x: &[f64], at: f64) -> f64 {
-    if t.is_empty() {
-        return f64::NAN;
-    }
-    let i = t.partition_point(|&s| s <= at);
-    if i == 0 {
-        return x[0];
-    }
-    if i == t.len() {
-        return x[t.len() - 1];
-    }
-    let (t0, t1) = (t[i - 1], t[i]);
-    if t1 == t0 {
-        return x[i];
-    }
-    x[i - 1] + (x[i] - x[i - 1]) * (at - t0) / (t1 - t0)
-}
+pub use cuffsim_dynamics::series::interpolate;
 
 /// Which simulated series a target or record column is.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

@@ -301,7 +301,7 @@ pub struct SensingReport {
 
 impl SensingReport {
     /// The report of `sensed`.
-    pub fn of(sensed: &cuffsim_tissue::venous::SensedRefill) -> Self {
+    pub fn of(sensed: cuffsim_tissue::venous::SensedRefill) -> Self {
         let mmhg = cuffsim_pneumatics::PA_PER_MMHG;
         SensingReport {
             bladder: sensed.bladder + 1,
@@ -313,7 +313,7 @@ impl SensingReport {
             iterations: sensed.iterations,
             seen_volume_ml: sensed.seen_m3.map(|v| v * 1e6),
             plateau_contact_mmhg: sensed.plateau_contact_pa / mmhg,
-            record: sensed.clone(),
+            record: sensed,
         }
     }
 }

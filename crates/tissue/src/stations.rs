@@ -151,7 +151,7 @@ impl<'a> StationTissue<'a> {
 /// The contact pressure the large-strain tissue's per-pascal fields are read at, Pa (1 mmHg):
 /// small against the loads its response surface is trained on, as large as the pressures a
 /// sealed bladder senses.
-const UNIT_LOAD_PA: f64 = 133.322;
+const UNIT_LOAD_PA: f64 = cuffsim_pneumatics::PA_PER_MMHG;
 
 /// One line's mean tissue pressure per pascal of contact pressure on each footprint on a
 /// linear tissue: per station, per footprint.

@@ -56,20 +56,19 @@ pub fn timed_on(
     let veins = probe.veins.as_ref().expect("resolve requires [veins]");
     let stations = (cache.stations(&probe)).ok_or(RunError::Unprepared)?;
     let cycles = sleeve_cycles_with_compression(&probe.bladders, &traj.time_s);
+    // The ideal sensors read the probe's clinical figures.
+    let first = || -> Result<_, RunError> {
+        let run = run_on_tissue(&stations, veins, &traj, &cycles)?;
+        Ok(run.clinical.cycles[0].clone())
+    };
     let (refill, sensing) = match sensor {
-        RefillSensor::Velocity | RefillSensor::Volume => {
-            let run = run_on_tissue(&stations, veins, &traj, &cycles)?;
-            let first = &run.clinical.cycles[0];
-            match sensor {
-                RefillSensor::Velocity => (first.refill_time_s, None),
-                _ => (first.volume_refill_time_s, None),
-            }
-        }
+        RefillSensor::Velocity => (first()?.refill_time_s, None),
+        RefillSensor::Volume => (first()?.volume_refill_time_s, None),
         RefillSensor::Pressure => {
             let structures = sealed_structures(&probe, cache)?;
             let how = (study.sensing_bladder, study.air.p_atm_pa);
             let sensed = sense_refill(&stations, veins, &traj, &cycles[0], &structures, how)?;
-            (sensed.refill_time_s, Some(SensingReport::of(&sensed)))
+            (sensed.refill_time_s, Some(SensingReport::of(sensed)))
         }
     };
     let start_s = cycles[0].cycle.start_s;

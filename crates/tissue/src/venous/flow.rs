@@ -42,7 +42,7 @@ pub fn run_on_tissue(
     cycles: &[TimedCycle],
 ) -> Result<VenousRun, VenousError> {
     let external = external_pressures(tissue, veins, traj)?;
-    Ok(run_on_external(veins, traj, external, cycles, None)?.0)
+    Ok(run_on_external(veins, traj, &external, cycles, None)?.0)
 }
 
 /// [`run_on_tissue`] under `external` ([`external_pressures`]'s), with the network's trace;
@@ -50,7 +50,7 @@ pub fn run_on_tissue(
 pub(super) fn run_on_external(
     veins: &ResolvedVeins,
     traj: &Trajectory,
-    mut external: Vec<Vec<Vec<f64>>>,
+    external: &[Vec<Vec<f64>>],
     cycles: &[TimedCycle],
     weights: Option<&SenseWeights>,
 ) -> Result<(VenousRun, NetworkTrace), VenousError> {
@@ -66,7 +66,7 @@ pub(super) fn run_on_external(
             sensed_m3: vec![0.0; if weights.is_some() { samples } else { 0 }],
         };
         let mut resting_outflow = 0.0;
-        for (l, (line, external)) in veins.lines.iter().zip(&external).enumerate() {
+        for (l, (line, external)) in veins.lines.iter().zip(external).enumerate() {
             let seen = weights.map(|w| (w, l));
             let (figures, series, line_trace) =
                 run_line(veins, (line, seen), traj, external, &sleeve)?;
@@ -87,8 +87,7 @@ pub(super) fn run_on_external(
         }
         (runs, trace, resting_outflow)
     } else {
-        let node_external = external.split_off(veins.lines.len());
-        let external = (&external[..], &node_external[..]);
+        let external = external.split_at(veins.lines.len());
         super::network::run_network(veins, traj, external, &sleeve, weights)?
     };
     let measured = &veins.lines[veins.measured_line].name;

@@ -25,10 +25,12 @@ use super::error::VenousError;
 use super::flow::{asked_of_tissue, external_pressures, run_on_external, tissue_points};
 use super::lines::ResolvedVeins;
 use crate::stations::{StationError, StationTissue};
+use cuffsim_dynamics::series::interpolate;
 use cuffsim_dynamics::{BladderSeries, Trajectory};
+use cuffsim_pneumatics::PA_PER_MMHG;
 
 /// Below this gauge pressure the vented sensing bladder's valve closes, Pa (1 mmHg; assumed).
-pub const SEAL_PA: f64 = 133.322;
+pub const SEAL_PA: f64 = PA_PER_MMHG;
 
 /// The largest number of two-way iterations.
 const MAX_ITERATIONS: usize = 60;
@@ -71,7 +73,7 @@ impl SensedRefill {
     /// bladder's gauge pressure), `rise_mmhg` (since the seal) and `seen_volume_ml`.
     pub fn write_csv(&self, path: &std::path::Path) -> std::io::Result<()> {
         use std::io::Write;
-        let mmhg = 133.322_387_415;
+        let mmhg = PA_PER_MMHG;
         let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
         writeln!(w, "time_s,pressure_mmhg,rise_mmhg,seen_volume_ml")?;
         let sealed = self.pressure_pa.first().copied().unwrap_or(0.0);
@@ -216,6 +218,11 @@ pub fn sense_refill(
     let g = structures[b].contact_per_pa;
     let base = external_pressures(tissue, veins, traj)?;
     let mut external = base.clone();
+    // The sinuses' weights in the order `external` holds them, after the lines.
+    let sinuses: Vec<f64> = (veins.nodes.iter().zip(&weights.nodes))
+        .filter(|(n, _)| n.is_sinus())
+        .map(|(_, m)| *m)
+        .collect();
     let cycles = std::slice::from_ref(cycle);
     let mut rise = vec![0.0; time.len() - seal];
     let mut residual_prev: Option<Vec<f64>> = None;
@@ -224,12 +231,12 @@ pub fn sense_refill(
     for iteration in 1..=MAX_ITERATIONS {
         press_back(
             &mut external,
-            (&base, veins),
-            weights,
+            &base,
+            (weights, &sinuses),
             (series, seal, g),
             &rise,
         );
-        let (_, trace) = run_on_external(veins, traj, external.clone(), cycles, Some(weights))?;
+        let (_, trace) = run_on_external(veins, traj, &external, cycles, Some(weights))?;
         // The network records the samples it stepped to; between them it was quiet.
         let seen = |t: f64| interpolate(&trace.time_s, &trace.sensed_m3, t);
         let sealed = seen(time[seal]);
@@ -241,17 +248,27 @@ pub fn sense_refill(
         let size = next.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
         let error = residual.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
         if error <= 1e-6 * size + 1e-6 {
-            let seen_m3 = [seen(time[0]), sealed, seen(time[time.len() - 1])];
-            let mut sensed = finish(b, (time, seal, from), next, (compliance, g), one_way)?;
-            sensed
-                .pressure_pa
-                .iter_mut()
-                .for_each(|p| *p += series.p_pa[seal]);
-            sensed.iterations = iteration;
-            sensed.seen_m3 = seen_m3;
-            sensed.seen_record_m3 = (seal..time.len()).map(|k| seen(time[k])).collect();
-            sensed.plateau_contact_pa = series.pc_pa[seal] + g * sensed.rise_pa;
-            return Ok(sensed);
+            let plateau = *next.last().unwrap_or(&0.0);
+            if !(plateau > 0.0) {
+                return Err(cannot(b, "its footprint sees none of the veins' refill"));
+            }
+            let t = &time[seal..];
+            return Ok(SensedRefill {
+                bladder: b,
+                sealed_s: time[seal],
+                // Within REFILL_BAND of the plateau, as the other sensors are of their rest.
+                refill_time_s: back_to_rest(t, &next, plateau, from),
+                rise_pa: plateau,
+                one_way_rise_pa: one_way.unwrap_or(plateau),
+                compliance_m3_pa: compliance,
+                contact_per_pa: g,
+                iterations: iteration,
+                seen_m3: [seen(time[0]), sealed, seen(time[time.len() - 1])],
+                plateau_contact_pa: series.pc_pa[seal] + g * plateau,
+                time_s: t.to_vec(),
+                pressure_pa: next.iter().map(|r| series.p_pa[seal] + r).collect(),
+                seen_record_m3: t.iter().map(|&t| seen(t)).collect(),
+            });
         }
         // Aitken's relaxation factor from the last two residuals.
         if let Some(prev) = &residual_prev {
@@ -273,38 +290,17 @@ pub fn sense_refill(
     })
 }
 
-/// `x` at `t` on the record (`t_s`, `x`), linear between its samples (held beyond them).
-fn interpolate(t_s: &[f64], x: &[f64], t: f64) -> f64 {
-    let k = t_s.partition_point(|&s| s < t);
-    match k {
-        0 => x[0],
-        k if k >= t_s.len() => x[t_s.len() - 1],
-        k => {
-            let w = (t - t_s[k - 1]) / (t_s[k] - t_s[k - 1]);
-            if w.is_finite() {
-                x[k - 1] + w * (x[k] - x[k - 1])
-            } else {
-                x[k]
-            }
-        }
-    }
-}
-
 /// `external` = `base` plus the sealed bladder's pressing: from the seal on, its footprint's
 /// contact pressure is the seal's plus g times the rise, where the probe's own vents on, and
-/// each station and sinus reads m times the difference.
+/// each station and sinus (`sinuses`: their weights) reads m times the difference.
 fn press_back(
     external: &mut [Vec<Vec<f64>>],
-    (base, veins): (&[Vec<Vec<f64>>], &ResolvedVeins),
-    weights: &SenseWeights,
+    base: &[Vec<Vec<f64>>],
+    (weights, sinuses): (&SenseWeights, &[f64]),
     (series, seal, g): (&BladderSeries, usize, f64),
     rise: &[f64],
 ) {
     let lines = weights.lines.len();
-    let sinuses: Vec<f64> = (veins.nodes.iter().zip(&weights.nodes))
-        .filter(|(n, _)| n.is_sinus())
-        .map(|(_, m)| *m)
-        .collect();
     for (k, r) in rise.iter().enumerate() {
         let at = seal + k;
         let extra = series.pc_pa[seal] - series.pc_pa[at] + g * r;
@@ -318,42 +314,6 @@ fn press_back(
             external[lines + s][at][0] = base[lines + s][at][0] + m * extra;
         }
     }
-}
-
-/// The sensed refill from the converged rise (Pa, from the seal on); the record is the rise
-/// itself, the iterations and what the footprint saw left for the caller.
-fn finish(
-    bladder: usize,
-    (time, seal, from): (&[f64], usize, f64),
-    rise: Vec<f64>,
-    (compliance, g): (f64, f64),
-    one_way: Option<f64>,
-) -> Result<SensedRefill, VenousError> {
-    let plateau = *rise.last().unwrap_or(&0.0);
-    if !(plateau > 0.0) {
-        return Err(cannot(
-            bladder,
-            "its footprint sees none of the veins' refill",
-        ));
-    }
-    let t = &time[seal..];
-    // Within REFILL_BAND of the plateau, as the other sensors are of their rest.
-    let refill = back_to_rest(t, &rise, plateau, from);
-    Ok(SensedRefill {
-        bladder,
-        sealed_s: time[seal],
-        refill_time_s: refill,
-        rise_pa: plateau,
-        one_way_rise_pa: one_way.unwrap_or(plateau),
-        compliance_m3_pa: compliance,
-        contact_per_pa: g,
-        iterations: 0,
-        seen_m3: [0.0; 3],
-        plateau_contact_pa: 0.0,
-        time_s: t.to_vec(),
-        pressure_pa: rise,
-        seen_record_m3: Vec::new(),
-    })
 }
 
 #[cfg(test)]
