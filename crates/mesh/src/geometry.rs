@@ -40,6 +40,13 @@ pub struct LimbGeometry {
     /// lines and numbers the elements' regions 1, 2, ... from the skin in, 0 below the last.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub skin_layers_m: Vec<f64>,
+    /// Stiff rods in the soft tissue, parallel to the axis (a second bone: the fibula), each's
+    /// radius and offset from the axis: the 3D mesher gives the elements whose centroid lies
+    /// inside rod j the region `1 + skin_layers_m.len() + j`, whose material the study gives.
+    /// Unlike [`LimbGeometry::bone`] a rod is not a hole with a fixed surface, so the mesh
+    /// approximates it by whole elements (its volume to within about an element's size).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rods: Vec<Bone>,
 }
 
 /// A cross-section shape rho(theta), the skin radius relative to r(z): an ellipse of
@@ -191,6 +198,7 @@ impl LimbGeometry {
             surface: None,
             bone,
             skin_layers_m: Vec::new(),
+            rods: Vec::new(),
         }
     }
 
@@ -209,7 +217,7 @@ impl LimbGeometry {
     }
 
     /// True when the point `p_m` (x, y, z) lies in the soft tissue of the exact limb: between
-    /// its ends, inside the skin and outside the bone. A mesh of the limb approximates these
+    /// its ends, inside the skin and outside the bone and the rods. A mesh of the limb approximates these
     /// surfaces, so a point within an element's sag of one may still fall outside the mesh.
     pub fn contains_m(&self, p_m: [f64; 3]) -> bool {
         let [x, y, z] = p_m;
@@ -221,7 +229,7 @@ impl LimbGeometry {
             .bone
             .as_ref()
             .is_none_or(|b| (x - b.offset_m[0]).hypot(y - b.offset_m[1]) > b.radius_m);
-        inside_skin && outside_bone
+        inside_skin && outside_bone && self.rod_at(x, y).is_none()
     }
 
     /// Heights where the skin radius has a kink in z (taper knots), inside (0, L).
@@ -421,7 +429,86 @@ impl LimbGeometry {
                 ));
             }
         }
-        self.validate_skin_layers()
+        self.validate_skin_layers()?;
+        self.validate_rods()
+    }
+
+    /// Each rod of positive radius, clear of the bone and the other rods, and inside the
+    /// tissue below the skin layers at every height, by at least 5 % of the limb's radius (as
+    /// the bone's wall).
+    fn validate_rods(&self) -> Result<(), MeshError> {
+        let bad = |s: String| Err(MeshError::Geometry(s));
+        let margin = 0.05 * self.min_radius();
+        let depth: f64 = self.skin_layers_m.iter().sum();
+        for (j, rod) in self.rods.iter().enumerate() {
+            let [cx, cy] = rod.offset_m;
+            let named = format!(
+                "rod {} (radius {:.1} mm at ({:.1}, {:.1}) mm)",
+                j + 1,
+                rod.radius_m * 1e3,
+                cx * 1e3,
+                cy * 1e3
+            );
+            if !(rod.radius_m > 0.0 && cx.is_finite() && cy.is_finite()) {
+                return bad(format!("{named}: its radius must be > 0 m"));
+            }
+            let clear = |other: &Bone| {
+                (cx - other.offset_m[0]).hypot(cy - other.offset_m[1])
+                    - rod.radius_m
+                    - other.radius_m
+            };
+            if let Some(b) = &self.bone
+                && clear(b) < margin
+            {
+                return bad(format!(
+                    "{named} comes within {:.1} mm of the bone: leave at least {:.1} mm of tissue between them",
+                    clear(b).max(0.0) * 1e3,
+                    margin * 1e3
+                ));
+            }
+            if let Some(k) = (0..j).find(|&k| clear(&self.rods[k]) < margin) {
+                return bad(format!(
+                    "{named} comes within {:.1} mm of rod {}: leave at least {:.1} mm of tissue between them",
+                    clear(&self.rods[k]).max(0.0) * 1e3,
+                    k + 1,
+                    margin * 1e3
+                ));
+            }
+            if let Some((theta, z)) = self.rod_reaches_skin(rod, depth + margin) {
+                return bad(format!(
+                    "{named} comes closer than {:.1} mm to the skin (or the layers under it) at z = {:.1} mm, {:.0} deg: at least 5 % of the radius of tissue must cover it",
+                    margin * 1e3,
+                    z * 1e3,
+                    theta.to_degrees()
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The first (angle, height) where a point of `rod`'s circle lies less than `cover_m`
+    /// under the skin, along the axis' radial line through it: every 5 degrees of the rod's
+    /// circle at the sample grid's heights.
+    fn rod_reaches_skin(&self, rod: &Bone, cover_m: f64) -> Option<(f64, f64)> {
+        let mut zs: Vec<f64> = (0..=64).map(|i| self.length_m * i as f64 / 64.0).collect();
+        zs.extend(self.z_knots());
+        for z in zs {
+            for k in 0..72 {
+                let phi = (k as f64 * 5.0).to_radians();
+                let x = rod.offset_m[0] + rod.radius_m * phi.cos();
+                let y = rod.offset_m[1] + rod.radius_m * phi.sin();
+                let theta = y.atan2(x);
+                if x.hypot(y) > self.skin_radius(theta, z) - cover_m {
+                    return Some((theta, z));
+                }
+            }
+        }
+        None
+    }
+
+    /// The rod (0-based) whose circle holds `(x, y)`, if any.
+    pub fn rod_at(&self, x: f64, y: f64) -> Option<usize> {
+        (self.rods.iter()).position(|r| (x - r.offset_m[0]).hypot(y - r.offset_m[1]) < r.radius_m)
     }
 
     /// Each skin layer thicker than 0, and all together leaving at least a tenth of the
@@ -530,6 +617,62 @@ mod tests {
     /// A point is in the soft tissue between the ends, inside the skin of the section
     /// (here an ellipse of semi-axes 50 and 25 mm) and outside the bone (radius 10 mm at
     /// (0, 10) mm), and nowhere else: each case by hand.
+    /// A rod must keep 5 % of the radius (here 2.5 mm) of tissue from the bone, the other
+    /// rods and the skin (below its layers): each limit by hand, just inside and just beyond,
+    /// on the cylinder of radius 50 mm with the bone of radius 10 mm at (0, 10) mm.
+    #[test]
+    fn a_rod_keeps_clear_of_the_bone_the_other_rods_and_the_skin() {
+        let bone = Bone {
+            radius_m: 0.01,
+            offset_m: [0.0, 0.01],
+        };
+        let rod = |r: f64, x: f64, y: f64| Bone {
+            radius_m: r,
+            offset_m: [x, y],
+        };
+        let limb = |rods: Vec<Bone>, layers: Vec<f64>| LimbGeometry {
+            rods,
+            skin_layers_m: layers,
+            ..LimbGeometry::cylinder(0.05, 0.2, Some(bone))
+        };
+        let fails = |g: LimbGeometry, what: &str| {
+            let e = g.validate().expect_err(what).to_string();
+            assert!(e.contains(what), "{e}");
+        };
+        // Bone clearance: centres 20 mm apart, radii 10 + 5 mm leave 5 mm; 17 mm leave 2 mm.
+        assert!(
+            limb(vec![rod(0.005, 0.0, -0.01)], vec![])
+                .validate()
+                .is_ok()
+        );
+        fails(limb(vec![rod(0.005, 0.0, -0.007)], vec![]), "of the bone");
+        // The skin: the rod's edge at 47 mm leaves 3 mm; at 48 mm, 2 mm; with a 1 mm layer
+        // the 47 mm edge leaves 2 mm under the layer.
+        assert!(
+            limb(vec![rod(0.005, 0.042, 0.0)], vec![])
+                .validate()
+                .is_ok()
+        );
+        fails(limb(vec![rod(0.005, 0.043, 0.0)], vec![]), "to the skin");
+        fails(
+            limb(vec![rod(0.005, 0.042, 0.0)], vec![0.001]),
+            "to the skin",
+        );
+        // Another rod: centres 14 mm apart, radii 5 + 5 mm leave 4 mm; 12 mm leave 2 mm.
+        let pair = |gap: f64| vec![rod(0.005, 0.03, -0.01), rod(0.005, 0.03 - gap, -0.01)];
+        assert!(limb(pair(0.014), vec![]).validate().is_ok());
+        fails(limb(pair(0.012), vec![]), "of rod 1");
+        fails(
+            limb(vec![rod(0.0, 0.03, 0.0)], vec![]),
+            "radius must be > 0",
+        );
+        // A rod is not soft tissue: its centre and a point 4.9 mm from it are outside it.
+        let g = limb(vec![rod(0.005, 0.03, -0.01)], vec![]);
+        assert!(!g.contains_m([0.03, -0.01, 0.1]) && !g.contains_m([0.0349, -0.01, 0.1]));
+        assert!(g.contains_m([0.0351, -0.01, 0.1]));
+        assert_eq!(g.rod_at(0.03, -0.0149), Some(0));
+    }
+
     #[test]
     fn a_point_is_in_the_tissue_between_skin_bone_and_ends() {
         let bone = Bone {

@@ -644,6 +644,18 @@ pub fn mesh_limb(
     mesh_limb_graded(g, footprints, element_size_m, EdgeGrading::Linear)
 }
 
+/// The rods' regions: each tetrahedron whose corners' centroid lies inside rod j (in x, y: the
+/// rods are parallel to the axis) takes region `1 + layers + j`, after the skin layers'.
+fn mark_rods(g: &LimbGeometry, nodes: &[[f64; 3]], corners: &[[usize; 4]], regions: &mut [u32]) {
+    let first = 1 + g.skin_layers_m.len() as u32;
+    for (region, tet) in regions.iter_mut().zip(corners) {
+        let [x, y] = [0, 1].map(|c| tet.iter().map(|&v| nodes[v][c]).sum::<f64>() / 4.0);
+        if let Some(j) = g.rod_at(x, y) {
+            *region = first + j as u32;
+        }
+    }
+}
+
 /// [`mesh_limb`] with the layers graded towards the footprints' edges as `edge_grading` says.
 pub fn mesh_limb_graded(
     g: &LimbGeometry,
@@ -672,9 +684,10 @@ pub fn mesh_limb_graded(
     let faces = named_boundary_faces(g, footprints, (&section, zs.len()), &nodes, &tets)?;
     snap_to_surfaces(g, &faces, &mut nodes);
     // prism_tets' order: each z-layer's triangles in turn, three tetrahedra each.
-    let regions = (0..zs.len() - 1)
+    let mut regions: Vec<u32> = (0..zs.len() - 1)
         .flat_map(|_| section.regions.iter().flat_map(|&r| [r; 3]))
         .collect();
+    mark_rods(g, &nodes, &corners, &mut regions);
     let mesh = TetMesh {
         regions,
         nodes,
@@ -926,6 +939,66 @@ mod tests {
                     assert!((e - 1.0).abs() < 1e-12, "node {n} off the ellipse: {e}");
                 }
             }
+        }
+    }
+
+    /// The elements of region `r`: their volume, and the centroid of that volume in (x, y).
+    fn region_volume(m: &TetMesh, r: u32) -> (f64, [f64; 2]) {
+        let (mut v, mut c) = (0.0, [0.0; 2]);
+        for (t, _) in m.tets.iter().zip(&m.regions).filter(|(_, g)| **g == r) {
+            let dv = volume6(&m.nodes, &[t[0], t[1], t[2], t[3]]) / 6.0;
+            v += dv;
+            for (k, ck) in c.iter_mut().enumerate() {
+                *ck += dv * (0..4).map(|i| m.nodes[t[i]][k]).sum::<f64>() / 4.0;
+            }
+        }
+        (v, c.map(|ck| ck / v))
+    }
+
+    #[test]
+    fn a_rod_takes_the_elements_inside_it_and_converges_to_its_cylinder() {
+        // The fibula beside the tibia of `leg_with_tibia`: 7 mm radius at (24, -2) mm, under a
+        // skin layer of 2 mm. Its elements' volume against pi r^2 L, and their centroid
+        // against the rod's axis, as the mesh refines.
+        let mut g = leg_with_tibia(0.004);
+        g.skin_layers_m = vec![0.002];
+        let rod = Bone {
+            radius_m: 0.007,
+            offset_m: [0.024, -0.002],
+        };
+        g.rods = vec![rod];
+        let exact = PI * 0.007f64.powi(2) * g.length_m;
+        let mut errors = Vec::new();
+        for h in [0.016, 0.011, 0.008, 0.0055] {
+            let m = mesh_limb(&g, &[], h).unwrap();
+            let (v, c) = region_volume(&m, 2);
+            // The rod's region holds only elements whose centroid is inside it: none reaches
+            // further than an element from its axis.
+            for (t, _) in m.tets.iter().zip(&m.regions).filter(|(_, r)| **r == 2) {
+                for &n in &t[..4] {
+                    let p = m.nodes[n];
+                    assert!(
+                        (p[0] - 0.024).hypot(p[1] + 0.002) < 0.007 + 1.5 * h,
+                        "{p:?}"
+                    );
+                }
+            }
+            let off = (c[0] - 0.024).hypot(c[1] + 0.002);
+            errors.push((h, v / exact - 1.0, off));
+        }
+        // Measured: -7.4 %, -3.1 %, +1.0 %, +0.8 % and 0.46, 0.16, 0.06, 0.06 mm; each held to
+        // about twice its own figure, so a rod that loses its elements shows.
+        let held = [
+            (0.15, 0.0009),
+            (0.06, 0.0003),
+            (0.02, 0.00012),
+            (0.016, 0.00012),
+        ];
+        for ((h, dv, off), (dv_max, off_max)) in errors.iter().zip(held) {
+            assert!(
+                dv.abs() < dv_max && *off < off_max,
+                "h = {h}: volume {dv:+.4}, centroid {off:.2e} m"
+            );
         }
     }
 
