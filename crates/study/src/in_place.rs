@@ -253,7 +253,8 @@ impl ResolvedStudy {
                 }
                 if without_index(path) == "tissue.retardation_time" {
                     fe.retardation_s = s.scalar::<Time>(bounds::RETARDATION_TIME)?;
-                } else if fe.imported.is_some() || !fe.skin_layers.is_empty() {
+                } else if fe.imported.is_some() || !fe.skin_layers.is_empty() || !fe.rods.is_empty()
+                {
                     return Err(structure(
                         "each region of the mesh takes E unless it sets its own",
                     ));

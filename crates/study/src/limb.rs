@@ -283,12 +283,12 @@ pub(crate) fn imported_mesh(
         if let Some(u) = &t.mesh_unit {
             return Err(cx.err(u.span(), "tissue.mesh_unit", "belongs to a `mesh_file`"));
         }
-        if let Some(r) = t.regions.iter().find(|r| r.thickness.is_none()) {
+        if let Some(r) = (t.regions.iter()).find(|r| r.thickness.is_none() && r.radius.is_none()) {
             return Err(cx.err(
                 r.name.span(),
                 "tissue.regions",
-                "on cuffsim's own mesh a region is a layer under the skin: give its \
-                 `thickness` (or name a volume group of a `mesh_file`)",
+                "on cuffsim's own mesh a region is a layer under the skin or a rod: give its \
+                 `thickness` or its `radius` (or name a volume group of a `mesh_file`)",
             ));
         }
         return Ok(None);
@@ -298,6 +298,13 @@ pub(crate) fn imported_mesh(
             th.span(),
             "tissue.regions.thickness",
             "a mesh file's regions are its own volume groups: leave out `thickness`",
+        ));
+    }
+    if let Some(r) = t.regions.iter().find_map(|r| r.radius.as_ref()) {
+        return Err(cx.err(
+            r.span(),
+            "tissue.regions.radius",
+            "a mesh file's regions are its own volume groups: leave out `radius`",
         ));
     }
     let unit_m = file_unit(

@@ -57,6 +57,8 @@ impl RunError {
                 e,
                 venous::VenousError::Outside(..)
                     | venous::VenousError::SinusOutside(..)
+                    | venous::VenousError::InRod(..)
+                    | venous::VenousError::SinusInRod(..)
                     | venous::VenousError::NotRefilled { .. }
                     | venous::VenousError::Sensing { .. }
             ),

@@ -575,11 +575,17 @@ material_table! {
 #[serde(deny_unknown_fields)]
 pub struct RegionMaterial {
     /// The region's name: a physical volume group of the mesh file, or on cuffsim's own mesh a
-    /// layer under the skin (with `thickness`).
+    /// layer under the skin (with `thickness`) or a stiff rod (with `radius`).
     pub name: Sp<String>,
     /// cuffsim's own mesh (3D): the thickness of this layer under the skin, the entries listed
     /// from the skin inward (the skin, the fat); the tissue below the last is `[tissue]`'s.
     pub thickness: Option<SpQ<Length>>,
+    /// cuffsim's own mesh (3D): the radius of a stiff rod parallel to the limb's axis through
+    /// the soft tissue (a second bone, the fibula). The elements whose centroid lies inside it
+    /// take this region's material, so its volume is its elements' (docs/guide/limbs.md).
+    pub radius: Option<SpQ<Length>>,
+    /// A rod's offset (x, y) from the limb's axis (with `radius`; default centred).
+    pub offset: Option<Sp<Vec<Quantity<Length>>>>,
 }
 }
 

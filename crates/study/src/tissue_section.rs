@@ -264,7 +264,8 @@ fn resolve_fe(
     }
     let footprints = footprints(cx, bands, imported.as_deref());
     let (geometry, layers) = skin_layers(cx, t, kind, geometry, &base)?;
-    let layer_laws = layers.iter().map(|l| l.1.1.clone());
+    let (geometry, rods) = rods(cx, t, kind, geometry, &base)?;
+    let layer_laws = (layers.iter().chain(&rods)).map(|l| l.1.1.clone());
     let (imported, laws) = match imported {
         None => (
             None,
@@ -286,7 +287,7 @@ fn resolve_fe(
     {
         let all = imported.as_ref().map_or_else(
             || {
-                let layers = layers.iter().map(|l| l.1.0);
+                let layers = layers.iter().chain(&rods).map(|l| l.1.0);
                 std::iter::once(material).chain(layers).collect()
             },
             |i| i.materials.clone(),
@@ -319,6 +320,9 @@ fn resolve_fe(
         skin_layers: (layers.into_iter())
             .map(|(name, (material, _))| SkinLayer { name, material })
             .collect(),
+        rods: (rods.into_iter())
+            .map(|(name, (material, _))| SkinLayer { name, material })
+            .collect(),
         load_range_pa,
         large_strain,
     })
@@ -339,6 +343,13 @@ fn skin_layers(
     let mut thicknesses = Vec::new();
     for r in t.regions.iter().filter(|r| r.thickness.is_some()) {
         let name = r.name.get_ref();
+        if let Some(radius) = &r.radius {
+            return Err(cx.err(
+                radius.span(),
+                "tissue.regions.radius",
+                format!("region `{name}` is a layer (it has a `thickness`): a rod has a `radius` instead"),
+            ));
+        }
         if layers.iter().any(|l| l.0 == *name) {
             return Err(cx.err(
                 r.name.span(),
@@ -370,6 +381,57 @@ fn skin_layers(
         cx.err(span, "tissue.regions.thickness", e.to_string())
     })?;
     Ok((geometry, layers))
+}
+
+/// The stiff rods of cuffsim's own mesh: `[[tissue.regions]]` entries with a `radius` (and
+/// an `offset`), each a material of its own (resolved as a layer's), on the geometry for the
+/// mesher after the layers (so their regions follow the layers'). Each is checked on the limb
+/// as it is added, so an error names the rod at fault.
+fn rods(
+    cx: &Ctx<'_>,
+    t: &TissueSection,
+    kind: MaterialKind,
+    mut geometry: LimbGeometry,
+    base: &Resolved,
+) -> Result<(LimbGeometry, Vec<(String, Resolved)>), InputError> {
+    let mut rods: Vec<(String, Resolved)> = Vec::new();
+    for r in &t.regions {
+        let name = r.name.get_ref();
+        let Some(radius) = &r.radius else {
+            if let Some(o) = &r.offset {
+                return Err(cx.err(o.span(), "tissue.regions.offset", "given without `radius`"));
+            }
+            continue;
+        };
+        if *t.model.get_ref() != TissueKind::Fe {
+            return Err(cx.err(
+                radius.span(),
+                "tissue.regions.radius",
+                "a rod is meshed in 3D only: use model = \"fe\"",
+            ));
+        }
+        if rods.iter().any(|l| l.0 == *name) {
+            return Err(cx.err(
+                r.name.span(),
+                "tissue.regions.name",
+                format!("region `{name}` is listed twice"),
+            ));
+        }
+        let offset = (r.offset.as_ref())
+            .map(|o| lengths(cx, o, "tissue.regions.offset", 2))
+            .transpose()?
+            .unwrap_or(vec![0.0, 0.0]);
+        geometry.rods.push(Bone {
+            radius_m: cx.check(radius, "tissue.regions.radius", Bound::Positive)?,
+            offset_m: [offset[0], offset[1]],
+        });
+        geometry.validate().map_err(|e| {
+            let why = format!("region `{name}`: {e}");
+            cx.err(radius.span(), "tissue.regions.radius", why)
+        })?;
+        rods.push((name.clone(), region_material(cx, kind, r, base)?));
+    }
+    Ok((geometry, rods))
 }
 
 /// The bone of cuffsim's mesh (checked on the limb) and the supports: without a bone an end

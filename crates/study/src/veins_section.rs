@@ -155,8 +155,8 @@ fn in_the_tissue(
                 "veins.lines.points",
                 format!(
                     "line `{}` leaves the tissue {:.1} mm from its distal end, at {}: keep it \
-                     inside the skin, off the bone and between the limb's ends, or give \
-                     `outside_tissue = true`",
+                     inside the skin, off the bone and the rods and between the limb's ends, or \
+                     give `outside_tissue = true`",
                     line.name,
                     s_m * 1e3,
                     mm(line.stations_m[i])
@@ -174,7 +174,7 @@ fn in_the_tissue(
                 "veins.sinuses.point",
                 format!(
                     "sinus `{}`'s centre {} lies outside the tissue: keep it inside the skin, \
-                     off the bone and between the limb's ends",
+                     off the bone and the rods and between the limb's ends",
                     given.name.get_ref(),
                     mm(p)
                 ),

@@ -53,6 +53,10 @@ pub struct FeTissue {
     /// `material`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub skin_layers: Vec<SkinLayer>,
+    /// cuffsim's own mesh: the stiff rods in the soft tissue (`geometry.rods`, the fibula),
+    /// each's name and material; their regions follow the skin layers'.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rods: Vec<SkinLayer>,
     /// The hyperelastic law of each region (None: the linear material). `material` and the
     /// imported regions' materials are then its small-strain linearisation.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -113,6 +117,7 @@ impl FeTissue {
             Some(i) => i.materials.clone(),
             None => std::iter::once(self.material)
                 .chain(self.skin_layers.iter().map(|l| l.material))
+                .chain(self.rods.iter().map(|l| l.material))
                 .collect(),
         }
     }
@@ -159,8 +164,8 @@ impl LargeStrainFe {
     }
 }
 
-/// A layer under the skin of cuffsim's own mesh: its name (`[[tissue.regions]]`'s) and
-/// material.
+/// A region of cuffsim's own mesh (a layer under the skin, or a rod): its name
+/// (`[[tissue.regions]]`'s) and material.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SkinLayer {
     /// The region's name.

@@ -25,6 +25,17 @@ pub enum StationError {
         /// The station, 0-based.
         station: usize,
     },
+    /// Station `station` of line `line` lies in an element of a rod (an input problem): the
+    /// rod's stress is not the soft tissue's a vein reads.
+    #[error("station {station} of line {line} lies in rod `{rod}`")]
+    InRod {
+        /// The line, 0-based.
+        line: usize,
+        /// The station, 0-based.
+        station: usize,
+        /// The rod's name.
+        rod: String,
+    },
     /// The large-strain tissue gave no state at a sample.
     #[error("the large-strain tissue's stress at the vein stations at t = {time_s:.6} s: {why}")]
     Tissue {
@@ -54,6 +65,8 @@ pub enum StationTissue<'a> {
     /// scale s = E_ref / E (every modulus proportional to E: the stress under p on E is the
     /// one under s p on E_ref, over s).
     LargeStrain {
+        /// The tissue (its regions).
+        fe: &'a FeTissue,
         /// The model, trained at E_ref.
         model: &'a ReducedModel,
         /// The tissue the cycle ran on: the model's surfaces at the run's load scale.
@@ -91,6 +104,48 @@ impl<'a> StationTissue<'a> {
         }
     }
 
+    /// The first station of `lines` that lies in a rod's element, as its error: a vein reads
+    /// the soft tissue's stress, never a bone's.
+    fn in_rod(&self, lines: &[&[[f64; 3]]]) -> Result<(), StationError> {
+        type Regions<'r> = Box<dyn Fn(&[[f64; 3]]) -> Vec<Option<usize>> + 'r>;
+        let (fe, regions): (&FeTissue, Regions<'_>) = match self {
+            StationTissue::Linear { fe, mesh, .. } => (
+                fe,
+                Box::new(|points| {
+                    (points.iter())
+                        .map(|&p| mesh.locate(p).map(|at| mesh.region(at.element)))
+                        .collect()
+                }),
+            ),
+            StationTissue::LargeStrain { fe, model, .. } => (
+                fe,
+                Box::new(|points| {
+                    let found = model.probes(points).unwrap_or_default();
+                    found
+                        .iter()
+                        .map(|p| p.as_ref().map(|p| p.region()))
+                        .collect()
+                }),
+            ),
+            StationTissue::Unloaded => return Ok(()),
+        };
+        if fe.rods.is_empty() {
+            return Ok(());
+        }
+        let first = 1 + fe.skin_layers.len();
+        for (line, stations) in lines.iter().enumerate() {
+            let found = regions(stations).into_iter().enumerate();
+            if let Some((station, r)) = found
+                .filter_map(|(i, r)| Some((i, r?)))
+                .find(|x| x.1 >= first)
+            {
+                let rod = fe.rods[r - first].name.clone();
+                return Err(StationError::InRod { line, station, rod });
+            }
+        }
+        Ok(())
+    }
+
     /// The mean tissue pressure at every station of every line of `lines` at every sample of
     /// `traj`, Pa: per line, per sample, per station.
     pub fn mean_pressures(
@@ -98,6 +153,7 @@ impl<'a> StationTissue<'a> {
         lines: &[&[[f64; 3]]],
         traj: &Trajectory,
     ) -> Result<Vec<Vec<Vec<f64>>>, StationError> {
+        self.in_rod(lines)?;
         match self {
             StationTissue::Linear {
                 fe,
@@ -109,9 +165,9 @@ impl<'a> StationTissue<'a> {
                     linear_pressures(fe, mesh, (phi, *pressure), (l, stations), traj)
                 })
                 .collect(),
-            StationTissue::LargeStrain { model, response } => {
-                large_strain_pressures(model, response, lines, traj)
-            }
+            StationTissue::LargeStrain {
+                model, response, ..
+            } => large_strain_pressures(model, response, lines, traj),
             StationTissue::Unloaded => Ok((lines.iter())
                 .map(|stations| vec![vec![0.0; stations.len()]; traj.time_s.len()])
                 .collect()),
@@ -129,6 +185,7 @@ impl<'a> StationTissue<'a> {
         lines: &[&[[f64; 3]]],
         footprints: usize,
     ) -> Result<Vec<Vec<Vec<f64>>>, StationError> {
+        self.in_rod(lines)?;
         match self {
             StationTissue::Linear {
                 fe,
@@ -138,9 +195,9 @@ impl<'a> StationTissue<'a> {
             } => (lines.iter().enumerate())
                 .map(|(l, stations)| linear_per_pascal(fe, mesh, (phi, *pressure), (l, stations)))
                 .collect(),
-            StationTissue::LargeStrain { model, response } => {
-                large_strain_per_pascal(model, response, lines, footprints)
-            }
+            StationTissue::LargeStrain {
+                model, response, ..
+            } => large_strain_per_pascal(model, response, lines, footprints),
             StationTissue::Unloaded => Ok((lines.iter())
                 .map(|stations| vec![vec![0.0; footprints]; stations.len()])
                 .collect()),

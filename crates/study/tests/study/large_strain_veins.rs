@@ -40,6 +40,7 @@ fn a_stations_external_pressure_is_the_large_strain_models_mean_pressure_there()
     let (model, response) = (run.model, run.response);
     let veins: &ResolvedVeins = study.veins.as_ref().unwrap();
     let tissue = StationTissue::LargeStrain {
+        fe: large_strain.tissue(),
         model: &model,
         response: std::borrow::Cow::Borrowed(&response),
     };

@@ -205,6 +205,12 @@ pub fn unit_tissue(fe: &FeTissue) -> FeTissue {
                 material: unit(&l.material),
             })
             .collect(),
+        rods: (fe.rods.iter())
+            .map(|l| SkinLayer {
+                name: l.name.clone(),
+                material: unit(&l.material),
+            })
+            .collect(),
         ..fe.clone()
     }
 }

@@ -90,6 +90,7 @@ impl TissueModel for LargeStrainFe {
     fn stations<'a>(&'a self, cycle: &'a Cycle) -> Option<StationTissue<'a>> {
         let ls = cycle.large_strain.as_ref()?;
         Some(StationTissue::LargeStrain {
+            fe: self.tissue(),
             model: &ls.model,
             response: Cow::Borrowed(&ls.response),
         })
@@ -127,6 +128,7 @@ impl TissueModel for LargeStrainFe {
     ) -> Option<StationTissue<'a>> {
         let (model, response) = shared.model(self)?;
         Some(StationTissue::LargeStrain {
+            fe: self.tissue(),
             model,
             response: Cow::Owned(response),
         })

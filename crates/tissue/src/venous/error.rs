@@ -43,6 +43,15 @@ pub enum VenousError {
     /// A sinus' centre outside the tissue (input: its point).
     #[error("sinus `{0}`: its point lies outside the tissue")]
     SinusOutside(String),
+    /// A station in a rod's elements (input: the line's points, or the rod): the name, the
+    /// arc length and point as [`VenousError::Outside`]'s, then the rod's name.
+    #[error(
+        "vein line `{0}` passes through rod `{5}` at {1:.4} m from its distal end, at ({2:.4}, {3:.4}, {4:.4}) m: the mesh gives the rod every element whose centroid lies inside it, so keep a vein an element's size clear of it or refine the mesh"
+    )]
+    InRod(String, f64, f64, f64, f64, String),
+    /// A sinus' centre in a rod's elements (input: its point): the sinus, the rod.
+    #[error("sinus `{0}`: its point lies in rod `{1}`'s elements")]
+    SinusInRod(String, String),
     /// The network's flow failed even on small steps.
     #[error(
         "the vein network could not be stepped past t = {time_s:.6} s: {source}{}",

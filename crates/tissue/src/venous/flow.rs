@@ -12,11 +12,44 @@ use cuffsim_dynamics::Trajectory;
 use cuffsim_veins::{Settings, VeinFlow};
 use std::time::Instant;
 
-/// Station `i` of `line` lies outside the tissue: the error naming its arc length and point.
-fn outside(line: &VeinLine, i: usize) -> VenousError {
-    let p = line.stations_m[i];
-    let s = (i as f64 + 0.5) * line.vein.length_m / line.stations_m.len() as f64;
-    VenousError::Outside(line.name.clone(), s, p[0], p[1], p[2])
+/// The error of a station the tissue could not read, naming the line (its arc length and
+/// point) or the sinus: `inside` the lines asked of the tissue, before the sinus centres.
+pub(super) fn station_error(
+    veins: &ResolvedVeins,
+    inside: &[usize],
+    e: StationError,
+) -> VenousError {
+    let sinus = |k: usize| {
+        let mut centres = veins.nodes.iter().filter(|n| n.point_m.is_some());
+        centres
+            .nth(k - inside.len())
+            .expect("a sinus centre")
+            .name
+            .clone()
+    };
+    let at = |line: usize, i: usize| {
+        let line = &veins.lines[inside[line]];
+        let p = line.stations_m[i];
+        let s = (i as f64 + 0.5) * line.vein.length_m / line.stations_m.len() as f64;
+        (line.name.clone(), s, p)
+    };
+    match e {
+        StationError::Outside { line, .. } if line >= inside.len() => {
+            VenousError::SinusOutside(sinus(line))
+        }
+        StationError::InRod { line, rod, .. } if line >= inside.len() => {
+            VenousError::SinusInRod(sinus(line), rod)
+        }
+        StationError::Outside { line, station } => {
+            let (name, s, p) = at(line, station);
+            VenousError::Outside(name, s, p[0], p[1], p[2])
+        }
+        StationError::InRod { line, station, rod } => {
+            let (name, s, p) = at(line, station);
+            VenousError::InRod(name, s, p[0], p[1], p[2], rod)
+        }
+        StationError::Tissue { time_s, why } => VenousError::Tissue { time_s, why },
+    }
 }
 
 /// The vein flow of a run: each line's figures and series, and the network's clinical figures.
@@ -129,15 +162,8 @@ pub(super) fn external_pressures(
 ) -> Result<Vec<Vec<Vec<f64>>>, VenousError> {
     let (inside, centres) = asked_of_tissue(veins);
     let points = tissue_points(veins, &inside, &centres);
-    let sinuses: Vec<&super::lines::VeinNode> =
-        veins.nodes.iter().filter(|n| n.point_m.is_some()).collect();
-    let mut asked = tissue.mean_pressures(&points, traj).map_err(|e| match e {
-        StationError::Outside { line, .. } if line >= inside.len() => {
-            VenousError::SinusOutside(sinuses[line - inside.len()].name.clone())
-        }
-        StationError::Outside { line, station } => outside(&veins.lines[inside[line]], station),
-        StationError::Tissue { time_s, why } => VenousError::Tissue { time_s, why },
-    })?;
+    let mut asked =
+        (tissue.mean_pressures(&points, traj)).map_err(|e| station_error(veins, &inside, e))?;
     let mut at_centres = asked.split_off(inside.len()).into_iter();
     let mut asked = asked.into_iter();
     let mut out: Vec<Vec<Vec<f64>>> = (veins.lines.iter())

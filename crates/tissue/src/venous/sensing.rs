@@ -24,7 +24,7 @@ use super::cycles::TimedCycle;
 use super::error::VenousError;
 use super::flow::{asked_of_tissue, external_pressures, run_on_external, tissue_points};
 use super::lines::ResolvedVeins;
-use crate::stations::{StationError, StationTissue};
+use crate::stations::StationTissue;
 use cuffsim_dynamics::series::interpolate;
 use cuffsim_dynamics::{BladderSeries, Trajectory};
 use cuffsim_pneumatics::PA_PER_MMHG;
@@ -105,13 +105,8 @@ pub fn sense_weights(
 ) -> Result<Vec<SenseWeights>, VenousError> {
     let (inside, centres) = asked_of_tissue(veins);
     let points = tissue_points(veins, &inside, &centres);
-    let per_pa = tissue.per_pascal(&points, bladders).map_err(|e| match e {
-        StationError::Outside { .. } => VenousError::Tissue {
-            time_s: 0.0,
-            why: e.to_string(),
-        },
-        StationError::Tissue { time_s, why } => VenousError::Tissue { time_s, why },
-    })?;
+    let per_pa = (tissue.per_pascal(&points, bladders))
+        .map_err(|e| super::flow::station_error(veins, &inside, e))?;
     let (line_fields, centre_fields) = per_pa.split_at(inside.len());
     Ok((0..bladders)
         .map(|b| {
