@@ -470,6 +470,130 @@ fn bad_keys_around_the_network_are_refused() {
     );
 }
 
+/// The sequential sleeve on the calf with its fibula (studies/calf-sequential-fibula.toml: a
+/// rod of 5.5 mm at 30 MPa beside the tibia) lands where docs/validation.md says, and the rod
+/// stiffens the leg as a bone must: on the coarse mesh and two cycles each bladder's own
+/// compliance falls by 11.2-12.6 % against the one-bone calf's (held to 4-40 %), while the
+/// veins' figures move by at most 2.4 % (the peak velocity ratio; held to 0.8-7 %). A rod that
+/// took no elements, or the tissue's material, would leave the compliance as it was and fail.
+/// On the large-strain tissue (neo-Hookean, the rod too) the expelled volume lands 0.33 % above
+/// the linear tissue's (held to 1 %).
+#[test]
+fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let net = network();
+    let (fibula, resolved) = run(
+        dir.path(),
+        "fibula.toml",
+        &calf("calf-sequential-fibula.toml", &net, &[]),
+    );
+    let (one, _) = run(
+        dir.path(),
+        "one.toml",
+        &calf("calf-sequential.toml", &net, &[]),
+    );
+    let rods = &resolved["tissue"]["rods"];
+    assert_eq!(rods[0]["name"].as_str(), Some("fibula"), "{rods}");
+    let own = |name: &str| -> Vec<f64> {
+        let (_, rows) =
+            crate::common::read_csv(&dir.path().join(format!("out-{name}/compliance.csv")));
+        (rows.iter().enumerate())
+            .map(|(k, r)| r[k + 1].parse().unwrap())
+            .collect()
+    };
+    for (k, (c, c1)) in own("fibula.toml").iter().zip(own("one.toml")).enumerate() {
+        let less = 1.0 - c / c1;
+        println!(
+            "bladder {}: compliance {less:.4} less with the fibula",
+            k + 1
+        );
+        assert!(
+            (0.04..0.40).contains(&less),
+            "bladder {}: {less:.4} less",
+            k + 1
+        );
+    }
+    let (c, c1) = (&fibula["venous_clinical"], &one["venous_clinical"]);
+    let f = |c: &Value, k: &str| c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"));
+    for (k, v) in [
+        ("expelled_volume_ml", 32.91),
+        ("refill_time_s", 14.30),
+        ("volume_refill_time_s", 33.43),
+        ("peak_velocity_ratio", 2.805),
+        ("ejection_fraction", 0.644),
+    ] {
+        near(k, f(c, k), v, 0.02);
+    }
+    let faster = f(c, "peak_velocity_ratio") / f(c1, "peak_velocity_ratio") - 1.0;
+    assert!((0.008..0.07).contains(&faster), "peak ratio {faster:+.4}");
+    let large = calf(
+        "calf-sequential-fibula.toml",
+        &net,
+        &[(
+            "model = \"fe\"",
+            "model = \"fe\"\nmaterial = \"neo_hookean\"",
+        )],
+    );
+    let (ls, _) = run(dir.path(), "ls.toml", &large);
+    assert!(ls["large_strain"].is_object(), "a large-strain run");
+    let e = |s: &Value| f(&s["venous_clinical"], "expelled_volume_ml");
+    near("large-strain expelled", e(&ls), e(&fibula), 0.01);
+}
+
+/// A rod that would not be the model's fibula is refused before anything runs, naming the key
+/// (or the vein it would swallow) and what is wrong: over a vein, against the bone, a rod and a
+/// layer at once, neither, and on the axisymmetric tissue.
+#[test]
+fn bad_rods_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = calf("calf-sequential-fibula.toml", &network(), &[]);
+    let cases = [
+        (
+            (
+                "offset = [\"27 mm\", \"-2 mm\"]",
+                "offset = [\"22 mm\", \"-6 mm\"]",
+            ),
+            "veins.lines.points",
+            "line `peroneal_2` leaves the tissue",
+        ),
+        (
+            (
+                "offset = [\"27 mm\", \"-2 mm\"]",
+                "offset = [\"12 mm\", \"5 mm\"]",
+            ),
+            "tissue.regions.radius",
+            "comes within 0.0 mm of the bone",
+        ),
+        (
+            (
+                "radius = \"5.5 mm\",",
+                "radius = \"5.5 mm\", thickness = \"2 mm\",",
+            ),
+            "tissue.regions.radius",
+            "a rod has a `radius` instead",
+        ),
+        (
+            ("radius = \"5.5 mm\", ", ""),
+            "tissue.regions",
+            "give its `thickness` or its `radius`",
+        ),
+        (
+            ("radius = \"5.5 mm\", ", "radius = \"7 mm\", "),
+            "tissue.regions.radius",
+            "to the skin",
+        ),
+    ];
+    for (k, ((from, to), key, message)) in cases.into_iter().enumerate() {
+        assert!(study.contains(from), "case {k}");
+        let file = write(
+            dir.path(),
+            &format!("rod{k}.toml"),
+            &study.replacen(from, to, 1),
+        );
+        refused_run(dir.path(), &file, key, message, &format!("rod case {k}"));
+    }
+}
+
 /// The sequential device on the large-strain tissue (`material = "neo_hookean"`, the same E and
 /// nu) runs as the linear one does and lands beside it, as docs/validation.md says: the calf's
 /// strain (up to 12 %) is where the two laws part only slightly, and the veins' figures are the

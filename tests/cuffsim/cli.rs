@@ -1023,7 +1023,7 @@ fn skin_layer_inputs_are_located_errors() {
     rejected(
         &set(&s, "tissue", "regions", &format!("[{}]", layer(""))),
         "tissue.regions",
-        &["a layer under the skin: give its `thickness`"],
+        &["a layer under the skin or a rod: give its `thickness` or its `radius`"],
     );
     rejected(
         &three.replacen(
@@ -1033,6 +1033,15 @@ fn skin_layer_inputs_are_located_errors() {
         ),
         "tissue.regions.thickness",
         &["its own volume groups"],
+    );
+    rejected(
+        &three.replacen(
+            "{ name = \"fat\",",
+            "{ name = \"fat\", radius = \"5 mm\",",
+            1,
+        ),
+        "tissue.regions.radius",
+        &["its own volume groups", "leave out `radius`"],
     );
     let two = |a: &str, b: &str| {
         format!(
