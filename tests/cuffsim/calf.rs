@@ -471,13 +471,15 @@ fn bad_keys_around_the_network_are_refused() {
 }
 
 /// The sequential sleeve on the calf with its fibula (studies/calf-sequential-fibula.toml: a
-/// rod of 5.5 mm at 30 MPa beside the tibia) lands where docs/validation.md says, and the rod
-/// stiffens the leg as a bone must: on the coarse mesh and two cycles each bladder's own
-/// compliance falls by 11.2-12.6 % against the one-bone calf's (held to 4-40 %), while the
+/// rod of 5.5 mm of cortical bone beside the tibia) lands where docs/validation.md says, and
+/// the rod stiffens the leg as a bone must: on the coarse mesh and two cycles each bladder's
+/// own compliance falls by 12.6-14.7 % against the one-bone calf's (held to 4-40 %), while the
 /// veins' figures move by at most 2.4 % (the peak velocity ratio; held to 0.8-7 %). A rod that
 /// took no elements, or the tissue's material, would leave the compliance as it was and fail.
-/// On the large-strain tissue (neo-Hookean, the rod too) the expelled volume lands 0.33 % above
-/// the linear tissue's (held to 1 %).
+/// A softer rod spreads a bladder's load less far along the leg (the page's table): at 30 MPa
+/// the ankle bladder's compliance is 2.5 % above the bone's (held to 0.8-7.5 %), and on the
+/// large-strain tissue (neo-Hookean, the rod too, which does not converge at 17 GPa) the
+/// expelled volume lands 0.33 % above the linear tissue's (held to 1 %).
 #[test]
 fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
@@ -516,28 +518,31 @@ fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
     let (c, c1) = (&fibula["venous_clinical"], &one["venous_clinical"]);
     let f = |c: &Value, k: &str| c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"));
     for (k, v) in [
-        ("expelled_volume_ml", 32.91),
-        ("refill_time_s", 14.30),
-        ("volume_refill_time_s", 33.43),
-        ("peak_velocity_ratio", 2.805),
-        ("ejection_fraction", 0.644),
+        ("expelled_volume_ml", 33.13),
+        ("refill_time_s", 14.34),
+        ("volume_refill_time_s", 33.60),
+        ("peak_velocity_ratio", 2.812),
+        ("ejection_fraction", 0.647),
     ] {
         near(k, f(c, k), v, 0.02);
     }
     let faster = f(c, "peak_velocity_ratio") / f(c1, "peak_velocity_ratio") - 1.0;
     assert!((0.008..0.07).contains(&faster), "peak ratio {faster:+.4}");
-    let large = calf(
-        "calf-sequential-fibula.toml",
-        &net,
-        &[(
-            "model = \"fe\"",
-            "model = \"fe\"\nmaterial = \"neo_hookean\"",
-        )],
+    let soft =
+        calf("calf-sequential-fibula.toml", &net, &[]).replacen("\"17000 MPa\"", "\"30 MPa\"", 1);
+    let (linear, _) = run(dir.path(), "soft.toml", &soft);
+    let softer = own("soft.toml")[0] / own("fibula.toml")[0] - 1.0;
+    println!("ankle compliance at 30 MPa: {softer:+.4} against the bone's");
+    assert!((0.008..0.075).contains(&softer), "{softer:+.4}");
+    let large = soft.replacen(
+        "model = \"fe\"",
+        "model = \"fe\"\nmaterial = \"neo_hookean\"",
+        1,
     );
     let (ls, _) = run(dir.path(), "ls.toml", &large);
     assert!(ls["large_strain"].is_object(), "a large-strain run");
     let e = |s: &Value| f(&s["venous_clinical"], "expelled_volume_ml");
-    near("large-strain expelled", e(&ls), e(&fibula), 0.01);
+    near("large-strain expelled", e(&ls), e(&linear), 0.01);
 }
 
 /// A rod that would not be the model's fibula is refused before anything runs, naming the key

@@ -130,16 +130,14 @@ pub struct StressProbe {
 }
 
 impl StressProbe {
-    /// The region (material) of the element the probe lies in.
-    pub fn region(&self) -> usize {
-        self.region
-    }
-}
-
-impl StressProbe {
     /// Where the point is.
     pub fn location(&self) -> &PointInElement {
         &self.at
+    }
+
+    /// The region (material) of the element the probe lies in.
+    pub fn region(&self) -> usize {
+        self.region
     }
 }
 
