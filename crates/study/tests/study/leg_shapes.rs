@@ -223,3 +223,43 @@ fn skin_layers_on_cuffsims_mesh_match_the_layered_gmsh_mesh() {
     assert!(entry < 0.02 && diagonal < 0.02, "{entry} {diagonal}");
     assert!(one_region > 0.1, "{one_region}");
 }
+
+/// A vein reads the soft tissue's stress, never a rod's: on the calf with its fibula (coarse
+/// mesh) a point just outside the fibula's circle but inside an element the mesh gives the
+/// rod passes the geometric check of a study's points (`LimbGeometry::contains_m`), and the
+/// tissue refuses it when it is read, naming the rod; a point in the muscle is read. The point
+/// is found by hand: a corner of a rod element at least 1 mm outside the circle, moved a fifth
+/// of the way towards the element's centroid (inside the straight-sided tetrahedron).
+#[test]
+fn a_station_in_a_rods_elements_is_refused_by_name() {
+    use cuffsim_tissue::stations::{StationError, StationTissue};
+    let fe = study(
+        "calf-sequential-fibula.toml",
+        &[("mesh = \"default\"", "mesh = \"coarse\"")],
+    );
+    let rod = fe.geometry.rods[0];
+    let mesh = fe.tet_mesh().unwrap();
+    let off = |p: [f64; 3]| (p[0] - rod.offset_m[0]).hypot(p[1] - rod.offset_m[1]);
+    let inside_rod_element = (mesh.tets.iter().zip(&mesh.regions))
+        .filter(|(_, r)| **r == 1)
+        .find_map(|(t, _)| {
+            let corners: Vec<[f64; 3]> = t[..4].iter().map(|&n| mesh.nodes[n]).collect();
+            let centroid: [f64; 3] =
+                std::array::from_fn(|c| corners.iter().map(|p| p[c]).sum::<f64>() / 4.0);
+            let far = corners.iter().find(|p| off(**p) > rod.radius_m + 1e-3)?;
+            let p: [f64; 3] = std::array::from_fn(|c| 0.8 * far[c] + 0.2 * centroid[c]);
+            (off(p) > rod.radius_m && p[2] > 0.01 && p[2] < 0.37).then_some(p)
+        })
+        .expect("a rod element reaching a millimetre beyond the circle");
+    assert!(fe.geometry.contains_m(inside_rod_element));
+    let unit = fe.reduce_at_unit_modulus(false).unwrap();
+    let tissue = StationTissue::linear_at_modulus(&fe, &unit, fe.reference_modulus_pa());
+    let muscle = [-0.02, -0.02, 0.2];
+    assert!(tissue.per_pascal(&[&[muscle]], 3).is_ok());
+    match tissue.per_pascal(&[&[muscle], &[muscle, inside_rod_element]], 3) {
+        Err(StationError::InRod { line, station, rod }) => {
+            assert_eq!((line, station, rod.as_str()), (1, 1, "fibula"));
+        }
+        other => panic!("not refused: {other:?}"),
+    }
+}
