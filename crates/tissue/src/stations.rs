@@ -120,6 +120,7 @@ impl<'a> StationTissue<'a> {
             StationTissue::LargeStrain { fe, model, .. } => (
                 fe,
                 Box::new(|points| {
+                    // A failure to place the probes is reported where the pressures are read.
                     let found = model.probes(points).unwrap_or_default();
                     found
                         .iter()
