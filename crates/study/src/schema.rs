@@ -582,7 +582,7 @@ pub struct RegionMaterial {
     pub thickness: Option<SpQ<Length>>,
     /// cuffsim's own mesh (3D): the radius of a stiff rod parallel to the limb's axis through
     /// the soft tissue (a second bone, the fibula). The elements whose centroid lies inside it
-    /// take this region's material, so its volume is its elements' (docs/guide/limbs.md).
+    /// take this region's material, so its volume is its elements' (docs/guide/legs.md).
     pub radius: Option<SpQ<Length>>,
     /// A rod's offset (x, y) from the limb's axis (with `radius`; default centred).
     pub offset: Option<Sp<Vec<Quantity<Length>>>>,
