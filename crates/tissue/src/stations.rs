@@ -104,49 +104,6 @@ impl<'a> StationTissue<'a> {
         }
     }
 
-    /// The first station of `lines` that lies in a rod's element, as its error: a vein reads
-    /// the soft tissue's stress, never a bone's.
-    fn in_rod(&self, lines: &[&[[f64; 3]]]) -> Result<(), StationError> {
-        type Regions<'r> = Box<dyn Fn(&[[f64; 3]]) -> Vec<Option<usize>> + 'r>;
-        let (fe, regions): (&FeTissue, Regions<'_>) = match self {
-            StationTissue::Linear { fe, mesh, .. } => (
-                fe,
-                Box::new(|points| {
-                    (points.iter())
-                        .map(|&p| mesh.locate(p).map(|at| mesh.region(at.element)))
-                        .collect()
-                }),
-            ),
-            StationTissue::LargeStrain { fe, model, .. } => (
-                fe,
-                Box::new(|points| {
-                    // A failure to place the probes is reported where the pressures are read.
-                    let found = model.probes(points).unwrap_or_default();
-                    found
-                        .iter()
-                        .map(|p| p.as_ref().map(|p| p.region()))
-                        .collect()
-                }),
-            ),
-            StationTissue::Unloaded => return Ok(()),
-        };
-        if fe.rods.is_empty() {
-            return Ok(());
-        }
-        let first = 1 + fe.skin_layers.len();
-        for (line, stations) in lines.iter().enumerate() {
-            let found = regions(stations).into_iter().enumerate();
-            if let Some((station, r)) = found
-                .filter_map(|(i, r)| Some((i, r?)))
-                .find(|x| x.1 >= first)
-            {
-                let rod = fe.rods[r - first].name.clone();
-                return Err(StationError::InRod { line, station, rod });
-            }
-        }
-        Ok(())
-    }
-
     /// The mean tissue pressure at every station of every line of `lines` at every sample of
     /// `traj`, Pa: per line, per sample, per station.
     pub fn mean_pressures(
@@ -154,7 +111,6 @@ impl<'a> StationTissue<'a> {
         lines: &[&[[f64; 3]]],
         traj: &Trajectory,
     ) -> Result<Vec<Vec<Vec<f64>>>, StationError> {
-        self.in_rod(lines)?;
         match self {
             StationTissue::Linear {
                 fe,
@@ -167,8 +123,10 @@ impl<'a> StationTissue<'a> {
                 })
                 .collect(),
             StationTissue::LargeStrain {
-                model, response, ..
-            } => large_strain_pressures(model, response, lines, traj),
+                fe,
+                model,
+                response,
+            } => large_strain_pressures((fe, model), response, lines, traj),
             StationTissue::Unloaded => Ok((lines.iter())
                 .map(|stations| vec![vec![0.0; stations.len()]; traj.time_s.len()])
                 .collect()),
@@ -186,7 +144,6 @@ impl<'a> StationTissue<'a> {
         lines: &[&[[f64; 3]]],
         footprints: usize,
     ) -> Result<Vec<Vec<Vec<f64>>>, StationError> {
-        self.in_rod(lines)?;
         match self {
             StationTissue::Linear {
                 fe,
@@ -197,8 +154,10 @@ impl<'a> StationTissue<'a> {
                 .map(|(l, stations)| linear_per_pascal(fe, mesh, (phi, *pressure), (l, stations)))
                 .collect(),
             StationTissue::LargeStrain {
-                model, response, ..
-            } => large_strain_per_pascal(model, response, lines, footprints),
+                fe,
+                model,
+                response,
+            } => large_strain_per_pascal((fe, model), response, lines, footprints),
             StationTissue::Unloaded => Ok((lines.iter())
                 .map(|stations| vec![vec![0.0; footprints]; stations.len()])
                 .collect()),
@@ -211,6 +170,24 @@ impl<'a> StationTissue<'a> {
 /// sealed bladder senses.
 const UNIT_LOAD_PA: f64 = cuffsim_pneumatics::PA_PER_MMHG;
 
+/// Station `station` of line `line` in an element of `region`: its error when that is a rod
+/// of `fe` (a vein reads the soft tissue's stress, never a bone's).
+fn in_soft_tissue(
+    fe: &FeTissue,
+    (line, station): (usize, usize),
+    region: usize,
+) -> Result<(), StationError> {
+    let first = 1 + fe.skin_layers.len();
+    match region.checked_sub(first).and_then(|j| fe.rods.get(j)) {
+        Some(rod) => Err(StationError::InRod {
+            line,
+            station,
+            rod: rod.name.clone(),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// One line's mean tissue pressure per pascal of contact pressure on each footprint on a
 /// linear tissue: per station, per footprint.
 fn linear_per_pascal(
@@ -222,6 +199,11 @@ fn linear_per_pascal(
     let materials = fe.materials();
     (stations.iter().enumerate())
         .map(|(station, &p)| {
+            if !fe.rods.is_empty()
+                && let Some(at) = mesh.locate(p)
+            {
+                in_soft_tissue(fe, (line, station), mesh.region(at.element))?;
+            }
             let stresses = mesh.stresses_at(&materials, phi, pressure, p);
             let mean = stresses.map(|s| s.iter().map(mean_pressure).collect());
             mean.ok_or(StationError::Outside { line, station })
@@ -233,7 +215,7 @@ fn linear_per_pascal(
 /// from no load to [`UNIT_LOAD_PA`] on each footprint alone. Per line, per station, per
 /// footprint.
 fn large_strain_per_pascal(
-    model: &ReducedModel,
+    (fe, model): (&FeTissue, &ReducedModel),
     response: &LargeStrainResponse,
     lines: &[&[[f64; 3]]],
     footprints: usize,
@@ -261,6 +243,7 @@ fn large_strain_per_pascal(
             (found.into_iter().enumerate())
                 .map(|(station, probe)| {
                     let probe = probe.ok_or(StationError::Outside { line, station })?;
+                    in_soft_tissue(fe, (line, station), probe.region())?;
                     let at = |q: &[f64]| -> Result<f64, StationError> {
                         Ok(mean_pressure(&model.stress_at(&probe, q).map_err(tissue)?) / scale)
                     };
@@ -303,7 +286,7 @@ fn linear_pressures(
 /// reduced coordinates, then -tr(sigma)/3 at each station from that state
 /// ([`ReducedModel::stress_at`]). Per line, per sample, per station.
 fn large_strain_pressures(
-    model: &ReducedModel,
+    (fe, model): (&FeTissue, &ReducedModel),
     response: &LargeStrainResponse,
     lines: &[&[[f64; 3]]],
     traj: &Trajectory,
@@ -316,7 +299,11 @@ fn large_strain_pressures(
                 why: e.to_string(),
             })?;
             (found.into_iter().enumerate())
-                .map(|(station, probe)| probe.ok_or(StationError::Outside { line, station }))
+                .map(|(station, probe)| {
+                    let probe = probe.ok_or(StationError::Outside { line, station })?;
+                    in_soft_tissue(fe, (line, station), probe.region())?;
+                    Ok(probe)
+                })
                 .collect()
         })
         .collect::<Result<_, _>>()?;
