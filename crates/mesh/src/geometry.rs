@@ -217,8 +217,9 @@ impl LimbGeometry {
     }
 
     /// True when the point `p_m` (x, y, z) lies in the soft tissue of the exact limb: between
-    /// its ends, inside the skin and outside the bone and the rods. A mesh of the limb approximates these
-    /// surfaces, so a point within an element's sag of one may still fall outside the mesh.
+    /// its ends, inside the skin and outside the bone and the rods. A mesh of the limb
+    /// approximates these surfaces, so a point within an element's sag of one may still fall
+    /// outside the mesh.
     pub fn contains_m(&self, p_m: [f64; 3]) -> bool {
         let [x, y, z] = p_m;
         if !(z >= 0.0 && z <= self.length_m) {
@@ -243,11 +244,17 @@ impl LimbGeometry {
         zs.into_iter().filter(|&z| z > 0.0 && z < l).collect()
     }
 
-    /// Skin points (theta, z) on a grid fine enough for extremes and checks: every degree,
-    /// and every z knot, the ends and 64 heights between.
-    fn sample_grid(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+    /// The heights the checks sample: every z knot, the ends and 64 heights between.
+    fn sample_heights(&self) -> Vec<f64> {
         let mut zs: Vec<f64> = (0..=64).map(|i| self.length_m * i as f64 / 64.0).collect();
         zs.extend(self.z_knots());
+        zs
+    }
+
+    /// Skin points (theta, z) on a grid fine enough for extremes and checks: every degree, at
+    /// [`LimbGeometry::sample_heights`].
+    fn sample_grid(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let zs = self.sample_heights();
         (0..360).flat_map(move |i| {
             let theta = (i as f64).to_radians();
             zs.clone().into_iter().map(move |z| (theta, z))
@@ -488,11 +495,9 @@ impl LimbGeometry {
 
     /// The first (angle, height) where a point of `rod`'s circle lies less than `cover_m`
     /// under the skin, along the axis' radial line through it: every 5 degrees of the rod's
-    /// circle at the sample grid's heights.
+    /// circle at [`LimbGeometry::sample_heights`].
     fn rod_reaches_skin(&self, rod: &Bone, cover_m: f64) -> Option<(f64, f64)> {
-        let mut zs: Vec<f64> = (0..=64).map(|i| self.length_m * i as f64 / 64.0).collect();
-        zs.extend(self.z_knots());
-        for z in zs {
+        for z in self.sample_heights() {
             for k in 0..72 {
                 let phi = (k as f64 * 5.0).to_radians();
                 let x = rod.offset_m[0] + rod.radius_m * phi.cos();
@@ -614,9 +619,6 @@ pub fn angle_diff(a: f64, b: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// A point is in the soft tissue between the ends, inside the skin of the section
-    /// (here an ellipse of semi-axes 50 and 25 mm) and outside the bone (radius 10 mm at
-    /// (0, 10) mm), and nowhere else: each case by hand.
     /// A rod must keep 5 % of the radius (here 2.5 mm) of tissue from the bone, the other
     /// rods and the skin (below its layers): each limit by hand, just inside and just beyond,
     /// on the cylinder of radius 50 mm with the bone of radius 10 mm at (0, 10) mm.
@@ -673,6 +675,9 @@ mod tests {
         assert_eq!(g.rod_at(0.03, -0.0149), Some(0));
     }
 
+    /// A point is in the soft tissue between the ends, inside the skin of the section
+    /// (here an ellipse of semi-axes 50 and 25 mm) and outside the bone (radius 10 mm at
+    /// (0, 10) mm), and nowhere else: each case by hand.
     #[test]
     fn a_point_is_in_the_tissue_between_skin_bone_and_ends() {
         let bone = Bone {
