@@ -10,7 +10,7 @@ use cuffsim_fem::{EndCondition, Supports};
 use cuffsim_mesh::gmsh::ImportedMesh;
 use cuffsim_mesh::{Bone, Footprint, LimbGeometry, Preset, Sector};
 use cuffsim_tissue::{
-    FeTissue, ImportedTissue, LargeStrainMaterial, LumpedTissue, ResolvedTissue, SkinLayer,
+    FeTissue, ImportedTissue, LargeStrainMaterial, LumpedTissue, NamedRegion, ResolvedTissue,
 };
 use std::sync::Arc;
 
@@ -318,10 +318,10 @@ fn resolve_fe(
         veins,
         imported,
         skin_layers: (layers.into_iter())
-            .map(|(name, (material, _))| SkinLayer { name, material })
+            .map(|(name, (material, _))| NamedRegion { name, material })
             .collect(),
         rods: (rods.into_iter())
-            .map(|(name, (material, _))| SkinLayer { name, material })
+            .map(|(name, (material, _))| NamedRegion { name, material })
             .collect(),
         load_range_pa,
         large_strain,

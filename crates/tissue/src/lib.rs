@@ -42,6 +42,6 @@ pub use model::{Cycle, DirectStepper, RunFields, TissueFigures, TissueModel};
 pub use reductions::{Reductions, TissueCase, reduced_tissue};
 pub use registry::ResolvedTissue;
 pub use resolved::{
-    FeTissue, ImportedTissue, LargeStrainFe, LargeStrainMaterial, LumpedTissue, SkinLayer,
+    FeTissue, ImportedTissue, LargeStrainFe, LargeStrainMaterial, LumpedTissue, NamedRegion,
 };
 pub use run::TissueRun;

@@ -52,11 +52,11 @@ pub struct FeTissue {
     /// are `geometry.skin_layers_m` (their regions 1, 2, ...; region 0, below them, takes
     /// `material`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub skin_layers: Vec<SkinLayer>,
+    pub skin_layers: Vec<NamedRegion>,
     /// cuffsim's own mesh: the stiff rods in the soft tissue (`geometry.rods`, the fibula),
     /// each's name and material; their regions follow the skin layers'.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub rods: Vec<SkinLayer>,
+    pub rods: Vec<NamedRegion>,
     /// The hyperelastic law of each region (None: the linear material). `material` and the
     /// imported regions' materials are then its small-strain linearisation.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -167,7 +167,7 @@ impl LargeStrainFe {
 /// A region of cuffsim's own mesh (a layer under the skin, or a rod): its name
 /// (`[[tissue.regions]]`'s) and material.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct SkinLayer {
+pub struct NamedRegion {
     /// The region's name.
     pub name: String,
     /// Its material.

@@ -7,7 +7,7 @@
 use crate::error::TissueError;
 use crate::mesh::FeMesh;
 use crate::modulus;
-use crate::resolved::{FeTissue, ImportedTissue, SkinLayer};
+use crate::resolved::{FeTissue, ImportedTissue, NamedRegion};
 use cuffsim_dynamics::Tissue;
 use cuffsim_fem::{ReductionOptions, TissueCompliance};
 use cuffsim_mesh::Quality;
@@ -193,24 +193,22 @@ pub fn unit_tissue(fe: &FeTissue) -> FeTissue {
         youngs_modulus_pa: m.youngs_modulus_pa / e_ref,
         ..*m
     };
+    let units = |regions: &[NamedRegion]| -> Vec<NamedRegion> {
+        (regions.iter())
+            .map(|l| NamedRegion {
+                name: l.name.clone(),
+                material: unit(&l.material),
+            })
+            .collect()
+    };
     FeTissue {
         material: unit(&fe.material),
         imported: fe.imported.as_ref().map(|i| ImportedTissue {
             mesh: i.mesh.clone(),
             materials: i.materials.iter().map(unit).collect(),
         }),
-        skin_layers: (fe.skin_layers.iter())
-            .map(|l| SkinLayer {
-                name: l.name.clone(),
-                material: unit(&l.material),
-            })
-            .collect(),
-        rods: (fe.rods.iter())
-            .map(|l| SkinLayer {
-                name: l.name.clone(),
-                material: unit(&l.material),
-            })
-            .collect(),
+        skin_layers: units(&fe.skin_layers),
+        rods: units(&fe.rods),
         ..fe.clone()
     }
 }
