@@ -470,6 +470,16 @@ fn bad_keys_around_the_network_are_refused() {
     );
 }
 
+/// The bundled calf study `name` run as `file` in `dir` (its summary and resolved.json) and
+/// beside it `calf-sequential.toml`, the one-material, one-bone calf, as `one.toml` (its
+/// summary; its outputs in `dir/out-one.toml`): the anatomy's effect is the difference.
+fn beside_the_one_material_calf(dir: &Path, name: &str, file: &str) -> (Value, Value, Value) {
+    let net = network();
+    let (summary, resolved) = run(dir, file, &calf(name, &net, &[]));
+    let (one, _) = run(dir, "one.toml", &calf("calf-sequential.toml", &net, &[]));
+    (summary, resolved, one)
+}
+
 /// The sequential sleeve on the calf with its fibula (studies/calf-sequential-fibula.toml: a
 /// rod of 5.5 mm of cortical bone beside the tibia) lands where docs/validation.md says, and
 /// the rod stiffens the leg as a bone must: on the coarse mesh and two cycles each bladder's
@@ -484,16 +494,8 @@ fn bad_keys_around_the_network_are_refused() {
 fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
     let net = network();
-    let (fibula, resolved) = run(
-        dir.path(),
-        "fibula.toml",
-        &calf("calf-sequential-fibula.toml", &net, &[]),
-    );
-    let (one, _) = run(
-        dir.path(),
-        "one.toml",
-        &calf("calf-sequential.toml", &net, &[]),
-    );
+    let (fibula, resolved, one) =
+        beside_the_one_material_calf(dir.path(), "calf-sequential-fibula.toml", "fibula.toml");
     let rods = &resolved["tissue"]["rods"];
     assert_eq!(rods[0]["name"].as_str(), Some("fibula"), "{rods}");
     let own = |name: &str| -> Vec<f64> {
@@ -547,7 +549,7 @@ fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
 
 /// A rod that would not be the model's fibula is refused before anything runs, naming the key
 /// (or the vein it would swallow) and what is wrong: over a vein, against the bone, a rod and a
-/// layer at once, neither, and on the axisymmetric tissue.
+/// layer at once, neither, and too close to the skin.
 #[test]
 fn bad_rods_are_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -757,17 +759,8 @@ fn the_leg_network_is_the_calf_network_below_the_knee() {
 #[test]
 fn the_layered_calf_lands_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
-    let net = network();
-    let (layered, resolved) = run(
-        dir.path(),
-        "layered.toml",
-        &calf("calf-sequential-layered.toml", &net, &[]),
-    );
-    let (one, _) = run(
-        dir.path(),
-        "one.toml",
-        &calf("calf-sequential.toml", &net, &[]),
-    );
+    let (layered, resolved, one) =
+        beside_the_one_material_calf(dir.path(), "calf-sequential-layered.toml", "layered.toml");
     let layers = &resolved["tissue"]["skin_layers"];
     assert_eq!(layers.as_array().map(Vec::len), Some(2), "{layers}");
     let (c, c1) = (&layered["venous_clinical"], &one["venous_clinical"]);
