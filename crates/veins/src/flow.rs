@@ -63,9 +63,10 @@ pub const COLLAPSE_BLEND: f64 = 0.05;
 pub struct Settings {
     /// The theta of the theta method, in [1/2, 1].
     pub theta: f64,
-    /// Newton's tolerance on the update, relative to A0 and to A0 c0 (c0 the wave speed at A0):
-    /// the iteration is quadratic, so the state after an update of 1e-9 is exact to rounding
-    /// (mass is conserved to 1e-15 either way; 1e-11 cost 12 % more iterations).
+    /// Newton's tolerance on the update, relative to A0 and to A0 c0 (c0 the wave speed at A0),
+    /// or on the error an update leaves, estimated from the last two updates' contraction
+    /// (docs/model.md section 9): the iteration is quadratic, so either leaves the state exact
+    /// to rounding (mass is conserved to 1e-15 either way).
     pub tolerance: f64,
     /// Newton iterations before a step is refused.
     pub max_iterations: usize,
@@ -108,6 +109,19 @@ impl State {
     /// The flows, face by face.
     pub fn flows_m3_s(&self) -> impl Iterator<Item = f64> + '_ {
         self.unknowns.iter().step_by(2).copied()
+    }
+
+    /// `b + r (b - a)` into self, each area kept above half of b's.
+    pub(crate) fn extrapolate(&mut self, a: &State, b: &State, r: f64) {
+        for (k, (g, (x, y))) in (self.unknowns.iter_mut())
+            .zip(a.unknowns.iter().zip(&b.unknowns))
+            .enumerate()
+        {
+            *g = y + r * (y - x);
+            if k % 2 == 1 {
+                *g = g.max(0.5 * y);
+            }
+        }
     }
 
     /// Add `lambda` times the update `d` (interleaved as the unknowns); the largest change
@@ -437,6 +451,7 @@ impl VeinFlow {
             iterations: 0,
             update: f64::INFINITY,
         });
+        let mut previous = None;
         for iteration in 1..=self.settings.max_iterations {
             self.rates_into(y, external_pa, &mut rates, true);
             // Differential rows: -((y - y_old)/dt - theta f - (1 - theta) f_old), algebraic
@@ -483,9 +498,14 @@ impl VeinFlow {
                 });
                 break;
             }
-            if update < self.settings.tolerance && lambda == 1.0 {
-                result = Ok(iteration);
-                break;
+            if lambda == 1.0 {
+                if stepping::newton_converged(update, previous, self.settings.tolerance) {
+                    result = Ok(iteration);
+                    break;
+                }
+                previous = Some(update);
+            } else {
+                previous = None;
             }
             result = Err(VeinError::NotConverged {
                 iterations: iteration,

@@ -121,6 +121,9 @@ pub struct NetworkFlow {
     /// The scale of each node's unknown in Newton's test (a pressure: its lines' K_p; a volume:
     /// V0).
     node_scales: Vec<f64>,
+    /// The last accepted step: its start, its end and its length (s), for the next step's
+    /// first guess.
+    last_step: Option<(NetworkState, NetworkState, f64)>,
 }
 
 /// Writes, at a time (s), each line's external pressure per cell and each node's, Pa.
@@ -229,6 +232,7 @@ impl NetworkFlow {
             nodes,
             joints,
             node_scales,
+            last_step: None,
         })
     }
 
@@ -285,8 +289,9 @@ impl NetworkFlow {
         }
         let valves: usize = self.lines.iter().map(|l| l.vein().valves_m.len()).sum();
         let mut iterations = 0;
+        let guess = self.predict(state, dt_s);
         for _ in 0..=2 * valves + 1 {
-            let mut trial = state.clone();
+            let mut trial = guess.clone();
             iterations += self.newton(state, &mut trial, dt_s, external_pa, node_external_pa)?;
             let mut turned = false;
             for (line, s) in self.lines.iter_mut().zip(&trial.lines) {
@@ -319,7 +324,8 @@ impl NetworkFlow {
                         report.outflow_m3 += dt_s * s.flow_m3_s(n);
                     }
                 }
-                *state = trial;
+                let before = std::mem::replace(state, trial);
+                self.last_step = Some((before, state.clone(), dt_s));
                 return Ok(report);
             }
         }
@@ -400,6 +406,31 @@ impl NetworkFlow {
         largest
     }
 
+    /// The first guess of a step of `dt_s` from `state`: the last step's rate carried on when
+    /// that step ended at `state` (each area and sinus volume kept above half of its present
+    /// value), else `state`. Newton then starts a step's length squared, not a step's length,
+    /// from its solution (docs/model.md section 9).
+    fn predict(&self, state: &NetworkState, dt_s: f64) -> NetworkState {
+        let mut guess = state.clone();
+        let Some((start, end, h)) = self.last_step.as_ref().filter(|(_, end, _)| end == state)
+        else {
+            return guess;
+        };
+        let r = dt_s / h;
+        let lines = start.lines.iter().zip(&end.lines);
+        for (g, (a, b)) in guess.lines.iter_mut().zip(lines) {
+            g.extrapolate(a, b, r);
+        }
+        let nodes = start.nodes.iter().zip(&end.nodes).zip(&self.nodes);
+        for (g, ((a, b), kind)) in guess.nodes.iter_mut().zip(nodes) {
+            *g = b + r * (b - a);
+            if let NodeKind::Sinus(_) = kind {
+                *g = g.max(0.5 * b);
+            }
+        }
+        guess
+    }
+
     fn is_joined(&self, line: usize, end: End) -> bool {
         self.joints.iter().any(|j| j.line == line && j.end == end)
     }
@@ -417,6 +448,7 @@ impl NetworkFlow {
         let max_iterations = self.lines.first().map_or(30, |l| l.settings.max_iterations);
         let nodes = self.nodes.len();
         let mut last = f64::INFINITY;
+        let mut previous = None;
         for iteration in 1..=max_iterations {
             let pressures: Vec<(f64, f64)> = (0..nodes)
                 .map(|k| self.node_pressure(k, trial.nodes[k], node_external_pa[k]))
@@ -469,8 +501,13 @@ impl NetworkFlow {
                 });
             }
             last = update;
-            if update < tolerance && lambda == 1.0 {
-                return Ok(iteration);
+            if lambda == 1.0 {
+                if stepping::newton_converged(update, previous, tolerance) {
+                    return Ok(iteration);
+                }
+                previous = Some(update);
+            } else {
+                previous = None;
             }
         }
         Err(VeinError::NotConverged {

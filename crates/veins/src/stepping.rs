@@ -85,3 +85,18 @@ pub(crate) fn to_rest(
     }
     result
 }
+
+/// Whether Newton has converged after an update of scaled size `update` (taken whole, not
+/// damped), `previous` the one before it if that too was taken whole: the update is under
+/// `tolerance`, or the error it leaves, estimated from the contraction rho = update / previous
+/// as rho / (1 - rho) times the update, is (Hairer & Wanner, Solving ODEs II, section IV.8).
+/// The second test spares the iteration that would only confirm a quadratic convergence.
+pub(crate) fn newton_converged(update: f64, previous: Option<f64>, tolerance: f64) -> bool {
+    if update < tolerance {
+        return true;
+    }
+    previous.is_some_and(|p| {
+        let rho = update / p;
+        rho < 1.0 && rho / (1.0 - rho) * update < tolerance
+    })
+}

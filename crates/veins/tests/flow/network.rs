@@ -146,8 +146,9 @@ fn two_identical_tubes_in_parallel_are_one_tube_of_their_summed_area() {
     assert!(worst < 1e-15, "{worst:e}");
 }
 
-#[test]
-fn blood_is_conserved_through_junctions_sinuses_and_valves() {
+/// venules -> line 0 -> junction 0 -> lines 1 (a valve) and 2 -> sinus 1 -> line 3 (a
+/// valve) -> out, every line's Newton on `settings`.
+fn valved_network(settings: Settings) -> (NetworkFlow, Vec<NodeKind>) {
     let blood = Blood::default();
     let a = PI * 3e-3 * 3e-3;
     let sinus = SinusLaw {
@@ -156,12 +157,12 @@ fn blood_is_conserved_through_junctions_sinuses_and_valves() {
         n1: 10.0,
         n2: 1.5,
     };
-    // venules -> line 0 -> junction 0 -> lines 1 (a valve) and 2 -> sinus 1 -> line 3 -> out
+    let flow = |vein, cells| VeinFlow::try_new(vein, blood, cells, settings).unwrap();
     let lines = vec![
-        flow(line(0.1, law(a, 300.0), vec![], 1e8), blood, 20),
-        flow(line(0.15, law(a, 300.0), vec![0.07], 1e8), blood, 30),
-        flow(line(0.15, law(0.5 * a, 300.0), vec![], 1e8), blood, 30),
-        flow(line(0.1, law(2.0 * a, 300.0), vec![0.05], 3e8), blood, 20),
+        flow(line(0.1, law(a, 300.0), vec![], 1e8), 20),
+        flow(line(0.15, law(a, 300.0), vec![0.07], 1e8), 30),
+        flow(line(0.15, law(0.5 * a, 300.0), vec![], 1e8), 30),
+        flow(line(0.1, law(2.0 * a, 300.0), vec![0.05], 3e8), 20),
     ];
     let nodes = vec![NodeKind::Junction, NodeKind::Sinus(sinus)];
     let joints = vec![
@@ -172,17 +173,32 @@ fn blood_is_conserved_through_junctions_sinuses_and_valves() {
         joint(2, End::Proximal, 1),
         joint(3, End::Distal, 1),
     ];
-    let mut net = NetworkFlow::try_new(lines, nodes.clone(), joints).unwrap();
+    (
+        NetworkFlow::try_new(lines, nodes.clone(), joints).unwrap(),
+        nodes,
+    )
+}
+
+/// The external pressures of [`valved_network`]'s squeeze at `t`: half the squeeze on every
+/// line's cells, the whole on the sinus.
+fn valved_squeeze(net: &NetworkFlow, t: f64) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let lines = (net.lines().iter())
+        .map(|l| vec![0.5 * squeeze(t); l.cells()])
+        .collect();
+    (lines, vec![0.0, squeeze(t)])
+}
+
+#[test]
+fn blood_is_conserved_through_junctions_sinuses_and_valves() {
+    let (mut net, nodes) = valved_network(Settings::default());
     let mut state = rest(&net, &nodes, 1200.0);
     let (dt, start) = (0.01, net.volume_m3(&state));
     let (mut inflow, mut outflow, mut moved) = (0.0, 0.0, 0.0f64);
     for k in 1..=400 {
         let t = k as f64 * dt;
-        let ext: Vec<Vec<f64>> = (net.lines().iter())
-            .map(|l| vec![0.5 * squeeze(t); l.cells()])
-            .collect();
+        let (ext, node_ext) = valved_squeeze(&net, t);
         let before = net.volume_m3(&state);
-        let r = net.step(&mut state, dt, &ext, &[0.0, squeeze(t)]).unwrap();
+        let r = net.step(&mut state, dt, &ext, &node_ext).unwrap();
         inflow += r.inflow_m3;
         outflow += r.outflow_m3;
         moved = moved.max((net.volume_m3(&state) - before).abs());
@@ -430,4 +446,44 @@ fn a_pressure_wave_is_reflected_at_a_junction_as_the_tubes_admittances_say() {
             "R / T {ratio} against {ratio_theory}"
         );
     }
+}
+
+#[test]
+fn newtons_early_stop_and_first_guess_leave_the_state_of_a_full_convergence() {
+    // Newton stops when the error an update leaves, estimated from the last two updates'
+    // contraction, is under the tolerance, and starts from the last step's rate carried on.
+    // Against a run converged to 1e-13 (where each step's last update is at rounding), the
+    // default run must lie within the default tolerance's reach, in fewer iterations than the
+    // three a step took when it started from the old state and stopped on the update alone.
+    let run = |settings: Settings| {
+        let (mut net, nodes) = valved_network(settings);
+        let mut state = rest(&net, &nodes, 1200.0);
+        let (mut iterations, mut largest) = (0, 0.0f64);
+        for k in 1..=400 {
+            let before = state.clone();
+            let (ext, node_ext) = valved_squeeze(&net, k as f64 * 0.01);
+            iterations += net
+                .step(&mut state, 0.01, &ext, &node_ext)
+                .unwrap()
+                .iterations;
+            largest = largest.max(net.change(&before, &state));
+        }
+        (net, state, iterations as f64 / 400.0, largest)
+    };
+    let (net, state, per_step, largest) = run(Settings::default());
+    let tight = Settings {
+        tolerance: 1e-13,
+        ..Settings::default()
+    };
+    let (_, reference, tight_per_step, _) = run(tight);
+    let error = net.change(&state, &reference);
+    println!(
+        "early stop: {per_step:.2} iterations a step (converged to 1e-13: {tight_per_step:.2}), \
+         {error:.1e} of the scales from the tight run (a step changes up to {largest:.1e})"
+    );
+    assert!(largest > 1e-3, "the squeeze moves the state: {largest:e}");
+    // Measured: see the printed line; the error is held to 4x the measured 7.1e-13, the iterations to
+    // about half an iteration above the measured count.
+    assert!(error < 3e-12, "{error:e}");
+    assert!(per_step < 2.5, "{per_step}");
 }
