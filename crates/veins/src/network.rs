@@ -407,16 +407,20 @@ impl NetworkFlow {
     }
 
     /// The first guess of a step of `dt_s` from `state`: the last step's rate carried on when
-    /// that step ended at `state` (each area and sinus volume kept above half of its present
-    /// value), else `state`. Newton then starts a step's length squared, not a step's length,
-    /// from its solution (docs/model.md section 9).
+    /// that step ended at `state`, else `state`. Newton then starts a step's length squared,
+    /// not a step's length, from its solution (docs/model.md section 9).
     fn predict(&self, state: &NetworkState, dt_s: f64) -> NetworkState {
-        let mut guess = state.clone();
-        let Some((start, end, h)) = self.last_step.as_ref().filter(|(_, end, _)| end == state)
-        else {
-            return guess;
-        };
-        let r = dt_s / h;
+        match self.last_step.as_ref().filter(|(_, end, _)| end == state) {
+            Some((start, end, h)) => self.extrapolate(start, end, dt_s / h),
+            None => state.clone(),
+        }
+    }
+
+    /// `end + r (end - start)`: the state carried on at the rate it went from `start` to `end`,
+    /// for `r` times that step's length; each area and sinus volume kept above half of its
+    /// value at `end`.
+    fn extrapolate(&self, start: &NetworkState, end: &NetworkState, r: f64) -> NetworkState {
+        let mut guess = end.clone();
         let lines = start.lines.iter().zip(&end.lines);
         for (g, (a, b)) in guess.lines.iter_mut().zip(lines) {
             g.extrapolate(a, b, r);
