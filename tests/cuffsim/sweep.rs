@@ -127,6 +127,16 @@ fn grid_rows_equal_single_runs_whatever_the_threads_and_shards() {
         d.join("merged/plots/peak_pc_mmhg-vs-bladders_initial_thickness.png")
             .exists()
     );
+    // A parameter is plotted in the unit its values are written in: the thickness in mm on
+    // its axis and its lines' legends (2, 3, 4 mm, not 2e-3 m), the range in Pa/m.
+    let plots = d.join("one/plots");
+    let svg = |name: &str| std::fs::read_to_string(plots.join(name)).unwrap();
+    let thickness = svg("peak_pc_mmhg-vs-bladders_initial_thickness.svg");
+    assert!(thickness.contains("bladders.initial_thickness (mm)"));
+    assert!(!thickness.contains("e-3"), "a thickness tick in metres");
+    let stiffness = svg("peak_pc_mmhg-vs-bladders_2__wall_stiffness.svg");
+    assert!(stiffness.contains("bladders[2].wall_stiffness (Pa/m)"));
+    assert!(stiffness.contains("bladders.initial_thickness = 3 mm"));
     // Merging shards of another sweep is refused.
     let other = sweep_dir(&GRID.replace("4 mm", "5 mm"));
     ok(&cuffsim(

@@ -84,18 +84,12 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseResult>) -> Vec<(String, 
             if m.parameter_choices.get(i).is_some_and(|c| !c.is_empty()) && np > 1 {
                 continue;
             }
-            let x_label = format!(
-                "{path} ({})",
-                if m.parameter_units[i].is_empty() {
-                    "-"
-                } else {
-                    &m.parameter_units[i]
-                }
-            );
+            let (x_unit, x_scale) = m.axis_unit(i);
+            let x_label = format!("{path} ({x_unit})");
             let unit = metric_unit(metric);
             if np == 1 || m.mode != Mode::Grid {
                 let series = (columns.iter())
-                    .map(|(label, name)| (label.clone(), points(records, i, name)))
+                    .map(|(label, name)| (label.clone(), points(records, (i, x_scale), name)))
                     .collect();
                 out.push((
                     file_stem(metric, path),
@@ -149,11 +143,16 @@ fn figures(m: &Manifest, records: &BTreeMap<usize, CaseResult>) -> Vec<(String, 
     out
 }
 
-/// Metric `name` of every case against parameter `i`, sorted by it.
-fn points(records: &BTreeMap<usize, CaseResult>, i: usize, name: &str) -> Vec<(f64, f64)> {
+/// Metric `name` of every case against parameter `i` in its axis unit (`scale` SI of it),
+/// sorted by it.
+fn points(
+    records: &BTreeMap<usize, CaseResult>,
+    (i, scale): (usize, f64),
+    name: &str,
+) -> Vec<(f64, f64)> {
     let mut pts: Vec<(f64, f64)> = records
         .values()
-        .map(|r| (r.parameters[i], value(r, name)))
+        .map(|r| (r.parameters[i] / scale, value(r, name)))
         .filter(|p| p.1.is_finite())
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -169,7 +168,8 @@ fn value(r: &CaseResult, name: &str) -> f64 {
 }
 
 /// A grid's lines against parameter `i`: one per value of the next parameter (the others at
-/// their first value), each point the mean of the metrics `names`.
+/// their first value), each point the mean of the metrics `names`; each parameter in its axis
+/// unit ([`Manifest::axis_unit`]).
 fn grid_lines(
     m: &Manifest,
     records: &BTreeMap<usize, CaseResult>,
@@ -178,6 +178,7 @@ fn grid_lines(
 ) -> Vec<(String, Vec<(f64, f64)>)> {
     let np = m.parameters.len();
     let j = (i + 1) % np;
+    let ((_, x_scale), (line_unit, line_scale)) = (m.axis_unit(i), m.axis_unit(j));
     let firsts: Vec<f64> = (0..np)
         .map(|k| {
             records
@@ -195,7 +196,10 @@ fn grid_lines(
         }
         let mean = names.iter().map(|n| value(r, n)).sum::<f64>() / names.len() as f64;
         let key = r.parameters[j].to_bits();
-        groups.entry(key).or_default().push((r.parameters[i], mean));
+        groups
+            .entry(key)
+            .or_default()
+            .push((r.parameters[i] / x_scale, mean));
         labels.insert(key, r.parameters[j]);
     }
     groups
@@ -206,7 +210,12 @@ fn grid_lines(
             let value = if m.parameter_choices.get(j).is_some_and(|c| !c.is_empty()) {
                 m.parameter_text(j, labels[&k])
             } else {
-                format!("{} {}", tick(labels[&k]), m.parameter_units[j])
+                let v = tick(labels[&k] / line_scale);
+                if line_unit == "-" {
+                    v
+                } else {
+                    format!("{v} {line_unit}")
+                }
             };
             (format!("{} = {value}", m.parameters[j]), pts)
         })

@@ -18,6 +18,10 @@ pub struct Manifest {
     pub parameters: Vec<String>,
     /// Their SI units.
     pub parameter_units: Vec<String>,
+    /// The unit each parameter's values are written in (`"mmHg"` for `"45 mmHg"`), the unit of
+    /// its plots' axes; empty for a bare number or a choice, and absent for the SI unit.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parameter_written_units: Vec<String>,
     /// The words of each parameter that is a choice (`tissue.material = ["linear",
     /// "neo_hookean"]`), in the order of their indices; empty for a number.
     #[serde(default, skip_serializing_if = "no_choices")]
@@ -64,6 +68,21 @@ impl Manifest {
             .and_then(|words| words.get(si as usize).filter(|_| si >= 0.0))
             .cloned()
             .unwrap_or_else(|| format!("{si}"))
+    }
+
+    /// Parameter `i`'s axis unit and the SI value of one of it: the unit its values are written
+    /// in, else its SI unit ("-" for a bare number).
+    pub fn axis_unit(&self, i: usize) -> (String, f64) {
+        let written = (self.parameter_written_units.get(i))
+            .filter(|u| !u.is_empty())
+            .and_then(|u| {
+                let (si, _) = cuffsim_study::units::to_si_any(&format!("1 {u}")).ok()?;
+                (si.is_finite() && si > 0.0).then(|| (u.clone(), si))
+            });
+        written.unwrap_or_else(|| match self.parameter_units.get(i) {
+            Some(u) if !u.is_empty() => (u.clone(), 1.0),
+            _ => ("-".to_string(), 1.0),
+        })
     }
 }
 

@@ -693,6 +693,7 @@ fn initial_manifest(prepared: &Prepared, options: &SweepOptions, done: usize) ->
                     .map_or_else(|| unit_of_range(p), |v| v.si_unit.to_string())
             })
             .collect(),
+        parameter_written_units: prepared.parameters.iter().map(written_unit).collect(),
         parameter_choices: (prepared.parameters.iter())
             .map(|p| p.values.iter().filter_map(|v| v.choice.clone()).collect())
             .collect(),
@@ -883,6 +884,18 @@ fn publish(
         std::fs::remove_dir_all(out_dir).map_err(io(out_dir))?;
     }
     std::fs::rename(work, out_dir).map_err(io(out_dir))
+}
+
+/// The unit `p`'s first value (or its range) is written in; empty for a bare number or a
+/// choice.
+fn written_unit(p: &Parameter) -> String {
+    match (p.values.first(), &p.range) {
+        (Some(v), _) if v.choice.is_none() => crate::spec::number_unit(&v.toml)
+            .map(|(_, unit)| unit)
+            .unwrap_or_default(),
+        (None, Some((_, _, unit))) => unit.clone(),
+        _ => String::new(),
+    }
 }
 
 fn unit_of_range(p: &Parameter) -> String {

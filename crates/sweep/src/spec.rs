@@ -136,7 +136,7 @@ pub struct Parameter {
 }
 
 /// A number with its unit text, for interpolating ranges.
-fn number_unit(v: &toml::Value) -> Option<(f64, String)> {
+pub(crate) fn number_unit(v: &toml::Value) -> Option<(f64, String)> {
     match v {
         toml::Value::String(s) => cuffsim_study::units::number_and_unit(s),
         toml::Value::Integer(i) => Some((*i as f64, String::new())),
