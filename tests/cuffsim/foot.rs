@@ -267,17 +267,33 @@ fn a_sinus_pressed_by_a_bladder_is_checked_by_key() {
 
 /// A vein that chokes (u/c > 1, past the 1D model's range) makes the network's Newton step
 /// fail: the run exits 1, writes nothing, and names the vein, how collapsed it was and how
-/// fast its blood ran. The foot's venules at the calf veins' 200 Pa do so as the plantar veins
-/// refill after a 50 mmHg squeeze (docs/validation.md, the foot pump).
+/// fast its blood ran. The foot's venules at 20 Pa do so as the plantar veins refill after a
+/// 50 mmHg squeeze; at the calf veins' 200 Pa they stay below their wave speed, collapsed to a
+/// quarter of their area (docs/validation.md, the foot pump).
 #[test]
 fn a_vein_that_chokes_is_named_when_the_flow_fails() {
     let dir = tempfile::tempdir().unwrap();
-    let soft = network_with(dir.path(), "plantar_venules", "\"1000 Pa\"", "\"200 Pa\"");
-    let file = write(
-        dir.path(),
-        "soft.toml",
-        &foot(&soft, &[("set_pressure", "set_pressure = \"50 mmHg\"")]),
+    let squeeze = [("set_pressure", "set_pressure = \"50 mmHg\"")];
+    let calf_like = network_with(dir.path(), "plantar_venules", "\"1000 Pa\"", "\"200 Pa\"");
+    let summary = summary_on(dir.path(), "calf-like.toml", &calf_like, &squeeze);
+    let venules = (summary["venous_return"].as_array().unwrap().iter())
+        .find(|v| v["name"] == "plantar_venules")
+        .unwrap();
+    let f = |k: &str| venules[k].as_f64().unwrap();
+    near(
+        f("min_area_ratio"),
+        0.234,
+        0.02,
+        "200 Pa: the venules' narrowest",
     );
+    near(
+        f("max_speed_index"),
+        0.653,
+        0.02,
+        "200 Pa: the venules' fastest u/c",
+    );
+    let soft = network_with(dir.path(), "plantar_venules", "\"1000 Pa\"", "\"20 Pa\"");
+    let file = write(dir.path(), "soft.toml", &foot(&soft, &squeeze));
     let out = cuffsim(&["run", &file, "--no-rerun", "--out", "never"], dir.path());
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");

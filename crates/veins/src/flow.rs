@@ -63,10 +63,11 @@ pub const COLLAPSE_BLEND: f64 = 0.05;
 pub struct Settings {
     /// The theta of the theta method, in [1/2, 1].
     pub theta: f64,
-    /// Newton's tolerance on the update, relative to A0 and to A0 c0 (c0 the wave speed at A0),
-    /// or on the error an update leaves, estimated from the last two updates' contraction
-    /// (docs/model.md section 9): the iteration is quadratic, so either leaves the state exact
-    /// to rounding (mass is conserved to 1e-15 either way).
+    /// Newton's tolerance on the update, relative to A0 and to A0 c0 (c0 the wave speed at A0):
+    /// the iteration is quadratic, so the state after an update of 1e-9 is exact to rounding
+    /// (mass is conserved to 1e-15 either way; 1e-11 cost 12 % more iterations). A network's
+    /// Newton also stops when the error an update leaves, estimated from the last two updates'
+    /// contraction, is under it (docs/model.md section 9).
     pub tolerance: f64,
     /// Newton iterations before a step is refused.
     pub max_iterations: usize,
@@ -451,7 +452,6 @@ impl VeinFlow {
             iterations: 0,
             update: f64::INFINITY,
         });
-        let mut previous = None;
         for iteration in 1..=self.settings.max_iterations {
             self.rates_into(y, external_pa, &mut rates, true);
             // Differential rows: -((y - y_old)/dt - theta f - (1 - theta) f_old), algebraic
@@ -498,14 +498,9 @@ impl VeinFlow {
                 });
                 break;
             }
-            if lambda == 1.0 {
-                if stepping::newton_converged(update, previous, self.settings.tolerance) {
-                    result = Ok(iteration);
-                    break;
-                }
-                previous = Some(update);
-            } else {
-                previous = None;
+            if update < self.settings.tolerance && lambda == 1.0 {
+                result = Ok(iteration);
+                break;
             }
             result = Err(VeinError::NotConverged {
                 iterations: iteration,
