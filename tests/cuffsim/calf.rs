@@ -79,7 +79,8 @@ fn near(what: &str, v: f64, page: f64, share: f64) {
 /// What the model must reproduce of the published device figures (docs/validation.md):
 /// PMID 16355089 measured a sequential device expelling more per compression (121 +- 68 mL
 /// against 81 +- 63 mL) and refilling more slowly (25 +- 4 s against 15 +- 2.2 s) than a
-/// rapid-inflation one, whose peak velocity rose more; velocity augmentation at the common
+/// rapid-inflation one, whose peak velocity rose more (its "expelled" volume the common femoral
+/// vein's flow over the compression, `compression_volume_ml`); velocity augmentation at the common
 /// femoral vein of 2.26-3.8x (Kakkos et al. 2005; PMID 16355089); and a refill-timed cycle
 /// expels more an hour than a fixed one (Kakkos et al.: up to 76 % more). Each figure is also
 /// held to 2 % of the value the page states (the coarse, two-cycle runs here land within 0.7 %
@@ -132,6 +133,7 @@ fn the_devices_land_where_the_validation_page_says() {
         (seq, "ejection_fraction", 0.642),
         (seq, "resting_volume_ml", 84.96),
         (seq, "resting_outflow_ml_s", 5.319),
+        (seq, "compression_volume_ml", 91.32),
         (rapid, "expelled_volume_ml", 28.01),
         (rapid, "refill_time_s", 12.07),
         (rapid, "volume_refill_time_s", 29.15),
@@ -139,12 +141,16 @@ fn the_devices_land_where_the_validation_page_says() {
         (rapid, "peak_velocity_ratio", 5.282),
         (rapid, "expelled_per_hour_ml", 1681.0),
         (rapid, "ejection_fraction", 0.566),
+        (rapid, "compression_volume_ml", 61.41),
+        (rapid, "compression_volume_per_hour_ml", 3685.0),
         (timed, "expelled_volume_ml", 28.20),
         (timed, "expelled_per_hour_ml", 2289.0),
         (timed, "refill_time_s", 14.48),
         (timed, "volume_refill_time_s", 33.93),
         (timed, "peak_velocity_ratio", 2.683),
         (timed, "ejection_fraction", 0.653),
+        (timed, "compression_volume_ml", 86.64),
+        (timed, "compression_volume_per_hour_ml", 7031.0),
     ];
     for (c, k, v) in page {
         near(k, f(c, k), v, 0.02);
@@ -207,6 +213,46 @@ fn published(seq: &Value, rapid: &Value, timed: &Value) {
         0.0,
         81.0 + 2.0 * 63.0,
     );
+    // PMID 16355089's "volume expelled during compression", the common femoral vein's volume
+    // flow over the compression (its resting flow included), lands within one SD of each
+    // device's mean, and the sequential device's share over the rapid one's within a tenth of
+    // the published 121 / 81; per hour, the refill-timed sequential device (as the published
+    // one cycled) and the rapid device at their periods within one SD.
+    let (seq_in_all, rapid_in_all) = (
+        f(seq, "compression_volume_ml"),
+        f(rapid, "compression_volume_ml"),
+    );
+    within(
+        "sequential over the compression",
+        seq_in_all,
+        121.0 - 68.0,
+        121.0 + 68.0,
+    );
+    within(
+        "rapid over the compression",
+        rapid_in_all,
+        81.0 - 63.0,
+        81.0 + 63.0,
+    );
+    let ratio = (seq_in_all / rapid_in_all) / (121.0 / 81.0);
+    within(
+        "sequential over rapid against the published",
+        ratio,
+        0.9,
+        1.1,
+    );
+    within(
+        "refill-timed an hour over the compressions",
+        f(timed, "compression_volume_per_hour_ml"),
+        9685.0 - 5426.0,
+        9685.0 + 5426.0,
+    );
+    within(
+        "rapid an hour over the compressions",
+        f(rapid, "compression_volume_per_hour_ml"),
+        4853.0 - 3658.0,
+        4853.0 + 3658.0,
+    );
     within(
         "rapid refill",
         f(rapid, "refill_time_s"),
@@ -221,6 +267,79 @@ fn published(seq: &Value, rapid: &Value, timed: &Value) {
         350.0 - 141.0,
         350.0 + 141.0,
     );
+}
+
+/// The validation page's "Which volume was measured": a calf that holds the measured 87 mL
+/// between rest and 80 mmHg (both sinuses' distension exponent 2.7 for the assumed 4), and a
+/// semirecumbent patient's 16 mmHg added to every pressure of the network, each under both
+/// devices. The page states these figures (coarse mesh, two cycles, as run here).
+#[test]
+fn a_fuller_calf_and_a_raised_posture_move_the_volumes_as_the_validation_page_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundled = std::fs::read_to_string(network()).unwrap();
+    let variant = |name: &str, from: &str, to: &str, count: usize| {
+        assert_eq!(bundled.matches(from).count(), count, "{from}");
+        let text = bundled.replace(from, to);
+        let text = if name == "raised.toml" {
+            let outlet = "outlet_pressure = \"5 mmHg\"";
+            assert_eq!(text.matches(outlet).count(), 1);
+            text.replace(outlet, "outlet_pressure = \"21 mmHg\"")
+        } else {
+            text
+        };
+        std::path::PathBuf::from(write(dir.path(), name, &text))
+    };
+    let fuller = variant(
+        "fuller.toml",
+        "distension_exponent = 4",
+        "distension_exponent = 2.7",
+        2,
+    );
+    let raised = variant(
+        "raised.toml",
+        "inlet_pressure = \"15 mmHg\"",
+        "inlet_pressure = \"31 mmHg\"",
+        9,
+    );
+    let clinical = |net: &Path, device: &str, name: &str| {
+        let (summary, resolved) = run(dir.path(), name, &calf(device, net, &[]));
+        (summary["venous_clinical"].clone(), resolved)
+    };
+    let f = |c: &Value, k: &str| c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"));
+    let (seq, resolved) = clinical(&fuller, "calf-sequential.toml", "fuller-seq.toml");
+    let capacity_ml =
+        calf_volume_at(&resolved, 80.0 * 133.322) * 1e6 - f(&seq, "resting_volume_ml");
+    near("fuller capacity", capacity_ml, 85.7, 0.02);
+    near(
+        "fuller resting volume",
+        f(&seq, "resting_volume_ml"),
+        94.7,
+        0.02,
+    );
+    let (rapid, _) = clinical(&fuller, "calf-rapid-inflation.toml", "fuller-rapid.toml");
+    let (raised_seq, _) = clinical(&raised, "calf-sequential.toml", "raised-seq.toml");
+    let (raised_rapid, _) = clinical(&raised, "calf-rapid-inflation.toml", "raised-rapid.toml");
+    near(
+        "raised resting volume",
+        f(&raised_seq, "resting_volume_ml"),
+        103.0,
+        0.02,
+    );
+    let page = [
+        (&seq, "expelled_volume_ml", 33.68),
+        (&seq, "refill_time_s", 13.80),
+        (&seq, "volume_refill_time_s", 45.58),
+        (&rapid, "expelled_volume_ml", 29.99),
+        (&rapid, "refill_time_s", 11.12),
+        (&rapid, "volume_refill_time_s", 39.33),
+        (&raised_seq, "expelled_volume_ml", 25.94),
+        (&raised_seq, "refill_time_s", 5.18),
+        (&raised_rapid, "expelled_volume_ml", 29.18),
+        (&raised_rapid, "refill_time_s", 5.33),
+    ];
+    for (c, k, v) in page {
+        near(k, f(c, k), v, 0.02);
+    }
 }
 
 /// The network file's bad input, each refused with its file, line and key and nothing written:
@@ -702,6 +821,8 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
         ("volume_refill_time_s", 26.39),
         ("ejection_fraction", 0.517),
         ("resting_volume_ml", 125.4),
+        ("compression_volume_ml", 97.82),
+        ("compression_volume_per_hour_ml", 5869.0),
     ];
     for (k, v) in page {
         near(k, f(k), v, 0.02);
@@ -712,7 +833,10 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     within("augmentation", f("peak_velocity_ratio"), 2.0, 4.0);
     within("refill", f("refill_time_s"), 25.0 - 8.0, 25.0 + 8.0);
     within("expelled", f("expelled_volume_ml"), 0.0, 121.0 + 2.0 * 68.0);
+    let in_all = f("compression_volume_ml");
+    within("over the compression", in_all, 121.0 - 68.0, 121.0 + 68.0);
     // The knee-length sleeve's figures on the page.
+    assert!(in_all > 91.32);
     assert!(f("expelled_volume_ml") > 32.86);
     assert!(f("peak_velocity_ratio") > 2.744);
     assert!(f("refill_time_s") > 14.33);

@@ -9,6 +9,10 @@
 //!   integrated where it exceeds it, over a cycle of the sleeve (duplex volume flow, Kakkos
 //!   et al. 2005; Comerota et al. in PMID 16355089);
 //! - per hour: the cycle's expelled volume times the cycles an hour at its period;
+//! - compression volume: the same outflow over the compression (the cycle's start to its
+//!   compression's end), its resting flow included: the "volume of blood expelled ... during
+//!   compression" PMID 16355089 calculated from the common femoral vein's volume flow, and per
+//!   hour at the cycle's period;
 //! - refill time: from the end of the cycle's compression (its last bladder venting) until the
 //!   measured line's velocity is back within 10 % of its resting value and stays there
 //!   (PMID 16355089 read refill "from velocity recordings of the common femoral vein");
@@ -102,6 +106,10 @@ pub struct ClinicalCycle {
     pub expelled_volume_ml: f64,
     /// The same at this cycle's period, repeated for an hour, mL/h.
     pub expelled_per_hour_ml: f64,
+    /// Volume to the central veins over the compression, the resting flow included, mL.
+    pub compression_volume_ml: f64,
+    /// The same at this cycle's period, repeated for an hour, mL/h.
+    pub compression_volume_per_hour_ml: f64,
     /// Peak velocity at the measured line's proximal end, cm/s.
     pub peak_velocity_cm_s: f64,
     /// Its ratio to the resting velocity.
@@ -123,7 +131,7 @@ pub struct ClinicalCycle {
 
 impl ClinicalFigures {
     /// Names of [`ClinicalFigures::figures`], in its order (summary.json's names).
-    pub const FIGURE_NAMES: [&'static str; 13] = [
+    pub const FIGURE_NAMES: [&'static str; 15] = [
         "resting_volume_ml",
         "resting_outflow_ml_s",
         "resting_velocity_cm_s",
@@ -137,6 +145,8 @@ impl ClinicalFigures {
         "ejection_fraction",
         "refill_time_s",
         "volume_refill_time_s",
+        "compression_volume_ml",
+        "compression_volume_per_hour_ml",
     ];
 
     /// The last complete cycle's figures in a line, as the run's report and the recording's
@@ -145,10 +155,11 @@ impl ClinicalFigures {
         let l = &self.last_cycle;
         let refill = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.1} s"));
         format!(
-            "(cycle {}): expelled {:.1} mL ({:.0} mL/h), ejection fraction {:.2}; at `{}`: peak {:.1} cm/s ({:.2}x rest), mean {:.1} cm/s over the compression; refill {} (velocity), {} (volume)",
+            "(cycle {}): expelled {:.1} mL ({:.0} mL/h) above rest, {:.1} mL in all over the compression; ejection fraction {:.2}; at `{}`: peak {:.1} cm/s ({:.2}x rest), mean {:.1} cm/s over the compression; refill {} (velocity), {} (volume)",
             l.cycle,
             l.expelled_volume_ml,
             l.expelled_per_hour_ml,
+            l.compression_volume_ml,
             l.ejection_fraction,
             self.measured_line,
             l.peak_velocity_cm_s,
@@ -177,6 +188,8 @@ impl ClinicalFigures {
             c.ejection_fraction,
             c.refill_time_s.unwrap_or(f64::NAN),
             c.volume_refill_time_s.unwrap_or(f64::NAN),
+            c.compression_volume_ml,
+            c.compression_volume_per_hour_ml,
         ];
         Self::FIGURE_NAMES.into_iter().zip(values)
     }
@@ -249,12 +262,22 @@ fn cycle_figures(
     let v = &trace.volume_m3[w.clone()];
     let rest_volume = trace.volume_m3.first().copied().unwrap_or(0.0);
     let rest_velocity = trace.velocity_m_s.first().copied().unwrap_or(0.0);
-    let mut expelled = 0.0;
+    let (mut expelled, mut compression_volume) = (0.0, 0.0);
     for k in w.start + 1..w.end {
         let dt = trace.time_s[k] - trace.time_s[k - 1];
         expelled += (trace.outflow_m3[k] - resting_outflow_m3_s * dt).max(0.0);
+        if trace.time_s[k] <= compression_end_s + 1e-12 {
+            compression_volume += trace.outflow_m3[k];
+        }
     }
     let period_s = timed.period_s;
+    let per_hour = |v_m3: f64| {
+        if period_s > 0.0 {
+            v_m3 * 1e6 * 3600.0 / period_s
+        } else {
+            0.0
+        }
+    };
     let peak = u.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     // The mean over the compression: trapezoids over the samples up to its end.
     let (mut integral, mut span) = (0.0, 0.0);
@@ -280,11 +303,9 @@ fn cycle_figures(
         end_s: cycle.end_s,
         compression_end_s,
         expelled_volume_ml: expelled * 1e6,
-        expelled_per_hour_ml: if period_s > 0.0 {
-            expelled * 1e6 * 3600.0 / period_s
-        } else {
-            0.0
-        },
+        expelled_per_hour_ml: per_hour(expelled),
+        compression_volume_ml: compression_volume * 1e6,
+        compression_volume_per_hour_ml: per_hour(compression_volume),
         peak_velocity_cm_s: peak * 100.0,
         peak_velocity_ratio: ratio(peak),
         mean_velocity_cm_s: mean * 100.0,
@@ -375,7 +396,8 @@ mod tests {
 
     /// The expelled volume is the outflow above the resting flow, per cycle, and per hour at
     /// the cycle's length: a trace of 1 mL/s at rest that passes 5 mL more in each 30 s cycle
-    /// expels 5 mL a cycle and 600 mL an hour; the ejection fraction is the emptied share.
+    /// expels 5 mL a cycle and 600 mL an hour; the compression volume is all the outflow over
+    /// the compression; the ejection fraction is the emptied share.
     #[test]
     fn the_expelled_volume_is_the_outflow_above_rest() {
         let dt = 0.1;
@@ -416,6 +438,13 @@ mod tests {
         for c in &f.cycles {
             assert!((c.expelled_volume_ml - 5.0).abs() < 1e-9, "{c:?}");
             assert!((c.expelled_per_hour_ml - 600.0).abs() < 1e-6, "{c:?}");
+            // Over the compression (the cycle's first 2 s) 2 mL of resting flow and the 5 mL
+            // above it: 7 mL, 840 mL an hour.
+            assert!((c.compression_volume_ml - 7.0).abs() < 1e-9, "{c:?}");
+            assert!(
+                (c.compression_volume_per_hour_ml - 840.0).abs() < 1e-6,
+                "{c:?}"
+            );
             assert!((c.ejection_fraction - 0.4).abs() < 1e-12, "{c:?}");
             assert!((c.peak_velocity_ratio - 1.0).abs() < 1e-12);
         }
