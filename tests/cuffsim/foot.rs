@@ -302,6 +302,7 @@ fn a_vein_that_chokes_is_named_when_the_flow_fails() {
         "the vein network could not be stepped past t = 20.0",
         "line `plantar_venules` had collapsed to 0.000 of its rest area",
         "a choked vein (u/c > 1) is past the 1D model's range",
+        "rerun on finer samples (`solver.output_interval`)",
     ] {
         assert!(err.contains(said), "{said}: {err}");
     }

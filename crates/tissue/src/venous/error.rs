@@ -109,7 +109,9 @@ fn choked_note(choked: &Option<Choked>) -> String {
         Some(c) => format!(
             "; before it, line `{}` had collapsed to {:.3} of its rest area with its blood at \
              {:.1} times its wave speed: a choked vein (u/c > 1) is past the 1D model's range, \
-             and a stiffer or wider vein, or a gentler squeeze, keeps it open",
+             and a stiffer or wider vein, or a gentler squeeze, keeps it open; a step that \
+             could not follow the collapse shows the same, so rerun on finer samples \
+             (`solver.output_interval`) to tell the two apart",
             c.line, c.area_ratio, c.speed_index
         ),
     }
