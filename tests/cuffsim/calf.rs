@@ -277,29 +277,33 @@ fn published(seq: &Value, rapid: &Value, timed: &Value) {
 fn a_fuller_calf_and_a_raised_posture_move_the_volumes_as_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
     let bundled = std::fs::read_to_string(network()).unwrap();
-    let variant = |name: &str, from: &str, to: &str, count: usize| {
-        assert_eq!(bundled.matches(from).count(), count, "{from}");
-        let text = bundled.replace(from, to);
-        let text = if name == "raised.toml" {
-            let outlet = "outlet_pressure = \"5 mmHg\"";
-            assert_eq!(text.matches(outlet).count(), 1);
-            text.replace(outlet, "outlet_pressure = \"21 mmHg\"")
-        } else {
-            text
-        };
+    // The bundled network with each (from, to) replaced at its `count` places.
+    let variant = |name: &str, edits: &[(&str, &str, usize)]| {
+        let mut text = bundled.clone();
+        for &(from, to, count) in edits {
+            assert_eq!(text.matches(from).count(), count, "{from}");
+            text = text.replace(from, to);
+        }
         std::path::PathBuf::from(write(dir.path(), name, &text))
     };
     let fuller = variant(
         "fuller.toml",
-        "distension_exponent = 4",
-        "distension_exponent = 2.7",
-        2,
+        &[("distension_exponent = 4", "distension_exponent = 2.7", 2)],
     );
     let raised = variant(
         "raised.toml",
-        "inlet_pressure = \"15 mmHg\"",
-        "inlet_pressure = \"31 mmHg\"",
-        9,
+        &[
+            (
+                "inlet_pressure = \"15 mmHg\"",
+                "inlet_pressure = \"31 mmHg\"",
+                9,
+            ),
+            (
+                "outlet_pressure = \"5 mmHg\"",
+                "outlet_pressure = \"21 mmHg\"",
+                1,
+            ),
+        ],
     );
     let clinical = |net: &Path, device: &str, name: &str| {
         let (summary, resolved) = run(dir.path(), name, &calf(device, net, &[]));

@@ -1,6 +1,6 @@
 //! The step-size policy a single vein and a network share: over an interval, a step Newton
 //! refuses is halved and the step grows back after easy ones; to rest, steps double until a long
-//! one changes nothing.
+//! one changes nothing. And the network's Newton test ([`newton_converged`]).
 
 use crate::error::VeinError;
 
