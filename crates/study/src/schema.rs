@@ -158,13 +158,16 @@ pub struct VeinJunctionInput {
 pub struct VeinSinusInput {
     /// Name, which lines' `from` and `to` give.
     pub name: Sp<String>,
-    /// Its centre (x, y, z) in the limb frame, where the tissue's pressure is read (give this
-    /// or `bladder`).
+    /// Its centre (x, y, z) in the limb frame, where the tissue's pressure is read (give this,
+    /// `bladder` or `outside_tissue`).
     pub point: Option<Sp<Vec<Quantity<Length>>>>,
     /// The bladder, numbered from 1, whose contact pressure is its external pressure, instead
     /// of the tissue's at a `point`: a sinus under a bladder beyond the modelled limb (the
     /// plantar veins under a foot pump's pad).
     pub bladder: Option<Sp<i64>>,
+    /// The sinus lies beyond the modelled tissue (the calf's sinuses above a foot model): no
+    /// external pressure, and not in the limb's venous volume (default false).
+    pub outside_tissue: Option<Sp<bool>>,
     /// V0: its volume at zero transmural pressure.
     pub volume: SpQ<Volume>,
     /// K: the pressure scale of its law.

@@ -32,6 +32,7 @@ pub(crate) fn resolve_network(
             kind: NodeKind::Junction,
             point_m: None,
             bladder: None,
+            outside_tissue: false,
         };
         nodes.push((node, j.name.span()));
         outlet_resistance.push(0.0);
@@ -141,16 +142,33 @@ fn sinus(cx: &Ctx<'_>, s: &VeinSinusInput, name: String) -> Result<VeinNode, Inp
         kind: NodeKind::Sinus(law),
         point_m,
         bladder,
+        outside_tissue: s.outside_tissue.as_ref().is_some_and(|o| *o.get_ref()),
     })
 }
 
 /// Where sinus `name`'s external pressure comes from: the tissue at its centre (`point`) or a
-/// bladder's contact pressure (`bladder`, stored 0-based), exactly one of them.
+/// bladder's contact pressure (`bladder`, stored 0-based), exactly one of them; or nowhere, for
+/// a sinus `outside_tissue`, which takes neither.
 fn pressed_by(
     cx: &Ctx<'_>,
     s: &VeinSinusInput,
     name: &str,
 ) -> Result<(Option<[f64; 3]>, Option<usize>), InputError> {
+    if s.outside_tissue.as_ref().is_some_and(|o| *o.get_ref()) {
+        let (key, given) = match (&s.point, &s.bladder) {
+            (Some(p), _) => ("veins.sinuses.point", p.span()),
+            (None, Some(b)) => ("veins.sinuses.bladder", b.span()),
+            (None, None) => return Ok((None, None)),
+        };
+        return Err(cx.err(
+            given,
+            key,
+            format!(
+                "sinus `{name}` is `outside_tissue`, so nothing presses it: drop its `point` \
+                 and `bladder`"
+            ),
+        ));
+    }
     match (&s.point, &s.bladder) {
         (Some(point), None) => {
             let p = point.get_ref();
@@ -189,7 +207,8 @@ fn pressed_by(
             s.name.span(),
             "veins.sinuses.point",
             format!(
-                "sinus `{name}` needs a `point` in the tissue, or the `bladder` that presses it"
+                "sinus `{name}` needs a `point` in the tissue, or the `bladder` that presses it \
+                 (or `outside_tissue = true` for a sinus beyond the modelled tissue)"
             ),
         )),
     }

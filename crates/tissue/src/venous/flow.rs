@@ -173,12 +173,14 @@ pub(super) fn external_pressures(
         })
         .collect();
     for node in veins.nodes.iter().filter(|n| n.is_sinus()) {
-        out.push(match node.bladder {
+        out.push(match (node.bladder, node.point_m) {
             // A pad pushes and never pulls: a tensile contact pressure (a bonded reading) is 0.
-            Some(b) => (traj.bladders[b].pc_pa.iter())
+            (Some(b), _) => (traj.bladders[b].pc_pa.iter())
                 .map(|&pc| vec![pc.max(0.0)])
                 .collect(),
-            None => at_centres.next().expect("a series per sinus centre"),
+            (None, Some(_)) => at_centres.next().expect("a series per sinus centre"),
+            // Beyond the modelled tissue.
+            (None, None) => vec![vec![0.0]; traj.time_s.len()],
         });
     }
     Ok(out)

@@ -67,11 +67,15 @@ pub struct VeinNode {
     /// centre in the tissue.
     #[serde(rename = "bladder_index", skip_serializing_if = "Option::is_none")]
     pub bladder: Option<usize>,
+    /// A sinus beyond the modelled tissue: no external pressure, and not in the limb's venous
+    /// volume (the clinical figures' volume refill and ejection fraction).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub outside_tissue: bool,
 }
 
 impl VeinNode {
-    /// Whether the node is a sinus, with an external pressure of its own (its centre's or its
-    /// bladder's; a junction has none).
+    /// Whether the node is a sinus, with an external pressure of its own (its centre's, its
+    /// bladder's, or none beyond the tissue; a junction has none).
     pub fn is_sinus(&self) -> bool {
         matches!(self.kind, NodeKind::Sinus(_))
     }

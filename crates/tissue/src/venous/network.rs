@@ -238,15 +238,15 @@ fn record(
     }
 }
 
-/// The blood in the veins inside the tissue and in the sinuses, m^3 (the calf's, whose
-/// emptying the clinical figures read; not the thigh's veins beyond it).
+/// The blood in the veins and the sinuses inside the tissue, m^3 (the calf's, whose emptying
+/// the clinical figures read; not the thigh's veins beyond it).
 fn calf_volume_m3(veins: &ResolvedVeins, net: &NetworkFlow, state: &NetworkState) -> f64 {
     let lines: f64 = (0..veins.lines.len())
         .filter(|&l| !veins.lines[l].outside_tissue)
         .map(|l| net.lines()[l].volume_m3(&state.lines[l]))
         .sum();
     let sinuses: f64 = (veins.nodes.iter().zip(&state.nodes))
-        .filter(|(n, _)| matches!(n.kind, NodeKind::Sinus(_)))
+        .filter(|(n, _)| matches!(n.kind, NodeKind::Sinus(_)) && !n.outside_tissue)
         .map(|(_, v)| v)
         .sum();
     lines + sinuses
