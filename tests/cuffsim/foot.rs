@@ -3,6 +3,8 @@
 //! bladder, `veins.sinuses.bladder`) below the calf's network. Its clinical figures against
 //! docs/validation.md, the published orderings of Br J Surg 1993;80:198 (pressure, rate and
 //! duration of the compression), and the new keys' bad input. Each run takes about 2.5 s.
+//! The same pump on the foot's own FE tissue (`studies/foot-pump-fe.toml` on
+//! `studies/networks/foot-fe.toml`), linear and large-strain, against the same page.
 
 use crate::common::{bundled_coarse, cuffsim, network_table, refused_run, repo, run, write};
 use serde_json::Value;
@@ -219,6 +221,153 @@ fn the_foot_network_is_the_calf_network_above_the_ankle() {
     }
 }
 
+/// `networks/foot-fe.toml` is `networks/foot.toml` but where the veins lie: the plantar veins
+/// at a point in the foot's sole instead of under the pad's contact pressure, and every other
+/// line and sinus beyond the modelled foot (`outside_tissue = true`; the calf's sinuses lose
+/// their points in the calf). Every other key is the same.
+#[test]
+fn the_fe_foot_network_is_the_foot_network_but_where_the_veins_lie() {
+    let (foot, fe) = (network_table("foot.toml"), network_table("foot-fe.toml"));
+    for key in foot.keys().filter(|k| *k != "lines" && *k != "sinuses") {
+        assert_eq!(foot[key], fe[key], "veins.{key}");
+    }
+    let entries = |t: &toml::Table, list: &str| -> Vec<toml::Table> {
+        (t[list].as_array().unwrap().iter())
+            .map(|e| e.as_table().unwrap().clone())
+            .collect()
+    };
+    let outside = Some(&toml::Value::Boolean(true));
+    let (foot_sinuses, fe_sinuses) = (entries(&foot, "sinuses"), entries(&fe, "sinuses"));
+    assert_eq!(foot_sinuses.len(), fe_sinuses.len());
+    for (mut a, mut b) in foot_sinuses.into_iter().zip(fe_sinuses) {
+        if a["name"].as_str() == Some("plantar_veins") {
+            assert_eq!(a.remove("bladder").and_then(|b| b.as_integer()), Some(1));
+            let point = b.remove("point").unwrap();
+            assert_eq!(point.as_array().map(|p| p.len()), Some(3));
+        } else {
+            assert!(a.remove("point").is_some(), "{a:?}");
+            assert_eq!(b.remove("outside_tissue").as_ref(), outside, "{b:?}");
+        }
+        assert_eq!(a, b);
+    }
+    let (foot_lines, fe_lines) = (entries(&foot, "lines"), entries(&fe, "lines"));
+    assert_eq!(foot_lines.len(), fe_lines.len());
+    for (mut a, mut b) in foot_lines.into_iter().zip(fe_lines) {
+        a.remove("outside_tissue");
+        assert_eq!(b.remove("outside_tissue").as_ref(), outside, "{b:?}");
+        assert_eq!(a, b);
+    }
+}
+
+/// `studies/foot-pump-fe.toml` on the coarse mesh, with `edits` as `bundled_coarse` takes
+/// them, its network file named by its absolute path (`network`).
+fn foot_fe(network: &Path, edits: &[(&str, &str)]) -> String {
+    let file = format!("file = \"{}\"", network.display());
+    let mut all: Vec<(&str, &str)> = vec![("file = ", &file)];
+    all.extend_from_slice(edits);
+    bundled_coarse("foot-pump-fe.toml", &all)
+}
+
+/// The foot pump on the foot's own FE tissue lands where docs/validation.md says (the default
+/// mesh's figures; the coarse mesh here is within 0.1 % of them for the volumes and 0.4 % for
+/// the peak): the sole carries 92 % of the pad's contact pressure to the plantar veins, which
+/// empty almost whole either way, so the expelled volume is within 1.5 % of the lumped sole's
+/// and the peak velocity 6 % below it. The large-strain tissue moves the expelled volume by
+/// -0.5 % (-0.3 % on the coarse mesh). Moved to the dorsum over the bones (y = +22 mm), where
+/// little of the pad's pressure reaches, the plantar veins expel 5.93 mL and the test fails.
+#[test]
+fn the_foot_pump_on_the_foot_s_own_tissue_lands_where_the_validation_page_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let network = repo().join("studies/networks/foot-fe.toml");
+    let (summary, resolved) = run(dir.path(), "fe.toml", &foot_fe(&network, &[]));
+    let c = &summary["venous_clinical"];
+    // Held as the lumped sole's figures are (3x their change from 10 to 5 ms samples or 50 to
+    // 100 stations, that page's), and 2 % more for the mesh.
+    for (k, v, tol) in [
+        ("expelled_volume_ml", 8.20, 0.018),
+        ("compression_volume_ml", 24.09, 0.018),
+        ("emptied_volume_ml", 21.42, 0.018),
+        ("peak_velocity_ratio", 4.26, 0.045),
+        ("ejection_fraction", 0.932, 0.018),
+        ("resting_volume_ml", 22.97, 0.003),
+        ("resting_velocity_cm_s", 3.93, 0.003),
+    ] {
+        near(f(c, k), v, tol, k);
+    }
+    assert_eq!(f(c, "refill_time_s"), 0.0, "{c}");
+    assert!(c["volume_refill_time_s"].is_null(), "{c}");
+    let pc = summary["bladders"][0]["mean_pc_hold_mmhg"]
+        .as_f64()
+        .unwrap();
+    near(pc, 88.66, 0.004, "the pad's contact pressure, mmHg");
+    assert!(
+        summary["warnings"]
+            .to_string()
+            .contains("largest tissue strain is 23")
+    );
+    // The limb's venous volume is the foot's: the plantar veins alone, at their resting
+    // volume by their own law (the calf's veins and sinuses are beyond the foot).
+    let nodes = resolved["veins"]["nodes"].as_array().unwrap();
+    let outside = nodes.iter().filter(|n| n["outside_tissue"] == true).count();
+    assert_eq!(outside, 2, "the calf's two sinuses: {nodes:?}");
+    // The pressure the sole carries to the plantar veins' centre: a line through it reads the
+    // tissue's mean pressure at its stations (the flow does not change it: one-way coupling).
+    let text = std::fs::read_to_string(&network).unwrap();
+    let venules =
+        "points = [[\"-10 mm\", \"-30 mm\", \"-80 mm\"], [\"-10 mm\", \"-10 mm\", \"-5 mm\"]]";
+    let at = text.find(venules).unwrap();
+    let end = at + text[at..].find("outside_tissue = true").unwrap();
+    let end = end + text[end..].find('\n').unwrap();
+    let probe = dir.path().join("probe.toml");
+    let through =
+        "points = [[\"0 mm\", \"-12 mm\", \"30 mm\"], [\"0 mm\", \"-12 mm\", \"150 mm\"]]";
+    std::fs::write(&probe, format!("{}{through}{}", &text[..at], &text[end..])).unwrap();
+    let cycle = [("cycles", "cycles = 1")];
+    run(dir.path(), "probe-run.toml", &foot_fe(&probe, &cycle));
+    let csv = dir.path().join("out-probe-run.toml/veins_flow.csv");
+    let (header, rows) = crate::common::read_csv(&csv);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (t, vein, station, ext) = (
+        col("time_s"),
+        col("vein"),
+        col("station"),
+        col("external_pa"),
+    );
+    // Stations 25 and 26 of 50 straddle z = 90 mm; the hold is from 0.4 to 3 s.
+    let held: Vec<f64> = (rows.iter())
+        .filter(|r| r[vein] == "plantar_venules" && (r[station] == "25" || r[station] == "26"))
+        .filter(|r| (1.0..=2.9).contains(&r[t].parse::<f64>().unwrap()))
+        .map(|r| r[ext].parse::<f64>().unwrap() / 133.322)
+        .collect();
+    assert!(!held.is_empty());
+    let mean = held.iter().sum::<f64>() / held.len() as f64;
+    near(
+        mean / pc,
+        0.916,
+        0.01,
+        "the plantar veins' share of the contact pressure",
+    );
+    // Large strain: the same pump on the neo-Hookean tissue.
+    let large = [(
+        "model = \"fe\"",
+        "model = \"fe\"\nmaterial = \"neo_hookean\"",
+    )];
+    let (ls, _) = run(dir.path(), "large.toml", &foot_fe(&network, &large));
+    let cl = &ls["venous_clinical"];
+    near(
+        f(cl, "expelled_volume_ml") / f(c, "expelled_volume_ml"),
+        1.0 - 0.0033,
+        0.001,
+        "large strain",
+    );
+    near(
+        f(cl, "peak_velocity_ratio"),
+        4.18,
+        0.045,
+        "large strain: peak ratio",
+    );
+}
+
 /// The sinus' `bladder` key and veins on a lumped tissue: each bad input a located error
 /// (exit 2, nothing written).
 #[test]
@@ -248,6 +397,17 @@ fn a_sinus_pressed_by_a_bladder_is_checked_by_key() {
             "name = \"plantar_veins\"\n#",
             "veins.sinuses.point",
             "needs a `point` in the tissue, or the `bladder`",
+        ),
+        // A sinus beyond the modelled tissue is pressed by nothing.
+        (
+            "name = \"plantar_veins\"\noutside_tissue = true\nbladder = 1 ",
+            "veins.sinuses.bladder",
+            "is `outside_tissue`, so nothing presses it",
+        ),
+        (
+            "name = \"plantar_veins\"\noutside_tissue = true\npoint = [\"0 mm\", \"-24 mm\", \"60 mm\"] ",
+            "veins.sinuses.point",
+            "drop its `point` and `bladder`",
         ),
         // On a lumped tissue a bladder that presses no sinus would press nothing.
         (
