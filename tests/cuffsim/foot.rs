@@ -224,7 +224,8 @@ fn the_foot_network_is_the_calf_network_above_the_ankle() {
 /// `networks/foot-fe.toml` is `networks/foot.toml` but where the veins lie: the plantar veins
 /// at a point in the foot's sole instead of under the pad's contact pressure, and every other
 /// line and sinus beyond the modelled foot (`outside_tissue = true`; the calf's sinuses lose
-/// their points in the calf). Every other key is the same.
+/// their points in the calf, and the calf's lines are moved 200 mm along the axis, beyond the
+/// ball of the foot). Every other key is the same.
 #[test]
 fn the_fe_foot_network_is_the_foot_network_but_where_the_veins_lie() {
     let (foot, fe) = (network_table("foot.toml"), network_table("foot-fe.toml"));
@@ -252,9 +253,28 @@ fn the_fe_foot_network_is_the_foot_network_but_where_the_veins_lie() {
     }
     let (foot_lines, fe_lines) = (entries(&foot, "lines"), entries(&fe, "lines"));
     assert_eq!(foot_lines.len(), fe_lines.len());
+    // The calf's veins are drawn 200 mm on along the axis, beyond the ball of the foot.
+    let shifted = |points: &toml::Value, dz_mm: f64| -> Vec<[String; 3]> {
+        (points.as_array().unwrap().iter())
+            .map(|p| {
+                let mm = |c: usize| {
+                    let text = p[c].as_str().unwrap().strip_suffix(" mm").unwrap();
+                    text.parse::<f64>().unwrap() + if c == 2 { dz_mm } else { 0.0 }
+                };
+                [0, 1, 2].map(|c| format!("{:.3}", mm(c)))
+            })
+            .collect()
+    };
     for (mut a, mut b) in foot_lines.into_iter().zip(fe_lines) {
         a.remove("outside_tissue");
         assert_eq!(b.remove("outside_tissue").as_ref(), outside, "{b:?}");
+        let dz = if a["name"].as_str() == Some("plantar_venules") {
+            0.0
+        } else {
+            200.0
+        };
+        let (pa, pb) = (a.remove("points").unwrap(), b.remove("points").unwrap());
+        assert_eq!(shifted(&pa, dz), shifted(&pb, 0.0), "{a:?}");
         assert_eq!(a, b);
     }
 }
