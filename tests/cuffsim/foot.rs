@@ -293,7 +293,8 @@ fn foot_fe(network: &Path, edits: &[(&str, &str)]) -> String {
 /// the peak): the sole carries 92 % of the pad's contact pressure to the plantar veins, which
 /// empty almost whole either way, so the expelled volume is within 1.5 % of the lumped sole's
 /// and the peak velocity 6 % below it. The large-strain tissue moves the expelled volume by
-/// -0.5 % (-0.3 % on the coarse mesh). Moved to the dorsum over the bones (y = +22 mm), where
+/// -0.5 % (-0.3 % on the coarse mesh). The peak flow rise grows 5.9x from 50 to 200 mmHg, as
+/// the lumped sole's 5.7x (published 1.7x). Moved to the dorsum over the bones (y = +22 mm), where
 /// little of the pad's pressure reaches, the plantar veins expel 5.93 mL and the test fails.
 #[test]
 fn the_foot_pump_on_the_foot_s_own_tissue_lands_where_the_validation_page_says() {
@@ -366,6 +367,30 @@ fn the_foot_pump_on_the_foot_s_own_tissue_lands_where_the_validation_page_says()
         0.916,
         0.01,
         "the plantar veins' share of the contact pressure",
+    );
+    // The peak flow rise at 50, 130 and 200 mmHg: ordered, and growing as the lumped sole's.
+    let rise_at = |name: &str, p: &str| {
+        let edit = format!("set_pressure = \"{p}\"");
+        let (summary, _) = run(
+            dir.path(),
+            name,
+            &foot_fe(&network, &[("set_pressure", &edit)]),
+        );
+        peak_flow_rise_ml_s(&summary["venous_clinical"])
+    };
+    let rises = [
+        rise_at("fe50.toml", "50 mmHg"),
+        peak_flow_rise_ml_s(c),
+        rise_at("fe200.toml", "200 mmHg"),
+    ];
+    for (got, page) in rises.iter().zip([4.8, 17.3, 28.3]) {
+        near(*got, page, 0.045, "FE foot: peak flow rise, mL/s");
+    }
+    near(
+        rises[2] / rises[0],
+        5.9,
+        0.045,
+        "FE foot: its growth from 50 to 200 mmHg",
     );
     // Large strain: the same pump on the neo-Hookean tissue.
     let large = [(
