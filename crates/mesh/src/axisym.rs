@@ -60,8 +60,8 @@ pub fn mesh_axisym(
     mesh_axisym_sized(g, footprints, h, h, EdgeGrading::Linear)
 }
 
-/// The section's inner radius: the bone's (centred), or 0 on the axis. An offset bone,
-/// layers under the skin or rods are not this mesher's.
+/// The section's inner radius: the bone's (centred, straight), or 0 on the axis. An offset
+/// bone or one with a course, layers under the skin or rods are not this mesher's.
 fn inner_radius(g: &LimbGeometry) -> Result<f64, MeshError> {
     if !g.skin_layers_m.is_empty() {
         return Err(MeshError::Geometry(
@@ -71,6 +71,12 @@ fn inner_radius(g: &LimbGeometry) -> Result<f64, MeshError> {
     if !g.rods.is_empty() {
         return Err(MeshError::Geometry(
             "a rod off the axis is meshed in 3D only: use the 3D mesh".into(),
+        ));
+    }
+    if !g.bone_course.is_empty() {
+        return Err(MeshError::Geometry(
+            "a bone whose section changes along the limb is meshed in 3D only: use the 3D mesh"
+                .into(),
         ));
     }
     match &g.bone {

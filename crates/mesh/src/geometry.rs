@@ -4,13 +4,44 @@ use crate::MeshError;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// A rigid bone: a cylindrical hole through the whole limb whose surface is fixed.
+/// A rigid bone: a hole through the whole limb whose surface is fixed; or a rod's section. A
+/// straight one is a cylinder; one with a course ([`Course`]) has this section at each knot.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Bone {
     /// Bone radius, m.
     pub radius_m: f64,
     /// Offset of the bone axis from the limb axis (x, y), m.
     pub offset_m: [f64; 2],
+}
+
+/// A bone's or a rod's course along the limb: its section at heights z (m), z increasing,
+/// linear in between and constant beyond the first and the last knot (a tibia that becomes a
+/// femur at the knee; a fibula slanting from the ankle to below the knee). Empty: straight.
+pub type Course = Vec<(f64, Bone)>;
+
+/// The section at height `z_m` of a bone or rod that is `straight` where `course` is empty.
+pub fn section_at(straight: &Bone, course: &[(f64, Bone)], z_m: f64) -> Bone {
+    let (Some(first), Some(last)) = (course.first(), course.last()) else {
+        return *straight;
+    };
+    if z_m <= first.0 {
+        return first.1;
+    }
+    for w in course.windows(2) {
+        let ((za, a), (zb, b)) = (w[0], w[1]);
+        if z_m <= zb {
+            let f = (z_m - za) / (zb - za);
+            let mix = |p: f64, q: f64| p + f * (q - p);
+            return Bone {
+                radius_m: mix(a.radius_m, b.radius_m),
+                offset_m: [
+                    mix(a.offset_m[0], b.offset_m[0]),
+                    mix(a.offset_m[1], b.offset_m[1]),
+                ],
+            };
+        }
+    }
+    last.1
 }
 
 /// The limb: axis along z from 0 to `length_m`, in the limb frame (x = 0 degrees, +y = 90
@@ -47,6 +78,14 @@ pub struct LimbGeometry {
     /// approximates it by whole elements (its volume to within about an element's size).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub rods: Vec<Bone>,
+    /// The bone's course where it is not straight ([`Course`]); `bone` is then its section at
+    /// the first knot. Empty: `bone` throughout.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bone_course: Course,
+    /// Rod j's course where it is not straight, as `bone_course` (`rods[j]` its first knot's
+    /// section); missing or empty: straight.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rod_courses: Vec<Course>,
 }
 
 /// A cross-section shape rho(theta), the skin radius relative to r(z): an ellipse of
@@ -199,7 +238,32 @@ impl LimbGeometry {
             bone,
             skin_layers_m: Vec::new(),
             rods: Vec::new(),
+            bone_course: Vec::new(),
+            rod_courses: Vec::new(),
         }
+    }
+
+    /// The bone's section at height `z_m`, if there is a bone.
+    pub fn bone_at(&self, z_m: f64) -> Option<Bone> {
+        (self.bone.as_ref()).map(|b| section_at(b, &self.bone_course, z_m))
+    }
+
+    /// Rod `j`'s section at height `z_m`.
+    pub fn rod_section(&self, j: usize, z_m: f64) -> Bone {
+        let course = self.rod_courses.get(j).map_or(&[][..], |c| c.as_slice());
+        section_at(&self.rods[j], course, z_m)
+    }
+
+    /// Heights inside (0, L) where the bone's or a rod's course has a knot (its section's
+    /// kink in z), in order, without repeats.
+    pub fn course_knots(&self) -> Vec<f64> {
+        let mut zs: Vec<f64> = (std::iter::once(&self.bone_course).chain(&self.rod_courses))
+            .flat_map(|c| c.iter().map(|k| k.0))
+            .filter(|&z| z > 0.0 && z < self.length_m)
+            .collect();
+        zs.sort_by(f64::total_cmp);
+        zs.dedup();
+        zs
     }
 
     /// True when every cross-section is a circle about the axis (what the axisymmetric
@@ -226,11 +290,9 @@ impl LimbGeometry {
             return false;
         }
         let inside_skin = x.hypot(y) < self.skin_radius(y.atan2(x), z);
-        let outside_bone = self
-            .bone
-            .as_ref()
+        let outside_bone = (self.bone_at(z))
             .is_none_or(|b| (x - b.offset_m[0]).hypot(y - b.offset_m[1]) > b.radius_m);
-        inside_skin && outside_bone && self.rod_at(x, y).is_none()
+        inside_skin && outside_bone && self.rod_at(x, y, z).is_none()
     }
 
     /// Heights where the skin radius has a kink in z (taper knots), inside (0, L).
@@ -248,6 +310,7 @@ impl LimbGeometry {
     fn sample_heights(&self) -> Vec<f64> {
         let mut zs: Vec<f64> = (0..=64).map(|i| self.length_m * i as f64 / 64.0).collect();
         zs.extend(self.z_knots());
+        zs.extend(self.course_knots());
         zs
     }
 
@@ -308,9 +371,10 @@ impl LimbGeometry {
     /// angle theta about the bone's centre to skin point at theta about the limb axis):
     /// (thinnest, thickest), m, over the sample grid. None without a bone.
     pub fn wall_range_m(&self) -> Option<(f64, f64)> {
-        let b = self.bone.as_ref()?;
+        self.bone.as_ref()?;
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for (theta, z) in self.sample_grid() {
+            let b = self.bone_at(z).expect("a bone");
             let (c, s) = (theta.cos(), theta.sin());
             let r = self.skin_radius(theta, z);
             // Skin point relative to the bone centre, projected on the bone's radial direction.
@@ -417,6 +481,12 @@ impl LimbGeometry {
         if !(self.min_radius() > 0.0) {
             return bad(format!("radius must be > 0 m, found {}", self.min_radius()));
         }
+        if !self.bone_course.is_empty() {
+            let Some(b) = &self.bone else {
+                return bad("a bone course needs a bone (its first knot's section)".into());
+            };
+            validate_course("the bone", b, &self.bone_course)?;
+        }
         if let Some(b) = &self.bone {
             if !(b.radius_m > 0.0) {
                 return bad(format!("bone radius must be > 0 m, found {}", b.radius_m));
@@ -447,43 +517,33 @@ impl LimbGeometry {
         let bad = |s: String| Err(MeshError::Geometry(s));
         let margin = 0.05 * self.min_radius();
         let depth: f64 = self.skin_layers_m.iter().sum();
-        for (j, rod) in self.rods.iter().enumerate() {
-            let [cx, cy] = rod.offset_m;
-            let named = format!(
-                "rod {} (radius {:.1} mm at ({:.1}, {:.1}) mm)",
-                j + 1,
-                rod.radius_m * 1e3,
-                cx * 1e3,
-                cy * 1e3
-            );
-            if !(rod.radius_m > 0.0 && cx.is_finite() && cy.is_finite()) {
-                return bad(format!("{named}: its radius must be > 0 m"));
+        if self.rod_courses.len() > self.rods.len() {
+            return bad(format!(
+                "{} rod courses for {} rods",
+                self.rod_courses.len(),
+                self.rods.len()
+            ));
+        }
+        for (j, course) in self.rod_courses.iter().enumerate() {
+            validate_course(&format!("rod {}", j + 1), &self.rods[j], course)?;
+        }
+        // A straight rod is checked at one height; one with a course at every sampled one.
+        let heights = |j: usize| match self.rod_courses.get(j).is_some_and(|c| !c.is_empty()) {
+            true => self.sample_heights(),
+            false => vec![0.0],
+        };
+        for j in 0..self.rods.len() {
+            for z in heights(j) {
+                self.rod_clear_at(j, z, margin)?;
             }
-            let clear = |other: &Bone| {
-                (cx - other.offset_m[0]).hypot(cy - other.offset_m[1])
-                    - rod.radius_m
-                    - other.radius_m
-            };
-            if let Some(b) = &self.bone
-                && clear(b) < margin
-            {
+            if let Some((theta, z)) = self.rod_reaches_skin(j, depth + margin) {
+                let rod = self.rod_section(j, z);
                 return bad(format!(
-                    "{named} comes within {:.1} mm of the bone: leave at least {:.1} mm of tissue between them",
-                    clear(b).max(0.0) * 1e3,
-                    margin * 1e3
-                ));
-            }
-            if let Some(k) = (0..j).find(|&k| clear(&self.rods[k]) < margin) {
-                return bad(format!(
-                    "{named} comes within {:.1} mm of rod {}: leave at least {:.1} mm of tissue between them",
-                    clear(&self.rods[k]).max(0.0) * 1e3,
-                    k + 1,
-                    margin * 1e3
-                ));
-            }
-            if let Some((theta, z)) = self.rod_reaches_skin(rod, depth + margin) {
-                return bad(format!(
-                    "{named} comes closer than {:.1} mm to the skin (or the layers under it) at z = {:.1} mm, {:.0} deg: at least 5 % of the radius of tissue must cover it",
+                    "rod {} (radius {:.1} mm at ({:.1}, {:.1}) mm) comes closer than {:.1} mm to the skin (or the layers under it) at z = {:.1} mm, {:.0} deg: at least 5 % of the radius of tissue must cover it",
+                    j + 1,
+                    rod.radius_m * 1e3,
+                    rod.offset_m[0] * 1e3,
+                    rod.offset_m[1] * 1e3,
                     margin * 1e3,
                     z * 1e3,
                     theta.to_degrees()
@@ -493,11 +553,57 @@ impl LimbGeometry {
         Ok(())
     }
 
-    /// The first (angle, height) where a point of `rod`'s circle lies less than `cover_m`
+    /// Rod `j` at height `z`: of positive radius, and at least `margin` clear of the bone and
+    /// of the rods before it.
+    fn rod_clear_at(&self, j: usize, z: f64, margin: f64) -> Result<(), MeshError> {
+        let bad = |s: String| Err(MeshError::Geometry(s));
+        let rod = self.rod_section(j, z);
+        let [cx, cy] = rod.offset_m;
+        let coursed = self.rod_courses.get(j).is_some_and(|c| !c.is_empty());
+        let named = format!(
+            "rod {} (radius {:.1} mm at ({:.1}, {:.1}) mm{})",
+            j + 1,
+            rod.radius_m * 1e3,
+            cx * 1e3,
+            cy * 1e3,
+            if coursed {
+                format!(" at z = {:.1} mm", z * 1e3)
+            } else {
+                String::new()
+            }
+        );
+        if !(rod.radius_m > 0.0 && cx.is_finite() && cy.is_finite()) {
+            return bad(format!("{named}: its radius must be > 0 m"));
+        }
+        let clear = |other: &Bone| {
+            (cx - other.offset_m[0]).hypot(cy - other.offset_m[1]) - rod.radius_m - other.radius_m
+        };
+        if let Some(b) = self.bone_at(z)
+            && clear(&b) < margin
+        {
+            return bad(format!(
+                "{named} comes within {:.1} mm of the bone: leave at least {:.1} mm of tissue between them",
+                clear(&b).max(0.0) * 1e3,
+                margin * 1e3
+            ));
+        }
+        if let Some(k) = (0..j).find(|&k| clear(&self.rod_section(k, z)) < margin) {
+            return bad(format!(
+                "{named} comes within {:.1} mm of rod {}: leave at least {:.1} mm of tissue between them",
+                clear(&self.rod_section(k, z)).max(0.0) * 1e3,
+                k + 1,
+                margin * 1e3
+            ));
+        }
+        Ok(())
+    }
+
+    /// The first (angle, height) where a point of rod `j`'s circle lies less than `cover_m`
     /// under the skin, along the axis' radial line through it: every 5 degrees of the rod's
     /// circle at [`LimbGeometry::sample_heights`].
-    fn rod_reaches_skin(&self, rod: &Bone, cover_m: f64) -> Option<(f64, f64)> {
+    fn rod_reaches_skin(&self, j: usize, cover_m: f64) -> Option<(f64, f64)> {
         for z in self.sample_heights() {
+            let rod = self.rod_section(j, z);
             for k in 0..72 {
                 let phi = (k as f64 * 5.0).to_radians();
                 let x = rod.offset_m[0] + rod.radius_m * phi.cos();
@@ -511,9 +617,12 @@ impl LimbGeometry {
         None
     }
 
-    /// The rod (0-based) whose circle holds `(x, y)`, if any.
-    pub fn rod_at(&self, x: f64, y: f64) -> Option<usize> {
-        (self.rods.iter()).position(|r| (x - r.offset_m[0]).hypot(y - r.offset_m[1]) < r.radius_m)
+    /// The rod (0-based) whose section at height `z` holds `(x, y)`, if any.
+    pub fn rod_at(&self, x: f64, y: f64, z: f64) -> Option<usize> {
+        (0..self.rods.len()).find(|&j| {
+            let r = self.rod_section(j, z);
+            (x - r.offset_m[0]).hypot(y - r.offset_m[1]) < r.radius_m
+        })
     }
 
     /// Each skin layer thicker than 0, and all together leaving at least a tenth of the
@@ -615,6 +724,36 @@ pub fn angle_diff(a: f64, b: f64) -> f64 {
     d
 }
 
+/// A course's knots: z increasing, each section of positive radius and finite offset; and a
+/// straight section (`straight`, what the code without z reads) equal to its first knot's.
+fn validate_course(what: &str, straight: &Bone, course: &[(f64, Bone)]) -> Result<(), MeshError> {
+    let bad = |s: String| Err(MeshError::Geometry(s));
+    for (k, (z, b)) in course.iter().enumerate() {
+        if !(z.is_finite() && b.radius_m > 0.0 && b.offset_m.iter().all(|o| o.is_finite())) {
+            return bad(format!(
+                "{what}'s course, knot {}: its radius must be > 0 m and its height and offset finite",
+                k + 1
+            ));
+        }
+    }
+    for (k, w) in course.windows(2).enumerate() {
+        if !(w[1].0 > w[0].0) {
+            return bad(format!(
+                "{what}'s course: the heights must increase, knot {} at z = {:.1} mm after {:.1} mm",
+                k + 2,
+                w[1].0 * 1e3,
+                w[0].0 * 1e3
+            ));
+        }
+    }
+    if course.first().is_some_and(|k| k.1 != *straight) {
+        return bad(format!(
+            "{what}'s section must be its course's first knot's"
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -672,7 +811,68 @@ mod tests {
         let g = limb(vec![rod(0.005, 0.03, -0.01)], vec![]);
         assert!(!g.contains_m([0.03, -0.01, 0.1]) && !g.contains_m([0.0349, -0.01, 0.1]));
         assert!(g.contains_m([0.0351, -0.01, 0.1]));
-        assert_eq!(g.rod_at(0.03, -0.0149), Some(0));
+        assert_eq!(g.rod_at(0.03, -0.0149, 0.1), Some(0));
+    }
+
+    /// Courses: each limit by hand at one height of the course, just inside and just beyond,
+    /// as for a straight bone and rod (5 % of the 50 mm radius, 2.5 mm, of tissue between).
+    #[test]
+    fn a_course_keeps_clear_at_every_height_and_its_knots_in_order() {
+        let section = |r: f64, x: f64, y: f64| Bone {
+            radius_m: r,
+            offset_m: [x, y],
+        };
+        let bone = section(0.01, 0.0, 0.0);
+        let fails = |g: &LimbGeometry, what: &str| {
+            let e = g.validate().expect_err(what).to_string();
+            assert!(e.contains(what), "{e}");
+        };
+        // The bone grows from 10 to 40 mm of radius at the top: a 10 mm wall there is fine,
+        // 47 mm leaves 3 mm, and 48 mm leaves 2 mm, under the 2.5 mm the mesher needs.
+        let growing = |top_r: f64| LimbGeometry {
+            bone_course: vec![(0.0, bone), (0.2, section(top_r, 0.0, 0.0))],
+            ..LimbGeometry::cylinder(0.05, 0.2, Some(bone))
+        };
+        assert!(growing(0.04).validate().is_ok());
+        assert!(growing(0.047).validate().is_ok());
+        fails(&growing(0.048), "comes closer than 5 % of the radius");
+        assert_eq!(growing(0.04).bone_at(0.1).unwrap().radius_m, 0.025);
+        // A point in the tissue at the bottom is in the bone at the top.
+        assert!(growing(0.04).contains_m([0.02, 0.0, 0.01]));
+        assert!(!growing(0.04).contains_m([0.02, 0.0, 0.19]));
+        // A rod slanting towards the bone: at the top its centre 18 mm from the bone's leaves
+        // 3 mm; 17 mm leaves 2 mm, refused by the height where the gap closes.
+        let slanting = |top_x: f64| LimbGeometry {
+            rods: vec![section(0.005, 0.035, 0.0)],
+            rod_courses: vec![vec![
+                (0.0, section(0.005, 0.035, 0.0)),
+                (0.2, section(0.005, top_x, 0.0)),
+            ]],
+            ..LimbGeometry::cylinder(0.05, 0.2, Some(bone))
+        };
+        assert!(slanting(0.018).validate().is_ok());
+        // (The first sampled height past the limit names it.)
+        fails(
+            &slanting(0.017),
+            "at z = 196.9 mm) comes within 2.3 mm of the bone",
+        );
+        assert_eq!(slanting(0.018).rod_at(0.02, 0.0, 0.19), Some(0));
+        assert_eq!(slanting(0.018).rod_at(0.02, 0.0, 0.01), None);
+        // The knots: in order, of positive radius, the first the straight section, and a
+        // course only on a bone.
+        let mut g = growing(0.04);
+        g.bone_course.swap(0, 1);
+        g.bone = Some(g.bone_course[0].1);
+        fails(&g, "the heights must increase");
+        let mut g = growing(0.04);
+        g.bone = Some(section(0.02, 0.0, 0.0));
+        fails(&g, "must be its course's first knot's");
+        let mut g = growing(0.04);
+        g.bone = None;
+        fails(&g, "a bone course needs a bone");
+        let mut g = slanting(0.018);
+        g.rod_courses[0][1].1.radius_m = 0.0;
+        fails(&g, "rod 1's course, knot 2: its radius must be > 0 m");
     }
 
     /// A point is in the soft tissue between the ends, inside the skin of the section

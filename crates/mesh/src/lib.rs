@@ -23,7 +23,9 @@ pub mod quality;
 pub mod surface;
 pub mod vtk;
 
-pub use geometry::{Bone, CrossSection, Footprint, LimbGeometry, Preset, Sector};
+pub use geometry::{
+    Bone, Course, CrossSection, Footprint, LimbGeometry, Preset, Sector, section_at,
+};
 pub use limb3d::{EdgeGrading, mesh_limb, mesh_limb_graded};
 pub use quality::{Quality, quality};
 

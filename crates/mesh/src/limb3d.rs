@@ -63,7 +63,8 @@ impl Grading {
     }
 }
 
-/// Band edges, taper knots and the ends, with layers of at most `h` between them.
+/// Band edges, taper knots, the bone's and the rods' course knots and the ends, with layers of
+/// at most `h` between them.
 pub(crate) fn z_layers_for(
     g: &LimbGeometry,
     footprints: &[Footprint],
@@ -81,6 +82,8 @@ pub(crate) fn z_layers_for(
         breaks.push((f.z_center_m + 0.5 * f.width_m, edge));
     }
     breaks.extend(g.z_knots().into_iter().map(|z| (z, Grading::Surface)));
+    // A layer on each knot of a bone's or rod's course, so the bone's surface is exact there.
+    breaks.extend(g.course_knots().into_iter().map(|z| (z, Grading::None)));
     // A band edge at an end of the limb is the end itself: the pressure does not jump along
     // the skin there.
     breaks.iter_mut().for_each(|(z, grading)| {
@@ -495,7 +498,7 @@ fn layer_vertices(
         for sn in &section.nodes {
             let (c, s) = (sn.theta.cos(), sn.theta.sin());
             let r = g.skin_radius(sn.theta, z);
-            let xy = match &g.bone {
+            let xy = match &g.bone_at(z) {
                 None => {
                     let f = map.map_or(sn.t, |m| m.fraction(sn.t, r));
                     [f * r * c, f * r * s]
@@ -622,7 +625,7 @@ fn snap_to_surfaces(g: &LimbGeometry, faces: &[BoundaryFace], nodes: &mut [[f64;
                     nodes[m] = [p[0] * s, p[1] * s, p[2]];
                 }
                 FaceKind::Bone => {
-                    let b = g.bone.as_ref().unwrap();
+                    let b = g.bone_at(p[2]).expect("a bone face has a bone");
                     let (dx, dy) = (p[0] - b.offset_m[0], p[1] - b.offset_m[1]);
                     let s = b.radius_m / dx.hypot(dy);
                     nodes[m] = [b.offset_m[0] + dx * s, b.offset_m[1] + dy * s, p[2]];
@@ -644,13 +647,14 @@ pub fn mesh_limb(
     mesh_limb_graded(g, footprints, element_size_m, EdgeGrading::Linear)
 }
 
-/// The rods' regions: each tetrahedron whose corners' centroid lies inside rod j (in x, y: the
-/// rods are parallel to the axis) takes region `1 + layers + j`, after the skin layers'.
+/// The rods' regions: each tetrahedron whose corners' centroid lies inside rod j (in x, y, at
+/// the centroid's height: a rod's section there) takes region `1 + layers + j`, after the skin
+/// layers'.
 fn mark_rods(g: &LimbGeometry, nodes: &[[f64; 3]], corners: &[[usize; 4]], regions: &mut [u32]) {
     let first = 1 + g.skin_layers_m.len() as u32;
     for (region, tet) in regions.iter_mut().zip(corners) {
-        let [x, y] = [0, 1].map(|c| tet.iter().map(|&v| nodes[v][c]).sum::<f64>() / 4.0);
-        if let Some(j) = g.rod_at(x, y) {
+        let [x, y, z] = [0, 1, 2].map(|c| tet.iter().map(|&v| nodes[v][c]).sum::<f64>() / 4.0);
+        if let Some(j) = g.rod_at(x, y, z) {
             *region = first + j as u32;
         }
     }
@@ -999,6 +1003,96 @@ mod tests {
                 dv.abs() < dv_max && *off < off_max,
                 "h = {h}: volume {dv:+.4}, centroid {off:.2e} m"
             );
+        }
+    }
+
+    /// A bone whose section changes along the limb (radius 10 -> 12 -> 14 mm, its axis from
+    /// (0, 5) to (0, 10) to (5, 0) mm, a knot at mid-length) in a 50 mm cylinder: the tissue's
+    /// volume against the cylinder's less the bone's frusta, by hand from the rows (the bone's
+    /// section in each plane is a circle of its radius there, wherever its axis lies), every
+    /// bone node on the bone's circle at its own height, and a layer on the knot.
+    #[test]
+    fn a_bone_with_a_course_meshes_to_its_volume_and_its_surface() {
+        let knot = |z: f64, r: f64, x: f64, y: f64| {
+            let section = Bone {
+                radius_m: r,
+                offset_m: [x, y],
+            };
+            (z, section)
+        };
+        let course = vec![
+            knot(0.0, 0.010, 0.0, 0.005),
+            knot(0.15, 0.012, 0.0, 0.010),
+            knot(0.3, 0.014, 0.005, 0.0),
+        ];
+        let mut g = LimbGeometry::cylinder(0.05, 0.3, Some(course[0].1));
+        g.bone_course = course;
+        let m = mesh_limb(&g, &[], 0.006).unwrap();
+        // pi R^2 L less pi h (ra^2 + ra rb + rb^2) / 3 for each piece of the bone.
+        let frustum = |h: f64, ra: f64, rb: f64| PI * h * (ra * ra + ra * rb + rb * rb) / 3.0;
+        let exact =
+            PI * 0.05f64.powi(2) * 0.3 - frustum(0.15, 0.010, 0.012) - frustum(0.15, 0.012, 0.014);
+        let v = total_volume(&m);
+        // The straight-sided elements cut the skin's and the bone's arcs, so the volume comes
+        // from below: measured -0.23 %, held to 0.7 %.
+        assert!(v < exact && v > 0.993 * exact, "{v} vs {exact}");
+        for f in m.faces.iter().filter(|f| f.kind == FaceKind::Bone) {
+            for &n in &f.nodes {
+                let p = m.nodes[n];
+                let b = g.bone_at(p[2]).unwrap();
+                let off = (p[0] - b.offset_m[0]).hypot(p[1] - b.offset_m[1]);
+                assert!(
+                    (off - b.radius_m).abs() < 1e-12,
+                    "{p:?}: {off} vs {}",
+                    b.radius_m
+                );
+            }
+        }
+        assert!(m.nodes.iter().any(|p| p[2] == 0.15), "a layer on the knot");
+        let q = crate::quality(&m);
+        assert!(
+            q.min_dihedral_deg > 5.0 && q.min_jacobian_ratio > 0.5,
+            "{q:?}"
+        );
+    }
+
+    /// A rod that slants (the fibula from beside the ankle to below the knee): the rod of
+    /// `a_rod_takes_the_elements_inside_it_and_converges_to_its_cylinder` with its axis moving
+    /// from (24, -2) mm at the ankle to (18, -10) mm at the top. Its section in each plane is a
+    /// circle of 7 mm, so its volume is pi r^2 L and its centroid the mean of its ends' axes;
+    /// every element it takes has its corners within an element of its axis at their height.
+    #[test]
+    fn a_slanting_rod_takes_the_elements_inside_its_course() {
+        let mut g = leg_with_tibia(0.004);
+        g.skin_layers_m = vec![0.002];
+        let (bottom, top) = ([0.024, -0.002], [0.018, -0.010]);
+        let section = |offset_m: [f64; 2]| Bone {
+            radius_m: 0.007,
+            offset_m,
+        };
+        g.rods = vec![section(bottom)];
+        g.rod_courses = vec![vec![(0.0, section(bottom)), (g.length_m, section(top))]];
+        let h = 0.0055;
+        let m = mesh_limb(&g, &[], h).unwrap();
+        let (v, c) = region_volume(&m, 2);
+        let exact = PI * 0.007f64.powi(2) * g.length_m;
+        let mean = [0.5 * (bottom[0] + top[0]), 0.5 * (bottom[1] + top[1])];
+        let off = (c[0] - mean[0]).hypot(c[1] - mean[1]);
+        // Measured: volume +0.17 %, centroid 0.060 mm off; held to 3x.
+        assert!(
+            (v / exact - 1.0).abs() < 0.005 && off < 1.8e-4,
+            "{v} vs {exact}, {off}"
+        );
+        for (t, _) in m.tets.iter().zip(&m.regions).filter(|(_, r)| **r == 2) {
+            for &n in &t[..4] {
+                let p = m.nodes[n];
+                let f = p[2] / g.length_m;
+                let axis = [0, 1].map(|k| bottom[k] + f * (top[k] - bottom[k]));
+                assert!(
+                    (p[0] - axis[0]).hypot(p[1] - axis[1]) < 0.007 + 1.5 * h,
+                    "{p:?}"
+                );
+            }
         }
     }
 
