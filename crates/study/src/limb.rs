@@ -283,12 +283,15 @@ pub(crate) fn imported_mesh(
         if let Some(u) = &t.mesh_unit {
             return Err(cx.err(u.span(), "tissue.mesh_unit", "belongs to a `mesh_file`"));
         }
-        if let Some(r) = (t.regions.iter()).find(|r| r.thickness.is_none() && r.radius.is_none()) {
+        if let Some(r) = (t.regions.iter())
+            .find(|r| r.thickness.is_none() && r.radius.is_none() && r.course.is_none())
+        {
             return Err(cx.err(
                 r.name.span(),
                 "tissue.regions",
                 "on cuffsim's own mesh a region is a layer under the skin or a rod: give its \
-                 `thickness` or its `radius` (or name a volume group of a `mesh_file`)",
+                 `thickness` or its `radius` (or its `course`; or name a volume group of a \
+                 `mesh_file`)",
             ));
         }
         return Ok(None);
@@ -305,6 +308,13 @@ pub(crate) fn imported_mesh(
             r.span(),
             "tissue.regions.radius",
             "a mesh file's regions are its own volume groups: leave out `radius`",
+        ));
+    }
+    if let Some(c) = t.regions.iter().find_map(|r| r.course.as_ref()) {
+        return Err(cx.err(
+            c.span(),
+            "tissue.regions.course",
+            "a mesh file's regions are its own volume groups: leave out `course`",
         ));
     }
     let unit_m = file_unit(

@@ -553,6 +553,10 @@ pub struct TissueSection {
     pub bone_radius: Option<SpQ<Length>>,
     /// FE: offset (x, y) of the bone axis from the limb axis (default centred).
     pub bone_offset: Option<Sp<Vec<Quantity<Length>>>>,
+    /// FE: a bone whose section changes along the limb, instead of `bone_radius` and
+    /// `bone_offset`: rows (z, radius, x offset, y offset), z increasing; linear between the
+    /// rows, constant beyond the first and the last (a tibia that becomes a femur at the knee).
+    pub bone_course: Option<Sp<Vec<Vec<Quantity<Length>>>>>,
     /// FE: support of the end at z = 0 (default `sliding`).
     pub bottom_end: Option<Sp<EndSupport>>,
     /// FE: support of the end at z = L (default `sliding`).
@@ -589,6 +593,10 @@ pub struct RegionMaterial {
     pub radius: Option<SpQ<Length>>,
     /// A rod's offset (x, y) from the limb's axis (with `radius`; default centred).
     pub offset: Option<Sp<Vec<Quantity<Length>>>>,
+    /// A rod whose section changes along the limb, instead of `radius` and `offset`: rows (z,
+    /// radius, x offset, y offset), z increasing, as `[tissue] bone_course` (a fibula slanting
+    /// from the ankle to below the knee).
+    pub course: Option<Sp<Vec<Vec<Quantity<Length>>>>>,
 }
 }
 

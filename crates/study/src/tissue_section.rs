@@ -57,6 +57,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
                 ("element_size", t.element_size.as_ref().map(|v| v.span())),
                 ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
                 ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
+                ("bone_course", t.bone_course.as_ref().map(|v| v.span())),
             ],
             "belongs to cuffsim's mesher: the mesh file has its own elements and bone",
         )?;
@@ -65,7 +66,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("stiffness", t.stiffness.is_some()),
         ("damping", t.damping.is_some()),
     ];
-    let fe_only: [(&str, bool); 22] = [
+    let fe_only: [(&str, bool); 23] = [
         ("regions", !t.regions.is_empty()),
         ("material", t.material.is_some()),
         ("shear_modulus", t.shear_modulus.is_some()),
@@ -86,6 +87,7 @@ fn refuse_misplaced(cx: &Ctx<'_>, t: &TissueSection, model: TissueKind) -> Resul
         ("element_size", t.element_size.is_some()),
         ("bone_radius", t.bone_radius.is_some()),
         ("bone_offset", t.bone_offset.is_some()),
+        ("bone_course", t.bone_course.is_some()),
         ("bottom_end", t.bottom_end.is_some()),
         ("top_end", t.top_end.is_some()),
     ];
@@ -148,6 +150,52 @@ fn lengths(
     }
 }
 
+/// A bone's or a rod's course from its rows (z, radius, x offset, y offset): at least two,
+/// each of four lengths, z increasing and every radius positive.
+fn course(
+    cx: &Ctx<'_>,
+    rows: &Sp<Vec<Vec<crate::units::Quantity<crate::units::Length>>>>,
+    key: &str,
+) -> Result<cuffsim_mesh::Course, InputError> {
+    let given = rows.get_ref();
+    let bad = |why: String| Err(cx.err(rows.span(), key, why));
+    if given.len() < 2 {
+        return bad(format!(
+            "a course needs at least 2 rows (z, radius, x offset, y offset), found {} (a straight one is a radius and an offset)",
+            given.len()
+        ));
+    }
+    let mut knots: cuffsim_mesh::Course = Vec::with_capacity(given.len());
+    for (k, row) in given.iter().enumerate() {
+        let [z, radius, x, y] = row.as_slice() else {
+            return bad(format!(
+                "row {} has {} lengths: expected (z, radius, x offset, y offset)",
+                k + 1,
+                row.len()
+            ));
+        };
+        if !(radius.si > 0.0) {
+            return bad(format!("row {}: the radius must be > 0 m", k + 1));
+        }
+        if let Some(&(prev, _)) = knots.last()
+            && !(z.si > prev)
+        {
+            return bad(format!(
+                "the rows run along the limb, so z must increase: row {} at z = {} m after {} m",
+                k + 1,
+                z.si,
+                prev
+            ));
+        }
+        let section = Bone {
+            radius_m: radius.si,
+            offset_m: [x.si, y.si],
+        };
+        knots.push((z.si, section));
+    }
+    Ok(knots)
+}
+
 /// Refuse the keys of the other kind of material: a retardation time on a large-strain
 /// tissue, a load range on the linear one.
 fn refuse_other_materials_keys(
@@ -176,7 +224,7 @@ fn refuse_other_materials_keys(
     Ok(())
 }
 
-/// The axisymmetric model needs a round limb, full bands and a centred bone.
+/// The axisymmetric model needs a round limb, full bands and a centred, straight bone.
 fn check_axisymmetric(
     cx: &Ctx<'_>,
     t: &TissueSection,
@@ -193,11 +241,12 @@ fn check_axisymmetric(
     }
     if bands.iter().any(|b| b.sector_rad.is_some())
         || bone.is_some_and(|b| b.offset_m != [0.0, 0.0])
+        || t.bone_course.is_some()
     {
         return Err(cx.err(
             t.model.span(),
             "tissue.model",
-            "the axisymmetric model needs full bands and a centred bone: use model = \"fe\"",
+            "the axisymmetric model needs full bands and a centred, straight bone: use model = \"fe\"",
         ));
     }
     Ok(())
@@ -343,11 +392,18 @@ fn skin_layers(
     let mut thicknesses = Vec::new();
     for r in t.regions.iter().filter(|r| r.thickness.is_some()) {
         let name = r.name.get_ref();
-        if let Some(radius) = &r.radius {
+        if let Some((key, span)) = [("radius", r.radius.as_ref().map(|v| v.span()))]
+            .into_iter()
+            .chain([("course", r.course.as_ref().map(|v| v.span()))])
+            .find_map(|(k, s)| s.map(|s| (k, s)))
+        {
             return Err(cx.err(
-                radius.span(),
-                "tissue.regions.radius",
-                format!("region `{name}` is a layer (it has a `thickness`): a rod has a `radius` instead"),
+                span,
+                &format!("tissue.regions.{key}"),
+                format!(
+                    "region `{name}` is a layer (it has a `thickness`): a rod has a `radius` \
+                     (or a `course`) instead"
+                ),
             ));
         }
         if layers.iter().any(|l| l.0 == *name) {
@@ -397,18 +453,29 @@ fn rods(
     let mut rods: Vec<(String, Resolved)> = Vec::new();
     for r in &t.regions {
         let name = r.name.get_ref();
-        let Some(radius) = &r.radius else {
-            if let Some(o) = &r.offset {
-                return Err(cx.err(o.span(), "tissue.regions.offset", "given without `radius`"));
+        let (key, span) = match (&r.radius, &r.course) {
+            (Some(radius), None) => ("tissue.regions.radius", radius.span()),
+            (None, Some(c)) => ("tissue.regions.course", c.span()),
+            (Some(radius), Some(_)) => {
+                return Err(cx.err(
+                    radius.span(),
+                    "tissue.regions.radius",
+                    format!("region `{name}` is a rod of a `radius` or of a `course`, not both"),
+                ));
             }
-            continue;
+            (None, None) => {
+                if let Some(o) = &r.offset {
+                    return Err(cx.err(
+                        o.span(),
+                        "tissue.regions.offset",
+                        "given without `radius`",
+                    ));
+                }
+                continue;
+            }
         };
         if *t.model.get_ref() != TissueKind::Fe {
-            return Err(cx.err(
-                radius.span(),
-                "tissue.regions.radius",
-                "a rod is meshed in 3D only: use model = \"fe\"",
-            ));
+            return Err(cx.err(span, key, "a rod is meshed in 3D only: use model = \"fe\""));
         }
         if rods.iter().any(|l| l.0 == *name) {
             return Err(cx.err(
@@ -417,17 +484,33 @@ fn rods(
                 format!("region `{name}` is listed twice"),
             ));
         }
-        let offset = (r.offset.as_ref())
-            .map(|o| lengths(cx, o, "tissue.regions.offset", 2))
-            .transpose()?
-            .unwrap_or(vec![0.0, 0.0]);
-        geometry.rods.push(Bone {
-            radius_m: cx.check(radius, "tissue.regions.radius", Bound::Positive)?,
-            offset_m: [offset[0], offset[1]],
-        });
+        match (&r.radius, &r.course) {
+            (Some(radius), _) => {
+                let offset = (r.offset.as_ref())
+                    .map(|o| lengths(cx, o, "tissue.regions.offset", 2))
+                    .transpose()?
+                    .unwrap_or(vec![0.0, 0.0]);
+                geometry.rods.push(Bone {
+                    radius_m: cx.check(radius, "tissue.regions.radius", Bound::Positive)?,
+                    offset_m: [offset[0], offset[1]],
+                });
+            }
+            (None, Some(c)) => {
+                if let Some(o) = &r.offset {
+                    let why = "given with `course`, which sets the rod's offset at every height";
+                    return Err(cx.err(o.span(), "tissue.regions.offset", why));
+                }
+                let knots = course(cx, c, "tissue.regions.course")?;
+                geometry.rods.push(knots[0].1);
+                let j = geometry.rods.len() - 1;
+                geometry.rod_courses.resize(j, Vec::new());
+                geometry.rod_courses.push(knots);
+            }
+            (None, None) => unreachable!("a rod has a radius or a course"),
+        }
         geometry.validate().map_err(|e| {
             let why = format!("region `{name}`: {e}");
-            cx.err(radius.span(), "tissue.regions.radius", why)
+            cx.err(span, key, why)
         })?;
         rods.push((name.clone(), region_material(cx, kind, r, base)?));
     }
@@ -442,7 +525,25 @@ fn bone_and_supports(
     shape: &LimbGeometry,
     imported: Option<&ImportedMesh>,
 ) -> Result<(LimbGeometry, Supports), InputError> {
+    let bone_course = match &t.bone_course {
+        None => Vec::new(),
+        Some(c) => {
+            if let Some((key, span)) = [("bone_radius", t.bone_radius.as_ref().map(|v| v.span()))]
+                .into_iter()
+                .chain([("bone_offset", t.bone_offset.as_ref().map(|v| v.span()))])
+                .find_map(|(k, s)| s.map(|s| (k, s)))
+            {
+                return Err(cx.err(
+                    span,
+                    &format!("tissue.{key}"),
+                    "given with `bone_course`, which sets the bone's radius and offset at every height",
+                ));
+            }
+            course(cx, c, "tissue.bone_course")?
+        }
+    };
     let bone = match &t.bone_radius {
+        None if !bone_course.is_empty() => Some(bone_course[0].1),
         None => {
             if let Some(o) = &t.bone_offset {
                 return Err(cx.err(
@@ -468,11 +569,13 @@ fn bone_and_supports(
     };
     let geometry = LimbGeometry {
         bone,
+        bone_course,
         ..shape.clone()
     };
-    geometry
-        .validate()
-        .map_err(|e| cx.err(t.model.span(), "tissue.bone_radius", e.to_string()))?;
+    geometry.validate().map_err(|e| match &t.bone_course {
+        Some(c) => cx.err(c.span(), "tissue.bone_course", e.to_string()),
+        None => cx.err(t.model.span(), "tissue.bone_radius", e.to_string()),
+    })?;
     let supports = Supports {
         bone_fixed: true,
         bottom: end_support(&t.bottom_end),
