@@ -612,7 +612,9 @@ fn beside_the_one_material_calf(dir: &Path, name: &str, file: &str) -> (Value, V
 /// A softer rod spreads a bladder's load less far along the leg (the page's table): at 30 MPa
 /// the ankle bladder's compliance is 2.5 % above the bone's (held to 0.8-7.5 %), and on the
 /// large-strain tissue (neo-Hookean, the rod too, which does not converge at 17 GPa) the
-/// expelled volume lands 0.33 % above the linear tissue's (held to 1 %).
+/// expelled volume lands 0.33 % above the linear tissue's (held to 1 %). A fibula that slants
+/// as the bone does lowers the compliances by a few per cent more and moves the veins' figures
+/// by 1 % at most.
 #[test]
 fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
@@ -668,15 +670,45 @@ fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
     assert!(ls["large_strain"].is_object(), "a large-strain run");
     let e = |s: &Value| f(&s["venous_clinical"], "expelled_volume_ml");
     near("large-strain expelled", e(&ls), e(&linear), 0.01);
+    // The fibula's slant (the page's "What is not modelled"): a `course` from (27, -2) mm at
+    // the ankle to (28, -14) mm below the knee, 11 to 13 mm across.
+    let slanting = calf("calf-sequential-fibula.toml", &net, &[]).replacen(
+        "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],",
+        "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"6.5 mm\", \"28 mm\", \"-14 mm\"]],",
+        1,
+    );
+    let (slant, _) = run(dir.path(), "slant.toml", &slanting);
+    let lower = (own("slant.toml").iter().zip(own("fibula.toml")))
+        .map(|(s, c)| 1.0 - s / c)
+        .collect::<Vec<f64>>();
+    // Measured on the coarse mesh, two cycles: 1.13, 2.99 and 3.34 % lower, held to 0.7-1.3x.
+    for (got, measured) in lower.iter().zip([0.0113, 0.0299, 0.0334]) {
+        assert!((got / measured - 1.0).abs() < 0.3, "slanting: {lower:?}");
+    }
+    // The veins: expelled 0.03 % (held to 0.1 %), the peak ratio +1.0 % (held to 0.3-3 %).
+    near("slanting expelled", e(&slant), e(&fibula), 0.001);
+    let peak = |s: &Value| f(&s["venous_clinical"], "peak_velocity_ratio");
+    let up = peak(&slant) / peak(&fibula) - 1.0;
+    assert!((0.003..0.03).contains(&up), "slanting peak ratio {up:+.4}");
 }
 
 /// A rod that would not be the model's fibula is refused before anything runs, naming the key
 /// (or the vein it would swallow) and what is wrong: over a vein, against the bone, a rod and a
-/// layer at once, neither, and too close to the skin.
+/// layer at once, neither, too close to the skin, and a course given with a radius or an
+/// offset, or slanting into the bone.
 #[test]
 fn bad_rods_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let study = calf("calf-sequential-fibula.toml", &network(), &[]);
+    let slant = "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"6.5 mm\", \"28 mm\", \"-14 mm\"]]";
+    // The slanting fibula alone (in place of the radius and the offset) is a valid study.
+    let slanting = study.replacen(
+        "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],",
+        &format!("{slant},"),
+        1,
+    );
+    let file = write(dir.path(), "slanting.toml", &slanting);
+    ok(&cuffsim(&["check", &file], dir.path()));
     let cases = [
         (
             (
@@ -700,7 +732,7 @@ fn bad_rods_are_refused() {
                 "radius = \"5.5 mm\", thickness = \"2 mm\",",
             ),
             "tissue.regions.radius",
-            "a rod has a `radius` instead",
+            "a rod has a `radius` (or a `course`) instead",
         ),
         (
             ("radius = \"5.5 mm\", ", ""),
@@ -711,6 +743,29 @@ fn bad_rods_are_refused() {
             ("radius = \"5.5 mm\", ", "radius = \"7 mm\", "),
             "tissue.regions.radius",
             "to the skin",
+        ),
+        // A rod with a course: not with a radius or an offset too, and clear of the bone at
+        // every height (this one slants into the tibia at the knee).
+        (
+            (
+                "radius = \"5.5 mm\", ",
+                &format!("radius = \"5.5 mm\", {slant}, "),
+            ),
+            "tissue.regions.radius",
+            "of a `radius` or of a `course`, not both",
+        ),
+        (
+            ("radius = \"5.5 mm\", ", &format!("{slant}, ")),
+            "tissue.regions.offset",
+            "given with `course`",
+        ),
+        (
+            (
+                "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],",
+                "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"5.5 mm\", \"12 mm\", \"5 mm\"]],",
+            ),
+            "tissue.regions.course",
+            "mm of the bone",
         ),
     ];
     for (k, ((from, to), key, message)) in cases.into_iter().enumerate() {
@@ -804,8 +859,8 @@ fn the_volume_per_hour_optimum_is_a_single_run_of_its_optimized_study() {
 /// `the_devices_land_where_the_validation_page_says` holds) it expels more, peaks higher and
 /// refills later: the thigh chamber squeezes the femoral vein and the thigh's veins as well.
 /// With those veins taken out of the thigh's tissue (`outside_tissue = true` on the femoral,
-/// great saphenous and thigh veins) the expelled volume fell from 39.4 to 30.7 mL and the
-/// refill time from 20.4 to 14.1 s, and this test failed.
+/// great saphenous and thigh veins) the expelled volume fell from 39.6 to 30.7 mL and the
+/// refill time from 20.6 to 14.1 s, and this test failed.
 #[test]
 fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
@@ -818,15 +873,15 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     let c = &summary["venous_clinical"];
     let f = |k: &str| c[k].as_f64().unwrap_or_else(|| panic!("{k}: {c}"));
     let page = [
-        ("expelled_volume_ml", 39.43),
-        ("expelled_per_hour_ml", 2366.0),
-        ("peak_velocity_ratio", 3.449),
-        ("refill_time_s", 20.41),
-        ("volume_refill_time_s", 26.39),
-        ("ejection_fraction", 0.517),
+        ("expelled_volume_ml", 39.57),
+        ("expelled_per_hour_ml", 2374.0),
+        ("peak_velocity_ratio", 3.451),
+        ("refill_time_s", 20.60),
+        ("volume_refill_time_s", 26.45),
+        ("ejection_fraction", 0.522),
         ("resting_volume_ml", 125.4),
-        ("compression_volume_ml", 97.82),
-        ("compression_volume_per_hour_ml", 5869.0),
+        ("compression_volume_ml", 97.97),
+        ("compression_volume_per_hour_ml", 5878.0),
     ];
     for (k, v) in page {
         near(k, f(k), v, 0.02);
@@ -844,6 +899,56 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     assert!(f("expelled_volume_ml") > 32.86);
     assert!(f("peak_velocity_ratio") > 2.744);
     assert!(f("refill_time_s") > 14.33);
+}
+
+/// A bone course (`[tissue] bone_course`) that cannot be the leg's bone is refused before
+/// anything runs, naming the key and what is wrong: with `bone_radius` too, one row, a row
+/// of three lengths, heights out of order, and a femur too wide for the thigh above the knee.
+#[test]
+fn bad_bone_courses_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let net = repo().join("studies/networks/leg.toml");
+    let study = calf("leg-thigh-sequential.toml", &net, &[]);
+    let given = "bone_course = [[\"380 mm\", \"11 mm\", \"0 mm\", \"13.5 mm\"], [\"450 mm\", \"13.5 mm\", \"5 mm\", \"8 mm\"]]";
+    assert!(study.contains(given));
+    let cases = [
+        (
+            format!("bone_radius = \"11 mm\"\n{given}"),
+            "tissue.bone_radius",
+            "given with `bone_course`",
+        ),
+        (
+            "bone_course = [[\"380 mm\", \"11 mm\", \"0 mm\", \"13.5 mm\"]]".to_string(),
+            "tissue.bone_course",
+            "at least 2 rows",
+        ),
+        (
+            given.replace(
+                "\"450 mm\", \"13.5 mm\", \"5 mm\"",
+                "\"450 mm\", \"13.5 mm\"",
+            ),
+            "tissue.bone_course",
+            "row 2 has 3 lengths",
+        ),
+        (
+            given.replace("450 mm", "350 mm"),
+            "tissue.bone_course",
+            "z must increase",
+        ),
+        (
+            given.replace("\"13.5 mm\", \"5 mm\"", "\"60 mm\", \"5 mm\""),
+            "tissue.bone_course",
+            "comes closer than 5 % of the radius",
+        ),
+    ];
+    for (k, (to, key, message)) in cases.into_iter().enumerate() {
+        let file = write(
+            dir.path(),
+            &format!("course{k}.toml"),
+            &study.replacen(given, &to, 1),
+        );
+        refused_run(dir.path(), &file, key, message, &format!("course case {k}"));
+    }
 }
 
 /// networks/leg.toml is networks/calf.toml below the knee: the same junctions and sinuses,
