@@ -10,13 +10,18 @@ use crate::common::{bundled_coarse, cuffsim, network_table, refused_run, repo, r
 use serde_json::Value;
 use std::path::Path;
 
-/// `studies/foot-pump.toml` with `edits` as `bundled_coarse` takes them (the lumped sole has
-/// no mesh to coarsen), its network file named by its absolute path (`network`).
-fn foot(network: &Path, edits: &[(&str, &str)]) -> String {
+/// The bundled study `name` with `edits` as `bundled_coarse` takes them, its network file
+/// named by its absolute path (`network`).
+fn on_network(name: &str, network: &Path, edits: &[(&str, &str)]) -> String {
     let file = format!("file = \"{}\"", network.display());
     let mut all: Vec<(&str, &str)> = vec![("file = ", &file)];
     all.extend_from_slice(edits);
-    bundled_coarse("foot-pump.toml", &all)
+    bundled_coarse(name, &all)
+}
+
+/// `studies/foot-pump.toml` (the lumped sole has no mesh to coarsen) on `network`.
+fn foot(network: &Path, edits: &[(&str, &str)]) -> String {
+    on_network("foot-pump.toml", network, edits)
 }
 
 fn network() -> std::path::PathBuf {
@@ -279,13 +284,9 @@ fn the_fe_foot_network_is_the_foot_network_but_where_the_veins_lie() {
     }
 }
 
-/// `studies/foot-pump-fe.toml` on the coarse mesh, with `edits` as `bundled_coarse` takes
-/// them, its network file named by its absolute path (`network`).
+/// `studies/foot-pump-fe.toml` on the coarse mesh, on `network`.
 fn foot_fe(network: &Path, edits: &[(&str, &str)]) -> String {
-    let file = format!("file = \"{}\"", network.display());
-    let mut all: Vec<(&str, &str)> = vec![("file = ", &file)];
-    all.extend_from_slice(edits);
-    bundled_coarse("foot-pump-fe.toml", &all)
+    on_network("foot-pump-fe.toml", network, edits)
 }
 
 /// The foot pump on the foot's own FE tissue lands where docs/validation.md says (the default

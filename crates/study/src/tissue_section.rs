@@ -392,20 +392,17 @@ fn skin_layers(
     let mut thicknesses = Vec::new();
     for r in t.regions.iter().filter(|r| r.thickness.is_some()) {
         let name = r.name.get_ref();
-        if let Some((key, span)) = [("radius", r.radius.as_ref().map(|v| v.span()))]
-            .into_iter()
-            .chain([("course", r.course.as_ref().map(|v| v.span()))])
-            .find_map(|(k, s)| s.map(|s| (k, s)))
-        {
-            return Err(cx.err(
-                span,
-                &format!("tissue.regions.{key}"),
-                format!(
-                    "region `{name}` is a layer (it has a `thickness`): a rod has a `radius` \
-                     (or a `course`) instead"
-                ),
-            ));
-        }
+        cx.refuse_given(
+            "tissue.regions",
+            &[
+                ("radius", r.radius.as_ref().map(|v| v.span())),
+                ("course", r.course.as_ref().map(|v| v.span())),
+            ],
+            &format!(
+                "region `{name}` is a layer (it has a `thickness`): a rod has a `radius` (or a \
+                 `course`) instead"
+            ),
+        )?;
         if layers.iter().any(|l| l.0 == *name) {
             return Err(cx.err(
                 r.name.span(),
@@ -528,17 +525,14 @@ fn bone_and_supports(
     let bone_course = match &t.bone_course {
         None => Vec::new(),
         Some(c) => {
-            if let Some((key, span)) = [("bone_radius", t.bone_radius.as_ref().map(|v| v.span()))]
-                .into_iter()
-                .chain([("bone_offset", t.bone_offset.as_ref().map(|v| v.span()))])
-                .find_map(|(k, s)| s.map(|s| (k, s)))
-            {
-                return Err(cx.err(
-                    span,
-                    &format!("tissue.{key}"),
-                    "given with `bone_course`, which sets the bone's radius and offset at every height",
-                ));
-            }
+            cx.refuse_given(
+                "tissue",
+                &[
+                    ("bone_radius", t.bone_radius.as_ref().map(|v| v.span())),
+                    ("bone_offset", t.bone_offset.as_ref().map(|v| v.span())),
+                ],
+                "given with `bone_course`, which sets the bone's radius and offset at every height",
+            )?;
             course(cx, c, "tissue.bone_course")?
         }
     };
