@@ -371,20 +371,28 @@ impl LimbGeometry {
     /// angle theta about the bone's centre to skin point at theta about the limb axis):
     /// (thinnest, thickest), m, over the sample grid. None without a bone.
     pub fn wall_range_m(&self) -> Option<(f64, f64)> {
+        self.walls_m().map(|(thin, thick, _)| (thin, thick))
+    }
+
+    /// [`LimbGeometry::wall_range_m`] with the height of the thinnest wall: (thinnest,
+    /// thickest, z of the thinnest), m.
+    fn walls_m(&self) -> Option<(f64, f64, f64)> {
         self.bone.as_ref()?;
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        let (mut lo, mut hi, mut z_lo) = (f64::INFINITY, 0.0f64, 0.0);
         for (theta, z) in self.sample_grid() {
             let b = self.bone_at(z).expect("a bone");
             let (c, s) = (theta.cos(), theta.sin());
             let r = self.skin_radius(theta, z);
             // Skin point relative to the bone centre, projected on the bone's radial direction.
             let along = (r * c - b.offset_m[0]) * c + (r * s - b.offset_m[1]) * s;
-            lo = lo.min(along - b.radius_m);
+            if along - b.radius_m < lo {
+                (lo, z_lo) = (along - b.radius_m, z);
+            }
             let d = (r * c - b.offset_m[0] - b.radius_m * c)
                 .hypot(r * s - b.offset_m[1] - b.radius_m * s);
             hi = hi.max(d);
         }
-        Some((lo, hi))
+        Some((lo, hi, z_lo))
     }
 
     /// Skin area of the band z in [z0, z1] (within the sector, if given), m^2, integrated on
@@ -493,12 +501,20 @@ impl LimbGeometry {
             }
             // The wall may be thin (a tibia a few mm under the shin) but not vanish: at least
             // 5 % of the local radius everywhere, measured along the mesher's radial lines.
+            let (thin, _, z) = self.walls_m().expect("bone");
+            // A bone with a course is named by its section where the wall is thinnest.
+            let (b, at) = match self.bone_course.is_empty() {
+                true => (*b, String::new()),
+                false => (
+                    self.bone_at(z).expect("a bone"),
+                    format!(" at z = {:.1} mm", z * 1e3),
+                ),
+            };
             let off = b.offset_m[0].hypot(b.offset_m[1]);
-            let (thin, _) = self.wall_range_m().expect("bone");
             let need = 0.05 * self.min_radius();
             if thin < need {
                 return bad(format!(
-                    "the bone (radius {:.1} mm, offset {:.1} mm) comes closer than 5 % of the radius ({:.1} mm) to the skin: the thinnest wall is {:.1} mm",
+                    "the bone (radius {:.1} mm, offset {:.1} mm{at}) comes closer than 5 % of the radius ({:.1} mm) to the skin: the thinnest wall is {:.1} mm",
                     b.radius_m * 1e3,
                     off * 1e3,
                     need * 1e3,
@@ -835,7 +851,10 @@ mod tests {
         };
         assert!(growing(0.04).validate().is_ok());
         assert!(growing(0.047).validate().is_ok());
-        fails(&growing(0.048), "comes closer than 5 % of the radius");
+        fails(
+            &growing(0.048),
+            "(radius 48.0 mm, offset 0.0 mm at z = 200.0 mm) comes closer",
+        );
         assert_eq!(growing(0.04).bone_at(0.1).unwrap().radius_m, 0.025);
         // A point in the tissue at the bottom is in the bone at the top.
         assert!(growing(0.04).contains_m([0.02, 0.0, 0.01]));
