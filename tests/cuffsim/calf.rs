@@ -860,7 +860,8 @@ fn the_volume_per_hour_optimum_is_a_single_run_of_its_optimized_study() {
 /// refills later: the thigh chamber squeezes the femoral vein and the thigh's veins as well.
 /// With those veins taken out of the thigh's tissue (`outside_tissue = true` on the femoral,
 /// great saphenous and thigh veins) the expelled volume fell from 39.6 to 30.7 mL and the
-/// refill time from 20.6 to 14.1 s, and this test failed.
+/// refill time from 20.6 to 14.1 s, and this test failed. The femur's own section (the
+/// study's `bone_course`) moves the figures by under 1 % against the tibia's straight bone.
 #[test]
 fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     let dir = tempfile::tempdir().unwrap();
@@ -899,6 +900,31 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     assert!(f("expelled_volume_ml") > 32.86);
     assert!(f("peak_velocity_ratio") > 2.744);
     assert!(f("refill_time_s") > 14.33);
+    // The tibia's straight bone continued through the thigh instead of the femur (the page:
+    // within 1 %). Measured here: expelled -0.27 %, refill -0.88 %, ejection fraction -0.94 %,
+    // each held to a third to three times that; the thigh chamber's contact 13.47 mmHg.
+    let straight = calf("leg-thigh-sequential.toml", &net, &[]).replacen(
+        "bone_course = [[\"380 mm\", \"11 mm\", \"0 mm\", \"13.5 mm\"], [\"450 mm\", \"13.5 mm\", \"5 mm\", \"8 mm\"]]",
+        "bone_radius = \"11 mm\"\nbone_offset = [\"0 mm\", \"13.5 mm\"]",
+        1,
+    );
+    let (one_bone, _) = run(dir.path(), "straight.toml", &straight);
+    let s = &one_bone["venous_clinical"];
+    for (k, measured) in [
+        ("expelled_volume_ml", 0.0027),
+        ("refill_time_s", 0.0088),
+        ("ejection_fraction", 0.0094),
+    ] {
+        let lower = 1.0 - s[k].as_f64().unwrap() / f(k);
+        assert!(
+            lower > measured / 3.0 && lower < 3.0 * measured,
+            "straight bone: {k} {lower:+.4} lower"
+        );
+    }
+    let pc = one_bone["bladders"][2]["mean_pc_hold_mmhg"]
+        .as_f64()
+        .unwrap();
+    near("straight bone: thigh contact", pc, 13.47, 0.01);
 }
 
 /// A bone course (`[tissue] bone_course`) that cannot be the leg's bone is refused before
