@@ -250,8 +250,18 @@ impl LimbGeometry {
 
     /// Rod `j`'s section at height `z_m`.
     pub fn rod_section(&self, j: usize, z_m: f64) -> Bone {
-        let course = self.rod_courses.get(j).map_or(&[][..], |c| c.as_slice());
-        section_at(&self.rods[j], course, z_m)
+        section_at(&self.rods[j], self.rod_course(j), z_m)
+    }
+
+    /// Rod `j`'s course (empty: straight).
+    fn rod_course(&self, j: usize) -> &[(f64, Bone)] {
+        self.rod_courses.get(j).map_or(&[], |c| c.as_slice())
+    }
+
+    /// True when the bone and every rod are straight: their sections are the same at every
+    /// height.
+    fn is_straight(&self) -> bool {
+        self.bone_course.is_empty() && self.rod_courses.iter().all(|c| c.is_empty())
     }
 
     /// Heights inside (0, L) where the bone's or a rod's course has a knot (its section's
@@ -543,13 +553,15 @@ impl LimbGeometry {
         for (j, course) in self.rod_courses.iter().enumerate() {
             validate_course(&format!("rod {}", j + 1), &self.rods[j], course)?;
         }
-        // A straight rod is checked at one height; one with a course at every sampled one.
-        let heights = |j: usize| match self.rod_courses.get(j).is_some_and(|c| !c.is_empty()) {
-            true => self.sample_heights(),
-            false => vec![0.0],
+        // Straight rods beside a straight bone are checked at one height; where the bone or any
+        // rod has a course, every rod at every sampled one (a straight rod can meet a bone that
+        // grows towards it).
+        let heights = match self.is_straight() {
+            true => vec![0.0],
+            false => self.sample_heights(),
         };
         for j in 0..self.rods.len() {
-            for z in heights(j) {
+            for &z in &heights {
                 self.rod_clear_at(j, z, margin)?;
             }
             if let Some((theta, z)) = self.rod_reaches_skin(j, depth + margin) {
@@ -575,17 +587,15 @@ impl LimbGeometry {
         let bad = |s: String| Err(MeshError::Geometry(s));
         let rod = self.rod_section(j, z);
         let [cx, cy] = rod.offset_m;
-        let coursed = self.rod_courses.get(j).is_some_and(|c| !c.is_empty());
         let named = format!(
             "rod {} (radius {:.1} mm at ({:.1}, {:.1}) mm{})",
             j + 1,
             rod.radius_m * 1e3,
             cx * 1e3,
             cy * 1e3,
-            if coursed {
-                format!(" at z = {:.1} mm", z * 1e3)
-            } else {
-                String::new()
+            match self.is_straight() {
+                true => String::new(),
+                false => format!(" at z = {:.1} mm", z * 1e3),
             }
         );
         if !(rod.radius_m > 0.0 && cx.is_finite() && cy.is_finite()) {
@@ -876,6 +886,17 @@ mod tests {
             "at z = 196.9 mm) comes within 2.3 mm of the bone",
         );
         assert_eq!(slanting(0.018).rod_at(0.02, 0.0, 0.19), Some(0));
+        // A straight rod beside a bone that grows towards it: centres 35 mm apart, radii 5 mm
+        // and 27 mm at the top leave 3 mm; 28 mm, 2 mm, refused where the gap closes.
+        let beside = |top_r: f64| LimbGeometry {
+            rods: vec![section(0.005, 0.035, 0.0)],
+            ..growing(top_r)
+        };
+        assert!(beside(0.027).validate().is_ok());
+        fails(
+            &beside(0.028),
+            "mm at z = 196.9 mm) comes within 2.3 mm of the bone",
+        );
         assert_eq!(slanting(0.018).rod_at(0.02, 0.0, 0.01), None);
         // The knots: in order, of positive radius, the first the straight section, and a
         // course only on a bone.
