@@ -481,29 +481,12 @@ fn rods(
                 format!("region `{name}` is listed twice"),
             ));
         }
-        match (&r.radius, &r.course) {
-            (Some(radius), _) => {
-                let offset = (r.offset.as_ref())
-                    .map(|o| lengths(cx, o, "tissue.regions.offset", 2))
-                    .transpose()?
-                    .unwrap_or(vec![0.0, 0.0]);
-                geometry.rods.push(Bone {
-                    radius_m: cx.check(radius, "tissue.regions.radius", Bound::Positive)?,
-                    offset_m: [offset[0], offset[1]],
-                });
-            }
-            (None, Some(c)) => {
-                if let Some(o) = &r.offset {
-                    let why = "given with `course`, which sets the rod's offset at every height";
-                    return Err(cx.err(o.span(), "tissue.regions.offset", why));
-                }
-                let knots = course(cx, c, "tissue.regions.course")?;
-                geometry.rods.push(knots[0].1);
-                let j = geometry.rods.len() - 1;
-                geometry.rod_courses.resize(j, Vec::new());
-                geometry.rod_courses.push(knots);
-            }
-            (None, None) => unreachable!("a rod has a radius or a course"),
+        let (section, knots) = rod_section(cx, r)?;
+        geometry.rods.push(section);
+        if !knots.is_empty() {
+            let j = geometry.rods.len() - 1;
+            geometry.rod_courses.resize(j, Vec::new());
+            geometry.rod_courses.push(knots);
         }
         geometry.validate().map_err(|e| {
             let why = format!("region `{name}`: {e}");
@@ -512,6 +495,32 @@ fn rods(
         rods.push((name.clone(), region_material(cx, kind, r, base)?));
     }
     Ok((geometry, rods))
+}
+
+/// A rod's section (at its first knot, if it has a course) and its course (empty: straight),
+/// from its `radius` and `offset` or its `course`.
+fn rod_section(
+    cx: &Ctx<'_>,
+    r: &RegionMaterial,
+) -> Result<(Bone, cuffsim_mesh::Course), InputError> {
+    if let Some(c) = &r.course {
+        if let Some(o) = &r.offset {
+            let why = "given with `course`, which sets the rod's offset at every height";
+            return Err(cx.err(o.span(), "tissue.regions.offset", why));
+        }
+        let knots = course(cx, c, "tissue.regions.course")?;
+        return Ok((knots[0].1, knots));
+    }
+    let radius = r.radius.as_ref().expect("a rod has a radius or a course");
+    let offset = (r.offset.as_ref())
+        .map(|o| lengths(cx, o, "tissue.regions.offset", 2))
+        .transpose()?
+        .unwrap_or(vec![0.0, 0.0]);
+    let section = Bone {
+        radius_m: cx.check(radius, "tissue.regions.radius", Bound::Positive)?,
+        offset_m: [offset[0], offset[1]],
+    };
+    Ok((section, Vec::new()))
 }
 
 /// The bone of cuffsim's mesh (checked on the limb) and the supports: without a bone an end
