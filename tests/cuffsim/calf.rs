@@ -24,6 +24,15 @@ fn network() -> std::path::PathBuf {
     repo().join("studies/networks/calf.toml")
 }
 
+/// `calf-sequential-fibula.toml`'s straight fibula, as written there.
+const STRAIGHT_FIBULA: &str = "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],";
+
+/// A fibula slanting from beside the ankle to below the knee (the validation page's).
+const SLANTING_FIBULA: &str = "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"6.5 mm\", \"28 mm\", \"-14 mm\"]]";
+
+/// `leg-thigh-sequential.toml`'s bone, the tibia turning into the femur, as written there.
+const FEMUR_COURSE: &str = "bone_course = [[\"380 mm\", \"11 mm\", \"0 mm\", \"13.5 mm\"], [\"450 mm\", \"13.5 mm\", \"5 mm\", \"8 mm\"]]";
+
 /// The calf's venous volume (the lines inside the tissue and the sinuses) with every vein at
 /// `transmural_pa`, m^3, by hand from the resolved laws (docs/model.md section 9): each line's
 /// A/A0 and each sinus' V/V0 solving K [x^n1 - x^-n2] = p by bisection.
@@ -673,8 +682,8 @@ fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
     // The fibula's slant (the page's "What is not modelled"): a `course` from (27, -2) mm at
     // the ankle to (28, -14) mm below the knee, 11 to 13 mm across.
     let slanting = calf("calf-sequential-fibula.toml", &net, &[]).replacen(
-        "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],",
-        "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"6.5 mm\", \"28 mm\", \"-14 mm\"]],",
+        STRAIGHT_FIBULA,
+        &format!("{SLANTING_FIBULA},"),
         1,
     );
     let (slant, _) = run(dir.path(), "slant.toml", &slanting);
@@ -700,13 +709,9 @@ fn the_fibula_stiffens_the_calf_and_lands_where_the_validation_page_says() {
 fn bad_rods_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let study = calf("calf-sequential-fibula.toml", &network(), &[]);
-    let slant = "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"6.5 mm\", \"28 mm\", \"-14 mm\"]]";
+    let slant = SLANTING_FIBULA;
     // The slanting fibula alone (in place of the radius and the offset) is a valid study.
-    let slanting = study.replacen(
-        "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],",
-        &format!("{slant},"),
-        1,
-    );
+    let slanting = study.replacen(STRAIGHT_FIBULA, &format!("{slant},"), 1);
     let file = write(dir.path(), "slanting.toml", &slanting);
     ok(&cuffsim(&["check", &file], dir.path()));
     let cases = [
@@ -761,7 +766,7 @@ fn bad_rods_are_refused() {
         ),
         (
             (
-                "radius = \"5.5 mm\", offset = [\"27 mm\", \"-2 mm\"],",
+                STRAIGHT_FIBULA,
                 "course = [[\"0 mm\", \"5.5 mm\", \"27 mm\", \"-2 mm\"], [\"380 mm\", \"5.5 mm\", \"12 mm\", \"5 mm\"]],",
             ),
             "tissue.regions.course",
@@ -904,7 +909,7 @@ fn the_thigh_length_sleeve_lands_where_the_validation_page_says() {
     // within 1 %). Measured here: expelled -0.27 %, refill -0.88 %, ejection fraction -0.94 %,
     // each held to a third to three times that; the thigh chamber's contact 13.47 mmHg.
     let straight = calf("leg-thigh-sequential.toml", &net, &[]).replacen(
-        "bone_course = [[\"380 mm\", \"11 mm\", \"0 mm\", \"13.5 mm\"], [\"450 mm\", \"13.5 mm\", \"5 mm\", \"8 mm\"]]",
+        FEMUR_COURSE,
         "bone_radius = \"11 mm\"\nbone_offset = [\"0 mm\", \"13.5 mm\"]",
         1,
     );
@@ -935,7 +940,7 @@ fn bad_bone_courses_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let net = repo().join("studies/networks/leg.toml");
     let study = calf("leg-thigh-sequential.toml", &net, &[]);
-    let given = "bone_course = [[\"380 mm\", \"11 mm\", \"0 mm\", \"13.5 mm\"], [\"450 mm\", \"13.5 mm\", \"5 mm\", \"8 mm\"]]";
+    let given = FEMUR_COURSE;
     assert!(study.contains(given));
     let cases = [
         (

@@ -40,7 +40,19 @@ fn clinical(dir: &Path, name: &str, edits: &[(&str, &str)]) -> Value {
 
 /// The bundled network with `from` replaced by `to` in the `[[veins.*]]` entry named `entry`.
 fn network_with(dir: &Path, entry: &str, from: &str, to: &str) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(network()).unwrap();
+    edited_network(dir, &network(), entry, from, to)
+}
+
+/// The network file `base` with `from` replaced by `to` in the `[[veins.*]]` entry named
+/// `entry`, written to `dir/<entry>.toml` (`base` may be that file).
+fn edited_network(
+    dir: &Path,
+    base: &Path,
+    entry: &str,
+    from: &str,
+    to: &str,
+) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(base).unwrap();
     let at = text.find(&format!("name = \"{entry}\"")).unwrap();
     let i = at + text[at..].find(from).unwrap();
     let path = dir.join(format!("{entry}.toml"));
@@ -334,16 +346,17 @@ fn the_foot_pump_on_the_foot_s_own_tissue_lands_where_the_validation_page_says()
     assert_eq!(outside, 2, "the calf's two sinuses: {nodes:?}");
     // The pressure the sole carries to the plantar veins' centre: a line through it reads the
     // tissue's mean pressure at its stations (the flow does not change it: one-way coupling).
-    let text = std::fs::read_to_string(&network).unwrap();
-    let venules =
-        "points = [[\"-10 mm\", \"-30 mm\", \"-80 mm\"], [\"-10 mm\", \"-10 mm\", \"-5 mm\"]]";
-    let at = text.find(venules).unwrap();
-    let end = at + text[at..].find("outside_tissue = true").unwrap();
-    let end = end + text[end..].find('\n').unwrap();
-    let probe = dir.path().join("probe.toml");
-    let through =
-        "points = [[\"0 mm\", \"-12 mm\", \"30 mm\"], [\"0 mm\", \"-12 mm\", \"150 mm\"]]";
-    std::fs::write(&probe, format!("{}{through}{}", &text[..at], &text[end..])).unwrap();
+    let venules = "[[\"-10 mm\", \"-30 mm\", \"-80 mm\"], [\"-10 mm\", \"-10 mm\", \"-5 mm\"]]";
+    let through = "[[\"0 mm\", \"-12 mm\", \"30 mm\"], [\"0 mm\", \"-12 mm\", \"150 mm\"]]";
+    let probe = edited_network(dir.path(), &network, "plantar_venules", venules, through);
+    let inside = "outside_tissue = false";
+    let probe = edited_network(
+        dir.path(),
+        &probe,
+        "plantar_venules",
+        "outside_tissue = true",
+        inside,
+    );
     let cycle = [("cycles", "cycles = 1")];
     run(dir.path(), "probe-run.toml", &foot_fe(&probe, &cycle));
     let csv = dir.path().join("out-probe-run.toml/veins_flow.csv");
